@@ -1,0 +1,5 @@
+import sys
+
+from auvftc.cli import main
+
+sys.exit(main())

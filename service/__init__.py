@@ -1,0 +1,1 @@
+"""Companion service: MAVLink link, control loop, recorder; the pure maths is in ``core``."""

@@ -1,0 +1,1 @@
+"""Adapters between the wire/disk and ``messages``: no control maths here."""

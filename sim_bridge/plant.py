@@ -1,0 +1,68 @@
+"""The paper's 3-DOF AUV (Section 4, eq. (1)) as a pure f(t, x, u, params) -> x_dot.
+
+State x = [x, y, psi, u, v, r] (NED position, heading; body velocities). The ocean current
+enters through the relative velocity nu_r = nu - J(psi)^T [Vc_n, Vc_e, 0]: Coriolis and
+damping act on nu_r, which for an irrotational, constant current is Fossen's
+relative-velocity model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvftc.service.config import PlantConfig
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    m11: float
+    m22: float
+    m33: float
+    Xu: float
+    Yv: float
+    Nr: float
+    Xuu: float
+    Yvv: float
+    Nrr: float
+
+    @classmethod
+    def from_config(cls, cfg: PlantConfig) -> PlantParams:
+        """True plant parameters: nominal values scaled by the perturbation factors."""
+        mf, df = cfg.mass_factor, cfg.damping_factor
+        return cls(
+            cfg.m11 * mf, cfg.m22 * mf, cfg.m33 * mf,
+            cfg.Xu * df, cfg.Yv * df, cfg.Nr * df, cfg.Xuu * df, cfg.Yvv * df, cfg.Nrr * df,
+        )
+
+    @property
+    def M(self) -> np.ndarray:
+        return np.diag([self.m11, self.m22, self.m33])
+
+
+def f(t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, current_ned: np.ndarray,
+      p: PlantParams) -> np.ndarray:
+    """x_dot of eq. (1): eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d."""
+    psi, u, v, r = x[2], x[3], x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    # current in body axes; relative velocity
+    uc = c * current_ned[0] + s * current_ned[1]
+    vc = -s * current_ned[0] + c * current_ned[1]
+    ur, vr = u - uc, v - vc
+    # C(nu_r) nu_r with C as printed in Section 4
+    cx = -p.m22 * vr * r
+    cy = p.m11 * ur * r
+    cn = p.m22 * vr * ur - p.m11 * ur * vr
+    dx = (p.Xu + p.Xuu * abs(ur)) * ur
+    dy = (p.Yv + p.Yvv * abs(vr)) * vr
+    dn = (p.Nr + p.Nrr * abs(r)) * r
+    return np.array([
+        c * u - s * v,
+        s * u + c * v,
+        r,
+        (tau[0] + d[0] - cx - dx) / p.m11,
+        (tau[1] + d[1] - cy - dy) / p.m22,
+        (tau[2] + d[2] - cn - dn) / p.m33,
+    ])

@@ -1,0 +1,1 @@
+"""Offline inspection of MCAP logs (``auvftc log ...``)."""
