@@ -81,7 +81,7 @@ class SimulatedVehicle:
             vc = self.dist.current_ned(t0)
             tau = self.tau_actual
             p, dist = self.params, self.dist
-            self.x = rk4_step(lambda t, x: f(t, x, tau, dist.force(t), vc, p), t0, self.x, self.h)
+            self.x = rk4_step(lambda t, x, tau=tau, vc=vc: f(t, x, tau, dist.force(t), vc, p), t0, self.x, self.h)
             self._steps += 1
             self.t = self._steps * self.h
 

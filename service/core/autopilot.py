@@ -1,0 +1,116 @@
+"""One control tick, pure: measured pose -> observer/controller -> saturation -> TickOutput.
+
+The same object runs inside `auvftc simulate` (with the plant in process) and inside the
+service's asyncio loop (with MAVLink around it), so both produce identical control for
+identical inputs. Failsafe *decisions* are the caller's; here ``hold=True`` means: neutral
+output, no state advances (no NN adaptation, no integrator growth). A non-finite value
+anywhere in the computation also yields neutral output and leaves the state untouched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvftc.service.config import Config
+from auvftc.service.core.baselines import PIDController
+from auvftc.service.core.controller import DSCController, PaperController
+from auvftc.service.core.frames import wrap
+from auvftc.service.core.trajectory import Reference, make_reference
+
+CONTROLLERS = {"paper": PaperController, "dsc": DSCController, "pid": PIDController}
+
+
+@dataclass(frozen=True)
+class TickOutput:
+    """Everything one tick did, for the actuator, the failsafe and the recorder."""
+
+    t: float
+    eta: np.ndarray
+    eta_d: np.ndarray
+    eta_d_dot: np.ndarray
+    e: np.ndarray  # [x - x_d, y - y_d, wrap(psi - psi_d)]
+    eta_hat: np.ndarray
+    nu_hat: np.ndarray
+    alpha1: np.ndarray
+    x2c: np.ndarray
+    x2c_dot: np.ndarray
+    xi1: np.ndarray
+    xi2: np.ndarray
+    z1: np.ndarray
+    z2: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    saturated: bool
+    theta_norm: float
+    hold: bool
+    finite: bool
+    controller: str
+
+
+def make_controller(cfg: Config, kind: str | None = None):
+    return CONTROLLERS[kind or cfg.controller.kind](cfg)
+
+
+class Autopilot:
+    """Owns the reference, the controller (with its observer) and the saturation."""
+
+    def __init__(self, cfg: Config, kind: str | None = None):
+        self.cfg = cfg
+        self.ctrl = make_controller(cfg, kind)
+        self.dt = 1.0 / cfg.controller.rate_hz
+        act = cfg.actuation
+        self.limits = np.array(act.limits) if act.saturation else None
+        self.reference: Reference | None = None
+        self.t0: float | None = None
+        self._held = False
+
+    @property
+    def started(self) -> bool:
+        return self.reference is not None
+
+    def start(self, t: float, eta: np.ndarray) -> None:
+        """Anchor the reference (relative trajectories start at eta) and initialise states."""
+        self.t0 = t
+        self.reference = make_reference(self.cfg.trajectory, eta)
+        self.ctrl.start(np.asarray(eta, dtype=float), self.reference.sample(0.0))
+
+    def tick(self, t: float, eta: np.ndarray, hold: bool = False) -> TickOutput:
+        """One control period at time t (s) with measured eta = [x, y, psi]."""
+        eta = np.array(eta, dtype=float)
+        if not self.started:
+            self.start(t, eta)
+        ref = self.reference.sample(t - self.t0)
+        if hold or not np.all(np.isfinite(eta)):
+            self._held = True
+            return self._output(t, eta, ref, None, np.zeros(3), hold=True, finite=bool(np.all(np.isfinite(eta))))
+        if self._held:
+            self.ctrl.resume(eta, ref)
+            self._held = False
+        terms = self.ctrl.compute(eta, ref)
+        tau_cmd = terms.tau_cmd
+        if not np.all(np.isfinite(tau_cmd)):
+            return self._output(t, eta, ref, terms, np.zeros(3), hold=False, finite=False)
+        tau = np.clip(tau_cmd, -self.limits, self.limits) if self.limits is not None else tau_cmd
+        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True)
+        self.ctrl.advance(self.dt, eta, ref, terms, tau)
+        return out
+
+    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool) -> TickOutput:
+        e = eta - ref.eta
+        e[2] = wrap(e[2])
+        c = self.ctrl
+        obs = c.observer
+        zero = np.zeros(3)
+        return TickOutput(
+            t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e,
+            eta_hat=obs.eta_hat.copy(), nu_hat=obs.nu_hat.copy(),
+            alpha1=terms.alpha1 if terms else zero, x2c=terms.x2c.copy() if terms else zero,
+            x2c_dot=terms.x2c_dot if terms else zero,
+            xi1=getattr(c, "xi1", zero).copy(), xi2=getattr(c, "xi2", zero).copy(),
+            z1=terms.z1 if terms else e, z2=terms.z2 if terms else zero,
+            tau_cmd=terms.tau_cmd if terms else zero, tau=tau,
+            saturated=bool(terms is not None and np.any(tau != terms.tau_cmd)),
+            theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
+        )

@@ -1,0 +1,175 @@
+"""References with analytic first and second derivatives: circle, figure-eight, waypoints, hold.
+
+psi_d = atan2(y_d_dot, x_d_dot) is unwrapped continuously over time (SPEC §1); where the
+reference speed is zero the last heading is held.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvftc.service.config import TrajectoryConfig
+from auvftc.service.core.frames import unwrap_to
+
+_EPS_SPEED = 1e-9
+
+
+@dataclass(frozen=True)
+class RefSample:
+    """X_d = [x_d, y_d, psi_d], X_d_dot and X_d_ddot at one time."""
+
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    eta_ddot: np.ndarray
+
+
+class Path2D:
+    """A planar path p(t) with analytic p_dot(t), p_ddot(t)."""
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+class Circle(Path2D):
+    """The paper's circle: x = R sin(w t), y = R - R cos(w t) (starts at the origin heading north)."""
+
+    def __init__(self, radius: float, omega: float):
+        self.R, self.w = radius, omega
+
+    def sample(self, t):
+        R, w = self.R, self.w
+        s, c = math.sin(w * t), math.cos(w * t)
+        return (np.array([R * s, R - R * c]), np.array([R * w * c, R * w * s]),
+                np.array([-R * w * w * s, R * w * w * c]))
+
+
+class FigureEight(Path2D):
+    """Lemniscate of Gerono: x = R sin(w t), y = (R/2) sin(2 w t) (starts at the origin)."""
+
+    def __init__(self, radius: float, omega: float):
+        self.R, self.w = radius, omega
+
+    def sample(self, t):
+        R, w = self.R, self.w
+        return (np.array([R * math.sin(w * t), 0.5 * R * math.sin(2 * w * t)]),
+                np.array([R * w * math.cos(w * t), R * w * math.cos(2 * w * t)]),
+                np.array([-R * w * w * math.sin(w * t), -2 * R * w * w * math.sin(2 * w * t)]))
+
+
+class Waypoints(Path2D):
+    """Straight legs at constant speed; each corner replaced by a quadratic Bezier blend.
+
+    The blend starts ``blend_radius`` before the corner and ends the same distance after it
+    (less on short legs), traversed at the cruise speed of its chord length ratio so position,
+    velocity direction and speed stay continuous up to the blend's curvature. The reference
+    stops at the last waypoint.
+    """
+
+    def __init__(self, points: list[tuple[float, float]], speed: float, blend_radius: float):
+        pts = [np.array(p, dtype=float) for p in points]
+        self.speed = speed
+        self.pieces: list[tuple[str, tuple, float]] = []  # (kind, geometry, duration)
+        start = pts[0]
+        for i in range(1, len(pts)):
+            a, b = pts[i - 1], pts[i]
+            leg = b - a
+            L = float(np.linalg.norm(leg))
+            if L < 1e-9:
+                continue
+            if i < len(pts) - 1:
+                nxt = pts[i + 1] - b
+                Ln = float(np.linalg.norm(nxt))
+                rb = min(blend_radius, 0.45 * L, 0.45 * Ln) if Ln > 1e-9 else 0.0
+            else:
+                rb = 0.0
+            p_in = b - leg / L * rb
+            self._line(start, p_in)
+            if rb > 0.0:
+                p_out = b + nxt / Ln * rb
+                # quadratic Bezier start p_in, control b, end p_out with duration T so that the
+                # speed at both ends equals the cruise speed: |B'(0)| = 2 rb / T
+                T = 2.0 * rb / speed
+                self.pieces.append(("bezier", (p_in, b, p_out), T))
+                start = p_out
+            else:
+                start = p_in
+        self.end = start
+        self.total = sum(p[2] for p in self.pieces)
+
+    def _line(self, a: np.ndarray, b: np.ndarray) -> None:
+        L = float(np.linalg.norm(b - a))
+        if L > 1e-12:
+            self.pieces.append(("line", (a, (b - a) / L), L / self.speed))
+
+    def sample(self, t):
+        tau = max(0.0, t)
+        for kind, g, T in self.pieces:
+            if tau <= T:
+                if kind == "line":
+                    a, d = g
+                    return a + d * self.speed * tau, d * self.speed, np.zeros(2)
+                p0, p1, p2 = g
+                s = tau / T
+                pos = (1 - s) ** 2 * p0 + 2 * (1 - s) * s * p1 + s * s * p2
+                vel = (2 * (1 - s) * (p1 - p0) + 2 * s * (p2 - p1)) / T
+                acc = 2 * (p2 - 2 * p1 + p0) / (T * T)
+                return pos, vel, acc
+            tau -= T
+        return self.end.copy(), np.zeros(2), np.zeros(2)
+
+
+class Hold(Path2D):
+    def sample(self, t):
+        return np.zeros(2), np.zeros(2), np.zeros(2)
+
+
+class Reference:
+    """X_d(t) from a path placed by an NED offset and a rotation; psi_d unwrapped over time."""
+
+    def __init__(self, path: Path2D, offset=(0.0, 0.0), rotation: float = 0.0, psi0: float = 0.0):
+        self.path = path
+        self.offset = np.asarray(offset, dtype=float)
+        c, s = math.cos(rotation), math.sin(rotation)
+        self.R = np.array([[c, -s], [s, c]])
+        self.rotation = rotation
+        self._psi = psi0  # last heading: continuity anchor
+        self._initialised = False
+
+    def sample(self, t: float) -> RefSample:
+        p, pd, pdd = self.path.sample(t)
+        p, pd, pdd = self.R @ p + self.offset, self.R @ pd, self.R @ pdd
+        speed2 = float(pd @ pd)
+        if speed2 > _EPS_SPEED:
+            psi = math.atan2(pd[1], pd[0])
+            psi = unwrap_to(psi, self._psi) if self._initialised else psi
+            r = (pd[0] * pdd[1] - pd[1] * pdd[0]) / speed2
+            # d/dt of r is not needed by the controller (it uses X_d and X_d_dot only)
+            self._psi, self._initialised = psi, True
+        else:
+            psi, r = self._psi, 0.0
+        return RefSample(np.array([p[0], p[1], psi]), np.array([pd[0], pd[1], r]),
+                         np.array([pdd[0], pdd[1], 0.0]))
+
+
+def make_path(cfg: TrajectoryConfig) -> Path2D:
+    if cfg.kind == "circle":
+        return Circle(cfg.radius, cfg.omega)
+    if cfg.kind == "figure8":
+        return FigureEight(cfg.radius, cfg.omega)
+    if cfg.kind == "waypoints":
+        return Waypoints([(w.x, w.y) for w in cfg.waypoints], cfg.speed, cfg.blend_radius)
+    return Hold()
+
+
+def make_reference(cfg: TrajectoryConfig, start_eta: np.ndarray | None = None) -> Reference:
+    """The configured reference; ``relative`` places its start on the vehicle's start pose."""
+    path = make_path(cfg)
+    if cfg.relative and start_eta is not None:
+        offset = np.asarray(start_eta[:2]) + np.asarray(cfg.offset)
+        rotation = float(start_eta[2]) if cfg.kind != "hold" else 0.0
+        return Reference(path, offset, rotation, psi0=float(start_eta[2]))
+    psi0 = float(start_eta[2]) if start_eta is not None else 0.0
+    return Reference(path, cfg.offset, 0.0, psi0=psi0)
