@@ -25,6 +25,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
              "a whole SITL mission: sim + run as processes over UDP on 127.0.0.1"),
     "log": ("auvftc.tools.logtool", "default.yaml", "offline inspection of MCAP logs"),
     "bench": ("auvftc.tools.bench", "vehicle_realistic.yaml", "performance figures"),
+    "paper": ("auvftc.tools.paper_report", "paper_table3.yaml",
+              "regenerate docs/paper_reproduction.md (Figures 2-8, Table 3) from offline runs"),
 }
 
 

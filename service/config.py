@@ -14,9 +14,11 @@ Field metadata understood by the validator: ``gt``, ``ge``, ``lt``, ``le`` (boun
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import hashlib
 import json
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -85,6 +87,7 @@ class GpsConfig:
     noise_std_m: float = _f(0.0, "white position noise std per axis [m]", ge=0)
     bias_m: Vec2 = _f((0.0, 0.0), "constant position bias N, E [m]")
     latency_s: float = _f(0.0, "measurement latency [s]", ge=0, le=5)
+    velocity_noise_std_mps: float = _f(0.0, "white NED velocity noise std per axis [m/s]", ge=0)
 
 
 @dataclass(frozen=True)
@@ -93,6 +96,7 @@ class CompassConfig:
     noise_std_deg: float = _f(0.0, "white heading noise std [deg]", ge=0)
     bias_deg: float = _f(0.0, "constant heading bias [deg]")
     latency_s: float = _f(0.0, "measurement latency [s]", ge=0, le=5)
+    yaw_rate_noise_std_dps: float = _f(0.0, "white yaw-rate noise std [deg/s]", ge=0)
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,7 @@ class SensorsConfig:
     origin_lat_deg: float = _f(47.3769, "latitude of the NED origin of the simulated world", ge=-89, le=89)
     origin_lon_deg: float = _f(8.5417, "longitude of the NED origin of the simulated world", ge=-180, le=180)
     seed: int = _f(2, "seed of the sensor noise")
+    system_time_rate_hz: float = _f(1.0, "SYSTEM_TIME stream rate in realtime mode [Hz]", ge=0)
 
 
 # --------------------------------------------------------------------------- control (SPEC §3)
@@ -137,6 +142,12 @@ class PidConfig:
 
 
 @dataclass(frozen=True)
+class DscConfig:
+    k1: Vec3 | None = _f(None, "k1 for the dsc baseline; null = controller.k1", gt=0)
+    k2: Vec3 | None = _f(None, "k2 for the dsc baseline; null = controller.k2", gt=0)
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     kind: Literal["paper", "dsc", "pid"] = _f("paper", "controller: paper | dsc | pid")
     rate_hz: float = _f(50.0, "control rate [Hz]", ge=10, le=5000)
@@ -153,8 +164,11 @@ class ControllerConfig:
     gamma: float = _f(30.0, "adaptation gain Gamma (32)", ge=0)
     sigma: float = _f(1.0, "sigma-modification leakage (32)", ge=0)
     adapt: bool = _f(True, "run the adaptive NN law")
+    feedback: Literal["measured", "observer"] = _f(
+        "measured", "pose fed back in z1 (14): the measurement (paper) or the observer's eta_hat (input filtering)")
     substeps: int = _f(1, "explicit Euler sub-steps per control tick", ge=1, le=100)
     pid: PidConfig = field(default_factory=PidConfig)
+    dsc: DscConfig = field(default_factory=DscConfig)
 
 
 @dataclass(frozen=True)
@@ -205,6 +219,11 @@ class LinkConfig:
     arm_on_start: bool = _f(False, "arm the vehicle at start (off: the operator arms)")
     set_manual_on_start: bool = _f(False, "switch the vehicle to MANUAL at start")
     signing_key_file: str | None = _f(None, "32-byte MAVLink 2 signing key; null = no signing")
+    command_timeout_s: float = _f(1.0, "wait this long for a COMMAND_ACK (3 tries) [s]", gt=0, le=30)
+    param_check_timeout_s: float = _f(
+        1.0, "wait this long for the vehicle's GCS sysid parameter at start; 0 = skip [s]", ge=0, le=30)
+    rate_check_s: float = _f(
+        2.0, "window for measuring stream rates; below 80 % of requested -> re-request [s]", gt=0)
 
 
 @dataclass(frozen=True)
@@ -215,6 +234,7 @@ class FailsafeConfig:
     max_position_jump_m: float = _f(5.0, "reject a fix that jumps further than this [m]", gt=0)
     max_speed_mps: float = _f(5.0, "implausible speed between fixes [m/s]", gt=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
+    require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 
 
 @dataclass(frozen=True)
@@ -225,6 +245,7 @@ class RecorderConfig:
     rotate_s: float = _f(0.0, "start a new file after this many seconds (0 = never)", ge=0)
     keep_files: int = _f(50, "retention: keep this many files (0 = all)", ge=0)
     raw_frames: bool = _f(True, "record raw MAVLink frames in and out")
+    queue_size: int = _f(20000, "messages waiting for the disk; beyond this they are dropped and counted", ge=100)
 
 
 @dataclass(frozen=True)
@@ -239,7 +260,7 @@ class Impairment:
 @dataclass(frozen=True)
 class SimConfig:
     bind: str = _f("127.0.0.1", "address the SITL endpoint binds")
-    port: int = _f(14555, "UDP port the SITL endpoint binds", ge=1, le=65535)
+    port: int = _f(14555, "UDP port the SITL endpoint binds (0 = any free port)", ge=0, le=65535)
     mode: Literal["realtime", "lockstep"] = _f("realtime", "clock mode")
     system_id: int = _f(1, "vehicle sysid", ge=1, le=255)
     component_id: int = _f(1, "vehicle compid", ge=1, le=255)
@@ -252,6 +273,9 @@ class SimConfig:
     require_signing: bool = _f(False, "reject unsigned frames")
     signing_key_file: str | None = _f(None, "signing key file")
     seed: int = _f(3, "seed of the impairments")
+    initial_mode: int = _f(19, "ArduSub custom mode at boot (0 STABILIZE, 19 MANUAL, ...)", ge=0)
+    lockstep_resend_s: float = _f(
+        0.1, "lockstep: re-send the last step after this long without a setpoint [s wall]", gt=0)
 
 
 @dataclass(frozen=True)
@@ -284,10 +308,22 @@ class _Problems:
     def __init__(self, source: str):
         self.source = source
         self.items: list[str] = []
+        self.nodes: dict[str, yaml.Node] = {}  # key path -> the YAML key node that set it
+        self.bad: set[str] = set()  # key paths that already have a problem
 
     def add(self, node: yaml.Node | None, path: str, msg: str) -> None:
         line = f":{node.start_mark.line + 1}" if node is not None else ""
+        self.bad.add(path)
         self.items.append(f"{self.source}{line}: {path or '<top>'}: {msg}")
+
+    def add_cross(self, paths: tuple[str, ...], msg: str) -> None:
+        """A problem involving several keys: reported at the first of them present in the file
+        (that line), and not at all when one of them already has its own problem (its value
+        was replaced by the default, so the comparison would be spurious)."""
+        if any(p == b or b.startswith(p + "[") for p in paths for b in self.bad):
+            return
+        node = next((self.nodes[p] for p in paths if p in self.nodes), None)
+        self.add(node, paths[0], msg)
 
 
 def _describe(node: yaml.Node) -> str:
@@ -297,7 +333,14 @@ def _describe(node: yaml.Node) -> str:
 
 
 def _scalar(node: yaml.Node) -> Any:
-    return yaml.safe_load(yaml.serialize(node))
+    value = yaml.constructor.SafeConstructor().construct_object(node, deep=True)
+    if isinstance(value, str) and isinstance(node, yaml.ScalarNode) and node.style is None:
+        if _FLOAT_RE.fullmatch(value):  # YAML 1.1 reads an unquoted 1e3 as a string
+            return float(value)
+    return value
+
+
+_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def _is_vec3(tp: Any) -> bool:
@@ -389,23 +432,32 @@ def _build(cls: type, node: yaml.MappingNode, path: str, probs: _Problems) -> An
     kwargs: dict[str, Any] = {}
     seen: set[str] = set()
     for key_node, val_node in node.value:
-        key = _scalar(key_node)
-        sub = f"{path}.{key}" if path else str(key)
+        key = _scalar(key_node) if isinstance(key_node, yaml.ScalarNode) else None
+        if not isinstance(key, str):
+            probs.add(key_node, path, f"expected a key name, got {_describe(key_node)}")
+            continue
+        sub = f"{path}.{key}" if path else key
         if key not in fields:
-            near = ", ".join(sorted(fields))
-            probs.add(key_node, sub, f"unknown key (known here: {near})")
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            probs.add(key_node, sub, f"unknown key ({hint}known here: {', '.join(sorted(fields))})")
             continue
         if key in seen:
             probs.add(key_node, sub, "duplicate key")
         seen.add(key)
+        probs.nodes[sub] = key_node
         value = _convert(hints[key], val_node, sub, dict(fields[key].metadata), probs)
-        if value is not None or _scalar_is_null(val_node):
+        if value is not None or (_scalar_is_null(val_node) and _is_optional(hints[key])):
             kwargs[key] = value
     try:
         return cls(**kwargs)
     except TypeError as exc:  # only when a required field is missing: a programming error
         probs.add(node, path, str(exc))
         return None
+
+
+def _is_optional(tp: Any) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
 
 
 def _scalar_is_null(node: yaml.Node) -> bool:
@@ -416,17 +468,23 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
     """Checks that involve more than one key."""
     c = cfg.controller
     if c.rate_hz > cfg.plant.rate_hz:
-        probs.add(None, "controller.rate_hz", f"expected <= plant.rate_hz ({cfg.plant.rate_hz:g}), got {c.rate_hz:g}")
+        probs.add_cross(("controller.rate_hz", "plant.rate_hz"),
+                        f"expected <= plant.rate_hz ({cfg.plant.rate_hz:g}), got {c.rate_hz:g}")
     for name in ("u_grid", "v_grid", "r_grid"):
         lo, hi, n = getattr(cfg.observer.rbf, name)
         if not (hi > lo and n >= 1 and float(n).is_integer()):
-            probs.add(None, f"observer.rbf.{name}", f"expected [lo, hi, count] with hi > lo and an integer count >= 1, got {[lo, hi, n]}")
+            probs.add_cross((f"observer.rbf.{name}",),
+                            f"expected [lo, hi, count] with hi > lo and an integer count >= 1, got {[lo, hi, n]}")
     if cfg.trajectory.kind == "waypoints" and len(cfg.trajectory.waypoints) < 2:
-        probs.add(None, "trajectory.waypoints", "expected at least 2 waypoints for kind: waypoints")
+        probs.add_cross(("trajectory.waypoints", "trajectory.kind"),
+                        f"expected at least 2 waypoints for kind: waypoints, got {len(cfg.trajectory.waypoints)}")
     if (cfg.link.origin_lat_deg is None) != (cfg.link.origin_lon_deg is None):
-        probs.add(None, "link.origin_lat_deg", "expected both origin_lat_deg and origin_lon_deg, or neither")
+        probs.add_cross(("link.origin_lat_deg", "link.origin_lon_deg"),
+                        "expected both origin_lat_deg and origin_lon_deg, or neither")
     if cfg.failsafe.stop_timeout_s <= cfg.failsafe.pose_timeout_s:
-        probs.add(None, "failsafe.stop_timeout_s", "expected > failsafe.pose_timeout_s")
+        probs.add_cross(("failsafe.stop_timeout_s", "failsafe.pose_timeout_s"),
+                        f"expected > failsafe.pose_timeout_s ({cfg.failsafe.pose_timeout_s:g}), "
+                        f"got {cfg.failsafe.stop_timeout_s:g}")
 
 
 def loads(text: str, source: str = "<string>") -> Config:

@@ -75,6 +75,7 @@ class PaperController:
         self.r = c.r
         self.gamma, self.sigma = c.gamma, c.sigma
         self.adapt = c.adapt
+        self.use_estimate = c.feedback == "observer"
         self.substeps = c.substeps
         self.compensation = compensation
         self.anti_windup = cfg.actuation.saturation and cfg.actuation.anti_windup
@@ -102,9 +103,14 @@ class PaperController:
         self.theta = theta
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
-        """tau_cmd of (22) and the intermediate signals, from the current state."""
-        Jm = J(eta[2])
-        z1 = self._z1(eta, ref)
+        """tau_cmd of (22) and the intermediate signals, from the current state.
+
+        With ``feedback: observer`` the tracking error z1 uses the observer's eta_hat instead
+        of the raw measurement: a model-based input filter for noisy GPS (not in the paper).
+        """
+        eta_fb = self.observer.eta_hat if self.use_estimate else eta
+        Jm = J(eta_fb[2])
+        z1 = self._z1(eta_fb, ref)
         alpha1 = self._alpha1(Jm, z1, ref)
         x2c, x2c_dot = self.filter.output(alpha1)
         nu_hat = self.observer.nu_hat
@@ -161,3 +167,8 @@ class DSCController(PaperController):
 
     def __init__(self, cfg: Config):
         super().__init__(cfg, compensation=False, fractional=False)
+        own = cfg.controller.dsc
+        if own.k1 is not None:
+            self.k1 = np.array(own.k1)
+        if own.k2 is not None:
+            self.k2 = np.array(own.k2)

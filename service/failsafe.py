@@ -1,0 +1,132 @@
+"""The service's failsafe (SPEC §5) as a pure state machine: inputs in, decision out.
+
+States:
+
+``waiting``   before the first tracking tick: neutral setpoints, controller not started.
+``tracking``  every condition clear: the controller runs and its output is sent.
+``hold``      a condition is active: neutral setpoints, controller state frozen (``hold=True``:
+              no NN adaptation, no integrator growth). Back to ``tracking`` when all clear.
+``stopped``   ``hold`` lasted ``failsafe.stop_timeout_s``: ``failsafe.stop_action`` —
+              ``neutral`` (keep sending neutral; resumes when clear, like ``hold``), ``stop``
+              (stop sending setpoints) or ``disarm`` (send one disarm command, then neutral).
+              ``stop``/``disarm`` are latched until :meth:`Failsafe.reset` (operator resume).
+
+Conditions (the ``reason`` of a transition lists the active ones, comma separated):
+``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), ``non_finite`` (a
+non-finite controller output; held at least one pose timeout), ``heartbeat_lost`` (vehicle
+HEARTBEAT older than ``link.heartbeat_timeout_s``), ``disarmed`` / ``not_manual`` (vehicle not
+armed in MANUAL, when ``failsafe.require_armed_manual``), ``operator_stop``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from auvftc.service.config import Config
+
+WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What the failsafe sees at one tick. Ages in seconds, None = never received."""
+
+    t_ns: int  # service clock
+    pose_age_s: float | None
+    heartbeat_age_s: float | None
+    armed: bool
+    manual: bool
+    operator_stop: bool = False
+
+
+@dataclass(frozen=True)
+class Transition:
+    t_ns: int
+    from_state: str
+    to_state: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the loop does this tick."""
+
+    state: str
+    track: bool  # run the controller (otherwise neutral, held)
+    send: bool  # send a MANUAL_CONTROL setpoint
+    disarm: bool  # send a disarm command now (once, on entering ``stopped`` with disarm)
+    reasons: tuple[str, ...]
+    transition: Transition | None = None
+
+
+class Failsafe:
+    """Decides, tick by tick, whether the controller may command the vehicle."""
+
+    def __init__(self, cfg: Config):
+        fs = cfg.failsafe
+        self.pose_timeout_s = fs.pose_timeout_s
+        self.stop_timeout_ns = round(fs.stop_timeout_s * 1e9)
+        self.stop_action = fs.stop_action
+        self.heartbeat_timeout_s = cfg.link.heartbeat_timeout_s
+        self.require_armed_manual = fs.require_armed_manual
+        self.state = WAITING
+        self.since_ns: int | None = None  # when the current state was entered
+        self._non_finite_ns: int | None = None
+        self.transitions: list[Transition] = []
+
+    def report_non_finite(self, t_ns: int) -> None:
+        """The controller produced a non-finite value at ``t_ns``."""
+        self._non_finite_ns = t_ns
+
+    def reset(self) -> None:
+        """Operator resume: leave a latched ``stopped`` (re-enters through ``waiting``)."""
+        if self.state == STOPPED:
+            self.state = WAITING
+            self.since_ns = None
+
+    def conditions(self, inp: Inputs) -> tuple[str, ...]:
+        """The active failsafe conditions, in a fixed order."""
+        out = []
+        if inp.pose_age_s is None:
+            out.append("pose_missing")
+        elif inp.pose_age_s > self.pose_timeout_s:
+            out.append("pose_stale")
+        if self._non_finite_ns is not None and (inp.t_ns - self._non_finite_ns) <= self.pose_timeout_s * 1e9:
+            out.append("non_finite")
+        if inp.heartbeat_age_s is None or inp.heartbeat_age_s > self.heartbeat_timeout_s:
+            out.append("heartbeat_lost")
+        if self.require_armed_manual and not inp.armed:
+            out.append("disarmed")
+        if self.require_armed_manual and not inp.manual:
+            out.append("not_manual")
+        if inp.operator_stop:
+            out.append("operator_stop")
+        return tuple(out)
+
+    def update(self, inp: Inputs) -> Decision:
+        """Advance the state machine by one tick."""
+        reasons = self.conditions(inp)
+        old = self.state
+        if self.since_ns is None:
+            self.since_ns = inp.t_ns
+        new = self._next(old, reasons, inp.t_ns)
+        transition = None
+        disarm = False
+        if new != old:
+            transition = Transition(inp.t_ns, old, new, ",".join(reasons) or "clear")
+            self.transitions.append(transition)
+            self.state, self.since_ns = new, inp.t_ns
+            disarm = new == STOPPED and self.stop_action == "disarm"
+        send = not (new == STOPPED and self.stop_action == "stop")
+        return Decision(new, new == TRACKING, send, disarm, reasons, transition)
+
+    def _next(self, state: str, reasons: tuple[str, ...], t_ns: int) -> str:
+        if state == STOPPED:
+            return TRACKING if not reasons and self.stop_action == "neutral" else STOPPED
+        if not reasons:
+            return TRACKING
+        if state == TRACKING:
+            return HOLD
+        if state == HOLD and t_ns - self.since_ns >= self.stop_timeout_ns:
+            return STOPPED
+        return state

@@ -1,0 +1,328 @@
+"""The MCAP topic registry (SPEC §7): topic name -> JSON schema, and payload builders.
+
+Every payload is plain JSON data. Vectors are objects with named components, in the frame
+their name says: NED pose-like vectors ``{x, y, psi}`` [m, m, rad], body velocities
+``{u, v, r}`` [m/s, m/s, rad/s], body wrenches ``{x, y, n}`` [N, N, N m]. A number that was
+not finite is written as ``null`` (JSON has no NaN). ``t`` is the controller's time [s].
+
+Foxglove well-known schemas (``foxglove.PoseInFrame``, ``foxglove.FrameTransform``,
+``foxglove.LocationFix``, ``foxglove.Log``) follow github.com/foxglove/schemas
+(schemas/jsonschema). Frames: ``ned`` (x north, y east, z down) hangs off Foxglove's
+``map`` through the static transform of :func:`ned_frame_transform`.
+
+Builders run on the caller's (control loop's) side and only turn numpy data into Python
+floats; JSON encoding happens on the recorder's writer thread.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+NED_FRAME = "ned"
+MAP_FRAME = "map"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One channel: its topic, schema name and JSON schema (draft 2020-12)."""
+
+    name: str
+    schema_name: str
+    schema: dict[str, Any]
+
+
+# ----------------------------------------------------------------------------- schema pieces
+_NUM = {"type": ["number", "null"]}  # null = non-finite
+_INT = {"type": "integer"}
+_STR = {"type": "string"}
+_BOOL = {"type": "boolean"}
+_TIME = {
+    "type": "object",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+    "required": ["sec", "nsec"],
+}
+
+
+def _obj(description: str, **props: dict[str, Any]) -> dict[str, Any]:
+    """A closed object schema whose every property is required."""
+    return {
+        "type": "object",
+        "description": description,
+        "properties": props,
+        "required": list(props),
+        "additionalProperties": False,
+    }
+
+
+def _vec(keys: str, description: str) -> dict[str, Any]:
+    return _obj(description, **{k: _NUM for k in keys.split()})
+
+
+_NED = "x y psi"
+_BODY = "u v r"
+_WRENCH = "x y n"
+
+
+def _vec3_schema(description: str) -> dict[str, Any]:
+    return _obj(description, x=_NUM, y=_NUM, z=_NUM)
+
+
+_QUAT = _obj("unit quaternion", x=_NUM, y=_NUM, z=_NUM, w=_NUM)
+_LOG_LEVELS = {"oneOf": [{"title": n, "const": i} for i, n in enumerate(
+    ("UNKNOWN", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL"))]}
+
+
+def _schema(title: str, body: dict[str, Any]) -> dict[str, Any]:
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, **body}
+
+
+def _t(description: str, **props: dict[str, Any]) -> dict[str, Any]:
+    """An auvftc record: controller time ``t`` plus ``props``."""
+    return _obj(description, t={"type": "number", "description": "controller time [s]"}, **props)
+
+
+_RAW = _obj(
+    "one raw MAVLink frame",
+    data={"type": "string", "contentEncoding": "base64", "description": "the frame's bytes"},
+    len=_INT, msg_id=_INT, name=_STR, sysid=_INT, compid=_INT,
+    direction={"enum": ["in", "out"]},
+)
+
+_SPECS: list[tuple[str, str, dict[str, Any]]] = [
+    ("/pose", "auvftc.Pose", _t("measured pose used by the controller, NED [m, m, rad]",
+                                **{k: _NUM for k in _NED.split()})),
+    ("/pose_foxglove", "foxglove.PoseInFrame", _obj(
+        "the pose as used, for Foxglove's 3D panel",
+        timestamp=_TIME, frame_id=_STR,
+        pose=_obj("pose", position=_vec3_schema("position [m]"), orientation=_QUAT))),
+    ("/reference", "auvftc.Reference", _t(
+        "reference eta_d (psi unwrapped) and its derivative",
+        eta_d=_vec(_NED, "reference [m, m, rad]"),
+        eta_d_dot=_vec(_NED, "reference rate [m/s, m/s, rad/s]"))),
+    ("/observer", "auvftc.Observer", _t(
+        "NN state observer (6)",
+        eta_hat=_vec(_NED, "estimated pose (psi unwrapped)"),
+        nu_hat=_vec(_BODY, "estimated body velocity"))),
+    ("/command_filter", "auvftc.CommandFilter", _t(
+        "finite-time command filter (15)-(17)",
+        alpha1=_vec(_BODY, "virtual control (21)"),
+        x2c=_vec(_BODY, "filtered virtual control X_2c"),
+        x2c_dot=_vec(_BODY, "its derivative"))),
+    ("/compensation", "auvftc.Compensation", _t(
+        "compensation signals (19), (20) and errors (14), (18)",
+        xi1=_vec(_NED, "xi1"), xi2=_vec(_BODY, "xi2"),
+        z1=_vec(_NED, "z1"), z2=_vec(_BODY, "z2"))),
+    ("/tracking_error", "auvftc.TrackingError", _t(
+        "e = [x - xd, y - yd, wrap(psi - psid)] (SPEC §4)", **{k: _NUM for k in _NED.split()})),
+    ("/tau", "auvftc.Tau", _t(
+        "body wrench before and after saturation",
+        commanded=_vec(_WRENCH, "controller output [N, N, N m]"),
+        applied=_vec(_WRENCH, "after saturation / failsafe [N, N, N m]"),
+        limits={"oneOf": [_vec(_WRENCH, "saturation limits"), {"type": "null"}]},
+        saturated=_BOOL)),
+    ("/nn", "auvftc.NN", _t("RBF network and controller state", theta_norm=_NUM, hold=_BOOL,
+                            finite=_BOOL, controller=_STR)),
+    ("/loop", "auvftc.Loop", _obj(
+        "control loop timing",
+        tick=_INT, t_sched_ns=_INT,
+        lateness_ms={"type": "number", "description": "tick start - scheduled start [ms]"},
+        compute_us={"type": "number", "description": "tick compute time [us]"},
+        missed={"type": "integer", "minimum": 0, "description": "deadlines skipped before"})),
+    ("/failsafe", "auvftc.Failsafe", _obj(
+        "failsafe state transition", **{"from": _STR}, to=_STR, reason=_STR)),
+    ("/mavlink/in", "auvftc.MavlinkFrame", _RAW),
+    ("/mavlink/out", "auvftc.MavlinkFrame", _RAW),
+    ("/truth", "auvftc.Truth", _t(
+        "simulator ground truth (observer scoring only)",
+        **{k: _NUM for k in (_NED + " " + _BODY).split()})),
+    ("/location", "foxglove.LocationFix", _obj(
+        "GLOBAL_POSITION_INT as a fix",
+        timestamp=_TIME, frame_id=_STR, latitude=_NUM, longitude=_NUM, altitude=_NUM,
+        position_covariance={"type": "array", "items": {"type": "number"},
+                             "minItems": 9, "maxItems": 9},
+        position_covariance_type={"enum": [0, 1, 2, 3]})),
+    ("/log", "foxglove.Log", _obj(
+        "text: events, STATUSTEXT",
+        timestamp=_TIME, level=_LOG_LEVELS, message=_STR, name=_STR, file=_STR,
+        line={"type": "integer", "minimum": 0})),
+    ("/tf", "foxglove.FrameTransform", _obj(
+        "static transform map -> ned",
+        timestamp=_TIME, parent_frame_id=_STR, child_frame_id=_STR,
+        translation=_vec3_schema("translation [m]"), rotation=_QUAT)),
+]
+
+TOPICS: dict[str, Topic] = {
+    name: Topic(name, schema_name, _schema(schema_name, body)) for name, schema_name, body in _SPECS
+}
+
+
+# ----------------------------------------------------------------------------- builders
+class TickLike(Protocol):
+    """What :func:`tick_messages` reads from ``service.core.autopilot.TickOutput``."""
+
+    t: float
+    eta: np.ndarray
+    eta_d: np.ndarray
+    eta_d_dot: np.ndarray
+    e: np.ndarray
+    eta_hat: np.ndarray
+    nu_hat: np.ndarray
+    alpha1: np.ndarray
+    x2c: np.ndarray
+    x2c_dot: np.ndarray
+    xi1: np.ndarray
+    xi2: np.ndarray
+    z1: np.ndarray
+    z2: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    saturated: bool
+    theta_norm: float
+    hold: bool
+    controller: str  # and optionally finite: bool (default True)
+
+
+def _f(v: Any) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _named(keys: tuple[str, str, str], vec: Any) -> dict[str, float | None]:
+    a, b, c = vec.tolist() if isinstance(vec, np.ndarray) else map(float, vec)
+    fin = math.isfinite
+    return {keys[0]: a if fin(a) else None, keys[1]: b if fin(b) else None,
+            keys[2]: c if fin(c) else None}
+
+
+_NED_K = ("x", "y", "psi")
+_BODY_K = ("u", "v", "r")
+_WRENCH_K = ("x", "y", "n")
+
+
+def stamp(t_ns: int) -> dict[str, int]:
+    """Foxglove ``time`` from integer nanoseconds."""
+    sec, nsec = divmod(max(int(t_ns), 0), 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def yaw_quaternion(psi: float) -> dict[str, float | None]:
+    """Rotation by ``psi`` about the NED z (down) axis, as a Foxglove quaternion."""
+    half = 0.5 * float(psi)
+    return {"x": 0.0, "y": 0.0, "z": _f(math.sin(half)), "w": _f(math.cos(half))}
+
+
+def tick_messages(tick: TickLike, t_ns: int | None = None,
+                  limits: Any = None) -> list[tuple[str, dict[str, Any]]]:
+    """One control tick as ``(topic, payload)`` pairs.
+
+    ``t_ns`` (service clock) stamps the Foxglove pose, default ``tick.t``; ``limits`` are the
+    saturation limits [N, N, N m] (None when saturation is off or unknown).
+    """
+    t = float(tick.t)
+    if t_ns is None:
+        t_ns = round(t * 1e9)
+    pose = _named(_NED_K, tick.eta)
+    x, y, psi = pose["x"], pose["y"], pose["psi"]
+    return [
+        ("/pose", {"t": t, **pose}),
+        ("/pose_foxglove", {
+            "timestamp": stamp(t_ns), "frame_id": NED_FRAME,
+            "pose": {"position": {"x": x, "y": y, "z": 0.0},
+                     "orientation": yaw_quaternion(psi if psi is not None else 0.0)}}),
+        ("/reference", {"t": t, "eta_d": _named(_NED_K, tick.eta_d),
+                        "eta_d_dot": _named(_NED_K, tick.eta_d_dot)}),
+        ("/observer", {"t": t, "eta_hat": _named(_NED_K, tick.eta_hat),
+                       "nu_hat": _named(_BODY_K, tick.nu_hat)}),
+        ("/command_filter", {"t": t, "alpha1": _named(_BODY_K, tick.alpha1),
+                             "x2c": _named(_BODY_K, tick.x2c),
+                             "x2c_dot": _named(_BODY_K, tick.x2c_dot)}),
+        ("/compensation", {"t": t, "xi1": _named(_NED_K, tick.xi1),
+                           "xi2": _named(_BODY_K, tick.xi2),
+                           "z1": _named(_NED_K, tick.z1), "z2": _named(_BODY_K, tick.z2)}),
+        ("/tracking_error", {"t": t, **_named(_NED_K, tick.e)}),
+        ("/tau", {"t": t, "commanded": _named(_WRENCH_K, tick.tau_cmd),
+                  "applied": _named(_WRENCH_K, tick.tau),
+                  "limits": None if limits is None else _named(_WRENCH_K, limits),
+                  "saturated": bool(tick.saturated)}),
+        ("/nn", {"t": t, "theta_norm": _f(tick.theta_norm), "hold": bool(tick.hold),
+                 "finite": bool(getattr(tick, "finite", True)),
+                 "controller": str(tick.controller)}),
+    ]
+
+
+def loop_message(tick: int, t_sched_ns: int, lateness_ms: float, compute_us: float,
+                 missed: int = 0) -> dict[str, Any]:
+    """``/loop``: tick index, scheduled start, lateness, compute time, deadlines skipped."""
+    return {"tick": int(tick), "t_sched_ns": int(t_sched_ns),
+            "lateness_ms": float(lateness_ms), "compute_us": float(compute_us),
+            "missed": int(missed)}
+
+
+def failsafe_message(from_state: str, to_state: str, reason: str) -> dict[str, Any]:
+    """``/failsafe``: one state transition."""
+    return {"from": str(from_state), "to": str(to_state), "reason": str(reason)}
+
+
+def truth_message(t: float, eta: Any, nu: Any) -> dict[str, Any]:
+    """``/truth``: simulator ground truth pose [x, y, psi] and body velocity [u, v, r]."""
+    return {"t": float(t), **_named(_NED_K, eta), **_named(_BODY_K, nu)}
+
+
+def location_message(t_ns: int, lat_e7: int, lon_e7: int, alt_mm: int) -> dict[str, Any]:
+    """``/location``: a ``foxglove.LocationFix`` from GLOBAL_POSITION_INT fields."""
+    return {"timestamp": stamp(t_ns), "frame_id": NED_FRAME,
+            "latitude": lat_e7 * 1e-7, "longitude": lon_e7 * 1e-7, "altitude": alt_mm * 1e-3,
+            "position_covariance": [0.0] * 9, "position_covariance_type": 0}
+
+
+LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+def log_message(t_ns: int, text: str, level: str = "info",
+                name: str = "auvftc") -> dict[str, Any]:
+    """``/log``: a ``foxglove.Log`` line (events, STATUSTEXT)."""
+    return {"timestamp": stamp(t_ns), "level": LOG_LEVELS.get(level, 0), "message": str(text),
+            "name": name, "file": "", "line": 0}
+
+
+def raw_frame_message(direction: str, data: bytes, msg_id: int, sysid: int, compid: int,
+                      name: str) -> dict[str, Any]:
+    """``/mavlink/in`` or ``/mavlink/out``: one frame as base64."""
+    return {"data": base64.b64encode(data).decode("ascii"), "len": len(data),
+            "msg_id": int(msg_id), "name": name, "sysid": int(sysid), "compid": int(compid),
+            "direction": direction}
+
+
+def ned_frame_transform(t_ns: int) -> dict[str, Any]:
+    """``/tf``: ``map`` -> ``ned``. A half turn about (1, 1, 0)/sqrt 2 maps N, E, D onto
+    Foxglove's y, x, -z (ENU), so NED data shows the right way up."""
+    h = math.sqrt(0.5)
+    return {"timestamp": stamp(t_ns), "parent_frame_id": MAP_FRAME, "child_frame_id": NED_FRAME,
+            "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "rotation": {"x": h, "y": h, "z": 0.0, "w": 0.0}}
+
+
+def example_tick(t: float) -> Any:
+    """A plausible tick on a 5 m circle (tests and benchmarks; not a controller)."""
+    from types import SimpleNamespace
+
+    c, s = math.cos(0.1 * t), math.sin(0.1 * t)
+    eta_d = np.array([5 * c, 5 * s, 0.1 * t + math.pi / 2])
+    e = np.array([0.01 * s, -0.01 * c, 0.002])
+    v3 = np.array([0.5, 0.01, 0.1])
+    tau = np.array([12.0, -3.0, 0.5])
+    eta = eta_d + e
+    eta[2] = math.remainder(eta[2], 2 * math.pi)  # measured yaw is wrapped
+    return SimpleNamespace(
+        t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
+        eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
+        xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
+        theta_norm=1.5, hold=False, controller="paper")

@@ -1,0 +1,177 @@
+"""The control loop: fixed rate on absolute deadlines from an injected clock (SPEC §5).
+
+One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
+record. :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
+other than the injected one, so a test drives it with a ``ManualClock`` and a list as ``send``.
+:meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
+a whole period or more late skips the deadlines it missed (counted, never bunched up).
+
+Setpoints: x, y, r = tau / ``actuation.full_scale`` * 1000, rounded and clipped to ±1000;
+z = 500 (neutral heave); target = the vehicle sysid. Neutral is x = y = r = 0.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service.clock import Clock
+from auvftc.service.config import Config
+from auvftc.service.core.autopilot import Autopilot, TickOutput
+from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition
+from auvftc.service.io import topics
+from auvftc.service.messages import PoseSample
+
+STICK_MAX = 1000
+Z_NEUTRAL = 500
+
+
+class Sink(Protocol):
+    """What the loop needs of the recorder."""
+
+    def write(self, topic: str, t_ns: int, payload: dict[str, Any]) -> None: ...
+
+    def write_tick(self, tick: Any, t_ns: int, limits: Any = None) -> None: ...
+
+
+@dataclass
+class VehicleStatus:
+    """The vehicle as its HEARTBEAT last described it (updated by the app)."""
+
+    heartbeat_t: float | None = None  # time.monotonic() of the last HEARTBEAT (wall: lockstep-proof)
+    armed: bool = False
+    custom_mode: int | None = None
+
+    def heartbeat_age_s(self, now: float) -> float | None:
+        return None if self.heartbeat_t is None else now - self.heartbeat_t
+
+
+def manual_control(tau: np.ndarray, full_scale: np.ndarray, target: int) -> mavlink.MAVLink_manual_control_message:
+    """MANUAL_CONTROL for body wrench ``tau`` [N, N, N m] (SPEC §5 scaling)."""
+    stick = np.clip(np.rint(np.asarray(tau, dtype=float) / full_scale * STICK_MAX), -STICK_MAX, STICK_MAX)
+    x, y, r = (int(v) for v in stick)
+    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0)
+
+
+class ControlLoop:
+    """Owns the tick; every collaborator is injected.
+
+    :param pose: returns the latest valid pose (None before the first).
+    :param send: sends one MAVLink message to the vehicle.
+    :param event: ``(text, level)`` for a failsafe transition (the app logs it and sends
+        STATUSTEXT); the transition itself is recorded on ``/failsafe`` here.
+    :param on_healthy: called after every tick that started on time (systemd watchdog).
+    :param operator_stop: returns True while the operator requests a stop.
+    """
+
+    def __init__(self, cfg: Config, clock: Clock, autopilot: Autopilot, failsafe: Failsafe, *,
+                 pose: Callable[[], PoseSample | None], vehicle: VehicleStatus,
+                 send: Callable[[Any], None], recorder: Sink | None = None,
+                 event: Callable[[str, str], None] | None = None,
+                 on_healthy: Callable[[], None] | None = None,
+                 operator_stop: Callable[[], bool] = lambda: False,
+                 wall: Callable[[], float] = time.monotonic):
+        self.cfg = cfg
+        self.clock = clock
+        self.ap = autopilot
+        self.failsafe = failsafe
+        self.pose = pose
+        self.vehicle = vehicle
+        self.send = send
+        self.recorder = recorder
+        self.event = event
+        self.on_healthy = on_healthy
+        self.operator_stop = operator_stop
+        self.wall = wall
+        self.period_ns = round(1e9 / cfg.controller.rate_hz)
+        self.full_scale = np.array(cfg.actuation.full_scale, dtype=float)
+        self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
+        self.target = cfg.link.vehicle_system
+        self.ticks = 0
+        self.missed = 0
+        self.last_setpoint: Any = None
+        self.last_setpoint_t_ns: int | None = None
+        self.last_decision: Decision | None = None
+
+    # ------------------------------------------------------------------ one tick
+    def tick(self, t_sched_ns: int, missed: int = 0) -> TickOutput | None:
+        """Run one control period scheduled at ``t_sched_ns``; returns the autopilot output."""
+        perf0 = time.perf_counter_ns()
+        now = self.clock.now_ns()
+        pose = self.pose()
+        v = self.vehicle
+        dec = self.failsafe.update(Inputs(
+            t_ns=now, pose_age_s=None if pose is None else (now - pose.t_ns) / 1e9,
+            heartbeat_age_s=v.heartbeat_age_s(self.wall()), armed=v.armed,
+            manual=v.custom_mode == 19, operator_stop=self.operator_stop()))
+        if dec.transition is not None:
+            self._transition(dec.transition)
+        out = None
+        if pose is not None and (dec.track or self.ap.started):
+            out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, pose.psi]), hold=not dec.track)
+            if not out.finite:
+                self.failsafe.report_non_finite(now)
+        tau = out.tau if out is not None and dec.track and out.finite else np.zeros(3)
+        if dec.send:
+            self.last_setpoint = manual_control(tau, self.full_scale, self.target)
+            self.last_setpoint_t_ns = now
+            self.send(self.last_setpoint)
+        if dec.disarm:
+            self.send(disarm_command(self.cfg))
+        if self.recorder is not None and out is not None:
+            self.recorder.write_tick(out, now, self.limits)
+        compute_us = (time.perf_counter_ns() - perf0) / 1e3
+        lateness_ms = (now - t_sched_ns) / 1e6
+        if self.recorder is not None:
+            self.recorder.write("/loop", now, topics.loop_message(
+                self.ticks, t_sched_ns, lateness_ms, compute_us, missed))
+        self.ticks += 1
+        self.missed += missed
+        self.last_decision = dec
+        if self.on_healthy is not None and missed == 0 and now - t_sched_ns < self.period_ns:
+            self.on_healthy()
+        return out
+
+    def _transition(self, tr: Transition) -> None:
+        if self.recorder is not None:
+            self.recorder.write("/failsafe", tr.t_ns, topics.failsafe_message(
+                tr.from_state, tr.to_state, tr.reason))
+        if self.event is not None:
+            level = "info" if tr.to_state == "tracking" else "warning"
+            self.event(f"failsafe {tr.from_state} -> {tr.to_state}: {tr.reason}", level)
+
+    def resend(self) -> None:
+        """Send the last setpoint again (lockstep: the plant repeated its step marker)."""
+        if self.last_setpoint is not None:
+            self.send(self.last_setpoint)
+
+    # ------------------------------------------------------------------ schedule
+    async def run(self, duration_s: float | None = None) -> None:
+        """Tick on absolute deadlines until ``duration_s`` of clock time (or cancelled)."""
+        start = self.clock.now_ns()
+        end = None if duration_s is None else start + round(duration_s * 1e9)
+        k = 0
+        while True:
+            deadline = start + k * self.period_ns
+            if end is not None and deadline >= end:
+                return
+            await self.clock.sleep_until(deadline)
+            late = self.clock.now_ns() - deadline
+            skipped = late // self.period_ns if late >= self.period_ns else 0
+            k += skipped
+            self.tick(start + k * self.period_ns, skipped)
+            k += 1
+            await asyncio.sleep(0)  # let I/O in between ticks even when running late
+
+
+def disarm_command(cfg: Config) -> mavlink.MAVLink_command_long_message:
+    """MAV_CMD_COMPONENT_ARM_DISARM(0) to the vehicle."""
+    return mavlink.MAVLink_command_long_message(
+        cfg.link.vehicle_system, cfg.link.vehicle_component,
+        mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)

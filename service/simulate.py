@@ -1,0 +1,197 @@
+"""`auvftc simulate`: offline closed loop in one process, no network, exact and deterministic.
+
+plant (RK4, ZOH on tau) -> sampled, noisy pose -> Autopilot.tick (observer, controller,
+saturation) -> plant, at the configured control rate. The same Autopilot runs in the
+service, so this is the reference the SITL path is checked against.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auvftc.errors import CommandError
+from auvftc.service import config as config_mod
+from auvftc.service.config import Config
+from auvftc.service.core.autopilot import Autopilot, TickOutput
+from auvftc.service.core.frames import wrap
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--controller", choices=["paper", "dsc", "pid"], help="override controller.kind")
+    p.add_argument("--duration", type=float, metavar="S", help="override simulation.duration_s")
+    p.add_argument("--rate", type=float, metavar="HZ", help="override controller.rate_hz")
+    p.add_argument("--out", metavar="FILE.mcap", help="record the run to this MCAP file")
+
+
+class PoseSampler:
+    """GPS and compass as the controller sees them: own rates, white noise, bias, latency.
+
+    A rate of 0 samples at every control tick. Latency is served from a short history of true
+    poses; the measured yaw is wrapped to (-pi, pi].
+    """
+
+    def __init__(self, cfg: Config, control_dt: float):
+        s = cfg.sensors
+        self.gps, self.compass = s.gps, s.compass
+        self.rng = np.random.default_rng(s.seed)
+        self.dt = control_dt
+        self.next_gps = 0.0
+        self.next_compass = 0.0
+        self.xy = None
+        self.psi = None
+        self.history: list[tuple[float, np.ndarray]] = []
+
+    def _delayed(self, t: float, latency: float, eta: np.ndarray) -> np.ndarray:
+        if latency <= 0.0:
+            return eta
+        target = t - latency
+        for ts, past in reversed(self.history):
+            if ts <= target + 1e-12:
+                return past
+        return self.history[0][1]
+
+    def sample(self, t: float, eta_true: np.ndarray) -> np.ndarray:
+        self.history.append((t, eta_true.copy()))
+        horizon = max(self.gps.latency_s, self.compass.latency_s) + 2 * self.dt
+        while len(self.history) > 2 and self.history[1][0] < t - horizon:
+            self.history.pop(0)
+        g, c = self.gps, self.compass
+        if self.xy is None or t + 1e-9 >= self.next_gps:
+            base = self._delayed(t, g.latency_s, eta_true)[:2]
+            self.xy = base + np.array(g.bias_m) + g.noise_std_m * self.rng.standard_normal(2)
+            self.next_gps = (self.next_gps + 1.0 / g.rate_hz) if g.rate_hz > 0 else t
+        if self.psi is None or t + 1e-9 >= self.next_compass:
+            base = self._delayed(t, c.latency_s, eta_true)[2]
+            noise = math.radians(c.bias_deg) + math.radians(c.noise_std_deg) * self.rng.standard_normal()
+            self.psi = wrap(base + noise)
+            self.next_compass = (self.next_compass + 1.0 / c.rate_hz) if c.rate_hz > 0 else t
+        return np.array([self.xy[0], self.xy[1], self.psi])
+
+
+@dataclass
+class SimulationResult:
+    t: np.ndarray
+    e: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray
+    nu_hat: np.ndarray
+    nu_true: np.ndarray
+    eta_true: np.ndarray
+    eta_d: np.ndarray
+    saturated: np.ndarray
+    metrics: dict = field(default_factory=dict)
+
+
+def run(cfg: Config, recorder=None) -> SimulationResult:
+    """Closed loop for simulation.duration_s at controller.rate_hz; pure apart from the recorder."""
+    rate = cfg.controller.rate_hz
+    dt = 1.0 / rate
+    n = int(round(cfg.simulation.duration_s * rate))
+    vehicle = SimulatedVehicle(cfg)
+    pilot = Autopilot(cfg)
+    sampler = PoseSampler(cfg, dt)
+    rows = {k: np.empty((n, 3)) for k in ("e", "tau", "tau_cmd", "nu_hat", "nu_true", "eta_true", "eta_d")}
+    t_arr = np.empty(n)
+    sat = np.zeros(n, dtype=bool)
+    for k in range(n):
+        t = k * dt
+        eta_meas = sampler.sample(t, vehicle.eta)
+        out: TickOutput = pilot.tick(t, eta_meas)
+        t_arr[k] = t
+        rows["e"][k] = _true_error(vehicle.eta, out.eta_d)
+        rows["tau"][k] = out.tau
+        rows["tau_cmd"][k] = out.tau_cmd
+        rows["nu_hat"][k] = out.nu_hat
+        rows["nu_true"][k] = vehicle.nu
+        rows["eta_true"][k] = vehicle.eta
+        rows["eta_d"][k] = out.eta_d
+        sat[k] = out.saturated
+        if recorder is not None:
+            # the log scores the vehicle, as the metrics below do: e is the true tracking error
+            recorder.record_tick(int(round(t * 1e9)), dataclasses.replace(out, e=rows["e"][k].copy()),
+                                 truth=np.concatenate([vehicle.eta, vehicle.nu]))
+        vehicle.step(dt, out.tau)
+    res = SimulationResult(t=t_arr, saturated=sat, **rows)
+    res.metrics = metrics(cfg, res)
+    return res
+
+
+def _true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
+    """Tracking error of the vehicle (not of the noisy measurement): SPEC §4 e(t)."""
+    e = eta_true - eta_d
+    e[2] = wrap(e[2])
+    return e
+
+
+def metrics(cfg: Config, res: SimulationResult) -> dict:
+    from auvftc.tools.report import compute_metrics
+
+    m = compute_metrics(res.t, res.e, res.tau, res.nu_hat, res.nu_true, steady_from_s=cfg.simulation.steady_from_s,
+                        saturated=res.saturated)
+    m["controller"] = cfg.controller.kind
+    m["rate_hz"] = cfg.controller.rate_hz
+    m["config"] = cfg.source
+    return m
+
+
+def resolve(args: argparse.Namespace) -> Config:
+    from auvftc.cli import load_config
+
+    cfg = load_config(args)
+    changes = {}
+    if args.controller:
+        changes["controller.kind"] = args.controller
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise CommandError(f"--duration must be > 0, got {args.duration:g}")
+        changes["simulation.duration_s"] = args.duration
+    if args.rate is not None:
+        if not 10 <= args.rate <= min(5000, cfg.plant.rate_hz):
+            raise CommandError(f"--rate must be within 10..{min(5000, cfg.plant.rate_hz):g} Hz, got {args.rate:g}")
+        changes["controller.rate_hz"] = args.rate
+    return config_mod.replace(cfg, **changes) if changes else cfg
+
+
+def main(args: argparse.Namespace) -> int:
+    cfg = resolve(args)
+    recorder = None
+    if args.out:
+        from auvftc.service.io.recorder import open_simulation_recorder
+
+        recorder = open_simulation_recorder(Path(args.out), cfg)
+    try:
+        res = run(cfg, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    m = res.metrics
+    if args.out:
+        m["log"] = str(args.out)
+    if args.json:
+        print(json.dumps(m))
+    else:
+        print(format_metrics(m), file=sys.stdout)
+    return 0
+
+
+def format_metrics(m: dict) -> str:
+    lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
+    for key in ("rmse", "rmse_steady", "max_abs_steady"):
+        v = m[key]
+        lines.append(f"  {key:<15} x {v['x']:.4g} m   y {v['y']:.4g} m   psi {v['psi']:.4g} rad")
+    if m.get("observer_rmse"):
+        o = m["observer_rmse"]
+        lines.append(f"  {'observer_rmse':<15} u {o['u']:.4g} m/s  v {o['v']:.4g} m/s  r {o['r']:.4g} rad/s")
+    for key in ("tau_rms", "tau_peak"):
+        v = m[key]
+        lines.append(f"  {key:<15} X {v['x']:.4g} N   Y {v['y']:.4g} N   N {v['n']:.4g} N m")
+    return "\n".join(lines)

@@ -1,0 +1,197 @@
+"""Simulated sensors and the message-stream scheduler of the SITL plant (no I/O, no clock).
+
+Time is counted in whole plant steps ``n`` (``t = n * h``, ``h = 1 / plant.rate_hz``, 1 ms by
+default), so every schedule is exact integer arithmetic and deterministic. Each stream
+(:class:`MessageStream`) has
+
+- an interval in plant steps (``None`` = disabled; changed at run time by
+  ``MAV_CMD_SET_MESSAGE_INTERVAL``; intervals are rounded to whole plant steps);
+- a latency in plant steps: a sample taken at step ``n`` is *sent* at ``n + latency`` and
+  stamped with the send time (``time_boot_ms`` = send time, like an autopilot whose estimate
+  lags: the receiver cannot see the latency in the timestamp). Before ``t = 0`` the vehicle is
+  taken to have rested in its initial state, so delayed streams start at ``t = 0`` too;
+- a sampler drawing its white noise from its own generator seeded with
+  ``[sensors.seed, msg_id]`` (changing one stream's rate does not change another's noise).
+
+Sensor streams built by :func:`sensor_streams` (GPS noise/bias/latency from ``sensors.gps``,
+heading from ``sensors.compass``; a rate of 0 means "every control tick" =
+``1 / sim.lockstep_step_s``):
+
+==================== ============================================================
+GLOBAL_POSITION_INT  lat/lon (1e-7 deg) of the noisy NED position around
+                     ``sensors.origin_lat_deg/lon_deg``; alt = relative_alt = 0 mm;
+                     vx/vy NED velocity [cm/s]; hdg compass heading [cdeg, 0..35999]
+GPS_RAW_INT          3D fix, same position model, vel [cm/s], cog [cdeg] (65535 when
+                     slower than 0.1 m/s), h_acc = 1000 * noise std [mm]
+ATTITUDE             yaw wrapped to (-pi, pi] [rad], yawspeed [rad/s]; roll = pitch = 0
+LOCAL_POSITION_NED   x/y noisy NED position [m], vx/vy [m/s]; z = vz = 0
+==================== ============================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service.config import Config
+from auvftc.service.core.frames import J, ned_to_geodetic, wrap
+
+Sampler = Callable[[np.ndarray, np.random.Generator], Any]
+Encoder = Callable[[Any, int], mavlink.MAVLink_message]  # (payload, send step) -> message
+
+
+@dataclass
+class MessageStream:
+    """One periodic message: when to sample, how late to send, how to encode."""
+
+    msg_id: int
+    default_steps: int | None  # interval at start and after "interval 0" [plant steps]
+    latency_steps: int
+    sample: Sampler  # (state x, rng) -> payload, called at the sample step
+    encode: Encoder  # (payload, send step) -> message
+    rng: np.random.Generator
+    interval_steps: int | None = None
+    next_sample: int = 0
+    queue: deque[tuple[int, Any]] = field(default_factory=deque)  # (send step, payload)
+
+    def __post_init__(self) -> None:
+        self.interval_steps = self.default_steps
+        self.next_sample = -self.latency_steps
+
+
+class StreamSet:
+    """All streams of the plant, polled at plant steps in a fixed order."""
+
+    def __init__(self, h: float, streams: list[MessageStream]):
+        self.h = h
+        self.streams = {s.msg_id: s for s in streams}
+
+    def set_interval_us(self, msg_id: int, interval_us: float, n: int) -> bool:
+        """``MAV_CMD_SET_MESSAGE_INTERVAL`` semantics at step n: -1 off, 0 default, >0 µs.
+
+        Returns False for a message this plant does not stream. A (re)started stream samples
+        at step n first.
+        """
+        s = self.streams.get(msg_id)
+        if s is None or not (interval_us == -1 or interval_us >= 0):
+            return False
+        if interval_us == -1:
+            s.interval_steps = None
+            return True
+        s.interval_steps = (s.default_steps if interval_us == 0
+                            else max(1, round(interval_us * 1e-6 / self.h)))
+        if s.interval_steps is not None:
+            s.next_sample = n
+        return True
+
+    def interval_us(self, msg_id: int) -> int | None:
+        """Current interval [µs] (-1 = disabled), None for a message this plant does not stream."""
+        s = self.streams.get(msg_id)
+        if s is None:
+            return None
+        return -1 if s.interval_steps is None else round(s.interval_steps * self.h * 1e6)
+
+    def next_step(self) -> int | None:
+        """The earliest plant step at which :meth:`poll` has something to do."""
+        steps = [s.next_sample for s in self.streams.values() if s.interval_steps is not None]
+        steps += [s.queue[0][0] for s in self.streams.values() if s.queue]
+        return min(steps) if steps else None
+
+    def poll(self, n: int, x: np.ndarray) -> list[mavlink.MAVLink_message]:
+        """Take the samples due at step n from the true state x; return the messages due."""
+        out = []
+        for s in self.streams.values():
+            while s.interval_steps is not None and s.next_sample <= n:
+                s.queue.append((s.next_sample + s.latency_steps, s.sample(x, s.rng)))
+                s.next_sample += s.interval_steps
+            while s.queue and s.queue[0][0] <= n:
+                out.append(s.encode(s.queue.popleft()[1], n))
+        return out
+
+
+def steps_for_rate(rate_hz: float, h: float) -> int | None:
+    """Interval in plant steps of length h [s] for a rate [Hz]; None (disabled) for rate 0."""
+    return None if rate_hz <= 0 else max(1, round(1.0 / (rate_hz * h)))
+
+
+def _cdeg(angle_rad: float) -> int:
+    """Heading [rad] -> centidegrees in 0..35999."""
+    return round(math.degrees(angle_rad % (2.0 * math.pi)) * 100.0) % 36000
+
+
+def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
+    """GLOBAL_POSITION_INT, GPS_RAW_INT, ATTITUDE and LOCAL_POSITION_NED (module docstring)."""
+    gps, compass, sc = cfg.sensors.gps, cfg.sensors.compass, cfg.sensors
+    lat0, lon0 = sc.origin_lat_deg, sc.origin_lon_deg
+    control_hz = 1.0 / cfg.sim.lockstep_step_s
+
+    gps_steps = steps_for_rate(gps.rate_hz or control_hz, h)
+    compass_steps = steps_for_rate(compass.rate_hz or control_hz, h)
+    gps_lat, compass_lat = round(gps.latency_s / h), round(compass.latency_s / h)
+    pos_std, vel_std = gps.noise_std_m, gps.velocity_noise_std_mps
+    bias = np.array(gps.bias_m, dtype=float)
+    yaw_std, yaw_bias = math.radians(compass.noise_std_deg), math.radians(compass.bias_deg)
+    rate_std = math.radians(compass.yaw_rate_noise_std_dps)
+
+    def ms(n: int) -> int:
+        return round(n * h * 1e3) % 2**32
+
+    def position(x: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float, float]:
+        """Noisy (north, east) [m] and NED velocity (vn, ve) [m/s]."""
+        pn, pe = x[:2] + bias + pos_std * rng.standard_normal(2)
+        vn, ve = (J(x[2]) @ x[3:])[:2] + vel_std * rng.standard_normal(2)
+        return float(pn), float(pe), float(vn), float(ve)
+
+    def heading(x: np.ndarray, rng: np.random.Generator) -> float:
+        return float(wrap(x[2] + yaw_bias + yaw_std * rng.standard_normal()))
+
+    def lat_lon(pn: float, pe: float) -> tuple[int, int]:
+        lat, lon = ned_to_geodetic(pn, pe, lat0, lon0)
+        return round(lat * 1e7), round(lon * 1e7)
+
+    def gpi_sample(x: np.ndarray, rng: np.random.Generator) -> tuple:
+        return (*position(x, rng), heading(x, rng))
+
+    def gpi_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
+        pn, pe, vn, ve, yaw = p
+        lat, lon = lat_lon(pn, pe)
+        return mavlink.MAVLink_global_position_int_message(
+            ms(n), lat, lon, 0, 0, round(vn * 100), round(ve * 100), 0, _cdeg(yaw))
+
+    def raw_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
+        pn, pe, vn, ve = p
+        lat, lon = lat_lon(pn, pe)
+        speed = math.hypot(vn, ve)
+        cog = _cdeg(math.atan2(ve, vn)) if speed >= 0.1 else 65535
+        return mavlink.MAVLink_gps_raw_int_message(
+            round(n * h * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX, lat, lon, 0, 100, 65535,
+            min(round(speed * 100), 65534), cog, 12, 0, round(pos_std * 1000), 0,
+            round(vel_std * 1000), 0, 0)
+
+    def att_sample(x: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        return heading(x, rng), float(x[5] + rate_std * rng.standard_normal())
+
+    def att_encode(p: tuple[float, float], n: int) -> mavlink.MAVLink_message:
+        return mavlink.MAVLink_attitude_message(ms(n), 0.0, 0.0, p[0], 0.0, 0.0, p[1])
+
+    def local_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
+        pn, pe, vn, ve = p
+        return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, 0.0, vn, ve, 0.0)
+
+    def rng(msg_id: int) -> np.random.Generator:
+        return np.random.default_rng([sc.seed, msg_id])
+
+    ids = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+           mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+    return [
+        MessageStream(ids[0], gps_steps, gps_lat, gpi_sample, gpi_encode, rng(ids[0])),
+        MessageStream(ids[1], gps_steps, gps_lat, position, raw_encode, rng(ids[1])),
+        MessageStream(ids[2], compass_steps, compass_lat, att_sample, att_encode, rng(ids[2])),
+        MessageStream(ids[3], gps_steps, gps_lat, position, local_encode, rng(ids[3])),
+    ]

@@ -1,0 +1,96 @@
+"""`--config` / `--check-config` / `--json` at the command line (SPEC §6)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from auvftc import cli
+
+BAD = "controller:\n  kind: lqr\n  r: 2\nplant:\n  mass: 3\n"
+
+
+@pytest.fixture
+def bad_yaml(tmp_path: Path) -> Path:
+    path = tmp_path / "bad.yaml"
+    path.write_text(BAD)
+    return path
+
+
+@pytest.fixture
+def good_yaml(tmp_path: Path) -> Path:
+    path = tmp_path / "good.yaml"
+    path.write_text("controller:\n  kind: pid\nsimulation:\n  duration_s: 1\n")
+    return path
+
+
+def auvftc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "auvftc.cli", *args], capture_output=True, text=True, timeout=60)
+
+
+def test_check_config_bad_file_exits_2_listing_every_problem_and_starts_nothing(bad_yaml: Path) -> None:
+    out = bad_yaml.parent / "run.mcap"
+    res = auvftc("simulate", "--check-config", "--config", str(bad_yaml), "--out", str(out))
+    assert res.returncode == 2, res
+    assert res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert lines[0] == "auvftc simulate: invalid configuration (3 problems):"
+    assert lines[1].strip().startswith(f"{bad_yaml}:2: controller.kind: expected one of")
+    assert lines[2].strip().startswith(f"{bad_yaml}:3: controller.r: expected a number > 0 and < 1")
+    assert lines[3].strip().startswith(f"{bad_yaml}:5: plant.mass: unknown key")
+    assert "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_bad_config_without_check_config_also_exits_2_before_running(bad_yaml: Path) -> None:
+    out = bad_yaml.parent / "run.mcap"
+    res = auvftc("simulate", "--config", str(bad_yaml), "--out", str(out), "--json")
+    assert res.returncode == 2
+    assert res.stdout == ""
+    assert "invalid configuration (3 problems)" in res.stderr
+    assert not out.exists()
+
+
+def test_check_config_json_prints_one_object(good_yaml: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = good_yaml.parent / "run.mcap"
+    assert cli.main(["simulate", "--check-config", "--json", "--config", str(good_yaml), "--out", str(out)]) == 0
+    stdout = capsys.readouterr().out
+    assert stdout.count("\n") == 1
+    obj = json.loads(stdout)
+    assert obj["controller"]["kind"] == "pid"
+    assert obj["simulation"]["duration_s"] == 1.0
+    assert obj["source"] == str(good_yaml)
+    assert not out.exists()
+
+
+def test_check_config_ok_line(good_yaml: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["simulate", "--check-config", "--config", str(good_yaml)]) == 0
+    assert capsys.readouterr().out == f"{good_yaml}: OK\n"
+
+
+def test_missing_config_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "missing.yaml"
+    assert cli.main(["simulate", "--check-config", "--config", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert "invalid configuration (1 problem):" in err
+    assert f"{missing}: cannot read config file" in err
+
+
+def test_yaml_syntax_error_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "broken.yaml"
+    path.write_text("plant: [1, 2\n")
+    assert cli.main(["simulate", "--check-config", "--json", "--config", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert f"{path}:2: not valid YAML" in captured.err
+
+
+@pytest.mark.parametrize("command", ["simulate", "log", "bench", "sim", "run", "sitl"])
+def test_every_command_has_check_config(command: str, good_yaml: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the parser of every command takes the common options, even before its module exists
+    args = cli.build_parser([]).parse_args([command, "--check-config", "--json", "--config", str(good_yaml)])
+    assert args.check_config and args.json and args.config == str(good_yaml)

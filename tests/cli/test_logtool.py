@@ -1,0 +1,199 @@
+"""``auvftc log ...`` as a real subprocess on logs written by the recorder."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service.config import Config, replace
+from auvftc.service.io import topics
+from auvftc.service.io.recorder import Recorder
+from auvftc.tools import report
+
+T0 = 2_000_000_000
+OFFSET = 1_700_000_000_000_000_000  # service clock -> Unix time
+
+
+def log(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    p = subprocess.run([sys.executable, "-m", "auvftc", "log", *map(str, args)],
+                       capture_output=True, text=True, timeout=120)
+    if check:
+        assert p.returncode == 0, p.stderr
+    return p
+
+
+def _write_run(path: Path, kind: str, ticks: int = 1500) -> list[tuple[int, bytes]]:
+    """A control run with failsafe, loop, truth and raw MAVLink; returns the raw frames."""
+    cfg = replace(Config(), **{"controller.kind": kind})
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=191)
+    frames = []
+    gain = 1.0 if kind == "paper" else 3.0
+    with Recorder(cfg.recorder, cfg, path=path, synchronous=True, unix_offset_ns=OFFSET) as rec:
+        for i in range(ticks):
+            t_ns = T0 + i * 20_000_000
+            tick = topics.example_tick(i * 0.02)
+            tick.e = tick.e * gain
+            rec.write_tick(tick, t_ns, limits=(60.0, 60.0, 15.0))
+            rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.1 * (i % 10), 850.0))
+            rec.write("/truth", t_ns, topics.truth_message(i * 0.02, tick.eta, tick.nu_hat + 0.01))
+            if i % 10 == 0:
+                msg = mavlink.MAVLink_manual_control_message(1, i % 1000, 0, 500, 0, 0)
+                frames.append((t_ns, msg.pack(mav)))
+                rec.write_raw("out", t_ns, frames[-1][1], msg.id, 255, 191)
+            if i % 50 == 0:
+                msg = mavlink.MAVLink_heartbeat_message(12, 8, 0, 19, 4, 3)
+                frames.append((t_ns + 1, msg.pack(mav)))
+                rec.write_raw("in", t_ns + 1, frames[-1][1], msg.id, 1, 1)
+        rec.write("/failsafe", T0 + 10**9, topics.failsafe_message("ok", "hold", "pose timeout"))
+    return frames
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    d = tmp_path_factory.mktemp("logs")
+    frames = _write_run(d / "paper.mcap", "paper")
+    _write_run(d / "pid.mcap", "pid")
+    return {"dir": d, "paper": d / "paper.mcap", "pid": d / "pid.mcap", "frames": frames}
+
+
+def test_info(runs: dict) -> None:
+    d = json.loads(log("info", runs["paper"], "--json").stdout)
+    ch = {c["topic"]: c for c in d["channels"]}
+    assert d["finished"] and ch["/tracking_error"]["count"] == 1500
+    assert ch["/tracking_error"]["rate_hz"] == pytest.approx(50.0)
+    assert ch["/mavlink/out"]["count"] == 150 and ch["/tracking_error"]["gaps"] == 0
+    assert len(d["metadata"]["config"]["config_hash"]) == 64
+    assert "/tracking_error" in log("info", runs["paper"]).stdout
+
+
+def test_summary_json_equals_the_library(runs: dict) -> None:
+    got = json.loads(log("summary", runs["paper"], "--json", "--steady-from", "10").stdout)
+    want = report.summarize(report.scan(runs["paper"]), steady_from_s=10.0)
+    assert got == json.loads(json.dumps(want))
+    assert got["failsafe_events"]["count"] == 1 and got["loop"]["missed_deadlines"] == 0
+    assert got["observer_rmse"] == pytest.approx({"u": 0.01, "v": 0.01, "r": 0.01})
+    text = log("summary", runs["paper"]).stdout
+    assert "rmse" in text and "pose timeout" in text
+
+
+def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
+    d = json.loads(log("plot", runs["paper"], "--out", tmp_path / "png", "--json").stdout)
+    names = {Path(p).name for p in d["plots"]}
+    assert names == {"xy.png", "pose.png", "errors.png", "observer.png", "tau.png", "loop.png"}
+    for p in d["plots"]:
+        assert Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_export_csv_and_ndjson(runs: dict, tmp_path: Path) -> None:
+    log("export", runs["paper"], "--topic", "/tau", "--format", "csv", "--out", tmp_path / "t.csv")
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0].split(",")[:3] == ["log_time_ns", "t", "commanded.x"]
+    assert len(lines) == 1501
+    out = log("export", runs["paper"], "--topic", "/failsafe", "--format", "ndjson").stdout
+    (row,) = [json.loads(x) for x in out.splitlines()]
+    assert row["reason"] == "pose timeout" and row["log_time_ns"] == T0 + 10**9
+    p = log("export", runs["paper"], "--topic", "/nope", check=False)
+    assert p.returncode == 2 and "no topic '/nope'" in p.stderr
+
+
+def test_tlog_parses_with_pymavlink(runs: dict, tmp_path: Path) -> None:
+    out = tmp_path / "run.tlog"
+    d = json.loads(log("tlog", runs["paper"], "--out", out, "--json").stdout)
+    assert d["frames"] == len(runs["frames"]) and d["unix_time"]
+    conn = mavutil.mavlink_connection(str(out))
+    got = []
+    while (m := conn.recv_match()) is not None:
+        got.append((m.get_type(), round(m._timestamp * 1e6)))
+    want = [("HEARTBEAT" if frame[7] == 0 else "MANUAL_CONTROL", (t_ns + OFFSET) // 1000)
+            for t_ns, frame in sorted(runs["frames"])]  # frame[7]: MAVLink 2 msgid low byte
+    assert got == want
+
+
+def test_compare_table_and_overlay(runs: dict, tmp_path: Path) -> None:
+    d = json.loads(log("compare", runs["paper"], runs["pid"], "--out", tmp_path, "--json").stdout)
+    assert [r["label"] for r in d["runs"]] == ["paper", "pid"]
+    assert d["runs"][1]["rmse"]["x"] == pytest.approx(3 * d["runs"][0]["rmse"]["x"])
+    assert Path(d["plot"]).is_file()
+    text = log("compare", runs["paper"], runs["pid"]).stdout
+    assert "method" in text and "paper" in text and "pid" in text
+
+
+def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:
+    assert json.loads(log("check", runs["paper"], "--json").stdout)["ok"]
+    cut = tmp_path / "cut.mcap"
+    data = runs["paper"].read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    p = log("check", cut, "--json", check=False)
+    assert p.returncode == 1 and not json.loads(p.stdout)["finished"]
+    d = json.loads(log("recover", cut, tmp_path / "fixed.mcap", "--json").stdout)
+    assert 0 < d["messages"] < report.info(report.scan(runs["paper"]))["messages"]
+    assert log("check", tmp_path / "fixed.mcap").returncode == 0
+
+
+def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("not mcap")
+    for action in ("info", "summary", "check"):
+        p = log(action, bad, check=False)
+        assert p.returncode == 2 and p.stdout == ""
+        assert p.stderr.count("\n") == 1 and "not an MCAP file" in p.stderr
+    p = log("summary", tmp_path / "missing.mcap", check=False)
+    assert p.returncode == 2 and "cannot open" in p.stderr
+
+
+WRITER = textwrap.dedent("""
+    import sys, time
+    from auvftc.service.config import RecorderConfig
+    from auvftc.service.io import topics
+    from auvftc.service.io.recorder import Recorder
+
+    rec = Recorder(RecorderConfig(flush_interval_s=1.0), path=sys.argv[1])
+    i = 0
+    t_next = time.monotonic_ns()
+    while True:
+        t_ns = time.monotonic_ns()
+        rec.write_tick(topics.example_tick(i * 0.02), t_ns)
+        rec.write("/loop", t_ns, topics.loop_message(i, t_next, 0.0, 100.0))
+        if i == 0:
+            print("started", flush=True)
+        i += 1
+        t_next += 20_000_000
+        time.sleep(max(0.0, (t_next - time.monotonic_ns()) / 1e9))
+""")
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
+    script = tmp_path / "writer.py"
+    script.write_text(WRITER)
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, str(script), str(path)], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout.readline().strip() == "started"
+        time.sleep(3.6)  # mid-way between two flushes
+        kill_ns = time.monotonic_ns()  # CLOCK_MONOTONIC is shared between processes
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=10)
+    assert log("check", path, check=False).returncode == 1
+    fixed = tmp_path / "fixed.mcap"
+    d = json.loads(log("recover", path, fixed, "--json").stdout)
+    assert d["messages"] > 0 and not d["source_finished"]
+    s = report.scan(fixed)
+    assert s.finished
+    ticks = report.series(s, "/loop")["tick"]
+    assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
+    lost_s = (kill_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
+    assert lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
+    assert s.count("/tracking_error") == len(ticks)

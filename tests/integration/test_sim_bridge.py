@@ -1,0 +1,294 @@
+"""The SITL plant over real UDP on 127.0.0.1 with real pymavlink frames, as a subprocess."""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import mavlink
+
+from auvftc.service.core.frames import geodetic_to_ned
+
+LAT0, LON0 = 47.3769, 8.5417
+U_SS = (-12.0 + math.sqrt(12.0**2 + 4 * 2.5 * 50.0)) / (2 * 2.5)  # 2.5 u^2 + 12 u = 50 N
+
+
+def of(msgs, kind):
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def named(client, name, timeout=3.0):
+    return client.wait("NAMED_VALUE_INT", timeout, lambda m: m.name == name).value
+
+
+def test_gcs_session_lockstep_surge_steady_state(start_sim, clients):
+    sim = start_sim("sim: {mode: lockstep, initial_mode: 0}")
+    c = clients(sim.port)
+    hb = c.hello()
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC)
+    assert hb.custom_mode == 0 and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    c.arm_manual()
+    hb = c.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb.custom_mode == 19
+    ack = c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 50_000)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    gpi, truth = [], []
+    for _ in range(500):  # 10 s at 50 Hz
+        msgs = c.step(x=500)
+        gpi += of(msgs, "GLOBAL_POSITION_INT")
+        truth += of(msgs, "DEBUG_FLOAT_ARRAY")
+    late = [m for m in gpi if m.time_boot_ms > 1000]
+    assert len(late) == 180  # 20 Hz over (1, 10] s of sim time
+    assert {b.time_boot_ms - a.time_boot_ms for a, b in zip(late, late[1:])} == {50}
+    last = truth[-1]
+    assert last.name == "SIM_STATE" and last.time_usec == 10_000_000
+    assert last.data[3] == pytest.approx(U_SS, rel=0.01)
+    assert last.data[6] == pytest.approx(50.0)  # tau_x applied [N]
+    assert late[-1].vx == pytest.approx(U_SS * 100, rel=0.01)
+    stats = sim.stop()
+    assert stats["manual_control"]["accepted"] == 500
+    assert stats["sim_time_s"] == pytest.approx(10.0)
+
+
+def test_rejected_setpoints_are_ignored_and_counted(start_sim, clients):
+    sim = start_sim("sim: {mode: lockstep}")
+    gcs, other = clients(sim.port), clients(sim.port, sysid=42)
+    gcs.hello()
+    other.hello()
+    gcs.arm_manual()
+    truth = []
+    for _ in range(20):
+        truth += of(other.step(x=1000), "DEBUG_FLOAT_ARRAY")
+    gcs.marker_ms = other.marker_ms
+    for _ in range(10):
+        truth += of(gcs.step(x=1000, target=7), "DEBUG_FLOAT_ARRAY")
+    assert all(m.data[3] == 0.0 and m.data[6] == 0.0 for m in truth)  # never moved
+    assert named(gcs, "REJ_SYSID") == 20
+    assert named(gcs, "REJ_TARGET") == 10
+    stats = sim.stop()
+    mc = stats["manual_control"]
+    assert (mc["wrong_sysid"], mc["wrong_target"], mc["accepted"]) == (20, 10, 0)
+
+
+def test_disarmed_gives_no_thrust(start_sim, clients):
+    sim = start_sim("sim: {mode: lockstep}")
+    c = clients(sim.port)
+    c.hello()
+    msgs = []
+    for _ in range(50):
+        msgs += c.step(x=1000, y=1000, r=1000)
+    assert all(max(map(abs, m.data[:9])) == 0.0 for m in of(msgs, "DEBUG_FLOAT_ARRAY"))
+    texts = [m for m in of(msgs, "STATUSTEXT") if "disarmed" in m.text]
+    assert len(texts) == 1 and texts[0].severity == mavlink.MAV_SEVERITY_WARNING
+    assert sim.stop()["manual_control"]["disarmed"] == 50
+
+
+def test_pilot_input_failsafe_lockstep(start_sim, clients):
+    sim = start_sim("sim: {mode: lockstep, pilot_timeout_s: 1.0}")
+    c = clients(sim.port)
+    c.hello()
+    c.arm_manual()
+    for _ in range(25):  # 0.5 s of valid input
+        c.step(x=1000)
+    msgs = []
+    for _ in range(60):  # only rejected setpoints for 1.2 s: failsafe at 0.5 + 1.0 s
+        msgs += c.step(x=1000, target=9)
+    texts = [m for m in of(msgs, "STATUSTEXT") if "failsafe" in m.text]
+    assert texts and texts[0].severity == mavlink.MAV_SEVERITY_CRITICAL
+    tau = {m.time_usec: m.data[6] for m in of(msgs, "DEBUG_FLOAT_ARRAY")}
+    assert tau[1_480_000] == 100.0 and tau[1_500_000] == 0.0 and tau[1_700_000] == 0.0
+    msgs = c.step(x=1000)  # a valid setpoint clears it
+    assert any("cleared" in m.text for m in of(msgs, "STATUSTEXT"))
+    assert sim.stop()["manual_control"]["pilot_failsafes"] == 1
+
+
+def test_realtime_rates_and_failsafe(start_sim, clients):
+    sim = start_sim("sim: {pilot_timeout_s: 0.5}")
+    c = clients(sim.port)
+    c.hello()
+    ack = c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 50_000)
+    assert ack.result == 0
+    c.mav.command_long_send(1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, 33, 0, 0, 0, 0, 0, 0)
+    assert c.wait("MESSAGE_INTERVAL").interval_us == 50_000
+    assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1).result == 0  # ATTITUDE off
+    assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 1e5).result == mavlink.MAV_RESULT_DENIED
+    c.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 19)
+    assert c.wait("COMMAND_ACK", cond=lambda m: m.command == 11).result == 0
+    t0 = time.monotonic()
+    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    counts: dict[str, int] = {}
+    arrivals, failsafe_at = [], None
+    while time.monotonic() - t0 < 2.0:
+        m = c.recv(0.5)
+        if m is None:
+            continue
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            arrivals.append(time.monotonic())
+        if m.get_type() == "STATUSTEXT" and "failsafe" in m.text and failsafe_at is None:
+            failsafe_at = time.monotonic() - t0
+    rate = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+    assert rate == pytest.approx(20.0, rel=0.1)
+    assert counts.get("ATTITUDE", 0) == 0
+    assert 1 <= counts["HEARTBEAT"] <= 3
+    assert counts["DEBUG_FLOAT_ARRAY"] == pytest.approx(100, rel=0.15)  # 50 Hz truth
+    assert failsafe_at is not None and 0.45 <= failsafe_at <= 0.8
+    sim.stop()
+
+
+SENSOR_YAML = """
+sim: {mode: lockstep, truth_rate_hz: 50}
+sensors:
+  gps: {rate_hz: 50, noise_std_m: 0.2, bias_m: [1.0, -0.5], latency_s: 0.1}
+  compass: {rate_hz: 25, noise_std_deg: 2.0, bias_deg: 5.0}
+"""
+
+
+def test_noise_bias_latency_and_rate_of_received_stream(start_sim, clients):
+    sim = start_sim(SENSOR_YAML)
+    c = clients(sim.port)
+    c.hello()
+    c.arm_manual()
+    msgs = []
+    for _ in range(750):  # 15 s; the vehicle accelerates to ~2.7 m/s north, heading 0
+        msgs += c.step(x=500)
+    sim.stop()
+    truth = {m.time_usec // 1000: m.data for m in of(msgs, "DEBUG_FLOAT_ARRAY")}
+    gpi = [m for m in of(msgs, "GLOBAL_POSITION_INT") if 5000 <= m.time_boot_ms < 15000]
+    assert len(gpi) == 500  # 50 Hz in sim time over [5, 15) s
+    north, east, lag_north = [], [], []
+    for m in gpi:
+        pn, pe = geodetic_to_ned(m.lat * 1e-7, m.lon * 1e-7, LAT0, LON0)
+        north.append(pn - truth[m.time_boot_ms - 100][0])  # vs truth 100 ms earlier
+        east.append(pe - truth[m.time_boot_ms - 100][1])
+        lag_north.append(pn - truth[m.time_boot_ms][0])
+    assert statistics.mean(north) == pytest.approx(1.0, abs=0.04)
+    assert statistics.mean(east) == pytest.approx(-0.5, abs=0.04)
+    assert statistics.stdev(north) == pytest.approx(0.2, rel=0.1)
+    assert statistics.stdev(east) == pytest.approx(0.2, rel=0.1)
+    # measured against truth at the send time, the fix lags by u * latency
+    assert statistics.mean(lag_north) - 1.0 == pytest.approx(-U_SS * 0.1, abs=0.04)
+    yaw = [math.degrees(m.yaw) for m in of(msgs, "ATTITUDE") if 5000 <= m.time_boot_ms < 15000]
+    assert len(yaw) == 250
+    assert statistics.mean(yaw) == pytest.approx(5.0, abs=0.4)
+    assert statistics.stdev(yaw) == pytest.approx(2.0, rel=0.12)
+
+
+IMPAIR_YAML = """
+sim:
+  truth_rate_hz: 200
+  impair_in: {delay_s: 0.05}
+  impair_out: {loss: 0.2, duplicate: 0.1, reorder: 0.1, delay_s: 0.03, jitter_s: 0.02}
+"""
+
+
+def test_link_impairments(start_sim, clients):
+    sim = start_sim(IMPAIR_YAML)
+    c = clients(sim.port)
+    c.hello()
+    rtts = []
+    for msg_id in (33, 24, 30, 32, 2, 350, 33, 24, 30, 32):  # a duplicate must not match
+        t = time.monotonic()
+        c.mav.command_long_send(1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, msg_id, 0, 0, 0,
+                                0, 0, 0)
+        try:
+            c.wait("MESSAGE_INTERVAL", 0.5, lambda m, i=msg_id: m.message_id == i)
+        except AssertionError:  # lost on the way back
+            continue
+        rtts.append(time.monotonic() - t)
+    assert rtts and all(0.075 <= r <= 0.14 for r in rtts)
+    stamps = []
+    end = time.monotonic() + 3.0
+    while time.monotonic() < end:
+        m = c.recv(0.5)
+        if m is not None and m.get_type() == "DEBUG_FLOAT_ARRAY":
+            stamps.append(m.time_usec)
+    stats = sim.stop()["impair_out"]
+    unique = set(stamps)
+    sent = (max(unique) - min(unique)) // 5000 + 1
+    assert 1 - len(unique) / sent == pytest.approx(0.2, abs=0.05)  # loss
+    assert (len(stamps) - len(unique)) / len(unique) == pytest.approx(0.1, abs=0.04)
+    backwards = sum(b < a for a, b in zip(stamps, stamps[1:]))
+    assert backwards > 0.03 * len(stamps)  # reordering (held back and jitter)
+    assert stats["lost"] / stats["pushed"] == pytest.approx(0.2, abs=0.03)
+
+
+def test_garbage_is_counted_and_survived(start_sim, clients):
+    sim = start_sim()
+    c = clients(sim.port)
+    c.hello()
+    frame = c.mav.command_long_encode(1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, 33, 0, 0,
+                                      0, 0, 0, 0).pack(c.mav)
+    bad_crc = frame[:-1] + bytes([frame[-1] ^ 0xFF])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for junk in (b"\x00garbage\xff" * 20, frame[:7], bad_crc, bytes(range(256)), b"\xfd"):
+            s.sendto(junk, ("127.0.0.1", sim.port))
+    assert c.command(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 33).result == 0
+    assert named(c, "BAD_FRAME") >= 4
+    assert sim.stop()["manual_control"]["bad_frames"] >= 4
+
+
+def test_signing_required(start_sim, clients, tmp_path):
+    key = bytes(range(32))
+    (tmp_path / "key").write_bytes(key)
+    sim = start_sim(f"sim: {{require_signing: true, signing_key_file: {tmp_path / 'key'}}}")
+    unsigned = clients(sim.port, sysid=200)
+    unsigned.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    signed = clients(sim.port)
+    signed.conn.setup_signing(key, sign_outgoing=True)
+    hb = signed.hello()
+    assert hb.get_signed()
+    assert signed.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    with pytest.raises(AssertionError):
+        unsigned.command(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 33, timeout=0.5)
+    assert sim.stop()["manual_control"]["bad_signature"] >= 2
+
+
+def _lockstep_run(start_sim, clients, steps):
+    sim = start_sim("disturbance: {sine_amplitude: 0.1, random_std: 0.5}\n"
+                    "sensors: {gps: {noise_std_m: 0.05}}\nsim: {mode: lockstep}")
+    c = clients(sim.port)
+    c.hello()
+    c.arm_manual()
+    truth = {}
+    t = time.perf_counter()
+    for k in range(steps):
+        stick = (round(600 * math.sin(0.01 * k)), round(300 * math.cos(0.02 * k)), 200)
+        for m in of(c.step(*stick), "DEBUG_FLOAT_ARRAY"):
+            truth[m.time_usec] = tuple(m.data[:17])
+    wall = time.perf_counter() - t
+    sim.stop(signal.SIGTERM)
+    return wall, truth
+
+
+def test_lockstep_fast_and_bit_identical(start_sim, clients):
+    wall1, truth1 = _lockstep_run(start_sim, clients, 6000)  # 120 s of sim time
+    wall2, truth2 = _lockstep_run(start_sim, clients, 6000)
+    assert max(truth1) == 120_000_000
+    common = [t for t in truth1 if t > 0]  # t = 0 arrives only if a re-send was caught
+    assert len(common) == 6000
+    assert [truth1[t] for t in common] == [truth2[t] for t in common]
+    assert np.ptp([v[2] for v in truth1.values()]) > 10  # it went round in circles
+    assert max(wall1, wall2) < 0.15 * 120
+
+
+def test_cli_one_line_errors_and_clean_exit(tmp_path):
+    run = [sys.executable, "-m", "auvftc", "sim"]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        busy = s.getsockname()[1]
+        r = subprocess.run([*run, "--port", str(busy)], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "cannot bind" in r.stderr
+    r = subprocess.run([*run, "--port", "0", "--duration", "0.3"], capture_output=True, text=True,
+                       timeout=20)
+    assert r.returncode == 0
+    assert r.stdout.startswith("auvftc sim: listening on udp 127.0.0.1:")
+    r = subprocess.run([*run, "--duration", "-1"], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and "--duration" in r.stderr

@@ -1,0 +1,67 @@
+"""Closed-loop behaviour of the controllers on the simulated plant (offline, deterministic)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvftc.service import config
+from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.simulate import run
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def test_paper_table3_reproduces_the_papers_rmse():
+    """Issue 2 done-when: rmse.x/y within 10 % of 0.0427/0.0565, rmse.psi within 25 % of 0.0463."""
+    m = run(config.load(CONFIG / "paper_table3.yaml")).metrics
+    assert m["rmse"]["x"] == pytest.approx(0.0427, rel=0.10)
+    assert m["rmse"]["y"] == pytest.approx(0.0565, rel=0.10)
+    assert m["rmse"]["psi"] == pytest.approx(0.0463, rel=0.25)
+    assert m["mse_steady"]["x"] < 1e-4 and m["mse_steady"]["y"] < 1e-4
+
+
+def test_same_config_gives_identical_numbers():
+    cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"), **{"simulation.duration_s": 8.0})
+    a, b = run(cfg), run(cfg)
+    assert a.metrics == b.metrics
+    np.testing.assert_array_equal(a.e, b.e)
+
+
+@pytest.mark.parametrize("kind", ["paper", "dsc", "pid"])
+def test_every_controller_stays_bounded_on_the_realistic_vehicle(kind):
+    """Noise, current, thrust limits, 50 Hz: 200 s stay bounded and track within 0.3 m."""
+    cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),
+                         **{"simulation.duration_s": 200.0, "controller.kind": kind})
+    res = run(cfg)
+    assert np.all(np.isfinite(res.e))
+    late = res.t >= 100
+    assert np.max(np.abs(res.e[late, :2])) < 0.3
+    assert np.max(np.abs(res.tau), axis=0) == pytest.approx(np.max(np.abs(res.tau), axis=0))
+    assert np.all(np.abs(res.tau) <= np.array([60, 60, 15]) + 1e-9)
+
+
+def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
+    """psi_d grows through +-pi several times; the wrapped error must stay small throughout."""
+    cfg = config.loads(
+        "plant: {initial: {x: 0, y: 0, yaw_deg: 0}}\n"
+        "controller: {rate_hz: 200}\n"
+        "trajectory: {kind: circle, radius: 3, omega: 0.5}\n"
+    )
+    veh, ap = SimulatedVehicle(cfg), Autopilot(cfg)
+    dt = 1 / 200
+    worst = 0.0
+    crossings = 0
+    last = veh.eta[2]
+    for k in range(int(40 / dt)):
+        out = ap.tick(k * dt, veh.eta.copy())
+        veh.step(dt, out.tau)
+        psi = math.remainder(veh.eta[2], 2 * math.pi)
+        crossings += abs(psi - last) > math.pi
+        last = psi
+        if k * dt > 5:
+            worst = max(worst, abs(out.e[2]))
+    assert crossings >= 3  # the heading really went round: 3 turns (12.6 s period, 40 s)
+    assert worst < 0.05

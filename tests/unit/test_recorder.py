@@ -1,0 +1,170 @@
+"""MCAP recorder: files written for real and read back with the mcap reader."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service.config import Config, RecorderConfig, config_hash
+from auvftc.service.io import topics
+from auvftc.service.io.recorder import Recorder, RecorderError, bench_recorder
+from auvftc.tools import report
+
+T0 = 5_000_000_000  # the service clock does not start at 0
+
+
+def _frame(msg) -> bytes:
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=191)
+    return msg.pack(mav)
+
+
+def _record_everything(rec: Recorder, ticks: int = 60) -> None:
+    hb = _frame(mavlink.MAVLink_heartbeat_message(18, 0, 0, 0, 4, 3))
+    for i in range(ticks):
+        t_ns = T0 + i * 20_000_000
+        rec.write_tick(topics.example_tick(i * 0.02), t_ns, limits=(60.0, 60.0, 15.0))
+        rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.2, 900.0, missed=0))
+        rec.write("/truth", t_ns, topics.truth_message(i * 0.02, [1, 2, 0.3], [0.5, 0, 0.1]))
+        rec.write_raw("out", t_ns, hb, 0, 255, 191)
+    rec.write("/failsafe", T0, topics.failsafe_message("ok", "hold", "pose timeout"))
+    rec.write("/location", T0, topics.location_message(T0, 473769000, 85417000, -1500))
+    rec.write("/log", T0, topics.log_message(T0, "started", "info"))
+    rec.write_raw("in", T0, hb, 0, 1, 1, name="HEARTBEAT")
+
+
+def _read(path: Path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        msgs = [(s, c, m) for s, c, m in reader.iter_messages()]
+    return summary, meta, msgs
+
+
+def test_channels_have_schemas_and_messages_validate(tmp_path: Path) -> None:
+    cfg = Config()
+    with Recorder(cfg.recorder, cfg, path=tmp_path / "run.mcap", synchronous=True) as rec:
+        _record_everything(rec)
+    summary, meta, msgs = _read(tmp_path / "run.mcap")
+    assert set(c.topic for c in summary.channels.values()) == set(topics.TOPICS)
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id]
+        assert ch.message_encoding == "json" and schema.encoding == "jsonschema"
+        assert schema.name == topics.TOPICS[ch.topic].schema_name
+        jsonschema.Draft202012Validator.check_schema(json.loads(schema.data))
+    validators: dict[int, jsonschema.Draft202012Validator] = {}
+    seen = set()
+    for schema, channel, message in msgs:
+        v = validators.setdefault(schema.id, jsonschema.Draft202012Validator(
+            json.loads(schema.data)))
+        v.validate(json.loads(message.data))
+        seen.add(channel.topic)
+    assert seen == set(topics.TOPICS)
+    assert meta["config"]["config_hash"] == config_hash(cfg)
+    assert json.loads(meta["config"]["config"])["controller"]["kind"] == cfg.controller.kind
+    names = {json.loads(m.data)["name"] for _, c, m in msgs if c.topic.startswith("/mavlink")}
+    assert names == {"HEARTBEAT"}
+
+
+def test_log_time_is_the_callers_clock_and_tf_is_static(tmp_path: Path) -> None:
+    with Recorder(RecorderConfig(), path=tmp_path / "a.mcap", synchronous=True) as rec:
+        _record_everything(rec, ticks=3)
+    _, _, msgs = _read(tmp_path / "a.mcap")
+    times = {m.log_time for _, c, m in msgs if c.topic == "/tracking_error"}
+    assert times == {T0, T0 + 20_000_000, T0 + 40_000_000}
+    (tf,) = [json.loads(m.data) for _, c, m in msgs if c.topic == "/tf"]
+    assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("map", "ned")
+    pose = [json.loads(m.data) for _, c, m in msgs if c.topic == "/pose_foxglove"][0]
+    assert pose["frame_id"] == "ned" and pose["timestamp"] == {"sec": 5, "nsec": 0}
+
+
+def test_non_finite_values_are_written_as_null(tmp_path: Path) -> None:
+    tick = topics.example_tick(0.0)
+    tick.e = np.array([np.nan, 1.0, np.inf])
+    with Recorder(RecorderConfig(), path=tmp_path / "n.mcap", synchronous=True) as rec:
+        rec.write_tick(tick, T0)
+        rec.write("/loop", T0, {"tick": 0, "t_sched_ns": 0, "lateness_ms": math.nan,
+                                "compute_us": 1.0, "missed": 0})
+    _, _, msgs = _read(tmp_path / "n.mcap")
+    by_topic = {c.topic: json.loads(m.data) for _, c, m in msgs}
+    assert by_topic["/tracking_error"]["x"] is None and by_topic["/tracking_error"]["psi"] is None
+    assert by_topic["/loop"]["lateness_ms"] is None
+
+
+def test_rotation_by_time_and_retention(tmp_path: Path) -> None:
+    cfg = RecorderConfig(directory=str(tmp_path / "logs"), rotate_s=1.0, keep_files=3)
+    with Recorder(cfg, run_name="rot", synchronous=True) as rec:
+        for i in range(250):  # 5 s of log time at 50 Hz
+            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    assert len(rec.files) == 5
+    left = sorted((tmp_path / "logs").glob("*.mcap"))
+    assert left == sorted(rec.files[-3:])
+    for p in left:
+        c = report.check(p)
+        assert c["ok"], c
+        s = report.scan(p)
+        assert s.count("/tf") == 1 and "run" in s.metadata
+
+
+def test_unwritable_directory_raises_at_construction(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    with pytest.raises(RecorderError, match="cannot write logs"):
+        Recorder(RecorderConfig(directory=str(blocker / "logs")))
+
+
+def test_writer_failure_is_reported_not_raised(tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
+    errors: list[str] = []
+    rec = Recorder(RecorderConfig(directory=str(logs), rotate_s=0.5), on_error=errors.append)
+    for i in range(10):
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    rec.flush()
+    time.sleep(0.2)
+    shutil.rmtree(logs)
+    logs.write_text("the log directory is now a file")  # the next rotation cannot open
+    for i in range(10, 100):  # crosses the 0.5 s rotation point: never raises here
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    deadline = time.monotonic() + 5
+    while rec.error is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rec.error and errors == [rec.error]
+    rec.write("/log", T0, topics.log_message(T0, "after the failure"))
+    stats = rec.close()
+    assert stats["error"] == rec.error and stats["dropped"] > 0
+
+
+def test_full_queue_drops_and_counts(tmp_path: Path) -> None:
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), queue_size=100))
+    n = 20000
+    for i in range(n):
+        rec.write("/loop", T0 + i, topics.loop_message(i, T0 + i, 0.0, 1.0))
+    stats = rec.close()
+    assert stats["dropped"] > 0 and stats["messages"] + stats["dropped"] == n
+    assert report.scan(rec.files[0]).count("/loop") == stats["messages"]
+
+
+def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1))
+    for i in range(50):
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    time.sleep(0.5)  # > flush interval: the writer flushes on its own
+    s = report.scan(rec.path)
+    assert not s.finished and s.count("/tracking_error") == 50
+    rec.close()
+    assert report.scan(rec.files[0]).finished
+
+
+def test_bench_recorder_reports_figures() -> None:
+    b = bench_recorder(ticks=100)
+    assert b["messages"] == 100 * 10 and b["dropped"] == 0
+    assert b["caller_us_per_tick"] > 0 and b["mb_per_hour"] > 0
