@@ -193,6 +193,7 @@ class TrajectoryConfig:
 class SimulationConfig:
     duration_s: float = _f(100.0, "offline run length [s]", gt=0)
     steady_from_s: float = _f(20.0, "start of the steady window for *_steady metrics [s]", ge=0)
+    observer_from_s: float = _f(10.0, "observer_rmse is scored from this time on [s]", ge=0)
 
 
 # --------------------------------------------------------------------------- service (SPEC §5)
@@ -334,9 +335,10 @@ def _describe(node: yaml.Node) -> str:
 
 def _scalar(node: yaml.Node) -> Any:
     value = yaml.constructor.SafeConstructor().construct_object(node, deep=True)
-    if isinstance(value, str) and isinstance(node, yaml.ScalarNode) and node.style is None:
-        if _FLOAT_RE.fullmatch(value):  # YAML 1.1 reads an unquoted 1e3 as a string
-            return float(value)
+    # YAML 1.1 reads an unquoted 1e3 as a string: take it as the number it looks like
+    plain = isinstance(node, yaml.ScalarNode) and node.style is None
+    if plain and isinstance(value, str) and _FLOAT_RE.fullmatch(value):
+        return float(value)
     return value
 
 

@@ -22,6 +22,7 @@ from auvftc.service import config as config_mod
 from auvftc.service.config import Config
 from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
+from auvftc.service.io.topics import truth_message
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 
@@ -99,6 +100,7 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     vehicle = SimulatedVehicle(cfg)
     pilot = Autopilot(cfg)
     sampler = PoseSampler(cfg, dt)
+    limits = cfg.actuation.limits if cfg.actuation.saturation else None
     rows = {k: np.empty((n, 3)) for k in ("e", "tau", "tau_cmd", "nu_hat", "nu_true", "eta_true", "eta_d")}
     t_arr = np.empty(n)
     sat = np.zeros(n, dtype=bool)
@@ -117,8 +119,9 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
         sat[k] = out.saturated
         if recorder is not None:
             # the log scores the vehicle, as the metrics below do: e is the true tracking error
-            recorder.record_tick(int(round(t * 1e9)), dataclasses.replace(out, e=rows["e"][k].copy()),
-                                 truth=np.concatenate([vehicle.eta, vehicle.nu]))
+            t_ns = int(round(t * 1e9))
+            recorder.write_tick(dataclasses.replace(out, e=rows["e"][k].copy()), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, vehicle.eta, vehicle.nu))
         vehicle.step(dt, out.tau)
     res = SimulationResult(t=t_arr, saturated=sat, **rows)
     res.metrics = metrics(cfg, res)
@@ -136,7 +139,7 @@ def metrics(cfg: Config, res: SimulationResult) -> dict:
     from auvftc.tools.report import compute_metrics
 
     m = compute_metrics(res.t, res.e, res.tau, res.nu_hat, res.nu_true, steady_from_s=cfg.simulation.steady_from_s,
-                        saturated=res.saturated)
+                        observer_from_s=cfg.simulation.observer_from_s, saturated=res.saturated)
     m["controller"] = cfg.controller.kind
     m["rate_hz"] = cfg.controller.rate_hz
     m["config"] = cfg.source
@@ -165,9 +168,12 @@ def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
     recorder = None
     if args.out:
-        from auvftc.service.io.recorder import open_simulation_recorder
+        from auvftc.service.io.recorder import Recorder, RecorderError
 
-        recorder = open_simulation_recorder(Path(args.out), cfg)
+        try:
+            recorder = Recorder(cfg.recorder, cfg, run_name="simulate", path=Path(args.out))
+        except RecorderError as exc:
+            raise CommandError(str(exc)) from None
     try:
         res = run(cfg, recorder)
     finally:

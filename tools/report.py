@@ -35,6 +35,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 STEADY_FROM_S = 20.0
+OBSERVER_FROM_S = 10.0
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
 NED, BODY, WRENCH = ("x", "y", "psi"), ("u", "v", "r"), ("x", "y", "n")
 
@@ -297,6 +298,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     nu_hat: np.ndarray | None = None, nu_true: np.ndarray | None = None,
                     steady_from_s: float = STEADY_FROM_S, *,
+                    observer_from_s: float = OBSERVER_FROM_S,
                     saturated: np.ndarray | None = None,
                     lateness_ms: np.ndarray | None = None, compute_us: np.ndarray | None = None,
                     missed: np.ndarray | None = None,
@@ -305,7 +307,9 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
 
     ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
     ``nu_hat``/``nu_true`` (N, 3) estimated and true body velocity (rows with NaN skipped;
-    None -> ``observer_rmse`` null). The steady window is ``t - t[0] >= steady_from_s``.
+    None -> ``observer_rmse`` null), scored once the observer's start-up transient is over
+    (``t - t[0] >= observer_from_s``, default 10 s). The steady window is
+    ``t - t[0] >= steady_from_s``.
     Keyword extras fill ``saturation_fraction``, ``loop`` and ``failsafe_events`` (null /
     empty when not given). Non-finite results are null.
     """
@@ -328,6 +332,7 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
         "mse_steady": _axes(NED, mse_s), "rmse_steady": _axes(NED, np.sqrt(mse_s)),
         "max_abs_steady": _axes(NED, np.max(np.abs(es), axis=0) if len(es) else none),
         "observer_rmse": None,
+        "observer_from_s": float(observer_from_s),
         "tau_rms": _axes(WRENCH, np.sqrt(np.mean(tau**2, axis=0))),
         "tau_peak": _axes(WRENCH, np.max(np.abs(tau), axis=0)),
         "saturation_fraction": None if saturated is None or not len(saturated)
@@ -338,7 +343,7 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     }
     if nu_hat is not None and nu_true is not None:
         d = np.asarray(nu_hat, dtype=float).reshape(-1, 3) - np.asarray(nu_true, dtype=float)
-        d = d[np.all(np.isfinite(d), axis=1)]
+        d = d[np.all(np.isfinite(d), axis=1) & ((t - t[0]) >= observer_from_s)]
         if len(d):
             out["observer_rmse"] = _axes(BODY, np.sqrt(np.mean(d**2, axis=0)))
     if lateness_ms is not None and len(lateness_ms):
@@ -353,15 +358,24 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     return out
 
 
-def summarize(scan_: Scan, steady_from_s: float = STEADY_FROM_S) -> dict[str, Any]:
-    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log."""
+def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]:
+    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log.
+
+    The windows default to the recorded config's ``simulation.steady_from_s`` and
+    ``simulation.observer_from_s`` (so a simulated run's log reproduces its printed metrics).
+    """
+    sim = (scan_.config() or {}).get("simulation", {})
+    if steady_from_s is None:
+        steady_from_s = float(sim.get("steady_from_s", STEADY_FROM_S))
+    observer_from_s = float(sim.get("observer_from_s", OBSERVER_FROM_S))
     rs = run_series(scan_)
     if rs.tau is None:
         raise LogError(f"{scan_.path}: no /tau messages")
     loop = rs.loop
     has_loop = len(loop["log_time_ns"]) > 0
     return compute_metrics(
-        rs.t, rs.e, rs.tau, rs.nu_hat, rs.nu_true, steady_from_s, saturated=rs.saturated,
+        rs.t, rs.e, rs.tau, rs.nu_hat, rs.nu_true, steady_from_s, observer_from_s=observer_from_s,
+        saturated=rs.saturated,
         lateness_ms=loop["lateness_ms"] if has_loop else None,
         compute_us=loop["compute_us"] if has_loop else None,
         missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe)
@@ -502,7 +516,7 @@ def run_label(scan_: Scan) -> str:
     return str(cfg.get("controller", {}).get("kind") or scan_.path.stem)
 
 
-def compare(scans: list[Scan], steady_from_s: float = STEADY_FROM_S) -> dict[str, Any]:
+def compare(scans: list[Scan], steady_from_s: float | None = None) -> dict[str, Any]:
     """Metrics of several runs, labelled (duplicate labels get the file stem)."""
     labels = [run_label(s) for s in scans]
     runs = []

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import mavlink
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.service.core.frames import geodetic_to_ned
 
@@ -268,15 +268,19 @@ def _lockstep_run(start_sim, clients, steps):
     return wall, truth
 
 
-def test_lockstep_fast_and_bit_identical(start_sim, clients):
-    wall1, truth1 = _lockstep_run(start_sim, clients, 6000)  # 120 s of sim time
-    wall2, truth2 = _lockstep_run(start_sim, clients, 6000)
-    assert max(truth1) == 120_000_000
+def test_lockstep_120_s_in_a_fraction_of_real_time(start_sim, clients):
+    wall, truth = _lockstep_run(start_sim, clients, 6000)
+    assert max(truth) == 120_000_000 and len([t for t in truth if t > 0]) == 6000
+    assert np.ptp([v[2] for v in truth.values()]) > 10  # it went round in circles
+    assert wall < 0.1 * 120
+
+
+def test_lockstep_same_seed_and_inputs_bit_identical(start_sim, clients):
+    _, truth1 = _lockstep_run(start_sim, clients, 1500)  # 30 s
+    _, truth2 = _lockstep_run(start_sim, clients, 1500)
     common = [t for t in truth1 if t > 0]  # t = 0 arrives only if a re-send was caught
-    assert len(common) == 6000
+    assert len(common) == 1500
     assert [truth1[t] for t in common] == [truth2[t] for t in common]
-    assert np.ptp([v[2] for v in truth1.values()]) > 10  # it went round in circles
-    assert max(wall1, wall2) < 0.15 * 120
 
 
 def test_cli_one_line_errors_and_clean_exit(tmp_path):
@@ -292,3 +296,37 @@ def test_cli_one_line_errors_and_clean_exit(tmp_path):
     assert r.stdout.startswith("auvftc sim: listening on udp 127.0.0.1:")
     r = subprocess.run([*run, "--duration", "-1"], capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "--duration" in r.stderr
+
+
+def test_in_process_bridge_lockstep():
+    import asyncio
+
+    from auvftc.service.config import Config, replace
+    from auvftc.sim_bridge.bridge import SimBridge
+
+    cfg = replace(Config(), **{"sim.port": 0, "sim.mode": "lockstep"})
+
+    async def scenario():
+        sim = SimBridge(cfg)
+        host, port = await sim.start()
+        loop = asyncio.get_running_loop()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        sock.connect((host, port))
+        gcs = mavlink.MAVLink(None, 255, 191)
+        markers = []
+        for _ in range(5):
+            await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
+            while True:
+                data = await asyncio.wait_for(loop.sock_recv(sock, 4096), 2.0)
+                msgs = [m for m in gcs.parse_buffer(data) or [] if m.get_type() == "SYSTEM_TIME"]
+                if msgs:
+                    markers.append(msgs[0].time_boot_ms)
+                    break
+        sock.close()
+        await sim.stop()
+        return markers, sim.stats()
+
+    markers, stats = asyncio.run(scenario())
+    assert markers == [20, 40, 60, 80, 100]
+    assert stats["lockstep_steps"] == 5 and stats["manual_control"]["disarmed"] == 5

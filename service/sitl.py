@@ -1,0 +1,190 @@
+"""`auvftc sitl`: a whole SITL mission, ``auvftc sim`` + ``auvftc run`` as two processes.
+
+``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]``
+
+The plant binds a free UDP port on 127.0.0.1, the service connects to it with
+``udpout:127.0.0.1:PORT``; the service stops itself after ``--duration`` (sim seconds with
+``--lockstep``, wall seconds otherwise), then the plant gets SIGTERM (SIGKILL after a
+timeout). The recorded MCAP is summarised with ``tools.report.summarize``; ``--json`` prints
+one object: ``mse``, ``rmse``, ``mse_steady``, ``rmse_steady``, ``observer_rmse``,
+``tau_rms``, ``tau_peak``, ``loop``, ``failsafe_events``, ``log`` (and a few more).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import IO, Any
+
+from auvftc.errors import CommandError
+
+STOP_TIMEOUT_S = 5.0
+START_TIMEOUT_S = 15.0
+KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
+        "failsafe_events", "ticks", "duration_s", "saturation_fraction")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="mission length (sim seconds with --lockstep; default simulation.duration_s)")
+    p.add_argument("--lockstep", action="store_true", help="plant and service in lockstep (sim time)")
+    p.add_argument("--log-dir", metavar="DIR", help="where the service writes its MCAP (default recorder.directory)")
+    p.add_argument("--plots", metavar="DIR", help="also write the log's plots (PNG) here")
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that was free a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def _cmd(name: str, config: str, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "auvftc", name, "--config", config, *extra]
+
+
+def _stop(proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT_S) -> int:
+    """SIGTERM, then SIGKILL after ``timeout``; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def _wait_listening(sim: subprocess.Popen[str], timeout: float) -> None:
+    """Block until the plant prints its ``listening`` event (CommandError if it dies)."""
+    assert sim.stdout is not None
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = sim.stdout.readline()
+        if not line:
+            break
+        with contextlib.suppress(json.JSONDecodeError):
+            if json.loads(line).get("event") == "listening":
+                return
+    _stop(sim)
+    raise CommandError(f"the SITL plant did not start (exit {sim.returncode})", exit_code=1)
+
+
+def _last_json(text: str) -> dict[str, Any] | None:
+    for line in reversed(text.strip().splitlines()):
+        with contextlib.suppress(json.JSONDecodeError):
+            obj = json.loads(line)
+            if isinstance(obj, dict):
+                return obj
+    return None
+
+
+def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
+                stderr: IO[str] | None = None) -> dict[str, Any]:
+    """Run plant + service; returns the service's final stats (``log`` = the MCAP path)."""
+    port = free_udp_port()
+    mode = "lockstep" if lockstep else "realtime"
+    sim = subprocess.Popen(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
+                           stdout=subprocess.PIPE, stderr=stderr, text=True)
+    run: subprocess.Popen[str] | None = None
+    try:
+        _wait_listening(sim, START_TIMEOUT_S)
+        extra = ["--connection", f"udpout:127.0.0.1:{port}", "--duration", f"{duration:g}", "--json"]
+        if lockstep:
+            extra.append("--lockstep")
+        if log_dir:
+            extra += ["--log-dir", log_dir]
+        run = subprocess.Popen(_cmd("run", config, *extra), stdout=subprocess.PIPE, stderr=stderr, text=True)
+        # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
+        limit = duration * (4.0 if lockstep else 1.0) + 60.0
+        try:
+            out, _ = run.communicate(timeout=limit)
+        except subprocess.TimeoutExpired:
+            _stop(run)
+            raise CommandError(f"auvftc run did not finish within {limit:g} s", exit_code=1) from None
+        stats = _last_json(out)
+        if run.returncode != 0 or stats is None:
+            raise CommandError(f"auvftc run failed (exit {run.returncode})", exit_code=1)
+        return stats
+    finally:
+        if run is not None:
+            _stop(run)
+        _stop(sim)
+        if sim.stdout is not None:
+            sim.stdout.close()
+
+
+def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
+    """SPEC §4 metrics of the recorded run (and its plots when asked)."""
+    from auvftc.tools import report
+
+    scan = report.scan(log)
+    m = report.summarize(scan, steady_from_s)
+    if plots:
+        try:
+            from auvftc.tools import plots as plots_mod
+        except ImportError as exc:
+            raise CommandError(f"--plots needs the plot tool: {exc}") from None
+        m["plots"] = [str(p) for p in plots_mod.plot_run(report.run_series(scan), plots, Path(log).stem)]
+    return m
+
+
+def _format(m: dict[str, Any]) -> str:
+    lines = [f"auvftc sitl: {m['ticks']} ticks over {m['duration_s']:.1f} s; log {m['log']}"]
+    for key in ("rmse", "rmse_steady"):
+        v = m[key]
+        lines.append(f"  {key:<12} x {v['x']:.4g} m  y {v['y']:.4g} m  psi {v['psi']:.4g} rad")
+    if m.get("observer_rmse"):
+        o = m["observer_rmse"]
+        lines.append(f"  {'observer':<12} u {o['u']:.4g} m/s  v {o['v']:.4g} m/s  r {o['r']:.4g} rad/s")
+    v = m["tau_rms"]
+    lines.append(f"  {'tau_rms':<12} X {v['x']:.4g} N  Y {v['y']:.4g} N  N {v['n']:.4g} N m")
+    if m.get("loop"):
+        lp = m["loop"]
+        lines.append(f"  {'loop':<12} lateness p50 {lp['lateness_ms']['p50']:.3f} ms  p99 "
+                     f"{lp['lateness_ms']['p99']:.3f} ms  max {lp['lateness_ms']['max']:.3f} ms; compute p99 "
+                     f"{lp['compute_us']['p99']:.0f} us; missed {lp['missed_deadlines']}")
+    lines.append(f"  failsafe events {m['failsafe_events']['count']}")
+    return "\n".join(lines)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    """SIGTERM to the orchestrator: unwind, so both children are stopped in ``finally``."""
+    raise KeyboardInterrupt
+
+
+def main(args: argparse.Namespace) -> int:
+    from auvftc.cli import load_config
+
+    signal.signal(signal.SIGTERM, _terminate)
+    cfg = load_config(args)
+    config = args.config or cfg.source
+    duration = cfg.simulation.duration_s if args.duration is None else args.duration
+    if not duration > 0:
+        raise CommandError(f"--duration must be > 0, got {duration:g}")
+    with tempfile.TemporaryFile("w+") as err:
+        try:
+            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err)
+        except CommandError:
+            err.seek(0)
+            sys.stderr.write(err.read())
+            raise
+        if not args.json:
+            err.seek(0)
+            sys.stderr.write(err.read())
+    if not stats.get("log"):
+        raise CommandError("the service wrote no log", exit_code=1)
+    m = {k: v for k, v in summary(stats["log"], cfg.simulation.steady_from_s, args.plots).items()
+         if k in KEYS or k == "plots"}
+    m["log"] = stats["log"]
+    m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz")}
+    print(json.dumps(m) if args.json else _format(m), flush=True)
+    return 0
