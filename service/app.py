@@ -62,6 +62,7 @@ except ImportError:  # pragma: no cover - the notifier is optional
 MODE_MANUAL = 19
 HEARTBEAT_S = 1.0
 SHUTDOWN_S = 2.0
+GIL_SWITCH_S = 0.0005
 RATE_SHORTFALL = 0.8
 GCS_PARAMS = ("SYSID_MYGCS", "MAV_GCS_SYSID")
 TRUTH_NAME = "SIM_STATE"
@@ -82,6 +83,9 @@ class Service:
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
                  quiet: bool = False):
+        # the recorder's writer thread holds the GIL while encoding: hand it back quickly so
+        # the loop wakes on time (the default 5 ms switch interval shows up as lateness)
+        sys.setswitchinterval(GIL_SWITCH_S)
         self.cfg = cfg
         self.lockstep = lockstep
         self.duration_s = duration_s

@@ -165,6 +165,8 @@ class ControlLoop:
             late = self.clock.now_ns() - deadline
             skipped = late // self.period_ns if late >= self.period_ns else 0
             k += skipped
+            if end is not None and start + k * self.period_ns >= end:
+                return
             self.tick(start + k * self.period_ns, skipped)
             k += 1
             await asyncio.sleep(0)  # let I/O in between ticks even when running late

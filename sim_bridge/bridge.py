@@ -62,6 +62,11 @@ Clock modes:
   The SYSTEM_TIME stream interval is ignored in lockstep (one marker per step). Same seed and
   same inputs give bit-identical ground truth. ``time_unix_usec`` is 0 in lockstep.
 
+Output: one line saying where it listens; with ``--json`` stdout is JSON Lines, one object
+``{"event": "listening", "bind", "port", "mode", ...}`` at start and one
+``{"event": "stopped", ...}`` with :meth:`SimBridge.stats` at exit (SIGINT/SIGTERM → exit 0).
+``frames_out`` counts frames packed (sent to every peer, or to none before the first peer).
+
 Impairments (``sim.impair_in``/``impair_out``, ``impair.py``) act on datagrams per peer, on
 wall time in both modes (in lockstep they slow the loop but do not change what the plant
 sees; latency in sim time is ``sensors.*.latency_s``).
@@ -158,7 +163,7 @@ class SimBridge(asyncio.DatagramProtocol):
         self.frames_out = 0
         self.lockstep_steps = 0
         self._reported: set[str] = set()
-        self.peers: dict[tuple[str, int], float] = {}
+        self.peers: dict[tuple[str, int], int] = {}  # peer -> datagrams received from it
         self.impair_in = DelayLine(sc.impair_in, [sc.seed, 0])
         self.impair_out = DelayLine(sc.impair_out, [sc.seed, 1])
         self.streams = StreamSet(self.h, sensor_streams(cfg, self.h) + self._own_streams())
@@ -251,7 +256,7 @@ class SimBridge(asyncio.DatagramProtocol):
             "lockstep_steps": self.lockstep_steps, "armed": self.armed, "custom_mode": self.mode,
             "pilot_failsafe": self.failsafe, "frames_in": self.frames_in,
             "frames_out": self.frames_out, "manual_control": dict(self.counters),
-            "peers": [f"{h}:{p}" for h, p in self.peers],
+            "peers": {f"{h}:{p}": count for (h, p), count in self.peers.items()},
             "impair_in": asdict(self.impair_in.stats), "impair_out": asdict(self.impair_out.stats),
         }
 
@@ -365,7 +370,7 @@ class SimBridge(asyncio.DatagramProtocol):
     def _handle_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         if addr not in self.peers and len(self.peers) >= MAX_PEERS:
             self.peers.pop(next(iter(self.peers)))
-        self.peers[addr] = self.clock()
+        self.peers[addr] = self.peers.get(addr, 0) + 1
         rx = mavlink.MAVLink(None, self.cfg.sim.system_id, self.cfg.sim.component_id)
         rx.robust_parsing = True
         rx.signing = self._rx_signing

@@ -45,11 +45,21 @@ class PlantParams:
 def f(t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, current_ned: np.ndarray,
       p: PlantParams) -> np.ndarray:
     """x_dot of eq. (1): eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d."""
-    psi, u, v, r = x[2], x[3], x[4], x[5]
+    return np.array(xdot(x[2], x[3], x[4], x[5], tau[0] + d[0], tau[1] + d[1], tau[2] + d[2],
+                         current_ned[0], current_ned[1], p))
+
+
+def xdot(psi: float, u: float, v: float, r: float, fx: float, fy: float, fn: float,
+         vc_n: float, vc_e: float, p: PlantParams) -> tuple[float, float, float, float, float, float]:
+    """Eq. (1) on plain floats (the simulator's hot path: no small-array overhead).
+
+    (fx, fy, fn) = tau + d [N, N, N m], (vc_n, vc_e) the current in NED [m/s]; returns
+    (x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot). x and y do not enter the dynamics.
+    """
     c, s = math.cos(psi), math.sin(psi)
     # current in body axes; relative velocity
-    uc = c * current_ned[0] + s * current_ned[1]
-    vc = -s * current_ned[0] + c * current_ned[1]
+    uc = c * vc_n + s * vc_e
+    vc = -s * vc_n + c * vc_e
     ur, vr = u - uc, v - vc
     # C(nu_r) nu_r with C as printed in Section 4
     cx = -p.m22 * vr * r
@@ -58,11 +68,11 @@ def f(t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, current_ned: np.n
     dx = (p.Xu + p.Xuu * abs(ur)) * ur
     dy = (p.Yv + p.Yvv * abs(vr)) * vr
     dn = (p.Nr + p.Nrr * abs(r)) * r
-    return np.array([
+    return (
         c * u - s * v,
         s * u + c * v,
         r,
-        (tau[0] + d[0] - cx - dx) / p.m11,
-        (tau[1] + d[1] - cy - dy) / p.m22,
-        (tau[2] + d[2] - cn - dn) / p.m33,
-    ])
+        (fx - cx - dx) / p.m11,
+        (fy - cy - dy) / p.m22,
+        (fn - cn - dn) / p.m33,
+    )

@@ -11,8 +11,7 @@ import math
 import numpy as np
 
 from auvftc.service.config import Config
-from auvftc.sim_bridge.integrate import rk4_step
-from auvftc.sim_bridge.plant import PlantParams, f
+from auvftc.sim_bridge.plant import PlantParams, xdot
 
 
 class Disturbance:
@@ -66,24 +65,62 @@ class SimulatedVehicle:
         self._steps = 0
 
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
-        """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH)."""
+        """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH).
+
+        Classical RK4 (SPEC §2, as :func:`integrate.rk4_step`) written out on plain floats:
+        with a 6-state plant, numpy's per-call overhead costs ~5x the arithmetic.
+        """
         tau_cmd = np.asarray(tau_cmd, dtype=float)
         if self.limits is not None:
             tau_cmd = np.clip(tau_cmd, -self.limits, self.limits)
         n = max(1, round(dt / self.h))
+        h, p, dist = self.h, self.params, self.dist
+        half = 0.5 * h
+        sixth = h / 6.0
+        lag = 1.0 - math.exp(-h / self.lag) if self.lag > 0.0 else None
+        tc = [float(v) for v in tau_cmd]
+        ta = [float(v) for v in self.tau_actual]
+        amp0, amp1, amp2 = (float(v) for v in dist.amp)
+        w_dist = dist.omega
+        x, y, psi, u, v, r = (float(e) for e in self.x)
+        random = bool(dist.std.any())  # else w stays at 0 and advance() is a no-op
+        steady = dist.cur_var == 0.0  # else the current varies with t
+        vn, ve = (float(e) for e in dist.current_ned(self.t))
+        w0, w1, w2 = (float(e) for e in dist.w)
         for _ in range(n):
-            if self.lag > 0.0:
-                self.tau_actual = self.tau_actual + (tau_cmd - self.tau_actual) * (1.0 - math.exp(-self.h / self.lag))
+            if lag is not None:
+                ta = [ta[i] + (tc[i] - ta[i]) * lag for i in range(3)]
             else:
-                self.tau_actual = tau_cmd
-            self.dist.advance()
+                ta = tc
             t0 = self.t
-            vc = self.dist.current_ned(t0)
-            tau = self.tau_actual
-            p, dist = self.params, self.dist
-            self.x = rk4_step(lambda t, x, tau=tau, vc=vc: f(t, x, tau, dist.force(t), vc, p), t0, self.x, self.h)
+            if random:
+                dist.advance()
+                w0, w1, w2 = (float(e) for e in dist.w)
+            if not steady:
+                vn, ve = (float(e) for e in dist.current_ned(t0))
+            # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
+            s0 = math.sin(w_dist * t0)
+            fx, fy, fn = ta[0] + (amp0 * s0 + w0), ta[1] + (amp1 * s0 + w1), ta[2] + (amp2 * s0 + w2)
+            k1 = xdot(psi, u, v, r, fx, fy, fn, vn, ve, p)
+            s1 = math.sin(w_dist * (t0 + half))
+            fx, fy, fn = ta[0] + (amp0 * s1 + w0), ta[1] + (amp1 * s1 + w1), ta[2] + (amp2 * s1 + w2)
+            k2 = xdot(psi + half * k1[2], u + half * k1[3], v + half * k1[4], r + half * k1[5],
+                      fx, fy, fn, vn, ve, p)
+            k3 = xdot(psi + half * k2[2], u + half * k2[3], v + half * k2[4], r + half * k2[5],
+                      fx, fy, fn, vn, ve, p)
+            s4 = math.sin(w_dist * (t0 + h))
+            fx, fy, fn = ta[0] + (amp0 * s4 + w0), ta[1] + (amp1 * s4 + w1), ta[2] + (amp2 * s4 + w2)
+            k4 = xdot(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], fx, fy, fn, vn, ve, p)
+            x += sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            y += sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            psi += sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            u += sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+            v += sixth * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+            r += sixth * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
             self._steps += 1
             self.t = self._steps * self.h
+        self.tau_actual = np.array(ta)
+        self.x = np.array([x, y, psi, u, v, r])
 
     @property
     def eta(self) -> np.ndarray:

@@ -10,6 +10,7 @@ import numpy as np
 _A = 6378137.0
 _F = 1.0 / 298.257223563
 _E2 = _F * (2.0 - _F)
+_TWO_PI = 2.0 * math.pi
 
 
 def J(psi: float) -> np.ndarray:
@@ -20,6 +21,8 @@ def J(psi: float) -> np.ndarray:
 
 def wrap(angle: float | np.ndarray) -> float | np.ndarray:
     """Wrap to (-pi, pi] (smallest signed angle)."""
+    if isinstance(angle, (float, int)):  # scalar fast path: Python's % is numpy's floor mod
+        return math.pi - (math.pi - angle) % _TWO_PI
     a = np.asarray(angle, dtype=float)
     w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
     return float(w) if w.ndim == 0 else w
@@ -27,7 +30,7 @@ def wrap(angle: float | np.ndarray) -> float | np.ndarray:
 
 def sig(x: np.ndarray, a: float) -> np.ndarray:
     """Signed fractional power sig(x)^a = sign(x)|x|^a, elementwise (SPEC §1)."""
-    return np.sign(x) * np.abs(x) ** a
+    return np.copysign(np.abs(x) ** a, x)
 
 
 def unwrap_to(angle: float, near: float) -> float:

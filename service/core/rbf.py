@@ -25,4 +25,6 @@ class RBF:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         d = self.centres - x
-        return np.exp(-np.einsum("ij,ij->i", d, d) * self.inv_b2)
+        q = np.einsum("ij,ij->i", d, d)  # ||x - mu_i||^2
+        q *= -self.inv_b2
+        return np.exp(q, out=q)

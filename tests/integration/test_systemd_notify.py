@@ -4,10 +4,12 @@ We play systemd: bind the AF_UNIX datagram socket, start the service with NOTIFY
 WATCHDOG_USEC set, and check the sd_notify protocol of systemd/auvftc.service:
 
 - READY=1 once the link is up and a valid pose has arrived, and no WATCHDOG=1 before it;
-- WATCHDOG=1 repeatedly, at least twice per WATCHDOG_USEC, while the loop is healthy;
-- no WATCHDOG=1 while the loop is unhealthy: the plant is frozen (SIGSTOP), so the pose goes
-  stale and the service is in failsafe; petting resumes once pose is fresh again;
-- nothing at all while the service itself is frozen (a stalled process cannot pet);
+- WATCHDOG=1 repeatedly (gaps < 3/4 of WATCHDOG_USEC) while the loop is healthy;
+- a pose outage is the service's own failsafe, not a hang: with the plant frozen (SIGSTOP) the
+  loop keeps ticking on time (sending neutral) and keeps petting, so systemd does not kill
+  and restart a service that is doing the right thing (a restart would lose its state);
+- nothing at all while the service's loop itself stalls (process frozen): systemd's
+  watchdog then fires, which is what it is for;
 - STOPPING=1 on SIGTERM, then a clean exit, and no WATCHDOG=1 after it.
 """
 
@@ -116,7 +118,8 @@ def start_service(tmp_path: Path, port: int, notify: NotifySocket) -> subprocess
 def assert_pets_regularly(notify: NotifySocket, since: float, n: int = 4) -> None:
     pets = notify.wait_for("WATCHDOG=1", timeout=WATCHDOG_S * n, since=since, count=n)
     gaps = [b - a for a, b in zip(pets, pets[1:])]
-    assert max(gaps) < WATCHDOG_S / 2 + 0.25, f"watchdog petted too rarely: gaps {gaps}"
+    # systemd's advice is to pet at half the interval; allow scheduling slack on a loaded CI box
+    assert max(gaps) < WATCHDOG_S * 0.75, f"watchdog petted too rarely: gaps {gaps}"
 
 
 def test_ready_watchdog_stall_and_stopping(tmp_path: Path, start_sim, notify: NotifySocket) -> None:
@@ -127,14 +130,12 @@ def test_ready_watchdog_stall_and_stopping(tmp_path: Path, start_sim, notify: No
         assert not notify.times("WATCHDOG=1", until=ready), "WATCHDOG=1 before READY=1"
         assert_pets_regularly(notify, since=ready)
 
-        # 1. the plant freezes: no fresh pose, the loop is in failsafe and must stop petting
+        # 1. the plant freezes: no fresh pose; the loop goes neutral but keeps ticking and petting
         os.kill(sim.proc.pid, signal.SIGSTOP)
         frozen = time.monotonic()
         try:
             time.sleep(POSE_TIMEOUT_S + WATCHDOG_S)
-            grace = POSE_TIMEOUT_S + WATCHDOG_S / 2 + 0.2
-            late = notify.times("WATCHDOG=1", since=frozen + grace)
-            assert not late, f"WATCHDOG=1 kept coming {[round(t - frozen, 2) for t in late]} s after pose stopped"
+            assert_pets_regularly(notify, since=frozen + POSE_TIMEOUT_S, n=2)
             assert svc.poll() is None, "the service must ride out a pose outage, not exit"
         finally:
             os.kill(sim.proc.pid, signal.SIGCONT)

@@ -1,0 +1,342 @@
+"""`auvftc run` against the SITL plant: real processes, real UDP on 127.0.0.1, real frames.
+
+Scenarios: start-up and tracking (lockstep) ending with SIGTERM and a finished MCAP; no
+vehicle -> one-line error; pose dropout and heartbeat loss through a UDP relay that drops
+frames (realtime), with foreign traffic injected (ignored and counted); serial (pty) and TCP
+transports of the link.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service.io.mavlink_link import MavlinkLink
+from auvftc.service.sitl import free_udp_port
+from auvftc.tools import report
+
+ROOT = Path(__file__).resolve().parents[2]
+SITL = ROOT / "config" / "sitl_paper.yaml"
+S = 1_000_000_000
+
+
+def write_config(tmp_path: Path, **overrides: dict) -> Path:
+    """config/sitl_paper.yaml with sections merged from ``overrides``."""
+    data = yaml.safe_load(SITL.read_text())
+    for section, values in overrides.items():
+        data.setdefault(section, {}).update(values)
+    data.setdefault("recorder", {})["directory"] = str(tmp_path / "logs")
+    path = tmp_path / "test.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def start_sim(config: Path, port: int, mode: str) -> subprocess.Popen:
+    sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--mode", mode,
+                            "--port", str(port), "--json"], stdout=subprocess.PIPE, text=True)
+    assert json.loads(sim.stdout.readline())["event"] == "listening"
+    return sim
+
+
+def start_run(config: Path, port: int, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "auvftc", "run", "--config", str(config), "--connection",
+                             f"udpout:127.0.0.1:{port}", "--json", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def wait_for_line(stream, needle: str, timeout: float) -> list[str]:
+    lines: list[str] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = stream.readline()
+        if not line:
+            break
+        lines.append(line)
+        if needle in line:
+            return lines
+    raise AssertionError(f"{needle!r} not seen in {lines}")
+
+
+def decode(data: bytes):
+    return mavlink.MAVLink(None).parse_buffer(data) or []
+
+
+# ---------------------------------------------------------------------- lockstep + SIGTERM
+def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
+    cfg = write_config(tmp_path)
+    port = free_udp_port()
+    sim = start_sim(cfg, port, "lockstep")
+    try:
+        run = start_run(cfg, port, "--lockstep")
+        err = wait_for_line(run.stderr, "tracking at 50 Hz", 20)
+        assert any("MANUAL_CONTROL goes from sysid 255 to target 1" in line for line in err)
+        time.sleep(2.0)
+        t0 = time.monotonic()
+        run.send_signal(signal.SIGTERM)
+        out, rest = run.communicate(timeout=10)
+        assert time.monotonic() - t0 < 2.0
+        assert run.returncode == 0, rest
+    finally:
+        stop(sim)
+    stats = json.loads(out.strip().splitlines()[-1])
+    assert stats["ticks"] > 200 and stats["missed_deadlines"] == 0
+    assert stats["pose"]["accepted"] >= stats["ticks"] - 1
+    assert stats["rates_hz"]["LOCAL_POSITION_NED"] == pytest.approx(50, rel=0.05)
+    log = Path(stats["log"])
+    with log.open("rb") as f:  # the indexed reader needs the summary written by finish()
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        out_frames = [m for _, ch, m in reader.iter_messages(topics=["/mavlink/out"])]
+    msgs = [decode(base64.b64decode(json.loads(m.data)["data"]))[0] for m in out_frames]
+    manual = [m for m in msgs if m.get_type() == "MANUAL_CONTROL"]
+    assert len(manual) >= stats["ticks"] and (manual[-1].x, manual[-1].y, manual[-1].r) == (0, 0, 0)
+    assert {m.get_type() for m in msgs} >= {"HEARTBEAT", "COMMAND_LONG", "MANUAL_CONTROL", "STATUSTEXT"}
+    hb = next(m for m in msgs if m.get_type() == "HEARTBEAT")
+    assert (hb.type, hb.autopilot, hb.get_srcSystem(), hb.get_srcComponent()) == (
+        mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 255, 191)
+    m = report.summarize(report.scan(log))
+    assert m["rmse_steady"] is None or m["duration_s"] < 20 or max(m["rmse_steady"].values()) < 0.05
+    rs = report.run_series(report.scan(log))
+    assert np.max(np.abs(rs.e[-50:, :2])) < 0.05  # tracking the circle after the transient
+    assert rs.nu_true is not None and np.isfinite(rs.nu_true[-1]).all()  # /truth recorded
+
+
+def test_no_vehicle_is_a_one_line_error(tmp_path):
+    cfg = write_config(tmp_path, link={"heartbeat_wait_s": 1.0})
+    run = start_run(cfg, free_udp_port())
+    _, err = run.communicate(timeout=20)
+    assert run.returncode == 1
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[-1].startswith("auvftc run: no HEARTBEAT from vehicle 1/1 on udpout:127.0.0.1:")
+
+
+# ---------------------------------------------------------------------- relay scenarios
+POSE = {"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT"}
+
+
+class Relay(threading.Thread):
+    """UDP relay service <-> plant that can drop frames by type and inject foreign frames."""
+
+    def __init__(self, sim_port: int):
+        super().__init__(daemon=True)
+        self.down = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the service
+        self.down.bind(("127.0.0.1", 0))
+        self.port = self.down.getsockname()[1]
+        self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the plant
+        self.up.connect(("127.0.0.1", sim_port))
+        self.service: tuple[str, int] | None = None
+        self.drop: set[str] = set()
+        self.dropped = 0
+        self.setpoints: list[tuple[int, object]] = []  # (monotonic ns, MANUAL_CONTROL)
+        self.first_setpoint_ns: int | None = None
+        self.running = True
+        self.foreign = [
+            mavlink.MAVLink(None, 42, 1), mavlink.MAVLink(None, 1, 2), mavlink.MAVLink(None, 42, 190)]
+
+    def run(self) -> None:
+        import select
+
+        while self.running:
+            ready, _, _ = select.select([self.down, self.up], [], [], 0.05)
+            for sock in ready:
+                data, addr = sock.recvfrom(65536)
+                if sock is self.down:
+                    self.service = addr
+                    for m in decode(data):
+                        if m.get_type() == "MANUAL_CONTROL":
+                            now = time.monotonic_ns()
+                            self.first_setpoint_ns = self.first_setpoint_ns or now
+                            self.setpoints.append((now, m))
+                    self.up.send(data)
+                elif self.service is not None:
+                    msgs = decode(data)
+                    if msgs and msgs[0].get_type() in self.drop:
+                        self.dropped += 1
+                        continue
+                    self.down.sendto(data, self.service)
+
+    def inject_foreign(self) -> None:
+        """Traffic the service must ignore: another system, another component, a second pilot."""
+        if self.service is None:
+            return
+        other, camera, gcs = self.foreign
+        frames = [
+            mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_SUBMARINE, 3, 0, 0, 0, 3).pack(other),
+            mavlink.MAVLink_local_position_ned_message(0, 900.0, 900.0, 0, 0, 0, 0).pack(other),
+            mavlink.MAVLink_attitude_message(0, 0, 0, 3.0, 0, 0, 0).pack(camera),
+            mavlink.MAVLink_manual_control_message(1, 1000, 0, 500, 0, 0).pack(gcs),
+        ]
+        for f in frames:
+            self.down.sendto(f, self.service)
+
+    def close(self) -> None:
+        self.running = False
+        self.join(2)
+        self.down.close()
+        self.up.close()
+
+
+@pytest.fixture(scope="module")
+def relay_run(tmp_path_factory):
+    """One realtime run: pose dropout of 1 s at +2 s, heartbeat loss of 4.5 s at +5 s."""
+    tmp_path = tmp_path_factory.mktemp("relay")
+    cfg = write_config(tmp_path, failsafe={"conflict_action": "report", "stop_action": "neutral"},
+                       link={"heartbeat_timeout_s": 2.0})
+    sim_port = free_udp_port()
+    sim = start_sim(cfg, sim_port, "realtime")
+    relay = Relay(sim_port)
+    relay.start()
+    marks: dict[str, int] = {}
+    try:
+        run = start_run(cfg, relay.port, "--duration", "11")
+        deadline = time.monotonic() + 20
+        while relay.first_setpoint_ns is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        t0 = relay.first_setpoint_ns
+        assert t0 is not None, "the service never sent a setpoint"
+        schedule = [(2.0, "pose_off", POSE), (3.0, "pose_on", set()), (5.0, "hb_off", {"HEARTBEAT"}),
+                    (9.5, "hb_on", set())]
+        for at, name, drop in schedule:
+            while time.monotonic_ns() < t0 + at * S:
+                relay.inject_foreign()
+                time.sleep(0.05)
+            relay.drop = drop
+            marks[name] = time.monotonic_ns()
+        out, err = run.communicate(timeout=30)
+        assert run.returncode == 0, err
+    finally:
+        relay.close()
+        stop(sim)
+    stats = json.loads(out.strip().splitlines()[-1])
+    scan = report.scan(stats["log"])
+    return stats, scan, marks, relay
+
+
+def transitions(scan):
+    return [(t, p["from"], p["to"], p["reason"]) for t, p in scan.payloads("/failsafe")]
+
+
+def test_pose_dropout_goes_neutral_within_one_timeout_and_recovers(relay_run):
+    stats, scan, marks, relay = relay_run
+    tr = transitions(scan)
+    hold = next(x for x in tr if x[3] == "pose_stale")
+    assert marks["pose_off"] < hold[0] <= marks["pose_off"] + (0.5 + 0.1) * S
+    back = next(x for x in tr if x[0] > hold[0])
+    assert back[2] == "tracking" and marks["pose_on"] < back[0] < marks["pose_on"] + 0.2 * S
+    neutral = [m for t, m in relay.setpoints if hold[0] + 0.05 * S < t < back[0]]
+    assert neutral and all((m.x, m.y, m.r, m.z) == (0, 0, 0, 500) for m in neutral)
+    after = [m for t, m in relay.setpoints if t > back[0] + 0.1 * S]
+    assert any(m.x != 0 or m.y != 0 for m in after)
+
+
+def test_heartbeat_loss_holds_and_recovers(relay_run):
+    stats, scan, marks, relay = relay_run
+    tr = transitions(scan)
+    lost = next(x for x in tr if "heartbeat_lost" in x[3])
+    # timeout 2 s after the last beat that got through, which came up to 1 s before the cut
+    assert marks["hb_off"] + 1.0 * S < lost[0] <= marks["hb_off"] + 2.1 * S
+    back = next(x for x in tr if x[0] > lost[0])
+    assert back[2] == "tracking" and marks["hb_on"] < back[0] < marks["hb_on"] + 1.3 * S
+    assert stats["failsafe_state"] == "tracking"
+
+
+def test_foreign_traffic_is_ignored_and_counted(relay_run):
+    stats, scan, marks, relay = relay_run
+    ignored = stats["link"]["ignored"]
+    assert ignored["other_system"] >= 100 and ignored["other_component"] >= 30
+    assert stats["conflicts"] >= 30
+    pose = report.series(scan, "/pose")
+    assert np.max(np.abs(pose["x"])) < 20  # the 900 m fix of sysid 42 never reached the loop
+    logs = [p["message"] for _, p in scan.payloads("/log")]
+    assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)
+
+
+# ---------------------------------------------------------------------- transports
+def _heartbeat_frame() -> bytes:
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_SUBMARINE, 0, 0, 19, 0, 3).pack(
+        mavlink.MAVLink(None, 1, 1))
+
+
+async def _exchange(link: MavlinkLink, feed, read, connected=None) -> None:
+    """Open the link, feed it a frame (plus a partial one), send one back and read it."""
+    got: list = []
+    link.handlers.append(lambda m, t: got.append(m))
+    await link.open()
+    if connected is not None:
+        await connected()
+    feed(_heartbeat_frame() + _heartbeat_frame()[:5])  # one frame and the start of the next
+    for _ in range(100):
+        if got:
+            break
+        await asyncio.sleep(0.01)
+    assert [m.get_type() for m in got] == ["HEARTBEAT"]
+    link.send(mavlink.MAVLink_manual_control_message(1, 1, 2, 500, 3, 0))
+    msgs = decode(await read())
+    assert msgs[0].get_type() == "MANUAL_CONTROL" and msgs[0].get_srcSystem() == 255
+    link.close()
+
+
+def _link(url: str) -> MavlinkLink:
+    return MavlinkLink(url, source_system=255, source_component=191, vehicle_system=1,
+                       vehicle_component=1, clock_ns=time.monotonic_ns)
+
+
+def test_serial_link_over_a_pty():
+    master, slave = os.openpty()
+    try:
+        async def read() -> bytes:
+            await asyncio.sleep(0.05)
+            return os.read(master, 4096)
+
+        asyncio.run(_exchange(_link(f"{os.ttyname(slave)},57600"), lambda b: os.write(master, b), read))
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_tcp_link():
+    async def go():
+        peer: dict = {}
+        accepted = asyncio.Event()
+
+        async def accept(reader, writer):
+            peer.update(r=reader, w=writer)
+            accepted.set()
+
+        server = await asyncio.start_server(accept, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+
+        async def read() -> bytes:
+            return await asyncio.wait_for(peer["r"].read(4096), 2)
+
+        await _exchange(_link(f"tcp:127.0.0.1:{port}"), lambda b: peer["w"].write(b), read, accepted.wait)
+        peer["w"].close()
+        server.close()
+
+    asyncio.run(go())

@@ -1,0 +1,46 @@
+"""`auvftc sitl`: plant and service as two processes; lockstep matches the offline simulation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from auvftc.service import config, simulate
+
+ROOT = Path(__file__).resolve().parents[2]
+SITL = ROOT / "config" / "sitl_paper.yaml"
+KEYS = {"mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
+        "failsafe_events", "log"}
+
+
+def sitl(tmp_path: Path, *args: str) -> dict:
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(SITL), "--json",
+                           "--log-dir", str(tmp_path), *args], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    (line,) = proc.stdout.strip().splitlines()
+    return json.loads(line)
+
+
+def test_lockstep_matches_offline_simulation(tmp_path):
+    m = sitl(tmp_path, "--duration", "30", "--lockstep")
+    assert KEYS <= set(m) and Path(m["log"]).is_file()
+    cfg = config.replace(config.load(SITL), **{"simulation.duration_s": 30.0})
+    offline = simulate.run(cfg).metrics
+    for axis in ("x", "y", "psi"):
+        assert m["mse"][axis] == pytest.approx(offline["mse"][axis], rel=0.10)
+    assert m["loop"]["missed_deadlines"] == 0 and m["loop"]["lateness_ms"]["max"] == 0.0
+    assert m["failsafe_events"]["count"] == 1  # waiting -> tracking, nothing else
+    assert m["observer_rmse"] is not None  # ground truth was recorded
+
+
+def test_realtime_mission_reports_loop_timing(tmp_path):
+    m = sitl(tmp_path, "--duration", "4", "--plots", str(tmp_path / "plots"))
+    lp = m["loop"]
+    assert set(lp) == {"lateness_ms", "compute_us", "missed_deadlines"}
+    assert 0 <= lp["lateness_ms"]["p50"] < 20 and lp["compute_us"]["p99"] > 0
+    assert m["service"]["ticks"] >= 190
+    assert m["plots"] and all(Path(p).is_file() for p in m["plots"])

@@ -1,0 +1,254 @@
+"""Fuzzing the decoder-facing code (issue 7) with hypothesis.
+
+Bytes in -> ``MavlinkLink._on_bytes`` (pymavlink ``parse_buffer``, source filter, counters) ->
+the service's handler (``Service._on_vehicle``: ``PoseDecoder``, recorder) exactly as a UDP
+datagram would arrive, only without the socket. Properties:
+
+- nothing raises, whatever the bytes (random, truncated, bad CRC, hostile field values);
+- a pose that is accepted is finite, its yaw in (-pi, pi];
+- every position message is either accepted or counted under exactly one reject reason;
+- undecodable input is counted (``bad_frame``), never delivered.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.service import config as config_mod
+from auvftc.service.io.mavlink_link import MavlinkLink
+from auvftc.service.pose import PoseDecoder
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+FUZZ = settings(max_examples=int(os.environ.get("AUVFTC_FUZZ_EXAMPLES", "200")), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+VEHICLE = (1, 1)
+POSITION_TYPES = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
+
+floats32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
+hostile_floats = st.one_of(floats32, st.sampled_from([math.nan, math.inf, -math.inf, 3.4e38, -3.4e38,
+                                                      1e-45, 0.0, -0.0, math.pi, -math.pi, 2 * math.pi]))
+int32 = st.integers(-(2**31), 2**31 - 1)
+uint32 = st.integers(0, 2**32 - 1)
+lat_e7 = st.one_of(int32, st.sampled_from([0, 900000000, 900000001, -900000001, 1800000001, -(2**31)]),
+                   st.integers(473976000 - 1000, 473976000 + 1000))
+lon_e7 = st.one_of(int32, st.sampled_from([0, 1800000000, 1800000001, -1800000001, 2**31 - 1]),
+                   st.integers(85000000 - 1000, 85000000 + 1000))
+hdg = st.one_of(st.integers(0, 65535), st.sampled_from([65535, 35999, 36000, 65534]))
+
+
+class Capture:
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+
+def pack(msg: mavlink.MAVLink_message, src: tuple[int, int] = VEHICLE) -> bytes:
+    cap = Capture()
+    mavlink.MAVLink(cap, *src).send(msg)
+    return cap.frames[0]
+
+
+def vehicle_cfg(position_source: str = "global") -> config_mod.Config:
+    cfg = config_mod.load(CONFIG / "default.yaml")
+    return config_mod.replace(cfg, **{"link.position_source": position_source, "link.vehicle_system": 1,
+                                      "link.vehicle_component": 1})
+
+
+def make_link(cfg: config_mod.Config, t: list[int]) -> tuple[MavlinkLink, list]:
+    lc = cfg.link
+    link = MavlinkLink("udpout:127.0.0.1:9", source_system=lc.source_system,
+                       source_component=lc.source_component, vehicle_system=lc.vehicle_system,
+                       vehicle_component=lc.vehicle_component, clock_ns=lambda: t[0])
+    seen: list = []
+    link.handlers.append(lambda m, t_ns: seen.append(m))
+    return link, seen
+
+
+def assert_pose_sane(dec: PoseDecoder) -> None:
+    p = dec.latest
+    if p is not None:
+        assert math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.psi)
+        assert -math.pi < p.psi <= math.pi
+
+
+# ---------------------------------------------------------------------- strategies
+@st.composite
+def attitude(draw):
+    return mavlink.MAVLink_attitude_message(draw(uint32), draw(hostile_floats), draw(hostile_floats),
+                                            draw(hostile_floats), draw(hostile_floats),
+                                            draw(hostile_floats), draw(hostile_floats))
+
+
+@st.composite
+def global_pos(draw):
+    return mavlink.MAVLink_global_position_int_message(
+        draw(uint32), draw(lat_e7), draw(lon_e7), draw(int32), draw(int32),
+        draw(st.integers(-32768, 32767)), draw(st.integers(-32768, 32767)),
+        draw(st.integers(-32768, 32767)), draw(hdg))
+
+
+@st.composite
+def local_pos(draw):
+    return mavlink.MAVLink_local_position_ned_message(draw(uint32), *(draw(hostile_floats) for _ in range(6)))
+
+
+vehicle_msgs = st.one_of(attitude(), global_pos(), local_pos())
+
+
+# ---------------------------------------------------------------------- bytes level
+@FUZZ
+@given(data=st.binary(max_size=600))
+def test_random_bytes_never_raise_and_are_counted(data: bytes) -> None:
+    t = [0]
+    link, seen = make_link(vehicle_cfg(), t)
+    link._on_bytes(data, True)
+    link._on_bytes(data, False)  # the stream (tcp/serial) parser too
+    for m in seen:
+        assert (m.get_srcSystem(), m.get_srcComponent()) == VEHICLE
+    assert link.frames_in >= len(seen) // 2
+
+
+@FUZZ
+@given(msg=vehicle_msgs, cut=st.integers(1, 60))
+def test_truncated_frames_are_counted_not_delivered(msg, cut: int) -> None:
+    frame = pack(msg)
+    short = frame[: max(0, len(frame) - cut)]
+    link, seen = make_link(vehicle_cfg(), [0])
+    link._on_bytes(short, True)
+    assert seen == []
+    if short:
+        assert link.ignored["bad_frame"] >= 1 or short[0] not in (0xFD, 0xFE)
+
+
+@FUZZ
+@given(msg=vehicle_msgs, pos=st.integers(0, 400), xor=st.integers(1, 255))
+def test_corrupted_frames_never_delivered_with_wrong_content(msg, pos: int, xor: int) -> None:
+    """One corrupted byte anywhere: the CRC (or the header checks) stop it, unless the byte
+    is one the CRC does not cover (the magic, the incompat/compat flags' unsigned padding)."""
+    frame = bytearray(pack(msg))
+    i = pos % len(frame)
+    frame[i] ^= xor
+    link, seen = make_link(vehicle_cfg(), [0])
+    link._on_bytes(bytes(frame), True)
+    if seen and i > 0:  # delivered: it must be the original message (CRC collision aside)
+        assert seen[0].get_msgbuf() == frame or seen[0].get_type() == msg.get_type()
+
+
+@FUZZ
+@given(msg=vehicle_msgs)
+def test_bad_crc_is_counted(msg) -> None:
+    frame = bytearray(pack(msg))
+    frame[-1] ^= 0xFF  # last CRC byte (unsigned frame)
+    link, seen = make_link(vehicle_cfg(), [0])
+    link._on_bytes(bytes(frame), True)
+    assert seen == [] and link.ignored["bad_frame"] == 1
+
+
+def test_several_frames_in_one_datagram_one_bad() -> None:
+    """A bad frame in the middle of a datagram must not hide the good ones after it."""
+    good = pack(mavlink.MAVLink_attitude_message(1, 0, 0, 0.5, 0, 0, 0))
+    bad = bytearray(good)
+    bad[-1] ^= 0xFF
+    link, seen = make_link(vehicle_cfg(), [0])
+    link._on_bytes(good + bytes(bad) + good, True)
+    assert len(seen) == 2 and link.ignored["bad_frame"] == 1
+
+
+# ---------------------------------------------------------------------- pose decoding
+@FUZZ
+@given(msgs=st.lists(vehicle_msgs, min_size=1, max_size=30), source=st.sampled_from(["global", "local"]),
+       dts=st.lists(st.integers(0, 2_000_000_000), min_size=30, max_size=30))
+def test_hostile_fields_never_give_a_bad_pose(msgs, source: str, dts: list[int]) -> None:
+    cfg = vehicle_cfg(source)
+    t = [10**12]
+    link, _ = make_link(cfg, t)
+    dec = PoseDecoder(cfg)
+    link.handlers.append(lambda m, t_ns: dec.on_message(m, t_ns))
+    for msg, dt in zip(msgs, dts):
+        t[0] += dt
+        before = dec.accepted + sum(dec.rejects.values())
+        link._on_bytes(pack(msg), True)
+        after = dec.accepted + sum(dec.rejects.values())
+        kind = msg.get_type()
+        if (kind, source) in (("GLOBAL_POSITION_INT", "global"), ("LOCAL_POSITION_NED", "local")):
+            assert after == before + 1, "a position message must be accepted or rejected by one reason"
+        assert_pose_sane(dec)
+    assert set(dec.rejects) <= {"non_finite", "no_fix", "bad_latlon", "no_yaw", "stale", "jump", "speed"}
+
+
+def test_specific_hostile_values_rejected_by_reason() -> None:
+    cfg = vehicle_cfg("global")
+    dec = PoseDecoder(cfg)
+    t = 10**12
+    on = dec.on_message
+    on(mavlink.MAVLink_attitude_message(1, 0, 0, math.nan, 0, 0, 0), t)
+    on(mavlink.MAVLink_attitude_message(1, 0, 0, math.inf, 0, 0, 0), t)
+    assert dec.rejects["non_finite"] == 2
+    on(mavlink.MAVLink_global_position_int_message(1, 0, 0, 0, 0, 0, 0, 0, 65535), t)
+    assert dec.rejects["no_fix"] == 1
+    on(mavlink.MAVLink_global_position_int_message(1, 900000001, 0, 0, 0, 0, 0, 0, 0), t)
+    on(mavlink.MAVLink_global_position_int_message(1, 0, -1800000001, 0, 0, 0, 0, 0, 0), t)
+    assert dec.rejects["bad_latlon"] == 2
+    on(mavlink.MAVLink_global_position_int_message(1, 473976000, 85000000, 0, 0, 0, 0, 0, 65535), t)
+    assert dec.rejects["no_yaw"] == 1 and dec.latest is None  # hdg unknown and no ATTITUDE
+    assert on(mavlink.MAVLink_global_position_int_message(2, 473976000, 85000000, 0, 0, 0, 0, 0, 9000), t)
+    assert dec.latest.psi == pytest.approx(math.pi / 2)
+    on(mavlink.MAVLink_global_position_int_message(2, 473976000, 85000000, 0, 0, 0, 0, 0, 9000), t + 10**7)
+    assert dec.rejects["stale"] == 1  # duplicate time_boot_ms
+    on(mavlink.MAVLink_global_position_int_message(3, 473986000, 85000000, 0, 0, 0, 0, 0, 9000), t + 2 * 10**7)
+    assert dec.rejects["jump"] == 1  # ~111 m in 1 ms
+    on(mavlink.MAVLink_attitude_message(5, 0, 0, 4 * math.pi + 0.1, 0, 0, 0), t + 3 * 10**7)
+    assert dec.latest.psi == pytest.approx(0.1)  # yaw jump by 2*pi multiples: wrapped
+    local = PoseDecoder(vehicle_cfg("local"))
+    local.on_message(mavlink.MAVLink_attitude_message(1, 0, 0, 0.0, 0, 0, 0), t)
+    local.on_message(mavlink.MAVLink_local_position_ned_message(1, math.nan, 0, 0, 0, 0, 0), t)
+    local.on_message(mavlink.MAVLink_local_position_ned_message(2, 0, math.inf, 0, 0, 0, 0), t)
+    assert local.rejects["non_finite"] == 2 and local.latest is None
+
+
+# ---------------------------------------------------------------------- the service's handler
+@pytest.fixture
+def service(tmp_path: Path):
+    from auvftc.service.app import Service
+
+    cfg = config_mod.replace(vehicle_cfg("global"), **{"recorder.directory": str(tmp_path)})
+    svc = Service(cfg, lockstep=True, quiet=True)
+    yield svc
+    svc.recorder.close(timeout=5)
+
+
+service_msgs = st.one_of(
+    vehicle_msgs,
+    st.builds(mavlink.MAVLink_heartbeat_message, st.integers(0, 255), st.integers(0, 255),
+              st.integers(0, 255), uint32, st.integers(0, 255), st.integers(0, 255)),
+    st.builds(mavlink.MAVLink_system_time_message, st.integers(0, 2**64 - 1), uint32),
+    st.builds(mavlink.MAVLink_statustext_message, st.integers(0, 255), st.binary(max_size=50)),
+    st.builds(mavlink.MAVLink_debug_float_array_message, st.integers(0, 2**64 - 1),
+              st.sampled_from([b"SIM_STATE", b"\xff\xfe", b""]), st.integers(0, 65535),
+              st.lists(floats32, min_size=58, max_size=58)),
+    st.builds(mavlink.MAVLink_manual_control_message, st.integers(0, 255), *[st.integers(-32768, 32767)] * 4,
+              st.integers(0, 65535)),
+    st.builds(mavlink.MAVLink_command_ack_message, st.integers(0, 65535), st.integers(0, 255)),
+)
+
+
+@FUZZ
+@given(msgs=st.lists(st.tuples(service_msgs, st.sampled_from([VEHICLE, (1, 2), (7, 1), (255, 191)])),
+                     min_size=1, max_size=20))
+def test_service_handler_survives_hostile_vehicle_traffic(service, msgs) -> None:
+    """Everything a datagram can carry, from the vehicle or from strangers, through the
+    service's own handler (pose, truth, statustext, step markers, command-authority check)."""
+    data = b"".join(pack(m, src) for m, src in msgs)
+    before = service.link.frames_in
+    service.link._on_bytes(data, True)
+    assert_pose_sane(service.pose)
+    assert service.link.frames_in - before == len(msgs)

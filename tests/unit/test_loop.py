@@ -1,0 +1,158 @@
+"""ControlLoop.tick and run() with a ManualClock: no sockets, no wall clock."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from auvftc.service.clock import ManualClock
+from auvftc.service.config import Config, replace
+from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.failsafe import Failsafe
+from auvftc.service.loop import ControlLoop, VehicleStatus, manual_control
+from auvftc.service.messages import PoseSample
+
+MS = 1_000_000
+
+
+class FakeRecorder:
+    def __init__(self):
+        self.messages: list[tuple[str, int, dict]] = []
+
+    def write(self, topic, t_ns, payload):
+        self.messages.append((topic, t_ns, payload))
+
+    def write_tick(self, tick, t_ns, limits=None):
+        self.messages.append(("tick", t_ns, {"hold": tick.hold, "tau": tick.tau.copy()}))
+
+    def topic(self, name):
+        return [p for t, _, p in self.messages if t == name]
+
+
+class Rig:
+    """A loop whose world is a few attributes: pose, heartbeat, time."""
+
+    def __init__(self, **changes):
+        self.cfg = replace(Config(), **{"trajectory.kind": "hold", **changes})
+        self.clock = ManualClock()
+        self.wall = 0.0
+        self.pose: PoseSample | None = PoseSample(0, 1.0, 0.0, 0.0)
+        self.vehicle = VehicleStatus(heartbeat_t=0.0, armed=True, custom_mode=19)
+        self.sent: list = []
+        self.rec = FakeRecorder()
+        self.events: list[tuple[str, str]] = []
+        self.healthy = 0
+        self.loop = ControlLoop(self.cfg, self.clock, Autopilot(self.cfg), Failsafe(self.cfg),
+                                pose=lambda: self.pose, vehicle=self.vehicle, send=self.sent.append,
+                                recorder=self.rec, event=lambda text, level: self.events.append((text, level)),
+                                on_healthy=self._healthy, wall=lambda: self.wall)
+
+    def _healthy(self):
+        self.healthy += 1
+
+    def tick_at(self, t_ms: int, pose_x: float | None = 1.0):
+        self.clock.set(t_ms * MS)
+        if pose_x is not None:
+            self.pose = PoseSample(t_ms * MS, pose_x, 0.0, 0.0)
+        return self.loop.tick(t_ms * MS)
+
+
+def test_manual_control_scaling_and_clipping():
+    fs = np.array([100.0, 100.0, 25.0])
+    m = manual_control(np.array([50.0, -250.0, 2.5]), fs, target=7)
+    assert (m.target, m.x, m.y, m.z, m.r, m.buttons) == (7, 500, -1000, 500, 100, 0)
+    assert manual_control(np.array([0.04, -0.04, 0.0]), fs, 1).x == 0
+
+
+def test_tick_tracks_sends_one_setpoint_and_records():
+    r = Rig()
+    out = r.tick_at(0)
+    assert out is not None and not out.hold and out.finite
+    (sp,) = r.sent
+    assert sp.get_type() == "MANUAL_CONTROL" and sp.target == 1 and sp.z == 500
+    expected = np.clip(np.rint(out.tau / np.array(r.cfg.actuation.full_scale) * 1000), -1000, 1000)
+    assert [sp.x, sp.y, sp.r] == list(expected)
+    assert sp.x < 0  # 1 m north of a hold at the origin: push south
+    assert r.rec.topic("/failsafe") == [{"from": "waiting", "to": "tracking", "reason": "clear"}]
+    (lp,) = r.rec.topic("/loop")
+    assert lp["tick"] == 0 and lp["lateness_ms"] == 0.0 and lp["missed"] == 0 and lp["compute_us"] > 0
+    assert r.healthy == 1
+
+
+def test_stale_pose_sends_neutral_and_holds_then_resumes():
+    r = Rig()
+    for k in range(5):
+        r.tick_at(20 * k)
+    r.sent.clear()
+    out = r.tick_at(80 + 600, pose_x=None)  # last pose 600 ms old > 0.5 s
+    assert out.hold and np.all(out.tau == 0)
+    assert (r.sent[-1].x, r.sent[-1].y, r.sent[-1].r) == (0, 0, 0)
+    assert r.events[-1] == ("failsafe tracking -> hold: pose_stale", "warning")
+    out = r.tick_at(700)
+    assert not out.hold and r.sent[-1].x != 0
+    assert [f["to"] for f in r.rec.topic("/failsafe")] == ["tracking", "hold", "tracking"]
+
+
+def test_no_controller_before_the_first_pose():
+    r = Rig()
+    r.pose = None
+    assert r.loop.tick(0) is None
+    assert (r.sent[0].x, r.sent[0].y, r.sent[0].r) == (0, 0, 0)
+    assert not r.loop.ap.started and r.rec.topic("tick") == []
+
+
+def test_heartbeat_loss_is_judged_on_wall_time():
+    r = Rig()
+    r.tick_at(0)
+    r.wall = 3.5
+    assert r.tick_at(20).hold
+    r.vehicle.heartbeat_t = 3.4
+    assert not r.tick_at(40).hold
+
+
+def test_stop_action_stop_stops_sending():
+    r = Rig(**{"failsafe.stop_action": "stop", "failsafe.stop_timeout_s": 1.0})
+    r.tick_at(0)
+    r.vehicle.armed = False
+    r.tick_at(20)
+    n = len(r.sent)
+    r.tick_at(1100)
+    r.tick_at(1120)
+    assert len(r.sent) == n + 0 and r.loop.failsafe.state == "stopped"
+
+
+async def settle():
+    for _ in range(5):
+        await asyncio.sleep(0)
+
+
+def test_run_ticks_on_absolute_deadlines_and_skips_missed():
+    r = Rig()
+
+    async def go():
+        task = asyncio.create_task(r.loop.run(duration_s=0.2))
+        await settle()  # first tick at t = 0
+        for _ in range(3):
+            r.clock.advance(20 * MS)
+            await settle()
+        r.clock.advance(70 * MS)  # 130 ms: deadlines 80 and 100 missed, 120 is 10 ms late
+        await settle()
+        for t_ms in (140, 160, 180, 200):
+            r.clock.set(t_ms * MS)
+            await settle()
+        await asyncio.wait_for(task, 1.0)
+
+    asyncio.run(go())
+    loops = r.rec.topic("/loop")
+    assert [lp["t_sched_ns"] // MS for lp in loops] == [0, 20, 40, 60, 120, 140, 160, 180]
+    assert loops[4]["missed"] == 2 and loops[4]["lateness_ms"] == pytest.approx(10.0)
+    assert r.loop.missed == 2 and r.loop.ticks == 8
+
+
+def test_resend_repeats_the_last_setpoint():
+    r = Rig()
+    r.tick_at(0)
+    r.loop.resend()
+    assert len(r.sent) == 2 and r.sent[0] is r.sent[1]
