@@ -177,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
         "(comments in the config file). Steady window t >= "
         f"{real_cfg.simulation.steady_from_s:g} s.",
         "",
-        "| controller | X RMSE (m) | Y RMSE (m) | psi RMSE (deg) | max |e_xy| (m) | saturated ticks | tau RMS X/Y/N |",
+        "| controller | X RMSE (m) | Y RMSE (m) | psi RMSE (deg) | max e_xy (m) | saturated ticks | tau RMS X/Y/N |",
         "|---|---|---|---|---|---|---|",
         *[_real_row(k, r) for k, r in real.items()],
         "",
