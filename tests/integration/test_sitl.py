@@ -27,7 +27,7 @@ def sitl(tmp_path: Path, *args: str) -> dict:
 
 def test_lockstep_matches_offline_simulation(tmp_path):
     m = sitl(tmp_path, "--duration", "30", "--lockstep")
-    assert KEYS <= set(m) and Path(m["log"]).is_file()
+    assert set(m) >= KEYS and Path(m["log"]).is_file()
     cfg = config.replace(config.load(SITL), **{"simulation.duration_s": 30.0})
     offline = simulate.run(cfg).metrics
     for axis in ("x", "y", "psi"):

@@ -252,3 +252,33 @@ def test_service_handler_survives_hostile_vehicle_traffic(service, msgs) -> None
     service.link._on_bytes(data, True)
     assert_pose_sane(service.pose)
     assert service.link.frames_in - before == len(msgs)
+
+
+# ---------------------------------------------------------------------- the SITL plant's handler
+@pytest.fixture
+def bridge():
+    from auvftc.sim_bridge.bridge import SimBridge
+
+    return SimBridge(config_mod.load(CONFIG / "sim.yaml"))
+
+
+command_params = st.lists(hostile_floats, min_size=7, max_size=7)
+plant_msgs = st.one_of(
+    st.builds(lambda cmd, p: mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *p),
+              st.sampled_from([400, 176, 511, 512, 520, 0, 65535]), command_params),
+    st.builds(lambda cmd, p, x, y: mavlink.MAVLink_command_int_message(1, 1, 0, cmd, 0, 0, *p[:4], x, y, p[4]),
+              st.sampled_from([400, 176, 511, 512]), command_params, int32, int32),
+    st.builds(mavlink.MAVLink_set_mode_message, st.integers(0, 255), st.integers(0, 255), uint32),
+    st.builds(mavlink.MAVLink_manual_control_message, st.integers(0, 255), *[st.integers(-32768, 32767)] * 4,
+              st.integers(0, 65535)),
+)
+
+
+@FUZZ
+@given(msgs=st.lists(plant_msgs, min_size=1, max_size=10), junk=st.binary(max_size=64))
+def test_plant_handler_survives_hostile_commands(bridge, msgs, junk: bytes) -> None:
+    """The plant's datagram handler with hostile commands (NaN/inf params, unknown ids) and
+    junk: never raises (an exception in ``datagram_received`` loses the rest of the datagram
+    and the COMMAND_ACK)."""
+    data = b"".join(pack(m, (255, 191)) for m in msgs) + junk
+    bridge._handle_datagram(data, ("127.0.0.1", 40000))

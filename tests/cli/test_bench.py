@@ -1,0 +1,58 @@
+"""`auvftc bench --quick --json`: the keys are there and the numbers are positive and finite.
+
+No timing thresholds (the machine is shared): docs/performance.md holds the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+NUMBER_KEYS = ("simulate_speedup", "recorder_us_per_tick", "log_bytes_per_sim_hour")
+SITL_KEYS = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb")
+
+
+def _positive(v: object) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+
+
+@pytest.fixture(scope="module")
+def bench() -> dict:
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "bench", "--quick", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 1, "--json prints one object"
+    return json.loads(lines[0])
+
+
+def test_control_and_tick_figures(bench: dict) -> None:
+    cs = bench["control_step_us"]
+    for d in (cs, cs["baselines"]["dsc"], cs["baselines"]["pid"], bench["tick_us"]):
+        assert _positive(d["p50"]) and _positive(d["p99"])
+        assert d["p99"] >= d["p50"]
+    assert bench["rbf_size"] > 0
+
+
+def test_throughput_and_recorder_figures(bench: dict) -> None:
+    for k in NUMBER_KEYS:
+        assert _positive(bench[k]), k
+
+
+def test_sitl_figures_or_a_reason(bench: dict) -> None:
+    for k in SITL_KEYS:
+        assert k in bench
+    if any(bench[k] is None for k in SITL_KEYS):
+        assert bench.get("reason"), "a null SITL figure comes with a reason"
+        return
+    for k in ("p50", "p99", "max"):
+        assert math.isfinite(bench["loop_lateness_ms"][k])
+    for k in ("p50", "p99"):
+        assert _positive(bench["latency_ms"][k])
+    assert isinstance(bench["missed_deadlines"], int) and bench["missed_deadlines"] >= 0
+    assert _positive(bench["lockstep_speedup"])
+    assert _positive(bench["peak_rss_mb"])

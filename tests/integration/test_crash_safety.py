@@ -1,0 +1,162 @@
+"""Crash safety of the flight log (SPEC §7, issue 7).
+
+- SIGKILL of a real ``auvftc run`` (realtime, against the SITL plant over UDP) at random
+  moments, 20 trials: ``auvftc log recover`` turns the unfinished file into a valid one every
+  time, and at most ``flush_interval_s`` (+ scheduling slack) of data is missing.
+
+  How "missing" is measured: the service's log time is its clock, ``time.monotonic_ns()``
+  (CLOCK_MONOTONIC, one clock for every process on the machine). The test reads the same
+  clock immediately before sending SIGKILL, so ``t_kill - (last log time recovered)`` is the
+  span of data lost, on one clock, with no assumption about the service's internals.
+- Unwritable log directory: a clear one-line error at start and a non-zero exit, for both
+  ``auvftc run`` and ``auvftc simulate --out``.
+- Log write failure during a run (file size limit hit, as on a full disk): the service keeps
+  controlling (ticks continue, exit 0) and reports the failure.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import random
+import resource
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from auvftc import cli
+from auvftc.tools import faults as F
+from auvftc.tools import report
+
+TRIALS = 20
+FLUSH_S = 1.0  # recorder.flush_interval_s (the default)
+SLACK_S = 0.15  # writer-thread wake-up and queue latency on a loaded 2-core machine
+
+
+@pytest.fixture(scope="module")
+def sitl(tmp_path_factory: pytest.TempPathFactory):
+    d = tmp_path_factory.mktemp("crash")
+    cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S}})
+    plant = F.Plant(cfg)
+    yield cfg, plant, d
+    plant.stop()
+
+
+def _recover_cli(src: Path, out: Path) -> tuple[int, dict | None, str]:
+    """``auvftc log recover SRC OUT --json`` in-process (same code path as the command)."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        rc = cli.main(["log", "recover", str(src), str(out), "--json"])
+    text = stdout.getvalue().strip()
+    return rc, json.loads(text) if text else None, stderr.getvalue()
+
+
+def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
+    d = base / f"trial{i:02d}"
+    svc = F.ServiceProc(cfg, port, d)
+    svc.wait_tracking()
+    time.sleep(delay_s)
+    t_kill = time.monotonic_ns()
+    rc = svc.kill()
+    logs = svc.logs()
+    assert rc == -9 and len(logs) == 1, (rc, logs)
+    out = d / "recovered.mcap"
+    code, rec, err = _recover_cli(logs[0], out)
+    assert code == 0, err
+    chk = report.check(out)
+    s = report.scan(out)
+    last = max(t for msgs in s.messages.values() for t, _ in msgs)
+    last_loop = max(t for t, _ in s.messages["/loop"]) if "/loop" in s.messages else None
+    return {"trial": i, "delay_s": delay_s, "ok": chk["ok"], "messages": rec["messages"],
+            "missing_s": (t_kill - last) / 1e9,
+            "missing_loop_s": None if last_loop is None else (t_kill - last_loop) / 1e9,
+            "source_finished": rec["source_finished"]}
+
+
+def test_sigkill_20_trials_recover_with_at_most_one_flush_missing(sitl) -> None:
+    cfg, plant, d = sitl
+    rng = random.Random(7)
+    delays = [rng.uniform(0.0, 2.5) for _ in range(TRIALS)]
+    with ThreadPoolExecutor(max_workers=3) as pool:  # start-up is mostly waiting: overlap trials
+        futures = []
+        for i, delay in enumerate(delays):
+            futures.append(pool.submit(_trial, i, cfg, plant.port, d, delay))
+            time.sleep(0.6)
+        results = [f.result() for f in futures]
+    print(json.dumps({"missing_s_max": max(r["missing_s"] for r in results),
+                      "missing_s_mean": sum(r["missing_s"] for r in results) / TRIALS,
+                      "trials": results}, indent=1))
+    for r in results:
+        assert r["ok"], r
+        assert r["messages"] > 0 and not r["source_finished"], r
+        assert -0.05 <= r["missing_s"] <= FLUSH_S + SLACK_S, r
+        # the control loop's own record is no further behind than the rest
+        assert r["missing_loop_s"] is not None and r["missing_loop_s"] <= FLUSH_S + SLACK_S + 0.05, r
+
+
+def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl) -> None:
+    cfg, plant, d = sitl
+    for i, delay in enumerate((0.8, 1.5)):
+        svc = F.ServiceProc(cfg, plant.port, d / f"startup{i}")
+        time.sleep(delay)
+        svc.kill()
+        for log in svc.logs():
+            code, rec, err = _recover_cli(log, log.with_suffix(".rec.mcap"))
+            if code == 0:
+                assert report.check(log.with_suffix(".rec.mcap"))["ok"]
+            else:  # nothing complete yet: a one-line reason, not a traceback
+                assert "no complete messages" in err and err.count("\n") == 1, err
+
+
+def _not_a_dir(tmp_path: Path) -> Path:
+    """A log directory that cannot be created even by root (a path component is a file)."""
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    return blocker / "logs"
+
+
+def test_unwritable_log_dir_run_fails_at_start(tmp_path: Path) -> None:
+    cfg = F.write_yaml(tmp_path / "c.yaml", F.BASE, F.BASE_OVERRIDES)
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir",
+                        str(_not_a_dir(tmp_path)), "--connection", "udpout:127.0.0.1:9", "--duration", "5"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode != 0
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot write logs" in lines[0] and "Traceback" not in p.stderr, p.stderr
+    assert time.monotonic() - t0 < 15  # at start, not after waiting for the vehicle
+
+
+def test_unwritable_log_dir_simulate_fails_at_start(tmp_path: Path) -> None:
+    out = _not_a_dir(tmp_path) / "x.mcap"
+    p = subprocess.run([sys.executable, "-m", "auvftc", "simulate", "--duration", "1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode != 0
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot write logs" in lines[0], p.stderr
+
+
+def _limit_file_size() -> None:
+    # 300 kB: the log hits the limit after a few seconds; Python ignores SIGXFSZ, so the
+    # write fails with EFBIG exactly as on a full disk (ENOSPC) would.
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+
+def test_log_write_failure_during_run_keeps_controlling(sitl) -> None:
+    cfg, plant, d = sitl
+    svc = F.ServiceProc(cfg, plant.port, d / "fsize", "--duration", "8", preexec_fn=_limit_file_size)
+    rc, stats = svc.wait(60)
+    err = svc.err.text()
+    assert rc == 0 and stats is not None, err
+    assert stats["recorder"]["error"], stats["recorder"]  # reported in the stats ...
+    assert "recorder:" in err  # ... and on stderr
+    assert stats["ticks"] >= 0.9 * 8 * 50  # the loop kept its rate to the end
+    assert stats["failsafe_state"] == "tracking"  # no neutral for a logging failure
+    log = Path(stats["log"])
+    code, rec, _ = _recover_cli(log, d / "fsize.rec.mcap")
+    assert code == 0 and rec["messages"] > 0  # what was written before the failure is readable

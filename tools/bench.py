@@ -1,0 +1,365 @@
+"""`auvftc bench [--quick] [--json]`: performance figures of the hot path, measured in one run.
+
+What is measured (docs/performance.md explains each figure and the targets):
+
+- ``control_step_us``: one controller + observer step (``compute`` + ``advance``, with the
+  config's ``controller.substeps``) of the paper controller in closed loop with the plant;
+  ``baselines`` the same for ``dsc`` and ``pid``. The RBF size is stated.
+- ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
+  GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
+  ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (threaded
+  writer into a temporary MCAP, as in the service).
+- ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
+  50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden); latency = pose frame arrival -> next MANUAL_CONTROL
+  sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick).
+  Top-level keys are the 50 Hz run; ``realtime`` holds both.
+- ``simulate_speedup``: simulated seconds per wall second of ``service.simulate.run`` for the
+  bench config and for ``paper_table3.yaml`` (1 kHz control).
+- ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
+  whole command (process start-up included).
+- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``recorder.bench_recorder``.
+- ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
+
+Figures that need the SITL processes are null with a ``reason`` when those fail.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from auvftc.service import config as config_mod
+from auvftc.service.config import Config
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true", help="short runs (< 60 s in all), for CI smoke tests")
+    p.add_argument("--skip-sitl", action="store_true", help="skip the SITL process runs (report them as null)")
+
+
+# ---------------------------------------------------------------------- helpers
+def pct(samples_ns: list[int] | np.ndarray, scale: float = 1e3) -> dict[str, float]:
+    """p50 / p99 / max of nanosecond samples, in µs (scale 1e3) or ms (1e6)."""
+    a = np.asarray(samples_ns, dtype=float) / scale
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
+    """Measured poses of a closed-loop run (so the benchmark sees realistic, moving states)."""
+    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+    ap, veh = Autopilot(cfg), SimulatedVehicle(cfg)
+    poses = []
+    for k in range(n):
+        eta = veh.eta.copy()
+        poses.append(eta)
+        veh.step(ap.dt, ap.tick(k * ap.dt, eta).tau)
+    return poses
+
+
+def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[str, Any]:
+    """compute + advance of one controller on a replayed pose sequence."""
+    from auvftc.service.core.autopilot import Autopilot
+
+    ap = Autopilot(cfg, kind)
+    ap.start(0.0, poses[0])
+    ctrl, ref = ap.ctrl, ap.reference
+    samples = []
+    clock = time.perf_counter_ns
+    for k, eta in enumerate(poses):
+        r = ref.sample(k * ap.dt)
+        t0 = clock()
+        terms = ctrl.compute(eta, r)
+        ctrl.advance(ap.dt, eta, r, terms, terms.tau_cmd)
+        samples.append(clock() - t0)
+    out = pct(samples)
+    out["n"] = len(samples)
+    return out
+
+
+def bench_tick(cfg: Config, poses: list[np.ndarray]) -> dict[str, Any]:
+    """decode -> control -> encode -> record, one service tick from the real pieces."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic
+    from auvftc.service.io.recorder import Recorder
+    from auvftc.service.io.topics import loop_message
+
+    lat0, lon0 = 47.0, 8.0
+    vehicle = mavlink.MAVLink(None, 1, 1)
+    datagrams = []
+    for k, eta in enumerate(poses):
+        lat, lon = ned_to_geodetic(eta[0], eta[1], lat0, lon0)
+        hdg = int(round(math.degrees(eta[2]) % 360 * 100))
+        g = vehicle.global_position_int_encode(k * 20, int(round(lat * 1e7)), int(round(lon * 1e7)), 0, 0,
+                                               0, 0, 0, hdg)
+        a = vehicle.attitude_encode(k * 20, 0.0, 0.0, float(eta[2]), 0.0, 0.0, 0.0)
+        datagrams.append(g.pack(vehicle) + a.pack(vehicle))
+    service = mavlink.MAVLink(None, 255, 191)
+    full_scale = np.array(cfg.actuation.full_scale, dtype=float)
+    limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
+    ap = Autopilot(cfg)
+    samples = []
+    clock = time.perf_counter_ns
+    with tempfile.TemporaryDirectory() as d:
+        rcfg = dataclasses.replace(cfg.recorder, directory=d, keep_files=0, rotate_mb=0)
+        rec = Recorder(rcfg, cfg, run_name="bench")
+        try:
+            for k, data in enumerate(datagrams):
+                t_ns = k * round(1e9 / cfg.controller.rate_hz)
+                t0 = clock()
+                parser = mavlink.MAVLink(None, 255, 191)  # the service parses each datagram afresh
+                msgs = parser.parse_buffer(data)
+                gpi = next(m for m in msgs if m.get_msgId() == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+                att = next(m for m in msgs if m.get_msgId() == mavlink.MAVLINK_MSG_ID_ATTITUDE)
+                x, y = geodetic_to_ned(gpi.lat * 1e-7, gpi.lon * 1e-7, lat0, lon0)
+                out = ap.tick(t_ns / 1e9, np.array([x, y, att.yaw]))
+                stick = np.clip(np.rint(out.tau / full_scale * 1000), -1000, 1000)
+                msg = service.manual_control_encode(1, int(stick[0]), int(stick[1]), 500, int(stick[2]), 0)
+                msg.pack(service)
+                rec.write_tick(out, t_ns, limits)
+                rec.write("/loop", t_ns, loop_message(k, t_ns, 0.0, (clock() - t0) / 1e3))
+                samples.append(clock() - t0)
+        finally:
+            rec.close()
+    out = pct(samples)
+    out["n"] = len(samples)
+    return out
+
+
+def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
+    from auvftc.service.simulate import run
+
+    c = config_mod.replace(cfg, **{"simulation.duration_s": duration_s})
+    t0 = time.perf_counter()
+    run(c)
+    wall = time.perf_counter() - t0
+    return {"sim_s": duration_s, "wall_s": wall, "speedup": duration_s / wall,
+            "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
+
+
+# ---------------------------------------------------------------------- SITL runs
+class RssMonitor:
+    """Polls /proc for descendants of this process; peak VmHWM per subcommand name."""
+
+    def __init__(self, period_s: float = 0.2):
+        self.period = period_s
+        self.peak_kb: dict[str, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> RssMonitor:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        me = os.getpid()
+        while not self._stop.is_set():
+            self.sample(me)
+            self._stop.wait(self.period)
+
+    def sample(self, root: int) -> None:
+        parents: dict[int, int] = {}
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    stat = Path(f"/proc/{entry}/stat").read_text()
+                    parents[int(entry)] = int(stat[stat.rindex(")") + 2:].split()[1])
+                except (OSError, ValueError):
+                    continue
+        for pid in parents:
+            p, depth = parents.get(pid), 0
+            while p is not None and p != root and p > 1 and depth < 10:
+                p, depth = parents.get(p), depth + 1
+            if p != root:
+                continue
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                status = Path(f"/proc/{pid}/status").read_text()
+            except OSError:
+                continue
+            name = next((a.decode() for a in argv if a.decode() in ("run", "sim", "sitl")), None)
+            hwm = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmHWM:")), 0)
+            if name is not None:
+                self.peak_kb[name] = max(self.peak_kb.get(name, 0), hwm)
+
+
+def _sitl_config(cfg: Config, rate_hz: float, directory: str) -> str:
+    d = config_mod.to_dict(config_mod.replace(cfg, **{"controller.rate_hz": rate_hz}))
+    d.pop("source", None)
+    path = Path(directory) / f"bench_{int(rate_hz)}hz.yaml"
+    path.write_text(yaml.safe_dump(d))
+    return str(path)
+
+
+def _sitl(config_path: str, duration: float, lockstep: bool, log_dir: str) -> tuple[dict[str, Any], float]:
+    cmd = [sys.executable, "-m", "auvftc", "sitl", "--config", config_path, "--duration", f"{duration:g}",
+           "--json", "--log-dir", log_dir]
+    if lockstep:
+        cmd.append("--lockstep")
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration * 4 + 120)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"auvftc sitl exited {proc.returncode}: {tail}")
+    return json.loads(proc.stdout.strip().splitlines()[-1]), wall
+
+
+def pose_to_setpoint_latency_ns(log: str, position_source: str) -> list[int]:
+    """For each MANUAL_CONTROL sent: its send time minus the arrival of the latest pose frame."""
+    from mcap.reader import make_reader
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    pose_id = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED if position_source == "local"
+               else mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    events: list[tuple[int, int]] = []  # (t_ns, 0 = pose in, 1 = setpoint out)
+    with open(log, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/mavlink/in", "/mavlink/out"]):
+            msg_id = json.loads(message.data)["msg_id"]
+            if channel.topic == "/mavlink/in" and msg_id == pose_id:
+                events.append((message.log_time, 0))
+            elif channel.topic == "/mavlink/out" and msg_id == mavlink.MAVLINK_MSG_ID_MANUAL_CONTROL:
+                events.append((message.log_time, 1))
+    events.sort()
+    last_pose, out = None, []
+    for t, kind in events:
+        if kind == 0:
+            last_pose = t
+        elif last_pose is not None:
+            out.append(t - last_pose)
+    return out
+
+
+def bench_realtime(cfg: Config, rate_hz: float, duration: float, tmp: str) -> dict[str, Any]:
+    path = _sitl_config(cfg, rate_hz, tmp)
+    with RssMonitor() as mon:
+        summary, _ = _sitl(path, duration, False, str(Path(tmp) / f"logs_{int(rate_hz)}"))
+    loop = summary.get("loop") or {}
+    lat = pose_to_setpoint_latency_ns(summary["log"], cfg.link.position_source)
+    return {
+        "rate_hz": rate_hz, "duration_s": duration,
+        "loop_lateness_ms": {k: loop["lateness_ms"][k] for k in ("p50", "p99", "max")} if loop else None,
+        "compute_us": loop.get("compute_us"),
+        "missed_deadlines": loop.get("missed_deadlines"),
+        "latency_ms": {k: v for k, v in pct(lat, 1e6).items() if k in ("p50", "p99")} if lat else None,
+        "ticks": summary.get("ticks"),
+        "peak_rss_mb": {k: v / 1024 for k, v in mon.peak_kb.items()},
+    }
+
+
+# ---------------------------------------------------------------------- main
+def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, Any]:
+    from auvftc.service.io.recorder import bench_recorder
+
+    n = 500 if quick else 3000
+    res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
+                           "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count()}
+    poses = _closed_loop_states(cfg, n)
+    step = {kind: bench_control_step(cfg, kind, poses) for kind in ("paper", "dsc", "pid")}
+    from auvftc.service.core.controller import PaperController
+
+    res["rbf_size"] = PaperController(cfg).rbf.size
+    res["control_step_us"] = {**step["paper"], "baselines": {"dsc": step["dsc"], "pid": step["pid"]}}
+    res["tick_us"] = bench_tick(cfg, poses)
+
+    paper = config_mod.load(str(config_mod.default_config_dir() / "paper_table3.yaml"))
+    sim = {"config": bench_simulate(cfg, 20.0 if quick else 120.0),
+           "paper_table3": bench_simulate(paper, 2.0 if quick else 10.0)}
+    res["simulate"] = sim
+    res["simulate_speedup"] = sim["config"]["speedup"]
+    res["simulate_speedup_paper"] = sim["paper_table3"]["speedup"]
+
+    rb = bench_recorder(ticks=1000 if quick else 5000, rate_hz=cfg.controller.rate_hz)
+    res["recorder"] = rb
+    res["recorder_us_per_tick"] = rb["caller_us_per_tick"]
+    res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
+    res["log_bytes_per_sim_hour"] = rb["bytes_per_tick"] * cfg.controller.rate_hz * 3600
+
+    null_keys = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb")
+    if skip_sitl:
+        res.update(dict.fromkeys(null_keys))
+        res["reason"] = "--skip-sitl"
+        return res
+    rt_s = 5.0 if quick else 30.0
+    # the SITL figures use the SITL mission config (noise-free paper example): what is timed is
+    # the loop, the link and the processes, not the tuning
+    scfg = config_mod.load(str(config_mod.default_config_dir() / "sitl_paper.yaml"))
+    res["sitl_config"] = scfg.source
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            rt = {f"{int(hz)}hz": bench_realtime(scfg, hz, rt_s, tmp) for hz in (50.0, 200.0)}
+            res["realtime"] = rt
+            first = rt["50hz"]
+            res["loop_lateness_ms"] = first["loop_lateness_ms"]
+            res["missed_deadlines"] = first["missed_deadlines"]
+            res["latency_ms"] = first["latency_ms"]
+            rss = [r["peak_rss_mb"].get("run") for r in rt.values() if r["peak_rss_mb"].get("run")]
+            res["peak_rss_mb"] = max(rss) if rss else None
+            ls_s = 20.0 if quick else 120.0
+            summary, wall = _sitl(_sitl_config(scfg, scfg.controller.rate_hz, tmp), ls_s, True,
+                                  str(Path(tmp) / "logs_lockstep"))
+            res["lockstep"] = {"sim_s": ls_s, "wall_s": wall, "ticks": summary.get("ticks")}
+            res["lockstep_speedup"] = ls_s / wall
+        except (RuntimeError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
+            for k in null_keys:
+                res.setdefault(k, None)
+            res["reason"] = f"SITL run failed: {exc}"
+    return res
+
+
+def _fmt(res: dict[str, Any]) -> str:
+    def q(d: dict[str, Any] | None, unit: str) -> str:
+        if not d:
+            return "n/a"
+        return "  ".join(f"{k} {d[k]:.3g} {unit}" for k in ("p50", "p99", "max") if k in d)
+
+    cs = res["control_step_us"]
+    lines = [f"auvftc bench ({res['config']}, {res['rate_hz']:g} Hz, substeps {res['substeps']}, "
+             f"RBF N = {res['rbf_size']}{', quick' if res['quick'] else ''})",
+             f"  control step paper   {q(cs, 'us')}"]
+    for k, v in cs["baselines"].items():
+        lines.append(f"  control step {k:<7} {q(v, 'us')}")
+    lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
+    lines.append(f"  simulate             {res['simulate_speedup']:.1f}x real time (paper 1 kHz: "
+                 f"{res['simulate_speedup_paper']:.1f}x)")
+    lines.append(f"  recorder             {res['recorder_us_per_tick']:.0f} us/tick caller, "
+                 f"{res['log_bytes_per_sim_hour'] / 1e6:.1f} MB per simulated hour")
+    for name, r in (res.get("realtime") or {}).items():
+        lines.append(f"  realtime {name:<6}      lateness {q(r['loop_lateness_ms'], 'ms')}; missed "
+                     f"{r['missed_deadlines']}; latency {q(r['latency_ms'], 'ms')}")
+    if res.get("lockstep_speedup"):
+        lines.append(f"  lockstep SITL        {res['lockstep_speedup']:.1f}x real time")
+    if res.get("peak_rss_mb"):
+        lines.append(f"  service peak RSS     {res['peak_rss_mb']:.0f} MB")
+    if res.get("reason"):
+        lines.append(f"  (not measured: {res['reason']})")
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace) -> int:
+    from auvftc.cli import load_config
+
+    cfg = load_config(args)
+    res = run_bench(cfg, args.quick, getattr(args, "skip_sitl", False))
+    print(json.dumps(res) if args.json else _fmt(res), flush=True)
+    return 0
