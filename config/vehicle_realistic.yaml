@@ -71,3 +71,11 @@ trajectory:
 simulation:
   duration_s: 600
   steady_from_s: 30
+# For `auvftc sitl --config config/vehicle_realistic.yaml`: the SITL plant is armed and put in
+# MANUAL by the service (on a real vehicle the operator does that: config/default.yaml).
+link:
+  arm_on_start: true
+  set_manual_on_start: true
+  param_check_timeout_s: 0.3
+sim:
+  lockstep_step_s: 0.02

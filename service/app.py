@@ -51,13 +51,9 @@ from auvftc.service.failsafe import Failsafe
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, read_signing_key
 from auvftc.service.io.recorder import Recorder, RecorderError
+from auvftc.service.io.sdnotify import SdNotifier
 from auvftc.service.loop import ControlLoop, VehicleStatus, manual_control
 from auvftc.service.pose import PoseDecoder
-
-try:
-    from auvftc.service.io.sdnotify import SdNotifier
-except ImportError:  # pragma: no cover - the notifier is optional
-    SdNotifier = None  # type: ignore[assignment,misc]
 
 MODE_MANUAL = 19
 HEARTBEAT_S = 1.0
@@ -68,14 +64,6 @@ GCS_PARAMS = ("SYSID_MYGCS", "MAV_GCS_SYSID")
 TRUTH_NAME = "SIM_STATE"
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
-
-
-class _NullNotifier:
-    def notify(self, state: str) -> bool:
-        return False
-
-    def watchdog_interval_s(self) -> float | None:
-        return None
 
 
 class Service:
@@ -111,12 +99,12 @@ class Service:
         self.pose = PoseDecoder(cfg)
         self.vehicle = VehicleStatus()
         self.failsafe = Failsafe(cfg)
-        self.notifier = SdNotifier() if SdNotifier is not None else _NullNotifier()
+        self.notifier = SdNotifier()
         wd = self.notifier.watchdog_interval_s()
         self._watchdog_s = None if wd is None else wd / 2
         self._next_watchdog = 0.0
         self.operator_stop = False
-        self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg), self.failsafe,
+        self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick_quantized=True), self.failsafe,
                                 pose=lambda: self.pose.latest, vehicle=self.vehicle,
                                 send=self.link.send, recorder=self.recorder, event=self.event,
                                 on_healthy=self._pet_watchdog,

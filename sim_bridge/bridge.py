@@ -451,7 +451,11 @@ class SimBridge(asyncio.DatagramProtocol):
     def _command(self, m: mavlink.MAVLink_message) -> None:
         cmd = m.command
         result = mavlink.MAV_RESULT_ACCEPTED
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        params = (m.param1, m.param2, m.param3, m.param4, getattr(m, "param5", 0.0),
+                  getattr(m, "param6", 0.0), getattr(m, "param7", getattr(m, "z", 0.0)))
+        if not all(math.isfinite(p) for p in params):
+            result = mavlink.MAV_RESULT_DENIED  # a NaN/Inf parameter is garbage, not a request
+        elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             arm = m.param1 == 1.0
             if arm and not self.armed:
                 self.last_pilot_n = self.n

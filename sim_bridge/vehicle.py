@@ -88,10 +88,7 @@ class SimulatedVehicle:
         vn, ve = (float(e) for e in dist.current_ned(self.t))
         w0, w1, w2 = (float(e) for e in dist.w)
         for _ in range(n):
-            if lag is not None:
-                ta = [ta[i] + (tc[i] - ta[i]) * lag for i in range(3)]
-            else:
-                ta = tc
+            ta = tc if lag is None else [ta[i] + (tc[i] - ta[i]) * lag for i in range(3)]
             t0 = self.t
             if random:
                 dist.advance()

@@ -10,7 +10,8 @@ What is measured (docs/performance.md explains each figure and the targets):
   ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (threaded
   writer into a temporary MCAP, as in the service).
 - ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
-  50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden); latency = pose frame arrival -> next MANUAL_CONTROL
+  50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden);
+  latency = pose frame arrival -> next MANUAL_CONTROL
   sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick).
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
 - ``simulate_speedup``: simulated seconds per wall second of ``service.simulate.run`` for the

@@ -228,3 +228,315 @@ class ServiceProc:
 
     def logs(self) -> list[Path]:
         return sorted(self.log_dir.glob("*.mcap"), key=lambda p: p.stat().st_mtime)
+
+
+# ---------------------------------------------------------------------- the matrix
+@dataclass(frozen=True)
+class Case:
+    """One fault. ``impair`` applies to both directions for the whole run; ``action`` is an
+    event injected after the pre-fault phase for ``fault_s`` seconds."""
+
+    name: str
+    description: str
+    impair: dict[str, float] = field(default_factory=dict)
+    action: str | None = None  # None | "freeze" | "reboot" | "reboot_rearm"
+    fault_s: float = 0.0
+    expect_neutral: bool = False
+    expect_recover: bool = True
+    expect_band: bool = True  # False: the fault itself moves the vehicle (a rebooted plant restarts
+    #                          at its initial state), the post-fault error is reported, not judged
+
+
+CASES: tuple[Case, ...] = (
+    Case("nominal", "no fault (the reference band)"),
+    Case("loss5", "5 % packet loss, both directions", {"loss": 0.05}),
+    Case("loss20", "20 % packet loss, both directions", {"loss": 0.20}),
+    Case("loss50", "50 % packet loss, both directions", {"loss": 0.50}),
+    Case("delay50", "50 ms delay each way", {"delay_s": 0.05}),
+    Case("delay200", "200 ms delay each way", {"delay_s": 0.20}),
+    Case("jitter", "0-100 ms jitter each way", {"jitter_s": 0.10}),
+    Case("duplicate", "20 % duplicated datagrams", {"duplicate": 0.20}),
+    Case("reorder", "20 % reordered datagrams", {"reorder": 0.20}),
+    Case("freeze0.5", "vehicle/link silent 0.5 s (plant SIGSTOP)", action="freeze", fault_s=0.5),
+    Case("freeze2", "vehicle/link silent 2 s (pose and heartbeat lost)", action="freeze", fault_s=2.0,
+         expect_neutral=True),
+    Case("freeze10", "vehicle/link silent 10 s", action="freeze", fault_s=10.0, expect_neutral=True),
+    Case("reboot", "vehicle reboot: plant killed, restarted on the same port after 2 s (comes back "
+                   "disarmed)", action="reboot", fault_s=2.0, expect_neutral=True, expect_recover=False,
+         expect_band=False),
+    Case("reboot_rearm", "vehicle reboot, then an operator arms it in MANUAL again (the plant restarts at "
+                         "its initial state: a 2 m jump)", action="reboot_rearm", fault_s=2.0,
+         expect_neutral=True, expect_band=False),
+)
+QUICK = ("nominal", "loss20", "loss50", "delay200", "duplicate", "reorder", "freeze2", "reboot_rearm")
+NOT_INJECTABLE = (
+    ("GPS jump 10 m", "pose decoder rejects it as `jump` while the last fix is fresh",
+     "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
+    ("yaw jump by 2*pi", "wrapped to (-pi, pi]: no effect on the pose",
+     "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
+    ("NaN/Inf in fields", "rejected as `non_finite`, never reaches the controller",
+     "tests/unit/test_fuzz_decode.py::test_hostile_fields_never_give_a_bad_pose"),
+    ("pose dropout with heartbeat kept", "the plant has no per-stream outage option; `freeze*` "
+     "drops pose and heartbeat together", "-"),
+)
+
+
+@dataclass(frozen=True)
+class Timing:
+    pre_s: float
+    post_s: float
+    window_s: float  # steady error: the last window_s of pre and of post
+
+
+QUICK_TIMING = Timing(pre_s=12.0, post_s=12.0, window_s=5.0)
+FULL_TIMING = Timing(pre_s=30.0, post_s=30.0, window_s=15.0)
+
+
+def _gcs_rearm(port: int, timeout: float = 5.0) -> bool:
+    """The operator re-arms the rebooted vehicle in MANUAL (a GCS on sysid 250)."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=250, source_component=190)
+    try:
+        mav = conn.mav
+        ok = {"mode": False, "arm": False}
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not all(ok.values()):
+            mav.heartbeat_send(6, 8, 0, 0, 0)
+            if not ok["mode"]:
+                mav.command_long_send(1, 1, 176, 0, 1, 19, 0, 0, 0, 0, 0)
+            if not ok["arm"]:
+                mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+            t_try = time.monotonic() + 0.5
+            while time.monotonic() < t_try:
+                m = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
+                if m is not None and m.result == 0:
+                    ok["mode" if m.command == 176 else "arm"] = True
+        return all(ok.values())
+    finally:
+        conn.close()
+
+
+def _rms(values: list[float]) -> float | None:
+    return float(np.sqrt(np.mean(np.square(values)))) if values else None
+
+
+def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: int | None,
+            t_end_ns: int, timing: Timing) -> dict[str, Any]:
+    """Failsafe events and tracking-error bands from the service's log (times: its clock)."""
+    from auvftc.tools import report
+
+    s = report.scan(log, topics={"/failsafe", "/tracking_error", "/loop", "/log"})
+    events = [(t, p["from"], p["to"], p["reason"]) for t, p in s.payloads("/failsafe")]
+    err = [(t, math.hypot(p["x"], p["y"]), p["psi"]) for t, p in s.payloads("/tracking_error")
+           if p["x"] is not None and p["y"] is not None and p["psi"] is not None]
+    ref = t_fault0_ns if t_fault0_ns is not None else t_track_ns
+    w = round(timing.window_s * 1e9)
+
+    def band(t0: int, t1: int) -> dict[str, float | None]:
+        sel = [(d, psi) for t, d, psi in err if t0 <= t < t1]
+        return {"pos_rms_m": _rms([d for d, _ in sel]), "yaw_rms_rad": _rms([p for _, p in sel]), "n": len(sel)}
+
+    fault_end = t_fault1_ns if t_fault1_ns is not None else t_track_ns
+    neutral = [e for e in events if e[2] in ("hold", "stopped") and e[0] >= t_track_ns]
+    neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
+    back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
+    loop = s.payloads("/loop")
+    late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
+    return {
+        "events": [{"t_s": round((t - ref) / 1e9, 3), "from": a, "to": b, "reason": r} for t, a, b, r in events],
+        "went_neutral": bool(neutral),
+        "neutral_latency_s": None if not neutral_in_fault else round((neutral_in_fault[0][0] - ref) / 1e9, 3),
+        "recovered": bool(back) and (not neutral or events[-1][2] == "tracking"),
+        "recovery_s": None if not back else round((back[-1][0] - fault_end) / 1e9, 3),
+        "pre": band(ref - w, ref) if t_fault0_ns is not None else None,
+        "post": band(t_end_ns - w, t_end_ns),
+        "lateness_p99_ms": float(np.percentile(late, 99)) if late.size else None,
+        "missed": int(sum(p["missed"] for _, p in loop)),
+        "log_finished": s.finished,
+    }
+
+
+def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str | Path = BASE) -> dict[str, Any]:
+    """Run one case; returns its row (see :func:`analyze`) plus crash/exit information."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    imp = dict(case.impair)
+    cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
+                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {})
+    plant = Plant(cfg)
+    plants = [plant]
+    svc: ServiceProc | None = None
+    row: dict[str, Any] = {"case": case.name, "description": case.description}
+    t_fault0 = t_fault1 = None
+    try:
+        svc = ServiceProc(cfg, plant.port, workdir / "logs")
+        t = svc.err.wait_for("tracking at", 90.0)  # start-up retries commands under heavy loss
+        if t is None:
+            rc = svc.kill() if svc.proc.poll() is None else svc.proc.returncode
+            last = [ln for ln in svc.err.text().splitlines() if ln.strip()][-1:] or ["?"]
+            row.update({"crashed": rc not in (1, 2), "exit_code": rc, "startup_failed": last[0][:200]})
+            return row
+        t_track = t
+        time.sleep(timing.pre_s)
+        if case.action is not None:
+            t_fault0 = time.monotonic_ns()
+            if case.action == "freeze":
+                plant.pause()
+                time.sleep(case.fault_s)
+                plant.resume()
+            elif case.action.startswith("reboot"):
+                plant.kill()
+                time.sleep(case.fault_s)
+                plant = Plant(cfg, port=plant.port)
+                plants.append(plant)
+                if case.action == "reboot_rearm":
+                    time.sleep(1.0)  # the operator notices
+                    row["rearmed"] = _gcs_rearm(plant.port)
+            t_fault1 = time.monotonic_ns()
+        time.sleep(timing.post_s)
+        t_end = time.monotonic_ns()
+        alive = svc.proc.poll() is None
+        rc, stats = svc.stop()
+        row.update({"crashed": not alive or rc != 0 or stats is None, "exit_code": rc})
+        logs = svc.logs()
+        if logs:
+            row.update(analyze(logs[-1], round(t_track * 1e9), t_fault0, t_fault1, t_end, timing))
+        if stats:
+            row["pose_rejects"] = stats["pose"]["rejects"]
+            row["link_ignored"] = stats["link"]["ignored"]
+            row["recorder_error"] = stats["recorder"]["error"]
+        return row
+    except Exception as exc:  # a harness failure is reported in the row, not raised
+        row.update({"crashed": True, "error": f"{type(exc).__name__}: {exc}"[:300]})
+        return row
+    finally:
+        if svc is not None:
+            svc.kill()
+        for p in plants:
+            p.kill()
+
+
+def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dict[str, Any]:
+    """Verdicts: neutral when it should, recovery when it can, error back in the normal band."""
+    post = (row.get("post") or {}).get("pos_rms_m")
+    ref = nominal_pos_rms if nominal_pos_rms is not None else (row.get("pre") or {}).get("pos_rms_m")
+    band = None if ref is None else max(2.0 * ref, ref + 0.05)
+    v = {
+        "band_m": band,
+        "in_band": None if post is None or band is None else post <= band,
+        "neutral_ok": row.get("went_neutral") == case.expect_neutral if case.expect_neutral
+        else (row.get("neutral_latency_s") is None if case.action else True),
+        "recover_ok": (row.get("recovered", False) or not row.get("went_neutral")) if case.expect_recover
+        else not row.get("recovered", False),
+    }
+    if row.get("startup_failed"):
+        v.update(neutral_ok=None, recover_ok=None)
+    v["pass"] = bool(not row.get("crashed") and not row.get("startup_failed") and v["neutral_ok"]
+                     and v["recover_ok"] and (v["in_band"] is not False or not case.expect_band))
+    return v
+
+
+def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2) -> list[dict[str, Any]]:
+    from concurrent.futures import ThreadPoolExecutor
+
+    cases = [c for c in CASES if c.name in names]
+    with ThreadPoolExecutor(max_workers=parallel) as pool:
+        rows = list(pool.map(lambda c: run_case(c, workdir / c.name, timing), cases))
+    nominal = next((r for r in rows if r["case"] == "nominal"), None)
+    ref = (nominal or {}).get("post", {}) or {}
+    for case, row in zip(cases, rows):
+        row["verdict"] = judge(row, case, ref.get("pos_rms_m"))
+    return rows
+
+
+def _fmt(v: Any, spec: str = ".3f") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return format(v, spec) if isinstance(v, float) else str(v)
+
+
+def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
+    lines = [
+        "# Robustness: fault matrix",
+        "",
+        f"Generated by `{command}` (do not edit by hand). Each case: the SITL plant (`auvftc sim`, realtime) "
+        "and the service (`auvftc run`) as two processes over UDP on 127.0.0.1, base config "
+        f"`config/{BASE}` with the service's failsafe (pose timeout 0.5 s, heartbeat timeout 2 s, "
+        "stop action neutral). Impairments (`sim.impair_in`/`impair_out`, both directions) last the "
+        f"whole run; events are injected after {timing.pre_s:g} s of tracking and the run goes on "
+        f"{timing.post_s:g} s after the fault ends. Steady error = RMS of the position error over the "
+        f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m). Times are "
+        "on the service's clock, relative to the fault start.",
+        "",
+        "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
+        "| in band | lateness p99 [ms] | failsafe events | pass |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        v = r.get("verdict", {})
+        ev = "; ".join(f"{e['t_s']:+.2f} s {e['from']}->{e['to']} ({e['reason']})" for e in r.get("events", [])[1:])
+        lines.append("| " + " | ".join([
+            r["case"], r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
+            _fmt(r.get("neutral_latency_s"), ".2f"), _fmt(r.get("recovered")), _fmt(r.get("recovery_s"), ".2f"),
+            _fmt((r.get("post") or {}).get("pos_rms_m")), _fmt(v.get("in_band")),
+            _fmt(r.get("lateness_p99_ms"), ".2f"), ev or "-", _fmt(v.get("pass"))]) + " |")
+        if r.get("error"):
+            lines.append(f"|  | harness error: {r['error']} | | | | | | | | | | |")
+        if r.get("startup_failed"):
+            lines.append(f"|  | start-up failed (exit {r.get('exit_code')}): `{r['startup_failed']}` "
+                         "| | | | | | | | | | |")
+    lines += [
+        "",
+        "Pose rejects and ignored frames per case (service stats at exit):",
+        "",
+        "| case | pose rejects | link ignored | recorder error |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('link_ignored'))} "
+                     f"| {_fmt(r.get('recorder_error'))} |")
+    lines += ["", "Not injectable with the current plant; covered at the decoder instead:", "",
+              "| fault | behaviour | test |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | `{c}` |" for a, b, c in NOT_INJECTABLE]
+    lines += ["", "Expected behaviour: impairments alone must not send the service neutral while pose keeps "
+              "arriving within the pose timeout; a silence longer than the pose timeout must (and it must resume "
+              "by itself when pose returns); a rebooted vehicle comes back disarmed, so the service holds "
+              "neutral until an operator re-arms it (it never re-arms by itself).", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m auvftc.tools.faults", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help=f"short phases and the cases {', '.join(QUICK)}")
+    p.add_argument("--only", nargs="+", metavar="CASE", choices=[c.name for c in CASES], help="run only these")
+    p.add_argument("--out", metavar="FILE", help="write the markdown table here (e.g. docs/robustness.md)")
+    p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
+    p.add_argument("--parallel", type=int, default=2, help="cases run at once (default 2)")
+    p.add_argument("--workdir", metavar="DIR", help="keep configs and logs here (default: a temp dir)")
+    args = p.parse_args(argv)
+    names = args.only or (list(QUICK) if args.quick else [c.name for c in CASES])
+    if "nominal" not in names:
+        names = ["nominal", *names]
+    timing = QUICK_TIMING if args.quick else FULL_TIMING
+    with tempfile.TemporaryDirectory(prefix="auvftc-faults-") as tmp:
+        rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel))
+    command = "python -m auvftc.tools.faults" + (" --quick" if args.quick else "") + (
+        f" --only {' '.join(args.only)}" if args.only else "") + (f" --out {args.out}" if args.out else "")
+    if args.out:
+        Path(args.out).write_text(markdown(rows, timing, command))
+    if args.json:
+        print(json.dumps({"timing": asdict(timing), "rows": rows}))
+    else:
+        for r in rows:
+            v = r.get("verdict", {})
+            print(f"{r['case']:<13} pass {_fmt(v.get('pass')):<4} crashed {_fmt(r.get('crashed')):<4} "
+                  f"neutral {_fmt(r.get('went_neutral')):<4} recovered {_fmt(r.get('recovered')):<4} "
+                  f"post RMS {_fmt((r.get('post') or {}).get('pos_rms_m'))} m")
+    return 0 if all(r.get("verdict", {}).get("pass") for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

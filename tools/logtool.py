@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     for p in (cmd("summary", "tracking metrics (SPEC §4) of a run"),
               cmd("compare", "metrics of several runs side by side (Table 3 layout)", "+")):
         p.add_argument("--steady-from", type=float, default=None, metavar="S",
-                       help="start of the steady window [s from the first tick] (default: the recorded config's, else 20)")
+                       help="steady window start [s from the first tick] (default: the logged config's, else 20)")
     p = sub.choices["compare"]
     p.add_argument("--out", metavar="DIR", help="also write compare_xy.png here")
     p = cmd("plot", "PNG figures of a run")

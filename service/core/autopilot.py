@@ -56,12 +56,16 @@ def make_controller(cfg: Config, kind: str | None = None):
 class Autopilot:
     """Owns the reference, the controller (with its observer) and the saturation."""
 
-    def __init__(self, cfg: Config, kind: str | None = None):
+    def __init__(self, cfg: Config, kind: str | None = None, *, stick_quantized: bool = False):
+        """``stick_quantized``: the actuator is a MANUAL_CONTROL stick (integer -1000..1000 of
+        ``actuation.full_scale``); the observer and anti-windup then see the force the vehicle
+        really gets, not the unrounded one."""
         self.cfg = cfg
         self.ctrl = make_controller(cfg, kind)
         self.dt = 1.0 / cfg.controller.rate_hz
         act = cfg.actuation
         self.limits = np.array(act.limits) if act.saturation else None
+        self.stick_unit = np.array(act.full_scale) / 1000.0 if stick_quantized else None
         self.reference: Reference | None = None
         self.t0: float | None = None
         self._held = False
@@ -93,11 +97,14 @@ class Autopilot:
         if not np.all(np.isfinite(tau_cmd)):
             return self._output(t, eta, ref, terms, np.zeros(3), hold=False, finite=False)
         tau = np.clip(tau_cmd, -self.limits, self.limits) if self.limits is not None else tau_cmd
-        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True)
+        saturated = bool(np.any(tau != tau_cmd))
+        if self.stick_unit is not None:
+            tau = np.clip(np.rint(tau / self.stick_unit), -1000, 1000) * self.stick_unit
+        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True, saturated=saturated)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
 
-    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool) -> TickOutput:
+    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False) -> TickOutput:
         e = eta - ref.eta
         e[2] = wrap(e[2])
         c = self.ctrl
@@ -111,6 +118,6 @@ class Autopilot:
             xi1=getattr(c, "xi1", zero).copy(), xi2=getattr(c, "xi2", zero).copy(),
             z1=terms.z1 if terms else e, z2=terms.z2 if terms else zero,
             tau_cmd=terms.tau_cmd if terms else zero, tau=tau,
-            saturated=bool(terms is not None and np.any(tau != terms.tau_cmd)),
+            saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
         )

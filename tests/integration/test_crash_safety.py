@@ -95,8 +95,12 @@ def test_sigkill_20_trials_recover_with_at_most_one_flush_missing(sitl) -> None:
         assert r["ok"], r
         assert r["messages"] > 0 and not r["source_finished"], r
         assert -0.05 <= r["missing_s"] <= FLUSH_S + SLACK_S, r
-        # the control loop's own record is no further behind than the rest
-        assert r["missing_loop_s"] is not None and r["missing_loop_s"] <= FLUSH_S + SLACK_S + 0.05, r
+        # the control loop's own record is no further behind (absent only if the kill came
+        # before the first flush after the first tick)
+        if r["missing_loop_s"] is not None:
+            assert r["missing_loop_s"] <= FLUSH_S + SLACK_S + 0.05, r
+        else:
+            assert r["delay_s"] < FLUSH_S + SLACK_S, r
 
 
 def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl) -> None:

@@ -60,7 +60,7 @@ def test_observer_loop_saturation_extras() -> None:
     nu_hat = nu_true + [0.1, -0.2, 0.3]
     nu_true[:10] = np.nan  # no truth there: skipped
     lateness = np.arange(n) / (n - 1)  # uniform 0..1 ms
-    m = compute_metrics(t, np.zeros((n, 3)), np.zeros((n, 3)), nu_hat, nu_true,
+    m = compute_metrics(t, np.zeros((n, 3)), np.zeros((n, 3)), nu_hat, nu_true, observer_from_s=0.0,
                         saturated=np.arange(n) < n // 4, lateness_ms=lateness,
                         compute_us=np.full(n, 700.0), missed=np.r_[np.zeros(n - 2), 1, 2],
                         failsafe_events=[{"t_s": 1.0, "from": "ok", "to": "hold", "reason": "x"}])
@@ -70,6 +70,11 @@ def test_observer_loop_saturation_extras() -> None:
     assert m["loop"]["compute_us"] == {"p50": 700.0, "p99": 700.0}
     assert m["loop"]["missed_deadlines"] == 3
     assert m["failsafe_events"]["count"] == 1
+    # the observer is scored only after its start-up transient (observer_from_s)
+    late = t >= 5.0
+    nu_hat[~late] += 10.0
+    m5 = compute_metrics(t, np.zeros((n, 3)), np.zeros((n, 3)), nu_hat, nu_true, observer_from_s=5.0)
+    assert m5["observer_rmse"] == pytest.approx({"u": 0.1, "v": 0.2, "r": 0.3})
     assert compute_metrics(t, np.zeros((n, 3)), np.zeros((n, 3)),
                            steady_from_s=100.0)["mse_steady"]["x"] is None
 
