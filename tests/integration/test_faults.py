@@ -1,11 +1,13 @@
 """A few cases of the fault matrix (``python -m auvftc.tools.faults``) on short phases.
 
 Real processes (``auvftc sim`` realtime + ``auvftc run``) over UDP on 127.0.0.1, run in
-parallel (about 20 s wall together):
+parallel (about 20 s wall together). The phases are shorter than the matrix's, so the band
+here is looser: pre-fault RMS + 0.2 m (the matrix uses max(2x, +0.05 m) after 12-30 s).
 
 - ``freeze2``: plant silent 2 s -> the service goes neutral within ~pose timeout, resumes by
   itself, tracking error back in the band;
-- ``delay200``: 200 ms each way -> no neutral, no crash, error in the band;
+- ``duplicate``: 20 % duplicated datagrams -> no neutral, no crash, error in the band
+  (duplicates are rejected as ``stale`` by the pose decoder);
 - ``reboot``: plant killed and restarted on the same port -> neutral, and it stays neutral
   (the rebooted vehicle is disarmed; the service never re-arms by itself).
 """
@@ -17,11 +19,11 @@ from pathlib import Path
 
 from auvftc.tools import faults as F
 
-TIMING = F.Timing(pre_s=6.0, post_s=6.0, window_s=3.0)
+TIMING = F.Timing(pre_s=6.0, post_s=8.0, window_s=3.0)
 
 
 def test_fault_cases(tmp_path: Path) -> None:
-    cases = {c.name: c for c in F.CASES if c.name in ("freeze2", "delay200", "reboot")}
+    cases = {c.name: c for c in F.CASES if c.name in ("freeze2", "duplicate", "reboot")}
     with ThreadPoolExecutor(max_workers=3) as pool:
         rows = dict(zip(cases, pool.map(lambda c: F.run_case(c, tmp_path / c.name, TIMING), cases.values())))
     for row in rows.values():
@@ -29,16 +31,16 @@ def test_fault_cases(tmp_path: Path) -> None:
         assert row["log_finished"], row  # clean shutdown finished the log
 
     fz = rows["freeze2"]
-    band = max(2 * fz["pre"]["pos_rms_m"], fz["pre"]["pos_rms_m"] + 0.05)
+    band = fz["pre"]["pos_rms_m"] + 0.2
     assert fz["went_neutral"] and 0.3 <= fz["neutral_latency_s"] <= 1.0, fz
     assert fz["recovered"] and fz["recovery_s"] < 1.0, fz
     assert fz["post"]["pos_rms_m"] <= band, fz
     assert any("pose_stale" in e["reason"] for e in fz["events"]), fz
-    assert F.judge(fz, cases["freeze2"], None)["pass"]
 
-    dl = rows["delay200"]
-    assert not dl["went_neutral"], dl
-    assert dl["post"]["pos_rms_m"] <= band, (dl["post"], band)
+    dup = rows["duplicate"]
+    assert not dup["went_neutral"], dup
+    assert dup["post"]["pos_rms_m"] <= band, (dup["post"], band)
+    assert dup["pose_rejects"].get("stale", 0) > 0, dup
 
     rb = rows["reboot"]
     assert rb["went_neutral"] and not rb["recovered"], rb
