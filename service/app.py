@@ -85,7 +85,7 @@ class Service:
         self.recorder_stats: dict[str, Any] = {"files": []}
         try:
             self.recorder = Recorder(cfg.recorder, cfg, run_name="run", unix_offset_ns=unix_offset,
-                                     on_error=lambda msg: self._stderr(msg))
+                                     on_error=self._recorder_error)
         except RecorderError as exc:
             raise CommandError(str(exc)) from None
         self.link = MavlinkLink(lc.connection, source_system=lc.source_system,
@@ -121,6 +121,10 @@ class Service:
         self._sigints = 0
 
     # ------------------------------------------------------------------ events
+    def _recorder_error(self, msg: str) -> None:
+        """A logging failure is reported; the controller keeps flying (issue 7)."""
+        self._stderr(msg if msg.startswith("recorder") else f"recorder: {msg}")
+
     def _stderr(self, text: str) -> None:
         if not self.quiet:
             print(f"auvftc run: {text}", file=sys.stderr, flush=True)
