@@ -179,6 +179,8 @@ class ServiceProc:
         self.t_start = time.monotonic()
         self.proc = subprocess.Popen(_cmd("run", config, *args), stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True, preexec_fn=preexec_fn)
+        # both pipes are drained by their own threads: communicate() would race them for the data
+        self.out = _Lines(self.proc.stdout)
         self.err = _Lines(self.proc.stderr)
         self.log_dir = log_dir
 
@@ -203,6 +205,7 @@ class ServiceProc:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.wait(10)
+        self.out.join()
         self.err.join()
         return self.proc.returncode
 
@@ -214,13 +217,14 @@ class ServiceProc:
 
     def wait(self, timeout: float) -> tuple[int, dict[str, Any] | None]:
         try:
-            out, _ = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.kill()
             return -9, None
+        self.out.join()
         self.err.join()
         stats = None
-        for line in reversed((out or "").strip().splitlines()):
+        for line in reversed(self.out.text().strip().splitlines()):
             with contextlib.suppress(json.JSONDecodeError):
                 stats = json.loads(line)
                 break

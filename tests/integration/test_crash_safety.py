@@ -158,6 +158,7 @@ def test_log_write_failure_during_run_keeps_controlling(sitl) -> None:
     err = svc.err.text()
     assert rc == 0 and stats is not None, err
     assert stats["recorder"]["error"], stats["recorder"]  # reported in the stats ...
+    assert "recorder:" in err  # ... and on stderr
     assert stats["ticks"] >= 0.5 * 8 * 50  # the loop kept controlling to the end (not a timing check)
     assert stats["failsafe_state"] == "tracking"  # no neutral for a logging failure
     log = Path(stats["log"])
