@@ -530,11 +530,16 @@ def to_dict(cfg: Any) -> Any:
     return cfg
 
 
-def config_hash(cfg: Config) -> str:
-    """sha256 of the resolved config (excluding its source path)."""
-    d = to_dict(cfg)
+def config_digest(resolved: dict[str, Any]) -> str:
+    """sha256 of a resolved config dict (as ``to_dict`` gives it), excluding its source path."""
+    d = dict(resolved)
     d.pop("source", None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def config_hash(cfg: Config) -> str:
+    """sha256 of the resolved config (excluding its source path)."""
+    return config_digest(to_dict(cfg))
 
 
 def replace(cfg: Any, **changes: Any) -> Any:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
-import hashlib
 import json
 import math
 import queue
@@ -37,7 +36,7 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from auvftc import __version__
-from auvftc.service.config import RecorderConfig, to_dict
+from auvftc.service.config import RecorderConfig, config_digest, to_dict
 from auvftc.service.io.topics import (
     TOPICS,
     example_tick,
@@ -56,13 +55,6 @@ _SCHEMA_ENCODING = "jsonschema"
 
 class RecorderError(Exception):
     """The recorder cannot start (e.g. the log directory is not writable)."""
-
-
-def config_digest(config: dict[str, Any]) -> str:
-    """sha256 of a resolved config dict, equal to ``config_hash`` of the Config it came from."""
-    d = dict(config)
-    d.pop("source", None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 def _sanitize(obj: Any) -> Any:

@@ -19,9 +19,11 @@ from __future__ import annotations
 import base64
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
+
+from auvftc.service.core.autopilot import TickOutput
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
@@ -165,31 +167,6 @@ TOPICS: dict[str, Topic] = {
 
 
 # ----------------------------------------------------------------------------- builders
-class TickLike(Protocol):
-    """What :func:`tick_messages` reads from ``service.core.autopilot.TickOutput``."""
-
-    t: float
-    eta: np.ndarray
-    eta_d: np.ndarray
-    eta_d_dot: np.ndarray
-    e: np.ndarray
-    eta_hat: np.ndarray
-    nu_hat: np.ndarray
-    alpha1: np.ndarray
-    x2c: np.ndarray
-    x2c_dot: np.ndarray
-    xi1: np.ndarray
-    xi2: np.ndarray
-    z1: np.ndarray
-    z2: np.ndarray
-    tau_cmd: np.ndarray
-    tau: np.ndarray
-    saturated: bool
-    theta_norm: float
-    hold: bool
-    controller: str  # and optionally finite: bool (default True)
-
-
 def _f(v: Any) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
@@ -219,7 +196,7 @@ def yaw_quaternion(psi: float) -> dict[str, float | None]:
     return {"x": 0.0, "y": 0.0, "z": _f(math.sin(half)), "w": _f(math.cos(half))}
 
 
-def tick_messages(tick: TickLike, t_ns: int | None = None,
+def tick_messages(tick: TickOutput, t_ns: int | None = None,
                   limits: Any = None) -> list[tuple[str, dict[str, Any]]]:
     """One control tick as ``(topic, payload)`` pairs.
 
