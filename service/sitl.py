@@ -20,11 +20,12 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
+import threading
 from pathlib import Path
 from typing import IO, Any
 
 from auvftc.errors import CommandError
+from auvftc.sim_bridge.bridge import wait_listening
 
 STOP_TIMEOUT_S = 5.0
 START_TIMEOUT_S = 15.0
@@ -63,19 +64,20 @@ def _stop(proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT_S) -> int:
     return proc.returncode
 
 
-def _wait_listening(sim: subprocess.Popen[str], timeout: float) -> None:
-    """Block until the plant prints its ``listening`` event (CommandError if it dies)."""
-    assert sim.stdout is not None
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = sim.stdout.readline()
-        if not line:
-            break
-        with contextlib.suppress(json.JSONDecodeError):
-            if json.loads(line).get("event") == "listening":
-                return
-    _stop(sim)
-    raise CommandError(f"the SITL plant did not start (exit {sim.returncode})", exit_code=1)
+def _wait_listening(sim: subprocess.Popen[str], timeout: float, forward: IO[str] | None) -> None:
+    """Block until the plant announces it listens (CommandError if it dies); then keep copying
+    its stderr to ``forward`` (our stderr when None) on a thread so the pipe never fills."""
+    assert sim.stderr is not None
+    if wait_listening(sim.stderr, timeout) is None:
+        _stop(sim)
+        raise CommandError(f"the SITL plant did not start (exit {sim.returncode})", exit_code=1)
+    out = forward or sys.stderr
+
+    def copy() -> None:
+        for line in sim.stderr:
+            out.write(line)
+
+    threading.Thread(target=copy, daemon=True).start()
 
 
 def _last_json(text: str) -> dict[str, Any] | None:
@@ -93,10 +95,10 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
     port = free_udp_port()
     mode = "lockstep" if lockstep else "realtime"
     sim = subprocess.Popen(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
-                           stdout=subprocess.PIPE, stderr=stderr, text=True)
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run: subprocess.Popen[str] | None = None
     try:
-        _wait_listening(sim, START_TIMEOUT_S)
+        _wait_listening(sim, START_TIMEOUT_S, stderr)
         extra = ["--connection", f"udpout:127.0.0.1:{port}", "--duration", f"{duration:g}", "--json"]
         if lockstep:
             extra.append("--lockstep")

@@ -62,9 +62,9 @@ Clock modes:
   The SYSTEM_TIME stream interval is ignored in lockstep (one marker per step). Same seed and
   same inputs give bit-identical ground truth. ``time_unix_usec`` is 0 in lockstep.
 
-Output: one line saying where it listens; with ``--json`` stdout is JSON Lines, one object
-``{"event": "listening", "bind", "port", "mode", ...}`` at start and one
-``{"event": "stopped", ...}`` with :meth:`SimBridge.stats` at exit (SIGINT/SIGTERM → exit 0).
+Output: one line on stderr saying where it listens (``auvftc sim: listening on udp HOST:PORT
+(...)``; :func:`wait_listening` reads it from a child process), and at exit a summary line on
+stdout, or with ``--json`` one JSON object with :meth:`SimBridge.stats` (SIGINT/SIGTERM → exit 0).
 ``frames_out`` counts frames packed (sent to every peer, or to none before the first peer).
 
 Impairments (``sim.impair_in``/``impair_out``, ``impair.py``) act on datagrams per peer, on
@@ -79,13 +79,15 @@ import asyncio
 import contextlib
 import json
 import math
+import re
+import select
 import signal
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -531,19 +533,31 @@ def main(args: argparse.Namespace) -> int:
     def listening(sim: SimBridge) -> None:
         host, port = sim.address
         sc = sim.cfg.sim
-        if args.json:
-            print(json.dumps({"event": "listening", "bind": host, "port": port, "mode": sc.mode,
-                              "system_id": sc.system_id, "component_id": sc.component_id}))
-        else:
-            print(f"auvftc sim: listening on udp {host}:{port} ({sc.mode}, sysid {sc.system_id}"
-                  f", GCS sysid {sc.gcs_sysid})")
-        sys.stdout.flush()
+        print(f"auvftc sim: listening on udp {host}:{port} ({sc.mode}, sysid {sc.system_id}"
+              f", GCS sysid {sc.gcs_sysid})", file=sys.stderr, flush=True)
 
     stats = asyncio.run(serve(cfg, args.duration, listening))
     if args.json:
-        print(json.dumps({"event": "stopped", **stats}))
+        print(json.dumps(stats))
     else:
         mc = stats["manual_control"]
         print(f"auvftc sim: stopped at t = {stats['sim_time_s']:.3f} s; "
               + ", ".join(f"{k} {v}" for k, v in mc.items()))
     return 0
+
+
+_LISTENING = re.compile(r"listening on udp (\S+):(\d+)")
+
+
+def wait_listening(pipe: IO[str], timeout: float) -> int | None:
+    """The port a child ``auvftc sim`` announces on its stderr ``pipe`` (None on exit/timeout)."""
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        ready, _, _ = select.select([pipe], [], [], left)
+        line = pipe.readline() if ready else ""
+        if not line:
+            return None
+        m = _LISTENING.search(line)
+        if m:
+            return int(m.group(2))
+    return None

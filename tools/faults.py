@@ -28,7 +28,6 @@ import contextlib
 import json
 import math
 import os
-import select
 import signal
 import subprocess
 import sys
@@ -42,6 +41,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from auvftc.sim_bridge.bridge import wait_listening
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = ROOT / "config"
@@ -131,15 +132,11 @@ class Plant:
         self.mode = mode
         self.proc = subprocess.Popen(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert self.proc.stdout is not None
-        ready, _, _ = select.select([self.proc.stdout], [], [], START_TIMEOUT_S)
-        line = self.proc.stdout.readline() if ready else ""
-        try:
-            info = json.loads(line)
-        except json.JSONDecodeError:
+        found = wait_listening(self.proc.stderr, START_TIMEOUT_S)
+        if found is None:
             self.kill()
-            raise RuntimeError(f"the plant did not start: {line!r} {self.proc.stderr.read()[-2000:]}") from None
-        self.port: int = info["port"]
+            raise RuntimeError(f"the plant did not start: {self.proc.stderr.read()[-2000:]}")
+        self.port: int = found
         self.stopped_at: float | None = None
 
     def pause(self) -> None:

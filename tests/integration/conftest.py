@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import select
 import signal
 import subprocess
 import sys
@@ -14,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+from auvftc.sim_bridge.bridge import wait_listening
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink: MAVLink 2 framing from the first frame
 from pymavlink import mavutil  # noqa: E402
@@ -34,19 +35,17 @@ sim:
 
 
 class SimProcess:
-    """``python -m auvftc sim --json`` as a subprocess; ``port`` from its first output line."""
+    """``python -m auvftc sim --json`` as a subprocess; ``port`` from its listening line."""
 
     def __init__(self, config: Path, *args: str):
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--json", *args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        ready, _, _ = select.select([self.proc.stdout], [], [], 15.0)
-        line = self.proc.stdout.readline() if ready else ""
-        if not line:
+        port = wait_listening(self.proc.stderr, 15.0)
+        if port is None:
             self.proc.kill()
             raise RuntimeError(f"sim did not start: {self.proc.stderr.read()}")
-        self.listening = json.loads(line)
-        self.port: int = self.listening["port"]
+        self.port: int = port
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> dict[str, Any]:
         """Signal the sim, wait for it; returns the final ``--json`` stats line."""
@@ -54,7 +53,7 @@ class SimProcess:
             self.proc.send_signal(sig)
         out, err = self.proc.communicate(timeout=timeout)
         assert self.proc.returncode == 0, err
-        return json.loads(out.strip().splitlines()[-1])
+        return json.loads(out)
 
     def kill(self) -> None:
         if self.proc.poll() is None:

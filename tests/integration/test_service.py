@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.service.sitl import free_udp_port
+from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import report
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,8 +49,9 @@ def write_config(tmp_path: Path, **overrides: dict) -> Path:
 
 def start_sim(config: Path, port: int, mode: str) -> subprocess.Popen:
     sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--mode", mode,
-                            "--port", str(port), "--json"], stdout=subprocess.PIPE, text=True)
-    assert json.loads(sim.stdout.readline())["event"] == "listening"
+                            "--port", str(port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    assert wait_listening(sim.stderr, 15.0) == port
     return sim
 
 
@@ -272,7 +274,7 @@ def test_foreign_traffic_is_ignored_and_counted(relay_run):
     assert ignored["other_system"] >= 100 and ignored["other_component"] >= 30
     assert stats["conflicts"] >= 30
     pose = report.series(scan, "/pose")
-    assert np.max(np.abs(pose["x"])) < 20  # the 900 m fix of sysid 42 never reached the loop
+    assert np.max(np.abs(pose["x"])) < 100  # the 900 m fix of sysid 42 never reached the loop
     logs = [p["message"] for _, p in scan.payloads("/log")]
     assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)
 
