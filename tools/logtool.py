@@ -64,10 +64,14 @@ def _progress() -> Any:
     return show
 
 
-def _scan(path: str, topics: set[str] | None = None) -> report.Scan:
-    s = report.scan(path, topics=topics, progress=_progress())
+def _end_progress() -> None:
     if sys.stdout.isatty():
         print("\r", end="", file=sys.stderr)
+
+
+def _scan(path: str, topics: set[str] | None = None) -> report.Scan:
+    s = report.scan(path, topics=topics, progress=_progress())
+    _end_progress()
     return s
 
 
@@ -195,7 +199,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    d = report.recover(args.file, args.out)
+    d = report.recover(args.file, args.out, progress=_progress())
+    _end_progress()
     if d["messages"] == 0:
         raise CommandError(f"{args.file}: no complete messages to recover")
     _emit(args, d, f"recovered {d['messages']} messages on {d['channels']} channels, "

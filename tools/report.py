@@ -434,12 +434,12 @@ def check(path: str | Path) -> dict[str, Any]:
             "unreadable_tail_bytes": s.size - s.good_bytes, "problems": problems}
 
 
-def recover(src: str | Path, out: str | Path) -> dict[str, Any]:
+def recover(src: str | Path, out: str | Path, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
     """Copy every readable record of ``src`` into a new finished MCAP ``out`` (streaming)."""
     src, out = Path(src), Path(out)
     if src.resolve() == out.resolve():
         raise LogError("recover: OUT must differ from FILE")
-    records = _Records(src)
+    records = _Records(src, progress=progress)
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
     n = 0

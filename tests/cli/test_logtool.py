@@ -197,3 +197,20 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     lost_s = (kill_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
     assert lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
+
+
+def test_progress_only_when_stdout_is_a_terminal(runs: dict, tmp_path: Path) -> None:
+    """On a terminal, long reads show a progress line on stderr; piped output stays clean."""
+    import pty
+
+    src = runs["paper"]
+    primary, secondary = pty.openpty()
+    try:
+        p = subprocess.run([sys.executable, "-m", "auvftc", "log", "recover", str(src), str(tmp_path / "a.mcap")],
+                           stdout=secondary, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(secondary)
+        os.close(primary)
+    assert p.returncode == 0 and "reading" in p.stderr and "%" in p.stderr
+    piped = log("recover", src, tmp_path / "b.mcap")
+    assert "reading" not in piped.stderr
