@@ -20,6 +20,19 @@ first valid pose; systemd READY=1; then track.
 ``--duration`` is sim time; a repeated marker (our setpoint was lost) re-sends the last one.
 Heartbeat loss is judged on wall time in both modes.
 
+Vehicle reboot: a stream's ``time_boot_ms`` going back by more than 1 s marks the vehicle
+disarmed and in no mode (event "vehicle reboot detected"): neutral until its HEARTBEAT reports
+armed in MANUAL again (the service never re-arms by itself); stream rates are re-requested.
+
+Command authority: a MANUAL_CONTROL for our vehicle from any other source is a conflict,
+reported (log + STATUSTEXT, once per source); ``failsafe.conflict_action: stop`` also stops
+commanding (hold, nothing sent to the vehicle, no neutral and no disarm) until operator resume.
+
+Signing (``link.signing_key_file``, ``service/io/signing.py``): key checked at start (a
+group/world-readable key is a one-line error, exit 2), outgoing frames signed, the timestamp
+persisted in ``link.signing_state_dir`` (or next to the key) and refreshed with the HEARTBEAT;
+unsigned, wrongly signed and replayed frames rejected and counted (stats ``link.signing``).
+
 Signals: SIGTERM/SIGINT -> neutral setpoint, STOPPING=1, log finished, exit 0 (a second
 SIGINT exits at once, code 130); SIGUSR1 = operator stop (neutral, hold), SIGUSR2 = operator
 resume (also leaves a latched failsafe stop). The simulator's ground truth (DEBUG_FLOAT_ARRAY
@@ -49,9 +62,10 @@ from auvftc.service.config import Config
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io import topics
-from auvftc.service.io.mavlink_link import MavlinkLink, Message, read_signing_key
+from auvftc.service.io.mavlink_link import MavlinkLink, Message
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
+from auvftc.service.io.signing import open_signing
 from auvftc.service.loop import ControlLoop, VehicleStatus, manual_control
 from auvftc.service.pose import PoseDecoder
 
@@ -62,6 +76,9 @@ GIL_SWITCH_S = 0.0005
 RATE_SHORTFALL = 0.8
 GCS_PARAMS = ("SYSID_MYGCS", "MAV_GCS_SYSID")
 TRUTH_NAME = "SIM_STATE"
+REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
+BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
+CONFLICT_QUIET_S = 2.0  # a MANUAL_CONTROL source silent this long, seen again = a new conflict
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
 
@@ -80,7 +97,9 @@ class Service:
         self.quiet = quiet
         self.clock: ManualClock | MonotonicClock = ManualClock() if lockstep else MonotonicClock()
         lc = cfg.link
-        key = read_signing_key(lc.signing_key_file) if lc.signing_key_file else None
+        # before the recorder: a bad key file is a one-line error (exit 2) with no log left behind
+        self.signing = None if not lc.signing_key_file else open_signing(
+            lc.signing_key_file, state_dir=lc.signing_state_dir)
         unix_offset = None if lockstep else time.time_ns() - time.monotonic_ns()
         self.recorder_stats: dict[str, Any] = {"files": []}
         try:
@@ -92,7 +111,7 @@ class Service:
                                 source_component=lc.source_component,
                                 vehicle_system=lc.vehicle_system,
                                 vehicle_component=lc.vehicle_component,
-                                clock_ns=self.clock.now_ns, signing_key=key,
+                                clock_ns=self.clock.now_ns, signing=self.signing,
                                 on_raw=self.recorder.write_raw)
         self.link.handlers.append(self._on_vehicle)
         self.link.on_foreign = self._on_foreign
@@ -106,10 +125,16 @@ class Service:
         self.operator_stop = False
         self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick_quantized=True), self.failsafe,
                                 pose=lambda: self.pose.latest, vehicle=self.vehicle,
-                                send=self.link.send, recorder=self.recorder, event=self.event,
+                                send=self._send_setpoint, recorder=self.recorder, event=self.event,
                                 on_healthy=self._pet_watchdog,
                                 operator_stop=lambda: self.operator_stop)
         self.conflicts = 0
+        self.conflict_sources: dict[str, float] = {}  # "sysid/compid" -> time.monotonic() last seen
+        self.conflict_stop = False  # conflict_action "stop" fired: no MANUAL_CONTROL until resume
+        self.setpoints_suppressed = 0
+        self.reboots = 0
+        self._boot_ms: dict[int, int] = {}  # msg id -> last time_boot_ms of that stream
+        self._rerequest: asyncio.Task[None] | None = None
         self.requested: dict[int, float] = {
             getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): rate
             for name, rate in config_mod.to_dict(lc.stream_rates).items() if rate > 0}
@@ -141,6 +166,9 @@ class Service:
     def _on_vehicle(self, m: Message, t_ns: int) -> None:
         kind = m.get_type()
         self.counts[m.get_msgId()] += 1
+        boot_ms = getattr(m, "time_boot_ms", None)
+        if boot_ms is not None:
+            self._check_reboot(m.get_msgId(), int(boot_ms))
         if kind == "HEARTBEAT":
             self.vehicle.heartbeat_t = time.monotonic()
             self.vehicle.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -157,6 +185,32 @@ class Service:
         if self.pose.on_message(m, t_ns) is not None and not self._first_pose.is_set():
             self._first_pose.set()
 
+    def _check_reboot(self, msg_id: int, boot_ms: int) -> None:
+        """A stream's time_boot_ms going back by more than REBOOT_BACK_MS: the vehicle rebooted.
+
+        Per message id (streams have their own sensor latency), not across a uint32 wrap. The
+        vehicle is taken as disarmed and in no mode until its next HEARTBEAT says otherwise, so
+        the failsafe holds neutral (it requires armed + MANUAL) from this frame on.
+        """
+        last = self._boot_ms.get(msg_id)
+        self._boot_ms[msg_id] = boot_ms
+        if last is None or last - boot_ms <= REBOOT_BACK_MS:
+            return
+        if last > BOOT_WRAP_MS - 60_000 and boot_ms < 60_000:
+            return  # the 49.7-day wrap, not a reboot
+        self._boot_ms = {msg_id: boot_ms}
+        self.reboots += 1
+        was = "armed" if self.vehicle.armed else "disarmed"
+        self.vehicle.armed = False
+        self.vehicle.custom_mode = None
+        self.event(f"vehicle reboot detected ({mavlink.mavlink_map[msg_id].msgname} time_boot_ms "
+                   f"{last} -> {boot_ms}; was {was}): neutral until armed in MANUAL", "warning")
+        # a rebooted autopilot forgot the stream rates: ask again (one request at a time)
+        if self.requested and self._first_pose.is_set() and (self._rerequest is None or self._rerequest.done()):
+            with contextlib.suppress(RuntimeError):  # no running event loop (handler used directly)
+                self._rerequest = asyncio.get_running_loop().create_task(self._request_rates())
+                self._tasks.append(self._rerequest)
+
     def _marker(self, t_ns: int) -> None:
         """Lockstep step marker: advance the clock; a repeat means our setpoint was lost."""
         assert isinstance(self.clock, ManualClock)
@@ -166,15 +220,35 @@ class Service:
             self.loop.resend()
 
     def _on_foreign(self, m: Message) -> None:
-        """Another system talking: a MANUAL_CONTROL for our vehicle is a conflict."""
+        """Another system talking: a MANUAL_CONTROL for our vehicle is a conflict (issue 7).
+
+        Reported (log + STATUSTEXT) the first time each source is seen and again when it comes
+        back after CONFLICT_QUIET_S; with ``failsafe.conflict_action: stop`` the service also
+        stops commanding: hold (controller frozen) and no MANUAL_CONTROL at all, so it does not
+        fight the other pilot, until an operator resume (SIGUSR2).
+        """
         if m.get_type() != "MANUAL_CONTROL" or m.target != self.cfg.link.vehicle_system:
             return
         self.conflicts += 1
-        if self.conflicts == 1:
-            src = f"{m.get_srcSystem()}/{m.get_srcComponent()}"
-            stop = self.cfg.failsafe.conflict_action == "stop"
-            self.event(f"MANUAL_CONTROL also from {src}" + ("; stopping" if stop else ""), "warning")
-            self.operator_stop = self.operator_stop or stop
+        src = f"{m.get_srcSystem()}/{m.get_srcComponent()}"
+        now = time.monotonic()
+        last = self.conflict_sources.get(src)
+        self.conflict_sources[src] = now
+        if last is not None and now - last < CONFLICT_QUIET_S:
+            return
+        stop = self.cfg.failsafe.conflict_action == "stop"
+        self.event(f"MANUAL_CONTROL also from {src}" + ("; stopping" if stop else ""), "warning")
+        if stop:
+            self.conflict_stop = True
+            self.operator_stop = True
+
+    def _send_setpoint(self, msg: Message) -> None:
+        """The loop's output (MANUAL_CONTROL, the failsafe's disarm): all withheld while a
+        conflict stopped us (never disarm a vehicle another pilot is flying)."""
+        if self.conflict_stop:
+            self.setpoints_suppressed += 1
+            return
+        self.link.send(msg)
 
     # ------------------------------------------------------------------ start-up
     async def _heartbeats(self) -> None:
@@ -185,6 +259,8 @@ class Service:
             state = states.get(dec.state if dec else "", mavlink.MAV_STATE_STANDBY)
             self.link.send(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, state, 3))
+            if self.signing is not None:
+                self.signing.refresh()  # timestamp up to the wall clock, reservation persisted
             await asyncio.sleep(HEARTBEAT_S)
 
     async def _wait_vehicle(self) -> None:
@@ -227,10 +303,11 @@ class Service:
             if only is not None and msg_id not in only:
                 continue
             result = await self.link.command_ack(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate,
-                                                 timeout=timeout)
+                                                 timeout=timeout, tries=self.cfg.link.command_tries)
             name = mavlink.mavlink_map[msg_id].msgname
             if result != mavlink.MAV_RESULT_ACCEPTED:
-                self.event(f"{name} at {rate:g} Hz: " + ("no COMMAND_ACK" if result is None else f"result {result}"),
+                self.event(f"{name} at {rate:g} Hz: " + (
+                    self._no_ack("MAV_CMD_SET_MESSAGE_INTERVAL") if result is None else f"result {result}"),
                            "warning", statustext=False)
 
     async def _monitor_rates(self) -> None:
@@ -254,26 +331,39 @@ class Service:
             if short:
                 await self._request_rates(short)
 
+    def _no_ack(self, command: str) -> str:
+        lc = self.cfg.link
+        return (f"no COMMAND_ACK for {command} after {lc.command_tries} "
+                f"{'try' if lc.command_tries == 1 else 'tries'} ({lc.command_timeout_s:g} s each)")
+
     async def _mode_and_arm(self) -> None:
         lc = self.cfg.link
-        timeout = lc.command_timeout_s
+        timeout, tries = lc.command_timeout_s, lc.command_tries
         if lc.set_manual_on_start:
             result = await self.link.command_ack(mavlink.MAV_CMD_DO_SET_MODE,
                                                  mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_MANUAL,
-                                                 timeout=timeout)
+                                                 timeout=timeout, tries=tries)
+            if result is None:
+                raise CommandError(f"MANUAL mode: {self._no_ack('MAV_CMD_DO_SET_MODE')}", exit_code=1)
             if result != mavlink.MAV_RESULT_ACCEPTED:
-                raise CommandError(f"vehicle refused MANUAL mode (result {result})", exit_code=1)
+                raise CommandError(f"vehicle refused MANUAL mode (MAV_RESULT {result})", exit_code=1)
         if lc.arm_on_start:
-            result = await self.link.command_ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=timeout)
+            result = await self.link.command_ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=timeout,
+                                                 tries=tries)
+            if result is None:
+                raise CommandError(f"arming: {self._no_ack('MAV_CMD_COMPONENT_ARM_DISARM')}", exit_code=1)
             if result != mavlink.MAV_RESULT_ACCEPTED:
-                raise CommandError(f"vehicle refused to arm (result {result})", exit_code=1)
+                raise CommandError(f"vehicle refused to arm (MAV_RESULT {result})", exit_code=1)
         if lc.set_manual_on_start or lc.arm_on_start:
+            # a lossy link may drop a few beats: wait as long as the commands may have taken
+            wait_s = max(lc.heartbeat_timeout_s, min(lc.heartbeat_wait_s, tries * timeout))
             hb = await self.link.wait_for(
                 lambda m: m.get_type() == "HEARTBEAT"
                 and (not lc.arm_on_start or m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                and (not lc.set_manual_on_start or m.custom_mode == MODE_MANUAL), lc.heartbeat_timeout_s)
+                and (not lc.set_manual_on_start or m.custom_mode == MODE_MANUAL), wait_s)
             if hb is None:
-                raise CommandError("vehicle HEARTBEAT does not confirm armed/MANUAL", exit_code=1)
+                raise CommandError(f"vehicle HEARTBEAT does not confirm armed/MANUAL within {wait_s:g} s",
+                                   exit_code=1)
             self.event("vehicle armed in MANUAL" if lc.arm_on_start else "vehicle in MANUAL")
 
     async def _start(self) -> None:
@@ -323,6 +413,7 @@ class Service:
     def _operator(self, stop: bool) -> None:
         self.operator_stop = stop
         if not stop:
+            self.conflict_stop = False
             self.failsafe.reset()
         self.event("operator stop" if stop else "operator resume", "warning" if stop else "info")
 
@@ -352,7 +443,7 @@ class Service:
     async def _shutdown(self) -> None:
         """Neutral setpoint, STOPPING=1, tasks cancelled, log finished: within SHUTDOWN_S."""
         self.notifier.notify("STOPPING=1")
-        if self.loop.last_setpoint is not None:
+        if self.loop.last_setpoint is not None and not self.conflict_stop:
             self.link.send(manual_control(np.zeros(3), self.loop.full_scale, self.cfg.link.vehicle_system))
         with contextlib.suppress(Exception):
             self.event("stopping: neutral sent")
@@ -363,6 +454,8 @@ class Service:
                 await task
         await asyncio.sleep(0)
         self.link.close()
+        if self.signing is not None:
+            self.signing.close()  # persist the final timestamp
         self.recorder_stats = self.recorder.close(timeout=SHUTDOWN_S * 0.75)
 
     def stats(self) -> dict[str, Any]:
@@ -372,7 +465,9 @@ class Service:
                 "failsafe_transitions": len(self.failsafe.transitions),
                 "failsafe_state": self.failsafe.state,
                 "pose": {"accepted": self.pose.accepted, "rejects": dict(self.pose.rejects)},
-                "link": self.link.stats(), "conflicts": self.conflicts, "rates_hz": self.achieved,
+                "link": self.link.stats(), "conflicts": self.conflicts,
+                "conflict_sources": sorted(self.conflict_sources), "setpoints_suppressed": self.setpoints_suppressed,
+                "reboots": self.reboots, "rates_hz": self.achieved,
                 "recorder": self.recorder_stats}
 
 

@@ -219,8 +219,13 @@ class LinkConfig:
     origin_lon_deg: float | None = _f(None, "NED origin longitude; null = first good fix")
     arm_on_start: bool = _f(False, "arm the vehicle at start (off: the operator arms)")
     set_manual_on_start: bool = _f(False, "switch the vehicle to MANUAL at start")
-    signing_key_file: str | None = _f(None, "32-byte MAVLink 2 signing key; null = no signing")
-    command_timeout_s: float = _f(1.0, "wait this long for a COMMAND_ACK (3 tries) [s]", gt=0, le=30)
+    signing_key_file: str | None = _f(
+        None, "MAVLink 2 signing key (32 bytes or 64 hex digits, mode 0600); null = no signing")
+    signing_state_dir: str | None = _f(
+        None, "where the signing timestamp is persisted (KEYNAME.timestamp); null = next to the key")
+    command_timeout_s: float = _f(1.0, "wait this long for a COMMAND_ACK per try [s]", gt=0, le=30)
+    command_tries: int = _f(3, "start-up commands are sent this many times without a COMMAND_ACK",
+                            ge=1, le=100)
     param_check_timeout_s: float = _f(
         1.0, "wait this long for the vehicle's GCS sysid parameter at start; 0 = skip [s]", ge=0, le=30)
     rate_check_s: float = _f(
@@ -272,7 +277,9 @@ class SimConfig:
     impair_in: Impairment = field(default_factory=Impairment)
     impair_out: Impairment = field(default_factory=Impairment)
     require_signing: bool = _f(False, "reject unsigned frames")
-    signing_key_file: str | None = _f(None, "signing key file")
+    signing_key_file: str | None = _f(None, "signing key file (32 bytes or 64 hex digits, mode 0600)")
+    signing_state_dir: str | None = _f(
+        None, "where the plant's signing timestamp is persisted (KEYNAME.sim.timestamp); null = next to the key")
     seed: int = _f(3, "seed of the impairments")
     initial_mode: int = _f(19, "ArduSub custom mode at boot (0 STABILIZE, 19 MANUAL, ...)", ge=0)
     lockstep_resend_s: float = _f(

@@ -26,13 +26,16 @@ Autopilot side of SPEC §5:
   MANUAL_CONTROL for ``sim.pilot_timeout_s`` of sim time → tau = 0, STATUSTEXT, counted;
   cleared by the next accepted setpoint.
 - Sensor streams (``sensors.py``), SYSTEM_TIME, and the ground truth stream (below), each on
-  the sim clock. MAVLink 2 signing when ``sim.signing_key_file`` is set (outgoing signed;
-  unsigned incoming rejected and counted when ``sim.require_signing``).
+  the sim clock. MAVLink 2 signing when ``sim.signing_key_file`` is set
+  (``service/io/signing.py``: key file checked, outgoing signed, timestamp persisted in
+  ``sim.signing_state_dir`` or next to the key as ``KEYNAME.sim.timestamp``; incoming frames
+  with a wrong signature or a replayed timestamp always rejected, unsigned ones too when
+  ``sim.require_signing``; counted by reason in ``--json`` stats ``signing`` and as REJ_SIGN).
 
 Counters, visible as NAMED_VALUE_INT at 1 Hz (name: meaning) and in ``--json`` stats at exit:
 MC_OK accepted setpoints, REJ_SYSID wrong source sysid, REJ_TARGET wrong target, REJ_DISARM
 disarmed, REJ_MODE not in MANUAL, FS_PILOT pilot failsafes, BAD_FRAME undecodable datagrams
-or frames, REJ_SIGN unsigned/badly signed frames. The first rejection of each kind is also
+or frames, REJ_SIGN unsigned/badly signed/replayed frames. The first rejection of each kind is also
 reported once as STATUSTEXT.
 
 Ground truth: DEBUG_FLOAT_ARRAY (common dialect, id 350) named "SIM_STATE", array_id 0,
@@ -86,7 +89,6 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict
-from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
@@ -94,6 +96,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.errors import CommandError
 from auvftc.service.config import Config, replace
+from auvftc.service.io.signing import Signing, open_signing
 from auvftc.sim_bridge.impair import DelayLine
 from auvftc.sim_bridge.sensors import MessageStream, StreamSet, sensor_streams, steps_for_rate
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
@@ -112,18 +115,6 @@ COUNTER_NAMES = {  # stats key -> NAMED_VALUE_INT name (<= 10 chars)
 TICK_S = 0.001  # housekeeping / realtime advance period [s]
 HEARTBEAT_S = 1.0  # [s] wall
 MAX_PEERS = 16
-_SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 µs from 2015-01-01
-
-
-def read_signing_key(path: str) -> bytes:
-    """A 32-byte MAVLink 2 signing key from a file (raw bytes)."""
-    try:
-        key = Path(path).read_bytes()
-    except OSError as exc:
-        raise CommandError(f"cannot read signing key {path}: {exc.strerror or exc}") from None
-    if len(key) != 32:
-        raise CommandError(f"signing key {path}: expected 32 bytes, got {len(key)}")
-    return key
 
 
 class _Writer:
@@ -169,18 +160,16 @@ class SimBridge(asyncio.DatagramProtocol):
         self.impair_in = DelayLine(sc.impair_in, [sc.seed, 0])
         self.impair_out = DelayLine(sc.impair_out, [sc.seed, 1])
         self.streams = StreamSet(self.h, sensor_streams(cfg, self.h) + self._own_streams())
-        self._key = read_signing_key(sc.signing_key_file) if sc.signing_key_file else None
-        if sc.require_signing and self._key is None:
+        if sc.require_signing and not sc.signing_key_file:
             raise CommandError("sim.require_signing is set but sim.signing_key_file is not")
-        self._rx_signing = mavlink.MAVLinkSigning()
+        # one Signing for what we send and every per-datagram parser (signing.py); its own
+        # timestamp file (role "sim") so a service sharing the key file on this host keeps its own
+        self.signing: Signing | None = None if not sc.signing_key_file else open_signing(
+            sc.signing_key_file, state_dir=sc.signing_state_dir, allow_unsigned=not sc.require_signing,
+            role="sim")
         self.tx = mavlink.MAVLink(_Writer(self._transmit), sc.system_id, sc.component_id)
-        if self._key is not None:
-            self._rx_signing.secret_key = self._key
-            if not sc.require_signing:
-                self._rx_signing.allow_unsigned_callback = lambda _mav, _msgid: True
-            self.tx.signing.secret_key = self._key
-            self.tx.signing.sign_outgoing = True
-            self.tx.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 1e5)
+        if self.signing is not None:
+            self.signing.attach(self.tx)
         self.transport: asyncio.DatagramTransport | None = None
         self._task: asyncio.Task[None] | None = None
         self._last_step: list[mavlink.MAVLink_message] = []
@@ -250,9 +239,12 @@ class SimBridge(asyncio.DatagramProtocol):
             self._task = None
         if self.transport is not None:
             self.transport.close()
+        if self.signing is not None:
+            self.signing.close()
 
     def stats(self) -> dict[str, Any]:
         """Counters and state as JSON-able data (printed by ``auvftc sim --json`` at exit)."""
+        self._sync_sign_counter()
         return {
             "mode": self.cfg.sim.mode, "sim_time_s": self.n * self.h, "plant_steps": self.n,
             "lockstep_steps": self.lockstep_steps, "armed": self.armed, "custom_mode": self.mode,
@@ -260,6 +252,7 @@ class SimBridge(asyncio.DatagramProtocol):
             "frames_out": self.frames_out, "manual_control": dict(self.counters),
             "peers": {f"{h}:{p}": count for (h, p), count in self.peers.items()},
             "impair_in": asdict(self.impair_in.stats), "impair_out": asdict(self.impair_out.stats),
+            "signing": None if self.signing is None else self.signing.stats(),
         }
 
     # ------------------------------------------------------------------ plant and clock
@@ -317,6 +310,8 @@ class SimBridge(asyncio.DatagramProtocol):
                     self._send(m)
                 self._next_resend = now + self.cfg.sim.lockstep_resend_s
             if now >= self._next_heartbeat:
+                if self.signing is not None:
+                    self.signing.refresh()
                 self._heartbeat()
                 self._next_heartbeat = max(self._next_heartbeat + HEARTBEAT_S, now)
             self._drain(now)
@@ -332,9 +327,15 @@ class SimBridge(asyncio.DatagramProtocol):
             state = mavlink.MAV_STATE_CRITICAL
         self._send(mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode, state, 3))
+        self._sync_sign_counter()
         for key, name in COUNTER_NAMES.items():
             self._send(mavlink.MAVLink_named_value_int_message(self._ms(), name.encode(),
                                                                self.counters[key]))
+
+    def _sync_sign_counter(self) -> None:
+        """REJ_SIGN = frames the signing check rejected (unsigned, bad signature, replay)."""
+        if self.signing is not None:
+            self.counters["bad_signature"] = sum(self.signing.rejects.values())
 
     def _statustext(self, severity: int, text: str) -> None:
         self._send(mavlink.MAVLink_statustext_message(severity, text[:50].encode()))
@@ -375,7 +376,8 @@ class SimBridge(asyncio.DatagramProtocol):
         self.peers[addr] = self.peers.get(addr, 0) + 1
         rx = mavlink.MAVLink(None, self.cfg.sim.system_id, self.cfg.sim.component_id)
         rx.robust_parsing = True
-        rx.signing = self._rx_signing
+        if self.signing is not None:
+            self.signing.attach(rx)
         try:
             msgs = rx.parse_buffer(data) or []
         except Exception:  # pymavlink raises various errors on malformed input: count, go on
@@ -384,8 +386,8 @@ class SimBridge(asyncio.DatagramProtocol):
             self.counters["bad_frames"] += 1
         for m in msgs:
             if m.get_type() == "BAD_DATA":
-                key = "bad_signature" if "signature" in str(m.reason) else "bad_frames"
-                self.counters[key] += 1
+                if "signature" not in str(m.reason):
+                    self.counters["bad_frames"] += 1
                 continue
             self.frames_in += 1
             self._handle(m)

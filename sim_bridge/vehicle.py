@@ -70,16 +70,16 @@ class SimulatedVehicle:
         Classical RK4 (SPEC §2, as :func:`integrate.rk4_step`) written out on plain floats:
         with a 6-state plant, numpy's per-call overhead costs ~5x the arithmetic.
         """
-        tau_cmd = np.asarray(tau_cmd, dtype=float)
-        if self.limits is not None:
-            tau_cmd = np.clip(tau_cmd, -self.limits, self.limits)
+        tc0, tc1, tc2 = (float(v) for v in tau_cmd)
+        if self.limits is not None:  # clip to +-limits
+            l0, l1, l2 = (float(v) for v in self.limits)
+            tc0, tc1, tc2 = min(max(tc0, -l0), l0), min(max(tc1, -l1), l1), min(max(tc2, -l2), l2)
         n = max(1, round(dt / self.h))
         h, p, dist = self.h, self.params, self.dist
         half = 0.5 * h
         sixth = h / 6.0
         lag = 1.0 - math.exp(-h / self.lag) if self.lag > 0.0 else None
-        tc = [float(v) for v in tau_cmd]
-        ta = [float(v) for v in self.tau_actual]
+        ta0, ta1, ta2 = (float(v) for v in self.tau_actual)
         amp0, amp1, amp2 = (float(v) for v in dist.amp)
         w_dist = dist.omega
         x, y, psi, u, v, r = (float(e) for e in self.x)
@@ -87,36 +87,42 @@ class SimulatedVehicle:
         steady = dist.cur_var == 0.0  # else the current varies with t
         vn, ve = (float(e) for e in dist.current_ned(self.t))
         w0, w1, w2 = (float(e) for e in dist.w)
+        sin = math.sin
+        t0 = self.t
         for _ in range(n):
-            ta = tc if lag is None else [ta[i] + (tc[i] - ta[i]) * lag for i in range(3)]
-            t0 = self.t
+            if lag is None:
+                ta0, ta1, ta2 = tc0, tc1, tc2
+            else:  # first-order thruster lag
+                ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
             if random:
                 dist.advance()
                 w0, w1, w2 = (float(e) for e in dist.w)
             if not steady:
                 vn, ve = (float(e) for e in dist.current_ned(t0))
             # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
-            s0 = math.sin(w_dist * t0)
-            fx, fy, fn = ta[0] + (amp0 * s0 + w0), ta[1] + (amp1 * s0 + w1), ta[2] + (amp2 * s0 + w2)
-            k1 = xdot(psi, u, v, r, fx, fy, fn, vn, ve, p)
-            s1 = math.sin(w_dist * (t0 + half))
-            fx, fy, fn = ta[0] + (amp0 * s1 + w0), ta[1] + (amp1 * s1 + w1), ta[2] + (amp2 * s1 + w2)
-            k2 = xdot(psi + half * k1[2], u + half * k1[3], v + half * k1[4], r + half * k1[5],
-                      fx, fy, fn, vn, ve, p)
-            k3 = xdot(psi + half * k2[2], u + half * k2[3], v + half * k2[4], r + half * k2[5],
-                      fx, fy, fn, vn, ve, p)
-            s4 = math.sin(w_dist * (t0 + h))
-            fx, fy, fn = ta[0] + (amp0 * s4 + w0), ta[1] + (amp1 * s4 + w1), ta[2] + (amp2 * s4 + w2)
-            k4 = xdot(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], fx, fy, fn, vn, ve, p)
-            x += sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y += sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            psi += sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            u += sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-            v += sixth * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-            r += sixth * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+            s0 = sin(w_dist * t0)
+            fx, fy, fn = ta0 + (amp0 * s0 + w0), ta1 + (amp1 * s0 + w1), ta2 + (amp2 * s0 + w2)
+            a0, a1, a2, a3, a4, a5 = xdot(psi, u, v, r, fx, fy, fn, vn, ve, p)
+            s1 = sin(w_dist * (t0 + half))
+            fx, fy, fn = ta0 + (amp0 * s1 + w0), ta1 + (amp1 * s1 + w1), ta2 + (amp2 * s1 + w2)
+            b0, b1, b2, b3, b4, b5 = xdot(psi + half * a2, u + half * a3, v + half * a4, r + half * a5,
+                                          fx, fy, fn, vn, ve, p)
+            c0, c1, c2, c3, c4, c5 = xdot(psi + half * b2, u + half * b3, v + half * b4, r + half * b5,
+                                          fx, fy, fn, vn, ve, p)
+            s4 = sin(w_dist * (t0 + h))
+            fx, fy, fn = ta0 + (amp0 * s4 + w0), ta1 + (amp1 * s4 + w1), ta2 + (amp2 * s4 + w2)
+            d0, d1, d2, d3, d4, d5 = xdot(psi + h * c2, u + h * c3, v + h * c4, r + h * c5,
+                                          fx, fy, fn, vn, ve, p)
+            x += sixth * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+            y += sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            psi += sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+            u += sixth * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+            v += sixth * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+            r += sixth * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
             self._steps += 1
-            self.t = self._steps * self.h
-        self.tau_actual = np.array(ta)
+            t0 = self._steps * h
+        self.t = t0
+        self.tau_actual = np.array([ta0, ta1, ta2])
         self.x = np.array([x, y, psi, u, v, r])
 
     @property

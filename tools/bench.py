@@ -8,7 +8,10 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
   GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
   ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (threaded
-  writer into a temporary MCAP, as in the service).
+  writer into a temporary MCAP, as in the service), ticks back to back: the writer thread's
+  JSON/MCAP work (~120 µs a tick) then competes with the ticks for the GIL.
+  ``tick_us_paced``: the same with a 2 ms idle (not timed) between ticks, as the real loop idles
+  for most of its period (the writer drains in between; wake-up from idle has its own cost).
 - ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
   50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden);
   latency = pose frame arrival -> next MANUAL_CONTROL
@@ -44,6 +47,8 @@ import yaml
 
 from auvftc.service import config as config_mod
 from auvftc.service.config import Config
+
+TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -92,8 +97,13 @@ def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[
     return out
 
 
-def bench_tick(cfg: Config, poses: list[np.ndarray]) -> dict[str, Any]:
-    """decode -> control -> encode -> record, one service tick from the real pieces."""
+def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> dict[str, Any]:
+    """decode -> control -> encode -> record, one service tick from the real pieces.
+
+    ``pause_s`` > 0 idles that long between ticks (outside the timing), as the real loop does
+    for most of its period: the recorder's writer thread then drains its queue between ticks
+    instead of competing with the next tick for the GIL. ``pause_s`` = 0: ticks back to back.
+    """
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from auvftc.service.core.autopilot import Autopilot
@@ -136,6 +146,8 @@ def bench_tick(cfg: Config, poses: list[np.ndarray]) -> dict[str, Any]:
                 rec.write_tick(out, t_ns, limits)
                 rec.write("/loop", t_ns, loop_message(k, t_ns, 0.0, (clock() - t0) / 1e3))
                 samples.append(clock() - t0)
+                if pause_s > 0.0:
+                    time.sleep(pause_s)
         finally:
             rec.close()
     out = pct(samples)
@@ -281,7 +293,8 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
 
     res["rbf_size"] = PaperController(cfg).rbf.size
     res["control_step_us"] = {**step["paper"], "baselines": {"dsc": step["dsc"], "pid": step["pid"]}}
-    res["tick_us"] = bench_tick(cfg, poses)
+    res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
+    res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 
     paper = config_mod.load(str(config_mod.default_config_dir() / "paper_table3.yaml"))
     sim = {"config": bench_simulate(cfg, 20.0 if quick else 120.0),
@@ -341,6 +354,8 @@ def _fmt(res: dict[str, Any]) -> str:
     for k, v in cs["baselines"].items():
         lines.append(f"  control step {k:<7} {q(v, 'us')}")
     lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
+    if res.get("tick_us_paced"):
+        lines.append(f"  full tick, paced     {q(res['tick_us_paced'], 'us')}")
     lines.append(f"  simulate             {res['simulate_speedup']:.1f}x real time (paper 1 kHz: "
                  f"{res['simulate_speedup_paper']:.1f}x)")
     lines.append(f"  recorder             {res['recorder_us_per_tick']:.0f} us/tick caller, "

@@ -242,23 +242,28 @@ class Case:
     impair: dict[str, float] = field(default_factory=dict)
     action: str | None = None  # None | "freeze" | "reboot" | "reboot_rearm"
     fault_s: float = 0.0
-    expect_neutral: bool = False
+    expect_neutral: bool | None = False  # None: may go neutral (then it must recover)
     expect_recover: bool = True
     expect_band: bool = True  # False: the fault itself moves the vehicle (a rebooted plant restarts
     #                          at its initial state), the post-fault error is reported, not judged
+    overrides: dict[str, Any] = field(default_factory=dict)  # config for this case (both processes)
 
 
 CASES: tuple[Case, ...] = (
     Case("nominal", "no fault (the reference band)"),
     Case("loss5", "5 % packet loss, both directions", {"loss": 0.05}),
-    Case("loss20", "20 % packet loss, both directions", {"loss": 0.20}),
-    Case("loss50", "50 % packet loss, both directions", {"loss": 0.50}),
+    Case("loss20", "20 % packet loss, both directions (3 heartbeats in a row lost, p = 0.8 % a second, "
+                   "is a heartbeat_lost hold: allowed, must recover)", {"loss": 0.20}, expect_neutral=None),
+    Case("loss50", "50 % packet loss, both directions; link.command_tries 20 (start-up commands get through "
+                   "at 25 % per try); heartbeat gaps > 3 s happen, so brief heartbeat_lost holds are allowed",
+         {"loss": 0.50}, expect_neutral=None, overrides={"link": {"command_tries": 20}}),
     Case("delay50", "50 ms delay each way", {"delay_s": 0.05}),
     Case("delay200", "200 ms delay each way", {"delay_s": 0.20}),
     Case("jitter", "0-100 ms jitter each way", {"jitter_s": 0.10}),
     Case("duplicate", "20 % duplicated datagrams", {"duplicate": 0.20}),
     Case("reorder", "20 % reordered datagrams", {"reorder": 0.20}),
-    Case("freeze0.5", "vehicle/link silent 0.5 s (plant SIGSTOP)", action="freeze", fault_s=0.5),
+    Case("freeze0.5", "vehicle/link silent 0.5 s (plant SIGSTOP; = the pose timeout, so a hold of a tick "
+                      "or two is allowed, must recover)", action="freeze", fault_s=0.5, expect_neutral=None),
     Case("freeze2", "vehicle/link silent 2 s (pose and heartbeat lost)", action="freeze", fault_s=2.0,
          expect_neutral=True),
     Case("freeze10", "vehicle/link silent 10 s", action="freeze", fault_s=10.0, expect_neutral=True),
@@ -279,6 +284,26 @@ NOT_INJECTABLE = (
      "tests/unit/test_fuzz_decode.py::test_hostile_fields_never_give_a_bad_pose"),
     ("pose dropout with heartbeat kept", "the plant has no per-stream outage option; `freeze*` "
      "drops pose and heartbeat together", "-"),
+)
+
+HOSTILE_TESTS = (
+    ("senders without the key, with a wrong key, and replayed signed MANUAL_CONTROL frames try to "
+     "command a plant that requires signing (setpoints, forced disarm, mode change) -> all rejected by "
+     "reason, vehicle stays armed in MANUAL, ground truth never shows their setpoint; forged vehicle "
+     "frames into the service rejected; the service keeps tracking",
+     "tests/integration/test_security.py::test_foreign_senders_cannot_command_a_signed_vehicle"),
+    ("signing key readable by group/others -> `auvftc run` / `auvftc sim` exit 2, one line",
+     "tests/integration/test_security.py::test_world_readable_key_is_a_one_line_error"),
+    ("10x the normal frame rate for 5 s (foreign systems/components, garbage, bad CRC, truncated) into "
+     "the service -> no missed deadline, lateness p99 < 10 ms, RSS growth < 20 MB, rejects by reason",
+     "tests/integration/test_security.py::test_flood_of_foreign_frames_and_garbage"),
+    ("a second MANUAL_CONTROL source for the vehicle -> STATUSTEXT + log; `conflict_action: stop` "
+     "stops commanding until operator resume, `report` keeps tracking",
+     "tests/integration/test_security.py::test_conflicting_manual_control_source_report_and_stop"),
+    ("random bytes, truncated frames, bad CRCs, hostile field values (hypothesis) into the decoders",
+     "tests/unit/test_fuzz_decode.py"),
+    ("a vehicle that never answers COMMAND_LONG -> `no COMMAND_ACK for ... after N tries`, exit 1",
+     "tests/integration/test_service.py::test_startup_command_without_any_ack_names_the_command_and_the_tries"),
 )
 
 
@@ -343,6 +368,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral = [e for e in events if e[2] in ("hold", "stopped") and e[0] >= t_track_ns]
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
+    reboots = [t for t, p in s.payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
     loop = s.payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
@@ -354,7 +380,9 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
             (back[-1][0] - (t_fault1_ns if t_fault1_ns is not None else neutral[-1][0])) / 1e9, 3),
         "pre": band(ref - w, ref) if t_fault0_ns is not None else None,
         "post": band(t_end_ns - w, t_end_ns),
+        "reboot_detected_s": [round((t - ref) / 1e9, 3) for t in reboots],
         "lateness_p99_ms": float(np.percentile(late, 99)) if late.size else None,
+        "lateness_max_ms": float(late.max()) if late.size else None,
         "missed": int(sum(p["missed"] for _, p in loop)),
         "log_finished": s.finished,
     }
@@ -365,7 +393,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
     workdir.mkdir(parents=True, exist_ok=True)
     imp = dict(case.impair)
     cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
-                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {})
+                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides)
     plant = Plant(cfg)
     plants = [plant]
     svc: ServiceProc | None = None
@@ -373,7 +401,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
     t_fault0 = t_fault1 = None
     try:
         svc = ServiceProc(cfg, plant.port, workdir / "logs")
-        t = svc.err.wait_for("tracking at", 90.0)  # start-up retries commands under heavy loss
+        t = svc.err.wait_for("tracking at", 120.0)  # start-up retries commands under heavy loss
         if t is None:
             rc = svc.kill() if svc.proc.poll() is None else svc.proc.returncode
             last = [ln for ln in svc.err.text().splitlines() if ln.strip()][-1:] or ["?"]
@@ -424,11 +452,18 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
     post = (row.get("post") or {}).get("pos_rms_m")
     ref = nominal_pos_rms if nominal_pos_rms is not None else (row.get("pre") or {}).get("pos_rms_m")
     band = None if ref is None else max(2.0 * ref, ref + 0.05)
+    if case.expect_neutral is None:
+        neutral_ok = True
+    elif case.expect_neutral:
+        neutral_ok = row.get("went_neutral") is True
+    else:
+        neutral_ok = row.get("neutral_latency_s") is None if case.action else not row.get("went_neutral")
+    if case.action and case.action.startswith("reboot") and row.get("reboot_detected_s") is not None:
+        neutral_ok = neutral_ok and bool(row["reboot_detected_s"])  # the reboot must be noticed
     v = {
         "band_m": band,
         "in_band": None if post is None or band is None else post <= band,
-        "neutral_ok": row.get("went_neutral") == case.expect_neutral if case.expect_neutral
-        else (row.get("neutral_latency_s") is None if case.action else not row.get("went_neutral")),
+        "neutral_ok": neutral_ok,
         "recover_ok": (row.get("recovered", False) or not row.get("went_neutral")) if case.expect_recover
         else not row.get("recovered", False),
     }
@@ -474,17 +509,19 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
         "on the service's clock, relative to the fault start.",
         "",
         "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
-        "| in band | lateness p99 [ms] | failsafe events | pass |",
+        "| in band | lateness p99 / max [ms] | failsafe events | pass |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r.get("verdict", {})
-        ev = "; ".join(f"{e['t_s']:+.2f} s {e['from']}->{e['to']} ({e['reason']})" for e in r.get("events", [])[1:])
+        ev = "; ".join([f"{e['t_s']:+.2f} s {e['from']}->{e['to']} ({e['reason']})" for e in r.get("events", [])[1:]]
+                       + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []])
         lines.append("| " + " | ".join([
             r["case"], r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
             _fmt(r.get("neutral_latency_s"), ".2f"), _fmt(r.get("recovered")), _fmt(r.get("recovery_s"), ".2f"),
             _fmt((r.get("post") or {}).get("pos_rms_m")), _fmt(v.get("in_band")),
-            _fmt(r.get("lateness_p99_ms"), ".2f"), ev or "-", _fmt(v.get("pass"))]) + " |")
+            f"{_fmt(r.get('lateness_p99_ms'), '.2f')} / {_fmt(r.get('lateness_max_ms'), '.1f')}",
+            ev or "-", _fmt(v.get("pass"))]) + " |")
         if r.get("error"):
             lines.append(f"|  | harness error: {r['error']} | | | | | | | | | | |")
         if r.get("startup_failed"):
@@ -503,6 +540,9 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
     lines += ["", "Not injectable with the current plant; covered at the decoder instead:", "",
               "| fault | behaviour | test |", "|---|---|---|"]
     lines += [f"| {a} | {b} | `{c}` |" for a, b, c in NOT_INJECTABLE]
+    lines += ["", "Hostile traffic and start-up (integration tests, not run by this command):", "",
+              "| scenario | test |", "|---|---|"]
+    lines += [f"| {a} | `{b}` |" for a, b in HOSTILE_TESTS]
     lines += ["", "Expected behaviour: impairments alone must not send the service neutral while pose keeps "
               "arriving within the pose timeout; a silence longer than the pose timeout must (and it must resume "
               "by itself when pose returns); a rebooted vehicle comes back disarmed, so the service holds "

@@ -9,6 +9,7 @@ anywhere in the computation also yields neutral output and leaves the state unto
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,8 @@ from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.trajectory import Reference, make_reference
+
+_ZERO3 = np.zeros(3)  # marker: neutral output (each TickOutput gets its own zeros)
 
 CONTROLLERS = {"paper": PaperController, "dsc": DSCController, "pid": PIDController}
 
@@ -66,6 +69,8 @@ class Autopilot:
         act = cfg.actuation
         self.limits = np.array(act.limits) if act.saturation else None
         self.stick_unit = np.array(act.full_scale) / 1000.0 if stick_quantized else None
+        self._limits = None if self.limits is None else [float(v) for v in self.limits]
+        self._stick_unit = None if self.stick_unit is None else [float(v) for v in self.stick_unit]
         self.reference: Reference | None = None
         self.t0: float | None = None
         self._held = False
@@ -86,20 +91,23 @@ class Autopilot:
         if not self.started:
             self.start(t, eta)
         ref = self.reference.sample(t - self.t0)
-        if hold or not np.all(np.isfinite(eta)):
+        finite = all(map(math.isfinite, eta.tolist()))
+        if hold or not finite:
             self._held = True
-            return self._output(t, eta, ref, None, np.zeros(3), hold=True, finite=bool(np.all(np.isfinite(eta))))
+            return self._output(t, eta, ref, None, _ZERO3, hold=True, finite=finite)
         if self._held:
             self.ctrl.resume(eta, ref)
             self._held = False
         terms = self.ctrl.compute(eta, ref)
-        tau_cmd = terms.tau_cmd
-        if not np.all(np.isfinite(tau_cmd)):
-            return self._output(t, eta, ref, terms, np.zeros(3), hold=False, finite=False)
-        tau = np.clip(tau_cmd, -self.limits, self.limits) if self.limits is not None else tau_cmd
-        saturated = bool(np.any(tau != tau_cmd))
-        if self.stick_unit is not None:
-            tau = np.clip(np.rint(tau / self.stick_unit), -1000, 1000) * self.stick_unit
+        tau_cmd = terms.tau_cmd.tolist()
+        if not all(map(math.isfinite, tau_cmd)):
+            return self._output(t, eta, ref, terms, _ZERO3, hold=False, finite=False)
+        # saturation (elementwise clip to +-limits) and the stick's integer quantisation, on floats
+        tau = tau_cmd if self._limits is None else [min(max(v, -lim), lim) for v, lim in zip(tau_cmd, self._limits)]
+        saturated = tau != tau_cmd
+        if self._stick_unit is not None:  # np.rint rounds half to even, as round() does
+            tau = [min(max(float(round(v / u)), -1000.0), 1000.0) * u for v, u in zip(tau, self._stick_unit)]
+        tau = np.array(tau)
         out = self._output(t, eta, ref, terms, tau, hold=False, finite=True, saturated=saturated)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
@@ -110,14 +118,15 @@ class Autopilot:
         c = self.ctrl
         obs = c.observer
         zero = np.zeros(3)
+        # the controllers replace (never mutate) their state arrays, so these need no copies
         return TickOutput(
             t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e,
-            eta_hat=obs.eta_hat.copy(), nu_hat=obs.nu_hat.copy(),
-            alpha1=terms.alpha1 if terms else zero, x2c=terms.x2c.copy() if terms else zero,
+            eta_hat=obs.eta_hat, nu_hat=obs.nu_hat,
+            alpha1=terms.alpha1 if terms else zero, x2c=terms.x2c if terms else zero,
             x2c_dot=terms.x2c_dot if terms else zero,
-            xi1=getattr(c, "xi1", zero).copy(), xi2=getattr(c, "xi2", zero).copy(),
+            xi1=getattr(c, "xi1", zero), xi2=getattr(c, "xi2", zero),
             z1=terms.z1 if terms else e, z2=terms.z2 if terms else zero,
-            tau_cmd=terms.tau_cmd if terms else zero, tau=tau,
+            tau_cmd=terms.tau_cmd if terms else zero, tau=tau if tau is not _ZERO3 else zero,
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
         )

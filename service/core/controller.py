@@ -18,22 +18,33 @@ and the states advance by explicit Euler steps:
 
 ``compensation=False`` with s1 = s2 = 0 gives the `dsc` baseline (command-filtered
 backstepping without compensation or fractional terms, same observer and NN).
+
+Implementation note (docs/performance.md): every gain is diagonal and J(psi) is a planar
+rotation, so the law is written per channel on plain Python floats (3-vectors as tuples,
+J v as ``c v_x - s v_y, s v_x + c v_y, v_psi``): numpy's per-call overhead on 3-vectors cost
+~10x the arithmetic. Only the RBF activations phi (N values) and theta (N x 3) stay numpy,
+evaluated into preallocated buffers. The public state (``observer.eta_hat``/``nu_hat``,
+``filter.phi1``/``phi2``, ``xi1``, ``xi2``, ``theta``) is numpy as before, read at the start
+of :meth:`compute`/:meth:`advance` and written back at the end of :meth:`advance`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from auvftc.service.config import Config
+from auvftc.service.core import observer as _observer
 from auvftc.service.core.command_filter import CommandFilter
-from auvftc.service.core.frames import J, sig, wrap
-from auvftc.service.core.observer import NNObserver, adaptive_law
+from auvftc.service.core.observer import NNObserver, NNWeights, adaptive_law
 from auvftc.service.core.rbf import RBF
 from auvftc.service.core.trajectory import RefSample
 
 _ZERO = np.zeros(3)
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass
@@ -51,12 +62,28 @@ class ControlTerms:
     phi: np.ndarray  # RBF activations, (N,)
     f_hat: np.ndarray
     tau_cmd: np.ndarray
+    law: Any = None  # the controller's own float form of the same terms (PaperController._law)
 
 
 def nominal_inertia(cfg: Config) -> np.ndarray:
     """diag(M_hat) from the nominal plant parameters (SPEC §3: not the paper's scalar m)."""
     p = cfg.plant
     return np.array([p.m11, p.m22, p.m33])
+
+
+def _f3(v: Any) -> tuple[float, float, float]:
+    """A per-channel gain (scalar or 3-vector) as three floats."""
+    a = np.broadcast_to(np.asarray(v, dtype=float), (3,))
+    return float(a[0]), float(a[1]), float(a[2])
+
+
+def _floats(v: Any) -> list[float]:
+    return v.tolist() if isinstance(v, np.ndarray) else [float(e) for e in v]
+
+
+def _wrap(a: float) -> float:
+    """frames.wrap on a float, inlined."""
+    return math.pi - (math.pi - a) % _TWO_PI
 
 
 class PaperController:
@@ -82,23 +109,38 @@ class PaperController:
         self.rbf = RBF.grid(o.rbf.u_grid, o.rbf.v_grid, o.rbf.r_grid, o.rbf.width)
         self.observer = NNObserver(np.array(o.K1), np.array(o.K2), self.M_inv)
         self.filter = CommandFilter(np.array(c.filter_r1), np.array(c.filter_r2), c.filter_kappa)
-        self.theta = np.zeros((self.rbf.size, 3))
+        self.nn = NNWeights(self.rbf)  # theta_hat and phi(nu_hat) of the current sub-step
         self.xi1 = np.zeros(3)
         self.xi2 = np.zeros(3)
+        self._gains: tuple | None = None  # float copies of the gains (_make_gains), made on first use
+        self._last_law: tuple | None = None  # the latest _law result (its phi is in self.nn)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """theta_hat (N, 3): a view of the current weights."""
+        return self.nn.theta
+
+    @theta.setter
+    def theta(self, value: np.ndarray) -> None:
+        self.nn.theta = value
 
     # ------------------------------------------------------------------ per tick
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
         """Start-up of SPEC §3: eta_hat = eta, nu_hat = 0, phi1 = alpha1(0), phi2 = xi = theta = 0."""
+        self._gains = None  # gains may have been set after construction (DSCController)
         self.observer.reset(eta)
         self.xi1 = np.zeros(3)
         self.xi2 = np.zeros(3)
         self.theta = np.zeros_like(self.theta)
-        z1 = self._z1(eta, ref)
-        self.filter.reset(self._alpha1(J(eta[2]), z1, ref))
+        x, y, psi = _floats(eta)
+        (xd, yd, psid), eta_d_dot = ref.eta.tolist(), ref.eta_dot.tolist()
+        z1 = (x - xd, y - yd, _wrap(psi - psid))
+        alpha1 = self._alpha1(math.cos(psi), math.sin(psi), z1, (0.0, 0.0, 0.0), eta_d_dot)
+        self.filter.reset(np.array(alpha1))
 
     def resume(self, eta: np.ndarray, ref: RefSample) -> None:
         """After a failsafe hold: re-anchor observer and filter, keep the learnt weights."""
-        theta = self.theta
+        theta = self.theta.copy()
         self.start(eta, ref)
         self.theta = theta
 
@@ -108,56 +150,181 @@ class PaperController:
         With ``feedback: observer`` the tracking error z1 uses the observer's eta_hat instead
         of the raw measurement: a model-based input filter for noisy GPS (not in the paper).
         """
-        eta_fb = self.observer.eta_hat if self.use_estimate else eta
-        Jm = J(eta_fb[2])
-        z1 = self._z1(eta_fb, ref)
-        alpha1 = self._alpha1(Jm, z1, ref)
-        x2c, x2c_dot = self.filter.output(alpha1)
-        nu_hat = self.observer.nu_hat
-        z2 = nu_hat - x2c
-        nu2 = z2 - self.xi2
-        phi = self.rbf(nu_hat)
-        f_hat = phi @ self.theta
-        tau = self.M * (-self.k2 * z2 + x2c_dot - Jm.T @ z1 - f_hat - self.s2 * sig(nu2, self.r))
-        return ControlTerms(Jm, self.observer.innovation(eta), z1, z2, nu2, alpha1, x2c, x2c_dot,
-                            phi, f_hat, tau)
+        law = self._law(_floats(eta), ref.eta.tolist(), ref.eta_dot.tolist(), self._state())
+        c, s, eta_tilde, z1, alpha1, x2c, x2c_dot, z2, nu2, f_hat, tau = law
+        a = np.array
+        return ControlTerms(a([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), a(eta_tilde), a(z1), a(z2),
+                            a(nu2), a(alpha1), a(x2c), a(x2c_dot), self.nn.phi.copy(), a(f_hat), a(tau),
+                            law=law)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
         """Advance all states by dt (explicit Euler, ``substeps`` steps) with tau held."""
+        if self._gains is None:
+            self._make_gains()
+        C1x, C1y, C1n, C2x, C2y, C2n, r2x, r2y, r2n, K1x, K1y, K1n, K2x, K2y, K2n, Mix, Miy, Min = self._step_gains
+        s1x, s1y, s1n, s2x, s2y, s2n = self._gains[10:16]
+        r, frac, comp = self.r, self._fractional, self.compensation
+        atan, copysign = math.atan, math.copysign
         h = dt / self.substeps
-        windup = self.M_inv * (tau_applied - terms.tau_cmd) if self.anti_windup else _ZERO
+        tax, tay, tan = _floats(tau_applied)
+        eta_l = _floats(eta)
+        ref_eta, ref_dot = ref.eta.tolist(), ref.eta_dot.tolist()
+        eh, nh, p1, p2, xi1, xi2 = st = self._state()
+        # the first sub-step uses the terms compute() returned (as before: tau_cmd is theirs)
+        law, nn = terms.law, self.nn
+        if law is None:
+            law = self._law(eta_l, ref_eta, ref_dot, st)
+        elif law is not self._last_law:
+            nn.phi = terms.phi
+        if self.anti_windup:
+            tcx, tcy, tcn = law[10]
+            wx, wy, wn = Mix * (tax - tcx), Miy * (tay - tcy), Min * (tan - tcn)
+        else:
+            wx = wy = wn = 0.0
+        fused_adapt = adaptive_law is _observer.adaptive_law  # else a test replaced (32): call it
+        h_gamma, decay = h * self.gamma, 1.0 - h * self.sigma
         for k in range(self.substeps):
-            t = terms if k == 0 else self.compute(eta, ref)
-            Jm = t.Jm
-            d_phi1, d_phi2 = self.filter.derivatives(t.x2c_dot)
-            d_eta_hat, d_nu_hat = self.observer.derivatives(Jm, t.eta_tilde, t.f_hat, tau_applied)
-            if self.compensation:
-                d_xi1 = -self.C1 * self.xi1 + Jm @ (t.x2c - t.alpha1) + Jm @ self.xi2 - self.s1 * sig(self.xi1, self.r)
-                d_xi2 = -self.C2 * self.xi2 - Jm.T @ self.xi1 - self.s2 * sig(self.xi2, self.r) + windup
-                self.xi1 = self.xi1 + h * d_xi1
-                self.xi2 = self.xi2 + h * d_xi2
-            if self.adapt:
-                self.theta = self.theta + h * adaptive_law(self.theta, t.phi, t.nu2, self.gamma, self.sigma)
-            self.filter.phi1 = self.filter.phi1 + h * d_phi1
-            self.filter.phi2 = self.filter.phi2 + h * d_phi2
-            self.observer.eta_hat = self.observer.eta_hat + h * d_eta_hat
-            self.observer.nu_hat = self.observer.nu_hat + h * d_nu_hat
+            if k:
+                law = self._law(eta_l, ref_eta, ref_dot, (eh, nh, p1, p2, xi1, xi2))
+            c, s, (etx, ety, etn), _, (ax, ay, an), (x2x, x2y, x2n), rate, _, nu2, (fx, fy, fn), _ = law
+            rx, ry, rn = rate
+            # command filter (15), (17): phi1_dot = X_2c_dot, phi2_dot = -r2 atan(phi2 - X_2c_dot)
+            p1x, p1y, p1n = p1
+            p2x, p2y, p2n = p2
+            p1 = (p1x + h * rx, p1y + h * ry, p1n + h * rn)
+            p2 = (p2x + h * (-r2x * atan(p2x - rx)), p2y + h * (-r2y * atan(p2y - ry)),
+                  p2n + h * (-r2n * atan(p2n - rn)))
+            # observer (6): eta_hat_dot = J nu_hat + K1 eta_tilde,
+            #               nu_hat_dot = f_hat + M^-1 tau + K2 J^T eta_tilde
+            ehx, ehy, ehn = eh
+            nhx, nhy, nhn = nh
+            eh = (ehx + h * (c * nhx - s * nhy + K1x * etx), ehy + h * (s * nhx + c * nhy + K1y * ety),
+                  ehn + h * (nhn + K1n * etn))
+            nh = (nhx + h * (fx + Mix * tax + K2x * (c * etx + s * ety)),
+                  nhy + h * (fy + Miy * tay + K2y * (-s * etx + c * ety)),
+                  nhn + h * (fn + Min * tan + K2n * etn))
+            if comp:
+                q1x, q1y, q1n = xi1
+                q2x, q2y, q2n = xi2
+                # (19): xi1_dot = -C1 xi1 + J (X_2c - alpha1) + J xi2 - s1 sig(xi1)^r
+                ex, ey = x2x - ax, x2y - ay
+                d1x = -C1x * q1x + (c * ex - s * ey) + (c * q2x - s * q2y)
+                d1y = -C1y * q1y + (s * ex + c * ey) + (s * q2x + c * q2y)
+                d1n = -C1n * q1n + (x2n - an) + q2n
+                # (20): xi2_dot = -C2 xi2 - J^T xi1 - s2 sig(xi2)^r + M^-1 (tau_applied - tau)
+                d2x = -C2x * q2x - (c * q1x + s * q1y)
+                d2y = -C2y * q2y - (-s * q1x + c * q1y)
+                d2n = -C2n * q2n - q1n
+                if frac:
+                    d1x -= s1x * copysign(abs(q1x) ** r, q1x)
+                    d1y -= s1y * copysign(abs(q1y) ** r, q1y)
+                    d1n -= s1n * copysign(abs(q1n) ** r, q1n)
+                    d2x -= s2x * copysign(abs(q2x) ** r, q2x)
+                    d2y -= s2y * copysign(abs(q2y) ** r, q2y)
+                    d2n -= s2n * copysign(abs(q2n) ** r, q2n)
+                xi1 = (q1x + h * d1x, q1y + h * d1y, q1n + h * d1n)
+                xi2 = (q2x + h * (d2x + wx), q2y + h * (d2y + wy), q2n + h * (d2n + wn))
+            if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
+                if fused_adapt:
+                    nn.step(nu2, h_gamma, decay)
+                else:
+                    self.theta = self.theta + h * adaptive_law(self.theta, nn.phi.copy(), np.array(nu2),
+                                                                self.gamma, self.sigma)
+        a = np.array
+        self.filter.phi1, self.filter.phi2 = a(p1), a(p2)
+        self.observer.eta_hat, self.observer.nu_hat = a(eh), a(nh)
+        if comp:
+            self.xi1, self.xi2 = a(xi1), a(xi2)
 
     @property
     def theta_norm(self) -> float:
-        return float(np.linalg.norm(self.theta))
+        return self.nn.norm()
 
-    # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _z1(eta: np.ndarray, ref: RefSample) -> np.ndarray:
-        z1 = eta - ref.eta
-        z1[2] = wrap(z1[2])
-        return z1
+    # ------------------------------------------------------------------ the law on floats
+    def _make_gains(self) -> None:
+        """Float copies of the per-channel gains: (k1, k2, r1, kappa, s1, s2, M) for the law,
+        (C1, C2, r2, K1, K2, M^-1) for the sub-step."""
+        o, f = self.observer, self.filter
+        self._fractional = bool(np.any(self.s1) or np.any(self.s2))
+        self._gains = (*_f3(self.k1), *_f3(self.k2), *_f3(f.r1), f.kappa, *_f3(self.s1), *_f3(self.s2),
+                       *_f3(self.M))
+        self._step_gains = (*_f3(self.C1), *_f3(self.C2), *_f3(f.r2), *_f3(o.K1), *_f3(o.K2), *_f3(o.M_inv))
 
-    def _alpha1(self, Jm: np.ndarray, z1: np.ndarray, ref: RefSample) -> np.ndarray:
-        nu1 = z1 - self.xi1
-        return Jm.T @ (-self.k1 * z1 + ref.eta_dot - self.s1 * sig(nu1, self.r))
+    def _state(self) -> tuple:
+        """(eta_hat, nu_hat, phi1, phi2, xi1, xi2) as lists of floats."""
+        o, f = self.observer, self.filter
+        return (o.eta_hat.tolist(), o.nu_hat.tolist(), f.phi1.tolist(), f.phi2.tolist(),
+                self.xi1.tolist(), self.xi2.tolist())
+
+    def _alpha1(self, c: float, s: float, z1, xi1, eta_d_dot) -> tuple[float, float, float]:
+        """(21): alpha1 = J^T (-k1 z1 + X_d_dot - s1 sig(nu1)^r), nu1 = z1 - xi1 (18)."""
+        if self._gains is None:
+            self._make_gains()
+        k1x, k1y, k1n = self._gains[0:3]
+        s1x, s1y, s1n = self._gains[10:13]
+        (z1x, z1y, z1n), (dx, dy, dn) = z1, eta_d_dot
+        vx, vy, vn = -k1x * z1x + dx, -k1y * z1y + dy, -k1n * z1n + dn
+        if self._fractional:
+            r, copysign = self.r, math.copysign
+            n1x, n1y, n1n = z1x - xi1[0], z1y - xi1[1], z1n - xi1[2]
+            vx -= s1x * copysign(abs(n1x) ** r, n1x)
+            vy -= s1y * copysign(abs(n1y) ** r, n1y)
+            vn -= s1n * copysign(abs(n1n) ** r, n1n)
+        return c * vx + s * vy, -s * vx + c * vy, vn
+
+    def _law(self, eta, eta_d, eta_d_dot, st: tuple) -> tuple:
+        """Every term of one evaluation of the law, on floats; phi(nu_hat) is kept in self.nn.
+
+        Returns (cos psi, sin psi, eta_tilde, z1, alpha1, X_2c, X_2c_dot, z2, nu2, f_hat, tau).
+        """
+        if self._gains is None:
+            self._make_gains()
+        (k1x, k1y, k1n, k2x, k2y, k2n, r1x, r1y, r1n, kappa, s1x, s1y, s1n, s2x, s2y, s2n,
+         Mx, My, Mn) = self._gains
+        eh, nh, p1, p2, (q1x, q1y, q1n), (q2x, q2y, q2n) = st
+        sqrt, atan, copysign = math.sqrt, math.atan, math.copysign
+        x, y, psi = eh if self.use_estimate else eta
+        c, s = math.cos(psi), math.sin(psi)
+        # (14): z1 = eta - X_d (yaw wrapped)
+        z1x, z1y, z1n = x - eta_d[0], y - eta_d[1], _wrap(psi - eta_d[2])
+        # (21): alpha1 = J^T v, v = -k1 z1 + X_d_dot - s1 sig(nu1)^r, nu1 = z1 - xi1 (18)
+        dx, dy, dn = eta_d_dot
+        vx, vy, vn = -k1x * z1x + dx, -k1y * z1y + dy, -k1n * z1n + dn
+        frac, r = self._fractional, self.r
+        if frac:
+            n1x, n1y, n1n = z1x - q1x, z1y - q1y, z1n - q1n
+            vx -= s1x * copysign(abs(n1x) ** r, n1x)
+            vy -= s1y * copysign(abs(n1y) ** r, n1y)
+            vn -= s1n * copysign(abs(n1n) ** r, n1n)
+        ax, ay, an = c * vx + s * vy, -s * vx + c * vy, vn
+        # (16): e = phi1 - alpha1, X_2c = phi1, X_2c_dot = -r1 |e|^1/2 atan(kappa e) + phi2
+        p1x, p1y, p1n = p1
+        p2x, p2y, p2n = p2
+        ex, ey, en = p1x - ax, p1y - ay, p1n - an
+        rx = -r1x * sqrt(abs(ex)) * atan(kappa * ex) + p2x
+        ry = -r1y * sqrt(abs(ey)) * atan(kappa * ey) + p2y
+        rn = -r1n * sqrt(abs(en)) * atan(kappa * en) + p2n
+        # (14), (18): z2 = nu_hat - X_2c, nu2 = z2 - xi2
+        nhx, nhy, nhn = nh
+        z2x, z2y, z2n = nhx - p1x, nhy - p1y, nhn - p1n
+        n2x, n2y, n2n = z2x - q2x, z2y - q2y, z2n - q2n
+        # NN: f_hat = theta^T phi(nu_hat)
+        fx, fy, fn = self.nn.evaluate(nh)
+        # (22): tau = M (-k2 z2 + X_2c_dot - J^T z1 - f_hat - s2 sig(nu2)^r)
+        tx = -k2x * z2x + rx - (c * z1x + s * z1y) - fx
+        ty = -k2y * z2y + ry - (-s * z1x + c * z1y) - fy
+        tn = -k2n * z2n + rn - z1n - fn
+        if frac:
+            tx -= s2x * copysign(abs(n2x) ** r, n2x)
+            ty -= s2y * copysign(abs(n2y) ** r, n2y)
+            tn -= s2n * copysign(abs(n2n) ** r, n2n)
+        # eta_tilde = eta - eta_hat (yaw wrapped), for the observer
+        eta_tilde = (eta[0] - eh[0], eta[1] - eh[1], _wrap(eta[2] - eh[2]))
+        self._last_law = law = (c, s, eta_tilde, (z1x, z1y, z1n), (ax, ay, an), (p1x, p1y, p1n),
+                                (rx, ry, rn), (z2x, z2y, z2n), (n2x, n2y, n2n), (fx, fy, fn),
+                                (Mx * tx, My * ty, Mn * tn))
+        return law
 
 
 class DSCController(PaperController):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 
@@ -11,6 +13,12 @@ class RBF:
     def __init__(self, centres: np.ndarray, width: float):
         self.centres = np.asarray(centres, dtype=float)  # (N, 3)
         self.inv_b2 = 1.0 / (width * width)
+        # -||x - mu_i||^2 / b^2 = [2 mu_i / b^2, -||mu_i||^2 / b^2, 1] . [x, 1, -||x||^2 / b^2]:
+        # one matrix-vector product for all centres (:meth:`into`, the controller's per-sub-step call)
+        c = self.centres
+        self._aug = np.hstack([2.0 * self.inv_b2 * c, -self.inv_b2 * np.einsum("ij,ij->i", c, c)[:, None],
+                               np.ones((c.shape[0], 1))])
+        self._v = np.ones(c.shape[1] + 2)
 
     @classmethod
     def grid(cls, u: tuple, v: tuple, r: tuple, width: float) -> RBF:
@@ -28,3 +36,15 @@ class RBF:
         q = np.einsum("ij,ij->i", d, d)  # ||x - mu_i||^2
         q *= -self.inv_b2
         return np.exp(q, out=q)
+
+    def into(self, x: Sequence[float], out: np.ndarray) -> np.ndarray:
+        """phi(x) written into ``out`` (shape (N,)), with two numpy calls and no allocation.
+
+        The exponent is expanded (see ``_aug``): equal to ``self(x)`` to rounding (relative
+        ~1e-14 over the grid, the expansion's cancellation).
+        """
+        v = self._v
+        v[0], v[1], v[2] = x
+        v[-1] = -self.inv_b2 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        np.matmul(self._aug, v, out=out)
+        return np.exp(out, out=out)

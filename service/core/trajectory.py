@@ -32,6 +32,12 @@ class Path2D:
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """(x, y, x_dot, y_dot, x_ddot, y_ddot): :meth:`sample` as plain floats (the
+        controller's per-tick path; paths with closed forms override it without arrays)."""
+        p, pd, pdd = self.sample(t)
+        return float(p[0]), float(p[1]), float(pd[0]), float(pd[1]), float(pdd[0]), float(pdd[1])
+
 
 class Circle(Path2D):
     """The paper's circle: x = R sin(w t), y = R - R cos(w t) (starts at the origin heading north)."""
@@ -40,10 +46,13 @@ class Circle(Path2D):
         self.R, self.w = radius, omega
 
     def sample(self, t):
+        x, y, xd, yd, xdd, ydd = self.sample_floats(t)
+        return np.array([x, y]), np.array([xd, yd]), np.array([xdd, ydd])
+
+    def sample_floats(self, t):
         R, w = self.R, self.w
         s, c = math.sin(w * t), math.cos(w * t)
-        return (np.array([R * s, R - R * c]), np.array([R * w * c, R * w * s]),
-                np.array([-R * w * w * s, R * w * w * c]))
+        return R * s, R - R * c, R * w * c, R * w * s, -R * w * w * s, R * w * w * c
 
 
 class FigureEight(Path2D):
@@ -53,10 +62,14 @@ class FigureEight(Path2D):
         self.R, self.w = radius, omega
 
     def sample(self, t):
+        x, y, xd, yd, xdd, ydd = self.sample_floats(t)
+        return np.array([x, y]), np.array([xd, yd]), np.array([xdd, ydd])
+
+    def sample_floats(self, t):
         R, w = self.R, self.w
-        return (np.array([R * math.sin(w * t), 0.5 * R * math.sin(2 * w * t)]),
-                np.array([R * w * math.cos(w * t), R * w * math.cos(2 * w * t)]),
-                np.array([-R * w * w * math.sin(w * t), -2 * R * w * w * math.sin(2 * w * t)]))
+        return (R * math.sin(w * t), 0.5 * R * math.sin(2 * w * t),
+                R * w * math.cos(w * t), R * w * math.cos(2 * w * t),
+                -R * w * w * math.sin(w * t), -2 * R * w * w * math.sin(2 * w * t))
 
 
 class Waypoints(Path2D):
@@ -125,6 +138,9 @@ class Hold(Path2D):
     def sample(self, t):
         return np.zeros(2), np.zeros(2), np.zeros(2)
 
+    def sample_floats(self, t):
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
 
 class Reference:
     """X_d(t) from a path placed by an NED offset and a rotation; psi_d unwrapped over time."""
@@ -134,24 +150,27 @@ class Reference:
         self.offset = np.asarray(offset, dtype=float)
         c, s = math.cos(rotation), math.sin(rotation)
         self.R = np.array([[c, -s], [s, c]])
+        self._cs = (c, s, float(self.offset[0]), float(self.offset[1]))
         self.rotation = rotation
         self._psi = psi0  # last heading: continuity anchor
         self._initialised = False
 
     def sample(self, t: float) -> RefSample:
-        p, pd, pdd = self.path.sample(t)
-        p, pd, pdd = self.R @ p + self.offset, self.R @ pd, self.R @ pdd
-        speed2 = float(pd @ pd)
+        px, py, vx, vy, ax, ay = self.path.sample_floats(t)
+        c, s, ox, oy = self._cs  # R = [[c, -s], [s, c]]: p = R p_path + offset, p_dot = R p_path_dot
+        px, py = c * px - s * py + ox, s * px + c * py + oy
+        vx, vy = c * vx - s * vy, s * vx + c * vy
+        ax, ay = c * ax - s * ay, s * ax + c * ay
+        speed2 = vx * vx + vy * vy
         if speed2 > _EPS_SPEED:
-            psi = math.atan2(pd[1], pd[0])
+            psi = math.atan2(vy, vx)
             psi = unwrap_to(psi, self._psi) if self._initialised else psi
-            r = (pd[0] * pdd[1] - pd[1] * pdd[0]) / speed2
+            r = (vx * ay - vy * ax) / speed2
             # d/dt of r is not needed by the controller (it uses X_d and X_d_dot only)
             self._psi, self._initialised = psi, True
         else:
             psi, r = self._psi, 0.0
-        return RefSample(np.array([p[0], p[1], psi]), np.array([pd[0], pd[1], r]),
-                         np.array([pdd[0], pdd[1], 0.0]))
+        return RefSample(np.array([px, py, psi]), np.array([vx, vy, r]), np.array([ax, ay, 0.0]))
 
 
 def make_path(cfg: TrajectoryConfig) -> Path2D:

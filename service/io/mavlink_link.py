@@ -12,7 +12,10 @@ non-blocking fd watched with ``loop.add_reader``. Every frame, in and out, goes 
 ``on_raw`` hook (the recorder). Only frames from the configured vehicle sysid/compid reach the
 handlers; the rest are counted in :attr:`MavlinkLink.ignored` by reason (``other_system``,
 ``other_component``, ``own_echo``); undecodable frames count as ``bad_frame`` and frames
-failing MAVLink 2 signing (when a key is set, unsigned ones included) as ``bad_signature``.
+failing MAVLink 2 signing (when signing is on, unsigned ones included) as ``bad_signature``,
+with the reason (``unsigned``, ``bad_signature``, ``replay``) in the ``signing`` stats
+(:class:`auvftc.service.io.signing.Signing`, attached to the link's own ``MAVLink`` and to
+every per-datagram parser, so they share one key, timestamp and stream table).
 """
 
 from __future__ import annotations
@@ -21,22 +24,20 @@ import asyncio
 import contextlib
 import os
 import termios
-import time
 import tty
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.errors import CommandError
+from auvftc.service.io.signing import Signing
 
 Message = mavlink.MAVLink_message
 Handler = Callable[[Message, int], None]
 RawHook = Callable[[str, int, bytes, int, int, int], None]  # direction, t_ns, data, id, sys, comp
-SIGNING_EPOCH_S = 1420070400  # MAVLink 2 signing timestamps: 10 µs units since 2015-01-01
 
 
 @dataclass(frozen=True)
@@ -66,17 +67,6 @@ def parse_connection(url: str) -> Endpoint:
         raise CommandError(f"unsupported connection string {url!r} "
                            "(udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[,BAUD])")
     return Endpoint(kind, host=host, port=int(port))
-
-
-def read_signing_key(path: str) -> bytes:
-    """A 32-byte MAVLink 2 signing key (raw bytes in a file)."""
-    try:
-        key = Path(path).read_bytes()
-    except OSError as exc:
-        raise CommandError(f"cannot read signing key {path}: {exc.strerror or exc}") from None
-    if len(key) != 32:
-        raise CommandError(f"signing key {path}: expected 32 bytes, got {len(key)}")
-    return key
 
 
 # ---------------------------------------------------------------------- transports
@@ -187,11 +177,12 @@ class MavlinkLink:
 
     :param clock_ns: the service clock (stamps received messages and raw frames).
     :param on_raw: hook for every frame in and out (the recorder's ``write_raw``).
+    :param signing: MAVLink 2 signing (``signing.open_signing``); None = off.
     """
 
     def __init__(self, connection: str, *, source_system: int, source_component: int,
                  vehicle_system: int, vehicle_component: int, clock_ns: Callable[[], int],
-                 signing_key: bytes | None = None, on_raw: RawHook | None = None):
+                 signing: Signing | None = None, on_raw: RawHook | None = None):
         self.endpoint = parse_connection(connection)
         self.connection = connection
         self.vehicle = (vehicle_system, vehicle_component)
@@ -205,10 +196,9 @@ class MavlinkLink:
         self.frames_out = 0
         self.tx_dropped = 0
         self.mav = mavlink.MAVLink(_Sink(self._transmit), source_system, source_component)
-        if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+        self.signing = signing
+        if signing is not None:
+            signing.attach(self.mav)
         self._transport: Any = None
         self._waiters: list[tuple[Callable[[Message], bool], asyncio.Future[Message]]] = []
 
@@ -289,7 +279,8 @@ class MavlinkLink:
         """Parse bytes from the transport (a datagram holds whole frames: fresh parser)."""
         if datagram:
             parser = mavlink.MAVLink(None, *self.own)
-            parser.signing = self.mav.signing
+            if self.signing is not None:
+                self.signing.attach(parser)
         else:
             parser = self.mav
         parser.robust_parsing = True
@@ -327,4 +318,5 @@ class MavlinkLink:
 
     def stats(self) -> dict[str, Any]:
         return {"frames_in": self.frames_in, "frames_out": self.frames_out,
-                "tx_dropped": self.tx_dropped, "ignored": dict(self.ignored)}
+                "tx_dropped": self.tx_dropped, "ignored": dict(self.ignored),
+                "signing": None if self.signing is None else self.signing.stats()}

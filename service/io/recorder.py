@@ -47,6 +47,14 @@ from auvftc.service.io.topics import (
     tick_messages,
 )
 
+_BATCH = object()  # queue-item tag: every (topic, payload) of one tick
+
+
+def _count(item: tuple[str, int, Any]) -> int:
+    """Messages in one queue item (a tick batch counts each of its topics)."""
+    return len(item[2]) if item[0] is _BATCH else 1
+
+
 _STOP = object()
 _FLUSH = object()
 _ENCODING = "json"
@@ -202,10 +210,10 @@ class Recorder:
         self._put((topic, int(t_ns), payload))
 
     def write_tick(self, tick: Any, t_ns: int, limits: Any = None) -> None:
-        """Queue every topic of one control tick (``topics.tick_messages``)."""
+        """Queue every topic of one control tick (``topics.tick_messages``) as one queue item:
+        the payloads are plain data already, so the writer thread does all the encoding."""
         t_ns = int(t_ns)
-        for topic, payload in tick_messages(tick, t_ns, limits):
-            self._put((topic, t_ns, payload))
+        self._put((_BATCH, t_ns, tick_messages(tick, t_ns, limits)))
 
     def write_raw(self, direction: str, t_ns: int, data: bytes, msg_id: int, sysid: int,
                   compid: int, name: str | None = None) -> None:
@@ -226,13 +234,13 @@ class Recorder:
 
     def _put(self, item: tuple[str, int, Any]) -> None:
         if self._closed or self.error is not None:
-            self._dropped_caller += 1
+            self._dropped_caller += _count(item)
         elif self._sync:
             self._handle(item)
             if time.monotonic() >= self._next_flush:
                 self._flush()
         elif self._queue.qsize() >= self.cfg.queue_size:
-            self._dropped_caller += 1
+            self._dropped_caller += _count(item)
         else:
             self._queue.put(item)
 
@@ -279,6 +287,10 @@ class Recorder:
         self._finish()
 
     def _handle(self, item: tuple[str, int, Any]) -> None:
+        if item[0] is _BATCH:
+            for topic, payload in item[2]:
+                self._handle((topic, item[1], payload))
+            return
         if self._file is None:
             self._dropped_writer += 1
             return

@@ -139,10 +139,14 @@ def wall_timestamp(now_s: float | None = None) -> int:
     return max(0, int((t - SIGNING_EPOCH_S) * UNITS_PER_S))
 
 
-def state_path(key_path: str | os.PathLike[str], state_dir: str | os.PathLike[str] | None = None) -> Path:
-    """Where the timestamp of ``key_path`` is kept: ``KEY.timestamp`` or ``STATE_DIR/KEYNAME.timestamp``."""
+def state_path(key_path: str | os.PathLike[str], state_dir: str | os.PathLike[str] | None = None,
+               role: str | None = None) -> Path:
+    """Where the timestamp of ``key_path`` is kept: ``KEY.timestamp`` or ``STATE_DIR/KEYNAME.timestamp``
+    (``KEYNAME.ROLE.timestamp`` with a ``role``: two signers sharing one key and directory, e.g.
+    the SITL plant and the service on one host, each keep their own)."""
     key = Path(key_path)
-    return (key.parent if state_dir is None else Path(state_dir)) / (key.name + STATE_SUFFIX)
+    name = key.name + (f".{role}" if role else "") + STATE_SUFFIX
+    return (key.parent if state_dir is None else Path(state_dir)) / name
 
 
 class TimestampStore:
@@ -171,7 +175,7 @@ class TimestampStore:
 
     def save(self, timestamp: int) -> None:
         """Persist ``timestamp`` (SigningError if the directory is not writable)."""
-        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")  # per writer: no clash
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
             with os.fdopen(fd, "w") as f:
@@ -328,11 +332,13 @@ def setup_signing(mav: Any, secret_key: bytes, sign_outgoing: bool = True,
 
 
 def open_signing(key_file: str | os.PathLike[str], *, state_dir: str | os.PathLike[str] | None = None,
-                 allow_unsigned: bool = False, link_id: int = 0, persist: bool = True) -> Signing:
+                 allow_unsigned: bool = False, link_id: int = 0, persist: bool = True,
+                 role: str | None = None) -> Signing:
     """Key file -> :class:`Signing` with its timestamp persisted next to the key (or in
-    ``state_dir``). SigningError (a CommandError, one line) on any problem with either file."""
+    ``state_dir``; file name see :func:`state_path`). SigningError (a CommandError, one line)
+    on any problem with either file."""
     key = load_key(key_file)
-    store = TimestampStore(state_path(key_file, state_dir)) if persist else None
+    store = TimestampStore(state_path(key_file, state_dir, role)) if persist else None
     signing = Signing(key, allow_unsigned=allow_unsigned, link_id=link_id, store=store)
     if persist and signing.save_errors:
         raise SigningError(signing.last_error or f"signing state for {key_file}: cannot write")

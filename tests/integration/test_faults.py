@@ -8,8 +8,9 @@ here is looser: pre-fault RMS + 0.2 m (the matrix uses max(2x, +0.05 m) after 12
   itself, tracking error back in the band;
 - ``duplicate``: 20 % duplicated datagrams -> no neutral, no crash, error in the band
   (duplicates are rejected as ``stale`` by the pose decoder);
-- ``reboot``: plant killed and restarted on the same port -> neutral, and it stays neutral
-  (the rebooted vehicle is disarmed; the service never re-arms by itself).
+- ``reboot``: plant killed and restarted on the same port -> "vehicle reboot detected"
+  (time_boot_ms went back) in the log, neutral, and it stays neutral (the rebooted vehicle is
+  disarmed; the service never re-arms by itself).
 """
 
 from __future__ import annotations
@@ -44,5 +45,7 @@ def test_fault_cases(tmp_path: Path) -> None:
 
     rb = rows["reboot"]
     assert rb["went_neutral"] and not rb["recovered"], rb
+    # the restarted plant's time_boot_ms went back: detected once, right when it came back (+2 s)
+    assert len(rb["reboot_detected_s"]) == 1 and 2.0 <= rb["reboot_detected_s"][0] <= 4.0, rb
     assert rb["events"][-1]["to"] == "hold", rb
     assert F.judge(rb, cases["reboot"], None)["pass"]

@@ -342,3 +342,39 @@ def test_tcp_link():
         server.close()
 
     asyncio.run(go())
+
+
+# ---------------------------------------------------------------------- start-up commands
+def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_path):
+    """A vehicle that beats but never answers COMMAND_LONG: one line, exit 1, 'no COMMAND_ACK'."""
+    cfg = write_config(tmp_path, link={"set_manual_on_start": True, "command_tries": 2,
+                                       "command_timeout_s": 0.2, "param_check_timeout_s": 0,
+                                       "stream_rates": {"LOCAL_POSITION_NED": 0, "ATTITUDE": 0,
+                                                        "GLOBAL_POSITION_INT": 0}})
+    mute = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mute.bind(("127.0.0.1", 0))
+    mute.settimeout(0.05)
+    vehicle = mavlink.MAVLink(None, 1, 1)
+    commands = []
+    run = start_run(cfg, mute.getsockname()[1])
+    try:
+        deadline = time.monotonic() + 20
+        peer = None
+        while run.poll() is None and time.monotonic() < deadline:
+            try:
+                data, peer = mute.recvfrom(65536)
+                commands += [m.command for m in decode(data) if m.get_type() == "COMMAND_LONG"]
+            except TimeoutError:
+                pass
+            if peer is not None:
+                mute.sendto(mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_SUBMARINE, 0, 0, 0, 0, 3).pack(vehicle), peer)
+        _, err = run.communicate(timeout=10)
+    finally:
+        stop(run)
+        mute.close()
+    assert run.returncode == 1, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[-1] == ("auvftc run: MANUAL mode: no COMMAND_ACK for MAV_CMD_DO_SET_MODE after 2 tries "
+                         "(0.2 s each)"), lines
+    assert commands.count(mavlink.MAV_CMD_DO_SET_MODE) == 2, commands

@@ -239,6 +239,7 @@ def test_garbage_is_counted_and_survived(start_sim, clients):
 def test_signing_required(start_sim, clients, tmp_path):
     key = bytes(range(32))
     (tmp_path / "key").write_bytes(key)
+    (tmp_path / "key").chmod(0o600)  # signing.load_key refuses a key group/others can read
     sim = start_sim(f"sim: {{require_signing: true, signing_key_file: {tmp_path / 'key'}}}")
     unsigned = clients(sim.port, sysid=200)
     unsigned.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
