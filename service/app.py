@@ -123,6 +123,7 @@ class Service:
         self._watchdog_s = None if wd is None else wd / 2
         self._next_watchdog = 0.0
         self.operator_stop = False
+        self._tracking_since: float | None = None  # wall time the control loop started
         self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick_quantized=True), self.failsafe,
                                 pose=lambda: self.pose.latest, vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=self.recorder, event=self.event,
@@ -419,6 +420,7 @@ class Service:
 
     async def _main(self) -> None:
         await self._start()
+        self._tracking_since = time.monotonic()
         await self.loop.run(self.duration_s)
 
     async def run(self) -> dict[str, Any]:
@@ -468,6 +470,7 @@ class Service:
                 "link": self.link.stats(), "conflicts": self.conflicts,
                 "conflict_sources": sorted(self.conflict_sources), "setpoints_suppressed": self.setpoints_suppressed,
                 "reboots": self.reboots, "rates_hz": self.achieved,
+                "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
 
 

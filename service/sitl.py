@@ -187,6 +187,7 @@ def main(args: argparse.Namespace) -> int:
     m = {k: v for k, v in summary(stats["log"], cfg.simulation.steady_from_s, args.plots).items()
          if k in KEYS or k == "plots"}
     m["log"] = stats["log"]
-    m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz")}
+    m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
+                                                    "tracking_wall_s")}
     print(json.dumps(m) if args.json else _format(m), flush=True)
     return 0

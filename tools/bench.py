@@ -20,7 +20,8 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``simulate_speedup``: simulated seconds per wall second of ``service.simulate.run`` for the
   bench config and for ``paper_table3.yaml`` (1 kHz control).
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
-  whole command (process start-up included).
+  control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
+  whole command (two process start-ups, start-up handshake and the final log summary included).
 - ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``recorder.bench_recorder``.
 - ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
 
@@ -332,8 +333,10 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
             ls_s = 20.0 if quick else 120.0
             summary, wall = _sitl(_sitl_config(scfg, scfg.controller.rate_hz, tmp), ls_s, True,
                                   str(Path(tmp) / "logs_lockstep"))
-            res["lockstep"] = {"sim_s": ls_s, "wall_s": wall, "ticks": summary.get("ticks")}
-            res["lockstep_speedup"] = ls_s / wall
+            loop_wall = summary["service"]["tracking_wall_s"]
+            res["lockstep"] = {"sim_s": ls_s, "wall_s": wall, "loop_wall_s": loop_wall, "ticks": summary.get("ticks")}
+            res["lockstep_speedup"] = ls_s / loop_wall
+            res["lockstep_speedup_with_startup"] = ls_s / wall
         except (RuntimeError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
             for k in null_keys:
                 res.setdefault(k, None)
@@ -364,7 +367,8 @@ def _fmt(res: dict[str, Any]) -> str:
         lines.append(f"  realtime {name:<6}      lateness {q(r['loop_lateness_ms'], 'ms')}; missed "
                      f"{r['missed_deadlines']}; latency {q(r['latency_ms'], 'ms')}")
     if res.get("lockstep_speedup"):
-        lines.append(f"  lockstep SITL        {res['lockstep_speedup']:.1f}x real time")
+        lines.append(f"  lockstep SITL        {res['lockstep_speedup']:.1f}x real time "
+                     f"({res['lockstep_speedup_with_startup']:.1f}x with process start-up)")
     if res.get("peak_rss_mb"):
         lines.append(f"  service peak RSS     {res['peak_rss_mb']:.0f} MB")
     if res.get("reason"):
