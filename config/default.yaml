@@ -13,7 +13,7 @@ controller:
   kind: paper
   rate_hz: 50
   feedback: observer
-  substeps: 10
+  substeps: 2
   k1: [1, 1, 3]
   k2: [3, 3, 10]
   C1: 5

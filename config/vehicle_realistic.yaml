@@ -9,8 +9,11 @@
 #   pass into nu_hat; yaw K1 = 10, K2 = 20.
 # - feedback: observer uses eta_hat in z1 (14): the raw 10 Hz GPS steps otherwise reach the
 #   command filter, whose derivative output X_2c_dot then chatters at tens of newtons.
-# - substeps: 10 integrates filter, compensation, observer and NN at 500 Hz inside each 20 ms
-#   tick: the finite-time filter's discrete chattering scales with the step.
+# - substeps: 2 integrates filter, compensation, observer and NN at 100 Hz inside each 20 ms
+#   tick: the finite-time filter's discrete chattering scales with the step. Measured over 300 s
+#   (steady x/y RMSE, saturated ticks): 1 -> 0.022 m, 1.5 %; 2 -> 0.038 m, 0.3 %; 4 -> 0.050 m,
+#   0.1 %; 10 -> 0.057 m, 0 %. Fewer substeps track tighter but chatter into the limits more;
+#   2 keeps saturation rare at a fifth of the cost of 10.
 # - s1 = s2 = 0.3: sig(x)^0.6 has infinite slope at 0, so the finite-time terms amplify noise
 #   near the origin; 0.3 keeps their fast convergence far from it (steady saturation 12 % -> 0.1 %).
 # - C1 = C2 = 5 to match the slower loops; Gamma = 5, sigma = 0.1 (the current is a slowly varying
@@ -39,7 +42,7 @@ controller:
   kind: paper
   rate_hz: 50
   feedback: observer
-  substeps: 10
+  substeps: 2
   k1: [1, 1, 3]
   k2: [3, 3, 10]
   C1: 5
