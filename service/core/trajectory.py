@@ -39,8 +39,8 @@ class Path2D:
         return float(p[0]), float(p[1]), float(pd[0]), float(pd[1]), float(pdd[0]), float(pdd[1])
 
 
-class Circle(Path2D):
-    """The paper's circle: x = R sin(w t), y = R - R cos(w t) (starts at the origin heading north)."""
+class _Periodic(Path2D):
+    """A closed-form path of radius R and angular rate w: ``sample_floats`` is the definition."""
 
     def __init__(self, radius: float, omega: float):
         self.R, self.w = radius, omega
@@ -48,6 +48,10 @@ class Circle(Path2D):
     def sample(self, t):
         x, y, xd, yd, xdd, ydd = self.sample_floats(t)
         return np.array([x, y]), np.array([xd, yd]), np.array([xdd, ydd])
+
+
+class Circle(_Periodic):
+    """The paper's circle: x = R sin(w t), y = R - R cos(w t) (starts at the origin heading north)."""
 
     def sample_floats(self, t):
         R, w = self.R, self.w
@@ -55,15 +59,8 @@ class Circle(Path2D):
         return R * s, R - R * c, R * w * c, R * w * s, -R * w * w * s, R * w * w * c
 
 
-class FigureEight(Path2D):
+class FigureEight(_Periodic):
     """Lemniscate of Gerono: x = R sin(w t), y = (R/2) sin(2 w t) (starts at the origin)."""
-
-    def __init__(self, radius: float, omega: float):
-        self.R, self.w = radius, omega
-
-    def sample(self, t):
-        x, y, xd, yd, xdd, ydd = self.sample_floats(t)
-        return np.array([x, y]), np.array([xd, yd]), np.array([xdd, ydd])
 
     def sample_floats(self, t):
         R, w = self.R, self.w
