@@ -48,18 +48,19 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 
 def load_config(args: argparse.Namespace):
-    """The validated config named by --config (or the command's default)."""
-    from auvftc.service import config
+    """The validated config named by --config (a file or a preset name; default: the command's
+    preset), with the ``--model`` files (where the command has the flag) merged over it."""
+    from auvftc import config
 
-    path = args.config or str(config.default_config_dir() / args._default_cfg)
-    return config.load(path)
+    path = config.resolve_path(args.config) if args.config else config.preset_dir() / args._default_cfg
+    return config.load(path, getattr(args, "model", None) or ())
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    from auvftc.service.config import ConfigError, to_dict
+    from auvftc.config import ConfigError, to_dict
 
     try:
         if args.check_config:

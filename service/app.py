@@ -52,13 +52,13 @@ import time
 from collections import Counter
 from typing import Any
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import config as config_mod
+from auvftc.contract import GCS_PARAMS, MODE_MANUAL, TRUTH_NAME, manual_control
 from auvftc.errors import CommandError
-from auvftc.service import config as config_mod
+from auvftc.schema import Config, ModelConfig
 from auvftc.service.clock import ManualClock, MonotonicClock
-from auvftc.service.config import Config
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io import topics
@@ -66,16 +66,13 @@ from auvftc.service.io.mavlink_link import MavlinkLink, Message
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
 from auvftc.service.io.signing import open_signing
-from auvftc.service.loop import ControlLoop, VehicleStatus, manual_control
+from auvftc.service.loop import NEUTRAL, ControlLoop, VehicleStatus
 from auvftc.service.pose import PoseDecoder
 
-MODE_MANUAL = 19
 HEARTBEAT_S = 1.0
 SHUTDOWN_S = 2.0
 GIL_SWITCH_S = 0.0005
 RATE_SHORTFALL = 0.8
-GCS_PARAMS = ("SYSID_MYGCS", "MAV_GCS_SYSID")
-TRUTH_NAME = "SIM_STATE"
 REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
 BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
 CONFLICT_QUIET_S = 2.0  # a MANUAL_CONTROL source silent this long, seen again = a new conflict
@@ -124,7 +121,7 @@ class Service:
         self._next_watchdog = 0.0
         self.operator_stop = False
         self._tracking_since: float | None = None  # wall time the control loop started
-        self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick_quantized=True), self.failsafe,
+        self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick=True), self.failsafe,
                                 pose=lambda: self.pose.latest, vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=self.recorder, event=self.event,
                                 on_healthy=self._pet_watchdog,
@@ -367,8 +364,22 @@ class Service:
                                    exit_code=1)
             self.event("vehicle armed in MANUAL" if lc.arm_on_start else "vehicle in MANUAL")
 
+    def _say_model(self) -> None:
+        """Which model the observer, the law and the anti-windup use (and the actuator map)."""
+        m, act = self.cfg.model, self.cfg.actuation
+        text = (f"controller model: m11 {m.m11:g} kg, m22 {m.m22:g} kg, m33 {m.m33:g} kg m^2, "
+                f"damping X {m.Xu:g}+{m.Xuu:g}|u|, Y {m.Yv:g}+{m.Yvv:g}|v|, N {m.Nr:g}+{m.Nrr:g}|r|; "
+                f"actuation {act.map}" + ("" if act.map == "linear" else
+                                          f" (gain {act.thrusters.gain:g}, {act.thrusters.curve.kind})"))
+        self.event(text, statustext=False)
+        if m == ModelConfig():
+            self.event("the controller model is the built-in paper vessel (25.8 kg), not your vehicle: "
+                       "set the model section or pass --model FILE (auvftc calibrate / identify)",
+                       "warning", statustext=False)
+
     async def _start(self) -> None:
         lc = self.cfg.link
+        self._say_model()
         await self.link.open()
         self._spawn(self._heartbeats())
         await self._wait_vehicle()
@@ -446,7 +457,7 @@ class Service:
         """Neutral setpoint, STOPPING=1, tasks cancelled, log finished: within SHUTDOWN_S."""
         self.notifier.notify("STOPPING=1")
         if self.loop.last_setpoint is not None and not self.conflict_stop:
-            self.link.send(manual_control(np.zeros(3), self.loop.full_scale, self.cfg.link.vehicle_system))
+            self.link.send(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
         with contextlib.suppress(Exception):
             self.event("stopping: neutral sent")
         for task in self._tasks:
@@ -489,6 +500,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lockstep", action="store_true",
                    help="tick on the vehicle's SYSTEM_TIME (SITL lockstep plant)")
     p.add_argument("--connection", metavar="URL", help="override link.connection")
+    p.add_argument("--model", action="append", metavar="FILE",
+                   help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
+                        "model and actuation sections win; repeatable")
 
 
 def resolve(args: argparse.Namespace) -> Config:

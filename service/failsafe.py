@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from auvftc.service.config import Config
+from auvftc.schema import Config
 
 WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
 

@@ -6,8 +6,9 @@ other than the injected one, so a test drives it with a ``ManualClock`` and a li
 :meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
 a whole period or more late skips the deadlines it missed (counted, never bunched up).
 
-Setpoints: x, y, r = tau / ``actuation.full_scale`` * 1000, rounded and clipped to ±1000;
-z = 500 (neutral heave); target = the vehicle sysid. Neutral is x = y = r = 0.
+Setpoints: the stick (x, y, r) the autopilot solved for through the ``actuation`` map
+(``service/core/thrusters.py``), z = 500 (neutral heave), target = the vehicle sysid
+(``auvftc.contract.manual_control``). Neutral is x = y = r = 0.
 """
 
 from __future__ import annotations
@@ -21,15 +22,15 @@ from typing import Any, Protocol
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc.contract import MODE_MANUAL, manual_control
+from auvftc.schema import Config
 from auvftc.service.clock import Clock
-from auvftc.service.config import Config
 from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition
 from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 
-STICK_MAX = 1000
-Z_NEUTRAL = 500
+NEUTRAL = (0, 0, 0)
 
 
 class Sink(Protocol):
@@ -50,13 +51,6 @@ class VehicleStatus:
 
     def heartbeat_age_s(self, now: float) -> float | None:
         return None if self.heartbeat_t is None else now - self.heartbeat_t
-
-
-def manual_control(tau: np.ndarray, full_scale: np.ndarray, target: int) -> mavlink.MAVLink_manual_control_message:
-    """MANUAL_CONTROL for body wrench ``tau`` [N, N, N m] (SPEC §5 scaling)."""
-    stick = np.clip(np.rint(np.asarray(tau, dtype=float) / full_scale * STICK_MAX), -STICK_MAX, STICK_MAX)
-    x, y, r = (int(v) for v in stick)
-    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0)
 
 
 class ControlLoop:
@@ -90,7 +84,6 @@ class ControlLoop:
         self.operator_stop = operator_stop
         self.wall = wall
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
-        self.full_scale = np.array(cfg.actuation.full_scale, dtype=float)
         self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
         self.target = cfg.link.vehicle_system
         self.ticks = 0
@@ -109,7 +102,7 @@ class ControlLoop:
         dec = self.failsafe.update(Inputs(
             t_ns=now, pose_age_s=None if pose is None else (now - pose.t_ns) / 1e9,
             heartbeat_age_s=v.heartbeat_age_s(self.wall()), armed=v.armed,
-            manual=v.custom_mode == 19, operator_stop=self.operator_stop()))
+            manual=v.custom_mode == MODE_MANUAL, operator_stop=self.operator_stop()))
         if dec.transition is not None:
             self._transition(dec.transition)
         out = None
@@ -117,9 +110,9 @@ class ControlLoop:
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, pose.psi]), hold=not dec.track)
             if not out.finite:
                 self.failsafe.report_non_finite(now)
-        tau = out.tau if out is not None and dec.track and out.finite else np.zeros(3)
+        stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         if dec.send:
-            self.last_setpoint = manual_control(tau, self.full_scale, self.target)
+            self.last_setpoint = manual_control(stick, self.target)
             self.last_setpoint_t_ns = now
             self.send(self.last_setpoint)
         if dec.disarm:

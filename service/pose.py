@@ -30,7 +30,7 @@ import math
 from collections import Counter
 from typing import Any
 
-from auvftc.service.config import Config
+from auvftc.schema import Config
 from auvftc.service.core.frames import geodetic_to_ned, wrap
 from auvftc.service.messages import PoseSample
 

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from auvftc import config as config_mod
 from auvftc.errors import CommandError
-from auvftc.service import config as config_mod
-from auvftc.service.config import Config
+from auvftc.schema import Config
 from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
+from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.io.topics import truth_message
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
@@ -31,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="override simulation.duration_s")
     p.add_argument("--rate", type=float, metavar="HZ", help="override controller.rate_hz")
     p.add_argument("--out", metavar="FILE.mcap", help="record the run to this MCAP file")
+    p.add_argument("--model", action="append", metavar="FILE",
+                   help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
+                        "model and actuation sections win; repeatable")
 
 
 class PoseSampler:
@@ -98,7 +102,10 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     dt = 1.0 / rate
     n = int(round(cfg.simulation.duration_s * rate))
     vehicle = SimulatedVehicle(cfg)
-    pilot = Autopilot(cfg)
+    # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
+    stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
+    pilot = Autopilot(cfg, stick=stick_mode)
+    thrusters = plant_actuator(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, dt)
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
     rows = {k: np.empty((n, 3)) for k in ("e", "tau", "tau_cmd", "nu_hat", "nu_true", "eta_true", "eta_d")}
@@ -122,7 +129,7 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
             t_ns = int(round(t * 1e9))
             recorder.write_tick(dataclasses.replace(out, e=rows["e"][k].copy()), t_ns, limits)
             recorder.write("/truth", t_ns, truth_message(t, vehicle.eta, vehicle.nu))
-        vehicle.step(dt, out.tau)
+        vehicle.step(dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
     res = SimulationResult(t=t_arr, saturated=sat, **rows)
     res.metrics = metrics(cfg, res)
     return res

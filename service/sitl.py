@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lockstep", action="store_true", help="plant and service in lockstep (sim time)")
     p.add_argument("--log-dir", metavar="DIR", help="where the service writes its MCAP (default recorder.directory)")
     p.add_argument("--plots", metavar="DIR", help="also write the log's plots (PNG) here")
+    p.add_argument("--model", action="append", metavar="FILE",
+                   help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
+                        "model and actuation sections win; repeatable")
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -90,7 +93,7 @@ def _last_json(text: str) -> dict[str, Any] | None:
 
 
 def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
-                stderr: IO[str] | None = None) -> dict[str, Any]:
+                stderr: IO[str] | None = None, models: list[str] | None = None) -> dict[str, Any]:
     """Run plant + service; returns the service's final stats (``log`` = the MCAP path)."""
     port = free_udp_port()
     mode = "lockstep" if lockstep else "realtime"
@@ -104,6 +107,8 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
             extra.append("--lockstep")
         if log_dir:
             extra += ["--log-dir", log_dir]
+        for model in models or ():
+            extra += ["--model", model]
         run = subprocess.Popen(_cmd("run", config, *extra), stdout=subprocess.PIPE, stderr=stderr, text=True)
         # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
         limit = duration * (4.0 if lockstep else 1.0) + 60.0
@@ -174,7 +179,7 @@ def main(args: argparse.Namespace) -> int:
         raise CommandError(f"--duration must be > 0, got {duration:g}")
     with tempfile.TemporaryFile("w+") as err:
         try:
-            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err)
+            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=args.model)
         except CommandError:
             err.seek(0)
             sys.stderr.write(err.read())

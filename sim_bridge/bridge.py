@@ -18,7 +18,7 @@ Autopilot side of SPEC §5:
   MESSAGE_INTERVAL), anything else MAV_RESULT_UNSUPPORTED; each answered with COMMAND_ACK.
   SET_MODE (message 11) is answered with COMMAND_ACK(command=11) as ArduPilot does.
 - MANUAL_CONTROL is accepted only from ``sim.gcs_sysid`` with ``target == sim.system_id``;
-  tau = [x, y, r] / 1000 * ``actuation.full_scale`` (stick clipped to ±1000; z ignored: 3-DOF),
+  tau = the plant's actuator map of the stick [x, y, r] (``plant.thrusters``, else ``actuation``; z ignored: 3-DOF),
   applied only when armed, in MANUAL (19) and not in pilot failsafe; tau is held until the
   next accepted setpoint (ZOH). An accepted setpoint when disarmed/not in MANUAL counts as
   rejected for that reason and commands zero.
@@ -94,19 +94,16 @@ from typing import IO, Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc.config import replace
+from auvftc.contract import ARDUSUB_MODES, MODE_MANUAL, STICK_MAX, TRUTH_NAME
 from auvftc.errors import CommandError
-from auvftc.service.config import Config, replace
+from auvftc.schema import Config
+from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.io.signing import Signing, open_signing
 from auvftc.sim_bridge.impair import DelayLine
 from auvftc.sim_bridge.sensors import MessageStream, StreamSet, sensor_streams, steps_for_rate
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
-TRUTH_NAME = "SIM_STATE"
-TRUTH_FIELDS = ("x", "y", "psi", "u", "v", "r", "tau_x", "tau_y", "tau_n",
-                "tau_cmd_x", "tau_cmd_y", "tau_cmd_n", "d_x", "d_y", "d_n", "vc_n", "vc_e")
-MODE_MANUAL = 19
-ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE",
-                 9: "SURFACE", 16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
 COUNTER_NAMES = {  # stats key -> NAMED_VALUE_INT name (<= 10 chars)
     "accepted": "MC_OK", "wrong_sysid": "REJ_SYSID", "wrong_target": "REJ_TARGET",
     "disarmed": "REJ_DISARM", "not_manual": "REJ_MODE", "pilot_failsafes": "FS_PILOT",
@@ -145,7 +142,7 @@ class SimBridge(asyncio.DatagramProtocol):
         self.n = 0  # sim time in plant steps
         self.step_n = max(1, round(sc.lockstep_step_s / self.h))
         self.timeout_n = max(1, round(sc.pilot_timeout_s / self.h))
-        self.full_scale = np.array(cfg.actuation.full_scale, dtype=float)
+        self.actuator = plant_actuator(cfg)  # stick -> the force the thrusters really give
         self.armed = False
         self.mode = sc.initial_mode
         self.failsafe = False
@@ -426,7 +423,7 @@ class SimBridge(asyncio.DatagramProtocol):
             if self.failsafe:
                 self.failsafe = False
                 self._statustext(mavlink.MAV_SEVERITY_INFO, "Pilot input failsafe cleared")
-            stick = np.clip(np.array([m.x, m.y, m.r], dtype=float), -1000.0, 1000.0)
+            stick = np.clip(np.array([m.x, m.y, m.r], dtype=float), -STICK_MAX, STICK_MAX)
             if not self.armed:
                 self.tau_cmd = np.zeros(3)
                 self._reject("disarmed", "MANUAL_CONTROL ignored: disarmed")
@@ -434,7 +431,7 @@ class SimBridge(asyncio.DatagramProtocol):
                 self.tau_cmd = np.zeros(3)
                 self._reject("not_manual", "MANUAL_CONTROL ignored: not in MANUAL")
             else:
-                self.tau_cmd = stick / 1000.0 * self.full_scale
+                self.tau_cmd = self.actuator.wrench(stick)
                 self.counters["accepted"] += 1
         if self.lockstep:
             self._lockstep_step()

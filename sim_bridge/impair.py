@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.service.config import Impairment
+from auvftc.schema import Impairment
 
 REORDER_HOLD_S = 0.05  # longest a held-back datagram waits for a successor [s]
 

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.config import Config
+from auvftc.schema import Config
 from auvftc.service.core.frames import J, ned_to_geodetic, wrap
 
 Sampler = Callable[[np.ndarray, np.random.Generator], Any]

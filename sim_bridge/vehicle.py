@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from auvftc.service.config import Config
-from auvftc.sim_bridge.plant import PlantParams, xdot
+from auvftc.schema import Config
+from auvftc.sim_bridge.plant import plant_model, xdot
 
 
 class Disturbance:
@@ -53,7 +53,7 @@ class SimulatedVehicle:
 
     def __init__(self, cfg: Config):
         pc = cfg.plant
-        self.params = PlantParams.from_config(pc)
+        self.params = plant_model(pc)
         self.h = 1.0 / pc.rate_hz
         ini = pc.initial
         self.x = np.array([ini.x, ini.y, math.radians(ini.yaw_deg), ini.u, ini.v, ini.r], dtype=float)

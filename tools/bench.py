@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from auvftc.service import config as config_mod
-from auvftc.service.config import Config
+from auvftc import config as config_mod
+from auvftc.schema import Config
 
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
 
@@ -297,7 +297,7 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 
-    paper = config_mod.load(str(config_mod.default_config_dir() / "paper_table3.yaml"))
+    paper = config_mod.load(str(config_mod.preset_dir() / "paper_table3.yaml"))
     sim = {"config": bench_simulate(cfg, 20.0 if quick else 120.0),
            "paper_table3": bench_simulate(paper, 2.0 if quick else 10.0)}
     res["simulate"] = sim
@@ -318,7 +318,7 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
     rt_s = 5.0 if quick else 30.0
     # the SITL figures use the SITL mission config (noise-free paper example): what is timed is
     # the loop, the link and the processes, not the tuning
-    scfg = config_mod.load(str(config_mod.default_config_dir() / "sitl_paper.yaml"))
+    scfg = config_mod.load(str(config_mod.preset_dir() / "sitl_paper.yaml"))
     res["sitl_config"] = scfg.source
     with tempfile.TemporaryDirectory() as tmp:
         try:

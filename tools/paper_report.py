@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvftc.service import config
+from auvftc import config
 from auvftc.service.simulate import SimulationResult, run
 
 PAPER_TABLE3 = {"paper": (0.0427, 0.0565, 0.0463), "dsc": (0.0611, 0.0584, 0.0883)}
@@ -96,7 +96,7 @@ def _row(kind: str, m: dict, key: str = "rmse") -> str:
 
 def main(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    cdir = config.default_config_dir()
+    cdir = config.preset_dir()
     t_start = time.time()
     example = run(config.load(cdir / "paper_example.yaml"))
     table3_cfg = config.load(cdir / "paper_table3.yaml")

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvftc.service.config import Config
+from auvftc.schema import Config
 from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController
 from auvftc.service.core.frames import wrap
+from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
 _ZERO3 = np.zeros(3)  # marker: neutral output (each TickOutput gets its own zeros)
@@ -50,6 +51,7 @@ class TickOutput:
     hold: bool
     finite: bool
     controller: str
+    stick: np.ndarray | None = None  # the MANUAL_CONTROL (x, y, r) that produces tau (stick mode)
 
 
 def make_controller(cfg: Config, kind: str | None = None):
@@ -59,18 +61,18 @@ def make_controller(cfg: Config, kind: str | None = None):
 class Autopilot:
     """Owns the reference, the controller (with its observer) and the saturation."""
 
-    def __init__(self, cfg: Config, kind: str | None = None, *, stick_quantized: bool = False):
-        """``stick_quantized``: the actuator is a MANUAL_CONTROL stick (integer -1000..1000 of
-        ``actuation.full_scale``); the observer and anti-windup then see the force the vehicle
-        really gets, not the unrounded one."""
+    def __init__(self, cfg: Config, kind: str | None = None, *, stick: bool = False):
+        """``stick``: the actuator is a MANUAL_CONTROL stick turned into force by the
+        ``actuation`` map (integer -1000..1000); each tick solves for the stick and the observer
+        and anti-windup see the wrench that stick really produces, not the request."""
         self.cfg = cfg
         self.ctrl = make_controller(cfg, kind)
         self.dt = 1.0 / cfg.controller.rate_hz
         act = cfg.actuation
         self.limits = np.array(act.limits) if act.saturation else None
-        self.stick_unit = np.array(act.full_scale) / 1000.0 if stick_quantized else None
+        self.actuator = actuator(act) if stick else None
         self._limits = None if self.limits is None else [float(v) for v in self.limits]
-        self._stick_unit = None if self.stick_unit is None else [float(v) for v in self.stick_unit]
+        self._tolerance = None if self.actuator is None else (0.01 * self.actuator.full).tolist()
         self.reference: Reference | None = None
         self.t0: float | None = None
         self._held = False
@@ -102,17 +104,21 @@ class Autopilot:
         tau_cmd = terms.tau_cmd.tolist()
         if not all(map(math.isfinite, tau_cmd)):
             return self._output(t, eta, ref, terms, _ZERO3, hold=False, finite=False)
-        # saturation (elementwise clip to +-limits) and the stick's integer quantisation, on floats
+        # saturation (elementwise clip to +-limits), then the stick that produces it, on floats
         tau = tau_cmd if self._limits is None else [min(max(v, -lim), lim) for v, lim in zip(tau_cmd, self._limits)]
         saturated = tau != tau_cmd
-        if self._stick_unit is not None:  # np.rint rounds half to even, as round() does
-            tau = [min(max(float(round(v / u)), -1000.0), 1000.0) * u for v, u in zip(tau, self._stick_unit)]
+        stick = None
+        if self.actuator is not None:
+            stick, produced = self.actuator.solve(tau)
+            saturated = saturated or any(abs(p - v) > tol for p, v, tol in zip(produced.tolist(), tau, self._tolerance))
+            tau = produced
         tau = np.array(tau)
-        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True, saturated=saturated)
+        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
 
-    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False) -> TickOutput:
+    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
+                stick: np.ndarray | None = None) -> TickOutput:
         e = eta - ref.eta
         e[2] = wrap(e[2])
         c = self.ctrl
@@ -129,4 +135,5 @@ class Autopilot:
             tau_cmd=terms.tau_cmd if terms else zero, tau=tau if tau is not _ZERO3 else zero,
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
+            stick=stick if stick is not None or self.actuator is None else np.zeros(3),
         )

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvftc.service.config import Config
-from auvftc.service.core.controller import ControlTerms, nominal_inertia
+from auvftc.schema import Config
+from auvftc.service.core.controller import ControlTerms, nominal_model
 from auvftc.service.core.frames import J, wrap
 from auvftc.service.core.observer import NNObserver
 from auvftc.service.core.trajectory import RefSample
@@ -27,7 +27,8 @@ class PIDController:
     def __init__(self, cfg: Config):
         p = cfg.controller.pid
         wn, zeta = np.array(p.wn), np.array(p.zeta)
-        self.M = nominal_inertia(cfg)
+        model = nominal_model(cfg)
+        self.M = np.array([model.m11, model.m22, model.m33])
         self.kp = wn**2
         self.kd = 2.0 * zeta * wn
         self.ki = p.integral_ratio * wn * self.kp

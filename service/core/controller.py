@@ -36,9 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.service.config import Config
+from auvftc.schema import Config
 from auvftc.service.core import observer as _observer
 from auvftc.service.core.command_filter import CommandFilter
+from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, NNWeights, adaptive_law
 from auvftc.service.core.rbf import RBF
 from auvftc.service.core.trajectory import RefSample
@@ -65,10 +66,10 @@ class ControlTerms:
     law: Any = None  # the controller's own float form of the same terms (PaperController._law)
 
 
-def nominal_inertia(cfg: Config) -> np.ndarray:
-    """diag(M_hat) from the nominal plant parameters (SPEC §3: not the paper's scalar m)."""
-    p = cfg.plant
-    return np.array([p.m11, p.m22, p.m33])
+def nominal_model(cfg: Config) -> VesselModel:
+    """The controller's model (the ``model`` section): M_hat is its inertia, not the paper's
+    scalar m; with ``controller.nominal_model`` its damping and Coriolis terms too."""
+    return VesselModel.from_config(cfg.model)
 
 
 def _f3(v: Any) -> tuple[float, float, float]:
@@ -93,7 +94,9 @@ class PaperController:
 
     def __init__(self, cfg: Config, *, compensation: bool = True, fractional: bool = True):
         c, o = cfg.controller, cfg.observer
-        self.M = nominal_inertia(cfg)
+        self.model = nominal_model(cfg)
+        self.nominal = c.nominal_model
+        self.M = np.array([self.model.m11, self.model.m22, self.model.m33])  # diag(M_hat)
         self.M_inv = 1.0 / self.M
         self.k1, self.k2 = np.array(c.k1), np.array(c.k2)
         self.C1, self.C2 = np.array(c.C1), np.array(c.C2)
@@ -162,7 +165,7 @@ class PaperController:
         """Advance all states by dt (explicit Euler, ``substeps`` steps) with tau held."""
         if self._gains is None:
             self._make_gains()
-        C1x, C1y, C1n, C2x, C2y, C2n, r2x, r2y, r2n, K1x, K1y, K1n, K2x, K2y, K2n, Mix, Miy, Min = self._step_gains
+        C1x, C1y, C1n, C2x, C2y, C2n, r2x, r2y, r2n, K1x, K1y, K1n, K2x, K2y, K2n = self._step_gains
         s1x, s1y, s1n, s2x, s2y, s2n = self._gains[10:16]
         r, frac, comp = self.r, self._fractional, self.compensation
         atan, copysign = math.atan, math.copysign
@@ -179,9 +182,10 @@ class PaperController:
             nn.phi = terms.phi
         if self.anti_windup:
             tcx, tcy, tcn = law[10]
-            wx, wy, wn = Mix * (tax - tcx), Miy * (tay - tcy), Min * (tan - tcn)
+            wx, wy, wn = self.model.solve_M(tax - tcx, tay - tcy, tan - tcn)
         else:
             wx = wy = wn = 0.0
+        mtx, mty, mtn = self.model.solve_M(tax, tay, tan)  # M^-1 tau_applied, held over the sub-steps
         fused_adapt = adaptive_law is _observer.adaptive_law  # else a test replaced (32): call it
         h_gamma, decay = h * self.gamma, 1.0 - h * self.sigma
         for k in range(self.substeps):
@@ -201,9 +205,9 @@ class PaperController:
             nhx, nhy, nhn = nh
             eh = (ehx + h * (c * nhx - s * nhy + K1x * etx), ehy + h * (s * nhx + c * nhy + K1y * ety),
                   ehn + h * (nhn + K1n * etn))
-            nh = (nhx + h * (fx + Mix * tax + K2x * (c * etx + s * ety)),
-                  nhy + h * (fy + Miy * tay + K2y * (-s * etx + c * ety)),
-                  nhn + h * (fn + Min * tan + K2n * etn))
+            nh = (nhx + h * (fx + mtx + K2x * (c * etx + s * ety)),
+                  nhy + h * (fy + mty + K2y * (-s * etx + c * ety)),
+                  nhn + h * (fn + mtn + K2n * etn))
             if comp:
                 q1x, q1y, q1n = xi1
                 q2x, q2y, q2n = xi2
@@ -247,9 +251,8 @@ class PaperController:
         (C1, C2, r2, K1, K2, M^-1) for the sub-step."""
         o, f = self.observer, self.filter
         self._fractional = bool(np.any(self.s1) or np.any(self.s2))
-        self._gains = (*_f3(self.k1), *_f3(self.k2), *_f3(f.r1), f.kappa, *_f3(self.s1), *_f3(self.s2),
-                       *_f3(self.M))
-        self._step_gains = (*_f3(self.C1), *_f3(self.C2), *_f3(f.r2), *_f3(o.K1), *_f3(o.K2), *_f3(o.M_inv))
+        self._gains = (*_f3(self.k1), *_f3(self.k2), *_f3(f.r1), f.kappa, *_f3(self.s1), *_f3(self.s2))
+        self._step_gains = (*_f3(self.C1), *_f3(self.C2), *_f3(f.r2), *_f3(o.K1), *_f3(o.K2))
 
     def _state(self) -> tuple:
         """(eta_hat, nu_hat, phi1, phi2, xi1, xi2) as lists of floats."""
@@ -280,8 +283,7 @@ class PaperController:
         """
         if self._gains is None:
             self._make_gains()
-        (k1x, k1y, k1n, k2x, k2y, k2n, r1x, r1y, r1n, kappa, s1x, s1y, s1n, s2x, s2y, s2n,
-         Mx, My, Mn) = self._gains
+        (k1x, k1y, k1n, k2x, k2y, k2n, r1x, r1y, r1n, kappa, s1x, s1y, s1n, s2x, s2y, s2n) = self._gains
         eh, nh, p1, p2, (q1x, q1y, q1n), (q2x, q2y, q2n) = st
         sqrt, atan, copysign = math.sqrt, math.atan, math.copysign
         x, y, psi = eh if self.use_estimate else eta
@@ -311,6 +313,9 @@ class PaperController:
         n2x, n2y, n2n = z2x - q2x, z2y - q2y, z2n - q2n
         # NN: f_hat = theta^T phi(nu_hat)
         fx, fy, fn = self.nn.evaluate(nh)
+        if self.nominal:  # + the model's -M^-1 (C + D) nu_hat: the NN learns only the rest
+            ax0, ay0, an0 = self.model.accel(nhx, nhy, nhn, 0.0, 0.0, 0.0)
+            fx, fy, fn = fx + ax0, fy + ay0, fn + an0
         # (22): tau = M (-k2 z2 + X_2c_dot - J^T z1 - f_hat - s2 sig(nu2)^r)
         tx = -k2x * z2x + rx - (c * z1x + s * z1y) - fx
         ty = -k2y * z2y + ry - (-s * z1x + c * z1y) - fy
@@ -323,7 +328,7 @@ class PaperController:
         eta_tilde = (eta[0] - eh[0], eta[1] - eh[1], _wrap(eta[2] - eh[2]))
         self._last_law = law = (c, s, eta_tilde, (z1x, z1y, z1n), (ax, ay, an), (p1x, p1y, p1n),
                                 (rx, ry, rn), (z2x, z2y, z2n), (n2x, n2y, n2n), (fx, fy, fn),
-                                (Mx * tx, My * ty, Mn * tn))
+                                self.model.times_M(tx, ty, tn))
         return law
 
 

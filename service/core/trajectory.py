@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvftc.service.config import TrajectoryConfig
+from auvftc.schema import TrajectoryConfig
 from auvftc.service.core.frames import unwrap_to
 
 _EPS_SPEED = 1e-9

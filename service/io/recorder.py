@@ -12,7 +12,7 @@ directory removed) never raise into the caller: they set :attr:`Recorder.error`,
 ``synchronous=True`` does the same work inline, for offline simulation.
 
 Each file holds: metadata ``config`` (``config``: the resolved config as JSON,
-``config_hash``: its sha256 as ``service.config.config_hash`` computes it) and ``run``
+``config_hash``: its sha256 as ``auvftc.config.config_hash`` computes it) and ``run``
 (run name, file index, start time, ``unix_offset_ns``), and a static ``foxglove.FrameTransform``
 ``map`` -> ``ned`` on ``/tf`` at the file's first message. Log time = the caller's ``t_ns``.
 """
@@ -36,7 +36,8 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from auvftc import __version__
-from auvftc.service.config import RecorderConfig, config_digest, to_dict
+from auvftc.config import config_digest, to_dict
+from auvftc.schema import RecorderConfig
 from auvftc.service.io.topics import (
     TOPICS,
     example_tick,

@@ -16,7 +16,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.config import Config, replace
+from auvftc.config import replace
+from auvftc.schema import Config
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
 from auvftc.tools import report
@@ -154,7 +155,7 @@ def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from auvftc.service.config import RecorderConfig
+    from auvftc.schema import RecorderConfig
     from auvftc.service.io import topics
     from auvftc.service.io.recorder import Recorder
 

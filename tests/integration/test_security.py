@@ -36,9 +36,10 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service import config as config_mod
+from auvftc import config as config_mod
+from auvftc.contract import TRUTH_FIELDS
 from auvftc.service.io import signing as sg
-from auvftc.sim_bridge.bridge import TRUTH_FIELDS, wait_listening
+from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import faults as F
 from auvftc.tools import report
 

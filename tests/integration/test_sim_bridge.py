@@ -306,7 +306,8 @@ def test_cli_one_line_errors_and_clean_exit(tmp_path):
 def test_in_process_bridge_lockstep():
     import asyncio
 
-    from auvftc.service.config import Config, replace
+    from auvftc.config import replace
+    from auvftc.schema import Config
     from auvftc.sim_bridge.bridge import SimBridge
 
     cfg = replace(Config(), **{"sim.port": 0, "sim.mode": "lockstep"})

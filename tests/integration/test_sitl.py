@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from auvftc.service import config, simulate
+from auvftc import config
+from auvftc.service import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"

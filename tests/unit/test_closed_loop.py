@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvftc.service import config
+from auvftc import config
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.simulate import run
 from auvftc.sim_bridge.vehicle import SimulatedVehicle

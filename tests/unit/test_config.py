@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from auvftc.service import config
-from auvftc.service.config import ConfigError, load, loads
+from auvftc import config, schema
+from auvftc.config import ConfigError, load, loads
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
@@ -145,7 +145,7 @@ def test_values_and_conveniences() -> None:
     assert cfg.controller.rate_hz == 100.0  # YAML 1.1 reads 1e2 as a string; we take the number
     assert cfg.link.signing_key_file is None
     assert cfg.plant.thrust_limits == (10.0, 10.0, 2.0)
-    assert cfg.trajectory.waypoints[1] == config.Waypoint(x=5.0, y=1.0)
+    assert cfg.trajectory.waypoints[1] == schema.Waypoint(x=5.0, y=1.0)
     assert cfg.source == "s.yaml"
 
 
@@ -178,16 +178,17 @@ def test_configuration_reference_is_up_to_date() -> None:
 
 def test_every_field_is_documented() -> None:
     import dataclasses
+    import typing
 
     undocumented = []
-    todo: list[type] = [config.Config]
+    todo: list[type] = [schema.Config]
     while todo:
         cls = todo.pop()
+        hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
-            tp = cls.__dataclass_fields__[f.name].type
-            sub = getattr(config, tp, None) if isinstance(tp, str) else tp
-            if dataclasses.is_dataclass(sub):
-                todo.append(sub)
+            subs = [t for t in (hints[f.name], *typing.get_args(hints[f.name])) if dataclasses.is_dataclass(t)]
+            if subs:
+                todo.extend(subs)
             elif f.name != "source" and not f.metadata.get("doc"):
                 undocumented.append(f"{cls.__name__}.{f.name}")
     assert not undocumented, f"fields without a doc= (they show up blank in docs/configuration.md): {undocumented}"

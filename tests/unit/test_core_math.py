@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvftc.service import config
+from auvftc import config
 from auvftc.service.core.command_filter import CommandFilter
 from auvftc.service.core.frames import J, geodetic_to_ned, ned_to_geodetic, sig, unwrap_to, wrap
 from auvftc.service.core.observer import adaptive_law

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from auvftc.service.config import Config, replace
+from auvftc.config import replace
+from auvftc.schema import Config
 from auvftc.service.failsafe import HOLD, STOPPED, TRACKING, WAITING, Failsafe, Inputs
 
 S = 1_000_000_000

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service import config as config_mod
+from auvftc import config as config_mod
 from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.service.pose import PoseDecoder
 

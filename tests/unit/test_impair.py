@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from auvftc.service.config import Impairment
+from auvftc.schema import Impairment
 from auvftc.sim_bridge.impair import REORDER_HOLD_S, DelayLine
 
 

@@ -7,11 +7,14 @@ import asyncio
 import numpy as np
 import pytest
 
+from auvftc.config import replace
+from auvftc.contract import manual_control
+from auvftc.schema import Config
 from auvftc.service.clock import ManualClock
-from auvftc.service.config import Config, replace
 from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.thrusters import LinearMap
 from auvftc.service.failsafe import Failsafe
-from auvftc.service.loop import ControlLoop, VehicleStatus, manual_control
+from auvftc.service.loop import ControlLoop, VehicleStatus
 from auvftc.service.messages import PoseSample
 
 MS = 1_000_000
@@ -44,7 +47,7 @@ class Rig:
         self.rec = FakeRecorder()
         self.events: list[tuple[str, str]] = []
         self.healthy = 0
-        self.loop = ControlLoop(self.cfg, self.clock, Autopilot(self.cfg), Failsafe(self.cfg),
+        self.loop = ControlLoop(self.cfg, self.clock, Autopilot(self.cfg, stick=True), Failsafe(self.cfg),
                                 pose=lambda: self.pose, vehicle=self.vehicle, send=self.sent.append,
                                 recorder=self.rec, event=lambda text, level: self.events.append((text, level)),
                                 on_healthy=self._healthy, wall=lambda: self.wall)
@@ -60,10 +63,12 @@ class Rig:
 
 
 def test_manual_control_scaling_and_clipping():
-    fs = np.array([100.0, 100.0, 25.0])
-    m = manual_control(np.array([50.0, -250.0, 2.5]), fs, target=7)
+    lin = LinearMap([100.0, 100.0, 25.0])
+    stick, produced = lin.solve([50.0, -250.0, 2.5])
+    m = manual_control(stick, target=7)
     assert (m.target, m.x, m.y, m.z, m.r, m.buttons) == (7, 500, -1000, 500, 100, 0)
-    assert manual_control(np.array([0.04, -0.04, 0.0]), fs, 1).x == 0
+    assert produced.tolist() == [50.0, -100.0, 2.5]  # what the vehicle gets: clipped at full stick
+    assert manual_control(lin.solve([0.04, -0.04, 0.0])[0], 1).x == 0
 
 
 def test_tick_tracks_sends_one_setpoint_and_records():

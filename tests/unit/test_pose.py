@@ -7,7 +7,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.config import Config, replace
+from auvftc.config import replace
+from auvftc.schema import Config
 from auvftc.service.core.frames import ned_to_geodetic
 from auvftc.service.pose import PoseDecoder
 

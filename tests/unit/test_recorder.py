@@ -14,7 +14,8 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.config import Config, RecorderConfig, config_hash
+from auvftc.config import config_hash
+from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder, RecorderError, bench_recorder
 from auvftc.tools import report

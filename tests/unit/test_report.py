@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from auvftc.service.config import RecorderConfig
+from auvftc.schema import RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
 from auvftc.tools import report

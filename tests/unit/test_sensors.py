@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.config import Config, replace
+from auvftc.config import replace
+from auvftc.schema import Config
 from auvftc.service.core.frames import geodetic_to_ned
 from auvftc.sim_bridge.sensors import StreamSet, sensor_streams, steps_for_rate
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from auvftc.service import config
+from auvftc.schema import TrajectoryConfig
 from auvftc.service.core.trajectory import Circle, FigureEight, Waypoints, make_reference
 
 
@@ -27,7 +27,7 @@ def test_analytic_derivatives_match_finite_differences(path):
 
 
 def test_paper_circle_heading_is_w_t_and_unwrapped():
-    ref = make_reference(config.TrajectoryConfig(kind="circle", radius=5.0, omega=0.1))
+    ref = make_reference(TrajectoryConfig(kind="circle", radius=5.0, omega=0.1))
     for t in np.arange(0.0, 200.0, 0.05):  # three turns: psi_d passes pi, 2 pi, ...
         r = ref.sample(t)
         assert r.eta[2] == pytest.approx(0.1 * t, abs=1e-9)
@@ -35,7 +35,7 @@ def test_paper_circle_heading_is_w_t_and_unwrapped():
 
 
 def test_figure_eight_heading_has_no_jumps():
-    ref = make_reference(config.TrajectoryConfig(kind="figure8", radius=4.0, omega=0.2))
+    ref = make_reference(TrajectoryConfig(kind="figure8", radius=4.0, omega=0.2))
     psi = np.array([ref.sample(t).eta[2] for t in np.arange(0.0, 100.0, 0.02)])
     assert np.max(np.abs(np.diff(psi))) < 0.05  # no 2 pi steps although atan2 wraps
 
@@ -55,7 +55,7 @@ def test_waypoints_are_continuous_and_end_at_the_last_point():
 
 def test_relative_reference_starts_at_the_vehicle_pose_along_its_heading():
     start = np.array([3.0, -2.0, math.pi / 2])  # facing east
-    ref = make_reference(config.TrajectoryConfig(kind="circle", radius=5.0, omega=0.1, relative=True), start)
+    ref = make_reference(TrajectoryConfig(kind="circle", radius=5.0, omega=0.1, relative=True), start)
     r0 = ref.sample(0.0)
     np.testing.assert_allclose(r0.eta, start, atol=1e-12)
     assert r0.eta_dot[1] > 0 and abs(r0.eta_dot[0]) < 1e-12  # initially moving east

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from auvftc.service.config import Config, replace
+from auvftc.config import replace
+from auvftc.schema import Config
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CALM = {"disturbance.sine_amplitude": (0.0, 0.0, 0.0)}

@@ -1,31 +1,15 @@
-"""Configuration: frozen dataclasses loaded from YAML and validated in one place.
+"""The configuration schema: frozen dataclasses, one per YAML section (docs/configuration.md).
 
-One schema serves every command: a YAML file overrides any subset of the defaults below, so
-``config/sitl_paper.yaml`` can configure both the plant (``sim``) and the service (``run``).
-Every problem is reported at once, each with file, line and key path::
-
-    config/bad.yaml:12: controller.r: expected a number with 0 < r < 1, got 1.5
-
-Field metadata understood by the validator: ``gt``, ``ge``, ``lt``, ``le`` (bounds),
-``doc`` (one line, used in error messages and in the config reference). A field typed
-``tuple[float, float, float]`` also accepts a scalar, which is broadcast to the three axes.
+Shared by every side (service, plant, tools); loading and validation live in
+:mod:`auvftc.config`. Field metadata understood by the validator: ``gt``, ``ge``, ``lt``,
+``le`` (bounds), ``doc`` (one line, used in error messages and in the config reference). A field
+typed ``tuple[float, float, float]`` also accepts a scalar, which is broadcast to the three axes.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
-import hashlib
-import json
-import math
-import re
-import types
-import typing
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
-
-import yaml
 
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
@@ -39,7 +23,7 @@ def _f(default: Any, doc: str = "", **bounds: float) -> Any:
     return field(default=default, metadata=meta)
 
 
-# --------------------------------------------------------------------------- plant (SPEC §2)
+# --------------------------------------------------------------------------- plant
 @dataclass(frozen=True)
 class InitialState:
     x: float = _f(0.0, "initial north position [m]")
@@ -51,21 +35,74 @@ class InitialState:
 
 
 @dataclass(frozen=True)
-class PlantConfig:
-    m11: float = _f(25.8, "surge inertia [kg]", gt=0)
+class Vessel:
+    """Rigid body, added mass and damping of a 3-DOF vessel (eq. (1)); defaults: the paper's example.
+
+    M = [[m11, 0, 0], [0, m22, m23], [0, m32, m33]];
+    D(nu) nu = [(Xu + Xuu|u|) u, (Yv + Yvv|v|) v + Yr r, (Nr + Nrr|r|) r + Nv v].
+    """
+
+    m11: float = _f(25.8, "surge inertia (mass + added mass) [kg]", gt=0)
     m22: float = _f(33.8, "sway inertia [kg]", gt=0)
     m33: float = _f(2.76, "yaw inertia [kg m^2]", gt=0)
+    m23: float = _f(0.0, "sway-yaw inertia coupling M[1,2] [kg m]")
+    m32: float = _f(0.0, "yaw-sway inertia coupling M[2,1] [kg m]")
     Xu: float = _f(12.0, "linear surge damping [kg/s]", ge=0)
     Yv: float = _f(17.0, "linear sway damping [kg/s]", ge=0)
     Nr: float = _f(0.5, "linear yaw damping [kg m^2/s]", ge=0)
     Xuu: float = _f(2.5, "quadratic surge damping X_u|u| [kg/m]", ge=0)
     Yvv: float = _f(17.0, "quadratic sway damping Y_v|v| [kg/m]", ge=0)
     Nrr: float = _f(0.1, "quadratic yaw damping N_r|r| [kg m^2]", ge=0)
+    Yr: float = _f(0.0, "linear sway force per yaw rate D[1,2] [kg m/s]")
+    Nv: float = _f(0.0, "linear yaw moment per sway speed D[2,1] [kg m/s]")
+    coriolis: bool = _f(True, "include the Coriolis/centripetal term C(nu) nu (the paper: yes; ArduSub SITL: no)")
+
+
+VESSEL_KEYS = ("m11", "m22", "m33", "m23", "m32", "Xu", "Yv", "Nr", "Xuu", "Yvv", "Nrr", "Yr", "Nv", "coriolis")
+REQUIRED_MODEL_KEYS = ("m11", "m22", "m33", "Xu", "Yv", "Nr", "Xuu", "Yvv", "Nrr")
+
+
+@dataclass(frozen=True)
+class ModelConfig(Vessel):
+    """The controller's model of the vehicle: what the observer, the control law and the
+    anti-windup use (``plant`` is only what the simulator simulates)."""
+
+
+@dataclass(frozen=True)
+class ThrustCurve:
+    kind: Literal["deadband_quadratic", "linear", "table"] = _f(
+        "deadband_quadratic", "motor output -> thrust: o|o| max_thrust_n outside the dead band, o max_thrust_n, "
+        "or a table")
+    deadband: float = _f(0.0625, "|motor output| below this gives no thrust (ArduSub ESC: 25 us of 400)", ge=0, lt=1)
+    max_thrust_n: float = _f(51.48, "thrust at motor output +-1 [N]", gt=0)
+    table: tuple[Vec2, ...] = _f((), "(motor output, thrust [N]) points, output increasing over [-1, 1] (kind: table)")
+
+
+ARDUSUB_VECTORED: tuple[Vec3, ...] = ((-1.0, 1.0, 1.0), (-1.0, -1.0, -1.0), (1.0, 1.0, -1.0), (1.0, -1.0, 1.0))
+
+
+@dataclass(frozen=True)
+class ThrustersConfig:
+    """ArduSub's stick -> mixer -> motor -> thrust path (horizontal motors only)."""
+
+    gain: float = _f(0.5, "JS_GAIN_DEFAULT: stick +-1000 is a pilot input of +-gain", gt=0, le=1)
+    motors: tuple[Vec3, ...] = _f(ARDUSUB_VECTORED,
+                                  "per motor (forward, lateral, yaw) factors of the mixer (ArduSub vectored frame)")
+    yaw_arm_m: float = _f(0.25, "moment arm: yaw moment = sum thrust_i yaw_i yaw_arm_m [m]", gt=0)
+    curve: ThrustCurve = field(default_factory=ThrustCurve)
+
+
+@dataclass(frozen=True)
+class PlantConfig(Vessel):
+    """The simulated vehicle (true parameters = vessel keys scaled by the factors)."""
+
     mass_factor: float = _f(1.0, "true/nominal inertia ratio (parameter perturbation)", gt=0)
     damping_factor: float = _f(1.0, "true/nominal damping ratio (parameter perturbation)", ge=0)
     rate_hz: float = _f(1000.0, "RK4 integration rate [Hz]", ge=10, le=100000)
     thruster_lag_s: float = _f(0.0, "first-order thruster time constant, 0 = none [s]", ge=0)
     thrust_limits: Vec3 | None = _f(None, "physical actuator limits [N, N, N m]; null = none", gt=0)
+    thrusters: ThrustersConfig | None = _f(
+        None, "the true thrusters the plant turns sticks into force with; null = as actuation says")
     initial: InitialState = field(default_factory=InitialState)
 
 
@@ -109,11 +146,14 @@ class SensorsConfig:
     system_time_rate_hz: float = _f(1.0, "SYSTEM_TIME stream rate in realtime mode [Hz]", ge=0)
 
 
-# --------------------------------------------------------------------------- control (SPEC §3)
+# --------------------------------------------------------------------------- control
 @dataclass(frozen=True)
 class ActuationConfig:
-    full_scale: Vec3 = _f((100.0, 100.0, 25.0), "force/moment at stick 1000 [N, N, N m]", gt=0)
-    saturation: bool = _f(False, "clip tau to limits (and compensate, SPEC §3 anti-windup)")
+    map: Literal["linear", "thrusters"] = _f(
+        "linear", "stick -> force: linear (stick 1000 = full_scale) or thrusters (ArduSub's mixer and thrust curve)")
+    full_scale: Vec3 = _f((100.0, 100.0, 25.0), "force/moment at stick 1000, map: linear [N, N, N m]", gt=0)
+    thrusters: ThrustersConfig = field(default_factory=ThrustersConfig)
+    saturation: bool = _f(False, "clip tau to limits (and compensate: the anti-windup of xi2)")
     limits: Vec3 = _f((60.0, 60.0, 15.0), "saturation limits [N, N, N m]", gt=0)
     anti_windup: bool = _f(True, "feed tau_applied - tau_commanded into xi2 when saturating")
 
@@ -167,6 +207,9 @@ class ControllerConfig:
     feedback: Literal["measured", "observer"] = _f(
         "measured", "pose fed back in z1 (14): the measurement (paper) or the observer's eta_hat (input filtering)")
     substeps: int = _f(1, "explicit Euler sub-steps per control tick", ge=1, le=100)
+    nominal_model: bool = _f(
+        False, "f_hat = the model's -M^-1 (C + D) nu_hat + the NN (observer and law); false = the paper: the NN "
+        "learns all of f(nu)")
     pid: PidConfig = field(default_factory=PidConfig)
     dsc: DscConfig = field(default_factory=DscConfig)
 
@@ -196,7 +239,7 @@ class SimulationConfig:
     observer_from_s: float = _f(10.0, "observer_rmse is scored from this time on [s]", ge=0)
 
 
-# --------------------------------------------------------------------------- service (SPEC §5)
+# --------------------------------------------------------------------------- service
 @dataclass(frozen=True)
 class StreamRates:
     GLOBAL_POSITION_INT: float = _f(10.0, "requested rate [Hz]", ge=0, le=200)
@@ -230,6 +273,12 @@ class LinkConfig:
         1.0, "wait this long for the vehicle's GCS sysid parameter at start; 0 = skip [s]", ge=0, le=30)
     rate_check_s: float = _f(
         2.0, "window for measuring stream rates; below 80 % of requested -> re-request [s]", gt=0)
+    arm_timeout_s: float = _f(
+        30.0, "start-up: arming and the MANUAL mode change are retried with backoff for this long [s]", gt=0)
+    ready_timeout_s: float = _f(
+        120.0, "start-up: wait this long for a pose the vehicle stands by (EKF using GPS / 3D fix) [s]", gt=0)
+    origin_reset_action: Literal["hold", "stop"] = _f(
+        "hold", "the vehicle's EKF origin moved or its position stepped: hold and re-anchor, or stop")
 
 
 @dataclass(frozen=True)
@@ -264,6 +313,18 @@ class Impairment:
 
 
 @dataclass(frozen=True)
+class BootConfig:
+    """How the simulated autopilot starts (wall time since the plant started; 0 = at once)."""
+
+    arm_refused_s: float = _f(0.0, "arming refused (MAV_RESULT_FAILED + STATUSTEXT) this long after boot [s]", ge=0)
+    arm_refused_text: str = _f("Arm: Battery 1 unhealthy", "the STATUSTEXT sent with a refused arm")
+    ekf_origin_s: float = _f(0.0, "the EKF sets its origin this long after boot; before: lat = lon = 0 [s]", ge=0)
+    ekf_gps_s: float = _f(
+        0.0, "the EKF uses GPS this long after boot; before: dead-reckoned position off by ekf_offset_m [s]", ge=0)
+    ekf_offset_m: Vec2 = _f((0.0, 0.0), "position error N, E of the EKF before it uses GPS [m]")
+
+
+@dataclass(frozen=True)
 class SimConfig:
     bind: str = _f("127.0.0.1", "address the SITL endpoint binds")
     port: int = _f(14555, "UDP port the SITL endpoint binds (0 = any free port)", ge=0, le=65535)
@@ -284,10 +345,37 @@ class SimConfig:
     initial_mode: int = _f(19, "ArduSub custom mode at boot (0 STABILIZE, 19 MANUAL, ...)", ge=0)
     lockstep_resend_s: float = _f(
         0.1, "lockstep: re-send the last step after this long without a setpoint [s wall]", gt=0)
+    autopilot: Literal["ardupilotmega", "generic"] = _f(
+        "ardupilotmega", "HEARTBEAT autopilot (ardupilotmega: ground stations show ArduSub mode names)")
+    gcs_failsafe_s: float = _f(
+        0.0, "FS_GCS_ENABLE: disarm after this long without a GCS HEARTBEAT, 0 = off [s wall]", ge=0)
+    ekf_status_rate_hz: float = _f(0.0, "EKF_STATUS_REPORT rate, 0 = not sent [Hz]", ge=0)
+    boot: BootConfig = field(default_factory=BootConfig)
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    """`auvftc calibrate`: the identification manoeuvres, per axis, and their limits."""
+
+    axes: tuple[Literal["surge", "sway", "yaw"], ...] = _f(("surge", "sway", "yaw"), "axes to excite, in order")
+    levels: tuple[float, ...] = _f((0.1, 0.15, 0.2, 0.3, 0.45, 0.7, 1.0),
+                                   "step stick levels as fractions of full stick, each flown + and -")
+    step_s: float = _f(6.0, "longest hold of one step [s]", gt=0, le=60)
+    rest_s: float = _f(4.0, "neutral between steps [s]", ge=0, le=60)
+    zigzag_cycles: int = _f(2, "zig-zag cycles per axis after the steps", ge=0, le=20)
+    zigzag_level: float = _f(0.5, "zig-zag stick level (fraction of full stick)", gt=0, le=1)
+    zigzag_half_period_s: float = _f(3.0, "zig-zag half period [s]", gt=0, le=30)
+    max_speed_mps: float = _f(1.0, "a step ends early above this speed [m/s]", gt=0)
+    max_yaw_rate_dps: float = _f(90.0, "a yaw step ends early above this yaw rate [deg/s]", gt=0)
+    radius_m: float = _f(15.0, "stop everything (neutral) beyond this distance from the start [m]", gt=0)
+    mass_kg: float | None = _f(
+        None, "the one known quantity that fixes the force scale: m11 [kg]; null = keep actuation's max thrust",
+        gt=0)
 
 
 @dataclass(frozen=True)
 class Config:
+    model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
@@ -300,271 +388,5 @@ class Config:
     failsafe: FailsafeConfig = field(default_factory=FailsafeConfig)
     recorder: RecorderConfig = field(default_factory=RecorderConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    calibrate: CalibrateConfig = field(default_factory=CalibrateConfig)
     source: str = "<defaults>"
-
-
-# --------------------------------------------------------------------------- loading
-class ConfigError(Exception):
-    """Every problem found in one config file, each 'file:line: key: expected ..., got ...'."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("\n".join(problems))
-
-
-class _Problems:
-    def __init__(self, source: str):
-        self.source = source
-        self.items: list[str] = []
-        self.nodes: dict[str, yaml.Node] = {}  # key path -> the YAML key node that set it
-        self.bad: set[str] = set()  # key paths that already have a problem
-
-    def add(self, node: yaml.Node | None, path: str, msg: str) -> None:
-        line = f":{node.start_mark.line + 1}" if node is not None else ""
-        self.bad.add(path)
-        self.items.append(f"{self.source}{line}: {path or '<top>'}: {msg}")
-
-    def add_cross(self, paths: tuple[str, ...], msg: str) -> None:
-        """A problem involving several keys: reported at the first of them present in the file
-        (that line), and not at all when one of them already has its own problem (its value
-        was replaced by the default, so the comparison would be spurious)."""
-        if any(p == b or b.startswith(p + "[") for p in paths for b in self.bad):
-            return
-        node = next((self.nodes[p] for p in paths if p in self.nodes), None)
-        self.add(node, paths[0], msg)
-
-
-def _describe(node: yaml.Node) -> str:
-    if isinstance(node, yaml.ScalarNode):
-        return repr(node.value) if node.value != "" else "nothing"
-    return "a list" if isinstance(node, yaml.SequenceNode) else "a mapping"
-
-
-def _scalar(node: yaml.Node) -> Any:
-    value = yaml.constructor.SafeConstructor().construct_object(node, deep=True)
-    # YAML 1.1 reads an unquoted 1e3 as a string: take it as the number it looks like
-    plain = isinstance(node, yaml.ScalarNode) and node.style is None
-    if plain and isinstance(value, str) and _FLOAT_RE.fullmatch(value):
-        return float(value)
-    return value
-
-
-_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
-
-
-def _is_vec3(tp: Any) -> bool:
-    return typing.get_origin(tp) is tuple and typing.get_args(tp) == (float, float, float)
-
-
-def _convert(tp: Any, node: yaml.Node, path: str, meta: dict, probs: _Problems) -> Any:
-    """Convert one YAML node to ``tp``; record problems and return None on failure."""
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin in (typing.Union, types.UnionType):
-        if isinstance(node, yaml.ScalarNode) and _scalar(node) is None:
-            return None
-        inner = [a for a in args if a is not type(None)][0]
-        return _convert(inner, node, path, meta, probs)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(node, yaml.MappingNode):
-            probs.add(node, path, f"expected a mapping (section {tp.__name__}), got {_describe(node)}")
-            return None
-        return _build(tp, node, path, probs)
-    if origin is tuple:
-        if _is_vec3(tp) and isinstance(node, yaml.ScalarNode):
-            val = _convert(float, node, path, meta, probs)
-            return None if val is None else (val, val, val)
-        if not isinstance(node, yaml.SequenceNode):
-            probs.add(node, path, f"expected a list, got {_describe(node)}")
-            return None
-        if len(args) == 2 and args[1] is Ellipsis:
-            items = [_convert(args[0], n, f"{path}[{i}]", meta, probs) for i, n in enumerate(node.value)]
-        else:
-            if len(node.value) != len(args):
-                probs.add(node, path, f"expected a list of {len(args)} numbers, got {len(node.value)} items")
-                return None
-            items = [_convert(a, n, f"{path}[{i}]", meta, probs) for i, (a, n) in enumerate(zip(args, node.value))]
-        return None if any(i is None for i in items) else tuple(items)
-    if not isinstance(node, yaml.ScalarNode):
-        probs.add(node, path, f"expected {_type_name(tp)}, got {_describe(node)}")
-        return None
-    value = _scalar(node)
-    if origin is Literal:
-        if value not in args:
-            probs.add(node, path, f"expected one of {', '.join(map(str, args))}, got {value!r}")
-            return None
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            probs.add(node, path, f"expected true or false, got {value!r}")
-            return None
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            probs.add(node, path, f"expected a string, got {value!r}")
-            return None
-        return value
-    if tp in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            tp is int and not isinstance(value, int)
-        ):
-            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
-            return None
-        if not math.isfinite(value) or not _in_bounds(value, meta):
-            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
-            return None
-        return tp(value)
-    raise TypeError(f"unsupported config type {tp!r} at {path}")  # programming error
-
-
-def _type_name(tp: Any) -> str:
-    return {int: "an integer", float: "a number", str: "a string", bool: "true or false"}.get(tp, str(tp))
-
-
-def _bounds(meta: dict) -> str:
-    parts = [f"{op} {meta[k]:g}" for k, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")) if k in meta]
-    return f" {' and '.join(parts)}" if parts else ""
-
-
-def _in_bounds(v: float, meta: dict) -> bool:
-    return not (
-        ("gt" in meta and not v > meta["gt"])
-        or ("ge" in meta and not v >= meta["ge"])
-        or ("lt" in meta and not v < meta["lt"])
-        or ("le" in meta and not v <= meta["le"])
-    )
-
-
-def _build(cls: type, node: yaml.MappingNode, path: str, probs: _Problems) -> Any:
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
-    kwargs: dict[str, Any] = {}
-    seen: set[str] = set()
-    for key_node, val_node in node.value:
-        key = _scalar(key_node) if isinstance(key_node, yaml.ScalarNode) else None
-        if not isinstance(key, str):
-            probs.add(key_node, path, f"expected a key name, got {_describe(key_node)}")
-            continue
-        sub = f"{path}.{key}" if path else key
-        if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f"did you mean {close[0]}? " if close else ""
-            probs.add(key_node, sub, f"unknown key ({hint}known here: {', '.join(sorted(fields))})")
-            continue
-        if key in seen:
-            probs.add(key_node, sub, "duplicate key")
-        seen.add(key)
-        probs.nodes[sub] = key_node
-        value = _convert(hints[key], val_node, sub, dict(fields[key].metadata), probs)
-        if value is not None or (_scalar_is_null(val_node) and _is_optional(hints[key])):
-            kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:  # only when a required field is missing: a programming error
-        probs.add(node, path, str(exc))
-        return None
-
-
-def _is_optional(tp: Any) -> bool:
-    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
-
-
-def _scalar_is_null(node: yaml.Node) -> bool:
-    return isinstance(node, yaml.ScalarNode) and _scalar(node) is None
-
-
-def _cross_checks(cfg: Config, probs: _Problems) -> None:
-    """Checks that involve more than one key."""
-    c = cfg.controller
-    if c.rate_hz > cfg.plant.rate_hz:
-        probs.add_cross(("controller.rate_hz", "plant.rate_hz"),
-                        f"expected <= plant.rate_hz ({cfg.plant.rate_hz:g}), got {c.rate_hz:g}")
-    for name in ("u_grid", "v_grid", "r_grid"):
-        lo, hi, n = getattr(cfg.observer.rbf, name)
-        if not (hi > lo and n >= 1 and float(n).is_integer()):
-            probs.add_cross((f"observer.rbf.{name}",),
-                            f"expected [lo, hi, count] with hi > lo and an integer count >= 1, got {[lo, hi, n]}")
-    if cfg.trajectory.kind == "waypoints" and len(cfg.trajectory.waypoints) < 2:
-        probs.add_cross(("trajectory.waypoints", "trajectory.kind"),
-                        f"expected at least 2 waypoints for kind: waypoints, got {len(cfg.trajectory.waypoints)}")
-    if (cfg.link.origin_lat_deg is None) != (cfg.link.origin_lon_deg is None):
-        probs.add_cross(("link.origin_lat_deg", "link.origin_lon_deg"),
-                        "expected both origin_lat_deg and origin_lon_deg, or neither")
-    if cfg.failsafe.stop_timeout_s <= cfg.failsafe.pose_timeout_s:
-        probs.add_cross(("failsafe.stop_timeout_s", "failsafe.pose_timeout_s"),
-                        f"expected > failsafe.pose_timeout_s ({cfg.failsafe.pose_timeout_s:g}), "
-                        f"got {cfg.failsafe.stop_timeout_s:g}")
-
-
-def loads(text: str, source: str = "<string>") -> Config:
-    """Parse and validate YAML text; raise ConfigError listing every problem."""
-    probs = _Problems(source)
-    try:
-        root = yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark else ""
-        raise ConfigError([f"{source}{line}: not valid YAML: {getattr(exc, 'problem', exc)}"]) from None
-    if root is None:
-        cfg = Config()
-    elif not isinstance(root, yaml.MappingNode):
-        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {_describe(root)}"])
-    else:
-        cfg = _build(Config, root, "", probs)
-    if cfg is not None:
-        _cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return dataclasses.replace(cfg, source=source)
-
-
-def load(path: str | Path) -> Config:
-    """Load and validate a YAML config file (see module docstring)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{p}: cannot read config file: {exc.strerror or exc}"]) from None
-    return loads(text, str(p))
-
-
-def to_dict(cfg: Any) -> Any:
-    """The resolved config as plain JSON-able data (for logs and `--check-config`)."""
-    if dataclasses.is_dataclass(cfg):
-        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
-    if isinstance(cfg, tuple):
-        return [to_dict(v) for v in cfg]
-    return cfg
-
-
-def config_digest(resolved: dict[str, Any]) -> str:
-    """sha256 of a resolved config dict (as ``to_dict`` gives it), excluding its source path."""
-    d = dict(resolved)
-    d.pop("source", None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
-
-
-def config_hash(cfg: Config) -> str:
-    """sha256 of the resolved config (excluding its source path)."""
-    return config_digest(to_dict(cfg))
-
-
-def replace(cfg: Any, **changes: Any) -> Any:
-    """``dataclasses.replace`` that accepts dotted paths: replace(cfg, **{"controller.kind": "pid"})."""
-    nested: dict[str, dict[str, Any]] = {}
-    flat: dict[str, Any] = {}
-    for key, value in changes.items():
-        head, _, rest = key.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            flat[head] = value
-    for head, sub in nested.items():
-        flat[head] = replace(getattr(cfg, head), **sub)
-    return dataclasses.replace(cfg, **flat)
-
-
-def default_config_dir() -> Path:
-    """``config/`` of the checkout this package runs from (editable install), else ./config."""
-    here = Path(__file__).resolve().parent.parent / "config"
-    return here if here.is_dir() else Path("config")

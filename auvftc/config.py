@@ -1,0 +1,444 @@
+"""Configuration loading and validation: YAML -> the frozen dataclasses of :mod:`auvftc.schema`.
+
+One schema serves every command: a YAML file overrides any subset of the defaults, so
+``config/sitl_paper.yaml`` configures both the plant (``sim``) and the service (``run``).
+Overlay files (``--model FILE``: a ``model`` section and optionally ``actuation``) are merged
+key by key over the main file before validation. Every problem is reported at once, each with
+its file, line and key path::
+
+    config/bad.yaml:12: controller.r: expected a number with 0 < r < 1, got 1.5
+
+:func:`replace` changes keys of a loaded config and validates the result the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import io
+import json
+import math
+import re
+import types
+import typing
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from auvftc.schema import REQUIRED_MODEL_KEYS, Config, ThrustersConfig
+
+
+# --------------------------------------------------------------------------- loading
+class ConfigError(Exception):
+    """Every problem found in one config file, each 'file:line: key: expected ..., got ...'."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("\n".join(problems))
+
+
+class _Problems:
+    def __init__(self, source: str, lines: bool = True):
+        self.source = source
+        self.lines = lines  # False: the text was generated (replace), its lines mean nothing
+        self.items: list[str] = []
+        self.nodes: dict[str, yaml.Node] = {}  # key path -> the YAML key node that set it
+        self.bad: set[str] = set()  # key paths that already have a problem
+
+    def add(self, node: yaml.Node | None, path: str, msg: str) -> None:
+        """A problem at ``node`` (its file and line: overlays keep their own) or, without a
+        node, at the main file."""
+        where = (self.source if node is None or not self.lines
+                 else f"{_mark_name(node, self.source)}:{node.start_mark.line + 1}")
+        self.bad.add(path)
+        self.items.append(f"{where}: {path or '<top>'}: {msg}")
+
+    def add_cross(self, paths: tuple[str, ...], msg: str) -> None:
+        """A problem involving several keys: reported at the first of them present in the file
+        (that line), and not at all when one of them already has its own problem (its value
+        was replaced by the default, so the comparison would be spurious)."""
+        if any(p == b or b.startswith(p + "[") for p in paths for b in self.bad):
+            return
+        node = next((self.nodes[p] for p in paths if p in self.nodes), None)
+        self.add(node, paths[0], msg)
+
+
+def _mark_name(node: yaml.Node, default: str) -> str:
+    name = node.start_mark.name
+    return default if not name or name.startswith("<") else name
+
+
+def _describe(node: yaml.Node) -> str:
+    if isinstance(node, yaml.ScalarNode):
+        return repr(node.value) if node.value != "" else "nothing"
+    return "a list" if isinstance(node, yaml.SequenceNode) else "a mapping"
+
+
+def _scalar(node: yaml.Node) -> Any:
+    value = yaml.constructor.SafeConstructor().construct_object(node, deep=True)
+    # YAML 1.1 reads an unquoted 1e3 as a string: take it as the number it looks like
+    plain = isinstance(node, yaml.ScalarNode) and node.style is None
+    if plain and isinstance(value, str) and _FLOAT_RE.fullmatch(value):
+        return float(value)
+    return value
+
+
+_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def _is_vec3(tp: Any) -> bool:
+    return typing.get_origin(tp) is tuple and typing.get_args(tp) == (float, float, float)
+
+
+def _convert(tp: Any, node: yaml.Node, path: str, meta: dict, probs: _Problems) -> Any:
+    """Convert one YAML node to ``tp``; record problems and return None on failure."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if isinstance(node, yaml.ScalarNode) and _scalar(node) is None:
+            return None
+        inner = [a for a in args if a is not type(None)][0]
+        return _convert(inner, node, path, meta, probs)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(node, yaml.MappingNode):
+            probs.add(node, path, f"expected a mapping (section {tp.__name__}), got {_describe(node)}")
+            return None
+        return _build(tp, node, path, probs)
+    if origin is tuple:
+        if _is_vec3(tp) and isinstance(node, yaml.ScalarNode):
+            val = _convert(float, node, path, meta, probs)
+            return None if val is None else (val, val, val)
+        if not isinstance(node, yaml.SequenceNode):
+            probs.add(node, path, f"expected a list, got {_describe(node)}")
+            return None
+        if len(args) == 2 and args[1] is Ellipsis:
+            items = [_convert(args[0], n, f"{path}[{i}]", meta, probs) for i, n in enumerate(node.value)]
+        else:
+            if len(node.value) != len(args):
+                probs.add(node, path, f"expected a list of {len(args)} numbers, got {len(node.value)} items")
+                return None
+            items = [_convert(a, n, f"{path}[{i}]", meta, probs) for i, (a, n) in enumerate(zip(args, node.value))]
+        return None if any(i is None for i in items) else tuple(items)
+    if not isinstance(node, yaml.ScalarNode):
+        probs.add(node, path, f"expected {_type_name(tp)}, got {_describe(node)}")
+        return None
+    value = _scalar(node)
+    if origin is Literal:
+        if value not in args:
+            probs.add(node, path, f"expected one of {', '.join(map(str, args))}, got {value!r}")
+            return None
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            probs.add(node, path, f"expected true or false, got {value!r}")
+            return None
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            probs.add(node, path, f"expected a string, got {value!r}")
+            return None
+        return value
+    if tp in (int, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            tp is int and not isinstance(value, int)
+        ):
+            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
+            return None
+        if not math.isfinite(value) or not _in_bounds(value, meta):
+            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
+            return None
+        return tp(value)
+    raise TypeError(f"unsupported config type {tp!r} at {path}")  # programming error
+
+
+def _type_name(tp: Any) -> str:
+    return {int: "an integer", float: "a number", str: "a string", bool: "true or false"}.get(tp, str(tp))
+
+
+def _bounds(meta: dict) -> str:
+    parts = [f"{op} {meta[k]:g}" for k, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")) if k in meta]
+    return f" {' and '.join(parts)}" if parts else ""
+
+
+def _in_bounds(v: float, meta: dict) -> bool:
+    return not (
+        ("gt" in meta and not v > meta["gt"])
+        or ("ge" in meta and not v >= meta["ge"])
+        or ("lt" in meta and not v < meta["lt"])
+        or ("le" in meta and not v <= meta["le"])
+    )
+
+
+def _build(cls: type, node: yaml.MappingNode, path: str, probs: _Problems) -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
+    kwargs: dict[str, Any] = {}
+    seen: set[str] = set()
+    for key_node, val_node in node.value:
+        key = _scalar(key_node) if isinstance(key_node, yaml.ScalarNode) else None
+        if not isinstance(key, str):
+            probs.add(key_node, path, f"expected a key name, got {_describe(key_node)}")
+            continue
+        sub = f"{path}.{key}" if path else key
+        if key not in fields:
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            probs.add(key_node, sub, f"unknown key ({hint}known here: {', '.join(sorted(fields))})")
+            continue
+        if key in seen:
+            probs.add(key_node, sub, "duplicate key")
+        seen.add(key)
+        probs.nodes[sub] = key_node
+        value = _convert(hints[key], val_node, sub, dict(fields[key].metadata), probs)
+        if value is not None or (_scalar_is_null(val_node) and _is_optional(hints[key])):
+            kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:  # only when a required field is missing: a programming error
+        probs.add(node, path, str(exc))
+        return None
+
+
+def _is_optional(tp: Any) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
+
+
+def _scalar_is_null(node: yaml.Node) -> bool:
+    return isinstance(node, yaml.ScalarNode) and _scalar(node) is None
+
+
+def _cross_checks(cfg: Config, probs: _Problems) -> None:
+    """Checks that involve more than one key."""
+    c = cfg.controller
+    if c.rate_hz > cfg.plant.rate_hz:
+        probs.add_cross(("controller.rate_hz", "plant.rate_hz"),
+                        f"expected <= plant.rate_hz ({cfg.plant.rate_hz:g}), got {c.rate_hz:g}")
+    for name in ("u_grid", "v_grid", "r_grid"):
+        lo, hi, n = getattr(cfg.observer.rbf, name)
+        if not (hi > lo and n >= 1 and float(n).is_integer()):
+            probs.add_cross((f"observer.rbf.{name}",),
+                            f"expected [lo, hi, count] with hi > lo and an integer count >= 1, got {[lo, hi, n]}")
+    if cfg.trajectory.kind == "waypoints" and len(cfg.trajectory.waypoints) < 2:
+        probs.add_cross(("trajectory.waypoints", "trajectory.kind"),
+                        f"expected at least 2 waypoints for kind: waypoints, got {len(cfg.trajectory.waypoints)}")
+    if (cfg.link.origin_lat_deg is None) != (cfg.link.origin_lon_deg is None):
+        probs.add_cross(("link.origin_lat_deg", "link.origin_lon_deg"),
+                        "expected both origin_lat_deg and origin_lon_deg, or neither")
+    if cfg.failsafe.stop_timeout_s <= cfg.failsafe.pose_timeout_s:
+        probs.add_cross(("failsafe.stop_timeout_s", "failsafe.pose_timeout_s"),
+                        f"expected > failsafe.pose_timeout_s ({cfg.failsafe.pose_timeout_s:g}), "
+                        f"got {cfg.failsafe.stop_timeout_s:g}")
+    for where, vessel in (("model", cfg.model), ("plant", cfg.plant)):
+        if vessel.m22 * vessel.m33 - vessel.m23 * vessel.m32 <= 0:
+            probs.add_cross((f"{where}.m23", f"{where}.m32", f"{where}.m22"),
+                            "expected an invertible inertia: m22 m33 - m23 m32 > 0")
+    _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs)
+    if cfg.plant.thrusters is not None:
+        _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
+
+
+AXES = ("surge", "sway", "yaw")
+
+
+def _check_thrusters(t: ThrustersConfig, path: str, probs: _Problems) -> None:
+    """A mixer that can produce every axis; a thrust table that is monotonic and spans the output."""
+    if not t.motors:
+        probs.add_cross((f"{path}.motors",), "expected at least one motor")
+    else:
+        B = np.array(t.motors, dtype=float)
+        for k, axis in enumerate(AXES):
+            others = np.delete(B, k, axis=1)
+            # axis k is producible alone iff its column is not in the span of the other two
+            residual = B[:, k] - others @ np.linalg.lstsq(others, B[:, k], rcond=None)[0]
+            if np.linalg.norm(residual) < 1e-9:
+                probs.add_cross((f"{path}.motors",),
+                                f"this mixer cannot produce {axis} on its own (its {axis} factors are "
+                                "zero or a combination of the other axes)")
+    c = t.curve
+    if c.kind == "table":
+        pts = np.array(c.table, dtype=float).reshape(-1, 2)
+        if len(pts) < 2:
+            probs.add_cross((f"{path}.curve.table", f"{path}.curve.kind"),
+                            f"expected at least 2 (output, thrust) points for kind: table, got {len(pts)}")
+        elif not (np.all(np.diff(pts[:, 0]) > 0) and np.all(np.diff(pts[:, 1]) >= 0)):
+            probs.add_cross((f"{path}.curve.table",),
+                            "expected a monotonic table: outputs strictly increasing, thrust never decreasing")
+        elif pts[0, 0] > -1 or pts[-1, 0] < 1 or not pts[0, 1] < 0 < pts[-1, 1]:
+            probs.add_cross((f"{path}.curve.table",),
+                            "expected outputs spanning [-1, 1] with negative thrust at -1 and positive at +1")
+
+
+def _compose(text: str, source: str) -> yaml.Node | None:
+    """The YAML node tree of ``text``; its marks name ``source`` (so problems say which file)."""
+    stream = io.StringIO(text)
+    stream.name = source
+    try:
+        return yaml.compose(stream)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark else ""
+        raise ConfigError([f"{source}{line}: not valid YAML: {getattr(exc, 'problem', exc)}"]) from None
+
+
+def _merge(base: yaml.MappingNode, over: yaml.MappingNode) -> None:
+    """Overlay ``over`` onto ``base`` in place: mappings merge key by key, anything else replaces."""
+    index = {k.value: i for i, (k, _) in enumerate(base.value) if isinstance(k, yaml.ScalarNode)}
+    for key, val in over.value:
+        i = index.get(key.value) if isinstance(key, yaml.ScalarNode) else None
+        if i is None:
+            base.value.append((key, val))
+        elif isinstance(val, yaml.MappingNode) and isinstance(base.value[i][1], yaml.MappingNode):
+            _merge(base.value[i][1], val)
+        else:
+            base.value[i] = (key, val)
+
+
+OVERLAY_SECTIONS = ("model", "actuation")
+
+
+def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
+    """A model file (``--model``): a ``model`` section with every required key, optionally
+    ``actuation``; nothing else."""
+    if not isinstance(node, yaml.MappingNode):
+        raise ConfigError([f"{source}:1: <top>: expected a model file (a mapping with a model section)"])
+    probs = _Problems(source)
+    sections = {}
+    for key, val in node.value:
+        name = key.value if isinstance(key, yaml.ScalarNode) else None
+        if name not in OVERLAY_SECTIONS:
+            probs.add(key, str(name), f"unknown section in a model file (expected {' or '.join(OVERLAY_SECTIONS)})")
+        sections[name] = (key, val)
+    if "model" not in sections:
+        probs.add(node, "model", "missing: a model file needs a model section")
+    else:
+        key, val = sections["model"]
+        have = {k.value for k, _ in val.value} if isinstance(val, yaml.MappingNode) else set()
+        missing = [k for k in REQUIRED_MODEL_KEYS if k not in have]
+        if missing:
+            probs.add(key, "model", f"missing {', '.join(missing)} (a model file gives every one of "
+                                    f"{', '.join(REQUIRED_MODEL_KEYS)})")
+    if probs.items:
+        raise ConfigError(probs.items)
+    return node
+
+
+def loads(text: str, source: str = "<string>", overlays: Sequence[tuple[str, str]] = ()) -> Config:
+    """Parse and validate YAML text (with ``overlays``: (text, source) model files merged over
+    it, in order); raise ConfigError listing every problem."""
+    probs = _Problems(source)
+    root = _compose(text, source)
+    if root is not None and not isinstance(root, yaml.MappingNode):
+        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {_describe(root)}"])
+    for over_text, over_source in overlays:
+        over = _check_overlay(_compose(over_text, over_source), over_source)
+        if root is None:
+            root = over
+        else:
+            _merge(root, over)
+    cfg = Config() if root is None else _build(Config, root, "", probs)
+    if cfg is not None:
+        _cross_checks(cfg, probs)
+    if probs.items:
+        raise ConfigError(probs.items)
+    return dataclasses.replace(cfg, source=source)
+
+
+def _read(path: str | Path) -> str:
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError([f"{p}: cannot read config file: {exc.strerror or exc}"]) from None
+
+
+def load(path: str | Path, overlays: Sequence[str | Path] = ()) -> Config:
+    """Load and validate a YAML config file, with model files merged over it (module docstring)."""
+    return loads(_read(path), str(path), [(_read(o), str(o)) for o in overlays])
+
+
+def to_dict(cfg: Any) -> Any:
+    """The resolved config as plain JSON-able data (for logs and `--check-config`)."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, tuple):
+        return [to_dict(v) for v in cfg]
+    return cfg
+
+
+def config_digest(resolved: dict[str, Any]) -> str:
+    """sha256 of a resolved config dict (as ``to_dict`` gives it), excluding its source path."""
+    d = dict(resolved)
+    d.pop("source", None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def config_hash(cfg: Config) -> str:
+    """sha256 of the resolved config (excluding its source path)."""
+    return config_digest(to_dict(cfg))
+
+
+def replace(cfg: Any, **changes: Any) -> Any:
+    """``dataclasses.replace`` with dotted paths, ``replace(cfg, **{"controller.kind": "pid"})``;
+    a whole :class:`Config` is validated again (ConfigError naming the keys)."""
+    new = _replace(cfg, **changes)
+    if isinstance(new, Config) and changes:
+        d = to_dict(new)
+        d.pop("source")
+        checked = _loads_generated(yaml.safe_dump(d), f"{new.source} (with {', '.join(changes)})")
+        new = dataclasses.replace(checked, source=new.source)
+    return new
+
+
+def _loads_generated(text: str, source: str) -> Config:
+    probs = _Problems(source, lines=False)
+    cfg = _build(Config, _compose(text, source), "", probs)
+    if cfg is not None:
+        _cross_checks(cfg, probs)
+    if probs.items:
+        raise ConfigError(probs.items)
+    return cfg
+
+
+def _replace(cfg: Any, **changes: Any) -> Any:
+    nested: dict[str, dict[str, Any]] = {}
+    flat: dict[str, Any] = {}
+    for key, value in changes.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            flat[head] = value
+    for head, sub in nested.items():
+        flat[head] = _replace(getattr(cfg, head), **sub)
+    return dataclasses.replace(cfg, **flat)
+
+
+def preset_dir() -> Path:
+    """Where the shipped presets are: ``auvftc/presets`` in an installed wheel, the checkout's
+    ``config/`` in an editable install."""
+    here = Path(__file__).resolve().parent
+    installed = here / "presets"
+    return installed if installed.is_dir() else here.parent / "config"
+
+
+def presets() -> list[str]:
+    """Names of the shipped presets (``--config NAME``), scenarios as ``scenarios/NAME``."""
+    root = preset_dir()
+    return sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml"))
+
+
+def resolve_path(name: str) -> Path:
+    """``--config`` value -> file: an existing path, else a preset of that name (``.yaml`` and a
+    leading ``config/`` optional)."""
+    p = Path(name)
+    if p.is_file():
+        return p
+    stem = name.removeprefix("config/")
+    for cand in (preset_dir() / stem, preset_dir() / f"{stem}.yaml"):
+        if cand.is_file():
+            return cand
+    return p

@@ -1,0 +1,45 @@
+"""The MAVLink contract both sides keep (docs/mavlink.md): mode ids, stick range, identities.
+
+The service (``auvftc run``) and the SITL plant (``auvftc sim``) import these values from here
+and nowhere else, so the two ends cannot drift apart. How a stick becomes a force is the
+actuator map's business (``service/core/thrusters.py``), shared the same way.
+"""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+# ArduSub custom modes (HEARTBEAT.custom_mode)
+MODE_MANUAL = 19
+ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE",
+                 9: "SURFACE", 16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
+MODE_IDS = {name: mode for mode, name in ARDUSUB_MODES.items()}
+
+# MANUAL_CONTROL: x forward, y lateral, r yaw in [-STICK_MAX, STICK_MAX]; z heave 0..1000
+STICK_MAX = 1000
+Z_NEUTRAL = 500
+
+# RC_CHANNELS_OVERRIDE in MANUAL, as ArduSub maps it (1-based channel numbers)
+RC_NEUTRAL_US = 1500
+RC_MIN_US, RC_MAX_US = 1100, 1900
+RC_CHANNELS = {"throttle": 3, "yaw": 4, "forward": 5, "lateral": 6}
+
+# identities
+GCS_SYSID = 255  # ArduSub's default SYSID_MYGCS / MAV_GCS_SYSID
+GCS_PARAMS = ("SYSID_MYGCS", "MAV_GCS_SYSID")
+ONBOARD_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+
+# the SITL plant's ground truth: DEBUG_FLOAT_ARRAY named TRUTH_NAME, data[:len(TRUTH_FIELDS)]
+TRUTH_NAME = "SIM_STATE"
+TRUTH_FIELDS = ("x", "y", "psi", "u", "v", "r", "tau_x", "tau_y", "tau_n",
+                "tau_cmd_x", "tau_cmd_y", "tau_cmd_n", "d_x", "d_y", "d_n", "vc_n", "vc_e")
+
+# EKF_STATUS_REPORT.flags a position the vehicle stands by needs
+EKF_POS_OK = mavlink.EKF_POS_HORIZ_ABS
+EKF_UNINITIALIZED = mavlink.EKF_UNINITIALIZED
+
+
+def manual_control(stick: tuple[int, int, int], target: int) -> mavlink.MAVLink_manual_control_message:
+    """MANUAL_CONTROL for stick (x, y, r), neutral heave, no buttons."""
+    x, y, r = (max(-STICK_MAX, min(STICK_MAX, int(v))) for v in stick)
+    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0)

@@ -1,0 +1,225 @@
+"""Actuator maps: MANUAL_CONTROL stick (x, y, r) <-> body wrench (X, Y, N). Pure numpy.
+
+Two maps with one interface (``wrench(stick)`` forward, ``solve(tau)`` inverse):
+
+- :class:`LinearMap`: stick 1000 = ``actuation.full_scale`` on each axis (the simple case).
+- :class:`ThrusterMap`: ArduSub's path (docs/ardusub.md). Pilot input = gain * stick / 1000;
+  per horizontal motor out_i = clamp(f_i x + l_i y + w_i r, -1, 1) (no renormalisation:
+  saturation is per motor, so combined axes couple); thrust_i = curve(out_i); body wrench
+  X = sum thrust_i f_i, Y = sum thrust_i l_i, N = sum thrust_i w_i * yaw_arm_m.
+
+``solve`` returns the integer stick whose *produced* wrench is nearest the request (weighted by
+each axis's full-stick wrench) and that produced wrench, which is what the observer and the
+anti-windup must see. For the thruster map it starts from each axis's exact one-axis inverse
+(a monotonic table of the forward map) and refines the coupled problem with a few damped
+Gauss-Newton steps, then rounds to integer sticks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from auvftc.schema import ActuationConfig, Config, ThrustCurve, ThrustersConfig
+
+STICK_MAX = 1000.0
+_GN_STEPS = 8
+_TOL = 1e-8  # weighted squared residual: 1e-4 of full stick per axis, below the stick's resolution
+
+
+class Actuator(Protocol):
+    def wrench(self, stick: Sequence[float]) -> np.ndarray: ...
+
+    def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class LinearMap:
+    """stick = tau / full_scale * 1000 (rounded, clipped); wrench = stick / 1000 * full_scale."""
+
+    def __init__(self, full_scale: Sequence[float]):
+        self.full = np.asarray(full_scale, dtype=float)  # wrench at full stick
+        self.unit = self.full / STICK_MAX
+
+    def wrench(self, stick: Sequence[float]) -> np.ndarray:
+        return np.clip(np.asarray(stick, dtype=float), -STICK_MAX, STICK_MAX) * self.unit
+
+    def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        stick = np.clip(np.rint(np.asarray(tau, dtype=float) / self.unit), -STICK_MAX, STICK_MAX)
+        return stick, stick * self.unit
+
+
+class Curve:
+    """Motor output o in [-1, 1] -> thrust [N] (``thrust``), and the slope the inverse steers
+    by (``slope``: inside the dead band, the slope at its edge, so a motor parked there can be
+    driven out when another axis needs it)."""
+
+    def __init__(self, c: ThrustCurve):
+        self.kind = c.kind
+        self.dead = c.deadband
+        self.k = c.max_thrust_n
+        if c.kind == "table":
+            pts = np.asarray(c.table, dtype=float)
+            self.xs, self.ys = pts[:, 0].tolist(), pts[:, 1].tolist()
+
+    def thrust(self, o: float) -> float:
+        if self.kind == "table":
+            return float(np.interp(o, self.xs, self.ys))
+        if abs(o) < self.dead:
+            return 0.0
+        return self.k * o * abs(o) if self.kind == "deadband_quadratic" else self.k * o
+
+    def slope(self, o: float) -> float:
+        if self.kind == "table":
+            xs, ys = self.xs, self.ys
+            i = min(max(int(np.searchsorted(xs, o)) - 1, 0), len(xs) - 2)
+            return (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
+        if self.kind == "deadband_quadratic":
+            return 2.0 * self.k * max(abs(o), self.dead)
+        return self.k
+
+
+class ThrusterMap:
+    """ArduSub's stick -> mixer -> motor -> thrust -> wrench (module docstring).
+
+    Plain Python floats on the per-tick path: a handful of motors, where numpy's per-call
+    overhead would cost more than the arithmetic.
+    """
+
+    def __init__(self, cfg: ThrustersConfig):
+        self.gain = cfg.gain
+        self.motors = [tuple(float(v) for v in m) for m in cfg.motors]  # (forward, lateral, yaw)
+        self.arm = cfg.yaw_arm_m
+        self.curve = Curve(cfg.curve)
+        self._scale = self.gain / STICK_MAX
+        # one-axis forward tables over every integer stick (monotonic): the inverse's start
+        grid = np.arange(-STICK_MAX, STICK_MAX + 1.0)
+        self._tables = [np.array([self.wrench(tuple(v if i == k else 0.0 for i in range(3)))[k] for v in grid])
+                        for k in range(3)]
+        self.full = np.array([max(abs(t[0]), abs(t[-1])) for t in self._tables])  # full-stick wrench
+        self._w = [1.0 / v for v in self.full]  # residual weights: each axis relative to its full stick
+        self._branches = {(k, sgn): self._branch(k, sgn) for k in range(3) for sgn in (1.0, -1.0)}
+        self._last = (0.0, 0.0, 0.0)  # the previous solution: the next request is usually near it
+
+    def _branch(self, k: int, sign: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Axis k alone, wrench of sign ``sign``: strictly increasing |wrench| -> stick, and the
+        smallest non-zero |wrench| (the jump at the dead band's edge)."""
+        table = self._tables[k]
+        d = sign * (1.0 if table[-1] >= table[0] else -1.0)  # stick direction giving that sign
+        j = np.arange(int(STICK_MAX) + 1)
+        mag = np.maximum.accumulate(np.maximum(sign * table[(j * d + STICK_MAX).astype(int)], 0.0))
+        keep = np.concatenate([[True], np.diff(mag) > 0])
+        xs, js = mag[keep], d * j[keep]
+        first = float(xs[1]) if len(xs) > 1 else math.inf
+        if len(xs) > 1 and js[1] * d > 1:  # a dead band: interpolate from its edge, not from 0
+            xs, js = xs[1:], js[1:]
+        return xs, js.astype(float), first
+
+    def outputs(self, stick: Sequence[float]) -> list[float]:
+        """Motor outputs in [-1, 1] for a stick (clipped to +-1000)."""
+        sc, cap = self._scale, STICK_MAX
+        x, y, r = (min(max(float(v), -cap), cap) * sc for v in stick)
+        return [min(max(f * x + l * y + w * r, -1.0), 1.0) for f, l, w in self.motors]
+
+    def wrench(self, stick: Sequence[float]) -> np.ndarray:
+        return np.array(self._wrench(stick))
+
+    def _wrench(self, stick: Sequence[float]) -> tuple[float, float, float]:
+        thrust = self.curve.thrust
+        X = Y = N = 0.0
+        for (f, l, w), o in zip(self.motors, self.outputs(stick)):
+            t = thrust(o)
+            X += f * t
+            Y += l * t
+            N += w * t
+        return X, Y, N * self.arm
+
+    def _one_axis(self, k: int, tau_k: float) -> float:
+        """The stick on axis k alone whose wrench is nearest tau_k (inside the dead band's jump:
+        0 or the edge, whichever is nearer)."""
+        xs, js, first = self._branches[(k, 1.0 if tau_k >= 0 else -1.0)]
+        target = abs(tau_k)
+        if target < 0.5 * first:
+            return 0.0
+        return float(np.interp(target, xs, js))
+
+    def _residual(self, tau: Sequence[float], s: Sequence[float]) -> tuple[list[float], float]:
+        W = self._wrench(s)
+        r = [w * (t - v) for w, t, v in zip(self._w, tau, W)]
+        return r, r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+
+    def _jacobian(self, s: Sequence[float]) -> list[list[float]]:
+        """d(weighted wrench)/d stick (3 x 3); a clipped motor contributes nothing."""
+        sc, slope = self._scale, self.curve.slope
+        x, y, r = (v * sc for v in s)
+        ff = fl = fw = ll = lw = ww = 0.0
+        for f, l, w in self.motors:
+            o = f * x + l * y + w * r
+            if abs(o) >= 1.0:
+                continue
+            g = slope(o) * sc
+            ff += g * f * f
+            fl += g * f * l
+            fw += g * f * w
+            ll += g * l * l
+            lw += g * l * w
+            ww += g * w * w
+        wx, wy, wn = self._w
+        wn *= self.arm
+        return [[wx * ff, wx * fl, wx * fw], [wy * fl, wy * ll, wy * lw], [wn * fw, wn * lw, wn * ww]]
+
+    def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        tau = [float(v) for v in tau]
+        s = [self._one_axis(k, tau[k]) for k in range(3)]
+        r, err = self._residual(tau, s)
+        r_last, err_last = self._residual(tau, self._last)
+        if err_last < err:
+            s, r, err = list(self._last), r_last, err_last
+        cap = STICK_MAX
+        for _ in range(_GN_STEPS):
+            if err < _TOL:
+                break
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self._jacobian(s)
+            r0, r1, r2 = r
+            # Gauss-Newton: (J^T J + damping) step = J^T r
+            h00, h11, h22 = a0 * a0 + b0 * b0 + c0 * c0, a1 * a1 + b1 * b1 + c1 * c1, a2 * a2 + b2 * b2 + c2 * c2
+            h01, h02, h12 = a0 * a1 + b0 * b1 + c0 * c1, a0 * a2 + b0 * b2 + c0 * c2, a1 * a2 + b1 * b2 + c1 * c2
+            damp = 1e-6 * (h00 + h11 + h22) + 1e-15
+            step = _solve3([[h00 + damp, h01, h02], [h01, h11 + damp, h12], [h02, h12, h22 + damp]],
+                           [a0 * r0 + b0 * r1 + c0 * r2, a1 * r0 + b1 * r1 + c1 * r2, a2 * r0 + b2 * r1 + c2 * r2])
+            for _ in range(6):  # backtracking: take the first step that lowers the residual
+                s_new = [min(max(a + b, -cap), cap) for a, b in zip(s, step)]
+                r_new, err_new = self._residual(tau, s_new)
+                if err_new < err:
+                    break
+                step = [0.5 * v for v in step]
+            else:
+                break
+            s, r, err = s_new, r_new, err_new
+        self._last = tuple(s)
+        stick = np.clip(np.rint(s), -cap, cap)
+        return stick, self.wrench(stick)
+
+
+def _solve3(H: list[list[float]], g: list[float]) -> list[float]:
+    """H x = g for a symmetric positive definite 3 x 3 (Cramer's rule)."""
+    (a, b, c), (d, e, f), (p, q, k) = H
+    det = a * (e * k - f * q) - b * (d * k - f * p) + c * (d * q - e * p)
+    if det == 0.0:
+        return [0.0, 0.0, 0.0]
+    x = g[0] * (e * k - f * q) - b * (g[1] * k - f * g[2]) + c * (g[1] * q - e * g[2])
+    y = a * (g[1] * k - f * g[2]) - g[0] * (d * k - f * p) + c * (d * g[2] - g[1] * p)
+    z = a * (e * g[2] - g[1] * q) - b * (d * g[2] - g[1] * p) + g[0] * (d * q - e * p)
+    return [x / det, y / det, z / det]
+
+
+def actuator(act: ActuationConfig) -> LinearMap | ThrusterMap:
+    """The service's map: how it believes sticks become forces."""
+    return LinearMap(act.full_scale) if act.map == "linear" else ThrusterMap(act.thrusters)
+
+
+def plant_actuator(cfg: Config) -> LinearMap | ThrusterMap:
+    """The simulated vehicle's true map: ``plant.thrusters`` when given, else the service's."""
+    return ThrusterMap(cfg.plant.thrusters) if cfg.plant.thrusters is not None else actuator(cfg.actuation)
