@@ -27,6 +27,16 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "bench": ("auvftc.tools.bench", "vehicle_realistic.yaml", "performance figures"),
     "paper": ("auvftc.tools.paper_report", "paper_table3.yaml",
               "regenerate docs/paper_reproduction.md (Figures 2-8, Table 3) from offline runs"),
+    "identify": ("auvftc.tools.identify", "bluerov2.yaml",
+                 "system identification from logged runs: inertia, damping, thrust curve -> a model file"),
+    "calibrate": ("auvftc.commands.calibrate", "bluerov2.yaml",
+                  "fly the identification manoeuvres on a live vehicle, then identify its model"),
+    "campaign": ("auvftc.tools.campaign", "vehicle_realistic.yaml",
+                 "Monte Carlo campaigns over scenarios, controllers and seeds on Dask"),
+    "tune": ("auvftc.tools.tune", "vehicle_realistic.yaml", "gain tuning with Optuna over a scenario suite"),
+    "faults": ("auvftc.tools.faults", "vehicle_realistic.yaml",
+               "test a config against the fault matrix (plant + service over UDP)"),
+    "presets": ("auvftc.commands.presets", "default.yaml", "list the shipped configuration presets"),
 }
 
 

@@ -84,7 +84,9 @@ class Service:
     """One run of the companion service: build, start up, track, shut down."""
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
-                 quiet: bool = False):
+                 quiet: bool = False, pilot: Any = None, run_name: str = "run"):
+        """``pilot``: what computes each tick (default: the ``Autopilot`` of the config);
+        ``auvftc calibrate`` passes its manoeuvre plan."""
         # the recorder's writer thread holds the GIL while encoding: hand it back quickly so
         # the loop wakes on time (the default 5 ms switch interval shows up as lateness)
         sys.setswitchinterval(GIL_SWITCH_S)
@@ -100,7 +102,7 @@ class Service:
         unix_offset = None if lockstep else time.time_ns() - time.monotonic_ns()
         self.recorder_stats: dict[str, Any] = {"files": []}
         try:
-            self.recorder = Recorder(cfg.recorder, cfg, run_name="run", unix_offset_ns=unix_offset,
+            self.recorder = Recorder(cfg.recorder, cfg, run_name=run_name, unix_offset_ns=unix_offset,
                                      on_error=self._recorder_error)
         except RecorderError as exc:
             raise CommandError(str(exc)) from None
@@ -121,7 +123,7 @@ class Service:
         self._next_watchdog = 0.0
         self.operator_stop = False
         self._tracking_since: float | None = None  # wall time the control loop started
-        self.loop = ControlLoop(cfg, self.clock, Autopilot(cfg, stick=True), self.failsafe,
+        self.loop = ControlLoop(cfg, self.clock, pilot or Autopilot(cfg, stick=True), self.failsafe,
                                 pose=lambda: self.pose.latest, vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=self.recorder, event=self.event,
                                 on_healthy=self._pet_watchdog,

@@ -115,6 +115,9 @@ class ControlLoop:
             self.last_setpoint = manual_control(stick, self.target)
             self.last_setpoint_t_ns = now
             self.send(self.last_setpoint)
+            if self.recorder is not None:
+                self.recorder.write("/setpoint", now, topics.setpoint_message(
+                    now / 1e9, self.last_setpoint, stick is not NEUTRAL))
         if dec.disarm:
             self.send(disarm_command(self.cfg))
         if self.recorder is not None and out is not None:

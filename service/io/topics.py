@@ -138,6 +138,10 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         lateness_ms={"type": "number", "description": "tick start - scheduled start [ms]"},
         compute_us={"type": "number", "description": "tick compute time [us]"},
         missed={"type": "integer", "minimum": 0, "description": "deadlines skipped before"})),
+    ("/setpoint", "auvftc.Setpoint", _obj(
+        "the MANUAL_CONTROL sent to the vehicle (stick units, -1000..1000; z 0..1000)",
+        t={"type": "number", "description": "service clock [s]"}, x=_INT, y=_INT, z=_INT, r=_INT,
+        tracking={"type": "boolean", "description": "the controller's output (false: neutral)"})),
     ("/failsafe", "auvftc.Failsafe", _obj(
         "failsafe state transition", **{"from": _STR}, to=_STR, reason=_STR)),
     ("/mavlink/in", "auvftc.MavlinkFrame", _RAW),
@@ -241,6 +245,12 @@ def loop_message(tick: int, t_sched_ns: int, lateness_ms: float, compute_us: flo
     return {"tick": int(tick), "t_sched_ns": int(t_sched_ns),
             "lateness_ms": float(lateness_ms), "compute_us": float(compute_us),
             "missed": int(missed)}
+
+
+def setpoint_message(t: float, msg: Any, tracking: bool) -> dict[str, Any]:
+    """``/setpoint``: one MANUAL_CONTROL as sent."""
+    return {"t": float(t), "x": int(msg.x), "y": int(msg.y), "z": int(msg.z), "r": int(msg.r),
+            "tracking": bool(tracking)}
 
 
 def failsafe_message(from_state: str, to_state: str, reason: str) -> dict[str, Any]:

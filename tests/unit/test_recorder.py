@@ -35,6 +35,8 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
         rec.write_tick(topics.example_tick(i * 0.02), t_ns, limits=(60.0, 60.0, 15.0))
         rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.2, 900.0, missed=0))
         rec.write("/truth", t_ns, topics.truth_message(i * 0.02, [1, 2, 0.3], [0.5, 0, 0.1]))
+        rec.write("/setpoint", t_ns, topics.setpoint_message(
+            i * 0.02, mavlink.MAVLink_manual_control_message(1, 120, -40, 500, 7, 0), True))
         rec.write_raw("out", t_ns, hb, 0, 255, 191)
     rec.write("/failsafe", T0, topics.failsafe_message("ok", "hold", "pose timeout"))
     rec.write("/location", T0, topics.location_message(T0, 473769000, 85417000, -1500))

@@ -1,0 +1,1 @@
+"""Command implementations that compose the service, the plant and the tools."""
