@@ -239,9 +239,24 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
     _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs)
     if cfg.plant.thrusters is not None:
         _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
+    _check_calibrate(cfg, probs)
 
 
 AXES = ("surge", "sway", "yaw")
+
+
+def _check_calibrate(cfg: Config, probs: _Problems) -> None:
+    """A plan with something to fly, limits the pose checks let through."""
+    c = cfg.calibrate
+    if not c.axes or len(set(c.axes)) != len(c.axes):
+        probs.add_cross(("calibrate.axes",), f"expected one or more of surge, sway, yaw, each once, got {list(c.axes)}")
+    if not c.levels and c.zigzag_cycles == 0:
+        probs.add_cross(("calibrate.levels", "calibrate.zigzag_cycles"),
+                        "expected at least one step level or zig-zag cycle, got none")
+    if c.max_speed_mps >= cfg.failsafe.max_speed_mps:
+        probs.add_cross(("calibrate.max_speed_mps", "failsafe.max_speed_mps"),
+                        f"expected < failsafe.max_speed_mps ({cfg.failsafe.max_speed_mps:g}: faster fixes are "
+                        f"rejected as implausible), got {c.max_speed_mps:g}")
 
 
 def _check_thrusters(t: ThrustersConfig, path: str, probs: _Problems) -> None:

@@ -355,19 +355,29 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class CalibrateConfig:
-    """`auvftc calibrate`: the identification manoeuvres, per axis, and their limits."""
+    """`auvftc calibrate`: the identification manoeuvres, per axis, and their limits.
 
-    axes: tuple[Literal["surge", "sway", "yaw"], ...] = _f(("surge", "sway", "yaw"), "axes to excite, in order")
+    Per axis in ``axes`` order: for each level (ascending as listed) a step of +level then one of
+    -level (stick = level * 1000 on that axis only), each held up to ``step_s`` then neutral for
+    ``rest_s``; then ``zigzag_cycles`` cycles of +/- ``zigzag_level``. A step ends early when the
+    measured speed or yaw rate passes its limit; leaving ``radius_m`` ends the whole plan.
+    """
+
+    axes: tuple[Literal["surge", "sway", "yaw"], ...] = _f(
+        ("surge", "sway", "yaw"), "axes to excite, in order, each at most once")
     levels: tuple[float, ...] = _f((0.1, 0.15, 0.2, 0.3, 0.45, 0.7, 1.0),
-                                   "step stick levels as fractions of full stick, each flown + and -")
+                                   "step stick levels as fractions of full stick, each flown + then -",
+                                   gt=0, le=1)
     step_s: float = _f(6.0, "longest hold of one step [s]", gt=0, le=60)
-    rest_s: float = _f(4.0, "neutral between steps [s]", ge=0, le=60)
-    zigzag_cycles: int = _f(2, "zig-zag cycles per axis after the steps", ge=0, le=20)
+    rest_s: float = _f(4.0, "neutral after each step and before the first [s]", ge=0, le=60)
+    zigzag_cycles: int = _f(2, "zig-zag cycles (+ then -) per axis after the steps", ge=0, le=20)
     zigzag_level: float = _f(0.5, "zig-zag stick level (fraction of full stick)", gt=0, le=1)
-    zigzag_half_period_s: float = _f(3.0, "zig-zag half period [s]", gt=0, le=30)
-    max_speed_mps: float = _f(1.0, "a step ends early above this speed [m/s]", gt=0)
-    max_yaw_rate_dps: float = _f(90.0, "a yaw step ends early above this yaw rate [deg/s]", gt=0)
-    radius_m: float = _f(15.0, "stop everything (neutral) beyond this distance from the start [m]", gt=0)
+    zigzag_half_period_s: float = _f(3.0, "zig-zag half period: longest hold of one side [s]", gt=0, le=30)
+    max_speed_mps: float = _f(1.0, "a step ends early when the measured horizontal speed passes this [m/s]",
+                              gt=0, le=10)
+    max_yaw_rate_dps: float = _f(90.0, "a step ends early when the measured yaw rate passes this [deg/s]",
+                                 gt=0, le=720)
+    radius_m: float = _f(15.0, "beyond this distance from the start: neutral and the plan stops [m]", gt=0)
     mass_kg: float | None = _f(
         None, "the one known quantity that fixes the force scale: m11 [kg]; null = keep actuation's max thrust",
         gt=0)

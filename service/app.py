@@ -418,6 +418,10 @@ class Service:
             else:
                 loop.remove_signal_handler(sig)
 
+    def stop(self) -> None:
+        """End the run as SIGTERM does (neutral, log finished): a pilot whose plan is over."""
+        self._stop.set()
+
     def _sigint(self) -> None:
         self._sigints += 1
         if self._sigints > 1:
