@@ -54,8 +54,8 @@ from auvftc.service.core.thrusters import actuator
 
 AXES = ("surge", "sway", "yaw")
 STICK_MAX = 1000
-SPEED_WINDOW_S = 1.0  # speed: least-squares slope of x, y over this much of the latest poses
-YAW_WINDOW_S = 0.5  # yaw rate: the same over the unwrapped heading
+SPEED_WINDOW_S = 0.5  # speed: least-squares slope of x, y over this much of the latest poses
+YAW_WINDOW_S = 0.3  # yaw rate: the same over the unwrapped heading
 SIM_STEP_S = 0.01  # dry run: RK4 step (100 Hz)
 MIN_SEGMENT_S = 0.5  # an excitation segment shorter than this carries too little for identification
 MIN_SEGMENTS = 2  # per axis, excitation segments needed for identification
