@@ -1,0 +1,111 @@
+"""Identification flights for the tests: a bluerov2-like plant flown in process, recorded as a real MCAP.
+
+The plant is :class:`SimulatedVehicle` with ArduSub's default thrusters (``ThrustersConfig()``); the
+sensor messages come from the SITL plant's own streams (``sim_bridge/sensors.py``: GPS and
+velocity noise), are packed by pymavlink and recorded as raw ``/mavlink/in`` frames with the
+recorder, as the service does in lockstep (frames of a step are logged before the step marker
+moves the clock, i.e. one tick early); ``/setpoint`` holds the sticks sent, ``/pose`` the pose
+decoded from the frames, ``/truth`` the plant state (never read by the identification).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.config import replace
+from auvftc.schema import Config, RecorderConfig, ThrustersConfig
+from auvftc.service.core.frames import geodetic_to_ned
+from auvftc.service.core.thrusters import plant_actuator
+from auvftc.service.io import topics
+from auvftc.service.io.recorder import Recorder
+from auvftc.sim_bridge.sensors import StreamSet, sensor_streams
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+TRUTH = {"m11": 10.5, "m22": 10.5, "m33": 0.268, "Xu": 0.0, "Yv": 0.0, "Nr": 0.0,
+         "Xuu": 48.3, "Yvv": 62.1, "Nrr": 7.08, "deadband": 0.0625, "max_thrust_n": 51.48}
+DT = 0.02
+NEAR_DEADBAND = (100, 115, 130, 150, 180)  # sticks around the dead band (125 at gain 0.5)
+LARGE = (300, 600, 1000)
+RATES_HZ = {"GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 20.0}  # as the service requests them; the rest off
+
+
+def plant_config(seed: int = 2) -> Config:
+    """The simulated vehicle: bluerov2-like, no linear damping, no Coriolis, default thrusters, noisy
+    sensors; the service side (``model``, ``actuation``) stays at the defaults (the paper's vehicle)."""
+    return replace(Config(), **{
+        "plant.m11": TRUTH["m11"], "plant.m22": TRUTH["m22"], "plant.m33": TRUTH["m33"],
+        "plant.Xu": 0.0, "plant.Yv": 0.0, "plant.Nr": 0.0,
+        "plant.Xuu": TRUTH["Xuu"], "plant.Yvv": TRUTH["Yvv"], "plant.Nrr": TRUTH["Nrr"],
+        "plant.coriolis": False, "plant.thrusters": ThrustersConfig(), "plant.rate_hz": 100.0,
+        "disturbance.sine_amplitude": (0.1, 0.1, 0.01), "disturbance.sine_omega": 0.3,
+        "sensors.gps.noise_std_m": 0.02, "sensors.gps.velocity_noise_std_mps": 0.01,
+        "sensors.compass.noise_std_deg": 0.3, "sensors.compass.yaw_rate_noise_std_dps": 0.5,
+        "sensors.seed": seed,
+        "actuation.map": "thrusters", "sim.lockstep_step_s": DT,
+    })
+
+
+def schedule(axes: Sequence[str] = ("surge", "sway", "yaw"), levels: Sequence[int] = NEAR_DEADBAND + LARGE,
+             step_s: float = 2.0, rest_s: float = 1.0, zigzag: int = 2) -> list[tuple[float, tuple[int, int, int]]]:
+    """Step sticks + and - at each level with neutral rests, then zig-zags, per axis: (duration, stick)."""
+    out: list[tuple[float, tuple[int, int, int]]] = [(1.0, (0, 0, 0))]
+    for axis in axes:
+        k = ("surge", "sway", "yaw").index(axis)
+        for level in levels:
+            for sign in (1, -1):
+                stick = [0, 0, 0]
+                stick[k] = sign * level
+                out += [(step_s, tuple(stick)), (rest_s, (0, 0, 0))]
+        for _ in range(zigzag):
+            for sign in (1, -1):
+                stick = [0, 0, 0]
+                stick[k] = sign * 500
+                out.append((2.0, tuple(stick)))
+        out.append((rest_s, (0, 0, 0)))
+    return out
+
+
+def write_log(path: Path, segments: Sequence[tuple[float, tuple[int, int, int]]], cfg: Config | None = None,
+              raw_frames: bool = True) -> Path:
+    """Fly ``segments`` and record the flight as the service would (module docstring)."""
+    cfg = cfg or plant_config()
+    vehicle = SimulatedVehicle(cfg)
+    act = plant_actuator(cfg)
+    h = vehicle.h
+    per_tick = round(DT / h)
+    streams = StreamSet(h, sensor_streams(cfg, h))
+    for msg_id in list(streams.streams):
+        rate = RATES_HZ.get(mavlink.mavlink_map[msg_id].msgname)
+        streams.set_interval_us(msg_id, 1e6 / rate if rate else -1, 0)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    lat0, lon0 = cfg.sensors.origin_lat_deg, cfg.sensors.origin_lon_deg
+    rcfg = RecorderConfig(directory=str(path.parent), raw_frames=raw_frames, flush_interval_s=10.0)
+    sticks = [stick for dur, stick in segments for _ in range(round(dur / DT))]
+    pose = [0.0, 0.0, 0.0]
+    with Recorder(rcfg, cfg, path=path, synchronous=True) as rec:
+        for k, stick in enumerate(sticks):
+            t_ns = k * round(DT * 1e9)
+            frames_t = max(t_ns - round(DT * 1e9), 0)  # logged before the step marker moves the clock
+            n = k * per_tick
+            if k % 50 == 0:
+                msg = mavlink.MAVLink_heartbeat_message(12, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED | 1, 19, 4, 2)
+                data = msg.pack(mav)
+                rec.write_raw("in", frames_t, data, msg.id, 1, 1)
+            for msg in streams.poll(n, vehicle.x):
+                data = msg.pack(mav)
+                rec.write_raw("in", frames_t, data, msg.id, 1, 1)
+                if msg.get_type() == "GLOBAL_POSITION_INT":
+                    pose[0], pose[1] = geodetic_to_ned(msg.lat * 1e-7, msg.lon * 1e-7, lat0, lon0)
+                elif msg.get_type() == "ATTITUDE":
+                    pose[2] = msg.yaw
+            rec.write("/pose", t_ns, {"t": t_ns / 1e9, "x": pose[0], "y": pose[1], "psi": pose[2]})
+            rec.write("/setpoint", t_ns, {"t": t_ns / 1e9, "x": int(stick[0]), "y": int(stick[1]), "z": 500,
+                                          "r": int(stick[2]), "tracking": True})
+            if k % 5 == 0:
+                rec.write("/truth", t_ns, topics.truth_message(vehicle.t, vehicle.eta, vehicle.nu))
+            vehicle.step(DT, np.asarray(act.wrench(stick)))
+    return path
