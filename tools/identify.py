@@ -781,7 +781,7 @@ def identify_logs(paths: list[str | Path], cfg: Config, mass_kg: float | None = 
     params, unc, source = _physical(fits, plan, base, anchor, K, K_cfg, mass_kg)
     for key, std in bounds.items():
         if source.get(key) == "fitted":
-            unc[key], source[key] = std, "fitted (at its bound 0)"
+            unc[key], source[key] = std, "fitted, at its bound 0"
     if anchor == "mass" and not (K > 0):
         raise CommandError("the surge fit gave a non-positive thrust scale: the log does not fit the thruster map")
     for name in AXES:
@@ -1011,8 +1011,8 @@ def write_model(result: dict[str, Any], out: str | Path) -> None:
     """Write the model file (``model`` + ``actuation`` sections, loadable as a ``--model`` overlay)
     with a comment header; sets ``result["out"]``."""
     path = Path(out)
-    body = yaml.safe_dump({"model": result["model"], "actuation": result["actuation"]}, sort_keys=False,
-                          default_flow_style=None)
+    body = (yaml.safe_dump({"model": result["model"]}, sort_keys=False, default_flow_style=False)
+            + yaml.safe_dump({"actuation": result["actuation"]}, sort_keys=False, default_flow_style=None))
     text = "".join(f"# {line}\n" for line in header_lines(result)) + body
     try:
         if path.parent and not path.parent.exists():
