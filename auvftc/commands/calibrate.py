@@ -57,8 +57,7 @@ STICK_MAX = 1000
 SPEED_WINDOW_S = 0.5  # speed: least-squares slope of x, y over this much of the latest poses
 YAW_WINDOW_S = 0.3  # yaw rate: the same over the unwrapped heading
 SIM_STEP_S = 0.01  # dry run: RK4 step (100 Hz)
-MIN_SEGMENT_S = 0.5  # an excitation segment shorter than this carries too little for identification
-MIN_SEGMENTS = 2  # per axis, excitation segments needed for identification
+MIN_SEGMENTS = 2  # per axis, excitation segments (steps, zig-zag sides) needed for identification
 
 
 # --------------------------------------------------------------------------- the plan
@@ -487,15 +486,18 @@ def format_dry_run(d: dict[str, Any]) -> str:
 
 # --------------------------------------------------------------------------- flying
 def missing_data(plan: list[Segment], results: list[SegmentResult], axes: tuple[str, ...]) -> dict[str, str]:
-    """Per configured axis that cannot be identified: what is missing."""
+    """Per configured axis that cannot be identified: what is missing (identification needs
+    ``MIN_SEGMENTS`` excitations and, in all, identify's ``MIN_ACTIVE_S`` of force per axis)."""
+    from auvftc.tools.identify import MIN_ACTIVE_S
+
     by_index = {s.index: s for s in plan}
     out = {}
     for axis in axes:
-        good = [r for r in results if by_index[r.index].axis == axis and by_index[r.index].limited
-                and r.flown_s >= MIN_SEGMENT_S - 1e-9]
-        if len(good) < MIN_SEGMENTS:
-            out[axis] = (f"{len(good)} of the {MIN_SEGMENTS} excitation segments (steps or zig-zags held "
-                         f">= {MIN_SEGMENT_S:g} s) needed")
+        flown = [r for r in results if by_index[r.index].axis == axis and by_index[r.index].limited]
+        total = sum(r.flown_s for r in flown)
+        if len(flown) < MIN_SEGMENTS or total < MIN_ACTIVE_S - 1e-9:
+            out[axis] = (f"{len(flown)} excitation segment{'s' * (len(flown) != 1)} flown for {total:.2f} s; "
+                         f"identification needs {MIN_SEGMENTS} or more and {MIN_ACTIVE_S:g} s in all")
     return out
 
 
@@ -517,39 +519,18 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
 
 
 def _identify(log: str, cfg: Config, mass_kg: float | None, out: Path) -> dict[str, Any]:
-    try:
-        from auvftc.tools.identify import identify_logs, write_model
-    except ImportError as exc:
-        raise CommandError(f"identification is not available ({exc}); the log is kept: {log}", 1) from None
+    from auvftc.tools.identify import identify_logs, write_model
+
     result = identify_logs([log], cfg, mass_kg)
     write_model(result, out)
     return result
 
 
-def _format_value(v: Any) -> str:
-    if isinstance(v, dict):
-        val = v.get("value", v.get("estimate"))
-        err = v.get("std", v.get("stderr", v.get("sigma")))
-        if isinstance(val, (int, float)):
-            text = f"{val:.4g}"
-            if isinstance(err, (int, float)):
-                text += f" +- {err:.2g}"
-            unit = v.get("unit")
-            return text + (f" {unit}" if unit else "")
-        return json.dumps(v, default=str)
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-
 def format_identify(result: dict[str, Any]) -> list[str]:
-    """The identification summary: parameters with their uncertainty, then warnings."""
-    lines = []
-    params = result.get("parameters")
-    if isinstance(params, dict):
-        lines.append("identified:")
-        lines += [f"  {name:<8} {_format_value(v)}" for name, v in params.items()]
-    for w in result.get("warnings") or ():
-        lines.append(f"  warning: {w}")
-    return lines
+    """The identification summary: parameters with their uncertainty, fit quality, warnings."""
+    from auvftc.tools.identify import header_lines
+
+    return [f"  {line}" for line in header_lines(result)]
 
 
 def check_out(out: str | None) -> Path:
@@ -586,7 +567,6 @@ def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
     if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
         raise CommandError(f"--mass: expected a number > 0, got {args.mass:g}")
-    mass = args.mass if args.mass is not None else cfg.calibrate.mass_kg
     plan = build_plan(cfg.calibrate)
     if args.dry_run:
         d = dry_run(cfg, plan)
@@ -628,7 +608,7 @@ def main(args: argparse.Namespace) -> int:
         for axis, text in missing.items():
             lines.append(f"  warning: {axis} not identifiable: {text}")
         try:
-            result = _identify(log, cfg, mass, out)
+            result = _identify(log, cfg, args.mass, out)
         except CommandError as exc:
             lines.append(f"  identification failed: {exc}")
             summary["identify_error"] = str(exc)

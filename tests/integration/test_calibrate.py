@@ -10,7 +10,6 @@ anything is sent. Plus the pure pieces (plan order, speed estimate, zig-zag limi
 from __future__ import annotations
 
 import base64
-import importlib.util
 import json
 import math
 import signal
@@ -31,7 +30,6 @@ from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.service.sitl import free_udp_port
 from auvftc.sim_bridge.bridge import wait_listening
 
-HAVE_IDENTIFY = importlib.util.find_spec("auvftc.tools.identify") is not None
 RATE = 50  # controller.rate_hz (ticks per second of sim time)
 
 VEHICLE = {  # the same vessel for the plant (truth) and the model (what the dry run simulates)
@@ -173,13 +171,14 @@ def test_flies_the_plan_and_cuts_steps_at_the_speed_limit(tmp_path, sim_for):
         assert max(sp for t, sp in truth_speed if t - t0 <= tc + 0.1) > 0.6
     assert max(abs(x) for x, _, _ in log["setpoint"]) == 1000 and {y for _, y, _ in log["setpoint"]} == {0}
     assert log["manual"][-1] == (0, 0, 0)
-    if HAVE_IDENTIFY:
-        assert rc == 0, err
-        assert res["model"] == str(out)
-        merged = config.load(cfg_path, overlays=[out])
-        assert merged.model.m11 > 0
-    else:
-        assert rc == 1 and "identification is not available" in res["identify_error"]
+    assert rc == 0, err
+    # identified from what was flown: the surge parameters of the plant, the model file an overlay
+    assert res["model"] == str(out)
+    p, src = res["identify"]["parameters"], res["identify"]["source"]
+    assert src["m11"] == "fitted" and p["m11"] == pytest.approx(VEHICLE["m11"], rel=0.05)
+    assert src["Xuu"] == "fitted" and p["Xuu"] == pytest.approx(VEHICLE["Xuu"], rel=0.05)
+    merged = config.load(cfg_path, overlays=[out])
+    assert merged.model.m11 == pytest.approx(p["m11"]) and merged.model.Xuu == pytest.approx(p["Xuu"])
 
 
 def test_a_tiny_radius_stops_the_plan_with_neutral(tmp_path, sim_for):
@@ -197,7 +196,8 @@ def test_a_tiny_radius_stops_the_plan_with_neutral(tmp_path, sim_for):
     assert flown[0][0] == (0, 0, 0) and flown[1][0] == (300, 0, 0) and flown[1][1] < 1.5 * RATE
     assert flown[-1][0] == (0, 0, 0) and len(flown) == 3
     assert log["manual"][-1] == (0, 0, 0)
-    assert res["missing"] == {"surge": res["missing"]["surge"]} and "excitation segments" in res["missing"]["surge"]
+    assert list(res["missing"]) == ["surge"] and "identification needs 2 or more" in res["missing"]["surge"]
+    assert res["model"] is None and not (tmp_path / "model.yaml").exists()
 
 
 def test_sigint_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for):
