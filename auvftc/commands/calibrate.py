@@ -214,6 +214,7 @@ class SegmentResult:
 class PilotState:
     stop_reason: str | None = None  # completed | radius | failsafe (None while flying or never started)
     stop_text: str = ""
+    stop_t: float | None = None  # pilot time of the stop [s]
     results: list[SegmentResult] = field(default_factory=list)
 
 
@@ -298,7 +299,7 @@ class ManoeuvrePilot:
             return
         if self.state.results and not self.state.results[-1].end:
             self._end_segment(t, reason)
-        self.state.stop_reason, self.state.stop_text = reason, text
+        self.state.stop_reason, self.state.stop_text, self.state.stop_t = reason, text, t
         self._event(text, "info" if reason == "completed" else "warning", statustext=True)
         if self.on_finish is not None:
             self.on_finish()
@@ -518,6 +519,19 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
     return stats, pilot
 
 
+def hold_reason(log: str, t_stop: float) -> str | None:
+    """The failsafe conditions of the service's last hold transition up to ``t_stop`` [s, service
+    clock], from the log's ``/failsafe`` topic (what ended a plan on a hold)."""
+    from auvftc.tools.report import LogError, scan
+
+    try:
+        items = scan(log, topics={"/failsafe"}).payloads("/failsafe")
+    except LogError:
+        return None
+    holds = [d.get("reason") for t, d in items if t <= round(t_stop * 1e9) and d.get("to") in ("hold", "stopped")]
+    return holds[-1] if holds else None
+
+
 def _identify(log: str, cfg: Config, mass_kg: float | None, out: Path) -> dict[str, Any]:
     from auvftc.tools.identify import identify_logs, write_model
 
@@ -582,6 +596,10 @@ def main(args: argparse.Namespace) -> int:
     stats, pilot = asyncio.run(fly(cfg, plan, args.lockstep))
     st = pilot.state
     log = stats.get("log")
+    if st.stop_reason == "failsafe" and log and st.stop_t is not None:
+        why = hold_reason(log, st.stop_t)
+        if why:
+            st.stop_text = f"calibrate: stopped: the service held neutral ({why}); the plan ended there"
     summary: dict[str, Any] = {
         "completed": st.stop_reason == "completed", "stop_reason": st.stop_reason or "not_started",
         "stop_text": st.stop_text, "segments_planned": len(plan), "segments": [r.row() for r in st.results],

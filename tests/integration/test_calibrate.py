@@ -200,7 +200,10 @@ def test_a_tiny_radius_stops_the_plan_with_neutral(tmp_path, sim_for):
     assert res["model"] is None and not (tmp_path / "model.yaml").exists()
 
 
-def test_sigint_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for):
+@pytest.mark.parametrize("sig, reason, end", [(signal.SIGINT, "interrupted", "interrupted"),
+                                               (signal.SIGUSR1, "failsafe", "failsafe")])
+def test_signal_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for, sig, reason, end):
+    """SIGINT: the service stops (neutral, log finished); SIGUSR1: operator stop, the plan ends there."""
     cfg_path = write_config(tmp_path, calibrate={"levels": [0.2, 0.3, 0.4, 0.5], "step_s": 4.0, "rest_s": 2.0,
                                                  "max_speed_mps": 2.0})
     sim = sim_for(cfg_path)
@@ -212,7 +215,7 @@ def test_sigint_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for):
         for line in proc.stderr:  # ends when the process closes stderr
             seen.append(line)
             if "segment 4/" in line:
-                proc.send_signal(signal.SIGINT)
+                proc.send_signal(sig)
                 break
         out, rest = proc.communicate(timeout=30)
     finally:
@@ -222,12 +225,45 @@ def test_sigint_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for):
     assert any("segment 4/" in line for line in seen), "".join(seen)
     assert proc.returncode == 1, rest
     res = json.loads(out.strip().splitlines()[-1])
-    assert res["stop_reason"] == "interrupted"
-    assert res["segments"][-1]["end"] == "interrupted" and 4 <= len(res["segments"]) < res["segments_planned"]
+    assert res["stop_reason"] == reason
+    if sig == signal.SIGUSR1:
+        assert "operator_stop" in res["stop_text"]
+    assert res["segments"][-1]["end"] == end and 4 <= len(res["segments"]) < res["segments_planned"]
     assert "stopping: neutral sent" in rest
     log = read_log(res["log"])
-    assert log["manual"][-1] == (0, 0, 0)
+    assert log["manual"][-1] == (0, 0, 0)  # the last MANUAL_CONTROL on the wire
+    if sig == signal.SIGUSR1:  # the plan itself ended: its last ticks were neutral too
+        assert log["setpoint"][-1] == (0, 0, 0)
     assert [v for v, _ in runs(log["setpoint"])][:4] == [(0, 0, 0), (200, 0, 0), (0, 0, 0), (-200, 0, 0)]
+
+
+def test_realtime_flight_completes(tmp_path):
+    """The same machinery on wall time (as against ArduSub): a 2.5 s plan, sticks in plan order."""
+    cfg_path = write_config(tmp_path, calibrate={"levels": [0.5], "step_s": 0.5, "rest_s": 0.5,
+                                                 "zigzag_cycles": 0, "max_speed_mps": 2.0})
+    port = free_udp_port()
+    sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg_path), "--mode", "realtime",
+                            "--port", str(port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_listening(sim.stderr, 15.0) == port
+        threading.Thread(target=sim.stderr.read, daemon=True).start()
+        proc = subprocess.run(calibrate_cmd(cfg_path, "--connection", f"udpout:127.0.0.1:{port}", "--out",
+                                            str(tmp_path / "model.yaml")), capture_output=True, text=True, timeout=120)
+    finally:
+        sim.send_signal(signal.SIGINT)
+        try:
+            sim.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+            sim.communicate()
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert res["stop_reason"] == "completed", proc.stderr
+    cfg = config.load(cfg_path)
+    plan = calibrate.build_plan(cfg.calibrate)
+    assert [v for v, _ in runs(read_log(res["log"])["setpoint"]) if v != (0, 0, 0)] == [
+        s.stick for s in plan if s.stick != (0, 0, 0)]
+    # 1 s of excitation is too little to identify: said so, no model written, exit 1
+    assert proc.returncode == 1 and "surge" in res["missing"] and res["model"] is None
 
 
 # ---------------------------------------------------------------------- no traffic
