@@ -607,7 +607,8 @@ def main(args: argparse.Namespace) -> int:
         "service": {k: stats.get(k) for k in ("ticks", "missed_deadlines", "failsafe_transitions", "pose")},
     }
     lines = [f"auvftc calibrate: {len(st.results)} of {len(plan)} segments flown"
-             + ("" if st.stop_reason == "completed" else f"; {st.stop_text or 'the plan never started'}"),
+             + ("" if st.stop_reason == "completed"
+                else f"; {st.stop_text.removeprefix('calibrate: ') or 'the plan never started'}"),
              f"  log {log}"]
     early = [r for r in st.results if r.end in ("speed", "yaw_rate")]
     if early:
