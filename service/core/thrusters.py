@@ -26,7 +26,7 @@ import numpy as np
 from auvftc.schema import ActuationConfig, Config, ThrustCurve, ThrustersConfig
 
 STICK_MAX = 1000.0
-_GN_STEPS = 8
+_GN_STEPS = 12
 _TOL = 1e-8  # weighted squared residual: 1e-4 of full stick per axis, below the stick's resolution
 
 
@@ -151,15 +151,15 @@ class ThrusterMap:
         return r, r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
 
     def _jacobian(self, s: Sequence[float]) -> list[list[float]]:
-        """d(weighted wrench)/d stick (3 x 3); a clipped motor contributes nothing."""
+        """d(weighted wrench)/d stick (3 x 3), with surrogate slopes the steps steer by: a motor
+        in the dead band counts with the slope at its edge, a clipped one with a tenth of the slope
+        at full output (so a step can bring it back)."""
         sc, slope = self._scale, self.curve.slope
         x, y, r = (v * sc for v in s)
         ff = fl = fw = ll = lw = ww = 0.0
         for f, l, w in self.motors:
             o = f * x + l * y + w * r
-            if abs(o) >= 1.0:
-                continue
-            g = slope(o) * sc
+            g = (slope(o) if abs(o) <= 1.0 else 0.1 * slope(1.0 if o > 0 else -1.0)) * sc
             ff += g * f * f
             fl += g * f * l
             fw += g * f * w
@@ -172,11 +172,12 @@ class ThrusterMap:
 
     def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         tau = [float(v) for v in tau]
-        s = [self._one_axis(k, tau[k]) for k in range(3)]
-        r, err = self._residual(tau, s)
-        r_last, err_last = self._residual(tau, self._last)
-        if err_last < err:
-            s, r, err = list(self._last), r_last, err_last
+        # start from the best of: each axis's own inverse, the previous solution, neutral
+        s, r, err = None, None, math.inf
+        for cand in ([self._one_axis(k, tau[k]) for k in range(3)], list(self._last), [0.0, 0.0, 0.0]):
+            rc, ec = self._residual(tau, cand)
+            if ec < err:
+                s, r, err = cand, rc, ec
         cap = STICK_MAX
         for _ in range(_GN_STEPS):
             if err < _TOL:
