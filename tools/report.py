@@ -310,6 +310,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     None -> ``observer_rmse`` null), scored once the observer's start-up transient is over
     (``t - t[0] >= observer_from_s``, default 10 s). The steady window is
     ``t - t[0] >= steady_from_s``.
+    ``tau_chatter``: RMS of the per-tick change of the applied ``tau`` over the steady window
+    [N, N, N m] (null with fewer than two steady ticks).
     Keyword extras fill ``saturation_fraction``, ``loop`` and ``failsafe_events`` (null /
     empty when not given). Non-finite results are null.
     """
@@ -335,6 +337,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
         "observer_from_s": float(observer_from_s),
         "tau_rms": _axes(WRENCH, np.sqrt(np.mean(tau**2, axis=0))),
         "tau_peak": _axes(WRENCH, np.max(np.abs(tau), axis=0)),
+        "tau_chatter": _axes(WRENCH, np.sqrt(np.mean(np.diff(tau[steady], axis=0) ** 2, axis=0))
+                             if np.count_nonzero(steady) > 1 else none),
         "saturation_fraction": None if saturated is None or not len(saturated)
         else float(np.mean(np.asarray(saturated, dtype=bool))),
         "loop": None,
