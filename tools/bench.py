@@ -167,6 +167,40 @@ def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
             "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
 
 
+def bench_campaign(cfg: Config, quick: bool) -> dict[str, Any]:
+    """``campaign_runs_per_s`` with 1 and 2 local Dask workers on the same short runs, and the
+    per-run overhead (scheduling, serialisation, idle tail) as a fraction of the runs' own
+    simulate time: (workers x wall - sum of run times) / sum of run times. One warm-up run per
+    worker (imports) is not timed."""
+    try:
+        from auvftc.tools.campaign import Engine
+    except ImportError as exc:  # pragma: no cover - the campaign module imports nothing optional at top level
+        return {"campaign_runs_per_s": None, "campaign_reason": str(exc)}
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return {"campaign_runs_per_s": None, "campaign_reason": "dask is not installed (extra: campaign)"}
+    runs, sim_s = (8, 5.0) if quick else (24, 20.0)
+    c = config_mod.replace(cfg, **{"simulation.duration_s": sim_s, "simulation.steady_from_s": 0.0})
+    per: dict[str, Any] = {}
+    for k in (1, 2):
+        eng = Engine(workers=k)
+        try:
+            for f in [eng.submit(c) for _ in range(k)]:
+                f.result()
+            t0 = time.perf_counter()
+            res = [f.result() for f in [eng.submit(c) for _ in range(runs)]]
+            wall = time.perf_counter() - t0
+        finally:
+            eng.close()
+        busy = sum(r["wall_s"] for r in res)
+        per[str(k)] = {"runs": runs, "sim_s": sim_s, "wall_s": wall, "runs_per_s": runs / wall,
+                       "run_wall_s": busy / runs, "overhead": (k * wall - busy) / busy}
+    return {"campaign": per, "campaign_runs_per_s": {k: v["runs_per_s"] for k, v in per.items()},
+            "campaign_scaling_2w": per["2"]["runs_per_s"] / per["1"]["runs_per_s"],
+            "campaign_overhead": {k: v["overhead"] for k, v in per.items()}}
+
+
 # ---------------------------------------------------------------------- SITL runs
 class RssMonitor:
     """Polls /proc for descendants of this process; peak VmHWM per subcommand name."""
@@ -309,6 +343,7 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
     res["recorder_us_per_tick"] = rb["caller_us_per_tick"]
     res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
     res["log_bytes_per_sim_hour"] = rb["bytes_per_tick"] * cfg.controller.rate_hz * 3600
+    res.update(bench_campaign(cfg, quick))
 
     null_keys = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb")
     if skip_sitl:

@@ -197,7 +197,7 @@ def test_rerun_recomputes_nothing(campaign_run, cluster: DaskCluster) -> None:
 def test_a_killed_worker_does_not_lose_runs(tmp_path: Path) -> None:
     suite = tmp_path / "suite.yaml"
     suite.write_text("scenarios: [vehicle_realistic]\n"
-                     "set: {simulation.duration_s: 20, simulation.steady_from_s: 5}\n"
+                     "set: {simulation.duration_s: 10, simulation.steady_from_s: 4}\n"
                      "controllers: [paper, pid]\nseeds: 4\n")
     out = tmp_path / "out"
     c = DaskCluster(tmp_path)
