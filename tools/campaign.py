@@ -1190,7 +1190,7 @@ def main(args: argparse.Namespace) -> int:
         todo = len(specs) - len(results.done_ids(args.retry_failed) & {s.run_id for s in specs})
         if todo:
             engine = Engine(args.workers, args.scheduler)
-        counts = run_campaign(engine, specs, results, logs_dir=out / "logs" if args.keep_logs else None,
+        counts = run_campaign(engine, specs, results, logs_dir=out.resolve() / "logs" if args.keep_logs else None,
                               retry_failed=args.retry_failed,
                               progress=Progress(todo)) if todo else {
             "runs": len(specs), "skipped": len(specs), "computed": 0, "failed": 0}

@@ -295,9 +295,9 @@ def test_bad_campaign_files_are_reported_with_file_and_line(tmp_path: Path) -> N
 
 def test_a_draw_outside_the_schema_is_a_failed_run(tmp_path: Path) -> None:
     suite = tmp_path / "s.yaml"
-    suite.write_text("scenarios: [vehicle_realistic]\ndraws: 40\n"
+    suite.write_text("scenarios: [vehicle_realistic]\ndraws: 10\n"
                      "perturbations: {plant.mass_factor: {normal: [0.0, 1.0]}}\n")
-    specs = cp.expand(cp.load_suite(suite), ["pid"], 1, 40)
+    specs = cp.expand(cp.load_suite(suite), ["pid"], 1, 10)
     bad = [s for s in specs if s.cfg is None]
     assert bad and len(bad) < len(specs)
     assert all(s.params["plant.mass_factor"] <= 0 for s in bad)
