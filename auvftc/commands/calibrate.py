@@ -57,6 +57,7 @@ STICK_MAX = 1000
 SPEED_WINDOW_S = 0.5  # speed: least-squares slope of x, y over this much of the latest poses
 YAW_WINDOW_S = 0.3  # yaw rate: the same over the unwrapped heading
 SIM_STEP_S = 0.01  # dry run: RK4 step (100 Hz)
+COAST_S = 5.0  # dry run: neutral simulated after the plan ends (the vehicle coasts on)
 MIN_SEGMENTS = 2  # per axis, excitation segments (steps, zig-zag sides) needed for identification
 
 
@@ -400,8 +401,9 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
     """Fly ``plan`` offline on the config's ``model`` and ``actuation`` map (eq. (1), RK4 at 100 Hz,
     no current, no disturbance), the pilot ticking at ``controller.rate_hz`` on the exact pose.
 
-    Returns the excursion (max distance from the start, top horizontal speed, top yaw rate), the
-    flown duration, the stop reason and each segment's result.
+    Returns the excursion (max distance from the start, top horizontal speed, top yaw rate; the
+    plan and ``COAST_S`` of neutral after it), the flown duration, the stop reason and each
+    segment's result.
     """
     accel = VesselModel.from_config(cfg.model).accel
     rate = cfg.controller.rate_hz
@@ -419,8 +421,13 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
     max_d2 = max_s2 = max_r = 0.0
     max_ticks = round(plan_length_s(plan) * rate) + 2
     k = 0
+    k_end: int | None = None  # the tick the plan ended; then COAST_S of neutral
     h2, h6 = 0.5 * h, h / 6.0
-    while not pilot.finished and k <= max_ticks:
+    while k <= max_ticks + round(COAST_S * rate):
+        if k_end is None and (pilot.finished or k > max_ticks):
+            k_end = k
+        if k_end is not None and k >= k_end + round(COAST_S * rate):
+            break
         X, Y, N = pilot.tick(k / rate, (x, y, p)).tau.tolist()
         for _ in range(n_sub):
             a = f(p, u, v, r, X, Y, N)
@@ -438,8 +445,9 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
             max_r = max(max_r, abs(r))
         k += 1
     return {"max_distance_m": math.sqrt(max_d2), "max_speed_mps": math.sqrt(max_s2),
-            "max_yaw_rate_dps": math.degrees(max_r), "duration_s": k / rate, "stopped": pilot.state.stop_reason,
-            "stop_text": pilot.state.stop_text, "segments": [res.row() for res in pilot.state.results]}
+            "max_yaw_rate_dps": math.degrees(max_r), "duration_s": (k if k_end is None else k_end) / rate,
+            "stopped": pilot.state.stop_reason, "stop_text": pilot.state.stop_text,
+            "segments": [res.row() for res in pilot.state.results]}
 
 
 def dry_run(cfg: Config, plan: list[Segment]) -> dict[str, Any]:
@@ -474,7 +482,8 @@ def format_dry_run(d: dict[str, Any]) -> str:
         f"plan: {len(d['plan'])} segments, {d['duration_s']:.1f} s",
         f"simulated on the model (m11 {m['m11']:g} kg, Xuu {m['Xuu']:g} kg/m, Nrr {m['Nrr']:g} kg m^2) and the "
         f"{d['simulated_on']['actuation']} actuation map:",
-        f"  worst case (every segment held its full time): {e['max_distance_m']:.2f} m from the start, top speed "
+        f"  worst case (every segment held its full time, then {COAST_S:g} s coasting): "
+        f"{e['max_distance_m']:.2f} m from the start, top speed "
         f"{e['max_speed_mps']:.2f} m/s, yaw rate {e['max_yaw_rate_dps']:.1f} deg/s",
         f"  with the limits ({lim['max_speed_mps']:g} m/s, {lim['max_yaw_rate_dps']:g} deg/s, radius "
         f"{lim['radius_m']:g} m): {w['max_distance_m']:.2f} m, {w['max_speed_mps']:.2f} m/s, "

@@ -427,3 +427,26 @@ def test_pilot_stops_on_a_failsafe_hold():
     assert pilot.state.stop_reason == "failsafe" and finished == [True]
     assert pilot.tick(81 / RATE, (0.0, 0.0, 0.0)).stick.tolist() == [0.0, 0.0, 0.0]  # stays over
     assert pilot.state.results[-1].end == "failsafe" and pilot.state.results[-1].index == 1
+
+
+def test_pilot_cuts_a_yaw_step_at_the_yaw_rate_limit_and_leaves_the_radius_to_neutral():
+    cfg = config.loads(yaml.safe_dump({"calibrate": {"axes": ["yaw"], "levels": [0.5], "step_s": 2.0, "rest_s": 0.5,
+                                                     "zigzag_cycles": 0, "max_yaw_rate_dps": 30.0,
+                                                     "radius_m": 1.0}}))
+    plan = calibrate.build_plan(cfg.calibrate)
+    pilot = calibrate.ManoeuvrePilot(cfg, plan)
+    psi = 0.0
+    for k in range(100):  # turning at 60 deg/s while the +0.5 yaw step is on
+        out = pilot.tick(k / RATE, (0.0, 0.0, psi))
+        psi = math.remainder(psi + math.radians(60.0) / RATE * (out.stick[2] > 0), 2 * math.pi)
+    first = pilot.state.results[1]
+    assert plan[1].stick == (0, 0, 500) and first.end == "yaw_rate" and first.flown_s < 0.5
+    assert first.peak_yaw_rate_dps > 30.0
+    # drifting away during the next segments: beyond 1 m the plan stops, neutral from then on
+    k0, x = 100, 0.0
+    while not pilot.finished and k0 < 400:
+        x += 1.0 / RATE
+        pilot.tick(k0 / RATE, (x, 0.0, psi))
+        k0 += 1
+    assert pilot.state.stop_reason == "radius" and 1.0 < x < 1.05
+    assert pilot.tick(k0 / RATE, (x, 0.0, psi)).stick.tolist() == [0.0, 0.0, 0.0]
