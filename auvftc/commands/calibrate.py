@@ -11,20 +11,21 @@ neutral (alternating signs bring the vehicle back toward the start), then ``zigz
 
 Limits (:class:`ManoeuvrePilot`): a step or zig-zag side ends early (the plan goes on with the next
 segment) when the horizontal speed or the yaw rate estimated from successive poses (least-squares
-slope over the last second / half second) passes ``max_speed_mps`` / ``max_yaw_rate_dps``; farther
-than ``radius_m`` from the start pose the stick goes neutral and the whole plan stops.
+slopes over the last ``SPEED_WINDOW_S`` / ``YAW_WINDOW_S``) passes ``max_speed_mps`` /
+``max_yaw_rate_dps`` (on the segment's own axis only while its stick drives that velocity further);
+farther than ``radius_m`` from the start pose the stick goes neutral and the whole plan stops.
 
 It flies through the companion service (``auvftc run``'s ``Service``): the pilot replaces the
 autopilot, so the link start-up (arming and MANUAL when ``link.arm_on_start`` /
 ``link.set_manual_on_start``, otherwise it waits for the operator), the failsafe (neutral on a stale
 pose, a lost link, disarm), the signals (SIGINT/SIGTERM: neutral, log finished; SIGUSR1 operator
 stop) and the MCAP log are the service's. Any failsafe hold or operator stop after the plan started
-ends the plan. Then what was flown is identified (``auvftc.tools.identify``) when every axis has
-enough data, and the model file is written.
+ends the plan. Then what was flown is identified (``auvftc.tools.identify``) and the model file
+written, if at least one axis has enough data (:func:`missing_data` says what the others lack).
 
 ``--dry-run`` sends nothing: it prints the plan and the excursion simulated offline on the
 config's ``model`` and ``actuation`` map (RK4 at 100 Hz, eq. (1)): the worst case (every segment
-held its full time) and as the limits would fly it.
+held its full time) and as the limits would fly it, each with ``COAST_S`` of neutral after the end.
 
 Exit status: 0 plan completed and model written; 1 the plan stopped early or there was not enough
 data (the log is kept and, where enough, identified); 2 bad input (nothing sent).
@@ -247,6 +248,7 @@ class ManoeuvrePilot:
         self.origin = np.zeros(3)
         self.i = 0  # current segment
         self._seg_t0 = 0.0
+        self._last_t = 0.0
         self.max_distance_m = 0.0
         self._tau: dict[tuple[int, int, int], np.ndarray] = {}  # wrench per stick (read-only arrays)
 
@@ -305,14 +307,14 @@ class ManoeuvrePilot:
         if self.on_finish is not None:
             self.on_finish()
 
-    def interrupted(self, t: float | None = None) -> None:
-        """The run ended from outside (a signal, a lost service) before the plan did."""
+    def interrupted(self) -> None:
+        """The run ended from outside (a signal, a lost service) before the plan did: the current
+        segment ends at the last tick."""
         if self.started and not self.finished:
             res = self.state.results[-1] if self.state.results else None
             if res is not None and not res.end:
-                res.flown_s = (t - self._seg_t0) if t is not None else res.flown_s
-                res.end = "interrupted"
-            self.state.stop_reason = "interrupted"
+                res.flown_s, res.end = self._last_t - self._seg_t0, "interrupted"
+            self.state.stop_reason, self.state.stop_t = "interrupted", self._last_t
             self.state.stop_text = "calibrate: interrupted before the plan was complete"
 
     # -------------------------------------------------------------- tick
@@ -320,6 +322,7 @@ class ManoeuvrePilot:
         """One control period at time t [s] with the measured eta = [x, y, psi]."""
         eta = np.array(eta, dtype=float)
         finite = bool(np.isfinite(eta).all())
+        self._last_t = t
         if not self.started and finite and not hold:
             self._start(t, eta)
         stick = (0, 0, 0)
@@ -524,7 +527,7 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
     service = Service(cfg, lockstep=lockstep, duration_s=None, pilot=pilot, run_name="calibrate")
     holder["service"] = service
     stats = await service.run()
-    pilot.interrupted(service.clock.now_ns() / 1e9)
+    pilot.interrupted()
     return stats, pilot
 
 
