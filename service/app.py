@@ -1,19 +1,46 @@
-"""`auvftc run`: the companion service, composition root (SPEC §5, §6).
+"""`auvftc run`: the companion service, composition root.
 
 ``auvftc run --config FILE [--duration S] [--log-dir DIR] [--lockstep] [--connection URL]``
+
+This module only wires the pieces; each is a pure state machine or a small async routine with
+its own tests: ``pose.PoseDecoder`` (fixes -> NED pose), ``vehicle.VehicleMonitor`` (HEARTBEAT,
+reboot, STATUSTEXT, EKF/GPS readiness, origin resets), ``origin.FrameAnchor`` (hold and
+re-anchor across an origin reset), ``authority.CommandAuthority`` (other MANUAL_CONTROL
+sources), ``rates.RateMonitor`` (stream rates), ``preflight`` (sysid check, stream requests,
+mode/arm with retries), ``failsafe.Failsafe`` and ``loop.ControlLoop``.
 
 Data flow, one way: link -> decode (pose) -> ``ControlLoop.tick`` (failsafe, Autopilot,
 saturation) -> MANUAL_CONTROL -> link; the recorder listens at each step.
 
-Start-up: open the link and send HEARTBEAT at 1 Hz (MAV_TYPE_ONBOARD_CONTROLLER,
-MAV_AUTOPILOT_INVALID, ``link.source_system``/``source_component``); wait for the vehicle's
-HEARTBEAT (``link.heartbeat_wait_s``, else exit 1 with a one-line reason); preflight: say
-from which sysid MANUAL_CONTROL goes out and compare with the vehicle's SYSID_MYGCS /
-MAV_GCS_SYSID when it answers PARAM_REQUEST_READ (a mismatch is an error); request stream
-rates with MAV_CMD_SET_MESSAGE_INTERVAL (ACK checked; achieved rates measured every
-``link.rate_check_s`` and re-requested when below 80 %); optionally MANUAL mode and arm
-(``link.set_manual_on_start``, ``link.arm_on_start``, confirmed by HEARTBEAT); wait for the
-first valid pose; systemd READY=1; then track.
+Inputs first: the connection URL, the signing key, the log directory and the config are all
+checked when the :class:`Service` is built, before anything is opened (a bad one is a one-line
+error, exit 2, no log file left behind). ``run()`` then acquires the resources in order
+(signing state, link, recorder) on one ``contextlib.AsyncExitStack`` and releases them in
+reverse.
+
+Start-up: send HEARTBEAT at 1 Hz (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID,
+``link.source_system``/``source_component``); wait for the vehicle's HEARTBEAT
+(``link.heartbeat_wait_s``, else exit 1 with a one-line reason); preflight (``preflight``
+module): the GCS sysid check, stream rates with MAV_CMD_SET_MESSAGE_INTERVAL (achieved rates
+measured every ``link.rate_check_s``, re-requested below 80 %), EKF_STATUS_REPORT and
+GPS_RAW_INT requested at 2 Hz; optionally MANUAL mode and arming (``link.set_manual_on_start``,
+``link.arm_on_start``), a refusal retried with backoff within ``link.arm_timeout_s``, every
+attempt and its MAV_RESULT logged, confirmed by HEARTBEAT. Every vehicle STATUSTEXT is logged;
+WARNING or worse also goes to stderr (every one during start-up, each distinct text once after).
+
+Ready: systemd READY=1 and "tracking" wait for a valid pose the vehicle stands by: EKF_STATUS_REPORT
+flags with EKF_POS_HORIZ_ABS and without EKF_UNINITIALIZED (if the vehicle sends it or accepted
+its request), GPS_RAW_INT fix_type >= 3 (likewise), within ``link.ready_timeout_s`` (else exit
+1 with one line listing what is missing). With the NED origin taken from the first fix, that
+fix is the first one after the vehicle stands by its position. In ``--lockstep`` a neutral
+setpoint answers each step marker while waiting, so the plant's time moves on.
+
+Origin reset (after ready): GPS_GLOBAL_ORIGIN or HOME_POSITION moving, the EKF flags losing
+EKF_POS_HORIZ_ABS, or three fixes in a row rejected as a jump -> per ``link.origin_reset_action``:
+``hold`` (no pose to the loop: failsafe neutral, controller frozen; when the position is good
+again the NED frame is re-anchored on the next fix, see ``origin``) or ``stop`` (also nothing
+sent to the vehicle until operator resume, then re-anchored the same way). Logged on ``/log``
+and stderr. A hold longer than ``failsafe.stop_timeout_s`` ends in the failsafe's stop action.
 
 ``--lockstep``: the service clock is a ``ManualClock`` set from the vehicle's SYSTEM_TIME
 (sim time, the SITL plant's step marker), so the loop ticks once per plant step and
@@ -28,15 +55,19 @@ Command authority: a MANUAL_CONTROL for our vehicle from any other source is a c
 reported (log + STATUSTEXT, once per source); ``failsafe.conflict_action: stop`` also stops
 commanding (hold, nothing sent to the vehicle, no neutral and no disarm) until operator resume.
 
-Signing (``link.signing_key_file``, ``service/io/signing.py``): key checked at start (a
-group/world-readable key is a one-line error, exit 2), outgoing frames signed, the timestamp
-persisted in ``link.signing_state_dir`` (or next to the key) and refreshed with the HEARTBEAT;
-unsigned, wrongly signed and replayed frames rejected and counted (stats ``link.signing``).
+Signing (``link.signing_key_file``, ``service/io/signing.py``): key checked before anything is
+opened (a group/world-readable key is a one-line error, exit 2), outgoing frames signed, the
+timestamp persisted in ``link.signing_state_dir`` (or next to the key) and refreshed with the
+HEARTBEAT; unsigned, wrongly signed and replayed frames rejected and counted (stats
+``link.signing``).
 
-Signals: SIGTERM/SIGINT -> neutral setpoint, STOPPING=1, log finished, exit 0 (a second
-SIGINT exits at once, code 130); SIGUSR1 = operator stop (neutral, hold), SIGUSR2 = operator
-resume (also leaves a latched failsafe stop). The simulator's ground truth (DEBUG_FLOAT_ARRAY
-"SIM_STATE") is recorded to ``/truth`` and never used for control.
+Signals: SIGTERM/SIGINT -> graceful stop within ``SHUTDOWN_S``: neutral setpoint (if we were
+commanding), STOPPING=1, tasks cancelled, log finished, exit 0. A second SIGINT shortens the
+deadline to ``SECOND_SIGNAL_S`` but still sends neutral and finishes the log; only a stop that
+overruns its deadline is cut short (one line on stderr, exit 1; the log stays recoverable with
+``auvftc log recover``). SIGUSR1 = operator stop (neutral, hold), SIGUSR2 = operator resume
+(also leaves a latched failsafe stop, a conflict stop or an origin-reset stop). The simulator's
+ground truth (DEBUG_FLOAT_ARRAY "SIM_STATE") is recorded to ``/truth`` and never used for control.
 """
 
 from __future__ import annotations
@@ -48,210 +79,293 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
-from collections import Counter
+from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
-from auvftc.contract import GCS_PARAMS, MODE_MANUAL, TRUTH_NAME, manual_control
+from auvftc.contract import TRUTH_NAME, manual_control
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ModelConfig
+from auvftc.service import preflight
+from auvftc.service.authority import CommandAuthority
 from auvftc.service.clock import ManualClock, MonotonicClock
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io import topics
-from auvftc.service.io.mavlink_link import MavlinkLink, Message
+from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
-from auvftc.service.io.signing import open_signing
-from auvftc.service.loop import NEUTRAL, ControlLoop, VehicleStatus
+from auvftc.service.io.signing import load_key, open_signing
+from auvftc.service.loop import NEUTRAL, ControlLoop
+from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import PoseDecoder
+from auvftc.service.rates import RateMonitor, requested_rates
+from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
 HEARTBEAT_S = 1.0
-SHUTDOWN_S = 2.0
+SHUTDOWN_S = 3.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished
+SECOND_SIGNAL_S = 1.0  # a second SIGINT: what is left of the stop, at most
 GIL_SWITCH_S = 0.0005
-RATE_SHORTFALL = 0.8
-REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
-BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
-CONFLICT_QUIET_S = 2.0  # a MANUAL_CONTROL source silent this long, seen again = a new conflict
+READY_POLL_S = 0.05
+READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
+POSITION_MSGS = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}
+
+
+def check_log_dir(directory: str) -> None:
+    """The recorder's directory exists or can be created, and is writable (CommandError)."""
+    d = Path(directory).absolute()
+    probe = d
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CommandError(f"cannot write logs to {directory}: Not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CommandError(f"cannot write logs to {directory}: Permission denied")
+
+
+class ShutdownDeadline:
+    """Bounds the graceful stop: a thread that ends the process if the stop overruns.
+
+    :meth:`start` arms it (``SHUTDOWN_S``), :meth:`shorten` moves it closer (second signal),
+    :meth:`done` disarms it. Only a stop that passes its deadline is cut short (``os._exit``).
+    """
+
+    def __init__(self, budget_s: float = SHUTDOWN_S, on_overrun: Any = None):
+        self.budget_s = budget_s
+        self.deadline: float | None = None
+        self._cut: float | None = None
+        self._done = threading.Event()
+        self._changed = threading.Event()
+        self._on_overrun = on_overrun or self._overrun
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self.deadline = time.monotonic() + self.budget_s
+        if self._cut is not None:
+            self.deadline = min(self.deadline, self._cut)
+        self._thread = threading.Thread(target=self._watch, name="shutdown-deadline", daemon=True)
+        self._thread.start()
+
+    def shorten(self, left_s: float) -> None:
+        cut = time.monotonic() + left_s
+        self._cut = cut if self._cut is None else min(self._cut, cut)
+        if self.deadline is not None:
+            self.deadline = min(self.deadline, cut)
+            self._changed.set()
+
+    def left_s(self) -> float:
+        """Seconds left (the whole budget before :meth:`start`)."""
+        if self.deadline is None:
+            return self.budget_s if self._cut is None else min(self.budget_s, self._cut - time.monotonic())
+        return self.deadline - time.monotonic()
+
+    def done(self) -> None:
+        self._done.set()
+        self._changed.set()
+
+    def _watch(self) -> None:
+        while not self._done.is_set():
+            left = self.left_s()
+            if left <= 0:
+                self._on_overrun()
+                return
+            self._changed.wait(left)
+            self._changed.clear()
+
+    def _overrun(self) -> None:
+        print(f"auvftc run: stop did not finish within its deadline ({self.budget_s:g} s): exiting now",
+              file=sys.stderr, flush=True)
+        os._exit(1)
 
 
 class Service:
-    """One run of the companion service: build, start up, track, shut down."""
+    """One run of the companion service: validate, build, start up, track, shut down."""
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
                  quiet: bool = False, pilot: Any = None, run_name: str = "run"):
-        """``pilot``: what computes each tick (default: the ``Autopilot`` of the config);
+        """Checks every input and builds the pure pieces; opens nothing (see :meth:`run`).
+
+        ``pilot``: what computes each tick (default: the ``Autopilot`` of the config);
         ``auvftc calibrate`` passes its manoeuvre plan."""
-        # the recorder's writer thread holds the GIL while encoding: hand it back quickly so
-        # the loop wakes on time (the default 5 ms switch interval shows up as lateness)
-        sys.setswitchinterval(GIL_SWITCH_S)
         self.cfg = cfg
+        lc = cfg.link
+        # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
+        self.endpoint = parse_connection(lc.connection)
+        if lc.signing_key_file:
+            load_key(lc.signing_key_file)
+        check_log_dir(cfg.recorder.directory)
         self.lockstep = lockstep
         self.duration_s = duration_s
         self.quiet = quiet
+        self.run_name = run_name
         self.clock: ManualClock | MonotonicClock = ManualClock() if lockstep else MonotonicClock()
-        lc = cfg.link
-        # before the recorder: a bad key file is a one-line error (exit 2) with no log left behind
-        self.signing = None if not lc.signing_key_file else open_signing(
-            lc.signing_key_file, state_dir=lc.signing_state_dir)
-        unix_offset = None if lockstep else time.time_ns() - time.monotonic_ns()
+        # resources, opened by run()
+        self.signing: Any = None
+        self.link: MavlinkLink | None = None
+        self.recorder: Recorder | None = None
         self.recorder_stats: dict[str, Any] = {"files": []}
-        try:
-            self.recorder = Recorder(cfg.recorder, cfg, run_name=run_name, unix_offset_ns=unix_offset,
-                                     on_error=self._recorder_error)
-        except RecorderError as exc:
-            raise CommandError(str(exc)) from None
-        self.link = MavlinkLink(lc.connection, source_system=lc.source_system,
-                                source_component=lc.source_component,
-                                vehicle_system=lc.vehicle_system,
-                                vehicle_component=lc.vehicle_component,
-                                clock_ns=self.clock.now_ns, signing=self.signing,
-                                on_raw=self.recorder.write_raw)
-        self.link.handlers.append(self._on_vehicle)
-        self.link.on_foreign = self._on_foreign
+        # pure pieces
         self.pose = PoseDecoder(cfg)
-        self.vehicle = VehicleStatus()
+        self.monitor = VehicleMonitor()
+        self.vehicle = self.monitor.status
+        self.anchor = FrameAnchor(lc.origin_reset_action, shift=lc.origin_lat_deg is None)
+        self.authority = CommandAuthority(lc.vehicle_system, cfg.failsafe.conflict_action)
+        self.rates = RateMonitor(requested_rates(config_mod.to_dict(lc.stream_rates)))
         self.failsafe = Failsafe(cfg)
         self.notifier = SdNotifier()
         wd = self.notifier.watchdog_interval_s()
         self._watchdog_s = None if wd is None else wd / 2
         self._next_watchdog = 0.0
         self.operator_stop = False
-        self._tracking_since: float | None = None  # wall time the control loop started
-        self.loop = ControlLoop(cfg, self.clock, pilot or Autopilot(cfg, stick=True), self.failsafe,
-                                pose=lambda: self.pose.latest, vehicle=self.vehicle,
-                                send=self._send_setpoint, recorder=self.recorder, event=self.event,
-                                on_healthy=self._pet_watchdog,
-                                operator_stop=lambda: self.operator_stop)
-        self.conflicts = 0
-        self.conflict_sources: dict[str, float] = {}  # "sysid/compid" -> time.monotonic() last seen
-        self.conflict_stop = False  # conflict_action "stop" fired: no MANUAL_CONTROL until resume
         self.setpoints_suppressed = 0
-        self.reboots = 0
-        self._boot_ms: dict[int, int] = {}  # msg id -> last time_boot_ms of that stream
+        self._tracking_since: float | None = None  # wall time the control loop started
+        self._ready = False
+        self._origin_ok = lc.origin_lat_deg is not None  # the NED origin is one the vehicle stood by
+        self._idle_stepping = False  # lockstep: answer step markers with neutral while waiting
+        self.loop = ControlLoop(cfg, self.clock, pilot or Autopilot(cfg, stick=True), self.failsafe,
+                                pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
+                                send=self._send_setpoint, recorder=None, event=self.event,
+                                on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop)
         self._rerequest: asyncio.Task[None] | None = None
-        self.requested: dict[int, float] = {
-            getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): rate
-            for name, rate in config_mod.to_dict(lc.stream_rates).items() if rate > 0}
-        self.counts: Counter[int] = Counter()
-        self.achieved: dict[str, float] = {}
-        self._first_pose = asyncio.Event()
-        self._stop = asyncio.Event()
+        self._stop: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._sigints = 0
+        self.deadline = ShutdownDeadline()
+
+    # compatibility views of the pieces' state
+    @property
+    def conflicts(self) -> int:
+        return self.authority.conflicts
+
+    @property
+    def conflict_stop(self) -> bool:
+        return self.authority.stopped
+
+    @property
+    def reboots(self) -> int:
+        return self.monitor.reboots
 
     # ------------------------------------------------------------------ events
     def _recorder_error(self, msg: str) -> None:
-        """A logging failure is reported; the controller keeps flying (issue 7)."""
+        """A logging failure is reported; the controller keeps flying."""
         self._stderr(msg if msg.startswith("recorder") else f"recorder: {msg}")
 
     def _stderr(self, text: str) -> None:
         if not self.quiet:
             print(f"auvftc run: {text}", file=sys.stderr, flush=True)
 
+    def _log(self, t_ns: int, text: str, level: str, name: str = "auvftc") -> None:
+        if self.recorder is not None:
+            self.recorder.write("/log", t_ns, topics.log_message(t_ns, text, level, name=name))
+
     def event(self, text: str, level: str = "info", statustext: bool = True) -> None:
         """An operator-visible event: stderr, ``/log`` and (optionally) STATUSTEXT."""
         self._stderr(text)
-        self.recorder.write("/log", self.clock.now_ns(), topics.log_message(self.clock.now_ns(), text, level))
-        if statustext:
+        self._log(self.clock.now_ns(), text, level)
+        if statustext and self.link is not None:
             self.link.send(mavlink.MAVLink_statustext_message(
                 SEVERITY.get(level, mavlink.MAV_SEVERITY_INFO), f"auvftc: {text}"[:50].encode()))
+
+    def _note(self, text: str, level: str = "info") -> None:
+        """A start-up step's report: stderr and ``/log``, no STATUSTEXT."""
+        self.event(text, level, statustext=False)
 
     # ------------------------------------------------------------------ input
     def _on_vehicle(self, m: Message, t_ns: int) -> None:
         kind = m.get_type()
-        self.counts[m.get_msgId()] += 1
-        boot_ms = getattr(m, "time_boot_ms", None)
-        if boot_ms is not None:
-            self._check_reboot(m.get_msgId(), int(boot_ms))
-        if kind == "HEARTBEAT":
-            self.vehicle.heartbeat_t = time.monotonic()
-            self.vehicle.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.vehicle.custom_mode = m.custom_mode
-        elif kind == "SYSTEM_TIME" and self.lockstep:
+        self.rates.count(m.get_msgId())
+        for note in self.monitor.on_message(m, time.monotonic()):
+            if note.kind == STATUSTEXT:
+                self._log(t_ns, note.text, note.level, name="vehicle")
+                if note.screen:
+                    self._stderr(f"vehicle: {note.text}")
+            elif note.kind == REBOOT:
+                self.event(note.text, note.level)
+                self._rerequest_streams()
+            elif note.kind == RESET:
+                self._origin_reset(note.text)
+        if kind == "SYSTEM_TIME" and self.lockstep:
             self._marker(m.time_boot_ms * 1_000_000)
-        elif kind == "DEBUG_FLOAT_ARRAY" and _text(m.name) == TRUTH_NAME:
+        elif kind == "DEBUG_FLOAT_ARRAY" and text_field(m.name) == TRUTH_NAME:
             t_log = m.time_usec * 1000 if self.lockstep else t_ns
-            self.recorder.write("/truth", t_log, topics.truth_message(m.time_usec / 1e6, m.data[0:3], m.data[3:6]))
-        elif kind == "STATUSTEXT":
-            self.recorder.write("/log", t_ns, topics.log_message(t_ns, _text(m.text), "info", name="vehicle"))
-        elif kind == "GLOBAL_POSITION_INT":
+            if self.recorder is not None:
+                self.recorder.write("/truth", t_log, topics.truth_message(m.time_usec / 1e6, m.data[0:3], m.data[3:6]))
+        elif kind == "GLOBAL_POSITION_INT" and self.recorder is not None:
             self.recorder.write("/location", t_ns, topics.location_message(t_ns, m.lat, m.lon, m.alt))
-        if self.pose.on_message(m, t_ns) is not None and not self._first_pose.is_set():
-            self._first_pose.set()
+        if kind == POSITION_MSGS[self.pose.source]:
+            self._on_position(m, t_ns)
+        else:
+            self.pose.on_message(m, t_ns)
 
-    def _check_reboot(self, msg_id: int, boot_ms: int) -> None:
-        """A stream's time_boot_ms going back by more than REBOOT_BACK_MS: the vehicle rebooted.
-
-        Per message id (streams have their own sensor latency), not across a uint32 wrap. The
-        vehicle is taken as disarmed and in no mode until its next HEARTBEAT says otherwise, so
-        the failsafe holds neutral (it requires armed + MANUAL) from this frame on.
-        """
-        last = self._boot_ms.get(msg_id)
-        self._boot_ms[msg_id] = boot_ms
-        if last is None or last - boot_ms <= REBOOT_BACK_MS:
+    def _on_position(self, m: Message, t_ns: int) -> None:
+        """A position fix: decoder, then the monitor's jump count and the frame anchor."""
+        if not self._origin_ok:
+            # the NED origin is the first fix the vehicle stands by: until then, none is kept
+            self.pose.origin = None
+            if self.monitor.position_ok:
+                self.pose.latest = None
+                self._origin_ok = True
+        before = dict(self.pose.rejects)
+        sample = self.pose.on_message(m, t_ns)
+        reason = None if sample is not None else next(
+            (r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
+        for note in self.monitor.on_position(sample is not None, reason):
+            self._origin_reset(note.text)
+        if sample is None:
+            if self.anchor.state != "ok" and reason in ("jump", "speed"):
+                self.pose.latest = None  # waiting to re-anchor: take the vehicle's new position as it is
             return
-        if last > BOOT_WRAP_MS - 60_000 and boot_ms < 60_000:
-            return  # the 49.7-day wrap, not a reboot
-        self._boot_ms = {msg_id: boot_ms}
-        self.reboots += 1
-        was = "armed" if self.vehicle.armed else "disarmed"
-        self.vehicle.armed = False
-        self.vehicle.custom_mode = None
-        self.event(f"vehicle reboot detected ({mavlink.mavlink_map[msg_id].msgname} time_boot_ms "
-                   f"{last} -> {boot_ms}; was {was}): neutral until armed in MANUAL", "warning")
-        # a rebooted autopilot forgot the stream rates: ask again (one request at a time)
-        if self.requested and self._first_pose.is_set() and (self._rerequest is None or self._rerequest.done()):
-            with contextlib.suppress(RuntimeError):  # no running event loop (handler used directly)
-                self._rerequest = asyncio.get_running_loop().create_task(self._request_rates())
-                self._tasks.append(self._rerequest)
+        if self.anchor.state != "ok":
+            text = self.anchor.on_fix(sample, self.monitor.position_ok)
+            if text is not None:
+                self.monitor.clear_reset()
+                self.event(text, "info")
+
+    def _origin_reset(self, reason: str) -> None:
+        text = self.anchor.on_reset(reason, self.pose.latest)
+        self.pose.latest = None  # the decoder's plausibility checks start again on the new frame
+        self.event(text, "warning")
 
     def _marker(self, t_ns: int) -> None:
         """Lockstep step marker: advance the clock; a repeat means our setpoint was lost."""
         assert isinstance(self.clock, ManualClock)
         if t_ns > self.clock.now_ns():
             self.clock.set(t_ns)
+            if self._idle_stepping:
+                self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
         elif t_ns == self.clock.now_ns() and self.loop.last_setpoint_t_ns == t_ns:
             self.loop.resend()
 
     def _on_foreign(self, m: Message) -> None:
-        """Another system talking: a MANUAL_CONTROL for our vehicle is a conflict (issue 7).
-
-        Reported (log + STATUSTEXT) the first time each source is seen and again when it comes
-        back after CONFLICT_QUIET_S; with ``failsafe.conflict_action: stop`` the service also
-        stops commanding: hold (controller frozen) and no MANUAL_CONTROL at all, so it does not
-        fight the other pilot, until an operator resume (SIGUSR2).
-        """
-        if m.get_type() != "MANUAL_CONTROL" or m.target != self.cfg.link.vehicle_system:
+        """Another system talking: a MANUAL_CONTROL for our vehicle is a conflict."""
+        if m.get_type() != "MANUAL_CONTROL":
             return
-        self.conflicts += 1
-        src = f"{m.get_srcSystem()}/{m.get_srcComponent()}"
-        now = time.monotonic()
-        last = self.conflict_sources.get(src)
-        self.conflict_sources[src] = now
-        if last is not None and now - last < CONFLICT_QUIET_S:
-            return
-        stop = self.cfg.failsafe.conflict_action == "stop"
-        self.event(f"MANUAL_CONTROL also from {src}" + ("; stopping" if stop else ""), "warning")
-        if stop:
-            self.conflict_stop = True
-            self.operator_stop = True
+        conflict = self.authority.on_manual_control(m.get_srcSystem(), m.get_srcComponent(), m.target,
+                                                    time.monotonic())
+        if conflict is not None:
+            self.event(conflict.text, "warning")
+            if conflict.stop:
+                self.operator_stop = True
 
     def _send_setpoint(self, msg: Message) -> None:
         """The loop's output (MANUAL_CONTROL, the failsafe's disarm): all withheld while a
-        conflict stopped us (never disarm a vehicle another pilot is flying)."""
-        if self.conflict_stop:
+        conflict or an origin-reset stop is in force (never disarm a vehicle another pilot is flying)."""
+        if self.authority.stopped or self.anchor.stopped or self.link is None:
             self.setpoints_suppressed += 1
             return
         self.link.send(msg)
 
     # ------------------------------------------------------------------ start-up
     async def _heartbeats(self) -> None:
+        assert self.link is not None
         states = {"tracking": mavlink.MAV_STATE_ACTIVE, "hold": mavlink.MAV_STATE_CRITICAL,
                   "stopped": mavlink.MAV_STATE_EMERGENCY}
         while True:
@@ -264,107 +378,72 @@ class Service:
             await asyncio.sleep(HEARTBEAT_S)
 
     async def _wait_vehicle(self) -> None:
+        assert self.link is not None
         lc = self.cfg.link
         hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
         if hb is None:
             raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
                                f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
-        self.event(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
-                   f"{hb.autopilot} mode {hb.custom_mode}{' armed' if self.vehicle.armed else ''}",
-                   statustext=False)
+        self._note(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
+                   f"{hb.autopilot} mode {hb.custom_mode}{' armed' if self.vehicle.armed else ''}")
 
-    async def _check_gcs_sysid(self) -> None:
-        """ArduSub takes MANUAL_CONTROL only from SYSID_MYGCS (4.7+: MAV_GCS_SYSID)."""
+    async def _request_streams(self) -> None:
+        assert self.link is not None
         lc = self.cfg.link
-        me = lc.source_system
-        self.event(f"MANUAL_CONTROL goes from sysid {me} to target {lc.vehicle_system}; "
-                   f"the vehicle must have SYSID_MYGCS/MAV_GCS_SYSID = {me}", statustext=False)
-        if lc.param_check_timeout_s <= 0:
-            return
-        waiter = asyncio.ensure_future(self.link.wait_for(
-            lambda m: m.get_type() == "PARAM_VALUE" and _text(m.param_id) in GCS_PARAMS,
-            lc.param_check_timeout_s))
-        for name in GCS_PARAMS:
-            self.link.send(mavlink.MAVLink_param_request_read_message(
-                lc.vehicle_system, lc.vehicle_component, name.encode(), -1))
-        pv = await waiter
-        if pv is None:
-            self.event(f"preflight: vehicle did not report {' / '.join(GCS_PARAMS)}; sysid {me} not verified",
-                       "warning", statustext=False)
-        elif round(pv.param_value) != me:
-            raise CommandError(f"vehicle {_text(pv.param_id)} = {round(pv.param_value)} but MANUAL_CONTROL "
-                               f"is sent from sysid {me}: set link.source_system or the vehicle parameter")
-        else:
-            self.event(f"preflight: vehicle {_text(pv.param_id)} = {me}: OK", statustext=False)
+        await preflight.request_streams(self.link, self.rates.requested, lc, self._note)
+        expect_ekf, expect_gps = await preflight.request_readiness(self.link, lc, self._note)
+        self.monitor.readiness.expect_ekf = self.monitor.readiness.expect_ekf or expect_ekf
+        self.monitor.readiness.expect_gps = self.monitor.readiness.expect_gps or expect_gps
 
-    async def _request_rates(self, only: list[int] | None = None) -> None:
-        timeout = self.cfg.link.command_timeout_s
-        for msg_id, rate in self.requested.items():
-            if only is not None and msg_id not in only:
-                continue
-            result = await self.link.command_ack(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate,
-                                                 timeout=timeout, tries=self.cfg.link.command_tries)
-            name = mavlink.mavlink_map[msg_id].msgname
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                self.event(f"{name} at {rate:g} Hz: " + (
-                    self._no_ack("MAV_CMD_SET_MESSAGE_INTERVAL") if result is None else f"result {result}"),
-                           "warning", statustext=False)
+    def _rerequest_streams(self) -> None:
+        """A rebooted autopilot forgot the stream rates: ask again (one request at a time)."""
+        if not self._ready or (self._rerequest is not None and not self._rerequest.done()):
+            return
+        with contextlib.suppress(RuntimeError):  # no running event loop (handler used directly)
+            self._rerequest = asyncio.get_running_loop().create_task(self._request_streams())
+            self._tasks.append(self._rerequest)
 
     async def _monitor_rates(self) -> None:
         """Measure achieved stream rates on the service clock; re-request what falls short."""
-        window_ns = round(self.cfg.link.rate_check_s * 1e9)
+        assert self.link is not None
+        window_s = self.cfg.link.rate_check_s
         t_next = self.clock.now_ns()
-        self.counts.clear()
+        self.rates.reset()
         while True:
-            t_next += window_ns
+            t_next += round(window_s * 1e9)
             await self.clock.sleep_until(t_next)
-            counts, self.counts = self.counts, Counter()
-            short = []
-            for msg_id, rate in self.requested.items():
-                got = counts[msg_id] / (window_ns / 1e9)
-                name = mavlink.mavlink_map[msg_id].msgname
-                if name not in self.achieved or got < RATE_SHORTFALL * rate:
-                    self._stderr(f"{name}: {got:.1f} Hz (requested {rate:g} Hz)")
-                self.achieved[name] = got
-                if got < RATE_SHORTFALL * rate:
-                    short.append(msg_id)
-            if short:
-                await self._request_rates(short)
+            check = self.rates.check(window_s)
+            for line in check.lines:
+                self._stderr(line)
+            if check.short:
+                await preflight.request_streams(self.link, {i: self.rates.requested[i] for i in check.short},
+                                                self.cfg.link, self._note)
 
-    def _no_ack(self, command: str) -> str:
+    async def _wait_ready(self) -> None:
+        """A valid pose the vehicle stands by (EKF / GPS flags), within ``link.ready_timeout_s``;
+        what is missing is shown after ``READY_QUIET_S`` and whenever it changes."""
         lc = self.cfg.link
-        return (f"no COMMAND_ACK for {command} after {lc.command_tries} "
-                f"{'try' if lc.command_tries == 1 else 'tries'} ({lc.command_timeout_s:g} s each)")
-
-    async def _mode_and_arm(self) -> None:
-        lc = self.cfg.link
-        timeout, tries = lc.command_timeout_s, lc.command_tries
-        if lc.set_manual_on_start:
-            result = await self.link.command_ack(mavlink.MAV_CMD_DO_SET_MODE,
-                                                 mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_MANUAL,
-                                                 timeout=timeout, tries=tries)
-            if result is None:
-                raise CommandError(f"MANUAL mode: {self._no_ack('MAV_CMD_DO_SET_MODE')}", exit_code=1)
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                raise CommandError(f"vehicle refused MANUAL mode (MAV_RESULT {result})", exit_code=1)
-        if lc.arm_on_start:
-            result = await self.link.command_ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=timeout,
-                                                 tries=tries)
-            if result is None:
-                raise CommandError(f"arming: {self._no_ack('MAV_CMD_COMPONENT_ARM_DISARM')}", exit_code=1)
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                raise CommandError(f"vehicle refused to arm (MAV_RESULT {result})", exit_code=1)
-        if lc.set_manual_on_start or lc.arm_on_start:
-            # a lossy link may drop a few beats: wait as long as the commands may have taken
-            wait_s = max(lc.heartbeat_timeout_s, min(lc.heartbeat_wait_s, tries * timeout))
-            hb = await self.link.wait_for(
-                lambda m: m.get_type() == "HEARTBEAT"
-                and (not lc.arm_on_start or m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                and (not lc.set_manual_on_start or m.custom_mode == MODE_MANUAL), wait_s)
-            if hb is None:
-                raise CommandError(f"vehicle HEARTBEAT does not confirm armed/MANUAL within {wait_s:g} s",
-                                   exit_code=1)
-            self.event("vehicle armed in MANUAL" if lc.arm_on_start else "vehicle in MANUAL")
+        t0 = time.monotonic()
+        said: list[str] | None = None
+        self._idle_stepping = self.lockstep
+        try:
+            while True:
+                missing = self.monitor.missing()
+                if self.pose.latest is None or not self._origin_ok:
+                    missing.append(f"no valid pose (rejected: {dict(self.pose.rejects) or 'none'})")
+                if not missing:
+                    return
+                waited = time.monotonic() - t0
+                if waited >= lc.ready_timeout_s:
+                    raise CommandError(f"vehicle position not ready within {lc.ready_timeout_s:g} s: "
+                                       + ", ".join(missing), exit_code=1)
+                brief = [m.split(" (")[0] for m in missing]
+                if waited >= READY_QUIET_S and brief != said:
+                    self._note("waiting for the vehicle's position: " + ", ".join(missing))
+                    said = brief
+                await asyncio.sleep(READY_POLL_S)
+        finally:
+            self._idle_stepping = False
 
     def _say_model(self) -> None:
         """Which model the observer, the law and the anti-windup use (and the actuator map)."""
@@ -373,28 +452,25 @@ class Service:
                 f"damping X {m.Xu:g}+{m.Xuu:g}|u|, Y {m.Yv:g}+{m.Yvv:g}|v|, N {m.Nr:g}+{m.Nrr:g}|r|; "
                 f"actuation {act.map}" + ("" if act.map == "linear" else
                                           f" (gain {act.thrusters.gain:g}, {act.thrusters.curve.kind})"))
-        self.event(text, statustext=False)
+        self._note(text)
         if m == ModelConfig():
-            self.event("the controller model is the built-in paper vessel (25.8 kg), not your vehicle: "
-                       "set the model section or pass --model FILE (auvftc calibrate / identify)",
-                       "warning", statustext=False)
+            self._note("the controller model is the built-in paper vessel (25.8 kg), not your vehicle: "
+                       "set the model section or pass --model FILE (auvftc calibrate / identify)", "warning")
 
     async def _start(self) -> None:
+        assert self.link is not None
         lc = self.cfg.link
         self._say_model()
-        await self.link.open()
         self._spawn(self._heartbeats())
         await self._wait_vehicle()
-        await self._check_gcs_sysid()
-        await self._request_rates()
-        await self._mode_and_arm()
-        try:
-            await asyncio.wait_for(self._first_pose.wait(), lc.heartbeat_wait_s)
-        except asyncio.TimeoutError:
-            raise CommandError(f"no valid pose from the vehicle within {lc.heartbeat_wait_s:g} s "
-                               f"(rejected: {dict(self.pose.rejects) or 'none'})", exit_code=1) from None
+        await preflight.check_gcs_sysid(self.link, lc, self._note)
+        await self._request_streams()
+        await preflight.mode_and_arm(self.link, lc, self._note, vehicle_says=self.monitor.warning_since)
+        await self._wait_ready()
         if self.pose.origin is not None:
-            self.event(f"NED origin {self.pose.origin[0]:.7f}, {self.pose.origin[1]:.7f}", statustext=False)
+            self._note(f"NED origin {self.pose.origin[0]:.7f}, {self.pose.origin[1]:.7f}")
+        self._ready = True
+        self.monitor.mark_started()
         self.notifier.notify("READY=1")
         self.event(f"tracking at {self.cfg.controller.rate_hz:g} Hz ({'lockstep' if self.lockstep else 'realtime'})")
         self._spawn(self._monitor_rates())
@@ -407,10 +483,10 @@ class Service:
             self.notifier.notify("WATCHDOG=1")
             self._next_watchdog = time.monotonic() + self._watchdog_s
 
-    # ------------------------------------------------------------------ run
+    # ------------------------------------------------------------------ signals
     def _signals(self, install: bool) -> None:
         loop = asyncio.get_running_loop()
-        handlers = {signal.SIGTERM: self._stop.set, signal.SIGINT: self._sigint,
+        handlers = {signal.SIGTERM: self._request_stop, signal.SIGINT: self._sigint,
                     signal.SIGUSR1: lambda: self._operator(True), signal.SIGUSR2: lambda: self._operator(False)}
         for sig, handler in handlers.items():
             if install:
@@ -418,18 +494,72 @@ class Service:
             else:
                 loop.remove_signal_handler(sig)
 
+    def _request_stop(self) -> None:
+        if self._stop is not None:
+            self._stop.set()
+
     def _sigint(self) -> None:
         self._sigints += 1
         if self._sigints > 1:
-            os._exit(130)
-        self._stop.set()
+            self.deadline.shorten(SECOND_SIGNAL_S)  # hurry, but still neutral + log finished
+        self._request_stop()
 
     def _operator(self, stop: bool) -> None:
         self.operator_stop = stop
         if not stop:
-            self.conflict_stop = False
+            self.authority.resume()
+            self.anchor.resume()
             self.failsafe.reset()
         self.event("operator stop" if stop else "operator resume", "warning" if stop else "info")
+
+    # ------------------------------------------------------------------ run
+    async def _open(self, stack: contextlib.AsyncExitStack) -> None:
+        """Acquire the resources in order; each one's release goes on ``stack``."""
+        cfg, lc = self.cfg, self.cfg.link
+        if lc.signing_key_file:
+            self.signing = open_signing(lc.signing_key_file, state_dir=lc.signing_state_dir)
+            stack.callback(self.signing.close)  # persist the final timestamp
+        link = MavlinkLink(lc.connection, source_system=lc.source_system, source_component=lc.source_component,
+                           vehicle_system=lc.vehicle_system, vehicle_component=lc.vehicle_component,
+                           clock_ns=self.clock.now_ns, signing=self.signing)
+        link.handlers.append(self._on_vehicle)
+        link.on_foreign = self._on_foreign
+        await link.open()
+        unix_offset = None if self.lockstep else time.time_ns() - time.monotonic_ns()
+        try:
+            self.recorder = Recorder(cfg.recorder, cfg, run_name=self.run_name, unix_offset_ns=unix_offset,
+                                     on_error=self._recorder_error)
+        except RecorderError as exc:
+            link.close()
+            raise CommandError(str(exc)) from None
+        stack.callback(self._close_recorder)
+        self.link = link
+        link.on_raw = self.recorder.write_raw  # no frame can arrive in between: no await since open()
+        self.loop.recorder = self.recorder
+        stack.callback(link.close)
+        stack.push_async_callback(self._cancel_tasks)
+        stack.callback(self._stop_commanding)
+
+    def _stop_commanding(self) -> None:
+        """First step of every stop: neutral (if we were commanding), STOPPING=1."""
+        self.deadline.start()
+        self.notifier.notify("STOPPING=1")
+        if self.loop.last_setpoint is not None:
+            self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
+        with contextlib.suppress(Exception):
+            self.event("stopping: neutral sent" if self.loop.last_setpoint is not None else "stopping")
+
+    async def _cancel_tasks(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+        await asyncio.sleep(0)
+
+    def _close_recorder(self) -> None:
+        assert self.recorder is not None
+        self.recorder_stats = self.recorder.close(timeout=max(0.05, self.deadline.left_s() - 0.2))
 
     async def _main(self) -> None:
         await self._start()
@@ -438,40 +568,27 @@ class Service:
 
     async def run(self) -> dict[str, Any]:
         """Start up, track until the duration ends or a signal; returns the run's stats."""
+        self._stop = asyncio.Event()
         self._signals(True)
-        main = asyncio.create_task(self._main())
-        stop = asyncio.create_task(self._stop.wait())
         try:
-            await asyncio.wait({main, stop}, return_when=asyncio.FIRST_COMPLETED)
-            if main.done():
-                main.result()  # raises the start-up error, if any
-            else:
-                main.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await main
+            async with contextlib.AsyncExitStack() as stack:
+                await self._open(stack)
+                main = asyncio.create_task(self._main())
+                stop = asyncio.create_task(self._stop.wait())
+                try:
+                    await asyncio.wait({main, stop}, return_when=asyncio.FIRST_COMPLETED)
+                    if main.done():
+                        main.result()  # raises the start-up error, if any
+                    else:
+                        main.cancel()
+                        with contextlib.suppress(asyncio.CancelledError):
+                            await main
+                finally:
+                    stop.cancel()
         finally:
-            stop.cancel()
-            await self._shutdown()
+            self.deadline.done()
             self._signals(False)
         return self.stats()
-
-    async def _shutdown(self) -> None:
-        """Neutral setpoint, STOPPING=1, tasks cancelled, log finished: within SHUTDOWN_S."""
-        self.notifier.notify("STOPPING=1")
-        if self.loop.last_setpoint is not None and not self.conflict_stop:
-            self.link.send(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
-        with contextlib.suppress(Exception):
-            self.event("stopping: neutral sent")
-        for task in self._tasks:
-            task.cancel()
-        for task in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
-        await asyncio.sleep(0)
-        self.link.close()
-        if self.signing is not None:
-            self.signing.close()  # persist the final timestamp
-        self.recorder_stats = self.recorder.close(timeout=SHUTDOWN_S * 0.75)
 
     def stats(self) -> dict[str, Any]:
         files = self.recorder_stats["files"]
@@ -480,18 +597,13 @@ class Service:
                 "failsafe_transitions": len(self.failsafe.transitions),
                 "failsafe_state": self.failsafe.state,
                 "pose": {"accepted": self.pose.accepted, "rejects": dict(self.pose.rejects)},
-                "link": self.link.stats(), "conflicts": self.conflicts,
-                "conflict_sources": sorted(self.conflict_sources), "setpoints_suppressed": self.setpoints_suppressed,
-                "reboots": self.reboots, "rates_hz": self.achieved,
+                "link": None if self.link is None else self.link.stats(), "conflicts": self.authority.conflicts,
+                "conflict_sources": sorted(self.authority.sources), "setpoints_suppressed": self.setpoints_suppressed,
+                "reboots": self.monitor.reboots, "rates_hz": self.rates.achieved,
+                "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
+                "reanchors": self.anchor.reanchors,
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
-
-
-def _text(value: Any) -> str:
-    """A MAVLink char[] field as str (pymavlink gives str or bytes, NUL padded)."""
-    if isinstance(value, bytes):
-        value = value.decode("utf-8", "replace")
-    return value.rstrip("\x00")
 
 
 # ---------------------------------------------------------------------- CLI
@@ -527,11 +639,11 @@ def resolve(args: argparse.Namespace) -> Config:
 
 def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
-
-    async def go() -> dict[str, Any]:
-        return await Service(cfg, lockstep=args.lockstep, duration_s=args.duration).run()
-
-    stats = asyncio.run(go())
+    service = Service(cfg, lockstep=args.lockstep, duration_s=args.duration)  # validates, opens nothing
+    # the recorder's writer thread holds the GIL while encoding: hand it back quickly so the
+    # loop wakes on time (the default 5 ms switch interval shows up as lateness)
+    sys.setswitchinterval(GIL_SWITCH_S)
+    stats = asyncio.run(service.run())
     if args.json:
         print(json.dumps(stats), flush=True)
     else:

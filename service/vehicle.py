@@ -1,0 +1,235 @@
+"""What the vehicle says about itself, as a pure state machine: messages in, notes out.
+
+:class:`VehicleMonitor` reads the vehicle's own messages (no socket, no clock: the caller
+passes the wall time) and keeps
+
+- the :class:`~auvftc.service.loop.VehicleStatus` the control loop reads (HEARTBEAT time,
+  armed, custom mode);
+- reboot detection: a stream's ``time_boot_ms`` going back by more than ``REBOOT_BACK_MS``
+  (per message id, not across the uint32 wrap) marks the vehicle disarmed and in no mode until
+  its next HEARTBEAT says otherwise;
+- STATUSTEXT: every one is logged; severity WARNING or worse also goes to the operator's
+  screen, every time during start-up and once per distinct text after it;
+- position readiness: the vehicle stands by its position when its EKF_STATUS_REPORT flags show
+  ``EKF_POS_HORIZ_ABS`` and not ``EKF_UNINITIALIZED`` (if it sends EKF_STATUS_REPORT) and its
+  GPS_RAW_INT has ``fix_type`` >= 3 (if it sends GPS_RAW_INT); a vehicle sending neither is
+  taken at its word once it gives a valid pose;
+- origin changes and position steps once ready: GPS_GLOBAL_ORIGIN or HOME_POSITION moving by
+  more than ``ORIGIN_MOVE_M``, the EKF flags losing ``EKF_POS_HORIZ_ABS``, or
+  ``JUMP_REPEAT`` position fixes in a row rejected by the pose decoder as a jump.
+
+Each call returns a list of :class:`Note` for the caller to act on (log, stderr, hold).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.contract import EKF_POS_OK, EKF_UNINITIALIZED
+from auvftc.service.core.frames import geodetic_to_ned
+from auvftc.service.loop import VehicleStatus
+
+REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
+BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
+ORIGIN_MOVE_M = 0.5  # GPS_GLOBAL_ORIGIN / HOME_POSITION moved further than this = a reset
+JUMP_REPEAT = 3  # this many position fixes in a row rejected as a jump = a position step
+GPS_FIX_3D = 3
+
+# kinds of Note
+REBOOT, STATUSTEXT, RESET = "reboot", "statustext", "reset"
+
+
+@dataclass(frozen=True)
+class Note:
+    """Something the caller acts on.
+
+    ``kind``: ``reboot`` (re-request streams), ``statustext`` (a vehicle message), ``reset``
+    (origin change or position step: hold until :attr:`VehicleMonitor.position_ok`).
+    ``screen``: show on stderr.
+    """
+
+    kind: str
+    text: str
+    level: str = "info"
+    screen: bool = True
+
+
+def severity_level(severity: int) -> str:
+    """MAV_SEVERITY -> log level name."""
+    if severity <= mavlink.MAV_SEVERITY_ERROR:
+        return "error"
+    return "warning" if severity == mavlink.MAV_SEVERITY_WARNING else "info"
+
+
+def text_field(value: Any) -> str:
+    """A MAVLink char[] field as str (pymavlink gives str or bytes, NUL padded)."""
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "replace")
+    return str(value).split("\x00", 1)[0]
+
+
+@dataclass
+class Readiness:
+    """What the vehicle last said about its position estimate (None = never said)."""
+
+    ekf_flags: int | None = None
+    gps_fix: int | None = None
+    expect_ekf: bool = False  # the vehicle accepted a request for EKF_STATUS_REPORT: wait for it
+    expect_gps: bool = False
+
+    def missing(self) -> list[str]:
+        """What keeps the position from being one the vehicle stands by (empty = ready)."""
+        out = []
+        if self.ekf_flags is None:
+            if self.expect_ekf:
+                out.append("no EKF_STATUS_REPORT yet")
+        else:
+            if self.ekf_flags & EKF_UNINITIALIZED:
+                out.append("EKF uninitialized")
+            if not self.ekf_flags & EKF_POS_OK:
+                out.append("EKF flags lack EKF_POS_HORIZ_ABS")
+        if self.gps_fix is None:
+            if self.expect_gps:
+                out.append("no GPS_RAW_INT yet")
+        elif self.gps_fix < GPS_FIX_3D:
+            out.append(f"GPS fix_type {self.gps_fix} < 3")
+        return out
+
+
+@dataclass
+class VehicleMonitor:
+    """Feed it every vehicle message (:meth:`on_message`) and the pose decoder's verdicts
+    (:meth:`on_position`); read :attr:`status`, :attr:`readiness`, :attr:`reset_reason`."""
+
+    status: VehicleStatus = field(default_factory=VehicleStatus)
+    readiness: Readiness = field(default_factory=Readiness)
+    started: bool = False  # start-up is over (tracking): origin changes count, STATUSTEXT deduplicated
+    reboots: int = 0
+    resets: int = 0
+    statustexts: int = 0
+    reset_reason: str | None = None  # set while a reset waits for the position to be good again
+    last_warning: tuple[float, str] | None = None  # (wall_s, text) of the latest WARNING-or-worse STATUSTEXT
+    _boot_ms: dict[int, int] = field(default_factory=dict)
+    _origin: dict[str, tuple[float, float]] = field(default_factory=dict)  # "GPS_GLOBAL_ORIGIN"/"HOME"
+    _shown: set[str] = field(default_factory=set)
+    _jumps: int = 0
+
+    # ------------------------------------------------------------------ input
+    def on_message(self, m: Any, wall_s: float) -> list[Note]:
+        """One message from the vehicle, received at ``wall_s`` (time.monotonic())."""
+        notes: list[Note] = []
+        boot_ms = getattr(m, "time_boot_ms", None)
+        if boot_ms is not None:
+            notes += self._check_reboot(m.get_msgId(), int(boot_ms))
+        kind = m.get_type()
+        if kind == "HEARTBEAT":
+            self.status.heartbeat_t = wall_s
+            self.status.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.status.custom_mode = m.custom_mode
+        elif kind == "STATUSTEXT":
+            notes += self._statustext(int(m.severity), text_field(m.text), wall_s)
+        elif kind == "EKF_STATUS_REPORT":
+            notes += self._ekf(int(m.flags))
+        elif kind == "GPS_RAW_INT":
+            self.readiness.gps_fix = int(m.fix_type)
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            notes += self._origin_at("GPS_GLOBAL_ORIGIN", m.latitude, m.longitude)
+        elif kind == "HOME_POSITION":
+            notes += self._origin_at("HOME_POSITION", m.latitude, m.longitude)
+        return notes
+
+    def on_position(self, accepted: bool, reason: str | None) -> list[Note]:
+        """The pose decoder's verdict on one position message (``reason``: its reject reason)."""
+        if accepted or reason not in ("jump", "speed") or not self.started:
+            self._jumps = 0 if accepted else self._jumps
+            return []
+        self._jumps += 1
+        if self._jumps == JUMP_REPEAT:
+            return self._reset(f"position step: {JUMP_REPEAT} fixes in a row rejected ({reason})")
+        return []
+
+    def mark_started(self) -> None:
+        """Start-up is over: the current origins are the baseline."""
+        self.started = True
+
+    def missing(self) -> list[str]:
+        return self.readiness.missing()
+
+    @property
+    def position_ok(self) -> bool:
+        return not self.readiness.missing()
+
+    def clear_reset(self) -> None:
+        """The caller re-anchored after a reset."""
+        self.reset_reason = None
+        self._jumps = 0
+
+    # ------------------------------------------------------------------ pieces
+    def _check_reboot(self, msg_id: int, boot_ms: int) -> list[Note]:
+        last = self._boot_ms.get(msg_id)
+        self._boot_ms[msg_id] = boot_ms
+        if last is None or last - boot_ms <= REBOOT_BACK_MS:
+            return []
+        if last > BOOT_WRAP_MS - 60_000 and boot_ms < 60_000:
+            return []  # the 49.7-day wrap, not a reboot
+        self._boot_ms = {msg_id: boot_ms}
+        self.reboots += 1
+        was = "armed" if self.status.armed else "disarmed"
+        self.status.armed = False
+        self.status.custom_mode = None
+        name = mavlink.mavlink_map[msg_id].msgname if msg_id in mavlink.mavlink_map else str(msg_id)
+        return [Note(REBOOT, f"vehicle reboot detected ({name} time_boot_ms {last} -> {boot_ms}; was {was}): "
+                             "neutral until armed in MANUAL", "warning")]
+
+    def warning_since(self, wall_s: float) -> str | None:
+        """The latest WARNING-or-worse STATUSTEXT received at or after ``wall_s``."""
+        if self.last_warning is None or self.last_warning[0] < wall_s:
+            return None
+        return self.last_warning[1]
+
+    def _statustext(self, severity: int, text: str, wall_s: float) -> list[Note]:
+        self.statustexts += 1
+        level = severity_level(severity)
+        important = severity <= mavlink.MAV_SEVERITY_WARNING
+        if important:
+            self.last_warning = (wall_s, text)
+        screen = important and (not self.started or text not in self._shown)
+        if screen:
+            self._shown.add(text)
+        return [Note(STATUSTEXT, text, level, screen)]
+
+    def _ekf(self, flags: int) -> list[Note]:
+        before = self.readiness.ekf_flags
+        self.readiness.ekf_flags = flags
+        if self.started and before is not None and before & EKF_POS_OK and not flags & EKF_POS_OK:
+            return self._reset("EKF flags lost EKF_POS_HORIZ_ABS")
+        return []
+
+    def _origin_at(self, name: str, lat_e7: int, lon_e7: int) -> list[Note]:
+        new = (lat_e7 * 1e-7, lon_e7 * 1e-7)
+        old = self._origin.get(name)
+        self._origin[name] = new
+        if old is None or not self.started:
+            return []
+        n, e = geodetic_to_ned(new[0], new[1], old[0], old[1])
+        moved = (n * n + e * e) ** 0.5
+        if moved <= ORIGIN_MOVE_M:
+            return []
+        return self._reset(f"{name} moved {moved:.1f} m")
+
+    def _reset(self, reason: str) -> list[Note]:
+        self._jumps = 0
+        if self.reset_reason is not None:
+            return []  # one reset at a time
+        self.reset_reason = reason
+        self.resets += 1
+        return [Note(RESET, reason, "warning")]
+
+
+def describe(notes: Iterable[Note]) -> list[str]:
+    """The notes' texts (tests, logs)."""
+    return [n.text for n in notes]
