@@ -228,7 +228,7 @@ class Service:
         self.setpoints_suppressed = 0
         self._tracking_since: float | None = None  # wall time the control loop started
         self._ready = False
-        self._origin_ok = lc.origin_lat_deg is not None  # the NED origin is one the vehicle stood by
+        self._origin_ok = True  # the NED origin (configured, or the first fix) is one the vehicle stood by
         self._idle_stepping = False  # lockstep: answer step markers with neutral while waiting
         self.loop = ControlLoop(cfg, self.clock, pilot or Autopilot(cfg, stick=True), self.failsafe,
                                 pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
@@ -307,12 +307,12 @@ class Service:
 
     def _on_position(self, m: Message, t_ns: int) -> None:
         """A position fix: decoder, then the monitor's jump count and the frame anchor."""
-        if not self._origin_ok:
-            # the NED origin is the first fix the vehicle stands by: until then, none is kept
-            self.pose.origin = None
-            if self.monitor.position_ok:
-                self.pose.latest = None
-                self._origin_ok = True
+        if not self._ready and self.cfg.link.origin_lat_deg is None:
+            # the NED origin is the first fix the vehicle stands by: none is kept before
+            if not self.monitor.position_ok:
+                self.pose.origin, self._origin_ok = None, False
+            elif not self._origin_ok:
+                self.pose.origin, self.pose.latest, self._origin_ok = None, None, True
         before = dict(self.pose.rejects)
         sample = self.pose.on_message(m, t_ns)
         reason = None if sample is not None else next(
@@ -429,7 +429,7 @@ class Service:
         try:
             while True:
                 missing = self.monitor.missing()
-                if self.pose.latest is None or not self._origin_ok:
+                if self.pose.accepted == 0 or (not missing and (self.pose.latest is None or not self._origin_ok)):
                     missing.append(f"no valid pose (rejected: {dict(self.pose.rejects) or 'none'})")
                 if not missing:
                     return
