@@ -15,7 +15,6 @@ WATCHDOG_USEC set, and check the sd_notify protocol of systemd/auvftc.service:
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import socket
@@ -27,9 +26,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-if importlib.util.find_spec("auvftc.service.app") is None:
-    pytest.skip("auvftc.service.app (the `auvftc run` daemon) does not exist yet", allow_module_level=True)
 
 WATCHDOG_S = 2.0
 POSE_TIMEOUT_S = 0.3

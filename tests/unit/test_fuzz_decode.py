@@ -1,17 +1,20 @@
 """Fuzzing the decoder-facing code (issue 7) with hypothesis.
 
 Bytes in -> ``MavlinkLink._on_bytes`` (pymavlink ``parse_buffer``, source filter, counters) ->
-the service's handler (``Service._on_vehicle``: ``PoseDecoder``, recorder) exactly as a UDP
-datagram would arrive, only without the socket. Properties:
+the service's pieces (``PoseDecoder``, ``VehicleMonitor``, ``FrameAnchor``, ``CommandAuthority``,
+``RateMonitor``) exactly as a UDP datagram would arrive, only without the socket and without a
+whole service. Properties:
 
 - nothing raises, whatever the bytes (random, truncated, bad CRC, hostile field values);
 - a pose that is accepted is finite, its yaw in (-pi, pi];
 - every position message is either accepted or counted under exactly one reject reason;
-- undecodable input is counted (``bad_frame``), never delivered.
+- undecodable input is counted (``bad_frame``), never delivered;
+- the vehicle monitor's state stays well-formed (flags, fix, origins) whatever it is fed.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from pathlib import Path
@@ -57,7 +60,9 @@ def pack(msg: mavlink.MAVLink_message, src: tuple[int, int] = VEHICLE) -> bytes:
     return cap.frames[0]
 
 
+@functools.cache
 def vehicle_cfg(position_source: str = "global") -> config_mod.Config:
+    """The default config for vehicle 1/1 (loaded once: the config is frozen)."""
     cfg = config_mod.load(CONFIG / "default.yaml")
     return config_mod.replace(cfg, **{"link.position_source": position_source, "link.vehicle_system": 1,
                                       "link.vehicle_component": 1})
@@ -215,15 +220,47 @@ def test_specific_hostile_values_rejected_by_reason() -> None:
     assert local.rejects["non_finite"] == 2 and local.latest is None
 
 
-# ---------------------------------------------------------------------- the service's handler
-@pytest.fixture
-def service(tmp_path: Path):
-    from auvftc.service.app import Service
+# ---------------------------------------------------------------------- the service's pieces
+class Pieces:
+    """The service's input pieces wired as ``auvftc run`` wires them, minus sockets and files."""
 
-    cfg = config_mod.replace(vehicle_cfg("global"), **{"recorder.directory": str(tmp_path)})
-    svc = Service(cfg, lockstep=True, quiet=True)
-    yield svc
-    svc.recorder.close(timeout=5)
+    def __init__(self, cfg: config_mod.Config):
+        from auvftc.service.authority import CommandAuthority
+        from auvftc.service.origin import FrameAnchor
+        from auvftc.service.rates import RateMonitor, requested_rates
+        from auvftc.service.vehicle import RESET, VehicleMonitor
+
+        self.reset_kind = RESET
+        self.t = [10**12]
+        self.wall = 0.0
+        self.link, _ = make_link(cfg, self.t)
+        self.pose = PoseDecoder(cfg)
+        self.monitor = VehicleMonitor()
+        self.monitor.mark_started()
+        self.anchor = FrameAnchor(cfg.link.origin_reset_action)
+        self.authority = CommandAuthority(cfg.link.vehicle_system, "stop")
+        self.rates = RateMonitor(requested_rates(config_mod.to_dict(cfg.link.stream_rates)))
+        self.notes: list = []
+        self.link.handlers.append(self.on_vehicle)
+        self.link.on_foreign = self.on_foreign
+
+    def on_vehicle(self, m, t_ns: int) -> None:
+        self.rates.count(m.get_msgId())
+        self.notes += self.monitor.on_message(m, self.wall)
+        for note in self.notes:
+            if note.kind == self.reset_kind:
+                self.anchor.on_reset(note.text, self.pose.latest)
+        before = dict(self.pose.rejects)
+        sample = self.pose.on_message(m, t_ns)
+        if m.get_type() in POSITION_TYPES:
+            reason = next((r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
+            self.notes += self.monitor.on_position(sample is not None, reason)
+            if sample is not None:
+                self.anchor.on_fix(sample, self.monitor.position_ok)
+
+    def on_foreign(self, m) -> None:
+        if m.get_type() == "MANUAL_CONTROL":
+            self.authority.on_manual_control(m.get_srcSystem(), m.get_srcComponent(), m.target, self.wall)
 
 
 service_msgs = st.one_of(
@@ -238,20 +275,38 @@ service_msgs = st.one_of(
     st.builds(mavlink.MAVLink_manual_control_message, st.integers(0, 255), *[st.integers(-32768, 32767)] * 4,
               st.integers(0, 65535)),
     st.builds(mavlink.MAVLink_command_ack_message, st.integers(0, 65535), st.integers(0, 255)),
+    st.builds(mavlink.MAVLink_ekf_status_report_message, st.integers(0, 65535), *[hostile_floats] * 5),
+    st.builds(mavlink.MAVLink_gps_raw_int_message, st.integers(0, 2**64 - 1), st.integers(0, 255), lat_e7,
+              lon_e7, int32, *[st.integers(0, 65535)] * 4, st.integers(0, 255)),
+    st.builds(mavlink.MAVLink_gps_global_origin_message, lat_e7, lon_e7, int32),
+    st.builds(mavlink.MAVLink_home_position_message, lat_e7, lon_e7, int32, *[hostile_floats] * 3,
+              st.lists(hostile_floats, min_size=4, max_size=4), *[hostile_floats] * 3),
 )
 
 
 @FUZZ
-@given(msgs=st.lists(st.tuples(service_msgs, st.sampled_from([VEHICLE, (1, 2), (7, 1), (255, 191)])),
-                     min_size=1, max_size=20))
-def test_service_handler_survives_hostile_vehicle_traffic(service, msgs) -> None:
+@given(msgs=st.lists(st.tuples(service_msgs, st.sampled_from([VEHICLE, (1, 2), (7, 1), (255, 191)]),
+                               st.integers(0, 200_000_000)), min_size=1, max_size=20))
+def test_service_pieces_survive_hostile_vehicle_traffic(msgs) -> None:
     """Everything a datagram can carry, from the vehicle or from strangers, through the
-    service's own handler (pose, truth, statustext, step markers, command-authority check)."""
-    data = b"".join(pack(m, src) for m, src in msgs)
-    before = service.link.frames_in
-    service.link._on_bytes(data, True)
-    assert_pose_sane(service.pose)
-    assert service.link.frames_in - before == len(msgs)
+    service's own pieces (pose, vehicle monitor, frame anchor, command authority, rates)."""
+    p = Pieces(vehicle_cfg("global"))
+    for m, src, dt in msgs:
+        p.t[0] += dt
+        p.wall += dt / 1e9
+        before = p.link.frames_in
+        p.link._on_bytes(pack(m, src), True)
+        assert p.link.frames_in - before == 1
+        assert_pose_sane(p.pose)
+        seen = p.anchor.pose(p.pose.latest)
+        assert seen is None or (math.isfinite(seen.x) and math.isfinite(seen.y))
+    r = p.monitor.readiness
+    assert r.ekf_flags is None or 0 <= r.ekf_flags <= 65535
+    assert r.gps_fix is None or 0 <= r.gps_fix <= 255
+    assert all(isinstance(text, str) for text in p.monitor.missing())
+    assert all(n.kind in ("reboot", "statustext", "reset") and isinstance(n.text, str) for n in p.notes)
+    assert p.anchor.state in ("ok", "hold", "stopped")
+    assert p.authority.conflicts <= sum(m.get_type() == "MANUAL_CONTROL" for m, _, _ in msgs)
 
 
 # ---------------------------------------------------------------------- the SITL plant's handler
