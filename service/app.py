@@ -29,8 +29,8 @@ attempt and its MAV_RESULT logged, confirmed by HEARTBEAT. Every vehicle STATUST
 WARNING or worse also goes to stderr (every one during start-up, each distinct text once after).
 
 Ready: systemd READY=1 and "tracking" wait for a valid pose the vehicle stands by: EKF_STATUS_REPORT
-flags with EKF_POS_HORIZ_ABS and without EKF_UNINITIALIZED (if the vehicle sends it or accepted
-its request), GPS_RAW_INT fix_type >= 3 (likewise), within ``link.ready_timeout_s`` (else exit
+flags with EKF_POS_HORIZ_ABS and without EKF_UNINITIALIZED (if the vehicle sends it, or accepted
+its request and sends it within 5 s), GPS_RAW_INT fix_type >= 3 (likewise), within ``link.ready_timeout_s`` (else exit
 1 with one line listing what is missing). With the NED origin taken from the first fix, that
 fix is the first one after the vehicle stands by its position. In ``--lockstep`` a neutral
 setpoint answers each step marker while waiting, so the plant's time moves on.
@@ -112,6 +112,7 @@ SECOND_SIGNAL_S = 1.0  # a second SIGINT: what is left of the stop, at most
 GIL_SWITCH_S = 0.0005
 READY_POLL_S = 0.05
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
+READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
 POSITION_MSGS = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}
@@ -341,6 +342,8 @@ class Service:
             self.clock.set(t_ns)
             if self._idle_stepping:
                 self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
+        elif t_ns == self.clock.now_ns() and self._idle_stepping:
+            self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))  # the last one was lost
         elif t_ns == self.clock.now_ns() and self.loop.last_setpoint_t_ns == t_ns:
             self.loop.resend()
 
@@ -428,6 +431,7 @@ class Service:
         self._idle_stepping = self.lockstep
         try:
             while True:
+                self._drop_silent_expectations(time.monotonic() - t0)
                 missing = self.monitor.missing()
                 if self.pose.accepted == 0 or (not missing and (self.pose.latest is None or not self._origin_ok)):
                     missing.append(f"no valid pose (rejected: {dict(self.pose.rejects) or 'none'})")
@@ -444,6 +448,19 @@ class Service:
                 await asyncio.sleep(READY_POLL_S)
         finally:
             self._idle_stepping = False
+
+    def _drop_silent_expectations(self, waited_s: float) -> None:
+        """A readiness stream the vehicle accepted but does not send within ``READINESS_GRACE_S``
+        is not waited for (an ACK can be another client's: it does not name the message)."""
+        r = self.monitor.readiness
+        if waited_s < READINESS_GRACE_S:
+            return
+        for attr, value, name in (("expect_ekf", r.ekf_flags, "EKF_STATUS_REPORT"),
+                                  ("expect_gps", r.gps_fix, "GPS_RAW_INT")):
+            if getattr(r, attr) and value is None:
+                setattr(r, attr, False)
+                self._note(f"vehicle accepted {name} but sends none within {READINESS_GRACE_S:g} s: "
+                           "not waiting for it", "warning")
 
     def _say_model(self) -> None:
         """Which model the observer, the law and the anti-windup use (and the actuator map)."""

@@ -26,6 +26,7 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.service.sitl import free_udp_port
 from auvftc.sim_bridge.bridge import wait_listening
@@ -84,6 +85,20 @@ def wait_for_line(stream, needle: str, timeout: float) -> list[str]:
     raise AssertionError(f"{needle!r} not seen in {lines}")
 
 
+def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
+    """Poll the (unfinished, flushed every second) MCAP until it holds ``ticks`` /loop records."""
+    deadline = time.monotonic() + timeout
+    n = 0
+    while time.monotonic() < deadline:
+        logs = sorted(log_dir.glob("*.mcap"))
+        if logs:
+            n = len(report.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
+            if n >= ticks:
+                return
+        time.sleep(0.2)
+    raise AssertionError(f"only {n} ticks recorded within {timeout} s")
+
+
 def decode(data: bytes):
     return mavlink.MAVLink(None).parse_buffer(data) or []
 
@@ -97,11 +112,11 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
         run = start_run(cfg, port, "--lockstep")
         err = wait_for_line(run.stderr, "tracking at 50 Hz", 20)
         assert any("MANUAL_CONTROL goes from sysid 255 to target 1" in line for line in err)
-        time.sleep(2.0)
+        wait_recorded_ticks(tmp_path / "logs", 250, 60)  # the service's own record, not a wall-clock wait
         t0 = time.monotonic()
         run.send_signal(signal.SIGTERM)
         out, rest = run.communicate(timeout=10)
-        assert time.monotonic() - t0 < 2.0
+        assert time.monotonic() - t0 < SHUTDOWN_S + 1.0  # the stop keeps its deadline
         assert run.returncode == 0, rest
     finally:
         stop(sim)
