@@ -505,6 +505,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="FILE",
                    help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
                         "model and actuation sections win; repeatable")
+    from auvftc.service.io import live  # the --live option; foxglove itself is imported only when used
+
+    live.add_argument(p)
 
 
 def resolve(args: argparse.Namespace) -> Config:
@@ -527,11 +530,26 @@ def resolve(args: argparse.Namespace) -> Config:
 
 def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
+    # --live: a recorder tap serving the same topics over the Foxglove WebSocket protocol
+    from auvftc.service.io.live import open_live
+
+    live = open_live(getattr(args, "live", None))
+    if live is not None:
+        print(f"auvftc run: live view on {live.url} (Foxglove WebSocket)", file=sys.stderr, flush=True)
 
     async def go() -> dict[str, Any]:
-        return await Service(cfg, lockstep=args.lockstep, duration_s=args.duration).run()
+        service = Service(cfg, lockstep=args.lockstep, duration_s=args.duration)
+        if live is not None:
+            service.recorder.add_tap(live.publish)
+        return await service.run()
 
-    stats = asyncio.run(go())
+    try:
+        stats = asyncio.run(go())
+    finally:
+        if live is not None:
+            live.close()
+    if live is not None:
+        stats["live"] = live.stats()
     if args.json:
         print(json.dumps(stats), flush=True)
     else:

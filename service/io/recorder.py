@@ -11,10 +11,24 @@ directory removed) never raise into the caller: they set :attr:`Recorder.error`,
 
 ``synchronous=True`` does the same work inline, for offline simulation.
 
+Log time is Unix time [ns] (so Foxglove's timeline shows the real date of the dive): the
+caller's ``t_ns`` (the control clock) plus a fixed offset. For a monotonic service clock the
+offset is ``time.time_ns() - time.monotonic_ns()`` (log time = receive time on the wall clock);
+for sim time (lockstep SITL, offline simulation) it is the run's start epoch (log time = start +
+sim time). The control clock itself stays in each message (``t``), and the log tools compute
+metrics on it. The ``timestamp`` of the Foxglove well-known schemas is set to the log time.
+
 Each file holds: metadata ``config`` (``config``: the resolved config as JSON,
-``config_hash``: its sha256 as ``auvftc.config.config_hash`` computes it) and ``run``
-(run name, file index, start time, ``unix_offset_ns``), and a static ``foxglove.FrameTransform``
-``map`` -> ``ned`` on ``/tf`` at the file's first message. Log time = the caller's ``t_ns``.
+``config_hash``: its sha256 as ``auvftc.config.config_hash`` computes it) and ``run`` (run
+name, file index, start time; ``log_time: unix_ns``, ``control_clock: monotonic|sim``,
+``control_offset_ns``: log time = control clock + this; ``unix_offset_ns: 0``, what a reader
+adds to log time to get Unix time: files of earlier versions logged the control clock and put
+the offset there), and a static ``foxglove.FrameTransform`` ``map`` -> ``ned`` on ``/tf`` at
+the file's first message.
+
+Taps (:meth:`Recorder.add_tap`, e.g. the live view of ``service/io/live.py``) get every
+message as ``(topic, log_time_ns, json_bytes)`` on the writer thread, after encoding: they add
+nothing to the caller's side.
 """
 
 from __future__ import annotations
@@ -45,6 +59,7 @@ from auvftc.service.io.topics import (
     loop_message,
     ned_frame_transform,
     raw_frame_message,
+    stamp,
     tick_messages,
 )
 
@@ -60,6 +75,10 @@ _STOP = object()
 _FLUSH = object()
 _ENCODING = "json"
 _SCHEMA_ENCODING = "jsonschema"
+# channels with a Foxglove ``timestamp`` field (well-known schemas): stamped with the log time
+_STAMPED = frozenset(t.name for t in TOPICS.values() if t.schema_name.startswith("foxglove."))
+
+Tap = Callable[[str, int, bytes], None]
 
 
 class RecorderError(Exception):
@@ -151,15 +170,18 @@ class Recorder:
     :param path: write exactly this file (rotations get ``_001``, ... suffixes) instead of a
         new ``{run_name}_{UTC time}.mcap`` in ``cfg.directory``; no retention then.
     :param synchronous: encode and write inline (offline simulation) instead of on a thread.
-    :param unix_offset_ns: add to ``t_ns`` to get Unix time (``time.time_ns() -
-        time.monotonic_ns()`` for a monotonic service clock); None = unknown.
+    :param unix_offset_ns: log time = ``t_ns`` + this, Unix time: ``time.time_ns() -
+        time.monotonic_ns()`` for a monotonic service clock. None: ``t_ns`` is sim time and
+        the offset is the run's start epoch (now).
+    :param control_clock: what ``t_ns`` is, for the metadata (default: ``monotonic`` when
+        ``unix_offset_ns`` is given, else ``sim``).
     :param on_error: called once, from the writer thread, with the first writer error.
     :raises RecorderError: the first file cannot be created.
     """
 
     def __init__(self, cfg: RecorderConfig, config: Any = None, *, run_name: str = "run",
                  path: str | Path | None = None, synchronous: bool = False,
-                 unix_offset_ns: int | None = None,
+                 unix_offset_ns: int | None = None, control_clock: str | None = None,
                  on_error: Callable[[str], None] | None = None):
         self.cfg = cfg
         self.error: str | None = None
@@ -171,7 +193,11 @@ class Recorder:
         cfg_dict = to_dict(config) if dataclasses.is_dataclass(config) else config
         self._config_meta = {} if cfg_dict is None else {
             "config": json.dumps(cfg_dict, sort_keys=True), "config_hash": config_digest(cfg_dict)}
-        self._unix_offset_ns = unix_offset_ns
+        self._started_ns = time.time_ns()
+        self._offset_ns = self._started_ns if unix_offset_ns is None else int(unix_offset_ns)
+        self._control_clock = control_clock or ("sim" if unix_offset_ns is None else "monotonic")
+        self._taps: list[Tap] = []
+        self.tap_errors = 0
         self.files: list[Path] = []
         self.messages = 0
         self._dropped_caller = 0
@@ -203,6 +229,17 @@ class Recorder:
     def dropped(self) -> int:
         """Messages not recorded: queue full, writer failed, or written after close."""
         return self._dropped_caller + self._dropped_writer
+
+    @property
+    def offset_ns(self) -> int:
+        """log time = control clock ``t_ns`` + this (Unix epoch nanoseconds)."""
+        return self._offset_ns
+
+    def add_tap(self, tap: Tap) -> None:
+        """Also hand every recorded message, as ``(topic, log_time_ns, json_bytes)``, to ``tap``,
+        called on the writer thread (inline when synchronous). A tap that raises is dropped
+        (counted in ``tap_errors``); the file is never affected. Add taps before recording."""
+        self._taps.append(tap)
 
     def write(self, topic: str, t_ns: int, payload: dict[str, Any]) -> None:
         """Queue one message on ``topic`` (see ``topics.TOPICS``) at log time ``t_ns``."""
@@ -262,7 +299,8 @@ class Recorder:
         """Files written, messages recorded and dropped, bytes on disk, error."""
         size = sum(p.stat().st_size for p in self.files if p.exists())
         return {"files": [str(p) for p in self.files], "messages": self.messages,
-                "dropped": self.dropped, "bytes": size, "error": self.error}
+                "dropped": self.dropped, "bytes": size, "error": self.error,
+                "tap_errors": self.tap_errors}
 
     def __enter__(self) -> Recorder:
         return self
@@ -292,22 +330,42 @@ class Recorder:
             for topic, payload in item[2]:
                 self._handle((topic, item[1], payload))
             return
-        if self._file is None:
+        topic, t_ns, payload = item
+        log_ns = t_ns + self._offset_ns
+        if self._file is None and not self._taps:
             self._dropped_writer += 1
             return
-        topic, t_ns, payload = item
         try:
             if isinstance(payload, tuple):
                 direction, data, msg_id, sysid, compid, name = payload
                 payload = raw_frame_message(direction, data, msg_id, sysid, compid,
                                             name or mavlink_name(msg_id))
+            elif topic in _STAMPED:
+                payload = {**payload, "timestamp": stamp(log_ns)}
+            data = encode(payload)
+        except Exception as exc:  # reported, never raised into the loop
+            self._fail(f"recorder: {exc}")
+            return
+        self._tap(topic, log_ns, data)
+        if self._file is None:
+            self._dropped_writer += 1
+            return
+        try:
             first = self._file.first_t_ns
-            if self.cfg.rotate_s > 0 and first is not None and t_ns - first >= self.cfg.rotate_s * 1e9:
+            if self.cfg.rotate_s > 0 and first is not None and log_ns - first >= self.cfg.rotate_s * 1e9:
                 self._rotate()
-            self._file.add(topic, t_ns, encode(payload))
+            self._file.add(topic, log_ns, data)
             self.messages += 1
         except Exception as exc:  # reported, never raised into the loop
             self._fail(f"recorder: {exc}")
+
+    def _tap(self, topic: str, log_ns: int, data: bytes) -> None:
+        for tap in list(self._taps):
+            try:
+                tap(topic, log_ns, data)
+            except Exception:  # a live view's failure never touches the file
+                self.tap_errors += 1
+                self._taps.remove(tap)
 
     def _flush(self) -> None:
         self._next_flush = time.monotonic() + self._interval
@@ -316,10 +374,11 @@ class Recorder:
         try:
             drops = self.dropped
             if drops > self._reported_drops and self._file.first_t_ns is not None:
-                t_ns = self._file.last_t_ns
-                self._file.add("/log", t_ns, encode(log_message(
-                    t_ns, f"recorder dropped {drops - self._reported_drops} messages", "warning",
-                    name="recorder")))
+                log_ns = self._file.last_t_ns  # already log time
+                data = encode(log_message(log_ns, f"recorder dropped {drops - self._reported_drops} messages",
+                                          "warning", name="recorder"))
+                self._file.add("/log", log_ns, data)
+                self._tap("/log", log_ns, data)
                 self._reported_drops = drops
             self._file.writer.flush()
             if self.cfg.rotate_mb > 0 and self._file.size() >= self.cfg.rotate_mb * 1e6:
@@ -374,8 +433,10 @@ class Recorder:
             path.unlink()
         meta = {"run": {"run_name": self._run_name, "file_index": str(index),
                         "started_utc": self._stamp, "auvftc_version": __version__,
-                        "unix_offset_ns": "" if self._unix_offset_ns is None
-                        else str(self._unix_offset_ns)}}
+                        "log_time": "unix_ns", "control_clock": self._control_clock,
+                        "control_offset_ns": str(self._offset_ns),
+                        "log_time_is": "control clock [ns] + control_offset_ns (Unix epoch ns)",
+                        "unix_offset_ns": "0"}}
         if self._config_meta:
             meta["config"] = self._config_meta
         f = _McapFile(path, meta)
