@@ -66,34 +66,84 @@ def load_config(args: argparse.Namespace):
     return config.load(path, getattr(args, "model", None) or ())
 
 
+def _check_config(args: argparse.Namespace) -> int:
+    """``--check-config``: the resolved config on stdout (YAML, or JSON with ``--json``),
+    ``FILE: OK`` on stderr."""
+    from auvftc.config import to_dict
+
+    cfg = load_config(args)
+    d = to_dict(cfg)
+    if args.json:
+        print(json.dumps(d), flush=True)
+    else:
+        import yaml
+
+        d.pop("source", None)
+        sys.stdout.write(f"# resolved configuration of {cfg.source}\n")
+        sys.stdout.write(yaml.safe_dump(d, sort_keys=False, default_flow_style=False))
+        sys.stdout.flush()
+        print(f"{cfg.source}: OK", file=sys.stderr)
+    return 0
+
+
+def _fail(args: argparse.Namespace, text: str, details: list[str], code: int) -> int:
+    """An error: human text on stderr; with ``--json`` also ``{"error", "exit"}`` on stdout."""
+    print(f"auvftc {args.command}: {text}", file=sys.stderr)
+    for line in details:
+        print(f"  {line}", file=sys.stderr)
+    if getattr(args, "json", False):
+        error = f"{text.rstrip(':')}: {'; '.join(details)}" if details else text
+        obj: dict[str, object] = {"error": error, "exit": code}
+        if details:
+            obj["problems"] = details
+        try:
+            print(json.dumps(obj), flush=True)
+        except BrokenPipeError:
+            _quiet_broken_pipe()  # nobody reads stdout; the error code still says what happened
+    return code
+
+
+def _quiet_broken_pipe() -> int:
+    """The reader of stdout went away (``| head``): stop quietly, as a shell tool would.
+
+    stdout is pointed at /dev/null so the interpreter's final flush cannot complain either.
+    """
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return BROKEN_PIPE_EXIT
+
+
+BROKEN_PIPE_EXIT = 141  # 128 + SIGPIPE: what a shell reports for a tool stopped by a closed pipe
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    from auvftc.config import ConfigError, to_dict
+    from auvftc.config import ConfigError
 
     try:
-        if args.check_config:
-            cfg = load_config(args)
-            if args.json:
-                print(json.dumps(to_dict(cfg)))
+        try:
+            if args.check_config:
+                code = _check_config(args)
             else:
-                print(f"{cfg.source}: OK")
-            return 0
-        module = importlib.import_module(args._module)
-        return int(module.main(args) or 0)
-    except ConfigError as exc:
-        n = len(exc.problems)
-        print(f"auvftc {args.command}: invalid configuration ({n} problem{'s' * (n != 1)}):",
-              file=sys.stderr)
-        for line in exc.problems:
-            print(f"  {line}", file=sys.stderr)
-        return 2
-    except CommandError as exc:
-        print(f"auvftc {args.command}: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        return 130
+                code = int(importlib.import_module(args._module).main(args) or 0)
+        except ConfigError as exc:
+            n = len(exc.problems)
+            code = _fail(args, f"invalid configuration ({n} problem{'s' * (n != 1)}):", list(exc.problems), 2)
+        except CommandError as exc:
+            code = _fail(args, str(exc), [], exc.exit_code)
+        except KeyboardInterrupt:
+            code = 130
+        sys.stdout.flush()  # here, not at interpreter exit, so a closed pipe is caught below
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    return code
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -83,11 +84,40 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
     return "-" if v is None else format(v, spec)
 
 
+def _utc(unix_ns: int | None) -> str | None:
+    if unix_ns is None:
+        return None
+    return datetime.fromtimestamp(unix_ns / 1e9, timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")[:-3] + " UTC"
+
+
+def log_clock(s: report.Scan) -> dict[str, Any]:
+    """How this file's log time relates to Unix time and to the control clock.
+
+    Current files: log time is Unix ns (``log_time: unix_ns``), = control clock +
+    ``control_offset_ns``. Files of earlier versions logged the control clock itself, with
+    ``unix_offset_ns`` (when known) to add for Unix time.
+    """
+    run = s.metadata.get("run", {})
+    unix = s.unix_offset_ns()
+    if run.get("log_time") == "unix_ns":
+        ctrl = run.get("control_offset_ns", "")
+        return {"log_time": "unix_ns", "control_clock": run.get("control_clock"),
+                "control_offset_ns": int(ctrl) if ctrl else None, "unix_offset_ns": 0}
+    return {"log_time": "control_clock", "control_clock": None, "control_offset_ns": 0,
+            "unix_offset_ns": unix}
+
+
 def _info(args: argparse.Namespace) -> int:
-    d = report.info(_scan(args.file))
+    s = _scan(args.file)
+    d = report.info(s)
+    clock = log_clock(s)
+    off = clock["unix_offset_ns"]
+    d["clock"] = clock
+    d["start_utc"] = None if off is None or d["start_ns"] is None else _utc(d["start_ns"] + off)
+    when = (f"started {d['start_utc']}" if d["start_utc"] else "start date unknown (log time = control clock)")
     lines = [f"{d['file']}: {d['bytes'] / 1e3:.1f} kB, "
              f"{'finished' if d['finished'] else 'UNFINISHED: ' + str(d['truncated'])}",
-             f"duration {d['duration_s']:.3f} s, {d['messages']} messages",
+             f"duration {d['duration_s']:.3f} s, {d['messages']} messages, {when}",
              f"{'topic':<18} {'schema':<24} {'count':>8} {'rate_hz':>8} {'max_gap_s':>9} gaps"]
     for c in d["channels"]:
         lines.append(f"{c['topic']:<18} {str(c['schema']):<24} {c['count']:>8} "
@@ -217,5 +247,7 @@ def main(args: argparse.Namespace) -> int:
         return _ACTIONS[args.log_command](args)
     except LogError as exc:
         raise CommandError(str(exc)) from None
+    except BrokenPipeError:
+        raise  # the reader of stdout went away: the CLI stops quietly
     except OSError as exc:
         raise CommandError(f"{exc.filename or ''}: {exc.strerror or exc}") from None

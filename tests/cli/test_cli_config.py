@@ -50,7 +50,9 @@ def test_bad_config_without_check_config_also_exits_2_before_running(bad_yaml: P
     out = bad_yaml.parent / "run.mcap"
     res = auvftc("simulate", "--config", str(bad_yaml), "--out", str(out), "--json")
     assert res.returncode == 2
-    assert res.stdout == ""
+    err = json.loads(res.stdout)  # --json: the error as one object too
+    assert err["exit"] == 2 and err["error"].startswith("invalid configuration (3 problems): ")
+    assert len(err["problems"]) == 3
     assert "invalid configuration (3 problems)" in res.stderr
     assert not out.exists()
 
@@ -69,7 +71,9 @@ def test_check_config_json_prints_one_object(good_yaml: Path, capsys: pytest.Cap
 
 def test_check_config_ok_line(good_yaml: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["simulate", "--check-config", "--config", str(good_yaml)]) == 0
-    assert capsys.readouterr().out == f"{good_yaml}: OK\n"
+    captured = capsys.readouterr()
+    assert captured.err == f"{good_yaml}: OK\n"  # the resolved config itself goes to stdout (YAML)
+    assert "kind: pid" in captured.out
 
 
 def test_missing_config_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -85,7 +89,7 @@ def test_yaml_syntax_error_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture
     path.write_text("plant: [1, 2\n")
     assert cli.main(["simulate", "--check-config", "--json", "--config", str(path)]) == 2
     captured = capsys.readouterr()
-    assert captured.out == ""
+    assert json.loads(captured.out)["exit"] == 2
     assert f"{path}:2: not valid YAML" in captured.err
 
 

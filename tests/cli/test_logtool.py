@@ -103,7 +103,7 @@ def test_export_csv_and_ndjson(runs: dict, tmp_path: Path) -> None:
     assert len(lines) == 1501
     out = log("export", runs["paper"], "--topic", "/failsafe", "--format", "ndjson").stdout
     (row,) = [json.loads(x) for x in out.splitlines()]
-    assert row["reason"] == "pose timeout" and row["log_time_ns"] == T0 + 10**9
+    assert row["reason"] == "pose timeout" and row["log_time_ns"] == T0 + 10**9 + OFFSET
     p = log("export", runs["paper"], "--topic", "/nope", check=False)
     assert p.returncode == 2 and "no topic '/nope'" in p.stderr
 
@@ -159,7 +159,8 @@ WRITER = textwrap.dedent("""
     from auvftc.service.io import topics
     from auvftc.service.io.recorder import Recorder
 
-    rec = Recorder(RecorderConfig(flush_interval_s=1.0), path=sys.argv[1])
+    rec = Recorder(RecorderConfig(flush_interval_s=1.0), path=sys.argv[1],
+                   unix_offset_ns=time.time_ns() - time.monotonic_ns())
     i = 0
     t_next = time.monotonic_ns()
     while True:
@@ -183,7 +184,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     try:
         assert proc.stdout.readline().strip() == "started"
         time.sleep(3.6)  # mid-way between two flushes
-        kill_ns = time.monotonic_ns()  # CLOCK_MONOTONIC is shared between processes
+        kill_ns = time.time_ns()  # log time is Unix time
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=10)
@@ -196,7 +197,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     ticks = report.series(s, "/loop")["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
     lost_s = (kill_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
-    assert lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
+    assert 0 <= lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
 
 

@@ -78,16 +78,51 @@ def test_channels_have_schemas_and_messages_validate(tmp_path: Path) -> None:
     assert names == {"HEARTBEAT"}
 
 
-def test_log_time_is_the_callers_clock_and_tf_is_static(tmp_path: Path) -> None:
+def test_log_time_is_unix_time_and_tf_is_static(tmp_path: Path) -> None:
+    """Sim time (no offset given): log time = the run's start epoch + t_ns, said in metadata."""
+    before = time.time_ns()
     with Recorder(RecorderConfig(), path=tmp_path / "a.mcap", synchronous=True) as rec:
         _record_everything(rec, ticks=3)
-    _, _, msgs = _read(tmp_path / "a.mcap")
+    after = time.time_ns()
+    _, meta, msgs = _read(tmp_path / "a.mcap")
+    run = meta["run"]
+    offset = int(run["control_offset_ns"])
+    assert before <= offset <= after and offset == rec.offset_ns
+    assert (run["log_time"], run["control_clock"], run["unix_offset_ns"]) == ("unix_ns", "sim", "0")
     times = {m.log_time for _, c, m in msgs if c.topic == "/tracking_error"}
-    assert times == {T0, T0 + 20_000_000, T0 + 40_000_000}
+    assert times == {offset + T0, offset + T0 + 20_000_000, offset + T0 + 40_000_000}
+    # the control clock stays in the message
+    assert sorted(json.loads(m.data)["t"] for _, c, m in msgs if c.topic == "/tracking_error") == [0.0, 0.02, 0.04]
     (tf,) = [json.loads(m.data) for _, c, m in msgs if c.topic == "/tf"]
     assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("map", "ned")
+    # Foxglove header timestamps = log time
+    for _, c, m in msgs:
+        if c.topic in ("/pose_foxglove", "/tf", "/log", "/location"):
+            st = json.loads(m.data)["timestamp"]
+            assert st["sec"] * 10**9 + st["nsec"] == m.log_time, c.topic
     pose = [json.loads(m.data) for _, c, m in msgs if c.topic == "/pose_foxglove"][0]
-    assert pose["frame_id"] == "ned" and pose["timestamp"] == {"sec": 5, "nsec": 0}
+    assert pose["frame_id"] == "ned"
+
+
+def test_monotonic_clock_with_offset_and_taps(tmp_path: Path) -> None:
+    """A monotonic service clock: log time = t_ns + the given offset; a tap sees the file's bytes;
+    a failing tap is dropped and counted, the file is unaffected."""
+    offset = time.time_ns() - time.monotonic_ns()
+    seen: list[tuple[str, int, bytes]] = []
+
+    def bad(topic: str, t: int, data: bytes) -> None:
+        raise RuntimeError("client gone")
+
+    with Recorder(RecorderConfig(), path=tmp_path / "m.mcap", unix_offset_ns=offset) as rec:
+        rec.add_tap(lambda *m: seen.append(m))
+        rec.add_tap(bad)
+        _record_everything(rec, ticks=5)
+    _, meta, msgs = _read(tmp_path / "m.mcap")
+    assert meta["run"]["control_clock"] == "monotonic" and int(meta["run"]["control_offset_ns"]) == offset
+    logged = sorted((c.topic, m.log_time, m.data) for _, c, m in msgs if c.topic != "/tf")
+    assert sorted(seen) == logged
+    assert min(t for _, t, _ in seen) == T0 + offset
+    assert rec.stats()["tap_errors"] == 1
 
 
 def test_non_finite_values_are_written_as_null(tmp_path: Path) -> None:
