@@ -24,6 +24,9 @@ What is measured (docs/performance.md explains each figure and the targets):
   whole command (two process start-ups, start-up handshake and the final log summary included).
 - ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``recorder.bench_recorder``.
 - ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
+- ``live_us_per_tick``: ``bench_live``, a realtime 50 Hz SITL run with ``--live`` and a WebSocket
+  client subscribed to every channel: the live tap's CPU time per tick on the recorder's writer
+  thread (target <= 50 us) and the run's missed deadlines (target 0).
 
 Figures that need the SITL processes are null with a ``reason`` when those fail.
 """
@@ -31,6 +34,7 @@ Figures that need the SITL processes are null with a ``reason`` when those fail.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -281,6 +285,90 @@ def bench_realtime(cfg: Config, rate_hz: float, duration: float, tmp: str) -> di
     }
 
 
+def bench_live(config_path: str, duration: float, log_dir: str) -> dict[str, Any]:
+    """``live_us_per_tick``: what ``auvftc run --live`` adds per tick, measured in a realtime SITL run
+    (``auvftc sim`` + ``auvftc run --live 127.0.0.1:0``, the config's rate) with a WebSocket client
+    subscribed to every channel for the whole run: the writer thread's CPU time in the live tap
+    per tick (``stats.live.publish_cpu_ns_total`` / ticks; wall time, GIL waits included, as
+    ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
+    deadlines and lateness, and what the client received."""
+    import asyncio
+    import select
+    import struct
+
+    from auvftc import procs
+    from auvftc.sim_bridge.bridge import wait_listening
+    from auvftc.tools import report
+
+    try:
+        import foxglove  # noqa: F401  (the live extra)
+        import websockets
+    except ImportError as exc:
+        return {"live_us_per_tick": None, "reason": f"needs the live and dev extras ({exc.name} missing)"}
+    py = [sys.executable, "-m", "auvftc"]
+    sim = procs.spawn([*py, "sim", "--config", config_path, "--mode", "realtime", "--port", "0", "--json"],
+                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    run = None
+    try:
+        port = wait_listening(sim.stderr, 30.0)
+        if port is None:
+            raise RuntimeError("the SITL plant did not start")
+        threading.Thread(target=sim.stderr.read, daemon=True).start()  # keep its pipe drained
+        run = procs.spawn([*py, "run", "--config", config_path, "--connection", f"udpout:127.0.0.1:{port}",
+                           "--duration", f"{duration:g}", "--json", "--log-dir", log_dir, "--live", "127.0.0.1:0"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        url, end = None, time.monotonic() + 30.0
+        while url is None and time.monotonic() < end:
+            if select.select([run.stderr], [], [], 1.0)[0]:
+                line = run.stderr.readline()
+                if not line:
+                    break
+                if "live view on " in line:
+                    url = line.split("live view on ", 1)[1].split()[0]
+        if url is None:
+            raise RuntimeError("auvftc run --live did not announce its address")
+        threading.Thread(target=run.stderr.read, daemon=True).start()
+        received: dict[str, int] = {}
+
+        async def client() -> None:
+            async with websockets.connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                                          compression=None) as ws:
+                topics: dict[int, str] = {}
+                with contextlib.suppress(websockets.ConnectionClosed):
+                    async for frame in ws:
+                        if isinstance(frame, str):
+                            msg = json.loads(frame)
+                            if msg.get("op") == "advertise":
+                                subs = [{"id": ch["id"], "channelId": ch["id"]} for ch in msg["channels"]]
+                                topics.update({ch["id"]: ch["topic"] for ch in msg["channels"]})
+                                await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                        elif frame[0] == 1:
+                            topic = topics.get(struct.unpack_from("<I", frame, 1)[0], "?")
+                            received[topic] = received.get(topic, 0) + 1
+
+        reader = threading.Thread(target=lambda: asyncio.run(client()), daemon=True)
+        reader.start()
+        out, _ = run.communicate(timeout=duration * 2 + 60)
+        reader.join(10.0)
+        if run.returncode != 0:
+            raise RuntimeError(f"auvftc run --live exited {run.returncode}")
+        stats = json.loads(out.strip().splitlines()[-1])
+    finally:
+        if run is not None:
+            procs.stop(run)
+        procs.stop(sim)
+    loop = report.summarize(report.scan(stats["log"], report.RUN_TOPICS))["loop"] or {}
+    live = stats.get("live") or {}
+    ticks = stats.get("ticks") or 0
+    return {"duration_s": duration, "ticks": ticks,
+            "live_us_per_tick": live.get("publish_cpu_ns_total", 0) / ticks / 1e3 if ticks else None,
+            "live_wall_us_per_tick": live.get("publish_ns_total", 0) / ticks / 1e3 if ticks else None,
+            "publish_cpu_us_per_message": live.get("publish_cpu_us"), "published": live.get("published"),
+            "received": sum(received.values()), "received_tracking_error": received.get("/tracking_error", 0),
+            "missed_deadlines": stats.get("missed_deadlines"),
+            "loop_lateness_ms": loop.get("lateness_ms"), "compute_us": loop.get("compute_us")}
+
+
 # ---------------------------------------------------------------------- main
 def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, Any]:
     from auvftc.service.io.recorder import bench_recorder
@@ -310,7 +398,8 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
     res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
     res["log_bytes_per_sim_hour"] = rb["bytes_per_tick"] * cfg.controller.rate_hz * 3600
 
-    null_keys = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb")
+    null_keys = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb",
+                 "live_us_per_tick")
     if skip_sitl:
         res.update(dict.fromkeys(null_keys))
         res["reason"] = "--skip-sitl"
@@ -337,6 +426,9 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
             res["lockstep"] = {"sim_s": ls_s, "wall_s": wall, "loop_wall_s": loop_wall, "ticks": summary.get("ticks")}
             res["lockstep_speedup"] = ls_s / loop_wall
             res["lockstep_speedup_with_startup"] = ls_s / wall
+            lv = bench_live(_sitl_config(scfg, 50.0, tmp), rt_s, str(Path(tmp) / "logs_live"))
+            res["live"] = lv
+            res["live_us_per_tick"] = lv["live_us_per_tick"]
         except (RuntimeError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
             for k in null_keys:
                 res.setdefault(k, None)
@@ -369,6 +461,12 @@ def _fmt(res: dict[str, Any]) -> str:
     if res.get("lockstep_speedup"):
         lines.append(f"  lockstep SITL        {res['lockstep_speedup']:.1f}x real time "
                      f"({res['lockstep_speedup_with_startup']:.1f}x with process start-up)")
+    if res.get("live"):
+        lv = res["live"]
+        lines.append(f"  live view 50 Hz      {lv.get('live_us_per_tick') or 0:.3g} us/tick (writer thread); missed "
+                     f"{lv.get('missed_deadlines')}; lateness {q(lv.get('loop_lateness_ms'), 'ms')}; client got "
+                     f"{lv.get('received')} messages" if lv.get("live_us_per_tick") is not None
+                     else f"  live view            n/a: {lv.get('reason')}")
     if res.get("peak_rss_mb"):
         lines.append(f"  service peak RSS     {res['peak_rss_mb']:.0f} MB")
     if res.get("reason"):

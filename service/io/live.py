@@ -93,7 +93,8 @@ class LiveView:
         self._lock = threading.Lock()
         self.published = 0
         self.errors = 0
-        self.publish_ns = 0  # time spent in publish (the writer thread's cost)
+        self.publish_ns = 0  # wall time spent in publish, on the writer thread
+        self.publish_cpu_ns = 0  # the writer thread's CPU time in publish (GIL waits excluded)
         self._closed = False
 
     @property
@@ -105,7 +106,7 @@ class LiveView:
         """One encoded message (a recorder tap; the writer thread). Never raises."""
         if self._closed:
             return
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         try:
             channel = self._channels.get(topic)
             if channel is not None:
@@ -117,13 +118,16 @@ class LiveView:
                 self.published += 1
         except Exception:
             self.errors += 1
+        self.publish_cpu_ns += time.thread_time_ns() - c0
         self.publish_ns += time.perf_counter_ns() - t0
 
     def stats(self) -> dict[str, Any]:
-        """Address, messages handed to the server, errors, mean publish cost [us]."""
-        return {"url": self.url, "published": self.published, "errors": self.errors,
-                "publish_us": self.publish_ns / self.published / 1e3 if self.published else None,
-                "publish_ns_total": self.publish_ns}
+        """Address, messages handed to the server, errors, publish cost (wall and CPU)."""
+        n = self.published
+        return {"url": self.url, "published": n, "errors": self.errors,
+                "publish_us": self.publish_ns / n / 1e3 if n else None,
+                "publish_cpu_us": self.publish_cpu_ns / n / 1e3 if n else None,
+                "publish_ns_total": self.publish_ns, "publish_cpu_ns_total": self.publish_cpu_ns}
 
     def close(self) -> None:
         """Stop the server (clients are disconnected)."""
