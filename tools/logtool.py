@@ -41,8 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="steady window start [s from the first tick] (default: the logged config's, else 20)")
     p = sub.choices["compare"]
     p.add_argument("--out", metavar="DIR", help="also write compare_xy.png here")
-    p = cmd("plot", "PNG figures of a run")
+    p = cmd("plot", "PNG figures of a run (the whole run, and the steady window on its own scale)")
     p.add_argument("--out", metavar="DIR", required=True, help="directory for the PNGs")
+    p.add_argument("--steady-from", type=float, default=None, metavar="S",
+                   help="steady window start [s from the first tick] (default: the logged config's, else 20)")
     p = cmd("export", "one topic as CSV or NDJSON")
     p.add_argument("--topic", required=True, help="e.g. /tracking_error")
     p.add_argument("--format", choices=("csv", "ndjson"), default="csv")
@@ -167,7 +169,10 @@ def _plot(args: argparse.Namespace) -> int:
     from auvftc.tools import plots
 
     s = _scan(args.file, report.RUN_TOPICS)
-    paths = plots.plot_run(report.run_series(s), args.out, title=s.path.stem)
+    steady = args.steady_from
+    if steady is None:
+        steady = float((s.config() or {}).get("simulation", {}).get("steady_from_s", report.STEADY_FROM_S))
+    paths = plots.plot_run(report.run_series(s), args.out, title=s.path.stem, steady_from_s=steady)
     _emit(args, {"file": args.file, "plots": [str(p) for p in paths]},
           "\n".join(str(p) for p in paths))
     return 0

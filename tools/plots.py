@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.tools.report import RunSeries
+from auvftc.tools.report import STEADY_FROM_S, RunSeries
 
 _AXES = (("x", "x [m]"), ("y", "y [m]"), ("psi", "psi [rad]"))
 _BODY = (("u", "u [m/s]"), ("v", "v [m/s]"), ("r", "r [rad/s]"))
@@ -40,8 +40,42 @@ def _three(plt: Any, title: str, labels: tuple[tuple[str, str], ...]) -> tuple[A
     return fig, axes
 
 
-def plot_run(rs: RunSeries, out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write xy, pose, errors, observer (with ground truth), tau and loop PNGs to ``out_dir``."""
+def _rms(a: np.ndarray) -> float:
+    a = a[np.isfinite(a)]
+    return float(np.sqrt(np.mean(a**2))) if len(a) else float("nan")
+
+
+def _steady(plt: Any, rs: RunSeries, t: np.ndarray, steady_from_s: float, prefix: str, out: Path) -> list[Path]:
+    """errors_steady.png and tau_steady.png: the window ``t >= steady_from_s`` on its own scale
+    (over the whole run the start-up transient sets the scale and hides the steady error)."""
+    keep = t >= steady_from_s
+    if keep.sum() < 2:
+        return []
+    ts = t[keep]
+    written = []
+    fig, axes = _three(plt, f"{prefix}tracking error, steady window (t >= {steady_from_s:g} s)", _AXES)
+    for i, ax in enumerate(axes):
+        e = rs.e[keep, i]
+        ax.plot(ts, e, lw=1)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_title(f"RMSE {_rms(e):.3g}, max |e| {np.nanmax(np.abs(e)):.3g}", fontsize=9, loc="right")
+    written.append(_save(fig, out / "errors_steady.png"))
+    if rs.tau is not None:
+        fig, axes = _three(plt, f"{prefix}control effort, steady window (t >= {steady_from_s:g} s)", _WRENCH)
+        for i, ax in enumerate(axes):
+            if rs.tau_cmd is not None:
+                ax.plot(ts, rs.tau_cmd[keep, i], lw=0.8, alpha=0.6, label="commanded")
+            ax.plot(ts, rs.tau[keep, i], lw=1, label="applied")
+        axes[0].legend()
+        written.append(_save(fig, out / "tau_steady.png"))
+    return written
+
+
+def plot_run(rs: RunSeries, out_dir: str | Path, title: str = "",
+             steady_from_s: float | None = None) -> list[Path]:
+    """Write xy, pose, errors, observer (with ground truth), tau and loop PNGs to ``out_dir``,
+    and the steady window (``t >= steady_from_s`` from the first tick, default 20 s) on its own
+    scale: errors_steady and tau_steady (when the run reaches it)."""
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -70,10 +104,11 @@ def plot_run(rs: RunSeries, out_dir: str | Path, title: str = "") -> list[Path]:
                 ax.plot(t, rs.eta_d[:, i], "k--", lw=1, label="reference")
         axes[0].legend()
         written.append(_save(fig, out / "pose.png"))
-    fig, axes = _three(plt, f"{prefix}tracking error", _AXES)
+    fig, axes = _three(plt, f"{prefix}tracking error, whole run", _AXES)
     for i, ax in enumerate(axes):
         ax.plot(t, rs.e[:, i], lw=1)
     written.append(_save(fig, out / "errors.png"))
+    written += _steady(plt, rs, t, STEADY_FROM_S if steady_from_s is None else steady_from_s, prefix, out)
     if rs.nu_hat is not None:
         fig, axes = _three(plt, f"{prefix}observer velocity", _BODY)
         for i, ax in enumerate(axes):

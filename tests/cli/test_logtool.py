@@ -91,7 +91,8 @@ def test_summary_json_equals_the_library(runs: dict) -> None:
 def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
     d = json.loads(log("plot", runs["paper"], "--out", tmp_path / "png", "--json").stdout)
     names = {Path(p).name for p in d["plots"]}
-    assert names == {"xy.png", "pose.png", "errors.png", "observer.png", "tau.png", "loop.png"}
+    assert names == {"xy.png", "pose.png", "errors.png", "errors_steady.png", "observer.png", "tau.png",
+                     "tau_steady.png", "loop.png"}
     for p in d["plots"]:
         assert Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
