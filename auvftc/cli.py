@@ -1,4 +1,4 @@
-"""The single entry point ``auvftc`` (SPEC §6). Subcommand modules are imported on use.
+"""The single entry point ``auvftc``. Subcommand modules are imported on use.
 
 Each subcommand module provides ``add_arguments(parser)`` and ``main(args) -> int``.
 Common options added here: ``--config FILE`` (default in ``config/``), ``--json``,

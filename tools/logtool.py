@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         return p
 
     cmd("info", "duration, channels, counts, rates, gaps, metadata")
-    for p in (cmd("summary", "tracking metrics (SPEC §4) of a run"),
+    for p in (cmd("summary", "tracking metrics of a run (MSE/RMSE, steady window, observer, effort, loop)"),
               cmd("compare", "metrics of several runs side by side (Table 3 layout)", "+")):
         p.add_argument("--steady-from", type=float, default=None, metavar="S",
                        help="steady window start [s from the first tick] (default: the logged config's, else 20)")

@@ -1,4 +1,4 @@
-"""MCAP flight recorder (SPEC §7): one file per run, JSON-schema channels, never blocks.
+"""MCAP flight recorder: one file per run, JSON-schema channels, never blocks.
 
 The control loop calls :meth:`Recorder.write`, :meth:`Recorder.write_tick` and
 :meth:`Recorder.write_raw`; these only put a tuple on a queue (bounded: past
