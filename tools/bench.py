@@ -285,12 +285,17 @@ def bench_realtime(cfg: Config, rate_hz: float, duration: float, tmp: str) -> di
     }
 
 
-def bench_live(config_path: str, duration: float, log_dir: str) -> dict[str, Any]:
+LIVE_LAYOUT = ("/pose_foxglove", "/tf", "/tracking_error", "/tau", "/reference", "/loop", "/failsafe", "/log")
+
+
+def bench_live(config_path: str, duration: float, log_dir: str,
+               subscribe: tuple[str, ...] | None = LIVE_LAYOUT) -> dict[str, Any]:
     """``live_us_per_tick``: what ``auvftc run --live`` adds per tick, measured in a realtime SITL run
     (``auvftc sim`` + ``auvftc run --live 127.0.0.1:0``, the config's rate) with a WebSocket client
-    subscribed to every channel for the whole run: the writer thread's CPU time in the live tap
-    per tick (``stats.live.publish_cpu_ns_total`` / ticks; wall time, GIL waits included, as
-    ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
+    subscribed for the whole run to the channels of a typical layout (``subscribe``; None = every
+    channel, raw MAVLink frames included: the worst case): the writer thread's CPU time in the live tap
+    and the live view's sender thread per tick (``stats.live.cpu_ns_total`` / ticks; the wall
+    time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
     import asyncio
     import select
@@ -339,7 +344,8 @@ def bench_live(config_path: str, duration: float, log_dir: str) -> dict[str, Any
                         if isinstance(frame, str):
                             msg = json.loads(frame)
                             if msg.get("op") == "advertise":
-                                subs = [{"id": ch["id"], "channelId": ch["id"]} for ch in msg["channels"]]
+                                subs = [{"id": ch["id"], "channelId": ch["id"]} for ch in msg["channels"]
+                                        if subscribe is None or ch["topic"] in subscribe]
                                 topics.update({ch["id"]: ch["topic"] for ch in msg["channels"]})
                                 await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
                         elif frame[0] == 1:
@@ -360,10 +366,10 @@ def bench_live(config_path: str, duration: float, log_dir: str) -> dict[str, Any
     loop = report.summarize(report.scan(stats["log"], report.RUN_TOPICS))["loop"] or {}
     live = stats.get("live") or {}
     ticks = stats.get("ticks") or 0
-    return {"duration_s": duration, "ticks": ticks,
-            "live_us_per_tick": live.get("publish_cpu_ns_total", 0) / ticks / 1e3 if ticks else None,
+    return {"duration_s": duration, "ticks": ticks, "subscribed": "all" if subscribe is None else list(subscribe),
+            "live_us_per_tick": live.get("cpu_ns_total", 0) / ticks / 1e3 if ticks else None,
             "live_wall_us_per_tick": live.get("publish_ns_total", 0) / ticks / 1e3 if ticks else None,
-            "publish_cpu_us_per_message": live.get("publish_cpu_us"), "published": live.get("published"),
+            "cpu_us_per_message": live.get("cpu_us_per_message"), "published": live.get("published"),
             "received": sum(received.values()), "received_tracking_error": received.get("/tracking_error", 0),
             "missed_deadlines": stats.get("missed_deadlines"),
             "loop_lateness_ms": loop.get("lateness_ms"), "compute_us": loop.get("compute_us")}

@@ -8,8 +8,11 @@ so one Foxglove layout works on a live run and on its log.
 Where it sits: :meth:`LiveView.publish` is a recorder tap (``Recorder.add_tap``), called on the
 recorder's writer thread with the JSON bytes the file gets and the same log time (Unix
 nanoseconds). The control loop's thread does nothing more than it does without the live view
-(its one non-blocking queue put per tick); the SDK sends from its own threads, with a bounded
-per-client backlog (a slow client loses the oldest messages, the loop never waits).
+(its one non-blocking queue put per tick). The tap keeps only topics some client subscribed
+to (the server tells us) and appends them to a bounded queue; a sender thread hands the queue
+to the SDK in one burst every 50 ms (each SDK call costs far more than the hand-off, and much
+less in a burst than one at a time), and the SDK sends from its own threads with a bounded
+per-client backlog (a slow client loses the oldest messages; nothing waits for it).
 
 The static ``/tf`` (``map`` -> ``ned``) is re-published once a second so a client that
 connects late still places NED data. Bind address: ``--live`` alone is 127.0.0.1:8765,
@@ -20,6 +23,7 @@ Port 0 picks a free port; the address is printed on stderr either way.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import threading
 import time
@@ -32,7 +36,9 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 DEFAULT = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
 TF_REPEAT_NS = 1_000_000_000
-BACKLOG = 1024  # messages buffered per client (about 5 s of a 50 Hz run without raw frames)
+BACKLOG = 1024  # messages buffered per client by the SDK (a slow client loses the oldest)
+BATCH_S = 0.05  # the sender hands the queue to the SDK this often: a 20 Hz live view
+QUEUE_MAX = 20_000  # messages waiting for the sender (about 20 s of every topic at 50 Hz)
 INSTALL_HINT = "pip install 'auvftc[live]'"
 
 
@@ -68,19 +74,35 @@ def _sdk() -> Any:
 class LiveView:
     """A Foxglove WebSocket server with one JSON channel per recorder topic.
 
+    :meth:`publish` (the recorder tap) drops topics no client subscribes to and appends the
+    rest to a bounded queue; a sender thread hands the queue to the SDK every ``batch_s``
+    (one burst per batch: a live view at ``1 / batch_s`` Hz, each message with its log time).
+
     :param host: interface to bind (loopback unless the operator names another).
     :param port: TCP port (0 = any free port; see :attr:`port`).
     :raises CommandError: the SDK is missing or the server cannot bind.
     """
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, name: str = "auvftc",
-                 backlog: int = BACKLOG):
+                 backlog: int = BACKLOG, batch_s: float = BATCH_S):
         fg = _sdk()
         self.host = host
         self._ctx = fg.Context()
+        self._lock = threading.Lock()
+        self._subs: set[tuple[int, str]] = set()  # (client id, topic) pairs, from the server's callbacks
+        self._wanted: frozenset[str] = frozenset()
+        view = self
+
+        class _Listener(fg.ServerListener):  # called on the SDK's threads
+            def on_subscribe(self, client: Any, channel: Any) -> None:
+                view._subscribed(client.id, channel.topic, True)
+
+            def on_unsubscribe(self, client: Any, channel: Any) -> None:
+                view._subscribed(client.id, channel.topic, False)
+
         try:
             self._server = fg.start_server(name=name, host=host, port=port, context=self._ctx,
-                                           message_backlog_size=backlog)
+                                           message_backlog_size=backlog, server_listener=_Listener())
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
             raise CommandError(f"--live: cannot serve on {host}:{port}: {exc}") from None
         self.port: int = int(self._server.port)
@@ -89,52 +111,75 @@ class LiveView:
                                                         data=json.dumps(t.schema).encode()),
                                message_encoding="json", context=self._ctx)
             for t in TOPICS.values()}
+        self._queue: collections.deque[tuple[str, int, bytes]] = collections.deque(maxlen=QUEUE_MAX)
+        self._batch_s = batch_s
         self._tf_next_ns = 0
-        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.queued = 0
         self.published = 0
         self.errors = 0
-        self.publish_ns = 0  # wall time spent in publish, on the writer thread
-        self.publish_cpu_ns = 0  # the writer thread's CPU time in publish (GIL waits excluded)
-        self._closed = False
+        self.publish_ns = 0  # wall time of the sender's SDK calls
+        self.cpu_ns = 0  # CPU time: the tap (writer thread) + the sender's SDK calls
+        self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
+        self._thread.start()
 
     @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"ws://{host}:{self.port}"
 
+    def _subscribed(self, client: int, topic: str, on: bool) -> None:
+        with self._lock:
+            (self._subs.add if on else self._subs.discard)((client, topic))
+            self._wanted = frozenset(t for _, t in self._subs)
+
     def publish(self, topic: str, log_time_ns: int, data: bytes) -> None:
-        """One encoded message (a recorder tap; the writer thread). Never raises."""
-        if self._closed:
+        """One encoded message (a recorder tap, on the writer thread): queued if a client wants it."""
+        if topic in self._wanted:
+            c0 = time.thread_time_ns()
+            self._queue.append((topic, log_time_ns, data))
+            self.queued += 1
+            self.cpu_ns += time.thread_time_ns() - c0
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._batch_s):
+            self._send()
+        self._send()
+
+    def _send(self) -> None:
+        """Hand what is queued to the SDK (the sender thread)."""
+        if not self._queue:
             return
-        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
-        try:
-            channel = self._channels.get(topic)
-            if channel is not None:
-                if log_time_ns >= self._tf_next_ns and topic != "/tf":
-                    self._tf_next_ns = log_time_ns + TF_REPEAT_NS
-                    self._channels["/tf"].log(json.dumps(ned_frame_transform(log_time_ns)).encode(),
-                                              log_time=log_time_ns)
-                channel.log(data, log_time=log_time_ns)
+        c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+        pop, channels = self._queue.popleft, self._channels
+        while self._queue:
+            topic, t, data = pop()
+            try:
+                if t >= self._tf_next_ns and "/tf" in self._wanted:
+                    self._tf_next_ns = t + TF_REPEAT_NS
+                    channels["/tf"].log(json.dumps(ned_frame_transform(t)).encode(), log_time=t)
+                channels[topic].log(data, log_time=t)
                 self.published += 1
-        except Exception:
-            self.errors += 1
-        self.publish_cpu_ns += time.thread_time_ns() - c0
+            except Exception:
+                self.errors += 1
+        self.cpu_ns += time.thread_time_ns() - c0
         self.publish_ns += time.perf_counter_ns() - t0
 
     def stats(self) -> dict[str, Any]:
-        """Address, messages handed to the server, errors, publish cost (wall and CPU)."""
+        """Address, messages queued (wanted by a client) and sent, errors, cost (CPU and wall)."""
         n = self.published
-        return {"url": self.url, "published": n, "errors": self.errors,
-                "publish_us": self.publish_ns / n / 1e3 if n else None,
-                "publish_cpu_us": self.publish_cpu_ns / n / 1e3 if n else None,
-                "publish_ns_total": self.publish_ns, "publish_cpu_ns_total": self.publish_cpu_ns}
+        return {"url": self.url, "queued": self.queued, "published": n, "errors": self.errors,
+                "dropped": self.queued - n - len(self._queue),
+                "cpu_us_per_message": self.cpu_ns / n / 1e3 if n else None,
+                "cpu_ns_total": self.cpu_ns, "publish_ns_total": self.publish_ns}
 
     def close(self) -> None:
-        """Stop the server (clients are disconnected)."""
+        """Send what is queued, stop the server (clients are disconnected)."""
         with self._lock:
-            if self._closed:
+            if self._stop.is_set():
                 return
-            self._closed = True
+            self._stop.set()
+        self._thread.join(5.0)
         for ch in self._channels.values():
             ch.close()
         self._server.stop()
