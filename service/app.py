@@ -81,6 +81,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -191,12 +192,15 @@ class Service:
     """One run of the companion service: validate, build, start up, track, shut down."""
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
-                 quiet: bool = False, pilot: Any = None, run_name: str = "run"):
+                 quiet: bool = False, pilot: Any = None, run_name: str = "run",
+                 taps: Sequence[Callable[[str, int, bytes], None]] = ()):
         """Checks every input and builds the pure pieces; opens nothing (see :meth:`run`).
 
         ``pilot``: what computes each tick (default: the ``Autopilot`` of the config);
-        ``auvftc calibrate`` passes its manoeuvre plan."""
+        ``auvftc calibrate`` passes its manoeuvre plan. ``taps``: more listeners of every
+        recorded message (``Recorder.add_tap``; the live view)."""
         self.cfg = cfg
+        self.taps = list(taps)
         lc = cfg.link
         # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
         self.endpoint = parse_connection(lc.connection)
@@ -553,6 +557,8 @@ class Service:
         except RecorderError as exc:
             link.close()
             raise CommandError(str(exc)) from None
+        for tap in self.taps:
+            self.recorder.add_tap(tap)
         stack.callback(self._close_recorder)
         self.link = link
         link.on_raw = self.recorder.write_raw  # no frame can arrive in between: no await since open()
@@ -638,6 +644,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="FILE",
                    help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
                         "model and actuation sections win; repeatable")
+    from auvftc.service.io import live  # the --live option; foxglove itself is imported only when used
+
+    live.add_argument(p)
 
 
 def resolve(args: argparse.Namespace) -> Config:
@@ -660,11 +669,24 @@ def resolve(args: argparse.Namespace) -> Config:
 
 def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
-    service = Service(cfg, lockstep=args.lockstep, duration_s=args.duration)  # validates, opens nothing
+    # --live: a recorder tap serving the same topics over the Foxglove WebSocket protocol
+    from auvftc.service.io.live import open_live
+
+    live = open_live(getattr(args, "live", None))
+    if live is not None:
+        print(f"auvftc run: live view on {live.url} (Foxglove WebSocket)", file=sys.stderr, flush=True)
+    service = Service(cfg, lockstep=args.lockstep, duration_s=args.duration,  # validates, opens nothing
+                      taps=[live.publish] if live is not None else [])
     # the recorder's writer thread holds the GIL while encoding: hand it back quickly so the
     # loop wakes on time (the default 5 ms switch interval shows up as lateness)
     sys.setswitchinterval(GIL_SWITCH_S)
-    stats = asyncio.run(service.run())
+    try:
+        stats = asyncio.run(service.run())
+    finally:
+        if live is not None:
+            live.close()
+    if live is not None:
+        stats["live"] = live.stats()
     if args.json:
         print(json.dumps(stats), flush=True)
     else:

@@ -91,7 +91,8 @@ def test_summary_json_equals_the_library(runs: dict) -> None:
 def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
     d = json.loads(log("plot", runs["paper"], "--out", tmp_path / "png", "--json").stdout)
     names = {Path(p).name for p in d["plots"]}
-    assert names == {"xy.png", "pose.png", "errors.png", "observer.png", "tau.png", "loop.png"}
+    assert names == {"xy.png", "pose.png", "errors.png", "errors_steady.png", "observer.png", "tau.png",
+                     "tau_steady.png", "loop.png"}
     for p in d["plots"]:
         assert Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -103,7 +104,7 @@ def test_export_csv_and_ndjson(runs: dict, tmp_path: Path) -> None:
     assert len(lines) == 1501
     out = log("export", runs["paper"], "--topic", "/failsafe", "--format", "ndjson").stdout
     (row,) = [json.loads(x) for x in out.splitlines()]
-    assert row["reason"] == "pose timeout" and row["log_time_ns"] == T0 + 10**9
+    assert row["reason"] == "pose timeout" and row["log_time_ns"] == T0 + 10**9 + OFFSET
     p = log("export", runs["paper"], "--topic", "/nope", check=False)
     assert p.returncode == 2 and "no topic '/nope'" in p.stderr
 
@@ -159,7 +160,8 @@ WRITER = textwrap.dedent("""
     from auvftc.service.io import topics
     from auvftc.service.io.recorder import Recorder
 
-    rec = Recorder(RecorderConfig(flush_interval_s=1.0), path=sys.argv[1])
+    rec = Recorder(RecorderConfig(flush_interval_s=1.0), path=sys.argv[1],
+                   unix_offset_ns=time.time_ns() - time.monotonic_ns())
     i = 0
     t_next = time.monotonic_ns()
     while True:
@@ -183,7 +185,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     try:
         assert proc.stdout.readline().strip() == "started"
         time.sleep(3.6)  # mid-way between two flushes
-        kill_ns = time.monotonic_ns()  # CLOCK_MONOTONIC is shared between processes
+        kill_ns = time.time_ns()  # log time is Unix time
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=10)
@@ -196,7 +198,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     ticks = report.series(s, "/loop")["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
     lost_s = (kill_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
-    assert lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
+    assert 0 <= lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
 
 
