@@ -55,8 +55,8 @@ disturbance:
 # noise per axis on the 10 Hz position and 0.1 deg on a 50 Hz heading, no latency (the EKF
 # predicts its output to the present). The position rate is the 10 Hz of ArduSub's POSITION
 # stream; ATTITUDE can be asked for at up to 50 Hz (EXTRA1 stream), one sample per control tick.
-# Sensitivity (offline, same gains): GPS noise 0 / 0.02 / 0.05 m -> position RMSE 0.010 / 0.013 /
-# 0.031 m; compass noise 0.5 deg instead of 0.1 -> heading RMSE 0.29 deg (docs/ardusub.md).
+# Sensitivity (offline, 180 s, these gains): GPS noise 0 / 0.02 / 0.05 m -> position RMSE 0.010 /
+# 0.015 / 0.035 m; compass noise 0.5 deg instead of 0.1 -> heading RMSE 0.25 instead of 0.11 deg.
 sensors:
   gps: {rate_hz: 10, noise_std_m: 0.02, latency_s: 0}
   compass: {rate_hz: 50, noise_std_deg: 0.1, latency_s: 0}
@@ -93,8 +93,8 @@ actuation:
   limits: [51.48, 51.48, 12.87]
   anti_windup: true
 # Observer: slow in x/y (K1 = K2 = 3, ~1.7 rad/s) so the 10 Hz position steps do not reach
-# nu_hat; yaw K1 = 10, K2 = 20 on the 50 Hz heading. Faster x/y (K1 5, K2 10) doubles the force
-# chatter (tick-to-tick RMS of X 0.71 -> 1.18 N) and costs position (0.013 -> 0.019 m).
+# nu_hat; yaw K1 = 10, K2 = 20 on the 50 Hz heading. Faster x/y (K1 5, K2 10) raises the force
+# chatter (tick-to-tick RMS of X 0.75 -> 1.25 N) and costs position (0.015 -> 0.020 m).
 observer:
   K1: [3, 3, 10]
   K2: [3, 3, 20]
@@ -105,31 +105,33 @@ controller:
   # 0.5 m/s) is fed forward, the NN learns only what the model misses.
   nominal_model: true
   # z1 from the observer's eta_hat: with the raw 10 Hz fix the force chatter is 8x larger
-  # (tick-to-tick RMS of X 0.71 -> 5.9 N) and position RMSE doubles (0.013 -> 0.025 m).
+  # (tick-to-tick RMS of X 0.75 -> 6.0 N) and position RMSE grows 0.015 -> 0.026 m.
   feedback: observer
-  # 2 Euler sub-steps (100 Hz) per 20 ms tick: position RMSE 0.024 m with 1, 0.013 m with 2.
+  # 2 Euler sub-steps (100 Hz) per 20 ms tick: position RMSE 0.025 m with 1, 0.015 m with 2,
+  # 0.019 m with 4.
   substeps: 2
   # Gains of the conservative vehicle tuning (config/vehicle_realistic.yaml), now multiplied by
   # the right inertia: M k1 k2 = 10.5 * 1 * 3 = 32 N/m in x/y, 0.268 * 3 * 10 = 8 N m/rad in yaw.
-  # k1 = 2, k2 = 5 in x/y tracks no better (0.0136 m) and chatters more (X 0.71 -> 1.18 N).
+  # k1 = 2, k2 = 5 in x/y tracks no better (0.0153 m) and chatters more (X 0.75 -> 1.26 N).
   k1: [1, 1, 3]
   k2: [3, 3, 10]
   C1: 5
   C2: 5
-  # Finite-time terms: sig(x)^0.6 has an infinite slope at 0; yaw keeps 0.1 (0.3 in yaw:
-  # r - r_d RMS 0.0052 instead of 0.0037 rad/s).
+  # Finite-time terms: sig(x)^0.6 has an infinite slope at 0, so near the origin they amplify
+  # noise; x/y keep 0.3, yaw 0.1 (0.3 in yaw: r - r_d RMS 0.0049 instead of 0.0034 rad/s,
+  # heading RMSE 0.135 instead of 0.112 deg).
   s1: [0.3, 0.3, 0.1]
   s2: [0.3, 0.3, 0.1]
   r: 0.6
   # The command filter (15)-(17) sets the yaw limit cycle: with r1 = r2 = 30 in yaw, r - r_d
-  # oscillates at 2.1 Hz with 0.033 rad/s RMS (0.12 rad/s peak-to-peak) even without sensor
-  # noise; r1 = 100, r2 = 10 in yaw tracks alpha1 tightly and brings it to 0.004 rad/s RMS
-  # (docs/ardusub.md). x/y keep 30/30: 10/10 halves the force chatter but costs position
-  # (0.013 -> 0.020 m).
+  # oscillates at ~1.9 Hz with 0.020 rad/s RMS (0.09 rad/s peak-to-peak; without any sensor
+  # noise still 0.019 rad/s RMS); r1 = 100, r2 = 10 in yaw tracks alpha1 tightly: 0.0034 rad/s
+  # RMS, 0.025 peak-to-peak (docs/ardusub.md). x/y keep 30/30: 10/10 cuts the force chatter
+  # (X 0.75 -> 0.43 N) but costs position (0.015 -> 0.021 m).
   filter_r1: [30, 30, 100]
   filter_r2: [30, 30, 10]
-  # Adaptation: slow and leaky (the NN learns a bias, not the noise); gamma 0 doubles the
-  # position RMSE (0.013 -> 0.025 m).
+  # Adaptation: slow and leaky (the NN learns a bias, not the noise); gamma 0 (no NN) makes the
+  # position RMSE 0.026 instead of 0.015 m (and the heading RMSE 0.035 instead of 0.112 deg).
   gamma: 5
   sigma: 0.1
 trajectory:

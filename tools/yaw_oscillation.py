@@ -10,7 +10,7 @@ SITL plant (both record ``/reference``, ``/observer``, ``/tau``, ``/truth``; the
 - ``position_rmse_m``: sqrt(mean((x - x_d)^2 + (y - y_d)^2)) = sqrt(rmse_x^2 + rmse_y^2), the RMS
   of the horizontal distance to the reference, and ``heading_rmse_deg``, both of the true pose
   (``/truth``) when the log has it, and ``measured`` the same of the pose the controller saw
-  (``/tracking_error``: includes the sensor noise);
+  (``/tracking_error``: includes the sensor noise), and ``max_position_error_m`` (true);
 - ``yaw_rate``: r - r_d with r the true yaw rate (``/truth``; ``observer``: the observer's r_hat)
   and r_d = d(psi_d)/dt (``/reference``): RMS, peak-to-peak, and the frequency of the largest
   spectral peak [Hz] (a limit cycle shows as a large peak-to-peak at one frequency);
@@ -79,7 +79,9 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
         e = true[:, :3] - eta_d
         e[:, 2] = _wrap(e[:, 2])
         e = e[steady]
-        out["position_rmse_m"] = _rms(np.hypot(e[:, 0], e[:, 1]))
+        dist = np.hypot(e[:, 0], e[:, 1])
+        out["position_rmse_m"] = _rms(dist)
+        out["max_position_error_m"] = float(np.nanmax(dist)) if np.isfinite(dist).any() else None
         out["rmse_m"] = {"x": _rms(e[:, 0]), "y": _rms(e[:, 1])}
         out["heading_rmse_deg"] = _deg(_rms(e[:, 2]))
         out["yaw_rate"] = _oscillation((true[:, 3] - r_d)[steady], dt)
