@@ -5,9 +5,12 @@
 #   .venv/bin/auvftc simulate --config config/bluerov2.yaml --json                       # offline
 #   .venv/bin/auvftc sitl --config config/bluerov2.yaml --lockstep --duration 180 --json # over MAVLink
 #
-# Figures quoted in the comments: steady window t >= 20 s of the 180 s circle; "position RMSE" is
-# sqrt(rmse_x^2 + rmse_y^2), the RMS horizontal distance to the reference; "r - r_d" is the true
-# yaw rate minus the reference's (python -m auvftc.tools.yaw_oscillation LOG.mcap).
+# Figures quoted in the comments: `auvftc simulate` of this file with one setting changed at a
+# time, steady window t >= 20 s of the 180 s circle; "position RMSE" is sqrt(rmse_x^2 + rmse_y^2),
+# the RMS horizontal distance to the reference; "r - r_d" is the true yaw rate minus the
+# reference's (python -m auvftc.tools.yaw_oscillation LOG.mcap); "chatter" is the RMS of the
+# tick-to-tick change of a force. This file as it is: position 0.015 m, heading 0.112 deg,
+# r - r_d 0.0034 rad/s RMS, no saturated tick (SITL lockstep: 0.016 m, 0.114 deg).
 
 # ------------------------------------------------------------------------------ the vehicle
 # The simulated BlueROV2, as ArduSub's SITL models it: a rigid body with no added mass, no
@@ -115,6 +118,7 @@ controller:
   # k1 = 2, k2 = 5 in x/y tracks no better (0.0153 m) and chatters more (X 0.75 -> 1.26 N).
   k1: [1, 1, 3]
   k2: [3, 3, 10]
+  # Compensation gains: insensitive here (C = 2 / 5 / 15: position 0.0149 / 0.0150 / 0.0151 m).
   C1: 5
   C2: 5
   # Finite-time terms: sig(x)^0.6 has an infinite slope at 0, so near the origin they amplify
@@ -122,7 +126,7 @@ controller:
   # heading RMSE 0.135 instead of 0.112 deg).
   s1: [0.3, 0.3, 0.1]
   s2: [0.3, 0.3, 0.1]
-  r: 0.6
+  r: 0.6                     # the paper's fractional power
   # The command filter (15)-(17) sets the yaw limit cycle: with r1 = r2 = 30 in yaw, r - r_d
   # oscillates at ~1.9 Hz with 0.020 rad/s RMS (0.09 rad/s peak-to-peak; without any sensor
   # noise still 0.019 rad/s RMS); r1 = 100, r2 = 10 in yaw tracks alpha1 tightly: 0.0034 rad/s
@@ -131,7 +135,8 @@ controller:
   filter_r1: [30, 30, 100]
   filter_r2: [30, 30, 10]
   # Adaptation: slow and leaky (the NN learns a bias, not the noise); gamma 0 (no NN) makes the
-  # position RMSE 0.026 instead of 0.015 m (and the heading RMSE 0.035 instead of 0.112 deg).
+  # position RMSE 0.026 instead of 0.015 m (and the heading RMSE 0.035 instead of 0.112 deg);
+  # gamma 20 drifts (0.12 m, 0.6 % saturated ticks); sigma 1 instead of 0.1: 0.019 m.
   gamma: 5
   sigma: 0.1
 trajectory:
