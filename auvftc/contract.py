@@ -39,7 +39,17 @@ EKF_POS_OK = mavlink.EKF_POS_HORIZ_ABS
 EKF_UNINITIALIZED = mavlink.EKF_UNINITIALIZED
 
 
-def manual_control(stick: tuple[int, int, int], target: int) -> mavlink.MAVLink_manual_control_message:
-    """MANUAL_CONTROL for stick (x, y, r), neutral heave, no buttons."""
+# lockstep: which step a setpoint answers, in MANUAL_CONTROL.aux6 (enabled_extensions stays 0, so
+# an autopilot ignores it); the SITL plant applies one answer per step and drops the rest
+LOCKSTEP_TAG_MOD = 32767
+
+
+def lockstep_tag(time_boot_ms: int) -> int:
+    """The tag of the step whose marker (SYSTEM_TIME) said ``time_boot_ms``; 0 means untagged."""
+    return int(time_boot_ms) % LOCKSTEP_TAG_MOD + 1
+
+
+def manual_control(stick: tuple[int, int, int], target: int, tag: int = 0) -> mavlink.MAVLink_manual_control_message:
+    """MANUAL_CONTROL for stick (x, y, r), neutral heave, no buttons; ``tag``: lockstep_tag."""
     x, y, r = (max(-STICK_MAX, min(STICK_MAX, int(v))) for v in stick)
-    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0)
+    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0, aux6=tag)

@@ -88,7 +88,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
-from auvftc.contract import TRUTH_NAME, manual_control
+from auvftc.contract import TRUTH_NAME, lockstep_tag, manual_control
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ModelConfig
 from auvftc.service import preflight
@@ -238,7 +238,8 @@ class Service:
         self.loop = ControlLoop(cfg, self.clock, pilot or Autopilot(cfg, stick=True), self.failsafe,
                                 pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=None, event=self.event,
-                                on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop)
+                                on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop,
+                                lockstep=lockstep)
         self._rerequest: asyncio.Task[None] | None = None
         self._stop: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -342,12 +343,13 @@ class Service:
     def _marker(self, t_ns: int) -> None:
         """Lockstep step marker: advance the clock; a repeat means our setpoint was lost."""
         assert isinstance(self.clock, ManualClock)
+        neutral = manual_control(NEUTRAL, self.cfg.link.vehicle_system, lockstep_tag(t_ns // 1_000_000))
         if t_ns > self.clock.now_ns():
             self.clock.set(t_ns)
             if self._idle_stepping:
-                self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
+                self._send_setpoint(neutral)
         elif t_ns == self.clock.now_ns() and self._idle_stepping:
-            self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))  # the last one was lost
+            self._send_setpoint(neutral)  # the last one was lost
         elif t_ns == self.clock.now_ns() and self.loop.last_setpoint_t_ns == t_ns:
             self.loop.resend()
 

@@ -22,7 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.contract import MODE_MANUAL, manual_control
+from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
 from auvftc.service.core.autopilot import Autopilot, TickOutput
@@ -70,7 +70,7 @@ class ControlLoop:
                  event: Callable[[str, str], None] | None = None,
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
-                 wall: Callable[[], float] = time.monotonic):
+                 wall: Callable[[], float] = time.monotonic, lockstep: bool = False):
         self.cfg = cfg
         self.clock = clock
         self.ap = autopilot
@@ -83,6 +83,7 @@ class ControlLoop:
         self.on_healthy = on_healthy
         self.operator_stop = operator_stop
         self.wall = wall
+        self.lockstep = lockstep  # tag each setpoint with the step it answers (contract.lockstep_tag)
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
         self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
         self.target = cfg.link.vehicle_system
@@ -112,7 +113,8 @@ class ControlLoop:
                 self.failsafe.report_non_finite(now)
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         if dec.send:
-            self.last_setpoint = manual_control(stick, self.target)
+            tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0
+            self.last_setpoint = manual_control(stick, self.target, tag)
             self.last_setpoint_t_ns = now
             self.send(self.last_setpoint)
             if self.recorder is not None:
