@@ -108,8 +108,8 @@ from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
 HEARTBEAT_S = 1.0
-SHUTDOWN_S = 3.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished
-SECOND_SIGNAL_S = 1.0  # a second SIGINT: what is left of the stop, at most
+SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
+SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
 GIL_SWITCH_S = 0.0005
 READY_POLL_S = 0.05
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long

@@ -531,16 +531,16 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
     return stats, pilot
 
 
-def hold_reason(log: str, t_stop: float) -> str | None:
-    """The failsafe conditions of the service's last hold transition up to ``t_stop`` [s, service
-    clock], from the log's ``/failsafe`` topic (what ended a plan on a hold)."""
+def hold_reason(log: str) -> str | None:
+    """The failsafe conditions of the service's last hold transition, from the log's ``/failsafe``
+    topic (what ended a plan on a hold: the plan stops at its first hold)."""
     from auvftc.tools.report import LogError, scan
 
     try:
         items = scan(log, topics={"/failsafe"}).payloads("/failsafe")
     except LogError:
         return None
-    holds = [d.get("reason") for t, d in items if t <= round(t_stop * 1e9) and d.get("to") in ("hold", "stopped")]
+    holds = [d.get("reason") for _, d in items if d.get("to") in ("hold", "stopped")]
     return holds[-1] if holds else None
 
 
@@ -609,7 +609,7 @@ def main(args: argparse.Namespace) -> int:
     st = pilot.state
     log = stats.get("log")
     if st.stop_reason == "failsafe" and log and st.stop_t is not None:
-        why = hold_reason(log, st.stop_t)
+        why = hold_reason(log)
         if why:
             st.stop_text = f"calibrate: stopped: the service held neutral ({why}); the plan ended there"
     summary: dict[str, Any] = {
