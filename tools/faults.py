@@ -42,10 +42,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from auvftc import config as config_mod
 from auvftc.sim_bridge.bridge import wait_listening
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIG_DIR = ROOT / "config"
 START_TIMEOUT_S = 20.0
 
 # A realistic vehicle under the service's own failsafe: gentle gains, saturation, noise.
@@ -70,7 +69,7 @@ def merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
 
 def write_yaml(path: Path, base: str | Path = BASE, *overrides: dict[str, Any]) -> Path:
     """``base`` (a file in config/ or a path) deep-merged with ``overrides`` -> ``path``."""
-    src = Path(base) if Path(base).is_absolute() else CONFIG_DIR / base
+    src = Path(base) if Path(base).is_absolute() else config_mod.resolve_path(str(base))
     data = yaml.safe_load(src.read_text()) or {}
     for o in overrides:
         data = merge(data, o)
@@ -474,12 +473,13 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
     return v
 
 
-def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2) -> list[dict[str, Any]]:
+def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2,
+               base: str | Path = BASE) -> list[dict[str, Any]]:
     from concurrent.futures import ThreadPoolExecutor
 
     cases = [c for c in CASES if c.name in names]
     with ThreadPoolExecutor(max_workers=parallel) as pool:
-        rows = list(pool.map(lambda c: run_case(c, workdir / c.name, timing), cases))
+        rows = list(pool.map(lambda c: run_case(c, workdir / c.name, timing, base), cases))
     nominal = next((r for r in rows if r["case"] == "nominal"), None)
     ref = (nominal or {}).get("post", {}) or {}
     for case, row in zip(cases, rows):
@@ -550,23 +550,27 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m auvftc.tools.faults", description=__doc__.splitlines()[0])
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help=f"short phases and the cases {', '.join(QUICK)}")
-    p.add_argument("--only", nargs="+", metavar="CASE", choices=[c.name for c in CASES], help="run only these")
+    p.add_argument("--case", "--only", dest="only", nargs="+", metavar="NAME", choices=[c.name for c in CASES],
+                   help="run only these cases")
     p.add_argument("--out", metavar="FILE", help="write the markdown table here (e.g. docs/robustness.md)")
-    p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
     p.add_argument("--parallel", type=int, default=2, help="cases run at once (default 2)")
     p.add_argument("--workdir", metavar="DIR", help="keep configs and logs here (default: a temp dir)")
-    args = p.parse_args(argv)
+
+
+def main(args: argparse.Namespace) -> int:
+    """``auvftc faults``: the matrix against ``--config`` (default vehicle_realistic)."""
+    base = str(config_mod.resolve_path(args.config)) if getattr(args, "config", None) else BASE
+    config_mod.load(config_mod.resolve_path(base))  # a bad config is an error before any process starts
     names = args.only or (list(QUICK) if args.quick else [c.name for c in CASES])
     if "nominal" not in names:
         names = ["nominal", *names]
     timing = QUICK_TIMING if args.quick else FULL_TIMING
     with tempfile.TemporaryDirectory(prefix="auvftc-faults-") as tmp:
-        rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel))
-    command = "python -m auvftc.tools.faults" + (" --quick" if args.quick else "") + (
-        f" --only {' '.join(args.only)}" if args.only else "") + (f" --out {args.out}" if args.out else "")
+        rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel), base)
+    command = "auvftc faults" + (" --quick" if args.quick else "") + (
+        f" --case {' '.join(args.only)}" if args.only else "") + (f" --out {args.out}" if args.out else "")
     if args.out:
         Path(args.out).write_text(markdown(rows, timing, command))
     if args.json:
@@ -581,4 +585,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    _p = argparse.ArgumentParser(prog="python -m auvftc.tools.faults", description=__doc__.splitlines()[0])
+    _p.add_argument("--config", default=None)
+    _p.add_argument("--json", action="store_true")
+    add_arguments(_p)
+    sys.exit(main(_p.parse_args()))
