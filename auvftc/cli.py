@@ -19,7 +19,7 @@ from auvftc.errors import CommandError
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("auvftc.service.simulate", "paper_example.yaml",
                  "offline closed loop: plant + observer + controller, no network"),
-    "sim": ("auvftc.sim_bridge.bridge", "sim.yaml", "the SITL plant as a MAVLink/UDP endpoint"),
+    "sim": ("auvftc.sim_bridge.cli", "sim.yaml", "the SITL plant as a MAVLink/UDP endpoint"),
     "run": ("auvftc.service.app", "default.yaml", "the companion service daemon"),
     "sitl": ("auvftc.service.sitl", "sitl_paper.yaml",
              "a whole SITL mission: sim + run as processes over UDP on 127.0.0.1"),

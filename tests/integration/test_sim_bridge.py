@@ -33,7 +33,7 @@ def test_gcs_session_lockstep_surge_steady_state(start_sim, clients):
     sim = start_sim("sim: {mode: lockstep, initial_mode: 0}")
     c = clients(sim.port)
     hb = c.hello()
-    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC)
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
     assert hb.custom_mode == 0 and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     c.arm_manual()
     hb = c.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
