@@ -316,12 +316,18 @@ class Impairment:
 class BootConfig:
     """How the simulated autopilot starts (wall time since the plant started; 0 = at once)."""
 
-    arm_refused_s: float = _f(0.0, "arming refused (MAV_RESULT_FAILED + STATUSTEXT) this long after boot [s]", ge=0)
+    arm_refused_s: float = _f(
+        0.0, "arming refused (MAV_RESULT_FAILED + CRITICAL STATUSTEXT) this long after boot; force-arm skips it [s]",
+        ge=0)
     arm_refused_text: str = _f("Arm: Battery 1 unhealthy", "the STATUSTEXT sent with a refused arm")
-    ekf_origin_s: float = _f(0.0, "the EKF sets its origin this long after boot; before: lat = lon = 0 [s]", ge=0)
+    ekf_origin_s: float = _f(
+        0.0, "the EKF sets its origin this long after boot; before: GLOBAL_POSITION_INT lat = lon = 0, no "
+        "LOCAL_POSITION_NED, EKF_UNINITIALIZED [s]", ge=0)
     ekf_gps_s: float = _f(
-        0.0, "the EKF uses GPS this long after boot; before: dead-reckoned position off by ekf_offset_m [s]", ge=0)
-    ekf_offset_m: Vec2 = _f((0.0, 0.0), "position error N, E of the EKF before it uses GPS [m]")
+        0.0, "the EKF uses GPS this long after boot (STATUSTEXT, EKF_POS_HORIZ_ABS, GPS_RAW_INT 3D fix); before: "
+        "position off by ekf_offset_m, GPS_RAW_INT no fix [s]", ge=0)
+    ekf_offset_m: Vec2 = _f((0.0, 0.0), "position error N, E of the EKF before it uses GPS; then it steps to the "
+                            "sensor model [m]")
 
 
 @dataclass(frozen=True)
@@ -331,10 +337,14 @@ class SimConfig:
     mode: Literal["realtime", "lockstep"] = _f("realtime", "clock mode")
     system_id: int = _f(1, "vehicle sysid", ge=1, le=255)
     component_id: int = _f(1, "vehicle compid", ge=1, le=255)
-    gcs_sysid: int = _f(255, "MANUAL_CONTROL accepted only from this sysid (SYSID_MYGCS)", ge=1, le=255)
-    pilot_timeout_s: float = _f(3.0, "pilot-input failsafe timeout (FS_PILOT_TIMEOUT) [s]", gt=0)
+    gcs_sysid: int = _f(
+        255, "SYSID_MYGCS / MAV_GCS_SYSID: MANUAL_CONTROL and RC overrides accepted only from this sysid", ge=1, le=255)
+    pilot_timeout_s: float = _f(
+        3.0, "RC_OVERRIDE_TIME: the last pilot input is held this long, then neutral (+ pilot failsafe "
+        "STATUSTEXT) [s sim]", gt=0)
     truth_rate_hz: float = _f(50.0, "ground-truth debug stream rate [Hz]", ge=0)
-    lockstep_step_s: float = _f(0.02, "plant advance per setpoint in lockstep [s]", gt=0)
+    lockstep_step_s: float = _f(0.02, "plant advance per pilot input (MANUAL_CONTROL, RC override) in lockstep [s]",
+                                gt=0)
     impair_in: Impairment = field(default_factory=Impairment)
     impair_out: Impairment = field(default_factory=Impairment)
     require_signing: bool = _f(False, "reject unsigned frames")
@@ -348,8 +358,10 @@ class SimConfig:
     autopilot: Literal["ardupilotmega", "generic"] = _f(
         "ardupilotmega", "HEARTBEAT autopilot (ardupilotmega: ground stations show ArduSub mode names)")
     gcs_failsafe_s: float = _f(
-        0.0, "FS_GCS_ENABLE: disarm after this long without a GCS HEARTBEAT, 0 = off [s wall]", ge=0)
-    ekf_status_rate_hz: float = _f(0.0, "EKF_STATUS_REPORT rate, 0 = not sent [Hz]", ge=0)
+        0.0, "FS_GCS_ENABLE / FS_GCS_TIMEOUT: armed, disarm after this long without a HEARTBEAT from the GCS sysid, "
+        "0 = off [s wall]", ge=0)
+    ekf_status_rate_hz: float = _f(0.0, "EKF_STATUS_REPORT rate, 0 = not sent (SET_MESSAGE_INTERVAL can start it) "
+                                   "[Hz]", ge=0)
     boot: BootConfig = field(default_factory=BootConfig)
 
 

@@ -45,9 +45,18 @@ sim:
   mode: realtime          # realtime | lockstep
   system_id: 1
   component_id: 1
-  gcs_sysid: 255          # MANUAL_CONTROL accepted only from this sysid (SYSID_MYGCS)
+  autopilot: ardupilotmega  # HEARTBEAT autopilot (generic = MAV_AUTOPILOT_GENERIC)
+  gcs_sysid: 255          # SYSID_MYGCS / MAV_GCS_SYSID: pilot input accepted only from this sysid
   initial_mode: 19        # MANUAL
-  pilot_timeout_s: 3.0    # FS_PILOT_TIMEOUT
+  pilot_timeout_s: 3.0    # RC_OVERRIDE_TIME: the last pilot input is held this long, then neutral
+  gcs_failsafe_s: 0.0     # FS_GCS_ENABLE: disarm after this long without a GCS HEARTBEAT; 0 = off
+  ekf_status_rate_hz: 0.0 # EKF_STATUS_REPORT; 0 = only when requested (SET_MESSAGE_INTERVAL 193)
+  boot:                   # wall time since start; all 0 = ready at once
+    arm_refused_s: 0.0    # arming refused (MAV_RESULT_FAILED + STATUSTEXT) this long
+    arm_refused_text: "Arm: Battery 1 unhealthy"
+    ekf_origin_s: 0.0     # before: GLOBAL_POSITION_INT lat = lon = 0, no LOCAL_POSITION_NED
+    ekf_gps_s: 0.0        # before: position off by ekf_offset_m, GPS_RAW_INT no fix
+    ekf_offset_m: [0.0, 0.0]
   truth_rate_hz: 50.0     # DEBUG_FLOAT_ARRAY "SIM_STATE"
   lockstep_step_s: 0.02   # = 1 / controller.rate_hz
   lockstep_resend_s: 0.1

@@ -38,7 +38,9 @@ the sim step (``sim_step()``, plant steps) and the wall time since boot (``boot_
   FS_GCS_TIMEOUT = that time): armed, a GCS HEARTBEAT seen once, and none from the GCS sysid for
   FS_GCS_TIMEOUT wall seconds → STATUSTEXT "MYGCS: N, heartbeat lost", FS_GCS counted, disarm
   (FS_GCS_ENABLE 1: warn only). Once per loss; cleared by the next GCS HEARTBEAT.
-- Parameters (``params.py``): :meth:`ArduSub._param_table` lists them.
+- Parameters (``params.py``): :meth:`ArduSub._param_table` lists them. FILE_TRANSFER_PROTOCOL
+  (MAVFTP) requests are answered with a NAK: no file system, so a ground station's parameter
+  download falls back to PARAM_REQUEST_LIST at once.
 
 Counters (stats key: NAMED_VALUE_INT name): accepted MC_OK accepted MANUAL_CONTROL, rc_override
 RC_OK accepted RC_CHANNELS_OVERRIDE, wrong_sysid REJ_SYSID, wrong_target REJ_TARGET, disarmed
@@ -84,6 +86,7 @@ RC_AXES = (("forward", 0), ("lateral", 1), ("yaw", 2))  # RC_CHANNELS name -> st
 ARM_FORCE = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the arming checks (ArduPilot)
 FS_ACTIONS = (0.0, 1.0, 2.0)  # FS_*: 0 off, 1 warn only, 2 disarm
 GCS_TIMEOUT_DEFAULT_S = 5.0  # ArduSub's FS_GCS_TIMEOUT
+FTP_HEADER, FTP_ACK, FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 12, 128, 129, 7  # MAVFTP framing
 
 
 class ArduSub:
@@ -223,6 +226,8 @@ class ArduSub:
                 self.send(pv)
         elif kind == "PARAM_SET" and self._for_us(m.target_system, m.target_component):
             self._param_set(m)
+        elif kind == "FILE_TRANSFER_PROTOCOL" and self._for_us(m.target_system, m.target_component):
+            self._ftp_nak(m)
         return False
 
     def _for_us(self, system: int, component: int) -> bool:
@@ -337,6 +342,21 @@ class ArduSub:
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         self._ack(m, cmd, result)
+
+    def _ftp_nak(self, m: mavlink.MAVLink_message) -> None:
+        """MAVFTP: no file system here. Every request gets a NAK (ERR_UnknownCommand), so a ground
+        station that tries to download the parameters as a file falls back to PARAM_REQUEST_LIST
+        at once instead of after its timeouts."""
+        req = bytes(m.payload[:FTP_HEADER])
+        if len(req) < FTP_HEADER:
+            return
+        seq, session, opcode = int.from_bytes(req[0:2], "little"), req[2], req[3]
+        if opcode in (FTP_ACK, FTP_NAK):
+            return
+        header = ((seq + 1) % 65536).to_bytes(2, "little") + bytes([session, FTP_NAK, 1, opcode, 0, 0]) + bytes(4)
+        payload = list(header + bytes([FTP_ERR_UNKNOWN_COMMAND]))
+        self.send(mavlink.MAVLink_file_transfer_protocol_message(
+            0, m.get_srcSystem(), m.get_srcComponent(), payload + [0] * (251 - len(payload))))
 
     # ------------------------------------------------------------------ parameters
     def _param_set(self, m: mavlink.MAVLink_message) -> None:
