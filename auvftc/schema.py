@@ -317,8 +317,8 @@ class BootConfig:
     """How the simulated autopilot starts (wall time since the plant started; 0 = at once)."""
 
     arm_refused_s: float = _f(
-        0.0, "arming refused (MAV_RESULT_FAILED + CRITICAL STATUSTEXT) this long after boot; force-arm skips it [s]",
-        ge=0)
+        0.0, "arming refused (MAV_RESULT_FAILED + CRITICAL STATUSTEXT) this long after boot; force-arm (param2 "
+        "2989) skips it [s]", ge=0)
     arm_refused_text: str = _f("Arm: Battery 1 unhealthy", "the STATUSTEXT sent with a refused arm")
     ekf_origin_s: float = _f(
         0.0, "the EKF sets its origin this long after boot; before: GLOBAL_POSITION_INT lat = lon = 0, no "

@@ -11,7 +11,7 @@ the sim step (``sim_step()``, plant steps) and the wall time since boot (``boot_
 - COMMAND_LONG/COMMAND_INT to us (target sysid ours or 0, compid ours or 0), each answered with
   COMMAND_ACK: MAV_CMD_COMPONENT_ARM_DISARM (refused with MAV_RESULT_FAILED and a CRITICAL
   STATUSTEXT ``sim.boot.arm_refused_text`` for ``sim.boot.arm_refused_s`` after boot, unless
-  forced with param2 = 21196 like ArduPilot), MAV_CMD_DO_SET_MODE (param2 = custom mode),
+  forced with param2 = 2989 like ArduPilot), MAV_CMD_DO_SET_MODE (param2 = custom mode),
   MAV_CMD_SET_MESSAGE_INTERVAL (param1 msg id, param2 interval µs: -1 off, 0 default),
   MAV_CMD_GET_MESSAGE_INTERVAL (answers MESSAGE_INTERVAL), anything else MAV_RESULT_UNSUPPORTED; a
   non-finite parameter is MAV_RESULT_DENIED. SET_MODE (message 11) is answered with
@@ -83,7 +83,7 @@ COUNTER_NAMES = {  # stats key -> NAMED_VALUE_INT name (<= 10 chars)
 RC_RELEASE, RC_IGNORE = 0, 65535  # RC_CHANNELS_OVERRIDE: give the channel back / leave it alone
 RC_HALF_RANGE_US = RC_MAX_US - RC_NEUTRAL_US  # 400 µs = full stick
 RC_AXES = (("forward", 0), ("lateral", 1), ("yaw", 2))  # RC_CHANNELS name -> stick axis (x, y, r)
-ARM_FORCE = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the arming checks (ArduPilot)
+ARM_FORCE = 2989  # ARM_DISARM param2: skip the arming checks (ArduPilot; MAVProxy "arm throttle force")
 FS_ACTIONS = (0.0, 1.0, 2.0)  # FS_*: 0 off, 1 warn only, 2 disarm
 GCS_TIMEOUT_DEFAULT_S = 5.0  # ArduSub's FS_GCS_TIMEOUT
 FTP_HEADER, FTP_ACK, FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 12, 128, 129, 7  # MAVFTP framing

@@ -245,7 +245,7 @@ def test_boot_refused_arm_and_ekf_phases(start_sim, clients):
 def test_forced_arm_skips_the_boot_checks(start_sim, clients):
     c = clients(start_sim("sim: {boot: {arm_refused_s: 600}}").port)
     assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_FAILED
-    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196).result == mavlink.MAV_RESULT_ACCEPTED
+    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 2989).result == mavlink.MAV_RESULT_ACCEPTED
 
 
 def test_gcs_heartbeat_loss_disarms(start_sim, clients):
