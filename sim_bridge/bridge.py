@@ -32,8 +32,9 @@ Clock modes:
      message due up to the new sim time and then SYSTEM_TIME(time_boot_ms = new sim time) as
      the marker.
   3. While no pilot input arrives, the messages of the last step (ending with its marker, same
-     timestamps) are re-sent every ``sim.lockstep_resend_s`` of wall time, so a controller can
-     start late and a lost marker is recovered. A controller therefore runs one tick per *new*
+     timestamps) are re-sent every ``sim.lockstep_resend_s`` of wall time (a fixed grid from the
+     step, before the first step the heartbeat's), so a controller can start late and a lost
+     marker is recovered. A controller therefore runs one tick per *new*
      marker time and re-sends its last setpoint on a repeated marker.
 
   The SYSTEM_TIME stream interval is ignored in lockstep (one marker per step). Same seed and
@@ -142,6 +143,7 @@ class SimBridge:
         self._advance_to(0)
         if self.lockstep:
             self._finish_step()
+            self._next_resend = self._t0 + self.cfg.sim.lockstep_resend_s  # on the heartbeat's grid
         self._task = asyncio.create_task(self._tick_loop())
         return self.address
 
@@ -224,7 +226,8 @@ class SimBridge:
             elif now >= self._next_resend:
                 for m in self._last_step:
                     self._send(m)
-                self._next_resend = now + self.cfg.sim.lockstep_resend_s
+                while self._next_resend <= now:  # a fixed grid from the last step: no drift
+                    self._next_resend += self.cfg.sim.lockstep_resend_s
             if now >= self._next_heartbeat:
                 self.endpoint.refresh_signing()
                 self.counters()
