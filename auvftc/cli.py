@@ -17,11 +17,11 @@ from auvftc.errors import CommandError
 
 # name: (module, default config file, help)
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "simulate": ("auvftc.service.simulate", "paper_example.yaml",
+    "simulate": ("auvftc.commands.simulate", "paper_example.yaml",
                  "offline closed loop: plant + observer + controller, no network"),
     "sim": ("auvftc.sim_bridge.bridge", "sim.yaml", "the SITL plant as a MAVLink/UDP endpoint"),
     "run": ("auvftc.service.app", "default.yaml", "the companion service daemon"),
-    "sitl": ("auvftc.service.sitl", "sitl_paper.yaml",
+    "sitl": ("auvftc.commands.sitl", "sitl_paper.yaml",
              "a whole SITL mission: sim + run as processes over UDP on 127.0.0.1"),
     "log": ("auvftc.tools.logtool", "default.yaml", "offline inspection of MCAP logs"),
     "bench": ("auvftc.tools.bench", "vehicle_realistic.yaml", "performance figures"),
@@ -58,12 +58,10 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 
 def load_config(args: argparse.Namespace):
-    """The validated config named by --config (a file or a preset name; default: the command's
-    preset), with the ``--model`` files (where the command has the flag) merged over it."""
+    """:func:`auvftc.config.load_config` (kept here for callers of the old name; imported on use)."""
     from auvftc import config
 
-    path = config.resolve_path(args.config) if args.config else config.preset_dir() / args._default_cfg
-    return config.load(path, getattr(args, "model", None) or ())
+    return config.load_config(args)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -442,3 +442,11 @@ def resolve_path(name: str) -> Path:
         if cand.is_file():
             return cand
     return p
+
+
+def load_config(args: Any) -> Config:
+    """The validated config a command's parsed arguments name: ``--config`` (a file or a preset
+    name; default: the command's preset ``args._default_cfg``), with the ``--model`` files (where
+    the command has the flag) merged over it."""
+    path = resolve_path(args.config) if args.config else preset_dir() / args._default_cfg
+    return load(path, getattr(args, "model", None) or ())

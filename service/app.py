@@ -508,7 +508,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def resolve(args: argparse.Namespace) -> Config:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     cfg = load_config(args)
     if args.duration is not None and not args.duration > 0:

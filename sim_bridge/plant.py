@@ -1,4 +1,4 @@
-"""The simulated AUV (eq. (1)) as a pure f(t, x, u, params) -> x_dot.
+"""The simulated AUV (eq. (1)) as a pure x_dot on floats.
 
 State x = [x, y, psi, u, v, r] (NED position, heading; body velocities). The dynamics are
 :class:`auvftc.service.core.model.VesselModel` with the true ``plant`` parameters. The ocean
@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from auvftc.schema import PlantConfig
 from auvftc.service.core.model import VesselModel
 
@@ -22,16 +20,10 @@ def plant_model(cfg: PlantConfig) -> VesselModel:
     return VesselModel.from_config(cfg, cfg.mass_factor, cfg.damping_factor)
 
 
-def f(t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, current_ned: np.ndarray,
-      p: VesselModel) -> np.ndarray:
-    """x_dot of eq. (1): eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d."""
-    return np.array(xdot(x[2], x[3], x[4], x[5], tau[0] + d[0], tau[1] + d[1], tau[2] + d[2],
-                         current_ned[0], current_ned[1], p))
-
-
 def xdot(psi: float, u: float, v: float, r: float, fx: float, fy: float, fn: float,
          vc_n: float, vc_e: float, p: VesselModel) -> tuple[float, float, float, float, float, float]:
-    """Eq. (1) on plain floats (the simulator's hot path: no small-array overhead).
+    """x_dot of eq. (1), eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d, on plain
+    floats (the simulator's hot path: no small-array overhead).
 
     (fx, fy, fn) = tau + d [N, N, N m], (vc_n, vc_e) the current in NED [m/s]; returns
     (x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot). x and y do not enter the dynamics.

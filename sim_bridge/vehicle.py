@@ -67,8 +67,9 @@ class SimulatedVehicle:
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
         """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH).
 
-        Classical RK4 (SPEC §2, as :func:`integrate.rk4_step`) written out on plain floats:
-        with a 6-state plant, numpy's per-call overhead costs ~5x the arithmetic.
+        Classical RK4 of :func:`plant.xdot` written out on plain floats (with a 6-state plant,
+        numpy's per-call overhead costs ~5x the arithmetic); tests/reference/plant.py holds the
+        same step in numpy (matrix form of eq. (1), generic RK4) and the tests compare them.
         """
         tc0, tc1, tc2 = (float(v) for v in tau_cmd)
         if self.limits is not None:  # clip to +-limits

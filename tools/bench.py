@@ -17,7 +17,7 @@ What is measured (docs/performance.md explains each figure and the targets):
   latency = pose frame arrival -> next MANUAL_CONTROL
   sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick).
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
-- ``simulate_speedup``: simulated seconds per wall second of ``service.simulate.run`` for the
+- ``simulate_speedup``: simulated seconds per wall second of ``commands.simulate.run`` for the
   bench config and for ``paper_table3.yaml`` (1 kHz control).
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
@@ -157,7 +157,7 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
 
 
 def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
-    from auvftc.service.simulate import run
+    from auvftc.commands.simulate import run
 
     c = config_mod.replace(cfg, **{"simulation.duration_s": duration_s})
     t0 = time.perf_counter()
@@ -377,7 +377,7 @@ def _fmt(res: dict[str, Any]) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     cfg = load_config(args)
     res = run_bench(cfg, args.quick, getattr(args, "skip_sitl", False))

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from auvftc import config
-from auvftc.service.simulate import SimulationResult, run
+from auvftc.commands.simulate import SimulationResult, run
 
 PAPER_TABLE3 = {"paper": (0.0427, 0.0565, 0.0463), "dsc": (0.0611, 0.0584, 0.0883)}
 CONTROLLERS = ("paper", "dsc", "pid")

@@ -34,6 +34,8 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from auvftc.service.core.frames import wrap
+
 STEADY_FROM_S = 20.0
 OBSERVER_FROM_S = 10.0
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
@@ -291,10 +293,6 @@ def _axes(keys: tuple[str, ...], vals: np.ndarray) -> dict[str, float | None]:
     return {k: _num(v) for k, v in zip(keys, vals)}
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.mod(a + np.pi, 2 * np.pi) - np.pi
-
-
 def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     nu_hat: np.ndarray | None = None, nu_true: np.ndarray | None = None,
                     steady_from_s: float = STEADY_FROM_S, *,
@@ -318,7 +316,7 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     tau = np.asarray(tau, dtype=float).reshape(-1, 3)
     if len(t) == 0 or len(e) != len(t) or len(tau) != len(t):
         raise ValueError(f"need equal, non-empty t, e, tau (got {len(t)}, {len(e)}, {len(tau)})")
-    e[:, 2] = _wrap(e[:, 2])
+    e[:, 2] = wrap(e[:, 2])
     steady = (t - t[0]) >= steady_from_s
     mse = np.mean(e**2, axis=0)
     es = e[steady]

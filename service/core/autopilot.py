@@ -52,6 +52,7 @@ class TickOutput:
     finite: bool
     controller: str
     stick: np.ndarray | None = None  # the MANUAL_CONTROL (x, y, r) that produces tau (stick mode)
+    e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
 
 
 def make_controller(cfg: Config, kind: str | None = None):

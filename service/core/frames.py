@@ -1,4 +1,8 @@
-"""Frames and small maths: J(psi) (2), angle wrap (Fossen's ssa), signed power, geodetic -> NED."""
+"""Frames and small maths: J(psi) (2), the angle wrap (Fossen's ssa), geodetic <-> NED.
+
+:func:`wrap` is the one angle wrap of the code base (controller, observer, sensors, pose
+decoding, log metrics): every wrapped angle is in (-pi, pi].
+"""
 
 from __future__ import annotations
 
@@ -12,6 +16,15 @@ _F = 1.0 / 298.257223563
 _E2 = _F * (2.0 - _F)
 _TWO_PI = 2.0 * math.pi
 
+Vec3 = tuple[float, float, float]  # the controller's 3-vectors: three Python floats
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+def vec3(v) -> Vec3:
+    """A 3-vector (array, list or tuple) as three Python floats."""
+    a, b, c = v.tolist() if isinstance(v, np.ndarray) else v
+    return float(a), float(b), float(c)
+
 
 def J(psi: float) -> np.ndarray:
     """Rotation body -> NED, eq. (2): eta_dot = J(psi) nu."""
@@ -19,18 +32,18 @@ def J(psi: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def wrap_float(angle: float) -> float:
+    """:func:`wrap` of a Python float (the controller's hot path: no type dispatch)."""
+    return math.pi - (math.pi - angle) % _TWO_PI
+
+
 def wrap(angle: float | np.ndarray) -> float | np.ndarray:
-    """Wrap to (-pi, pi] (smallest signed angle)."""
+    """Wrap to (-pi, pi] (smallest signed angle); arrays elementwise."""
     if isinstance(angle, (float, int)):  # scalar fast path: Python's % is numpy's floor mod
         return math.pi - (math.pi - angle) % _TWO_PI
     a = np.asarray(angle, dtype=float)
-    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    w = np.pi - np.mod(np.pi - a, _TWO_PI)
     return float(w) if w.ndim == 0 else w
-
-
-def sig(x: np.ndarray, a: float) -> np.ndarray:
-    """Signed fractional power sig(x)^a = sign(x)|x|^a, elementwise (SPEC §1)."""
-    return np.copysign(np.abs(x) ** a, x)
 
 
 def unwrap_to(angle: float, near: float) -> float:

@@ -1,56 +1,84 @@
-"""NN state observer (6) and adaptive law (32), as resolved in SPEC §3.
+"""NN state observer (6) and the adaptive law (32), on floats.
 
     eta_hat_dot = J nu_hat + K1 eta_tilde
     nu_hat_dot  = theta_hat^T phi(nu_hat) + M^-1 tau + K2 J^T eta_tilde   (correction in body axes)
     theta_hat_dot = Gamma phi(nu_hat) nu2^T - sigma theta_hat            (sign that cancels in V2)
 
 eta_tilde = eta - eta_hat with its yaw part wrapped; eta_hat's yaw is kept continuous.
+3-vectors are tuples of three floats; theta_hat and phi live in :class:`NNWeights` (numpy).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from auvftc.service.core.frames import wrap
+from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.rbf import RBF
 
 
+class ObserverGains(NamedTuple):
+    K1: Vec3
+    K2: Vec3
+
+
+def innovation(eta: Vec3, eta_hat: Vec3) -> Vec3:
+    """eta_tilde = eta - eta_hat, yaw wrapped."""
+    return eta[0] - eta_hat[0], eta[1] - eta_hat[1], wrap_float(eta[2] - eta_hat[2])
+
+
+def observer_step(h: float, c: float, s: float, eta_hat: Vec3, nu_hat: Vec3, eta_tilde: Vec3, f_hat: Vec3,
+                  m_inv_tau: Vec3, g: ObserverGains) -> tuple[Vec3, Vec3]:
+    """One explicit Euler step of (6): the new (eta_hat, nu_hat).
+
+    (c, s) = (cos psi, sin psi) of J(psi); ``m_inv_tau`` = M^-1 tau; ``f_hat`` the NN (and
+    nominal model) estimate of the unknown dynamics.
+    """
+    K1x, K1y, K1n = g.K1
+    K2x, K2y, K2n = g.K2
+    etx, ety, etn = eta_tilde
+    ehx, ehy, ehn = eta_hat
+    nhx, nhy, nhn = nu_hat
+    fx, fy, fn = f_hat
+    mx, my, mn = m_inv_tau
+    return ((ehx + h * (c * nhx - s * nhy + K1x * etx), ehy + h * (s * nhx + c * nhy + K1y * ety),
+             ehn + h * (nhn + K1n * etn)),
+            (nhx + h * (fx + mx + K2x * (c * etx + s * ety)),
+             nhy + h * (fy + my + K2y * (-s * etx + c * ety)),
+             nhn + h * (fn + mn + K2n * etn)))
+
+
 class NNObserver:
-    """Observer state (eta_hat, nu_hat); theta_hat is passed in by the owner of the adaptive law."""
+    """Observer state (eta_hat, nu_hat) as floats (``eh``, ``nh``), numpy copies on read, and its
+    gains; theta_hat belongs to the owner of the adaptive law."""
 
-    def __init__(self, K1: np.ndarray, K2: np.ndarray, M_inv: np.ndarray):
-        self.K1 = np.asarray(K1, dtype=float)
-        self.K2 = np.asarray(K2, dtype=float)
-        self.M_inv = np.asarray(M_inv, dtype=float)  # diagonal, as a (3,) vector
-        self.eta_hat = np.zeros(3)
-        self.nu_hat = np.zeros(3)
+    def __init__(self, gains: ObserverGains):
+        self.gains = gains
+        self.eh: Vec3 = ZERO3
+        self.nh: Vec3 = ZERO3
 
-    def reset(self, eta: np.ndarray) -> None:
-        """Start-up (SPEC §3): eta_hat = first measured eta, nu_hat = 0."""
-        self.eta_hat = np.array(eta, dtype=float)
-        self.nu_hat = np.zeros(3)
+    @property
+    def eta_hat(self) -> np.ndarray:
+        return np.array(self.eh)
 
-    def innovation(self, eta: np.ndarray) -> np.ndarray:
-        """eta_tilde = eta - eta_hat, yaw wrapped."""
-        d = eta - self.eta_hat
-        d[2] = wrap(d[2])
-        return d
+    @eta_hat.setter
+    def eta_hat(self, value) -> None:
+        self.eh = vec3(value)
 
-    def derivatives(self, Jm: np.ndarray, eta_tilde: np.ndarray, f_hat: np.ndarray,
-                    tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(eta_hat_dot, nu_hat_dot) of (6) with the body-frame correction."""
-        eta_hat_dot = Jm @ self.nu_hat + self.K1 * eta_tilde
-        nu_hat_dot = f_hat + self.M_inv * tau + self.K2 * (Jm.T @ eta_tilde)
-        return eta_hat_dot, nu_hat_dot
+    @property
+    def nu_hat(self) -> np.ndarray:
+        return np.array(self.nh)
 
+    @nu_hat.setter
+    def nu_hat(self, value) -> None:
+        self.nh = vec3(value)
 
-def adaptive_law(theta: np.ndarray, phi: np.ndarray, nu2: np.ndarray, gamma: float,
-                 sigma: float) -> np.ndarray:
-    """theta_hat_dot of (32): Gamma phi nu2^T - sigma theta_hat (shape (N, 3))."""
-    return gamma * np.outer(phi, nu2) - sigma * theta
-
+    def reset(self, eta) -> None:
+        """Start-up: eta_hat = first measured eta, nu_hat = 0."""
+        self.eh = vec3(eta)
+        self.nh = ZERO3
 
 
 class NNWeights:
@@ -62,7 +90,7 @@ class NNWeights:
         theta <- theta + h (Gamma phi nu2^T - sigma theta) = (1 - h sigma) theta + phi (h Gamma nu2)^T,
 
     is one (3 x 4) @ (4 x N) product, [(1 - h sigma) I | h Gamma nu2] P, into a second array
-    (the two alternate). Equal to ``theta + h * adaptive_law(...)`` to rounding.
+    (the two alternate). Equal to the explicit Euler step of (32) to rounding (tests/reference).
     """
 
     def __init__(self, rbf: RBF):

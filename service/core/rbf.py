@@ -31,17 +31,11 @@ class RBF:
     def size(self) -> int:
         return self.centres.shape[0]
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        d = self.centres - x
-        q = np.einsum("ij,ij->i", d, d)  # ||x - mu_i||^2
-        q *= -self.inv_b2
-        return np.exp(q, out=q)
-
     def into(self, x: Sequence[float], out: np.ndarray) -> np.ndarray:
         """phi(x) written into ``out`` (shape (N,)), with two numpy calls and no allocation.
 
-        The exponent is expanded (see ``_aug``): equal to ``self(x)`` to rounding (relative
-        ~1e-14 over the grid, the expansion's cancellation).
+        The exponent is expanded (see ``_aug``): equal to exp(-||x - mu_i||^2 / b^2) to rounding
+        (relative ~1e-14 over the grid, the expansion's cancellation; tests/reference).
         """
         v = self._v
         v[0], v[1], v[2] = x

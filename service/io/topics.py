@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.autopilot import TickOutput
+from auvftc.service.core.frames import wrap
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
@@ -307,7 +308,7 @@ def example_tick(t: float) -> Any:
     v3 = np.array([0.5, 0.01, 0.1])
     tau = np.array([12.0, -3.0, 0.5])
     eta = eta_d + e
-    eta[2] = math.remainder(eta[2], 2 * math.pi)  # measured yaw is wrapped
+    eta[2] = wrap(float(eta[2]))  # measured yaw is wrapped
     return SimpleNamespace(
         t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
         eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,

@@ -27,7 +27,7 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.service.io.mavlink_link import MavlinkLink
-from auvftc.service.sitl import free_udp_port
+from auvftc.commands.sitl import free_udp_port
 from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import report
 

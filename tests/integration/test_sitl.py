@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from auvftc import config
-from auvftc.service import simulate
+from auvftc.commands import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"

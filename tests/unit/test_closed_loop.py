@@ -8,7 +8,7 @@ import pytest
 
 from auvftc import config
 from auvftc.service.core.autopilot import Autopilot
-from auvftc.service.simulate import run
+from auvftc.commands.simulate import run
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"

@@ -82,7 +82,7 @@ def test_command_filter_tracks_a_sinusoid_and_its_derivative():
 
 def _paper_example(seconds: float, monkeypatch=None, flip_sign: bool = False):
     from auvftc.service.core import controller
-    from auvftc.service.simulate import run
+    from auvftc.commands.simulate import run
 
     if flip_sign:
         monkeypatch.setattr(controller, "adaptive_law",

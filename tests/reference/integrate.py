@@ -1,4 +1,4 @@
-"""Fixed-step classical Runge-Kutta 4 (SPEC §2)."""
+"""Fixed-step classical Runge-Kutta 4, the plant's integrator (sim_bridge/vehicle.py)."""
 
 from __future__ import annotations
 

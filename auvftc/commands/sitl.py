@@ -169,7 +169,7 @@ def _terminate(signum: int, frame: Any) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     signal.signal(signal.SIGTERM, _terminate)
     cfg = load_config(args)

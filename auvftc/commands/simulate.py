@@ -154,7 +154,7 @@ def metrics(cfg: Config, res: SimulationResult) -> dict:
 
 
 def resolve(args: argparse.Namespace) -> Config:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     cfg = load_config(args)
     changes = {}

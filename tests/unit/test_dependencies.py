@@ -1,0 +1,110 @@
+"""One-way dependencies between the parts of the tree, checked on the source (every import
+statement, also those inside functions):
+
+- core (service/core) imports only the standard library, numpy, auvftc.schema and itself;
+- service never imports sim_bridge, tools, commands or the CLI;
+- sim_bridge imports nothing of service outside service.core (one listed exception), nor
+  tools, commands or the CLI;
+- the shared modules (auvftc.schema, config, contract, errors) import no service, sim_bridge,
+  tools, commands or CLI.
+
+Commands that compose several sides live in auvftc/commands/ and tools/.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools": "auvftc.tools",
+         "auvftc": "auvftc"}
+SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.commands", "auvftc.cli")
+SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
+# the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
+# loader and one timestamp store for both ends of the link)
+ALLOWED = {("auvftc.sim_bridge.bridge", "auvftc.service.io.signing")}
+
+
+def _under(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def imports(source: str) -> set[str]:
+    """Every module (or ``module.name``) an ``import`` / ``from ... import`` names."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out.update(f"{node.module}.{a.name}" for a in node.names)
+    return out
+
+
+def violations(module: str, targets: set[str]) -> list[str]:
+    """The imports of ``module`` that break the rules of the module docstring."""
+    bad = []
+    for t in sorted(targets):
+        top = t.split(".")[0]
+        if any(m == module and _under(t, a) for m, a in ALLOWED):
+            continue
+        if _under(module, "auvftc.service.core"):
+            ok = (top in sys.stdlib_module_names or top == "numpy" or _under(t, "auvftc.schema")
+                  or _under(t, "auvftc.service.core"))
+        elif _under(module, "auvftc.service"):
+            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service")
+        elif _under(module, "auvftc.sim_bridge"):
+            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.sim_bridge") or _under(
+                t, "auvftc.service.core")
+        elif module in SHARED:
+            ok = not any(_under(t, s) for s in SIDES)
+        else:
+            ok = True
+        if not ok:
+            bad.append(f"{module} imports {t}")
+    return bad
+
+
+def _modules() -> list[tuple[str, Path]]:
+    out = []
+    for tree, pkg in TREES.items():
+        for p in sorted((ROOT / tree).rglob("*.py")):
+            parts = p.relative_to(ROOT / tree).with_suffix("").parts
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out.append((".".join((pkg, *parts)), p))
+    return out
+
+
+def test_the_tree_has_the_parts_the_rules_name() -> None:
+    names = {m for m, _ in _modules()}
+    for m in ("auvftc.service.core.controller", "auvftc.service.app", "auvftc.sim_bridge.vehicle",
+              "auvftc.tools.report", "auvftc.commands.simulate", *SHARED):
+        assert m in names, m
+
+
+@pytest.mark.parametrize("module,path", _modules(), ids=lambda v: v if isinstance(v, str) else "")
+def test_imports_go_one_way(module: str, path: Path) -> None:
+    assert violations(module, imports(path.read_text())) == []
+
+
+@pytest.mark.parametrize("module,source,bad", [
+    ("auvftc.service.core.observer", "import asyncio", True),
+    ("auvftc.service.core.observer", "from auvftc.service.io import topics", True),
+    ("auvftc.service.core.observer", "from auvftc import config", True),
+    ("auvftc.service.core.observer", "import math, numpy as np\nfrom auvftc.schema import Config", False),
+    ("auvftc.service.app", "def f():\n    from auvftc.sim_bridge.vehicle import SimulatedVehicle", True),
+    ("auvftc.service.app", "from auvftc.cli import load_config", True),
+    ("auvftc.service.loop", "from auvftc.tools import report", True),
+    ("auvftc.sim_bridge.vehicle", "from auvftc.service.app import Service", True),
+    ("auvftc.sim_bridge.vehicle", "from auvftc.service.core.model import VesselModel", False),
+    ("auvftc.sim_bridge.bridge", "from auvftc.service.io.signing import open_signing", False),
+    ("auvftc.sim_bridge.vehicle", "from auvftc.service.io.signing import open_signing", True),
+    ("auvftc.config", "from auvftc.service.core import model", True),
+    ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
+])
+def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
+    assert bool(violations(module, imports(source))) is bad
