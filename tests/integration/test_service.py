@@ -26,8 +26,8 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.commands.sitl import free_udp_port
+from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import report
 

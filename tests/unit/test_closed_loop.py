@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from auvftc import config
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.commands.simulate import run
+from auvftc.service.core.autopilot import Autopilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from auvftc import config
-from auvftc.service.core.command_filter import CommandFilter
-from auvftc.service.core.frames import J, geodetic_to_ned, ned_to_geodetic, sig, unwrap_to, wrap
-from auvftc.service.core.observer import adaptive_law
+from auvftc.service.core.command_filter import FilterGains, filter_rate, filter_step
+from auvftc.service.core.frames import J, geodetic_to_ned, ned_to_geodetic, unwrap_to, wrap, wrap_float
+from auvftc.service.core.observer import NNWeights
 from auvftc.service.core.rbf import RBF
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -34,10 +34,9 @@ def test_wrap_maps_into_half_open_interval():
     assert np.all(w > -math.pi) and np.all(w <= math.pi)
     np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-12)
     assert unwrap_to(-3.1, 3.1) == pytest.approx(2 * math.pi - 3.1)
-
-
-def test_sig_is_signed_power():
-    np.testing.assert_allclose(sig(np.array([-4.0, 0.0, 9.0]), 0.5), [-2.0, 0.0, 3.0])
+    # one convention for floats and arrays: -pi maps to +pi, the float path is the array path
+    assert wrap(-math.pi) == wrap_float(-math.pi) == math.pi and wrap(np.array([-math.pi]))[0] == math.pi
+    assert [wrap_float(float(v)) for v in a] == w.tolist()
 
 
 def test_geodetic_round_trip_is_below_a_centimetre_within_a_km():
@@ -54,39 +53,37 @@ def test_geodetic_round_trip_is_below_a_centimetre_within_a_km():
 def test_rbf_peaks_at_its_centres():
     net = RBF.grid((-1, 2, 5), (-1, 1, 5), (-1, 1, 5), 0.6)
     assert net.size == 125
-    phi = net(net.centres[17])
+    phi = net.into(net.centres[17].tolist(), np.empty(net.size))
     assert phi[17] == pytest.approx(1.0)
     assert np.argmax(phi) == 17 and np.all(phi <= 1.0)
 
 
 def test_command_filter_tracks_a_sinusoid_and_its_derivative():
     """After a finite time the filter output follows alpha1 and its rate follows alpha1_dot."""
-    f = CommandFilter(np.full(3, 30.0), np.full(3, 30.0), kappa=10.0)
+    g = FilterGains((30.0, 30.0, 30.0), (30.0, 30.0, 30.0), kappa=10.0)
     dt = 1e-3
     w = np.array([0.5, 1.0, 2.0])
-    f.reset(np.zeros(3) + 0.3)  # start off the signal
+    phi1, phi2 = (0.3, 0.3, 0.3), (0.0, 0.0, 0.0)  # start off the signal
     worst_pos = worst_rate = 0.0
     for k in range(int(20 / dt)):
         t = k * dt
         alpha = np.sin(w * t)
-        x2c, rate = f.output(alpha)
+        rate = filter_rate(phi1, phi2, tuple(alpha.tolist()), g)
         if t > 5.0:
-            worst_pos = max(worst_pos, float(np.max(np.abs(x2c - alpha))))
-            worst_rate = max(worst_rate, float(np.max(np.abs(rate - w * np.cos(w * t)))))
-        d1, d2 = f.derivatives(rate)
-        f.phi1 = f.phi1 + dt * d1
-        f.phi2 = f.phi2 + dt * d2
+            worst_pos = max(worst_pos, float(np.max(np.abs(np.array(phi1) - alpha))))
+            worst_rate = max(worst_rate, float(np.max(np.abs(np.array(rate) - w * np.cos(w * t)))))
+        phi1, phi2 = filter_step(dt, phi1, phi2, rate, g.r2)
     assert worst_pos < 0.01
     assert worst_rate < 0.1
 
 
 def _paper_example(seconds: float, monkeypatch=None, flip_sign: bool = False):
-    from auvftc.service.core import controller
     from auvftc.commands.simulate import run
 
-    if flip_sign:
-        monkeypatch.setattr(controller, "adaptive_law",
-                            lambda th, phi, nu2, g, s: adaptive_law(th, phi, -nu2, g, s))
+    if flip_sign:  # theta_dot = -Gamma phi nu2^T - sigma theta instead of (32)
+        step = NNWeights.step
+        monkeypatch.setattr(NNWeights, "step",
+                            lambda self, nu2, hg, decay: step(self, tuple(-v for v in nu2), hg, decay))
     cfg = config.replace(config.load(CONFIG / "paper_example.yaml"), **{"simulation.duration_s": seconds})
     res = run(cfg)
     late = res.t >= 10.0
