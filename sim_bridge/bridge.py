@@ -515,7 +515,7 @@ async def serve(cfg: Config, duration: float | None = None,
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     cfg = load_config(args)
     if args.port is not None and not 0 <= args.port <= 65535:

@@ -241,7 +241,9 @@ class RunSeries:
 
     t: np.ndarray
     tick_ns: np.ndarray
-    e: np.ndarray
+    e: np.ndarray  # the error the run is scored by: e_true where the log has it, else e_measured
+    e_measured: np.ndarray  # eta_measured - eta_d, the error the controller saw
+    e_true: np.ndarray | None  # eta_true - eta_d (psi wrapped), None without ground truth
     eta: np.ndarray | None
     eta_d: np.ndarray | None
     tau: np.ndarray | None
@@ -252,6 +254,31 @@ class RunSeries:
     nu_true: np.ndarray | None
     loop: dict[str, np.ndarray]
     failsafe: list[dict[str, Any]]
+
+    @property
+    def e_source(self) -> str:
+        """``"true"`` or ``"measured"``: which error :attr:`e` is."""
+        return "measured" if self.e_true is None else "true"
+
+
+def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: dict[str, np.ndarray],
+                tick_ns: np.ndarray) -> np.ndarray | None:
+    """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
+    (``auvftc simulate``), else ``/truth`` (nearest within TRUTH_MATCH_S) - ``/reference``
+    eta_d. None unless every tick has one (a log is scored by one kind of error)."""
+    if "true.x" in te:
+        e = _stack(te, "true.", NED)
+        if np.all(np.isfinite(e)):
+            return e
+    if not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
+        return None
+    eta = _aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
+    eta_d = _aligned(ref, "eta_d.", NED, tick_ns)
+    e = eta - eta_d
+    if not np.all(np.isfinite(e)):
+        return None
+    e[:, 2] = wrap(e[:, 2])
+    return e
 
 
 RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
@@ -273,8 +300,11 @@ def run_series(scan_: Scan) -> RunSeries:
     t0 = int(tick_ns[0])
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
+    e_measured = _stack(te, "", NED)
+    e_true = _true_error(te, truth, ref, tick_ns)
     return RunSeries(
-        t=te["t"], tick_ns=tick_ns, e=_stack(te, "", NED),
+        t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
+        e_true=e_true,
         eta=_aligned(pose, "", NED, tick_ns), eta_d=_aligned(ref, "eta_d.", NED, tick_ns),
         tau=_aligned(tau, "applied.", WRENCH, tick_ns),
         tau_cmd=_aligned(tau, "commanded.", WRENCH, tick_ns), limits=lim, saturated=sat,
@@ -300,7 +330,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     saturated: np.ndarray | None = None,
                     lateness_ms: np.ndarray | None = None, compute_us: np.ndarray | None = None,
                     missed: np.ndarray | None = None,
-                    failsafe_events: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+                    failsafe_events: list[dict[str, Any]] | None = None,
+                    error_source: str | None = None) -> dict[str, Any]:
     """SPEC §4 metrics from per-tick arrays (one row per control tick).
 
     ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
@@ -309,7 +340,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     (``t - t[0] >= observer_from_s``, default 10 s). The steady window is
     ``t - t[0] >= steady_from_s``.
     Keyword extras fill ``saturation_fraction``, ``loop`` and ``failsafe_events`` (null /
-    empty when not given). Non-finite results are null.
+    empty when not given) and ``error_source`` (``"true"``: e is the vehicle's true error;
+    ``"measured"``: the measured pose's; omitted when not given). Non-finite results are null.
     """
     t = np.asarray(t, dtype=float)
     e = np.array(e, dtype=float).reshape(-1, 3)
@@ -339,6 +371,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
         "failsafe_events": {"count": len(failsafe_events or ()),
                             "events": list(failsafe_events or ())},
     }
+    if error_source is not None:
+        out["error_source"] = error_source
     if nu_hat is not None and nu_true is not None:
         d = np.asarray(nu_hat, dtype=float).reshape(-1, 3) - np.asarray(nu_true, dtype=float)
         d = d[np.all(np.isfinite(d), axis=1) & ((t - t[0]) >= observer_from_s)]
@@ -357,7 +391,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
 
 
 def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]:
-    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log.
+    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log,
+    scored by the true tracking error where the log has ground truth (:class:`RunSeries`).
 
     The windows default to the recorded config's ``simulation.steady_from_s`` and
     ``simulation.observer_from_s`` (so a simulated run's log reproduces its printed metrics).
@@ -376,7 +411,7 @@ def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]
         saturated=rs.saturated,
         lateness_ms=loop["lateness_ms"] if has_loop else None,
         compute_us=loop["compute_us"] if has_loop else None,
-        missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe)
+        missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe, error_source=rs.e_source)
 
 
 # ----------------------------------------------------------------------------- inspection

@@ -125,9 +125,10 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
         rows["eta_d"][k] = out.eta_d
         sat[k] = out.saturated
         if recorder is not None:
-            # the log scores the vehicle, as the metrics below do: e is the true tracking error
+            # /tracking_error: the measured error (as the controller saw it) and the true one,
+            # which the metrics below and the log's summary score
             t_ns = int(round(t * 1e9))
-            recorder.write_tick(dataclasses.replace(out, e=rows["e"][k].copy()), t_ns, limits)
+            recorder.write_tick(dataclasses.replace(out, e_true=rows["e"][k].copy()), t_ns, limits)
             recorder.write("/truth", t_ns, truth_message(t, vehicle.eta, vehicle.nu))
         vehicle.step(dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
     res = SimulationResult(t=t_arr, saturated=sat, **rows)
@@ -146,7 +147,8 @@ def metrics(cfg: Config, res: SimulationResult) -> dict:
     from auvftc.tools.report import compute_metrics
 
     m = compute_metrics(res.t, res.e, res.tau, res.nu_hat, res.nu_true, steady_from_s=cfg.simulation.steady_from_s,
-                        observer_from_s=cfg.simulation.observer_from_s, saturated=res.saturated)
+                        observer_from_s=cfg.simulation.observer_from_s, saturated=res.saturated,
+                        error_source="true")
     m["controller"] = cfg.controller.kind
     m["rate_hz"] = cfg.controller.rate_hz
     m["config"] = cfg.source

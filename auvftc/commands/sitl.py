@@ -30,7 +30,7 @@ from auvftc.sim_bridge.bridge import wait_listening
 STOP_TIMEOUT_S = 5.0
 START_TIMEOUT_S = 15.0
 KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
-        "failsafe_events", "ticks", "duration_s", "saturation_fraction")
+        "failsafe_events", "ticks", "duration_s", "saturation_fraction", "error_source")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

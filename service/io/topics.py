@@ -124,7 +124,11 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         xi1=_vec(_NED, "xi1"), xi2=_vec(_BODY, "xi2"),
         z1=_vec(_NED, "z1"), z2=_vec(_BODY, "z2"))),
     ("/tracking_error", "auvftc.TrackingError", _t(
-        "e = [x - xd, y - yd, wrap(psi - psid)] (SPEC §4)", **{k: _NUM for k in _NED.split()})),
+        "x, y, psi: measured tracking error e = [x - xd, y - yd, wrap(psi - psid)] of the pose the "
+        "controller used; true: the same for the vehicle's true pose where the recorder knows it "
+        "(offline simulation), else null (SITL logs carry the truth on /truth)",
+        **{k: _NUM for k in _NED.split()},
+        true={"oneOf": [_vec(_NED, "true tracking error [m, m, rad]"), {"type": "null"}]})),
     ("/tau", "auvftc.Tau", _t(
         "body wrench before and after saturation",
         commanded=_vec(_WRENCH, "controller output [N, N, N m]"),
@@ -209,6 +213,7 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
     saturation limits [N, N, N m] (None when saturation is off or unknown).
     """
     t = float(tick.t)
+    e_true = getattr(tick, "e_true", None)
     if t_ns is None:
         t_ns = round(t * 1e9)
     pose = _named(_NED_K, tick.eta)
@@ -229,7 +234,8 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
         ("/compensation", {"t": t, "xi1": _named(_NED_K, tick.xi1),
                            "xi2": _named(_BODY_K, tick.xi2),
                            "z1": _named(_NED_K, tick.z1), "z2": _named(_BODY_K, tick.z2)}),
-        ("/tracking_error", {"t": t, **_named(_NED_K, tick.e)}),
+        ("/tracking_error", {"t": t, **_named(_NED_K, tick.e),
+                             "true": None if e_true is None else _named(_NED_K, e_true)}),
         ("/tau", {"t": t, "commanded": _named(_WRENCH_K, tick.tau_cmd),
                   "applied": _named(_WRENCH_K, tick.tau),
                   "limits": None if limits is None else _named(_WRENCH_K, limits),

@@ -1,7 +1,8 @@
 """One-way dependencies between the parts of the tree, checked on the source (every import
 statement, also those inside functions):
 
-- core (service/core) imports only the standard library, numpy, auvftc.schema and itself;
+- core (service/core) imports only the standard library (no I/O, concurrency or clock modules),
+  numpy, auvftc.schema and itself;
 - service never imports sim_bridge, tools, commands or the CLI;
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
@@ -26,6 +27,9 @@ SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.commands
 SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
+# core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
+NOT_IN_CORE = {"asyncio", "socket", "selectors", "subprocess", "threading", "multiprocessing", "signal", "time",
+               "os", "io", "pathlib", "shutil", "logging"}
 ALLOWED = {("auvftc.sim_bridge.bridge", "auvftc.service.io.signing")}
 
 
@@ -52,8 +56,8 @@ def violations(module: str, targets: set[str]) -> list[str]:
         if any(m == module and _under(t, a) for m, a in ALLOWED):
             continue
         if _under(module, "auvftc.service.core"):
-            ok = (top in sys.stdlib_module_names or top == "numpy" or _under(t, "auvftc.schema")
-                  or _under(t, "auvftc.service.core"))
+            ok = ((top in sys.stdlib_module_names and top not in NOT_IN_CORE) or top == "numpy"
+                  or _under(t, "auvftc.schema") or _under(t, "auvftc.service.core"))
         elif _under(module, "auvftc.service"):
             ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service")
         elif _under(module, "auvftc.sim_bridge"):

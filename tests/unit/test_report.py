@@ -98,6 +98,7 @@ def _random_run(path: Path, n: int = 1500, truth_every: int = 1) -> dict:
             t_ns = 7_000_000_000 + i * 20_000_000
             tick = topics.example_tick(t[i])
             tick.e, tick.tau, tick.nu_hat, tick.saturated = e[i], tau[i], nu_hat[i], bool(sat[i])
+            tick.e_true = e[i]  # as `auvftc simulate` records it: the score uses the true error
             rec.write_tick(tick, t_ns)
             rec.write("/loop", t_ns, topics.loop_message(i, t_ns, i % 7 * 0.1, 800 + i % 5, 0))
             if i % truth_every == 0:  # truth arrives 3 ms after the tick
@@ -111,7 +112,7 @@ def test_summary_of_a_log_equals_compute_metrics_of_its_arrays(tmp_path: Path) -
     got = report.summarize(report.scan(tmp_path / "r.mcap"), steady_from_s=10.0)
     want = compute_metrics(a["t"], a["e"], a["tau"], a["nu_hat"], a["nu_true"], 10.0,
                            saturated=a["sat"], lateness_ms=np.arange(n) % 7 * 0.1,
-                           compute_us=800.0 + np.arange(n) % 5, missed=np.zeros(n))
+                           compute_us=800.0 + np.arange(n) % 5, missed=np.zeros(n), error_source="true")
     assert got == want
 
 
