@@ -125,38 +125,117 @@ def _cdeg(angle_rad: float) -> int:
     return round(math.degrees(angle_rad % (2.0 * math.pi)) * 100.0) % 36000
 
 
+class SensorModel:
+    """The sensors' noise and bias model (``sensors`` section) as pure samplers of the true state
+    x = [x, y, psi, u, v, r]: ``(x, rng) -> payload``. One model for the SITL streams
+    (:func:`sensor_streams`) and the offline simulation (:class:`PoseSampler`)."""
+
+    def __init__(self, cfg: Config):
+        gps, compass = cfg.sensors.gps, cfg.sensors.compass
+        self.pos_std, self.vel_std = gps.noise_std_m, gps.velocity_noise_std_mps
+        self.bias = np.array(gps.bias_m, dtype=float)
+        self.yaw_std, self.yaw_bias = math.radians(compass.noise_std_deg), math.radians(compass.bias_deg)
+        self.rate_std = math.radians(compass.yaw_rate_noise_std_dps)
+
+    def position(self, x: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float, float]:
+        """Noisy (north, east) [m] and NED velocity (vn, ve) [m/s]."""
+        pn, pe = x[:2] + self.bias + self.pos_std * rng.standard_normal(2)
+        vn, ve = (J(x[2]) @ x[3:])[:2] + self.vel_std * rng.standard_normal(2)
+        return float(pn), float(pe), float(vn), float(ve)
+
+    def heading(self, x: np.ndarray, rng: np.random.Generator) -> float:
+        """Compass heading, wrapped to (-pi, pi] [rad]."""
+        return float(wrap(x[2] + self.yaw_bias + self.yaw_std * rng.standard_normal()))
+
+    def global_position(self, x: np.ndarray, rng: np.random.Generator) -> tuple:
+        """GLOBAL_POSITION_INT: (north, east, vn, ve, heading)."""
+        return (*self.position(x, rng), self.heading(x, rng))
+
+    def attitude(self, x: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """ATTITUDE: (yaw, yaw rate)."""
+        return self.heading(x, rng), float(x[5] + self.rate_std * rng.standard_normal())
+
+
+def stream_rng(cfg: Config, msg_id: int) -> np.random.Generator:
+    """The noise generator of one stream: seeded with [sensors.seed, msg_id]."""
+    return np.random.default_rng([cfg.sensors.seed, msg_id])
+
+
+def sensor_intervals(cfg: Config, h: float, control_hz: float) -> tuple[int | None, int | None, int, int]:
+    """(gps interval, compass interval, gps latency, compass latency) in plant steps; a rate of 0
+    samples every control tick (``control_hz``)."""
+    gps, compass = cfg.sensors.gps, cfg.sensors.compass
+    return (steps_for_rate(gps.rate_hz or control_hz, h), steps_for_rate(compass.rate_hz or control_hz, h),
+            round(gps.latency_s / h), round(compass.latency_s / h))
+
+
+class PoseSampler:
+    """The pose as the service decodes it from the SITL streams, for the offline simulation:
+    the position stream of ``link.position_source`` (GLOBAL_POSITION_INT or LOCAL_POSITION_NED)
+    and ATTITUDE's yaw, with the same samplers, generators, rates and latencies as
+    :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``). Not modelled: MAVLink's
+    field quantisation (lat/lon in 1e-7 deg) and link timing.
+
+    :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
+    plant's steps are bit-identical however they are split).
+    """
+
+    def __init__(self, cfg: Config, h: float, control_hz: float):
+        model = SensorModel(cfg)
+        gps_steps, compass_steps, gps_lat, compass_lat = sensor_intervals(cfg, h, control_hz)
+        if cfg.link.position_source == "local":
+            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, model.position
+        else:
+            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, model.global_position
+        att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
+        self.h = h
+        self.n = 0
+        self.xy: tuple[float, float] | None = None
+        self.psi: float | None = None
+        self._pos_id = pos_id
+        self.streams = StreamSet(h, [
+            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id)),
+            MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
+                          stream_rng(cfg, att_id)),
+        ])
+
+    def poll(self, x: np.ndarray) -> None:
+        """Take the samples due at the current step from the true state x; keep the newest."""
+        for msg_id, p in self.streams.poll(self.n, x):
+            if msg_id == self._pos_id:
+                self.xy = (p[0], p[1])
+            else:
+                self.psi = p[0]
+
+    def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:
+        """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""
+        target = self.n + max(1, round(dt / self.h))
+        while self.n < target:
+            due = self.streams.next_step()
+            nxt = target if due is None or due <= self.n else min(target, due)
+            vehicle.step((nxt - self.n) * self.h, tau)
+            self.n = nxt
+            self.poll(vehicle.x)
+
+    def pose(self) -> np.ndarray:
+        """The newest measured [x, y, psi] (after the first :meth:`poll`)."""
+        return np.array([self.xy[0], self.xy[1], self.psi])
+
+
 def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
     """GLOBAL_POSITION_INT, GPS_RAW_INT, ATTITUDE and LOCAL_POSITION_NED (module docstring)."""
-    gps, compass, sc = cfg.sensors.gps, cfg.sensors.compass, cfg.sensors
+    sc = cfg.sensors
     lat0, lon0 = sc.origin_lat_deg, sc.origin_lon_deg
-    control_hz = 1.0 / cfg.sim.lockstep_step_s
-
-    gps_steps = steps_for_rate(gps.rate_hz or control_hz, h)
-    compass_steps = steps_for_rate(compass.rate_hz or control_hz, h)
-    gps_lat, compass_lat = round(gps.latency_s / h), round(compass.latency_s / h)
-    pos_std, vel_std = gps.noise_std_m, gps.velocity_noise_std_mps
-    bias = np.array(gps.bias_m, dtype=float)
-    yaw_std, yaw_bias = math.radians(compass.noise_std_deg), math.radians(compass.bias_deg)
-    rate_std = math.radians(compass.yaw_rate_noise_std_dps)
+    model = SensorModel(cfg)
+    gps_steps, compass_steps, gps_lat, compass_lat = sensor_intervals(cfg, h, 1.0 / cfg.sim.lockstep_step_s)
+    pos_std, vel_std = model.pos_std, model.vel_std
 
     def ms(n: int) -> int:
         return round(n * h * 1e3) % 2**32
 
-    def position(x: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float, float]:
-        """Noisy (north, east) [m] and NED velocity (vn, ve) [m/s]."""
-        pn, pe = x[:2] + bias + pos_std * rng.standard_normal(2)
-        vn, ve = (J(x[2]) @ x[3:])[:2] + vel_std * rng.standard_normal(2)
-        return float(pn), float(pe), float(vn), float(ve)
-
-    def heading(x: np.ndarray, rng: np.random.Generator) -> float:
-        return float(wrap(x[2] + yaw_bias + yaw_std * rng.standard_normal()))
-
     def lat_lon(pn: float, pe: float) -> tuple[int, int]:
         lat, lon = ned_to_geodetic(pn, pe, lat0, lon0)
         return round(lat * 1e7), round(lon * 1e7)
-
-    def gpi_sample(x: np.ndarray, rng: np.random.Generator) -> tuple:
-        return (*position(x, rng), heading(x, rng))
 
     def gpi_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve, yaw = p
@@ -174,9 +253,6 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
             min(round(speed * 100), 65534), cog, 12, 0, round(pos_std * 1000), 0,
             round(vel_std * 1000), 0, 0)
 
-    def att_sample(x: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
-        return heading(x, rng), float(x[5] + rate_std * rng.standard_normal())
-
     def att_encode(p: tuple[float, float], n: int) -> mavlink.MAVLink_message:
         return mavlink.MAVLink_attitude_message(ms(n), 0.0, 0.0, p[0], 0.0, 0.0, p[1])
 
@@ -185,13 +261,13 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
         return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, 0.0, vn, ve, 0.0)
 
     def rng(msg_id: int) -> np.random.Generator:
-        return np.random.default_rng([sc.seed, msg_id])
+        return stream_rng(cfg, msg_id)
 
     ids = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
            mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
     return [
-        MessageStream(ids[0], gps_steps, gps_lat, gpi_sample, gpi_encode, rng(ids[0])),
-        MessageStream(ids[1], gps_steps, gps_lat, position, raw_encode, rng(ids[1])),
-        MessageStream(ids[2], compass_steps, compass_lat, att_sample, att_encode, rng(ids[2])),
-        MessageStream(ids[3], gps_steps, gps_lat, position, local_encode, rng(ids[3])),
+        MessageStream(ids[0], gps_steps, gps_lat, model.global_position, gpi_encode, rng(ids[0])),
+        MessageStream(ids[1], gps_steps, gps_lat, model.position, raw_encode, rng(ids[1])),
+        MessageStream(ids[2], compass_steps, compass_lat, model.attitude, att_encode, rng(ids[2])),
+        MessageStream(ids[3], gps_steps, gps_lat, model.position, local_encode, rng(ids[3])),
     ]

@@ -2,7 +2,9 @@
 
 plant (RK4, ZOH on tau) -> sampled, noisy pose -> Autopilot.tick (observer, controller,
 saturation) -> plant, at the configured control rate. The same Autopilot runs in the
-service, so this is the reference the SITL path is checked against.
+service, and the pose is sampled by the SITL plant's own sensor model
+(``sim_bridge.sensors.PoseSampler``: same noise, bias, rates, latencies and seeds), so this is
+the reference the SITL path is checked against.
 """
 
 from __future__ import annotations
@@ -10,7 +12,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.io.topics import truth_message
+from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 
@@ -35,51 +37,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="FILE",
                    help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
                         "model and actuation sections win; repeatable")
-
-
-class PoseSampler:
-    """GPS and compass as the controller sees them: own rates, white noise, bias, latency.
-
-    A rate of 0 samples at every control tick. Latency is served from a short history of true
-    poses; the measured yaw is wrapped to (-pi, pi].
-    """
-
-    def __init__(self, cfg: Config, control_dt: float):
-        s = cfg.sensors
-        self.gps, self.compass = s.gps, s.compass
-        self.rng = np.random.default_rng(s.seed)
-        self.dt = control_dt
-        self.next_gps = 0.0
-        self.next_compass = 0.0
-        self.xy = None
-        self.psi = None
-        self.history: list[tuple[float, np.ndarray]] = []
-
-    def _delayed(self, t: float, latency: float, eta: np.ndarray) -> np.ndarray:
-        if latency <= 0.0:
-            return eta
-        target = t - latency
-        for ts, past in reversed(self.history):
-            if ts <= target + 1e-12:
-                return past
-        return self.history[0][1]
-
-    def sample(self, t: float, eta_true: np.ndarray) -> np.ndarray:
-        self.history.append((t, eta_true.copy()))
-        horizon = max(self.gps.latency_s, self.compass.latency_s) + 2 * self.dt
-        while len(self.history) > 2 and self.history[1][0] < t - horizon:
-            self.history.pop(0)
-        g, c = self.gps, self.compass
-        if self.xy is None or t + 1e-9 >= self.next_gps:
-            base = self._delayed(t, g.latency_s, eta_true)[:2]
-            self.xy = base + np.array(g.bias_m) + g.noise_std_m * self.rng.standard_normal(2)
-            self.next_gps = (self.next_gps + 1.0 / g.rate_hz) if g.rate_hz > 0 else t
-        if self.psi is None or t + 1e-9 >= self.next_compass:
-            base = self._delayed(t, c.latency_s, eta_true)[2]
-            noise = math.radians(c.bias_deg) + math.radians(c.noise_std_deg) * self.rng.standard_normal()
-            self.psi = wrap(base + noise)
-            self.next_compass = (self.next_compass + 1.0 / c.rate_hz) if c.rate_hz > 0 else t
-        return np.array([self.xy[0], self.xy[1], self.psi])
 
 
 @dataclass
@@ -106,14 +63,15 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     pilot = Autopilot(cfg, stick=stick_mode)
     thrusters = plant_actuator(cfg) if stick_mode else None
-    sampler = PoseSampler(cfg, dt)
+    sampler = PoseSampler(cfg, vehicle.h, rate)
+    sampler.poll(vehicle.x)
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
     rows = {k: np.empty((n, 3)) for k in ("e", "tau", "tau_cmd", "nu_hat", "nu_true", "eta_true", "eta_d")}
     t_arr = np.empty(n)
     sat = np.zeros(n, dtype=bool)
     for k in range(n):
         t = k * dt
-        eta_meas = sampler.sample(t, vehicle.eta)
+        eta_meas = sampler.pose()
         out: TickOutput = pilot.tick(t, eta_meas)
         t_arr[k] = t
         rows["e"][k] = _true_error(vehicle.eta, out.eta_d)
@@ -130,7 +88,7 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
             t_ns = int(round(t * 1e9))
             recorder.write_tick(dataclasses.replace(out, e_true=rows["e"][k].copy()), t_ns, limits)
             recorder.write("/truth", t_ns, truth_message(t, vehicle.eta, vehicle.nu))
-        vehicle.step(dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
+        sampler.advance(vehicle, dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
     res = SimulationResult(t=t_arr, saturated=sat, **rows)
     res.metrics = metrics(cfg, res)
     return res
