@@ -43,12 +43,11 @@ def test_throughput_and_recorder_figures(bench: dict) -> None:
         assert _positive(bench[k]), k
 
 
-def test_sitl_figures_or_a_reason(bench: dict) -> None:
-    for k in SITL_KEYS:
-        assert k in bench
-    if any(bench[k] is None for k in SITL_KEYS):
-        assert bench.get("reason"), "a null SITL figure comes with a reason"
-        return
+def test_sitl_figures(bench: dict) -> None:
+    """The SITL processes run here: every SITL figure is measured (a null one is a failure, and
+    its reason is the failure message)."""
+    missing = [k for k in SITL_KEYS if bench.get(k) is None]
+    assert not missing, f"SITL figures {missing} missing: {bench.get('reason')}"
     for k in ("p50", "p99", "max"):
         assert math.isfinite(bench["loop_lateness_ms"][k])
     for k in ("p50", "p99"):

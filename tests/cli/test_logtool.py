@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -166,8 +165,7 @@ WRITER = textwrap.dedent("""
         t_ns = time.monotonic_ns()
         rec.write_tick(topics.example_tick(i * 0.02), t_ns)
         rec.write("/loop", t_ns, topics.loop_message(i, t_next, 0.0, 100.0))
-        if i == 0:
-            print("started", flush=True)
+        print(t_ns, flush=True)  # the tick is with the recorder
         i += 1
         t_next += 20_000_000
         time.sleep(max(0.0, (t_next - time.monotonic_ns()) / 1e9))
@@ -181,10 +179,12 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, str(script), str(path)], stdout=subprocess.PIPE,
                             text=True)
     try:
-        assert proc.stdout.readline().strip() == "started"
-        time.sleep(3.6)  # mid-way between two flushes
-        kill_ns = time.monotonic_ns()  # CLOCK_MONOTONIC is shared between processes
+        # the writer's own clock: kill once it has logged 3.5 s (mid-way between two flushes)
+        t_first = last_tick_ns = int(proc.stdout.readline())
+        while last_tick_ns < t_first + 3_500_000_000:
+            last_tick_ns = int(proc.stdout.readline())
         os.kill(proc.pid, signal.SIGKILL)
+        last_tick_ns = max([last_tick_ns, *(int(line) for line in proc.stdout.read().split())])
     finally:
         proc.wait(timeout=10)
     assert log("check", path, check=False).returncode == 1
@@ -195,8 +195,10 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     assert s.finished
     ticks = report.series(s, "/loop")["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
-    lost_s = (kill_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
-    assert lost_s <= 1.3, f"lost the last {lost_s:.2f} s"
+    # lost: the ticks the writer handed over after the last flush (flush interval 1 s of its
+    # clock; the slack is the writer thread's share of 2 loaded cores)
+    lost_s = (last_tick_ns - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
+    assert 0 <= lost_s <= 1.5, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
 
 

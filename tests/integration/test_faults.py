@@ -18,7 +18,29 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 from auvftc.tools import faults as F
+from auvftc.tools import report
+
+POSITION = {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"}
+POSE_TIMEOUT_S = F.BASE_OVERRIDES["failsafe"]["pose_timeout_s"]
+
+
+def _service_log(workdir: Path) -> report.Scan:
+    logs = sorted((workdir / "logs").rglob("*.mcap"))
+    assert logs, f"no service log in {workdir}"
+    return report.scan(logs[-1], topics={"/mavlink/in", "/failsafe", "/nn", "/log"})
+
+
+def _frames(s: report.Scan, names: set[str]) -> np.ndarray:
+    """Log times [ns] (the service's clock) of the incoming frames of these message types."""
+    return np.array(sorted(t for t, p in s.payloads("/mavlink/in") if p["name"] in names), dtype=np.int64)
+
+
+def _ticks(s: report.Scan, t0: int, t1: int) -> int:
+    """Control ticks the service logged strictly between t0 and t1."""
+    return sum(1 for t, _ in s.payloads("/nn") if t0 < t < t1)
 
 TIMING = F.Timing(pre_s=6.0, post_s=8.0, window_s=3.0)
 
@@ -33,8 +55,21 @@ def test_fault_cases(tmp_path: Path) -> None:
 
     fz = rows["freeze2"]
     band = fz["pre"]["pos_rms_m"] + 0.2
-    assert fz["went_neutral"] and 0.3 <= fz["neutral_latency_s"] <= 1.0, fz
-    assert fz["recovered"] and fz["recovery_s"] < 1.0, fz
+    assert fz["went_neutral"] and fz["recovered"], fz
+    # timing judged on the service's own clock (its log), not the harness's: neutral at the first
+    # tick once the newest pose is older than the timeout, tracking again at the first tick after
+    # the poses come back
+    s = _service_log(tmp_path / "freeze2")
+    t_hold, t_back = next((t, p) for t, p in s.payloads("/failsafe") if p["to"] == "hold"), None
+    assert "pose_stale" in t_hold[1]["reason"], t_hold
+    t_hold = t_hold[0]
+    t_back = next(t for t, p in s.payloads("/failsafe") if p["to"] == "tracking" and t > t_hold)
+    pos = _frames(s, POSITION)
+    last = int(pos[pos < t_hold].max())
+    first_back = int(pos[pos > t_hold].min())
+    assert t_hold - last >= POSE_TIMEOUT_S * 1e9 * 0.99, (t_hold - last) / 1e9
+    assert _ticks(s, last + round(POSE_TIMEOUT_S * 1e9), t_hold) <= 1  # no tracking tick past the timeout
+    assert first_back <= t_back and _ticks(s, first_back, t_back) <= 1
     assert fz["post"]["pos_rms_m"] <= band, fz
     assert any("pose_stale" in e["reason"] for e in fz["events"]), fz
 
@@ -45,7 +80,14 @@ def test_fault_cases(tmp_path: Path) -> None:
 
     rb = rows["reboot"]
     assert rb["went_neutral"] and not rb["recovered"], rb
-    # the restarted plant's time_boot_ms went back: detected once, right when it came back (+2 s)
-    assert len(rb["reboot_detected_s"]) == 1 and 2.0 <= rb["reboot_detected_s"][0] <= 4.0, rb
+    # the restarted plant's time_boot_ms went back: detected once, on the first frames the
+    # restarted plant sent (the service's log: after the longest silence of the link)
+    assert len(rb["reboot_detected_s"]) == 1, rb
+    s = _service_log(tmp_path / "reboot")
+    t_det = next(t for t, p in s.payloads("/log") if "vehicle reboot detected" in p["message"])
+    frames = _frames(s, {p["name"] for _, p in s.payloads("/mavlink/in")})
+    gap = int(np.argmax(np.diff(frames)))
+    assert frames[gap + 1] - frames[gap] >= 1.5e9  # the plant was down (the harness waited 2 s)
+    assert frames[gap + 1] <= t_det and np.sum((frames > frames[gap]) & (frames < t_det)) <= 20
     assert rb["events"][-1]["to"] == "hold", rb
     assert F.judge(rb, cases["reboot"], None)["pass"]

@@ -204,7 +204,9 @@ def test_link_impairments(start_sim, clients):
         except AssertionError:  # lost on the way back
             continue
         rtts.append(time.monotonic() - t)
-    assert rtts and all(0.075 <= r <= 0.14 for r in rtts)
+    # the delay lines hold every datagram >= delay_s each way (0.05 + 0.03 s): a lower bound that
+    # no load can break (the release times themselves are unit-tested on injected time)
+    assert rtts and min(rtts) >= 0.075, rtts
     stamps = []
     end = time.monotonic() + 3.0
     while time.monotonic() < end:

@@ -39,7 +39,8 @@ def test_every_controller_stays_bounded_on_the_realistic_vehicle(kind):
     assert np.all(np.isfinite(res.e))
     late = res.t >= 100
     assert np.max(np.abs(res.e[late, :2])) < 0.3
-    assert np.max(np.abs(res.tau), axis=0) == pytest.approx(np.max(np.abs(res.tau), axis=0))
+    limits = np.array(cfg.actuation.limits)
+    assert np.array_equal(res.tau, np.clip(res.tau_cmd, -limits, limits))  # applied = saturated command
     assert np.all(np.abs(res.tau) <= np.array([60, 60, 15]) + 1e-9)
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
+from helpers import wait_until
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -160,9 +161,10 @@ def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1))
     for i in range(50):
         rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
-    time.sleep(0.5)  # > flush interval: the writer flushes on its own
-    s = report.scan(rec.path)
-    assert not s.finished and s.count("/tracking_error") == 50
+    # the writer flushes on its own (no close, no explicit flush)
+    s = wait_until(lambda: (sc := report.scan(rec.path)).count("/tracking_error") == 50 and sc,
+                   timeout=20.0, what="the writer's periodic flush")
+    assert not s.finished
     rec.close()
     assert report.scan(rec.files[0]).finished
 
