@@ -46,7 +46,8 @@ def _write_run(path: Path, kind: str, ticks: int = 1500) -> list[tuple[int, byte
             tick.e = tick.e * gain
             rec.write_tick(tick, t_ns, limits=(60.0, 60.0, 15.0))
             rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.1 * (i % 10), 850.0))
-            rec.write("/truth", t_ns, topics.truth_message(i * 0.02, tick.eta, tick.nu_hat + 0.01))
+            # the truth is the pose that has this (scaled) tracking error: the score uses it
+            rec.write("/truth", t_ns, topics.truth_message(i * 0.02, tick.eta_d + tick.e, tick.nu_hat + 0.01))
             if i % 10 == 0:
                 msg = mavlink.MAVLink_manual_control_message(1, i % 1000, 0, 500, 0, 0)
                 frames.append((t_ns, msg.pack(mav)))

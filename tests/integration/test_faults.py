@@ -23,7 +23,7 @@ import numpy as np
 from auvftc.tools import faults as F
 from auvftc.tools import report
 
-POSITION = {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"}
+POSITION = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}  # by link.position_source
 POSE_TIMEOUT_S = F.BASE_OVERRIDES["failsafe"]["pose_timeout_s"]
 
 
@@ -31,6 +31,11 @@ def _service_log(workdir: Path) -> report.Scan:
     logs = sorted((workdir / "logs").rglob("*.mcap"))
     assert logs, f"no service log in {workdir}"
     return report.scan(logs[-1], topics={"/mavlink/in", "/failsafe", "/nn", "/log"})
+
+
+def _position_frames(s: report.Scan) -> np.ndarray:
+    """Log times of the frames the service takes its position from (its configured source)."""
+    return _frames(s, {POSITION[s.config()["link"]["position_source"]]})
 
 
 def _frames(s: report.Scan, names: set[str]) -> np.ndarray:
@@ -64,7 +69,7 @@ def test_fault_cases(tmp_path: Path) -> None:
     assert "pose_stale" in t_hold[1]["reason"], t_hold
     t_hold = t_hold[0]
     t_back = next(t for t, p in s.payloads("/failsafe") if p["to"] == "tracking" and t > t_hold)
-    pos = _frames(s, POSITION)
+    pos = _position_frames(s)
     last = int(pos[pos < t_hold].max())
     first_back = int(pos[pos > t_hold].min())
     assert t_hold - last >= POSE_TIMEOUT_S * 1e9 * 0.99, (t_hold - last) / 1e9
