@@ -247,3 +247,4 @@ class SimBridge:
     def _handle_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         """One datagram as if it had arrived (tests drive the handler with it)."""
         self.endpoint.handle_datagram(data, addr)
+

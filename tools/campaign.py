@@ -1,7 +1,7 @@
 """`auvftc campaign SUITE`: Monte Carlo campaigns of offline runs on a Dask cluster.
 
 A campaign expands scenarios x controllers x seeds x perturbation draws into runs. Each run is
-one :func:`auvftc.service.simulate.run` of its resolved config (a pure function of it), executed
+one :func:`auvftc.commands.simulate.run` of its resolved config (a pure function of it), executed
 by a Dask worker: a local cluster (one single-threaded worker process per core) or an existing
 scheduler (``--scheduler tcp://HOST:PORT``: ``dask scheduler`` / ``dask worker``, dask-jobqueue,
 Kubernetes; docs/campaigns.md). Results are one CSV row per run under ``--out``, appended and
@@ -719,7 +719,7 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
     t0 = time.perf_counter()
     out: dict[str, Any] = {"worker": worker_name(), "log": log_path or "", "metrics": None, "error": ""}
     try:
-        from auvftc.service import simulate
+        from auvftc.commands import simulate
 
         recorder = None
         if log_path:

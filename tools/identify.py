@@ -1035,7 +1035,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.cli import load_config
+    from auvftc.config import load_config
 
     cfg = load_config(args)
     if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):

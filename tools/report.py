@@ -34,6 +34,8 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from auvftc.service.core.frames import wrap
+
 STEADY_FROM_S = 20.0
 OBSERVER_FROM_S = 10.0
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
@@ -239,7 +241,9 @@ class RunSeries:
 
     t: np.ndarray
     tick_ns: np.ndarray
-    e: np.ndarray
+    e: np.ndarray  # the error the run is scored by: e_true where the log has it, else e_measured
+    e_measured: np.ndarray  # eta_measured - eta_d, the error the controller saw
+    e_true: np.ndarray | None  # eta_true - eta_d (psi wrapped), None without ground truth
     eta: np.ndarray | None
     eta_d: np.ndarray | None
     tau: np.ndarray | None
@@ -250,6 +254,31 @@ class RunSeries:
     nu_true: np.ndarray | None
     loop: dict[str, np.ndarray]
     failsafe: list[dict[str, Any]]
+
+    @property
+    def e_source(self) -> str:
+        """``"true"`` or ``"measured"``: which error :attr:`e` is."""
+        return "measured" if self.e_true is None else "true"
+
+
+def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: dict[str, np.ndarray],
+                tick_ns: np.ndarray) -> np.ndarray | None:
+    """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
+    (``auvftc simulate``), else ``/truth`` (nearest within TRUTH_MATCH_S) - ``/reference``
+    eta_d. None unless every tick has one (a log is scored by one kind of error)."""
+    if "true.x" in te:
+        e = _stack(te, "true.", NED)
+        if np.all(np.isfinite(e)):
+            return e
+    if not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
+        return None
+    eta = _aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
+    eta_d = _aligned(ref, "eta_d.", NED, tick_ns)
+    e = eta - eta_d
+    if not np.all(np.isfinite(e)):
+        return None
+    e[:, 2] = wrap(e[:, 2])
+    return e
 
 
 RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
@@ -271,8 +300,11 @@ def run_series(scan_: Scan) -> RunSeries:
     t0 = int(tick_ns[0])
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
+    e_measured = _stack(te, "", NED)
+    e_true = _true_error(te, truth, ref, tick_ns)
     return RunSeries(
-        t=te["t"], tick_ns=tick_ns, e=_stack(te, "", NED),
+        t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
+        e_true=e_true,
         eta=_aligned(pose, "", NED, tick_ns), eta_d=_aligned(ref, "eta_d.", NED, tick_ns),
         tau=_aligned(tau, "applied.", WRENCH, tick_ns),
         tau_cmd=_aligned(tau, "commanded.", WRENCH, tick_ns), limits=lim, saturated=sat,
@@ -291,10 +323,6 @@ def _axes(keys: tuple[str, ...], vals: np.ndarray) -> dict[str, float | None]:
     return {k: _num(v) for k, v in zip(keys, vals)}
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.mod(a + np.pi, 2 * np.pi) - np.pi
-
-
 def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     nu_hat: np.ndarray | None = None, nu_true: np.ndarray | None = None,
                     steady_from_s: float = STEADY_FROM_S, *,
@@ -302,7 +330,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     saturated: np.ndarray | None = None,
                     lateness_ms: np.ndarray | None = None, compute_us: np.ndarray | None = None,
                     missed: np.ndarray | None = None,
-                    failsafe_events: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+                    failsafe_events: list[dict[str, Any]] | None = None,
+                    error_source: str | None = None) -> dict[str, Any]:
     """SPEC §4 metrics from per-tick arrays (one row per control tick).
 
     ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
@@ -313,14 +342,15 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     ``tau_chatter``: RMS of the per-tick change of the applied ``tau`` over the steady window
     [N, N, N m] (null with fewer than two steady ticks).
     Keyword extras fill ``saturation_fraction``, ``loop`` and ``failsafe_events`` (null /
-    empty when not given). Non-finite results are null.
+    empty when not given) and ``error_source`` (``"true"``: e is the vehicle's true error;
+    ``"measured"``: the measured pose's; omitted when not given). Non-finite results are null.
     """
     t = np.asarray(t, dtype=float)
     e = np.array(e, dtype=float).reshape(-1, 3)
     tau = np.asarray(tau, dtype=float).reshape(-1, 3)
     if len(t) == 0 or len(e) != len(t) or len(tau) != len(t):
         raise ValueError(f"need equal, non-empty t, e, tau (got {len(t)}, {len(e)}, {len(tau)})")
-    e[:, 2] = _wrap(e[:, 2])
+    e[:, 2] = wrap(e[:, 2])
     steady = (t - t[0]) >= steady_from_s
     mse = np.mean(e**2, axis=0)
     es = e[steady]
@@ -345,6 +375,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
         "failsafe_events": {"count": len(failsafe_events or ()),
                             "events": list(failsafe_events or ())},
     }
+    if error_source is not None:
+        out["error_source"] = error_source
     if nu_hat is not None and nu_true is not None:
         d = np.asarray(nu_hat, dtype=float).reshape(-1, 3) - np.asarray(nu_true, dtype=float)
         d = d[np.all(np.isfinite(d), axis=1) & ((t - t[0]) >= observer_from_s)]
@@ -363,7 +395,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
 
 
 def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]:
-    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log.
+    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log,
+    scored by the true tracking error where the log has ground truth (:class:`RunSeries`).
 
     The windows default to the recorded config's ``simulation.steady_from_s`` and
     ``simulation.observer_from_s`` (so a simulated run's log reproduces its printed metrics).
@@ -382,7 +415,7 @@ def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]
         saturated=rs.saturated,
         lateness_ms=loop["lateness_ms"] if has_loop else None,
         compute_us=loop["compute_us"] if has_loop else None,
-        missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe)
+        missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe, error_source=rs.e_source)
 
 
 # ----------------------------------------------------------------------------- inspection

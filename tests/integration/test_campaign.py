@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 from auvftc import config
-from auvftc.service import simulate
+from auvftc.commands import simulate
 from auvftc.tools import campaign as cp
 from auvftc.tools import tune as tn
 from auvftc.tools.report import compute_metrics

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from auvftc import config
+from auvftc.commands.simulate import run
 from auvftc.service.core.autopilot import Autopilot
-from auvftc.service.simulate import run
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -39,7 +39,8 @@ def test_every_controller_stays_bounded_on_the_realistic_vehicle(kind):
     assert np.all(np.isfinite(res.e))
     late = res.t >= 100
     assert np.max(np.abs(res.e[late, :2])) < 0.3
-    assert np.max(np.abs(res.tau), axis=0) == pytest.approx(np.max(np.abs(res.tau), axis=0))
+    limits = np.array(cfg.actuation.limits)
+    assert np.array_equal(res.tau, np.clip(res.tau_cmd, -limits, limits))  # applied = saturated command
     assert np.all(np.abs(res.tau) <= np.array([60, 60, 15]) + 1e-9)
 
 
