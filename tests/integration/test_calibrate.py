@@ -26,8 +26,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config
 from auvftc.commands import calibrate
-from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.commands.sitl import free_udp_port
+from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.sim_bridge.bridge import wait_listening
 
 RATE = 50  # controller.rate_hz (ticks per second of sim time)
