@@ -36,6 +36,11 @@ Clock modes:
      step, before the first step the heartbeat's), so a controller can start late and a lost
      marker is recovered. A controller therefore runs one tick per *new*
      marker time and re-sends its last setpoint on a repeated marker.
+  4. A MANUAL_CONTROL may say which step it answers: ``aux6`` = ``contract.lockstep_tag`` of
+     the marker's time_boot_ms (``enabled_extensions`` stays 0, so an autopilot ignores it). A
+     tagged setpoint for any other step than the current one is a late duplicate (its answer
+     and a re-sent marker crossed): dropped and counted (``stale_setpoints``), so a step is
+     never taken twice. Untagged input (a ground station) advances as in 2.
 
   The SYSTEM_TIME stream interval is ignored in lockstep (one marker per step). Same seed and
   same inputs give bit-identical ground truth. ``time_unix_usec`` is 0 in lockstep. The boot
@@ -54,7 +59,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.contract import TRUTH_NAME
+from auvftc.contract import TRUTH_NAME, lockstep_tag
 from auvftc.schema import Config
 from auvftc.sim_bridge.ardusub import COUNTER_NAMES, ArduSub
 from auvftc.sim_bridge.ekf import EkfPhases
@@ -90,6 +95,7 @@ class SimBridge:
         self.n = 0  # sim time in plant steps
         self.step_n = max(1, round(sc.lockstep_step_s / self.h))
         self.lockstep_steps = 0
+        self.stale_setpoints = 0  # lockstep: tagged answers to a step already taken
         self._t0: float | None = None  # wall clock at start (boot)
         self.endpoint = Endpoint(sc, self._on_message, clock)
         self.ekf = EkfPhases(sc.boot)
@@ -173,7 +179,8 @@ class SimBridge:
         ep = self.endpoint.stats()
         return {
             "mode": self.cfg.sim.mode, "sim_time_s": self.n * self.h, "plant_steps": self.n,
-            "lockstep_steps": self.lockstep_steps, "armed": ap["armed"], "custom_mode": ap["custom_mode"],
+            "lockstep_steps": self.lockstep_steps, "stale_setpoints": self.stale_setpoints,
+            "armed": ap["armed"], "custom_mode": ap["custom_mode"],
             "pilot_failsafe": ap["pilot_failsafe"], "gcs_failsafe": ap["gcs_failsafe"],
             "ekf": self.ekf.phase, "frames_in": ep["frames_in"], "frames_out": ep["frames_out"],
             "manual_control": self.counters(), "params": ap["params"], "peers": ep["peers"],
@@ -241,6 +248,11 @@ class SimBridge:
         self.endpoint.send(msg)
 
     def _on_message(self, m: mavlink.MAVLink_message) -> None:
+        if self.lockstep and m.get_type() == "MANUAL_CONTROL":
+            tag = getattr(m, "aux6", 0) or 0
+            if tag and tag != lockstep_tag(round(self.n * self.h * 1e3)):
+                self.stale_setpoints += 1
+                return
         if self.ardusub.handle(m) and self.lockstep:
             self._lockstep_step()
 
