@@ -1,6 +1,7 @@
 """`auvftc sitl`: a whole SITL mission, ``auvftc sim`` + ``auvftc run`` as two processes.
 
-``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]``
+``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]
+[--model FILE] [--live [HOST:]PORT]``
 
 The plant binds a free UDP port on 127.0.0.1, the service connects to it with
 ``udpout:127.0.0.1:PORT``; the service stops itself after ``--duration`` (sim seconds with
@@ -8,6 +9,12 @@ The plant binds a free UDP port on 127.0.0.1, the service connects to it with
 timeout). The recorded MCAP is summarised with ``tools.report.summarize``; ``--json`` prints
 one object: ``mse``, ``rmse``, ``mse_steady``, ``rmse_steady``, ``observer_rmse``,
 ``tau_rms``, ``tau_peak``, ``loop``, ``failsafe_events``, ``log`` (and a few more).
+
+Both children die with this process (``auvftc.procs.spawn``: a SIGKILLed ``sitl`` leaves no
+plant holding its port). SIGINT/SIGTERM stop the mission early: the service stops gracefully
+(neutral, log finished) and the summary of what ran is printed, with ``"interrupted": true``
+and exit code 130. ``--live`` is passed to the service, whose stderr then goes straight through
+so its address shows at once.
 """
 
 from __future__ import annotations
@@ -24,11 +31,12 @@ import threading
 from pathlib import Path
 from typing import IO, Any
 
+from auvftc import procs
 from auvftc.errors import CommandError
 from auvftc.sim_bridge.bridge import wait_listening
 
-STOP_TIMEOUT_S = 5.0
 START_TIMEOUT_S = 15.0
+STOP_TIMEOUT_S = 15.0  # the service's own graceful stop has an 8 s deadline
 KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
         "failsafe_events", "ticks", "duration_s", "saturation_fraction", "error_source")
 
@@ -42,6 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="FILE",
                    help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
                         "model and actuation sections win; repeatable")
+    from auvftc.service.io import live
+
+    live.add_argument(p)
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -55,24 +66,12 @@ def _cmd(name: str, config: str, *extra: str) -> list[str]:
     return [sys.executable, "-m", "auvftc", name, "--config", config, *extra]
 
 
-def _stop(proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT_S) -> int:
-    """SIGTERM, then SIGKILL after ``timeout``; the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
 def _wait_listening(sim: subprocess.Popen[str], timeout: float, forward: IO[str] | None) -> None:
     """Block until the plant announces it listens (CommandError if it dies); then keep copying
     its stderr to ``forward`` (our stderr when None) on a thread so the pipe never fills."""
     assert sim.stderr is not None
     if wait_listening(sim.stderr, timeout) is None:
-        _stop(sim)
+        procs.stop(sim)
         raise CommandError(f"the SITL plant did not start (exit {sim.returncode})", exit_code=1)
     out = forward or sys.stderr
 
@@ -93,12 +92,14 @@ def _last_json(text: str) -> dict[str, Any] | None:
 
 
 def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
-                stderr: IO[str] | None = None, models: list[str] | None = None) -> dict[str, Any]:
-    """Run plant + service; returns the service's final stats (``log`` = the MCAP path)."""
+                stderr: IO[str] | None = None, models: list[str] | None = None,
+                live: str | None = None) -> dict[str, Any]:
+    """Run plant + service; returns the service's final stats (``log`` = the MCAP path;
+    ``interrupted`` when SIGINT/SIGTERM ended it early)."""
     port = free_udp_port()
     mode = "lockstep" if lockstep else "realtime"
-    sim = subprocess.Popen(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = procs.spawn(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
+                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run: subprocess.Popen[str] | None = None
     try:
         _wait_listening(sim, START_TIMEOUT_S, stderr)
@@ -109,22 +110,36 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
             extra += ["--log-dir", log_dir]
         for model in models or ():
             extra += ["--model", model]
-        run = subprocess.Popen(_cmd("run", config, *extra), stdout=subprocess.PIPE, stderr=stderr, text=True)
+        if live is not None:
+            extra += ["--live", live]
+        run = procs.spawn(_cmd("run", config, *extra), stdout=subprocess.PIPE,
+                          stderr=None if live is not None else stderr, text=True)
         # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
         limit = duration * (4.0 if lockstep else 1.0) + 60.0
+        interrupted = False
         try:
             out, _ = run.communicate(timeout=limit)
         except subprocess.TimeoutExpired:
-            _stop(run)
+            procs.stop(run)
             raise CommandError(f"auvftc run did not finish within {limit:g} s", exit_code=1) from None
+        except KeyboardInterrupt:  # SIGINT/SIGTERM to us: the service stops as it would (neutral, log)
+            interrupted = True
+            if run.poll() is None:
+                run.send_signal(signal.SIGTERM)
+            try:
+                out, _ = run.communicate(timeout=STOP_TIMEOUT_S)  # resumes the interrupted read
+            except subprocess.TimeoutExpired:
+                procs.stop(run, 0.0)
+                out = ""
         stats = _last_json(out)
-        if run.returncode != 0 or stats is None:
+        if stats is None or (run.returncode != 0 and not interrupted):
             raise CommandError(f"auvftc run failed (exit {run.returncode})", exit_code=1)
+        stats["interrupted"] = interrupted or run.returncode != 0
         return stats
     finally:
         if run is not None:
-            _stop(run)
-        _stop(sim)
+            procs.stop(run, STOP_TIMEOUT_S)
+        procs.stop(sim, STOP_TIMEOUT_S)
         if sim.stdout is not None:
             sim.stdout.close()
 
@@ -145,7 +160,8 @@ def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[st
 
 
 def _format(m: dict[str, Any]) -> str:
-    lines = [f"auvftc sitl: {m['ticks']} ticks over {m['duration_s']:.1f} s; log {m['log']}"]
+    lines = [f"auvftc sitl: {m['ticks']} ticks over {m['duration_s']:.1f} s"
+             f"{' (interrupted)' if m.get('interrupted') else ''}; log {m['log']}"]
     for key in ("rmse", "rmse_steady"):
         v = m[key]
         lines.append(f"  {key:<12} x {v['x']:.4g} m  y {v['y']:.4g} m  psi {v['psi']:.4g} rad")
@@ -172,6 +188,7 @@ def main(args: argparse.Namespace) -> int:
     from auvftc.config import load_config
 
     signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, _terminate)
     cfg = load_config(args)
     config = args.config or cfg.source
     duration = cfg.simulation.duration_s if args.duration is None else args.duration
@@ -179,7 +196,8 @@ def main(args: argparse.Namespace) -> int:
         raise CommandError(f"--duration must be > 0, got {duration:g}")
     with tempfile.TemporaryFile("w+") as err:
         try:
-            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=args.model)
+            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=args.model,
+                                live=args.live)
         except CommandError:
             err.seek(0)
             sys.stderr.write(err.read())
@@ -193,6 +211,7 @@ def main(args: argparse.Namespace) -> int:
          if k in KEYS or k == "plots"}
     m["log"] = stats["log"]
     m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
-                                                    "tracking_wall_s")}
+                                                    "tracking_wall_s", "live")}
+    m["interrupted"] = stats["interrupted"]
     print(json.dumps(m) if args.json else _format(m), flush=True)
-    return 0
+    return 130 if stats["interrupted"] else 0
