@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.tools.report import TRUTH_MATCH_S, LogError, _aligned, _nearest, _wrap, scan, series
+from auvftc.service.core.frames import wrap
+from auvftc.tools.report import TRUTH_MATCH_S, LogError, _aligned, _nearest, scan, series
 
 TOPICS = {"/tracking_error", "/reference", "/observer", "/truth", "/tau", "/setpoint"}
 
@@ -64,7 +65,7 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
     ref = series(sc, "/reference")
     eta_d = _aligned(ref, "eta_d.", ("x", "y", "psi"), tick)
     r_d = _aligned(ref, "eta_d_dot.", ("x", "y", "psi"), tick)[:, 2]
-    e_meas = np.column_stack([te["x"], te["y"], _wrap(te["psi"])])[steady]
+    e_meas = np.column_stack([te["x"], te["y"], wrap(te["psi"])])[steady]
     out: dict[str, Any] = {
         "log": str(path), "steady_from_s": steady_from_s, "ticks_steady": int(steady.sum()),
         "measured": {"position_rmse_m": _rms(np.hypot(e_meas[:, 0], e_meas[:, 1])),
@@ -77,7 +78,7 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
         true = np.column_stack([truth[k] for k in ("x", "y", "psi", "r")])[np.maximum(idx, 0)]
         true[~ok] = np.nan
         e = true[:, :3] - eta_d
-        e[:, 2] = _wrap(e[:, 2])
+        e[:, 2] = wrap(e[:, 2])
         e = e[steady]
         dist = np.hypot(e[:, 0], e[:, 1])
         out["position_rmse_m"] = _rms(dist)

@@ -153,6 +153,8 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(m))
     else:
         print(format_metrics(m), file=sys.stdout)
+        if args.out:
+            print(f"log: {args.out}")
     return 0
 
 

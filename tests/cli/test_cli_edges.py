@@ -106,3 +106,12 @@ def test_check_config_text_prints_the_resolved_yaml(tmp_path: Path) -> None:
     again.write_text(p.stdout)
     q = auvftc("run", "--check-config", "--config", again)
     assert q.returncode == 0 and yaml.safe_load(q.stdout) == resolved
+
+
+def test_simulate_out_says_where_the_log_went(tmp_path: Path) -> None:
+    out = tmp_path / "sim.mcap"
+    r = auvftc("simulate", "--config", "paper_example", "--duration", "2", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == f"log: {out}" and out.exists()
+    j = auvftc("simulate", "--config", "paper_example", "--duration", "2", "--out", out, "--json")
+    assert json.loads(j.stdout)["log"] == str(out)
