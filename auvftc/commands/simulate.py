@@ -159,14 +159,18 @@ def main(args: argparse.Namespace) -> int:
 
 
 def format_metrics(m: dict) -> str:
+    def g(v: float | None) -> str:  # a metric the window did not cover (a run shorter than it) is null
+        return "n/a" if v is None else f"{v:.4g}"
+
     lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
     for key in ("rmse", "rmse_steady", "max_abs_steady"):
         v = m[key]
-        lines.append(f"  {key:<15} x {v['x']:.4g} m   y {v['y']:.4g} m   psi {v['psi']:.4g} rad")
+        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad")
     if m.get("observer_rmse"):
         o = m["observer_rmse"]
-        lines.append(f"  {'observer_rmse':<15} u {o['u']:.4g} m/s  v {o['v']:.4g} m/s  r {o['r']:.4g} rad/s")
-    for key in ("tau_rms", "tau_peak"):
-        v = m[key]
-        lines.append(f"  {key:<15} X {v['x']:.4g} N   Y {v['y']:.4g} N   N {v['n']:.4g} N m")
+        lines.append(f"  {'observer_rmse':<15} u {g(o['u'])} m/s  v {g(o['v'])} m/s  r {g(o['r'])} rad/s")
+    for key in ("tau_rms", "tau_peak", "tau_chatter"):
+        if m.get(key):
+            v = m[key]
+            lines.append(f"  {key:<15} X {g(v['x'])} N   Y {g(v['y'])} N   N {g(v['n'])} N m")
     return "\n".join(lines)
