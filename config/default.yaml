@@ -2,7 +2,7 @@
 # 50 Hz control, saturation at the thrust limits with anti-windup, the conservative gains of
 # config/vehicle_realistic.yaml (tuning rationale there). The operator arms and selects MANUAL.
 actuation:
-  full_scale: [100, 100, 25]     # force/moment at stick 1000: calibrate with JS_GAIN_* (SPEC §5)
+  full_scale: [100, 100, 25]     # force/moment at stick 1000: calibrate with JS_GAIN_* (docs/mavlink.md)
   saturation: true
   limits: [60, 60, 15]
   anti_windup: true

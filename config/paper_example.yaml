@@ -1,6 +1,6 @@
 # Section 4 of the paper, Figures 2-7: initial state x=0.5 m, y=0.5 m, psi=0.25 pi,
 # u=v=0.1 m/s, r=0.3 rad/s; circle x_d = 5 sin(0.1 t), y_d = 5 - 5 cos(0.1 t); d = 0.1 sin(t).
-# Paper gains (SPEC §3), no saturation, continuous-time design run at 1 kHz.
+# Paper gains (docs/control_law.md), no saturation, continuous-time design run at 1 kHz.
 plant:
   rate_hz: 1000
   initial: {x: 0.5, y: 0.5, yaw_deg: 45.0, u: 0.1, v: 0.1, r: 0.3}

@@ -1,7 +1,7 @@
 # Table 3 of the paper: the comparison run, initial state x=1 m, y=2 m, psi=0.25 pi,
 # u=v=0.1 m/s, r=0.3 rad/s; circle x_d = 5 sin(0.1 t), y_d = 5 - 5 cos(0.1 t); d = 0.1 sin(t).
 # (u, v, r as in the Figures 2-7 run: "keep the other parameters unchanged"). Table 3 = RMSE over 0-100 s.
-# Paper gains (SPEC §3), no saturation, continuous-time design run at 1 kHz.
+# Paper gains (docs/control_law.md), no saturation, continuous-time design run at 1 kHz.
 plant:
   rate_hz: 1000
   initial: {x: 1.0, y: 2.0, yaw_deg: 45.0, u: 0.1, v: 0.1, r: 0.3}

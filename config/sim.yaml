@@ -1,5 +1,5 @@
-# SITL plant for `auvftc sim` (sim_bridge): the paper's 3-DOF AUV (SPEC §2) as an
-# ArduSub-like MAVLink/UDP endpoint (SPEC §5). Units are SI unless the key says otherwise.
+# SITL plant for `auvftc sim` (sim_bridge): the paper's 3-DOF AUV (docs/control_law.md) as an
+# ArduSub-like MAVLink/UDP endpoint (docs/mavlink.md). Units are SI unless the key says otherwise.
 plant:
   m11: 25.8      # [kg]
   m22: 33.8      # [kg]

@@ -1,8 +1,8 @@
-# SITL mission of the paper's example (SPEC §2, §4; Table 3 initial state): `auvftc sitl`
+# SITL mission of the paper's example (docs/control_law.md; Table 3 initial state): `auvftc sitl`
 # runs `auvftc sim` (the plant) and `auvftc run` (the service) from this one file, over UDP on
 # 127.0.0.1. Paper plant, disturbance d = 0.1 sin(t), circle x_d = 5 sin(0.1 t),
 # y_d = 5 - 5 cos(0.1 t); initial x = 1 m, y = 2 m, psi = 45 deg, u = v = 0.1 m/s, r = 0.3 rad/s.
-# Paper gains (SPEC §3) at 50 Hz, no saturation, sensor noise off: with --lockstep the result
+# Paper gains (docs/control_law.md) at 50 Hz, no saturation, sensor noise off: with --lockstep the result
 # must match `auvftc simulate --config config/sitl_paper.yaml` (same rate) within 10 % MSE.
 plant:
   rate_hz: 1000
@@ -14,7 +14,7 @@ disturbance:
 sensors:
   gps: {rate_hz: 0, noise_std_m: 0.0}        # 0 = one sample per control tick
   compass: {rate_hz: 0, noise_std_deg: 0.0}
-# The paper's gains peak at ~26 kN / 1.1 kN m in the first second (unphysical, SPEC §3). The
+# The paper's gains peak at ~26 kN / 1.1 kN m in the first second (unphysical, docs/control_law.md). The
 # stick scale must cover that without clipping; its resolution (full_scale / 1000 = 30 N) costs
 # < 2 % MSE. Same scale on both sides (the plant decodes with it).
 actuation:

@@ -18,7 +18,7 @@
 #   near the origin; 0.3 keeps their fast convergence far from it (steady saturation 12 % -> 0.1 %).
 # - C1 = C2 = 5 to match the slower loops; Gamma = 5, sigma = 0.1 (the current is a slowly varying
 #   bias the NN should learn without drifting).
-# - Saturation at the thrust limits with the anti-windup of SPEC §3.
+# - Saturation at the thrust limits with the anti-windup of docs/control_law.md.
 plant:
   rate_hz: 1000
   initial: {x: 1.0, y: 2.0, yaw_deg: 45.0, u: 0.0, v: 0.0, r: 0.0}

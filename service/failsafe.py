@@ -1,4 +1,4 @@
-"""The service's failsafe (SPEC §5) as a pure state machine: inputs in, decision out.
+"""The service's failsafe (docs/mavlink.md) as a pure state machine: inputs in, decision out.
 
 States:
 

@@ -1,4 +1,4 @@
-"""The control loop: fixed rate on absolute deadlines from an injected clock (SPEC §5).
+"""The control loop: fixed rate on absolute deadlines from an injected clock (docs/mavlink.md).
 
 One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
 record. :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock

@@ -1,4 +1,4 @@
-"""Pose in (SPEC §5): MAVLink position/attitude messages -> validated ``PoseSample`` in NED.
+"""Pose in (docs/mavlink.md): MAVLink position/attitude messages -> validated ``PoseSample`` in NED.
 
 Position comes from ``GLOBAL_POSITION_INT`` (lat/lon around the NED origin: configured, or
 the first good fix) or, with ``link.position_source: local``, from ``LOCAL_POSITION_NED``.

@@ -1,4 +1,4 @@
-"""Fault matrix (issue 7): the service against the SITL plant under link impairments and faults.
+"""Fault matrix: the service against the SITL plant under link impairments and faults.
 
 ``python -m auvftc.tools.faults [--quick] [--out docs/robustness.md] [--json] [--only NAME ...]``
 

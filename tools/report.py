@@ -1,11 +1,11 @@
-"""Pure log analysis: MCAP -> per-topic numpy series -> SPEC §4 metrics. No plotting, no CLI.
+"""Pure log analysis: MCAP -> per-topic numpy series -> the metrics (docs/control_law.md). No plotting, no CLI.
 
 Files are read front to back (``mcap.stream_reader.StreamReader``, the machinery behind
 ``NonSeekingReader(...).iter_messages(log_time_order=False)``), so a file whose writer was
 killed reads up to its last complete chunk; :class:`Scan` says whether the file was finished
 and where reading stopped.
 
-:func:`compute_metrics` is the single implementation of the SPEC §4 formulas; the offline
+:func:`compute_metrics` is the single implementation of the metric formulas of docs/control_law.md; the offline
 simulator calls it on in-memory arrays, ``auvftc log summary`` on arrays read back here.
 """
 
@@ -332,7 +332,7 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
                     missed: np.ndarray | None = None,
                     failsafe_events: list[dict[str, Any]] | None = None,
                     error_source: str | None = None) -> dict[str, Any]:
-    """SPEC §4 metrics from per-tick arrays (one row per control tick).
+    """the metrics (docs/control_law.md) from per-tick arrays (one row per control tick).
 
     ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
     ``nu_hat``/``nu_true`` (N, 3) estimated and true body velocity (rows with NaN skipped;

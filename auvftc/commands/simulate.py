@@ -95,7 +95,7 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
 
 
 def _true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
-    """Tracking error of the vehicle (not of the noisy measurement): SPEC §4 e(t)."""
+    """Tracking error of the vehicle (not of the noisy measurement): e(t) of docs/control_law.md."""
     e = eta_true - eta_d
     e[2] = wrap(e[2])
     return e

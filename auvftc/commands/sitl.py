@@ -145,7 +145,7 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
 
 
 def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
-    """SPEC §4 metrics of the recorded run (and its plots when asked)."""
+    """the metrics (docs/control_law.md) of the recorded run (and its plots when asked)."""
     from auvftc.tools import report
 
     scan = report.scan(log)

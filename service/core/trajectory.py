@@ -1,6 +1,6 @@
 """References with analytic first and second derivatives: circle, figure-eight, waypoints, hold.
 
-psi_d = atan2(y_d_dot, x_d_dot) is unwrapped continuously over time (SPEC §1); where the
+psi_d = atan2(y_d_dot, x_d_dot) is unwrapped continuously over time (docs/control_law.md); where the
 reference speed is zero the last heading is held.
 """
 

@@ -1,4 +1,4 @@
-"""asyncio MAVLink 2 link (SPEC §5): transports around pymavlink's parser, filter, recording.
+"""asyncio MAVLink 2 link (docs/mavlink.md): transports around pymavlink's parser, filter, recording.
 
 Connection strings as pymavlink spells them:
 

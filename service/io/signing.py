@@ -1,4 +1,4 @@
-"""MAVLink 2 message signing (SPEC §5): key file, persisted timestamp, counted rejects.
+"""MAVLink 2 message signing (docs/mavlink.md): key file, persisted timestamp, counted rejects.
 
 pymavlink implements signing in ``MAVLink.decode``/``check_signature`` with a shared
 ``MAVLinkSigning`` state; this module wraps it so that both ends (the service's

@@ -1,4 +1,4 @@
-"""The MCAP topic registry (SPEC §7): topic name -> JSON schema, and payload builders.
+"""The MCAP topic registry (docs/mavlink.md): topic name -> JSON schema, and payload builders.
 
 Every payload is plain JSON data. Vectors are objects with named components, in the frame
 their name says: NED pose-like vectors ``{x, y, psi}`` [m, m, rad], body velocities

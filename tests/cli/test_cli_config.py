@@ -1,4 +1,4 @@
-"""`--config` / `--check-config` / `--json` at the command line (SPEC §6)."""
+"""`--config` / `--check-config` / `--json` at the command line."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Crash safety of the flight log (SPEC §7, issue 7).
+"""Crash safety of the flight log.
 
 - SIGKILL of a real ``auvftc run`` (realtime, against the SITL plant over UDP) at random
   moments, 20 trials: ``auvftc log recover`` turns the unfinished file into a valid one every

@@ -1,4 +1,4 @@
-"""MAVLink 2 signing end to end (issue 7, SPEC §5): real processes, real UDP on 127.0.0.1.
+"""MAVLink 2 signing end to end: real processes, real UDP on 127.0.0.1.
 
 The SITL plant (``sim.require_signing``) and the service (``link.signing_key_file``) share a key;
 the service's traffic goes through a transparent relay that records its signed frames and the

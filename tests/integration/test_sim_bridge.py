@@ -300,7 +300,7 @@ def test_cli_one_line_errors_and_clean_exit(tmp_path):
     assert r.stderr.startswith("auvftc sim: listening on udp 127.0.0.1:")
     r = subprocess.run([*run, "--port", "0", "--duration", "0.3", "--json"], capture_output=True, text=True,
                        timeout=20)
-    assert r.returncode == 0 and "manual_control" in json.loads(r.stdout)  # SPEC §6: one JSON object
+    assert r.returncode == 0 and "manual_control" in json.loads(r.stdout)  # one JSON object
     r = subprocess.run([*run, "--duration", "-1"], capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "--duration" in r.stderr
 

@@ -1,4 +1,4 @@
-"""Metrics (SPEC §4) known answers, and log -> metrics equal to arrays -> metrics."""
+"""Metrics: known answers, and log -> metrics equal to arrays -> metrics."""
 
 from __future__ import annotations
 
