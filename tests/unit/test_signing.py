@@ -1,4 +1,4 @@
-"""MAVLink 2 signing (SPEC §5, issue 7): key file checks, persisted timestamp, rejects by reason.
+"""MAVLink 2 signing: key file checks, persisted timestamp, rejects by reason.
 
 Every frame here is a real pymavlink frame, packed by one ``MAVLink`` object and parsed by
 another with ``parse_buffer`` (robust parsing, as the service and the plant do).
