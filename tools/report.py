@@ -141,6 +141,12 @@ class Scan:
         text = self.metadata.get("run", {}).get("unix_offset_ns", "")
         return int(text) if text else None
 
+    def control_offset_ns(self) -> int:
+        """Log time - the control clock [ns] (the Unix offset of the run; 0 for logs written
+        before log time was Unix time)."""
+        text = self.metadata.get("run", {}).get("control_offset_ns", "")
+        return int(text) if text else 0
+
 
 def scan(path: str | Path, topics: set[str] | None = None, validate_crcs: bool = False,
          progress: Callable[[float], None] | None = None) -> Scan:
