@@ -1,11 +1,21 @@
 """Baseline `pid`: per-axis PID on the body-frame pose error, derivative from the observer.
 
 What an autopilot's position hold does: e_b = J^T (X_d - eta) (yaw wrapped),
-e_b_dot = J^T X_d_dot - nu_hat, tau = M (Kp e_b + Kd e_b_dot + Ki int e_b), with
+e_b_dot = J^T (X_d_dot - eta_hat_dot), tau = M (Kp e_b + Kd e_b_dot + Ki int e_b), with
 Kp = wn^2, Kd = 2 zeta wn, Ki = integral_ratio wn Kp per axis (gains per unit inertia,
-so they are set by natural frequency and damping), the integral clamped to
-``integral_limit`` and frozen while the output saturates (anti-windup). The `dsc` baseline
-is :class:`auvftc.service.core.controller.DSCController`.
+so they are set by natural frequency and damping).
+
+- Derivative: eta_hat_dot = J nu_hat + K1 eta_tilde is the observer's (6) estimate of the pose
+  rate. The observer runs without NN (f_hat = 0), so its nu_hat alone has no model of the
+  damping and is biased by it (a steady eta_tilde makes up the difference); K1 eta_tilde
+  removes that bias: J^T eta_hat_dot = nu_hat + J^T K1 eta_tilde.
+- Anti-windup (conditional integration): an axis integrates only while its command is inside
+  what the actuator can give (``actuation.limits`` when saturation is on, and the full-stick
+  wrench of the ``actuation`` map) and the applied wrench is within 1 % of full stick of the
+  command, so the rounding of the command to integer stick steps does not freeze it. The
+  integral is clamped to ``integral_limit``.
+
+The `dsc` baseline is :class:`auvftc.service.core.controller.DSCController`.
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ from auvftc.schema import Config
 from auvftc.service.core.controller import ControlTerms, _f3, nominal_model
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
+from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import RefSample
 
 _ZERO = np.zeros(3)
@@ -30,6 +41,7 @@ class PIDTerms(NamedTuple):
     Jm: np.ndarray  # J(psi_measured), (3, 3)
     eta_tilde: Vec3  # the observer's innovation
     e_b: np.ndarray  # body-frame pose error J^T (X_d - eta)
+    e_b_dot: np.ndarray  # its rate J^T (X_d_dot - eta_hat_dot)
 
 
 class PIDController:
@@ -49,6 +61,10 @@ class PIDController:
         self.observer = NNObserver(ObserverGains(_f3(o.K1), _f3(o.K2)))
         self.integral = np.zeros(3)  # of e_b [m s, m s, rad s]
         self.theta_norm = 0.0
+        act = cfg.actuation
+        full = actuator(act).full  # the wrench at full stick, per axis
+        self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
+        self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
         self.observer.reset(eta)
@@ -62,15 +78,20 @@ class PIDController:
         z1 = eta - ref.eta
         z1[2] = wrap(z1[2])
         e_b = -(Jm.T @ z1)
-        e_b_dot = Jm.T @ ref.eta_dot - self.observer.nu_hat
+        o = self.observer
+        eta_tilde = innovation(vec3(eta), o.eh)
+        # J^T eta_hat_dot = nu_hat + J^T K1 eta_tilde (observer (6), its pose rate)
+        nu_d = o.nu_hat + Jm.T @ (np.array(o.gains.K1) * np.array(eta_tilde))
+        e_b_dot = Jm.T @ ref.eta_dot - nu_d
         tau = self.M * (self.kp * e_b + self.kd * e_b_dot + self.ki * self.integral)
-        law = PIDTerms(Jm, innovation(vec3(eta), self.observer.eh), e_b)
+        law = PIDTerms(Jm, eta_tilde, e_b, e_b_dot)
         return ControlTerms(z1, -e_b_dot, _ZERO, _ZERO, _ZERO, tau, law)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
         law: PIDTerms = terms.law
-        free = np.isclose(tau_applied, terms.tau_cmd)  # integrate only where not saturated
+        cmd = terms.tau_cmd
+        free = (np.abs(cmd) <= self.cmd_limit) & (np.abs(tau_applied - cmd) <= self.tolerance)  # not saturated
         limit = np.where(self.ki > 0, self.i_limit / np.maximum(self.M * self.ki, 1e-12), 0.0)
         self.integral = np.clip(self.integral + dt * law.e_b * free, -limit, limit)
         psi = float(eta[2])

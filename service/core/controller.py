@@ -17,7 +17,8 @@ and the states advance by explicit Euler steps:
     observer (6); command filter (15)-(17).
 
 ``compensation=False`` with s1 = s2 = 0 gives the `dsc` baseline (command-filtered
-backstepping without compensation or fractional terms, same observer and NN).
+backstepping without compensation or fractional terms, same observer and NN; its xi2 keeps
+only the anti-windup input of (20), :func:`windup_step`).
 
 Implementation (docs/performance.md): every gain is diagonal and J(psi) is a planar rotation,
 so each piece is a function on plain Python floats (3-vectors as tuples, J v as
@@ -189,6 +190,13 @@ def compensation_step(h: float, c: float, s: float, xi1: Vec3, xi2: Vec3, x2c: V
             (q2x + h * (d2x + wx), q2y + h * (d2y + wy), q2n + h * (d2n + wn)))
 
 
+def windup_step(h: float, xi2: Vec3, C2: Vec3, windup: Vec3) -> Vec3:
+    """One explicit Euler step of (20) without compensation or fractional terms (the `dsc`):
+    xi2_dot = -C2 xi2 + M^-1 (tau_applied - tau)."""
+    return (xi2[0] + h * (-C2[0] * xi2[0] + windup[0]), xi2[1] + h * (-C2[1] * xi2[1] + windup[1]),
+            xi2[2] + h * (-C2[2] * xi2[2] + windup[2]))
+
+
 # ---------------------------------------------------------------------- the controller
 class PaperController:
     """The paper's method (or, with compensation=False and s = 0, the DSC baseline).
@@ -308,6 +316,7 @@ class PaperController:
         law = terms.law
         if law is None or law is not self._last_law:  # phi(nu_hat) in self.nn must be this law's
             law = self._law(eta_l, ref_eta, ref_dot, self.state())
+        aw = self.anti_windup and not comp  # the dsc's own anti-windup state (below)
         if self.anti_windup:
             tc = law.tau
             windup = model.solve_M(tau_a[0] - tc[0], tau_a[1] - tc[1], tau_a[2] - tc[2])
@@ -324,10 +333,12 @@ class PaperController:
             eh, nh = observer_step(h, c, s, eh, nh, law.eta_tilde, law.f_hat, m_tau, og)  # (6)
             if comp:  # (19), (20)
                 q1, q2 = compensation_step(h, c, s, q1, q2, law.x2c, law.alpha1, cg, windup)
+            elif aw:  # dsc: xi2 with only the anti-windup input of (20), xi2_dot = -C2 xi2 + windup
+                q2 = windup_step(h, q2, cg.C2, windup)
             if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
                 nn.step(law.nu2, h_gamma, decay)
         obs.eh, obs.nh, filt.p1, filt.p2 = eh, nh, p1, p2
-        if comp:
+        if comp or aw:
             self.q1, self.q2 = q1, q2
 
     # ------------------------------------------------------------------ the law on floats
@@ -356,7 +367,14 @@ class PaperController:
 
 
 class DSCController(PaperController):
-    """Baseline `dsc`: command-filtered backstepping, no compensation, no fractional terms."""
+    """Baseline `dsc`: command-filtered backstepping, no compensation, no fractional terms.
+
+    Anti-windup (with ``actuation.saturation`` and ``actuation.anti_windup``, as the paper
+    controller): xi2 is kept with only the anti-windup input of (20),
+    xi2_dot = -C2 xi2 + M^-1 (tau_applied - tau), xi1 = 0. nu2 = z2 - xi2 (18) then drives the
+    NN adaptation (32), so the part of z2 the saturation causes is not learnt as model error;
+    without s2 the law (22) itself does not use nu2. Without anti-windup xi2 stays 0.
+    """
 
     name = "dsc"
 

@@ -7,6 +7,7 @@
                phi1_dot = X_2c_dot, phi2_dot = -r2 atan(phi2 - X_2c_dot)
     (19)       xi1_dot = -C1 xi1 + J (X_2c - alpha1) + J xi2 - s1 sig(xi1)^r
     (20)       xi2_dot = -C2 xi2 - J^T xi1 - s2 sig(xi2)^r + M^-1 (tau_applied - tau)  (anti-windup)
+               dsc (no compensation): xi1 = 0, xi2_dot = -C2 xi2 + M^-1 (tau_applied - tau)
     (21)       alpha1 = J^T (-k1 z1 + X_d_dot - s1 sig(nu1)^r)
     (22)       tau = M (-k2 z2 + X_2c_dot - J^T z1 - f_hat - s2 sig(nu2)^r)
     (32)       theta_dot = Gamma phi nu2^T - sigma theta
@@ -171,6 +172,8 @@ def tick(g: Gains, st: State, eta, eta_d, eta_d_dot, dt: float, saturate) -> tup
             d1, d2 = compensation_derivatives(lw.psi, st.xi1, st.xi2, lw.x2c, lw.alpha1, g.C1, g.C2, g.s1, g.s2,
                                               g.r, windup)
             new.update(xi1=st.xi1 + h * d1, xi2=st.xi2 + h * d2)
+        elif g.anti_windup:  # dsc: xi2 with only the anti-windup input of (20)
+            new.update(xi2=st.xi2 + h * (-g.C2 * st.xi2 + windup))
         if g.adapt:
             new["theta"] = st.theta + h * adaptive_law(st.theta, lw.phi, lw.nu2, g.gamma, g.sigma)
         st = replace(st, **new)

@@ -239,6 +239,9 @@ def test_one_controller_tick_matches_the_equations(case):
     ctrl.filter.phi1, ctrl.filter.phi2 = state["phi1"], state["phi2"]
     if ctrl.compensation:
         ctrl.xi1, ctrl.xi2 = state["xi1"], state["xi2"]
+    elif ctrl.anti_windup:  # dsc: xi2 is its anti-windup state, xi1 stays 0
+        state["xi1"] = np.zeros(3)
+        ctrl.xi2 = state["xi2"]
     else:
         state["xi1"] = state["xi2"] = np.zeros(3)
     ctrl.theta = theta
