@@ -1,0 +1,76 @@
+# Station keeping on acoustic-style positioning: position fixes at 1 Hz with 0.3 m noise per
+# axis and 0.5 s latency (a USBL/LBL fix), compass unchanged; the vehicle holds its start pose
+# (trajectory hold) under a gusting current: 0.2 m/s mean, 0.1 m/s slow variation (60 s period)
+# and a band-limited random force of 5 N, 5 N, 1 N m std (0.3 Hz bandwidth).
+plant:
+  rate_hz: 1000
+  initial:
+    x: 0.0
+    y: 0.0
+    yaw_deg: 30.0
+    u: 0.0
+    v: 0.0
+    r: 0.0
+  thrust_limits: [60, 60, 15]
+disturbance:
+  sine_amplitude: 0.1
+  sine_omega: 1.0
+  current_ned: [0.2, 0.0]
+  current_variation: 0.1
+  current_period_s: 60
+  random_std: [5.0, 5.0, 1.0]
+  random_bandwidth_hz: 0.3
+sensors:
+  gps:
+    rate_hz: 1
+    noise_std_m: 0.3
+    latency_s: 0.5
+  compass:
+    rate_hz: 20
+    noise_std_deg: 0.5
+actuation:
+  full_scale: [100, 100, 25]
+  saturation: true
+  limits: [60, 60, 15]
+  anti_windup: true
+observer:
+  K1: [3, 3, 10]
+  K2: [3, 3, 20]
+controller:
+  kind: paper
+  rate_hz: 50
+  feedback: observer
+  substeps: 2
+  k1: [1, 1, 3]
+  k2: [3, 3, 10]
+  C1: 5
+  C2: 5
+  s1: 0.3
+  s2: 0.3
+  r: 0.6
+  filter_r1: 30
+  filter_r2: 30
+  gamma: 5
+  sigma: 0.1
+  dsc:
+    k1: [3, 3, 3]
+    k2: [5, 5, 10]
+  pid:
+    wn: [2.0, 2.0, 3.0]
+    zeta: [1.0, 1.0, 1.0]
+    integral_ratio: 0.3
+    integral_limit: [20, 20, 5]
+trajectory:
+  kind: hold
+  radius: 5
+  omega: 0.1
+  relative: true
+simulation:
+  duration_s: 300
+  steady_from_s: 30
+link:
+  arm_on_start: true
+  set_manual_on_start: true
+  param_check_timeout_s: 0.3
+sim:
+  lockstep_step_s: 0.02

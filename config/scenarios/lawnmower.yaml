@@ -1,0 +1,89 @@
+# Lawnmower survey: four 20 m survey lines along north, 5 m apart, joined by 5 m turns
+# (waypoints, 1 m corner blend), 0.4 m/s, under a 0.2 m/s current from the west: a
+# cross-track current on the lines and an along-track one in the turns. Vehicle, sensors and
+# gains: config/vehicle_realistic.yaml. 95 m of path: 240 s at 0.4 m/s.
+plant:
+  rate_hz: 1000
+  initial:
+    x: 0.0
+    y: 0.0
+    yaw_deg: 0.0
+    u: 0.0
+    v: 0.0
+    r: 0.0
+  thrust_limits: [60, 60, 15]
+disturbance:
+  sine_amplitude: 0.1
+  sine_omega: 1.0
+  current_ned: [0.0, 0.2]
+sensors:
+  gps:
+    rate_hz: 10
+    noise_std_m: 0.05
+  compass:
+    rate_hz: 20
+    noise_std_deg: 0.5
+actuation:
+  full_scale: [100, 100, 25]
+  saturation: true
+  limits: [60, 60, 15]
+  anti_windup: true
+observer:
+  K1: [3, 3, 10]
+  K2: [3, 3, 20]
+controller:
+  kind: paper
+  rate_hz: 50
+  feedback: observer
+  substeps: 2
+  k1: [1, 1, 3]
+  k2: [3, 3, 10]
+  C1: 5
+  C2: 5
+  s1: 0.3
+  s2: 0.3
+  r: 0.6
+  filter_r1: 30
+  filter_r2: 30
+  gamma: 5
+  sigma: 0.1
+  dsc:
+    k1: [3, 3, 3]
+    k2: [5, 5, 10]
+  pid:
+    wn: [2.0, 2.0, 3.0]
+    zeta: [1.0, 1.0, 1.0]
+    integral_ratio: 0.3
+    integral_limit: [20, 20, 5]
+trajectory:
+  kind: waypoints
+  radius: 5
+  omega: 0.1
+  speed: 0.4
+  blend_radius: 1.0
+  waypoints:
+  - x: 0.0
+    y: 0.0
+  - x: 20.0
+    y: 0.0
+  - x: 20.0
+    y: 5.0
+  - x: 0.0
+    y: 5.0
+  - x: 0.0
+    y: 10.0
+  - x: 20.0
+    y: 10.0
+  - x: 20.0
+    y: 15.0
+  - x: 0.0
+    y: 15.0
+simulation:
+  duration_s: 250
+  steady_from_s: 20
+link:
+  arm_on_start: true
+  set_manual_on_start: true
+  param_check_timeout_s: 0.3
+sim:
+  lockstep_step_s: 0.02
