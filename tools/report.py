@@ -267,16 +267,28 @@ class RunSeries:
         return "measured" if self.e_true is None else "true"
 
 
+def truth_in_service_frame(cfg: dict[str, Any] | None) -> bool:
+    """Whether the plant's ground truth and the service's NED frame coincide: the service reads
+    LOCAL_POSITION_NED (the plant's own frame), or its configured origin is the plant's. With
+    GLOBAL_POSITION_INT and the origin at the first fix the two frames differ by that fix."""
+    link, sensors = (cfg or {}).get("link", {}), (cfg or {}).get("sensors", {})
+    if link.get("position_source") == "local":
+        return True
+    return (link.get("origin_lat_deg") is not None and link.get("origin_lat_deg") == sensors.get("origin_lat_deg")
+            and link.get("origin_lon_deg") == sensors.get("origin_lon_deg"))
+
+
 def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: dict[str, np.ndarray],
-                tick_ns: np.ndarray) -> np.ndarray | None:
+                tick_ns: np.ndarray, same_frame: bool = True) -> np.ndarray | None:
     """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
     (``auvftc simulate``), else ``/truth`` (nearest within TRUTH_MATCH_S) - ``/reference``
-    eta_d. None unless every tick has one (a log is scored by one kind of error)."""
+    eta_d when both are in one frame (``same_frame``). None unless every tick has one (a log is
+    scored by one kind of error)."""
     if "true.x" in te:
         e = _stack(te, "true.", NED)
         if np.all(np.isfinite(e)):
             return e
-    if not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
+    if not same_frame or not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
         return None
     eta = _aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
     eta_d = _aligned(ref, "eta_d.", NED, tick_ns)
@@ -307,7 +319,7 @@ def run_series(scan_: Scan) -> RunSeries:
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
     e_measured = _stack(te, "", NED)
-    e_true = _true_error(te, truth, ref, tick_ns)
+    e_true = _true_error(te, truth, ref, tick_ns, truth_in_service_frame(scan_.config()))
     return RunSeries(
         t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
         e_true=e_true,
