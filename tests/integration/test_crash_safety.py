@@ -23,6 +23,7 @@ import random
 import resource
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -47,10 +48,13 @@ def sitl(tmp_path_factory: pytest.TempPathFactory):
     plant.stop()
 
 
+_REDIRECT = threading.Lock()  # sys.stdout is one per process: trials run on threads
+
+
 def _recover_cli(src: Path, out: Path) -> tuple[int, dict | None, str]:
     """``auvftc log recover SRC OUT --json`` in-process (same code path as the command)."""
     stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+    with _REDIRECT, contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         rc = cli.main(["log", "recover", str(src), str(out), "--json"])
     text = stdout.getvalue().strip()
     return rc, json.loads(text) if text else None, stderr.getvalue()
@@ -70,8 +74,9 @@ def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
     assert code == 0, err
     chk = report.check(out)
     s = report.scan(out)
-    last = max(t for msgs in s.messages.values() for t, _ in msgs)
-    last_loop = max(t for t, _ in s.messages["/loop"]) if "/loop" in s.messages else None
+    off = s.control_offset_ns()  # log time is Unix time; t_kill is the service's monotonic clock
+    last = max(t for msgs in s.messages.values() for t, _ in msgs) - off
+    last_loop = max(t for t, _ in s.messages["/loop"]) - off if "/loop" in s.messages else None
     return {"trial": i, "delay_s": delay_s, "ok": chk["ok"], "messages": rec["messages"],
             "missing_s": (t_kill - last) / 1e9,
             "missing_loop_s": None if last_loop is None else (t_kill - last_loop) / 1e9,

@@ -1,7 +1,7 @@
 """A few cases of the fault matrix (``python -m auvftc.tools.faults``) on short phases.
 
 Real processes (``auvftc sim`` realtime + ``auvftc run``) over UDP on 127.0.0.1, run in
-parallel (about 20 s wall together). The phases are shorter than the matrix's, so the band
+parallel (about 30 s wall together). The phases are shorter than the matrix's, so the band
 here is looser: pre-fault RMS + 0.2 m (the matrix uses max(2x, +0.05 m) after 12-30 s).
 
 - ``freeze2``: plant silent 2 s -> the service goes neutral within ~pose timeout, resumes by
@@ -47,7 +47,7 @@ def _ticks(s: report.Scan, t0: int, t1: int) -> int:
     """Control ticks the service logged strictly between t0 and t1."""
     return sum(1 for t, _ in s.payloads("/nn") if t0 < t < t1)
 
-TIMING = F.Timing(pre_s=6.0, post_s=8.0, window_s=3.0)
+TIMING = F.Timing(pre_s=6.0, post_s=14.0, window_s=3.0)  # a 2 s freeze drifts ~0.4 m in the current: 14 s to settle
 
 
 def test_fault_cases(tmp_path: Path) -> None:
