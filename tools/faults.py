@@ -353,8 +353,13 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     from auvftc.tools import report
 
     s = report.scan(log, topics={"/failsafe", "/tracking_error", "/loop", "/log"})
-    events = [(t, p["from"], p["to"], p["reason"]) for t, p in s.payloads("/failsafe")]
-    err = [(t, math.hypot(p["x"], p["y"]), p["psi"]) for t, p in s.payloads("/tracking_error")
+    off = s.control_offset_ns()  # log time = the service clock + this (Unix time)
+
+    def payloads(topic: str) -> list[tuple[int, dict[str, Any]]]:
+        return [(t - off, p) for t, p in s.payloads(topic)]
+
+    events = [(t, p["from"], p["to"], p["reason"]) for t, p in payloads("/failsafe")]
+    err = [(t, math.hypot(p["x"], p["y"]), p["psi"]) for t, p in payloads("/tracking_error")
            if p["x"] is not None and p["y"] is not None and p["psi"] is not None]
     ref = t_fault0_ns if t_fault0_ns is not None else t_track_ns
     w = round(timing.window_s * 1e9)
@@ -367,8 +372,8 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral = [e for e in events if e[2] in ("hold", "stopped") and e[0] >= t_track_ns]
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
-    reboots = [t for t, p in s.payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
-    loop = s.payloads("/loop")
+    reboots = [t for t, p in payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
+    loop = payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
         "events": [{"t_s": round((t - ref) / 1e9, 3), "from": a, "to": b, "reason": r} for t, a, b, r in events],
