@@ -321,7 +321,9 @@ def _flood_frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], dict[s
 
 
 def _lateness(log: str, t0: float, t1: float) -> dict[str, float]:
-    loop = report.scan(log, topics={"/loop"}).payloads("/loop")
+    """Loop lateness between t0 and t1 [s, the service's monotonic clock = ours]."""
+    s = report.scan(log, topics={"/loop"})
+    loop = [(t - s.control_offset_ns(), p) for t, p in s.payloads("/loop")]  # log time is Unix time
     late = np.array([p["lateness_ms"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9])
     missed = sum(p["missed"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9)
     return {"ticks": len(late), "p99_ms": float(np.percentile(late, 99)), "max_ms": float(late.max()),
