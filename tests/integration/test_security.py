@@ -370,8 +370,8 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     # ticking through the flood, and by its own logged schedule every period is accounted for
     # (run, or counted as missed): input handling never stalled it silently
     assert len(frames) >= 9 * normal_hz * 5.0 and during["ticks"] > 0, during
-    sched = [(p["t_sched_ns"], p["missed"]) for t, p in report.scan(stats["log"], topics={"/loop"}).payloads("/loop")
-             if t_flood0 * 1e9 <= t <= t_flood1 * 1e9]
+    sched = [(p["t_sched_ns"], p["missed"]) for _, p in report.scan(stats["log"], topics={"/loop"}).payloads("/loop")
+             if t_flood0 * 1e9 <= p["t_sched_ns"] <= t_flood1 * 1e9]
     period = 1e9 / config_mod.load(cfg).controller.rate_hz
     for (a, _), (b, missed) in zip(sched, sched[1:]):
         assert round((b - a) / period) == 1 + missed, (a, b, missed)
