@@ -441,9 +441,11 @@ def preset_dir() -> Path:
 
 
 def presets() -> list[str]:
-    """Names of the shipped presets (``--config NAME``), scenarios as ``scenarios/NAME``."""
+    """Names of the shipped configuration presets (``--config NAME``), scenarios as
+    ``scenarios/NAME`` (the campaign files under ``campaigns/`` are not configs)."""
     root = preset_dir()
-    return sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml"))
+    return sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml")
+                  if p.relative_to(root).parts[0] != "campaigns")
 
 
 def resolve_path(name: str) -> Path:

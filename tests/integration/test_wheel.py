@@ -63,7 +63,8 @@ def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path:
     p = _run([exe, "presets", "--json"], cwd=empty, env=env)
     d = json.loads(p.stdout)
     assert Path(d["directory"]).is_relative_to(installed)
-    want = sorted(str(x.relative_to(ROOT / "config").with_suffix("")) for x in (ROOT / "config").rglob("*.yaml"))
+    want = sorted(str(x.relative_to(ROOT / "config").with_suffix("")) for x in (ROOT / "config").rglob("*.yaml")
+                  if x.relative_to(ROOT / "config").parts[0] != "campaigns")
     assert d["presets"] == want
     p = _run([exe, "run", "--check-config", "--config", "default"], cwd=empty, env=env)
     assert p.stderr.strip().endswith("default.yaml: OK") and str(installed) in p.stderr
