@@ -171,7 +171,7 @@ def test_flies_the_plan_and_cuts_steps_at_the_speed_limit(tmp_path, sim_for):
         assert max(sp for t, sp in truth_speed if t - t0 <= tc + 0.1) > 0.6
     assert max(abs(x) for x, _, _ in log["setpoint"]) == 1000 and {y for _, y, _ in log["setpoint"]} == {0}
     assert log["manual"][-1] == (0, 0, 0)
-    assert rc == 0, err
+    assert rc == 0, (res.get("identify_error"), res.get("missing"), err)
     # identified from what was flown: the surge parameters of the plant, the model file an overlay
     assert res["model"] == str(out)
     p, src = res["identify"]["parameters"], res["identify"]["source"]

@@ -30,7 +30,7 @@ SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
 NOT_IN_CORE = {"asyncio", "socket", "selectors", "subprocess", "threading", "multiprocessing", "signal", "time",
                "os", "io", "pathlib", "shutil", "logging"}
-ALLOWED = {("auvftc.sim_bridge.bridge", "auvftc.service.io.signing")}
+ALLOWED = {("auvftc.sim_bridge.endpoint", "auvftc.service.io.signing")}
 
 
 def _under(name: str, prefix: str) -> bool:
