@@ -110,9 +110,11 @@ def _retime(log_s: np.ndarray, boot_ms: np.ndarray) -> np.ndarray:
 
 
 def _sorted_unique(t: np.ndarray, *cols: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Sorted by time; of samples with the same time the last one received (a lockstep log stamps
+    everything that arrived during one step with that step's time: the newest state wins)."""
     order = np.argsort(t, kind="stable")
     t = t[order]
-    keep = np.concatenate([[True], np.diff(t) > 0]) if len(t) else np.zeros(0, bool)
+    keep = np.concatenate([np.diff(t) > 0, [True]]) if len(t) else np.zeros(0, bool)
     return (t[keep], *(c[order][keep] for c in cols))
 
 
