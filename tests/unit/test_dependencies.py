@@ -105,7 +105,7 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.service.loop", "from auvftc.tools import report", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.app import Service", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.core.model import VesselModel", False),
-    ("auvftc.sim_bridge.bridge", "from auvftc.service.io.signing import open_signing", False),
+    ("auvftc.sim_bridge.endpoint", "from auvftc.service.io.signing import open_signing", False),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.io.signing import open_signing", True),
     ("auvftc.config", "from auvftc.service.core import model", True),
     ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
