@@ -248,6 +248,8 @@ def test_refused_arm_retried_ready_waits_for_ekf_origin_reset_and_two_sigints(tm
         assert f"vehicle: {REASON}" in text
         assert f"arming: attempt 1 MAV_RESULT 4 (FAILED); vehicle: {REASON}; retrying in" in text
         assert "arming: attempt 2 MAV_RESULT 0 (ACCEPTED)" in text
+        # which model the controller flies with, and a warning that it is the paper's vessel
+        assert "controller model: m11 25.8 kg" in text and "the built-in paper vessel" in text
         # A3: ready waited for EKF_POS_HORIZ_ABS, and said so
         assert vehicle.gps_at is not None and t_tracking > vehicle.gps_at
         assert "waiting for the vehicle's position: EKF flags lack EKF_POS_HORIZ_ABS" in text
