@@ -104,6 +104,10 @@ class Client:
              timeout: float = 5.0) -> list[Any]:
         """Lockstep: send one setpoint, return the messages up to the next *new* marker."""
         self.manual(x, y, r, target)
+        return self.until_marker(timeout)
+
+    def until_marker(self, timeout: float = 5.0) -> list[Any]:
+        """Lockstep: the messages up to the next *new* step-done marker."""
         out = []
         end = time.monotonic() + timeout
         while time.monotonic() < end:

@@ -31,26 +31,11 @@ def sync(c) -> None:
     c.marker_ms = c.wait("SYSTEM_TIME").time_boot_ms
 
 
-def until_marker(c, timeout: float = 5.0) -> list:
-    """Lockstep: the messages up to the next *new* step-done marker."""
-    out = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        m = c.recv(max(0.01, end - time.monotonic()))
-        if m is None:
-            continue
-        out.append(m)
-        if m.get_type() == "SYSTEM_TIME" and m.time_boot_ms > c.marker_ms:
-            c.marker_ms = m.time_boot_ms
-            return out
-    raise AssertionError("no step-done marker")
-
-
 def rc_step(c, ch3: int = 65535, ch4: int = 65535, ch5: int = 65535, ch6: int = 65535,
             target: tuple[int, int] = (1, 1)) -> list:
     """Lockstep: one RC_CHANNELS_OVERRIDE (channels 1, 2, 7, 8 left alone), up to the next marker."""
     c.mav.rc_channels_override_send(*target, 65535, 65535, ch3, ch4, ch5, ch6, 65535, 65535)
-    return until_marker(c)
+    return c.until_marker()
 
 
 def tau_cmd(msgs) -> tuple[float, float, float]:
@@ -97,7 +82,7 @@ def test_rc_override_moves_the_vehicle_and_is_counted(start_sim, clients):
     msgs = rc_step(c, ch5=2500)
     assert any("chan5 2500" in t for t in texts(msgs)) and tau_cmd(msgs) == pytest.approx((50.0, 0.0, 6.25))
     stranger.mav.rc_channels_override_send(1, 1, 0, 0, 0, 0, 1100, 0, 0, 0)
-    until_marker(c)  # the stranger's override advanced a step too
+    c.until_marker()  # the stranger's override advanced a step too
     rc_step(c, ch5=1100, target=(9, 1))
     msgs = rc_step(c)  # all channels left alone: accepted, nothing changes
     assert tau_cmd(msgs) == pytest.approx((50.0, 0.0, 6.25))
