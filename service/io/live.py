@@ -10,7 +10,7 @@ recorder's writer thread with the JSON bytes the file gets and the same log time
 nanoseconds). The control loop's thread does nothing more than it does without the live view
 (its one non-blocking queue put per tick). The tap keeps only topics some client subscribed
 to (the server tells us) and appends them to a bounded queue; a sender thread hands the queue
-to the SDK in one burst every 50 ms (each SDK call costs far more than the hand-off, and much
+to the SDK in one burst every 100 ms (each SDK call costs far more than the hand-off, and much
 less in a burst than one at a time), and the SDK sends from its own threads with a bounded
 per-client backlog (a slow client loses the oldest messages; nothing waits for it).
 
@@ -37,7 +37,8 @@ DEFAULT_PORT = 8765
 DEFAULT = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
 TF_REPEAT_NS = 1_000_000_000
 BACKLOG = 1024  # messages buffered per client by the SDK (a slow client loses the oldest)
-BATCH_S = 0.05  # the sender hands the queue to the SDK this often: a 20 Hz live view
+BATCH_S = 0.1  # the sender hands the queue to the SDK this often: a 10 Hz live view (each burst has
+# a fixed cost of ~70 us in the SDK, each message ~3 us: fewer, larger bursts halve the cost per tick)
 QUEUE_MAX = 20_000  # messages waiting for the sender (about 20 s of every topic at 50 Hz)
 INSTALL_HINT = "pip install 'auvftc[live]'"
 
@@ -111,6 +112,8 @@ class LiveView:
                                                         data=json.dumps(t.schema).encode()),
                                message_encoding="json", context=self._ctx)
             for t in TOPICS.values()}
+        # the SDK's own channel objects: Channel.log only type-checks bytes before calling them
+        self._log = {name: getattr(ch, "base", ch).log for name, ch in self._channels.items()}
         self._queue: collections.deque[tuple[str, int, bytes]] = collections.deque(maxlen=QUEUE_MAX)
         self._batch_s = batch_s
         self._tf_next_ns = 0
@@ -151,14 +154,14 @@ class LiveView:
         if not self._queue:
             return
         c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
-        pop, channels = self._queue.popleft, self._channels
+        pop, log = self._queue.popleft, self._log
         while self._queue:
             topic, t, data = pop()
             try:
                 if t >= self._tf_next_ns and "/tf" in self._wanted:
                     self._tf_next_ns = t + TF_REPEAT_NS
-                    channels["/tf"].log(json.dumps(ned_frame_transform(t)).encode(), log_time=t)
-                channels[topic].log(data, log_time=t)
+                    log["/tf"](json.dumps(ned_frame_transform(t)).encode(), t, None)
+                log[topic](data, t, None)
                 self.published += 1
             except Exception:
                 self.errors += 1
