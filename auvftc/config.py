@@ -461,6 +461,16 @@ def resolve_path(name: str) -> Path:
     return p
 
 
+def write_resolved(cfg: Config, path: str | Path) -> Path:
+    """``cfg`` as one self-contained YAML file (what ``--check-config`` prints), for a child
+    process that must run exactly this config (overrides and model files already applied)."""
+    d = to_dict(cfg)
+    d.pop("source", None)
+    path = Path(path)
+    path.write_text(f"# resolved from {cfg.source}\n" + yaml.safe_dump(d, sort_keys=False))
+    return path
+
+
 def load_config(args: Any) -> Config:
     """The validated config a command's parsed arguments name: ``--config`` (a file or a preset
     name; default: the command's preset ``args._default_cfg``), with the ``--model`` files (where

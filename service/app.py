@@ -334,6 +334,14 @@ class Service:
             if text is not None:
                 self.monitor.clear_reset()
                 self.event(text, "info")
+                self._record_origin("re-anchor")
+
+    def _record_origin(self, reason: str) -> None:
+        """``/origin``: what the logged positions are relative to (lets a log be scored against
+        the simulator's truth, which is in the plant's own frame)."""
+        if self.recorder is not None and self.pose.origin is not None:
+            self.recorder.write("/origin", self.clock.now_ns(),
+                                topics.origin_message(*self.pose.origin, self.anchor.offset, reason))
 
     def _origin_reset(self, reason: str) -> None:
         text = self.anchor.on_reset(reason, self.pose.latest)
@@ -492,6 +500,7 @@ class Service:
         await self._wait_ready()
         if self.pose.origin is not None:
             self._note(f"NED origin {self.pose.origin[0]:.7f}, {self.pose.origin[1]:.7f}")
+            self._record_origin("start")
         self._ready = True
         self.monitor.mark_started()
         self.notifier.notify("READY=1")

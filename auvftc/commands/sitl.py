@@ -1,7 +1,7 @@
 """`auvftc sitl`: a whole SITL mission, ``auvftc sim`` + ``auvftc run`` as two processes.
 
 ``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]
-[--model FILE] [--live [HOST:]PORT]``
+[--model FILE] [--controller paper|dsc|pid] [--live [HOST:]PORT]``
 
 The plant binds a free UDP port on 127.0.0.1, the service connects to it with
 ``udpout:127.0.0.1:PORT``; the service stops itself after ``--duration`` (sim seconds with
@@ -50,6 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="FILE",
                    help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
                         "model and actuation sections win; repeatable")
+    p.add_argument("--controller", choices=["paper", "dsc", "pid"],
+                   help="override controller.kind (the service runs a resolved copy of the config)")
     from auvftc.service.io import live
 
     live.add_argument(p)
@@ -185,18 +187,21 @@ def _terminate(signum: int, frame: Any) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.config import load_config
+    from auvftc.config import load_config, replace, write_resolved
 
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, _terminate)
     cfg = load_config(args)
-    config = args.config or cfg.source
+    config, models = args.config or cfg.source, args.model
     duration = cfg.simulation.duration_s if args.duration is None else args.duration
     if not duration > 0:
         raise CommandError(f"--duration must be > 0, got {duration:g}")
-    with tempfile.TemporaryFile("w+") as err:
+    with tempfile.TemporaryFile("w+") as err, tempfile.TemporaryDirectory(prefix="auvftc-sitl-") as tmp:
+        if args.controller:  # both children run the same resolved config (model files included)
+            cfg = replace(cfg, **{"controller.kind": args.controller})
+            config, models = str(write_resolved(cfg, Path(tmp) / "config.yaml")), None
         try:
-            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=args.model,
+            stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=models,
                                 live=args.live)
         except CommandError:
             err.seek(0)
@@ -210,6 +215,7 @@ def main(args: argparse.Namespace) -> int:
     m = {k: v for k, v in summary(stats["log"], cfg.simulation.steady_from_s, args.plots).items()
          if k in KEYS or k == "plots"}
     m["log"] = stats["log"]
+    m["controller"] = cfg.controller.kind
     m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
                                                     "tracking_wall_s", "live")}
     m["interrupted"] = stats["interrupted"]

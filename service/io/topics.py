@@ -154,6 +154,13 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
     ("/truth", "auvftc.Truth", _t(
         "simulator ground truth (observer scoring only)",
         **{k: _NUM for k in (_NED + " " + _BODY).split()})),
+    ("/origin", "auvftc.Origin", _obj(
+        "the service's NED frame: the controller's (x, y) = NED of the fix about (lat_deg, lon_deg) "
+        "+ (north_m, east_m); written when tracking starts and at every re-anchor",
+        lat_deg=_NUM, lon_deg=_NUM,
+        north_m={"type": "number", "description": "offset added after an origin reset [m]"},
+        east_m={"type": "number", "description": "offset added after an origin reset [m]"},
+        reason=_STR)),
     ("/location", "foxglove.LocationFix", _obj(
         "GLOBAL_POSITION_INT as a fix",
         timestamp=_TIME, frame_id=_STR, latitude=_NUM, longitude=_NUM, altitude=_NUM,
@@ -268,6 +275,13 @@ def failsafe_message(from_state: str, to_state: str, reason: str) -> dict[str, A
 def truth_message(t: float, eta: Any, nu: Any) -> dict[str, Any]:
     """``/truth``: simulator ground truth pose [x, y, psi] and body velocity [u, v, r]."""
     return {"t": float(t), **_named(_NED_K, eta), **_named(_BODY_K, nu)}
+
+
+def origin_message(lat_deg: float, lon_deg: float, offset: tuple[float, float],
+                   reason: str) -> dict[str, Any]:
+    """``/origin``: the NED origin and offset the controller's positions are relative to."""
+    return {"lat_deg": float(lat_deg), "lon_deg": float(lon_deg), "north_m": float(offset[0]),
+            "east_m": float(offset[1]), "reason": reason}
 
 
 def location_message(t_ns: int, lat_e7: int, lon_e7: int, alt_mm: int) -> dict[str, Any]:
