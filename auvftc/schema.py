@@ -279,6 +279,9 @@ class LinkConfig:
         120.0, "start-up: wait this long for a pose the vehicle stands by (EKF using GPS / 3D fix) [s]", gt=0)
     origin_reset_action: Literal["hold", "stop"] = _f(
         "hold", "the vehicle's EKF origin moved or its position stepped: hold and re-anchor, or stop")
+    timesync_rate_hz: float = _f(
+        1.0, "TIMESYNC requests per second, for the vehicle clock offset and each fix's age; 0 = "
+             "estimate from message stamps only", ge=0, le=50)
 
 
 @dataclass(frozen=True)

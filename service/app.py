@@ -74,6 +74,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import collections
 import contextlib
 import json
 import os
@@ -105,9 +106,11 @@ from auvftc.service.loop import NEUTRAL, ControlLoop
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
+from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
 HEARTBEAT_S = 1.0
+STAMPED = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")  # time_boot_ms: the vehicle's clock
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
 GIL_SWITCH_S = 0.0005
@@ -224,6 +227,9 @@ class Service:
         self.anchor = FrameAnchor(lc.origin_reset_action, shift=lc.origin_lat_deg is None)
         self.authority = CommandAuthority(lc.vehicle_system, cfg.failsafe.conflict_action)
         self.rates = RateMonitor(requested_rates(config_mod.to_dict(lc.stream_rates)))
+        self.vclock = VehicleClock()
+        self._ts1_sent: collections.deque[int] = collections.deque(maxlen=8)  # our open TIMESYNC requests
+        self._pose_age_ns: collections.deque[float] = collections.deque(maxlen=100_000)
         self.failsafe = Failsafe(cfg)
         self.notifier = SdNotifier()
         wd = self.notifier.watchdog_interval_s()
@@ -298,8 +304,12 @@ class Service:
                 self._rerequest_streams()
             elif note.kind == RESET:
                 self._origin_reset(note.text)
+        if kind in STAMPED:
+            self._clock_step(self.vclock.on_stamp(m.time_boot_ms, t_ns))
         if kind == "SYSTEM_TIME" and self.lockstep:
             self._marker(m.time_boot_ms * 1_000_000)
+        elif kind == "TIMESYNC":
+            self._on_timesync(m, t_ns)
         elif kind == "DEBUG_FLOAT_ARRAY" and text_field(m.name) == TRUTH_NAME:
             t_log = m.time_usec * 1000 if self.lockstep else t_ns
             if self.recorder is not None:
@@ -325,6 +335,10 @@ class Service:
             (r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
         for note in self.monitor.on_position(sample is not None, reason):
             self._origin_reset(note.text)
+        if sample is not None:
+            age = self.vclock.age_ns(m.time_boot_ms, t_ns)
+            if age is not None:
+                self._pose_age_ns.append(age)
         if sample is None:
             if self.anchor.state != "ok" and reason in ("jump", "speed"):
                 self.pose.latest = None  # waiting to re-anchor: take the vehicle's new position as it is
@@ -342,6 +356,35 @@ class Service:
         if self.recorder is not None and self.pose.origin is not None:
             self.recorder.write("/origin", self.clock.now_ns(),
                                 topics.origin_message(*self.pose.origin, self.anchor.offset, reason))
+
+    def _on_timesync(self, m: Message, t_ns: int) -> None:
+        """A TIMESYNC: the vehicle's answer to one of our requests (its clock), or its own request
+        (answered with ours, as a ground station does)."""
+        if m.tc1 == 0:
+            if self.link is not None:
+                self.link.send(mavlink.MAVLink_timesync_message(self.clock.now_ns(), m.ts1))
+            return
+        if m.ts1 not in self._ts1_sent:
+            self.vclock.ignored += 1
+            return
+        self._clock_step(self.vclock.on_timesync(m.tc1, m.ts1, t_ns))
+        est = self.vclock.estimate
+        if est is not None and self.recorder is not None:
+            self.recorder.write("/vehicle_time", t_ns, topics.vehicle_time_message(est, t_ns - m.ts1))
+
+    def _clock_step(self, step: StepEvent | None) -> None:
+        if step is not None:
+            self.event(f"vehicle clock stepped {step.step_ns / 1e6:+.1f} ms against ours ({step.source}): "
+                       f"offset estimate restarted", "warning", statustext=False)
+
+    async def _timesync_requests(self, rate_hz: float) -> None:
+        """TIMESYNC(tc1 = 0, ts1 = our clock) at ``rate_hz``: ArduPilot answers with its boot time."""
+        assert self.link is not None
+        while True:
+            ts1 = self.clock.now_ns()
+            self._ts1_sent.append(ts1)
+            self.link.send(mavlink.MAVLink_timesync_message(0, ts1))
+            await asyncio.sleep(1.0 / rate_hz)
 
     def _origin_reset(self, reason: str) -> None:
         text = self.anchor.on_reset(reason, self.pose.latest)
@@ -493,6 +536,8 @@ class Service:
         lc = self.cfg.link
         self._say_model()
         self._spawn(self._heartbeats())
+        if lc.timesync_rate_hz > 0:
+            self._spawn(self._timesync_requests(lc.timesync_rate_hz))
         await self._wait_vehicle()
         await preflight.check_gcs_sysid(self.link, lc, self._note)
         await self._request_streams()
@@ -640,8 +685,22 @@ class Service:
                 "reboots": self.monitor.reboots, "rates_hz": self.rates.achieved,
                 "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
                 "reanchors": self.anchor.reanchors,
+                "vehicle_time": self._vehicle_time_stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
+
+
+    def _vehicle_time_stats(self) -> dict[str, Any]:
+        """The vehicle clock estimate and the ages of the accepted position fixes [ms]."""
+        est, vc = self.vclock.estimate, self.vclock
+        ages = sorted(self._pose_age_ns)
+        pct = (lambda q: round(ages[min(len(ages) - 1, int(q * len(ages)))] / 1e6, 3)) if ages else (lambda q: None)
+        return {"source": None if est is None else est.source,
+                "offset_ms": None if est is None else est.offset_ns / 1e6,
+                "uncertainty_ms": None if est is None else est.uncertainty_ns / 1e6,
+                "drift_ppm": None if est is None else est.drift_ppm,
+                "timesync_replies": vc.replies, "ignored": vc.ignored, "steps": vc.steps,
+                "pose_age_ms": {"p50": pct(0.5), "p99": pct(0.99), "n": len(ages)}}
 
 
 # ---------------------------------------------------------------------- CLI

@@ -161,6 +161,11 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         north_m={"type": "number", "description": "offset added after an origin reset [m]"},
         east_m={"type": "number", "description": "offset added after an origin reset [m]"},
         reason=_STR)),
+    ("/vehicle_time", "auvftc.VehicleTime", _obj(
+        "the vehicle clock against the service's, after each TIMESYNC reply: a sample stamped "
+        "time_boot_ms was taken at service time time_boot_ms - offset",
+        offset_ms=_NUM, uncertainty_ms=_NUM, drift_ppm=_NUM, rtt_ms=_NUM, source=_STR,
+        samples=_INT)),
     ("/location", "foxglove.LocationFix", _obj(
         "GLOBAL_POSITION_INT as a fix",
         timestamp=_TIME, frame_id=_STR, latitude=_NUM, longitude=_NUM, altitude=_NUM,
@@ -282,6 +287,13 @@ def origin_message(lat_deg: float, lon_deg: float, offset: tuple[float, float],
     """``/origin``: the NED origin and offset the controller's positions are relative to."""
     return {"lat_deg": float(lat_deg), "lon_deg": float(lon_deg), "north_m": float(offset[0]),
             "east_m": float(offset[1]), "reason": reason}
+
+
+def vehicle_time_message(est: Any, rtt_ns: int) -> dict[str, Any]:
+    """``/vehicle_time``: a ``timesync.TimeEstimate`` and the round trip that updated it."""
+    return {"offset_ms": est.offset_ns / 1e6, "uncertainty_ms": est.uncertainty_ns / 1e6,
+            "drift_ppm": est.drift_ppm, "rtt_ms": rtt_ns / 1e6, "source": est.source,
+            "samples": est.samples}
 
 
 def location_message(t_ns: int, lat_e7: int, lon_e7: int, alt_mm: int) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from auvftc.config import config_hash
 from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder, RecorderError, bench_recorder
+from auvftc.service.timesync import TimeEstimate
 from auvftc.tools import report
 
 T0 = 5_000_000_000  # the service clock does not start at 0
@@ -41,6 +42,9 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
         rec.write_raw("out", t_ns, hb, 0, 255, 191)
     rec.write("/failsafe", T0, topics.failsafe_message("ok", "hold", "pose timeout"))
     rec.write("/location", T0, topics.location_message(T0, 473769000, 85417000, -1500))
+    rec.write("/origin", T0, topics.origin_message(47.3769, 8.5417, (0.0, 0.0), "start"))
+    rec.write("/vehicle_time", T0, topics.vehicle_time_message(
+        TimeEstimate(T0, -1.5e9, 12.0, 2.5e6, "timesync", 8), 5_000_000))
     rec.write("/log", T0, topics.log_message(T0, "started", "info"))
     rec.write_raw("in", T0, hb, 0, 1, 1, name="HEARTBEAT")
 
