@@ -19,8 +19,8 @@ from auvftc.errors import CommandError
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("auvftc.commands.simulate", "paper_example.yaml",
                  "offline closed loop: plant + observer + controller, no network"),
-    "sim": ("auvftc.sim_bridge.cli", "sim.yaml", "the SITL plant as a MAVLink/UDP endpoint"),
-    "run": ("auvftc.service.app", "default.yaml", "the companion service daemon"),
+    "sim": ("auvftc.commands.sim", "sim.yaml", "the SITL plant as a MAVLink/UDP endpoint"),
+    "run": ("auvftc.commands.run", "default.yaml", "the companion service daemon"),
     "sitl": ("auvftc.commands.sitl", "sitl_paper.yaml",
              "a whole SITL mission: sim + run as processes over UDP on 127.0.0.1"),
     "log": ("auvftc.tools.logtool", "default.yaml", "offline inspection of MCAP logs"),

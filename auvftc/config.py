@@ -461,6 +461,15 @@ def resolve_path(name: str) -> Path:
     return p
 
 
+MODEL_HELP = ("merge a model file (the output of auvftc identify / calibrate) over the config: its "
+              "model and actuation sections win; repeatable")
+
+
+def add_model_argument(parser: Any) -> None:
+    """The ``--model FILE`` option (repeatable) that :func:`load_config` reads."""
+    parser.add_argument("--model", action="append", metavar="FILE", help=MODEL_HELP)
+
+
 def load_config(args: Any) -> Config:
     """The validated config a command's parsed arguments name: ``--config`` (a file or a preset
     name; default: the command's preset ``args._default_cfg``), with the ``--model`` files (where

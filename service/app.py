@@ -1,6 +1,4 @@
-"""`auvftc run`: the companion service, composition root.
-
-``auvftc run --config FILE [--duration S] [--log-dir DIR] [--lockstep] [--connection URL]``
+"""The companion service (``auvftc run``, ``auvftc/commands/run.py``): the composition root.
 
 This module only wires the pieces; each is a pure state machine or a small async routine with
 its own tests: ``pose.PoseDecoder`` (fixes -> NED pose), ``vehicle.VehicleMonitor`` (HEARTBEAT,
@@ -72,10 +70,8 @@ ground truth (DEBUG_FLOAT_ARRAY "SIM_STATE") is recorded to ``/truth`` and never
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
-import json
 import os
 import signal
 import sys
@@ -110,7 +106,6 @@ from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, te
 HEARTBEAT_S = 1.0
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
-GIL_SWITCH_S = 0.0005
 READY_POLL_S = 0.05
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
@@ -633,65 +628,3 @@ class Service:
                 "reanchors": self.anchor.reanchors,
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
-
-
-# ---------------------------------------------------------------------- CLI
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=float, metavar="S",
-                   help="stop after S seconds (sim seconds with --lockstep; default: until signalled)")
-    p.add_argument("--log-dir", metavar="DIR", help="override recorder.directory")
-    p.add_argument("--lockstep", action="store_true",
-                   help="tick on the vehicle's SYSTEM_TIME (SITL lockstep plant)")
-    p.add_argument("--connection", metavar="URL", help="override link.connection")
-    p.add_argument("--model", action="append", metavar="FILE",
-                   help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
-                        "model and actuation sections win; repeatable")
-    from auvftc.service.io import live  # the --live option; foxglove itself is imported only when used
-
-    live.add_argument(p)
-
-
-def resolve(args: argparse.Namespace) -> Config:
-    from auvftc.config import load_config
-
-    cfg = load_config(args)
-    if args.duration is not None and not args.duration > 0:
-        raise CommandError(f"--duration must be > 0, got {args.duration:g}")
-    changes: dict[str, Any] = {}
-    if args.log_dir:
-        changes["recorder.directory"] = args.log_dir
-    if args.connection:
-        changes["link.connection"] = args.connection
-    cfg = config_mod.replace(cfg, **changes) if changes else cfg
-    if args.lockstep and abs(cfg.sim.lockstep_step_s * cfg.controller.rate_hz - 1.0) > 1e-9:
-        raise CommandError(f"--lockstep needs sim.lockstep_step_s = 1 / controller.rate_hz "
-                           f"({1 / cfg.controller.rate_hz:g} s), got {cfg.sim.lockstep_step_s:g} s")
-    return cfg
-
-
-def main(args: argparse.Namespace) -> int:
-    cfg = resolve(args)
-    # --live: a recorder tap serving the same topics over the Foxglove WebSocket protocol
-    from auvftc.service.io.live import open_live
-
-    live = open_live(getattr(args, "live", None))
-    if live is not None:
-        print(f"auvftc run: live view on {live.url} (Foxglove WebSocket)", file=sys.stderr, flush=True)
-    service = Service(cfg, lockstep=args.lockstep, duration_s=args.duration,  # validates, opens nothing
-                      taps=[live.publish] if live is not None else [])
-    # the recorder's writer thread holds the GIL while encoding: hand it back quickly so the
-    # loop wakes on time (the default 5 ms switch interval shows up as lateness)
-    sys.setswitchinterval(GIL_SWITCH_S)
-    try:
-        stats = asyncio.run(service.run())
-    finally:
-        if live is not None:
-            live.close()
-    if live is not None:
-        stats["live"] = live.stats()
-    if args.json:
-        print(json.dumps(stats), flush=True)
-    else:
-        print(f"auvftc run: stopped after {stats['ticks']} ticks, {stats['missed_deadlines']} missed deadlines, "
-              f"{stats['failsafe_transitions']} failsafe transitions; log {stats['log']}", flush=True)
-    return 0

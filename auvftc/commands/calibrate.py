@@ -572,9 +572,9 @@ def check_out(out: str | None) -> Path:
 
 def resolve(args: argparse.Namespace) -> Config:
     """The config with --log-dir / --connection applied (as ``auvftc run`` does, incl. its lockstep check)."""
-    from auvftc.service import app
+    from auvftc.commands import run
 
-    return app.resolve(argparse.Namespace(**{**vars(args), "duration": None}))
+    return run.resolve(argparse.Namespace(**{**vars(args), "duration": None}))
 
 
 # --------------------------------------------------------------------------- CLI

@@ -31,6 +31,7 @@ import threading
 from pathlib import Path
 from typing import IO, Any
 
+from auvftc import config as config_mod
 from auvftc import procs
 from auvftc.errors import CommandError
 from auvftc.sim_bridge.bridge import wait_listening
@@ -47,9 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lockstep", action="store_true", help="plant and service in lockstep (sim time)")
     p.add_argument("--log-dir", metavar="DIR", help="where the service writes its MCAP (default recorder.directory)")
     p.add_argument("--plots", metavar="DIR", help="also write the log's plots (PNG) here")
-    p.add_argument("--model", action="append", metavar="FILE",
-                   help="merge a model file (the output of auvftc identify / calibrate) over the config: its "
-                        "model and actuation sections win; repeatable")
+    config_mod.add_model_argument(p)
     from auvftc.service.io import live
 
     live.add_argument(p)

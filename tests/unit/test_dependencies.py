@@ -86,8 +86,20 @@ def _modules() -> list[tuple[str, Path]]:
 def test_the_tree_has_the_parts_the_rules_name() -> None:
     names = {m for m, _ in _modules()}
     for m in ("auvftc.service.core.controller", "auvftc.service.app", "auvftc.sim_bridge.vehicle",
-              "auvftc.tools.report", "auvftc.commands.simulate", *SHARED):
+              "auvftc.tools.report", "auvftc.commands.simulate", "auvftc.commands.run", "auvftc.commands.sim",
+              *SHARED):
         assert m in names, m
+
+
+def test_every_command_lives_in_commands_or_tools() -> None:
+    """The COMMANDS table names only modules of auvftc/commands/ and tools/ (command code in one
+    place; service and sim_bridge hold no CLI)."""
+    from auvftc.cli import COMMANDS
+
+    names = {m for m, _ in _modules()}
+    for name, (module, _, _) in COMMANDS.items():
+        assert module in names, (name, module)
+        assert _under(module, "auvftc.commands") or _under(module, "auvftc.tools"), (name, module)
 
 
 @pytest.mark.parametrize("module,path", _modules(), ids=lambda v: v if isinstance(v, str) else "")
@@ -103,12 +115,15 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.service.app", "def f():\n    from auvftc.sim_bridge.vehicle import SimulatedVehicle", True),
     ("auvftc.service.app", "from auvftc.cli import load_config", True),
     ("auvftc.service.loop", "from auvftc.tools import report", True),
+    ("auvftc.service.app", "from auvftc.commands import run", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.app import Service", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.core.model import VesselModel", False),
     ("auvftc.sim_bridge.endpoint", "from auvftc.service.io.signing import open_signing", False),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.io.signing import open_signing", True),
     ("auvftc.config", "from auvftc.service.core import model", True),
     ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
+    ("auvftc.commands.run", "from auvftc.service.app import Service", False),
+    ("auvftc.sim_bridge.bridge", "from auvftc.commands import sim", True),
 ])
 def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
     assert bool(violations(module, imports(source))) is bad

@@ -4,9 +4,9 @@
 and runs a :class:`~auvftc.sim_bridge.bridge.SimBridge` until SIGINT/SIGTERM (exit 0) or
 ``--duration`` seconds of wall time.
 
-Output: one line on stderr saying where it listens (``listening.py``; :func:`wait_listening`
-reads it from a child process), and at exit a summary line on stdout, or with ``--json`` one
-JSON object with :meth:`SimBridge.stats`.
+Output: one line on stderr saying where it listens (``sim_bridge/listening.py``;
+``wait_listening`` reads it from a child process), and at exit a summary line on stdout, or with
+``--json`` one JSON object with :meth:`SimBridge.stats`.
 """
 
 from __future__ import annotations
@@ -20,13 +20,11 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from auvftc.config import replace
+from auvftc.config import load_config, replace
 from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.sim_bridge.bridge import SimBridge
-from auvftc.sim_bridge.listening import listening_line, wait_listening
-
-__all__ = ["add_arguments", "main", "serve", "wait_listening"]
+from auvftc.sim_bridge.listening import listening_line
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,8 +58,6 @@ async def serve(cfg: Config, duration: float | None = None,
 
 
 def main(args: argparse.Namespace) -> int:
-    from auvftc.config import load_config
-
     cfg = load_config(args)
     if args.port is not None and not 0 <= args.port <= 65535:
         raise CommandError(f"--port: expected 0..65535, got {args.port}")
