@@ -337,7 +337,7 @@ def bench_live(config_path: str, duration: float, log_dir: str,
 
     from auvftc import procs
     from auvftc.sim_bridge.bridge import wait_listening
-    from auvftc.tools import report
+    from auvftc.tools import logread, metrics, runseries
 
     try:
         import foxglove  # noqa: F401  (the live extra)
@@ -397,7 +397,7 @@ def bench_live(config_path: str, duration: float, log_dir: str,
         if run is not None:
             procs.stop(run)
         procs.stop(sim)
-    loop = report.summarize(report.scan(stats["log"], report.RUN_TOPICS))["loop"] or {}
+    loop = metrics.summarize(logread.scan(stats["log"], runseries.RUN_TOPICS))["loop"] or {}
     live = stats.get("live") or {}
     ticks = stats.get("ticks") or 0
     return {"duration_s": duration, "ticks": ticks, "subscribed": "all" if subscribe is None else list(subscribe),

@@ -780,7 +780,7 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 
 def metric_columns() -> list[str]:
     """Every flattened metric simulate reports (from compute_metrics on a tiny run)."""
-    from auvftc.tools.report import compute_metrics
+    from auvftc.tools.metrics import compute_metrics
 
     t = np.arange(4) * 0.1
     z = np.zeros((4, 3))

@@ -350,9 +350,9 @@ def _rms(values: list[float]) -> float | None:
 def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: int | None,
             t_end_ns: int, timing: Timing) -> dict[str, Any]:
     """Failsafe events and tracking-error bands from the service's log (times: its clock)."""
-    from auvftc.tools import report
+    from auvftc.tools import logread
 
-    s = report.scan(log, topics={"/failsafe", "/tracking_error", "/loop", "/log"})
+    s = logread.scan(log, topics={"/failsafe", "/tracking_error", "/loop", "/log"})
     off = s.control_offset_ns()  # log time = the service clock + this (Unix time)
 
     def payloads(topic: str) -> list[tuple[int, dict[str, Any]]]:

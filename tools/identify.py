@@ -138,7 +138,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     """Sticks, body velocities and vehicle state of one MCAP log (CommandError on bad input)."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from auvftc.tools.report import LogError, scan
+    from auvftc.tools.logread import LogError, scan
 
     p = Path(path)
     try:

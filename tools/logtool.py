@@ -1,4 +1,4 @@
-"""``auvftc log info|summary|plot|export|tlog|compare|check|recover``: thin CLI over report.py.
+"""``auvftc log info|summary|plot|export|tlog|compare|check|recover``: thin CLI over the log modules.
 
 With ``--json`` each command prints one JSON object on stdout. Progress goes to stderr only
 when stdout is a terminal. A file that is not a readable MCAP log ends the command with a
@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from auvftc.errors import CommandError
-from auvftc.tools import report
-from auvftc.tools.report import LogError
+from auvftc.tools import export, logread, logrepair, metrics, runseries
+from auvftc.tools.logread import LogError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,8 +72,8 @@ def _end_progress() -> None:
         print("\r", end="", file=sys.stderr)
 
 
-def _scan(path: str, topics: set[str] | None = None) -> report.Scan:
-    s = report.scan(path, topics=topics, progress=_progress())
+def _scan(path: str, topics: set[str] | None = None) -> logread.Scan:
+    s = logread.scan(path, topics=topics, progress=_progress())
     _end_progress()
     return s
 
@@ -92,7 +92,7 @@ def _utc(unix_ns: int | None) -> str | None:
     return datetime.fromtimestamp(unix_ns / 1e9, timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")[:-3] + " UTC"
 
 
-def log_clock(s: report.Scan) -> dict[str, Any]:
+def log_clock(s: logread.Scan) -> dict[str, Any]:
     """How this file's log time relates to Unix time and to the control clock.
 
     Current files: log time is Unix ns (``log_time: unix_ns``), = control clock +
@@ -111,7 +111,7 @@ def log_clock(s: report.Scan) -> dict[str, Any]:
 
 def _info(args: argparse.Namespace) -> int:
     s = _scan(args.file)
-    d = report.info(s)
+    d = logread.info(s)
     clock = log_clock(s)
     off = clock["unix_offset_ns"]
     d["clock"] = clock
@@ -135,7 +135,7 @@ def _axes(d: dict[str, Any] | None, keys: tuple[str, ...]) -> str:
 
 
 def _summary_text(m: dict[str, Any]) -> str:
-    ned, body, wrench = report.NED, report.BODY, report.WRENCH
+    ned, body, wrench = runseries.NED, runseries.BODY, runseries.WRENCH
     lines = [f"ticks {m['ticks']}, duration {m['duration_s']:.2f} s, "
              f"steady window from {m['steady_from_s']:g} s",
              f"rmse            {_axes(m['rmse'], ned)}",
@@ -160,7 +160,7 @@ def _summary_text(m: dict[str, Any]) -> str:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    m = report.summarize(_scan(args.file, report.RUN_TOPICS), args.steady_from)
+    m = metrics.summarize(_scan(args.file, runseries.RUN_TOPICS), args.steady_from)
     _emit(args, m, _summary_text(m))
     return 0
 
@@ -168,11 +168,11 @@ def _summary(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from auvftc.tools import plots
 
-    s = _scan(args.file, report.RUN_TOPICS)
+    s = _scan(args.file, runseries.RUN_TOPICS)
     steady = args.steady_from
     if steady is None:
-        steady = float((s.config() or {}).get("simulation", {}).get("steady_from_s", report.STEADY_FROM_S))
-    paths = plots.plot_run(report.run_series(s), args.out, title=s.path.stem, steady_from_s=steady)
+        steady = float((s.config() or {}).get("simulation", {}).get("steady_from_s", metrics.STEADY_FROM_S))
+    paths = plots.plot_run(runseries.run_series(s), args.out, title=s.path.stem, steady_from_s=steady)
     _emit(args, {"file": args.file, "plots": [str(p) for p in paths]},
           "\n".join(str(p) for p in paths))
     return 0
@@ -182,29 +182,29 @@ def _export(args: argparse.Namespace) -> int:
     s = _scan(args.file, {args.topic})
     if args.out:
         with open(args.out, "w", encoding="utf-8", newline="") as f:
-            n = report.export_rows(s, args.topic, args.format, f)
+            n = export.export_rows(s, args.topic, args.format, f)
         msg = {"file": args.file, "topic": args.topic, "format": args.format, "rows": n,
                "out": args.out}
         _emit(args, msg, f"{n} rows of {args.topic} -> {args.out}")
     else:
-        report.export_rows(s, args.topic, args.format, sys.stdout)
+        export.export_rows(s, args.topic, args.format, sys.stdout)
     return 0
 
 
 def _tlog(args: argparse.Namespace) -> int:
-    d = report.write_tlog(_scan(args.file, {"/mavlink/in", "/mavlink/out"}), args.out,
+    d = export.write_tlog(_scan(args.file, {"/mavlink/in", "/mavlink/out"}), args.out,
                           args.direction)
     _emit(args, d, f"{d['frames']} frames -> {d['out']}")
     return 0
 
 
 def _compare(args: argparse.Namespace) -> int:
-    scans = [_scan(f, report.RUN_TOPICS) for f in args.files]
-    d = report.compare(scans, args.steady_from)
+    scans = [_scan(f, runseries.RUN_TOPICS) for f in args.files]
+    d = metrics.compare(scans, args.steady_from)
     if args.out:
         from auvftc.tools import plots
 
-        runs = [(r["label"], report.run_series(s)) for r, s in zip(d["runs"], scans)]
+        runs = [(r["label"], runseries.run_series(s)) for r, s in zip(d["runs"], scans)]
         d["plot"] = str(plots.plot_compare_xy(runs, Path(args.out) / "compare_xy.png"))
     width = max(len(r["label"]) for r in d["runs"]) + 2
     head = (f"{'method':<{width}}{'X':>10}{'Y':>10}{'psi':>10}   "
@@ -223,7 +223,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    d = report.check(args.file)
+    d = logrepair.check(args.file)
     state = "OK" if d["ok"] else "PROBLEMS: " + "; ".join(d["problems"])
     _emit(args, d, f"{d['file']}: {state}\n"
                    f"finished {d['finished']}, summary {d['summary_present']}, "
@@ -234,7 +234,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    d = report.recover(args.file, args.out, progress=_progress())
+    d = logrepair.recover(args.file, args.out, progress=_progress())
     _end_progress()
     if d["messages"] == 0:
         raise CommandError(f"{args.file}: no complete messages to recover")

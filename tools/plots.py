@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.tools.report import STEADY_FROM_S, RunSeries
+from auvftc.tools.metrics import STEADY_FROM_S
+from auvftc.tools.runseries import RunSeries
 
 _AXES = (("x", "x [m]"), ("y", "y [m]"), ("psi", "psi [rad]"))
 _BODY = (("u", "u [m/s]"), ("v", "v [m/s]"), ("r", "r [rad/s]"))

@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.frames import wrap
-from auvftc.tools.report import TRUTH_MATCH_S, LogError, _aligned, _nearest, scan, series
+from auvftc.tools.logread import LogError, scan, series
+from auvftc.tools.runseries import TRUTH_MATCH_S, aligned, nearest
 
 TOPICS = {"/tracking_error", "/reference", "/observer", "/truth", "/tau", "/setpoint"}
 
@@ -63,8 +64,8 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
     steady = t >= steady_from_s
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
     ref = series(sc, "/reference")
-    eta_d = _aligned(ref, "eta_d.", ("x", "y", "psi"), tick)
-    r_d = _aligned(ref, "eta_d_dot.", ("x", "y", "psi"), tick)[:, 2]
+    eta_d = aligned(ref, "eta_d.", ("x", "y", "psi"), tick)
+    r_d = aligned(ref, "eta_d_dot.", ("x", "y", "psi"), tick)[:, 2]
     e_meas = np.column_stack([te["x"], te["y"], wrap(te["psi"])])[steady]
     out: dict[str, Any] = {
         "log": str(path), "steady_from_s": steady_from_s, "ticks_steady": int(steady.sum()),
@@ -73,7 +74,7 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
     }
     truth = series(sc, "/truth")
     if len(truth["log_time_ns"]):
-        idx = _nearest(truth["log_time_ns"], tick, TRUTH_MATCH_S * 1e9)
+        idx = nearest(truth["log_time_ns"], tick, TRUTH_MATCH_S * 1e9)
         ok = idx >= 0
         true = np.column_stack([truth[k] for k in ("x", "y", "psi", "r")])[np.maximum(idx, 0)]
         true[~ok] = np.nan
@@ -88,11 +89,11 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
         out["yaw_rate"] = _oscillation((true[:, 3] - r_d)[steady], dt)
     obs = series(sc, "/observer")
     if len(obs["log_time_ns"]):
-        r_hat = _aligned(obs, "nu_hat.", ("u", "v", "r"), tick)[:, 2]
+        r_hat = aligned(obs, "nu_hat.", ("u", "v", "r"), tick)[:, 2]
         out["yaw_rate_observer"] = _oscillation((r_hat - r_d)[steady], dt)
     tau = series(sc, "/tau")
     if len(tau["log_time_ns"]):
-        sat = tau["saturated"][_nearest(tau["log_time_ns"], tick)].astype(bool)
+        sat = tau["saturated"][nearest(tau["log_time_ns"], tick)].astype(bool)
         out["saturation_fraction"] = float(np.mean(sat))
         out["saturation_fraction_steady"] = float(np.mean(sat[steady]))
     sp = series(sc, "/setpoint")

@@ -102,7 +102,7 @@ def _true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
 
 
 def metrics(cfg: Config, res: SimulationResult) -> dict:
-    from auvftc.tools.report import compute_metrics
+    from auvftc.tools.metrics import compute_metrics
 
     m = compute_metrics(res.t, res.e, res.tau, res.nu_hat, res.nu_true, steady_from_s=cfg.simulation.steady_from_s,
                         observer_from_s=cfg.simulation.observer_from_s, saturated=res.saturated,

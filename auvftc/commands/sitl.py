@@ -6,7 +6,7 @@
 The plant binds a free UDP port on 127.0.0.1, the service connects to it with
 ``udpout:127.0.0.1:PORT``; the service stops itself after ``--duration`` (sim seconds with
 ``--lockstep``, wall seconds otherwise), then the plant gets SIGTERM (SIGKILL after a
-timeout). The recorded MCAP is summarised with ``tools.report.summarize``; ``--json`` prints
+timeout). The recorded MCAP is summarised with ``tools.metrics.summarize``; ``--json`` prints
 one object: ``mse``, ``rmse``, ``mse_steady``, ``rmse_steady``, ``observer_rmse``,
 ``tau_rms``, ``tau_peak``, ``loop``, ``failsafe_events``, ``log`` (and a few more).
 
@@ -145,16 +145,16 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
 
 def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
     """the metrics (docs/control_law.md) of the recorded run (and its plots when asked)."""
-    from auvftc.tools import report
+    from auvftc.tools import logread, metrics, runseries
 
-    scan = report.scan(log)
-    m = report.summarize(scan, steady_from_s)
+    scan = logread.scan(log)
+    m = metrics.summarize(scan, steady_from_s)
     if plots:
         try:
             from auvftc.tools import plots as plots_mod
         except ImportError as exc:
             raise CommandError(f"--plots needs the plot tool: {exc}") from None
-        m["plots"] = [str(p) for p in plots_mod.plot_run(report.run_series(scan), plots, Path(log).stem)]
+        m["plots"] = [str(p) for p in plots_mod.plot_run(runseries.run_series(scan), plots, Path(log).stem)]
     return m
 
 

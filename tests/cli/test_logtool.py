@@ -19,7 +19,7 @@ from auvftc.config import replace
 from auvftc.schema import Config
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
-from auvftc.tools import report
+from auvftc.tools import logread, metrics
 
 T0 = 2_000_000_000
 OFFSET = 1_700_000_000_000_000_000  # service clock -> Unix time
@@ -80,7 +80,7 @@ def test_info(runs: dict) -> None:
 
 def test_summary_json_equals_the_library(runs: dict) -> None:
     got = json.loads(log("summary", runs["paper"], "--json", "--steady-from", "10").stdout)
-    want = report.summarize(report.scan(runs["paper"]), steady_from_s=10.0)
+    want = metrics.summarize(logread.scan(runs["paper"]), steady_from_s=10.0)
     assert got == json.loads(json.dumps(want))
     assert got["failsafe_events"]["count"] == 1 and got["loop"]["missed_deadlines"] == 0
     assert got["observer_rmse"] == pytest.approx({"u": 0.01, "v": 0.01, "r": 0.01})
@@ -139,7 +139,7 @@ def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:
     p = log("check", cut, "--json", check=False)
     assert p.returncode == 1 and not json.loads(p.stdout)["finished"]
     d = json.loads(log("recover", cut, tmp_path / "fixed.mcap", "--json").stdout)
-    assert 0 < d["messages"] < report.info(report.scan(runs["paper"]))["messages"]
+    assert 0 < d["messages"] < logread.info(logread.scan(runs["paper"]))["messages"]
     assert log("check", tmp_path / "fixed.mcap").returncode == 0
 
 
@@ -194,14 +194,14 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     fixed = tmp_path / "fixed.mcap"
     d = json.loads(log("recover", path, fixed, "--json").stdout)
     assert d["messages"] > 0 and not d["source_finished"]
-    s = report.scan(fixed)
+    s = logread.scan(fixed)
     assert s.finished
-    ticks = report.series(s, "/loop")["tick"]
+    ticks = logread.series(s, "/loop")["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
     # lost: the ticks the writer handed over after the last flush (flush interval 1 s of its
     # clock; the slack is the writer thread's share of 2 loaded cores)
     offset = int(s.metadata["run"]["control_offset_ns"])  # log time = the writer's clock + this (Unix time)
-    lost_s = (last_tick_ns + offset - int(report.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
+    lost_s = (last_tick_ns + offset - int(logread.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
     assert 0 <= lost_s <= 1.5, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
 

@@ -16,7 +16,8 @@ from auvftc import config
 from auvftc.schema import VESSEL_KEYS
 from auvftc.service.core.thrusters import LinearMap, ThrusterMap
 from auvftc.tools import yaw_oscillation
-from auvftc.tools.report import _nearest, scan, series
+from auvftc.tools.logread import scan, series
+from auvftc.tools.runseries import nearest
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESET = ROOT / "config" / "bluerov2.yaml"
@@ -99,7 +100,7 @@ def test_lockstep_mission_arms_tracks_and_drives_the_thrusters(tmp_path: Path) -
     sp, tau = series(sc, "/setpoint"), series(sc, "/tau")
     live = sp["tracking"].astype(bool)
     sticks = np.column_stack([sp[k] for k in ("x", "y", "r")])[live]
-    idx = _nearest(tau["log_time_ns"], sp["log_time_ns"][live])
+    idx = nearest(tau["log_time_ns"], sp["log_time_ns"][live])
     applied = np.column_stack([tau[f"applied.{k}"] for k in ("x", "y", "n")])[idx]
     thr = ThrusterMap(config.load(PRESET).actuation.thrusters)
     lin = LinearMap(thr.full)

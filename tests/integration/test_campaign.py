@@ -25,7 +25,7 @@ from auvftc import config
 from auvftc.commands import simulate
 from auvftc.tools import campaign as cp
 from auvftc.tools import tune as tn
-from auvftc.tools.report import compute_metrics
+from auvftc.tools.metrics import compute_metrics
 
 CLI_TIMEOUT_S = 600
 START_TIMEOUT_S = 120

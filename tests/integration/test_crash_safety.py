@@ -32,7 +32,7 @@ import pytest
 
 from auvftc import cli
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread, logrepair
 
 TRIALS = 20
 FLUSH_S = 1.0  # recorder.flush_interval_s (the default)
@@ -72,8 +72,8 @@ def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
     out = d / "recovered.mcap"
     code, rec, err = _recover_cli(logs[0], out)
     assert code == 0, err
-    chk = report.check(out)
-    s = report.scan(out)
+    chk = logrepair.check(out)
+    s = logread.scan(out)
     off = s.control_offset_ns()  # log time is Unix time; t_kill is the service's monotonic clock
     last = max(t for msgs in s.messages.values() for t, _ in msgs) - off
     last_loop = max(t for t, _ in s.messages["/loop"]) - off if "/loop" in s.messages else None
@@ -117,7 +117,7 @@ def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl)
         for log in svc.logs():
             code, rec, err = _recover_cli(log, log.with_suffix(".rec.mcap"))
             if code == 0:
-                assert report.check(log.with_suffix(".rec.mcap"))["ok"]
+                assert logrepair.check(log.with_suffix(".rec.mcap"))["ok"]
             else:  # nothing complete yet: a one-line reason, not a traceback
                 assert "no complete messages" in err and err.count("\n") == 1, err
 

@@ -21,29 +21,29 @@ from pathlib import Path
 import numpy as np
 
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread
 
 POSITION = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}  # by link.position_source
 POSE_TIMEOUT_S = F.BASE_OVERRIDES["failsafe"]["pose_timeout_s"]
 
 
-def _service_log(workdir: Path) -> report.Scan:
+def _service_log(workdir: Path) -> logread.Scan:
     logs = sorted((workdir / "logs").rglob("*.mcap"))
     assert logs, f"no service log in {workdir}"
-    return report.scan(logs[-1], topics={"/mavlink/in", "/failsafe", "/nn", "/log"})
+    return logread.scan(logs[-1], topics={"/mavlink/in", "/failsafe", "/nn", "/log"})
 
 
-def _position_frames(s: report.Scan) -> np.ndarray:
+def _position_frames(s: logread.Scan) -> np.ndarray:
     """Log times of the frames the service takes its position from (its configured source)."""
     return _frames(s, {POSITION[s.config()["link"]["position_source"]]})
 
 
-def _frames(s: report.Scan, names: set[str]) -> np.ndarray:
+def _frames(s: logread.Scan, names: set[str]) -> np.ndarray:
     """Log times [ns] (the service's clock) of the incoming frames of these message types."""
     return np.array(sorted(t for t, p in s.payloads("/mavlink/in") if p["name"] in names), dtype=np.int64)
 
 
-def _ticks(s: report.Scan, t0: int, t1: int) -> int:
+def _ticks(s: logread.Scan, t0: int, t1: int) -> int:
     """Control ticks the service logged strictly between t0 and t1."""
     return sum(1 for t, _ in s.payloads("/nn") if t0 < t < t1)
 

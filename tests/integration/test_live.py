@@ -22,7 +22,7 @@ import jsonschema
 import pytest
 
 from auvftc.service.io.topics import TOPICS
-from auvftc.tools import report
+from auvftc.tools import logread
 
 pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")
@@ -141,7 +141,7 @@ def test_live_view_serves_the_recorded_topics(tmp_path: Path, start_sim) -> None
     # the live messages are the logged ones: same log time, same bytes
     assert stats["live"]["published"] > 0 and stats["live"]["errors"] == 0
     assert stats["recorder"]["tap_errors"] == 0
-    scan = report.scan(stats["log"], topics=set(WANT))
+    scan = logread.scan(stats["log"], topics=set(WANT))
     for topic in WANT:
         logged = dict(scan.messages[topic])
         for t, data in got[topic]:

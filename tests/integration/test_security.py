@@ -41,7 +41,7 @@ from auvftc.contract import TRUTH_FIELDS
 from auvftc.service.io import signing as sg
 from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread, runseries
 
 KEY = bytes(range(1, 33))
 WRONG_KEY = bytes(range(101, 133))
@@ -244,8 +244,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
     assert srej["bad_signature"] >= 0.9 * sent["forged_wrongkey"], (srej, sent)
     assert stats["link"]["signing"]["accepted"] > 500
     assert stats["reboots"] == 0
-    rs = report.run_series(report.scan(stats["log"]))
-    pose = report.series(report.scan(stats["log"]), "/pose")
+    rs = runseries.run_series(logread.scan(stats["log"]))
+    pose = logread.series(logread.scan(stats["log"]), "/pose")
     assert np.max(np.abs(pose["x"])) < 50 and np.max(np.abs(pose["y"])) < 50  # no forged 900 m fix
     e = np.hypot(rs.e[-100:, 0], rs.e[-100:, 1])  # the last 2 s; fault-matrix nominal RMS ~0.15 m
     assert np.sqrt(np.mean(e**2)) < 0.5, e
@@ -322,7 +322,7 @@ def _flood_frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], dict[s
 
 def _lateness(log: str, t0: float, t1: float) -> dict[str, float]:
     """Loop lateness between t0 and t1 [s, the service's monotonic clock = ours]."""
-    s = report.scan(log, topics={"/loop"})
+    s = logread.scan(log, topics={"/loop"})
     loop = [(t - s.control_offset_ns(), p) for t, p in s.payloads("/loop")]  # log time is Unix time
     late = np.array([p["lateness_ms"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9])
     missed = sum(p["missed"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9)
@@ -370,7 +370,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     # ticking through the flood, and by its own logged schedule every period is accounted for
     # (run, or counted as missed): input handling never stalled it silently
     assert len(frames) >= 9 * normal_hz * 5.0 and during["ticks"] > 0, during
-    sched = [(p["t_sched_ns"], p["missed"]) for _, p in report.scan(stats["log"], topics={"/loop"}).payloads("/loop")
+    sched = [(p["t_sched_ns"], p["missed"]) for _, p in logread.scan(stats["log"], topics={"/loop"}).payloads("/loop")
              if t_flood0 * 1e9 <= p["t_sched_ns"] <= t_flood1 * 1e9]
     period = 1e9 / config_mod.load(cfg).controller.rate_hz
     for (a, _), (b, missed) in zip(sched, sched[1:]):
@@ -381,7 +381,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     assert ign["other_component"] >= 0.98 * kinds["other_component"], ign
     assert ign["bad_frame"] >= 0.98 * (kinds["bad_crc"] + kinds["truncated"] + kinds["garbage"]), ign
     assert stats["failsafe_state"] == "tracking" and stats["failsafe_transitions"] == 1, stats
-    pose = report.series(report.scan(stats["log"]), "/pose")
+    pose = logread.series(logread.scan(stats["log"]), "/pose")
     assert np.max(np.abs(pose["x"])) < 50  # no foreign 900 m fix
 
 
@@ -424,14 +424,14 @@ def test_conflicting_manual_control_source_report_and_stop(tmp_path: Path) -> No
         text = "MANUAL_CONTROL also from 255/190" + ("; stopping" if stopping else "")
         assert stats["conflicts"] >= 9 and stats["conflict_sources"] == ["255/190"], stats
         assert any(text in line for line in r["err"].splitlines())  # stderr
-        logs = [p["message"] for _, p in report.scan(stats["log"], topics={"/log"}).payloads("/log")]
+        logs = [p["message"] for _, p in logread.scan(stats["log"], topics={"/log"}).payloads("/log")]
         assert sum(text in m for m in logs) == 1, logs  # reported once for the source
         st = [t for t, txt in relay.statustexts if text[:40] in txt]
         assert st and tc <= st[0] < tc + 0.5, relay.statustexts  # STATUSTEXT on the link
         between = [t for t in relay.setpoint_times if st[0] + 0.05 < t < r["t_resume"]]
         after = [t for t in relay.setpoint_times if t > r["t_resume"] + 0.2]
         fs = [(p["from"], p["to"], p["reason"])
-              for _, p in report.scan(stats["log"], topics={"/failsafe"}).payloads("/failsafe")]
+              for _, p in logread.scan(stats["log"], topics={"/failsafe"}).payloads("/failsafe")]
         if stopping:
             assert not between, len(between)  # stopped commanding: no MANUAL_CONTROL at all
             assert stats["setpoints_suppressed"] > 50

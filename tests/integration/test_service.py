@@ -30,7 +30,7 @@ from auvftc.commands.sitl import free_udp_port
 from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.sim_bridge.bridge import wait_listening
-from auvftc.tools import report
+from auvftc.tools import logread, metrics, runseries
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"
@@ -92,7 +92,7 @@ def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
     while time.monotonic() < deadline:
         logs = sorted(log_dir.glob("*.mcap"))
         if logs:
-            n = len(report.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
+            n = len(logread.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
             if n >= ticks:
                 return
         time.sleep(0.2)
@@ -138,10 +138,10 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
     hb = next(m for m in msgs if m.get_type() == "HEARTBEAT")
     assert (hb.type, hb.autopilot, hb.get_srcSystem(), hb.get_srcComponent()) == (
         mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 255, 191)
-    scan = report.scan(log)
-    last_2s = report.summarize(scan, steady_from_s=report.summarize(scan)["duration_s"] - 2.0)
+    scan = logread.scan(log)
+    last_2s = metrics.summarize(scan, steady_from_s=metrics.summarize(scan)["duration_s"] - 2.0)
     assert last_2s["rmse_steady"] is not None and max(last_2s["rmse_steady"].values()) < 0.05
-    rs = report.run_series(report.scan(log))
+    rs = runseries.run_series(logread.scan(log))
     assert np.max(np.abs(rs.e[-50:, :2])) < 0.05  # tracking the circle after the transient
     assert rs.nu_true is not None and np.isfinite(rs.nu_true[-1]).all()  # /truth recorded
 
@@ -253,7 +253,7 @@ def relay_run(tmp_path_factory):
         relay.close()
         stop(sim)
     stats = json.loads(out.strip().splitlines()[-1])
-    scan = report.scan(stats["log"])
+    scan = logread.scan(stats["log"])
     return stats, scan, marks, relay
 
 
@@ -293,7 +293,7 @@ def test_foreign_traffic_is_ignored_and_counted(relay_run):
     ignored = stats["link"]["ignored"]
     assert ignored["other_system"] >= 100 and ignored["other_component"] >= 30
     assert stats["conflicts"] >= 30
-    pose = report.series(scan, "/pose")
+    pose = logread.series(scan, "/pose")
     assert np.max(np.abs(pose["x"])) < 100  # the 900 m fix of sysid 42 never reached the loop
     logs = [p["message"] for _, p in scan.payloads("/log")]
     assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)

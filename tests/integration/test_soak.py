@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread, logrepair
 
 RATE_HZ = 50
 
@@ -63,11 +63,11 @@ def _check(res: dict, sim_s: float) -> dict:
     # rotation: several files, each finished and valid
     assert len(files) >= 2, files
     for f in files:
-        chk = report.check(f)
+        chk = logrepair.check(f)
         assert chk["ok"], chk
     nn, loop = [], []
     for f in files:
-        s = report.scan(f, topics={"/nn", "/loop"})
+        s = logread.scan(f, topics={"/nn", "/loop"})
         nn += [p["theta_norm"] for _, p in s.payloads("/nn")]
         loop += [p for _, p in s.payloads("/loop")]
     ticks = [p["tick"] for p in loop]

@@ -36,7 +36,7 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.tools import report
+from auvftc.tools import logread
 
 LAT0, LON0 = 47.3976, 8.5000
 DR_OFFSET_M = 20.0  # the dead-reckoned position before the EKF uses GPS
@@ -283,8 +283,8 @@ def test_refused_arm_retried_ready_waits_for_ekf_origin_reset_and_two_sigints(tm
     log = Path(stats["log"])
     manual = [m for m in out_frames(log) if m.get_type() == "MANUAL_CONTROL"]
     assert (manual[-1].x, manual[-1].y, manual[-1].r) == (0, 0, 0)
-    scan = report.scan(log)
-    xs = list(report.series(scan, "/pose")["x"])
+    scan = logread.scan(log)
+    xs = list(logread.series(scan, "/pose")["x"])
     assert max(abs(x) for x in xs) < 1.0, "the pose carries the dead-reckoning offset or the reset step"
     logs = [p["message"] for _, p in scan.payloads("/log")]
     assert REASON in logs and any("re-anchored" in text for text in logs)

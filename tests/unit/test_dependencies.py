@@ -86,7 +86,7 @@ def _modules() -> list[tuple[str, Path]]:
 def test_the_tree_has_the_parts_the_rules_name() -> None:
     names = {m for m, _ in _modules()}
     for m in ("auvftc.service.core.controller", "auvftc.service.app", "auvftc.sim_bridge.vehicle",
-              "auvftc.tools.report", "auvftc.commands.simulate", "auvftc.commands.run", "auvftc.commands.sim",
+              "auvftc.tools.metrics", "auvftc.commands.simulate", "auvftc.commands.run", "auvftc.commands.sim",
               *SHARED):
         assert m in names, m
 
@@ -114,7 +114,7 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.service.core.observer", "import math, numpy as np\nfrom auvftc.schema import Config", False),
     ("auvftc.service.app", "def f():\n    from auvftc.sim_bridge.vehicle import SimulatedVehicle", True),
     ("auvftc.service.app", "from auvftc.cli import load_config", True),
-    ("auvftc.service.loop", "from auvftc.tools import report", True),
+    ("auvftc.service.loop", "from auvftc.tools import metrics", True),
     ("auvftc.service.app", "from auvftc.commands import run", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.app import Service", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.service.core.model import VesselModel", False),

@@ -12,7 +12,7 @@ from auvftc import config
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ThrustCurve, ThrustersConfig
 from auvftc.service.core.thrusters import ThrusterMap
-from auvftc.tools import report
+from auvftc.tools import logread
 from auvftc.tools.identify import identify_logs, unit_wrench, write_model
 
 FITTED = ("m22", "m33", "Xuu", "Yvv", "Nrr", "deadband", "max_thrust_n")
@@ -34,7 +34,7 @@ def with_mass(full_log: Path) -> dict:
 
 
 def test_the_log_is_a_real_recording(full_log: Path) -> None:
-    sc = report.scan(full_log)
+    sc = logread.scan(full_log)
     assert sc.finished and sc.config() is not None
     assert sc.count("/setpoint") > 5000 and sc.count("/mavlink/in") > 5000 and sc.count("/truth") > 0
 

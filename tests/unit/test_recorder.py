@@ -19,7 +19,7 @@ from auvftc.config import config_hash
 from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder, RecorderError, bench_recorder
-from auvftc.tools import report
+from auvftc.tools import logread, logrepair
 
 T0 = 5_000_000_000  # the service clock does not start at 0
 
@@ -148,9 +148,9 @@ def test_rotation_by_time_and_retention(tmp_path: Path) -> None:
     left = sorted((tmp_path / "logs").glob("*.mcap"))
     assert left == sorted(rec.files[-3:])
     for p in left:
-        c = report.check(p)
+        c = logrepair.check(p)
         assert c["ok"], c
-        s = report.scan(p)
+        s = logread.scan(p)
         assert s.count("/tf") == 1 and "run" in s.metadata
 
 
@@ -189,7 +189,7 @@ def test_full_queue_drops_and_counts(tmp_path: Path) -> None:
         rec.write("/loop", T0 + i, topics.loop_message(i, T0 + i, 0.0, 1.0))
     stats = rec.close()
     assert stats["dropped"] > 0 and stats["messages"] + stats["dropped"] == n
-    assert report.scan(rec.files[0]).count("/loop") == stats["messages"]
+    assert logread.scan(rec.files[0]).count("/loop") == stats["messages"]
 
 
 def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
@@ -197,11 +197,11 @@ def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
     for i in range(50):
         rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
     # the writer flushes on its own (no close, no explicit flush)
-    s = wait_until(lambda: (sc := report.scan(rec.path)).count("/tracking_error") == 50 and sc,
+    s = wait_until(lambda: (sc := logread.scan(rec.path)).count("/tracking_error") == 50 and sc,
                    timeout=20.0, what="the writer's periodic flush")
     assert not s.finished
     rec.close()
-    assert report.scan(rec.files[0]).finished
+    assert logread.scan(rec.files[0]).finished
 
 
 def test_bench_recorder_reports_figures() -> None:

@@ -12,8 +12,8 @@ import pytest
 from auvftc.schema import RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
-from auvftc.tools import report
-from auvftc.tools.report import compute_metrics
+from auvftc.tools import logread, metrics, runseries
+from auvftc.tools.metrics import compute_metrics
 
 RATE = 50.0
 
@@ -109,7 +109,7 @@ def _random_run(path: Path, n: int = 1500, truth_every: int = 1) -> dict:
 def test_summary_of_a_log_equals_compute_metrics_of_its_arrays(tmp_path: Path) -> None:
     a = _random_run(tmp_path / "r.mcap")
     n = len(a["t"])
-    got = report.summarize(report.scan(tmp_path / "r.mcap"), steady_from_s=10.0)
+    got = metrics.summarize(logread.scan(tmp_path / "r.mcap"), steady_from_s=10.0)
     want = compute_metrics(a["t"], a["e"], a["tau"], a["nu_hat"], a["nu_true"], 10.0,
                            saturated=a["sat"], lateness_ms=np.arange(n) % 7 * 0.1,
                            compute_us=800.0 + np.arange(n) % 5, missed=np.zeros(n), error_source="true")
@@ -118,7 +118,7 @@ def test_summary_of_a_log_equals_compute_metrics_of_its_arrays(tmp_path: Path) -
 
 def test_truth_farther_than_the_match_window_is_not_used(tmp_path: Path) -> None:
     a = _random_run(tmp_path / "r.mcap", n=500, truth_every=25)  # truth at 2 Hz
-    rs = report.run_series(report.scan(tmp_path / "r.mcap"))
+    rs = runseries.run_series(logread.scan(tmp_path / "r.mcap"))
     have = np.isfinite(rs.nu_true[:, 0])
     assert 0 < have.sum() < len(have)  # only ticks within 0.1 s of a truth sample
     i = np.flatnonzero(have)
@@ -138,20 +138,20 @@ def test_unfinished_file_reads_up_to_the_last_complete_chunk(tmp_path: Path) -> 
     ends = []
     for n in range(200, 300):  # the third chunk holds ticks 200..299
         cut.write_bytes(data[: len(data) * n // 300])
-        ends.append(report.scan(cut).count("/tracking_error"))
+        ends.append(logread.scan(cut).count("/tracking_error"))
     assert set(ends) <= {100, 200, 300} and 200 in ends
-    s = report.scan(cut)
+    s = logread.scan(cut)
     assert not s.finished and s.truncated
-    assert report.scan(path).finished
+    assert logread.scan(path).finished
 
 
 def test_not_an_mcap_file(tmp_path: Path) -> None:
     bad = tmp_path / "x.mcap"
     bad.write_text("hello")
-    with pytest.raises(report.LogError, match="not an MCAP"):
-        report.scan(bad)
-    with pytest.raises(report.LogError, match="cannot open"):
-        report.scan(tmp_path / "missing.mcap")
+    with pytest.raises(logread.LogError, match="not an MCAP"):
+        logread.scan(bad)
+    with pytest.raises(logread.LogError, match="cannot open"):
+        logread.scan(tmp_path / "missing.mcap")
 
 
 def test_fake_tick_object_is_accepted() -> None:

@@ -1,0 +1,138 @@
+"""The metrics of docs/control_law.md: :func:`compute_metrics` is their single implementation;
+the offline simulator calls it on in-memory arrays, ``auvftc log summary`` / ``compare`` on
+arrays read back from a log (:func:`summarize`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from auvftc.service.core.frames import wrap
+from auvftc.tools.logread import LogError, Scan
+from auvftc.tools.runseries import BODY, NED, WRENCH, run_series
+
+STEADY_FROM_S = 20.0
+OBSERVER_FROM_S = 10.0
+
+
+def _num(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _axes(keys: tuple[str, ...], vals: np.ndarray) -> dict[str, float | None]:
+    return {k: _num(v) for k, v in zip(keys, vals)}
+
+
+def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
+                    nu_hat: np.ndarray | None = None, nu_true: np.ndarray | None = None,
+                    steady_from_s: float = STEADY_FROM_S, *,
+                    observer_from_s: float = OBSERVER_FROM_S,
+                    saturated: np.ndarray | None = None,
+                    lateness_ms: np.ndarray | None = None, compute_us: np.ndarray | None = None,
+                    missed: np.ndarray | None = None,
+                    failsafe_events: list[dict[str, Any]] | None = None,
+                    error_source: str | None = None) -> dict[str, Any]:
+    """the metrics (docs/control_law.md) from per-tick arrays (one row per control tick).
+
+    ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
+    ``nu_hat``/``nu_true`` (N, 3) estimated and true body velocity (rows with NaN skipped;
+    None -> ``observer_rmse`` null), scored once the observer's start-up transient is over
+    (``t - t[0] >= observer_from_s``, default 10 s). The steady window is
+    ``t - t[0] >= steady_from_s``.
+    ``tau_chatter``: RMS of the per-tick change of the applied ``tau`` over the steady window
+    [N, N, N m] (null with fewer than two steady ticks).
+    Keyword extras fill ``saturation_fraction``, ``loop`` and ``failsafe_events`` (null /
+    empty when not given) and ``error_source`` (``"true"``: e is the vehicle's true error;
+    ``"measured"``: the measured pose's; omitted when not given). Non-finite results are null.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.array(e, dtype=float).reshape(-1, 3)
+    tau = np.asarray(tau, dtype=float).reshape(-1, 3)
+    if len(t) == 0 or len(e) != len(t) or len(tau) != len(t):
+        raise ValueError(f"need equal, non-empty t, e, tau (got {len(t)}, {len(e)}, {len(tau)})")
+    e[:, 2] = wrap(e[:, 2])
+    steady = (t - t[0]) >= steady_from_s
+    mse = np.mean(e**2, axis=0)
+    es = e[steady]
+    none = np.full(3, np.nan)
+    mse_s = np.mean(es**2, axis=0) if len(es) else none
+    out: dict[str, Any] = {
+        "ticks": len(t),
+        "duration_s": float(t[-1] - t[0]),
+        "steady_from_s": float(steady_from_s),
+        "mse": _axes(NED, mse), "rmse": _axes(NED, np.sqrt(mse)),
+        "mse_steady": _axes(NED, mse_s), "rmse_steady": _axes(NED, np.sqrt(mse_s)),
+        "max_abs_steady": _axes(NED, np.max(np.abs(es), axis=0) if len(es) else none),
+        "observer_rmse": None,
+        "observer_from_s": float(observer_from_s),
+        "tau_rms": _axes(WRENCH, np.sqrt(np.mean(tau**2, axis=0))),
+        "tau_peak": _axes(WRENCH, np.max(np.abs(tau), axis=0)),
+        "tau_chatter": _axes(WRENCH, np.sqrt(np.mean(np.diff(tau[steady], axis=0) ** 2, axis=0))
+                             if np.count_nonzero(steady) > 1 else none),
+        "saturation_fraction": None if saturated is None or not len(saturated)
+        else float(np.mean(np.asarray(saturated, dtype=bool))),
+        "loop": None,
+        "failsafe_events": {"count": len(failsafe_events or ()),
+                            "events": list(failsafe_events or ())},
+    }
+    if error_source is not None:
+        out["error_source"] = error_source
+    if nu_hat is not None and nu_true is not None:
+        d = np.asarray(nu_hat, dtype=float).reshape(-1, 3) - np.asarray(nu_true, dtype=float)
+        d = d[np.all(np.isfinite(d), axis=1) & ((t - t[0]) >= observer_from_s)]
+        if len(d):
+            out["observer_rmse"] = _axes(BODY, np.sqrt(np.mean(d**2, axis=0)))
+    if lateness_ms is not None and len(lateness_ms):
+        lat = np.asarray(lateness_ms, dtype=float)
+        cu = np.asarray(compute_us if compute_us is not None else [np.nan], dtype=float)
+        out["loop"] = {
+            "lateness_ms": {"p50": _num(np.percentile(lat, 50)), "p99": _num(np.percentile(lat, 99)),
+                            "max": _num(np.max(lat))},
+            "compute_us": {"p50": _num(np.percentile(cu, 50)), "p99": _num(np.percentile(cu, 99))},
+            "missed_deadlines": int(np.sum(missed)) if missed is not None else 0,
+        }
+    return out
+
+
+def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]:
+    """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log,
+    scored by the true tracking error where the log has ground truth (:class:`RunSeries`).
+
+    The windows default to the recorded config's ``simulation.steady_from_s`` and
+    ``simulation.observer_from_s`` (so a simulated run's log reproduces its printed metrics).
+    """
+    sim = (scan_.config() or {}).get("simulation", {})
+    if steady_from_s is None:
+        steady_from_s = float(sim.get("steady_from_s", STEADY_FROM_S))
+    observer_from_s = float(sim.get("observer_from_s", OBSERVER_FROM_S))
+    rs = run_series(scan_)
+    if rs.tau is None:
+        raise LogError(f"{scan_.path}: no /tau messages")
+    loop = rs.loop
+    has_loop = len(loop["log_time_ns"]) > 0
+    return compute_metrics(
+        rs.t, rs.e, rs.tau, rs.nu_hat, rs.nu_true, steady_from_s, observer_from_s=observer_from_s,
+        saturated=rs.saturated,
+        lateness_ms=loop["lateness_ms"] if has_loop else None,
+        compute_us=loop["compute_us"] if has_loop else None,
+        missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe, error_source=rs.e_source)
+
+
+def run_label(scan_: Scan) -> str:
+    """The controller kind from the recorded config, else the file stem."""
+    cfg = scan_.config() or {}
+    return str(cfg.get("controller", {}).get("kind") or scan_.path.stem)
+
+
+def compare(scans: list[Scan], steady_from_s: float | None = None) -> dict[str, Any]:
+    """Metrics of several runs, labelled (duplicate labels get the file stem)."""
+    labels = [run_label(s) for s in scans]
+    runs = []
+    for s, label in zip(scans, labels):
+        if labels.count(label) > 1:
+            label = f"{label} ({s.path.stem})"
+        runs.append({"file": str(s.path), "label": label, **summarize(s, steady_from_s)})
+    return {"runs": runs}

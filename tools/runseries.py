@@ -1,0 +1,130 @@
+"""A control run's per-tick series: the logged topics aligned to ``/tracking_error`` ticks,
+and the true tracking error where the log has ground truth."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auvftc.service.core.frames import wrap
+from auvftc.tools.logread import LogError, Scan, series
+
+TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
+NED, BODY, WRENCH = ("x", "y", "psi"), ("u", "v", "r"), ("x", "y", "n")
+
+
+def stack(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, str, str]) -> np.ndarray:
+    return np.column_stack([s[f"{prefix}{k}"] for k in keys])
+
+
+def nearest(src_t: np.ndarray, dst_t: np.ndarray, max_gap_ns: float = math.inf) -> np.ndarray:
+    """For each time in ``dst_t``, the index of the nearest ``src_t`` (sorted), -1 if too far."""
+    if len(src_t) == 0:
+        return np.full(len(dst_t), -1)
+    hi = np.searchsorted(src_t, dst_t).clip(0, len(src_t) - 1)
+    lo = (hi - 1).clip(0)
+    pick = np.where(np.abs(src_t[lo] - dst_t) <= np.abs(src_t[hi] - dst_t), lo, hi)
+    return np.where(np.abs(src_t[pick] - dst_t) <= max_gap_ns, pick, -1)
+
+
+def aligned(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, str, str],
+             tick_ns: np.ndarray, max_gap_ns: float = math.inf) -> np.ndarray | None:
+    if not len(s.get("log_time_ns", ())):
+        return None
+    idx = nearest(s["log_time_ns"], tick_ns, max_gap_ns)
+    vals = stack(s, prefix, keys)[np.maximum(idx, 0)]
+    vals[idx < 0] = np.nan
+    return vals
+
+
+@dataclass
+class RunSeries:
+    """The series a control run is judged and plotted by (times: controller ``t`` [s])."""
+
+    t: np.ndarray
+    tick_ns: np.ndarray
+    e: np.ndarray  # the error the run is scored by: e_true where the log has it, else e_measured
+    e_measured: np.ndarray  # eta_measured - eta_d, the error the controller saw
+    e_true: np.ndarray | None  # eta_true - eta_d (psi wrapped), None without ground truth
+    eta: np.ndarray | None
+    eta_d: np.ndarray | None
+    tau: np.ndarray | None
+    tau_cmd: np.ndarray | None
+    limits: np.ndarray | None
+    saturated: np.ndarray | None
+    nu_hat: np.ndarray | None
+    nu_true: np.ndarray | None
+    loop: dict[str, np.ndarray]
+    failsafe: list[dict[str, Any]]
+
+    @property
+    def e_source(self) -> str:
+        """``"true"`` or ``"measured"``: which error :attr:`e` is."""
+        return "measured" if self.e_true is None else "true"
+
+
+def truth_in_service_frame(cfg: dict[str, Any] | None) -> bool:
+    """Whether the plant's ground truth and the service's NED frame coincide: the service reads
+    LOCAL_POSITION_NED (the plant's own frame), or its configured origin is the plant's. With
+    GLOBAL_POSITION_INT and the origin at the first fix the two frames differ by that fix."""
+    link, sensors = (cfg or {}).get("link", {}), (cfg or {}).get("sensors", {})
+    if link.get("position_source") == "local":
+        return True
+    return (link.get("origin_lat_deg") is not None and link.get("origin_lat_deg") == sensors.get("origin_lat_deg")
+            and link.get("origin_lon_deg") == sensors.get("origin_lon_deg"))
+
+
+def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: dict[str, np.ndarray],
+                tick_ns: np.ndarray, same_frame: bool = True) -> np.ndarray | None:
+    """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
+    (``auvftc simulate``), else ``/truth`` (nearest within TRUTH_MATCH_S) - ``/reference``
+    eta_d when both are in one frame (``same_frame``). None unless every tick has one (a log is
+    scored by one kind of error)."""
+    if "true.x" in te:
+        e = stack(te, "true.", NED)
+        if np.all(np.isfinite(e)):
+            return e
+    if not same_frame or not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
+        return None
+    eta = aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
+    eta_d = aligned(ref, "eta_d.", NED, tick_ns)
+    e = eta - eta_d
+    if not np.all(np.isfinite(e)):
+        return None
+    e[:, 2] = wrap(e[:, 2])
+    return e
+
+
+RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
+              "/failsafe"}
+
+
+def run_series(scan_: Scan) -> RunSeries:
+    """Align the per-tick topics to ``/tracking_error`` (nearest log time)."""
+    te = series(scan_, "/tracking_error")
+    if not len(te["log_time_ns"]):
+        raise LogError(f"{scan_.path}: no /tracking_error messages (not a control run?)")
+    tick_ns = te["log_time_ns"]
+    pose, ref, tau, obs, truth = (series(scan_, t) for t in
+                                  ("/pose", "/reference", "/tau", "/observer", "/truth"))
+    lim = aligned(tau, "limits.", WRENCH, tick_ns) if "limits.x" in tau else None
+    sat = None
+    if len(tau["log_time_ns"]):
+        sat = tau["saturated"][nearest(tau["log_time_ns"], tick_ns)].astype(bool)
+    t0 = int(tick_ns[0])
+    failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
+                for t, p in scan_.payloads("/failsafe")]
+    e_measured = stack(te, "", NED)
+    e_true = _true_error(te, truth, ref, tick_ns, truth_in_service_frame(scan_.config()))
+    return RunSeries(
+        t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
+        e_true=e_true,
+        eta=aligned(pose, "", NED, tick_ns), eta_d=aligned(ref, "eta_d.", NED, tick_ns),
+        tau=aligned(tau, "applied.", WRENCH, tick_ns),
+        tau_cmd=aligned(tau, "commanded.", WRENCH, tick_ns), limits=lim, saturated=sat,
+        nu_hat=aligned(obs, "nu_hat.", BODY, tick_ns),
+        nu_true=aligned(truth, "", BODY, tick_ns, TRUTH_MATCH_S * 1e9),
+        loop=series(scan_, "/loop"), failsafe=failsafe)
