@@ -22,7 +22,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
   whole command (two process start-ups, start-up handshake and the final log summary included).
-- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``recorder.bench_recorder``.
+- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``bench_recorder`` (the recorder alone).
 - ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
 - ``live_us_per_tick``: ``bench_live``, a realtime 50 Hz SITL run with ``--live`` and a WebSocket
   client subscribed to every channel: the live tap's CPU time per tick on the recorder's writer
@@ -409,10 +409,41 @@ def bench_live(config_path: str, duration: float, log_dir: str,
             "loop_lateness_ms": loop.get("lateness_ms"), "compute_us": loop.get("compute_us")}
 
 
+def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
+    """Caller-side cost per tick (``tick_messages`` + enqueue of a tick and its ``/loop``),
+    writer throughput, and file size per simulated hour at ``rate_hz`` with one flush a
+    simulated second (as in real time). No raw MAVLink frames counted."""
+    from auvftc.schema import RecorderConfig
+    from auvftc.service.io.recorder import Recorder
+    from auvftc.service.io.topics import example_tick, loop_message
+
+    sample = [example_tick(i / rate_hz) for i in range(ticks)]
+    dt_ns = round(1e9 / rate_hz)
+    with tempfile.TemporaryDirectory() as d:
+        cfg = RecorderConfig(directory=d, rotate_mb=0, keep_files=0, flush_interval_s=10.0,
+                             queue_size=max(100, ticks * 12))
+        rec = Recorder(cfg, run_name="bench")
+        caller_ns = 0
+        t_start = time.perf_counter_ns()
+        for i, tick in enumerate(sample):
+            t0 = time.perf_counter_ns()
+            rec.write_tick(tick, i * dt_ns)
+            rec.write("/loop", i * dt_ns, loop_message(i, i * dt_ns, 0.1, 800.0))
+            caller_ns += time.perf_counter_ns() - t0
+            if (i + 1) % round(rate_hz) == 0:
+                rec.flush()
+        stats = rec.close()
+        total_ns = time.perf_counter_ns() - t_start
+    per_tick = stats["bytes"] / ticks
+    return {"ticks": ticks, "messages": stats["messages"], "dropped": stats["dropped"],
+            "caller_us_per_tick": caller_ns / ticks / 1e3,
+            "writer_us_per_tick": total_ns / ticks / 1e3,
+            "bytes_per_tick": per_tick,
+            "mb_per_hour": per_tick * rate_hz * 3600 / 1e6}
+
+
 # ---------------------------------------------------------------------- main
 def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, Any]:
-    from auvftc.service.io.recorder import bench_recorder
-
     n = 500 if quick else 3000
     res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
                            "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count()}

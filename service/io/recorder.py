@@ -39,7 +39,6 @@ import functools
 import json
 import math
 import queue
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -54,9 +53,7 @@ from auvftc.config import config_digest, to_dict
 from auvftc.schema import RecorderConfig
 from auvftc.service.io.topics import (
     TOPICS,
-    example_tick,
     log_message,
-    loop_message,
     ned_frame_transform,
     raw_frame_message,
     stamp,
@@ -451,32 +448,3 @@ class Recorder:
                         key=lambda p: (p.stat().st_mtime, p.name))
         for old in others[: max(0, len(others) + 1 - self.cfg.keep_files)]:
             old.unlink(missing_ok=True)
-
-
-def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
-    """Caller-side cost per tick (``tick_messages`` + enqueue of a tick and its ``/loop``),
-    writer throughput, and file size per simulated hour at ``rate_hz`` with one flush a
-    simulated second (as in real time). No raw MAVLink frames counted."""
-    sample = [example_tick(i / rate_hz) for i in range(ticks)]
-    dt_ns = round(1e9 / rate_hz)
-    with tempfile.TemporaryDirectory() as d:
-        cfg = RecorderConfig(directory=d, rotate_mb=0, keep_files=0, flush_interval_s=10.0,
-                             queue_size=max(100, ticks * 12))
-        rec = Recorder(cfg, run_name="bench")
-        caller_ns = 0
-        t_start = time.perf_counter_ns()
-        for i, tick in enumerate(sample):
-            t0 = time.perf_counter_ns()
-            rec.write_tick(tick, i * dt_ns)
-            rec.write("/loop", i * dt_ns, loop_message(i, i * dt_ns, 0.1, 800.0))
-            caller_ns += time.perf_counter_ns() - t0
-            if (i + 1) % round(rate_hz) == 0:
-                rec.flush()
-        stats = rec.close()
-        total_ns = time.perf_counter_ns() - t_start
-    per_tick = stats["bytes"] / ticks
-    return {"ticks": ticks, "messages": stats["messages"], "dropped": stats["dropped"],
-            "caller_us_per_tick": caller_ns / ticks / 1e3,
-            "writer_us_per_tick": total_ns / ticks / 1e3,
-            "bytes_per_tick": per_tick,
-            "mb_per_hour": per_tick * rate_hz * 3600 / 1e6}

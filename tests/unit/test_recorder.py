@@ -18,8 +18,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from auvftc.config import config_hash
 from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
-from auvftc.service.io.recorder import Recorder, RecorderError, bench_recorder
+from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.tools import logread, logrepair
+from auvftc.tools.bench import bench_recorder
 
 T0 = 5_000_000_000  # the service clock does not start at 0
 
