@@ -13,21 +13,35 @@ a child that runs a set-uid program. On systems without ``prctl`` (not Linux) :f
 starts an ordinary child and :data:`PDEATHSIG_SUPPORTED` is False.
 
 :func:`stop` ends a child: SIGTERM, then SIGKILL after a timeout, and reaps it.
+
+On top of those: :class:`Lines` (a pipe read on its own thread, each line with its arrival
+time, waited on with a deadline), :class:`Child` (a spawned child with both pipes drained, its
+last ``--json`` line as its result), and the two auvftc children every orchestrator and test
+starts: :class:`Plant` (``auvftc sim``, port from its listening line) and :class:`ServiceProc`
+(``auvftc run`` against a plant). :func:`auvftc_cmd` is the argv of an ``auvftc`` child.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
+import json
 import os
 import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
+
+from auvftc.errors import CommandError
 
 PR_SET_PDEATHSIG = 1
 STOP_TIMEOUT_S = 5.0
+START_TIMEOUT_S = 20.0
 
 
 def _load_prctl() -> Callable[..., int] | None:
@@ -101,3 +115,181 @@ def alive(pid: int) -> bool:
         except ProcessLookupError:
             return False
         return True
+
+
+def auvftc_cmd(command: str, config: str | Path, *extra: str) -> list[str]:
+    """The argv of ``auvftc COMMAND --config CONFIG EXTRA...`` run by this interpreter (no
+    checkout paths: the installed package)."""
+    return [sys.executable, "-m", "auvftc", command, "--config", str(config), *extra]
+
+
+def last_json(text: str) -> dict[str, Any] | None:
+    """The last line of ``text`` that is a JSON object (a ``--json`` command's result)."""
+    for line in reversed(text.strip().splitlines()):
+        with contextlib.suppress(json.JSONDecodeError):
+            obj = json.loads(line)
+            if isinstance(obj, dict):
+                return obj
+    return None
+
+
+class Lines:
+    """A pipe read on its own thread: every line with its ``time.monotonic()``, optionally
+    copied to ``forward`` as it arrives (so a child's pipe never fills)."""
+
+    def __init__(self, pipe: IO[str], forward: IO[str] | None = None):
+        self.lines: list[tuple[float, str]] = []
+        self.closed = False  # the pipe reached EOF (the child closed it or exited)
+        self._forward = forward
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
+        self._thread.start()
+
+    def _read(self, pipe: IO[str]) -> None:
+        for line in pipe:
+            if self._forward is not None:
+                with contextlib.suppress(OSError, ValueError):
+                    self._forward.write(line)
+            with self._cv:
+                self.lines.append((time.monotonic(), line.rstrip("\n")))
+                self._cv.notify_all()
+        with self._cv:
+            self.closed = True
+            self._cv.notify_all()
+
+    def wait_for(self, text: str, timeout: float) -> float | None:
+        """Monotonic time of the first line containing ``text`` (None on timeout or EOF)."""
+        end = time.monotonic() + timeout
+        with self._cv:
+            while True:
+                for t, line in self.lines:
+                    if text in line:
+                        return t
+                left = end - time.monotonic()
+                if left <= 0 or self.closed:
+                    return None
+                self._cv.wait(left)
+
+    def expect(self, text: str, timeout: float) -> float:
+        """:meth:`wait_for`, or TimeoutError showing what was read."""
+        t = self.wait_for(text, timeout)
+        if t is None:
+            raise TimeoutError(f"{text!r} not seen within {timeout:g} s in:\n{self.text()[-3000:]}")
+        return t
+
+    def text(self) -> str:
+        with self._cv:
+            return "\n".join(line for _, line in self.lines)
+
+    def join(self, timeout: float = 5.0) -> None:
+        self._thread.join(timeout)
+
+
+class Child:
+    """A child started with :func:`spawn`, stdout and stderr drained by :class:`Lines` (``out``,
+    ``err``; ``err`` starts later for a subclass that reads the first lines itself)."""
+
+    def __init__(self, cmd: Sequence[str], *, read_err: bool = True, forward: IO[str] | None = None,
+                 **popen: Any):
+        self.proc: subprocess.Popen[str] = spawn(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                 text=True, **popen)
+        self.out = Lines(self.proc.stdout)  # type: ignore[arg-type]
+        self.err: Lines | None = Lines(self.proc.stderr, forward) if read_err else None  # type: ignore[arg-type]
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def send(self, sig: int) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+
+    def wait(self, timeout: float) -> tuple[int, dict[str, Any] | None]:
+        """Wait for the exit (SIGKILL after ``timeout``); exit code and the last JSON line of stdout."""
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.out.join()
+        if self.err is not None:
+            self.err.join()
+        return self.proc.returncode, last_json(self.out.text())
+
+    def stop(self, timeout: float = STOP_TIMEOUT_S, sig: int = signal.SIGTERM) -> tuple[int, dict[str, Any] | None]:
+        """``sig`` (default SIGTERM: the clean stop), then :meth:`wait`."""
+        self.send(sig)
+        return self.wait(timeout)
+
+    def kill(self) -> int:
+        self.send(signal.SIGKILL)
+        return self.wait(10)[0]
+
+    def stderr_text(self) -> str:
+        return "" if self.err is None else self.err.text()
+
+
+class Plant(Child):
+    """``auvftc sim --json`` as a child; ``port`` from its listening line (CommandError, with the
+    end of its stderr, if it does not announce one within ``timeout``)."""
+
+    def __init__(self, config: str | Path, *args: str, mode: str | None = None, port: int | None = None,
+                 timeout: float = START_TIMEOUT_S, forward: IO[str] | None = None):
+        from auvftc.sim_bridge.listening import wait_listening
+
+        self.config = config
+        extra = [*(("--mode", mode) if mode else ()), *(("--port", str(port)) if port is not None else ())]
+        super().__init__(auvftc_cmd("sim", config, *extra, "--json", *args), read_err=False)
+        found = wait_listening(self.proc.stderr, timeout)  # type: ignore[arg-type]
+        self.err = Lines(self.proc.stderr, forward)  # type: ignore[arg-type]
+        if found is None:
+            self.kill()
+            raise CommandError(f"the SITL plant did not start (exit {self.proc.returncode})"
+                               + (f": {self.stderr_text()[-2000:]}" if self.stderr_text() else ""), exit_code=1)
+        self.port: int = found
+
+    def pause(self) -> None:
+        self.send(signal.SIGSTOP)
+
+    def resume(self) -> None:
+        self.send(signal.SIGCONT)
+
+    def stop(self, timeout: float = 10.0, sig: int = signal.SIGTERM) -> tuple[int, dict[str, Any] | None]:
+        self.resume()  # a paused plant cannot act on the signal
+        return super().stop(timeout, sig)
+
+
+class ServiceProc(Child):
+    """``auvftc run --json`` against a plant on ``port`` of 127.0.0.1, logging to ``log_dir``."""
+
+    def __init__(self, config: str | Path, port: int, log_dir: str | Path | None, *extra: str,
+                 preexec_fn: Callable[[], None] | None = None):
+        args = ["--connection", f"udpout:127.0.0.1:{port}", *(("--log-dir", str(log_dir)) if log_dir else ()),
+                "--json", *extra]
+        self.t_start = time.monotonic()
+        self.log_dir = None if log_dir is None else Path(log_dir)
+        super().__init__(auvftc_cmd("run", config, *args), preexec_fn=preexec_fn)
+
+    def wait_tracking(self, timeout: float = START_TIMEOUT_S) -> float:
+        """Monotonic time of the "tracking at" line (RuntimeError with its stderr if none)."""
+        t = self.err.wait_for("tracking at", timeout) if self.err is not None else None
+        if t is None:
+            self.kill()
+            raise RuntimeError(f"the service did not start tracking:\n{self.stderr_text()[-3000:]}")
+        return t
+
+    def rss_kb(self) -> int | None:
+        """Resident set size of the service process [kB] (Linux /proc)."""
+        try:
+            for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+        except OSError:
+            return None
+        return None
+
+    def logs(self) -> list[Path]:
+        """The MCAP files in ``log_dir``, oldest first."""
+        if self.log_dir is None:
+            return []
+        return sorted(self.log_dir.glob("*.mcap"), key=lambda p: p.stat().st_mtime)

@@ -51,6 +51,7 @@ import numpy as np
 import yaml
 
 from auvftc import config as config_mod
+from auvftc.errors import CommandError
 from auvftc.schema import Config
 
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
@@ -332,11 +333,9 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
     import asyncio
-    import select
     import struct
 
     from auvftc import procs
-    from auvftc.sim_bridge.bridge import wait_listening
     from auvftc.tools import logread, metrics, runseries
 
     try:
@@ -344,29 +343,15 @@ def bench_live(config_path: str, duration: float, log_dir: str,
         import websockets
     except ImportError as exc:
         return {"live_us_per_tick": None, "reason": f"needs the live and dev extras ({exc.name} missing)"}
-    py = [sys.executable, "-m", "auvftc"]
-    sim = procs.spawn([*py, "sim", "--config", config_path, "--mode", "realtime", "--port", "0", "--json"],
-                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    sim = procs.Plant(config_path, mode="realtime", port=0, timeout=30.0)
     run = None
     try:
-        port = wait_listening(sim.stderr, 30.0)
-        if port is None:
-            raise RuntimeError("the SITL plant did not start")
-        threading.Thread(target=sim.stderr.read, daemon=True).start()  # keep its pipe drained
-        run = procs.spawn([*py, "run", "--config", config_path, "--connection", f"udpout:127.0.0.1:{port}",
-                           "--duration", f"{duration:g}", "--json", "--log-dir", log_dir, "--live", "127.0.0.1:0"],
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        url, end = None, time.monotonic() + 30.0
-        while url is None and time.monotonic() < end:
-            if select.select([run.stderr], [], [], 1.0)[0]:
-                line = run.stderr.readline()
-                if not line:
-                    break
-                if "live view on " in line:
-                    url = line.split("live view on ", 1)[1].split()[0]
-        if url is None:
+        run = procs.ServiceProc(config_path, sim.port, log_dir, "--duration", f"{duration:g}",
+                                "--live", "127.0.0.1:0")
+        if run.err is None or run.err.wait_for("live view on ", 30.0) is None:
             raise RuntimeError("auvftc run --live did not announce its address")
-        threading.Thread(target=run.stderr.read, daemon=True).start()
+        line = next(ln for ln in run.err.text().splitlines() if "live view on " in ln)
+        url = line.split("live view on ", 1)[1].split()[0]
         received: dict[str, int] = {}
 
         async def client() -> None:
@@ -388,15 +373,15 @@ def bench_live(config_path: str, duration: float, log_dir: str,
 
         reader = threading.Thread(target=lambda: asyncio.run(client()), daemon=True)
         reader.start()
-        out, _ = run.communicate(timeout=duration * 2 + 60)
+        rc, result = run.wait(duration * 2 + 60)
         reader.join(10.0)
-        if run.returncode != 0:
-            raise RuntimeError(f"auvftc run --live exited {run.returncode}")
-        stats = json.loads(out.strip().splitlines()[-1])
+        if rc != 0 or result is None:
+            raise RuntimeError(f"auvftc run --live exited {rc}")
+        stats = result
     finally:
         if run is not None:
-            procs.stop(run)
-        procs.stop(sim)
+            run.stop()
+        sim.stop()
     loop = metrics.summarize(logread.scan(stats["log"], runseries.RUN_TOPICS))["loop"] or {}
     live = stats.get("live") or {}
     ticks = stats.get("ticks") or 0
@@ -501,7 +486,7 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
             lv = bench_live(_sitl_config(scfg, 50.0, tmp), rt_s, str(Path(tmp) / "logs_live"))
             res["live"] = lv
             res["live_us_per_tick"] = lv["live_us_per_tick"]
-        except (RuntimeError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
+        except (RuntimeError, CommandError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
             for k in null_keys:
                 res.setdefault(k, None)
             res["reason"] = f"SITL run failed: {exc}"

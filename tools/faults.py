@@ -1,6 +1,6 @@
 """Fault matrix: the service against the SITL plant under link impairments and faults.
 
-``python -m auvftc.tools.faults [--quick] [--out docs/robustness.md] [--json] [--only NAME ...]``
+``auvftc faults [--quick] [--case NAME ...] [--config F] [--json] [--out docs/robustness.md]``
 
 Every case is a real ``auvftc sitl``-style mission: ``auvftc sim`` (the plant) and
 ``auvftc run`` (the service) as two processes over UDP on 127.0.0.1, the plant's
@@ -17,24 +17,20 @@ Not injectable with the current plant (no option for it; see docs/robustness.md)
 a yaw jump or NaN fields *inside* the pose stream; the decoder's handling of those is covered by
 ``tests/unit/test_fuzz_decode.py`` instead.
 
-The library part (:class:`Plant`, :class:`ServiceProc`, :func:`run_case`, :func:`write_yaml`) is
-used by the crash-safety, fault and soak tests.
+The plant and service children are ``auvftc.procs.Plant`` / ``ServiceProc`` (shared with the
+tests); :func:`run_case` and :func:`write_yaml` are also used by the fault, crash-safety, soak and
+security tests.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
-import signal
-import subprocess
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,9 +39,7 @@ import numpy as np
 import yaml
 
 from auvftc import config as config_mod
-from auvftc.sim_bridge.bridge import wait_listening
-
-START_TIMEOUT_S = 20.0
+from auvftc.procs import Plant, ServiceProc
 
 # A realistic vehicle under the service's own failsafe: gentle gains, saturation, noise.
 BASE = "vehicle_realistic.yaml"
@@ -75,159 +69,6 @@ def write_yaml(path: Path, base: str | Path = BASE, *overrides: dict[str, Any]) 
         data = merge(data, o)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
-
-
-def _cmd(name: str, config: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "auvftc", name, "--config", str(config), *extra]
-
-
-# ---------------------------------------------------------------------- processes
-class _Lines:
-    """Collects a pipe's lines on a thread, each with its ``time.monotonic()``."""
-
-    def __init__(self, pipe: Any):
-        self.lines: list[tuple[float, str]] = []
-        self._cv = threading.Condition()
-        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
-        self._thread.start()
-
-    def _read(self, pipe: Any) -> None:
-        for line in pipe:
-            with self._cv:
-                self.lines.append((time.monotonic(), line.rstrip("\n")))
-                self._cv.notify_all()
-        with self._cv:
-            self.lines.append((time.monotonic(), "\0EOF"))
-            self._cv.notify_all()
-
-    def wait_for(self, text: str, timeout: float) -> float | None:
-        """Monotonic time of the first line containing ``text`` (None on timeout/EOF)."""
-        end = time.monotonic() + timeout
-        with self._cv:
-            while True:
-                for t, line in self.lines:
-                    if text in line:
-                        return t
-                    if line == "\0EOF":
-                        return None
-                left = end - time.monotonic()
-                if left <= 0:
-                    return None
-                self._cv.wait(left)
-
-    def text(self) -> str:
-        with self._cv:
-            return "\n".join(line for _, line in self.lines if line != "\0EOF")
-
-    def join(self, timeout: float = 5.0) -> None:
-        self._thread.join(timeout)
-
-
-class Plant:
-    """``auvftc sim --json`` as a subprocess; ``port`` from its ``listening`` line."""
-
-    def __init__(self, config: Path, *, mode: str = "realtime", port: int = 0):
-        self.config = config
-        self.mode = mode
-        self.proc = subprocess.Popen(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        found = wait_listening(self.proc.stderr, START_TIMEOUT_S)
-        if found is None:
-            self.kill()
-            raise RuntimeError(f"the plant did not start: {self.proc.stderr.read()[-2000:]}")
-        self.port: int = found
-        self.stopped_at: float | None = None
-
-    def pause(self) -> None:
-        self.proc.send_signal(signal.SIGSTOP)
-
-    def resume(self) -> None:
-        self.proc.send_signal(signal.SIGCONT)
-
-    def stop(self, timeout: float = 10.0) -> dict[str, Any] | None:
-        """SIGTERM; the final ``--json`` stats (None if it did not print them)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGCONT)
-            self.proc.send_signal(signal.SIGTERM)
-        try:
-            out, _ = self.proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            return None
-        for line in reversed(out.strip().splitlines()):
-            with contextlib.suppress(json.JSONDecodeError):
-                return json.loads(line)
-        return None
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-        with contextlib.suppress(Exception):
-            self.proc.communicate(timeout=10)
-
-
-class ServiceProc:
-    """``auvftc run`` as a subprocess; its stderr lines are collected with their times."""
-
-    def __init__(self, config: Path, port: int, log_dir: Path, *extra: str,
-                 preexec_fn: Callable[[], None] | None = None):
-        args = ["--connection", f"udpout:127.0.0.1:{port}", "--log-dir", str(log_dir), "--json", *extra]
-        self.t_start = time.monotonic()
-        self.proc = subprocess.Popen(_cmd("run", config, *args), stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, preexec_fn=preexec_fn)
-        # both pipes are drained by their own threads: communicate() would race them for the data
-        self.out = _Lines(self.proc.stdout)
-        self.err = _Lines(self.proc.stderr)
-        self.log_dir = log_dir
-
-    def wait_tracking(self, timeout: float = START_TIMEOUT_S) -> float:
-        t = self.err.wait_for("tracking at", timeout)
-        if t is None:
-            self.kill()
-            raise RuntimeError(f"the service did not start tracking:\n{self.err.text()[-3000:]}")
-        return t
-
-    def rss_kb(self) -> int | None:
-        """Resident set size of the service process [kB] (Linux /proc)."""
-        try:
-            for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
-        except OSError:
-            return None
-        return None
-
-    def kill(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.kill()
-        self.proc.wait(10)
-        self.out.join()
-        self.err.join()
-        return self.proc.returncode
-
-    def stop(self, timeout: float = 15.0) -> tuple[int, dict[str, Any] | None]:
-        """SIGTERM (clean shutdown); exit code and the ``--json`` stats."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        return self.wait(timeout)
-
-    def wait(self, timeout: float) -> tuple[int, dict[str, Any] | None]:
-        try:
-            self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            return -9, None
-        self.out.join()
-        self.err.join()
-        stats = None
-        for line in reversed(self.out.text().strip().splitlines()):
-            with contextlib.suppress(json.JSONDecodeError):
-                stats = json.loads(line)
-                break
-        return self.proc.returncode, stats
-
-    def logs(self) -> list[Path]:
-        return sorted(self.log_dir.glob("*.mcap"), key=lambda p: p.stat().st_mtime)
 
 
 # ---------------------------------------------------------------------- the matrix
@@ -398,7 +239,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
     imp = dict(case.impair)
     cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
                      {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides)
-    plant = Plant(cfg)
+    plant = Plant(cfg, mode="realtime", port=0)
     plants = [plant]
     svc: ServiceProc | None = None
     row: dict[str, Any] = {"case": case.name, "description": case.description}
@@ -408,7 +249,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
         t = svc.err.wait_for("tracking at", 120.0)  # start-up retries commands under heavy loss
         if t is None:
             rc = svc.kill() if svc.proc.poll() is None else svc.proc.returncode
-            last = [ln for ln in svc.err.text().splitlines() if ln.strip()][-1:] or ["?"]
+            last = [ln for ln in svc.stderr_text().splitlines() if ln.strip()][-1:] or ["?"]
             row.update({"crashed": rc not in (1, 2), "exit_code": rc, "startup_failed": last[0][:200]})
             return row
         t_track = t
@@ -422,7 +263,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
             elif case.action.startswith("reboot"):
                 plant.kill()
                 time.sleep(case.fault_s)
-                plant = Plant(cfg, port=plant.port)
+                plant = Plant(cfg, mode="realtime", port=plant.port)
                 plants.append(plant)
                 if case.action == "reboot_rearm":
                     time.sleep(1.0)  # the operator notices
@@ -589,9 +430,7 @@ def main(args: argparse.Namespace) -> int:
     return 0 if all(r.get("verdict", {}).get("pass") for r in rows) else 1
 
 
-if __name__ == "__main__":
-    _p = argparse.ArgumentParser(prog="python -m auvftc.tools.faults", description=__doc__.splitlines()[0])
-    _p.add_argument("--config", default=None)
-    _p.add_argument("--json", action="store_true")
-    add_arguments(_p)
-    sys.exit(main(_p.parse_args()))
+if __name__ == "__main__":  # ``python -m auvftc.tools.faults`` = ``auvftc faults``
+    from auvftc.cli import main as _cli_main
+
+    sys.exit(_cli_main(["faults", *sys.argv[1:]]))

@@ -20,21 +20,18 @@ so its address shows at once.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import signal
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 from pathlib import Path
 from typing import IO, Any
 
 from auvftc import config as config_mod
 from auvftc import procs
 from auvftc.errors import CommandError
-from auvftc.sim_bridge.bridge import wait_listening
 
 START_TIMEOUT_S = 15.0
 STOP_TIMEOUT_S = 15.0  # the service's own graceful stop has an 8 s deadline
@@ -61,35 +58,6 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
-def _cmd(name: str, config: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "auvftc", name, "--config", config, *extra]
-
-
-def _wait_listening(sim: subprocess.Popen[str], timeout: float, forward: IO[str] | None) -> None:
-    """Block until the plant announces it listens (CommandError if it dies); then keep copying
-    its stderr to ``forward`` (our stderr when None) on a thread so the pipe never fills."""
-    assert sim.stderr is not None
-    if wait_listening(sim.stderr, timeout) is None:
-        procs.stop(sim)
-        raise CommandError(f"the SITL plant did not start (exit {sim.returncode})", exit_code=1)
-    out = forward or sys.stderr
-
-    def copy() -> None:
-        for line in sim.stderr:
-            out.write(line)
-
-    threading.Thread(target=copy, daemon=True).start()
-
-
-def _last_json(text: str) -> dict[str, Any] | None:
-    for line in reversed(text.strip().splitlines()):
-        with contextlib.suppress(json.JSONDecodeError):
-            obj = json.loads(line)
-            if isinstance(obj, dict):
-                return obj
-    return None
-
-
 def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
                 stderr: IO[str] | None = None, models: list[str] | None = None,
                 live: str | None = None) -> dict[str, Any]:
@@ -97,11 +65,10 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
     ``interrupted`` when SIGINT/SIGTERM ended it early)."""
     port = free_udp_port()
     mode = "lockstep" if lockstep else "realtime"
-    sim = procs.spawn(_cmd("sim", config, "--mode", mode, "--port", str(port), "--json"),
-                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the plant's stderr is copied to ours (or ``stderr``) once it listens, so its pipe never fills
+    sim = procs.Plant(config, mode=mode, port=port, timeout=START_TIMEOUT_S, forward=stderr or sys.stderr)
     run: subprocess.Popen[str] | None = None
     try:
-        _wait_listening(sim, START_TIMEOUT_S, stderr)
         extra = ["--connection", f"udpout:127.0.0.1:{port}", "--duration", f"{duration:g}", "--json"]
         if lockstep:
             extra.append("--lockstep")
@@ -111,7 +78,7 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
             extra += ["--model", model]
         if live is not None:
             extra += ["--live", live]
-        run = procs.spawn(_cmd("run", config, *extra), stdout=subprocess.PIPE,
+        run = procs.spawn(procs.auvftc_cmd("run", config, *extra), stdout=subprocess.PIPE,
                           stderr=None if live is not None else stderr, text=True)
         # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
         limit = duration * (4.0 if lockstep else 1.0) + 60.0
@@ -130,7 +97,7 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
             except subprocess.TimeoutExpired:
                 procs.stop(run, 0.0)
                 out = ""
-        stats = _last_json(out)
+        stats = procs.last_json(out)
         if stats is None or (run.returncode != 0 and not interrupted):
             raise CommandError(f"auvftc run failed (exit {run.returncode})", exit_code=1)
         stats["interrupted"] = interrupted or run.returncode != 0
@@ -138,9 +105,7 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
     finally:
         if run is not None:
             procs.stop(run, STOP_TIMEOUT_S)
-        procs.stop(sim, STOP_TIMEOUT_S)
-        if sim.stdout is not None:
-            sim.stdout.close()
+        sim.stop(STOP_TIMEOUT_S)
 
 
 def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -14,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from auvftc.sim_bridge.bridge import wait_listening
+from auvftc import procs
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink: MAVLink 2 framing from the first frame
 from pymavlink import mavutil  # noqa: E402
@@ -34,31 +31,18 @@ sim:
 """
 
 
-class SimProcess:
-    """``python -m auvftc sim --json`` as a subprocess; ``port`` from its listening line."""
+class SimProcess(procs.Plant):
+    """``python -m auvftc sim --json`` as a child (``procs.Plant``); :meth:`stop` checks the
+    clean exit and returns the final ``--json`` stats."""
 
     def __init__(self, config: Path, *args: str):
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--json", *args],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        port = wait_listening(self.proc.stderr, 15.0)
-        if port is None:
-            self.proc.kill()
-            raise RuntimeError(f"sim did not start: {self.proc.stderr.read()}")
-        self.port: int = port
+        super().__init__(config, *args, timeout=15.0)
 
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> dict[str, Any]:
-        """Signal the sim, wait for it; returns the final ``--json`` stats line."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        out, err = self.proc.communicate(timeout=timeout)
-        assert self.proc.returncode == 0, err
-        return json.loads(out)
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.communicate()
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> dict[str, Any]:  # type: ignore[override]
+        rc, stats = super().stop(timeout, sig)
+        assert rc == 0, self.stderr_text()
+        assert stats is not None, "no --json stats on stdout"
+        return stats
 
 
 class Client:
@@ -127,16 +111,16 @@ class Client:
 @pytest.fixture
 def start_sim(tmp_path: Path) -> Iterator[Callable[..., SimProcess]]:
     """``start_sim(yaml_text, *cli_args)`` -> a running :class:`SimProcess` (stopped after)."""
-    procs: list[SimProcess] = []
+    started: list[SimProcess] = []
 
     def start(extra_yaml: str = "", *args: str) -> SimProcess:
-        cfg = tmp_path / f"sim{len(procs)}.yaml"
+        cfg = tmp_path / f"sim{len(started)}.yaml"
         cfg.write_text(merge_yaml(BASE_YAML, extra_yaml))
-        procs.append(SimProcess(cfg, *args))
-        return procs[-1]
+        started.append(SimProcess(cfg, *args))
+        return started[-1]
 
     yield start
-    for p in procs:
+    for p in started:
         p.kill()
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import pytest
 
-from auvftc import cli
+from auvftc import cli, procs
 from auvftc.tools import faults as F
 from auvftc.tools import logread, logrepair
 
@@ -43,7 +43,7 @@ SLACK_S = 0.15  # writer-thread wake-up and queue latency on a loaded 2-core mac
 def sitl(tmp_path_factory: pytest.TempPathFactory):
     d = tmp_path_factory.mktemp("crash")
     cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S}})
-    plant = F.Plant(cfg)
+    plant = procs.Plant(cfg)
     yield cfg, plant, d
     plant.stop()
 
@@ -62,7 +62,7 @@ def _recover_cli(src: Path, out: Path) -> tuple[int, dict | None, str]:
 
 def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
     d = base / f"trial{i:02d}"
-    svc = F.ServiceProc(cfg, port, d)
+    svc = procs.ServiceProc(cfg, port, d)
     svc.wait_tracking()
     time.sleep(delay_s)
     t_kill = time.monotonic_ns()
@@ -111,7 +111,7 @@ def test_sigkill_20_trials_recover_with_at_most_one_flush_missing(sitl) -> None:
 def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl) -> None:
     cfg, plant, d = sitl
     for i, delay in enumerate((0.8, 1.5)):
-        svc = F.ServiceProc(cfg, plant.port, d / f"startup{i}")
+        svc = procs.ServiceProc(cfg, plant.port, d / f"startup{i}")
         time.sleep(delay)
         svc.kill()
         for log in svc.logs():
@@ -158,7 +158,7 @@ def _limit_file_size() -> None:
 
 def test_log_write_failure_during_run_keeps_controlling(sitl) -> None:
     cfg, plant, d = sitl
-    svc = F.ServiceProc(cfg, plant.port, d / "fsize", "--duration", "8", preexec_fn=_limit_file_size)
+    svc = procs.ServiceProc(cfg, plant.port, d / "fsize", "--duration", "8", preexec_fn=_limit_file_size)
     rc, stats = svc.wait(60)
     err = svc.err.text()
     assert rc == 0 and stats is not None, err

@@ -1,4 +1,4 @@
-"""A few cases of the fault matrix (``python -m auvftc.tools.faults``) on short phases.
+"""A few cases of the fault matrix (``auvftc faults``) on short phases.
 
 Real processes (``auvftc sim`` realtime + ``auvftc run``) over UDP on 127.0.0.1, run in
 parallel (about 20 s wall together). The phases are shorter than the matrix's, so the band

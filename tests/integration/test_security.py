@@ -21,7 +21,6 @@ Also: a key file group/others can read -> ``auvftc run`` / ``auvftc sim`` exit 2
 
 from __future__ import annotations
 
-import json
 import select
 import signal
 import socket
@@ -37,9 +36,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
+from auvftc import procs
 from auvftc.contract import TRUTH_FIELDS
 from auvftc.service.io import signing as sg
-from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import faults as F
 from auvftc.tools import logread, runseries
 
@@ -163,17 +162,15 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
         "recorder": {"directory": str(tmp_path / "logs")},
     })
     full_scale = np.array(config_mod.load(cfg).actuation.full_scale, dtype=float)
-    plant = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg), "--json"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    plant = procs.Plant(cfg, timeout=15.0)
+    port = plant.port
     run = None
     relay = None
     sent = {"nokey": 0, "wrongkey": 0, "replay": 0, "forged_unsigned": 0, "forged_wrongkey": 0}
     try:
-        port = wait_listening(plant.stderr, 15.0)
-        assert port is not None, "plant did not start"
         relay = Relay(port)
         relay.start()
-        run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "11")
+        run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "11")
         run.wait_tracking(20.0)
         time.sleep(1.5)  # capture a few seconds of the service's signed setpoints
         assert len(relay.captured) >= 50
@@ -211,10 +208,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
             run.kill()
         if relay is not None:
             relay.close()
-        if plant.poll() is None:
-            plant.terminate()
-        out, err = plant.communicate(timeout=10)
-    sim = json.loads(out)
+        _, sim = plant.stop(10)
+    assert sim is not None, plant.stderr_text()
     print(f"\nsigning: sent {sent}; plant rejects {sim['signing']['rejects']} accepted {sim['signing']['accepted']}, "
           f"MC_OK {sim['manual_control']['accepted']} of {relay.setpoints} service setpoints; service rejects "
           f"{stats['link']['signing']['rejects']} accepted {stats['link']['signing']['accepted']}")
@@ -274,16 +269,11 @@ def test_world_readable_key_is_a_one_line_error(tmp_path: Path, command: str) ->
 
 
 # ---------------------------------------------------------------------- flood
-def _plain_run(tmp_path: Path, **sections: dict) -> tuple[Path, subprocess.Popen, int]:
+def _plain_run(tmp_path: Path, **sections: dict) -> tuple[Path, procs.Plant, int]:
     cfg = F.write_yaml(tmp_path / "cfg.yaml", F.BASE, F.BASE_OVERRIDES,
                        {"recorder": {"directory": str(tmp_path / "logs")}}, sections)
-    plant = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg), "--json"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    port = wait_listening(plant.stderr, 15.0)
-    if port is None:
-        plant.kill()
-        raise AssertionError("plant did not start")
-    return cfg, plant, port
+    plant = procs.Plant(cfg, timeout=15.0)
+    return cfg, plant, plant.port
 
 
 def _flood_frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], dict[str, int]]:
@@ -336,7 +326,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     cfg, plant, port = _plain_run(tmp_path)
     relay = Relay(port)
     relay.start()
-    run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "12")
+    run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "12")
     try:
         run.wait_tracking(20.0)
         n0, t0 = relay.to_service, time.monotonic()
@@ -358,8 +348,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     finally:
         run.kill()
         relay.close()
-        plant.terminate()
-        plant.communicate(timeout=10)
+        plant.stop(10)
     achieved_hz = len(frames) / (t_flood1 - t_flood0)
     before = _lateness(stats["log"], t_flood0 - 2.0, t_flood0)
     during = _lateness(stats["log"], t_flood0, t_flood1)
@@ -391,7 +380,7 @@ def _conflict_run(tmp_path: Path, action: str) -> dict:
     cfg, plant, port = _plain_run(tmp_path, failsafe={"conflict_action": action})
     relay = Relay(port)
     relay.start()
-    run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "9")
+    run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "9")
     other = mavlink.MAVLink(None, 255, 190)  # a second GCS application on the pilot's sysid
     try:
         t_track = run.wait_tracking(20.0)
@@ -408,8 +397,7 @@ def _conflict_run(tmp_path: Path, action: str) -> dict:
     finally:
         run.kill()
         relay.close()
-        plant.terminate()
-        plant.communicate(timeout=10)
+        plant.stop(10)
     return {"stats": stats, "t_conflict": t_conflict, "t_resume": t_resume, "relay": relay,
             "err": run.err.text()}
 

@@ -12,10 +12,7 @@ import asyncio
 import base64
 import json
 import os
-import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -26,10 +23,10 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import procs
 from auvftc.commands.sitl import free_udp_port
 from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
-from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import logread, metrics, runseries
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,41 +45,14 @@ def write_config(tmp_path: Path, **overrides: dict) -> Path:
     return path
 
 
-def start_sim(config: Path, port: int, mode: str) -> subprocess.Popen:
-    sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--mode", mode,
-                            "--port", str(port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-    assert wait_listening(sim.stderr, 15.0) == port
+def start_sim(config: Path, port: int, mode: str) -> procs.Plant:
+    sim = procs.Plant(config, mode=mode, port=port, timeout=15.0)
+    assert sim.port == port
     return sim
 
 
-def start_run(config: Path, port: int, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "auvftc", "run", "--config", str(config), "--connection",
-                             f"udpout:127.0.0.1:{port}", "--json", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def wait_for_line(stream, needle: str, timeout: float) -> list[str]:
-    lines: list[str] = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = stream.readline()
-        if not line:
-            break
-        lines.append(line)
-        if needle in line:
-            return lines
-    raise AssertionError(f"{needle!r} not seen in {lines}")
+def start_run(config: Path, port: int, *extra: str) -> procs.ServiceProc:
+    return procs.ServiceProc(config, port, None, *extra)
 
 
 def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
@@ -110,17 +80,16 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
     sim = start_sim(cfg, port, "lockstep")
     try:
         run = start_run(cfg, port, "--lockstep")
-        err = wait_for_line(run.stderr, "tracking at 50 Hz", 20)
-        assert any("MANUAL_CONTROL goes from sysid 255 to target 1" in line for line in err)
+        run.err.expect("tracking at 50 Hz", 20)
+        assert "MANUAL_CONTROL goes from sysid 255 to target 1" in run.stderr_text()
         wait_recorded_ticks(tmp_path / "logs", 250, 60)  # the service's own record, not a wall-clock wait
         t0 = time.monotonic()
-        run.send_signal(signal.SIGTERM)
-        out, rest = run.communicate(timeout=10)
+        rc, stats = run.stop(10)
         assert time.monotonic() - t0 < SHUTDOWN_S + 1.0  # the stop keeps its deadline
-        assert run.returncode == 0, rest
+        assert rc == 0, run.stderr_text()
     finally:
-        stop(sim)
-    stats = json.loads(out.strip().splitlines()[-1])
+        sim.stop(5)
+    assert stats is not None
     # a loaded 2-core machine may delay a few ticks past their period (timing targets: auvftc bench)
     assert stats["ticks"] > 200 and stats["missed_deadlines"] <= 0.02 * stats["ticks"]
     assert stats["pose"]["accepted"] >= stats["ticks"] - 1
@@ -149,9 +118,9 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
 def test_no_vehicle_is_a_one_line_error(tmp_path):
     cfg = write_config(tmp_path, link={"heartbeat_wait_s": 1.0})
     run = start_run(cfg, free_udp_port())
-    _, err = run.communicate(timeout=20)
-    assert run.returncode == 1
-    lines = [line for line in err.splitlines() if line.strip()]
+    rc, _ = run.wait(20)
+    assert rc == 1
+    lines = [line for line in run.stderr_text().splitlines() if line.strip()]
     assert lines[-1].startswith("auvftc run: no HEARTBEAT from vehicle 1/1 on udpout:127.0.0.1:")
 
 
@@ -247,12 +216,12 @@ def relay_run(tmp_path_factory):
                 time.sleep(0.05)
             relay.drop = drop
             marks[name] = time.monotonic_ns()
-        out, err = run.communicate(timeout=30)
-        assert run.returncode == 0, err
+        rc, stats = run.wait(30)
+        assert rc == 0, run.stderr_text()
     finally:
         relay.close()
-        stop(sim)
-    stats = json.loads(out.strip().splitlines()[-1])
+        sim.stop(5)
+    assert stats is not None
     scan = logread.scan(stats["log"])
     return stats, scan, marks, relay
 
@@ -380,7 +349,7 @@ def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_pat
     try:
         deadline = time.monotonic() + 20
         peer = None
-        while run.poll() is None and time.monotonic() < deadline:
+        while run.proc.poll() is None and time.monotonic() < deadline:
             try:
                 data, peer = mute.recvfrom(65536)
                 commands += [m.command for m in decode(data) if m.get_type() == "COMMAND_LONG"]
@@ -389,11 +358,12 @@ def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_pat
             if peer is not None:
                 mute.sendto(mavlink.MAVLink_heartbeat_message(
                     mavlink.MAV_TYPE_SUBMARINE, 0, 0, 0, 0, 3).pack(vehicle), peer)
-        _, err = run.communicate(timeout=10)
+        rc, _ = run.wait(10)
     finally:
-        stop(run)
+        run.stop(5)
         mute.close()
-    assert run.returncode == 1, err
+    err = run.stderr_text()
+    assert rc == 1, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert lines[-1] == ("auvftc run: MANUAL mode: no COMMAND_ACK for MAV_CMD_DO_SET_MODE after 2 tries "
                          "(0.2 s each)"), lines

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 from helpers import wait_until
+
+from auvftc import procs
 
 
 def _children(pid: int) -> list[int]:
@@ -26,11 +26,10 @@ def _alive(pid: int) -> bool:
     return stat.exists() and stat.read_text().split()[2] != "Z"
 
 
-def _start(tmp_path: Path) -> subprocess.Popen[str]:
+def _start(tmp_path: Path) -> procs.Child:
     # a mission far longer than the test: only a signal ends it
-    return subprocess.Popen([sys.executable, "-m", "auvftc", "sitl", "--config", "sitl_paper", "--lockstep",
-                             "--duration", "100000", "--log-dir", str(tmp_path / "logs"), "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return procs.Child(procs.auvftc_cmd("sitl", "sitl_paper", "--lockstep", "--duration", "100000",
+                                        "--log-dir", str(tmp_path / "logs"), "--json"))
 
 
 def _tracking(tmp_path: Path) -> bool:
@@ -43,25 +42,19 @@ def test_sigkill_of_sitl_leaves_no_child(tmp_path: Path) -> None:
         assert wait_until(lambda: len(_children(proc.pid)) == 2 and _tracking(tmp_path), 120)
         kids = _children(proc.pid)
         proc.kill()
-        proc.wait(timeout=10)
         assert wait_until(lambda: not any(_alive(k) for k in kids), 5.0), [k for k in kids if _alive(k)]
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.communicate()
+        proc.kill()
 
 
 def test_sigint_prints_the_summary_of_what_ran(tmp_path: Path) -> None:
     proc = _start(tmp_path)
     try:
         assert wait_until(lambda: _tracking(tmp_path), 120)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        rc, m = proc.stop(60, signal.SIGINT)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 130, err
-    m = json.loads(out.strip().splitlines()[-1])
+        proc.kill()
+    assert rc == 130, proc.stderr_text()
+    assert m is not None
     assert m["interrupted"] is True and m["ticks"] > 0
     assert Path(m["log"]).exists() and m["rmse"]["x"] is not None

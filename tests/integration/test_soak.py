@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from auvftc import procs
 from auvftc.tools import faults as F
 from auvftc.tools import logread, logrepair
 
@@ -39,8 +40,8 @@ def _run_soak(tmp_path: Path, sim_s: float, rotate_s: float) -> dict:
         "link": {"heartbeat_timeout_s": 5.0},
     }
     cfg = F.write_yaml(tmp_path / "soak.yaml", F.BASE, F.BASE_OVERRIDES, over)
-    plant = F.Plant(cfg, mode="lockstep")
-    svc = F.ServiceProc(cfg, plant.port, tmp_path / "logs", "--lockstep", "--duration", f"{sim_s:g}")
+    plant = procs.Plant(cfg, mode="lockstep")
+    svc = procs.ServiceProc(cfg, plant.port, tmp_path / "logs", "--lockstep", "--duration", f"{sim_s:g}")
     rss: list[tuple[float, int]] = []
     try:
         svc.wait_tracking()

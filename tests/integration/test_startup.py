@@ -36,6 +36,7 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import procs
 from auvftc.tools import logread
 
 LAT0, LON0 = 47.3976, 8.5000
@@ -182,48 +183,14 @@ def service_config(tmp_path: Path, **link) -> Path:
     return path
 
 
-class Lines(threading.Thread):
-    """A pipe read on its own thread: every line with its arrival time."""
-
-    def __init__(self, stream):
-        super().__init__(daemon=True)
-        self.stream = stream
-        self.lines: list[tuple[float, str]] = []
-        self.start()
-
-    def run(self) -> None:
-        for line in self.stream:
-            self.lines.append((time.monotonic(), line.rstrip("\n")))
-
-    def wait_for(self, needle: str, timeout: float) -> float:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            for t, line in list(self.lines):
-                if needle in line:
-                    return t
-            time.sleep(0.02)
-        raise AssertionError(f"{needle!r} not seen in:\n" + self.text())
-
-    def text(self) -> str:
-        return "\n".join(line for _, line in self.lines)
+def start_run(config: Path, port: int, *extra: str) -> tuple[procs.ServiceProc, procs.Lines, procs.Lines]:
+    proc = procs.ServiceProc(config, port, None, *extra)
+    assert proc.err is not None
+    return proc, proc.out, proc.err
 
 
-def start_run(config: Path, port: int, *extra: str) -> tuple[subprocess.Popen, Lines, Lines]:
-    proc = subprocess.Popen([sys.executable, "-m", "auvftc", "run", "--config", str(config), "--connection",
-                             f"udpout:127.0.0.1:{port}", "--json", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    return proc, Lines(proc.stdout), Lines(proc.stderr)
-
-
-def finish(proc: subprocess.Popen, out: Lines, err: Lines, timeout: float = 20) -> int:
-    try:
-        proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    out.join(5)
-    err.join(5)
-    return proc.returncode
+def finish(proc: procs.ServiceProc, timeout: float = 20) -> int:
+    return proc.wait(timeout)[0]
 
 
 def out_frames(log: Path) -> list:
@@ -241,7 +208,7 @@ def test_refused_arm_retried_ready_waits_for_ekf_origin_reset_and_two_sigints(tm
     vehicle.start()
     proc, out, err = start_run(service_config(tmp_path), vehicle.port)
     try:
-        t_tracking = err.wait_for("tracking at 50 Hz", 40)
+        t_tracking = err.expect("tracking at 50 Hz", 40)
         # A1/A2: the refusal and its reason on screen, retried until accepted
         assert vehicle.arm_results[:2] == [mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_ACCEPTED]
         text = err.text()
@@ -261,17 +228,16 @@ def test_refused_arm_retried_ready_waits_for_ekf_origin_reset_and_two_sigints(tm
         # A4: an origin reset: hold, then re-anchor
         t_reset = time.monotonic()
         vehicle.origin_reset(lost_s=1.0)
-        err.wait_for("re-anchored after EKF flags lost EKF_POS_HORIZ_ABS", 20)
+        err.expect("re-anchored after EKF flags lost EKF_POS_HORIZ_ABS", 20)
         n_after = len(vehicle.setpoints)
         while len(vehicle.setpoints) < n_after + 50 and time.monotonic() < deadline + 20:
             time.sleep(0.05)
         # B3: two SIGINTs: still neutral and a finished log
-        proc.send_signal(signal.SIGINT)
-        proc.send_signal(signal.SIGINT)
-        rc = finish(proc, out, err)
+        proc.send(signal.SIGINT)
+        proc.send(signal.SIGINT)
+        rc = finish(proc)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        proc.kill()
         vehicle.close()
     assert rc == 0, err.text()
     assert "origin reset (EKF flags lost EKF_POS_HORIZ_ABS): neutral until" in err.text()
@@ -301,7 +267,7 @@ def test_position_never_good_is_a_one_line_error(tmp_path: Path) -> None:
     vehicle.start()
     proc, out, err = start_run(service_config(tmp_path, ready_timeout_s=1.5), vehicle.port)
     try:
-        rc = finish(proc, out, err)
+        rc = finish(proc)
     finally:
         vehicle.close()
     assert rc == 1, err.text()
@@ -315,7 +281,7 @@ def test_arm_refused_until_the_timeout_names_the_vehicle_reason(tmp_path: Path) 
     vehicle.start()
     proc, out, err = start_run(service_config(tmp_path, arm_timeout_s=1.2), vehicle.port)
     try:
-        rc = finish(proc, out, err)
+        rc = finish(proc)
     finally:
         vehicle.close()
     assert rc == 1, err.text()
