@@ -140,16 +140,17 @@ class Lines:
     def __init__(self, pipe: IO[str], forward: IO[str] | None = None):
         self.lines: list[tuple[float, str]] = []
         self.closed = False  # the pipe reached EOF (the child closed it or exited)
-        self._forward = forward
+        self.forward = forward  # may be set later: lines from then on are copied
         self._cv = threading.Condition()
         self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
         self._thread.start()
 
     def _read(self, pipe: IO[str]) -> None:
         for line in pipe:
-            if self._forward is not None:
+            forward = self.forward
+            if forward is not None:
                 with contextlib.suppress(OSError, ValueError):
-                    self._forward.write(line)
+                    forward.write(line)
             with self._cv:
                 self.lines.append((time.monotonic(), line.rstrip("\n")))
                 self._cv.notify_all()
@@ -235,13 +236,16 @@ class Plant(Child):
 
     def __init__(self, config: str | Path, *args: str, mode: str | None = None, port: int | None = None,
                  timeout: float = START_TIMEOUT_S, forward: IO[str] | None = None):
-        from auvftc.sim_bridge.listening import wait_listening
+        from auvftc.sim_bridge.listening import LISTENING, listening_port
 
         self.config = config
         extra = [*(("--mode", mode) if mode else ()), *(("--port", str(port)) if port is not None else ())]
-        super().__init__(auvftc_cmd("sim", config, *extra, "--json", *args), read_err=False)
-        found = wait_listening(self.proc.stderr, timeout)  # type: ignore[arg-type]
-        self.err = Lines(self.proc.stderr, forward)  # type: ignore[arg-type]
+        super().__init__(auvftc_cmd("sim", config, *extra, "--json", *args))
+        assert self.err is not None
+        found = None
+        if self.err.wait_for(LISTENING, timeout) is not None:
+            found = next(p for _, line in list(self.err.lines) if (p := listening_port(line)) is not None)
+        self.err.forward = forward  # from now on (what came before is in ``err``)
         if found is None:
             self.kill()
             raise CommandError(f"the SITL plant did not start (exit {self.proc.returncode})"

@@ -64,11 +64,10 @@ from auvftc.schema import Config
 from auvftc.sim_bridge.ardusub import COUNTER_NAMES, ArduSub
 from auvftc.sim_bridge.ekf import EkfPhases
 from auvftc.sim_bridge.endpoint import Endpoint
-from auvftc.sim_bridge.listening import wait_listening
 from auvftc.sim_bridge.sensors import MessageStream, StreamSet, sensor_streams, steps_for_rate
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
-__all__ = ["COUNTER_NAMES", "SimBridge", "wait_listening"]
+__all__ = ["COUNTER_NAMES", "SimBridge"]
 
 TICK_S = 0.001  # housekeeping / realtime advance period [s]
 HEARTBEAT_S = 1.0  # [s] wall

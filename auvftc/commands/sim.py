@@ -5,7 +5,7 @@ and runs a :class:`~auvftc.sim_bridge.bridge.SimBridge` until SIGINT/SIGTERM (ex
 ``--duration`` seconds of wall time.
 
 Output: one line on stderr saying where it listens (``sim_bridge/listening.py``;
-``wait_listening`` reads it from a child process), and at exit a summary line on stdout, or with
+``auvftc.procs.Plant`` reads it from a child process), and at exit a summary line on stdout, or with
 ``--json`` one JSON object with :meth:`SimBridge.stats`.
 """
 

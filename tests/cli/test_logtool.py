@@ -15,6 +15,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import procs
 from auvftc.config import replace
 from auvftc.schema import Config
 from auvftc.service.io import topics
@@ -179,7 +180,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     script = tmp_path / "writer.py"
     script.write_text(WRITER)
     path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, str(script), str(path)], stdout=subprocess.PIPE,
+    proc = procs.spawn([sys.executable, str(script), str(path)], stdout=subprocess.PIPE,
                             text=True)
     try:
         # the writer's own clock: kill once it has logged 3.5 s (mid-way between two flushes)

@@ -16,7 +16,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -24,11 +23,10 @@ import yaml
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc import config
+from auvftc import config, procs
 from auvftc.commands import calibrate
 from auvftc.commands.sitl import free_udp_port
 from auvftc.service.core.thrusters import ThrusterMap
-from auvftc.sim_bridge.bridge import wait_listening
 
 RATE = 50  # controller.rate_hz (ticks per second of sim time)
 
@@ -61,39 +59,25 @@ def write_config(tmp_path: Path, name: str = "cal.yaml", **sections: dict) -> Pa
     return path
 
 
-class Sim:
+def lockstep_sim(cfg: Path) -> procs.Plant:
     """``auvftc sim --mode lockstep`` on a free port."""
-
-    def __init__(self, cfg: Path):
-        self.port = free_udp_port()
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "auvftc", "sim", "--config", str(cfg), "--mode", "lockstep", "--port",
-             str(self.port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert wait_listening(self.proc.stderr, 15.0) == self.port
-        # keep draining its stderr so the pipe never fills
-        threading.Thread(target=self.proc.stderr.read, daemon=True).start()
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.communicate()
+    port = free_udp_port()
+    sim = procs.Plant(cfg, mode="lockstep", port=port, timeout=15.0)
+    assert sim.port == port
+    return sim
 
 
 @pytest.fixture
 def sim_for():
-    sims: list[Sim] = []
+    sims: list[procs.Plant] = []
 
-    def start(cfg: Path) -> Sim:
-        sims.append(Sim(cfg))
+    def start(cfg: Path) -> procs.Plant:
+        sims.append(lockstep_sim(cfg))
         return sims[-1]
 
     yield start
     for s in sims:
-        s.stop()
+        s.stop(10, signal.SIGINT)
 
 
 def calibrate_cmd(cfg: Path, *extra: str) -> list[str]:
@@ -207,24 +191,17 @@ def test_signal_mid_plan_sends_neutral_and_finishes_the_log(tmp_path, sim_for, s
     cfg_path = write_config(tmp_path, calibrate={"levels": [0.2, 0.3, 0.4, 0.5], "step_s": 4.0, "rest_s": 2.0,
                                                  "max_speed_mps": 2.0})
     sim = sim_for(cfg_path)
-    proc = subprocess.Popen(calibrate_cmd(cfg_path, "--lockstep", "--connection", f"udpout:127.0.0.1:{sim.port}",
-                                          "--out", str(tmp_path / "model.yaml")),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    seen = []
+    proc = procs.Child(calibrate_cmd(cfg_path, "--lockstep", "--connection", f"udpout:127.0.0.1:{sim.port}",
+                                     "--out", str(tmp_path / "model.yaml")))
     try:
-        for line in proc.stderr:  # ends when the process closes stderr
-            seen.append(line)
-            if "segment 4/" in line:
-                proc.send_signal(sig)
-                break
-        out, rest = proc.communicate(timeout=30)
+        assert proc.err is not None
+        assert proc.err.wait_for("segment 4/", 120) is not None, proc.stderr_text()
+        rc, res = proc.stop(30, sig)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert any("segment 4/" in line for line in seen), "".join(seen)
-    assert proc.returncode == 1, rest
-    res = json.loads(out.strip().splitlines()[-1])
+        proc.kill()
+    rest = proc.stderr_text()
+    assert rc == 1, rest
+    assert res is not None
     assert res["stop_reason"] == reason
     if sig == signal.SIGUSR1:
         assert "operator_stop" in res["stop_text"]
@@ -242,20 +219,13 @@ def test_realtime_flight_completes(tmp_path):
     cfg_path = write_config(tmp_path, calibrate={"levels": [0.5], "step_s": 0.5, "rest_s": 0.5,
                                                  "zigzag_cycles": 0, "max_speed_mps": 2.0})
     port = free_udp_port()
-    sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg_path), "--mode", "realtime",
-                            "--port", str(port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = procs.Plant(cfg_path, mode="realtime", port=port, timeout=15.0)
     try:
-        assert wait_listening(sim.stderr, 15.0) == port
-        threading.Thread(target=sim.stderr.read, daemon=True).start()
+        assert sim.port == port
         proc = subprocess.run(calibrate_cmd(cfg_path, "--connection", f"udpout:127.0.0.1:{port}", "--out",
                                             str(tmp_path / "model.yaml")), capture_output=True, text=True, timeout=120)
     finally:
-        sim.send_signal(signal.SIGINT)
-        try:
-            sim.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            sim.communicate()
+        sim.stop(10, signal.SIGINT)
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert res["stop_reason"] == "completed", proc.stderr
     cfg = config.load(cfg_path)

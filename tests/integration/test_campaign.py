@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
-from auvftc import config
+from auvftc import config, procs
 from auvftc.commands import simulate
 from auvftc.tools import campaign as cp
 from auvftc.tools import tune as tn
@@ -62,11 +62,11 @@ class DaskCluster:
     def __init__(self, tmp: Path, workers: int = 2):
         self.file = tmp / "scheduler.json"
         common = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
-        self.scheduler = subprocess.Popen(
+        self.scheduler = procs.spawn(
             [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
              "--scheduler-file", str(self.file)], **common)
         self.address = wait_for(self._address, START_TIMEOUT_S, "the scheduler file")
-        self.workers = [subprocess.Popen(
+        self.workers = [procs.spawn(
             [sys.executable, "-m", "dask", "worker", self.address, "--host", "127.0.0.1", "--nworkers", "1",
              "--nthreads", "1", "--no-dashboard"], **common) for _ in range(workers)]
         wait_for(lambda: self.n_workers() == workers, START_TIMEOUT_S, f"{workers} workers")
@@ -202,7 +202,7 @@ def test_a_killed_worker_does_not_lose_runs(tmp_path: Path) -> None:
     out = tmp_path / "out"
     c = DaskCluster(tmp_path)
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "auvftc", "campaign", str(suite), "--scheduler", c.address,
+        proc = procs.spawn([sys.executable, "-m", "auvftc", "campaign", str(suite), "--scheduler", c.address,
                                  "--out", str(out), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         try:

@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import asyncio
 import json
-import signal
 import struct
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
 import jsonschema
 import pytest
 
+from auvftc import procs
 from auvftc.service.io.topics import TOPICS
 from auvftc.tools import logread
 
@@ -34,45 +31,22 @@ SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 WANT = ("/pose_foxglove", "/tracking_error")
 
 
-class RunProcess:
-    """``auvftc run --lockstep --live 127.0.0.1:0`` against a sim port; stderr drained on a thread."""
+class RunProcess(procs.ServiceProc):
+    """``auvftc run --lockstep --live 127.0.0.1:0`` against a sim port (``procs.ServiceProc``)."""
 
     def __init__(self, sim_port: int, log_dir: Path, *extra: str):
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "auvftc", "run", "--config", str(SITL), "--lockstep", "--json",
-             "--connection", f"udpout:127.0.0.1:{sim_port}", "--duration", "600",
-             "--log-dir", str(log_dir), *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.lines: list[str] = []
-        self.url: str | None = None
-        self._seen = threading.Event()
-        threading.Thread(target=self._drain, daemon=True).start()
-
-    def _drain(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            self.lines.append(line)
-            if "live view on " in line:
-                self.url = line.split("live view on ", 1)[1].split()[0]
-                self._seen.set()
-        self._seen.set()
+        super().__init__(SITL, sim_port, log_dir, "--lockstep", "--duration", "600", *extra)
 
     def wait_url(self, timeout: float = 30.0) -> str:
-        self._seen.wait(timeout)
-        assert self.url, "".join(self.lines)
-        return self.url
+        assert self.err is not None and self.err.wait_for("live view on ", timeout) is not None, self.stderr_text()
+        line = next(ln for ln in self.stderr_text().splitlines() if "live view on " in ln)
+        return line.split("live view on ", 1)[1].split()[0]
 
-    def stop(self) -> dict:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        out, _ = self.proc.communicate(timeout=30)
-        assert self.proc.returncode == 0, "".join(self.lines)
-        return json.loads(out.strip().splitlines()[-1])
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.communicate()
+    def finish(self) -> dict:
+        """SIGTERM; the clean exit's ``--json`` stats."""
+        rc, stats = self.stop(30)
+        assert rc == 0 and stats is not None, self.stderr_text()
+        return stats
 
 
 async def _client(url: str, per_topic: int, timeout: float) -> tuple[str, dict, list]:
@@ -115,7 +89,7 @@ def test_live_view_serves_the_recorded_topics(tmp_path: Path, start_sim) -> None
         assert url.startswith("ws://127.0.0.1:")
         t_before = time.time_ns()
         protocol, channels, (infos, got) = asyncio.run(_client(url, per_topic=20, timeout=60.0))
-        stats = run.stop()
+        stats = run.finish()
     finally:
         if run is not None:
             run.kill()

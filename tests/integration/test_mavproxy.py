@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from auvftc import procs
+
 MAVPROXY = shutil.which("mavproxy.py", path=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
 pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install -e '.[dev]')")
 
@@ -27,7 +29,7 @@ class MavProxy:
 
     def __init__(self, port: int, home: Path):
         env = dict(os.environ, HOME=str(home), PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(
+        self.proc = procs.spawn(
             [sys.executable, MAVPROXY, "--master", f"udpout:127.0.0.1:{port}", "--source-system", "255",
              "--no-state"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=home, env=env)

@@ -18,14 +18,14 @@ from __future__ import annotations
 import os
 import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from auvftc import procs
 
 WATCHDOG_S = 2.0
 POSE_TIMEOUT_S = 0.3
@@ -100,15 +100,13 @@ def notify(tmp_path: Path) -> Iterator[NotifySocket]:
     n.close()
 
 
-def start_service(tmp_path: Path, port: int, notify: NotifySocket) -> subprocess.Popen[str]:
+def start_service(tmp_path: Path, port: int, notify: NotifySocket) -> procs.Child:
     cfg = tmp_path / "service.yaml"
     cfg.write_text(SERVICE_YAML.format(port=port, pose_timeout=POSE_TIMEOUT_S))
     env = dict(os.environ, NOTIFY_SOCKET=notify.path, WATCHDOG_USEC=str(int(WATCHDOG_S * 1e6)))
     env.pop("WATCHDOG_PID", None)
-    return subprocess.Popen(
-        [sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir", str(tmp_path / "logs"),
-         "--duration", "60"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return procs.Child(procs.auvftc_cmd("run", cfg, "--log-dir", str(tmp_path / "logs"), "--duration", "60"),
+                       env=env)
 
 
 def assert_pets_regularly(notify: NotifySocket, since: float, n: int = 4) -> None:
@@ -132,7 +130,7 @@ def test_ready_watchdog_stall_and_stopping(tmp_path: Path, start_sim, notify: No
         try:
             time.sleep(POSE_TIMEOUT_S + WATCHDOG_S)
             assert_pets_regularly(notify, since=frozen + POSE_TIMEOUT_S, n=2)
-            assert svc.poll() is None, "the service must ride out a pose outage, not exit"
+            assert svc.proc.poll() is None, "the service must ride out a pose outage, not exit"
         finally:
             os.kill(sim.proc.pid, signal.SIGCONT)
         thawed = time.monotonic()
@@ -149,15 +147,12 @@ def test_ready_watchdog_stall_and_stopping(tmp_path: Path, start_sim, notify: No
         assert_pets_regularly(notify, since=time.monotonic(), n=3)
 
         # 3. SIGTERM: STOPPING=1, clean exit, no pets afterwards
-        svc.send_signal(signal.SIGTERM)
-        _, err = svc.communicate(timeout=15.0)
-        assert svc.returncode == 0, err
+        rc, _ = svc.stop(15.0)
+        assert rc == 0, svc.stderr_text()
         notify.wait_for("STOPPING=1", timeout=1.0)
         time.sleep(0.1)
         states = [s for _, s in notify.snapshot()]
         assert states.count("READY=1") == 1 and states.count("STOPPING=1") == 1, states
         assert "WATCHDOG=1" not in states[states.index("STOPPING=1"):], "WATCHDOG=1 after STOPPING=1"
     finally:
-        if svc.poll() is None:
-            svc.kill()
-            svc.communicate()
+        svc.kill()

@@ -82,3 +82,56 @@ def test_stop_terminates_then_kills() -> None:
     assert procs.stop(stubborn, timeout=0.5) == -signal.SIGKILL
     stubborn.stdout.close()
     assert procs.stop(stubborn) == -signal.SIGKILL  # already reaped: just the code
+
+
+CHATTY = textwrap.dedent("""
+    import json, signal, sys, time
+    def bye(*_):
+        print("not json"); print(json.dumps({"stopped": True, "n": 3})); print("trailing text"); sys.exit(0)
+    signal.signal(signal.SIGTERM, bye)
+    for i in range(3):
+        print(f"line {i}", file=sys.stderr, flush=True)
+    print("ready", file=sys.stderr, flush=True)
+    time.sleep(300)
+""")
+
+
+def test_child_drains_both_pipes_and_returns_its_last_json_line() -> None:
+    child = procs.Child([sys.executable, "-c", CHATTY])
+    try:
+        assert child.err is not None
+        t = child.err.expect("ready", 30)
+        assert t <= time.monotonic()
+        assert child.err.wait_for("line 1", 0) is not None  # already read: no wait
+        rc, stats = child.stop(10)
+    finally:
+        child.kill()
+    assert (rc, stats) == (0, {"stopped": True, "n": 3})
+    assert child.stderr_text().splitlines() == ["line 0", "line 1", "line 2", "ready"]
+    assert child.err.closed
+
+
+def test_lines_wait_ends_at_eof_not_at_the_timeout() -> None:
+    child = procs.Child([sys.executable, "-c", "import sys; print('only', file=sys.stderr)"])
+    assert child.err is not None
+    t0 = time.monotonic()
+    assert child.err.wait_for("never printed", 300) is None  # returns once the pipe closes
+    assert time.monotonic() - t0 < 300
+    with pytest.raises(TimeoutError, match="only"):
+        child.err.expect("never printed", 1)
+    assert child.wait(10) == (0, None)
+
+
+def test_plant_that_cannot_start_names_why(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sim: {port: -5}\n")
+    why = r"(?s)the SITL plant did not start \(exit 2\): .*sim.port: expected an integer"
+    with pytest.raises(procs.CommandError, match=why):
+        procs.Plant(bad, timeout=60)
+
+
+def test_last_json_and_the_auvftc_argv() -> None:
+    assert procs.last_json('{"a": 1}\n[1, 2]\nnot json\n') == {"a": 1}
+    assert procs.last_json("") is None
+    assert procs.auvftc_cmd("sim", "x.yaml", "--json") == [sys.executable, "-m", "auvftc", "sim", "--config",
+                                                           "x.yaml", "--json"]
