@@ -1138,6 +1138,14 @@ def report_values(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str, str], 
 
 
 # ============================================================================ CLI
+def add_engine_arguments(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` | ``--scheduler URL``: where the runs go (also ``auvftc tune``)."""
+    eng = p.add_mutually_exclusive_group()
+    eng.add_argument("--workers", type=int, metavar="N",
+                     help="local Dask cluster of N single-threaded worker processes (default: one per core)")
+    eng.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use an existing Dask scheduler")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("suite", metavar="SUITE",
                    help="a campaign YAML (with scenarios:), a directory of scenario configs, or one config")
@@ -1145,10 +1153,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(default: the campaign's controllers, else all three)")
     p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per run (default: the campaign's, else 1)")
     p.add_argument("--draws", type=int, metavar="N", help="perturbation draws per scenario (default: the campaign's)")
-    eng = p.add_mutually_exclusive_group()
-    eng.add_argument("--workers", type=int, metavar="N",
-                     help="local Dask cluster of N single-threaded worker processes (default: one per core)")
-    eng.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use an existing Dask scheduler")
+    add_engine_arguments(p)
     p.add_argument("--out", required=True, metavar="DIR", help=f"results directory ({RESULTS_FILE}, logs/)")
     p.add_argument("--report", metavar="FILE.md", help="write a Markdown report and box plots (PNG) next to it")
     p.add_argument("--keep-logs", action="store_true", help="record every run to DIR/logs/*.mcap")

@@ -102,11 +102,17 @@ RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/t
               "/failsafe"}
 
 
-def run_series(scan_: Scan) -> RunSeries:
-    """Align the per-tick topics to ``/tracking_error`` (nearest log time)."""
+def ticks(scan_: Scan) -> dict[str, np.ndarray]:
+    """``/tracking_error`` as columns: one row per control tick (LogError if there is none)."""
     te = series(scan_, "/tracking_error")
     if not len(te["log_time_ns"]):
         raise LogError(f"{scan_.path}: no /tracking_error messages (not a control run?)")
+    return te
+
+
+def run_series(scan_: Scan) -> RunSeries:
+    """Align the per-tick topics to ``/tracking_error`` (nearest log time)."""
+    te = ticks(scan_)
     tick_ns = te["log_time_ns"]
     pose, ref, tau, obs, truth = (series(scan_, t) for t in
                                   ("/pose", "/reference", "/tau", "/observer", "/truth"))

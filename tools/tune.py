@@ -79,10 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--suite", required=True, metavar="SUITE",
                    help="a campaign YAML (its tune: section), a directory of scenario configs, or one config")
     p.add_argument("--trials", required=True, type=int, metavar="N", help="trials to add to the study")
-    eng = p.add_mutually_exclusive_group()
-    eng.add_argument("--workers", type=int, metavar="N",
-                     help="local Dask cluster of N single-threaded worker processes (default: one per core)")
-    eng.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use an existing Dask scheduler")
+    cp.add_engine_arguments(p)
     p.add_argument("--out", required=True, metavar="gains.yaml", help="write the best gains here (a config fragment)")
     p.add_argument("--study", metavar="FILE", help="the study's SQLite file (default: OUT with .study.db); "
                    "an existing study is resumed")

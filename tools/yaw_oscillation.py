@@ -30,7 +30,7 @@ import numpy as np
 
 from auvftc.service.core.frames import wrap
 from auvftc.tools.logread import LogError, scan, series
-from auvftc.tools.runseries import TRUTH_MATCH_S, aligned, nearest
+from auvftc.tools.runseries import TRUTH_MATCH_S, aligned, nearest, ticks
 
 TOPICS = {"/tracking_error", "/reference", "/observer", "/truth", "/tau", "/setpoint"}
 
@@ -56,9 +56,7 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
     sc = scan(path, TOPICS)
     if steady_from_s is None:
         steady_from_s = float((sc.config() or {}).get("simulation", {}).get("steady_from_s", 20.0))
-    te = series(sc, "/tracking_error")
-    if not len(te["log_time_ns"]):
-        raise LogError(f"{path}: no /tracking_error messages (not a control run?)")
+    te = ticks(sc)
     tick = te["log_time_ns"]
     t = (tick - tick[0]) / 1e9
     steady = t >= steady_from_s

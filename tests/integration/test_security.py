@@ -21,18 +21,17 @@ Also: a key file group/others can read -> ``auvftc run`` / ``auvftc sim`` exit 2
 
 from __future__ import annotations
 
-import select
 import signal
 import socket
 import stat
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import UdpRelay
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
@@ -57,64 +56,41 @@ def _decode(data: bytes) -> list:
         return []
 
 
-class Relay(threading.Thread):
+class Relay(UdpRelay):
     """service <-> relay <-> plant, transparent; records what the tests need."""
 
     def __init__(self, plant_port: int):
-        super().__init__(daemon=True)
-        self.down = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.down.bind(("127.0.0.1", 0))
-        self.port = self.down.getsockname()[1]
-        self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.up.connect(("127.0.0.1", plant_port))
-        self.service: tuple[str, int] | None = None
+        super().__init__(plant_port)
         self.setpoints = 0  # MANUAL_CONTROL frames the service sent
         self.setpoint_times: list[float] = []  # their time.monotonic()
         self.statustexts: list[tuple[float, str]] = []  # the service's STATUSTEXT
-        self.to_service = 0  # datagrams plant -> service
+        self.to_service_n = 0  # datagrams plant -> service
         self.captured: list[bytes] = []  # the service's signed MANUAL_CONTROL frames (raw)
         self.truth: list[tuple[float, np.ndarray]] = []  # (monotonic, tau_cmd)
         self.rej_sign = 0  # the plant's REJ_SIGN NAMED_VALUE_INT, last value seen
         self.tracking_since: float | None = None
-        self.running = True
 
-    def run(self) -> None:
-        while self.running:
-            ready, _, _ = select.select([self.down, self.up], [], [], 0.05)
-            for sock in ready:
-                data, addr = sock.recvfrom(65536)
-                if sock is self.down:
-                    self.service = addr
-                    for m in _decode(data):
-                        if m.get_type() == "STATUSTEXT":
-                            self.statustexts.append((time.monotonic(), m.text.rstrip("\x00")))
-                        if m.get_type() == "MANUAL_CONTROL":
-                            self.setpoints += 1
-                            self.setpoint_times.append(time.monotonic())
-                            buf = bytes(m.get_msgbuf())
-                            if len(self.captured) < 100 and buf[0] == 0xFD and buf[2] & 0x01:  # signed
-                                self.captured.append(buf)
-                    self.up.send(data)
-                elif self.service is not None:
-                    self.to_service += 1
-                    for m in _decode(data):
-                        kind = m.get_type()
-                        if kind == "DEBUG_FLOAT_ARRAY":
-                            self.truth.append((time.monotonic(), np.array([m.data[i] for i in TAU_CMD])))
-                        elif kind == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "REJ_SIGN":
-                            self.rej_sign = m.value
-                    self.down.sendto(data, self.service)
+    def from_service(self, data: bytes) -> bool:
+        for m in _decode(data):
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append((time.monotonic(), m.text.rstrip("\x00")))
+            if m.get_type() == "MANUAL_CONTROL":
+                self.setpoints += 1
+                self.setpoint_times.append(time.monotonic())
+                buf = bytes(m.get_msgbuf())
+                if len(self.captured) < 100 and buf[0] == 0xFD and buf[2] & 0x01:  # signed
+                    self.captured.append(buf)
+        return True
 
-    def inject(self, frame: bytes) -> None:
-        """A datagram to the service from the plant's side (the only source it accepts)."""
-        if self.service is not None:
-            self.down.sendto(frame, self.service)
-
-    def close(self) -> None:
-        self.running = False
-        self.join(2)
-        self.down.close()
-        self.up.close()
+    def to_service(self, data: bytes) -> bool:
+        self.to_service_n += 1
+        for m in _decode(data):
+            kind = m.get_type()
+            if kind == "DEBUG_FLOAT_ARRAY":
+                self.truth.append((time.monotonic(), np.array([m.data[i] for i in TAU_CMD])))
+            elif kind == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "REJ_SIGN":
+                self.rej_sign = m.value
+        return True
 
 
 def _signer(key: bytes | None, sysid: int, compid: int, timestamp: int | None = None) -> mavlink.MAVLink:
@@ -329,9 +305,9 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "12")
     try:
         run.wait_tracking(20.0)
-        n0, t0 = relay.to_service, time.monotonic()
+        n0, t0 = relay.to_service_n, time.monotonic()
         time.sleep(2.0)
-        normal_hz = (relay.to_service - n0) / (time.monotonic() - t0)
+        normal_hz = (relay.to_service_n - n0) / (time.monotonic() - t0)
         rss0 = run.rss_kb()
         flood_hz = 10 * normal_hz
         frames, kinds = _flood_frames(int(flood_hz * 5.0), np.random.default_rng(7))

@@ -13,13 +13,13 @@ import base64
 import json
 import os
 import socket
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from helpers import UdpRelay
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -128,46 +128,32 @@ def test_no_vehicle_is_a_one_line_error(tmp_path):
 POSE = {"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT"}
 
 
-class Relay(threading.Thread):
+class Relay(UdpRelay):
     """UDP relay service <-> plant that can drop frames by type and inject foreign frames."""
 
     def __init__(self, sim_port: int):
-        super().__init__(daemon=True)
-        self.down = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the service
-        self.down.bind(("127.0.0.1", 0))
-        self.port = self.down.getsockname()[1]
-        self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the plant
-        self.up.connect(("127.0.0.1", sim_port))
-        self.service: tuple[str, int] | None = None
+        super().__init__(sim_port)
         self.drop: set[str] = set()
         self.dropped = 0
         self.setpoints: list[tuple[int, object]] = []  # (monotonic ns, MANUAL_CONTROL)
         self.first_setpoint_ns: int | None = None
-        self.running = True
         self.foreign = [
             mavlink.MAVLink(None, 42, 1), mavlink.MAVLink(None, 1, 2), mavlink.MAVLink(None, 42, 190)]
 
-    def run(self) -> None:
-        import select
+    def from_service(self, data: bytes) -> bool:
+        for m in decode(data):
+            if m.get_type() == "MANUAL_CONTROL":
+                now = time.monotonic_ns()
+                self.first_setpoint_ns = self.first_setpoint_ns or now
+                self.setpoints.append((now, m))
+        return True
 
-        while self.running:
-            ready, _, _ = select.select([self.down, self.up], [], [], 0.05)
-            for sock in ready:
-                data, addr = sock.recvfrom(65536)
-                if sock is self.down:
-                    self.service = addr
-                    for m in decode(data):
-                        if m.get_type() == "MANUAL_CONTROL":
-                            now = time.monotonic_ns()
-                            self.first_setpoint_ns = self.first_setpoint_ns or now
-                            self.setpoints.append((now, m))
-                    self.up.send(data)
-                elif self.service is not None:
-                    msgs = decode(data)
-                    if msgs and msgs[0].get_type() in self.drop:
-                        self.dropped += 1
-                        continue
-                    self.down.sendto(data, self.service)
+    def to_service(self, data: bytes) -> bool:
+        msgs = decode(data)
+        if msgs and msgs[0].get_type() in self.drop:
+            self.dropped += 1
+            return False
+        return True
 
     def inject_foreign(self) -> None:
         """Traffic the service must ignore: another system, another component, a second pilot."""
@@ -181,13 +167,7 @@ class Relay(threading.Thread):
             mavlink.MAVLink_manual_control_message(1, 1000, 0, 500, 0, 0).pack(gcs),
         ]
         for f in frames:
-            self.down.sendto(f, self.service)
-
-    def close(self) -> None:
-        self.running = False
-        self.join(2)
-        self.down.close()
-        self.up.close()
+            self.inject(f)
 
 
 @pytest.fixture(scope="module")
