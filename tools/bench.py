@@ -22,7 +22,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
   whole command (two process start-ups, start-up handshake and the final log summary included).
-- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``recorder.bench_recorder``.
+- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``bench_recorder`` (the recorder alone).
 - ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
 - ``live_us_per_tick``: ``bench_live``, a realtime 50 Hz SITL run with ``--live`` and a WebSocket
   client subscribed to every channel: the live tap's CPU time per tick on the recorder's writer
@@ -51,6 +51,7 @@ import numpy as np
 import yaml
 
 from auvftc import config as config_mod
+from auvftc.errors import CommandError
 from auvftc.schema import Config
 
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
@@ -332,41 +333,25 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
     import asyncio
-    import select
     import struct
 
     from auvftc import procs
-    from auvftc.sim_bridge.bridge import wait_listening
-    from auvftc.tools import report
+    from auvftc.tools import logread, metrics, runseries
 
     try:
         import foxglove  # noqa: F401  (the live extra)
         import websockets
     except ImportError as exc:
         return {"live_us_per_tick": None, "reason": f"needs the live and dev extras ({exc.name} missing)"}
-    py = [sys.executable, "-m", "auvftc"]
-    sim = procs.spawn([*py, "sim", "--config", config_path, "--mode", "realtime", "--port", "0", "--json"],
-                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    sim = procs.Plant(config_path, mode="realtime", port=0, timeout=30.0)
     run = None
     try:
-        port = wait_listening(sim.stderr, 30.0)
-        if port is None:
-            raise RuntimeError("the SITL plant did not start")
-        threading.Thread(target=sim.stderr.read, daemon=True).start()  # keep its pipe drained
-        run = procs.spawn([*py, "run", "--config", config_path, "--connection", f"udpout:127.0.0.1:{port}",
-                           "--duration", f"{duration:g}", "--json", "--log-dir", log_dir, "--live", "127.0.0.1:0"],
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        url, end = None, time.monotonic() + 30.0
-        while url is None and time.monotonic() < end:
-            if select.select([run.stderr], [], [], 1.0)[0]:
-                line = run.stderr.readline()
-                if not line:
-                    break
-                if "live view on " in line:
-                    url = line.split("live view on ", 1)[1].split()[0]
-        if url is None:
+        run = procs.ServiceProc(config_path, sim.port, log_dir, "--duration", f"{duration:g}",
+                                "--live", "127.0.0.1:0")
+        if run.err is None or run.err.wait_for("live view on ", 30.0) is None:
             raise RuntimeError("auvftc run --live did not announce its address")
-        threading.Thread(target=run.stderr.read, daemon=True).start()
+        line = next(ln for ln in run.err.text().splitlines() if "live view on " in ln)
+        url = line.split("live view on ", 1)[1].split()[0]
         received: dict[str, int] = {}
 
         async def client() -> None:
@@ -388,16 +373,16 @@ def bench_live(config_path: str, duration: float, log_dir: str,
 
         reader = threading.Thread(target=lambda: asyncio.run(client()), daemon=True)
         reader.start()
-        out, _ = run.communicate(timeout=duration * 2 + 60)
+        rc, result = run.wait(duration * 2 + 60)
         reader.join(10.0)
-        if run.returncode != 0:
-            raise RuntimeError(f"auvftc run --live exited {run.returncode}")
-        stats = json.loads(out.strip().splitlines()[-1])
+        if rc != 0 or result is None:
+            raise RuntimeError(f"auvftc run --live exited {rc}")
+        stats = result
     finally:
         if run is not None:
-            procs.stop(run)
-        procs.stop(sim)
-    loop = report.summarize(report.scan(stats["log"], report.RUN_TOPICS))["loop"] or {}
+            run.stop()
+        sim.stop()
+    loop = metrics.summarize(logread.scan(stats["log"], runseries.RUN_TOPICS))["loop"] or {}
     live = stats.get("live") or {}
     ticks = stats.get("ticks") or 0
     return {"duration_s": duration, "ticks": ticks, "subscribed": "all" if subscribe is None else list(subscribe),
@@ -409,10 +394,41 @@ def bench_live(config_path: str, duration: float, log_dir: str,
             "loop_lateness_ms": loop.get("lateness_ms"), "compute_us": loop.get("compute_us")}
 
 
+def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
+    """Caller-side cost per tick (``tick_messages`` + enqueue of a tick and its ``/loop``),
+    writer throughput, and file size per simulated hour at ``rate_hz`` with one flush a
+    simulated second (as in real time). No raw MAVLink frames counted."""
+    from auvftc.schema import RecorderConfig
+    from auvftc.service.io.recorder import Recorder
+    from auvftc.service.io.topics import example_tick, loop_message
+
+    sample = [example_tick(i / rate_hz) for i in range(ticks)]
+    dt_ns = round(1e9 / rate_hz)
+    with tempfile.TemporaryDirectory() as d:
+        cfg = RecorderConfig(directory=d, rotate_mb=0, keep_files=0, flush_interval_s=10.0,
+                             queue_size=max(100, ticks * 12))
+        rec = Recorder(cfg, run_name="bench")
+        caller_ns = 0
+        t_start = time.perf_counter_ns()
+        for i, tick in enumerate(sample):
+            t0 = time.perf_counter_ns()
+            rec.write_tick(tick, i * dt_ns)
+            rec.write("/loop", i * dt_ns, loop_message(i, i * dt_ns, 0.1, 800.0))
+            caller_ns += time.perf_counter_ns() - t0
+            if (i + 1) % round(rate_hz) == 0:
+                rec.flush()
+        stats = rec.close()
+        total_ns = time.perf_counter_ns() - t_start
+    per_tick = stats["bytes"] / ticks
+    return {"ticks": ticks, "messages": stats["messages"], "dropped": stats["dropped"],
+            "caller_us_per_tick": caller_ns / ticks / 1e3,
+            "writer_us_per_tick": total_ns / ticks / 1e3,
+            "bytes_per_tick": per_tick,
+            "mb_per_hour": per_tick * rate_hz * 3600 / 1e6}
+
+
 # ---------------------------------------------------------------------- main
 def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, Any]:
-    from auvftc.service.io.recorder import bench_recorder
-
     n = 500 if quick else 3000
     res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
                            "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count()}
@@ -470,7 +486,7 @@ def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, An
             lv = bench_live(_sitl_config(scfg, 50.0, tmp), rt_s, str(Path(tmp) / "logs_live"))
             res["live"] = lv
             res["live_us_per_tick"] = lv["live_us_per_tick"]
-        except (RuntimeError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
+        except (RuntimeError, CommandError, subprocess.TimeoutExpired, KeyError, ValueError) as exc:
             for k in null_keys:
                 res.setdefault(k, None)
             res["reason"] = f"SITL run failed: {exc}"

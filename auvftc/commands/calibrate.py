@@ -534,7 +534,7 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
 def hold_reason(log: str) -> str | None:
     """The failsafe conditions of the service's last hold transition, from the log's ``/failsafe``
     topic (what ended a plan on a hold: the plan stops at its first hold)."""
-    from auvftc.tools.report import LogError, scan
+    from auvftc.tools.logread import LogError, scan
 
     try:
         items = scan(log, topics={"/failsafe"}).payloads("/failsafe")
@@ -572,9 +572,9 @@ def check_out(out: str | None) -> Path:
 
 def resolve(args: argparse.Namespace) -> Config:
     """The config with --log-dir / --connection applied (as ``auvftc run`` does, incl. its lockstep check)."""
-    from auvftc.service import app
+    from auvftc.commands import run
 
-    return app.resolve(argparse.Namespace(**{**vars(args), "duration": None}))
+    return run.resolve(argparse.Namespace(**{**vars(args), "duration": None}))
 
 
 # --------------------------------------------------------------------------- CLI

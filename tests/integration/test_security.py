@@ -21,27 +21,25 @@ Also: a key file group/others can read -> ``auvftc run`` / ``auvftc sim`` exit 2
 
 from __future__ import annotations
 
-import json
-import select
 import signal
 import socket
 import stat
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import UdpRelay
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
+from auvftc import procs
 from auvftc.contract import TRUTH_FIELDS
 from auvftc.service.io import signing as sg
-from auvftc.sim_bridge.bridge import wait_listening
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread, runseries
 
 KEY = bytes(range(1, 33))
 WRONG_KEY = bytes(range(101, 133))
@@ -58,64 +56,41 @@ def _decode(data: bytes) -> list:
         return []
 
 
-class Relay(threading.Thread):
+class Relay(UdpRelay):
     """service <-> relay <-> plant, transparent; records what the tests need."""
 
     def __init__(self, plant_port: int):
-        super().__init__(daemon=True)
-        self.down = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.down.bind(("127.0.0.1", 0))
-        self.port = self.down.getsockname()[1]
-        self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.up.connect(("127.0.0.1", plant_port))
-        self.service: tuple[str, int] | None = None
+        super().__init__(plant_port)
         self.setpoints = 0  # MANUAL_CONTROL frames the service sent
         self.setpoint_times: list[float] = []  # their time.monotonic()
         self.statustexts: list[tuple[float, str]] = []  # the service's STATUSTEXT
-        self.to_service = 0  # datagrams plant -> service
+        self.to_service_n = 0  # datagrams plant -> service
         self.captured: list[bytes] = []  # the service's signed MANUAL_CONTROL frames (raw)
         self.truth: list[tuple[float, np.ndarray]] = []  # (monotonic, tau_cmd)
         self.rej_sign = 0  # the plant's REJ_SIGN NAMED_VALUE_INT, last value seen
         self.tracking_since: float | None = None
-        self.running = True
 
-    def run(self) -> None:
-        while self.running:
-            ready, _, _ = select.select([self.down, self.up], [], [], 0.05)
-            for sock in ready:
-                data, addr = sock.recvfrom(65536)
-                if sock is self.down:
-                    self.service = addr
-                    for m in _decode(data):
-                        if m.get_type() == "STATUSTEXT":
-                            self.statustexts.append((time.monotonic(), m.text.rstrip("\x00")))
-                        if m.get_type() == "MANUAL_CONTROL":
-                            self.setpoints += 1
-                            self.setpoint_times.append(time.monotonic())
-                            buf = bytes(m.get_msgbuf())
-                            if len(self.captured) < 100 and buf[0] == 0xFD and buf[2] & 0x01:  # signed
-                                self.captured.append(buf)
-                    self.up.send(data)
-                elif self.service is not None:
-                    self.to_service += 1
-                    for m in _decode(data):
-                        kind = m.get_type()
-                        if kind == "DEBUG_FLOAT_ARRAY":
-                            self.truth.append((time.monotonic(), np.array([m.data[i] for i in TAU_CMD])))
-                        elif kind == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "REJ_SIGN":
-                            self.rej_sign = m.value
-                    self.down.sendto(data, self.service)
+    def from_service(self, data: bytes) -> bool:
+        for m in _decode(data):
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append((time.monotonic(), m.text.rstrip("\x00")))
+            if m.get_type() == "MANUAL_CONTROL":
+                self.setpoints += 1
+                self.setpoint_times.append(time.monotonic())
+                buf = bytes(m.get_msgbuf())
+                if len(self.captured) < 100 and buf[0] == 0xFD and buf[2] & 0x01:  # signed
+                    self.captured.append(buf)
+        return True
 
-    def inject(self, frame: bytes) -> None:
-        """A datagram to the service from the plant's side (the only source it accepts)."""
-        if self.service is not None:
-            self.down.sendto(frame, self.service)
-
-    def close(self) -> None:
-        self.running = False
-        self.join(2)
-        self.down.close()
-        self.up.close()
+    def to_service(self, data: bytes) -> bool:
+        self.to_service_n += 1
+        for m in _decode(data):
+            kind = m.get_type()
+            if kind == "DEBUG_FLOAT_ARRAY":
+                self.truth.append((time.monotonic(), np.array([m.data[i] for i in TAU_CMD])))
+            elif kind == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "REJ_SIGN":
+                self.rej_sign = m.value
+        return True
 
 
 def _signer(key: bytes | None, sysid: int, compid: int, timestamp: int | None = None) -> mavlink.MAVLink:
@@ -163,17 +138,15 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
         "recorder": {"directory": str(tmp_path / "logs")},
     })
     full_scale = np.array(config_mod.load(cfg).actuation.full_scale, dtype=float)
-    plant = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg), "--json"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    plant = procs.Plant(cfg, timeout=15.0)
+    port = plant.port
     run = None
     relay = None
     sent = {"nokey": 0, "wrongkey": 0, "replay": 0, "forged_unsigned": 0, "forged_wrongkey": 0}
     try:
-        port = wait_listening(plant.stderr, 15.0)
-        assert port is not None, "plant did not start"
         relay = Relay(port)
         relay.start()
-        run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "11")
+        run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "11")
         run.wait_tracking(20.0)
         time.sleep(1.5)  # capture a few seconds of the service's signed setpoints
         assert len(relay.captured) >= 50
@@ -211,10 +184,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
             run.kill()
         if relay is not None:
             relay.close()
-        if plant.poll() is None:
-            plant.terminate()
-        out, err = plant.communicate(timeout=10)
-    sim = json.loads(out)
+        _, sim = plant.stop(10)
+    assert sim is not None, plant.stderr_text()
     print(f"\nsigning: sent {sent}; plant rejects {sim['signing']['rejects']} accepted {sim['signing']['accepted']}, "
           f"MC_OK {sim['manual_control']['accepted']} of {relay.setpoints} service setpoints; service rejects "
           f"{stats['link']['signing']['rejects']} accepted {stats['link']['signing']['accepted']}")
@@ -244,8 +215,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
     assert srej["bad_signature"] >= 0.9 * sent["forged_wrongkey"], (srej, sent)
     assert stats["link"]["signing"]["accepted"] > 500
     assert stats["reboots"] == 0
-    rs = report.run_series(report.scan(stats["log"]))
-    pose = report.series(report.scan(stats["log"]), "/pose")
+    rs = runseries.run_series(logread.scan(stats["log"]))
+    pose = logread.series(logread.scan(stats["log"]), "/pose")
     assert np.max(np.abs(pose["x"])) < 50 and np.max(np.abs(pose["y"])) < 50  # no forged 900 m fix
     e = np.hypot(rs.e[-100:, 0], rs.e[-100:, 1])  # the last 2 s; fault-matrix nominal RMS ~0.15 m
     assert np.sqrt(np.mean(e**2)) < 0.5, e
@@ -274,16 +245,11 @@ def test_world_readable_key_is_a_one_line_error(tmp_path: Path, command: str) ->
 
 
 # ---------------------------------------------------------------------- flood
-def _plain_run(tmp_path: Path, **sections: dict) -> tuple[Path, subprocess.Popen, int]:
+def _plain_run(tmp_path: Path, **sections: dict) -> tuple[Path, procs.Plant, int]:
     cfg = F.write_yaml(tmp_path / "cfg.yaml", F.BASE, F.BASE_OVERRIDES,
                        {"recorder": {"directory": str(tmp_path / "logs")}}, sections)
-    plant = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(cfg), "--json"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    port = wait_listening(plant.stderr, 15.0)
-    if port is None:
-        plant.kill()
-        raise AssertionError("plant did not start")
-    return cfg, plant, port
+    plant = procs.Plant(cfg, timeout=15.0)
+    return cfg, plant, plant.port
 
 
 def _flood_frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], dict[str, int]]:
@@ -322,7 +288,7 @@ def _flood_frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], dict[s
 
 def _lateness(log: str, t0: float, t1: float) -> dict[str, float]:
     """Loop lateness between t0 and t1 [s, the service's monotonic clock = ours]."""
-    s = report.scan(log, topics={"/loop"})
+    s = logread.scan(log, topics={"/loop"})
     loop = [(t - s.control_offset_ns(), p) for t, p in s.payloads("/loop")]  # log time is Unix time
     late = np.array([p["lateness_ms"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9])
     missed = sum(p["missed"] for t, p in loop if t0 * 1e9 <= t <= t1 * 1e9)
@@ -336,12 +302,12 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     cfg, plant, port = _plain_run(tmp_path)
     relay = Relay(port)
     relay.start()
-    run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "12")
+    run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "12")
     try:
         run.wait_tracking(20.0)
-        n0, t0 = relay.to_service, time.monotonic()
+        n0, t0 = relay.to_service_n, time.monotonic()
         time.sleep(2.0)
-        normal_hz = (relay.to_service - n0) / (time.monotonic() - t0)
+        normal_hz = (relay.to_service_n - n0) / (time.monotonic() - t0)
         rss0 = run.rss_kb()
         flood_hz = 10 * normal_hz
         frames, kinds = _flood_frames(int(flood_hz * 5.0), np.random.default_rng(7))
@@ -358,8 +324,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     finally:
         run.kill()
         relay.close()
-        plant.terminate()
-        plant.communicate(timeout=10)
+        plant.stop(10)
     achieved_hz = len(frames) / (t_flood1 - t_flood0)
     before = _lateness(stats["log"], t_flood0 - 2.0, t_flood0)
     during = _lateness(stats["log"], t_flood0, t_flood1)
@@ -370,7 +335,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     # ticking through the flood, and by its own logged schedule every period is accounted for
     # (run, or counted as missed): input handling never stalled it silently
     assert len(frames) >= 9 * normal_hz * 5.0 and during["ticks"] > 0, during
-    sched = [(p["t_sched_ns"], p["missed"]) for _, p in report.scan(stats["log"], topics={"/loop"}).payloads("/loop")
+    sched = [(p["t_sched_ns"], p["missed"]) for _, p in logread.scan(stats["log"], topics={"/loop"}).payloads("/loop")
              if t_flood0 * 1e9 <= p["t_sched_ns"] <= t_flood1 * 1e9]
     period = 1e9 / config_mod.load(cfg).controller.rate_hz
     for (a, _), (b, missed) in zip(sched, sched[1:]):
@@ -381,7 +346,7 @@ def test_flood_of_foreign_frames_and_garbage(tmp_path: Path) -> None:
     assert ign["other_component"] >= 0.98 * kinds["other_component"], ign
     assert ign["bad_frame"] >= 0.98 * (kinds["bad_crc"] + kinds["truncated"] + kinds["garbage"]), ign
     assert stats["failsafe_state"] == "tracking" and stats["failsafe_transitions"] == 1, stats
-    pose = report.series(report.scan(stats["log"]), "/pose")
+    pose = logread.series(logread.scan(stats["log"]), "/pose")
     assert np.max(np.abs(pose["x"])) < 50  # no foreign 900 m fix
 
 
@@ -391,7 +356,7 @@ def _conflict_run(tmp_path: Path, action: str) -> dict:
     cfg, plant, port = _plain_run(tmp_path, failsafe={"conflict_action": action})
     relay = Relay(port)
     relay.start()
-    run = F.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "9")
+    run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "9")
     other = mavlink.MAVLink(None, 255, 190)  # a second GCS application on the pilot's sysid
     try:
         t_track = run.wait_tracking(20.0)
@@ -408,8 +373,7 @@ def _conflict_run(tmp_path: Path, action: str) -> dict:
     finally:
         run.kill()
         relay.close()
-        plant.terminate()
-        plant.communicate(timeout=10)
+        plant.stop(10)
     return {"stats": stats, "t_conflict": t_conflict, "t_resume": t_resume, "relay": relay,
             "err": run.err.text()}
 
@@ -424,14 +388,14 @@ def test_conflicting_manual_control_source_report_and_stop(tmp_path: Path) -> No
         text = "MANUAL_CONTROL also from 255/190" + ("; stopping" if stopping else "")
         assert stats["conflicts"] >= 9 and stats["conflict_sources"] == ["255/190"], stats
         assert any(text in line for line in r["err"].splitlines())  # stderr
-        logs = [p["message"] for _, p in report.scan(stats["log"], topics={"/log"}).payloads("/log")]
+        logs = [p["message"] for _, p in logread.scan(stats["log"], topics={"/log"}).payloads("/log")]
         assert sum(text in m for m in logs) == 1, logs  # reported once for the source
         st = [t for t, txt in relay.statustexts if text[:40] in txt]
         assert st and tc <= st[0] < tc + 0.5, relay.statustexts  # STATUSTEXT on the link
         between = [t for t in relay.setpoint_times if st[0] + 0.05 < t < r["t_resume"]]
         after = [t for t in relay.setpoint_times if t > r["t_resume"] + 0.2]
         fs = [(p["from"], p["to"], p["reason"])
-              for _, p in report.scan(stats["log"], topics={"/failsafe"}).payloads("/failsafe")]
+              for _, p in logread.scan(stats["log"], topics={"/failsafe"}).payloads("/failsafe")]
         if stopping:
             assert not between, len(between)  # stopped commanding: no MANUAL_CONTROL at all
             assert stats["setpoints_suppressed"] > 50

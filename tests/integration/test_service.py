@@ -12,25 +12,22 @@ import asyncio
 import base64
 import json
 import os
-import signal
 import socket
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from helpers import UdpRelay
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import procs
 from auvftc.commands.sitl import free_udp_port
 from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
-from auvftc.sim_bridge.bridge import wait_listening
-from auvftc.tools import report
+from auvftc.tools import logread, metrics, runseries
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"
@@ -48,41 +45,14 @@ def write_config(tmp_path: Path, **overrides: dict) -> Path:
     return path
 
 
-def start_sim(config: Path, port: int, mode: str) -> subprocess.Popen:
-    sim = subprocess.Popen([sys.executable, "-m", "auvftc", "sim", "--config", str(config), "--mode", mode,
-                            "--port", str(port), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-    assert wait_listening(sim.stderr, 15.0) == port
+def start_sim(config: Path, port: int, mode: str) -> procs.Plant:
+    sim = procs.Plant(config, mode=mode, port=port, timeout=15.0)
+    assert sim.port == port
     return sim
 
 
-def start_run(config: Path, port: int, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "auvftc", "run", "--config", str(config), "--connection",
-                             f"udpout:127.0.0.1:{port}", "--json", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def wait_for_line(stream, needle: str, timeout: float) -> list[str]:
-    lines: list[str] = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = stream.readline()
-        if not line:
-            break
-        lines.append(line)
-        if needle in line:
-            return lines
-    raise AssertionError(f"{needle!r} not seen in {lines}")
+def start_run(config: Path, port: int, *extra: str) -> procs.ServiceProc:
+    return procs.ServiceProc(config, port, None, *extra)
 
 
 def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
@@ -92,7 +62,7 @@ def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
     while time.monotonic() < deadline:
         logs = sorted(log_dir.glob("*.mcap"))
         if logs:
-            n = len(report.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
+            n = len(logread.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
             if n >= ticks:
                 return
         time.sleep(0.2)
@@ -110,17 +80,16 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
     sim = start_sim(cfg, port, "lockstep")
     try:
         run = start_run(cfg, port, "--lockstep")
-        err = wait_for_line(run.stderr, "tracking at 50 Hz", 20)
-        assert any("MANUAL_CONTROL goes from sysid 255 to target 1" in line for line in err)
+        run.err.expect("tracking at 50 Hz", 20)
+        assert "MANUAL_CONTROL goes from sysid 255 to target 1" in run.stderr_text()
         wait_recorded_ticks(tmp_path / "logs", 250, 60)  # the service's own record, not a wall-clock wait
         t0 = time.monotonic()
-        run.send_signal(signal.SIGTERM)
-        out, rest = run.communicate(timeout=10)
+        rc, stats = run.stop(10)
         assert time.monotonic() - t0 < SHUTDOWN_S + 1.0  # the stop keeps its deadline
-        assert run.returncode == 0, rest
+        assert rc == 0, run.stderr_text()
     finally:
-        stop(sim)
-    stats = json.loads(out.strip().splitlines()[-1])
+        sim.stop(5)
+    assert stats is not None
     # a loaded 2-core machine may delay a few ticks past their period (timing targets: auvftc bench)
     assert stats["ticks"] > 200 and stats["missed_deadlines"] <= 0.02 * stats["ticks"]
     assert stats["pose"]["accepted"] >= stats["ticks"] - 1
@@ -138,10 +107,10 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
     hb = next(m for m in msgs if m.get_type() == "HEARTBEAT")
     assert (hb.type, hb.autopilot, hb.get_srcSystem(), hb.get_srcComponent()) == (
         mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 255, 191)
-    scan = report.scan(log)
-    last_2s = report.summarize(scan, steady_from_s=report.summarize(scan)["duration_s"] - 2.0)
+    scan = logread.scan(log)
+    last_2s = metrics.summarize(scan, steady_from_s=metrics.summarize(scan)["duration_s"] - 2.0)
     assert last_2s["rmse_steady"] is not None and max(last_2s["rmse_steady"].values()) < 0.05
-    rs = report.run_series(report.scan(log))
+    rs = runseries.run_series(logread.scan(log))
     assert np.max(np.abs(rs.e[-50:, :2])) < 0.05  # tracking the circle after the transient
     assert rs.nu_true is not None and np.isfinite(rs.nu_true[-1]).all()  # /truth recorded
 
@@ -149,9 +118,9 @@ def test_startup_tracking_and_sigterm_leave_a_finished_log(tmp_path):
 def test_no_vehicle_is_a_one_line_error(tmp_path):
     cfg = write_config(tmp_path, link={"heartbeat_wait_s": 1.0})
     run = start_run(cfg, free_udp_port())
-    _, err = run.communicate(timeout=20)
-    assert run.returncode == 1
-    lines = [line for line in err.splitlines() if line.strip()]
+    rc, _ = run.wait(20)
+    assert rc == 1
+    lines = [line for line in run.stderr_text().splitlines() if line.strip()]
     assert lines[-1].startswith("auvftc run: no HEARTBEAT from vehicle 1/1 on udpout:127.0.0.1:")
 
 
@@ -159,46 +128,32 @@ def test_no_vehicle_is_a_one_line_error(tmp_path):
 POSE = {"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT"}
 
 
-class Relay(threading.Thread):
+class Relay(UdpRelay):
     """UDP relay service <-> plant that can drop frames by type and inject foreign frames."""
 
     def __init__(self, sim_port: int):
-        super().__init__(daemon=True)
-        self.down = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the service
-        self.down.bind(("127.0.0.1", 0))
-        self.port = self.down.getsockname()[1]
-        self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the plant
-        self.up.connect(("127.0.0.1", sim_port))
-        self.service: tuple[str, int] | None = None
+        super().__init__(sim_port)
         self.drop: set[str] = set()
         self.dropped = 0
         self.setpoints: list[tuple[int, object]] = []  # (monotonic ns, MANUAL_CONTROL)
         self.first_setpoint_ns: int | None = None
-        self.running = True
         self.foreign = [
             mavlink.MAVLink(None, 42, 1), mavlink.MAVLink(None, 1, 2), mavlink.MAVLink(None, 42, 190)]
 
-    def run(self) -> None:
-        import select
+    def from_service(self, data: bytes) -> bool:
+        for m in decode(data):
+            if m.get_type() == "MANUAL_CONTROL":
+                now = time.monotonic_ns()
+                self.first_setpoint_ns = self.first_setpoint_ns or now
+                self.setpoints.append((now, m))
+        return True
 
-        while self.running:
-            ready, _, _ = select.select([self.down, self.up], [], [], 0.05)
-            for sock in ready:
-                data, addr = sock.recvfrom(65536)
-                if sock is self.down:
-                    self.service = addr
-                    for m in decode(data):
-                        if m.get_type() == "MANUAL_CONTROL":
-                            now = time.monotonic_ns()
-                            self.first_setpoint_ns = self.first_setpoint_ns or now
-                            self.setpoints.append((now, m))
-                    self.up.send(data)
-                elif self.service is not None:
-                    msgs = decode(data)
-                    if msgs and msgs[0].get_type() in self.drop:
-                        self.dropped += 1
-                        continue
-                    self.down.sendto(data, self.service)
+    def to_service(self, data: bytes) -> bool:
+        msgs = decode(data)
+        if msgs and msgs[0].get_type() in self.drop:
+            self.dropped += 1
+            return False
+        return True
 
     def inject_foreign(self) -> None:
         """Traffic the service must ignore: another system, another component, a second pilot."""
@@ -212,13 +167,7 @@ class Relay(threading.Thread):
             mavlink.MAVLink_manual_control_message(1, 1000, 0, 500, 0, 0).pack(gcs),
         ]
         for f in frames:
-            self.down.sendto(f, self.service)
-
-    def close(self) -> None:
-        self.running = False
-        self.join(2)
-        self.down.close()
-        self.up.close()
+            self.inject(f)
 
 
 @pytest.fixture(scope="module")
@@ -247,13 +196,13 @@ def relay_run(tmp_path_factory):
                 time.sleep(0.05)
             relay.drop = drop
             marks[name] = time.monotonic_ns()
-        out, err = run.communicate(timeout=30)
-        assert run.returncode == 0, err
+        rc, stats = run.wait(30)
+        assert rc == 0, run.stderr_text()
     finally:
         relay.close()
-        stop(sim)
-    stats = json.loads(out.strip().splitlines()[-1])
-    scan = report.scan(stats["log"])
+        sim.stop(5)
+    assert stats is not None
+    scan = logread.scan(stats["log"])
     return stats, scan, marks, relay
 
 
@@ -293,7 +242,7 @@ def test_foreign_traffic_is_ignored_and_counted(relay_run):
     ignored = stats["link"]["ignored"]
     assert ignored["other_system"] >= 100 and ignored["other_component"] >= 30
     assert stats["conflicts"] >= 30
-    pose = report.series(scan, "/pose")
+    pose = logread.series(scan, "/pose")
     assert np.max(np.abs(pose["x"])) < 100  # the 900 m fix of sysid 42 never reached the loop
     logs = [p["message"] for _, p in scan.payloads("/log")]
     assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)
@@ -380,7 +329,7 @@ def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_pat
     try:
         deadline = time.monotonic() + 20
         peer = None
-        while run.poll() is None and time.monotonic() < deadline:
+        while run.proc.poll() is None and time.monotonic() < deadline:
             try:
                 data, peer = mute.recvfrom(65536)
                 commands += [m.command for m in decode(data) if m.get_type() == "COMMAND_LONG"]
@@ -389,11 +338,12 @@ def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_pat
             if peer is not None:
                 mute.sendto(mavlink.MAVLink_heartbeat_message(
                     mavlink.MAV_TYPE_SUBMARINE, 0, 0, 0, 0, 3).pack(vehicle), peer)
-        _, err = run.communicate(timeout=10)
+        rc, _ = run.wait(10)
     finally:
-        stop(run)
+        run.stop(5)
         mute.close()
-    assert run.returncode == 1, err
+    err = run.stderr_text()
+    assert rc == 1, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert lines[-1] == ("auvftc run: MANUAL mode: no COMMAND_ACK for MAV_CMD_DO_SET_MODE after 2 tries "
                          "(0.2 s each)"), lines

@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from auvftc import procs
 from auvftc.tools import faults as F
-from auvftc.tools import report
+from auvftc.tools import logread, logrepair
 
 RATE_HZ = 50
 
@@ -39,8 +40,8 @@ def _run_soak(tmp_path: Path, sim_s: float, rotate_s: float) -> dict:
         "link": {"heartbeat_timeout_s": 5.0},
     }
     cfg = F.write_yaml(tmp_path / "soak.yaml", F.BASE, F.BASE_OVERRIDES, over)
-    plant = F.Plant(cfg, mode="lockstep")
-    svc = F.ServiceProc(cfg, plant.port, tmp_path / "logs", "--lockstep", "--duration", f"{sim_s:g}")
+    plant = procs.Plant(cfg, mode="lockstep")
+    svc = procs.ServiceProc(cfg, plant.port, tmp_path / "logs", "--lockstep", "--duration", f"{sim_s:g}")
     rss: list[tuple[float, int]] = []
     try:
         svc.wait_tracking()
@@ -63,11 +64,11 @@ def _check(res: dict, sim_s: float) -> dict:
     # rotation: several files, each finished and valid
     assert len(files) >= 2, files
     for f in files:
-        chk = report.check(f)
+        chk = logrepair.check(f)
         assert chk["ok"], chk
     nn, loop = [], []
     for f in files:
-        s = report.scan(f, topics={"/nn", "/loop"})
+        s = logread.scan(f, topics={"/nn", "/loop"})
         nn += [p["theta_norm"] for _, p in s.payloads("/nn")]
         loop += [p for _, p in s.payloads("/loop")]
     ticks = [p["tick"] for p in loop]
