@@ -29,7 +29,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from auvftc.schema import REQUIRED_MODEL_KEYS, Config, ThrustersConfig
+from auvftc.schema import REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
 
 
 # --------------------------------------------------------------------------- loading
@@ -240,6 +240,43 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
     if cfg.plant.thrusters is not None:
         _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
     _check_calibrate(cfg, probs)
+    _check_sensor_faults(cfg, probs)
+
+
+# the keys that belong to one fault kind (sensors.faults), with their defaults = "not given"
+FAULT_KEYS = {"jump": ("north_m", "east_m", "yaw_deg"), "nan": ("value",), "time_step": ("time_step_ms",),
+              "latency": ("latency_s",)}
+FAULT_KEY_DEFAULTS = {"north_m": 0.0, "east_m": 0.0, "yaw_deg": 0.0, "value": "nan", "time_step_ms": 0,
+                      "latency_s": 0.0}
+
+
+def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
+    """Each scheduled sensor fault has a kind, a window, and the keys its kind needs (no others)."""
+    for i, f in enumerate(cfg.sensors.faults):
+        item = f"sensors.faults[{i}]"
+        # the line of a key of this item that is in the file (a missing key has none)
+        here = tuple(f"{item}.{k}" for k in ("kind", "stream", "start_s", "duration_s", *FAULT_KEY_DEFAULTS))
+        for key in ("kind", "start_s", "duration_s"):
+            if getattr(f, key) is None:
+                what = f"one of {', '.join(SENSOR_FAULT_KINDS)}" if key == "kind" else "a number"
+                probs.add_cross((f"{item}.{key}", *here), f"missing (expected {what})")
+        if f.kind is None:
+            continue
+        given = [k for k, d in FAULT_KEY_DEFAULTS.items() if getattr(f, k) != d]
+        for k in given:
+            if k not in FAULT_KEYS.get(f.kind, ()):
+                owner = next(kind for kind, keys in FAULT_KEYS.items() if k in keys)
+                probs.add_cross((f"{item}.{k}", *here), f"only for kind {owner}, not {f.kind}")
+        if f.kind in ("time_step", "latency") and not given:
+            key = FAULT_KEYS[f.kind][0]
+            probs.add_cross((f"{item}.{key}", *here), f"missing: kind {f.kind} needs a non-zero {key}")
+        if f.kind == "jump":
+            if not given:
+                probs.add_cross((f"{item}.north_m", *here),
+                                "missing: kind jump needs a non-zero north_m, east_m or yaw_deg")
+            elif f.stream == "yaw" and (f.north_m or f.east_m):
+                probs.add_cross((f"{item}.north_m", f"{item}.east_m", *here),
+                                "stream yaw (ATTITUDE) has no position: north_m/east_m need stream position or pose")
 
 
 AXES = ("surge", "sway", "yaw")

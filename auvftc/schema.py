@@ -136,6 +136,36 @@ class CompassConfig:
     yaw_rate_noise_std_dps: float = _f(0.0, "white yaw-rate noise std [deg/s]", ge=0)
 
 
+SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """One scheduled fault of the simulated sensors (``sensors.faults``), active while
+    start_s <= t < start_s + duration_s on the simulation clock (sim_bridge/sensor_faults.py).
+
+    stream: position = GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED; yaw = ATTITUDE;
+    pose = all four. The ground truth is never affected.
+    """
+
+    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency"] | None = _f(
+        None, "dropout (not sent) | jump (offset) | nan (invalid fields) | freeze (last values repeated) | "
+        "time_step (time_boot_ms offset) | latency (extra delay); required")
+    stream: Literal["position", "yaw", "pose"] = _f(
+        "pose", "messages affected: position (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED), yaw "
+        "(ATTITUDE) or pose (both)")
+    start_s: float | None = _f(None, "window start, simulation time since the plant started [s]; required", ge=0)
+    duration_s: float | None = _f(None, "window length [s]; required", gt=0)
+    north_m: float = _f(0.0, "jump: north offset of the reported position [m]")
+    east_m: float = _f(0.0, "jump: east offset of the reported position [m]")
+    yaw_deg: float = _f(0.0, "jump: offset of the reported heading [deg]")
+    value: Literal["nan", "inf", "-inf"] = _f(
+        "nan", "nan: the value of the float fields (integer fields get their type's minimum, what a C cast "
+        "of a NaN gives on x86)")
+    time_step_ms: int = _f(0, "time_step: added to time_boot_ms (negative: back in time) [ms]")
+    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window [s]", ge=0, le=5)
+
+
 @dataclass(frozen=True)
 class SensorsConfig:
     gps: GpsConfig = field(default_factory=GpsConfig)
@@ -144,6 +174,7 @@ class SensorsConfig:
     origin_lon_deg: float = _f(8.5417, "longitude of the NED origin of the simulated world", ge=-180, le=180)
     seed: int = _f(2, "seed of the sensor noise")
     system_time_rate_hz: float = _f(1.0, "SYSTEM_TIME stream rate in realtime mode [Hz]", ge=0)
+    faults: tuple[SensorFault, ...] = _f((), "scheduled sensor faults, in both simulate and sim (SensorFault)")
 
 
 # --------------------------------------------------------------------------- control

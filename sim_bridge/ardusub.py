@@ -332,7 +332,7 @@ class ArduSub:
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             ok = self.streams.set_interval_us(int(m.param1), m.param2, self.sim_step())
             result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
-            self.flush()  # a (re)started stream sends its first sample now
+            self.flush()  # a started stream sends its first sample now
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
             interval = self.streams.interval_us(int(m.param1))
             if interval is None:

@@ -11,7 +11,9 @@ default), so every schedule is exact integer arithmetic and deterministic. Each 
   lags: the receiver cannot see the latency in the timestamp). Before ``t = 0`` the vehicle is
   taken to have rested in its initial state, so delayed streams start at ``t = 0`` too;
 - a sampler drawing its white noise from its own generator seeded with
-  ``[sensors.seed, msg_id]`` (changing one stream's rate does not change another's noise).
+  ``[sensors.seed, msg_id]`` (changing one stream's rate does not change another's noise);
+- its scheduled faults (``sensors.faults``, :mod:`sim_bridge.sensor_faults`): dropout, jump,
+  NaN/Inf, freeze, time_boot_ms step, latency step, per stream and time window.
 
 Sensor streams built by :func:`sensor_streams` (GPS noise/bias/latency from ``sensors.gps``,
 heading from ``sensors.compass``; a rate of 0 means "every control tick" =
@@ -41,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import J, ned_to_geodetic, wrap
+from auvftc.sim_bridge.sensor_faults import StreamFaults
 
 Sampler = Callable[[np.ndarray, np.random.Generator], Any]
 Encoder = Callable[[Any, int], mavlink.MAVLink_message]  # (payload, send step) -> message
@@ -56,6 +59,7 @@ class MessageStream:
     sample: Sampler  # (state x, rng) -> payload, called at the sample step
     encode: Encoder  # (payload, send step) -> message
     rng: np.random.Generator
+    faults: StreamFaults | None = None  # sensors.faults of this stream
     interval_steps: int | None = None
     next_sample: int = 0
     queue: deque[tuple[int, Any]] = field(default_factory=deque)  # (send step, payload)
@@ -75,19 +79,22 @@ class StreamSet:
     def set_interval_us(self, msg_id: int, interval_us: float, n: int) -> bool:
         """``MAV_CMD_SET_MESSAGE_INTERVAL`` semantics at step n: -1 off, 0 default, >0 µs.
 
-        Returns False for a message this plant does not stream. A (re)started stream samples
-        at step n first.
+        Returns False for a message this plant does not stream. A started stream samples at
+        step n first; a running one keeps its phase: its next sample is the new interval after
+        its last one, never before n (restarting it at n would send two samples a few ms apart,
+        whose noise difference over that dt looks like an implausible speed).
         """
         s = self.streams.get(msg_id)
         if s is None or not (interval_us == -1 or interval_us >= 0):
             return False
+        old = s.interval_steps
         if interval_us == -1:
             s.interval_steps = None
             return True
         s.interval_steps = (s.default_steps if interval_us == 0
                             else max(1, round(interval_us * 1e-6 / self.h)))
         if s.interval_steps is not None:
-            s.next_sample = n
+            s.next_sample = n if old is None else max(n, s.next_sample - old + s.interval_steps)
         return True
 
     def interval_us(self, msg_id: int) -> int | None:
@@ -107,11 +114,20 @@ class StreamSet:
         """Take the samples due at step n from the true state x; return the messages due."""
         out = []
         for s in self.streams.values():
+            faults = s.faults or None
             while s.interval_steps is not None and s.next_sample <= n:
-                s.queue.append((s.next_sample + s.latency_steps, s.sample(x, s.rng)))
+                send = s.next_sample + s.latency_steps
+                if faults is not None:
+                    send = faults.send_step(s.next_sample, send, s.queue[-1][0] if s.queue else None)
+                s.queue.append((send, s.sample(x, s.rng)))
                 s.next_sample += s.interval_steps
             while s.queue and s.queue[0][0] <= n:
-                out.append(s.encode(s.queue.popleft()[1], n))
+                p = s.queue.popleft()[1]
+                if faults is None:
+                    out.append(s.encode(p, n))
+                elif (p := faults.payload(p, n)) is not None:
+                    msg = s.encode(p, n)
+                    out.append(msg if msg is None else faults.stamp(msg, n))
         return out
 
 
@@ -121,8 +137,23 @@ def steps_for_rate(rate_hz: float, h: float) -> int | None:
 
 
 def _cdeg(angle_rad: float) -> int:
-    """Heading [rad] -> centidegrees in 0..35999."""
+    """Heading [rad] -> centidegrees in 0..35999; 65535 (unknown) for a non-finite angle."""
+    if not math.isfinite(angle_rad):
+        return 65535
     return round(math.degrees(angle_rad % (2.0 * math.pi)) * 100.0) % 36000
+
+
+def _int(v: float, bits: int, signed: bool = True) -> int:
+    """round(v); a non-finite v gives the type's minimum (signed) or maximum (unsigned), what a C
+    cast of a NaN gives on x86 and MAVLink's 'unknown' (a ``nan`` sensor fault in integer fields)."""
+    if math.isfinite(v):
+        return round(v)
+    return -(2 ** (bits - 1)) if signed else 2**bits - 1
+
+
+def stream_faults(cfg: Config, msg_id: int, h: float) -> StreamFaults | None:
+    """The scheduled faults of one stream (None: it has none)."""
+    return StreamFaults(cfg.sensors.faults, msg_id, h) or None
 
 
 class SensorModel:
@@ -176,6 +207,12 @@ class PoseSampler:
     :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``). Not modelled: MAVLink's
     field quantisation (lat/lon in 1e-7 deg) and link timing.
 
+    The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
+    makes of them: a dropped or frozen stream keeps (repeats) the last pose, a jump is taken as
+    measured, a non-finite sample is not taken (the service's decoder rejects it too; counted in
+    :attr:`rejected`), and a time_boot_ms step changes nothing (there is no vehicle clock here).
+    There is no pose timeout offline (the service holds neutral after ``failsafe.pose_timeout_s``).
+
     :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
     plant's steps are bit-identical however they are split).
     """
@@ -192,17 +229,21 @@ class PoseSampler:
         self.n = 0
         self.xy: tuple[float, float] | None = None
         self.psi: float | None = None
+        self.rejected = 0  # non-finite samples not taken
         self._pos_id = pos_id
         self.streams = StreamSet(h, [
-            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id)),
+            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
+                          stream_faults(cfg, pos_id, h)),
             MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
-                          stream_rng(cfg, att_id)),
+                          stream_rng(cfg, att_id), stream_faults(cfg, att_id, h)),
         ])
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
         for msg_id, p in self.streams.poll(self.n, x):
-            if msg_id == self._pos_id:
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                self.rejected += 1
+            elif msg_id == self._pos_id:
                 self.xy = (p[0], p[1])
             else:
                 self.psi = p[0]
@@ -235,13 +276,13 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
 
     def lat_lon(pn: float, pe: float) -> tuple[int, int]:
         lat, lon = ned_to_geodetic(pn, pe, lat0, lon0)
-        return round(lat * 1e7), round(lon * 1e7)
+        return _int(lat * 1e7, 32), _int(lon * 1e7, 32)
 
     def gpi_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve, yaw = p
         lat, lon = lat_lon(pn, pe)
         return mavlink.MAVLink_global_position_int_message(
-            ms(n), lat, lon, 0, 0, round(vn * 100), round(ve * 100), 0, _cdeg(yaw))
+            ms(n), lat, lon, 0, 0, _int(vn * 100, 16), _int(ve * 100, 16), 0, _cdeg(yaw))
 
     def raw_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve = p
@@ -250,8 +291,8 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
         cog = _cdeg(math.atan2(ve, vn)) if speed >= 0.1 else 65535
         return mavlink.MAVLink_gps_raw_int_message(
             round(n * h * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX, lat, lon, 0, 100, 65535,
-            min(round(speed * 100), 65534), cog, 12, 0, round(pos_std * 1000), 0,
-            round(vel_std * 1000), 0, 0)
+            min(_int(speed * 100, 16, signed=False), 65534) if math.isfinite(speed) else 65535, cog, 12, 0,
+            round(pos_std * 1000), 0, round(vel_std * 1000), 0, 0)
 
     def att_encode(p: tuple[float, float], n: int) -> mavlink.MAVLink_message:
         return mavlink.MAVLink_attitude_message(ms(n), 0.0, 0.0, p[0], 0.0, 0.0, p[1])
@@ -266,8 +307,12 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
     ids = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
            mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
     return [
-        MessageStream(ids[0], gps_steps, gps_lat, model.global_position, gpi_encode, rng(ids[0])),
-        MessageStream(ids[1], gps_steps, gps_lat, model.position, raw_encode, rng(ids[1])),
-        MessageStream(ids[2], compass_steps, compass_lat, model.attitude, att_encode, rng(ids[2])),
-        MessageStream(ids[3], gps_steps, gps_lat, model.position, local_encode, rng(ids[3])),
+        MessageStream(ids[0], gps_steps, gps_lat, model.global_position, gpi_encode, rng(ids[0]),
+                      stream_faults(cfg, ids[0], h)),
+        MessageStream(ids[1], gps_steps, gps_lat, model.position, raw_encode, rng(ids[1]),
+                      stream_faults(cfg, ids[1], h)),
+        MessageStream(ids[2], compass_steps, compass_lat, model.attitude, att_encode, rng(ids[2]),
+                      stream_faults(cfg, ids[2], h)),
+        MessageStream(ids[3], gps_steps, gps_lat, model.position, local_encode, rng(ids[3]),
+                      stream_faults(cfg, ids[3], h)),
     ]
