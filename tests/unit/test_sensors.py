@@ -49,6 +49,21 @@ def test_set_interval_default_and_disable():
     assert s.set_interval_us(GPI, 0, 1000) and s.interval_us(GPI) == 100_000
 
 
+def test_set_interval_keeps_a_running_streams_phase():
+    # the service requests the rate the stream already has 4 ms after a sample: no extra sample
+    # 4 ms later (its noise over 4 ms would read as an implausible speed: a `speed` pose reject)
+    s = suite(**{"sensors.gps.rate_hz": 10.0})
+    got = run(s, 503)
+    assert s.set_interval_us(GPI, 100_000, 504)
+    got += [(n, m) for n in range(504, 1000) for m in s.poll(n, np.zeros(6))]
+    assert [n for n, m in got if m.get_msgId() == GPI] == list(range(0, 1000, 100))
+    assert s.set_interval_us(GPI, 50_000, 1000)  # faster: the new interval after the last sample
+    assert s.set_interval_us(ATT, -1, 1000) and s.set_interval_us(ATT, 0, 1010)  # restarted: at once
+    got = [(n, m) for n in range(1000, 1200) for m in s.poll(n, np.zeros(6))]
+    assert [n for n, m in got if m.get_msgId() == GPI] == [1000, 1050, 1100, 1150]
+    assert [n for n, m in got if m.get_msgId() == ATT][0] == 1010
+
+
 def test_noise_and_bias_statistics_and_determinism():
     ch = {"sensors.gps.rate_hz": 1000.0, "sensors.gps.noise_std_m": 0.3,
           "sensors.gps.bias_m": (2.0, -1.0), "sensors.compass.rate_hz": 1000.0,
