@@ -7,15 +7,15 @@ Every case is a real ``auvftc sitl``-style mission: ``auvftc sim`` (the plant) a
 ``sim.impair_in`` (service -> plant) / ``sim.impair_out`` (plant -> service) impairments set
 from the case, and faults injected from outside on the wall clock (``SIGSTOP``/``SIGCONT`` of the
 plant = pose and heartbeat dropout, plant killed and restarted on the same port = vehicle
-reboot). Each case runs in three phases: ``pre`` (nominal), ``fault``, ``post`` (fault
-cleared). From the service's MCAP log it records: did the service crash (exit code, and the
-log must be readable), did it go neutral (a failsafe transition to ``hold``/``stopped``) and
+reboot), or scheduled in the plant's sensor streams (``sensors.faults``: a position or yaw jump,
+NaN fields, a dropout of one stream while the heartbeat goes on, frozen values, a time_boot_ms
+step, a latency step; :data:`SENSOR_CASES`). Each case runs in three phases: ``pre`` (nominal),
+``fault``, ``post`` (fault cleared). From the service's MCAP log it records: did the service crash
+(exit code, and the log must be readable), did it go neutral (a failsafe transition to ``hold``/``stopped``) and
 when it should have, did it recover (back to ``tracking``), the steady tracking error after
 recovery compared with the pre-fault band, and the failsafe events with their reasons.
 
-Not injectable with the current plant (no option for it; see docs/robustness.md): a GPS jump,
-a yaw jump or NaN fields *inside* the pose stream; the decoder's handling of those is covered by
-``tests/unit/test_fuzz_decode.py`` instead.
+The decoder's handling of hostile field values is also covered by ``tests/unit/test_fuzz_decode.py``.
 
 The library part (:class:`Plant`, :class:`ServiceProc`, :func:`run_case`, :func:`write_yaml`) is
 used by the crash-safety, fault and soak tests.
@@ -246,6 +246,11 @@ class Case:
     expect_band: bool = True  # False: the fault itself moves the vehicle (a rebooted plant restarts
     #                          at its initial state), the post-fault error is reported, not judged
     overrides: dict[str, Any] = field(default_factory=dict)  # config for this case (both processes)
+    # scheduled sensor faults (sensors.faults items, start_s relative to the fault start): see
+    # SENSOR_CASES; the true excursion they cause is judged against these (None: reported only)
+    sensor: tuple[dict[str, Any], ...] = ()
+    max_true_m: float | None = None
+    max_true_deg: float | None = None
 
 
 CASES: tuple[Case, ...] = (
@@ -273,17 +278,89 @@ CASES: tuple[Case, ...] = (
                          "its initial state: a 2 m jump)", action="reboot_rearm", fault_s=2.0,
          expect_neutral=True, expect_band=False),
 )
-QUICK = ("nominal", "loss20", "loss50", "delay200", "duplicate", "reorder", "freeze2", "reboot_rearm")
-NOT_INJECTABLE = (
-    ("GPS jump 10 m", "pose decoder rejects it as `jump` while the last fix is fresh",
-     "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
-    ("yaw jump by 2*pi", "wrapped to (-pi, pi]: no effect on the pose",
-     "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
-    ("NaN/Inf in fields", "rejected as `non_finite`, never reaches the controller",
-     "tests/unit/test_fuzz_decode.py::test_hostile_fields_never_give_a_bad_pose"),
-    ("pose dropout with heartbeat kept", "the plant has no per-stream outage option; `freeze*` "
-     "drops pose and heartbeat together", "-"),
+# ---------------------------------------------------------------------- scheduled sensor faults
+# Faults inside the pose stream, scheduled in the plant (sensors.faults) at SENSOR_FAULT_AT_S +
+# the pre phase on its clock (realtime: seconds since the plant started; the service is tracking
+# by then). The service takes the plant's origin (link.origin_*), so the log's /truth and
+# /reference share a frame and the *true* excursion is measured: the largest true position /
+# heading error from the fault start to post_s after it, minus the largest of the pre window.
+SENSOR_FAULT_AT_S = 8.0
+SENSOR_OVERRIDES: dict[str, Any] = {"link": {"origin_lat_deg": 47.3769, "origin_lon_deg": 8.5417}}
+
+
+def _sensor_case(name: str, description: str, *faults: dict[str, Any], **kw: Any) -> Case:
+    return Case(name, description, action="sensor", fault_s=max(f["start_s"] + f["duration_s"] for f in faults),
+                sensor=faults, overrides=SENSOR_OVERRIDES, **kw)
+
+
+SENSOR_CASES: tuple[Case, ...] = (
+    _sensor_case("pos_jump8", "position jump 8 m (north-east) for 5 s in every position message (a single bad "
+                              "source; target: the vehicle moves < 0.5 m)",
+                 {"kind": "jump", "stream": "position", "start_s": 0, "duration_s": 5, "north_m": 5.657,
+                  "east_m": 5.657}, expect_neutral=None, max_true_m=0.5),
+    _sensor_case("yaw_jump30", "yaw jump 30 deg for 5 s in ATTITUDE and GLOBAL_POSITION_INT.hdg (target: the "
+                               "true heading moves < 10 deg)",
+                 {"kind": "jump", "stream": "pose", "start_s": 0, "duration_s": 5, "yaw_deg": 30},
+                 expect_neutral=None, max_true_deg=10.0),
+    _sensor_case("nan_burst", "NaN in every pose field for 1 s (integer fields: invalid values); must never "
+                              "reach the thrusters, may hold, must recover",
+                 {"kind": "nan", "stream": "pose", "start_s": 0, "duration_s": 1}, expect_neutral=None),
+    _sensor_case("pos_dropout2", "position messages (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED) "
+                                 "stop for 2 s, ATTITUDE and the heartbeat go on: neutral (pose_stale), resume; "
+                                 "target: resume swings the heading < 10 deg",
+                 {"kind": "dropout", "stream": "position", "start_s": 0, "duration_s": 2}, expect_neutral=True,
+                 max_true_deg=10.0),
+    _sensor_case("yaw_dropout2", "ATTITUDE stops for 2 s, the position stream and heartbeat go on: the decoder "
+                                 "takes GLOBAL_POSITION_INT.hdg, no neutral",
+                 {"kind": "dropout", "stream": "yaw", "start_s": 0, "duration_s": 2}),
+    _sensor_case("pos_frozen3", "position frozen (last values repeated, fresh time stamps) for 3 s: not "
+                                "detectable from one message; the error after it is judged",
+                 {"kind": "freeze", "stream": "position", "start_s": 0, "duration_s": 3}, expect_neutral=None),
+    _sensor_case("time_step", "time_boot_ms of the position messages 5 s back for 3 s (then forward again): "
+                              "stale/reboot handling; may hold, must recover",
+                 {"kind": "time_step", "stream": "position", "start_s": 0, "duration_s": 3, "time_step_ms": -5000},
+                 expect_neutral=None),
+    _sensor_case("pos_latency", "position messages 0.4 s later for 5 s (a latency step; the receiver cannot "
+                                "see it in time_boot_ms)",
+                 {"kind": "latency", "stream": "position", "start_s": 0, "duration_s": 5, "latency_s": 0.4},
+                 expect_neutral=None),
 )
+CASES = CASES + SENSOR_CASES
+
+
+def sensor_schedule(case: Case, timing: Timing) -> dict[str, Any]:
+    """The config overrides that schedule ``case``'s sensor faults on the plant's clock."""
+    at = SENSOR_FAULT_AT_S + timing.pre_s
+    return {"sensors": {"faults": [{**f, "start_s": f["start_s"] + at} for f in case.sensor]}}
+
+
+def true_excursion(log: Path, t_fault0_ns: int, t_end_ns: int, window_s: float) -> dict[str, float | None]:
+    """Largest true position [m] / heading [deg] error from the fault start to t_end, minus the
+    largest of the window_s before the fault (the service's clock): the log's /truth (nearest
+    within report.TRUTH_MATCH_S) - /reference per tick; None without truth in both spans."""
+    from auvftc.service.core.frames import wrap
+    from auvftc.tools import report
+
+    s = report.scan(log, topics={"/tracking_error", "/truth", "/reference"})
+    none = {"true_excursion_m": None, "true_excursion_deg": None}
+    if not report.truth_in_service_frame(s.config()):
+        return none
+    tick = report.series(s, "/tracking_error")["log_time_ns"]
+    eta = report._aligned(report.series(s, "/truth"), "", report.NED, tick, report.TRUTH_MATCH_S * 1e9)
+    e = eta - report._aligned(report.series(s, "/reference"), "eta_d.", report.NED, tick)
+    t = tick - s.control_offset_ns()
+    ok = np.isfinite(e).all(axis=1)
+    pre = ok & (t >= t_fault0_ns - round(window_s * 1e9)) & (t < t_fault0_ns)
+    after = ok & (t >= t_fault0_ns) & (t < t_end_ns)
+    if not pre.any() or not after.any():
+        return none
+    d, psi = np.hypot(e[:, 0], e[:, 1]), np.degrees(np.abs(wrap(e[:, 2])))
+    return {"true_excursion_m": round(float(d[after].max() - d[pre].max()), 3),
+            "true_excursion_deg": round(float(psi[after].max() - psi[pre].max()), 2)}
+
+
+QUICK = ("nominal", "loss20", "loss50", "delay200", "duplicate", "reorder", "freeze2", "reboot_rearm",
+         "pos_jump8", "pos_dropout2")
 
 HOSTILE_TESTS = (
     ("senders without the key, with a wrong key, and replayed signed MANUAL_CONTROL frames try to "
@@ -397,8 +474,10 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
     workdir.mkdir(parents=True, exist_ok=True)
     imp = dict(case.impair)
     cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
-                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides)
+                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides,
+                     sensor_schedule(case, timing) if case.sensor else {})
     plant = Plant(cfg)
+    t_plant0 = time.monotonic()  # the plant's clock starts (about) when it says it listens
     plants = [plant]
     svc: ServiceProc | None = None
     row: dict[str, Any] = {"case": case.name, "description": case.description}
@@ -413,7 +492,11 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
             return row
         t_track = t
         time.sleep(timing.pre_s)
-        if case.action is not None:
+        if case.action == "sensor":  # scheduled in the plant: wait for its window to pass
+            t0 = t_plant0 + SENSOR_FAULT_AT_S + timing.pre_s
+            time.sleep(max(0.0, t0 + case.fault_s - time.monotonic()))
+            t_fault0, t_fault1 = round(t0 * 1e9), round((t0 + case.fault_s) * 1e9)
+        elif case.action is not None:
             t_fault0 = time.monotonic_ns()
             if case.action == "freeze":
                 plant.pause()
@@ -436,6 +519,8 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
         logs = svc.logs()
         if logs:
             row.update(analyze(logs[-1], round(t_track * 1e9), t_fault0, t_fault1, t_end, timing))
+            if case.sensor:
+                row.update(true_excursion(logs[-1], t_fault0, t_end, timing.window_s))
         if stats:
             row["pose_rejects"] = stats["pose"]["rejects"]
             row["link_ignored"] = stats["link"]["ignored"]
@@ -471,10 +556,16 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
         "recover_ok": (row.get("recovered", False) or not row.get("went_neutral")) if case.expect_recover
         else not row.get("recovered", False),
     }
+    if case.max_true_m is not None or case.max_true_deg is not None:  # scheduled sensor faults
+        m, deg = row.get("true_excursion_m"), row.get("true_excursion_deg")
+        v["excursion_ok"] = (m is not None and deg is not None
+                             and (case.max_true_m is None or m <= case.max_true_m)
+                             and (case.max_true_deg is None or deg <= case.max_true_deg))
     if row.get("startup_failed"):
         v.update(neutral_ok=None, recover_ok=None)
     v["pass"] = bool(not row.get("crashed") and not row.get("startup_failed") and v["neutral_ok"]
-                     and v["recover_ok"] and (v["in_band"] is not False or not case.expect_band))
+                     and v["recover_ok"] and (v["in_band"] is not False or not case.expect_band)
+                     and v.get("excursion_ok", True))
     return v
 
 
@@ -542,9 +633,19 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
     for r in rows:
         lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('link_ignored'))} "
                      f"| {_fmt(r.get('recorder_error'))} |")
-    lines += ["", "Not injectable with the current plant; covered at the decoder instead:", "",
-              "| fault | behaviour | test |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | `{c}` |" for a, b, c in NOT_INJECTABLE]
+    sensor = [r for r in rows if "true_excursion_m" in r]
+    if sensor:
+        lines += ["", "Scheduled sensor faults (`sensors.faults` in the plant): the true excursion = the largest "
+                  "true position / heading error (ground truth vs the reference, in the service's log) from the "
+                  "fault start to the end of the run, minus the largest of the pre window:", "",
+                  "| case | true excursion [m] | true excursion [deg] | target | met |", "|---|---|---|---|---|"]
+        for r in sensor:
+            case = next(c for c in CASES if c.name == r["case"])
+            target = ", ".join(([f"< {case.max_true_m:g} m"] if case.max_true_m is not None else [])
+                               + ([f"< {case.max_true_deg:g} deg"] if case.max_true_deg is not None else [])) or "-"
+            lines.append(f"| {r['case']} | {_fmt(r.get('true_excursion_m'))} "
+                         f"| {_fmt(r.get('true_excursion_deg'), '.1f')} | {target} "
+                         f"| {_fmt(r.get('verdict', {}).get('excursion_ok'))} |")
     lines += ["", "Hostile traffic and start-up (integration tests, not run by this command):", "",
               "| scenario | test |", "|---|---|"]
     lines += [f"| {a} | `{b}` |" for a, b in HOSTILE_TESTS]
