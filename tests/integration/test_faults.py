@@ -100,3 +100,44 @@ def test_fault_cases(tmp_path: Path) -> None:
     assert frames[gap + 1] <= t_det and np.sum((frames > frames[gap]) & (frames < t_det)) <= 20
     assert rb["events"][-1]["to"] == "hold", rb
     assert F.judge(rb, cases["reboot"], None)["pass"]
+
+
+def test_scheduled_sensor_fault_cases(tmp_path: Path) -> None:
+    """Faults inside the pose stream, scheduled in the plant (sensors.faults), end to end: a
+    dropout of the position stream alone (ATTITUDE and the heartbeat go on) -> neutral for the pose
+    timeout's reason, never heartbeat_lost, then tracking again; a dropout of ATTITUDE alone -> the
+    yaw from GLOBAL_POSITION_INT.hdg, no neutral; a NaN burst -> rejected by reason, no NaN in any
+    pose or force the service logged."""
+    names = ("pos_dropout2", "yaw_dropout2", "nan_burst")
+    cases = {c.name: c for c in F.CASES if c.name in names}
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        rows = dict(zip(cases, pool.map(lambda c: F.run_case(c, tmp_path / c.name, TIMING), cases.values())))
+    for row in rows.values():
+        assert not row.get("crashed") and row.get("exit_code") == 0, row
+        assert row["log_finished"] and row["true_excursion_m"] is not None, row  # truth in the service's frame
+
+    pd = rows["pos_dropout2"]
+    assert pd["went_neutral"] and pd["recovered"], pd
+    reasons = [e["reason"] for e in pd["events"][1:]]
+    assert any("pose_stale" in r for r in reasons) and not any("heartbeat_lost" in r for r in reasons), pd
+    s = _service_log(tmp_path / "pos_dropout2")
+    pos, att = _position_frames(s), _frames(s, {"ATTITUDE"})
+    gap = int(np.argmax(np.diff(pos)))
+    silent = (pos[gap], pos[gap + 1])
+    assert 1.8e9 <= silent[1] - silent[0] <= 2.3e9  # the 2 s window (10 Hz fixes)
+    assert np.sum((att > silent[0]) & (att < silent[1])) >= 30  # 20 Hz ATTITUDE went on
+    hb = _frames(s, {"HEARTBEAT"})
+    assert np.sum((hb > silent[0]) & (hb < silent[1])) >= 1
+
+    yd = rows["yaw_dropout2"]
+    assert not yd["went_neutral"] and F.judge(yd, cases["yaw_dropout2"], None)["neutral_ok"], yd
+    assert yd["post"]["pos_rms_m"] <= yd["pre"]["pos_rms_m"] + 0.2, yd
+
+    nb = rows["nan_burst"]
+    rejects = nb["pose_rejects"]
+    assert rejects.get("non_finite", 0) >= 15 and rejects.get("bad_latlon", 0) >= 8, rejects  # 20 Hz, 10 Hz for 1 s
+    s = report.scan(sorted((tmp_path / "nan_burst" / "logs").rglob("*.mcap"))[-1], topics={"/pose", "/tau"})
+    poses = [p for _, p in s.payloads("/pose")]
+    forces = [p["applied"] for _, p in s.payloads("/tau")]
+    assert poses and all(p[k] is not None and np.isfinite(p[k]) for p in poses for k in ("x", "y", "psi"))
+    assert forces and all(f[k] is not None and np.isfinite(f[k]) for f in forces for k in f)

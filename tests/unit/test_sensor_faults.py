@@ -203,3 +203,17 @@ def test_a_valid_schedule_loads_and_survives_replace():
     assert cfg.sensors.faults[0] == SensorFault(kind="nan", stream="yaw", start_s=1.0, duration_s=2.0, value="inf")
     assert cfg.sensors.faults[1].stream == "pose" and cfg.sensors.faults[1].north_m == 8.0
     assert replace(cfg, **{"controller.kind": "pid"}).sensors.faults == cfg.sensors.faults
+
+
+def test_fault_effect_measures_what_a_fault_does_to_the_true_vehicle():
+    from auvftc.tools import fault_effect
+
+    base = load(Path(__file__).resolve().parents[2] / "config" / "vehicle_realistic.yaml")
+    cfg = replace(base, **{"simulation.duration_s": 12.0, "sensors.faults": (
+        fault(kind="jump", stream="position", start_s=5.0, duration_s=2.0, north_m=3.0),
+        fault(kind="jump", stream="yaw", start_s=5.0, duration_s=2.0, yaw_deg=360.0))})
+    jump, full_turn = fault_effect.effects(cfg, settle_s=3.0)
+    # the controller chases the false fix: the true vehicle moves (today: no gate offline)
+    assert jump["max_true_shift_m"] > 0.3 and jump["after_max_true_shift_m"] >= jump["max_true_shift_m"]
+    # a 2 pi yaw jump wraps to the same heading: nothing happens
+    assert full_turn["max_true_shift_m"] == 0.0 and full_turn["max_true_heading_deg"] == 0.0
