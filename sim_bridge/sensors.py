@@ -114,7 +114,7 @@ class StreamSet:
         """Take the samples due at step n from the true state x; return the messages due."""
         out = []
         for s in self.streams.values():
-            faults = s.faults or None
+            faults = s.faults
             while s.interval_steps is not None and s.next_sample <= n:
                 send = s.next_sample + s.latency_steps
                 if faults is not None:
