@@ -160,8 +160,8 @@ class SensorFault:
     east_m: float = _f(0.0, "jump: east offset of the reported position [m]")
     yaw_deg: float = _f(0.0, "jump: offset of the reported heading [deg]")
     value: Literal["nan", "inf", "-inf"] = _f(
-        "nan", "nan: the value of the float fields (integer fields get their type's minimum, what a C cast "
-        "of a NaN gives on x86)")
+        "nan", "nan: the value of the float fields (integer fields: signed the type's minimum, what a C cast "
+        "of a NaN gives on x86; unsigned its maximum, MAVLink's unknown)")
     time_step_ms: int = _f(0, "time_step: added to time_boot_ms (negative: back in time) [ms]")
     latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window [s]", ge=0, le=5)
 

@@ -41,7 +41,7 @@ USED_BY = {
              "`auvftc identify` / `calibrate`).",
     "plant": "The simulated vehicle (eq. (1) with the true parameters): read by `simulate` and `sim` only.",
     "disturbance": "Environmental forces on the simulated vehicle: `simulate` and `sim`.",
-    "sensors": "Simulated GPS and compass: `simulate` and `sim`.",
+    "sensors": "Simulated GPS and compass, and their scheduled faults (`sensors.faults`): `simulate` and `sim`.",
     "actuation": "How a MANUAL_CONTROL stick becomes force (linear full scale, or ArduSub's mixer and thrust "
                  "curve) and saturation: `simulate`, `run`, `sim`.",
     "observer": "NN state observer (6) and its RBF network: `simulate` and `run`.",
