@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.service.core.frames import wrap
+from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic, wrap
 from auvftc.tools.logread import LogError, Scan, series
 
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
@@ -77,17 +77,44 @@ def truth_in_service_frame(cfg: dict[str, Any] | None) -> bool:
             and link.get("origin_lon_deg") == sensors.get("origin_lon_deg"))
 
 
-def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: dict[str, np.ndarray],
-                tick_ns: np.ndarray, same_frame: bool = True) -> np.ndarray | None:
+def truth_in_service(scan_: Scan, truth: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray] | None:
+    """``/truth`` (the plant's frame) in the service's NED frame: as logged when the two coincide
+    (:func:`truth_in_service_frame`), else moved from the plant's origin (``sensors.origin_*``) to
+    the service's (``/origin``: its NED origin and re-anchor offset, the one in force at each
+    sample, the first before it). None when neither is known."""
+    truth = series(scan_, "/truth") if truth is None else truth
+    cfg = scan_.config() or {}
+    if truth_in_service_frame(cfg):
+        return truth
+    sensors = cfg.get("sensors", {})
+    origin = series(scan_, "/origin")
+    lat0, lon0 = sensors.get("origin_lat_deg"), sensors.get("origin_lon_deg")
+    if not len(origin.get("log_time_ns", ())) or lat0 is None or lon0 is None:
+        return None
+    idx = (np.searchsorted(origin["log_time_ns"], truth["log_time_ns"], side="right") - 1).clip(0)
+    x, y = truth["x"].astype(float).copy(), truth["y"].astype(float).copy()
+    for k in np.unique(idx):
+        svc = float(origin["lat_deg"][k]), float(origin["lon_deg"][k])
+        # the projection is affine in north and in east separately: map 0 and 1 m, then scale
+        (n0, e0), (n1, _), (_, e1) = (geodetic_to_ned(*ned_to_geodetic(n, e, lat0, lon0), *svc)
+                                      for n, e in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)))
+        sel = idx == k
+        x[sel] = n0 + (n1 - n0) * x[sel] + float(origin["north_m"][k])
+        y[sel] = e0 + (e1 - e0) * y[sel] + float(origin["east_m"][k])
+    return {**truth, "x": x, "y": y}
+
+
+def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, ref: dict[str, np.ndarray],
+                tick_ns: np.ndarray) -> np.ndarray | None:
     """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
-    (``auvftc simulate``), else ``/truth`` (nearest within TRUTH_MATCH_S) - ``/reference``
-    eta_d when both are in one frame (``same_frame``). None unless every tick has one (a log is
-    scored by one kind of error)."""
+    (``auvftc simulate``), else ``/truth`` in the service's frame (:func:`truth_in_service`;
+    nearest within TRUTH_MATCH_S) - ``/reference`` eta_d. None unless every tick has one (a log
+    is scored by one kind of error)."""
     if "true.x" in te:
         e = stack(te, "true.", NED)
         if np.all(np.isfinite(e)):
             return e
-    if not same_frame or not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
+    if truth is None or not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
         return None
     eta = aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
     eta_d = aligned(ref, "eta_d.", NED, tick_ns)
@@ -99,7 +126,7 @@ def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray], ref: di
 
 
 RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
-              "/failsafe"}
+              "/failsafe", "/origin"}
 
 
 def ticks(scan_: Scan) -> dict[str, np.ndarray]:
@@ -124,7 +151,7 @@ def run_series(scan_: Scan) -> RunSeries:
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
     e_measured = stack(te, "", NED)
-    e_true = _true_error(te, truth, ref, tick_ns, truth_in_service_frame(scan_.config()))
+    e_true = _true_error(te, truth_in_service(scan_, truth), ref, tick_ns)
     return RunSeries(
         t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
         e_true=e_true,

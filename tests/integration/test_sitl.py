@@ -45,3 +45,20 @@ def test_realtime_mission_reports_loop_timing(tmp_path):
     assert 0 <= lp["lateness_ms"]["p50"] < 20 and lp["compute_us"]["p99"] > 0
     assert m["service"]["ticks"] >= 190
     assert m["plots"] and all(Path(p).is_file() for p in m["plots"])
+
+
+def test_pid_over_mavlink_tracks_as_offline_and_is_scored_by_the_truth(tmp_path):
+    """vehicle_realistic (GLOBAL_POSITION_INT, origin at the first fix, stick rounding): the PID's
+    integrator works on the MAVLink path, and the summary scores the true error (/truth moved to
+    the service's frame by its /origin), not the measured one with the GPS noise in it."""
+    preset = ROOT / "config" / "vehicle_realistic.yaml"
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(preset), "--controller", "pid",
+                           "--lockstep", "--duration", "60", "--json", "--log-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert m["controller"] == "pid" and m["error_source"] == "true"
+    cfg = config.replace(config.load(preset), **{"simulation.duration_s": 60.0, "controller.kind": "pid"})
+    offline = simulate.run(cfg).metrics
+    for axis in ("x", "y"):
+        assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
