@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from auvftc.contract import MODE_MANUAL, STICK_MAX
 from auvftc.errors import CommandError
 from auvftc.schema import REQUIRED_MODEL_KEYS, Config, ThrustersConfig
 
@@ -61,8 +62,7 @@ MIN_SPEED = (0.05, 0.05, 0.05)  # ... and a speed (|nu| 95th percentile) above t
 DAMPING_COSINE = 0.995  # linear/quadratic damping columns more alike than this: not separable
 MAX_REL_UNC = 0.3  # an estimate less certain than this (relative) is not used
 MAX_DEADBAND = 0.5
-_STICK_MAX = 1000.0
-_MANUAL, _ARMED = 19, 128
+_ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
 _MSG = {"HEARTBEAT": 0, "ATTITUDE": 30, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33}
 
 
@@ -153,7 +153,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     t_sp = np.array([t for t, _ in sp], dtype=float) / 1e9
     sticks = np.array([[d.get("x") or 0, d.get("y") or 0, d.get("r") or 0] for _, d in sp], dtype=float)
     t_sp, sticks = _sorted_unique(t_sp, sticks)
-    sticks = np.clip(sticks, -_STICK_MAX, _STICK_MAX)
+    sticks = np.clip(sticks, -STICK_MAX, STICK_MAX)
     form, form_source, problem = _form_from(sc.config(), cfg)
     if problem:
         warn("recorded_thrusters_unusable", f"{p}: {problem}; using {form_source}")
@@ -232,7 +232,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
                                    "/pose (noisier)")
     hb = msgs[_MSG["HEARTBEAT"]]
     hb_t = np.array([t for t, _ in hb], dtype=float)
-    hb_active = np.array([bool(m.base_mode & _ARMED) and m.custom_mode == _MANUAL for _, m in hb], dtype=bool)
+    hb_active = np.array([bool(m.base_mode & _ARMED) and m.custom_mode == MODE_MANUAL for _, m in hb], dtype=bool)
     hb_t, hb_active = _sorted_unique(hb_t, hb_active)
     axis_t = [t_nu, t_nu, t_nu]
     axis_v = [nu[:, 0], nu[:, 1], nu[:, 2]]
@@ -254,7 +254,7 @@ def unit_wrench(sticks: np.ndarray, form: ThrustersConfig, deadband: float) -> n
     """ArduSub's stick -> wrench for thrust scale 1 (``ThrusterMap.wrench`` with max_thrust_n = 1,
     or the table as is), vectorised over rows of (x, y, r) sticks."""
     B = np.asarray(form.motors, dtype=float)
-    pilot = np.clip(np.asarray(sticks, dtype=float), -_STICK_MAX, _STICK_MAX) * (form.gain / _STICK_MAX)
+    pilot = np.clip(np.asarray(sticks, dtype=float), -STICK_MAX, STICK_MAX) * (form.gain / STICK_MAX)
     o = np.clip(pilot @ B.T, -1.0, 1.0)
     kind = form.curve.kind
     if kind == "table":
@@ -271,7 +271,7 @@ def unit_wrench(sticks: np.ndarray, form: ThrustersConfig, deadband: float) -> n
 def motor_outputs(sticks: np.ndarray, form: ThrustersConfig) -> np.ndarray:
     """|motor output| per stick row and motor."""
     B = np.asarray(form.motors, dtype=float)
-    pilot = np.clip(np.asarray(sticks, dtype=float), -_STICK_MAX, _STICK_MAX) * (form.gain / _STICK_MAX)
+    pilot = np.clip(np.asarray(sticks, dtype=float), -STICK_MAX, STICK_MAX) * (form.gain / STICK_MAX)
     return np.abs(np.clip(pilot @ B.T, -1.0, 1.0))
 
 
