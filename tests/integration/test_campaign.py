@@ -13,13 +13,13 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from helpers import wait_until
 
 from auvftc import config, procs
 from auvftc.commands import simulate
@@ -46,16 +46,6 @@ perturbations:
 RUNS = 2 * 2 * 2  # scenarios x controllers x seeds (one draw)
 
 
-def wait_for(cond, timeout: float, what: str, period: float = 0.2):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(period)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
 class DaskCluster:
     """`python -m dask scheduler` + N `python -m dask worker` processes on 127.0.0.1."""
 
@@ -65,11 +55,11 @@ class DaskCluster:
         self.scheduler = procs.spawn(
             [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
              "--scheduler-file", str(self.file)], **common)
-        self.address = wait_for(self._address, START_TIMEOUT_S, "the scheduler file")
+        self.address = wait_until(self._address, START_TIMEOUT_S, 0.2, "the scheduler file")
         self.workers = [procs.spawn(
             [sys.executable, "-m", "dask", "worker", self.address, "--host", "127.0.0.1", "--nworkers", "1",
              "--nthreads", "1", "--no-dashboard"], **common) for _ in range(workers)]
-        wait_for(lambda: self.n_workers() == workers, START_TIMEOUT_S, f"{workers} workers")
+        wait_until(lambda: self.n_workers() == workers, START_TIMEOUT_S, 0.2, f"{workers} workers")
 
     def _address(self) -> str | None:
         try:
@@ -206,8 +196,8 @@ def test_a_killed_worker_does_not_lose_runs(tmp_path: Path) -> None:
                                  "--out", str(out), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         try:
-            wait_for(lambda: (out / cp.RESULTS_FILE).is_file() and len(rows_of(out / cp.RESULTS_FILE)) >= 1,
-                     CLI_TIMEOUT_S, "a first row")
+            wait_until(lambda: (out / cp.RESULTS_FILE).is_file() and len(rows_of(out / cp.RESULTS_FILE)) >= 1,
+                       CLI_TIMEOUT_S, 0.2, "a first row")
             c.kill_worker(0)
             done_at_kill = len(rows_of(out / cp.RESULTS_FILE))
             assert proc.poll() is None and done_at_kill < 8, "the campaign was over before the kill"

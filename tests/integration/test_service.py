@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers import UdpRelay
+from helpers import UdpRelay, wait_until
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -57,16 +57,12 @@ def start_run(config: Path, port: int, *extra: str) -> procs.ServiceProc:
 
 def wait_recorded_ticks(log_dir: Path, ticks: int, timeout: float) -> None:
     """Poll the (unfinished, flushed every second) MCAP until it holds ``ticks`` /loop records."""
-    deadline = time.monotonic() + timeout
-    n = 0
-    while time.monotonic() < deadline:
+
+    def recorded() -> bool:
         logs = sorted(log_dir.glob("*.mcap"))
-        if logs:
-            n = len(logread.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ()))
-            if n >= ticks:
-                return
-        time.sleep(0.2)
-    raise AssertionError(f"only {n} ticks recorded within {timeout} s")
+        return bool(logs) and len(logread.scan(logs[-1], topics={"/loop"}).messages.get("/loop", ())) >= ticks
+
+    wait_until(recorded, timeout, 0.2, f"{ticks} ticks recorded")
 
 
 def decode(data: bytes):
