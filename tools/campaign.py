@@ -27,6 +27,8 @@ campaign YAML (a file with ``scenarios:``)::
       plant.initial.x: {uniform: [-1, 1], op: add}
       current: {speed: {uniform: [0, 0.3]}, bearing_deg: {uniform: [0, 360]}}
     tune: {train: [vehicle_realistic], weights: {chatter: 0.001, saturation: 0.5}}
+    gains: {pid: gains/pid.yaml}  # config fragments (auvftc tune --out) for that controller's runs
+    gains_apply_to: [vehicle_realistic]   # the scenarios that take them (default: all)
 
 Draws depend on (seed, scenario name, draw index) only, and noise seeds on (seed, seed index):
 every controller flies the same perturbed vehicles in the same noise (common random numbers).
@@ -75,7 +77,7 @@ FIGURES = (
     ("chatter_n", "yaw moment chatter, RMS of per-tick change [N m]"),
     ("saturation", "saturated ticks [fraction]"),
 )
-META_COLUMNS = ("run_id", "scenario", "controller", "seed", "draw", "disturbance_seed", "sensors_seed")
+META_COLUMNS = ("run_id", "scenario", "controller", "seed", "draw", "disturbance_seed", "sensors_seed", "gains")
 RESULT_COLUMNS = ("error", "wall_s", "worker", "log", *(f for f, _ in FIGURES), "chatter_force")
 
 
@@ -120,8 +122,19 @@ class Perturbation:
 
 @dataclass(frozen=True)
 class Scenario:
+    """``cfg``: the scenario's own config; ``gains``: controller -> (gains file, the config with
+    that file merged in) for the controllers whose runs take a gains file here."""
+
     name: str
     cfg: Config
+    gains: dict[str, tuple[str, Config]] = field(default_factory=dict)
+
+    def config_for(self, controller: str) -> tuple[Config, str]:
+        """(the config a run of ``controller`` starts from, its gains file or "")."""
+        if controller in self.gains:
+            path, cfg = self.gains[controller]
+            return cfg, path
+        return self.cfg, ""
 
 
 @dataclass(frozen=True)
@@ -149,7 +162,9 @@ class Suite:
 
 
 TUNE_WEIGHTS = ("chatter", "chatter_moment", "saturation")
-CAMPAIGN_KEYS = ("scenarios", "controllers", "seeds", "draws", "seed", "set", "perturbations", "tune")
+CAMPAIGN_KEYS = ("scenarios", "controllers", "seeds", "draws", "seed", "set", "perturbations", "tune", "gains",
+                 "gains_apply_to")
+GAINS_SECTIONS = ("controller", "observer")  # what a gains file (auvftc tune --out) may set
 
 
 class _Checker:
@@ -343,9 +358,11 @@ def _dotted_overlay(items: Sequence[tuple[yaml.ScalarNode, yaml.Node]]) -> yaml.
     return root
 
 
-def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] = ()) -> Config:
-    """A full config file with dotted ``sets`` merged over it, validated as one (each problem
-    at its own file's line: the scenario file's, or the campaign file's for a ``set``)."""
+def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] = (),
+                  gains: Path | None = None) -> Config:
+    """A full config file with a ``gains`` file, then dotted ``sets``, merged over it, validated
+    as one (each problem at its own file's line: the scenario file's, the gains file's, or the
+    campaign file's for a ``set``; a ``set`` of a gain wins over the gains file)."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -354,6 +371,12 @@ def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] 
     root = config_mod._compose(text, source)
     if root is not None and not isinstance(root, yaml.MappingNode):
         raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {_describe(root)}"])
+    if gains is not None:
+        frag = load_gains(gains)
+        if root is None:
+            root = frag
+        else:
+            config_mod._merge(root, frag)
     if sets:
         overlay = _dotted_overlay(sets)
         if root is None:
@@ -369,6 +392,34 @@ def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] 
     return dataclasses.replace(cfg, source=source)
 
 
+def load_gains(path: Path) -> yaml.MappingNode:
+    """A gains file (a config fragment as ``auvftc tune --out`` writes it) as a node tree; only
+    the sections of :data:`GAINS_SECTIONS`, and not ``controller.kind`` (each run sets its own).
+    Its keys and values are checked with the config it is merged into, at this file's lines."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError([f"{path}: cannot read gains file: {exc.strerror or exc}"]) from None
+    root = config_mod._compose(text, str(path))
+    if not isinstance(root, yaml.MappingNode) or not root.value:
+        got = "nothing" if root is None else _describe(root)
+        raise ConfigError([f"{path}:1: <top>: expected a gains file (a mapping with controller and/or "
+                           f"observer sections), got {got}"])
+    chk = _Checker(str(path))
+    for k_node, v_node in root.value:
+        k = _value(k_node)
+        if k not in GAINS_SECTIONS:
+            chk.add(k_node, str(k), f"not a gains section (a gains file sets {' and '.join(GAINS_SECTIONS)} "
+                                    "keys only)")
+        elif k == "controller" and isinstance(v_node, yaml.MappingNode):
+            for kk, _ in v_node.value:
+                if _value(kk) == "kind":
+                    chk.add(kk, "controller.kind", "not a gain: each run sets its own controller")
+    if chk.items:
+        raise ConfigError(chk.items)
+    return root
+
+
 def _scenario_path(name: str, base: Path) -> Path | None:
     rel = base / name
     if rel.is_file():
@@ -377,19 +428,23 @@ def _scenario_path(name: str, base: Path) -> Path | None:
     return p if p.is_file() else None
 
 
-def load_suite(path: str | Path) -> Suite:
-    """SUITE -> :class:`Suite`; ConfigError with every problem (file:line: key: ...)."""
+def load_suite(path: str | Path, gains: dict[str, str | Path] | None = None, use_gains: bool = True) -> Suite:
+    """SUITE -> :class:`Suite`; ConfigError with every problem (file:line: key: ...).
+
+    ``gains``: controller -> gains file (paths as given), over the campaign file's ``gains:``;
+    ``use_gains`` False: no gains file at all (each scenario's own gains; the files are not read)."""
+    extra = {c: Path(f) for c, f in (gains or {}).items()}
+    for c, f in extra.items():
+        if c not in CONTROLLERS:
+            raise ConfigError([f"--gains {c}={f}: expected a controller from {', '.join(CONTROLLERS)}"])
+        if not f.is_file():
+            raise ConfigError([f"--gains {c}={f}: no such gains file"])
     p = Path(path)
     if p.is_dir():
         files = sorted(f for f in p.iterdir() if f.suffix in (".yaml", ".yml") and f.is_file())
         if not files:
             raise ConfigError([f"{p}: no scenario configs (*.yaml) in this directory"])
-        problems, scenarios = [], []
-        for f in files:
-            try:
-                scenarios.append(Scenario(f.stem, load_scenario(f)))
-            except ConfigError as exc:
-                problems += exc.problems
+        scenarios, problems = _scenarios([(f.stem, f, []) for f in files], extra if use_gains else {}, None)
         if problems:
             raise ConfigError(problems)
         return Suite(str(p), tuple(scenarios))
@@ -404,11 +459,40 @@ def load_suite(path: str | Path) -> Suite:
         raise ConfigError([f"{p}: cannot read: {exc.strerror or exc}"]) from None
     root = config_mod._compose(text, str(p))
     if not (isinstance(root, yaml.MappingNode) and any(_value(k) == "scenarios" for k, _ in root.value)):
-        return Suite(str(p), (Scenario(p.stem, load_scenario(p)),))  # one full config: one scenario
-    return _parse_campaign(root, p)
+        scenarios, problems = _scenarios([(p.stem, p, [])], extra if use_gains else {}, None)  # one full config
+        if problems:
+            raise ConfigError(problems)
+        return Suite(str(p), tuple(scenarios))
+    return _parse_campaign(root, p, extra, use_gains)
 
 
-def _parse_campaign(root: yaml.MappingNode, path: Path) -> Suite:
+Recipe = tuple[str, Path, list[tuple[yaml.ScalarNode, yaml.Node]]]  # scenario name, config file, sets
+
+
+def _scenarios(recipes: Sequence[Recipe], gains: dict[str, Path],
+               apply_to: set[str] | None) -> tuple[list[Scenario], list[str]]:
+    """The scenarios, each with its config per gains file (``apply_to``: the scenarios that take
+    them, None = all); every problem, each once."""
+    out, problems = [], []
+    for name, f, sets in recipes:
+        try:
+            cfg = load_scenario(f, sets)
+        except ConfigError as exc:
+            problems += exc.problems
+            continue
+        by_ctrl = {}
+        if apply_to is None or name in apply_to:
+            for ctrl, gf in gains.items():
+                try:
+                    by_ctrl[ctrl] = (str(gf), load_scenario(f, sets, gf))
+                except ConfigError as exc:
+                    problems += exc.problems
+        out.append(Scenario(name, cfg, by_ctrl))
+    return out, list(dict.fromkeys(problems))
+
+
+def _parse_campaign(root: yaml.MappingNode, path: Path, extra_gains: dict[str, Path] | None = None,
+                    use_gains: bool = True) -> Suite:
     chk = _Checker(str(path))
     top: dict[str, tuple[yaml.Node, yaml.Node]] = {}
     for k_node, v_node in root.value:
@@ -430,11 +514,10 @@ def _parse_campaign(root: yaml.MappingNode, path: Path) -> Suite:
     if "controllers" in top:
         kw["controllers"] = _parse_controllers(top["controllers"][1], chk)
     global_sets = _parse_sets(top["set"][1], "set", chk) if "set" in top else []
-    scenarios: list[Scenario] = []
+    recipes: list[Recipe] = []
     lst = chk.sequence(top["scenarios"][1], "scenarios") or []
     if "scenarios" in top and not lst and isinstance(top["scenarios"][1], yaml.SequenceNode):
         chk.add(top["scenarios"][1], "scenarios", "expected at least one scenario")
-    config_problems: list[str] = []
     seen: dict[str, yaml.Node] = {}
     for i, node in enumerate(lst):
         key = f"scenarios[{i}]"
@@ -472,17 +555,51 @@ def _parse_campaign(root: yaml.MappingNode, path: Path) -> Suite:
             chk.add(node, key, f"duplicate scenario name {name!r} (give one a name:)")
             continue
         seen[name] = node
-        try:
-            scenarios.append(Scenario(name, load_scenario(f, sets)))
-        except ConfigError as exc:
-            config_problems += exc.problems
+        recipes.append((name, f, sets))
     if "scenarios" not in top:
         chk.add(root, "scenarios", "missing: the list of scenarios")
     perts = _parse_perturbations(top["perturbations"][1], chk) if "perturbations" in top else ()
     tune = _parse_tune(top["tune"][1], chk, set(seen)) if "tune" in top else TuneSpec()
+    gains = _parse_gains(top["gains"][1], chk, path.parent, use_gains) if "gains" in top else {}
+    apply_to = _parse_names(top["gains_apply_to"][1], "gains_apply_to", chk, set(seen)) \
+        if "gains_apply_to" in top else None
+    gains = {**gains, **(extra_gains or {})} if use_gains else {}
+    scenarios, config_problems = _scenarios(recipes, gains, None if apply_to is None else set(apply_to))
     if chk.items or config_problems:
         raise ConfigError(chk.items + config_problems)
     return Suite(str(path), tuple(scenarios), perturbations=perts, tune=tune, **kw)
+
+
+def _parse_gains(node: yaml.Node, chk: _Checker, base: Path, check_files: bool) -> dict[str, Path]:
+    """``gains: {controller: FILE}`` (paths relative to the campaign file)."""
+    out = {}
+    for k_node, v_node in chk.mapping(node, "gains") or []:
+        ctrl = _value(k_node)
+        key = f"gains.{ctrl}"
+        if ctrl not in CONTROLLERS:
+            chk.add(k_node, key, f"expected a controller ({', '.join(CONTROLLERS)})")
+            continue
+        ref = _value(v_node)
+        if not isinstance(ref, str) or not ref:
+            chk.add(v_node, key, f"expected a gains file (relative to {base}), got {_describe(v_node)}")
+            continue
+        f = base / ref
+        if check_files and not f.is_file():
+            chk.add(v_node, key, f"no such gains file (relative to {base}): {ref!r}")
+            continue
+        out[ctrl] = f
+    return out
+
+
+def _parse_names(node: yaml.Node, key: str, chk: _Checker, names: set[str]) -> list[str]:
+    """A list of scenario names (``tune.train``, ``gains_apply_to``)."""
+    out = []
+    for i, n in enumerate(chk.sequence(node, key) or []):
+        if _value(n) not in names:
+            chk.add(n, f"{key}[{i}]", f"expected a scenario name ({', '.join(sorted(names))}), got {_describe(n)}")
+        else:
+            out.append(_value(n))
+    return out
 
 
 def _parse_controllers(node: yaml.Node, chk: _Checker) -> tuple[str, ...]:
@@ -551,15 +668,7 @@ def _parse_tune(node: yaml.Node, chk: _Checker, names: set[str]) -> TuneSpec:
         k = _value(k_node)
         key = f"tune.{k}"
         if k == "train":
-            lst = chk.sequence(v_node, key) or []
-            train = []
-            for i, n in enumerate(lst):
-                if _value(n) not in names:
-                    chk.add(n, f"{key}[{i}]", f"expected a scenario name ({', '.join(sorted(names))}), "
-                                              f"got {_describe(n)}")
-                else:
-                    train.append(_value(n))
-            kw["train"] = tuple(train)
+            kw["train"] = tuple(_parse_names(v_node, key, chk, names))
         elif k in ("seeds", "draws"):
             v = chk.number(v_node, key, integer=True, lo=1)
             if v is not None:
@@ -595,11 +704,13 @@ class RunSpec:
     params: dict[str, Any]
     cfg: Config | None
     error: str = ""
+    gains: str = ""  # the gains file merged into the scenario's config ("": the scenario's own gains)
 
     def meta(self) -> dict[str, Any]:
         return {"run_id": self.run_id, "scenario": self.scenario, "controller": self.controller,
                 "seed": self.seed, "draw": self.draw, "disturbance_seed": self.disturbance_seed,
-                "sensors_seed": self.sensors_seed, **{f"p.{k}": _cell(v) for k, v in self.params.items()}}
+                "sensors_seed": self.sensors_seed, "gains": self.gains,
+                **{f"p.{k}": _cell(v) for k, v in self.params.items()}}
 
 
 def noise_seeds(base: int, seed: int) -> tuple[int, int]:
@@ -656,31 +767,33 @@ def run_key(cfg_hash: str, scenario: str, controller: str, seed: int, draw: int)
 def expand(suite: Suite, controllers: Sequence[str], seeds: int, draws: int,
            scenarios: Iterable[Scenario] | None = None) -> list[RunSpec]:
     """Scenarios x draws x controllers x seeds -> runs (a draw that gives an invalid config is a
-    run with that error and no config)."""
+    run with that error and no config). A controller's runs start from its gains file's config
+    where the scenario has one (:meth:`Scenario.config_for`)."""
     if not suite.perturbations:
         draws = 1
     specs: dict[str, RunSpec] = {}
     for sc in scenarios if scenarios is not None else suite.scenarios:
         for d in range(draws):
-            drawn, changes, err = {}, {}, ""
-            try:
-                drawn, changes = apply_draw(sc.cfg, suite.perturbations, draw_rng(suite.seed, sc.name, d))
-            except ConfigError as exc:
-                err = "config: " + "; ".join(exc.problems)
             for ctrl in controllers:
+                base, gains = sc.config_for(ctrl)
+                drawn, changes, err = {}, {}, ""
+                try:  # the same draw for every controller (same rng), applied to its own base config
+                    drawn, changes = apply_draw(base, suite.perturbations, draw_rng(suite.seed, sc.name, d))
+                except ConfigError as exc:
+                    err = "config: " + "; ".join(exc.problems)
                 for s in range(seeds):
                     ds, ss = noise_seeds(suite.seed, s)
                     run_changes = {**changes, "controller.kind": ctrl, "disturbance.seed": ds, "sensors.seed": ss}
                     cfg, error = None, err
                     if not error:
                         try:
-                            cfg = config_mod.replace(sc.cfg, **run_changes)
+                            cfg = config_mod.replace(base, **run_changes)
                         except ConfigError as exc:
                             error = "config: " + "; ".join(_strip_source(q) for q in exc.problems)
                     h = config_mod.config_hash(cfg) if cfg is not None else hashlib.sha256(
-                        json.dumps([config_mod.config_hash(sc.cfg), _jsonable(run_changes)]).encode()).hexdigest()
+                        json.dumps([config_mod.config_hash(base), _jsonable(run_changes)]).encode()).hexdigest()
                     rid = run_key(h, sc.name, ctrl, s, d)
-                    specs.setdefault(rid, RunSpec(rid, sc.name, ctrl, s, d, ds, ss, drawn, cfg, error))
+                    specs.setdefault(rid, RunSpec(rid, sc.name, ctrl, s, d, ds, ss, drawn, cfg, error, gains))
     return list(specs.values())
 
 
@@ -1023,7 +1136,8 @@ def aggregate(rows: Sequence[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
     for (sc, ctrl), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], _ctrl_order(kv[0][1]))):
         ok = [r for r in rs if not r.get("error")]
         g: dict[str, Any] = {"scenario": sc, "controller": ctrl, "runs": len(rs), "failed": len(rs) - len(ok),
-                             "errors": sorted({r["error"] for r in rs if r.get("error")})[:5], "figures": {}}
+                             "errors": sorted({r["error"] for r in rs if r.get("error")})[:5],
+                             "gains": sorted({r.get("gains") or "" for r in rs}), "figures": {}}
         for fig, _ in FIGURES:
             vals = np.array([v for v in (_num(r.get(fig)) for r in ok) if v is not None])
             g["figures"][fig] = ({"n": len(vals), **{k: dict(zip(("value", "lo", "hi"), bootstrap(vals, f, rng)))
@@ -1049,14 +1163,32 @@ def _fmt_ci(d: dict[str, float] | None) -> str:
     return f"{d['value']:.4g} [{d['lo']:.4g}, {d['hi']:.4g}]"
 
 
-def write_report(agg: dict[str, Any], path: Path, title: str, counts: dict[str, int]) -> list[Path]:
-    """Markdown report at ``path`` and one box-plot PNG per figure next to it."""
+REPORT_HEADING = "# Campaign report: "
+
+
+def report_preamble(path: Path) -> str:
+    """The hand-written text of an existing report above its generated part (the first line that
+    starts with :data:`REPORT_HEADING`); "" if there is no file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return ""
+    if text.startswith(REPORT_HEADING):
+        return ""
+    return text.partition("\n" + REPORT_HEADING)[0].strip()  # no generated part: all of it is kept
+
+
+def write_report(agg: dict[str, Any], path: Path, title: str, counts: dict[str, int],
+                 preamble: str = "") -> list[Path]:
+    """Markdown report at ``path`` (``preamble`` above it) and one box-plot PNG per figure next to it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     pngs, plot_note = _box_plots(agg, path)
-    lines = [f"# Campaign report: {title}", "",
-             f"{counts.get('runs', 0)} runs ({counts.get('failed_total', 0)} with an error). Statistics are over "
-             "the runs without an error; brackets are 95 % percentile-bootstrap intervals "
-             f"({BOOTSTRAP_RESAMPLES} resamples).", ""]
+    lines = [preamble.strip(), ""] if preamble.strip() else []
+    lines += [f"{REPORT_HEADING}{title}", "",
+              f"{counts.get('runs', 0)} runs ({counts.get('failed_total', 0)} with an error). Statistics are over "
+              "the runs without an error; brackets are 95 % percentile-bootstrap intervals "
+              f"({BOOTSTRAP_RESAMPLES} resamples).", ""]
+    lines += _gains_lines(agg["groups"])
     for fig, label in FIGURES:
         lines += [f"## {label}", "", "| scenario | controller | n | failed | median | mean | p95 |",
                   "|---|---|---|---|---|---|---|"]
@@ -1080,6 +1212,21 @@ def write_report(agg: dict[str, Any], path: Path, title: str, counts: dict[str, 
         lines += ["", plot_note]
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
     return list(pngs.values())
+
+
+def _gains_lines(groups: Sequence[dict[str, Any]]) -> list[str]:
+    """Which runs took which gains file (nothing when none did)."""
+    by: dict[tuple[str, str], list[str]] = {}
+    for g in groups:
+        for f in g.get("gains", []):
+            by.setdefault((g["controller"], f), []).append(g["scenario"])
+    if not any(f for _, f in by):
+        return []
+    lines = ["Gains: " + "; ".join(f"{c} on {', '.join(scs)}: " + (f"`{f}`" if f else "the scenario's own")
+                                   for (c, f), scs in sorted(by.items(), key=lambda kv: (_ctrl_order(kv[0][0]),
+                                                                                          kv[0][1] == "")))
+             + ".", ""]
+    return lines
 
 
 def _box_plots(agg: dict[str, Any], report: Path) -> tuple[dict[str, Path], str]:
@@ -1150,7 +1297,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="local Dask cluster of N single-threaded worker processes (default: one per core)")
     eng.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use an existing Dask scheduler")
     p.add_argument("--out", required=True, metavar="DIR", help=f"results directory ({RESULTS_FILE}, logs/)")
-    p.add_argument("--report", metavar="FILE.md", help="write a Markdown report and box plots (PNG) next to it")
+    p.add_argument("--report", metavar="FILE.md", help="write a Markdown report and box plots (PNG) next to it "
+                   "(text of an existing FILE.md above its '# Campaign report:' heading is kept)")
+    p.add_argument("--preamble", metavar="FILE", help="put this file's text above the report (instead of the "
+                   "text kept from an existing report)")
+    gains = p.add_mutually_exclusive_group()
+    gains.add_argument("--gains", action="append", default=[], metavar="CONTROLLER=FILE",
+                       help="merge this gains file (as `auvftc tune --out` writes) into the scenarios' configs "
+                            "for CONTROLLER's runs, over the campaign's gains: (repeatable)")
+    gains.add_argument("--no-gains", action="store_true",
+                       help="ignore the campaign's gains: (every run takes its scenario's own gains)")
     p.add_argument("--keep-logs", action="store_true", help="record every run to DIR/logs/*.mcap")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs whose rows have an error")
     p.epilog = "--config is not used: every scenario is a full config of its own."
@@ -1167,6 +1323,20 @@ def parse_controllers(text: str | None, default: Sequence[str]) -> tuple[str, ..
     return names
 
 
+def parse_gains(items: Sequence[str]) -> dict[str, str]:
+    """``--gains CONTROLLER=FILE`` items -> {controller: file}."""
+    out = {}
+    for item in items:
+        ctrl, sep, f = item.partition("=")
+        if not sep or ctrl not in CONTROLLERS or not f:
+            raise CommandError(f"--gains: expected CONTROLLER=FILE with CONTROLLER from {','.join(CONTROLLERS)}, "
+                               f"got {item!r}")
+        if ctrl in out:
+            raise CommandError(f"--gains: {ctrl} given twice")
+        out[ctrl] = f
+    return out
+
+
 def _positive(name: str, v: int | None) -> None:
     if v is not None and v < 1:
         raise CommandError(f"{name} must be >= 1, got {v}")
@@ -1175,7 +1345,16 @@ def _positive(name: str, v: int | None) -> None:
 def main(args: argparse.Namespace) -> int:
     for name in ("seeds", "draws", "workers"):
         _positive(f"--{name}", getattr(args, name))
-    suite = load_suite(args.suite)
+    preamble = None
+    if args.preamble:
+        if not args.report:
+            raise CommandError("--preamble needs --report FILE.md")
+        try:
+            preamble = Path(args.preamble).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CommandError(f"--preamble {args.preamble}: cannot read: {getattr(exc, 'strerror', None) or exc}") \
+                from None
+    suite = load_suite(args.suite, parse_gains(args.gains), use_gains=not args.no_gains)
     controllers = parse_controllers(args.controllers, suite.controllers)
     specs = expand(suite, controllers, args.seeds or suite.seeds, args.draws or suite.draws)
     out = Path(args.out)
@@ -1204,7 +1383,8 @@ def main(args: argparse.Namespace) -> int:
     counts["failed_total"] = sum(1 for r in {r["run_id"]: r for r in rows}.values() if r.get("error"))
     if args.report:
         agg["_values"] = report_values(rows)
-        write_report(agg, Path(args.report), suite.source, counts)
+        report = Path(args.report)
+        write_report(agg, report, suite.source, counts, report_preamble(report) if preamble is None else preamble)
         agg.pop("_values")
     summary = {"suite": suite.source, "results": str(results.path), **counts, "report": args.report, **agg}
     if args.json:

@@ -167,7 +167,7 @@ def main(args: argparse.Namespace) -> int:
         raise CommandError(f"--trials must be >= 0, got {args.trials}")
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be >= 1, got {args.workers}")
-    suite = cp.load_suite(args.suite)
+    suite = cp.load_suite(args.suite, use_gains=False)  # tuned from the scenarios' own gains
     ctrl, space, spec = args.controller, SPACES[args.controller], suite.tune
     train = [sc for sc in suite.scenarios if not spec.train or sc.name in spec.train]
     runs = cp.expand(suite, [ctrl], spec.seeds, spec.draws, train)

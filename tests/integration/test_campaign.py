@@ -194,6 +194,38 @@ def test_rerun_recomputes_nothing(campaign_run, cluster: DaskCluster) -> None:
     assert len(rows) == RUNS + 2 and {r["seed"] for r in rows[RUNS:]} == {"2"}
 
 
+def test_gains_files_through_the_command_and_a_kept_preamble(cluster: DaskCluster, tmp_path: Path) -> None:
+    gains = tmp_path / "pid.yaml"
+    gains.write_text("# tuned\ncontroller: {pid: {wn: [1.2, 1.2, 2.0]}}\n")
+    suite = tmp_path / "suite.yaml"
+    suite.write_text("scenarios: [vehicle_realistic, {name: own, config: vehicle_realistic}]\n"
+                     "set: {simulation.duration_s: 6, simulation.steady_from_s: 2}\n"
+                     "gains: {pid: pid.yaml}\ngains_apply_to: [vehicle_realistic]\ncontrollers: [pid]\n")
+    out, report = tmp_path / "out", tmp_path / "report.md"
+    report.write_text("Hand-written: why these gains.\n\n# Campaign report: old\n\nold tables\n")
+    proc = auvftc("campaign", str(suite), "--scheduler", cluster.address, "--out", str(out), "--json",
+                  "--report", str(report))
+    assert proc.returncode == 0, proc.stderr
+    rows = {r["scenario"]: r for r in rows_of(out / cp.RESULTS_FILE)}
+    assert rows["vehicle_realistic"]["gains"] == str(gains) and rows["own"]["gains"] == ""
+    assert rows["vehicle_realistic"]["rmse_steady.x"] != rows["own"]["rmse_steady.x"]  # other gains, other run
+    text = report.read_text()
+    assert text.startswith("Hand-written: why these gains.\n\n# Campaign report: ") and "old tables" not in text
+    assert f"pid on vehicle_realistic: `{gains}`" in text
+    # --no-gains: the scenario's own gains, the same run as the scenario without a gains file
+    proc = auvftc("campaign", str(suite), "--scheduler", cluster.address, "--out", str(tmp_path / "plain"),
+                  "--json", "--no-gains")
+    assert proc.returncode == 0, proc.stderr
+    plain = {r["scenario"]: r for r in rows_of(tmp_path / "plain" / cp.RESULTS_FILE)}
+    assert plain["vehicle_realistic"]["gains"] == ""
+    assert plain["vehicle_realistic"]["rmse_steady.x"] == rows["own"]["rmse_steady.x"]
+    # a bad gains file stops the command before anything runs: file, line and key
+    gains.write_text("controller:\n  pid:\n    wn: [1.2, 1.2, 0]\n")
+    proc = auvftc("campaign", str(suite), "--scheduler", cluster.address, "--out", str(tmp_path / "bad"))
+    assert proc.returncode == 2 and f"{gains}:3: controller.pid.wn[2]: expected a number > 0" in proc.stderr
+    assert not (tmp_path / "bad").exists()
+
+
 def test_a_killed_worker_does_not_lose_runs(tmp_path: Path) -> None:
     suite = tmp_path / "suite.yaml"
     suite.write_text("scenarios: [vehicle_realistic]\n"
