@@ -10,6 +10,7 @@ relative-velocity model.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from auvftc.schema import PlantConfig
 from auvftc.service.core.model import VesselModel
@@ -20,17 +21,22 @@ def plant_model(cfg: PlantConfig) -> VesselModel:
     return VesselModel.from_config(cfg, cfg.mass_factor, cfg.damping_factor)
 
 
-def xdot(psi: float, u: float, v: float, r: float, fx: float, fy: float, fn: float,
-         vc_n: float, vc_e: float, p: VesselModel) -> tuple[float, float, float, float, float, float]:
-    """x_dot of eq. (1), eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d, on plain
-    floats (the simulator's hot path: no small-array overhead).
+def derivative(p: VesselModel) -> Callable[..., tuple[float, float, float, float, float, float]]:
+    """x_dot of eq. (1) for the model p, eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r =
+    tau + d, as a closure on plain floats (the simulator's hot path: no small-array overhead):
+    ``xdot(psi, u, v, r, fx, fy, fn, vc_n, vc_e)``.
 
     (fx, fy, fn) = tau + d [N, N, N m], (vc_n, vc_e) the current in NED [m/s]; returns
     (x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot). x and y do not enter the dynamics.
     """
-    c, s = math.cos(psi), math.sin(psi)
-    # relative velocity: the current in body axes subtracted
-    ur = u - (c * vc_n + s * vc_e)
-    vr = v - (-s * vc_n + c * vc_e)
-    du, dv, dr = p.accel(ur, vr, r, fx, fy, fn)
-    return c * u - s * v, s * u + c * v, r, du, dv, dr
+    accel = p.accel_function()
+    cos, sin = math.cos, math.sin
+
+    def xdot(psi: float, u: float, v: float, r: float, fx: float, fy: float, fn: float,
+             vc_n: float, vc_e: float) -> tuple[float, float, float, float, float, float]:
+        c, s = cos(psi), sin(psi)
+        # relative velocity: the current in body axes subtracted
+        du, dv, dr = accel(u - (c * vc_n + s * vc_e), v - (-s * vc_n + c * vc_e), r, fx, fy, fn)
+        return c * u - s * v, s * u + c * v, r, du, dv, dr
+
+    return xdot

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.sim_bridge.plant import plant_model, xdot
+from auvftc.sim_bridge.plant import derivative, plant_model
 
 
 class Disturbance:
@@ -63,32 +63,37 @@ class SimulatedVehicle:
         self.tau_actual = np.zeros(3)  # what the thrusters deliver (after lag and limits)
         self.dist = Disturbance(cfg, self.h)
         self._steps = 0
+        # the step's constants, as floats
+        self._xdot = derivative(self.params)
+        self._limits = None if self.limits is None else self.limits.tolist()
+        self._half, self._sixth = 0.5 * self.h, self.h / 6.0
+        self._lag = 1.0 - math.exp(-self.h / self.lag) if self.lag > 0.0 else None
+        self._amp = self.dist.amp.tolist()
+        self._sine = any(self._amp)  # else A sin(w t) = 0 and the force is the same at every stage
+        self._random = bool(self.dist.std.any())  # else w stays at 0 and advance() is a no-op
 
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
         """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH).
 
-        Classical RK4 of :func:`plant.xdot` written out on plain floats (with a 6-state plant,
-        numpy's per-call overhead costs ~5x the arithmetic); tests/reference/plant.py holds the
-        same step in numpy (matrix form of eq. (1), generic RK4) and the tests compare them.
+        Classical RK4 of :func:`plant.derivative` written out on plain floats (with a 6-state
+        plant, numpy's per-call overhead costs ~5x the arithmetic); tests/reference/plant.py
+        holds the same step in numpy (matrix form of eq. (1), generic RK4) and the tests compare
+        them. Without a sine disturbance the force is the same at the four stages of a step.
         """
         tc0, tc1, tc2 = (float(v) for v in tau_cmd)
-        if self.limits is not None:  # clip to +-limits
-            l0, l1, l2 = (float(v) for v in self.limits)
+        if self._limits is not None:  # clip to +-limits
+            l0, l1, l2 = self._limits
             tc0, tc1, tc2 = min(max(tc0, -l0), l0), min(max(tc1, -l1), l1), min(max(tc2, -l2), l2)
         n = max(1, round(dt / self.h))
-        h, p, dist = self.h, self.params, self.dist
-        half = 0.5 * h
-        sixth = h / 6.0
-        lag = 1.0 - math.exp(-h / self.lag) if self.lag > 0.0 else None
-        ta0, ta1, ta2 = (float(v) for v in self.tau_actual)
-        amp0, amp1, amp2 = (float(v) for v in dist.amp)
-        w_dist = dist.omega
-        x, y, psi, u, v, r = (float(e) for e in self.x)
-        random = bool(dist.std.any())  # else w stays at 0 and advance() is a no-op
-        steady = dist.cur_var == 0.0  # else the current varies with t
-        vn, ve = (float(e) for e in dist.current_ned(self.t))
-        w0, w1, w2 = (float(e) for e in dist.w)
+        h, half, sixth, lag, xdot, dist = self.h, self._half, self._sixth, self._lag, self._xdot, self.dist
+        ta0, ta1, ta2 = self.tau_actual.tolist()
+        amp0, amp1, amp2 = self._amp
+        w_dist, sine, random, steady = dist.omega, self._sine, self._random, dist.cur_var == 0.0
+        x, y, psi, u, v, r = self.x.tolist()
+        vn, ve = dist.current_ned(self.t).tolist()
+        w0, w1, w2 = dist.w.tolist()
         sin = math.sin
+        steps = self._steps
         t0 = self.t
         for _ in range(n):
             if lag is None:
@@ -97,31 +102,36 @@ class SimulatedVehicle:
                 ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
             if random:
                 dist.advance()
-                w0, w1, w2 = (float(e) for e in dist.w)
+                w0, w1, w2 = dist.w.tolist()
             if not steady:
-                vn, ve = (float(e) for e in dist.current_ned(t0))
+                vn, ve = dist.current_ned(t0).tolist()
             # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
-            s0 = sin(w_dist * t0)
-            fx, fy, fn = ta0 + (amp0 * s0 + w0), ta1 + (amp1 * s0 + w1), ta2 + (amp2 * s0 + w2)
-            a0, a1, a2, a3, a4, a5 = xdot(psi, u, v, r, fx, fy, fn, vn, ve, p)
-            s1 = sin(w_dist * (t0 + half))
-            fx, fy, fn = ta0 + (amp0 * s1 + w0), ta1 + (amp1 * s1 + w1), ta2 + (amp2 * s1 + w2)
+            if sine:
+                s0 = sin(w_dist * t0)
+                fx, fy, fn = ta0 + (amp0 * s0 + w0), ta1 + (amp1 * s0 + w1), ta2 + (amp2 * s0 + w2)
+            else:
+                fx, fy, fn = ta0 + w0, ta1 + w1, ta2 + w2
+            a0, a1, a2, a3, a4, a5 = xdot(psi, u, v, r, fx, fy, fn, vn, ve)
+            if sine:
+                s1 = sin(w_dist * (t0 + half))
+                fx, fy, fn = ta0 + (amp0 * s1 + w0), ta1 + (amp1 * s1 + w1), ta2 + (amp2 * s1 + w2)
             b0, b1, b2, b3, b4, b5 = xdot(psi + half * a2, u + half * a3, v + half * a4, r + half * a5,
-                                          fx, fy, fn, vn, ve, p)
+                                          fx, fy, fn, vn, ve)
             c0, c1, c2, c3, c4, c5 = xdot(psi + half * b2, u + half * b3, v + half * b4, r + half * b5,
-                                          fx, fy, fn, vn, ve, p)
-            s4 = sin(w_dist * (t0 + h))
-            fx, fy, fn = ta0 + (amp0 * s4 + w0), ta1 + (amp1 * s4 + w1), ta2 + (amp2 * s4 + w2)
-            d0, d1, d2, d3, d4, d5 = xdot(psi + h * c2, u + h * c3, v + h * c4, r + h * c5,
-                                          fx, fy, fn, vn, ve, p)
+                                          fx, fy, fn, vn, ve)
+            if sine:
+                s4 = sin(w_dist * (t0 + h))
+                fx, fy, fn = ta0 + (amp0 * s4 + w0), ta1 + (amp1 * s4 + w1), ta2 + (amp2 * s4 + w2)
+            d0, d1, d2, d3, d4, d5 = xdot(psi + h * c2, u + h * c3, v + h * c4, r + h * c5, fx, fy, fn, vn, ve)
             x += sixth * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
             y += sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             psi += sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
             u += sixth * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
             v += sixth * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
             r += sixth * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-            self._steps += 1
-            t0 = self._steps * h
+            steps += 1
+            t0 = steps * h
+        self._steps = steps
         self.t = t0
         self.tau_actual = np.array([ta0, ta1, ta2])
         self.x = np.array([x, y, psi, u, v, r])

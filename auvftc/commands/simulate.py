@@ -54,7 +54,10 @@ class SimulationResult:
 
 
 def run(cfg: Config, recorder=None) -> SimulationResult:
-    """Closed loop for simulation.duration_s at controller.rate_hz; pure apart from the recorder."""
+    """Closed loop for simulation.duration_s at controller.rate_hz; pure apart from the recorder.
+
+    Per tick the loop keeps references to the tick's own arrays (each tick and each plant step
+    makes new ones) and stacks them once at the end; the true error is computed there too."""
     rate = cfg.controller.rate_hz
     dt = 1.0 / rate
     n = int(round(cfg.simulation.duration_s * rate))
@@ -66,38 +69,40 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
-    rows = {k: np.empty((n, 3)) for k in ("e", "tau", "tau_cmd", "nu_hat", "nu_true", "eta_true", "eta_d")}
-    t_arr = np.empty(n)
-    sat = np.zeros(n, dtype=bool)
+    tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
+    tick, pose, advance = pilot.tick, sampler.pose, sampler.advance
     for k in range(n):
         t = k * dt
-        eta_meas = sampler.pose()
-        out: TickOutput = pilot.tick(t, eta_meas)
-        t_arr[k] = t
-        rows["e"][k] = _true_error(vehicle.eta, out.eta_d)
-        rows["tau"][k] = out.tau
-        rows["tau_cmd"][k] = out.tau_cmd
-        rows["nu_hat"][k] = out.nu_hat
-        rows["nu_true"][k] = vehicle.nu
-        rows["eta_true"][k] = vehicle.eta
-        rows["eta_d"][k] = out.eta_d
-        sat[k] = out.saturated
+        out: TickOutput = tick(t, pose())
+        x = vehicle.x  # [eta, nu] at the tick
+        tau.append(out.tau)
+        tau_cmd.append(out.tau_cmd)
+        nu_hat.append(out.nu_hat)
+        eta_d.append(out.eta_d)
+        state.append(x)
+        sat.append(out.saturated)
         if recorder is not None:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
             t_ns = int(round(t * 1e9))
-            recorder.write_tick(dataclasses.replace(out, e_true=rows["e"][k].copy()), t_ns, limits)
-            recorder.write("/truth", t_ns, truth_message(t, vehicle.eta, vehicle.nu))
-        sampler.advance(vehicle, dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
-    res = SimulationResult(t=t_arr, saturated=sat, **rows)
+            recorder.write_tick(dataclasses.replace(out, e_true=_true_error(x[:3], out.eta_d)), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
+        advance(vehicle, dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
+    x = np.array(state).reshape(-1, 6)
+    eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
+    res = SimulationResult(t=np.arange(n) * dt, e=_true_error(eta_true, eta_d_arr),
+                           tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
+                           nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
+                           eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     res.metrics = metrics(cfg, res)
     return res
 
 
 def _true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
-    """Tracking error of the vehicle (not of the noisy measurement): e(t) of docs/control_law.md."""
+    """Tracking error of the vehicle (not of the noisy measurement): e(t) of docs/control_law.md
+    (rows of [x - x_d, y - y_d, wrap(psi - psi_d)], or one such row)."""
     e = eta_true - eta_d
-    e[2] = wrap(e[2])
+    e[..., 2] = wrap(e[..., 2])
     return e
 
 

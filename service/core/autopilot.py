@@ -17,11 +17,9 @@ import numpy as np
 from auvftc.schema import Config
 from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController
-from auvftc.service.core.frames import wrap
+from auvftc.service.core.frames import ZERO3, vec3, wrap_float
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
-
-_ZERO3 = np.zeros(3)  # marker: neutral output (each TickOutput gets its own zeros)
 
 CONTROLLERS = {"paper": PaperController, "dsc": DSCController, "pid": PIDController}
 
@@ -94,47 +92,51 @@ class Autopilot:
         if not self.started:
             self.start(t, eta)
         ref = self.reference.sample(t - self.t0)
-        finite = all(map(math.isfinite, eta.tolist()))
+        eta_l = eta.tolist()
+        finite = all(map(math.isfinite, eta_l))
         if hold or not finite:
             self._held = True
-            return self._output(t, eta, ref, None, _ZERO3, hold=True, finite=finite)
+            return self._output(t, eta, eta_l, ref, None, None, hold=True, finite=finite)
         if self._held:
             self.ctrl.resume(eta, ref)
             self._held = False
         terms = self.ctrl.compute(eta, ref)
-        tau_cmd = terms.tau_cmd.tolist()
+        tau_cmd = list(vec3(terms.tau_cmd))
         if not all(map(math.isfinite, tau_cmd)):
-            return self._output(t, eta, ref, terms, _ZERO3, hold=False, finite=False)
+            return self._output(t, eta, eta_l, ref, terms, None, hold=False, finite=False)
         # saturation (elementwise clip to +-limits), then the stick that produces it, on floats
         tau = tau_cmd if self._limits is None else [min(max(v, -lim), lim) for v, lim in zip(tau_cmd, self._limits)]
         saturated = tau != tau_cmd
         stick = None
         if self.actuator is not None:
             stick, produced = self.actuator.solve(tau)
-            saturated = saturated or any(abs(p - v) > tol for p, v, tol in zip(produced.tolist(), tau, self._tolerance))
+            produced = produced.tolist()
+            saturated = saturated or any(abs(p - v) > tol for p, v, tol in zip(produced, tau, self._tolerance))
             tau = produced
-        tau = np.array(tau)
-        out = self._output(t, eta, ref, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
+        out = self._output(t, eta, eta_l, ref, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
 
-    def _output(self, t, eta, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
+    def _output(self, t, eta, eta_l, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
                 stick: np.ndarray | None = None) -> TickOutput:
-        e = eta - ref.eta
-        e[2] = wrap(e[2])
+        """The tick's record; ``tau`` None: neutral output. Every 3-vector is its own array."""
+        x, y, psi = eta_l
+        xd, yd, psid = ref.eta.tolist()
+        e = (x - xd, y - yd, wrap_float(psi - psid))
         c = self.ctrl
         obs = c.observer
-        zero = np.zeros(3)
-        # the controllers replace (never mutate) their state arrays, so these need no copies
+        a = np.array
+        zero = ZERO3
+        xi1, xi2 = getattr(c, "xi1", None), getattr(c, "xi2", None)  # the pid has no xi
         return TickOutput(
-            t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e,
+            t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=a(e),
             eta_hat=obs.eta_hat, nu_hat=obs.nu_hat,
-            alpha1=terms.alpha1 if terms else zero, x2c=terms.x2c if terms else zero,
-            x2c_dot=terms.x2c_dot if terms else zero,
-            xi1=getattr(c, "xi1", zero), xi2=getattr(c, "xi2", zero),
-            z1=terms.z1 if terms else e, z2=terms.z2 if terms else zero,
-            tau_cmd=terms.tau_cmd if terms else zero, tau=tau if tau is not _ZERO3 else zero,
+            alpha1=a(terms.alpha1 if terms else zero), x2c=a(terms.x2c if terms else zero),
+            x2c_dot=a(terms.x2c_dot if terms else zero),
+            xi1=a(zero) if xi1 is None else xi1, xi2=a(zero) if xi2 is None else xi2,
+            z1=a(terms.z1 if terms else e), z2=a(terms.z2 if terms else zero),
+            tau_cmd=a(terms.tau_cmd if terms else zero), tau=a(zero if tau is None else tau),
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
-            stick=stick if stick is not None or self.actuator is None else np.zeros(3),
+            stick=stick if stick is not None or self.actuator is None else a(zero),
         )

@@ -32,8 +32,6 @@ from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, 
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import RefSample
 
-_ZERO = np.zeros(3)
-
 
 class PIDTerms(NamedTuple):
     """The PID's record of one tick (``ControlTerms.law``)."""
@@ -85,12 +83,12 @@ class PIDController:
         e_b_dot = Jm.T @ ref.eta_dot - nu_d
         tau = self.M * (self.kp * e_b + self.kd * e_b_dot + self.ki * self.integral)
         law = PIDTerms(Jm, eta_tilde, e_b, e_b_dot)
-        return ControlTerms(z1, -e_b_dot, _ZERO, _ZERO, _ZERO, tau, law)
+        return ControlTerms(vec3(z1), vec3(-e_b_dot), ZERO3, ZERO3, ZERO3, vec3(tau), law)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
         law: PIDTerms = terms.law
-        cmd = terms.tau_cmd
+        cmd, tau_applied = np.array(terms.tau_cmd), np.array(tau_applied, dtype=float)
         free = (np.abs(cmd) <= self.cmd_limit) & (np.abs(tau_applied - cmd) <= self.tolerance)  # not saturated
         limit = np.where(self.ki > 0, self.i_limit / np.maximum(self.M * self.ki, 1e-12), 0.0)
         self.integral = np.clip(self.integral + dt * law.e_b * free, -limit, limit)

@@ -47,16 +47,17 @@ from auvftc.service.core.rbf import RBF
 from auvftc.service.core.trajectory import RefSample
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlTerms:
-    """What one tick computed before saturation ((3,) arrays), for the autopilot and the log."""
+    """What one tick computed before saturation, for the autopilot and the log: 3-vectors as
+    three floats (the autopilot makes the arrays of its :class:`TickOutput` from them)."""
 
-    z1: np.ndarray
-    z2: np.ndarray
-    alpha1: np.ndarray
-    x2c: np.ndarray
-    x2c_dot: np.ndarray
-    tau_cmd: np.ndarray
+    z1: Vec3
+    z2: Vec3
+    alpha1: Vec3
+    x2c: Vec3
+    x2c_dot: Vec3
+    tau_cmd: Vec3
     law: Any = None  # the controller's own record of the same tick (PaperController: LawTerms)
 
 
@@ -96,17 +97,6 @@ class LawTerms(NamedTuple):
     nu2: Vec3
     f_hat: Vec3
     tau: Vec3
-
-
-class ControllerState(NamedTuple):
-    """The integrated states, as floats."""
-
-    eta_hat: Vec3
-    nu_hat: Vec3
-    phi1: Vec3
-    phi2: Vec3
-    xi1: Vec3
-    xi2: Vec3
 
 
 def nominal_model(cfg: Config) -> VesselModel:
@@ -211,6 +201,7 @@ class PaperController:
         c, o = cfg.controller, cfg.observer
         self.model = nominal_model(cfg)
         self.nominal = c.nominal_model
+        self._nominal_accel = self.model.accel_function()
         self.M = np.array([self.model.m11, self.model.m22, self.model.m33])  # diag(M_hat)
         self.k1, self.k2 = np.array(c.k1), np.array(c.k2)
         self.C1, self.C2 = np.array(c.C1), np.array(c.C2)
@@ -262,10 +253,6 @@ class PaperController:
     def theta_norm(self) -> float:
         return self.nn.norm()
 
-    def state(self) -> ControllerState:
-        o, f = self.observer, self.filter
-        return ControllerState(o.eh, o.nh, f.p1, f.p2, self.q1, self.q2)
-
     def _make_gains(self) -> None:
         s1, s2 = _f3(self.s1), _f3(self.s2)
         fractional = any(s1) or any(s2)
@@ -298,9 +285,9 @@ class PaperController:
         """
         if self.law_gains is None:
             self._make_gains()
-        law = self._law(vec3(eta), ref.eta.tolist(), ref.eta_dot.tolist(), self.state())
-        a = np.array
-        return ControlTerms(a(law.z1), a(law.z2), a(law.alpha1), a(law.x2c), a(law.x2c_dot), a(law.tau), law)
+        o, f = self.observer, self.filter
+        law = self._law(vec3(eta), ref.eta.tolist(), ref.eta_dot.tolist(), o.eh, o.nh, f.p1, f.p2, self.q1, self.q2)
+        return ControlTerms(law.z1, law.z2, law.alpha1, law.x2c, law.x2c_dot, law.tau, law)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
@@ -313,9 +300,10 @@ class PaperController:
         tau_a = vec3(tau_applied)
         eta_l = vec3(eta)
         ref_eta, ref_dot = ref.eta.tolist(), ref.eta_dot.tolist()
+        eh, nh, p1, p2, q1, q2 = obs.eh, obs.nh, filt.p1, filt.p2, self.q1, self.q2
         law = terms.law
         if law is None or law is not self._last_law:  # phi(nu_hat) in self.nn must be this law's
-            law = self._law(eta_l, ref_eta, ref_dot, self.state())
+            law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)
         aw = self.anti_windup and not comp  # the dsc's own anti-windup state (below)
         if self.anti_windup:
             tc = law.tau
@@ -324,10 +312,9 @@ class PaperController:
             windup = ZERO3
         m_tau = model.solve_M(*tau_a)  # M^-1 tau_applied, held over the sub-steps
         h_gamma, decay = h * self.gamma, 1.0 - h * self.sigma
-        eh, nh, p1, p2, q1, q2 = obs.eh, obs.nh, filt.p1, filt.p2, self.q1, self.q2
         for k in range(self.substeps):
             if k:
-                law = self._law(eta_l, ref_eta, ref_dot, ControllerState(eh, nh, p1, p2, q1, q2))
+                law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)
             c, s = law.c, law.s
             p1, p2 = filter_step(h, p1, p2, law.x2c_dot, fg.r2)  # (15), (17)
             eh, nh = observer_step(h, c, s, eh, nh, law.eta_tilde, law.f_hat, m_tau, og)  # (6)
@@ -342,22 +329,22 @@ class PaperController:
             self.q1, self.q2 = q1, q2
 
     # ------------------------------------------------------------------ the law on floats
-    def _law(self, eta: Vec3, eta_d: Vec3, eta_d_dot: Vec3, st: ControllerState) -> LawTerms:
-        """Every term of one evaluation of the law; phi(nu_hat) is kept in self.nn."""
+    def _law(self, eta: Vec3, eta_d: Vec3, eta_d_dot: Vec3, eh: Vec3, nh: Vec3, p1: Vec3, p2: Vec3,
+             xi1: Vec3, xi2: Vec3) -> LawTerms:
+        """Every term of one evaluation of the law from the states (eta_hat, nu_hat, phi1, phi2,
+        xi1, xi2); phi(nu_hat) is kept in self.nn."""
         g = self.law_gains
-        eh, nh, p1 = st.eta_hat, st.nu_hat, st.phi1
         x, y, psi = eh if self.use_estimate else eta
         c, s = math.cos(psi), math.sin(psi)
         z1 = (x - eta_d[0], y - eta_d[1], wrap_float(psi - eta_d[2]))  # (14)
-        alpha1 = virtual_control(c, s, z1, st.xi1, eta_d_dot, g)  # (21)
-        rate = filter_rate(p1, st.phi2, alpha1, self.filter.gains)  # (16): X_2c = phi1
+        alpha1 = virtual_control(c, s, z1, xi1, eta_d_dot, g)  # (21)
+        rate = filter_rate(p1, p2, alpha1, self.filter.gains)  # (16): X_2c = phi1
         nhx, nhy, nhn = nh
         z2 = (nhx - p1[0], nhy - p1[1], nhn - p1[2])  # (14)
-        xi2 = st.xi2
         nu2 = (z2[0] - xi2[0], z2[1] - xi2[1], z2[2] - xi2[2])  # (18)
         fx, fy, fn = self.nn.evaluate(nh)  # f_hat = theta^T phi(nu_hat)
         if self.nominal:  # + the model's -M^-1 (C + D) nu_hat: the NN learns only the rest
-            ax0, ay0, an0 = self.model.accel(nhx, nhy, nhn, 0.0, 0.0, 0.0)
+            ax0, ay0, an0 = self._nominal_accel(nhx, nhy, nhn, 0.0, 0.0, 0.0)
             fx, fy, fn = fx + ax0, fy + ay0, fn + an0
         f_hat = (fx, fy, fn)
         tau = control_law(c, s, z1, z2, nu2, rate, f_hat, g, self.model)  # (22)

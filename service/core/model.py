@@ -13,6 +13,7 @@ nominal model (``model`` section; ``controller.nominal_model``) and for M, M^-1.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,7 +37,7 @@ class VesselModel:
     Yr: float = 0.0
     Nv: float = 0.0
     coriolis: bool = True
-    _inv: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _inv: tuple[float, ...] = field(init=False, repr=False, compare=False)  # 3 (diagonal) or 5 entries of M^-1
 
     def __post_init__(self) -> None:
         det = self.m22 * self.m33 - self.m23 * self.m32
@@ -66,24 +67,37 @@ class VesselModel:
 
     def solve_M(self, a: float, b: float, c: float) -> tuple[float, float, float]:
         """M^-1 [a, b, c]."""
-        if self.diagonal:
-            i11, i22, i33 = self._inv
+        inv = self._inv
+        if len(inv) == 3:  # diagonal
+            i11, i22, i33 = inv
             return i11 * a, i22 * b, i33 * c
-        i11, i22, i23, i32, i33 = self._inv
+        i11, i22, i23, i32, i33 = inv
         return i11 * a, i22 * b + i23 * c, i32 * b + i33 * c
-
-    def forces(self, u: float, v: float, r: float) -> tuple[float, float, float]:
-        """C(nu) nu + D(nu) nu [N, N, N m]."""
-        if self.coriolis:
-            mv = self.m22 * v + 0.5 * (self.m23 + self.m32) * r
-            cx, cy, cn = -mv * r, self.m11 * u * r, mv * u - self.m11 * u * v
-        else:
-            cx = cy = cn = 0.0
-        return (cx + (self.Xu + self.Xuu * abs(u)) * u,
-                cy + (self.Yv + self.Yvv * abs(v)) * v + self.Yr * r,
-                cn + (self.Nr + self.Nrr * abs(r)) * r + self.Nv * v)
 
     def accel(self, u: float, v: float, r: float, X: float, Y: float, N: float) -> tuple[float, float, float]:
         """nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu) for tau = (X, Y, N)."""
-        fx, fy, fn = self.forces(u, v, r)
-        return self.solve_M(X - fx, Y - fy, N - fn)
+        return self.accel_function()(u, v, r, X, Y, N)
+
+    def accel_function(self) -> Callable[[float, float, float, float, float, float], tuple[float, float, float]]:
+        """:meth:`accel` as one flat closure over this model's coefficients, for the hot paths
+        (the plant's RK4 calls it four times a plant step; the nominal model once a sub-step)."""
+        m11, m22, mc = self.m11, self.m22, 0.5 * (self.m23 + self.m32)
+        Xu, Xuu, Yv, Yvv, Yr, Nr, Nrr, Nv = self.Xu, self.Xuu, self.Yv, self.Yvv, self.Yr, self.Nr, self.Nrr, self.Nv
+        coriolis, diagonal = self.coriolis, self.diagonal
+        i11, i22, i23, i32, i33 = (self._inv[0], self._inv[1], 0.0, 0.0, self._inv[2]) if diagonal else self._inv
+
+        def accel(u: float, v: float, r: float, X: float, Y: float, N: float) -> tuple[float, float, float]:
+            if coriolis:  # tau - C(nu) nu - D(nu) nu
+                mv = m22 * v + mc * r
+                a = X - (-mv * r + (Xu + Xuu * abs(u)) * u)
+                b = Y - (m11 * u * r + (Yv + Yvv * abs(v)) * v + Yr * r)
+                c = N - (mv * u - m11 * u * v + (Nr + Nrr * abs(r)) * r + Nv * v)
+            else:
+                a = X - (Xu + Xuu * abs(u)) * u
+                b = Y - ((Yv + Yvv * abs(v)) * v + Yr * r)
+                c = N - ((Nr + Nrr * abs(r)) * r + Nv * v)
+            if diagonal:  # M^-1
+                return i11 * a, i22 * b, i33 * c
+            return i11 * a, i22 * b + i23 * c, i32 * b + i33 * c
+
+        return accel

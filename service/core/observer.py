@@ -100,6 +100,7 @@ class NNWeights:
         self._cur = 0
         self._B = np.zeros((3, 4))  # [a I | w] of :meth:`step`
         self._Bf = self._B.reshape(-1)  # flat view: w at 3, 7, 11; a at 0, 5, 10
+        self._decay = 0.0  # the a now in _B
 
     @property
     def theta(self) -> np.ndarray:
@@ -129,7 +130,8 @@ class NNWeights:
         """theta <- decay theta + phi (h_gamma nu2)^T with the phi of the last :meth:`evaluate`;
         decay = 1 - h sigma."""
         B = self._Bf
-        B[0] = B[5] = B[10] = decay
+        if decay != self._decay:  # the same every step at a fixed rate
+            B[0] = B[5] = B[10] = self._decay = decay
         B[3], B[7], B[11] = h_gamma * nu2[0], h_gamma * nu2[1], h_gamma * nu2[2]
         nxt = 1 - self._cur
         np.matmul(self._B, self._P[self._cur], out=self._views[nxt][0])
