@@ -48,7 +48,7 @@ def wrap(angle: float | np.ndarray) -> float | np.ndarray:
 
 def unwrap_to(angle: float, near: float) -> float:
     """The representative of ``angle`` (mod 2 pi) closest to ``near``: keeps a yaw continuous."""
-    return near + float(wrap(angle - near))
+    return near + wrap_float(angle - near)
 
 
 def _radii(lat_rad: float) -> tuple[float, float]:

@@ -134,7 +134,7 @@ class NNWeights:
             B[0] = B[5] = B[10] = self._decay = decay
         B[3], B[7], B[11] = h_gamma * nu2[0], h_gamma * nu2[1], h_gamma * nu2[2]
         nxt = 1 - self._cur
-        np.matmul(self._B, self._P[self._cur], out=self._views[nxt][0])
+        self._B.dot(self._P[self._cur], out=self._views[nxt][0])
         self._cur = nxt
 
     def norm(self) -> float:

@@ -32,7 +32,8 @@ class RBF:
         return self.centres.shape[0]
 
     def into(self, x: Sequence[float], out: np.ndarray) -> np.ndarray:
-        """phi(x) written into ``out`` (shape (N,)), with two numpy calls and no allocation.
+        """phi(x) written into ``out`` (shape (N,)), with two numpy calls and no allocation
+        (``ndarray.dot`` with ``out``: the cheapest call into the same BLAS product).
 
         The exponent is expanded (see ``_aug``): equal to exp(-||x - mu_i||^2 / b^2) to rounding
         (relative ~1e-14 over the grid, the expansion's cancellation; tests/reference).
@@ -40,5 +41,5 @@ class RBF:
         v = self._v
         v[0], v[1], v[2] = x
         v[-1] = -self.inv_b2 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-        np.matmul(self._aug, v, out=out)
+        self._aug.dot(v, out=out)
         return np.exp(out, out=out)
