@@ -139,5 +139,5 @@ class NNWeights:
 
     def norm(self) -> float:
         """||theta_hat||_F."""
-        t = self._P[self._cur][:3]
+        t = self._views[self._cur][0]
         return math.sqrt(np.vdot(t, t))
