@@ -19,6 +19,10 @@
 # - C1 = C2 = 5 to match the slower loops; Gamma = 5, sigma = 0.1 (the current is a slowly varying
 #   bias the NN should learn without drifting).
 # - Saturation at the thrust limits with the anti-windup of docs/control_law.md.
+# Where these gains come from: set by hand as above (not by an optimiser). The fair comparison
+# (docs/comparison.md) flies every controller with gains from `auvftc tune` instead, same
+# optimiser, budget (30 trials) and training scenarios for each: config/campaigns/gains/*.yaml,
+# merged over this file for that controller's runs by the campaign's `gains:` key.
 plant:
   rate_hz: 1000
   initial: {x: 1.0, y: 2.0, yaw_deg: 45.0, u: 0.0, v: 0.0, r: 0.0}
