@@ -287,7 +287,19 @@ class FailsafeConfig:
     stop_timeout_s: float = _f(10.0, "after this long in failsafe -> stop_action [s]", gt=0)
     stop_action: Literal["neutral", "stop", "disarm"] = _f("stop", "what to do after stop_timeout_s")
     max_position_jump_m: float = _f(5.0, "reject a fix that jumps further than this [m]", gt=0)
-    max_speed_mps: float = _f(5.0, "implausible speed between fixes [m/s]", gt=0)
+    max_speed_mps: float = _f(5.0, "implausible speed between fixes, beyond the fixes' noise [m/s]", gt=0)
+    position_noise_m: float = _f(0.2, "expected 1-sigma noise of a position fix, for the pose gate [m]", gt=0)
+    yaw_noise_deg: float = _f(2.0, "expected 1-sigma noise of a yaw reading, for the pose gate [deg]", gt=0)
+    gate_sigma: float = _f(4.0, "pose gate: a fix off the prediction by more than gate_sigma x sqrt(2) x noise "
+                           "(+ the growth below) is an outlier", gt=0)
+    max_accel_mps2: float = _f(0.1, "pose gate growth: the prediction may be off by max_accel x (dt + dt^2/2) "
+                               "after dt s without an accepted fix [m/s^2]", gt=0)
+    max_yaw_accel_dps2: float = _f(10.0, "pose gate growth for yaw, as max_accel_mps2 [deg/s^2]", gt=0)
+    relocation_s: float = _f(1.0, "rejected fixes that agree with each other for this long are a relocation "
+                             "(accepted, logged, the controller re-anchored) [s]", gt=0)
+    relocation_samples: int = _f(5, "a relocation also needs at least this many agreeing fixes", ge=2)
+    coast_s: float = _f(3.0, "while fixes arrive but are rejected, or only the position is missing (yaw alive), "
+                        "the controller runs on the observer's prediction this long, then holds [s]", ge=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 

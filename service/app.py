@@ -36,7 +36,7 @@ fix is the first one after the vehicle stands by its position. In ``--lockstep``
 setpoint answers each step marker while waiting, so the plant's time moves on.
 
 Origin reset (after ready): GPS_GLOBAL_ORIGIN or HOME_POSITION moving, the EKF flags losing
-EKF_POS_HORIZ_ABS, or three fixes in a row rejected as a jump -> per ``link.origin_reset_action``:
+EKF_POS_HORIZ_ABS -> per ``link.origin_reset_action``:
 ``hold`` (no pose to the loop: failsafe neutral, controller frozen; when the position is good
 again the NED frame is re-anchored on the next fix, see ``origin``) or ``stop`` (also nothing
 sent to the vehicle until operator resume, then re-anchored the same way). Logged on ``/log``
@@ -103,7 +103,7 @@ from auvftc.service.io.sdnotify import SdNotifier
 from auvftc.service.io.signing import load_key, open_signing
 from auvftc.service.loop import NEUTRAL, ControlLoop
 from auvftc.service.origin import FrameAnchor
-from auvftc.service.pose import PoseDecoder
+from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
@@ -239,7 +239,7 @@ class Service:
                                 pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=None, event=self.event,
                                 on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop,
-                                lockstep=lockstep)
+                                lockstep=lockstep, gate=self.pose)
         self._rerequest: asyncio.Task[None] | None = None
         self._stop: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -310,24 +310,24 @@ class Service:
             self._on_position(m, t_ns)
         else:
             self.pose.on_message(m, t_ns)
+            self._pose_notes()
 
     def _on_position(self, m: Message, t_ns: int) -> None:
-        """A position fix: decoder, then the monitor's jump count and the frame anchor."""
+        """A position fix: decoder (its gate notes logged), then the frame anchor."""
         if not self._ready and self.cfg.link.origin_lat_deg is None:
             # the NED origin is the first fix the vehicle stands by: none is kept before
             if not self.monitor.position_ok:
                 self.pose.origin, self._origin_ok = None, False
             elif not self._origin_ok:
-                self.pose.origin, self.pose.latest, self._origin_ok = None, None, True
+                self.pose.origin, self._origin_ok = None, True
+                self.pose.reanchor()
         before = dict(self.pose.rejects)
         sample = self.pose.on_message(m, t_ns)
-        reason = None if sample is not None else next(
-            (r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
-        for note in self.monitor.on_position(sample is not None, reason):
-            self._origin_reset(note.text)
+        self._pose_notes()
         if sample is None:
-            if self.anchor.state != "ok" and reason in ("jump", "speed"):
-                self.pose.latest = None  # waiting to re-anchor: take the vehicle's new position as it is
+            reason = next((r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
+            if self.anchor.state != "ok" and reason in GATE_REASONS:
+                self.pose.reanchor()  # waiting to re-anchor: take the vehicle's new position as it is
             return
         if self.anchor.state != "ok":
             text = self.anchor.on_fix(sample, self.monitor.position_ok)
@@ -335,9 +335,15 @@ class Service:
                 self.monitor.clear_reset()
                 self.event(text, "info")
 
+    def _pose_notes(self) -> None:
+        """The pose gate's events (an outlier episode, its end, a relocation): logged, on stderr."""
+        for text in self.pose.notes:
+            self.event(text, "warning" if "relocation" in text else "info", statustext="relocation" in text)
+        self.pose.notes.clear()
+
     def _origin_reset(self, reason: str) -> None:
         text = self.anchor.on_reset(reason, self.pose.latest)
-        self.pose.latest = None  # the decoder's plausibility checks start again on the new frame
+        self.pose.reanchor()  # the decoder's plausibility checks start again on the new frame
         self.event(text, "warning")
 
     def _marker(self, t_ns: int) -> None:
@@ -625,7 +631,8 @@ class Service:
                 "missed_deadlines": self.loop.missed,
                 "failsafe_transitions": len(self.failsafe.transitions),
                 "failsafe_state": self.failsafe.state,
-                "pose": {"accepted": self.pose.accepted, "rejects": dict(self.pose.rejects)},
+                "pose": {"accepted": self.pose.accepted, "rejects": dict(self.pose.rejects),
+                         "relocations": self.pose.relocations, "coasting_ticks": self.loop.coasting},
                 "link": None if self.link is None else self.link.stats(), "conflicts": self.authority.conflicts,
                 "conflict_sources": sorted(self.authority.sources), "setpoints_suppressed": self.setpoints_suppressed,
                 "reboots": self.monitor.reboots, "rates_hz": self.rates.achieved,

@@ -1,7 +1,16 @@
 """The control loop: fixed rate on absolute deadlines from an injected clock (docs/mavlink.md).
 
 One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
-record. :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
+record. Coasting on the observer's prediction of x, y (and of the yaw unless a fresh accepted yaw
+is at hand) instead of acting on a pose that is not new: while the pose gate
+(``pose.PoseDecoder.gating``) rejects fixes that keep arriving (up to ``failsafe.coast_s``); when
+the newest fix is late (2.5 usual intervals, ``pose.Interval``) up to the pose timeout, and
+beyond it by up to ``coast_s`` while the yaw still arrives (a position dropout). The pose age the
+failsafe sees is then that of the newest fix or yaw received; after that the stale pose holds
+as usual. A pose
+whose ``epoch`` changed (a relocation the gate accepted) re-anchors the autopilot
+(``Autopilot.relocate``; the reference moves with it unless the NED origin is configured).
+:meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
 other than the injected one, so a test drives it with a ``ManualClock`` and a list as ``send``.
 :meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
 a whole period or more late skips the deadlines it missed (counted, never bunched up).
@@ -41,6 +50,15 @@ class Sink(Protocol):
     def write_tick(self, tick: Any, t_ns: int, limits: Any = None) -> None: ...
 
 
+class PoseGate(Protocol):
+    """What the loop reads of the pose decoder (``pose.PoseDecoder``) to coast."""
+
+    gating: tuple[int, int] | None  # (first, newest) service ns of the fixes being rejected
+    yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
+    fix_interval: Any  # ``pose.Interval``: ``late_ns``
+    yaw_interval: Any
+
+
 @dataclass
 class VehicleStatus:
     """The vehicle as its HEARTBEAT last described it (updated by the app)."""
@@ -70,7 +88,8 @@ class ControlLoop:
                  event: Callable[[str, str], None] | None = None,
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
-                 wall: Callable[[], float] = time.monotonic, lockstep: bool = False):
+                 wall: Callable[[], float] = time.monotonic, lockstep: bool = False,
+                 gate: PoseGate | None = None):
         self.cfg = cfg
         self.clock = clock
         self.ap = autopilot
@@ -84,6 +103,13 @@ class ControlLoop:
         self.operator_stop = operator_stop
         self.wall = wall
         self.lockstep = lockstep  # tag each setpoint with the step it answers (contract.lockstep_tag)
+        self.gate = gate  # the pose decoder's gate state (coasting); None: the pose is taken as it comes
+        self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
+        self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
+        self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
+        self._epoch: int | None = None  # the pose epoch the autopilot is anchored on
+        self.coasting = 0  # ticks run on the prediction
+        self._tracked = False  # the last tick tracked
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
         self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
         self.target = cfg.link.vehicle_system
@@ -100,17 +126,46 @@ class ControlLoop:
         now = self.clock.now_ns()
         pose = self.pose()
         v = self.vehicle
+        coast, yaw_ok, yaw = False, False, None
+        age_ns = None if pose is None else pose.t_ns
+        g = self.gate
+        if pose is not None and g is not None:
+            gating, yaw = g.gating, g.yaw
+            yaw_ok = yaw is not None and now - yaw[1] <= g.yaw_interval.late_ns
+            age = now - pose.t_ns
+            if gating is not None and now - gating[0] <= self.coast_ns:
+                coast, age_ns = True, gating[1]  # fixes arrive but are rejected
+            elif self._tracked and age > g.fix_interval.late_ns:  # the fix is late: no frozen pose as if new
+                if yaw_ok and age <= self.timeout_ns + self.coast_ns:
+                    coast, age_ns = True, yaw[1]  # a position dropout, yaw alive: dead reckoning in x, y
+                else:
+                    coast = age <= self.timeout_ns  # then the failsafe holds
+        if pose is not None and pose.epoch != self._epoch:
+            if self._epoch is not None and self.ap.started:
+                step = pose.step
+                self.ap.relocate(np.array(step), self.shift)
+                if self.event is not None:
+                    self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
+                               f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if self.shift
+                                                                     else "; absolute frame kept"), "warning")
+            self._epoch = pose.epoch
         dec = self.failsafe.update(Inputs(
-            t_ns=now, pose_age_s=None if pose is None else (now - pose.t_ns) / 1e9,
+            t_ns=now, pose_age_s=None if age_ns is None else (now - age_ns) / 1e9,
             heartbeat_age_s=v.heartbeat_age_s(self.wall()), armed=v.armed,
             manual=v.custom_mode == MODE_MANUAL, operator_stop=self.operator_stop()))
         if dec.transition is not None:
             self._transition(dec.transition)
         out = None
         if pose is not None and (dec.track or self.ap.started):
-            out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, pose.psi]), hold=not dec.track)
+            coast = coast and dec.track
+            self.coasting += coast
+            psi = yaw[0] if coast and yaw_ok else pose.psi
+            out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
+                               coast=coast, coast_yaw=yaw_ok,
+                               measured=not coast and now - pose.t_ns <= self.timeout_ns)
             if not out.finite:
                 self.failsafe.report_non_finite(now)
+        self._tracked = dec.track
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         if dec.send:
             tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0

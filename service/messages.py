@@ -14,3 +14,5 @@ class PoseSample:
     y: float
     psi: float
     source: str = "global"  # "global" (GLOBAL_POSITION_INT+ATTITUDE) | "local" | "sim"
+    epoch: int = 0  # relocations accepted by the pose gate so far (a change: re-anchor the controller)
+    step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # that relocation's step off the prediction (x, y, psi)

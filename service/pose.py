@@ -13,14 +13,34 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 ``bad_latlon``    latitude/longitude out of range
 ``no_yaw``        no fresh ATTITUDE and no valid ``hdg``
 ``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one
-                  (duplicated or reordered datagram)
-``jump``          farther than ``failsafe.max_position_jump_m`` from the last accepted fix
-``speed``         faster than ``failsafe.max_speed_mps`` since the last accepted fix
+                  (duplicated or reordered datagram; position or ATTITUDE)
 
-Plausibility is judged against the last accepted fix only while that fix is fresh
-(``failsafe.pose_timeout_s`` on the service clock): after a dropout, or a vehicle reboot that
-resets time_boot_ms, the next fix re-anchors the checks. Time ``t_ns`` is the service clock at
-reception; the decoder itself reads no clock.
+The gate (:class:`Gate`, one for the position, one for the yaw): each fix is compared with the
+prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt, dt on
+the vehicle's clock). Its allowance is ``gate_sigma`` x sqrt(2) x the fix noise
+(``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus what an acceleration of
+``max_accel_mps2`` (``max_yaw_accel_dps2``) can add in dt: a x (dt + dt^2/2). Rejected:
+
+``jump``          farther than ``failsafe.max_position_jump_m`` from the prediction
+``speed``         faster than ``failsafe.max_speed_mps`` from the last accepted fix, beyond the noise
+                  (two fixes 1 ms apart differ by their noise, not by a speed)
+``innovation``    off the position prediction by more than the allowance
+``yaw_innovation`` an ATTITUDE yaw off the yaw prediction by more than its allowance (the
+                  previous yaw is kept)
+
+A rejected fix is never adopted because time passed. Relocation: rejected fixes that agree
+with each other (each within the allowance of the previous one moved by the tracker's
+velocity) for ``failsafe.relocation_s`` and at least ``relocation_samples`` fixes are a genuine
+relocation: the newest is accepted, the tracker re-anchors on it, ``PoseSample.epoch`` counts
+up (the loop re-anchors the controller without a transient) and a note is logged. Fixes that
+do not agree with each other (a burst of outliers) restart the candidate and are never
+accepted. While fixes are rejected :attr:`PoseDecoder.gating` says since when (the loop coasts
+on the observer's prediction, ``failsafe.coast_s``).
+
+The gate re-anchors (takes the next valid fix as it is) when the last accepted fix is older
+than ``failsafe.pose_timeout_s`` on the service clock *and* the vehicle clock did not move on
+(a reboot reset time_boot_ms), and when the caller calls :meth:`PoseDecoder.reanchor` (origin
+reset). Time ``t_ns`` is the service clock at reception; the decoder itself reads no clock.
 """
 
 from __future__ import annotations
@@ -35,23 +55,176 @@ from auvftc.service.core.frames import geodetic_to_ned, wrap
 from auvftc.service.messages import PoseSample
 
 HDG_UNKNOWN = 65535
+GATE_REASONS = ("jump", "speed", "innovation")  # position rejects by the gate (the others: invalid fixes)
+ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
+
+
+@dataclasses.dataclass
+class Track:
+    """An alpha-beta track of n coordinates at vehicle time ``ms``."""
+
+    p: list[float]
+    v: list[float]
+    ms: int
+
+    def predict(self, ms: int) -> list[float]:
+        dt = (ms - self.ms) * 1e-3
+        return [p + v * dt for p, v in zip(self.p, self.v)]
+
+
+class Gate:
+    """Innovation gate with the relocation rule for n coordinates (see the module docstring);
+    ``angular``: coordinate differences are wrapped to (-pi, pi]."""
+
+    def __init__(self, n: int, noise: float, accel: float, sigma: float, relocation_ms: int,
+                 relocation_samples: int, angular: bool = False):
+        self.n = n
+        self.base = sigma * math.sqrt(2.0) * noise
+        self.accel = accel
+        self.relocation_ms = relocation_ms
+        self.relocation_samples = relocation_samples
+        self.angular = angular
+        self.track: Track | None = None
+        self.candidate: Track | None = None  # rejected fixes that agree with each other
+        self.cand_first_ms = 0
+        self.cand_count = 0
+        self.cand_step: list[float] = [0.0] * n  # the first candidate fix's innovation
+        self.step: list[float] = [0.0] * n  # the step of the last relocation
+        self.rejected_since: int | None = None  # vehicle ms of the first fix rejected in a row
+
+    def reset(self) -> None:
+        self.track = self.candidate = None
+        self.rejected_since = None
+
+    def allowance(self, dt: float) -> float:
+        dt = max(dt, 0.0)
+        return self.base + self.accel * (dt + 0.5 * dt * dt)
+
+    def _diff(self, z: list[float], p: list[float]) -> list[float]:
+        d = [a - b for a, b in zip(z, p)]
+        return [float(wrap(x)) for x in d] if self.angular else d
+
+    def innovation(self, z: list[float], ms: int) -> tuple[float, float]:
+        """(|z - prediction|, allowance) against the track (0, inf without one)."""
+        if self.track is None:
+            return 0.0, math.inf
+        d = self._diff(z, self.track.predict(ms))
+        return math.hypot(*d), self.allowance((ms - self.track.ms) * 1e-3)
+
+    def accept(self, z: list[float], ms: int) -> None:
+        """Update the track with an accepted fix (alpha-beta), clear the candidate."""
+        t = self.track
+        if t is None or ms <= t.ms:
+            self.track = Track(list(z), [0.0] * self.n, ms)
+        else:
+            dt = (ms - t.ms) * 1e-3
+            pred = t.predict(ms)
+            r = self._diff(z, pred)
+            if math.hypot(*r) > self.base:  # accepted only for the growth (after a gap): re-anchor on it
+                self.track = Track(list(z), t.v, ms)
+            else:
+                self.track = Track([p + ALPHA * e for p, e in zip(pred, r)],
+                                   [v + BETA * e / dt for v, e in zip(t.v, r)], ms)
+            if self.angular:
+                self.track.p = [float(wrap(p)) for p in self.track.p]
+        self.candidate = None
+        self.rejected_since = None
+
+    def reject(self, z: list[float], ms: int) -> bool:
+        """A fix the gate rejected: True if it completes a relocation (then it is accepted:
+        the track re-anchors on it, velocity kept)."""
+        if self.rejected_since is None:
+            self.rejected_since = ms
+        c = self.candidate
+        if c is not None and ms > c.ms:
+            d = self._diff(z, c.predict(ms))
+            if math.hypot(*d) <= self.allowance((ms - c.ms) * 1e-3):
+                self.candidate = Track(list(z), c.v, ms)
+                self.cand_count += 1
+                if ms - self.cand_first_ms >= self.relocation_ms and self.cand_count >= self.relocation_samples:
+                    v = self.track.v if self.track is not None else [0.0] * self.n
+                    self.track = Track(list(z), v, ms)
+                    self.step = self.cand_step
+                    self.candidate = None
+                    self.rejected_since = None
+                    return True
+                return False
+        v = self.track.v if self.track is not None else [0.0] * self.n
+        self.candidate = Track(list(z), list(v), ms)
+        self.cand_first_ms, self.cand_count = ms, 1
+        # the step: this fix against the prediction, closest in time to the last accepted fix
+        self.cand_step = [0.0] * self.n if self.track is None else self._diff(z, self.track.predict(ms))
+        return False
+
+
+class Interval:
+    """The usual interval of a stream (a slow average of its gaps, service clock) and when its
+    newest sample is late: ``LATE`` intervals old (within 50 ms .. the pose timeout)."""
+
+    LATE = 2.5
+
+    def __init__(self, timeout_ns: int):
+        self.timeout_ns = timeout_ns
+        self.mean_ns: float | None = None
+
+    def add(self, gap_ns: int) -> None:
+        if 0 < gap_ns <= self.timeout_ns:  # a silence is not the usual interval
+            self.mean_ns = gap_ns if self.mean_ns is None else 0.9 * self.mean_ns + 0.1 * gap_ns
+
+    @property
+    def late_ns(self) -> int:
+        if self.mean_ns is None:
+            return self.timeout_ns
+        return round(min(max(self.LATE * self.mean_ns, 50e6), self.timeout_ns))
 
 
 class PoseDecoder:
     """Stateful decoder: feed it vehicle messages, read :attr:`latest`."""
 
     def __init__(self, cfg: Config):
+        fs = cfg.failsafe
         self.source = cfg.link.position_source
-        self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
-        self.max_jump = cfg.failsafe.max_position_jump_m
-        self.max_speed = cfg.failsafe.max_speed_mps
+        self.timeout_ns = round(fs.pose_timeout_s * 1e9)
+        self.max_jump = fs.max_position_jump_m
+        self.max_speed = fs.max_speed_mps
         lat0, lon0 = cfg.link.origin_lat_deg, cfg.link.origin_lon_deg
         self.origin: tuple[float, float] | None = None if lat0 is None else (lat0, lon0)
         self.latest: PoseSample | None = None
         self.rejects: Counter[str] = Counter()
         self.accepted = 0
+        self.relocations = 0
+        self.notes: list[str] = []  # operator-facing gate events, drained by the caller
+        reloc_ms = round(fs.relocation_s * 1e3)
+        self.pos_gate = Gate(2, fs.position_noise_m, fs.max_accel_mps2, fs.gate_sigma, reloc_ms,
+                             fs.relocation_samples)
+        self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
+                             fs.gate_sigma, reloc_ms, fs.relocation_samples, angular=True)
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
+        self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
+        self.yaw_interval = Interval(self.timeout_ns)
         self._yaw: tuple[float, int] | None = None  # (yaw [rad], t_ns received)
+        self._yaw_ms: int | None = None  # vehicle time of that yaw
+        self._gating: tuple[int, int] | None = None  # service ns: (first, newest) fix rejected in a row
+        self._gated = 0  # fixes rejected in the current episode
+        self._step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # of the last relocation (x, y, psi)
+
+    @property
+    def gating(self) -> tuple[int, int] | None:
+        """(first, newest) service time [ns] of the position/yaw fixes rejected by the gate in a
+        row; None while the newest ones were accepted."""
+        return self._gating
+
+    @property
+    def yaw(self) -> tuple[float, int] | None:
+        """The newest accepted yaw [rad] and its reception time [ns] (None before the first)."""
+        return self._yaw
+
+    def reanchor(self) -> None:
+        """Take the next valid fix as it is (the caller's frame changed: origin reset)."""
+        self.latest = None
+        self.pos_gate.reset()
+        self.yaw_gate.reset()
+        self._end_gating(None)
 
     def on_message(self, msg: Any, t_ns: int) -> PoseSample | None:
         """Handle one message from the vehicle; returns the new sample if one was accepted."""
@@ -66,13 +239,36 @@ class PoseDecoder:
 
     # ------------------------------------------------------------------ per message
     def _on_attitude(self, msg: Any, t_ns: int) -> None:
-        """Remember the yaw; a fresh position fix takes it at once (newest yaw, same fix)."""
+        """Remember the yaw (gated); a fresh position fix takes it at once (newest yaw, same fix)."""
         if not math.isfinite(msg.yaw):
             self.rejects["non_finite"] += 1
             return
-        self._yaw = (float(wrap(msg.yaw)), t_ns)
+        yaw, ms = float(wrap(msg.yaw)), int(msg.time_boot_ms)
+        g = self.yaw_gate
+        if self._yaw is not None and self._yaw_ms is not None and ms <= self._yaw_ms:
+            if t_ns - self._yaw[1] <= self.timeout_ns:
+                self.rejects["stale"] += 1  # a duplicate or reordered ATTITUDE: keep the newer yaw
+                return
+            g.reset()  # the vehicle clock went back after a silence: a reboot
+        err, allow = g.innovation([yaw], ms)
+        relocated = False
+        if err > allow:
+            self.rejects["yaw_innovation"] += 1
+            relocated = g.reject([yaw], ms)
+            if not relocated:
+                self._gate_note(t_ns, f"yaw {math.degrees(err):.1f} deg off the prediction "
+                                      f"(gate {math.degrees(allow):.1f} deg)")
+                return
+            self._relocated(t_ns, f"yaw {math.degrees(g.step[0]):+.1f} deg", (0.0, 0.0, g.step[0]))
+        else:
+            g.accept([yaw], ms)
+            if self.pos_gate.rejected_since is None:
+                self._end_gating(t_ns)
+        if self._yaw is not None:
+            self.yaw_interval.add(t_ns - self._yaw[1])
+        self._yaw, self._yaw_ms = (yaw, t_ns), ms
         if self.latest is not None and t_ns - self.latest.t_ns <= self.timeout_ns:
-            self.latest = dataclasses.replace(self.latest, psi=self._yaw[0])
+            self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step)
 
     def _on_global(self, msg: Any, t_ns: int) -> PoseSample | None:
         if msg.lat == 0 and msg.lon == 0:
@@ -92,8 +288,9 @@ class PoseDecoder:
 
     # ------------------------------------------------------------------ checks
     def _yaw_now(self, t_ns: int, fallback: float | None) -> float | None:
-        if self._yaw is not None and t_ns - self._yaw[1] <= self.timeout_ns:
-            return self._yaw[0]
+        if self._yaw is not None and (t_ns - self._yaw[1] <= self.timeout_ns or self.yaw_gate.rejected_since
+                                      is not None):
+            return self._yaw[0]  # while yaws are being rejected: the last accepted one (the loop coasts)
         return None if fallback is None else float(wrap(fallback))
 
     def _reject(self, reason: str) -> None:
@@ -106,17 +303,58 @@ class PoseDecoder:
             return self._reject("non_finite")
         if psi is None:
             return self._reject("no_yaw")
+        g = self.pos_gate
         last = self.latest
-        if last is not None and t_ns - last.t_ns <= self.timeout_ns and self._boot_ms is not None:
-            dt = (boot_ms - self._boot_ms) * 1e-3
-            if dt <= 0:
+        if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms:
+            if t_ns - last.t_ns <= self.timeout_ns:
                 return self._reject("stale")
-            dist = math.hypot(x - last.x, y - last.y)
-            if dist > self.max_jump:
-                return self._reject("jump")
-            if dist / dt > self.max_speed:
-                return self._reject("speed")
+            g.reset()  # the vehicle clock went back after a silence: a reboot, take the fix as it is
+        if last is None:
+            g.reset()
+        err, allow = g.innovation([x, y], boot_ms)
+        if err > allow:
+            dt = (boot_ms - self._boot_ms) * 1e-3 if self._boot_ms is not None else math.inf
+            dist = math.hypot(x - g.track.p[0], y - g.track.p[1]) if g.track is not None else 0.0
+            reason = ("jump" if err > self.max_jump else
+                      "speed" if (dist - g.base) / max(dt, 1e-3) > self.max_speed else "innovation")
+            self.rejects[reason] += 1
+            if not g.reject([x, y], boot_ms):
+                self._gate_note(t_ns, f"position {err:.2f} m off the prediction (gate {allow:.2f} m, {reason})")
+                return None
+            self._relocated(t_ns, f"position {g.step[0]:+.2f}, {g.step[1]:+.2f} m", (g.step[0], g.step[1], 0.0))
+        else:
+            g.accept([x, y], boot_ms)
+            if self.yaw_gate.rejected_since is None:
+                self._end_gating(t_ns)
         self._boot_ms = boot_ms
-        self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source)
+        if last is not None:
+            self.fix_interval.add(t_ns - last.t_ns)
+        self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
+                                 step=self._step)
         self.accepted += 1
         return self.latest
+
+    # ------------------------------------------------------------------ gate episodes
+    def _gate_note(self, t_ns: int, what: str) -> None:
+        self._gated += 1
+        if self._gating is None:
+            self._gating = (t_ns, t_ns)
+            self.notes.append(f"pose gate: {what}: rejected, coasting on the prediction")
+        else:
+            self._gating = (self._gating[0], t_ns)
+
+    def _end_gating(self, t_ns: int | None) -> None:
+        if self._gating is not None and t_ns is not None:
+            self.notes.append(f"pose gate: fixes agree with the prediction again after "
+                              f"{(t_ns - self._gating[0]) / 1e9:.2f} s ({self._gated} rejected)")
+        self._gating, self._gated = None, 0
+
+    def _relocated(self, t_ns: int, what: str, step: tuple[float, float, float]) -> None:
+        self.relocations += 1
+        self._step = step
+        rs = self.pos_gate.relocation_ms / 1e3
+        self.notes.append(f"pose relocation accepted: {what} off the prediction, consistent for "
+                          f">= {rs:g} s and {self.pos_gate.relocation_samples} fixes")
+        other = self.yaw_gate if self.pos_gate.rejected_since is None else self.pos_gate
+        self._gating = None if other.rejected_since is None else self._gating
+        self._gated = 0 if self._gating is None else self._gated

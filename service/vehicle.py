@@ -14,9 +14,9 @@ passes the wall time) and keeps
   ``EKF_POS_HORIZ_ABS`` and not ``EKF_UNINITIALIZED`` (if it sends EKF_STATUS_REPORT) and its
   GPS_RAW_INT has ``fix_type`` >= 3 (if it sends GPS_RAW_INT); a vehicle sending neither is
   taken at its word once it gives a valid pose;
-- origin changes and position steps once ready: GPS_GLOBAL_ORIGIN or HOME_POSITION moving by
-  more than ``ORIGIN_MOVE_M``, the EKF flags losing ``EKF_POS_HORIZ_ABS``, or
-  ``JUMP_REPEAT`` position fixes in a row rejected by the pose decoder as a jump.
+- origin changes once ready: GPS_GLOBAL_ORIGIN or HOME_POSITION moving by more than
+  ``ORIGIN_MOVE_M``, or the EKF flags losing ``EKF_POS_HORIZ_ABS``. (A step of the position
+  itself is the pose gate's: ``pose.PoseDecoder``, its relocation rule.)
 
 Each call returns a list of :class:`Note` for the caller to act on (log, stderr, hold).
 """
@@ -36,7 +36,6 @@ from auvftc.service.loop import VehicleStatus
 REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
 BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
 ORIGIN_MOVE_M = 0.5  # GPS_GLOBAL_ORIGIN / HOME_POSITION moved further than this = a reset
-JUMP_REPEAT = 3  # this many position fixes in a row rejected as a jump = a position step
 GPS_FIX_3D = 3
 
 # kinds of Note
@@ -116,7 +115,6 @@ class VehicleMonitor:
     _boot_ms: dict[int, int] = field(default_factory=dict)
     _origin: dict[str, tuple[float, float]] = field(default_factory=dict)  # "GPS_GLOBAL_ORIGIN"/"HOME"
     _shown: set[str] = field(default_factory=set)
-    _jumps: int = 0
 
     # ------------------------------------------------------------------ input
     def on_message(self, m: Any, wall_s: float) -> list[Note]:
@@ -142,16 +140,6 @@ class VehicleMonitor:
             notes += self._origin_at("HOME_POSITION", m.latitude, m.longitude)
         return notes
 
-    def on_position(self, accepted: bool, reason: str | None) -> list[Note]:
-        """The pose decoder's verdict on one position message (``reason``: its reject reason)."""
-        if accepted or reason not in ("jump", "speed") or not self.started:
-            self._jumps = 0 if accepted else self._jumps
-            return []
-        self._jumps += 1
-        if self._jumps == JUMP_REPEAT:
-            return self._reset(f"position step: {JUMP_REPEAT} fixes in a row rejected ({reason})")
-        return []
-
     def mark_started(self) -> None:
         """Start-up is over: the current origins are the baseline."""
         self.started = True
@@ -166,7 +154,6 @@ class VehicleMonitor:
     def clear_reset(self) -> None:
         """The caller re-anchored after a reset."""
         self.reset_reason = None
-        self._jumps = 0
 
     # ------------------------------------------------------------------ pieces
     def _check_reboot(self, msg_id: int, boot_ms: int) -> list[Note]:
@@ -222,7 +209,6 @@ class VehicleMonitor:
         return self._reset(f"{name} moved {moved:.1f} m")
 
     def _reset(self, reason: str) -> list[Note]:
-        self._jumps = 0
         if self.reset_reason is not None:
             return []  # one reset at a time
         self.reset_reason = reason

@@ -3,12 +3,19 @@
 The same object runs inside `auvftc simulate` (with the plant in process) and inside the
 service's asyncio loop (with MAVLink around it), so both produce identical control for
 identical inputs. Failsafe *decisions* are the caller's; here ``hold=True`` means: neutral
-output, no state advances (no NN adaptation, no integrator growth). A non-finite value
-anywhere in the computation also yields neutral output and leaves the state untouched.
+output, no NN adaptation, no integrator growth, and the observer (6) dead-reckons through the
+hold with the neutral wrench actually applied (``measured=True``: corrected by the pose as
+usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 0.
+``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
+controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
+``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`
+re-anchors after a relocation the pose gate accepted. A non-finite value anywhere in the
+computation yields neutral output and leaves the state untouched.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -76,6 +83,7 @@ class Autopilot:
         self._tolerance = None if self.actuator is None else (0.01 * self.actuator.full).tolist()
         self.reference: Reference | None = None
         self.t0: float | None = None
+        self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
         self._held = False
 
     @property
@@ -85,22 +93,64 @@ class Autopilot:
     def start(self, t: float, eta: np.ndarray) -> None:
         """Anchor the reference (relative trajectories start at eta) and initialise states."""
         self.t0 = t
+        self.offset = np.zeros(3)
         self.reference = make_reference(self.cfg.trajectory, eta)
         self.ctrl.start(np.asarray(eta, dtype=float), self.reference.sample(0.0))
 
-    def tick(self, t: float, eta: np.ndarray, hold: bool = False) -> TickOutput:
-        """One control period at time t (s) with measured eta = [x, y, psi]."""
+    def relocate(self, step: np.ndarray, shift: bool) -> None:
+        """The pose gate accepted a relocation by ``step`` = [dx, dy, dpsi] (the fixes against the
+        prediction): the observer's pose moves by it (nu_hat, filter, compensation and weights
+        kept; what dead reckoning got wrong meanwhile the observer corrects as usual). ``shift``:
+        the reference moves by the same step in x, y, so the tracking error is continuous (a
+        relative mission frame: no transient); otherwise the frame is absolute and the
+        controller steers to the reference from the new pose. The heading is never shifted: the
+        thrust directions depend on it."""
+        obs = self.ctrl.observer
+        step = np.asarray(step, dtype=float)
+        obs.eta_hat = obs.eta_hat + step  # eta_hat's yaw stays continuous
+        if shift:
+            self.offset = self.offset + np.array([step[0], step[1], 0.0])
+
+    def _reference(self, t: float):
+        ref = self.reference.sample(t - self.t0)
+        if self.offset[0] or self.offset[1]:
+            ref = dataclasses.replace(ref, eta=ref.eta + self.offset)
+        return ref
+
+    def tick(self, t: float, eta: np.ndarray, hold: bool = False, *, coast: bool = False,
+             coast_yaw: bool = False, measured: bool = True) -> TickOutput:
+        """One control period at time t (s) with measured eta = [x, y, psi].
+
+        ``hold``: neutral, the observer propagated (with eta only if ``measured``); ``coast``:
+        control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is)."""
         eta = np.array(eta, dtype=float)
         if not self.started:
             self.start(t, eta)
-        ref = self.reference.sample(t - self.t0)
+        ref = self._reference(t)
         finite = all(map(math.isfinite, eta.tolist()))
         if hold or not finite:
             self._held = True
+            if finite:
+                self.ctrl.observe(self.dt, eta if measured else None)
             return self._output(t, eta, ref, None, _ZERO3, hold=True, finite=finite)
         if self._held:
             self.ctrl.resume(eta, ref)
             self._held = False
+        adapt = getattr(self.ctrl, "adapt", None)
+        if coast:
+            psi = eta[2]
+            eta = self.ctrl.observer.eta_hat  # the prediction: no innovation
+            if coast_yaw:
+                eta[2] = psi
+            if adapt:
+                self.ctrl.adapt = False  # nothing measured to learn from
+        try:
+            return self._control(t, eta, ref)
+        finally:
+            if coast and adapt:
+                self.ctrl.adapt = adapt
+
+    def _control(self, t: float, eta: np.ndarray, ref) -> TickOutput:
         terms = self.ctrl.compute(eta, ref)
         tau_cmd = terms.tau_cmd.tolist()
         if not all(map(math.isfinite, tau_cmd)):

@@ -71,7 +71,18 @@ class PIDController:
         self.integral = np.zeros(3)
 
     def resume(self, eta: np.ndarray, ref: RefSample) -> None:
+        """After a hold: eta_hat = eta, nu_hat (propagated by :meth:`observe`) and the integral kept."""
+        nu = self.observer.nh
         self.observer.reset(eta)
+        self.observer.nh = nu
+
+    def observe(self, dt: float, eta: np.ndarray | None) -> None:
+        """A hold tick: the observer (6) with tau = 0 and f_hat = 0 (the PID's model); eta None: no
+        measurement."""
+        o = self.observer
+        psi = o.eh[2]
+        et = ZERO3 if eta is None else innovation(vec3(eta), o.eh)
+        o.eh, o.nh = observer_step(dt, math.cos(psi), math.sin(psi), o.eh, o.nh, et, ZERO3, ZERO3, o.gains)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         Jm = J(eta[2])

@@ -285,10 +285,31 @@ class PaperController:
         self.filter.reset(virtual_control(math.cos(psi), math.sin(psi), z1, ZERO3, eta_d_dot, self.law_gains))
 
     def resume(self, eta: np.ndarray, ref: RefSample) -> None:
-        """After a failsafe hold: re-anchor observer and filter, keep the learnt weights."""
-        theta = self.theta.copy()
+        """After a failsafe hold: eta_hat = eta, filter and compensation restarted; the learnt
+        weights and nu_hat (propagated through the hold by :meth:`observe`) are kept."""
+        theta, nu = self.theta.copy(), self.observer.nh
         self.start(eta, ref)
         self.theta = theta
+        self.observer.nh = nu
+
+    def observe(self, dt: float, eta: np.ndarray | None) -> None:
+        """A hold tick: only the observer (6) advances, with the neutral wrench applied (tau = 0)
+        and f_hat = theta^T phi(nu_hat) (+ the nominal model); eta None: no measurement
+        (eta_tilde = 0, dead reckoning)."""
+        h = dt / self.substeps
+        obs = self.observer
+        eh, nh = obs.eh, obs.nh
+        meas = None if eta is None else vec3(eta)
+        for _ in range(self.substeps):
+            c, s = math.cos(eh[2]), math.sin(eh[2])
+            fx, fy, fn = self.nn.evaluate(nh)
+            if self.nominal:
+                ax0, ay0, an0 = self.model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
+                fx, fy, fn = fx + ax0, fy + ay0, fn + an0
+            et = ZERO3 if meas is None else innovation(meas, eh)
+            eh, nh = observer_step(h, c, s, eh, nh, et, (fx, fy, fn), ZERO3, obs.gains)
+        obs.eh, obs.nh = eh, nh
+        self._last_law = None  # phi(nu_hat) in self.nn is no longer the last law's
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         """tau_cmd of (22) and the intermediate signals, from the current state.

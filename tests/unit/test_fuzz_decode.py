@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
 from auvftc.service.io.mavlink_link import MavlinkLink
-from auvftc.service.pose import PoseDecoder
+from auvftc.service.pose import GATE_REASONS, PoseDecoder
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 FUZZ = settings(max_examples=int(os.environ.get("AUVFTC_FUZZ_EXAMPLES", "200")), deadline=None,
@@ -187,7 +187,8 @@ def test_hostile_fields_never_give_a_bad_pose(msgs, source: str, dts: list[int])
         if (kind, source) in (("GLOBAL_POSITION_INT", "global"), ("LOCAL_POSITION_NED", "local")):
             assert after == before + 1, "a position message must be accepted or rejected by one reason"
         assert_pose_sane(dec)
-    assert set(dec.rejects) <= {"non_finite", "no_fix", "bad_latlon", "no_yaw", "stale", "jump", "speed"}
+    assert set(dec.rejects) <= {"non_finite", "no_fix", "bad_latlon", "no_yaw", "stale", "jump", "speed",
+                                "innovation", "yaw_innovation"}
 
 
 def test_specific_hostile_values_rejected_by_reason() -> None:
@@ -254,7 +255,8 @@ class Pieces:
         sample = self.pose.on_message(m, t_ns)
         if m.get_type() in POSITION_TYPES:
             reason = next((r for r, n in self.pose.rejects.items() if n != before.get(r, 0)), None)
-            self.notes += self.monitor.on_position(sample is not None, reason)
+            if sample is None and self.anchor.state != "ok" and reason in GATE_REASONS:
+                self.pose.reanchor()  # as the service: a pending re-anchor takes the position as it is
             if sample is not None:
                 self.anchor.on_fix(sample, self.monitor.position_ok)
 

@@ -80,8 +80,10 @@ def test_local_source_uses_local_position_only():
 
 
 def test_rejects_by_reason():
+    # a gate loose enough (4 m/s^2 off the prediction, 1 cm noise) that the hard limits decide
     d = decoder(**{"link.position_source": "local", "failsafe.max_position_jump_m": 2.0,
-                   "failsafe.max_speed_mps": 3.0})
+                   "failsafe.max_speed_mps": 3.0, "failsafe.position_noise_m": 0.01,
+                   "failsafe.max_accel_mps2": 4.0})
     d.on_message(att(0, 0.0), 0)
     assert d.on_message(lpn(1000, 0.0, 0.0), 0) is not None
     assert d.on_message(lpn(1000, 0.1, 0.0), S // 100) is None  # same vehicle time: duplicate

@@ -16,7 +16,7 @@ from auvftc.service.messages import PoseSample
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.preflight import Backoff, result_name
 from auvftc.service.rates import RateMonitor
-from auvftc.service.vehicle import JUMP_REPEAT, REBOOT, RESET, STATUSTEXT, VehicleMonitor
+from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor
 
 LAT, LON = 473976000, 85000000
 GOOD = EKF_POS_OK | mavlink.EKF_ATTITUDE
@@ -108,20 +108,6 @@ def test_resets_only_after_startup_and_one_at_a_time() -> None:
     v.on_message(ekf(GOOD), 0.0)
     assert v.on_message(ekf(mavlink.EKF_ATTITUDE), 0.0)[0].text == "EKF flags lost EKF_POS_HORIZ_ABS"
     assert v.resets == 2
-
-
-def test_repeated_jumps_are_a_position_step() -> None:
-    v = VehicleMonitor()
-    assert v.on_position(False, "jump") == []  # start-up: the decoder's business
-    v.mark_started()
-    for _ in range(JUMP_REPEAT - 1):
-        assert v.on_position(False, "jump") == []
-    assert v.on_position(True, None) == []  # an accepted fix breaks the run
-    notes = []
-    for _ in range(JUMP_REPEAT):
-        notes += v.on_position(False, "jump")
-    assert [n.kind for n in notes] == [RESET] and "3 fixes in a row rejected (jump)" in notes[0].text
-    assert v.on_position(False, "no_yaw") == []
 
 
 # ---------------------------------------------------------------------- FrameAnchor

@@ -1,0 +1,222 @@
+"""The pose gate (innovation gating + relocation rule), coasting and the resume after a hold.
+
+Decoder cases feed MAVLink messages straight into ``PoseDecoder``; the autopilot cases tick an
+offline ``Autopilot``; the mission cases fly vehicle_realistic through the service's own pose
+path (``tests/pose_mission.py``: plant + sensor frames + decoder + ControlLoop, ManualClock).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pose_mission import Fault, fly, mission_config
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from auvftc.config import replace
+from auvftc.schema import Config
+from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.frames import ned_to_geodetic
+from auvftc.service.pose import PoseDecoder
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+LAT0, LON0 = 47.3769, 8.5417
+MS = 1_000_000
+
+
+def lpn(ms: int, x: float, y: float):
+    return mavlink.MAVLink_local_position_ned_message(ms, x, y, 0.0, 0.0, 0.0, 0.0)
+
+
+def att(ms: int, yaw: float):
+    return mavlink.MAVLink_attitude_message(ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0)
+
+
+def gpi(ms: int, north: float, east: float):
+    lat, lon = ned_to_geodetic(north, east, LAT0, LON0)
+    return mavlink.MAVLink_global_position_int_message(ms, round(lat * 1e7), round(lon * 1e7), 0, 0, 0, 0, 0, 9000)
+
+
+def local_decoder(**changes) -> PoseDecoder:
+    return PoseDecoder(replace(Config(), **{"link.position_source": "local", "failsafe.position_noise_m": 0.05,
+                                            **changes}))
+
+
+class Feed:
+    """A vehicle at 0.5 m/s north, fixes at 10 Hz, ATTITUDE (yaw 0) with each; service time =
+    vehicle time."""
+
+    def __init__(self, dec: PoseDecoder):
+        self.dec = dec
+        self.ms = 0
+
+    def fix(self, dx: float = 0.0, dy: float = 0.0, dt_ms: int = 100):
+        self.ms += dt_ms
+        self.dec.on_message(att(self.ms, 0.0), self.ms * MS)
+        return self.dec.on_message(lpn(self.ms, 0.5 * self.ms / 1000 + dx, dy), self.ms * MS)
+
+
+def test_fixes_ms_apart_at_start_up_are_noise_not_speed():
+    """The fault matrix's start-up `speed` reject: the plant restarts a stream when the service sets
+    its rate, so two fixes arrive 9 ms apart, each with its own noise (0.07 m here: 8 m/s by
+    distance over time). Judged beyond the fixes' noise they are fine."""
+    d = PoseDecoder(replace(Config(), **{"link.origin_lat_deg": LAT0, "link.origin_lon_deg": LON0}))
+    d.on_message(att(600, 0.0), 600 * MS)
+    assert d.on_message(gpi(617, 0.0, 0.0), 617 * MS) is not None
+    assert d.on_message(gpi(626, 0.05, -0.05), 626 * MS) is not None
+    assert d.rejects == {}
+
+
+def test_single_outlier_is_rejected_and_never_adopted():
+    d = local_decoder()
+    f = Feed(d)
+    for _ in range(20):
+        assert f.fix() is not None
+    assert f.fix(dx=8.0) is None  # an 8 m outlier
+    assert d.rejects["jump"] == 1 and d.gating is not None
+    assert any("rejected, coasting" in n for n in d.notes)
+    # then a silence longer than the pose timeout: the outlier is not adopted when it ends
+    p = f.fix(dt_ms=2000)
+    assert p is not None and p.x == pytest.approx(0.5 * f.ms / 1000) and p.epoch == 0
+    assert d.gating is None and d.relocations == 0
+    assert any("agree with the prediction again" in n for n in d.notes)
+
+
+def test_a_burst_of_outliers_that_disagree_is_never_accepted():
+    d = local_decoder()
+    f = Feed(d)
+    for _ in range(20):
+        f.fix()
+    rng = np.random.default_rng(3)
+    for _ in range(40):  # 4 s of garbage, 2-6 m off in random directions
+        a, r = rng.uniform(0, 2 * math.pi), rng.uniform(2.0, 6.0)
+        assert f.fix(r * math.cos(a), r * math.sin(a)) is None
+    assert d.relocations == 0 and d.latest.x == pytest.approx(0.5 * 2.0)
+    assert sum(d.rejects[k] for k in ("jump", "speed", "innovation")) == 40
+    assert f.fix() is not None  # the vehicle where the prediction says: accepted at once
+
+
+def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
+    d = local_decoder(**{"failsafe.relocation_s": 1.0, "failsafe.relocation_samples": 5})
+    f = Feed(d)
+    for _ in range(20):
+        f.fix()
+    t_first = f.ms + 100
+    accepted = [f.fix(dx=3.0) for _ in range(15)]
+    k = next(i for i, p in enumerate(accepted) if p is not None)
+    assert k == 10 and f.ms - 400 == t_first + 1000  # 11 agreeing fixes over 1.0 s: accepted on the last
+    p = accepted[k]
+    assert p.epoch == 1 and d.relocations == 1
+    assert p.step == pytest.approx((3.0, 0.0, 0.0), abs=0.05)  # off the prediction, not off the old fix
+    assert all(q is not None and q.epoch == 1 for q in accepted[k + 1:])  # the new place is the track now
+    assert any("relocation accepted: position +3.00" in n for n in d.notes)
+
+
+def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
+    d = local_decoder(**{"failsafe.relocation_s": 0.5})
+    for k in range(20):
+        d.on_message(att(k * 50, 0.2), k * 50 * MS)
+    d.on_message(lpn(1000, 0.0, 0.0), 1000 * MS)
+    d.on_message(att(1000, 0.2 + 2 * math.pi), 1000 * MS)  # a 2 pi jump: the same heading
+    assert d.latest.psi == pytest.approx(0.2) and "yaw_innovation" not in d.rejects
+    d.on_message(att(1050, 1.2), 1050 * MS)  # 1 rad off: rejected, the yaw kept
+    assert d.rejects["yaw_innovation"] == 1 and d.latest.psi == pytest.approx(0.2)
+    assert d.gating is not None
+    assert d.on_message(lpn(1100, 0.0, 0.0), 1100 * MS).psi == pytest.approx(0.2)  # fixes keep the good yaw
+    for k in range(2, 14):  # the offset persists: 0.6 s later it is a relocation
+        d.on_message(att(1000 + 50 * k, 1.2), (1000 + 50 * k) * MS)
+    assert d.relocations == 1 and d.latest.psi == pytest.approx(1.2) and d.latest.step[2] == pytest.approx(1.0)
+    assert d.gating is None
+
+
+# ---------------------------------------------------------------------- autopilot
+def _pilot() -> Autopilot:
+    return Autopilot(replace(Config(), **{"trajectory.kind": "hold"}))
+
+
+def test_hold_propagates_the_observer_and_the_resume_keeps_nu_hat():
+    """The observer dead-reckons through a hold (neutral wrench, no measurement); the resume starts
+    from that nu_hat (not 0) with eta_hat on the new measurement. Closed loop on the plant model,
+    no noise (the paper's circle)."""
+    cfg = Config()
+    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    dt = ap.dt
+    for k in range(1000):  # 20 s tracking
+        out = ap.tick(k * dt, vehicle.eta)
+        vehicle.step(dt, out.tau)
+    nu0, eh0 = ap.ctrl.observer.nu_hat, ap.ctrl.observer.eta_hat
+    assert np.linalg.norm(nu0 - vehicle.nu) < 0.05 and np.linalg.norm(vehicle.nu[:2]) > 0.5
+    stale = vehicle.eta
+    for k in range(1000, 1050):  # 1 s hold, the pose stale
+        out = ap.tick(k * dt, stale, hold=True, measured=False)
+        assert out.hold and not out.tau.any()
+        vehicle.step(dt, out.tau)
+    nu1, eh1 = ap.ctrl.observer.nu_hat, ap.ctrl.observer.eta_hat
+    assert not np.array_equal(nu1, nu0)  # (6) ran with tau = 0
+    assert np.linalg.norm(eh1[:2] - vehicle.eta[:2]) < 0.2  # dead reckoning, not the frozen pose
+    assert np.linalg.norm(eh1[:2] - eh0[:2]) > 0.3  # it moved on (the frozen pose: 0)
+    out = ap.tick(1050 * dt, vehicle.eta)
+    assert not out.hold
+    assert out.eta_hat.tolist() == pytest.approx(vehicle.eta.tolist())  # re-anchored on the measurement
+    assert out.nu_hat.tolist() == pytest.approx(nu1.tolist())  # the propagated nu_hat, not 0
+    assert np.linalg.norm(nu1 - vehicle.nu) < 0.5 * np.linalg.norm(vehicle.nu)  # nu_hat = 0: 1.0
+
+
+def test_relocate_moves_observer_and_reference_without_a_transient():
+    ap = _pilot()
+    for k in range(200):
+        ap.tick(k * ap.dt, np.array([0.0, 0.0, 0.0]))
+    before = ap.tick(200 * ap.dt, np.array([0.0, 0.0, 0.0]))
+    ap.relocate(np.array([8.0, -2.0, 0.0]), shift=True)
+    after = ap.tick(201 * ap.dt, np.array([8.0, -2.0, 0.0]))
+    assert after.eta_d[:2].tolist() == pytest.approx([8.0, -2.0])
+    assert after.e.tolist() == pytest.approx(before.e.tolist(), abs=1e-3)
+    assert np.abs(after.tau - before.tau).max() < 0.5
+    absolute = _pilot()
+    absolute.tick(0.0, np.zeros(3))
+    absolute.relocate(np.array([8.0, 0.0, 0.0]), shift=False)
+    assert absolute.tick(absolute.dt, np.array([8.0, 0.0, 0.0])).e[0] == pytest.approx(8.0)  # frame kept
+
+
+def test_coast_controls_on_the_prediction():
+    ap = _pilot()
+    for k in range(100):
+        ap.tick(k * ap.dt, np.zeros(3))
+    out = ap.tick(100 * ap.dt, np.array([8.0, 0.0, 0.0]), coast=True)
+    assert out.eta.tolist() == pytest.approx(ap.ctrl.observer.eta_hat.tolist(), abs=1e-3)  # the fix unused
+    assert abs(out.tau[0]) < 1.0
+
+
+# ---------------------------------------------------------------------- missions
+T0 = 40.0
+
+
+def test_mission_8m_jump_moves_the_vehicle_less_than_half_a_metre():
+    cfg = mission_config()
+    res = fly(cfg, T0 + 20, (Fault(T0, T0 + 5, jump=(8.0, 0.0)),))
+    pre, after = res.window(T0 - 10, T0), res.window(T0, T0 + 20)
+    assert res.pos_err()[pre].max() < 0.15
+    assert res.pos_err()[after].max() < 0.5  # the true vehicle, against the original reference
+    assert res.relocations == 2  # onto the jumped fixes after relocation_s, and back
+    assert set(res.state) == {"tracking"} and res.coast.sum() > 0
+    assert res.rejects.get("jump", 0) >= 20
+
+
+def test_mission_single_outlier_and_burst_never_reach_the_thrusters():
+    cfg = mission_config()
+    faults = (Fault(T0, T0 + 0.1, jump=(8.0, 0.0)), Fault(T0 + 5, T0 + 5.05, jump=(0.0, 3.0)),
+              Fault(T0 + 5.2, T0 + 5.25, jump=(-3.0, 0.0)))
+    res = fly(cfg, T0 + 15, faults)
+    assert res.relocations == 0
+    assert res.pos_err()[res.window(T0, T0 + 15)].max() < 0.2
+
+
+def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding():
+    cfg = mission_config()
+    res = fly(cfg, T0 + 15, (Fault(T0, T0 + 2.0, dropout=True, streams=("GLOBAL_POSITION_INT",)),))
+    w = res.window(T0, T0 + 15)
+    assert set(res.state) == {"tracking"}  # 2 s < pose timeout + coast_s: no neutral
+    assert res.coast[res.window(T0, T0 + 2.0)].mean() > 0.8  # coasting from the first late fix on
+    assert res.pos_err()[w].max() < 0.5
+    assert np.degrees(np.abs(res.e_true[w, 2])).max() < 10.0
