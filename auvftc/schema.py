@@ -294,7 +294,7 @@ class FailsafeConfig:
                            "(+ the growth below) is an outlier", gt=0)
     max_accel_mps2: float = _f(0.1, "pose gate growth: the prediction may be off by max_accel x (dt + dt^2/2) "
                                "after dt s without an accepted fix [m/s^2]", gt=0)
-    max_yaw_accel_dps2: float = _f(10.0, "pose gate growth for yaw, as max_accel_mps2 [deg/s^2]", gt=0)
+    max_yaw_accel_dps2: float = _f(60.0, "pose gate growth for yaw, as max_accel_mps2 [deg/s^2]", gt=0)
     relocation_s: float = _f(1.0, "rejected fixes that agree with each other for this long are a relocation "
                              "(accepted, logged, the controller re-anchored) [s]", gt=0)
     relocation_samples: int = _f(5, "a relocation also needs at least this many agreeing fixes", ge=2)

@@ -55,7 +55,9 @@ from auvftc.service.core.frames import geodetic_to_ned, wrap
 from auvftc.service.messages import PoseSample
 
 HDG_UNKNOWN = 65535
+MS = 1_000_000  # ns
 GATE_REASONS = ("jump", "speed", "innovation")  # position rejects by the gate (the others: invalid fixes)
+STEP_FIXES = 3  # a relocation's step is measured on its first fixes
 ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
 
 
@@ -88,7 +90,7 @@ class Gate:
         self.candidate: Track | None = None  # rejected fixes that agree with each other
         self.cand_first_ms = 0
         self.cand_count = 0
-        self.cand_step: list[float] = [0.0] * n  # the first candidate fix's innovation
+        self.cand_step: list[float] = [0.0] * n  # sum of the candidate fixes' innovations
         self.step: list[float] = [0.0] * n  # the step of the last relocation
         self.rejected_since: int | None = None  # vehicle ms of the first fix rejected in a row
 
@@ -141,10 +143,11 @@ class Gate:
             if math.hypot(*d) <= self.allowance((ms - c.ms) * 1e-3):
                 self.candidate = Track(list(z), c.v, ms)
                 self.cand_count += 1
+                self._add_step(z, ms)
                 if ms - self.cand_first_ms >= self.relocation_ms and self.cand_count >= self.relocation_samples:
                     v = self.track.v if self.track is not None else [0.0] * self.n
                     self.track = Track(list(z), v, ms)
-                    self.step = self.cand_step
+                    self.step = [v / min(self.cand_count, STEP_FIXES) for v in self.cand_step]
                     self.candidate = None
                     self.rejected_since = None
                     return True
@@ -152,14 +155,21 @@ class Gate:
         v = self.track.v if self.track is not None else [0.0] * self.n
         self.candidate = Track(list(z), list(v), ms)
         self.cand_first_ms, self.cand_count = ms, 1
-        # the step: this fix against the prediction, closest in time to the last accepted fix
-        self.cand_step = [0.0] * self.n if self.track is None else self._diff(z, self.track.predict(ms))
+        self.cand_step = [0.0] * self.n
+        self._add_step(z, ms)
         return False
+
+    def _add_step(self, z: list[float], ms: int) -> None:
+        """The relocation's step: the mean of the first ``STEP_FIXES`` candidate fixes against the
+        track's prediction (later ones add the prediction's own drift while the controller coasts)."""
+        if self.track is not None and self.cand_count <= STEP_FIXES:
+            self.cand_step = [a + b for a, b in zip(self.cand_step, self._diff(z, self.track.predict(ms)))]
 
 
 class Interval:
-    """The usual interval of a stream (a slow average of its gaps, service clock) and when its
-    newest sample is late: ``LATE`` intervals old (within 50 ms .. the pose timeout)."""
+    """The usual interval of a stream (a slow average of its gaps on the vehicle's clock: a
+    burst of delayed frames does not shorten it) and when its newest sample is late on the
+    service clock: ``LATE`` intervals old (within 50 ms .. the pose timeout)."""
 
     LATE = 2.5
 
@@ -264,8 +274,8 @@ class PoseDecoder:
             g.accept([yaw], ms)
             if self.pos_gate.rejected_since is None:
                 self._end_gating(t_ns)
-        if self._yaw is not None:
-            self.yaw_interval.add(t_ns - self._yaw[1])
+        if self._yaw_ms is not None:
+            self.yaw_interval.add((ms - self._yaw_ms) * MS)
         self._yaw, self._yaw_ms = (yaw, t_ns), ms
         if self.latest is not None and t_ns - self.latest.t_ns <= self.timeout_ns:
             self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step)
@@ -326,9 +336,9 @@ class PoseDecoder:
             g.accept([x, y], boot_ms)
             if self.yaw_gate.rejected_since is None:
                 self._end_gating(t_ns)
+        if self._boot_ms is not None:
+            self.fix_interval.add((boot_ms - self._boot_ms) * MS)
         self._boot_ms = boot_ms
-        if last is not None:
-            self.fix_interval.add(t_ns - last.t_ns)
         self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
                                  step=self._step)
         self.accepted += 1

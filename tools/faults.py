@@ -275,8 +275,9 @@ CASES: tuple[Case, ...] = (
 )
 QUICK = ("nominal", "loss20", "loss50", "delay200", "duplicate", "reorder", "freeze2", "reboot_rearm")
 NOT_INJECTABLE = (
-    ("GPS jump 10 m", "pose decoder rejects it as `jump` while the last fix is fresh",
-     "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
+    ("GPS jump 10 m", "the pose gate rejects it (`jump`) and the controller coasts on the observer; fixes "
+     "that agree at the new place for `failsafe.relocation_s` are a logged relocation",
+     "tests/unit/test_pose_gate.py (offline missions through the pose path)"),
     ("yaw jump by 2*pi", "wrapped to (-pi, pi]: no effect on the pose",
      "tests/unit/test_fuzz_decode.py::test_specific_hostile_values_rejected_by_reason"),
     ("NaN/Inf in fields", "rejected as `non_finite`, never reaches the controller",

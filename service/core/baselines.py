@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.service.core.controller import ControlTerms, _f3, nominal_model
+from auvftc.service.core.controller import ControlTerms, _f3, hold_step, nominal_model
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
@@ -77,12 +77,9 @@ class PIDController:
         self.observer.nh = nu
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
-        """A hold tick: the observer (6) with tau = 0 and f_hat = 0 (the PID's model); eta None: no
-        measurement."""
-        o = self.observer
-        psi = o.eh[2]
-        et = ZERO3 if eta is None else innovation(vec3(eta), o.eh)
-        o.eh, o.nh = observer_step(dt, math.cos(psi), math.sin(psi), o.eh, o.nh, et, ZERO3, ZERO3, o.gains)
+        """A hold tick: the observer (6) with tau = 0 and the nominal model's damping
+        (``controller.hold_step``); eta None: no measurement."""
+        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         Jm = J(eta[2])

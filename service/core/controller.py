@@ -197,6 +197,19 @@ def windup_step(h: float, xi2: Vec3, C2: Vec3, windup: Vec3) -> Vec3:
             xi2[2] + h * (-C2[2] * xi2[2] + windup[2]))
 
 
+def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any) -> tuple[Vec3, Vec3]:
+    """(eta_hat, nu_hat) after dt of (6) with tau = 0 and f_hat = the nominal model's
+    -M^-1 (C + D) nu_hat (``substeps`` Euler steps); eta None: eta_tilde = 0 (dead reckoning)."""
+    h = dt / substeps
+    eh, nh = obs.eh, obs.nh
+    meas = None if eta is None else vec3(eta)
+    for _ in range(substeps):
+        et = ZERO3 if meas is None else innovation(meas, eh)
+        f = model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
+        eh, nh = observer_step(h, math.cos(eh[2]), math.sin(eh[2]), eh, nh, et, f, ZERO3, obs.gains)
+    return eh, nh
+
+
 # ---------------------------------------------------------------------- the controller
 class PaperController:
     """The paper's method (or, with compensation=False and s = 0, the DSC baseline).
@@ -294,22 +307,10 @@ class PaperController:
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
         """A hold tick: only the observer (6) advances, with the neutral wrench applied (tau = 0)
-        and f_hat = theta^T phi(nu_hat) (+ the nominal model); eta None: no measurement
-        (eta_tilde = 0, dead reckoning)."""
-        h = dt / self.substeps
-        obs = self.observer
-        eh, nh = obs.eh, obs.nh
-        meas = None if eta is None else vec3(eta)
-        for _ in range(self.substeps):
-            c, s = math.cos(eh[2]), math.sin(eh[2])
-            fx, fy, fn = self.nn.evaluate(nh)
-            if self.nominal:
-                ax0, ay0, an0 = self.model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
-                fx, fy, fn = fx + ax0, fy + ay0, fn + an0
-            et = ZERO3 if meas is None else innovation(meas, eh)
-            eh, nh = observer_step(h, c, s, eh, nh, et, (fx, fy, fn), ZERO3, obs.gains)
-        obs.eh, obs.nh = eh, nh
-        self._last_law = None  # phi(nu_hat) in self.nn is no longer the last law's
+        and f_hat = the nominal model's -M^-1 (C + D) nu_hat (the ``model`` section), not the NN:
+        theta_hat is learnt in closed loop and does not extrapolate to a vehicle left alone. eta
+        None: no measurement (eta_tilde = 0, dead reckoning)."""
+        self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         """tau_cmd of (22) and the intermediate signals, from the current state.
