@@ -17,7 +17,7 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 
 The gate (:class:`Gate`, one for the position, one for the yaw): each fix is compared with the
 prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt, dt on
-the vehicle's clock). Its allowance is ``gate_sigma`` x sqrt(2) x the fix noise
+the vehicle's clock, the velocity extrapolated 3 s at most). Its allowance is ``gate_sigma`` x sqrt(2) x the fix noise
 (``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus what an acceleration of
 ``max_accel_mps2`` (``max_yaw_accel_dps2``) can add in dt: a x (dt + dt^2/2). Rejected:
 
@@ -28,13 +28,16 @@ the vehicle's clock). Its allowance is ``gate_sigma`` x sqrt(2) x the fix noise
 ``yaw_innovation`` an ATTITUDE yaw off the yaw prediction by more than its allowance (the
                   previous yaw is kept)
 
-A rejected fix is never adopted because time passed. Relocation: rejected fixes that agree
+A rejected fix is not adopted because a timer ran out: the allowance grows only as far as the
+vehicle could have gone off the prediction (``max_accel_mps2``). Relocation: rejected fixes that agree
 with each other (each within the allowance of the previous one moved by the tracker's
 velocity) for ``failsafe.relocation_s`` and at least ``relocation_samples`` fixes are a genuine
 relocation: the newest is accepted, the tracker re-anchors on it, ``PoseSample.epoch`` counts
 up (the loop re-anchors the controller without a transient) and a note is logged. Fixes that
 do not agree with each other (a burst of outliers) restart the candidate and are never
-accepted. While fixes are rejected :attr:`PoseDecoder.gating` says since when (the loop coasts
+accepted. Agreeing fixes after a silence (no accepted fix for longer than the pose timeout)
+are taken as they are, without a relocation step: the vehicle moved unseen.
+While fixes are rejected :attr:`PoseDecoder.gating` says since when (the loop coasts
 on the observer's prediction, ``failsafe.coast_s``).
 
 The gate re-anchors (takes the next valid fix as it is) when the last accepted fix is older
@@ -58,6 +61,7 @@ HDG_UNKNOWN = 65535
 MS = 1_000_000  # ns
 GATE_REASONS = ("jump", "speed", "innovation")  # position rejects by the gate (the others: invalid fixes)
 STEP_FIXES = 3  # a relocation's step is measured on its first fixes
+HORIZON_S = 3.0  # the tracker extrapolates its velocity this far at most (a held vehicle slows)
 ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
 
 
@@ -70,7 +74,8 @@ class Track:
     ms: int
 
     def predict(self, ms: int) -> list[float]:
-        dt = (ms - self.ms) * 1e-3
+        """Last position + velocity x dt, dt at most ``HORIZON_S`` (a vehicle left alone slows)."""
+        dt = min((ms - self.ms) * 1e-3, HORIZON_S)
         return [p + v * dt for p, v in zip(self.p, self.v)]
 
 
@@ -79,8 +84,9 @@ class Gate:
     ``angular``: coordinate differences are wrapped to (-pi, pi]."""
 
     def __init__(self, n: int, noise: float, accel: float, sigma: float, relocation_ms: int,
-                 relocation_samples: int, angular: bool = False):
+                 relocation_samples: int, silence_ms: int, angular: bool = False):
         self.n = n
+        self.silence_ms = silence_ms  # no accepted fix for longer: a relocation is no step
         self.base = sigma * math.sqrt(2.0) * noise
         self.accel = accel
         self.relocation_ms = relocation_ms
@@ -91,7 +97,7 @@ class Gate:
         self.cand_first_ms = 0
         self.cand_count = 0
         self.cand_step: list[float] = [0.0] * n  # sum of the candidate fixes' innovations
-        self.step: list[float] = [0.0] * n  # the step of the last relocation
+        self.step: list[float] | None = [0.0] * n  # the step of the last relocation (None: after a silence)
         self.rejected_since: int | None = None  # vehicle ms of the first fix rejected in a row
 
     def reset(self) -> None:
@@ -146,8 +152,11 @@ class Gate:
                 self._add_step(z, ms)
                 if ms - self.cand_first_ms >= self.relocation_ms and self.cand_count >= self.relocation_samples:
                     v = self.track.v if self.track is not None else [0.0] * self.n
+                    after_silence = self.track is not None and self.cand_first_ms - self.track.ms > self.silence_ms
                     self.track = Track(list(z), v, ms)
-                    self.step = [v / min(self.cand_count, STEP_FIXES) for v in self.cand_step]
+                    # after a silence the vehicle moved unseen: where it is now is no step of the frame
+                    self.step = None if after_silence else [
+                        s / min(self.cand_count, STEP_FIXES) for s in self.cand_step]
                     self.candidate = None
                     self.rejected_since = None
                     return True
@@ -205,10 +214,11 @@ class PoseDecoder:
         self.relocations = 0
         self.notes: list[str] = []  # operator-facing gate events, drained by the caller
         reloc_ms = round(fs.relocation_s * 1e3)
+        timeout_ms = round(fs.pose_timeout_s * 1e3)
         self.pos_gate = Gate(2, fs.position_noise_m, fs.max_accel_mps2, fs.gate_sigma, reloc_ms,
-                             fs.relocation_samples)
+                             fs.relocation_samples, timeout_ms)
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
-                             fs.gate_sigma, reloc_ms, fs.relocation_samples, angular=True)
+                             fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, angular=True)
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
         self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
         self.yaw_interval = Interval(self.timeout_ns)
@@ -269,7 +279,8 @@ class PoseDecoder:
                 self._gate_note(t_ns, f"yaw {math.degrees(err):.1f} deg off the prediction "
                                       f"(gate {math.degrees(allow):.1f} deg)")
                 return
-            self._relocated(t_ns, f"yaw {math.degrees(g.step[0]):+.1f} deg", (0.0, 0.0, g.step[0]))
+            self._relocated(t_ns, None if g.step is None else f"yaw {math.degrees(g.step[0]):+.1f} deg",
+                            (0.0, 0.0, 0.0 if g.step is None else g.step[0]))
         else:
             g.accept([yaw], ms)
             if self.pos_gate.rejected_since is None:
@@ -331,7 +342,8 @@ class PoseDecoder:
             if not g.reject([x, y], boot_ms):
                 self._gate_note(t_ns, f"position {err:.2f} m off the prediction (gate {allow:.2f} m, {reason})")
                 return None
-            self._relocated(t_ns, f"position {g.step[0]:+.2f}, {g.step[1]:+.2f} m", (g.step[0], g.step[1], 0.0))
+            self._relocated(t_ns, None if g.step is None else f"position {g.step[0]:+.2f}, {g.step[1]:+.2f} m",
+                            (0.0, 0.0, 0.0) if g.step is None else (g.step[0], g.step[1], 0.0))
         else:
             g.accept([x, y], boot_ms)
             if self.yaw_gate.rejected_since is None:
@@ -359,12 +371,17 @@ class PoseDecoder:
                               f"{(t_ns - self._gating[0]) / 1e9:.2f} s ({self._gated} rejected)")
         self._gating, self._gated = None, 0
 
-    def _relocated(self, t_ns: int, what: str, step: tuple[float, float, float]) -> None:
-        self.relocations += 1
-        self._step = step
+    def _relocated(self, t_ns: int, what: str | None, step: tuple[float, float, float]) -> None:
+        """A relocation (``what``: its step, for the note), or with ``what`` None the fixes after a
+        silence agreeing somewhere else than predicted: taken as they are, no relocation epoch."""
         rs = self.pos_gate.relocation_ms / 1e3
-        self.notes.append(f"pose relocation accepted: {what} off the prediction, consistent for "
-                          f">= {rs:g} s and {self.pos_gate.relocation_samples} fixes")
+        rule = f"consistent for >= {rs:g} s and {self.pos_gate.relocation_samples} fixes"
+        if what is None:
+            self.notes.append(f"pose re-acquired after a silence off the prediction ({rule})")
+        else:
+            self.relocations += 1
+            self._step = step
+            self.notes.append(f"pose relocation accepted: {what} off the prediction, {rule}")
         other = self.yaw_gate if self.pos_gate.rejected_since is None else self.pos_gate
         self._gating = None if other.rejected_since is None else self._gating
         self._gated = 0 if self._gating is None else self._gated

@@ -113,6 +113,19 @@ def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
     assert any("relocation accepted: position +3.00" in n for n in d.notes)
 
 
+def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_step():
+    d = local_decoder()
+    f = Feed(d)
+    for _ in range(20):
+        f.fix()
+    f.ms += 3000  # 3 s without a fix; then the vehicle is 4 m east of where the tracker predicts
+    out = [f.fix(dy=4.0) for _ in range(12)]
+    assert out[0] is None and d.rejects["innovation"] >= 1
+    p = next(q for q in out if q is not None)
+    assert p.epoch == 0 and p.step == (0.0, 0.0, 0.0) and d.relocations == 0  # no frame step
+    assert p.y == pytest.approx(4.0) and any("re-acquired after a silence" in n for n in d.notes)
+
+
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
     d = local_decoder(**{"failsafe.relocation_s": 0.5})
     for k in range(20):
