@@ -289,6 +289,9 @@ class FailsafeConfig:
     max_position_jump_m: float = _f(5.0, "reject a fix that jumps further than this [m]", gt=0)
     max_speed_mps: float = _f(5.0, "implausible speed between fixes, beyond the fixes' noise [m/s]", gt=0)
     position_noise_m: float = _f(0.2, "expected 1-sigma noise of a position fix, for the pose gate [m]", gt=0)
+    gate_yaw: bool = _f(False, "gate ATTITUDE yaws too (off: a yaw is taken as it comes; 2 pi jumps are wrapped "
+                        "either way). The yaw of a small vehicle under high gains outruns the gate's constant-rate "
+                        "prediction: turn it on for a vehicle whose yaw acceleration stays within max_yaw_accel_dps2")
     yaw_noise_deg: float = _f(2.0, "expected 1-sigma noise of a yaw reading, for the pose gate [deg]", gt=0)
     gate_sigma: float = _f(4.0, "pose gate: a fix off the prediction by more than gate_sigma x sqrt(2) x noise "
                            "(+ the growth below) is an outlier", gt=0)

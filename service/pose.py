@@ -25,8 +25,8 @@ the vehicle's clock, the velocity extrapolated 3 s at most). Its allowance is ``
 ``speed``         faster than ``failsafe.max_speed_mps`` from the last accepted fix, beyond the noise
                   (two fixes 1 ms apart differ by their noise, not by a speed)
 ``innovation``    off the position prediction by more than the allowance
-``yaw_innovation`` an ATTITUDE yaw off the yaw prediction by more than its allowance (the
-                  previous yaw is kept)
+``yaw_innovation`` with ``failsafe.gate_yaw``: an ATTITUDE yaw off the yaw prediction by more
+                  than its allowance (the previous yaw is kept)
 
 A rejected fix is not adopted because a timer ran out: the allowance grows only as far as the
 vehicle could have gone off the prediction (``max_accel_mps2``). Relocation: rejected fixes that agree
@@ -213,6 +213,7 @@ class PoseDecoder:
         self.accepted = 0
         self.relocations = 0
         self.notes: list[str] = []  # operator-facing gate events, drained by the caller
+        self.gate_yaw = fs.gate_yaw
         reloc_ms = round(fs.relocation_s * 1e3)
         timeout_ms = round(fs.pose_timeout_s * 1e3)
         self.pos_gate = Gate(2, fs.position_noise_m, fs.max_accel_mps2, fs.gate_sigma, reloc_ms,
@@ -272,7 +273,7 @@ class PoseDecoder:
             g.reset()  # the vehicle clock went back after a silence: a reboot
         err, allow = g.innovation([yaw], ms)
         relocated = False
-        if err > allow:
+        if err > allow and self.gate_yaw:
             self.rejects["yaw_innovation"] += 1
             relocated = g.reject([yaw], ms)
             if not relocated:

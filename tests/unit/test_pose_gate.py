@@ -127,7 +127,7 @@ def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_st
 
 
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
-    d = local_decoder(**{"failsafe.relocation_s": 0.5})
+    d = local_decoder(**{"failsafe.relocation_s": 0.5, "failsafe.gate_yaw": True})
     for k in range(20):
         d.on_message(att(k * 50, 0.2), k * 50 * MS)
     d.on_message(lpn(1000, 0.0, 0.0), 1000 * MS)
