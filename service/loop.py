@@ -9,7 +9,9 @@ beyond it by up to ``coast_s`` while the yaw still arrives (a position dropout).
 failsafe sees is then that of the newest fix or yaw received; after that the stale pose holds
 as usual. A pose
 whose ``epoch`` changed (a relocation the gate accepted) re-anchors the autopilot
-(``Autopilot.relocate``; the reference moves with it unless the NED origin is configured).
+(``Autopilot.relocate``; the reference moves with it unless the NED origin is configured; a
+relocation that brings the fixes back within the gate's noise allowance of the frame they had
+left cancels the offset exactly).
 :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
 other than the injected one, so a test drives it with a ``ManualClock`` and a list as ``send``.
 :meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
@@ -23,6 +25,7 @@ Setpoints: the stick (x, y, r) the autopilot solved for through the ``actuation`
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -107,6 +110,8 @@ class ControlLoop:
         self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
         self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
         self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
+        fs = cfg.failsafe
+        self.return_m = fs.gate_sigma * math.sqrt(2.0) * fs.position_noise_m  # a relocation back: within the noise
         self._epoch: int | None = None  # the pose epoch the autopilot is anchored on
         self.coasting = 0  # ticks run on the prediction
         self._tracked = False  # the last tick tracked
@@ -142,8 +147,11 @@ class ControlLoop:
                     coast = age <= self.timeout_ns  # then the failsafe holds
         if pose is not None and pose.epoch != self._epoch:
             if self._epoch is not None and self.ap.started:
-                step = pose.step
-                self.ap.relocate(np.array(step), self.shift)
+                step = np.array(pose.step)
+                back = -self.ap.offset
+                if self.shift and math.hypot(step[0] - back[0], step[1] - back[1]) <= self.return_m:
+                    step[:2] = back[:2]  # the fixes came back to the frame they had left: the offset is 0 again
+                self.ap.relocate(step, self.shift)
                 if self.event is not None:
                     self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
                                f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if self.shift

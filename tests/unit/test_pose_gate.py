@@ -212,6 +212,7 @@ def test_mission_8m_jump_moves_the_vehicle_less_than_half_a_metre():
     assert res.pos_err()[pre].max() < 0.15
     assert res.pos_err()[after].max() < 0.5  # the true vehicle, against the original reference
     assert res.relocations == 2  # onto the jumped fixes after relocation_s, and back
+    assert res.pos_err()[res.t >= T0 + 15].max() < 0.15  # back in the frame it left: no offset left over
     assert set(res.state) == {"tracking"} and res.coast.sum() > 0
     assert res.rejects.get("jump", 0) >= 20
 
