@@ -17,8 +17,8 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 
 The gate (:class:`Gate`, one for the position, one for the yaw): each fix is compared with the
 prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt, dt on
-the vehicle's clock, the velocity extrapolated 3 s at most). Its allowance is ``gate_sigma`` x sqrt(2) x the fix noise
-(``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus what an acceleration of
+the vehicle's clock, the velocity extrapolated 3 s at most). Its allowance is ``gate_sigma`` x
+sqrt(2) x the fix noise (``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus what an acceleration of
 ``max_accel_mps2`` (``max_yaw_accel_dps2``) can add in dt: a x (dt + dt^2/2). Rejected:
 
 ``jump``          farther than ``failsafe.max_position_jump_m`` from the prediction
