@@ -59,6 +59,7 @@ failsafe:
   stop_action: neutral
   max_position_jump_m: 5
   max_speed_mps: 100                   # the paper transient reaches ~26 m/s
+  max_accel_mps2: 1000                 # the pose gate's bound: the paper's unlimited thrust (30000 N / 25.8 kg)
 recorder:
   directory: logs/sitl
 sim:

@@ -63,6 +63,7 @@ GATE_REASONS = ("jump", "speed", "innovation")  # position rejects by the gate (
 STEP_FIXES = 3  # a relocation's step is measured on its first fixes
 HORIZON_S = 3.0  # the tracker extrapolates its velocity this far at most (a held vehicle slows)
 ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
+CAND_BETA = 0.3  # a relocation candidate learns its own velocity faster
 
 
 @dataclasses.dataclass
@@ -72,6 +73,14 @@ class Track:
     p: list[float]
     v: list[float]
     ms: int
+
+    def clamp(self, vmax: float) -> Track:
+        """Velocity at most ``vmax`` in norm (a velocity the vehicle cannot have is noise over a
+        short dt)."""
+        n = math.hypot(*self.v)
+        if n > vmax:
+            self.v = [v * vmax / n for v in self.v]
+        return self
 
     def predict(self, ms: int) -> list[float]:
         """Last position + velocity x dt, dt at most ``HORIZON_S`` (a vehicle left alone slows)."""
@@ -84,8 +93,9 @@ class Gate:
     ``angular``: coordinate differences are wrapped to (-pi, pi]."""
 
     def __init__(self, n: int, noise: float, accel: float, sigma: float, relocation_ms: int,
-                 relocation_samples: int, silence_ms: int, angular: bool = False):
+                 relocation_samples: int, silence_ms: int, vmax: float, angular: bool = False):
         self.n = n
+        self.vmax = vmax
         self.silence_ms = silence_ms  # no accepted fix for longer: a relocation is no step
         self.base = sigma * math.sqrt(2.0) * noise
         self.accel = accel
@@ -132,7 +142,7 @@ class Gate:
                 self.track = Track(list(z), t.v, ms)
             else:
                 self.track = Track([p + ALPHA * e for p, e in zip(pred, r)],
-                                   [v + BETA * e / dt for v, e in zip(t.v, r)], ms)
+                                   [v + BETA * e / dt for v, e in zip(t.v, r)], ms).clamp(self.vmax)
             if self.angular:
                 self.track.p = [float(wrap(p)) for p in self.track.p]
         self.candidate = None
@@ -140,20 +150,27 @@ class Gate:
 
     def reject(self, z: list[float], ms: int) -> bool:
         """A fix the gate rejected: True if it completes a relocation (then it is accepted:
-        the track re-anchors on it, velocity kept)."""
+        the track re-anchors on it with the candidate's velocity)."""
         if self.rejected_since is None:
             self.rejected_since = ms
         c = self.candidate
         if c is not None and ms > c.ms:
             d = self._diff(z, c.predict(ms))
             if math.hypot(*d) <= self.allowance((ms - c.ms) * 1e-3):
-                self.candidate = Track(list(z), c.v, ms)
+                # the candidate's own velocity: the difference of its first two fixes, then alpha-beta
+                dt = (ms - c.ms) * 1e-3
+                pred = c.predict(ms)
+                if self.cand_count == 1:
+                    p, v = list(z), [e / dt for e in self._diff(z, c.p)]
+                else:
+                    p = [a + ALPHA * e for a, e in zip(pred, d)]
+                    v = [a + CAND_BETA * e / dt for a, e in zip(c.v, d)]
+                self.candidate = Track(p, v, ms).clamp(self.vmax)
                 self.cand_count += 1
                 self._add_step(z, ms)
                 if ms - self.cand_first_ms >= self.relocation_ms and self.cand_count >= self.relocation_samples:
-                    v = self.track.v if self.track is not None else [0.0] * self.n
                     after_silence = self.track is not None and self.cand_first_ms - self.track.ms > self.silence_ms
-                    self.track = Track(list(z), v, ms)
+                    self.track = Track(list(z), self.candidate.v, ms)
                     # after a silence the vehicle moved unseen: where it is now is no step of the frame
                     self.step = None if after_silence else [
                         s / min(self.cand_count, STEP_FIXES) for s in self.cand_step]
@@ -217,9 +234,9 @@ class PoseDecoder:
         reloc_ms = round(fs.relocation_s * 1e3)
         timeout_ms = round(fs.pose_timeout_s * 1e3)
         self.pos_gate = Gate(2, fs.position_noise_m, fs.max_accel_mps2, fs.gate_sigma, reloc_ms,
-                             fs.relocation_samples, timeout_ms)
+                             fs.relocation_samples, timeout_ms, fs.max_speed_mps)
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
-                             fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, angular=True)
+                             fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, 4 * math.pi, angular=True)
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
         self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
         self.yaw_interval = Interval(self.timeout_ns)

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.service.core.controller import ControlTerms, _f3, hold_step, nominal_model
+from auvftc.service.core.controller import ControlTerms, _f3, hold_step, kinetic, nominal_model
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
@@ -60,6 +60,7 @@ class PIDController:
         # the PID has no NN: the observer runs with f_hat = 0
         self.observer = NNObserver(ObserverGains(_f3(o.K1), _f3(o.K2)))
         self.integral = np.zeros(3)  # of e_b [m s, m s, rad s]
+        self._hold_e: float | None = None  # nu_hat's energy when the current hold began
         self.theta_norm = 0.0
         act = cfg.actuation
         full = actuator(act).full  # the wrench at full stick, per axis
@@ -73,13 +74,16 @@ class PIDController:
     def resume(self, eta: np.ndarray, ref: RefSample) -> None:
         """After a hold: eta_hat = eta, nu_hat (propagated by :meth:`observe`) and the integral kept."""
         nu = self.observer.nh
+        self._hold_e = None
         self.observer.reset(eta)
         self.observer.nh = nu
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
         """A hold tick: the observer (6) with tau = 0 and the nominal model's damping
         (``controller.hold_step``); eta None: no measurement."""
-        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta)
+        if self._hold_e is None:
+            self._hold_e = kinetic(self.model, self.observer.nh)
+        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta, self._hold_e)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         Jm = J(eta[2])

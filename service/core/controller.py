@@ -197,9 +197,18 @@ def windup_step(h: float, xi2: Vec3, C2: Vec3, windup: Vec3) -> Vec3:
             xi2[2] + h * (-C2[2] * xi2[2] + windup[2]))
 
 
-def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any) -> tuple[Vec3, Vec3]:
+def kinetic(model: VesselModel, nu: Vec3) -> float:
+    """nu^T diag(M) nu (twice the kinetic energy in the diagonal inertia)."""
+    return model.m11 * nu[0] ** 2 + model.m22 * nu[1] ** 2 + model.m33 * nu[2] ** 2
+
+
+def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any,
+              e_max: float) -> tuple[Vec3, Vec3]:
     """(eta_hat, nu_hat) after dt of (6) with tau = 0 and f_hat = the nominal model's
-    -M^-1 (C + D) nu_hat (``substeps`` Euler steps); eta None: eta_tilde = 0 (dead reckoning)."""
+    -M^-1 (C + D) nu_hat (``substeps`` Euler steps); eta None: eta_tilde = 0 (dead reckoning).
+    Without thrust the vehicle's kinetic energy cannot grow: nu_hat is scaled back to ``e_max``
+    (its value when the hold began) if the explicit steps (quadratic Coriolis, a fast transient)
+    would make it."""
     h = dt / substeps
     eh, nh = obs.eh, obs.nh
     meas = None if eta is None else vec3(eta)
@@ -207,6 +216,12 @@ def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta
         et = ZERO3 if meas is None else innovation(meas, eh)
         f = model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
         eh, nh = observer_step(h, math.cos(eh[2]), math.sin(eh[2]), eh, nh, et, f, ZERO3, obs.gains)
+    e = kinetic(model, nh)
+    if not math.isfinite(e):
+        return obs.eh, ZERO3
+    if e > e_max:
+        k = math.sqrt(e_max / e)
+        nh = (nh[0] * k, nh[1] * k, nh[2] * k)
     return eh, nh
 
 
@@ -245,6 +260,7 @@ class PaperController:
         self.law_gains: LawGains | None = None  # made at start() from the gain attributes
         self.comp_gains: CompensationGains | None = None
         self._last_law: LawTerms | None = None  # the latest _law result (its phi is in self.nn)
+        self._hold_e: float | None = None  # nu_hat's energy when the current hold began
 
     @property
     def xi1(self) -> np.ndarray:
@@ -301,6 +317,7 @@ class PaperController:
         """After a failsafe hold: eta_hat = eta, filter and compensation restarted; the learnt
         weights and nu_hat (propagated through the hold by :meth:`observe`) are kept."""
         theta, nu = self.theta.copy(), self.observer.nh
+        self._hold_e = None
         self.start(eta, ref)
         self.theta = theta
         self.observer.nh = nu
@@ -310,7 +327,10 @@ class PaperController:
         and f_hat = the nominal model's -M^-1 (C + D) nu_hat (the ``model`` section), not the NN:
         theta_hat is learnt in closed loop and does not extrapolate to a vehicle left alone. eta
         None: no measurement (eta_tilde = 0, dead reckoning)."""
-        self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta)
+        if self._hold_e is None:
+            self._hold_e = kinetic(self.model, self.observer.nh)
+        self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
+                                                       self._hold_e)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         """tau_cmd of (22) and the intermediate signals, from the current state.
