@@ -152,6 +152,8 @@ class ControlLoop:
                 if self.shift and math.hypot(step[0] - back[0], step[1] - back[1]) <= self.return_m:
                     step[:2] = back[:2]  # the fixes came back to the frame they had left: the offset is 0 again
                 self.ap.relocate(step, self.shift)
+                if self.recorder is not None:
+                    self.recorder.write("/relocation", now, topics.relocation_message(step, self.ap.offset, self.shift))
                 if self.event is not None:
                     self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
                                f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if self.shift

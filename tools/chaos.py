@@ -19,9 +19,10 @@ Judged, and reported with the figures:
   a fault makes the network learn, so the figure is a growth trend, not a constant);
 - loop timing flat: the median compute time of the last quarter <= 2x the first's + 50 us;
 - recovery: after each fault, the time until the *true* position and heading errors (the
-  plant's truth; the service is given the plant's origin so the frames coincide) are back in
-  the band and stay there 5 s. The band is 3x the 95th percentile of the warm-up's errors
-  (at least 0.3 m and 10 deg). Pass: every fault recovers within ``RECOVER_S`` = 30 s.
+  plant's truth moved into the service's frame by its ``/origin``, against the mission's
+  reference less the relocations' shift, ``/relocation``) are back in the band and stay there
+  5 s. The band is 3x the 95th percentile of the warm-up's errors (at least 0.3 m and 10 deg).
+  Pass: every fault recovers within ``RECOVER_S`` = 30 s.
 
 Link faults (loss, delay, reordering) are datagram impairments on wall time and are not
 scheduled here: ``auvftc faults`` runs them in realtime.
@@ -80,7 +81,7 @@ def run(config: str | Path, duration_s: float, every_s: float, seed: int, workdi
         "link": {"heartbeat_timeout_s": 5.0},
         "sensors": {"faults": faults, "seed": seed},
     }
-    cfg = F.write_yaml(workdir / "chaos.yaml", config, F.BASE_OVERRIDES, F.SENSOR_OVERRIDES, over)
+    cfg = F.write_yaml(workdir / "chaos.yaml", config, F.BASE_OVERRIDES, over)
     plant = procs.Plant(cfg, mode="lockstep")
     svc = procs.ServiceProc(cfg, plant.port, workdir / "logs", "--lockstep", "--duration", f"{duration_s:g}")
     rss: list[int] = []
@@ -112,13 +113,16 @@ def judge(res: dict[str, Any], duration_s: float) -> dict[str, Any]:
     valid = [logrepair.check(f)["ok"] for f in files]
     checks["files_valid"] = bool(files) and all(valid)
     t, d, psi, nn, ticks, compute = [], [], [], [], [], []
+    offset = (0.0, 0.0)  # the relocations' reference offset, carried across rotated files
     for f in files:
         s = logread.scan(f, topics={*runseries.RUN_TOPICS, "/nn"})
         loop = [p for _, p in s.payloads("/loop")]
         ticks += [p["tick"] for p in loop]
         compute += [p["compute_us"] for p in loop]
         nn += [p["theta_norm"] for _, p in s.payloads("/nn")]
-        rs = runseries.run_series(s)
+        rs = runseries.run_series(s, offset)
+        if rs.ref_offset is not None and len(rs.ref_offset):
+            offset = tuple(rs.ref_offset[-1])
         if rs.e_true is None:
             continue
         t.append(rs.t)

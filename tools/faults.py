@@ -122,16 +122,14 @@ CASES: tuple[Case, ...] = (
 # ---------------------------------------------------------------------- scheduled sensor faults
 # Faults inside the pose stream, scheduled in the plant (sensors.faults) at SENSOR_FAULT_AT_S +
 # the pre phase on its clock (realtime: seconds since the plant started; the service is tracking
-# by then). The service takes the plant's origin (link.origin_*), so the log's /truth and
-# /reference share a frame and the *true* excursion is measured: the largest true position /
-# heading error from the fault start to post_s after it, minus the largest of the pre window.
+# by then). The service's NED origin is its first fix, as on a vehicle; the *true* excursion is
+# the plant's truth moved into the service's frame (/origin) against the mission's reference less
+# the relocations' shift (/relocation): the largest true position / heading error from the fault
+# start to post_s after it, minus the largest of the pre window.
 SENSOR_FAULT_AT_S = 8.0
-SENSOR_OVERRIDES: dict[str, Any] = {"link": {"origin_lat_deg": 47.3769, "origin_lon_deg": 8.5417}}
-
-
 def _sensor_case(name: str, description: str, *faults: dict[str, Any], **kw: Any) -> Case:
     return Case(name, description, action="sensor", fault_s=max(f["start_s"] + f["duration_s"] for f in faults),
-                sensor=faults, overrides=SENSOR_OVERRIDES, **kw)
+                sensor=faults, **kw)
 
 
 SENSOR_CASES: tuple[Case, ...] = (
@@ -182,14 +180,18 @@ def true_excursion(log: Path, t_fault0_ns: int, t_end_ns: int, window_s: float) 
     from auvftc.service.core.frames import wrap
     from auvftc.tools import logread, runseries
 
-    s = logread.scan(log, topics={"/tracking_error", "/truth", "/reference", "/origin"})
+    s = logread.scan(log, topics={"/tracking_error", "/truth", "/reference", "/origin", "/relocation"})
     none = {"true_excursion_m": None, "true_excursion_deg": None}
     truth = runseries.truth_in_service(s)
     if truth is None:
         return none
     tick = logread.series(s, "/tracking_error")["log_time_ns"]
     eta = runseries.aligned(truth, "", runseries.NED, tick, runseries.TRUTH_MATCH_S * 1e9)
-    e = eta - runseries.aligned(logread.series(s, "/reference"), "eta_d.", runseries.NED, tick)
+    eta_d = runseries.aligned(logread.series(s, "/reference"), "eta_d.", runseries.NED, tick)
+    if eta is None or eta_d is None:
+        return none
+    eta_d[:, :2] -= runseries.reference_offset(s, tick)
+    e = eta - eta_d
     t = tick - s.control_offset_ns()
     ok = np.isfinite(e).all(axis=1)
     pre = ok & (t >= t_fault0_ns - round(window_s * 1e9)) & (t < t_fault0_ns)

@@ -59,6 +59,7 @@ class RunSeries:
     nu_true: np.ndarray | None
     loop: dict[str, np.ndarray]
     failsafe: list[dict[str, Any]]
+    ref_offset: np.ndarray | None = None  # (x, y) per tick: the relocations' shift of the mission
 
     @property
     def e_source(self) -> str:
@@ -104,12 +105,26 @@ def truth_in_service(scan_: Scan, truth: dict[str, np.ndarray] | None = None) ->
     return {**truth, "x": x, "y": y}
 
 
+def reference_offset(scan_: Scan, tick_ns: np.ndarray, before: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """Per tick, the (x, y) offset the pose gate's relocations added to the mission's reference
+    (``/relocation``; ``before``: the offset in force when the log starts, for a rotated file).
+    ``eta_d`` minus it is where the mission really is."""
+    rel = series(scan_, "/relocation")
+    off = np.tile(np.asarray(before, dtype=float), (len(tick_ns), 1))
+    if len(rel.get("log_time_ns", ())):
+        idx = np.searchsorted(rel["log_time_ns"], tick_ns, side="right") - 1
+        vals = np.column_stack([rel["reference_offset.x"], rel["reference_offset.y"]])
+        off[idx >= 0] = vals[idx[idx >= 0]]
+    return off
+
+
 def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, ref: dict[str, np.ndarray],
-                tick_ns: np.ndarray) -> np.ndarray | None:
+                tick_ns: np.ndarray, ref_offset: np.ndarray | None = None) -> np.ndarray | None:
     """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
     (``auvftc simulate``), else ``/truth`` in the service's frame (:func:`truth_in_service`;
-    nearest within TRUTH_MATCH_S) - ``/reference`` eta_d. None unless every tick has one (a log
-    is scored by one kind of error)."""
+    nearest within TRUTH_MATCH_S) - ``/reference`` eta_d (less ``ref_offset``, the relocations'
+    shift of the mission: see :func:`reference_offset`). None unless every tick has one (a log is
+    scored by one kind of error)."""
     if "true.x" in te:
         e = stack(te, "true.", NED)
         if np.all(np.isfinite(e)):
@@ -118,6 +133,8 @@ def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, 
         return None
     eta = aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
     eta_d = aligned(ref, "eta_d.", NED, tick_ns)
+    if ref_offset is not None:
+        eta_d[:, :2] -= ref_offset
     e = eta - eta_d
     if not np.all(np.isfinite(e)):
         return None
@@ -126,7 +143,7 @@ def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, 
 
 
 RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
-              "/failsafe", "/origin"}
+              "/failsafe", "/origin", "/relocation"}
 
 
 def ticks(scan_: Scan) -> dict[str, np.ndarray]:
@@ -137,8 +154,9 @@ def ticks(scan_: Scan) -> dict[str, np.ndarray]:
     return te
 
 
-def run_series(scan_: Scan) -> RunSeries:
-    """Align the per-tick topics to ``/tracking_error`` (nearest log time)."""
+def run_series(scan_: Scan, ref_offset0: tuple[float, float] = (0.0, 0.0)) -> RunSeries:
+    """Align the per-tick topics to ``/tracking_error`` (nearest log time); ``ref_offset0``: the
+    relocations' reference offset when the log starts (a rotated file)."""
     te = ticks(scan_)
     tick_ns = te["log_time_ns"]
     pose, ref, tau, obs, truth = (series(scan_, t) for t in
@@ -151,7 +169,8 @@ def run_series(scan_: Scan) -> RunSeries:
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
     e_measured = stack(te, "", NED)
-    e_true = _true_error(te, truth_in_service(scan_, truth), ref, tick_ns)
+    ref_off = reference_offset(scan_, tick_ns, ref_offset0)
+    e_true = _true_error(te, truth_in_service(scan_, truth), ref, tick_ns, ref_off)
     return RunSeries(
         t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
         e_true=e_true,
@@ -160,4 +179,4 @@ def run_series(scan_: Scan) -> RunSeries:
         tau_cmd=aligned(tau, "commanded.", WRENCH, tick_ns), limits=lim, saturated=sat,
         nu_hat=aligned(obs, "nu_hat.", BODY, tick_ns),
         nu_true=aligned(truth, "", BODY, tick_ns, TRUTH_MATCH_S * 1e9),
-        loop=series(scan_, "/loop"), failsafe=failsafe)
+        loop=series(scan_, "/loop"), failsafe=failsafe, ref_offset=ref_off)

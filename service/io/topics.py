@@ -161,6 +161,11 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         north_m={"type": "number", "description": "offset added after an origin reset [m]"},
         east_m={"type": "number", "description": "offset added after an origin reset [m]"},
         reason=_STR)),
+    ("/relocation", "auvftc.Relocation", _obj(
+        "a relocation the pose gate accepted: the fixes' step off the prediction, and the offset the "
+        "reference (the mission) carries from then on (relative frame; zero in an absolute one)",
+        step=_vec(_NED, "[m, m, rad]"), reference_offset=_vec(_NED, "added to the mission's eta_d [m, m, rad]"),
+        shifted=_BOOL)),
     ("/vehicle_time", "auvftc.VehicleTime", _obj(
         "the vehicle clock against the service's, after each TIMESYNC reply: a sample stamped "
         "time_boot_ms was taken at service time time_boot_ms - offset",
@@ -287,6 +292,12 @@ def origin_message(lat_deg: float, lon_deg: float, offset: tuple[float, float],
     """``/origin``: the NED origin and offset the controller's positions are relative to."""
     return {"lat_deg": float(lat_deg), "lon_deg": float(lon_deg), "north_m": float(offset[0]),
             "east_m": float(offset[1]), "reason": reason}
+
+
+def relocation_message(step: Any, reference_offset: Any, shifted: bool) -> dict[str, Any]:
+    """``/relocation``: the step and the reference's offset after it."""
+    return {"step": _named(_NED_K, step), "reference_offset": _named(_NED_K, reference_offset),
+            "shifted": bool(shifted)}
 
 
 def vehicle_time_message(est: Any, rtt_ns: int) -> dict[str, Any]:
