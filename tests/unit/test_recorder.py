@@ -44,6 +44,7 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
     rec.write("/failsafe", T0, topics.failsafe_message("ok", "hold", "pose timeout"))
     rec.write("/location", T0, topics.location_message(T0, 473769000, 85417000, -1500))
     rec.write("/origin", T0, topics.origin_message(47.3769, 8.5417, (0.0, 0.0), "start"))
+    rec.write("/relocation", T0, topics.relocation_message((8.0, 0.5, 0.0), (8.0, 0.5, 0.0), True))
     rec.write("/vehicle_time", T0, topics.vehicle_time_message(
         TimeEstimate(T0, -1.5e9, 12.0, 2.5e6, "timesync", 8), 5_000_000))
     rec.write("/log", T0, topics.log_message(T0, "started", "info"))
