@@ -42,10 +42,11 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.schema import Config
-from auvftc.service.core.frames import J, ned_to_geodetic, wrap
+from auvftc.service.core.frames import J, ned_to_geodetic, wrap_float
+from auvftc.sim_bridge.noise import Noise
 from auvftc.sim_bridge.sensor_faults import StreamFaults
 
-Sampler = Callable[[np.ndarray, np.random.Generator], Any]
+Sampler = Callable[[np.ndarray, Noise], Any]
 Encoder = Callable[[Any, int], mavlink.MAVLink_message]  # (payload, send step) -> message
 
 
@@ -56,9 +57,9 @@ class MessageStream:
     msg_id: int
     default_steps: int | None  # interval at start and after "interval 0" [plant steps]
     latency_steps: int
-    sample: Sampler  # (state x, rng) -> payload, called at the sample step
+    sample: Sampler  # (state x, noise) -> payload, called at the sample step
     encode: Encoder  # (payload, send step) -> message
-    rng: np.random.Generator
+    rng: np.random.Generator  # the stream's noise generator (drawn through ``noise``)
     faults: StreamFaults | None = None  # sensors.faults of this stream
     interval_steps: int | None = None
     next_sample: int = 0
@@ -67,6 +68,7 @@ class MessageStream:
     def __post_init__(self) -> None:
         self.interval_steps = self.default_steps
         self.next_sample = -self.latency_steps
+        self.noise = Noise(self.rng)
 
 
 class StreamSet:
@@ -106,23 +108,27 @@ class StreamSet:
 
     def next_step(self) -> int | None:
         """The earliest plant step at which :meth:`poll` has something to do."""
-        steps = [s.next_sample for s in self.streams.values() if s.interval_steps is not None]
-        steps += [s.queue[0][0] for s in self.streams.values() if s.queue]
-        return min(steps) if steps else None
+        best = None
+        for s in self.streams.values():
+            if s.interval_steps is not None and (best is None or s.next_sample < best):
+                best = s.next_sample
+            if s.queue and (best is None or s.queue[0][0] < best):
+                best = s.queue[0][0]
+        return best
 
     def poll(self, n: int, x: np.ndarray) -> list[mavlink.MAVLink_message]:
         """Take the samples due at step n from the true state x; return the messages due."""
         out = []
         for s in self.streams.values():
-            faults = s.faults
+            faults, queue = s.faults, s.queue
             while s.interval_steps is not None and s.next_sample <= n:
                 send = s.next_sample + s.latency_steps
                 if faults is not None:
-                    send = faults.send_step(s.next_sample, send, s.queue[-1][0] if s.queue else None)
-                s.queue.append((send, s.sample(x, s.rng)))
+                    send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
+                queue.append((send, s.sample(x, s.noise)))
                 s.next_sample += s.interval_steps
-            while s.queue and s.queue[0][0] <= n:
-                p = s.queue.popleft()[1]
+            while queue and queue[0][0] <= n:
+                p = queue.popleft()[1]
                 if faults is None:
                     out.append(s.encode(p, n))
                 elif (p := faults.payload(p, n)) is not None:
@@ -158,33 +164,64 @@ def stream_faults(cfg: Config, msg_id: int, h: float) -> StreamFaults | None:
 
 class SensorModel:
     """The sensors' noise and bias model (``sensors`` section) as pure samplers of the true state
-    x = [x, y, psi, u, v, r]: ``(x, rng) -> payload``. One model for the SITL streams
-    (:func:`sensor_streams`) and the offline simulation (:class:`PoseSampler`)."""
+    x = [x, y, psi, u, v, r]: ``(x, noise) -> payload``. One model for the SITL streams
+    (:func:`sensor_streams`) and the offline simulation (:class:`PoseSampler`).
+
+    On Python floats (the same IEEE operations, in the same order, as the numpy expressions
+    ``x[:2] + bias + std * n``); the NED velocity J(psi) nu stays numpy's product (its rounding
+    is BLAS's) and is computed once per state for the position streams sampling at one step.
+    """
 
     def __init__(self, cfg: Config):
         gps, compass = cfg.sensors.gps, cfg.sensors.compass
         self.pos_std, self.vel_std = gps.noise_std_m, gps.velocity_noise_std_mps
         self.bias = np.array(gps.bias_m, dtype=float)
+        self._b0, self._b1 = (float(b) for b in self.bias)
         self.yaw_std, self.yaw_bias = math.radians(compass.noise_std_deg), math.radians(compass.bias_deg)
         self.rate_std = math.radians(compass.yaw_rate_noise_std_dps)
+        self._vel_key: tuple[float, ...] | None = None
+        self._vel = (0.0, 0.0)
 
-    def position(self, x: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float, float]:
+    def _velocity(self, x: np.ndarray) -> tuple[float, float]:
+        """(vn, ve) = (J(psi) nu)[:2] of the true state [m/s] (cached for the last state)."""
+        key = tuple(x[2:].tolist())
+        if key != self._vel_key:
+            vn, ve = (J(x[2]) @ x[3:])[:2].tolist()
+            self._vel_key, self._vel = key, (vn, ve)
+        return self._vel
+
+    def position(self, x: np.ndarray, noise: Noise) -> tuple[float, float, float, float]:
         """Noisy (north, east) [m] and NED velocity (vn, ve) [m/s]."""
-        pn, pe = x[:2] + self.bias + self.pos_std * rng.standard_normal(2)
-        vn, ve = (J(x[2]) @ x[3:])[:2] + self.vel_std * rng.standard_normal(2)
-        return float(pn), float(pe), float(vn), float(ve)
+        n0, n1, n2, n3 = noise.take(4)
+        pos_std, vel_std = self.pos_std, self.vel_std
+        vn, ve = self._velocity(x)
+        return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
+                vn + vel_std * n2, ve + vel_std * n3)
 
-    def heading(self, x: np.ndarray, rng: np.random.Generator) -> float:
+    def position_xy(self, x: np.ndarray, noise: Noise) -> tuple[float, float, float, float]:
+        """:meth:`position` without the velocity (nan; its draws are taken): the offline pose."""
+        n0, n1, _, _ = noise.take(4)
+        pos_std = self.pos_std
+        return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
+                math.nan, math.nan)
+
+    def heading(self, x: np.ndarray, noise: Noise) -> float:
         """Compass heading, wrapped to (-pi, pi] [rad]."""
-        return float(wrap(x[2] + self.yaw_bias + self.yaw_std * rng.standard_normal()))
+        return wrap_float((float(x[2]) + self.yaw_bias) + self.yaw_std * noise.take(1)[0])
 
-    def global_position(self, x: np.ndarray, rng: np.random.Generator) -> tuple:
+    def global_position(self, x: np.ndarray, noise: Noise) -> tuple:
         """GLOBAL_POSITION_INT: (north, east, vn, ve, heading)."""
-        return (*self.position(x, rng), self.heading(x, rng))
+        return (*self.position(x, noise), self.heading(x, noise))
 
-    def attitude(self, x: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    def global_position_xy(self, x: np.ndarray, noise: Noise) -> tuple:
+        """:meth:`global_position` as the offline pose uses it (no velocity, heading nan)."""
+        p = self.position_xy(x, noise)
+        noise.take(1)
+        return (*p, math.nan)
+
+    def attitude(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
         """ATTITUDE: (yaw, yaw rate)."""
-        return self.heading(x, rng), float(x[5] + self.rate_std * rng.standard_normal())
+        return self.heading(x, noise), float(x[5]) + self.rate_std * noise.take(1)[0]
 
 
 def stream_rng(cfg: Config, msg_id: int) -> np.random.Generator:
@@ -221,9 +258,9 @@ class PoseSampler:
         model = SensorModel(cfg)
         gps_steps, compass_steps, gps_lat, compass_lat = sensor_intervals(cfg, h, control_hz)
         if cfg.link.position_source == "local":
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, model.position
+            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, model.position_xy
         else:
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, model.global_position
+            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, model.global_position_xy
         att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
         self.h = h
         self.n = 0
@@ -231,6 +268,7 @@ class PoseSampler:
         self.psi: float | None = None
         self.rejected = 0  # non-finite samples not taken
         self._pos_id = pos_id
+        self._pose: np.ndarray | None = None  # pose() of the current xy, psi
         self.streams = StreamSet(h, [
             MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
                           stream_faults(cfg, pos_id, h)),
@@ -245,8 +283,10 @@ class PoseSampler:
                 self.rejected += 1
             elif msg_id == self._pos_id:
                 self.xy = (p[0], p[1])
+                self._pose = None
             else:
                 self.psi = p[0]
+                self._pose = None
 
     def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:
         """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""
@@ -259,8 +299,11 @@ class PoseSampler:
             self.poll(vehicle.x)
 
     def pose(self) -> np.ndarray:
-        """The newest measured [x, y, psi] (after the first :meth:`poll`)."""
-        return np.array([self.xy[0], self.xy[1], self.psi])
+        """The newest measured [x, y, psi] (after the first :meth:`poll`); one array while it
+        does not change (do not modify it)."""
+        if self._pose is None:
+            self._pose = np.array([self.xy[0], self.xy[1], self.psi])
+        return self._pose
 
 
 def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:

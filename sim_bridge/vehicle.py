@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from auvftc.schema import Config
+from auvftc.sim_bridge.noise import Noise
 from auvftc.sim_bridge.plant import derivative, plant_model
 
 
@@ -18,7 +19,8 @@ class Disturbance:
     """d(t) = A sin(w t) + band-limited random force; current_ned(t) slowly varying.
 
     The random part is a first-order Gauss-Markov process sampled at the plant rate and held
-    within a step (deterministic for a seed).
+    within a step (deterministic for a seed): w <- a w + sqrt(1 - a^2) std n, n ~ N(0, I3) drawn
+    in blocks (:class:`Noise`).
     """
 
     def __init__(self, cfg: Config, dt: float):
@@ -31,11 +33,16 @@ class Disturbance:
         self.std = np.array(dc.random_std)
         self.a = math.exp(-2.0 * math.pi * dc.random_bandwidth_hz * dt)
         self.rng = np.random.default_rng(dc.seed)
+        self.noise = Noise(self.rng)
+        self.gain = (math.sqrt(1.0 - self.a**2) * self.std).tolist()  # sqrt(1 - a^2) std
         self.w = np.zeros(3)
 
     def advance(self) -> None:
+        """One plant step of the random force (:meth:`SimulatedVehicle.step` inlines it)."""
         if self.std.any():
-            self.w = self.a * self.w + math.sqrt(1.0 - self.a**2) * self.std * self.rng.standard_normal(3)
+            a, (g0, g1, g2), (n0, n1, n2) = self.a, self.gain, self.noise.take(3)
+            w0, w1, w2 = self.w.tolist()
+            self.w = np.array([a * w0 + g0 * n0, a * w1 + g1 * n1, a * w2 + g2 * n2])
 
     def force(self, t: float) -> np.ndarray:
         return self.amp * math.sin(self.omega * t) + self.w
@@ -92,6 +99,7 @@ class SimulatedVehicle:
         x, y, psi, u, v, r = self.x.tolist()
         vn, ve = dist.current_ned(self.t).tolist()
         w0, w1, w2 = dist.w.tolist()
+        a_w, (g0, g1, g2), take = dist.a, dist.gain, dist.noise.take
         sin = math.sin
         steps = self._steps
         t0 = self.t
@@ -100,9 +108,9 @@ class SimulatedVehicle:
                 ta0, ta1, ta2 = tc0, tc1, tc2
             else:  # first-order thruster lag
                 ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
-            if random:
-                dist.advance()
-                w0, w1, w2 = dist.w.tolist()
+            if random:  # Disturbance.advance
+                n0, n1, n2 = take(3)
+                w0, w1, w2 = a_w * w0 + g0 * n0, a_w * w1 + g1 * n1, a_w * w2 + g2 * n2
             if not steady:
                 vn, ve = dist.current_ned(t0).tolist()
             # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
@@ -135,6 +143,8 @@ class SimulatedVehicle:
         self.t = t0
         self.tau_actual = np.array([ta0, ta1, ta2])
         self.x = np.array([x, y, psi, u, v, r])
+        if random:
+            dist.w = np.array([w0, w1, w2])
 
     @property
     def eta(self) -> np.ndarray:
