@@ -145,9 +145,10 @@ class SimBridge:
         await self.endpoint.open()
         self._t0 = self._next_heartbeat = self._next_resend = self.clock()
         self.ekf.update(0.0)
-        self._advance_to(0)
-        if self.lockstep:
-            self._finish_step()
+        with self.endpoint.batch():
+            self._advance_to(0)
+            if self.lockstep:
+                self._finish_step()
             self._next_resend = self._t0 + self.cfg.sim.lockstep_resend_s  # on the heartbeat's grid
         self._task = asyncio.create_task(self._tick_loop())
         return self.address
@@ -188,7 +189,12 @@ class SimBridge:
 
     # ------------------------------------------------------------------ plant and clock
     def _advance_to(self, n_target: int) -> None:
-        """Advance the plant to step n_target, emitting each message at its due step."""
+        """Advance the plant to step n_target, emitting each message at its due step (sent
+        together at the end: ``Endpoint.batch``)."""
+        with self.endpoint.batch():
+            self._advance(n_target)
+
+    def _advance(self, n_target: int) -> None:
         ap = self.ardusub
         while True:
             ap.check_pilot_timeout(self.n)
@@ -217,8 +223,9 @@ class SimBridge:
     def _lockstep_step(self) -> None:
         self._last_step = []
         self.lockstep_steps += 1
-        self._advance_to(self.n + self.step_n)
-        self._finish_step()
+        with self.endpoint.batch():  # the step's messages and its marker: one datagram
+            self._advance_to(self.n + self.step_n)
+            self._finish_step()
 
     async def _tick_loop(self) -> None:
         assert self._t0 is not None
@@ -230,8 +237,9 @@ class SimBridge:
             if not self.lockstep:
                 self._advance_to(math.floor((now - self._t0) / self.h))
             elif now >= self._next_resend:
-                for m in self._last_step:
-                    self._send(m)
+                with self.endpoint.batch():
+                    for m in self._last_step:
+                        self._send(m)
                 while self._next_resend <= now:  # a fixed grid from the last step: no drift
                     self._next_resend += self.cfg.sim.lockstep_resend_s
             if now >= self._next_heartbeat:

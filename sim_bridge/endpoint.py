@@ -7,7 +7,12 @@ short by the datagram's end is a bad frame, never glued to the next datagram). F
 as ``sim.system_id``/``sim.component_id`` in the ardupilotmega dialect.
 
 Impairments (``sim.impair_in``/``impair_out``, ``impair.py``) act on datagrams per peer, on wall
-time. MAVLink 2 signing when ``sim.signing_key_file`` is set (``service/io/signing.py``: key file
+time. Frames sent inside :meth:`Endpoint.batch` (the bridge's plant advance, a lockstep step and
+its re-send) leave as few datagrams as fit (up to :data:`MAX_DATAGRAM` bytes, frames whole, in
+order) when ``impair_out`` does nothing; with an output impairment every frame stays its own
+datagram (the impairment acts per message).
+
+MAVLink 2 signing when ``sim.signing_key_file`` is set (``service/io/signing.py``: key file
 checked, outgoing signed, timestamp persisted in ``sim.signing_state_dir`` or next to the key as
 ``KEYNAME.sim.timestamp``; incoming frames with a wrong signature or a replayed timestamp always
 rejected, unsigned ones too when ``sim.require_signing``). Nothing here knows what a message means:
@@ -17,7 +22,8 @@ decoded messages go to ``on_message``.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from typing import Any
 
@@ -29,6 +35,7 @@ from auvftc.service.io.signing import Signing, open_signing
 from auvftc.sim_bridge.impair import DelayLine
 
 MAX_PEERS = 16
+MAX_DATAGRAM = 1472  # bytes of one batched datagram (an Ethernet MTU's UDP payload)
 
 
 class _Writer:
@@ -63,6 +70,8 @@ class Endpoint(asyncio.DatagramProtocol):
         if self.signing is not None:
             self.signing.attach(self.tx)
         self.transport: asyncio.DatagramTransport | None = None
+        self._batching = 0  # nesting depth of batch()
+        self._pending: list[bytes] = []  # frames packed inside batch(), not yet sent
 
     async def open(self) -> tuple[str, int]:
         """Bind ``sim.bind:sim.port``; returns the bound address."""
@@ -108,11 +117,35 @@ class Endpoint(asyncio.DatagramProtocol):
     def send(self, msg: mavlink.MAVLink_message) -> None:
         self.tx.send(msg)  # packs (and signs), then calls _transmit
 
+    @contextlib.contextmanager
+    def batch(self) -> Iterator[None]:
+        """Frames sent inside leave together at the end (module docstring); nests."""
+        self._batching += 1
+        try:
+            yield
+        finally:
+            self._batching -= 1
+            if not self._batching and self._pending:
+                frames, self._pending = self._pending, []
+                start, size = 0, 0
+                for i, f in enumerate(frames):
+                    if size + len(f) > MAX_DATAGRAM and i > start:
+                        self._push(b"".join(frames[start:i]))
+                        start, size = i, 0
+                    size += len(f)
+                self._push(b"".join(frames[start:]))
+
     def _transmit(self, buf: bytes) -> None:
-        now = self.clock()
         self.frames_out += 1
+        if self._batching and self.impair_out.passthrough:
+            self._pending.append(bytes(buf))
+        else:
+            self._push(bytes(buf))
+
+    def _push(self, datagram: bytes) -> None:
+        now = self.clock()
         for peer in self.peers:
-            self.impair_out.push(now, (bytes(buf), peer))
+            self.impair_out.push(now, (datagram, peer))
         self._drain_out(now)
 
     def _drain_out(self, now: float) -> None:

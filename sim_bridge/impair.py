@@ -43,6 +43,8 @@ class DelayLine:
 
     def __init__(self, imp: Impairment, seed: int | list[int]):
         self.imp = imp
+        # changes nothing: no loss, duplication, delay, jitter or reordering
+        self.passthrough = not (imp.loss or imp.duplicate or imp.delay_s or imp.jitter_s or imp.reorder)
         self.rng = np.random.default_rng(seed)
         self.stats = ImpairStats()
         self._heap: list[tuple[float, int, Any]] = []
