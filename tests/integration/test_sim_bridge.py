@@ -338,3 +338,51 @@ def test_in_process_bridge_lockstep():
     markers, stats = asyncio.run(scenario())
     assert markers == [20, 40, 60, 80, 100]
     assert stats["lockstep_steps"] == 5 and stats["manual_control"]["disarmed"] == 5
+
+
+STREAMED = {"ATTITUDE", "DEBUG_FLOAT_ARRAY", "SYSTEM_TIME", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+            "GPS_RAW_INT", "EKF_STATUS_REPORT"}
+
+
+@pytest.mark.parametrize("impaired", [False, True])
+def test_lockstep_step_is_one_datagram_unless_the_output_is_impaired(impaired):
+    """A step's messages and its marker leave as one datagram (frames whole, marker last); with an
+    output impairment (acting per message) every frame is its own datagram, as before."""
+    import asyncio
+
+    from auvftc.config import replace
+    from auvftc.schema import Config
+    from auvftc.sim_bridge.bridge import SimBridge
+
+    changes = {"sim.port": 0, "sim.mode": "lockstep", "sim.truth_rate_hz": 50.0}
+    if impaired:
+        changes["sim.impair_out.delay_s"] = 0.001
+    cfg = replace(Config(), **changes)
+
+    async def scenario():
+        sim = SimBridge(cfg)
+        host, port = await sim.start()
+        loop = asyncio.get_running_loop()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        sock.connect((host, port))
+        gcs = mavlink.MAVLink(None, 255, 191)
+        steps = []  # per step: the message types of each datagram
+        for _ in range(3):
+            await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
+            datagrams = []
+            while not datagrams or datagrams[-1][-1] != "SYSTEM_TIME":
+                data = await asyncio.wait_for(loop.sock_recv(sock, 65536), 2.0)
+                rx = mavlink.MAVLink(None, 255, 191)
+                types = [m.get_type() for m in rx.parse_buffer(data) or []]
+                assert rx.buf_len() == 0 and "BAD_DATA" not in types
+                datagrams.append(types)
+            steps.append([d for d in datagrams if STREAMED & set(d)])  # not the wall-time HEARTBEATs
+        sock.close()
+        await sim.stop()
+        return steps
+
+    for datagrams in asyncio.run(scenario())[1:]:
+        types = [t for d in datagrams for t in d]
+        assert {"ATTITUDE", "DEBUG_FLOAT_ARRAY"} <= set(types) and types[-1] == "SYSTEM_TIME"
+        assert len(datagrams) == (len(types) if impaired else 1)

@@ -104,3 +104,32 @@ def test_message_fields():
     x[2] = 7.0  # continuous plant yaw: wrapped in ATTITUDE, 0..35999 in hdg
     got = {m.get_msgId(): m for m in suite().poll(0, x)}
     assert -math.pi < got[ATT].yaw <= math.pi and 0 <= got[GPI].hdg < 36000
+
+
+def test_noise_is_the_seeded_generators_sequence_whatever_the_block():
+    """The samplers' block-drawn noise is the stream generator's own sequence (the noise of a seed
+    does not depend on how it is drawn), across a block boundary."""
+    from auvftc.sim_bridge.noise import NOISE_BLOCK, Noise
+
+    noise, ref = Noise(np.random.default_rng([3, 33])), np.random.default_rng([3, 33])
+    got, want = [], []
+    for k in [2, 2, 1] * (NOISE_BLOCK // 2):
+        got.extend(noise.take(k))
+        want.extend(ref.standard_normal(k).tolist() if k > 1 else [float(ref.standard_normal())])
+    assert got == want
+
+
+def test_position_sample_equals_its_numpy_formula():
+    """GPS position = x[:2] + bias + std n, velocity = J(psi) nu + std n, exactly (bit for bit)."""
+    from auvftc.service.core.frames import J
+    from auvftc.sim_bridge.noise import Noise
+    from auvftc.sim_bridge.sensors import SensorModel
+
+    cfg = replace(Config(), **{"sensors.gps.noise_std_m": 0.7, "sensors.gps.bias_m": (0.3, -0.2),
+                               "sensors.gps.velocity_noise_std_mps": 0.05})
+    model, noise, ref = SensorModel(cfg), Noise(np.random.default_rng(5)), np.random.default_rng(5)
+    for x in np.random.default_rng(1).normal(0.0, 3.0, (200, 6)):
+        got = model.position(x, noise)
+        pos = x[:2] + model.bias + 0.7 * ref.standard_normal(2)
+        vel = (J(x[2]) @ x[3:])[:2] + 0.05 * ref.standard_normal(2)
+        assert got == (*pos.tolist(), *vel.tolist())

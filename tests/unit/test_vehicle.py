@@ -49,3 +49,18 @@ def test_thrust_limits_and_lag():
     assert v.tau_actual[0] == pytest.approx(20.0 * (1 - math.exp(-1.0)), rel=1e-3)
     v.step(2.0, np.array([100.0, -100.0, 0.0]))
     assert v.tau_actual[:2] == pytest.approx([20.0, -20.0], rel=1e-6)
+
+
+def test_random_force_is_the_seeded_gauss_markov_sequence():
+    """The random disturbance after each plant step is w <- a w + sqrt(1 - a^2) std n with n the
+    seeded generator's draws, three per step, bit for bit (however the steps are grouped)."""
+    cfg = replace(Config(), **{**CALM, "disturbance.random_std": (3.0, 2.0, 0.5), "disturbance.seed": 9})
+    v = SimulatedVehicle(cfg)
+    rng, a = np.random.default_rng(9), v.dist.a
+    w = np.zeros(3)
+    for dt in [0.02, 0.001, 0.5, 0.003] * 3:
+        v.step(dt, np.zeros(3))
+        for _ in range(round(dt / v.h)):
+            w = a * w + math.sqrt(1.0 - a**2) * np.array([3.0, 2.0, 0.5]) * rng.standard_normal(3)
+        assert v.dist.w.tolist() == w.tolist()
+    assert np.abs(w).max() > 0.1
