@@ -30,7 +30,7 @@ Clock modes:
      rejected: it means "the controller has answered this step") applies its setpoint (or not,
      see ``ardusub.py``), advances the plant by exactly ``sim.lockstep_step_s``, emits every
      message due up to the new sim time and then SYSTEM_TIME(time_boot_ms = new sim time) as
-     the marker.
+     the marker, in one datagram (``Endpoint.batch``; per frame with an output impairment).
   3. While no pilot input arrives, the messages of the last step (ending with its marker, same
      timestamps) are re-sent every ``sim.lockstep_resend_s`` of wall time (a fixed grid from the
      step, before the first step the heartbeat's), so a controller can start late and a lost

@@ -241,7 +241,8 @@ class PoseSampler:
     """The pose as the service decodes it from the SITL streams, for the offline simulation:
     the position stream of ``link.position_source`` (GLOBAL_POSITION_INT or LOCAL_POSITION_NED)
     and ATTITUDE's yaw, with the same samplers, generators, rates and latencies as
-    :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``). Not modelled: MAVLink's
+    :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``; the position sampler
+    skips the velocity, which the pose does not use, but takes its draws). Not modelled: MAVLink's
     field quantisation (lat/lon in 1e-7 deg) and link timing.
 
     The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
