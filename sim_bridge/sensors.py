@@ -64,6 +64,7 @@ class MessageStream:
     interval_steps: int | None = None
     next_sample: int = 0
     queue: deque[tuple[int, Any]] = field(default_factory=deque)  # (send step, payload)
+    noise: Noise = field(init=False)  # rng's draws, in blocks
 
     def __post_init__(self) -> None:
         self.interval_steps = self.default_steps
