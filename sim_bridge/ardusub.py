@@ -17,7 +17,7 @@ the sim step (``sim_step()``, plant steps) and the wall time since boot (``boot_
   non-finite parameter is MAV_RESULT_DENIED. SET_MODE (message 11) is answered with
   COMMAND_ACK(command=11) as ArduPilot does. TIMESYNC requests (tc1 = 0) are answered as
   ArduPilot answers them: tc1 = our boot time [ns] (the sim time, the clock of every
-  ``time_boot_ms``), ts1 echoed.
+  ``time_boot_ms``; at least 1: tc1 = 0 would be a request), ts1 echoed.
 - Pilot input, only from the GCS sysid (parameter SYSID_MYGCS / MAV_GCS_SYSID, ``sim.gcs_sysid``):
   MANUAL_CONTROL with ``target`` = our sysid: x forward, y lateral, r yaw in ±1000 (z ignored:
   3-DOF); RC_CHANNELS_OVERRIDE to us (target sysid and compid ours or 0 = broadcast, as ArduPilot's
@@ -231,7 +231,9 @@ class ArduSub:
         elif kind == "FILE_TRANSFER_PROTOCOL" and self._for_us(m.target_system, m.target_component):
             self._ftp_nak(m)
         elif kind == "TIMESYNC" and m.tc1 == 0:  # as ArduPilot: our boot time [ns], their ts1 echoed
-            self.send(mavlink.MAVLink_timesync_message(round(self.sim_step() * self.h * 1e9), m.ts1))
+            # never 0 (at sim time 0 in lockstep): tc1 = 0 would be a request, which the other
+            # side answers, and the two would ping-pong until the first step
+            self.send(mavlink.MAVLink_timesync_message(max(1, round(self.sim_step() * self.h * 1e9)), m.ts1))
         return False
 
     def _for_us(self, system: int, component: int) -> bool:

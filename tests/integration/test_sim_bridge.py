@@ -386,3 +386,37 @@ def test_lockstep_step_is_one_datagram_unless_the_output_is_impaired(impaired):
         types = [t for d in datagrams for t in d]
         assert {"ATTITUDE", "DEBUG_FLOAT_ARRAY"} <= set(types) and types[-1] == "SYSTEM_TIME"
         assert len(datagrams) == (len(types) if impaired else 1)
+
+
+def test_timesync_answer_is_never_a_request():
+    """At sim time 0 (lockstep, before the first step) TIMESYNC is answered with tc1 = 1 ns, not 0:
+    tc1 = 0 means "request", and a peer answering it would ping-pong with us until the first step."""
+    import asyncio
+
+    from auvftc.config import replace
+    from auvftc.schema import Config
+    from auvftc.sim_bridge.bridge import SimBridge
+
+    cfg = replace(Config(), **{"sim.port": 0, "sim.mode": "lockstep"})
+
+    async def scenario():
+        sim = SimBridge(cfg)
+        host, port = await sim.start()
+        loop = asyncio.get_running_loop()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        sock.connect((host, port))
+        gcs = mavlink.MAVLink(None, 255, 191)
+        answers = []
+        for ts1, step in ((123, False), (456, True)):
+            if step:
+                await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
+            await loop.sock_sendall(sock, gcs.timesync_encode(0, ts1).pack(gcs))
+            while len(answers) < (2 if step else 1):
+                data = await asyncio.wait_for(loop.sock_recv(sock, 65536), 2.0)
+                answers += [(m.tc1, m.ts1) for m in gcs.parse_buffer(data) or [] if m.get_type() == "TIMESYNC"]
+        sock.close()
+        await sim.stop()
+        return answers
+
+    assert asyncio.run(scenario()) == [(1, 123), (20_000_000, 456)]
