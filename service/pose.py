@@ -14,6 +14,10 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 ``no_yaw``        no fresh ATTITUDE and no valid ``hdg``
 ``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one
                   (duplicated or reordered datagram; position or ATTITUDE)
+``frozen``        the same position as the last ``FROZEN_REPEATS`` fixes, bit for bit, with new time
+                  stamps, while the track says the vehicle moves (> ``FROZEN_SPEED``): a source that
+                  repeats its last value (noise makes two real fixes of a moving vehicle differ);
+                  the controller coasts as on any rejected fix, and is never relocated by it
 
 The gate (:class:`Gate`, one for the position, one for the yaw): each fix is compared with the
 prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt, dt on
@@ -214,6 +218,10 @@ class Interval:
         return round(min(max(self.LATE * self.mean_ns, 50e6), self.timeout_ns))
 
 
+FROZEN_REPEATS = 2  # identical positions in a row that may pass before they are rejected as frozen
+FROZEN_SPEED = 0.05  # [m/s]: slower than this, a repeated position is a vehicle at rest
+
+
 class PoseDecoder:
     """Stateful decoder: feed it vehicle messages, read :attr:`latest`."""
 
@@ -245,6 +253,8 @@ class PoseDecoder:
         self._gating: tuple[int, int] | None = None  # service ns: (first, newest) fix rejected in a row
         self._gated = 0  # fixes rejected in the current episode
         self._step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # of the last relocation (x, y, psi)
+        self._raw: tuple[float, float] | None = None  # the last position received, and how often in a row
+        self._repeats = 0
 
     @property
     def gating(self) -> tuple[int, int] | None:
@@ -344,6 +354,13 @@ class PoseDecoder:
             return self._reject("no_yaw")
         g = self.pos_gate
         last = self.latest
+        self._repeats = self._repeats + 1 if (x, y) == self._raw else 0
+        self._raw = (x, y)
+        if (self._repeats >= FROZEN_REPEATS and g.track is not None and math.hypot(*g.track.v) > FROZEN_SPEED
+                and (self._boot_ms is None or boot_ms > self._boot_ms)):
+            self.rejects["frozen"] += 1
+            self._gate_note(t_ns, f"position frozen at {x:.2f}, {y:.2f} m ({self._repeats + 1} identical fixes)")
+            return None
         if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms:
             if t_ns - last.t_ns <= self.timeout_ns:
                 return self._reject("stale")

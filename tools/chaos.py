@@ -120,7 +120,10 @@ def judge(res: dict[str, Any], duration_s: float) -> dict[str, Any]:
         ticks += [p["tick"] for p in loop]
         compute += [p["compute_us"] for p in loop]
         nn += [p["theta_norm"] for _, p in s.payloads("/nn")]
-        rs = runseries.run_series(s, offset)
+        try:
+            rs = runseries.run_series(s, offset)
+        except logread.LogError:  # a file with no tick in it (rotated at the very end)
+            continue
         if rs.ref_offset is not None and len(rs.ref_offset):
             offset = tuple(rs.ref_offset[-1])
         if rs.e_true is None:

@@ -435,7 +435,15 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
     return format(v, spec) if isinstance(v, float) else str(v)
 
 
-def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
+def _load() -> str:
+    """The 1-minute load average (``/proc/loadavg``), '?' where there is none."""
+    try:
+        return Path("/proc/loadavg").read_text().split()[0]
+    except OSError:
+        return "?"
+
+
+def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tuple[str, str] = ("?", "?")) -> str:
     lines = [
         "# Robustness: fault matrix",
         "",
@@ -446,7 +454,10 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str) -> str:
         f"whole run; events are injected after {timing.pre_s:g} s of tracking and the run goes on "
         f"{timing.post_s:g} s after the fault ends. Steady error = RMS of the position error over the "
         f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m). Times are "
-        "on the service's clock, relative to the fault start.",
+        f"on the service's clock, relative to the fault start. Realtime runs on a shared 2-core machine: load "
+        f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); single runs, so a "
+        "case near its band can pass or fail from run to run. The chaos soak (a random sensor fault every "
+        "minute for two hours, lockstep): [chaos.md](chaos.md).",
         "",
         "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
         "| in band | lateness p99 / max [ms] | failsafe events | pass |",
@@ -517,12 +528,13 @@ def main(args: argparse.Namespace) -> int:
     if "nominal" not in names:
         names = ["nominal", *names]
     timing = QUICK_TIMING if args.quick else FULL_TIMING
+    load0 = _load()
     with tempfile.TemporaryDirectory(prefix="auvftc-faults-") as tmp:
         rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel), base)
     command = "auvftc faults" + (" --quick" if args.quick else "") + (
         f" --case {' '.join(args.only)}" if args.only else "") + (f" --out {args.out}" if args.out else "")
     if args.out:
-        Path(args.out).write_text(markdown(rows, timing, command))
+        Path(args.out).write_text(markdown(rows, timing, command, (load0, _load())))
     if args.json:
         print(json.dumps({"timing": asdict(timing), "rows": rows}))
     else:

@@ -188,7 +188,7 @@ def test_hostile_fields_never_give_a_bad_pose(msgs, source: str, dts: list[int])
             assert after == before + 1, "a position message must be accepted or rejected by one reason"
         assert_pose_sane(dec)
     assert set(dec.rejects) <= {"non_finite", "no_fix", "bad_latlon", "no_yaw", "stale", "jump", "speed",
-                                "innovation", "yaw_innovation"}
+                                "innovation", "yaw_innovation", "frozen"}
 
 
 def test_specific_hostile_values_rejected_by_reason() -> None:

@@ -234,3 +234,29 @@ def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding()
     assert res.coast[res.window(T0, T0 + 2.0)].mean() > 0.8  # coasting from the first late fix on
     assert res.pos_err()[w].max() < 0.5
     assert np.degrees(np.abs(res.e_true[w, 2])).max() < 10.0
+
+
+def test_a_frozen_position_is_rejected_while_moving_and_never_relocates():
+    """A source that repeats its last position (new stamps) while the vehicle moves: rejected as
+    ``frozen`` (the loop coasts); the fresh fixes after it are accepted, no relocation."""
+    dec = local_decoder()
+    feed = Feed(dec)
+    for _ in range(30):
+        assert feed.fix() is not None
+    frozen_x = 0.5 * feed.ms / 1000
+    for _ in range(30):  # 3 s of the same value while the vehicle goes on at 0.5 m/s
+        feed.ms += 100
+        dec.on_message(att(feed.ms, 0.0), feed.ms * MS)
+        dec.on_message(lpn(feed.ms, frozen_x, 0.0), feed.ms * MS)
+    assert dec.rejects["frozen"] == 29 and dec.gating is not None  # 31 identical: the first two pass
+    back = feed.fix()  # the vehicle where it really is, 1.5 m on
+    assert back is not None and back.x == pytest.approx(0.5 * feed.ms / 1000)
+    assert dec.relocations == 0 and dec.gating is None
+
+
+def test_a_vehicle_at_rest_may_repeat_its_position():
+    dec = local_decoder()
+    for k in range(1, 40):
+        dec.on_message(att(k * 100, 0.0), k * 100 * MS)
+        assert dec.on_message(lpn(k * 100, 3.0, 4.0), k * 100 * MS) is not None
+    assert dec.rejects["frozen"] == 0
