@@ -7,11 +7,11 @@ What is measured (docs/performance.md explains each figure and the targets):
   ``baselines`` the same for ``dsc`` and ``pid``. The RBF size is stated.
 - ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
   GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
-  ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (threaded
-  writer into a temporary MCAP, as in the service), ticks back to back: the writer thread's
-  JSON/MCAP work (~120 µs a tick) then competes with the ticks for the GIL.
+  ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
+  recorder process writing a temporary MCAP, as in the service: the tick pays only the
+  non-blocking hand-off), ticks back to back (the process may fall behind and drop then).
   ``tick_us_paced``: the same with a 2 ms idle (not timed) between ticks, as the real loop idles
-  for most of its period (the writer drains in between; wake-up from idle has its own cost).
+  for most of its period.
 - ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
   50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden);
   latency = pose frame arrival -> next MANUAL_CONTROL
@@ -22,10 +22,11 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
   whole command (two process start-ups, start-up handshake and the final log summary included).
-- ``recorder_us_per_tick``, ``log_bytes_per_sim_hour``: ``bench_recorder`` (the recorder alone).
+- ``recorder_us_per_tick``, ``recorder_writer_us_per_tick``, ``log_bytes_per_sim_hour``:
+  ``bench_recorder`` (the recorder alone: the caller's hand-off, the recorder process's CPU).
 - ``peak_rss_mb``: VmHWM of the ``auvftc run`` child process (polled from /proc).
 - ``live_us_per_tick``: ``bench_live``, a realtime 50 Hz SITL run with ``--live`` and a WebSocket
-  client subscribed to every channel: the live tap's CPU time per tick on the recorder's writer
+  client subscribed to every channel: the live tap's CPU time per tick on the recorder's reader
   thread (target <= 50 us) and the run's missed deadlines (target 0).
 
 Figures that need the SITL processes are null with a ``reason`` when those fail.
@@ -107,8 +108,8 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     """decode -> control -> encode -> record, one service tick from the real pieces.
 
     ``pause_s`` > 0 idles that long between ticks (outside the timing), as the real loop does
-    for most of its period: the recorder's writer thread then drains its queue between ticks
-    instead of competing with the next tick for the GIL. ``pause_s`` = 0: ticks back to back.
+    for most of its period: the recorder process then drains the hand-off between ticks.
+    ``pause_s`` = 0: ticks back to back.
     """
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -328,7 +329,7 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     """``live_us_per_tick``: what ``auvftc run --live`` adds per tick, measured in a realtime SITL run
     (``auvftc sim`` + ``auvftc run --live 127.0.0.1:0``, the config's rate) with a WebSocket client
     subscribed for the whole run to the channels of a typical layout (``subscribe``; None = every
-    channel, raw MAVLink frames included: the worst case): the writer thread's CPU time in the live tap
+    channel, raw MAVLink frames included: the worst case): the recorder reader thread's CPU time in the live tap
     and the live view's sender thread per tick (``stats.live.cpu_ns_total`` / ticks; the wall
     time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
@@ -395,18 +396,24 @@ def bench_live(config_path: str, duration: float, log_dir: str,
 
 
 def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
-    """Caller-side cost per tick (``tick_messages`` + enqueue of a tick and its ``/loop``),
-    writer throughput, and file size per simulated hour at ``rate_hz`` with one flush a
-    simulated second (as in real time). No raw MAVLink frames counted."""
+    """The recorder alone, as the service runs it (the recorder process), fed in simulated
+    seconds: ``rate_hz`` ticks and their ``/loop`` handed off back to back, a flush, then a
+    wait until the process has written them (as the real loop idles between ticks).
+
+    ``caller_us_per_tick``: wall time of the hand-off on the caller's thread (``write_tick`` +
+    ``write`` of ``/loop``, what the loop's thread pays); ``writer_us_per_tick``: the recorder
+    process's CPU time per tick after its start-up (encoding, compression, writing: none of it
+    on the service's GIL); ``writer_wall_us_per_tick``: wall time from the first hand-off to the
+    finished file, waits included; file size per simulated hour. No raw MAVLink frames."""
     from auvftc.schema import RecorderConfig
     from auvftc.service.io.recorder import Recorder
     from auvftc.service.io.topics import example_tick, loop_message
 
     sample = [example_tick(i / rate_hz) for i in range(ticks)]
     dt_ns = round(1e9 / rate_hz)
+    per_s = max(1, round(rate_hz))
     with tempfile.TemporaryDirectory() as d:
-        cfg = RecorderConfig(directory=d, rotate_mb=0, keep_files=0, flush_interval_s=10.0,
-                             queue_size=max(100, ticks * 12))
+        cfg = RecorderConfig(directory=d, rotate_mb=0, keep_files=0, flush_interval_s=10.0)
         rec = Recorder(cfg, run_name="bench")
         caller_ns = 0
         t_start = time.perf_counter_ns()
@@ -415,14 +422,18 @@ def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
             rec.write_tick(tick, i * dt_ns)
             rec.write("/loop", i * dt_ns, loop_message(i, i * dt_ns, 0.1, 800.0))
             caller_ns += time.perf_counter_ns() - t0
-            if (i + 1) % round(rate_hz) == 0:
+            if (i + 1) % per_s == 0:
                 rec.flush()
+                deadline = time.monotonic() + 30.0
+                while rec.messages + rec.dropped < (i + 1) * 10 and time.monotonic() < deadline:
+                    time.sleep(0.001)
         stats = rec.close()
         total_ns = time.perf_counter_ns() - t_start
     per_tick = stats["bytes"] / ticks
     return {"ticks": ticks, "messages": stats["messages"], "dropped": stats["dropped"],
             "caller_us_per_tick": caller_ns / ticks / 1e3,
-            "writer_us_per_tick": total_ns / ticks / 1e3,
+            "writer_us_per_tick": stats["writer_cpu_ns"] / ticks / 1e3,
+            "writer_wall_us_per_tick": total_ns / ticks / 1e3,
             "bytes_per_tick": per_tick,
             "mb_per_hour": per_tick * rate_hz * 3600 / 1e6}
 
@@ -511,6 +522,7 @@ def _fmt(res: dict[str, Any]) -> str:
     lines.append(f"  simulate             {res['simulate_speedup']:.1f}x real time (paper 1 kHz: "
                  f"{res['simulate_speedup_paper']:.1f}x)")
     lines.append(f"  recorder             {res['recorder_us_per_tick']:.0f} us/tick caller, "
+                 f"{res['recorder_writer_us_per_tick']:.0f} us/tick recorder process CPU, "
                  f"{res['log_bytes_per_sim_hour'] / 1e6:.1f} MB per simulated hour")
     for name, r in (res.get("realtime") or {}).items():
         lines.append(f"  realtime {name:<6}      lateness {q(r['loop_lateness_ms'], 'ms')}; missed "
@@ -520,7 +532,7 @@ def _fmt(res: dict[str, Any]) -> str:
                      f"({res['lockstep_speedup_with_startup']:.1f}x with process start-up)")
     if res.get("live"):
         lv = res["live"]
-        lines.append(f"  live view 50 Hz      {lv.get('live_us_per_tick') or 0:.3g} us/tick (writer thread); missed "
+        lines.append(f"  live view 50 Hz      {lv.get('live_us_per_tick') or 0:.3g} us/tick (reader thread); missed "
                      f"{lv.get('missed_deadlines')}; lateness {q(lv.get('loop_lateness_ms'), 'ms')}; client got "
                      f"{lv.get('received')} messages" if lv.get("live_us_per_tick") is not None
                      else f"  live view            n/a: {lv.get('reason')}")

@@ -6,9 +6,9 @@ PyPI ``foxglove-sdk``, imported only here and only when asked) with one channel 
 so one Foxglove layout works on a live run and on its log.
 
 Where it sits: :meth:`LiveView.publish` is a recorder tap (``Recorder.add_tap``), called on the
-recorder's writer thread with the JSON bytes the file gets and the same log time (Unix
-nanoseconds). The control loop's thread does nothing more than it does without the live view
-(its one non-blocking queue put per tick). The tap keeps only topics some client subscribed
+recorder's reader thread with the JSON bytes the file gets (encoded in the recorder process)
+and the same log time (Unix nanoseconds). The control loop's thread does nothing more than it
+does without the live view (its one non-blocking hand-off per message). The tap keeps only topics some client subscribed
 to (the server tells us) and appends them to a bounded queue; a sender thread hands the queue
 to the SDK in one burst every 100 ms (each SDK call costs far more than the hand-off, and much
 less in a burst than one at a time), and the SDK sends from its own threads with a bounded
@@ -122,7 +122,7 @@ class LiveView:
         self.published = 0
         self.errors = 0
         self.publish_ns = 0  # wall time of the sender's SDK calls
-        self.cpu_ns = 0  # CPU time: the tap (writer thread) + the sender's SDK calls
+        self.cpu_ns = 0  # CPU time: the tap (recorder reader thread) + the sender's SDK calls
         self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
         self._thread.start()
 
@@ -137,7 +137,7 @@ class LiveView:
             self._wanted = frozenset(t for _, t in self._subs)
 
     def publish(self, topic: str, log_time_ns: int, data: bytes) -> None:
-        """One encoded message (a recorder tap, on the writer thread): queued if a client wants it."""
+        """One encoded message (a recorder tap, on the recorder reader thread): queued if a client wants it."""
         if topic in self._wanted:
             c0 = time.thread_time_ns()
             self._queue.append((topic, log_time_ns, data))

@@ -1,15 +1,26 @@
-"""MCAP flight recorder: one file per run, JSON-schema channels, never blocks.
+"""MCAP flight recorder: one file per run, JSON-schema channels, never blocks the caller.
 
 The control loop calls :meth:`Recorder.write`, :meth:`Recorder.write_tick` and
-:meth:`Recorder.write_raw`; these only put a tuple on a queue (bounded: past
-``queue_size`` messages are dropped and counted). A writer thread encodes JSON, writes zstd
-chunks, calls ``Writer.flush()`` every ``flush_interval_s`` of wall time (so a SIGKILL loses at
-most that much), rotates files after ``rotate_mb`` / ``rotate_s`` and keeps at most
-``keep_files`` ``*.mcap`` files in the directory. Failures on the writer side (disk full, the
-directory removed) never raise into the caller: they set :attr:`Recorder.error`, call
-``on_error`` once, and from then on messages are dropped and counted.
+:meth:`Recorder.write_raw`. In the service these do one non-blocking hand-off: the message's
+plain data (a tick: its vectors as lists) ``marshal``-ed into a length-prefixed frame and
+written to an ``os.pipe`` opened ``O_NONBLOCK`` (capacity ``queue_size`` x 128 bytes, at most
+1 MiB). When the pipe is full the message is dropped and counted, never waited for. A child
+process (``recorder_proc``, started with ``auvftc.procs.spawn``: SIGTERM when the service dies)
+does the rest, off the service's GIL: it encodes JSON, writes zstd chunks, calls
+``Writer.flush()`` every ``flush_interval_s`` of wall time, rotates files after ``rotate_mb`` /
+``rotate_s`` and keeps at most ``keep_files`` ``*.mcap`` files in the directory.
 
-``synchronous=True`` does the same work inline, for offline simulation.
+Crash behaviour. SIGKILL of the service: the process reads the pipe to its end (EOF: every
+write end is gone), writes the summary and indexes and exits, so the file is complete and
+valid; what is lost is at most one partly written frame. SIGKILL of the recorder process: the
+service's next write gets EPIPE and its reader thread sees EOF on the process's status pipe;
+:attr:`Recorder.error` is set, ``on_error`` is called once (the service prints it on stderr and
+puts it in its stats as ``recorder.error``), the service keeps controlling and every message
+from then on is counted as dropped. The file stays readable up to its last flush
+(``auvftc log recover``). Failures on the writer side (disk full, the directory removed) are
+reported the same way: they never raise into the caller.
+
+``synchronous=True`` does the same work inline, in this process (offline simulation, tests).
 
 Log time is Unix time [ns] (so Foxglove's timeline shows the real date of the dive): the
 caller's ``t_ns`` (the control clock) plus a fixed offset. For a monotonic service clock the
@@ -27,25 +38,37 @@ the offset there), and a static ``foxglove.FrameTransform`` ``map`` -> ``ned`` o
 the file's first message.
 
 Taps (:meth:`Recorder.add_tap`, e.g. the live view of ``service/io/live.py``) get every
-message as ``(topic, log_time_ns, json_bytes)`` on the writer thread, after encoding: they add
-nothing to the caller's side.
+message as ``(topic, log_time_ns, json_bytes)``, the bytes the file gets. The encoding is done
+once, in the recorder process, which sends the encoded messages back on its status pipe (only
+once a tap is added); the taps run in the service on the recorder's reader thread, not on the
+loop's thread. (Running the live view's server in the recorder process would take the last
+JSON work out of the service too, but ties the WebSocket server's life to the logger's.)
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fcntl
 import functools
 import json
+import marshal
 import math
-import queue
+import operator
+import os
+import select
+import struct
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
+from types import SimpleNamespace
 from typing import IO, Any
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from auvftc import __version__
@@ -53,6 +76,7 @@ from auvftc.config import config_digest, to_dict
 from auvftc.schema import RecorderConfig
 from auvftc.service.io.topics import (
     TOPICS,
+    example_tick,
     log_message,
     ned_frame_transform,
     raw_frame_message,
@@ -60,16 +84,6 @@ from auvftc.service.io.topics import (
     tick_messages,
 )
 
-_BATCH = object()  # queue-item tag: every (topic, payload) of one tick
-
-
-def _count(item: tuple[str, int, Any]) -> int:
-    """Messages in one queue item (a tick batch counts each of its topics)."""
-    return len(item[2]) if item[0] is _BATCH else 1
-
-
-_STOP = object()
-_FLUSH = object()
 _ENCODING = "json"
 _SCHEMA_ENCODING = "jsonschema"
 # channels with a Foxglove ``timestamp`` field (well-known schemas): stamped with the log time
@@ -158,179 +172,47 @@ class _McapFile:
             self.stream.close()
 
 
-class Recorder:
-    """Records one run into MCAP files.
+class _Writer:
+    """The writer side: encodes JSON, writes zstd chunks, flushes every ``flush_interval_s`` of
+    wall time, rotates and keeps ``keep_files``. Runs inline (synchronous mode) or in the recorder
+    process (``recorder_proc``). Never raises after construction: the first failure sets
+    :attr:`error`, calls ``on_error`` and abandons the file (readable up to its last flush).
 
-    :param cfg: the ``recorder`` section of the config.
-    :param config: the resolved config (a ``Config`` or its ``to_dict``) for the metadata.
-    :param run_name: file name prefix (directory mode).
-    :param path: write exactly this file (rotations get ``_001``, ... suffixes) instead of a
-        new ``{run_name}_{UTC time}.mcap`` in ``cfg.directory``; no retention then.
-    :param synchronous: encode and write inline (offline simulation) instead of on a thread.
-    :param unix_offset_ns: log time = ``t_ns`` + this, Unix time: ``time.time_ns() -
-        time.monotonic_ns()`` for a monotonic service clock. None: ``t_ns`` is sim time and
-        the offset is the run's start epoch (now).
-    :param control_clock: what ``t_ns`` is, for the metadata (default: ``monotonic`` when
-        ``unix_offset_ns`` is given, else ``sim``).
-    :param on_error: called once, from the writer thread, with the first writer error.
-    :raises RecorderError: the first file cannot be created.
+    :raises OSError: the first file cannot be created.
     """
 
-    def __init__(self, cfg: RecorderConfig, config: Any = None, *, run_name: str = "run",
-                 path: str | Path | None = None, synchronous: bool = False,
-                 unix_offset_ns: int | None = None, control_clock: str | None = None,
-                 on_error: Callable[[str], None] | None = None):
+    def __init__(self, cfg: RecorderConfig, config_meta: dict[str, str], *, run_name: str,
+                 explicit: Path | None, stamp: str, offset_ns: int, control_clock: str,
+                 on_error: Callable[[str], None] | None = None,
+                 on_file: Callable[[Path], None] | None = None):
         self.cfg = cfg
         self.error: str | None = None
         self._on_error = on_error
-        self._explicit = Path(path) if path is not None else None
-        self._dir = self._explicit.parent if self._explicit else Path(cfg.directory)
+        self._on_file = on_file
+        self._explicit = explicit
+        self._dir = explicit.parent if explicit else Path(cfg.directory)
         self._run_name = run_name
-        self._stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        cfg_dict = to_dict(config) if dataclasses.is_dataclass(config) else config
-        self._config_meta = {} if cfg_dict is None else {
-            "config": json.dumps(cfg_dict, sort_keys=True), "config_hash": config_digest(cfg_dict)}
-        self._started_ns = time.time_ns()
-        self._offset_ns = self._started_ns if unix_offset_ns is None else int(unix_offset_ns)
-        self._control_clock = control_clock or ("sim" if unix_offset_ns is None else "monotonic")
-        self._taps: list[Tap] = []
+        self._stamp = stamp
+        self._config_meta = config_meta
+        self._offset_ns = offset_ns
+        self._control_clock = control_clock
+        self.taps: list[Tap] = []
         self.tap_errors = 0
         self.files: list[Path] = []
         self.messages = 0
-        self._dropped_caller = 0
-        self._dropped_writer = 0
+        self.dropped = 0  # writer side: after a failure
+        self.caller_dropped = 0  # caller side, told by the caller (for the /log drop notices)
         self._reported_drops = 0
-        self._closed = False
-        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._interval = cfg.flush_interval_s
-        self._next_flush = time.monotonic() + self._interval
-        try:
-            self._dir.mkdir(parents=True, exist_ok=True)
-            self._file: _McapFile | None = self._open(0)
-        except OSError as exc:
-            raise RecorderError(f"cannot write logs to {self._dir}: "
-                                f"{exc.strerror or exc}") from None
-        self._sync = synchronous
-        self._thread: threading.Thread | None = None
-        if not synchronous:
-            self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
-            self._thread.start()
+        self.next_flush = time.monotonic() + self._interval
+        self._dir.mkdir(parents=True, exist_ok=True)
+        self.file: _McapFile | None = self._open(0)
 
-    # ------------------------------------------------------------------ caller side
-    @property
-    def path(self) -> Path | None:
-        """The file being written (None after a failure or close)."""
-        return self._file.path if self._file else None
-
-    @property
-    def dropped(self) -> int:
-        """Messages not recorded: queue full, writer failed, or written after close."""
-        return self._dropped_caller + self._dropped_writer
-
-    @property
-    def offset_ns(self) -> int:
-        """log time = control clock ``t_ns`` + this (Unix epoch nanoseconds)."""
-        return self._offset_ns
-
-    def add_tap(self, tap: Tap) -> None:
-        """Also hand every recorded message, as ``(topic, log_time_ns, json_bytes)``, to ``tap``,
-        called on the writer thread (inline when synchronous). A tap that raises is dropped
-        (counted in ``tap_errors``); the file is never affected. Add taps before recording."""
-        self._taps.append(tap)
-
-    def write(self, topic: str, t_ns: int, payload: dict[str, Any]) -> None:
-        """Queue one message on ``topic`` (see ``topics.TOPICS``) at log time ``t_ns``."""
-        if topic not in TOPICS:
-            raise ValueError(f"unknown topic {topic!r}")
-        self._put((topic, int(t_ns), payload))
-
-    def write_tick(self, tick: Any, t_ns: int, limits: Any = None) -> None:
-        """Queue every topic of one control tick (``topics.tick_messages``) as one queue item:
-        the payloads are plain data already, so the writer thread does all the encoding."""
-        t_ns = int(t_ns)
-        self._put((_BATCH, t_ns, tick_messages(tick, t_ns, limits)))
-
-    def write_raw(self, direction: str, t_ns: int, data: bytes, msg_id: int, sysid: int,
-                  compid: int, name: str | None = None) -> None:
-        """Queue one raw MAVLink frame (``direction`` "in" or "out"); no-op if raw_frames off."""
-        if not self.cfg.raw_frames:
-            return
-        if direction not in ("in", "out"):
-            raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
-        self._put((f"/mavlink/{direction}", int(t_ns),
-                   (direction, bytes(data), msg_id, sysid, compid, name)))
-
-    def flush(self) -> None:
-        """Ask for a flush now (inline in synchronous mode)."""
-        if self._sync:
-            self._flush()
-        elif not self._closed:
-            self._queue.put(_FLUSH)
-
-    def _put(self, item: tuple[str, int, Any]) -> None:
-        if self._closed or self.error is not None:
-            self._dropped_caller += _count(item)
-        elif self._sync:
-            self._handle(item)
-            if time.monotonic() >= self._next_flush:
-                self._flush()
-        elif self._queue.qsize() >= self.cfg.queue_size:
-            self._dropped_caller += _count(item)
-        else:
-            self._queue.put(item)
-
-    def close(self, timeout: float = 10.0) -> dict[str, Any]:
-        """Drain the queue, finish the file (summary, indexes) and return :meth:`stats`."""
-        if not self._closed:
-            self._closed = True
-            if self._thread is not None:
-                self._queue.put(_STOP)
-                self._thread.join(timeout)
-                if self._thread.is_alive():  # leave the file to the thread: it stays flushed
-                    self._report(f"recorder: writer did not finish within {timeout:g} s")
-            else:
-                self._finish()
-        return self.stats()
-
-    def stats(self) -> dict[str, Any]:
-        """Files written, messages recorded and dropped, bytes on disk, error."""
-        size = sum(p.stat().st_size for p in self.files if p.exists())
-        return {"files": [str(p) for p in self.files], "messages": self.messages,
-                "dropped": self.dropped, "bytes": size, "error": self.error,
-                "tap_errors": self.tap_errors}
-
-    def __enter__(self) -> Recorder:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    # ------------------------------------------------------------------ writer side
-    def _run(self) -> None:
-        while True:
-            try:
-                item = self._queue.get(timeout=max(0.0, self._next_flush - time.monotonic()))
-            except queue.Empty:
-                item = None
-            if item is _STOP:
-                break
-            if item is _FLUSH:
-                self._flush()
-            elif item is not None:
-                self._handle(item)
-            if time.monotonic() >= self._next_flush:
-                self._flush()
-        self._finish()
-
-    def _handle(self, item: tuple[str, int, Any]) -> None:
-        if item[0] is _BATCH:
-            for topic, payload in item[2]:
-                self._handle((topic, item[1], payload))
-            return
-        topic, t_ns, payload = item
+    def handle(self, topic: str, t_ns: int, payload: Any) -> None:
+        """Encode and write one message (``payload``: a dict, or a raw-frame tuple)."""
         log_ns = t_ns + self._offset_ns
-        if self._file is None and not self._taps:
-            self._dropped_writer += 1
+        if self.file is None and not self.taps:
+            self.dropped += 1
             return
         try:
             if isinstance(payload, tuple):
@@ -344,52 +226,61 @@ class Recorder:
             self._fail(f"recorder: {exc}")
             return
         self._tap(topic, log_ns, data)
-        if self._file is None:
-            self._dropped_writer += 1
+        if self.file is None:
+            self.dropped += 1
             return
         try:
-            first = self._file.first_t_ns
+            first = self.file.first_t_ns
             if self.cfg.rotate_s > 0 and first is not None and log_ns - first >= self.cfg.rotate_s * 1e9:
                 self._rotate()
-            self._file.add(topic, log_ns, data)
+            self.file.add(topic, log_ns, data)
             self.messages += 1
         except Exception as exc:  # reported, never raised into the loop
             self._fail(f"recorder: {exc}")
 
+    def handle_tick(self, tick: Any, t_ns: int, limits: Any) -> None:
+        for topic, payload in tick_messages(tick, t_ns, limits):
+            self.handle(topic, t_ns, payload)
+
+    def maybe_flush(self) -> None:
+        if time.monotonic() >= self.next_flush:
+            self.flush()
+
     def _tap(self, topic: str, log_ns: int, data: bytes) -> None:
-        for tap in list(self._taps):
+        for tap in list(self.taps):
             try:
                 tap(topic, log_ns, data)
             except Exception:  # a live view's failure never touches the file
                 self.tap_errors += 1
-                self._taps.remove(tap)
+                self.taps.remove(tap)
 
-    def _flush(self) -> None:
-        self._next_flush = time.monotonic() + self._interval
-        if self._file is None:
+    def flush(self) -> None:
+        self.next_flush = time.monotonic() + self._interval
+        if self.file is None:
             return
         try:
-            drops = self.dropped
-            if drops > self._reported_drops and self._file.first_t_ns is not None:
-                log_ns = self._file.last_t_ns  # already log time
+            drops = self.dropped + self.caller_dropped
+            if drops > self._reported_drops and self.file.first_t_ns is not None:
+                log_ns = self.file.last_t_ns  # already log time
                 data = encode(log_message(log_ns, f"recorder dropped {drops - self._reported_drops} messages",
                                           "warning", name="recorder"))
-                self._file.add("/log", log_ns, data)
+                self.file.add("/log", log_ns, data)
                 self._tap("/log", log_ns, data)
                 self._reported_drops = drops
-            self._file.writer.flush()
-            if self.cfg.rotate_mb > 0 and self._file.size() >= self.cfg.rotate_mb * 1e6:
+            self.file.writer.flush()
+            if self.cfg.rotate_mb > 0 and self.file.size() >= self.cfg.rotate_mb * 1e6:
                 self._rotate()
         except Exception as exc:
             self._fail(f"recorder: {exc}")
 
-    def _finish(self) -> None:
-        if self._file is not None:
+    def finish(self) -> None:
+        """Summary and indexes: the file is complete."""
+        if self.file is not None:
             try:
-                self._file.close()
+                self.file.close()
             except Exception as exc:
                 self._fail(f"recorder: {exc}")
-            self._file = None
+            self.file = None
 
     def _report(self, message: str) -> None:
         if self.error is None:
@@ -400,17 +291,17 @@ class Recorder:
     def _fail(self, message: str) -> None:
         """Report and abandon the file (it stays readable up to its last flush)."""
         self._report(message)
-        if self._file is not None:
+        if self.file is not None:
             with contextlib.suppress(OSError):
-                self._file.stream.close()
-            self._file = None
+                self.file.stream.close()
+            self.file = None
 
     # ------------------------------------------------------------------ files
     def _rotate(self) -> None:
-        assert self._file is not None
-        self._file.close()
-        self._file = None
-        self._file = self._open(len(self.files))
+        assert self.file is not None
+        self.file.close()
+        self.file = None
+        self.file = self._open(len(self.files))
 
     def _name(self, index: int) -> Path:
         if self._explicit is not None:
@@ -438,6 +329,8 @@ class Recorder:
             meta["config"] = self._config_meta
         f = _McapFile(path, meta)
         self.files.append(path)
+        if self._on_file is not None:
+            self._on_file(path)
         if self._explicit is None and self.cfg.keep_files > 0:
             self._retain(path)
         return f
@@ -448,3 +341,405 @@ class Recorder:
                         key=lambda p: (p.stat().st_mtime, p.name))
         for old in others[: max(0, len(others) + 1 - self.cfg.keep_files)]:
             old.unlink(missing_ok=True)
+
+
+# ---------------------------------------------------------------------- the hand-off
+# Frames on the pipes: 4-byte little-endian length + ``marshal`` of plain data (str, int,
+# float, bool, None, bytes, tuple, list, dict: no objects, no pickle). Caller -> process:
+# ("w", topic, t_ns, payload), ("t", t_ns, tick fields, limits), ("r", topic, t_ns, raw tuple),
+# ("f",) flush now, ("d", caller drops so far), ("tap",) forward encoded messages from now on;
+# the first frame is ("init", {...}); end of input (EOF) = finish the file and exit.
+# Process -> caller: ("file", path), ("ready", cpu_ns), ("fatal", reason), ("error", reason),
+# ("n", messages, writer drops), ("tap", [(topic, log_ns, json), ...]), ("done", messages,
+# writer drops, cpu_ns).
+_LEN = struct.Struct("<I")
+# the TickOutput fields ``topics.tick_messages`` reads, handed over as plain lists
+_TICK_FIELDS = ("t", "eta", "eta_d", "eta_d_dot", "e", "eta_hat", "nu_hat", "alpha1", "x2c", "x2c_dot",
+                "xi1", "xi2", "z1", "z2", "tau_cmd", "tau", "saturated", "theta_norm", "hold", "finite",
+                "controller", "e_true")
+_TICK_VECTORS = operator.attrgetter(*_TICK_FIELDS[1:16])
+
+
+def _plain(obj: Any) -> Any:
+    """numpy arrays and scalars (and containers of them) as Python lists and numbers."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, tuple):
+        return tuple(_plain(v) for v in obj)
+    if isinstance(obj, list):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+def frame(item: tuple[Any, ...]) -> bytes:
+    """One length-prefixed marshal frame."""
+    try:
+        body = marshal.dumps(item)
+    except ValueError:  # a numpy value somewhere in a payload
+        body = marshal.dumps(_plain(item))
+    return _LEN.pack(len(body)) + body
+
+
+def unframe(buf: bytearray) -> list[Any]:
+    """The complete frames at the start of ``buf`` (removed from it)."""
+    items, pos, n = [], 0, len(buf)
+    while n - pos >= 4:
+        (size,) = _LEN.unpack_from(buf, pos)
+        if n - pos - 4 < size:
+            break
+        items.append(marshal.loads(bytes(buf[pos + 4: pos + 4 + size])))
+        pos += 4 + size
+    del buf[:pos]
+    return items
+
+
+def tick_fields(tick: Any) -> tuple[Any, ...]:
+    """A TickOutput as a tuple of plain values (order: ``_TICK_FIELDS``; ~3 us)."""
+    e_true = getattr(tick, "e_true", None)
+    vectors = [v.tolist() if type(v) is np.ndarray else _plain(v) for v in _TICK_VECTORS(tick)]
+    return (float(tick.t), *vectors, bool(tick.saturated), float(tick.theta_norm), bool(tick.hold),
+            bool(getattr(tick, "finite", True)), str(tick.controller), None if e_true is None else _plain(e_true))
+
+
+def tick_from_fields(fields: tuple[Any, ...]) -> SimpleNamespace:
+    return SimpleNamespace(**dict(zip(_TICK_FIELDS, fields)))
+
+
+class Recorder:
+    """Records one run into MCAP files.
+
+    :param cfg: the ``recorder`` section of the config.
+    :param config: the resolved config (a ``Config`` or its ``to_dict``) for the metadata.
+    :param run_name: file name prefix (directory mode).
+    :param path: write exactly this file (rotations get ``_001``, ... suffixes) instead of a
+        new ``{run_name}_{UTC time}.mcap`` in ``cfg.directory``; no retention then.
+    :param synchronous: encode and write inline (offline simulation) instead of in the recorder
+        process.
+    :param unix_offset_ns: log time = ``t_ns`` + this, Unix time: ``time.time_ns() -
+        time.monotonic_ns()`` for a monotonic service clock. None: ``t_ns`` is sim time and
+        the offset is the run's start epoch (now).
+    :param control_clock: what ``t_ns`` is, for the metadata (default: ``monotonic`` when
+        ``unix_offset_ns`` is given, else ``sim``).
+    :param on_error: called once with the first writer error (from the recorder's reader
+        thread; inline when synchronous), or when the recorder process dies.
+    :raises RecorderError: the first file cannot be created, or the process does not start.
+    """
+
+    def __init__(self, cfg: RecorderConfig, config: Any = None, *, run_name: str = "run",
+                 path: str | Path | None = None, synchronous: bool = False,
+                 unix_offset_ns: int | None = None, control_clock: str | None = None,
+                 on_error: Callable[[str], None] | None = None):
+        self.cfg = cfg
+        self.error: str | None = None
+        self._on_error = on_error
+        self._lock = threading.Lock()
+        explicit = Path(path) if path is not None else None
+        self._dir = explicit.parent if explicit else Path(cfg.directory)
+        cfg_dict = to_dict(config) if dataclasses.is_dataclass(config) else config
+        config_meta = {} if cfg_dict is None else {
+            "config": json.dumps(cfg_dict, sort_keys=True), "config_hash": config_digest(cfg_dict)}
+        started_ns = time.time_ns()
+        self._offset_ns = started_ns if unix_offset_ns is None else int(unix_offset_ns)
+        init = {"cfg": dataclasses.asdict(cfg), "config_meta": config_meta, "run_name": run_name,
+                "explicit": None if explicit is None else str(explicit),
+                "stamp": datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"), "offset_ns": self._offset_ns,
+                "control_clock": control_clock or ("sim" if unix_offset_ns is None else "monotonic")}
+        self._taps: list[Tap] = []
+        self._tap_errors = 0
+        self._dropped_caller = 0
+        self._closed = False
+        self._sync = synchronous
+        self._w: _Writer | None = None
+        self._proc: Any = None
+        if synchronous:
+            try:
+                self._w = _Writer(cfg, config_meta, run_name=run_name, explicit=explicit, stamp=init["stamp"],
+                                  offset_ns=self._offset_ns, control_clock=init["control_clock"],
+                                  on_error=self._report)
+            except OSError as exc:
+                raise RecorderError(f"cannot write logs to {self._dir}: {exc.strerror or exc}") from None
+            self._w.taps = self._taps
+        else:
+            self._start_process(init)
+
+    # ------------------------------------------------------------------ caller side
+    @property
+    def path(self) -> Path | None:
+        """The file being written (None after a failure or close)."""
+        if self._w is not None:
+            return self._w.file.path if self._w.file else None
+        return self._files[-1] if self._files and not self._closed and self.error is None else None
+
+    @property
+    def files(self) -> list[Path]:
+        """Every file of the run so far, oldest first."""
+        return self._w.files if self._w is not None else list(self._files)
+
+    @property
+    def messages(self) -> int:
+        """Messages written to the file."""
+        return self._w.messages if self._w is not None else self._messages
+
+    @property
+    def dropped(self) -> int:
+        """Messages not recorded: hand-off full, writer failed, or written after close."""
+        return self._dropped_caller + (self._w.dropped if self._w is not None else self._dropped_writer)
+
+    @property
+    def offset_ns(self) -> int:
+        """log time = control clock ``t_ns`` + this (Unix epoch nanoseconds)."""
+        return self._offset_ns
+
+    @property
+    def pid(self) -> int | None:
+        """The recorder process's pid (None when synchronous)."""
+        return None if self._proc is None else self._proc.pid
+
+    @property
+    def tap_errors(self) -> int:
+        return self._w.tap_errors if self._w is not None else self._tap_errors
+
+    def add_tap(self, tap: Tap) -> None:
+        """Also hand every recorded message, as ``(topic, log_time_ns, json_bytes)``, to ``tap``:
+        encoded in the recorder process and called on this process's recorder reader thread
+        (inline when synchronous). A tap that raises is dropped (counted in ``tap_errors``); the
+        file is never affected. Add taps before recording."""
+        self._taps.append(tap)
+        if self._w is None and len(self._taps) == 1:
+            self._hand_off(("tap",), 0)
+
+    def write(self, topic: str, t_ns: int, payload: dict[str, Any]) -> None:
+        """Hand over one message on ``topic`` (see ``topics.TOPICS``) at log time ``t_ns``."""
+        if topic not in TOPICS:
+            raise ValueError(f"unknown topic {topic!r}")
+        if self._w is not None:
+            self._inline(topic, int(t_ns), payload)
+        else:
+            self._hand_off(("w", topic, int(t_ns), payload), 1)
+
+    def write_tick(self, tick: Any, t_ns: int, limits: Any = None) -> None:
+        """Hand over every topic of one control tick (``topics.tick_messages``) as one item: the
+        tick's numbers as plain lists; the recorder process builds the messages."""
+        t_ns = int(t_ns)
+        if self._w is not None:
+            if self._closed or self.error is not None:
+                self._dropped_caller += _TICK_TOPICS
+            else:
+                self._w.handle_tick(tick, t_ns, limits)
+                self._w.maybe_flush()
+        else:
+            self._hand_off(("t", t_ns, tick_fields(tick), None if limits is None else _plain(limits)), _TICK_TOPICS)
+
+    def write_raw(self, direction: str, t_ns: int, data: bytes, msg_id: int, sysid: int,
+                  compid: int, name: str | None = None) -> None:
+        """Hand over one raw MAVLink frame (``direction`` "in" or "out"); no-op if raw_frames off."""
+        if not self.cfg.raw_frames:
+            return
+        if direction not in ("in", "out"):
+            raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
+        topic, raw = f"/mavlink/{direction}", (direction, bytes(data), msg_id, sysid, compid, name)
+        if self._w is not None:
+            self._inline(topic, int(t_ns), raw)
+        else:
+            self._hand_off(("r", topic, int(t_ns), raw), 1)
+
+    def flush(self) -> None:
+        """Ask for a flush now (inline in synchronous mode)."""
+        if self._w is not None:
+            self._w.flush()
+        elif not self._closed:
+            self._hand_off(("f",), 0)
+
+    def _inline(self, topic: str, t_ns: int, payload: Any) -> None:
+        assert self._w is not None
+        if self._closed or self.error is not None:
+            self._dropped_caller += 1
+        else:
+            self._w.handle(topic, t_ns, payload)
+            self._w.maybe_flush()
+
+    def close(self, timeout: float = 10.0) -> dict[str, Any]:
+        """Finish the file (summary, indexes) and return :meth:`stats`: in process mode, end the
+        hand-off and wait up to ``timeout`` s for the process to drain it and finish."""
+        if not self._closed:
+            self._closed = True
+            if self._w is not None:
+                self._w.finish()
+            else:
+                self._stop_process(timeout)
+        return self.stats()
+
+    def stats(self) -> dict[str, Any]:
+        """Files written, messages recorded and dropped, bytes on disk, error (and, in process
+        mode once closed, ``writer_cpu_ns``: the recorder process's CPU time after its start-up)."""
+        files = self.files
+        size = sum(p.stat().st_size for p in files if p.exists())
+        out = {"files": [str(p) for p in files], "messages": self.messages,
+               "dropped": self.dropped, "bytes": size, "error": self.error,
+               "tap_errors": self.tap_errors}
+        if self._w is None:
+            out["writer_cpu_ns"] = self._cpu_ns
+        return out
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _report(self, message: str) -> None:
+        with self._lock:
+            if self.error is not None:
+                return
+            self.error = message
+        if self._on_error is not None:
+            self._on_error(message)
+
+    # ------------------------------------------------------------------ process mode
+    def _start_process(self, init: dict[str, Any]) -> None:
+        from auvftc import procs  # the spawn helper (PDEATHSIG); imported only for process mode
+
+        self._files: list[Path] = []
+        self._messages = 0
+        self._dropped_writer = 0
+        self._cpu_ns: int | None = None  # the process's CPU time after its start-up, once done
+        self._cpu_start_ns = 0
+        self._pending = b""  # the unwritten tail of a frame larger than the pipe took
+        self._told_drops = 0
+        self._ready = threading.Event()
+        self._done = threading.Event()
+        self._fatal: str | None = None
+        rfd, self._fd = os.pipe()
+        try:
+            os.write(self._fd, frame(("init", init)))  # blocking: the pipe is empty
+            with contextlib.suppress(OSError):  # past pipe-max-size or the user's pipe quota: the default
+                fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _pipe_bytes(self.cfg.queue_size))
+            os.set_blocking(self._fd, False)
+            self._proc = procs.spawn([sys.executable, "-m", "auvftc.service.io.recorder_proc", str(rfd)],
+                                     pass_fds=(rfd,), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                     bufsize=0)
+        except BaseException:
+            os.close(self._fd)
+            raise
+        finally:
+            os.close(rfd)
+        self._reader = threading.Thread(target=self._read_status, name="mcap-recorder-status", daemon=True)
+        self._reader.start()
+        if not self._ready.wait(_START_TIMEOUT_S) or self._fatal is not None:
+            reason = self._fatal or f"the recorder process did not start within {_START_TIMEOUT_S:g} s"
+            self._closed = True
+            os.close(self._fd)
+            with contextlib.suppress(OSError):
+                self._proc.kill()
+            self._proc.wait()
+            raise RecorderError(reason)
+
+    def _hand_off(self, item: tuple[Any, ...], n: int) -> None:
+        """The caller's side: one non-blocking write of one frame, or ``n`` messages counted as dropped."""
+        if self._closed or self.error is not None:
+            self._dropped_caller += n
+            return
+        data = frame(item)
+        if self._dropped_caller != self._told_drops:
+            self._told_drops = self._dropped_caller
+            data = frame(("d", self._told_drops)) + data
+        try:
+            if self._pending:
+                k = os.write(self._fd, self._pending)
+                self._pending = self._pending[k:]
+                if self._pending:
+                    self._dropped_caller += n
+                    return
+            k = os.write(self._fd, data)
+        except BlockingIOError:  # the pipe is full (a frame up to PIPE_BUF is all or nothing)
+            self._dropped_caller += n
+            return
+        except OSError as exc:  # EPIPE: the recorder process is gone
+            self._dropped_caller += n
+            self._lost(exc)
+            return
+        if k < len(data):
+            self._pending = data[k:]
+
+    def _lost(self, exc: OSError | None = None) -> None:
+        code = self._proc.poll()
+        how = f"exit code {code}" if code is not None and code >= 0 else (
+            f"signal {-code}" if code is not None else (exc.strerror if exc else "its output closed"))
+        self._report(f"recorder: the recorder process died ({how}); log data from now on is dropped")
+
+    def _read_status(self) -> None:
+        """The reader thread: files, counts, errors and tap messages from the process."""
+        fd, buf = self._proc.stdout.fileno(), bytearray()
+        while True:
+            try:
+                chunk = os.read(fd, 1 << 16)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                break
+            buf += chunk
+            for item in unframe(buf):
+                self._on_status(item)
+        if not self._done.is_set():
+            with contextlib.suppress(Exception):
+                self._proc.wait(5.0)
+            if self._ready.is_set():
+                self._lost()
+            else:
+                self._fatal = self._fatal or "the recorder process exited before it started"
+            self._ready.set()
+            self._done.set()
+
+    def _on_status(self, item: tuple[Any, ...]) -> None:
+        kind = item[0]
+        if kind == "tap":
+            for topic, log_ns, data in item[1]:
+                for tap in list(self._taps):
+                    try:
+                        tap(topic, log_ns, data)
+                    except Exception:  # a live view's failure never touches the file
+                        self._tap_errors += 1
+                        self._taps.remove(tap)
+        elif kind == "n":
+            self._messages, self._dropped_writer = item[1], item[2]
+        elif kind == "file":
+            self._files.append(Path(item[1]))
+        elif kind == "ready":
+            self._cpu_start_ns = item[1]
+            self._ready.set()
+        elif kind == "error":
+            self._report(item[1])
+        elif kind == "fatal":
+            self._fatal = item[1]
+        elif kind == "done":
+            self._messages, self._dropped_writer = item[1], item[2]
+            self._cpu_ns = item[3] - self._cpu_start_ns
+            self._done.set()
+
+    def _stop_process(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        with contextlib.suppress(OSError):  # the tail of a large frame, then end of input
+            while self._pending and time.monotonic() < deadline:
+                if select.select([], [self._fd], [], max(0.0, deadline - time.monotonic()))[1]:
+                    self._pending = self._pending[os.write(self._fd, self._pending):]
+        os.close(self._fd)
+        if not self._done.wait(max(0.0, deadline - time.monotonic())):  # it goes on finishing the file
+            self._report(f"recorder: writer did not finish within {timeout:g} s")
+            return
+        self._reader.join(max(0.0, deadline - time.monotonic()))
+        with contextlib.suppress(Exception):
+            self._proc.wait(max(0.0, deadline - time.monotonic()))
+
+
+_START_TIMEOUT_S = 30.0
+_TICK_TOPICS = len(tick_messages(example_tick(0.0)))
+
+
+def _pipe_bytes(queue_size: int) -> int:
+    """Pipe capacity for ``queue_size`` messages (~128 bytes each), within Linux's default
+    unprivileged maximum (1 MiB, /proc/sys/fs/pipe-max-size): ~10 s of a 50 Hz run."""
+    return max(4096, min(1 << 20, queue_size * 128))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import wait_until
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -176,7 +177,18 @@ WRITER = textwrap.dedent("""
 """)
 
 
+def _finished(path: Path) -> bool:
+    """The file has its summary (False while it is being written)."""
+    try:
+        return logread.scan(path).finished
+    except Exception:
+        return False
+
+
 def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
+    """SIGKILL of the writing process: the recorder process reads the hand-off to its end and
+    finishes the file, so it is valid as it is (no recover needed), with nothing lost before
+    the cut and at most a second at the end."""
     script = tmp_path / "writer.py"
     script.write_text(WRITER)
     path = tmp_path / "killed.mcap"
@@ -191,19 +203,15 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
         last_tick_ns = max([last_tick_ns, *(int(line) for line in proc.stdout.read().split())])
     finally:
         proc.wait(timeout=10)
-    assert log("check", path, check=False).returncode == 1
-    fixed = tmp_path / "fixed.mcap"
-    d = json.loads(log("recover", path, fixed, "--json").stdout)
-    assert d["messages"] > 0 and not d["source_finished"]
-    s = logread.scan(fixed)
-    assert s.finished
+    # the recorder process (a child of the killed one) finishes on its own, within moments
+    wait_until(lambda: _finished(path), timeout=20.0, what="the recorder process to finish the file")
+    assert log("check", path, check=False).returncode == 0
+    s = logread.scan(path)
     ticks = logread.series(s, "/loop")["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # nothing missing before the cut
-    # lost: the ticks the writer handed over after the last flush (flush interval 1 s of its
-    # clock; the slack is the writer thread's share of 2 loaded cores)
     offset = int(s.metadata["run"]["control_offset_ns"])  # log time = the writer's clock + this (Unix time)
     lost_s = (last_tick_ns + offset - int(logread.series(s, "/tracking_error")["log_time_ns"].max())) / 1e9
-    assert 0 <= lost_s <= 1.5, f"lost the last {lost_s:.2f} s"
+    assert 0 <= lost_s <= 1.0, f"lost the last {lost_s:.2f} s"
     assert s.count("/tracking_error") == len(ticks)
 
 

@@ -1,8 +1,10 @@
 """Crash safety of the flight log.
 
 - SIGKILL of a real ``auvftc run`` (realtime, against the SITL plant over UDP) at random
-  moments, 20 trials: ``auvftc log recover`` turns the unfinished file into a valid one every
-  time, and at most ``flush_interval_s`` (+ scheduling slack) of data is missing.
+  moments, 20 trials: the recorder process reads what the service handed off to its end and
+  finishes the file, valid as it is (``auvftc log check``), and at most 1 s of data is missing.
+- SIGKILL of the recorder process of a running service: the service keeps controlling to the
+  end, and reports the death on stderr and in its stats (``recorder.error``).
 
   How "missing" is measured: the service's log time is its clock, ``time.monotonic_ns()``
   (CLOCK_MONOTONIC, one clock for every process on the machine). The test reads the same
@@ -19,8 +21,10 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import random
 import resource
+import signal
 import subprocess
 import sys
 import threading
@@ -29,6 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from helpers import wait_until
 
 from auvftc import cli, procs
 from auvftc.tools import faults as F
@@ -36,7 +41,7 @@ from auvftc.tools import logread, logrepair
 
 TRIALS = 20
 FLUSH_S = 1.0  # recorder.flush_interval_s (the default)
-SLACK_S = 0.15  # writer-thread wake-up and queue latency on a loaded 2-core machine
+LOST_S = 1.0  # the guarantee: a SIGKILL of the service loses at most this much log
 
 
 @pytest.fixture(scope="module")
@@ -69,21 +74,27 @@ def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
     rc = svc.kill()
     logs = svc.logs()
     assert rc == -9 and len(logs) == 1, (rc, logs)
-    out = d / "recovered.mcap"
-    code, rec, err = _recover_cli(logs[0], out)
-    assert code == 0, err
+    out = logs[0]  # finished by the recorder process (its child), moments after the kill
+    wait_until(lambda: _finished(out), timeout=20.0, what="the recorder process to finish the file")
     chk = logrepair.check(out)
     s = logread.scan(out)
     off = s.control_offset_ns()  # log time is Unix time; t_kill is the service's monotonic clock
     last = max(t for msgs in s.messages.values() for t, _ in msgs) - off
     last_loop = max(t for t, _ in s.messages["/loop"]) - off if "/loop" in s.messages else None
-    return {"trial": i, "delay_s": delay_s, "ok": chk["ok"], "messages": rec["messages"],
+    return {"trial": i, "delay_s": delay_s, "ok": chk["ok"], "messages": sum(len(m) for m in s.messages.values()),
             "missing_s": (t_kill - last) / 1e9,
             "missing_loop_s": None if last_loop is None else (t_kill - last_loop) / 1e9,
-            "source_finished": rec["source_finished"]}
+            "finished": s.finished}
 
 
-def test_sigkill_20_trials_recover_with_at_most_one_flush_missing(sitl) -> None:
+def _finished(path: Path) -> bool:
+    try:
+        return logread.scan(path).finished
+    except Exception:  # the summary is being written
+        return False
+
+
+def test_sigkill_20_trials_leave_a_finished_file_with_at_most_a_second_missing(sitl) -> None:
     cfg, plant, d = sitl
     rng = random.Random(7)
     delays = [rng.uniform(0.0, 2.5) for _ in range(TRIALS)]
@@ -98,14 +109,10 @@ def test_sigkill_20_trials_recover_with_at_most_one_flush_missing(sitl) -> None:
                       "trials": results}, indent=1))
     for r in results:
         assert r["ok"], r
-        assert r["messages"] > 0 and not r["source_finished"], r
-        assert -0.05 <= r["missing_s"] <= FLUSH_S + SLACK_S, r
-        # the control loop's own record is no further behind (absent only if the kill came
-        # before the first flush after the first tick)
-        if r["missing_loop_s"] is not None:
-            assert r["missing_loop_s"] <= FLUSH_S + SLACK_S + 0.05, r
-        else:
-            assert r["delay_s"] < FLUSH_S + SLACK_S, r
+        assert r["messages"] > 0 and r["finished"], r
+        assert -0.05 <= r["missing_s"] <= LOST_S, r
+        # the control loop's own record is no further behind (the kill came after tracking began)
+        assert r["missing_loop_s"] is not None and r["missing_loop_s"] <= LOST_S + 0.05, r
 
 
 def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl) -> None:
@@ -169,3 +176,26 @@ def test_log_write_failure_during_run_keeps_controlling(sitl) -> None:
     log = Path(stats["log"])
     code, rec, _ = _recover_cli(log, d / "fsize.rec.mcap")
     assert code == 0 and rec["messages"] > 0  # what was written before the failure is readable
+
+
+def _children(pid: int) -> list[int]:
+    with open(f"/proc/{pid}/task/{pid}/children") as f:  # spawned from the main thread
+        return [int(p) for p in f.read().split()]
+
+
+def test_sigkill_of_the_recorder_process_keeps_controlling(sitl) -> None:
+    cfg, plant, d = sitl
+    svc = procs.ServiceProc(cfg, plant.port, d / "reckill", "--duration", "6")
+    svc.wait_tracking()
+    (rec_pid,) = _children(svc.pid)
+    os.kill(rec_pid, signal.SIGKILL)
+    rc, stats = svc.wait(60)
+    err = svc.err.text()
+    assert rc == 0 and stats is not None, err
+    assert "recorder process died (signal 9)" in stats["recorder"]["error"], stats["recorder"]
+    assert "recorder process died" in err  # reported on stderr
+    assert stats["recorder"]["dropped"] > 0  # what came after is counted, not lost silently
+    assert stats["ticks"] >= 0.5 * 6 * 50  # the loop kept controlling to the end (not a timing check)
+    assert stats["failsafe_state"] == "tracking"  # no neutral for a logging failure
+    code, rec, _ = _recover_cli(Path(stats["log"]), d / "reckill.rec.mcap")
+    assert code == 0 and rec["messages"] > 0  # what was flushed before the kill is readable

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import signal
 import time
 from pathlib import Path
 
@@ -213,3 +215,52 @@ def test_bench_recorder_reports_figures() -> None:
     b = bench_recorder(ticks=100)
     assert b["messages"] == 100 * 10 and b["dropped"] == 0
     assert b["caller_us_per_tick"] > 0 and b["mb_per_hour"] > 0
+
+
+def test_sigkill_of_the_recorder_process_is_reported_and_never_blocks(tmp_path: Path) -> None:
+    """The caller keeps writing after the process dies: reported once, everything after counted."""
+    errors: list[str] = []
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1), on_error=errors.append)
+    assert rec.pid is not None and rec.pid != os.getpid()
+    for i in range(20):
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    rec.flush()
+    wait_until(lambda: logread.scan(rec.files[0]).count("/tracking_error") == 20, timeout=20.0,
+               what="the first ticks on disk")
+    os.kill(rec.pid, signal.SIGKILL)
+    wait_until(lambda: rec.error, timeout=20.0, what="the death reported")
+    assert "recorder process died" in rec.error and "signal 9" in rec.error and errors == [rec.error]
+    before = rec.dropped
+    for i in range(20, 70):  # never raises, never blocks
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    stats = rec.close(timeout=5.0)
+    assert stats["dropped"] == before + 50 * 9 and stats["error"] == rec.error
+    assert logread.scan(rec.files[0]).count("/tracking_error") == 20  # readable up to the last flush
+
+
+def test_end_of_input_finishes_the_file(tmp_path: Path) -> None:
+    """The process finishes the file (summary, indexes) from what it read, once input ends."""
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=10.0))
+    for i in range(30):
+        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    stats = rec.close()
+    assert stats["messages"] == 30 * 9 and stats["dropped"] == 0 and stats["writer_cpu_ns"] > 0
+    assert logrepair.check(rec.files[0])["ok"] and logread.scan(rec.files[0]).finished
+
+
+def test_process_mode_writes_the_same_messages_as_synchronous(tmp_path: Path) -> None:
+    """The hand-off (plain lists over a pipe) loses nothing: the recorder process writes byte for
+    byte the messages the inline writer does, numpy vectors and non-finite numbers included."""
+    offset = 1_700_000_000 * 10**9
+    files = {}
+    for sync in (True, False):
+        p = tmp_path / f"{sync}.mcap"
+        with Recorder(RecorderConfig(), path=p, synchronous=sync, unix_offset_ns=offset) as rec:
+            _record_everything(rec, ticks=20)
+            tick = topics.example_tick(0.5)
+            tick.e_true = np.array([np.nan, 0.25, -1.0])
+            rec.write_tick(tick, T0, limits=np.array([60.0, 60.0, 15.0]))
+            rec.write("/loop", T0, {"tick": 3, "t_sched_ns": 0, "lateness_ms": math.inf,
+                                    "compute_us": 1.0, "missed": 0})
+        files[sync] = sorted((c.topic, m.log_time, m.data) for _, c, m in _read(p)[2])
+    assert files[False] == files[True] and len(files[True]) > 20 * 13

@@ -1,0 +1,135 @@
+"""The recorder process: ``python -m auvftc.service.io.recorder_proc FD`` (started by
+``Recorder``, never by hand).
+
+Reads the frames ``Recorder`` hands off on pipe ``FD`` (see ``recorder``: the first is the
+init frame), does the encoding, compression, flushing and rotation of ``recorder._Writer``,
+and reports on stdout (files, counts, errors, encoded messages for taps). End of input (the
+service closed the recorder, or died: the kernel closes its write end) finishes the file
+(summary and indexes) and exits. SIGTERM (the death signal ``procs.spawn`` sets, or a stop)
+reads what is left for at most ``TERM_DRAIN_S`` and then finishes the same way; SIGINT is
+ignored (a Ctrl-C reaches the whole process group: the service stops, then input ends).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from auvftc.schema import RecorderConfig
+from auvftc.service.io.recorder import _Writer, frame, tick_from_fields, unframe
+
+TERM_DRAIN_S = 2.0
+READ_BYTES = 1 << 20
+BATCH_S = 0.01  # the process reads at most this often (the pipe holds seconds of messages)
+
+
+class _Status:
+    """Frames to the service on stdout; a service that is gone is ignored (the file matters)."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.gone = False
+
+    def send(self, item: tuple[Any, ...]) -> None:
+        if self.gone:
+            return
+        data = frame(item)
+        try:
+            while data:
+                data = data[os.write(self.fd, data):]
+        except OSError:
+            self.gone = True
+
+
+def _read_frames(fd: int, buf: bytearray) -> tuple[list[Any], bool]:
+    """The complete frames available now, and whether input ended."""
+    chunk = os.read(fd, READ_BYTES)
+    if not chunk:
+        return [], True
+    buf += chunk
+    return unframe(buf), False
+
+
+def main(argv: list[str]) -> int:
+    fd = int(argv[0])
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    term_at: list[float] = []
+    signal.signal(signal.SIGTERM, lambda *_: term_at.append(time.monotonic()))
+    status = _Status(sys.stdout.fileno())
+    buf = bytearray()
+    items: list[Any] = []
+    while not items:
+        items, eof = _read_frames(fd, buf)
+        if eof:
+            return 1
+    kind, init = items.pop(0)
+    assert kind == "init", kind
+    explicit = Path(init["explicit"]) if init["explicit"] else None
+    cfg = RecorderConfig(**init["cfg"])
+    try:
+        w = _Writer(cfg, init["config_meta"], run_name=init["run_name"], explicit=explicit,
+                    stamp=init["stamp"], offset_ns=init["offset_ns"], control_clock=init["control_clock"],
+                    on_error=lambda msg: status.send(("error", msg)),
+                    on_file=lambda p: status.send(("file", str(p))))
+    except OSError as exc:
+        where = explicit.parent if explicit else Path(cfg.directory)
+        status.send(("fatal", f"cannot write logs to {where}: {exc.strerror or exc}"))
+        return 1
+    status.send(("ready", time.process_time_ns()))
+    tapped: list[tuple[str, int, bytes]] = []
+    eof = False
+    while True:
+        flushed = False
+        for item in items:
+            flushed = _apply(w, item, tapped) or flushed
+        if tapped:
+            status.send(("tap", tapped))
+            tapped.clear()
+        if w.next_flush <= time.monotonic():
+            w.flush()
+            flushed = True
+        if flushed:
+            status.send(("n", w.messages, w.dropped))
+        if eof or (term_at and time.monotonic() - term_at[0] > TERM_DRAIN_S):
+            break
+        wait = max(0.0, w.next_flush - time.monotonic())
+        if term_at:
+            wait = min(wait, 0.1)
+        items = []
+        try:
+            ready = select.select([fd], [], [], wait)[0]
+        except InterruptedError:  # pragma: no cover - PEP 475 retries select
+            ready = []
+        if ready:
+            items, eof = _read_frames(fd, buf)
+            if not eof and not term_at:
+                time.sleep(BATCH_S)  # let a tick's messages gather: one wake-up per tick, not per message
+    w.finish()
+    status.send(("done", w.messages, w.dropped, time.process_time_ns()))
+    return 0
+
+
+def _apply(w: _Writer, item: tuple[Any, ...], tapped: list[tuple[str, int, bytes]]) -> bool:
+    """Act on one frame; True if it was a flush."""
+    kind = item[0]
+    if kind == "t":
+        w.handle_tick(tick_from_fields(item[2]), item[1], item[3])
+    elif kind in ("w", "r"):
+        w.handle(item[1], item[2], item[3])
+    elif kind == "f":
+        w.flush()
+        return True
+    elif kind == "d":
+        w.caller_dropped = item[1]
+    elif kind == "tap" and not w.taps:
+        w.taps.append(lambda topic, log_ns, data: tapped.append((topic, log_ns, data)))
+    return False
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
