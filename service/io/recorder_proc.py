@@ -8,10 +8,13 @@ service closed the recorder, or died: the kernel closes its write end) finishes 
 (summary and indexes) and exits. SIGTERM (the death signal ``procs.spawn`` sets, or a stop)
 reads what is left for at most ``TERM_DRAIN_S`` and then finishes the same way; SIGINT is
 ignored (a Ctrl-C reaches the whole process group: the service stops, then input ends).
+It runs at ``nice`` +``NICE``: logging has seconds of pipe to catch up in, the control loop
+has none; on a loaded machine the scheduler then prefers the service.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import signal
@@ -25,6 +28,7 @@ from auvftc.service.io.recorder import _Writer, frame, tick_from_fields, unframe
 
 TERM_DRAIN_S = 2.0
 READ_BYTES = 1 << 20
+NICE = 10  # below the service: the control loop's thread never waits for a core behind the logger
 BATCH_S = 0.01  # the process reads at most this often (the pipe holds seconds of messages)
 
 
@@ -57,6 +61,8 @@ def _read_frames(fd: int, buf: bytearray) -> tuple[list[Any], bool]:
 
 def main(argv: list[str]) -> int:
     fd = int(argv[0])
+    with contextlib.suppress(OSError):
+        os.nice(NICE)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     term_at: list[float] = []
     signal.signal(signal.SIGTERM, lambda *_: term_at.append(time.monotonic()))
