@@ -839,7 +839,8 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
             from auvftc.service.io.recorder import Recorder
 
             Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-            recorder = Recorder(cfg.recorder, cfg, run_name="campaign", path=Path(log_path))
+            recorder = Recorder(cfg.recorder, cfg, run_name="campaign", path=Path(log_path),
+                                synchronous=True)  # offline: inline, as simulate --out
         try:
             res = simulate.run(cfg, recorder)
         finally:

@@ -143,7 +143,8 @@ def main(args: argparse.Namespace) -> int:
         from auvftc.service.io.recorder import Recorder, RecorderError
 
         try:
-            recorder = Recorder(cfg.recorder, cfg, run_name="simulate", path=Path(args.out))
+            # inline: offline time runs as fast as the CPU, a separate writer would fall behind and drop
+            recorder = Recorder(cfg.recorder, cfg, run_name="simulate", path=Path(args.out), synchronous=True)
         except RecorderError as exc:
             raise CommandError(str(exc)) from None
     try:
