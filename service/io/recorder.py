@@ -610,6 +610,7 @@ class Recorder:
         self._cpu_start_ns = 0
         self._pending = b""  # the unwritten tail of a frame larger than the pipe took
         self._told_drops = 0
+        self._send_lock = threading.Lock()
         self._ready = threading.Event()
         self._done = threading.Event()
         self._fatal: str | None = None
@@ -639,31 +640,33 @@ class Recorder:
             raise RecorderError(reason)
 
     def _hand_off(self, item: tuple[Any, ...], n: int) -> None:
-        """The caller's side: one non-blocking write of one frame, or ``n`` messages counted as dropped."""
+        """The caller's side: one non-blocking write of one frame, or ``n`` messages counted as
+        dropped. Thread-safe (an uncontended lock: the loop's thread is the one writer)."""
         if self._closed or self.error is not None:
             self._dropped_caller += n
             return
         data = frame(item)
-        if self._dropped_caller != self._told_drops:
-            self._told_drops = self._dropped_caller
-            data = frame(("d", self._told_drops)) + data
-        try:
-            if self._pending:
-                k = os.write(self._fd, self._pending)
-                self._pending = self._pending[k:]
+        with self._send_lock:
+            if self._dropped_caller != self._told_drops:
+                self._told_drops = self._dropped_caller
+                data = frame(("d", self._told_drops)) + data
+            try:
                 if self._pending:
-                    self._dropped_caller += n
-                    return
-            k = os.write(self._fd, data)
-        except BlockingIOError:  # the pipe is full (a frame up to PIPE_BUF is all or nothing)
-            self._dropped_caller += n
-            return
-        except OSError as exc:  # EPIPE: the recorder process is gone
-            self._dropped_caller += n
-            self._lost(exc)
-            return
-        if k < len(data):
-            self._pending = data[k:]
+                    k = os.write(self._fd, self._pending)
+                    self._pending = self._pending[k:]
+                    if self._pending:
+                        self._dropped_caller += n
+                        return
+                k = os.write(self._fd, data)
+            except BlockingIOError:  # the pipe is full (a frame up to PIPE_BUF is all or nothing)
+                self._dropped_caller += n
+                return
+            except OSError as exc:  # EPIPE: the recorder process is gone
+                self._dropped_caller += n
+                self._lost(exc)
+                return
+            if k < len(data):
+                self._pending = data[k:]
 
     def _lost(self, exc: OSError | None = None) -> None:
         code = self._proc.poll()
@@ -722,7 +725,7 @@ class Recorder:
 
     def _stop_process(self, timeout: float) -> None:
         deadline = time.monotonic() + timeout
-        with contextlib.suppress(OSError):  # the tail of a large frame, then end of input
+        with self._send_lock, contextlib.suppress(OSError):  # the tail of a large frame, then end of input
             while self._pending and time.monotonic() < deadline:
                 if select.select([], [self._fd], [], max(0.0, deadline - time.monotonic()))[1]:
                     self._pending = self._pending[os.write(self._fd, self._pending):]
