@@ -125,6 +125,18 @@ def mavlink_name(msg_id: int) -> str:
     return cls.msgname if cls is not None else f"UNKNOWN_{msg_id}"
 
 
+def call_taps(taps: list[Tap], topic: str, log_ns: int, data: bytes) -> int:
+    """Hand one encoded message to every tap; a tap that raises is removed (returns how many)."""
+    failed = 0
+    for tap in list(taps):
+        try:
+            tap(topic, log_ns, data)
+        except Exception:  # a live view's failure never touches the file
+            failed += 1
+            taps.remove(tap)
+    return failed
+
+
 class _McapFile:
     """One open MCAP file with every channel registered."""
 
@@ -247,12 +259,7 @@ class _Writer:
             self.flush()
 
     def _tap(self, topic: str, log_ns: int, data: bytes) -> None:
-        for tap in list(self.taps):
-            try:
-                tap(topic, log_ns, data)
-            except Exception:  # a live view's failure never touches the file
-                self.tap_errors += 1
-                self.taps.remove(tap)
+        self.tap_errors += call_taps(self.taps, topic, log_ns, data)
 
     def flush(self) -> None:
         self.next_flush = time.monotonic() + self._interval
@@ -701,12 +708,7 @@ class Recorder:
         kind = item[0]
         if kind == "tap":
             for topic, log_ns, data in item[1]:
-                for tap in list(self._taps):
-                    try:
-                        tap(topic, log_ns, data)
-                    except Exception:  # a live view's failure never touches the file
-                        self._tap_errors += 1
-                        self._taps.remove(tap)
+                self._tap_errors += call_taps(self._taps, topic, log_ns, data)
         elif kind == "n":
             self._messages, self._dropped_writer = item[1], item[2]
         elif kind == "file":
