@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import select
 import signal
 import sys
 import time
@@ -29,7 +28,9 @@ from auvftc.service.io.recorder import _Writer, frame, tick_from_fields, unframe
 TERM_DRAIN_S = 2.0
 READ_BYTES = 1 << 20
 NICE = 10  # below the service: the control loop's thread never waits for a core behind the logger
-BATCH_S = 0.01  # the process reads at most this often (the pipe holds seconds of messages)
+BATCH_S = 0.02  # the process reads this often, on its own timer (the pipe holds seconds of messages):
+# waiting in select() on the pipe instead would have every hand-off wake it, and a woken
+# process may preempt the service's loop on its core mid-tick (measured: more missed deadlines at 200 Hz)
 
 
 class _Status:
@@ -56,6 +57,19 @@ def _read_frames(fd: int, buf: bytearray) -> tuple[list[Any], bool]:
     if not chunk:
         return [], True
     buf += chunk
+    return unframe(buf), False
+
+
+def _drain(fd: int, buf: bytearray) -> tuple[list[Any], bool]:
+    """Every complete frame waiting in the (non-blocking) pipe, and whether input ended."""
+    while len(buf) < 8 * READ_BYTES:
+        try:
+            chunk = os.read(fd, READ_BYTES)
+        except BlockingIOError:
+            break
+        if not chunk:
+            return unframe(buf), True
+        buf += chunk
     return unframe(buf), False
 
 
@@ -87,6 +101,7 @@ def main(argv: list[str]) -> int:
         status.send(("fatal", f"cannot write logs to {where}: {exc.strerror or exc}"))
         return 1
     status.send(("ready", time.process_time_ns()))
+    os.set_blocking(fd, False)  # from now on read on a timer: the service's writes never wake us
     tapped: list[tuple[str, int, bytes]] = []
     eof = False
     while True:
@@ -103,18 +118,8 @@ def main(argv: list[str]) -> int:
             status.send(("n", w.messages, w.dropped))
         if eof or (term_at and time.monotonic() - term_at[0] > TERM_DRAIN_S):
             break
-        wait = max(0.0, w.next_flush - time.monotonic())
-        if term_at:
-            wait = min(wait, 0.1)
-        items = []
-        try:
-            ready = select.select([fd], [], [], wait)[0]
-        except InterruptedError:  # pragma: no cover - PEP 475 retries select
-            ready = []
-        if ready:
-            items, eof = _read_frames(fd, buf)
-            if not eof and not term_at:
-                time.sleep(BATCH_S)  # let a tick's messages gather: one wake-up per tick, not per message
+        time.sleep(BATCH_S)
+        items, eof = _drain(fd, buf)
     w.finish()
     status.send(("done", w.messages, w.dropped, time.process_time_ns()))
     return 0
