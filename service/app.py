@@ -604,7 +604,7 @@ class Service:
         unix_offset = None if self.lockstep else time.time_ns() - time.monotonic_ns()
         try:
             self.recorder = Recorder(cfg.recorder, cfg, run_name=self.run_name, unix_offset_ns=unix_offset,
-                                     on_error=self._recorder_error)
+                                     on_error=self._recorder_error, wait_when_full=self.lockstep)
         except RecorderError as exc:
             link.close()
             raise CommandError(str(exc)) from None

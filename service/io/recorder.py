@@ -433,16 +433,20 @@ class Recorder:
         ``unix_offset_ns`` is given, else ``sim``).
     :param on_error: called once with the first writer error (from the recorder's reader
         thread; inline when synchronous), or when the recorder process dies.
+    :param wait_when_full: a full hand-off waits for the recorder process (up to
+        ``WAIT_S`` a message) instead of dropping: for sim time (lockstep), where the loop runs
+        as fast as it can and no deadline is real.
     :raises RecorderError: the first file cannot be created, or the process does not start.
     """
 
     def __init__(self, cfg: RecorderConfig, config: Any = None, *, run_name: str = "run",
                  path: str | Path | None = None, synchronous: bool = False,
                  unix_offset_ns: int | None = None, control_clock: str | None = None,
-                 on_error: Callable[[str], None] | None = None):
+                 on_error: Callable[[str], None] | None = None, wait_when_full: bool = False):
         self.cfg = cfg
         self.error: str | None = None
         self._on_error = on_error
+        self._wait = wait_when_full
         self._lock = threading.Lock()
         explicit = Path(path) if path is not None else None
         self._dir = explicit.parent if explicit else Path(cfg.directory)
@@ -657,6 +661,10 @@ class Recorder:
             if self._dropped_caller != self._told_drops:
                 self._told_drops = self._dropped_caller
                 data = frame(("d", self._told_drops)) + data
+            if self._wait:
+                self._pending += data
+                self._write_pending(time.monotonic() + WAIT_S)
+                return
             try:
                 if self._pending:
                     k = os.write(self._fd, self._pending)
@@ -674,6 +682,18 @@ class Recorder:
                 return
             if k < len(data):
                 self._pending = data[k:]
+
+    def _write_pending(self, deadline: float) -> None:
+        """Write ``_pending`` until it is gone or ``deadline``: the tail stays for the next write."""
+        try:
+            while self._pending and time.monotonic() < deadline:
+                if select.select([], [self._fd], [], max(0.0, deadline - time.monotonic()))[1]:
+                    self._pending = self._pending[os.write(self._fd, self._pending):]
+        except BlockingIOError:
+            pass
+        except OSError as exc:  # EPIPE: the recorder process is gone
+            self._pending = b""
+            self._lost(exc)
 
     def _lost(self, exc: OSError | None = None) -> None:
         code = self._proc.poll()
@@ -727,10 +747,8 @@ class Recorder:
 
     def _stop_process(self, timeout: float) -> None:
         deadline = time.monotonic() + timeout
-        with self._send_lock, contextlib.suppress(OSError):  # the tail of a large frame, then end of input
-            while self._pending and time.monotonic() < deadline:
-                if select.select([], [self._fd], [], max(0.0, deadline - time.monotonic()))[1]:
-                    self._pending = self._pending[os.write(self._fd, self._pending):]
+        with self._send_lock:  # the tail of a large frame, then end of input
+            self._write_pending(deadline)
         os.close(self._fd)
         if not self._done.wait(max(0.0, deadline - time.monotonic())):  # it goes on finishing the file
             self._report(f"recorder: writer did not finish within {timeout:g} s")
@@ -741,6 +759,7 @@ class Recorder:
 
 
 _START_TIMEOUT_S = 30.0
+WAIT_S = 5.0  # wait_when_full: the longest one message waits for room in the pipe
 _TICK_TOPICS = len(tick_messages(example_tick(0.0)))
 
 

@@ -199,6 +199,17 @@ def test_full_queue_drops_and_counts(tmp_path: Path) -> None:
     assert logread.scan(rec.files[0]).count("/loop") == stats["messages"]
 
 
+def test_wait_when_full_loses_nothing(tmp_path: Path) -> None:
+    """Sim time (lockstep): a full hand-off waits for the recorder process instead of dropping."""
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), queue_size=100), wait_when_full=True)
+    n = 20000
+    for i in range(n):
+        rec.write("/loop", T0 + i, topics.loop_message(i, T0 + i, 0.0, 1.0))
+    stats = rec.close()
+    assert stats["dropped"] == 0 and stats["messages"] == n
+    assert logread.scan(rec.files[0]).count("/loop") == n
+
+
 def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1))
     for i in range(50):
