@@ -621,6 +621,7 @@ class Recorder:
         self._cpu_start_ns = 0
         self._pending = b""  # the unwritten tail of a frame larger than the pipe took
         self._told_drops = 0
+        self._dead = False  # a write met EPIPE: the process is gone
         self._send_lock = threading.Lock()
         self._ready = threading.Event()
         self._done = threading.Event()
@@ -653,7 +654,7 @@ class Recorder:
     def _hand_off(self, item: tuple[Any, ...], n: int) -> None:
         """The caller's side: one non-blocking write of one frame, or ``n`` messages counted as
         dropped. Thread-safe (an uncontended lock: the loop's thread is the one writer)."""
-        if self._closed or self.error is not None:
+        if self._closed or self.error is not None or self._dead:
             self._dropped_caller += n
             return
         data = frame(item)
@@ -676,9 +677,9 @@ class Recorder:
             except BlockingIOError:  # the pipe is full (a frame up to PIPE_BUF is all or nothing)
                 self._dropped_caller += n
                 return
-            except OSError as exc:  # EPIPE: the recorder process is gone
+            except OSError:  # EPIPE: the recorder process is gone (the reader thread reports it)
                 self._dropped_caller += n
-                self._lost(exc)
+                self._dead = True
                 return
             if k < len(data):
                 self._pending = data[k:]
@@ -691,14 +692,15 @@ class Recorder:
                     self._pending = self._pending[os.write(self._fd, self._pending):]
         except BlockingIOError:
             pass
-        except OSError as exc:  # EPIPE: the recorder process is gone
+        except OSError:  # EPIPE: the recorder process is gone (the reader thread reports it)
             self._pending = b""
-            self._lost(exc)
+            self._dead = True
 
-    def _lost(self, exc: OSError | None = None) -> None:
+    def _lost(self) -> None:
+        """Report the process's death (the reader thread, once its exit status is known)."""
         code = self._proc.poll()
         how = f"exit code {code}" if code is not None and code >= 0 else (
-            f"signal {-code}" if code is not None else (exc.strerror if exc else "its output closed"))
+            f"signal {-code}" if code is not None else "its output closed")
         self._report(f"recorder: the recorder process died ({how}); log data from now on is dropped")
 
     def _read_status(self) -> None:
