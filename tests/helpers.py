@@ -29,7 +29,9 @@ def wait_until(predicate: Callable[[], T], timeout: float = 10.0, interval: floa
 
 class UdpRelay(threading.Thread):
     """service <-> relay <-> plant on 127.0.0.1, transparent: every datagram goes on unless
-    :meth:`from_service` / :meth:`to_service` (subclass hooks, which may also record) say no."""
+    :meth:`from_service` / :meth:`to_service` (subclass hooks, which may also record) say no;
+    ``to_service`` may also return the bytes to send instead (a datagram with some frames taken
+    out: the plant sends a step's frames in one datagram)."""
 
     def __init__(self, plant_port: int):
         super().__init__(daemon=True)
@@ -44,7 +46,7 @@ class UdpRelay(threading.Thread):
     def from_service(self, data: bytes) -> bool:
         return True
 
-    def to_service(self, data: bytes) -> bool:
+    def to_service(self, data: bytes) -> bool | bytes:
         return True
 
     def run(self) -> None:
@@ -56,8 +58,10 @@ class UdpRelay(threading.Thread):
                     self.service = addr
                     if self.from_service(data):
                         self.up.send(data)
-                elif self.service is not None and self.to_service(data):
-                    self.down.sendto(data, self.service)
+                elif self.service is not None:
+                    out = self.to_service(data)
+                    if out:
+                        self.down.sendto(data if out is True else out, self.service)
 
     def inject(self, frame: bytes) -> None:
         """A datagram to the service from the plant's side (the only source it accepts)."""

@@ -144,12 +144,13 @@ class Relay(UdpRelay):
                 self.setpoints.append((now, m))
         return True
 
-    def to_service(self, data: bytes) -> bool:
+    def to_service(self, data: bytes) -> bool | bytes:
         msgs = decode(data)
-        if msgs and msgs[0].get_type() in self.drop:
-            self.dropped += 1
-            return False
-        return True
+        keep = [m for m in msgs if m.get_type() not in self.drop]
+        if len(keep) == len(msgs):
+            return True
+        self.dropped += len(msgs) - len(keep)
+        return b"".join(m.get_msgbuf() for m in keep)
 
     def inject_foreign(self) -> None:
         """Traffic the service must ignore: another system, another component, a second pilot."""
