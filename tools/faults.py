@@ -145,9 +145,10 @@ SENSOR_CASES: tuple[Case, ...] = (
                               "reach the thrusters, may hold, must recover",
                  {"kind": "nan", "stream": "pose", "start_s": 0, "duration_s": 1}, expect_neutral=None),
     _sensor_case("pos_dropout2", "position messages (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED) "
-                                 "stop for 2 s, ATTITUDE and the heartbeat go on: neutral (pose_stale), resume; "
-                                 "target: resume swings the heading < 10 deg",
-                 {"kind": "dropout", "stream": "position", "start_s": 0, "duration_s": 2}, expect_neutral=True,
+                                 "stop for 2 s, ATTITUDE and the heartbeat go on: the controller coasts on the "
+                                 "observer in x, y (failsafe.coast_s) or holds (pose_stale), then tracks; "
+                                 "target: the heading swings < 10 deg",
+                 {"kind": "dropout", "stream": "position", "start_s": 0, "duration_s": 2}, expect_neutral=None,
                  max_true_deg=10.0),
     _sensor_case("yaw_dropout2", "ATTITUDE stops for 2 s, the position stream and heartbeat go on: the decoder "
                                  "takes GLOBAL_POSITION_INT.hdg, no neutral",

@@ -318,8 +318,19 @@ class ManoeuvrePilot:
             self.state.stop_text = "calibrate: interrupted before the plan was complete"
 
     # -------------------------------------------------------------- tick
-    def tick(self, t: float, eta: Any, hold: bool = False) -> TickOutput:
-        """One control period at time t [s] with the measured eta = [x, y, psi]."""
+    offset = np.zeros(3)  # the loop's view of a relocation's reference shift: none (no reference)
+
+    def relocate(self, step: Any, shift: bool) -> None:
+        """The pose gate accepted a relocation: the logged manoeuvre would mix two frames; stop."""
+        if not self.finished:
+            self._finish(self._last_t, "relocated", f"calibrate: stopped, the position relocated by "
+                         f"{step[0]:+.2f}, {step[1]:+.2f} m (pose gate)")
+
+    def tick(self, t: float, eta: Any, hold: bool = False, *, coast: bool = False, **_: Any) -> TickOutput:
+        """One control period at time t [s] with the measured eta = [x, y, psi]. ``coast`` (the
+        loop has no fresh fix it trusts) is a hold here: an identification manoeuvre flies only on
+        measured poses; the loop's other arguments (``coast_yaw``, ``measured``) do not apply."""
+        hold = hold or coast
         eta = np.array(eta, dtype=float)
         finite = bool(np.isfinite(eta).all())
         self._last_t = t

@@ -104,8 +104,8 @@ def test_fault_cases(tmp_path: Path) -> None:
 
 def test_scheduled_sensor_fault_cases(tmp_path: Path) -> None:
     """Faults inside the pose stream, scheduled in the plant (sensors.faults), end to end: a
-    dropout of the position stream alone (ATTITUDE and the heartbeat go on) -> neutral for the pose
-    timeout's reason, never heartbeat_lost, then tracking again; a dropout of ATTITUDE alone -> the
+    dropout of the position stream alone (ATTITUDE and the heartbeat go on) -> coasting (or a
+    hold for the pose timeout's reason, never heartbeat_lost), then tracking again; a dropout of ATTITUDE alone -> the
     yaw from GLOBAL_POSITION_INT.hdg, no neutral; a NaN burst -> rejected by reason, no NaN in any
     pose or force the service logged."""
     names = ("pos_dropout2", "yaw_dropout2", "nan_burst")
@@ -117,9 +117,13 @@ def test_scheduled_sensor_fault_cases(tmp_path: Path) -> None:
         assert row["log_finished"] and row["true_excursion_m"] is not None, row  # truth in the service's frame
 
     pd = rows["pos_dropout2"]
-    assert pd["went_neutral"] and pd["recovered"], pd
-    reasons = [e["reason"] for e in pd["events"][1:]]
-    assert any("pose_stale" in r for r in reasons) and not any("heartbeat_lost" in r for r in reasons), pd
+    # the yaw goes on, so the controller coasts on the observer in x, y (failsafe.coast_s = 3 s covers
+    # the 2 s); on a loaded machine a late yaw may make it hold for pose_stale instead: either way it
+    # tracks again, and the heartbeat is never what it waits for
+    assert pd["recovered"] or not pd["went_neutral"], pd
+    holds = [e["reason"] for e in pd["events"][1:] if e["to"] == "hold"]
+    assert all("pose_stale" in r for r in holds), pd
+    assert pd["events"][-1]["to"] == "tracking", pd
     s = _service_log(tmp_path / "pos_dropout2")
     pos, att = _position_frames(s), _frames(s, {"ATTITUDE"})
     gap = int(np.argmax(np.diff(pos)))
