@@ -49,7 +49,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from auvftc import config as config_mod
 from auvftc.errors import CommandError
@@ -258,11 +257,8 @@ class RssMonitor:
 
 
 def _sitl_config(cfg: Config, rate_hz: float, directory: str) -> str:
-    d = config_mod.to_dict(config_mod.replace(cfg, **{"controller.rate_hz": rate_hz}))
-    d.pop("source", None)
-    path = Path(directory) / f"bench_{int(rate_hz)}hz.yaml"
-    path.write_text(yaml.safe_dump(d))
-    return str(path)
+    return str(config_mod.write_resolved(config_mod.replace(cfg, **{"controller.rate_hz": rate_hz}),
+                                         Path(directory) / f"bench_{int(rate_hz)}hz.yaml"))
 
 
 def _sitl(config_path: str, duration: float, lockstep: bool, log_dir: str) -> tuple[dict[str, Any], float]:
