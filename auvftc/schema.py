@@ -202,6 +202,17 @@ class ObserverConfig:
     K1: Vec3 = _f((10.0, 10.0, 10.0), "position correction gain K1", gt=0)
     K2: Vec3 = _f((50.0, 50.0, 50.0), "velocity correction gain K2", gt=0)
     rbf: RbfConfig = field(default_factory=RbfConfig)
+    delay_compensation: bool = _f(
+        True, "late pose samples update the observer at the instant they were taken (a replay) and the law acts "
+        "on the pose predicted to when its setpoint takes effect; false: every sample is taken as fresh")
+    position_latency_s: float = _f(
+        0.0, "age of a position fix beyond what its time_boot_ms says (an acoustic fix's travel and processing "
+        "time) [s]", ge=0, le=5)
+    yaw_latency_s: float = _f(0.0, "the same for the yaw [s]", ge=0, le=5)
+    setpoint_delay_s: float | None = _f(
+        None, "from a setpoint sent to its effect at the vehicle [s]; null = half the TIMESYNC round trip on a "
+        "link (0 offline and before the first reply)", ge=0, le=5)
+    history_s: float = _f(2.0, "how far back a late sample may still replay the observer [s]", gt=0, le=30)
 
 
 @dataclass(frozen=True)
@@ -268,6 +279,9 @@ class SimulationConfig:
     duration_s: float = _f(100.0, "offline run length [s]", gt=0)
     steady_from_s: float = _f(20.0, "start of the steady window for *_steady metrics [s]", ge=0)
     observer_from_s: float = _f(10.0, "observer_rmse is scored from this time on [s]", ge=0)
+    setpoint_delay_s: float = _f(
+        0.0, "the plant applies each tick's wrench this much later (whole ticks; a link's setpoint delay) [s]",
+        ge=0, le=5)
 
 
 # --------------------------------------------------------------------------- service

@@ -241,7 +241,7 @@ class Service:
                                 pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=None, event=self.event,
                                 on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop,
-                                lockstep=lockstep, gate=self.pose)
+                                lockstep=lockstep, gate=self.pose, sample_time=self.vclock.sample_time_ns)
         self._rerequest: asyncio.Task[None] | None = None
         self._stop: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -365,6 +365,9 @@ class Service:
             return
         self._clock_step(self.vclock.on_timesync(m.tc1, m.ts1, t_ns))
         est = self.vclock.estimate
+        if est is not None and est.source == "timesync" and self.cfg.observer.setpoint_delay_s is None \
+                and not self.lockstep:  # (lockstep: the plant waits for the setpoint, no delay)
+            self.loop.ap.set_setpoint_delay(est.uncertainty_ns / 1e9)  # half the best round trip
         if est is not None and self.recorder is not None:
             self.recorder.write("/vehicle_time", t_ns, topics.vehicle_time_message(est, t_ns - m.ts1))
 

@@ -92,7 +92,7 @@ class ControlLoop:
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
                  wall: Callable[[], float] = time.monotonic, lockstep: bool = False,
-                 gate: PoseGate | None = None):
+                 gate: PoseGate | None = None, sample_time: Callable[[int], float | None] | None = None):
         self.cfg = cfg
         self.clock = clock
         self.ap = autopilot
@@ -107,6 +107,9 @@ class ControlLoop:
         self.wall = wall
         self.lockstep = lockstep  # tag each setpoint with the step it answers (contract.lockstep_tag)
         self.gate = gate  # the pose decoder's gate state (coasting); None: the pose is taken as it comes
+        self.sample_time = sample_time  # vehicle time_boot_ms -> our ns (timesync.VehicleClock); None: as received
+        obs = cfg.observer
+        self.latency_ns = (round(obs.position_latency_s * 1e9), round(obs.yaw_latency_s * 1e9))
         self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
         self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
         self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
@@ -172,7 +175,8 @@ class ControlLoop:
             psi = yaw[0] if coast and yaw_ok else pose.psi
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
                                coast=coast, coast_yaw=yaw_ok,
-                               measured=not coast and now - pose.t_ns <= self.timeout_ns)
+                               measured=not coast and now - pose.t_ns <= self.timeout_ns,
+                               taken=self._taken(pose, yaw))
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         self._tracked = dec.track
@@ -200,6 +204,17 @@ class ControlLoop:
         if self.on_healthy is not None and missed == 0 and now - t_sched_ns < self.period_ns:
             self.on_healthy()
         return out
+
+    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None) -> tuple[float, float]:
+        """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
+        the clock estimate (never after they arrived), less the configured estimate latencies."""
+        yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
+        out = []
+        for ms, recv, lat in ((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
+                              (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1])):
+            t = None if ms is None or self.sample_time is None else self.sample_time(ms)
+            out.append(((recv if t is None or t > recv else t) - lat) / 1e9)
+        return out[0], out[1]
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

@@ -317,7 +317,8 @@ class PoseDecoder:
             self.yaw_interval.add((ms - self._yaw_ms) * MS)
         self._yaw, self._yaw_ms = (yaw, t_ns), ms
         if self.latest is not None and t_ns - self.latest.t_ns <= self.timeout_ns:
-            self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step)
+            self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step,
+                                              yaw_boot_ms=ms)
 
     def _on_global(self, msg: Any, t_ns: int) -> PoseSample | None:
         if msg.lat == 0 and msg.lon == 0:
@@ -329,29 +330,31 @@ class PoseDecoder:
             self.origin = (lat, lon)
         x, y = geodetic_to_ned(lat, lon, *self.origin)
         hdg = None if msg.hdg == HDG_UNKNOWN else math.radians(msg.hdg / 100.0)
-        return self._accept(x, y, self._yaw_now(t_ns, hdg), msg.time_boot_ms, t_ns, "global")
+        return self._accept(x, y, self._yaw_now(t_ns, hdg, msg.time_boot_ms), msg.time_boot_ms, t_ns, "global")
 
     def _on_local(self, msg: Any, t_ns: int) -> PoseSample | None:
-        return self._accept(float(msg.x), float(msg.y), self._yaw_now(t_ns, None),
+        return self._accept(float(msg.x), float(msg.y), self._yaw_now(t_ns, None, msg.time_boot_ms),
                             msg.time_boot_ms, t_ns, "local")
 
     # ------------------------------------------------------------------ checks
-    def _yaw_now(self, t_ns: int, fallback: float | None) -> float | None:
+    def _yaw_now(self, t_ns: int, fallback: float | None, boot_ms: int) -> tuple[float, int | None] | None:
+        """(yaw, its time_boot_ms) for a fix: the newest ATTITUDE's, else the fix's own heading."""
         if self._yaw is not None and (t_ns - self._yaw[1] <= self.timeout_ns or self.yaw_gate.rejected_since
                                       is not None):
-            return self._yaw[0]  # while yaws are being rejected: the last accepted one (the loop coasts)
-        return None if fallback is None else float(wrap(fallback))
+            return self._yaw[0], self._yaw_ms  # while yaws are being rejected: the last accepted one (the loop coasts)
+        return None if fallback is None else (float(wrap(fallback)), boot_ms)
 
     def _reject(self, reason: str) -> None:
         self.rejects[reason] += 1
         return None
 
-    def _accept(self, x: float, y: float, psi: float | None, boot_ms: int, t_ns: int,
+    def _accept(self, x: float, y: float, yaw: tuple[float, int | None] | None, boot_ms: int, t_ns: int,
                 source: str) -> PoseSample | None:
         if not (math.isfinite(x) and math.isfinite(y)):
             return self._reject("non_finite")
-        if psi is None:
+        if yaw is None:
             return self._reject("no_yaw")
+        psi, yaw_ms = yaw
         g = self.pos_gate
         last = self.latest
         self._repeats = self._repeats + 1 if (x, y) == self._raw else 0
@@ -387,7 +390,8 @@ class PoseDecoder:
             self.fix_interval.add((boot_ms - self._boot_ms) * MS)
         self._boot_ms = boot_ms
         self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
-                                 step=self._step)
+                                 step=self._step, boot_ms=boot_ms,
+                                 yaw_boot_ms=yaw_ms)
         self.accepted += 1
         return self.latest
 

@@ -268,6 +268,9 @@ class PoseSampler:
         self.n = 0
         self.xy: tuple[float, float] | None = None
         self.psi: float | None = None
+        lat = cfg.observer  # the estimate latencies the service is told of (not the simulated ones)
+        self._lat = (lat.position_latency_s, lat.yaw_latency_s)
+        self.taken: tuple[float, float] = (0.0, 0.0)  # when xy and psi arrived, less those latencies [s]
         self.rejected = 0  # non-finite samples not taken
         self._pos_id = pos_id
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
@@ -285,9 +288,11 @@ class PoseSampler:
                 self.rejected += 1
             elif msg_id == self._pos_id:
                 self.xy = (p[0], p[1])
+                self.taken = (self.n * self.h - self._lat[0], self.taken[1])
                 self._pose = None
             else:
                 self.psi = p[0]
+                self.taken = (self.taken[0], self.n * self.h - self._lat[1])
                 self._pose = None
 
     def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:

@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,8 @@ from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.io.topics import truth_message
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+ZERO = np.zeros(3)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -71,9 +74,10 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
     tick, pose, advance = pilot.tick, sampler.pose, sampler.advance
+    late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     for k in range(n):
         t = k * dt
-        out: TickOutput = tick(t, pose())
+        out: TickOutput = tick(t, pose(), taken=sampler.taken)
         x = vehicle.x  # [eta, nu] at the tick
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
@@ -87,7 +91,11 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
             t_ns = int(round(t * 1e9))
             recorder.write_tick(dataclasses.replace(out, e_true=_true_error(x[:3], out.eta_d)), t_ns, limits)
             recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
-        advance(vehicle, dt, out.tau if thrusters is None else thrusters.wrench(out.stick))
+        wrench = out.tau if thrusters is None else thrusters.wrench(out.stick)
+        if late:
+            late.append(wrench)
+            wrench = late.popleft()
+        advance(vehicle, dt, wrench)
     x = np.array(state).reshape(-1, 6)
     eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
     res = SimulationResult(t=np.arange(n) * dt, e=_true_error(eta_true, eta_d_arr),

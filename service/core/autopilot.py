@@ -10,7 +10,10 @@ usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 
 controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
 ``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`
 re-anchors after a relocation the pose gate accepted. A non-finite value anywhere in the
-computation yields neutral output and leaves the state untouched.
+computation yields neutral output and leaves the state untouched. With ``taken`` (the instants
+the measurement describes) and ``observer.delay_compensation``, a late sample corrects the observer
+at its own time and the law acts on the pose predicted to when the setpoint takes effect
+(:mod:`delay`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import numpy as np
 
 from auvftc.schema import Config
 from auvftc.service.core.baselines import PIDController
-from auvftc.service.core.controller import DSCController, PaperController
+from auvftc.service.core.controller import DSCController, PaperController, nominal_model
+from auvftc.service.core.delay import DelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, vec3, wrap_float
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
@@ -83,6 +87,18 @@ class Autopilot:
         self.t0: float | None = None
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
         self._held = False
+        obs = cfg.observer
+        self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0)) \
+            if obs.delay_compensation else None
+        self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps)
+
+    def _lead_ticks(self, seconds: float) -> int:
+        return max(0, round(seconds / self.dt))
+
+    def set_setpoint_delay(self, seconds: float) -> None:
+        """The measured delay from a setpoint sent to its effect (``observer.setpoint_delay_s`` null)."""
+        if self.delay is not None:
+            self.delay.set_lead(self._lead_ticks(seconds))
 
     @property
     def started(self) -> bool:
@@ -94,6 +110,8 @@ class Autopilot:
         self.offset = np.zeros(3)
         self.reference = make_reference(self.cfg.trajectory, eta)
         self.ctrl.start(np.asarray(eta, dtype=float), self.reference.sample(0.0))
+        if self.delay is not None:
+            self.delay.reset()
 
     def relocate(self, step: np.ndarray, shift: bool) -> None:
         """The pose gate accepted a relocation by ``step`` = [dx, dy, dpsi] (the fixes against the
@@ -108,6 +126,8 @@ class Autopilot:
         obs.eta_hat = obs.eta_hat + step  # eta_hat's yaw stays continuous
         if shift:
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
+        if self.delay is not None:
+            self.delay.reset()  # the stored states are in the old frame
 
     def _reference(self, t: float):
         ref = self.reference.sample(t - self.t0)
@@ -116,18 +136,25 @@ class Autopilot:
         return ref
 
     def tick(self, t: float, eta: np.ndarray, hold: bool = False, *, coast: bool = False,
-             coast_yaw: bool = False, measured: bool = True) -> TickOutput:
+             coast_yaw: bool = False, measured: bool = True,
+             taken: tuple[float, float] | None = None) -> TickOutput:
         """One control period at time t (s) with measured eta = [x, y, psi].
 
         ``hold``: neutral, the observer propagated (with eta only if ``measured``); ``coast``:
-        control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is)."""
+        control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is).
+        ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
+        compensation; None: as fresh)."""
         eta = np.array(eta, dtype=float)
         if not self.started:
             self.start(t, eta)
-        ref = self._reference(t)
         finite = all(map(math.isfinite, eta.tolist()))
+        if taken is not None and self.delay is not None and finite and not hold:
+            return self._compensated(t, eta, taken, coast, coast_yaw)
+        ref = self._reference(t)
         if hold or not finite:
             self._held = True
+            if self.delay is not None:
+                self.delay.reset()
             if finite:
                 self.ctrl.observe(self.dt, eta if measured else None)
             return self._output(t, eta, eta.tolist(), ref, None, None, hold=True, finite=finite)
@@ -147,6 +174,37 @@ class Autopilot:
         finally:
             if coast and adapt:
                 self.ctrl.adapt = adapt
+
+    def _compensated(self, t: float, eta: np.ndarray, taken: tuple[float, float], coast: bool,
+                     coast_yaw: bool) -> TickOutput:
+        """A tracking tick through the delay line: the observer replayed over the samples that
+        arrived late, the law on the state predicted to when the setpoint takes effect."""
+        if self._held:
+            self.ctrl.resume(eta, self._reference(t))
+            self._held = False
+        ctrl, line = self.ctrl, self.delay
+        obs = ctrl.observer
+        plan = line.plan(t, eta, taken, not coast, not coast or coast_yaw, obs.eh, obs.nh, self.predict)
+        obs.eh, obs.nh = plan.eh, plan.nh
+        adapt = getattr(ctrl, "adapt", None)
+        if coast and adapt:
+            ctrl.adapt = False  # nothing measured to learn from
+        try:
+            out = self._control(t, plan.eta, self._reference(t + line.lead * self.dt))
+        finally:
+            if coast and adapt:
+                ctrl.adapt = adapt
+        if out.finite:
+            nxt = line.commit(vec3(out.tau), self.predict)
+            if nxt is not None:
+                obs.eh, obs.nh = nxt
+        if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
+            ref = self._reference(t)
+            x, y, psi = plan.now.tolist()
+            xd, yd, psid = ref.eta.tolist()
+            out = dataclasses.replace(out, eta=plan.now, eta_d=ref.eta, eta_d_dot=ref.eta_dot,
+                                      e=np.array((x - xd, y - yd, wrap_float(psi - psid))))
+        return out
 
     def _control(self, t: float, eta: np.ndarray, ref) -> TickOutput:
         eta_l = eta.tolist()

@@ -319,6 +319,14 @@ class PaperController:
         self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
                                                        self._hold_e)
 
+    def _f_hat(self, nh: Vec3) -> Vec3:
+        """f_hat = theta^T phi(nu_hat) (+ the nominal model's -M^-1 (C + D) nu_hat); phi kept in self.nn."""
+        fx, fy, fn = self.nn.evaluate(nh)
+        if self.nominal:  # the NN learns only the rest
+            ax0, ay0, an0 = self._nominal_accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
+            return fx + ax0, fy + ay0, fn + an0
+        return fx, fy, fn
+
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         """tau_cmd of (22) and the intermediate signals, from the current state.
 
@@ -384,11 +392,7 @@ class PaperController:
         nhx, nhy, nhn = nh
         z2 = (nhx - p1[0], nhy - p1[1], nhn - p1[2])  # (14)
         nu2 = (z2[0] - xi2[0], z2[1] - xi2[1], z2[2] - xi2[2])  # (18)
-        fx, fy, fn = self.nn.evaluate(nh)  # f_hat = theta^T phi(nu_hat)
-        if self.nominal:  # + the model's -M^-1 (C + D) nu_hat: the NN learns only the rest
-            ax0, ay0, an0 = self._nominal_accel(nhx, nhy, nhn, 0.0, 0.0, 0.0)
-            fx, fy, fn = fx + ax0, fy + ay0, fn + an0
-        f_hat = (fx, fy, fn)
+        f_hat = self._f_hat(nh)
         tau = control_law(c, s, z1, z2, nu2, rate, f_hat, g, self.model)  # (22)
         eta_tilde = innovation(eta, eh)
         self._last_law = law = LawTerms(c, s, eta_tilde, z1, alpha1, p1, rate, z2, nu2, f_hat, tau)

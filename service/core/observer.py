@@ -29,6 +29,13 @@ def innovation(eta: Vec3, eta_hat: Vec3) -> Vec3:
     return eta[0] - eta_hat[0], eta[1] - eta_hat[1], wrap_float(eta[2] - eta_hat[2])
 
 
+def partial_innovation(meas: tuple, eta_hat: Vec3) -> Vec3:
+    """:func:`innovation` of a measurement with None for an axis not measured (zero there)."""
+    x, y, psi = meas
+    return (0.0 if x is None else x - eta_hat[0], 0.0 if y is None else y - eta_hat[1],
+            0.0 if psi is None else wrap_float(psi - eta_hat[2]))
+
+
 def observer_step(h: float, c: float, s: float, eta_hat: Vec3, nu_hat: Vec3, eta_tilde: Vec3, f_hat: Vec3,
                   m_inv_tau: Vec3, g: ObserverGains) -> tuple[Vec3, Vec3]:
     """One explicit Euler step of (6): the new (eta_hat, nu_hat).

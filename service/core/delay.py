@@ -1,0 +1,206 @@
+"""Delay compensation (pure): the observer replayed over late pose samples, and the law acting
+on the pose predicted to the instant its setpoint takes effect. Owned by ``autopilot.Autopilot``.
+
+A pose sample describes the vehicle at the instant it was *taken* (the vehicle's stamp on our
+clock, less the estimate's own latency), earlier than the tick that first reads it. Each tick
+keeps the observer state it started from, whether the position and the yaw were usable then,
+and the wrench it sent. A sample taken at ``t_s`` belongs to the first tick at or after ``t_s``;
+when one arrives, the observer (6) is replayed from that tick's stored state to now, every
+replayed tick corrected by the sample that stood for the vehicle then and driven by the wrench in
+effect at the vehicle then. A sample stands for the vehicle from its own tick until its stream's
+usual gap has passed (the held-sample correction the observer makes without delay); later ticks
+run on the prediction. So a late sample updates the estimate at its own time, never as if it were
+fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one replays
+from its own, older, tick and gives way from the ticks a newer sample owns.
+
+The tick's law acts on the sample that stands for the vehicle now (none: the prediction), and
+with a setpoint delay of ``lead`` ticks on the state predicted to ``now + lead`` through the
+wrenches already sent, the sample moved on by that prediction (the reference is sampled there
+too). Without a lead the controller's own observer step is the compensated one, and with fresh
+samples the whole tick is the uncompensated tick.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import insort
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvftc.service.core.frames import ZERO3, Vec3, wrap_float
+from auvftc.service.core.model import VesselModel
+from auvftc.service.core.observer import ObserverGains, observer_step, partial_innovation
+
+Meas = tuple  # (x, y, psi), None for an axis not measured: its correction is zero
+Predict = Callable[[float, Vec3, Vec3, Meas, Vec3], tuple[Vec3, Vec3]]  # (dt, eta_hat, nu_hat, meas, tau)
+SAMPLES = 64  # samples kept per stream (a replay reaches back at most ``history_s``)
+GAPS = 9  # the usual gap of a stream: the median of its last GAPS gaps
+
+
+def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int) -> Predict:
+    """The replay's and the prediction's observer step: (6) over dt (``substeps`` Euler steps)
+    with f_hat + M^-1 tau = the nominal model's M^-1 (tau - C nu - D nu) (the ``model`` section)
+    and the wrench in effect; ``meas`` (x, y, psi), None for an axis not measured. The model, not
+    the adaptive NN: the NN is learnt to cancel tracking error in closed loop, not to predict."""
+    accel = model.accel_function()
+
+    def predict(dt: float, eh: Vec3, nh: Vec3, meas: Meas, tau: Vec3) -> tuple[Vec3, Vec3]:
+        h = dt / substeps
+        for _ in range(substeps):
+            psi = eh[2] if meas[2] is None else meas[2]
+            eh, nh = observer_step(h, math.cos(psi), math.sin(psi), eh, nh, partial_innovation(meas, eh),
+                                   accel(nh[0], nh[1], nh[2], tau[0], tau[1], tau[2]), ZERO3, gains)
+        return eh, nh
+
+    return predict
+
+
+class _Tick:
+    __slots__ = ("t", "eh", "nh", "pos_ok", "yaw_ok", "tau")
+
+    def __init__(self, t: float, eh: Vec3, nh: Vec3, pos_ok: bool, yaw_ok: bool):
+        self.t, self.eh, self.nh, self.pos_ok, self.yaw_ok, self.tau = t, eh, nh, pos_ok, yaw_ok, ZERO3
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one tick acts on."""
+
+    eta: np.ndarray  # the pose the law uses (at now + lead)
+    now: np.ndarray | None  # the pose at now, with a lead (None: eta)
+    eh: Vec3  # the observer state the law uses (at now + lead)
+    nh: Vec3
+    replayed: int  # ticks replayed for the samples that arrived
+    age_s: float  # of the position sample the tick uses (0: fresh or none)
+
+
+class DelayLine:
+    """Tick history, sample history and the replay (module docstring)."""
+
+    def __init__(self, dt: float, history_s: float, lead_ticks: int = 0):
+        self.dt = dt
+        self._eps = 1e-3 * dt  # float noise in the instants
+        self._keep = max(2, math.ceil(history_s / dt))
+        self.lead = lead_ticks
+        self.ticks: deque[_Tick] = deque(maxlen=self._keep + lead_ticks + 1)
+        self.pos: list[tuple[float, float, float]] = []  # (taken, x, y), oldest first
+        self.yaw: list[tuple[float, float]] = []  # (taken, psi)
+        self._gaps: tuple[deque[float], deque[float]] = (deque(maxlen=GAPS), deque(maxlen=GAPS))
+        self._hold = [math.inf, math.inf]  # how long a sample stands for the vehicle: its stream's usual gap
+        self._seen: tuple[float | None, float | None] = (None, None)  # the latest taken times read
+        self._meas: Meas = (None, None, None)  # the current tick's
+        self.replays = 0  # samples that caused a replay
+        self.replayed = 0  # ticks replayed in all
+        self.too_old = 0  # samples taken before the history began (applied from its oldest tick)
+
+    def reset(self) -> None:
+        """Forget the history (start, hold, relocation: the stored states no longer apply)."""
+        self.ticks.clear()
+        self.pos.clear()
+        self.yaw.clear()
+        self._seen = (None, None)
+        for g in self._gaps:
+            g.clear()
+        self._hold = [math.inf, math.inf]
+
+    def set_lead(self, lead_ticks: int) -> None:
+        """The setpoint delay in ticks (it may be measured while running)."""
+        if lead_ticks != self.lead:
+            self.lead = lead_ticks
+            self.ticks = deque(self.ticks, maxlen=self._keep + lead_ticks + 1)
+
+    # ------------------------------------------------------------------ per tick
+    def plan(self, t: float, eta: np.ndarray, taken: tuple[float, float], pos_ok: bool, yaw_ok: bool,
+             eh: Vec3, nh: Vec3, predict: Predict) -> Plan:
+        """The tick at ``t`` reads ``eta`` (position taken at ``taken[0]``, yaw at ``taken[1]``);
+        ``pos_ok``/``yaw_ok``: usable (not coasting); (eh, nh): the observer's state now."""
+        ticks, n = self.ticks, len(self.ticks)
+        start = n
+        x, y, psi = eta.tolist()
+        if pos_ok and taken[0] != self._seen[0]:
+            self._add(0, self.pos, (taken[0], x, y))
+            start = min(start, self._owner(taken[0], count=True))
+        if yaw_ok and taken[1] != self._seen[1]:
+            self._add(1, self.yaw, (taken[1], psi))
+            start = min(start, self._owner(taken[1], count=True))
+        self._seen = taken
+        replayed = n - start
+        if replayed:
+            self.replays += 1
+            self.replayed += replayed
+            e, v = ticks[start].eh, ticks[start].nh
+            for j in range(start, n):
+                rec = ticks[j]
+                e, v = predict(self.dt, e, v, self._at(rec.t, rec.pos_ok, rec.yaw_ok), self._tau(j))
+                if j + 1 < n:
+                    ticks[j + 1].eh, ticks[j + 1].nh = e, v
+            eh, nh = e, v
+        ps = self._newest(self.pos, t, self._hold[0]) if pos_ok else None
+        ys = self._newest(self.yaw, t, self._hold[1]) if yaw_ok else None
+        self._meas = (None if ps is None else ps[1], None if ps is None else ps[2], None if ys is None else ys[1])
+        el, vl = eh, nh
+        for j in range(n, n + self.lead):  # to when this tick's setpoint takes effect: the wrenches already sent
+            el, vl = predict(self.dt, el, vl, (None, None, None), self._tau(j))
+        # the sample that stands for the vehicle now, moved on by the lead; without one the prediction
+        lx, ly = (el[0], el[1]) if ps is None else (ps[1] + (el[0] - eh[0]), ps[2] + (el[1] - eh[1]))
+        lpsi = el[2] if ys is None else wrap_float(ys[1] + (el[2] - eh[2]))
+        now = None
+        if self.lead:
+            now = np.array([eh[0] if ps is None else ps[1], eh[1] if ps is None else ps[2],
+                            eh[2] if ys is None else ys[1]])
+        ticks.append(_Tick(t, eh, nh, pos_ok, yaw_ok))
+        age = 0.0 if ps is None else t - ps[0]
+        return Plan(np.array([lx, ly, lpsi]), now, el, vl, replayed, age)
+
+    def commit(self, tau: Vec3, predict: Predict) -> tuple[Vec3, Vec3] | None:
+        """The current tick sent ``tau``: the observer state for the next tick, or None without a
+        lead: then the controller's own step (on the pose :meth:`plan` gave) is that step."""
+        rec = self.ticks[-1]
+        rec.tau = tau
+        if not self.lead:
+            return None
+        return predict(self.dt, rec.eh, rec.nh, self._meas, self._tau(len(self.ticks) - 1))
+
+    # ------------------------------------------------------------------ lookups
+    def _owner(self, taken: float, count: bool = False) -> int:
+        """Index of the stored tick a sample taken at ``taken`` belongs to: the first one at or
+        after it (len(ticks): none, the current tick)."""
+        ticks, lim = self.ticks, taken - self._eps
+        k = len(ticks)
+        while k > 0 and ticks[k - 1].t >= lim:
+            k -= 1
+        if count and k == 0 and ticks and ticks[0].t > lim + self.dt:
+            self.too_old += 1
+        return k
+
+    def _tau(self, j: int) -> Vec3:
+        """The wrench in effect at the vehicle during tick j: the one sent ``lead`` ticks before."""
+        i = j - self.lead
+        return self.ticks[i].tau if i >= 0 else self.ticks[0].tau if self.ticks else ZERO3
+
+    def _add(self, i: int, samples: list, sample: tuple) -> None:
+        if samples and sample[0] > samples[-1][0]:
+            gaps = self._gaps[i]
+            gaps.append(sample[0] - samples[-1][0])
+            if len(gaps) >= 2:
+                self._hold[i] = sorted(gaps)[len(gaps) // 2]
+        insort(samples, sample)
+        del samples[:-SAMPLES]
+
+    def _newest(self, samples: list, t: float, hold: float) -> tuple | None:
+        """The sample that stands for the vehicle at a tick at t: the newest one taken at or
+        before t, while its stream's usual gap has not passed since."""
+        eps = self._eps
+        for s in reversed(samples):
+            if s[0] - eps <= t:
+                return s if t < s[0] + hold - eps else None
+        return None
+
+    def _at(self, t: float, pos_ok: bool, yaw_ok: bool) -> Meas:
+        """The measurement a stored tick at t uses in a replay."""
+        p = self._newest(self.pos, t, self._hold[0]) if pos_ok else None
+        y = self._newest(self.yaw, t, self._hold[1]) if yaw_ok else None
+        return (None if p is None else p[1], None if p is None else p[2], None if y is None else y[1])
