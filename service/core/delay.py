@@ -88,7 +88,6 @@ class DelayLine:
         self.ticks: deque[_Tick] = deque(maxlen=self._keep + lead_ticks + 1)
         self.pos: list[tuple[float, float, float]] = []  # (taken, x, y), oldest first
         self.yaw: list[tuple[float, float]] = []  # (taken, psi)
-        self._gaps: tuple[deque[float], deque[float]] = (deque(maxlen=GAPS), deque(maxlen=GAPS))
         self._hold = [math.inf, math.inf]  # how long a sample stands for the vehicle: its stream's usual gap
         self._seen: tuple[float | None, float | None] = (None, None)  # the latest taken times read
         self._meas: Meas = (None, None, None)  # the current tick's
@@ -102,8 +101,6 @@ class DelayLine:
         self.pos.clear()
         self.yaw.clear()
         self._seen = (None, None)
-        for g in self._gaps:
-            g.clear()
         self._hold = [math.inf, math.inf]
 
     def set_lead(self, lead_ticks: int) -> None:
@@ -182,13 +179,13 @@ class DelayLine:
         return self.ticks[i].tau if i >= 0 else self.ticks[0].tau if self.ticks else ZERO3
 
     def _add(self, i: int, samples: list, sample: tuple) -> None:
-        if samples and sample[0] > samples[-1][0]:
-            gaps = self._gaps[i]
-            gaps.append(sample[0] - samples[-1][0])
-            if len(gaps) >= 2:
-                self._hold[i] = sorted(gaps)[len(gaps) // 2]
+        """Keep a sample in time order; its stream's usual gap: the median of the newest ones'."""
         insort(samples, sample)
         del samples[:-SAMPLES]
+        recent = samples[-GAPS - 1:]
+        if len(recent) >= 3:
+            gaps = sorted(b[0] - a[0] for a, b in zip(recent, recent[1:]))
+            self._hold[i] = gaps[len(gaps) // 2]
 
     def _newest(self, samples: list, t: float, hold: float) -> tuple | None:
         """The sample that stands for the vehicle at a tick at t: the newest one taken at or

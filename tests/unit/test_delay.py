@@ -1,0 +1,135 @@
+"""Delay compensation (service/core/delay.py): late pose samples and a setpoint delay, offline
+(``simulate`` with sensor latencies and ``simulation.setpoint_delay_s``) and in the loop's
+conversion of the vehicle's stamps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from auvftc.commands import simulate
+from auvftc.config import load, replace
+from auvftc.schema import Config
+from auvftc.service.clock import ManualClock
+from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.delay import DelayLine
+from auvftc.service.failsafe import Failsafe
+from auvftc.service.loop import ControlLoop, VehicleStatus
+from auvftc.service.messages import PoseSample
+
+DT = 0.02
+
+
+def steady_position_rmse(cfg: Config) -> float:
+    r = simulate.run(cfg).metrics["rmse_steady"]
+    return math.hypot(r["x"], r["y"])
+
+
+def realistic(**changes) -> Config:
+    return replace(load("config/vehicle_realistic.yaml"),
+                   **{"simulation.duration_s": 40.0, "simulation.steady_from_s": 20.0, **changes})
+
+
+def test_fresh_samples_leave_the_closed_loop_exactly_as_without_compensation() -> None:
+    """10 Hz GPS and 20 Hz compass at 50 Hz control, no latency: the same run to the last bit."""
+    on = simulate.run(realistic(**{"simulation.duration_s": 15.0}))
+    off = simulate.run(realistic(**{"simulation.duration_s": 15.0, "observer.delay_compensation": False}))
+    assert np.array_equal(on.e, off.e) and np.array_equal(on.tau, off.tau)
+
+
+def test_a_known_pose_latency_is_compensated() -> None:
+    """Position and yaw 0.2 s old: without compensation the loop oscillates far off the circle."""
+    late = {"sensors.gps.latency_s": 0.2, "sensors.compass.latency_s": 0.2}
+    known = {"observer.position_latency_s": 0.2, "observer.yaw_latency_s": 0.2}
+    nominal = steady_position_rmse(realistic())
+    told = steady_position_rmse(realistic(**late, **known))
+    untold = steady_position_rmse(realistic(**late))  # the latency not configured: samples taken as fresh
+    assert told < 2.5 * nominal, (told, nominal)
+    assert untold > 3 * told, (untold, told)
+
+
+def test_a_setpoint_delay_is_compensated_by_the_lead() -> None:
+    """0.2 s from setpoint to effect (no noise, no current: what the model can predict): without
+    the lead the loop swings 0.45 m off the circle, with it the error stays near nominal."""
+    calm = {"sensors.gps.noise_std_m": 0.0, "sensors.compass.noise_std_deg": 0.0, "disturbance.current_ned": (0.0, 0.0)}
+    nominal = steady_position_rmse(realistic(**calm))
+    delay = {"simulation.setpoint_delay_s": 0.2}
+    lead = steady_position_rmse(realistic(**calm, **delay, **{"observer.setpoint_delay_s": 0.2}))
+    no_lead = steady_position_rmse(realistic(**calm, **delay))
+    assert lead < 3 * nominal, (lead, nominal)
+    assert no_lead > 10 * lead, (no_lead, lead)
+
+
+# ---------------------------------------------------------------------- the delay line alone
+K = 3.0
+
+
+def toy_predict(h, eh, nh, meas, tau):
+    """A kinematic observer per axis: eta_hat' = nu_hat + K et, nu_hat' = tau + K et."""
+    et = [0.0 if m is None else m - e for m, e in zip(meas, eh)]
+    return (tuple(e + h * (n + K * d) for e, n, d in zip(eh, nh, et)),
+            tuple(n + h * (u + K * d) for n, u, d in zip(nh, tau, et)))
+
+
+def run_line(arrivals: dict[int, tuple[float, float]], ticks: int) -> tuple[DelayLine, list]:
+    """Feed a DelayLine one tick at a time: from tick k on the pose read is ``arrivals[k]``
+    (taken, x); the controller's own step is the toy observer's on the pose the plan gives."""
+    line = DelayLine(DT, 2.0)
+    eh, nh = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    current = (0.0, 0.0)
+    states = []
+    for k in range(ticks):
+        current = arrivals.get(k, current)
+        plan = line.plan(k * DT, np.array([current[1], 0.0, 0.0]), (current[0], k * DT), True, True, eh, nh,
+                         toy_predict)
+        eh, nh = toy_predict(DT, plan.eh, plan.nh, tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
+        line.commit((0.0, 0.0, 0.0), toy_predict)
+        states.append(eh)
+    return line, states
+
+
+def test_a_late_sample_corrects_the_estimate_at_its_own_time() -> None:
+    """A vehicle at 0.5 m/s, 10 Hz fixes that arrive 10 ticks (0.2 s) late: the estimate of now
+    converges as fast and as close as with fresh fixes (the replay), instead of lagging 0.1 m."""
+    fresh = {k: (k * DT, 0.5 * k * DT) for k in range(0, 500, 5)}
+    late = {k + 10: (k * DT, 0.5 * k * DT) for k in range(0, 500, 5)}
+    _, s_fresh = run_line(fresh, 500)
+    line, s_late = run_line(late, 500)
+    truth = 0.5 * DT * np.arange(1, 501)
+    err_fresh = np.abs(np.array(s_fresh)[300:, 0] - truth[300:]).max()
+    err_late = np.abs(np.array(s_late)[300:, 0] - truth[300:]).max()
+    assert err_late < 1.5 * err_fresh + 1e-3, (err_late, err_fresh)
+    assert line.replays >= 95 and line.replayed >= 95 * 10  # one per fix (98 arrive), 10 ticks back
+
+
+def test_out_of_order_samples_end_where_in_order_ones_do() -> None:
+    """Two late fixes arriving in the wrong order give, once both are in, the estimate they give in
+    order (the older one replays from its own tick; the newer one keeps the ticks it owns)."""
+    in_order = {20: (0.10, 1.0), 21: (0.14, 1.1)}
+    swapped = {20: (0.14, 1.1), 21: (0.10, 1.0)}
+    _, a = run_line(in_order, 40)
+    _, b = run_line(swapped, 40)
+    assert a[20] != b[20] and a[21:] == b[21:]
+
+
+def test_a_sample_older_than_the_history_is_counted_and_used_from_the_oldest_tick() -> None:
+    """A fix 5 s old with 2 s of history, newer than any other: it corrects from the oldest tick kept."""
+    line, states = run_line({0: (-10.0, 0.0), 150: (-5.0, 2.0)}, 160)
+    assert line.too_old == 1 and states[149][0] == 0.0 and states[-1][0] > 0.5
+
+
+# ---------------------------------------------------------------------- the loop's stamps
+def test_the_loop_dates_samples_by_the_vehicle_clock_and_the_configured_latency() -> None:
+    cfg = replace(Config(), **{"trajectory.kind": "hold", "observer.position_latency_s": 0.5})
+    clock = ManualClock()
+    loop = ControlLoop(cfg, clock, Autopilot(cfg), Failsafe(cfg), pose=lambda: None,
+                       vehicle=VehicleStatus(), send=lambda m: None,
+                       sample_time=lambda ms: ms * 1e6 - 3e9)  # the vehicle's clock is 3 s ahead of ours
+    pose = PoseSample(t_ns=10_200_000_000, x=0.0, y=0.0, psi=0.0, boot_ms=13_000, yaw_boot_ms=13_150)
+    taken = loop._taken(pose, (0.0, 10_180_000_000))
+    assert taken[0] == 10.0 - 0.5  # taken at 10.0 s our time, less the configured 0.5 s
+    # the yaw's stamp says 10.15 s, but it arrived at 10.18 s (<= the fix): the pose's reception bounds it
+    assert math.isclose(taken[1], 10.15)
+    future = PoseSample(t_ns=10_000_000_000, x=0.0, y=0.0, psi=0.0, boot_ms=13_500, yaw_boot_ms=None)
+    assert loop._taken(future, None) == (10.0 - 0.5, 10.0)  # never after it arrived; no stamp: as received
