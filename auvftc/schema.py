@@ -303,6 +303,9 @@ class LinkConfig:
     stream_rates: StreamRates = field(default_factory=StreamRates)
     heartbeat_wait_s: float = _f(30.0, "how long to wait for the vehicle at start [s]", gt=0)
     heartbeat_timeout_s: float = _f(3.0, "vehicle heartbeat loss after [s]", gt=0)
+    heartbeat_grace_s: float = _f(
+        10.0, "while other messages from the vehicle keep arriving, its link counts as lost only once the last "
+        "HEARTBEAT is this old (a lossy link drops heartbeats too); 0 = the HEARTBEAT alone counts [s]", ge=0)
     origin_lat_deg: float | None = _f(None, "NED origin latitude; null = first good fix")
     origin_lon_deg: float | None = _f(None, "NED origin longitude; null = first good fix")
     arm_on_start: bool = _f(False, "arm the vehicle at start (off: the operator arms)")

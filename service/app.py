@@ -220,6 +220,7 @@ class Service:
         self.pose = PoseDecoder(cfg)
         self.monitor = VehicleMonitor()
         self.vehicle = self.monitor.status
+        self.vehicle.heartbeat_grace_s = cfg.link.heartbeat_grace_s
         self.anchor = FrameAnchor(lc.origin_reset_action, shift=lc.origin_lat_deg is None)
         self.authority = CommandAuthority(lc.vehicle_system, cfg.failsafe.conflict_action)
         self.rates = RateMonitor(requested_rates(config_mod.to_dict(lc.stream_rates)))

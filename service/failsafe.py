@@ -13,8 +13,9 @@ States:
 
 Conditions (the ``reason`` of a transition lists the active ones, comma separated):
 ``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), ``non_finite`` (a
-non-finite controller output; held at least one pose timeout), ``heartbeat_lost`` (vehicle
-HEARTBEAT older than ``link.heartbeat_timeout_s``), ``disarmed`` / ``not_manual`` (vehicle not
+non-finite controller output; held at least one pose timeout), ``heartbeat_lost`` (the vehicle's
+link silent for ``link.heartbeat_timeout_s``: no HEARTBEAT, nor, while the last HEARTBEAT is at
+most ``link.heartbeat_grace_s`` old, any other message), ``disarmed`` / ``not_manual`` (vehicle not
 armed in MANUAL, when ``failsafe.require_armed_manual``), ``operator_stop``.
 """
 

@@ -69,9 +69,19 @@ class VehicleStatus:
     heartbeat_t: float | None = None  # time.monotonic() of the last HEARTBEAT (wall: lockstep-proof)
     armed: bool = False
     custom_mode: int | None = None
+    message_t: float | None = None  # time.monotonic() of the last message of any kind from the vehicle
+    heartbeat_grace_s: float = 0.0  # ``link.heartbeat_grace_s``
 
     def heartbeat_age_s(self, now: float) -> float | None:
-        return None if self.heartbeat_t is None else now - self.heartbeat_t
+        """The link's age as the failsafe judges it: since the last HEARTBEAT, or since the last
+        message of any kind while the HEARTBEAT is at most ``heartbeat_grace_s`` old (a lossy link
+        drops heartbeats too, and the pose still arrives)."""
+        if self.heartbeat_t is None:
+            return None
+        age = now - self.heartbeat_t
+        if self.message_t is not None and age <= self.heartbeat_grace_s:
+            return min(age, now - self.message_t)
+        return age
 
 
 class ControlLoop:

@@ -120,6 +120,7 @@ class VehicleMonitor:
     def on_message(self, m: Any, wall_s: float) -> list[Note]:
         """One message from the vehicle, received at ``wall_s`` (time.monotonic())."""
         notes: list[Note] = []
+        self.status.message_t = wall_s
         boot_ms = getattr(m, "time_boot_ms", None)
         if boot_ms is not None:
             notes += self._check_reboot(m.get_msgId(), int(boot_ms))

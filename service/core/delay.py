@@ -35,7 +35,8 @@ from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import ObserverGains, observer_step, partial_innovation
 
 Meas = tuple  # (x, y, psi), None for an axis not measured: its correction is zero
-Predict = Callable[[float, Vec3, Vec3, Meas, Vec3], tuple[Vec3, Vec3]]  # (dt, eta_hat, nu_hat, meas, tau)
+State = tuple[Vec3, Vec3, Vec3]  # (eta_hat, nu_hat, d_hat): pose, velocity, disturbance acceleration (NED)
+Predict = Callable[[float, State, Meas, Vec3], State]  # (dt, state, meas, tau)
 SAMPLES = 64  # samples kept per stream (a replay reaches back at most ``history_s``)
 GAPS = 9  # the usual gap of a stream: the median of its last GAPS gaps
 
@@ -43,26 +44,35 @@ GAPS = 9  # the usual gap of a stream: the median of its last GAPS gaps
 def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int) -> Predict:
     """The replay's and the prediction's observer step: (6) over dt (``substeps`` Euler steps)
     with f_hat + M^-1 tau = the nominal model's M^-1 (tau - C nu - D nu) (the ``model`` section)
-    and the wrench in effect; ``meas`` (x, y, psi), None for an axis not measured. The model, not
-    the adaptive NN: the NN is learnt to cancel tracking error in closed loop, not to predict."""
+    and the wrench in effect, plus d_hat: what the model misses (a current, a tether), a constant
+    acceleration in NED learnt from the innovation (d_hat_dot = K3 eta_tilde, K3 = K1 K2 / 10:
+    the third-order error dynamics stay stable). ``meas`` (x, y, psi), None for an axis not
+    measured. The model, not the adaptive NN: the NN is learnt to cancel tracking error in closed
+    loop, not to predict."""
     accel = model.accel_function()
+    k3 = tuple(0.1 * a * b for a, b in zip(gains.K1, gains.K2))
 
-    def predict(dt: float, eh: Vec3, nh: Vec3, meas: Meas, tau: Vec3) -> tuple[Vec3, Vec3]:
+    def predict(dt: float, state: State, meas: Meas, tau: Vec3) -> State:
         h = dt / substeps
+        eh, nh, d = state
         for _ in range(substeps):
             psi = eh[2] if meas[2] is None else meas[2]
-            eh, nh = observer_step(h, math.cos(psi), math.sin(psi), eh, nh, partial_innovation(meas, eh),
-                                   accel(nh[0], nh[1], nh[2], tau[0], tau[1], tau[2]), ZERO3, gains)
-        return eh, nh
+            c, s = math.cos(psi), math.sin(psi)
+            et = partial_innovation(meas, eh)
+            ax, ay, an = accel(nh[0], nh[1], nh[2], tau[0], tau[1], tau[2])
+            f = (ax + c * d[0] + s * d[1], ay - s * d[0] + c * d[1], an + d[2])  # + J^T d_hat
+            eh, nh = observer_step(h, c, s, eh, nh, et, f, ZERO3, gains)
+            d = (d[0] + h * k3[0] * et[0], d[1] + h * k3[1] * et[1], d[2] + h * k3[2] * et[2])
+        return eh, nh, d
 
     return predict
 
 
 class _Tick:
-    __slots__ = ("t", "eh", "nh", "pos_ok", "yaw_ok", "tau")
+    __slots__ = ("t", "state", "pos_ok", "yaw_ok", "tau")
 
-    def __init__(self, t: float, eh: Vec3, nh: Vec3, pos_ok: bool, yaw_ok: bool):
-        self.t, self.eh, self.nh, self.pos_ok, self.yaw_ok, self.tau = t, eh, nh, pos_ok, yaw_ok, ZERO3
+    def __init__(self, t: float, state: State, pos_ok: bool, yaw_ok: bool):
+        self.t, self.state, self.pos_ok, self.yaw_ok, self.tau = t, state, pos_ok, yaw_ok, ZERO3
 
 
 @dataclass(frozen=True)
@@ -91,6 +101,7 @@ class DelayLine:
         self._hold = [math.inf, math.inf]  # how long a sample stands for the vehicle: its stream's usual gap
         self._seen: tuple[float | None, float | None] = (None, None)  # the latest taken times read
         self._meas: Meas = (None, None, None)  # the current tick's
+        self._d: Vec3 = ZERO3  # d_hat now (``model_predictor``)
         self.replays = 0  # samples that caused a replay
         self.replayed = 0  # ticks replayed in all
         self.too_old = 0  # samples taken before the history began (applied from its oldest tick)
@@ -101,6 +112,7 @@ class DelayLine:
         self.pos.clear()
         self.yaw.clear()
         self._seen = (None, None)
+        self._d = ZERO3
         self._hold = [math.inf, math.inf]
 
     def set_lead(self, lead_ticks: int) -> None:
@@ -128,19 +140,20 @@ class DelayLine:
         if replayed:
             self.replays += 1
             self.replayed += replayed
-            e, v = ticks[start].eh, ticks[start].nh
+            st = ticks[start].state
             for j in range(start, n):
                 rec = ticks[j]
-                e, v = predict(self.dt, e, v, self._at(rec.t, rec.pos_ok, rec.yaw_ok), self._tau(j))
+                st = predict(self.dt, st, self._at(rec.t, rec.pos_ok, rec.yaw_ok), self._tau(j))
                 if j + 1 < n:
-                    ticks[j + 1].eh, ticks[j + 1].nh = e, v
-            eh, nh = e, v
+                    ticks[j + 1].state = st
+            eh, nh, self._d = st
         ps = self._newest(self.pos, t, self._hold[0]) if pos_ok else None
         ys = self._newest(self.yaw, t, self._hold[1]) if yaw_ok else None
         self._meas = (None if ps is None else ps[1], None if ps is None else ps[2], None if ys is None else ys[1])
-        el, vl = eh, nh
+        st = (eh, nh, self._d)
         for j in range(n, n + self.lead):  # to when this tick's setpoint takes effect: the wrenches already sent
-            el, vl = predict(self.dt, el, vl, (None, None, None), self._tau(j))
+            st = predict(self.dt, st, (None, None, None), self._tau(j))
+        el, vl = st[0], st[1]
         # the sample that stands for the vehicle now, moved on by the lead; without one the prediction
         lx, ly = (el[0], el[1]) if ps is None else (ps[1] + (el[0] - eh[0]), ps[2] + (el[1] - eh[1]))
         lpsi = el[2] if ys is None else wrap_float(ys[1] + (el[2] - eh[2]))
@@ -148,7 +161,7 @@ class DelayLine:
         if self.lead:
             now = np.array([eh[0] if ps is None else ps[1], eh[1] if ps is None else ps[2],
                             eh[2] if ys is None else ys[1]])
-        ticks.append(_Tick(t, eh, nh, pos_ok, yaw_ok))
+        ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
         age = 0.0 if ps is None else t - ps[0]
         return Plan(np.array([lx, ly, lpsi]), now, el, vl, replayed, age)
 
@@ -159,7 +172,8 @@ class DelayLine:
         rec.tau = tau
         if not self.lead:
             return None
-        return predict(self.dt, rec.eh, rec.nh, self._meas, self._tau(len(self.ticks) - 1))
+        eh, nh, self._d = predict(self.dt, rec.state, self._meas, self._tau(len(self.ticks) - 1))
+        return eh, nh
 
     # ------------------------------------------------------------------ lookups
     def _owner(self, taken: float, count: bool = False) -> int:

@@ -172,7 +172,7 @@ def relay_run(tmp_path_factory):
     """One realtime run: pose dropout of 1 s at +2 s, heartbeat loss of 4.5 s at +5 s."""
     tmp_path = tmp_path_factory.mktemp("relay")
     cfg = write_config(tmp_path, failsafe={"conflict_action": "report", "stop_action": "neutral"},
-                       link={"heartbeat_timeout_s": 2.0})
+                       link={"heartbeat_timeout_s": 2.0, "heartbeat_grace_s": 0.0})  # the HEARTBEAT alone
     sim_port = free_udp_port()
     sim = start_sim(cfg, sim_port, "realtime")
     relay = Relay(sim_port)

@@ -65,11 +65,12 @@ def test_a_setpoint_delay_is_compensated_by_the_lead() -> None:
 K = 3.0
 
 
-def toy_predict(h, eh, nh, meas, tau):
-    """A kinematic observer per axis: eta_hat' = nu_hat + K et, nu_hat' = tau + K et."""
+def toy_predict(h, state, meas, tau):
+    """A kinematic observer per axis: eta_hat' = nu_hat + K et, nu_hat' = tau + K et (no d_hat)."""
+    eh, nh, d = state
     et = [0.0 if m is None else m - e for m, e in zip(meas, eh)]
-    return (tuple(e + h * (n + K * d) for e, n, d in zip(eh, nh, et)),
-            tuple(n + h * (u + K * d) for n, u, d in zip(nh, tau, et)))
+    return (tuple(e + h * (n + K * x) for e, n, x in zip(eh, nh, et)),
+            tuple(n + h * (u + K * x) for n, u, x in zip(nh, tau, et)), d)
 
 
 def run_line(arrivals: dict[int, tuple[float, float]], ticks: int) -> tuple[DelayLine, list]:
@@ -83,7 +84,7 @@ def run_line(arrivals: dict[int, tuple[float, float]], ticks: int) -> tuple[Dela
         current = arrivals.get(k, current)
         plan = line.plan(k * DT, np.array([current[1], 0.0, 0.0]), (current[0], k * DT), True, True, eh, nh,
                          toy_predict)
-        eh, nh = toy_predict(DT, plan.eh, plan.nh, tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
+        eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
         line.commit((0.0, 0.0, 0.0), toy_predict)
         states.append(eh)
     return line, states

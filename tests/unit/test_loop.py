@@ -117,6 +117,15 @@ def test_heartbeat_loss_is_judged_on_wall_time():
     assert not r.tick_at(40).hold
 
 
+def test_other_traffic_keeps_the_link_alive_within_the_heartbeat_grace():
+    """A lossy link drops heartbeats while the pose arrives: not a lost link until the grace is over."""
+    v = VehicleStatus(heartbeat_t=0.0, message_t=3.9, heartbeat_grace_s=6.0)
+    assert v.heartbeat_age_s(4.0) == pytest.approx(0.1)
+    v.message_t = 6.9
+    assert v.heartbeat_age_s(7.0) == 7.0  # the last HEARTBEAT is older than the grace: its own age
+    assert VehicleStatus(heartbeat_t=0.0, message_t=3.9).heartbeat_age_s(4.0) == 4.0  # no grace: the HEARTBEAT alone
+
+
 def test_stop_action_stop_stops_sending():
     r = Rig(**{"failsafe.stop_action": "stop", "failsafe.stop_timeout_s": 1.0})
     r.tick_at(0)
