@@ -213,6 +213,10 @@ class ObserverConfig:
         None, "from a setpoint sent to its effect at the vehicle [s]; null = half the TIMESYNC round trip on a "
         "link (0 offline and before the first reply)", ge=0, le=5)
     history_s: float = _f(2.0, "how far back a late sample may still replay the observer [s]", gt=0, le=30)
+    model: Literal["paper", "nominal"] = _f(
+        "paper", "the observer between samples: paper = (6) with the controller's f_hat (the NN); nominal = the "
+        "nominal model (the model section) with a learnt disturbance acceleration, the delay compensation's "
+        "predictor (slow or late fixes)")
 
 
 @dataclass(frozen=True)

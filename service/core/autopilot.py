@@ -88,8 +88,10 @@ class Autopilot:
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
         self._held = False
         obs = cfg.observer
-        self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0)) \
-            if obs.delay_compensation else None
+        self._nominal = obs.model == "nominal"
+        self._dated = obs.delay_compensation  # samples have their own instants (else: taken as fresh)
+        self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
+                               model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps)
 
     def _lead_ticks(self, seconds: float) -> int:
@@ -148,8 +150,9 @@ class Autopilot:
         if not self.started:
             self.start(t, eta)
         finite = all(map(math.isfinite, eta.tolist()))
-        if taken is not None and self.delay is not None and finite and not hold:
-            return self._compensated(t, eta, taken, coast, coast_yaw)
+        if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
+            return self._compensated(t, eta, taken if taken is not None and self._dated else (t, t), coast,
+                                     coast_yaw)
         ref = self._reference(t)
         if hold or not finite:
             self._held = True

@@ -90,8 +90,11 @@ class Plan:
 class DelayLine:
     """Tick history, sample history and the replay (module docstring)."""
 
-    def __init__(self, dt: float, history_s: float, lead_ticks: int = 0):
+    def __init__(self, dt: float, history_s: float, lead_ticks: int = 0, model: bool = False):
+        """``model``: the predictor is the observer on every tick (``observer.model: nominal``),
+        not only over late samples and the lead."""
         self.dt = dt
+        self.model = model
         self._eps = 1e-3 * dt  # float noise in the instants
         self._keep = max(2, math.ceil(history_s / dt))
         self.lead = lead_ticks
@@ -167,10 +170,11 @@ class DelayLine:
 
     def commit(self, tau: Vec3, predict: Predict) -> tuple[Vec3, Vec3] | None:
         """The current tick sent ``tau``: the observer state for the next tick, or None without a
-        lead: then the controller's own step (on the pose :meth:`plan` gave) is that step."""
+        lead (and ``model`` off): then the controller's own step (on the pose :meth:`plan` gave)
+        is that step."""
         rec = self.ticks[-1]
         rec.tau = tau
-        if not self.lead:
+        if not self.lead and not self.model:
             return None
         eh, nh, self._d = predict(self.dt, rec.state, self._meas, self._tau(len(self.ticks) - 1))
         return eh, nh

@@ -134,3 +134,16 @@ def test_the_loop_dates_samples_by_the_vehicle_clock_and_the_configured_latency(
     assert math.isclose(taken[1], 10.15)
     future = PoseSample(t_ns=10_000_000_000, x=0.0, y=0.0, psi=0.0, boot_ms=13_500, yaw_boot_ms=None)
     assert loop._taken(future, None) == (10.0 - 0.5, 10.0)  # never after it arrived; no stamp: as received
+
+
+def test_the_nominal_model_observer_carries_the_paper_controller_between_slow_fixes() -> None:
+    """1 Hz position fixes (acoustic-like): the paper's observer (6) drifts between them, the
+    nominal-model observer with its learnt disturbance (``observer.model: nominal``) does not,
+    and a known 0.5 s latency on top costs it less than 3x."""
+    slow = {"sensors.gps.rate_hz": 1.0, "simulation.duration_s": 80.0, "simulation.steady_from_s": 30.0}
+    late = {"sensors.gps.latency_s": 0.5, "observer.position_latency_s": 0.5}
+    paper = steady_position_rmse(realistic(**slow))
+    nominal = steady_position_rmse(realistic(**slow, **{"observer.model": "nominal"}))
+    nominal_late = steady_position_rmse(realistic(**slow, **late, **{"observer.model": "nominal"}))
+    assert nominal < 0.5 * paper, (nominal, paper)
+    assert nominal_late < 3 * nominal, (nominal_late, nominal)
