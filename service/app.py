@@ -697,8 +697,18 @@ class Service:
                 "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
+                "delay_compensation": self._delay_stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
+
+    def _delay_stats(self) -> dict[str, Any] | None:
+        """What the delay line did: the lead [ms], the late samples that replayed the observer
+        and the ticks replayed, the samples older than its history."""
+        line = self.loop.ap.delay
+        if line is None:
+            return None
+        return {"lead_ms": round(line.lead * self.loop.ap.dt * 1e3, 3), "replays": line.replays,
+                "ticks_replayed": line.replayed, "too_old": line.too_old}
 
     def _vehicle_time_stats(self) -> dict[str, Any]:
         """The vehicle clock estimate and the ages of the accepted position fixes [ms]."""

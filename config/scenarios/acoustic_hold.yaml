@@ -1,5 +1,6 @@
 # Station keeping on acoustic-style positioning: position fixes at 1 Hz with 0.3 m noise per
-# axis and 0.5 s latency (a USBL/LBL fix), compass unchanged; the vehicle holds its start pose
+# axis and 0.5 s latency (a USBL/LBL fix; the service is told the latency,
+# observer.position_latency_s, and corrects the observer at the fix's own time), compass unchanged; the vehicle holds its start pose
 # (trajectory hold) under a gusting current: 0.2 m/s mean, 0.1 m/s slow variation (60 s period)
 # and a band-limited random force of 5 N, 5 N, 1 N m std (0.3 Hz bandwidth).
 plant:
@@ -36,6 +37,7 @@ actuation:
 observer:
   K1: [3, 3, 10]
   K2: [3, 3, 20]
+  position_latency_s: 0.5
 controller:
   kind: paper
   rate_hz: 50
