@@ -145,7 +145,7 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
                 gpi = next(m for m in msgs if m.get_msgId() == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
                 att = next(m for m in msgs if m.get_msgId() == mavlink.MAVLINK_MSG_ID_ATTITUDE)
                 x, y = geodetic_to_ned(gpi.lat * 1e-7, gpi.lon * 1e-7, lat0, lon0)
-                out = ap.tick(t_ns / 1e9, np.array([x, y, att.yaw]))
+                out = ap.tick(t_ns / 1e9, np.array([x, y, att.yaw]), taken=(t_ns / 1e9, t_ns / 1e9))  # as the loop
                 stick = np.clip(np.rint(out.tau / full_scale * 1000), -1000, 1000)
                 msg = service.manual_control_encode(1, int(stick[0]), int(stick[1]), 500, int(stick[2]), 0)
                 msg.pack(service)

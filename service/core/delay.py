@@ -102,6 +102,7 @@ class DelayLine:
         self.pos: list[tuple[float, float, float]] = []  # (taken, x, y), oldest first
         self.yaw: list[tuple[float, float]] = []  # (taken, psi)
         self._hold = [math.inf, math.inf]  # how long a sample stands for the vehicle: its stream's usual gap
+        self._added = [0, 0]  # samples added per stream
         self._seen: tuple[float | None, float | None] = (None, None)  # the latest taken times read
         self._meas: Meas = (None, None, None)  # the current tick's
         self._d: Vec3 = ZERO3  # d_hat now (``model_predictor``)
@@ -117,6 +118,7 @@ class DelayLine:
         self._seen = (None, None)
         self._d = ZERO3
         self._hold = [math.inf, math.inf]
+        self._added = [0, 0]
 
     def set_lead(self, lead_ticks: int) -> None:
         """The setpoint delay in ticks (it may be measured while running)."""
@@ -158,8 +160,12 @@ class DelayLine:
             st = predict(self.dt, st, (None, None, None), self._tau(j))
         el, vl = st[0], st[1]
         # the sample that stands for the vehicle now, moved on by the lead; without one the prediction
-        lx, ly = (el[0], el[1]) if ps is None else (ps[1] + (el[0] - eh[0]), ps[2] + (el[1] - eh[1]))
-        lpsi = el[2] if ys is None else wrap_float(ys[1] + (el[2] - eh[2]))
+        if not self.lead:  # el is eh: the sample as it is
+            lx, ly = (el[0], el[1]) if ps is None else (ps[1], ps[2])
+            lpsi = el[2] if ys is None else ys[1]
+        else:
+            lx, ly = (el[0], el[1]) if ps is None else (ps[1] + (el[0] - eh[0]), ps[2] + (el[1] - eh[1]))
+            lpsi = el[2] if ys is None else wrap_float(ys[1] + (el[2] - eh[2]))
         now = None
         if self.lead:
             now = np.array([eh[0] if ps is None else ps[1], eh[1] if ps is None else ps[2],
@@ -197,12 +203,20 @@ class DelayLine:
         return self.ticks[i].tau if i >= 0 else self.ticks[0].tau if self.ticks else ZERO3
 
     def _add(self, i: int, samples: list, sample: tuple) -> None:
-        """Keep a sample in time order; its stream's usual gap: the median of the newest ones'."""
-        insort(samples, sample)
-        del samples[:-SAMPLES]
+        """Keep a sample in time order; its stream's usual gap: the median of the newest ones'
+        (refreshed every ``GAPS`` samples, and while there are few)."""
+        if not samples or sample[0] > samples[-1][0]:
+            samples.append(sample)  # the usual case: the newest
+        else:
+            insort(samples, sample)
+        if len(samples) > 2 * SAMPLES:
+            del samples[:-SAMPLES]
+        self._added[i] += 1
+        if self._added[i] % GAPS and self._added[i] > 2 * GAPS:
+            return
         recent = samples[-GAPS - 1:]
         if len(recent) >= 3:
-            gaps = sorted(b[0] - a[0] for a, b in zip(recent, recent[1:]))
+            gaps = sorted([b[0] - a[0] for a, b in zip(recent, recent[1:])])
             self._hold[i] = gaps[len(gaps) // 2]
 
     def _newest(self, samples: list, t: float, hold: float) -> tuple | None:
