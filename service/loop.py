@@ -27,6 +27,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -43,6 +44,7 @@ from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 
 NEUTRAL = (0, 0, 0)
+AGE_JUMP_NS = 250_000_000  # a pose age this far off its stream's median is a clock step, not a delay
 
 
 class Sink(Protocol):
@@ -120,6 +122,9 @@ class ControlLoop:
         self.sample_time = sample_time  # vehicle time_boot_ms -> our ns (timesync.VehicleClock); None: as received
         obs = cfg.observer
         self.latency_ns = (round(obs.position_latency_s * 1e9), round(obs.yaw_latency_s * 1e9))
+        self._stamp: list[int | None] = [None, None]  # the latest position / yaw stamp dated
+        self._ages: tuple[deque[float], deque[float]] = (deque(maxlen=15), deque(maxlen=15))  # [ns]
+        self._median = [0.0, 0.0]
         self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
         self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
         self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
@@ -217,13 +222,23 @@ class ControlLoop:
 
     def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None) -> tuple[float, float]:
         """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
-        the clock estimate (never after they arrived), less the configured estimate latencies."""
+        the clock estimate (never after they arrived), less the configured estimate latencies.
+        An age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle clock step the estimate
+        has not caught yet) is taken as the median until the ages agree again."""
         yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
         out = []
-        for ms, recv, lat in ((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
-                              (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1])):
+        for i, (ms, recv, lat) in enumerate(((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
+                                              (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1]))):
             t = None if ms is None or self.sample_time is None else self.sample_time(ms)
-            out.append(((recv if t is None or t > recv else t) - lat) / 1e9)
+            age = 0.0 if t is None or t > recv else recv - t
+            if ms != self._stamp[i]:
+                self._stamp[i] = ms
+                ages = self._ages[i]
+                ages.append(age)
+                self._median[i] = sorted(ages)[len(ages) // 2]
+            if len(self._ages[i]) >= 5 and abs(age - self._median[i]) > AGE_JUMP_NS:
+                age = self._median[i]
+            out.append((recv - age - lat) / 1e9)
         return out[0], out[1]
 
     def _transition(self, tr: Transition) -> None:

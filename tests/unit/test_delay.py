@@ -147,3 +147,20 @@ def test_the_nominal_model_observer_carries_the_paper_controller_between_slow_fi
     nominal_late = steady_position_rmse(realistic(**slow, **late, **{"observer.model": "nominal"}))
     assert nominal < 0.5 * paper, (nominal, paper)
     assert nominal_late < 3 * nominal, (nominal_late, nominal)
+
+
+def test_a_vehicle_clock_step_does_not_date_fixes_seconds_back() -> None:
+    """The stamps jump 5 s back (a re-sync the clock estimate has not seen yet): the fix is dated
+    by its stream's usual age, not 5 s old."""
+    cfg = replace(Config(), **{"trajectory.kind": "hold"})
+    loop = ControlLoop(cfg, ManualClock(), Autopilot(cfg), Failsafe(cfg), pose=lambda: None,
+                       vehicle=VehicleStatus(), send=lambda m: None, sample_time=lambda ms: ms * 1e6)
+    for k in range(10):  # fixes 0.1 s apart, each 50 ms old when it arrives
+        recv = 1_000_000_000 + k * 100_000_000
+        taken = loop._taken(PoseSample(t_ns=recv, x=0.0, y=0.0, psi=0.0, boot_ms=recv // 1_000_000 - 50,
+                                       yaw_boot_ms=recv // 1_000_000 - 50), None)
+        assert math.isclose(taken[0], recv / 1e9 - 0.05)
+    recv += 100_000_000
+    stepped = loop._taken(PoseSample(t_ns=recv, x=0.0, y=0.0, psi=0.0, boot_ms=recv // 1_000_000 - 5050,
+                                     yaw_boot_ms=recv // 1_000_000 - 5050), None)
+    assert math.isclose(stepped[0], recv / 1e9 - 0.05) and math.isclose(stepped[1], recv / 1e9 - 0.05)
