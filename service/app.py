@@ -368,7 +368,9 @@ class Service:
         est = self.vclock.estimate
         if est is not None and est.source == "timesync" and self.cfg.observer.setpoint_delay_s is None \
                 and not self.lockstep:  # (lockstep: the plant waits for the setpoint, no delay)
-            self.loop.ap.set_setpoint_delay(est.uncertainty_ns / 1e9)  # half the best round trip
+            lead = getattr(self.loop.ap, "set_setpoint_delay", None)  # (a calibration pilot has none)
+            if lead is not None:
+                lead(est.uncertainty_ns / 1e9)  # half the best round trip
         if est is not None and self.recorder is not None:
             self.recorder.write("/vehicle_time", t_ns, topics.vehicle_time_message(est, t_ns - m.ts1))
 
@@ -704,7 +706,7 @@ class Service:
     def _delay_stats(self) -> dict[str, Any] | None:
         """What the delay line did: the lead [ms], the late samples that replayed the observer
         and the ticks replayed, the samples older than its history."""
-        line = self.loop.ap.delay
+        line = getattr(self.loop.ap, "delay", None)  # (a calibration pilot has none)
         if line is None:
             return None
         return {"lead_ms": round(line.lead * self.loop.ap.dt * 1e3, 3), "replays": line.replays,

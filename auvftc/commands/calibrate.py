@@ -329,7 +329,7 @@ class ManoeuvrePilot:
     def tick(self, t: float, eta: Any, hold: bool = False, *, coast: bool = False, **_: Any) -> TickOutput:
         """One control period at time t [s] with the measured eta = [x, y, psi]. ``coast`` (the
         loop has no fresh fix it trusts) is a hold here: an identification manoeuvre flies only on
-        measured poses; the loop's other arguments (``coast_yaw``, ``measured``) do not apply."""
+        measured poses; the loop's other arguments (``coast_yaw``, ``measured``, ``taken``) do not apply."""
         hold = hold or coast
         eta = np.array(eta, dtype=float)
         finite = bool(np.isfinite(eta).all())
