@@ -224,11 +224,15 @@ class ControlLoop:
         """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
         the clock estimate (never after they arrived), less the configured estimate latencies.
         An age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle clock step the estimate
-        has not caught yet) is taken as the median until the ages agree again."""
+        has not caught yet) is taken as the median until the ages agree again. Lockstep: the
+        stamps as they are (our clock is the plant's)."""
         yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
         out = []
         for i, (ms, recv, lat) in enumerate(((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
                                               (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1]))):
+            if self.lockstep and ms is not None:  # the clock is the plant's: the stamp is exact
+                out.append((ms * 1_000_000 - lat) / 1e9)  # (and the clock moves on only after the step's messages)
+                continue
             t = None if ms is None or self.sample_time is None else self.sample_time(ms)
             age = 0.0 if t is None or t > recv else recv - t
             if ms != self._stamp[i]:

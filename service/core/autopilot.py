@@ -92,7 +92,8 @@ class Autopilot:
         self._dated = obs.delay_compensation  # samples have their own instants (else: taken as fresh)
         self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
-        self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps)
+        self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
+                                       cfg.failsafe.max_speed_mps)
 
     def _lead_ticks(self, seconds: float) -> int:
         return max(0, round(seconds / self.dt))
@@ -128,8 +129,8 @@ class Autopilot:
         obs.eta_hat = obs.eta_hat + step  # eta_hat's yaw stays continuous
         if shift:
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
-        if self.delay is not None:
-            self.delay.reset()  # the stored states are in the old frame
+        if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
+            self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
 
     def _reference(self, t: float):
         ref = self.reference.sample(t - self.t0)

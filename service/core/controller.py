@@ -189,7 +189,7 @@ def windup_step(h: float, xi2: Vec3, C2: Vec3, windup: Vec3) -> Vec3:
 
 def kinetic(model: VesselModel, nu: Vec3) -> float:
     """nu^T diag(M) nu (twice the kinetic energy in the diagonal inertia)."""
-    return model.m11 * nu[0] ** 2 + model.m22 * nu[1] ** 2 + model.m33 * nu[2] ** 2
+    return model.m11 * nu[0] * nu[0] + model.m22 * nu[1] * nu[1] + model.m33 * nu[2] * nu[2]  # (inf, not OverflowError)
 
 
 def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any,

@@ -41,14 +41,16 @@ SAMPLES = 64  # samples kept per stream (a replay reaches back at most ``history
 GAPS = 9  # the usual gap of a stream: the median of its last GAPS gaps
 
 
-def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int) -> Predict:
+def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int, max_speed: float,
+                    max_rate: float = 2 * math.pi) -> Predict:
     """The replay's and the prediction's observer step: (6) over dt (``substeps`` Euler steps)
     with f_hat + M^-1 tau = the nominal model's M^-1 (tau - C nu - D nu) (the ``model`` section)
     and the wrench in effect, plus d_hat: what the model misses (a current, a tether), a constant
     acceleration in NED learnt from the innovation (d_hat_dot = K3 eta_tilde, K3 = K1 K2 / 10:
     the third-order error dynamics stay stable). ``meas`` (x, y, psi), None for an axis not
     measured. The model, not the adaptive NN: the NN is learnt to cancel tracking error in closed
-    loop, not to predict."""
+    loop, not to predict. nu_hat is bounded by ``max_speed`` [m/s] and ``max_rate`` [rad/s]:
+    explicit steps of the quadratic drag diverge at speeds no vehicle reaches."""
     accel = model.accel_function()
     k3 = tuple(0.1 * a * b for a, b in zip(gains.K1, gains.K2))
 
@@ -61,7 +63,9 @@ def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int) -> 
             et = partial_innovation(meas, eh)
             ax, ay, an = accel(nh[0], nh[1], nh[2], tau[0], tau[1], tau[2])
             f = (ax + c * d[0] + s * d[1], ay - s * d[0] + c * d[1], an + d[2])  # + J^T d_hat
-            eh, nh = observer_step(h, c, s, eh, nh, et, f, ZERO3, gains)
+            eh, (u, v, r) = observer_step(h, c, s, eh, nh, et, f, ZERO3, gains)
+            nh = (min(max(u, -max_speed), max_speed), min(max(v, -max_speed), max_speed),
+                  min(max(r, -max_rate), max_rate))
             d = (d[0] + h * k3[0] * et[0], d[1] + h * k3[1] * et[1], d[2] + h * k3[2] * et[2])
         return eh, nh, d
 
@@ -106,12 +110,16 @@ class DelayLine:
         self._seen: tuple[float | None, float | None] = (None, None)  # the latest taken times read
         self._meas: Meas = (None, None, None)  # the current tick's
         self._d: Vec3 = ZERO3  # d_hat now (``model_predictor``)
+        self._before: Vec3 = ZERO3  # the wrench in effect before the history began
+        self._kept = 0  # ticks appended since the history began
         self.replays = 0  # samples that caused a replay
         self.replayed = 0  # ticks replayed in all
         self.too_old = 0  # samples taken before the history began (applied from its oldest tick)
 
-    def reset(self) -> None:
-        """Forget the history (start, hold, relocation: the stored states no longer apply)."""
+    def reset(self, sent: Vec3 = ZERO3) -> None:
+        """Forget the history (start, hold, relocation: the stored states no longer apply);
+        ``sent``: the wrench in effect until the next one arrives (neutral after a start or hold)."""
+        self._before, self._kept = sent, 0
         self.ticks.clear()
         self.pos.clear()
         self.yaw.clear()
@@ -171,6 +179,7 @@ class DelayLine:
             now = np.array([eh[0] if ps is None else ps[1], eh[1] if ps is None else ps[2],
                             eh[2] if ys is None else ys[1]])
         ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
+        self._kept += 1
         age = 0.0 if ps is None else t - ps[0]
         return Plan(np.array([lx, ly, lpsi]), now, el, vl, replayed, age)
 
@@ -198,9 +207,12 @@ class DelayLine:
         return k
 
     def _tau(self, j: int) -> Vec3:
-        """The wrench in effect at the vehicle during tick j: the one sent ``lead`` ticks before."""
+        """The wrench in effect at the vehicle during tick j: the one sent ``lead`` ticks before
+        (before the history: ``_before``, or the oldest kept once ticks have been dropped)."""
         i = j - self.lead
-        return self.ticks[i].tau if i >= 0 else self.ticks[0].tau if self.ticks else ZERO3
+        if i >= 0:
+            return self.ticks[i].tau
+        return self._before if self._kept <= len(self.ticks) or not self.ticks else self.ticks[0].tau
 
     def _add(self, i: int, samples: list, sample: tuple) -> None:
         """Keep a sample in time order; its stream's usual gap: the median of the newest ones'
