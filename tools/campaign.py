@@ -37,6 +37,7 @@ every controller flies the same perturbed vehicles in the same noise (common ran
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import difflib
@@ -826,10 +827,15 @@ def worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def execute_runs(runs: Sequence[tuple[Config, str | None]]) -> list[dict[str, Any]]:
+    """Several runs in one task, one after the other: one result per run (:func:`execute_run`)."""
+    return [execute_run(cfg, log) for cfg, log in runs]
+
+
 def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
-    """One offline run on a worker: ``{"metrics", "error", "wall_s", "worker", "log"}``. Never
+    """One offline run on a worker: ``{"metrics", "error", "wall_s", "cpu_s", "worker", "log"}``. Never
     raises for the run's own failures: the error text is the result."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     out: dict[str, Any] = {"worker": worker_name(), "log": log_path or "", "metrics": None, "error": ""}
     try:
         from auvftc.commands import simulate
@@ -853,6 +859,7 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
     except Exception as exc:  # the row records it; the campaign goes on
         out["error"] = _error_text(exc)
     out["wall_s"] = time.perf_counter() - t0
+    out["cpu_s"] = time.thread_time() - cpu0  # not in the row (the bench's engine CPU figure)
     return out
 
 
@@ -1006,12 +1013,23 @@ def _dask():
     return distributed
 
 
+# Dask settings of the local cluster (an existing scheduler's workers keep their own): the runs are
+# CPU-bound Python, so every periodic callback of a worker takes the GIL from its run.
+LOCAL_DASK_CONFIG = {
+    "distributed.worker.profile.enabled": False,  # the statistical profiler samples the run's stack every 10 ms
+    "distributed.admin.tick.interval": "1s",  # event loop health check, default 20 ms
+    "distributed.worker.memory.monitor-interval": "1s",  # memory limits check, default 100 ms
+    "distributed.admin.system-monitor.interval": "5s",  # CPU / memory / network samples, default 500 ms
+}
+
+
 class Engine:
     """A Dask client: a LocalCluster (``workers`` single-threaded processes) or ``scheduler``."""
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
         distributed = _dask()
         self.cluster = None
+        self._threads, self._threads_at = 1, -math.inf
         if scheduler:
             try:
                 self.client = distributed.Client(scheduler, timeout="30s")
@@ -1019,29 +1037,43 @@ class Engine:
                 raise CommandError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         else:
             import logging
+            import warnings
 
             import dask
 
-            # the statistical profiler samples the run's stack every 10 ms: not worth it for CPU-bound runs
-            dask.config.set({"distributed.worker.profile.enabled": False})
+            dask.config.set(LOCAL_DASK_CONFIG)
             n = workers or os.cpu_count() or 1
-            self.cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                    dashboard_address=None, silence_logs=logging.ERROR)
+            with warnings.catch_warnings():  # the HTTP server (no dashboard) moves off a port in use: no matter
+                warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+                self.cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                        dashboard_address=None, silence_logs=logging.ERROR)
             self.client = distributed.Client(self.cluster)
 
-    def threads(self) -> int:
-        return max(1, sum(self.client.nthreads().values()))
+    def threads(self, max_age_s: float = 0.0) -> int:
+        """The cluster's worker threads (at least 1); a count at most ``max_age_s`` old is reused."""
+        now = time.monotonic()
+        if now - self._threads_at > max_age_s:
+            with contextlib.suppress(OSError, TimeoutError):  # the scheduler is gone: outcome() says so
+                self._threads = max(1, sum(self.client.nthreads().values()))
+            self._threads_at = now
+        return self._threads
 
     def submit(self, cfg: Config, log_path: str | None = None, key: str | None = None) -> Any:
-        """One run as a task (``key``: its name on the scheduler; default a fresh one)."""
+        """One run as a task (``key``: its name on the scheduler; default a fresh one); its result
+        is the run's result."""
         kw = {"key": key} if key else {}
         return self.client.submit(execute_run, cfg, log_path, retries=TASK_RETRIES, pure=False, **kw)
+
+    def submit_runs(self, runs: Sequence[tuple[Config, str | None]], key: str) -> Any:
+        """Several runs ``(config, log path)`` as one task; its result is the list of their results."""
+        return self.client.submit(execute_runs, list(runs), retries=TASK_RETRIES, pure=False, key=key)
 
     def as_completed(self, futures: Iterable[Any] = ()) -> Any:
         return _dask().as_completed(list(futures))
 
-    def outcome(self, fut: Any) -> dict[str, Any]:
-        """The result of a run's future, or an error result if the engine gave up on it."""
+    def outcome(self, fut: Any) -> Any:
+        """The result of a future (a run's result; a list of them for :meth:`submit_runs`), or one
+        error result (a dict) if the engine gave up on it."""
         try:
             return fut.result()
         except Exception as exc:  # KilledWorker (lost too often), CancelledError, ...
@@ -1057,14 +1089,75 @@ class Engine:
             self.cluster.close()
 
 
+CHUNK_S = 2.0  # a task takes consecutive runs of one scenario and controller up to about this long
+
+
+class Chunker:
+    """The pending runs, handed out a task at a time: several short runs per task so the
+    per-task cost (scheduling, the task's messages, the gap between tasks on a worker) is paid
+    once for them. A task takes the next run and the runs after it of the same scenario and
+    controller, as many as :data:`CHUNK_S` holds at the mean time per simulated second of the
+    pair's finished runs (for a pair with none yet, of the slowest pair), and at most
+    ``remaining / (2 x threads)`` (so the last tasks are single runs and no worker idles long at
+    the end). Until a run has finished, one run per task."""
+
+    def __init__(self, specs: Iterable[RunSpec], chunk_s: float = CHUNK_S):
+        self.pending = list(specs)[::-1]  # the next run at the end
+        self.chunk_s = chunk_s
+        self.seen: dict[tuple[str, str], tuple[float, float]] = {}  # (scenario, controller) -> wall s, sim s
+        self.solo: set[str] = set()  # run ids to run alone (their task failed in the engine)
+
+    def __len__(self) -> int:
+        return len(self.pending)
+
+    def learn(self, spec: RunSpec, result: dict[str, Any]) -> None:
+        """A finished run's time, for the size of the next tasks of its pair."""
+        wall = result.get("wall_s")
+        if spec.cfg is None or result.get("error") or not wall:
+            return
+        key = (spec.scenario, spec.controller)
+        w, t = self.seen.get(key, (0.0, 0.0))
+        self.seen[key] = (w + wall, t + spec.cfg.simulation.duration_s)
+
+    def requeue_alone(self, specs: Sequence[RunSpec]) -> None:
+        """Runs back at the head of the queue, each to go in a task of its own."""
+        self.solo.update(s.run_id for s in specs)
+        self.pending.extend(reversed(specs))
+
+    def take(self, threads: int) -> list[RunSpec]:
+        head = self.pending.pop()
+        chunk = [head]
+        if not self.seen or head.run_id in self.solo:
+            return chunk
+        seen = self.seen.get((head.scenario, head.controller))
+        rate = seen[0] / seen[1] if seen else max(w / t for w, t in self.seen.values())  # wall s per simulated s
+        cap = math.ceil((len(self.pending) + 1) / (2 * max(threads, 1)))
+        budget = self.chunk_s - rate * head.cfg.simulation.duration_s
+        while self.pending and len(chunk) < cap:
+            nxt = self.pending[-1]
+            cost = rate * nxt.cfg.simulation.duration_s
+            if (nxt.scenario, nxt.controller) != (head.scenario, head.controller) or nxt.run_id in self.solo \
+                    or cost > budget:
+                break
+            budget -= cost
+            chunk.append(self.pending.pop())
+        return chunk
+
+
 def run_campaign(engine: Engine, specs: Sequence[RunSpec], results: Results, *, logs_dir: Path | None,
                  retry_failed: bool = False, progress: Progress | None = None,
-                 on_row: Callable[[dict[str, Any]], None] | None = None) -> dict[str, int]:
-    """Run every spec not already in ``results``; rows appended as runs finish."""
+                 on_result: Callable[[RunSpec, dict[str, Any]], None] | None = None,
+                 chunk_s: float = CHUNK_S) -> dict[str, int]:
+    """Run every spec not already in ``results``; rows appended as runs finish. The runs go to
+    the engine as tasks of one or more runs (:class:`Chunker`), two tasks per worker thread in
+    flight (each worker has its next task at hand); a task the engine gave up on (a lost worker,
+    too many times) is split into one task per run, and a single run it gives up on is a row
+    with the error. ``on_result(spec, result)``: each run's result (the worker's dict) as its row
+    is written."""
     done = results.done_ids(retry_failed)
     todo = [s for s in specs if s.run_id not in done]
     mcols = metric_columns()
-    counts = {"runs": len(specs), "skipped": len(specs) - len(todo), "computed": 0, "failed": 0}
+    counts = {"runs": len(specs), "skipped": len(specs) - len(todo), "computed": 0, "failed": 0, "tasks": 0}
     prog = progress or Progress(len(todo))
 
     def record(spec: RunSpec, result: dict[str, Any]) -> None:
@@ -1073,20 +1166,44 @@ def run_campaign(engine: Engine, specs: Sequence[RunSpec], results: Results, *, 
         counts["computed"] += 1
         counts["failed"] += bool(row["error"])
         prog.update(bool(row["error"]))
-        if on_row:
-            on_row(row)
+        if on_result:
+            on_result(spec, result)
 
-    futures = {}
+    def log(spec: RunSpec) -> str | None:
+        return str(logs_dir / f"{spec.scenario}-{spec.controller}-{spec.run_id}.mcap") if logs_dir else None
+
     for spec in todo:
         if spec.cfg is None:
             record(spec, {"error": spec.error, "worker": ""})
-            continue
-        log = str(logs_dir / f"{spec.scenario}-{spec.controller}-{spec.run_id}.mcap") if logs_dir else None
-        futures[engine.submit(spec.cfg, log, f"auvftc-run-{spec.run_id}")] = spec
+    queue = Chunker((s for s in todo if s.cfg is not None), chunk_s)
+    futures: dict[Any, list[RunSpec]] = {}
+    ac = engine.as_completed()
+
+    def fill() -> None:
+        threads = engine.threads(max_age_s=2.0)
+        while queue and len(futures) < 2 * threads:
+            chunk = queue.take(threads)
+            key = f"auvftc-run-{chunk[0].run_id}" + (f"-x{len(chunk)}" if len(chunk) > 1 else "")
+            fut = engine.submit_runs([(s.cfg, log(s)) for s in chunk], key)
+            futures[fut] = chunk
+            counts["tasks"] += 1
+            ac.add(fut)
+
     try:
-        for fut in engine.as_completed(futures):
-            record(futures.pop(fut), engine.outcome(fut))
+        fill()
+        for fut in ac:
+            chunk = futures.pop(fut)
+            out = engine.outcome(fut)
             fut.release()
+            if isinstance(out, list):
+                for spec, result in zip(chunk, out):
+                    queue.learn(spec, result)
+                    record(spec, result)
+            elif len(chunk) > 1:
+                queue.requeue_alone(chunk)
+            else:
+                record(chunk[0], out)
+            fill()
     finally:
         for fut in futures:
             fut.cancel()
@@ -1368,7 +1485,7 @@ def main(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CommandError(f"--out {out}: {exc.strerror or exc}") from None
-    columns = _columns(specs)
+    columns = row_columns(specs)
     results = Results(out / RESULTS_FILE, columns)
     engine = None
     try:
@@ -1378,7 +1495,7 @@ def main(args: argparse.Namespace) -> int:
         counts = run_campaign(engine, specs, results, logs_dir=out.resolve() / "logs" if args.keep_logs else None,
                               retry_failed=args.retry_failed,
                               progress=Progress(todo)) if todo else {
-            "runs": len(specs), "skipped": len(specs), "computed": 0, "failed": 0}
+            "runs": len(specs), "skipped": len(specs), "computed": 0, "failed": 0, "tasks": 0}
     finally:
         results.close()
         if engine is not None:
@@ -1400,7 +1517,8 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _columns(specs: Sequence[RunSpec]) -> list[str]:
+def row_columns(specs: Sequence[RunSpec]) -> list[str]:
+    """The CSV columns of these runs: meta, every drawn parameter, results, every metric."""
     params = []
     for s in specs:
         for k in s.params:
