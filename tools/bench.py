@@ -28,6 +28,10 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``live_us_per_tick``: ``bench_live``, a realtime 50 Hz SITL run with ``--live`` and a WebSocket
   client subscribed to every channel: the live tap's CPU time per tick on the recorder's reader
   thread (target <= 50 us) and the run's missed deadlines (target 0).
+- ``campaign_runs_per_s``, ``campaign_scaling_2w``, ``campaign_overhead``,
+  ``campaign_engine_cpu``: ``bench_campaign``, short offline runs through the campaign's Dask
+  path on 1 and 2 local workers, medians of :data:`CAMPAIGN_REPS` repetitions
+  (``campaign_repetitions``).
 
 Figures that need the SITL processes are null with a ``reason`` when those fail.
 """
@@ -37,6 +41,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import io
 import json
 import math
 import os
@@ -172,38 +177,86 @@ def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
             "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
 
 
+CAMPAIGN_REPS = 3  # repetitions of each worker count (1 with --quick): the medians are reported
+
+
 def bench_campaign(cfg: Config, quick: bool) -> dict[str, Any]:
-    """``campaign_runs_per_s`` with 1 and 2 local Dask workers on the same short runs, and the
-    per-run overhead (scheduling, serialisation, idle tail) as a fraction of the runs' own
-    simulate time: (workers x wall - sum of run times) / sum of run times. One warm-up run per
-    worker (imports) is not timed."""
+    """``campaign_runs_per_s`` with 1 and 2 local Dask workers on the same short runs (the
+    config's controller, one noise seed per run) through the campaign's own path
+    (``run_campaign``: tasks of several runs, rows to a CSV), and the overhead (scheduling,
+    serialisation, the gaps between tasks, the idle tail) as a fraction of the runs' own
+    simulate time: (workers x wall - sum of run times) / sum of run times.
+    ``campaign_engine_cpu``: the CPU time of this process (client and scheduler), the nannies and
+    the workers beyond the runs' own, as a fraction of the runs' CPU time (what the machinery
+    costs, whatever else the machine runs). Each worker count is measured :data:`CAMPAIGN_REPS`
+    times, 1 and 2 workers alternately on two clusters started once (each worker warmed up:
+    imports, not timed); the keys hold the medians (``campaign_scaling_2w`` the median of the
+    repetitions' 2-over-1 ratios), ``campaign_repetitions`` every repetition."""
     try:
-        from auvftc.tools.campaign import Engine
+        from auvftc.tools import campaign as cp
     except ImportError as exc:  # pragma: no cover - the campaign module imports nothing optional at top level
         return {"campaign_runs_per_s": None, "campaign_reason": str(exc)}
     try:
         import distributed  # noqa: F401
     except ImportError:
         return {"campaign_runs_per_s": None, "campaign_reason": "dask is not installed (extra: campaign)"}
-    runs, sim_s = (8, 5.0) if quick else (24, 20.0)
+    runs, sim_s, reps = (8, 5.0, 1) if quick else (24, 20.0, CAMPAIGN_REPS)
     c = config_mod.replace(cfg, **{"simulation.duration_s": sim_s, "simulation.steady_from_s": 0.0})
-    per: dict[str, Any] = {}
-    for k in (1, 2):
-        eng = Engine(workers=k)
-        try:
-            for f in [eng.submit(c) for _ in range(k)]:
-                f.result()
-            t0 = time.perf_counter()
-            res = [f.result() for f in [eng.submit(c) for _ in range(runs)]]
-            wall = time.perf_counter() - t0
-        finally:
+    kind = c.controller.kind
+    specs = cp.expand(cp.Suite("bench", (cp.Scenario("bench", c),), controllers=(kind,)), [kind], runs, 1)
+    engines: dict[int, Any] = {}
+    pids: dict[int, list[int]] = {}
+    repetitions: list[dict[str, Any]] = []
+    try:
+        for k in (1, 2):
+            eng = engines[k] = cp.Engine(workers=k)
+            eng.client.run(cp.execute_run, specs[0].cfg)  # on every worker
+            pids[k] = [os.getpid(), *eng.client.run(os.getpid).values(),  # this process, the workers, the nannies
+                       *eng.client.run(os.getpid, nanny=True).values()]
+        with tempfile.TemporaryDirectory(prefix="auvftc-bench-campaign-") as d:
+            for i in range(reps):
+                rep: dict[str, Any] = {}
+                for k, eng in engines.items():
+                    results = cp.Results(Path(d) / f"runs-{i}-{k}.csv", cp.row_columns(specs))
+                    done: list[dict[str, Any]] = []
+                    cpu0, t0 = _cpu_s(pids[k]), time.perf_counter()
+                    try:  # a StringIO is no terminal: no progress bar
+                        counts = cp.run_campaign(eng, specs, results, logs_dir=None,
+                                                 progress=cp.Progress(runs, stream=io.StringIO()),
+                                                 on_result=lambda _spec, res, done=done: done.append(res))
+                    finally:
+                        results.close()
+                    wall, cpu = time.perf_counter() - t0, _cpu_s(pids[k]) - cpu0
+                    errors = [r["error"] for r in done if r["error"]]
+                    if errors:
+                        return {"campaign_runs_per_s": None, "campaign_reason": f"a bench run failed: {errors[0]}"}
+                    busy, run_cpu = sum(r["wall_s"] for r in done), sum(r["cpu_s"] for r in done)
+                    rep[str(k)] = {"runs": runs, "sim_s": sim_s, "tasks": counts["tasks"], "wall_s": wall,
+                                   "runs_per_s": runs / wall, "run_wall_s": busy / runs,
+                                   "overhead": (k * wall - busy) / busy,
+                                   "engine_cpu_ms_per_run": (cpu - run_cpu) / runs * 1e3,
+                                   "engine_cpu": (cpu - run_cpu) / run_cpu}
+                rep["scaling_2w"] = rep["2"]["runs_per_s"] / rep["1"]["runs_per_s"]
+                repetitions.append(rep)
+    finally:
+        for eng in reversed(engines.values()):  # the last started first: each restores the log level it found
             eng.close()
-        busy = sum(r["wall_s"] for r in res)
-        per[str(k)] = {"runs": runs, "sim_s": sim_s, "wall_s": wall, "runs_per_s": runs / wall,
-                       "run_wall_s": busy / runs, "overhead": (k * wall - busy) / busy}
+    per = {k: {f: float(np.median([r[k][f] for r in repetitions])) for f in repetitions[0][k]} for k in ("1", "2")}
     return {"campaign": per, "campaign_runs_per_s": {k: v["runs_per_s"] for k, v in per.items()},
-            "campaign_scaling_2w": per["2"]["runs_per_s"] / per["1"]["runs_per_s"],
-            "campaign_overhead": {k: v["overhead"] for k, v in per.items()}}
+            "campaign_scaling_2w": float(np.median([r["scaling_2w"] for r in repetitions])),
+            "campaign_overhead": {k: v["overhead"] for k, v in per.items()},
+            "campaign_engine_cpu": {k: v["engine_cpu"] for k, v in per.items()},
+            "campaign_repetitions": repetitions}
+
+
+def _cpu_s(pids: list[int]) -> float:
+    """User + system CPU time of these processes (all their threads) from /proc."""
+    total = 0
+    for pid in pids:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        fields = stat[stat.rindex(")") + 2:].split()
+        total += int(fields[11]) + int(fields[12])  # utime, stime
+    return total / os.sysconf("SC_CLK_TCK")
 
 
 # ---------------------------------------------------------------------- SITL runs
@@ -520,6 +573,10 @@ def _fmt(res: dict[str, Any]) -> str:
     lines.append(f"  recorder             {res['recorder_us_per_tick']:.0f} us/tick caller, "
                  f"{res['recorder_writer_us_per_tick']:.0f} us/tick recorder process CPU, "
                  f"{res['log_bytes_per_sim_hour'] / 1e6:.1f} MB per simulated hour")
+    if res.get("campaign_runs_per_s"):
+        rps, ovh = res["campaign_runs_per_s"], res["campaign_overhead"]
+        lines.append(f"  campaign             {rps['1']:.2f} / {rps['2']:.2f} runs/s on 1 / 2 workers "
+                     f"({res['campaign_scaling_2w']:.2f}x); overhead {ovh['1']:.1%} / {ovh['2']:.1%}")
     for name, r in (res.get("realtime") or {}).items():
         lines.append(f"  realtime {name:<6}      lateness {q(r['loop_lateness_ms'], 'ms')}; missed "
                      f"{r['missed_deadlines']}; latency {q(r['latency_ms'], 'ms')}")

@@ -55,3 +55,15 @@ def test_sitl_figures(bench: dict) -> None:
     assert isinstance(bench["missed_deadlines"], int) and bench["missed_deadlines"] >= 0
     assert _positive(bench["lockstep_speedup"])
     assert _positive(bench["peak_rss_mb"])
+
+
+def test_campaign_figures(bench: dict) -> None:
+    """1 and 2 local Dask workers, one repetition with --quick; each run went in some task."""
+    reps = bench["campaign_repetitions"]
+    assert len(reps) == 1
+    for k in ("1", "2"):
+        assert _positive(bench["campaign_runs_per_s"][k])
+        assert math.isfinite(bench["campaign_overhead"][k]) and math.isfinite(bench["campaign_engine_cpu"][k])
+        assert bench["campaign_runs_per_s"][k] == reps[0][k]["runs_per_s"]
+        assert 1 <= reps[0][k]["tasks"] <= reps[0][k]["runs"]
+    assert _positive(bench["campaign_scaling_2w"])
