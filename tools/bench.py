@@ -185,7 +185,8 @@ def bench_campaign(cfg: Config, quick: bool) -> dict[str, Any]:
     config's controller, one noise seed per run) through the campaign's own path
     (``run_campaign``: tasks of several runs, rows to a CSV), and the overhead (scheduling,
     serialisation, the gaps between tasks, the idle tail) as a fraction of the runs' own
-    simulate time: (workers x wall - sum of run times) / sum of run times.
+    simulate time: (workers x wall - sum of run times) / sum of run times; ``idle_tail`` the part
+    of it after each worker's last run (the end of a finite batch, not a cost per run).
     ``campaign_engine_cpu``: the CPU time of this process (client and scheduler), the nannies and
     the workers beyond the runs' own, as a fraction of the runs' CPU time (what the machinery
     costs, whatever else the machine runs). Each worker count is measured :data:`CAMPAIGN_REPS`
@@ -226,14 +227,18 @@ def bench_campaign(cfg: Config, quick: bool) -> dict[str, Any]:
                                                  on_result=lambda _spec, res, done=done: done.append(res))
                     finally:
                         results.close()
-                    wall, cpu = time.perf_counter() - t0, _cpu_s(pids[k]) - cpu0
+                    wall, cpu, t_end = time.perf_counter() - t0, _cpu_s(pids[k]) - cpu0, time.time()
                     errors = [r["error"] for r in done if r["error"]]
                     if errors:
                         return {"campaign_runs_per_s": None, "campaign_reason": f"a bench run failed: {errors[0]}"}
                     busy, run_cpu = sum(r["wall_s"] for r in done), sum(r["cpu_s"] for r in done)
+                    last: dict[str, float] = {}  # worker -> when its last run ended
+                    for r in done:
+                        last[r["worker"]] = max(last.get(r["worker"], 0.0), r["t_end"])
+                    tail = sum(t_end - t for t in last.values()) + (k - len(last)) * wall
                     rep[str(k)] = {"runs": runs, "sim_s": sim_s, "tasks": counts["tasks"], "wall_s": wall,
                                    "runs_per_s": runs / wall, "run_wall_s": busy / runs,
-                                   "overhead": (k * wall - busy) / busy,
+                                   "overhead": (k * wall - busy) / busy, "idle_tail": tail / busy,
                                    "engine_cpu_ms_per_run": (cpu - run_cpu) / runs * 1e3,
                                    "engine_cpu": (cpu - run_cpu) / run_cpu}
                 rep["scaling_2w"] = rep["2"]["runs_per_s"] / rep["1"]["runs_per_s"]

@@ -833,7 +833,7 @@ def execute_runs(runs: Sequence[tuple[Config, str | None]]) -> list[dict[str, An
 
 
 def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
-    """One offline run on a worker: ``{"metrics", "error", "wall_s", "cpu_s", "worker", "log"}``. Never
+    """One offline run on a worker: ``{"metrics", "error", "wall_s", "cpu_s", "t_end", "worker", "log"}``. Never
     raises for the run's own failures: the error text is the result."""
     t0, cpu0 = time.perf_counter(), time.thread_time()
     out: dict[str, Any] = {"worker": worker_name(), "log": log_path or "", "metrics": None, "error": ""}
@@ -859,7 +859,8 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
     except Exception as exc:  # the row records it; the campaign goes on
         out["error"] = _error_text(exc)
     out["wall_s"] = time.perf_counter() - t0
-    out["cpu_s"] = time.thread_time() - cpu0  # not in the row (the bench's engine CPU figure)
+    out["cpu_s"] = time.thread_time() - cpu0  # cpu_s, t_end: not in the row (the bench's figures)
+    out["t_end"] = time.time()
     return out
 
 
