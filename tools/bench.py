@@ -246,12 +246,18 @@ def bench_campaign(cfg: Config, quick: bool) -> dict[str, Any]:
     finally:
         for eng in reversed(engines.values()):  # the last started first: each restores the log level it found
             eng.close()
-    per = {k: {f: float(np.median([r[k][f] for r in repetitions])) for f in repetitions[0][k]} for k in ("1", "2")}
+    per = {k: {f: _median([r[k][f] for r in repetitions]) for f in repetitions[0][k]} for k in ("1", "2")}
     return {"campaign": per, "campaign_runs_per_s": {k: v["runs_per_s"] for k, v in per.items()},
             "campaign_scaling_2w": float(np.median([r["scaling_2w"] for r in repetitions])),
             "campaign_overhead": {k: v["overhead"] for k, v in per.items()},
             "campaign_engine_cpu": {k: v["engine_cpu"] for k, v in per.items()},
             "campaign_repetitions": repetitions}
+
+
+def _median(values: list[Any]) -> Any:
+    """The median; an int for ints that have one (run and task counts)."""
+    m = float(np.median(values))
+    return int(m) if all(isinstance(v, int) for v in values) and m.is_integer() else m
 
 
 def _cpu_s(pids: list[int]) -> float:
