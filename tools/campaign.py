@@ -45,6 +45,7 @@ import hashlib
 import json
 import math
 import os
+import queue
 import socket
 import sys
 import time
@@ -52,7 +53,7 @@ import traceback
 import types
 import typing
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -1014,6 +1015,29 @@ def _dask():
     return distributed
 
 
+class Completions:
+    """Futures in the order they finish, also those added while iterating (as
+    ``distributed.as_completed``, whose iterator polls every 100 ms and can miss a wake-up: the
+    last result of a campaign could come up to 100 ms late). Each future's done callback puts it
+    on a queue the iterator blocks on."""
+
+    def __init__(self, futures: Iterable[Any] = ()):
+        self.done: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.pending = 0
+        for fut in futures:
+            self.add(fut)
+
+    def add(self, fut: Any) -> None:
+        self.pending += 1
+        fut.add_done_callback(self.done.put)
+
+    def __iter__(self) -> Iterator[Any]:
+        while self.pending:
+            fut = self.done.get()
+            self.pending -= 1
+            yield fut
+
+
 # Dask settings of the local cluster (an existing scheduler's workers keep their own): the runs are
 # CPU-bound Python, so every periodic callback of a worker takes the GIL from its run.
 LOCAL_DASK_CONFIG = {
@@ -1069,8 +1093,8 @@ class Engine:
         """Several runs ``(config, log path)`` as one task; its result is the list of their results."""
         return self.client.submit(execute_runs, list(runs), retries=TASK_RETRIES, pure=False, key=key)
 
-    def as_completed(self, futures: Iterable[Any] = ()) -> Any:
-        return _dask().as_completed(list(futures))
+    def as_completed(self, futures: Iterable[Any] = ()) -> Completions:
+        return Completions(futures)
 
     def outcome(self, fut: Any) -> Any:
         """The result of a future (a run's result; a list of them for :meth:`submit_runs`), or one
