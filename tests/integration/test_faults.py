@@ -15,10 +15,12 @@ here is looser: pre-fault RMS + 0.2 m (the matrix uses max(2x, +0.05 m) after 12
 
 from __future__ import annotations
 
+import base64
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.tools import faults as F
 from auvftc.tools import logread
@@ -41,6 +43,13 @@ def _position_frames(s: logread.Scan) -> np.ndarray:
 def _frames(s: logread.Scan, names: set[str]) -> np.ndarray:
     """Log times [ns] (the service's clock) of the incoming frames of these message types."""
     return np.array(sorted(t for t, p in s.payloads("/mavlink/in") if p["name"] in names), dtype=np.int64)
+
+
+def _stamped(s: logread.Scan, names: set[str]) -> np.ndarray:
+    """(log time [ns], the plant's time_boot_ms) of the incoming frames of these types, in order."""
+    rx = mavlink.MAVLink(None)
+    return np.array(sorted((t, rx.decode(bytearray(base64.b64decode(p["data"]))).time_boot_ms)
+                           for t, p in s.payloads("/mavlink/in") if p["name"] in names), dtype=np.int64)
 
 
 def _ticks(s: logread.Scan, t0: int, t1: int) -> int:
@@ -125,13 +134,16 @@ def test_scheduled_sensor_fault_cases(tmp_path: Path) -> None:
     assert all("pose_stale" in r for r in holds), pd
     assert pd["events"][-1]["to"] == "tracking", pd
     s = _service_log(tmp_path / "pos_dropout2")
-    pos, att = _position_frames(s), _frames(s, {"ATTITUDE"})
-    gap = int(np.argmax(np.diff(pos)))
-    silent = (pos[gap], pos[gap + 1])
-    assert 1.8e9 <= silent[1] - silent[0] <= 2.3e9  # the 2 s window (10 Hz fixes)
-    assert np.sum((att > silent[0]) & (att < silent[1])) >= 30  # 20 Hz ATTITUDE went on
-    hb = _frames(s, {"HEARTBEAT"})
-    assert np.sum((hb > silent[0]) & (hb < silent[1])) >= 1
+    # the window on the plant's clock (the frames' time_boot_ms, as the service received them): a
+    # loaded machine may delay the frames, not move their stamps
+    pos = _stamped(s, {POSITION[s.config()["link"]["position_source"]]})
+    gap = int(np.argmax(np.diff(pos[:, 1])))
+    silent = (pos[gap, 1], pos[gap + 1, 1])
+    assert 2000 <= silent[1] - silent[0] <= 2100, silent  # the 2 s window (10 Hz fixes)
+    att = _stamped(s, {"ATTITUDE"})[:, 1]
+    assert np.sum((att > silent[0]) & (att < silent[1])) >= 38  # 20 Hz ATTITUDE went on
+    hb = _frames(s, {"HEARTBEAT"})  # no stamp: the service's receive times of the window's ends
+    assert np.sum((hb > pos[gap, 0]) & (hb < pos[gap + 1, 0])) >= 1
 
     yd = rows["yaw_dropout2"]
     assert not yd["went_neutral"] and F.judge(yd, cases["yaw_dropout2"], None)["neutral_ok"], yd

@@ -21,6 +21,7 @@ Also: a key file group/others can read -> ``auvftc run`` / ``auvftc sim`` exit 2
 
 from __future__ import annotations
 
+import base64
 import signal
 import socket
 import stat
@@ -31,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import UdpRelay
+from helpers import UdpRelay, wait_until
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
@@ -148,8 +149,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
         relay.start()
         run = procs.ServiceProc(cfg, relay.port, tmp_path / "logs", "--duration", "11")
         run.wait_tracking(20.0)
-        time.sleep(1.5)  # capture a few seconds of the service's signed setpoints
-        assert len(relay.captured) >= 50
+        # capture the service's signed setpoints (50 Hz: ~1 s; generous on a loaded machine)
+        wait_until(lambda: len(relay.captured) >= 50, 20.0, what="50 signed setpoints from the service")
         nokey = _signer(None, 255, 191)
         wrong = _signer(WRONG_KEY, 255, 191, sg.wall_timestamp() + 3600 * sg.UNITS_PER_S)
         spoof_unsigned = _signer(None, 1, 1)
@@ -178,7 +179,8 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
         t_attack1 = time.monotonic()
         rc, stats = run.wait(30.0)
         assert rc == 0 and stats is not None, run.err.text()[-2000:]
-        time.sleep(0.5)  # the plant's last NAMED_VALUE_INT already went out at 1 Hz
+        # the plant's REJ_SIGN counter (NAMED_VALUE_INT, 1 Hz) on the link, through the relay
+        wait_until(lambda: relay.rej_sign > 0, 10.0, what="REJ_SIGN > 0 from the plant")
     finally:
         if run is not None:
             run.kill()
@@ -391,7 +393,15 @@ def test_conflicting_manual_control_source_report_and_stop(tmp_path: Path) -> No
         logs = [p["message"] for _, p in logread.scan(stats["log"], topics={"/log"}).payloads("/log")]
         assert sum(text in m for m in logs) == 1, logs  # reported once for the source
         st = [t for t, txt in relay.statustexts if text[:40] in txt]
-        assert st and tc <= st[0] < tc + 0.5, relay.statustexts  # STATUSTEXT on the link
+        assert st and tc <= st[0], relay.statustexts  # STATUSTEXT on the link
+        # ... sent while the service handled the first conflicting frame, before it read the next
+        # (the service's own clock: its log, so no wall-clock bound on a loaded machine)
+        s = logread.scan(stats["log"], topics={"/mavlink/in", "/mavlink/out"})
+        foreign = [t for t, p in s.payloads("/mavlink/in")
+                   if p["name"] == "MANUAL_CONTROL" and (p["sysid"], p["compid"]) == (255, 190)]
+        told = [t for t, p in s.payloads("/mavlink/out") if p["name"] == "STATUSTEXT"
+                and text[:40] in mavlink.MAVLink(None).decode(bytearray(base64.b64decode(p["data"]))).text]
+        assert len(foreign) >= 9 and told and foreign[0] <= told[0] <= foreign[1], (foreign[:2], told)
         between = [t for t in relay.setpoint_times if st[0] + 0.05 < t < r["t_resume"]]
         after = [t for t in relay.setpoint_times if t > r["t_resume"] + 0.2]
         fs = [(p["from"], p["to"], p["reason"])
