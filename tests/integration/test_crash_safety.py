@@ -25,6 +25,7 @@ import os
 import random
 import resource
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -138,14 +139,19 @@ def _not_a_dir(tmp_path: Path) -> Path:
 
 def test_unwritable_log_dir_run_fails_at_start(tmp_path: Path) -> None:
     cfg = F.write_yaml(tmp_path / "c.yaml", F.BASE, F.BASE_OVERRIDES)
-    t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir",
-                        str(_not_a_dir(tmp_path)), "--connection", "udpout:127.0.0.1:9", "--duration", "5"],
-                       capture_output=True, text=True, timeout=60)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle:  # where the link would talk
+        vehicle.bind(("127.0.0.1", 0))
+        p = subprocess.run([sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir",
+                            str(_not_a_dir(tmp_path)), "--connection",
+                            f"udpout:127.0.0.1:{vehicle.getsockname()[1]}", "--duration", "5"],
+                           capture_output=True, text=True, timeout=60)
+        vehicle.setblocking(False)
+        with contextlib.suppress(BlockingIOError):
+            got = vehicle.recv(65536)
+            raise AssertionError(f"the service talked to the vehicle before failing: {got!r}")
     assert p.returncode != 0
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "cannot write logs" in lines[0] and "Traceback" not in p.stderr, p.stderr
-    assert time.monotonic() - t0 < 15  # at start, not after waiting for the vehicle
 
 
 def test_unwritable_log_dir_simulate_fails_at_start(tmp_path: Path) -> None:

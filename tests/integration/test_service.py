@@ -179,12 +179,10 @@ def relay_run(tmp_path_factory):
     relay.start()
     marks: dict[str, int] = {}
     try:
-        run = start_run(cfg, relay.port, "--duration", "11")
-        deadline = time.monotonic() + 20
-        while relay.first_setpoint_ns is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        t0 = relay.first_setpoint_ns
-        assert t0 is not None, "the service never sent a setpoint"
+        # 12.5 s: the heartbeat comes back at +9.5 s (harness clock) and the service must see it
+        # before its run ends, with room for a late harness on a loaded machine
+        run = start_run(cfg, relay.port, "--duration", "12.5")
+        t0 = wait_until(lambda: relay.first_setpoint_ns, 20, what="the service's first setpoint")
         schedule = [(2.0, "pose_off", POSE), (3.0, "pose_on", set()), (5.0, "hb_off", {"HEARTBEAT"}),
                     (9.5, "hb_on", set())]
         for at, name, drop in schedule:
@@ -209,28 +207,56 @@ def transitions(scan):
     return [(t - off, p["from"], p["to"], p["reason"]) for t, p in scan.payloads("/failsafe")]
 
 
+def received(scan, name: str) -> np.ndarray:
+    """Service clock [ns] of the vehicle's (1/1) frames of this type the service received (its
+    /mavlink/in; the relay's foreign frames are there too)."""
+    off = scan.control_offset_ns()
+    return np.array([t - off for t, p in scan.payloads("/mavlink/in")
+                     if p["name"] == name and (p["sysid"], p["compid"]) == (1, 1)], dtype=np.int64)
+
+
+def ticks_between(scan, t0: int, t1: int) -> int:
+    """Control ticks the service ran strictly between t0 and t1 (service clock)."""
+    off = scan.control_offset_ns()
+    return sum(1 for t, _ in scan.payloads("/loop") if t0 < t - off < t1)
+
+
+def assert_held_and_back_on_time(scan, frames: np.ndarray, reason: str, timeout_s: float, window) -> tuple:
+    """The hold for ``reason`` came at the first tick once the newest of ``frames`` was older than
+    the timeout (never before), and tracking at the first tick after the frames came back: judged
+    on the service's own clock (its log), not the harness's, so a loaded machine cannot move it."""
+    tr = transitions(scan)
+    hold = next(x for x in tr if reason in x[3])
+    back = next(x for x in tr if x[0] > hold[0])
+    assert back[2] == "tracking", tr
+    last = int(frames[frames < hold[0]].max())
+    first_back = int(frames[frames > hold[0]].min())
+    assert window[0] < first_back and last < window[1]  # the silence is the relay's window
+    assert hold[0] - last >= timeout_s * 0.99 * S, (hold[0] - last) / S
+    assert ticks_between(scan, last + round(timeout_s * S), hold[0]) <= 1  # no tracking tick past it
+    assert first_back <= back[0] and ticks_between(scan, first_back, back[0]) <= 1
+    return hold, back
+
+
 def test_pose_dropout_goes_neutral_within_one_timeout_and_recovers(relay_run):
     stats, scan, marks, relay = relay_run
-    tr = transitions(scan)
-    hold = next(x for x in tr if x[3] == "pose_stale")
-    # upper bounds leave room for a loaded 2-core machine (the lower ones are the contract)
-    assert marks["pose_off"] + 0.4 * S < hold[0] <= marks["pose_off"] + (0.5 + 0.6) * S
-    back = next(x for x in tr if x[0] > hold[0])
-    assert back[2] == "tracking" and marks["pose_on"] < back[0] < marks["pose_on"] + 1.0 * S
-    neutral = [m for t, m in relay.setpoints if hold[0] + 0.05 * S < t < back[0]]
+    hold, back = assert_held_and_back_on_time(scan, received(scan, "LOCAL_POSITION_NED"), "pose_stale", 0.5,
+                                              (marks["pose_off"], marks["pose_on"]))
+    # what the service sent while holding (its log: send times on its clock) was neutral, and
+    # it reached the wire (the relay); after the recovery it commands again
+    off = scan.control_offset_ns()
+    sent = [(t - off, decode(base64.b64decode(p["data"]))[0]) for t, p in scan.payloads("/mavlink/out")
+            if p["name"] == "MANUAL_CONTROL"]
+    neutral = [m for t, m in sent if hold[0] <= t < back[0]]
     assert neutral and all((m.x, m.y, m.r, m.z) == (0, 0, 0, 500) for m in neutral)
-    after = [m for t, m in relay.setpoints if t > back[0] + 0.1 * S]
-    assert any(m.x != 0 or m.y != 0 for m in after)
+    assert any((m.x, m.y, m.r, m.z) == (0, 0, 0, 500) for t, m in relay.setpoints if hold[0] < t < back[0] + S)
+    assert any(m.x != 0 or m.y != 0 for t, m in sent if t > back[0])
 
 
 def test_heartbeat_loss_holds_and_recovers(relay_run):
     stats, scan, marks, relay = relay_run
-    tr = transitions(scan)
-    lost = next(x for x in tr if "heartbeat_lost" in x[3])
-    # timeout 2 s after the last beat that got through, which came up to 1 s before the cut
-    assert marks["hb_off"] + 1.0 * S < lost[0] <= marks["hb_off"] + 3.0 * S
-    back = next(x for x in tr if x[0] > lost[0])
-    assert back[2] == "tracking" and marks["hb_on"] < back[0] < marks["hb_on"] + 2.5 * S
+    assert_held_and_back_on_time(scan, received(scan, "HEARTBEAT"), "heartbeat_lost", 2.0,
+                                 (marks["hb_off"], marks["hb_on"]))
     assert stats["failsafe_state"] == "tracking"
 
 

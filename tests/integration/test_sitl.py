@@ -7,13 +7,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from auvftc import config
 from auvftc.commands import simulate
+from auvftc.tools import logread
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"
+S = 1_000_000_000
 KEYS = {"mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
         "failsafe_events", "log"}
 
@@ -42,8 +45,20 @@ def test_realtime_mission_reports_loop_timing(tmp_path):
     m = sitl(tmp_path, "--duration", "4", "--plots", str(tmp_path / "plots"))
     lp = m["loop"]
     assert set(lp) == {"lateness_ms", "compute_us", "missed_deadlines"}
-    assert 0 <= lp["lateness_ms"]["p50"] < 20 and lp["compute_us"]["p99"] > 0
-    assert m["service"]["ticks"] >= 190
+    # no wall-clock bound (a loaded 2-core machine; speed is `auvftc bench`'s): the figures are the
+    # log's, and by the loop's own schedule every 20 ms period of the 4 s is run at most once or
+    # counted as missed
+    loop = logread.series(logread.scan(m["log"], topics={"/loop"}), "/loop")
+    late, cu, missed = loop["lateness_ms"], loop["compute_us"], loop["missed"]
+    assert len(late) == m["service"]["ticks"] > 0 and int(missed.sum()) == lp["missed_deadlines"]
+    assert lp["lateness_ms"]["p50"] == pytest.approx(np.percentile(late, 50))
+    assert lp["lateness_ms"]["p99"] == pytest.approx(np.percentile(late, 99))
+    assert lp["lateness_ms"]["max"] == pytest.approx(late.max()) and late.min() >= 0
+    assert 0 < lp["compute_us"]["p50"] == pytest.approx(np.percentile(cu, 50))
+    assert lp["compute_us"]["p99"] == pytest.approx(np.percentile(cu, 99))
+    sched = loop["t_sched_ns"]
+    assert set(np.diff(sched) - 20_000_000 * (1 + missed[1:])) == {0}
+    assert len(late) + lp["missed_deadlines"] <= 200 and sched[-1] - sched[0] < 4 * S
     assert m["plots"] and all(Path(p).is_file() for p in m["plots"])
 
 

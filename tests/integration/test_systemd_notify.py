@@ -24,6 +24,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from helpers import wait_until
 
 from auvftc import procs
 
@@ -87,6 +88,17 @@ class NotifySocket:
             time.sleep(0.02)
         raise AssertionError(f"{count} x {state} not received within {timeout} s; got {self.snapshot()}")
 
+    def mark(self, timeout: float = 10.0) -> float:
+        """A line of our own through the socket; returns when the reader has it, so every line
+        sent before this call has been read (a datagram socket keeps its order). Its arrival
+        time divides "sent before" from "sent after" without trusting a scheduling margin."""
+        self.marks = getattr(self, "marks", 0) + 1
+        line = f"X-TEST-MARK={self.marks}"
+        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as tx:
+            tx.sendto(line.encode(), self.path)
+        (t,) = self.wait_for(line, timeout)
+        return t
+
     def close(self) -> None:
         self.running = False
         self.thread.join(1.0)
@@ -98,6 +110,11 @@ def notify(tmp_path: Path) -> Iterator[NotifySocket]:
     n = NotifySocket(tmp_path / "notify.sock")
     yield n
     n.close()
+
+
+def _state(pid: int) -> str:
+    """The process state letter from /proc (T: stopped)."""
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
 
 
 def start_service(tmp_path: Path, port: int, notify: NotifySocket) -> procs.Child:
@@ -136,22 +153,24 @@ def test_ready_watchdog_stall_and_stopping(tmp_path: Path, start_sim, notify: No
         thawed = time.monotonic()
         assert_pets_regularly(notify, since=thawed, n=3)
 
-        # 2. the service itself freezes: a stalled process sends nothing at all
+        # 2. the service itself freezes: a stalled process sends nothing at all (what it sent
+        # before the stop is read before our mark)
         os.kill(svc.pid, signal.SIGSTOP)
-        stopped = time.monotonic()
         try:
+            wait_until(lambda: _state(svc.pid) == "T", 10.0, what="the service to be stopped")
+            stopped = notify.mark()
             time.sleep(1.5)
-            assert not [t for t, _ in notify.snapshot() if t > stopped + 0.1]
+            notify.mark()
+            assert not [s for t, s in notify.snapshot() if t > stopped and not s.startswith("X-TEST")]
         finally:
             os.kill(svc.pid, signal.SIGCONT)
         assert_pets_regularly(notify, since=time.monotonic(), n=3)
 
-        # 3. SIGTERM: STOPPING=1, clean exit, no pets afterwards
+        # 3. SIGTERM: STOPPING=1, clean exit, no pets afterwards (all it sent is read before our mark)
         rc, _ = svc.stop(15.0)
         assert rc == 0, svc.stderr_text()
-        notify.wait_for("STOPPING=1", timeout=1.0)
-        time.sleep(0.1)
-        states = [s for _, s in notify.snapshot()]
+        notify.mark()
+        states = [s for _, s in notify.snapshot() if not s.startswith("X-TEST")]
         assert states.count("READY=1") == 1 and states.count("STOPPING=1") == 1, states
         assert "WATCHDOG=1" not in states[states.index("STOPPING=1"):], "WATCHDOG=1 after STOPPING=1"
     finally:

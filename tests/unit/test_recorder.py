@@ -176,14 +176,14 @@ def test_writer_failure_is_reported_not_raised(tmp_path: Path) -> None:
     for i in range(10):
         rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
     rec.flush()
-    time.sleep(0.2)
+    # the recorder process has written and flushed the first file's ticks (its count comes back
+    # after a flush) before the directory goes
+    wait_until(lambda: rec.messages > 0, 30.0, what="the first ticks recorded")
     shutil.rmtree(logs)
     logs.write_text("the log directory is now a file")  # the next rotation cannot open
     for i in range(10, 100):  # crosses the 0.5 s rotation point: never raises here
         rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
-    deadline = time.monotonic() + 5
-    while rec.error is None and time.monotonic() < deadline:
-        time.sleep(0.01)
+    wait_until(lambda: rec.error, 30.0, what="the writer's failure reported")
     assert rec.error and errors == [rec.error]
     rec.write("/log", T0, topics.log_message(T0, "after the failure"))
     stats = rec.close()
