@@ -41,6 +41,9 @@ from auvftc.errors import CommandError
 
 PR_SET_PDEATHSIG = 1
 STOP_TIMEOUT_S = 5.0
+# `auvftc run`'s graceful stop has its own 8 s deadline (service.app.SHUTDOWN_S) and systemd
+# allows 15 s (systemd/auvftc.service TimeoutStopSec): a harness stopping a service waits that long
+SERVICE_STOP_TIMEOUT_S = 15.0
 START_TIMEOUT_S = 20.0
 
 
@@ -273,6 +276,11 @@ class ServiceProc(Child):
         self.t_start = time.monotonic()
         self.log_dir = None if log_dir is None else Path(log_dir)
         super().__init__(auvftc_cmd("run", config, *args), preexec_fn=preexec_fn)
+
+    def stop(self, timeout: float = SERVICE_STOP_TIMEOUT_S,
+             sig: int = signal.SIGTERM) -> tuple[int, dict[str, Any] | None]:
+        """SIGTERM (default), then :meth:`wait` up to the time systemd would give the service."""
+        return super().stop(timeout, sig)
 
     def wait_tracking(self, timeout: float = START_TIMEOUT_S) -> float:
         """Monotonic time of the "tracking at" line (RuntimeError with its stderr if none)."""

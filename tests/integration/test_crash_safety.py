@@ -88,6 +88,14 @@ def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
             "finished": s.finished}
 
 
+def _readable(path: Path) -> int:
+    """Messages readable from the file so far (0 while nothing is flushed)."""
+    try:
+        return sum(len(m) for m in logread.scan(path).messages.values())
+    except Exception:  # a chunk is being written
+        return 0
+
+
 def _finished(path: Path) -> bool:
     try:
         return logread.scan(path).finished
@@ -193,6 +201,9 @@ def test_sigkill_of_the_recorder_process_keeps_controlling(sitl) -> None:
     cfg, plant, d = sitl
     svc = procs.ServiceProc(cfg, plant.port, d / "reckill", "--duration", "6")
     svc.wait_tracking()
+    # a chunk is flushed (every flush_interval_s of the recorder's wall time; later on a loaded
+    # machine): that much must stay readable after the kill
+    wait_until(lambda: svc.logs() and _readable(svc.logs()[0]) > 0, 30.0, what="a flushed chunk in the log")
     (rec_pid,) = _children(svc.pid)
     os.kill(rec_pid, signal.SIGKILL)
     rc, stats = svc.wait(60)
