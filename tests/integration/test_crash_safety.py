@@ -48,7 +48,11 @@ LOST_S = 1.0  # the guarantee: a SIGKILL of the service loses at most this much 
 @pytest.fixture(scope="module")
 def sitl(tmp_path_factory: pytest.TempPathFactory):
     d = tmp_path_factory.mktemp("crash")
-    cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S}})
+    # these tests judge the log, not the heartbeat failsafe: three services share one realtime
+    # plant (1 Hz heartbeats) here, and on a loaded 2-core machine its beats can come > 3 s apart
+    # (the default link.heartbeat_timeout_s, also the start-up's wait for the armed beat)
+    cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S},
+                                                                 "link": {"heartbeat_timeout_s": 10.0}})
     plant = procs.Plant(cfg)
     yield cfg, plant, d
     plant.stop()
