@@ -25,6 +25,7 @@ import os
 import random
 import resource
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -47,7 +48,11 @@ LOST_S = 1.0  # the guarantee: a SIGKILL of the service loses at most this much 
 @pytest.fixture(scope="module")
 def sitl(tmp_path_factory: pytest.TempPathFactory):
     d = tmp_path_factory.mktemp("crash")
-    cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S}})
+    # these tests judge the log, not the heartbeat failsafe: three services share one realtime
+    # plant (1 Hz heartbeats) here, and on a loaded 2-core machine its beats can come > 3 s apart
+    # (the default link.heartbeat_timeout_s, also the start-up's wait for the armed beat)
+    cfg = F.write_yaml(d / "c.yaml", F.BASE, F.BASE_OVERRIDES, {"recorder": {"flush_interval_s": FLUSH_S},
+                                                                 "link": {"heartbeat_timeout_s": 10.0}})
     plant = procs.Plant(cfg)
     yield cfg, plant, d
     plant.stop()
@@ -85,6 +90,14 @@ def _trial(i: int, cfg: Path, port: int, base: Path, delay_s: float) -> dict:
             "missing_s": (t_kill - last) / 1e9,
             "missing_loop_s": None if last_loop is None else (t_kill - last_loop) / 1e9,
             "finished": s.finished}
+
+
+def _readable(path: Path) -> int:
+    """Messages readable from the file so far (0 while nothing is flushed)."""
+    try:
+        return sum(len(m) for m in logread.scan(path).messages.values())
+    except Exception:  # a chunk is being written
+        return 0
 
 
 def _finished(path: Path) -> bool:
@@ -138,14 +151,19 @@ def _not_a_dir(tmp_path: Path) -> Path:
 
 def test_unwritable_log_dir_run_fails_at_start(tmp_path: Path) -> None:
     cfg = F.write_yaml(tmp_path / "c.yaml", F.BASE, F.BASE_OVERRIDES)
-    t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir",
-                        str(_not_a_dir(tmp_path)), "--connection", "udpout:127.0.0.1:9", "--duration", "5"],
-                       capture_output=True, text=True, timeout=60)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle:  # where the link would talk
+        vehicle.bind(("127.0.0.1", 0))
+        p = subprocess.run([sys.executable, "-m", "auvftc", "run", "--config", str(cfg), "--log-dir",
+                            str(_not_a_dir(tmp_path)), "--connection",
+                            f"udpout:127.0.0.1:{vehicle.getsockname()[1]}", "--duration", "5"],
+                           capture_output=True, text=True, timeout=60)
+        vehicle.setblocking(False)
+        with contextlib.suppress(BlockingIOError):
+            got = vehicle.recv(65536)
+            raise AssertionError(f"the service talked to the vehicle before failing: {got!r}")
     assert p.returncode != 0
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "cannot write logs" in lines[0] and "Traceback" not in p.stderr, p.stderr
-    assert time.monotonic() - t0 < 15  # at start, not after waiting for the vehicle
 
 
 def test_unwritable_log_dir_simulate_fails_at_start(tmp_path: Path) -> None:
@@ -187,6 +205,9 @@ def test_sigkill_of_the_recorder_process_keeps_controlling(sitl) -> None:
     cfg, plant, d = sitl
     svc = procs.ServiceProc(cfg, plant.port, d / "reckill", "--duration", "6")
     svc.wait_tracking()
+    # a chunk is flushed (every flush_interval_s of the recorder's wall time; later on a loaded
+    # machine): that much must stay readable after the kill
+    wait_until(lambda: svc.logs() and _readable(svc.logs()[0]) > 0, 30.0, what="a flushed chunk in the log")
     (rec_pid,) = _children(svc.pid)
     os.kill(rec_pid, signal.SIGKILL)
     rc, stats = svc.wait(60)
