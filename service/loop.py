@@ -124,7 +124,7 @@ class ControlLoop:
         self.latency_ns = (round(obs.position_latency_s * 1e9), round(obs.yaw_latency_s * 1e9))
         self._stamp: list[int | None] = [None, None]  # the latest position / yaw stamp dated
         self._ages: tuple[deque[float], deque[float]] = (deque(maxlen=15), deque(maxlen=15))  # [ns]
-        self._median = [0.0, 0.0]
+        self._dated = [0.0, 0.0]  # the instant [ns] of that stamp
         self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
         self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
         self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
@@ -191,7 +191,7 @@ class ControlLoop:
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
                                coast=coast, coast_yaw=yaw_ok,
                                measured=not coast and now - pose.t_ns <= self.timeout_ns,
-                               taken=self._taken(pose, yaw))
+                               taken=self._taken(pose, yaw, now))
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         self._tracked = dec.track
@@ -220,29 +220,33 @@ class ControlLoop:
             self.on_healthy()
         return out
 
-    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None) -> tuple[float, float]:
+    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None) -> tuple[float, float]:
         """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
         the clock estimate (never after they arrived), less the configured estimate latencies.
-        An age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle clock step the estimate
-        has not caught yet) is taken as the median until the ages agree again. Lockstep: the
-        stamps as they are (our clock is the plant's)."""
+        Dated once per stamp: an age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle
+        clock step the estimate has not caught yet) is taken as the median. Lockstep: our clock is
+        the plant's, so the stamp is the instant, bounded by ``now`` (the step's messages arrive
+        before the clock moves on to it)."""
         yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
         out = []
         for i, (ms, recv, lat) in enumerate(((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
                                               (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1]))):
-            if self.lockstep and ms is not None:  # the clock is the plant's: the stamp is exact
-                out.append((ms * 1_000_000 - lat) / 1e9)  # (and the clock moves on only after the step's messages)
+            if ms is None:
+                out.append((recv - lat) / 1e9)
                 continue
-            t = None if ms is None or self.sample_time is None else self.sample_time(ms)
-            age = 0.0 if t is None or t > recv else recv - t
             if ms != self._stamp[i]:
-                self._stamp[i] = ms
+                if self.lockstep:
+                    recv, t = (recv if now is None else now), ms * 1_000_000
+                else:
+                    t = None if self.sample_time is None else self.sample_time(ms)
+                age = 0.0 if t is None or t > recv else recv - t
                 ages = self._ages[i]
                 ages.append(age)
-                self._median[i] = sorted(ages)[len(ages) // 2]
-            if len(self._ages[i]) >= 5 and abs(age - self._median[i]) > AGE_JUMP_NS:
-                age = self._median[i]
-            out.append((recv - age - lat) / 1e9)
+                median = sorted(ages)[len(ages) // 2]
+                if len(ages) >= 5 and abs(age - median) > AGE_JUMP_NS:
+                    age = median
+                self._stamp[i], self._dated[i] = ms, recv - age
+            out.append((self._dated[i] - lat) / 1e9)
         return out[0], out[1]
 
     def _transition(self, tr: Transition) -> None:

@@ -13,7 +13,7 @@ import dataclasses
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from reference import core as ref
 from reference import plant as ref_plant
@@ -75,9 +75,10 @@ def A(v) -> np.ndarray:
 
 
 def close(fast, expected, scale) -> None:
-    """|fast - expected| <= RTOL * scale elementwise (scale: size of the terms summed)."""
+    """|fast - expected| <= RTOL * scale elementwise (scale: size of the terms summed, at least
+    the vector's own size: a coupled solve rounds one component by the others' magnitude)."""
     fast, expected = A(fast), A(expected)
-    scale = np.maximum(np.broadcast_to(A(scale), expected.shape), 1e-300)
+    scale = np.maximum(np.broadcast_to(A(scale), expected.shape), max(np.abs(expected).max(), 1e-300))
     err = np.abs(fast - expected) / scale
     assert np.all(err <= RTOL), (fast, expected, float(err.max()))
 
@@ -155,6 +156,8 @@ def test_control_law_22(psi, z1, z2, nu2, x2c_dot, f_hat, k2, s2, r, fractional,
 
 @SETTINGS
 @given(vessel(), vec, vec)
+# the sway component is rounding only
+@example(VesselModel(1.0, 1.0, 9.0, 0.0, 1.5, *[0.0] * 8, False), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 def test_vessel_model_is_eq_1(model, nu, tau):
     """VesselModel.accel (the one eq. (1) of plant and controller) = M^-1 (tau - C nu - D nu)."""
     tau = A(tau) * 50.0
