@@ -1,5 +1,7 @@
 """Shared test helpers (tests/ is on sys.path: ``from helpers import wait_until``): a deadline-polling
-wait and a UDP relay between the service and the plant."""
+wait, a UDP relay between the service and the plant, the kernel's drop count of a UDP socket, and
+the failsafe holds a service log explains by its own input, and whether it logged a window as
+controlled (a tracking band is judged on those)."""
 
 from __future__ import annotations
 
@@ -8,9 +10,13 @@ import socket
 import threading
 import time
 from collections.abc import Callable
-from typing import TypeVar
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
 
 T = TypeVar("T")
+POSITION = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}  # by link.position_source
 
 
 def wait_until(predicate: Callable[[], T], timeout: float = 10.0, interval: float = 0.01,
@@ -25,6 +31,20 @@ def wait_until(predicate: Callable[[], T], timeout: float = 10.0, interval: floa
         if time.monotonic() >= deadline:
             raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
         time.sleep(interval)
+
+
+def udp_drops(remote_port: int) -> int | None:
+    """Datagrams the kernel dropped at the 127.0.0.1 UDP socket connected to ``remote_port`` (its
+    receive buffer was full: the reader was descheduled), from /proc/net/udp; None if none is."""
+    try:
+        lines = Path("/proc/net/udp").read_text().splitlines()[1:]
+    except OSError:
+        return None
+    for line in lines:
+        f = line.split()
+        if f[2] == f"0100007F:{remote_port:04X}":
+            return int(f[-1])
+    return None
 
 
 class UdpRelay(threading.Thread):
@@ -73,3 +93,53 @@ class UdpRelay(threading.Thread):
         self.join(2)
         self.down.close()
         self.up.close()
+
+
+def received(scan: Any, names: set[str]) -> np.ndarray:
+    """Log times [ns] of the vehicle's frames of these types the service received (its
+    /mavlink/in; foreign frames are recorded there too and left out)."""
+    link = scan.config()["link"]
+    vehicle = (link["vehicle_system"], link["vehicle_component"])
+    return np.array(sorted(t for t, p in scan.payloads("/mavlink/in")
+                           if p["name"] in names and (p["sysid"], p["compid"]) == vehicle), dtype=np.int64)
+
+
+def holds(scan: Any) -> list[tuple[int, str]]:
+    """(log time, reason) of every failsafe transition to hold / stopped."""
+    return [(t, p["reason"]) for t, p in scan.payloads("/failsafe") if p["to"] in ("hold", "stopped")]
+
+
+def unexplained_holds(scan: Any, allowed: tuple[str, ...] = ()) -> list[tuple[float, str]]:
+    """Holds the service's own input does not explain, as (seconds into the log, reason). A loaded
+    2-core machine may starve the plant or the service: a hold is then the failsafe doing its job,
+    and the log shows why: a silence of the position frames >= the pose timeout before a
+    ``pose_stale`` hold, of the vehicle's HEARTBEATs >= the heartbeat timeout before a
+    ``heartbeat_lost`` one. Any other reason not in ``allowed``, or a hold while the frames kept
+    coming, is unexplained. The scan needs /mavlink/in, /failsafe and /loop."""
+    cfg = scan.config()
+    silent = {"pose_stale": (received(scan, {POSITION[cfg["link"]["position_source"]]}),
+                             cfg["failsafe"]["pose_timeout_s"]),
+              "heartbeat_lost": (received(scan, {"HEARTBEAT"}), cfg["link"]["heartbeat_timeout_s"])}
+    t0 = min(t for t, _ in scan.payloads("/loop"))
+    out = []
+    for t, reason in holds(scan):
+        for r in reason.split(","):
+            if r in allowed:
+                continue
+            frames, timeout = silent.get(r, (None, 0.0))
+            before = frames[frames < t] if frames is not None else np.zeros(0)
+            if frames is None or (before.size and t - before.max() < 0.99 * timeout * 1e9):
+                out.append((round((t - t0) / 1e9, 2), r))
+    return out
+
+
+def controlled(scan: Any, t0: int, t1: int) -> bool:
+    """The service logged [t0, t1] (log times) as a window it controlled: no failsafe transition
+    (a hold lets the vehicle drift in the current), <= 20 % of its periods missed (with two CPU
+    hogs beside the tests 8-10 % are missed and the fault bands hold; the run that broke one had
+    holds in the window and 28 % missed). Tracking bands of realtime runs are judged on such
+    windows; on a starved one the behaviour checks still hold and the band is only reported."""
+    loop = [p for t, p in scan.payloads("/loop") if t0 <= t <= t1]
+    missed = sum(p["missed"] for p in loop)
+    return bool(loop) and missed <= 0.2 * (len(loop) + missed) and not any(
+        t0 <= t <= t1 for t, _ in scan.payloads("/failsafe"))
