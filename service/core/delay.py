@@ -87,8 +87,6 @@ class Plan:
     now: np.ndarray | None  # the pose at now, with a lead (None: eta)
     eh: Vec3  # the observer state the law uses (at now + lead)
     nh: Vec3
-    replayed: int  # ticks replayed for the samples that arrived
-    age_s: float  # of the position sample the tick uses (0: fresh or none)
 
 
 class DelayLine:
@@ -180,8 +178,7 @@ class DelayLine:
                             eh[2] if ys is None else ys[1]])
         ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
         self._kept += 1
-        age = 0.0 if ps is None else t - ps[0]
-        return Plan(np.array([lx, ly, lpsi]), now, el, vl, replayed, age)
+        return Plan(np.array([lx, ly, lpsi]), now, el, vl)
 
     def commit(self, tau: Vec3, predict: Predict) -> tuple[Vec3, Vec3] | None:
         """The current tick sent ``tau``: the observer state for the next tick, or None without a

@@ -56,6 +56,14 @@ class Feed:
         self.dec.on_message(att(self.ms, 0.0), self.ms * MS)
         return self.dec.on_message(lpn(self.ms, 0.5 * self.ms / 1000 + dx, dy), self.ms * MS)
 
+    @classmethod
+    def tracking(cls, dec: PoseDecoder) -> Feed:
+        """A feed whose first 2 s of fixes the decoder has taken (its track is established)."""
+        f = cls(dec)
+        for _ in range(20):
+            f.fix()
+        return f
+
 
 def test_fixes_ms_apart_at_start_up_are_noise_not_speed():
     """The fault matrix's start-up `speed` reject: the plant restarts a stream when the service sets
@@ -85,9 +93,7 @@ def test_single_outlier_is_rejected_and_never_adopted():
 
 def test_a_burst_of_outliers_that_disagree_is_never_accepted():
     d = local_decoder()
-    f = Feed(d)
-    for _ in range(20):
-        f.fix()
+    f = Feed.tracking(d)
     rng = np.random.default_rng(3)
     for _ in range(40):  # 4 s of garbage, 2-6 m off in random directions
         a, r = rng.uniform(0, 2 * math.pi), rng.uniform(2.0, 6.0)
@@ -99,9 +105,7 @@ def test_a_burst_of_outliers_that_disagree_is_never_accepted():
 
 def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
     d = local_decoder(**{"failsafe.relocation_s": 1.0, "failsafe.relocation_samples": 5})
-    f = Feed(d)
-    for _ in range(20):
-        f.fix()
+    f = Feed.tracking(d)
     t_first = f.ms + 100
     accepted = [f.fix(dx=3.0) for _ in range(15)]
     k = next(i for i, p in enumerate(accepted) if p is not None)
@@ -115,9 +119,7 @@ def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
 
 def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_step():
     d = local_decoder()
-    f = Feed(d)
-    for _ in range(20):
-        f.fix()
+    f = Feed.tracking(d)
     f.ms += 3000  # 3 s without a fix; then the vehicle is 4 m east of where the tracker predicts
     out = [f.fix(dy=4.0) for _ in range(12)]
     assert out[0] is None and d.rejects["innovation"] >= 1
