@@ -639,10 +639,13 @@ class Service:
         """First step of every stop: neutral (if we were commanding), STOPPING=1."""
         self.deadline.start()
         self.notifier.notify("STOPPING=1")
-        if self.loop.last_setpoint is not None:
-            self._send_setpoint(manual_control(NEUTRAL, self.cfg.link.vehicle_system))
+        commanding = self.loop.last_setpoint is not None
+        if commanding:
+            # the last setpoint from now on: a repeated lockstep marker resends neutral, not a command
+            self.loop.last_setpoint = manual_control(NEUTRAL, self.cfg.link.vehicle_system)
+            self._send_setpoint(self.loop.last_setpoint)
         with contextlib.suppress(Exception):
-            self.event("stopping: neutral sent" if self.loop.last_setpoint is not None else "stopping")
+            self.event("stopping: neutral sent" if commanding else "stopping")
 
     async def _cancel_tasks(self) -> None:
         for task in self._tasks:

@@ -176,6 +176,9 @@ def main(args: argparse.Namespace) -> int:
             sys.stderr.write(err.read())
     if not stats.get("log"):
         raise CommandError("the service wrote no log", exit_code=1)
+    recorder_error = (stats.get("recorder") or {}).get("error")
+    if recorder_error:  # a summary of a log the writer did not finish would describe part of the run
+        raise CommandError(f"the service's log {stats['log']} is incomplete: {recorder_error}", exit_code=1)
     m = {k: v for k, v in summary(stats["log"], cfg.simulation.steady_from_s, args.plots).items()
          if k in KEYS or k == "plots"}
     m["log"] = stats["log"]

@@ -435,7 +435,10 @@ class Recorder:
         thread; inline when synchronous), or when the recorder process dies.
     :param wait_when_full: a full hand-off waits for the recorder process (up to
         ``WAIT_S`` a message) instead of dropping: for sim time (lockstep), where the loop runs
-        as fast as it can and no deadline is real.
+        as fast as it can and no deadline is real. The hand-off then holds at most
+        ``WAIT_PIPE_BYTES`` (~100 ticks) and the process runs at the service's priority: the
+        loop waits for the writer rather than leaving it seconds of backlog to drain at close
+        (on a loaded machine a niced writer fell 700 ticks behind and missed the stop deadline).
     :raises RecorderError: the first file cannot be created, or the process does not start.
     """
 
@@ -458,7 +461,8 @@ class Recorder:
         init = {"cfg": dataclasses.asdict(cfg), "config_meta": config_meta, "run_name": run_name,
                 "explicit": None if explicit is None else str(explicit),
                 "stamp": datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"), "offset_ns": self._offset_ns,
-                "control_clock": control_clock or ("sim" if unix_offset_ns is None else "monotonic")}
+                "control_clock": control_clock or ("sim" if unix_offset_ns is None else "monotonic"),
+                "nice": not wait_when_full}
         self._taps: list[Tap] = []
         self._tap_errors = 0
         self._dropped_caller = 0
@@ -630,7 +634,7 @@ class Recorder:
         try:
             os.write(self._fd, frame(("init", init)))  # blocking: the pipe is empty
             with contextlib.suppress(OSError):  # past pipe-max-size or the user's pipe quota: the default
-                fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _pipe_bytes(self.cfg.queue_size))
+                fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _pipe_bytes(self.cfg.queue_size, self._wait))
             os.set_blocking(self._fd, False)
             self._proc = procs.spawn([sys.executable, "-m", "auvftc.service.io.recorder_proc", str(rfd)],
                                      pass_fds=(rfd,), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -765,7 +769,11 @@ WAIT_S = 5.0  # wait_when_full: the longest one message waits for room in the pi
 _TICK_TOPICS = len(tick_messages(example_tick(0.0)))
 
 
-def _pipe_bytes(queue_size: int) -> int:
+WAIT_PIPE_BYTES = 1 << 16  # wait_when_full: ~100 ticks of ~530 bytes, ~25 ms of the writer's work
+
+
+def _pipe_bytes(queue_size: int, wait: bool = False) -> int:
     """Pipe capacity for ``queue_size`` messages (~128 bytes each), within Linux's default
-    unprivileged maximum (1 MiB, /proc/sys/fs/pipe-max-size): ~10 s of a 50 Hz run."""
-    return max(4096, min(1 << 20, queue_size * 128))
+    unprivileged maximum (1 MiB, /proc/sys/fs/pipe-max-size): ~10 s of a 50 Hz run; at most
+    ``WAIT_PIPE_BYTES`` when the caller waits for room."""
+    return max(4096, min(WAIT_PIPE_BYTES if wait else 1 << 20, queue_size * 128))

@@ -9,7 +9,8 @@ service closed the recorder, or died: the kernel closes its write end) finishes 
 reads what is left for at most ``TERM_DRAIN_S`` and then finishes the same way; SIGINT is
 ignored (a Ctrl-C reaches the whole process group: the service stops, then input ends).
 It runs at ``nice`` +``NICE``: logging has seconds of pipe to catch up in, the control loop
-has none; on a loaded machine the scheduler then prefers the service.
+has none; on a loaded machine the scheduler then prefers the service. Not in lockstep (the init
+frame's ``nice`` false): there the loop waits for the writer, so a starved writer slows the run.
 """
 
 from __future__ import annotations
@@ -75,8 +76,6 @@ def _drain(fd: int, buf: bytearray) -> tuple[list[Any], bool]:
 
 def main(argv: list[str]) -> int:
     fd = int(argv[0])
-    with contextlib.suppress(OSError):
-        os.nice(NICE)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     term_at: list[float] = []
     signal.signal(signal.SIGTERM, lambda *_: term_at.append(time.monotonic()))
@@ -89,6 +88,9 @@ def main(argv: list[str]) -> int:
             return 1
     kind, init = items.pop(0)
     assert kind == "init", kind
+    if init.get("nice", True):
+        with contextlib.suppress(OSError):
+            os.nice(NICE)
     explicit = Path(init["explicit"]) if init["explicit"] else None
     cfg = RecorderConfig(**init["cfg"])
     try:
