@@ -211,6 +211,45 @@ def test_wait_when_full_loses_nothing(tmp_path: Path) -> None:
     assert logread.scan(rec.files[0]).count("/loop") == n
 
 
+def test_wait_when_full_bounds_the_backlog_and_keeps_the_writer_at_our_priority(tmp_path: Path) -> None:
+    """Lockstep: a stalled writer stops the caller within ~100 ticks (no seconds of backlog to
+    drain at stop, which a loaded machine could not finish in time), and runs un-niced."""
+    import threading
+
+    rec = Recorder(RecorderConfig(directory=str(tmp_path)), wait_when_full=True)
+    assert os.getpriority(os.PRIO_PROCESS, rec.pid) == os.getpriority(os.PRIO_PROCESS, 0)
+    done = [0]
+
+    def caller() -> None:
+        for i in range(400):
+            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+            done[0] += 1
+
+    os.kill(rec.pid, signal.SIGSTOP)
+    try:
+        th = threading.Thread(target=caller)
+        th.start()
+        wait_until(lambda: done[0] > 0, timeout=20.0, what="the first hand-off")
+        time.sleep(1.0)  # the caller fills the hand-off, then waits
+        held = done[0]
+    finally:
+        os.kill(rec.pid, signal.SIGCONT)
+    th.join(30.0)
+    stats = rec.close()
+    assert 0 < held <= 140, held
+    assert stats["dropped"] == 0 and logread.scan(rec.files[0]).count("/tracking_error") == 400
+
+
+def test_a_service_recorder_runs_niced(tmp_path: Path) -> None:
+    """Realtime: the writer yields the cores to the control loop (it has seconds of pipe)."""
+    rec = Recorder(RecorderConfig(directory=str(tmp_path)))
+    try:
+        assert os.getpriority(os.PRIO_PROCESS, rec.pid) >= os.getpriority(os.PRIO_PROCESS, 0) + 10 or \
+            os.getpriority(os.PRIO_PROCESS, rec.pid) == 19
+    finally:
+        rec.close()
+
+
 def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1))
     for i in range(50):
