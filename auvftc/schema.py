@@ -237,6 +237,10 @@ class DscConfig:
 class ControllerConfig:
     kind: Literal["paper", "dsc", "pid"] = _f("paper", "controller: paper | dsc | pid")
     rate_hz: float = _f(50.0, "control rate [Hz]", ge=10, le=5000)
+    schedule: Literal["pose", "fixed"] = _f(
+        "pose", "when a realtime tick runs: pose = as soon as a fresh position and attitude pair arrives (the "
+        "schedule phase-locked to the pose stream, the fixed-rate deadline the fallback); fixed = on the fixed-rate "
+        "deadlines only. Lockstep and offline runs tick on the plant's steps either way")
     k1: Vec3 = _f((15.0, 15.0, 15.0), "virtual-control gain k1 (21)", gt=0)
     k2: Vec3 = _f((30.0, 30.0, 30.0), "control-law gain k2 (22)", gt=0)
     C1: Vec3 = _f((30.0, 30.0, 30.0), "compensation gain C1 (19)", gt=0)

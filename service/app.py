@@ -315,9 +315,12 @@ class Service:
             self.recorder.write("/location", t_ns, topics.location_message(t_ns, m.lat, m.lon, m.alt))
         if kind == POSITION_MSGS[self.pose.source]:
             self._on_position(m, t_ns)
+            self.loop.pose_arrived()
         else:
             self.pose.on_message(m, t_ns)
             self._pose_notes()
+            if kind == "ATTITUDE":
+                self.loop.pose_arrived()
 
     def _on_position(self, m: Message, t_ns: int) -> None:
         """A position fix: decoder (its gate notes logged), then the frame anchor."""
@@ -702,7 +705,7 @@ class Service:
                 "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
-                "delay_compensation": self._delay_stats(),
+                "delay_compensation": self._delay_stats(), "schedule": self.loop.latency_stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
 

@@ -15,7 +15,16 @@ left cancels the offset exactly).
 :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
 other than the injected one, so a test drives it with a ``ManualClock`` and a list as ``send``.
 :meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
-a whole period or more late skips the deadlines it missed (counted, never bunched up).
+a whole period or more late skips the deadlines it missed (counted, never bunched up). With
+``controller.schedule: pose`` (realtime, not lockstep) the schedule is phase-locked to the pose
+stream: a tick runs as soon as a fresh pair (a position fix and a yaw, both newer than the last
+tick's) has arrived within ``PHASE_WINDOW`` of a period before its deadline, else at the
+deadline; each pose-started tick moves the following deadlines by at most ``PHASE_STEP`` of a
+period towards half a window after the pair's arrival (the phase error taken modulo a period: a
+pair that came just after a deadline moves the schedule later), so the arrivals fall inside the window and
+the tick acts on a pose a compute time old instead of up to a period. The control step keeps its
+fixed dt: locked, ticks are a period apart give or take the pose stream's jitter (within a
+window), and a pose-started tick's time (its reference, its record) is its trigger.
 
 Setpoints: the stick (x, y, r) the autopilot solved for through the ``actuation`` map
 (``service/core/thrusters.py``), z = 500 (neutral heave), target = the vehicle sysid
@@ -44,6 +53,8 @@ from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 
 NEUTRAL = (0, 0, 0)
+PHASE_WINDOW = 0.25  # pose schedule: a fresh pose starts the tick at most this part of a period early
+PHASE_STEP = 0.1  # and moves the schedule by at most this part of a period per tick
 AGE_JUMP_NS = 250_000_000  # a pose age this far off its stream's median is a clock step, not a delay
 
 
@@ -141,13 +152,22 @@ class ControlLoop:
         self.last_setpoint: Any = None
         self.last_setpoint_t_ns: int | None = None
         self.last_decision: Decision | None = None
+        self.phased = cfg.controller.schedule == "pose" and not lockstep
+        self.pose_ticks = 0  # ticks a fresh pose started (controller.schedule: pose)
+        self.pose_latency_ns: deque[int] = deque(maxlen=LATENCY_TICKS)  # position fix received -> setpoint sent
+        self._consumed: tuple[Any, Any] | None = None  # the (position, yaw) stamps the last tick read
+        self._fresh_ns: int | None = None  # when the newest pair completed (None: no fresh pair)
+        self._wake: asyncio.Event | None = None
 
     # ------------------------------------------------------------------ one tick
-    def tick(self, t_sched_ns: int, missed: int = 0) -> TickOutput | None:
-        """Run one control period scheduled at ``t_sched_ns``; returns the autopilot output."""
+    def tick(self, t_sched_ns: int, missed: int = 0, trigger: str = "deadline") -> TickOutput | None:
+        """Run one control period scheduled (or, ``trigger`` "pose", started by a pose) at
+        ``t_sched_ns``; returns the autopilot output."""
         perf0 = time.perf_counter_ns()
         now = self.clock.now_ns()
         pose = self.pose()
+        if pose is not None:
+            self._consumed, self._fresh_ns = _stamps(pose), None
         v = self.vehicle
         coast, yaw_ok, yaw = False, False, None
         age_ns = None if pose is None else pose.t_ns
@@ -201,6 +221,8 @@ class ControlLoop:
             self.last_setpoint = manual_control(stick, self.target, tag)
             self.last_setpoint_t_ns = now
             self.send(self.last_setpoint)
+            if pose is not None and not self.lockstep:
+                self.pose_latency_ns.append(self.clock.now_ns() - pose.t_ns)
             if self.recorder is not None:
                 self.recorder.write("/setpoint", now, topics.setpoint_message(
                     now / 1e9, self.last_setpoint, stick is not NEUTRAL))
@@ -212,8 +234,9 @@ class ControlLoop:
         lateness_ms = (now - t_sched_ns) / 1e6
         if self.recorder is not None:
             self.recorder.write("/loop", now, topics.loop_message(
-                self.ticks, t_sched_ns, lateness_ms, compute_us, missed))
+                self.ticks, t_sched_ns, lateness_ms, compute_us, missed, trigger))
         self.ticks += 1
+        self.pose_ticks += trigger == "pose"
         self.missed += missed
         self.last_decision = dec
         if self.on_healthy is not None and missed == 0 and now - t_sched_ns < self.period_ns:
@@ -262,9 +285,28 @@ class ControlLoop:
         if self.last_setpoint is not None:
             self.send(self.last_setpoint)
 
+    def pose_arrived(self) -> None:
+        """The app's call after each position or attitude message: wakes a pose-phased schedule
+        once a fresh pair is complete."""
+        if self._wake is not None and self._fresh_ns is None:
+            pose = self.pose()
+            if pose is not None and _fresh(_stamps(pose), self._consumed):
+                self._fresh_ns = self.clock.now_ns()
+                self._wake.set()
+
+    def latency_stats(self) -> dict[str, Any]:
+        """Position fix received -> setpoint sent [ms] over the last ticks, and the ticks a pose started."""
+        lat = sorted(self.pose_latency_ns)
+        pct = (lambda q: round(lat[min(len(lat) - 1, int(q * len(lat)))] / 1e6, 3)) if lat else (lambda q: None)
+        return {"schedule": "pose" if self.phased else "fixed", "pose_ticks": self.pose_ticks,
+                "pose_to_setpoint_ms": {"p50": pct(0.5), "p99": pct(0.99), "n": len(lat)}}
+
     # ------------------------------------------------------------------ schedule
     async def run(self, duration_s: float | None = None) -> None:
         """Tick on absolute deadlines until ``duration_s`` of clock time (or cancelled)."""
+        if self.phased:
+            await self._run_phased(duration_s)
+            return
         start = self.clock.now_ns()
         end = None if duration_s is None else start + round(duration_s * 1e9)
         k = 0
@@ -281,6 +323,66 @@ class ControlLoop:
             self.tick(start + k * self.period_ns, skipped)
             k += 1
             await asyncio.sleep(0)  # let I/O in between ticks even when running late
+
+
+    async def _run_phased(self, duration_s: float | None) -> None:
+        """The pose-phased schedule (module docstring): deadlines a period apart, each moved
+        towards the pose stream's phase; a fresh pair within the window starts the tick."""
+        period = self.period_ns
+        window, step = round(PHASE_WINDOW * period), round(PHASE_STEP * period)
+        self._wake = wake = asyncio.Event()
+        start = deadline = self.clock.now_ns()
+        end = None if duration_s is None else start + round(duration_s * 1e9)
+        try:
+            while end is None or deadline < end:
+                await self.clock.sleep_until(deadline - window)
+                if self._fresh_ns is None and self.clock.now_ns() < deadline:
+                    wake.clear()
+                    await self._wait(deadline, wake)
+                now = self.clock.now_ns()
+                arrived = self._fresh_ns
+                skipped = 0
+                if arrived is not None and now < deadline:
+                    self.tick(max(arrived, deadline - window), 0, "pose")
+                else:
+                    late = now - deadline
+                    skipped = late // period if late >= period else 0
+                    deadline += skipped * period
+                    if end is not None and deadline >= end:
+                        return
+                    self.tick(deadline, skipped, "deadline")
+                if arrived is not None:  # towards the arrivals falling half a window before a deadline
+                    err = (arrived + window // 2 - deadline + period // 2) % period - period // 2
+                    deadline += min(max(err, -step), step)
+                deadline += period
+                await asyncio.sleep(0)
+        finally:
+            self._wake = None
+
+    async def _wait(self, deadline: int, wake: asyncio.Event) -> None:
+        """Until the clock reaches ``deadline`` or ``wake`` is set (the injected clock: a test's
+        ManualClock works as the deployment's)."""
+        sleeper = asyncio.ensure_future(self.clock.sleep_until(deadline))
+        waiter = asyncio.ensure_future(wake.wait())
+        try:
+            await asyncio.wait((sleeper, waiter), return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            sleeper.cancel()
+            waiter.cancel()
+
+
+LATENCY_TICKS = 4096  # ticks of pose -> setpoint latency kept for the stats
+
+
+def _stamps(pose: PoseSample) -> tuple[Any, Any]:
+    """The pair's identity: the position's and the yaw's vehicle stamps (receive times without)."""
+    return (pose.t_ns if pose.boot_ms is None else pose.boot_ms,
+            pose.t_ns if pose.yaw_boot_ms is None else pose.yaw_boot_ms)
+
+
+def _fresh(stamps: tuple[Any, Any], consumed: tuple[Any, Any] | None) -> bool:
+    """Both the position and the yaw are newer than the ones the last tick read."""
+    return consumed is None or (stamps[0] != consumed[0] and stamps[1] != consumed[1])
 
 
 def disarm_command(cfg: Config) -> mavlink.MAVLink_command_long_message:

@@ -142,7 +142,10 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         tick=_INT, t_sched_ns=_INT,
         lateness_ms={"type": "number", "description": "tick start - scheduled start [ms]"},
         compute_us={"type": "number", "description": "tick compute time [us]"},
-        missed={"type": "integer", "minimum": 0, "description": "deadlines skipped before"})),
+        missed={"type": "integer", "minimum": 0, "description": "deadlines skipped before"},
+        trigger={"type": "string", "enum": ["deadline", "pose"],
+                 "description": "what started the tick: its deadline, or a fresh pose (controller.schedule: pose); "
+                                "t_sched_ns and lateness_ms are against it"})),
     ("/setpoint", "auvftc.Setpoint", _obj(
         "the MANUAL_CONTROL sent to the vehicle (stick units, -1000..1000; z 0..1000)",
         t={"type": "number", "description": "service clock [s]"}, x=_INT, y=_INT, z=_INT, r=_INT,
@@ -264,11 +267,11 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
 
 
 def loop_message(tick: int, t_sched_ns: int, lateness_ms: float, compute_us: float,
-                 missed: int = 0) -> dict[str, Any]:
-    """``/loop``: tick index, scheduled start, lateness, compute time, deadlines skipped."""
+                 missed: int = 0, trigger: str = "deadline") -> dict[str, Any]:
+    """``/loop``: tick index, scheduled start, lateness, compute time, deadlines skipped, trigger."""
     return {"tick": int(tick), "t_sched_ns": int(t_sched_ns),
             "lateness_ms": float(lateness_ms), "compute_us": float(compute_us),
-            "missed": int(missed)}
+            "missed": int(missed), "trigger": trigger}
 
 
 def setpoint_message(t: float, msg: Any, tracking: bool) -> dict[str, Any]:

@@ -165,6 +165,59 @@ def test_run_ticks_on_absolute_deadlines_and_skips_missed():
     assert r.loop.missed == 2 and r.loop.ticks == 8
 
 
+def test_pose_schedule_locks_onto_the_pose_stream_and_falls_back_to_deadlines():
+    """controller.schedule: pose. A 50 Hz pose stream 13 ms out of phase with the loop's start:
+    within a few ticks every tick starts at the pose's arrival (acting on it at once, not up to a
+    period later), one per period; when the stream stops, ticks go on at deadlines a period apart."""
+    r = Rig()
+    assert r.loop.phased  # the default
+
+    async def go():
+        task = asyncio.create_task(r.loop.run(duration_s=1.0))
+        for t_ms in range(0, 1001):
+            r.clock.set(t_ms * MS)
+            if t_ms % 20 == 13 and t_ms < 700:
+                r.pose = PoseSample(t_ms * MS, 1.0, 0.0, 0.0, boot_ms=t_ms, yaw_boot_ms=t_ms)
+                r.loop.pose_arrived()
+            for _ in range(20):
+                await asyncio.sleep(0)
+        await asyncio.wait_for(task, 1.0)
+
+    asyncio.run(go())
+    loops = r.rec.topic("/loop")
+    starts = [lp["t_sched_ns"] / MS for lp in loops]
+    assert len(loops) in (50, 51) and r.loop.missed == 0
+    locked = [lp for lp in loops if 100 * MS <= lp["t_sched_ns"] < 690 * MS]
+    assert locked and all(lp["trigger"] == "pose" and lp["t_sched_ns"] // MS % 20 == 13 for lp in locked)
+    assert all(lp["lateness_ms"] == 0 for lp in locked)
+    after = [t for t, lp in zip(starts, loops) if t > 720]
+    assert all(lp["trigger"] == "deadline" for lp in loops if lp["t_sched_ns"] > 720 * MS)
+    assert np.allclose(np.diff(after), 20.0) and len(after) >= 12
+    stats = r.loop.latency_stats()
+    assert stats["schedule"] == "pose" and stats["pose_ticks"] >= len(locked)
+
+
+def test_fixed_schedule_ignores_the_pose_stream():
+    r = Rig(**{"controller.schedule": "fixed"})
+    assert not r.loop.phased
+
+    async def go():
+        task = asyncio.create_task(r.loop.run(duration_s=0.2))
+        for t_ms in range(0, 201):
+            r.clock.set(t_ms * MS)
+            if t_ms % 20 == 13:
+                r.pose = PoseSample(t_ms * MS, 1.0, 0.0, 0.0, boot_ms=t_ms, yaw_boot_ms=t_ms)
+                r.loop.pose_arrived()
+            for _ in range(5):
+                await asyncio.sleep(0)
+        await asyncio.wait_for(task, 1.0)
+
+    asyncio.run(go())
+    loops = r.rec.topic("/loop")
+    assert [lp["t_sched_ns"] // MS for lp in loops] == list(range(0, 200, 20))
+    assert {lp["trigger"] for lp in loops} == {"deadline"}
+
+
 def test_resend_repeats_the_last_setpoint():
     r = Rig()
     r.tick_at(0)
