@@ -216,7 +216,7 @@ class ControlLoop:
                 self.failsafe.report_non_finite(now)
         self._tracked = dec.track
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
-        if dec.send:
+        if dec.send or self.lockstep:  # lockstep: the plant steps on an answer, so a stop answers neutral
             tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0
             self.last_setpoint = manual_control(stick, self.target, tag)
             self.last_setpoint_t_ns = now

@@ -74,5 +74,16 @@ link:
   arm_on_start: true
   set_manual_on_start: true
   param_check_timeout_s: 0.3
+  stream_rates:
+    GLOBAL_POSITION_INT: 1  # the fixes come at the sensor's rate (the service asks for what it gets)
+# Slow fixes through MAVLink (auvftc sitl): a fix a second, so the pose is up to ~1.5 s old before the
+# next one (the hold waits longer than that), the gate is told the fixes' noise, and in a second
+# between fixes this vehicle (60 N on 26 kg) can do more than the default 0.1 m/s^2 of unmodelled
+# acceleration: with the defaults the gate rejected the vehicle's real motion as outliers and coasted.
+# Offline (auvftc simulate) there is no gate or pose timeout: these change nothing there.
+failsafe:
+  pose_timeout_s: 2.5
+  position_noise_m: 0.3
+  max_accel_mps2: 1.0
 sim:
   lockstep_step_s: 0.02

@@ -56,9 +56,15 @@ def test_realtime_mission_reports_loop_timing(tmp_path):
     assert lp["lateness_ms"]["max"] == pytest.approx(late.max()) and late.min() >= 0
     assert 0 < lp["compute_us"]["p50"] == pytest.approx(np.percentile(cu, 50))
     assert lp["compute_us"]["p99"] == pytest.approx(np.percentile(cu, 99))
-    sched = loop["t_sched_ns"]
-    assert set(np.diff(sched) - 20_000_000 * (1 + missed[1:])) == {0}
-    assert len(late) + lp["missed_deadlines"] <= 200 and sched[-1] - sched[0] < 4 * S
+    sched, trig = loop["t_sched_ns"], loop["trigger"]
+    # controller.schedule: pose (the default): a tick starts at a fresh pose within a quarter
+    # period before its deadline, the schedule moved by at most a tenth of a period per tick
+    step = np.diff(sched) - 20_000_000 * (1 + missed[1:])
+    assert np.all(np.abs(step) <= 0.35 * 20_000_000), step
+    assert set(trig) <= {"pose", "deadline"} and m["service"]["schedule"]["pose_ticks"] == list(trig).count("pose")
+    assert m["service"]["schedule"]["pose_to_setpoint_ms"]["n"] > 0
+    # (locking onto the pose stream moves the schedule by less than a period: one tick more at most)
+    assert len(late) + lp["missed_deadlines"] <= 201 and sched[-1] - sched[0] < 4 * S
     assert m["plots"] and all(Path(p).is_file() for p in m["plots"])
 
 
@@ -77,3 +83,24 @@ def test_pid_over_mavlink_tracks_as_offline_and_is_scored_by_the_truth(tmp_path)
     offline = simulate.run(cfg).metrics
     for axis in ("x", "y"):
         assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
+
+
+def test_acoustic_fixes_over_mavlink_are_taken_not_fought(tmp_path):
+    """acoustic_hold (1 Hz fixes, 0.3 m noise, 0.5 s latency, gusting current) through MAVLink in
+    lockstep: every fix is taken (the scenario tells the gate the fixes' noise and what the vehicle
+    can do between them), no relocation, no coasting, no hold, and the station is kept about as
+    tightly as offline. With the gate's defaults it rejected the vehicle's real motion, coasted,
+    relocated and drifted 6-7 m (RMSE)."""
+    preset = ROOT / "config" / "scenarios" / "acoustic_hold.yaml"
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(preset), "--lockstep",
+                           "--duration", "60", "--json", "--log-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    pose = m["service"]["pose"]
+    assert pose["accepted"] >= 55 and pose["relocations"] == 0 and pose["coasting_ticks"] == 0, pose
+    assert set(pose["rejects"]) <= {"stale"}, pose  # the plant's lockstep re-sends, nothing gated
+    assert m["failsafe_events"]["count"] == 1  # waiting -> tracking, nothing else
+    offline = simulate.run(config.replace(config.load(preset), **{"simulation.duration_s": 60.0})).metrics
+    for axis in ("x", "y"):
+        assert m["rmse_steady"][axis] < 1.2 and m["rmse_steady"][axis] < 1.6 * offline["rmse_steady"][axis]

@@ -137,6 +137,21 @@ def test_stop_action_stop_stops_sending():
     assert len(r.sent) == n + 0 and r.loop.failsafe.state == "stopped"
 
 
+def test_a_lockstep_stop_still_answers_every_step_with_neutral():
+    """Lockstep: the plant advances only on an answer; a stopped service that sent nothing would
+    freeze sim time and never reach the end of its run."""
+    r = Rig(**{"failsafe.stop_action": "stop", "failsafe.stop_timeout_s": 1.0})
+    r.loop.lockstep = True
+    r.tick_at(0)
+    r.vehicle.armed = False
+    r.tick_at(20)
+    n = len(r.sent)
+    r.tick_at(1100)
+    r.tick_at(1120)
+    assert r.loop.failsafe.state == "stopped" and len(r.sent) == n + 2
+    assert all((m.x, m.y, m.r) == (0, 0, 0) and m.aux6 != 0 for m in r.sent[n:])
+
+
 async def settle():
     for _ in range(5):
         await asyncio.sleep(0)
