@@ -180,18 +180,15 @@ def test_run_ticks_on_absolute_deadlines_and_skips_missed():
     assert r.loop.missed == 2 and r.loop.ticks == 8
 
 
-def test_pose_schedule_locks_onto_the_pose_stream_and_falls_back_to_deadlines():
-    """controller.schedule: pose. A 50 Hz pose stream 13 ms out of phase with the loop's start:
-    within a few ticks every tick starts at the pose's arrival (acting on it at once, not up to a
-    period later), one per period; when the stream stops, ticks go on at deadlines a period apart."""
-    r = Rig()
-    assert r.loop.phased  # the default
+def _run_with_pose_stream(r: Rig, duration_ms: int, until_ms: int) -> list[dict]:
+    """``run()`` over ``duration_ms`` in 1 ms clock steps, a fresh pose at 13 ms past every 20 ms
+    (as the app reports its arrival) until ``until_ms``; returns the /loop records."""
 
     async def go():
-        task = asyncio.create_task(r.loop.run(duration_s=1.0))
-        for t_ms in range(0, 1001):
+        task = asyncio.create_task(r.loop.run(duration_s=duration_ms / 1000))
+        for t_ms in range(0, duration_ms + 1):
             r.clock.set(t_ms * MS)
-            if t_ms % 20 == 13 and t_ms < 700:
+            if t_ms % 20 == 13 and t_ms < until_ms:
                 r.pose = PoseSample(t_ms * MS, 1.0, 0.0, 0.0, boot_ms=t_ms, yaw_boot_ms=t_ms)
                 r.loop.pose_arrived()
             for _ in range(20):
@@ -199,7 +196,16 @@ def test_pose_schedule_locks_onto_the_pose_stream_and_falls_back_to_deadlines():
         await asyncio.wait_for(task, 1.0)
 
     asyncio.run(go())
-    loops = r.rec.topic("/loop")
+    return r.rec.topic("/loop")
+
+
+def test_pose_schedule_locks_onto_the_pose_stream_and_falls_back_to_deadlines():
+    """controller.schedule: pose. A 50 Hz pose stream 13 ms out of phase with the loop's start:
+    within a few ticks every tick starts at the pose's arrival (acting on it at once, not up to a
+    period later), one per period; when the stream stops, ticks go on at deadlines a period apart."""
+    r = Rig()
+    assert r.loop.phased  # the default
+    loops = _run_with_pose_stream(r, 1000, until_ms=700)
     starts = [lp["t_sched_ns"] / MS for lp in loops]
     assert len(loops) in (50, 51) and r.loop.missed == 0
     locked = [lp for lp in loops if 100 * MS <= lp["t_sched_ns"] < 690 * MS]
@@ -215,20 +221,7 @@ def test_pose_schedule_locks_onto_the_pose_stream_and_falls_back_to_deadlines():
 def test_fixed_schedule_ignores_the_pose_stream():
     r = Rig(**{"controller.schedule": "fixed"})
     assert not r.loop.phased
-
-    async def go():
-        task = asyncio.create_task(r.loop.run(duration_s=0.2))
-        for t_ms in range(0, 201):
-            r.clock.set(t_ms * MS)
-            if t_ms % 20 == 13:
-                r.pose = PoseSample(t_ms * MS, 1.0, 0.0, 0.0, boot_ms=t_ms, yaw_boot_ms=t_ms)
-                r.loop.pose_arrived()
-            for _ in range(5):
-                await asyncio.sleep(0)
-        await asyncio.wait_for(task, 1.0)
-
-    asyncio.run(go())
-    loops = r.rec.topic("/loop")
+    loops = _run_with_pose_stream(r, 200, until_ms=200)
     assert [lp["t_sched_ns"] // MS for lp in loops] == list(range(0, 200, 20))
     assert {lp["trigger"] for lp in loops} == {"deadline"}
 
