@@ -358,6 +358,12 @@ class FailsafeConfig:
     relocation_samples: int = _f(5, "a relocation also needs at least this many agreeing fixes", ge=2)
     coast_s: float = _f(3.0, "while fixes arrive but are rejected, or only the position is missing (yaw alive), "
                         "the controller runs on the observer's prediction this long, then holds [s]", ge=0)
+    rejoin_speed_mps: float = _f(
+        0.25, "after a hold the reference rejoins the mission from where the vehicle resumed, converging no faster "
+        "than this (on top of the mission's own speed) [m/s]; 0 = the position resumes on the mission's at once",
+        ge=0)
+    rejoin_rate_dps: float = _f(10.0, "the same for the heading [deg/s]; 0 = the heading resumes on the mission's "
+                                "at once", ge=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 

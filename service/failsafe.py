@@ -60,6 +60,19 @@ class Decision:
     transition: Transition | None = None
 
 
+def late_fix(age_ns: int, late_ns: int, yaw_ok: bool, timeout_ns: int, coast_ns: int) -> tuple[bool, bool]:
+    """A tracking tick whose newest position fix is ``age_ns`` old (late after ``late_ns``):
+    (coast on the observer's prediction, the pose's age is the yaw's). A position dropout with
+    the yaw alive (``yaw_ok``) coasts up to the pose timeout + ``coast_ns`` and the failsafe
+    judges the yaw's age; otherwise a late fix coasts up to the pose timeout, then the stale
+    pose holds. The service's loop and the offline simulation share this rule."""
+    if age_ns <= late_ns:
+        return False, False
+    if yaw_ok and age_ns <= timeout_ns + coast_ns:
+        return True, True
+    return age_ns <= timeout_ns, False
+
+
 class Failsafe:
     """Decides, tick by tick, whether the controller may command the vehicle."""
 

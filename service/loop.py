@@ -39,7 +39,7 @@ from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
 from auvftc.service.core.autopilot import Autopilot, TickOutput
-from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition
+from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition, late_fix
 from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 
@@ -60,6 +60,7 @@ class PoseGate(Protocol):
 
     gating: tuple[int, int] | None  # (first, newest) service ns of the fixes being rejected
     yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
+    yaw_boot_ms: int | None  # that yaw's vehicle stamp
     fix_interval: Any  # ``pose.Interval``: ``late_ns``
     yaw_interval: Any
 
@@ -158,11 +159,10 @@ class ControlLoop:
             age = now - pose.t_ns
             if gating is not None and now - gating[0] <= self.coast_ns:
                 coast, age_ns = True, gating[1]  # fixes arrive but are rejected
-            elif self._tracked and age > g.fix_interval.late_ns:  # the fix is late: no frozen pose as if new
-                if yaw_ok and age <= self.timeout_ns + self.coast_ns:
-                    coast, age_ns = True, yaw[1]  # a position dropout, yaw alive: dead reckoning in x, y
-                else:
-                    coast = age <= self.timeout_ns  # then the failsafe holds
+            elif self._tracked:  # a late fix: no frozen pose as if new; a position dropout, yaw alive: dead reckoning
+                coast, by_yaw = late_fix(age, g.fix_interval.late_ns, yaw_ok, self.timeout_ns, self.coast_ns)
+                if by_yaw:
+                    age_ns = yaw[1]
         if pose is not None and pose.epoch != self._epoch:
             if self._epoch is not None and self.ap.started:
                 step = np.array(pose.step)
@@ -191,7 +191,7 @@ class ControlLoop:
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
                                coast=coast, coast_yaw=yaw_ok,
                                measured=not coast and now - pose.t_ns <= self.timeout_ns,
-                               taken=self._taken(pose, yaw, now))
+                               taken=self._taken(pose, yaw, now, g.yaw_boot_ms if coast and yaw_ok else None))
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         self._tracked = dec.track
@@ -220,9 +220,13 @@ class ControlLoop:
             self.on_healthy()
         return out
 
-    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None) -> tuple[float, float]:
+    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None,
+               yaw_ms: int | None = None) -> tuple[float, float]:
         """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
         the clock estimate (never after they arrived), less the configured estimate latencies.
+        ``yaw_ms``: the stamp of the gate's newest yaw, when the tick uses that yaw instead of the
+        pose's (coasting through a position dropout: the pose's yaw stamp stops with its fix, and a
+        yaw dated by it would be ignored by the delay line as already seen).
         Dated once per stamp: an age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle
         clock step the estimate has not caught yet) is taken as the median. Lockstep: our clock is
         the plant's, so the stamp is the instant, bounded by ``now`` (the step's messages arrive
@@ -230,7 +234,8 @@ class ControlLoop:
         yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
         out = []
         for i, (ms, recv, lat) in enumerate(((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
-                                              (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1]))):
+                                              (pose.yaw_boot_ms if yaw_ms is None else yaw_ms, yaw_recv,
+                                               self.latency_ns[1]))):
             if ms is None:
                 out.append((recv - lat) / 1e9)
                 continue

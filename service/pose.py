@@ -267,6 +267,12 @@ class PoseDecoder:
         """The newest accepted yaw [rad] and its reception time [ns] (None before the first)."""
         return self._yaw
 
+    @property
+    def yaw_boot_ms(self) -> int | None:
+        """The vehicle time stamp (time_boot_ms) of :attr:`yaw` (None before the first): the
+        loop dates a coasting tick's yaw by it (the pose's own stamp freezes with its fix)."""
+        return self._yaw_ms
+
     def reanchor(self) -> None:
         """Take the next valid fix as it is (the caller's frame changed: origin reset)."""
         self.latest = None

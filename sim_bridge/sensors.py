@@ -247,10 +247,12 @@ class PoseSampler:
     field quantisation (lat/lon in 1e-7 deg) and link timing.
 
     The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
-    makes of them: a dropped or frozen stream keeps (repeats) the last pose, a jump is taken as
-    measured, a non-finite sample is not taken (the service's decoder rejects it too; counted in
-    :attr:`rejected`), and a time_boot_ms step changes nothing (there is no vehicle clock here).
-    There is no pose timeout offline (the service holds neutral after ``failsafe.pose_timeout_s``).
+    makes of them: a dropped stream or a non-finite sample (the service's decoder rejects it too;
+    counted in :attr:`rejected`) is not taken, and the loop judges the pose's age by
+    :attr:`arrived` (the streams' messages, which only such a fault stops) as the service does
+    (coast, then hold, ``failsafe.late_fix``); a frozen stream
+    repeats the last pose, a jump is taken as measured (there is no pose gate offline), and a
+    time_boot_ms step changes nothing (there is no vehicle clock here).
 
     :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
     plant's steps are bit-identical however they are split).
@@ -272,13 +274,18 @@ class PoseSampler:
         self._lat = (lat.position_latency_s, lat.yaw_latency_s)
         self.taken: tuple[float, float] = (0.0, 0.0)  # when xy and psi arrived, less those latencies [s]
         self.rejected = 0  # non-finite samples not taken
+        # when the position / yaw stream last sent something usable [s, simulation time]: in the SITL the
+        # plant streams at the rate the service asks for, so only a dropout or a non-finite fault stops it
+        self.arrived: tuple[float, float] = (0.0, 0.0)
         self._pos_id = pos_id
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
+        self._faults = (stream_faults(cfg, pos_id, h), stream_faults(cfg, att_id, h))
+        self._faulted = any(f is not None for f in self._faults)
         self.streams = StreamSet(h, [
             MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
-                          stream_faults(cfg, pos_id, h)),
+                          self._faults[0]),
             MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
-                          stream_rng(cfg, att_id), stream_faults(cfg, att_id, h)),
+                          stream_rng(cfg, att_id), self._faults[1]),
         ])
 
     def poll(self, x: np.ndarray) -> None:
@@ -294,6 +301,17 @@ class PoseSampler:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
                 self._pose = None
+
+        if self._faulted:
+            t = self.n * self.h
+            self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
+        else:
+            self.arrived = (self.n * self.h,) * 2
+
+    def _silent(self, k: int) -> bool:
+        """Stream k (0 position, 1 yaw) sends nothing usable now: a dropout or non-finite fault."""
+        f = self._faults[k]
+        return f is not None and any(x.kind in ("dropout", "nan") for x in f.active(self.n))
 
     def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:
         """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""

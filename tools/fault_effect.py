@@ -1,6 +1,6 @@
 """What each scheduled sensor fault (``sensors.faults``) does to the *true* vehicle, offline.
 
-``python -m auvftc.tools.fault_effect --config config/scenarios/pose_faults.yaml [--settle 15]``
+``python -m auvftc.tools.fault_effect --config config/scenarios/pose_faults.yaml [--settle 15] [--controller K]``
 
 Runs ``auvftc simulate`` on the config without its ``sensors.faults`` and once with each fault
 alone (same seeds), and prints one JSON row per fault: over the fault's window plus ``--settle``
@@ -51,9 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m auvftc.tools.fault_effect", description=__doc__.splitlines()[0])
     p.add_argument("--config", required=True, help="a config with sensors.faults (a file or a preset name)")
     p.add_argument("--settle", type=float, default=15.0, metavar="S", help="seconds after each fault scored")
+    p.add_argument("--controller", choices=["paper", "dsc", "pid"], help="override controller.kind")
     args = p.parse_args(argv)
     try:
         cfg = config_mod.load(config_mod.resolve_path(args.config))
+        if args.controller:
+            cfg = config_mod.replace(cfg, **{"controller.kind": args.controller})
     except config_mod.ConfigError as exc:
         print(exc, file=sys.stderr)
         return 2

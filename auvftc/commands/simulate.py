@@ -4,7 +4,10 @@ plant (RK4, ZOH on tau) -> sampled, noisy pose -> Autopilot.tick (observer, cont
 saturation) -> plant, at the configured control rate. The same Autopilot runs in the
 service, and the pose is sampled by the SITL plant's own sensor model
 (``sim_bridge.sensors.PoseSampler``: same noise, bias, rates, latencies and seeds), so this is
-the reference the SITL path is checked against.
+the reference the SITL path is checked against. A pose that stops arriving (a scheduled
+dropout, a non-finite burst) is treated as the service treats it: the service's coasting rule
+(``failsafe.late_fix``: a fix late by 2.5 of its intervals) and its ``Failsafe`` on the pose's
+age (hold, neutral, then the resume); the link, arming and mode are always fine offline.
 """
 
 from __future__ import annotations
@@ -25,7 +28,9 @@ from auvftc.schema import Config
 from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.thrusters import plant_actuator
+from auvftc.service.failsafe import Failsafe, Inputs, late_fix
 from auvftc.service.io.topics import truth_message
+from auvftc.service.pose import Interval
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
@@ -75,9 +80,13 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
     tick, pose, advance = pilot.tick, sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
+    stale = _Staleness(cfg)
     for k in range(n):
         t = k * dt
-        out: TickOutput = tick(t, pose(), taken=sampler.taken)
+        track, coast, coast_yaw, measured = stale.judge(t, sampler.arrived)
+        out: TickOutput = tick(t, pose(), hold=not track, coast=coast, coast_yaw=coast_yaw, measured=measured,
+                               taken=sampler.taken)
+        stale.tracked = track
         x = vehicle.x  # [eta, nu] at the tick
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
@@ -103,7 +112,43 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
                            nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
                            eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     res.metrics = metrics(cfg, res)
+    if len(stale.failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
+        res.metrics["failsafe_events"] = {"count": len(stale.failsafe.transitions), "events": [
+            {"t_s": tr.t_ns / 1e9, "from": tr.from_state, "to": tr.to_state, "reason": tr.reason}
+            for tr in stale.failsafe.transitions]}
+        res.metrics["coasting_ticks"] = stale.coasting
     return res
+
+
+class _Staleness:
+    """The service's reaction to a pose that stops arriving, offline (the loop's rule,
+    ``service.loop.ControlLoop.tick``): the usual intervals from the configured sample rates."""
+
+    def __init__(self, cfg: Config):
+        fs = cfg.failsafe
+        self.failsafe = Failsafe(cfg)
+        self.timeout_ns, self.coast_ns = round(fs.pose_timeout_s * 1e9), round(fs.coast_s * 1e9)
+        dt_ns = 1e9 / cfg.controller.rate_hz
+        self.late_ns = []
+        for rate in (cfg.sensors.gps.rate_hz, cfg.sensors.compass.rate_hz):
+            iv = Interval(self.timeout_ns)
+            iv.add(round(1e9 / rate) if rate else round(dt_ns))
+            self.late_ns.append(iv.late_ns)
+        self.tracked = False
+        self.coasting = 0
+
+    def judge(self, t: float, arrived: tuple[float, float]) -> tuple[bool, bool, bool, bool]:
+        """(track, coast, coast with the measured yaw, the pose measured) at tick time t."""
+        now = round(t * 1e9)
+        fix_ns, yaw_ns = round(arrived[0] * 1e9), round(arrived[1] * 1e9)
+        yaw_ok = now - yaw_ns <= self.late_ns[1]
+        coast, by_yaw = late_fix(now - fix_ns, self.late_ns[0], yaw_ok, self.timeout_ns,
+                                 self.coast_ns) if self.tracked else (False, False)
+        age_ns = yaw_ns if by_yaw else fix_ns
+        dec = self.failsafe.update(Inputs(now, (now - age_ns) / 1e9, 0.0, True, True))
+        coast = coast and dec.track
+        self.coasting += coast
+        return dec.track, coast, yaw_ok, not coast and now - fix_ns <= self.timeout_ns
 
 
 def _true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:

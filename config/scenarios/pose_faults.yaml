@@ -3,10 +3,11 @@
 # resume after a hold must survive. Times are simulation seconds since start (the SITL plant:
 # since it started). Each fault alone, 20-40 s apart so the error settles in between:
 #   40 s   3 m position jump (north) for 5 s          60 s   8 m position jump (north-east) for 5 s
-#   100 s  dropout of all pose for 5 s (heartbeat on)  130 s  NaN burst in every pose field, 1 s
+#   100 s  position dropout for 5 s (yaw, heartbeat on) 130 s  NaN burst in every pose field, 1 s
 #   150 s  30 deg yaw jump for 5 s                     175 s  a 2 pi (360 deg) yaw jump for 5 s
-# `auvftc simulate --config config/scenarios/pose_faults.yaml` flies it offline (no decoder, no
-# pose timeout there: a jump is taken as measured, a dropout keeps the last pose);
+# (the NaN burst is a 1 s loss of all pose: the service holds neutral after the pose timeout.)
+# `auvftc simulate --config config/scenarios/pose_faults.yaml` flies it offline (no decoder there:
+# a jump is taken as measured; a dropout or NaN coasts and holds as the service does);
 # `auvftc sitl --lockstep --config config/scenarios/pose_faults.yaml` through the service.
 plant:
   rate_hz: 1000
@@ -22,7 +23,7 @@ sensors:
   faults:
     - {kind: jump, stream: position, start_s: 40, duration_s: 5, north_m: 3}
     - {kind: jump, stream: position, start_s: 60, duration_s: 5, north_m: 5.657, east_m: 5.657}
-    - {kind: dropout, stream: pose, start_s: 100, duration_s: 5}
+    - {kind: dropout, stream: position, start_s: 100, duration_s: 5}
     - {kind: nan, stream: pose, start_s: 130, duration_s: 1}
     - {kind: jump, stream: yaw, start_s: 150, duration_s: 5, yaw_deg: 30}
     - {kind: jump, stream: yaw, start_s: 175, duration_s: 5, yaw_deg: 360}

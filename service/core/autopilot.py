@@ -6,6 +6,12 @@ identical inputs. Failsafe *decisions* are the caller's; here ``hold=True`` mean
 output, no NN adaptation, no integrator growth, and the observer (6) dead-reckons through the
 hold with the neutral wrench actually applied (``measured=True``: corrected by the pose as
 usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 0.
+The resume after a hold rejoins the mission (:meth:`Autopilot._start_rejoin`): the reference
+the controller tracks starts at the pose the vehicle resumed at and converges to the mission's
+on a smooth (quintic) ramp no faster than ``failsafe.rejoin_speed_mps`` / ``rejoin_rate_dps``
+on top of the mission's own motion, so the error the hold left is not attacked at full
+saturation (through the hydrodynamic coupling that knocks the heading); the record (``eta_d``,
+``e``) stays the mission's.
 ``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
 controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
 ``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`
@@ -33,6 +39,7 @@ from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
 CONTROLLERS = {"paper": PaperController, "dsc": DSCController, "pid": PIDController}
+RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
 @dataclass(frozen=True)
@@ -87,6 +94,9 @@ class Autopilot:
         self.t0: float | None = None
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
         self._held = False
+        fs = cfg.failsafe
+        self._rejoin_limits = (fs.rejoin_speed_mps, math.radians(fs.rejoin_rate_dps))
+        self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
         obs = cfg.observer
         self._nominal = obs.model == "nominal"
         self._dated = obs.delay_compensation  # samples have their own instants (else: taken as fresh)
@@ -111,6 +121,7 @@ class Autopilot:
         """Anchor the reference (relative trajectories start at eta) and initialise states."""
         self.t0 = t
         self.offset = np.zeros(3)
+        self._rejoin = None
         self.reference = make_reference(self.cfg.trajectory, eta)
         self.ctrl.start(np.asarray(eta, dtype=float), self.reference.sample(0.0))
         if self.delay is not None:
@@ -132,11 +143,40 @@ class Autopilot:
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
 
-    def _reference(self, t: float):
+    def _reference(self, t: float, rejoin: bool = True):
+        """The reference at t: the mission's (moved by relocations), and with ``rejoin`` the
+        rejoin ramp after a resume added."""
         ref = self.reference.sample(t - self.t0)
         if self.offset[0] or self.offset[1]:
             ref = dataclasses.replace(ref, eta=ref.eta + self.offset)
+        if rejoin and self._rejoin is not None:
+            t0, duration, off = self._rejoin  # per axis; an axis not ramped has offset 0 (and duration 1)
+            s = np.clip((t - t0) / duration, 0.0, 1.0)
+            g = 1.0 - s**3 * (10.0 - 15.0 * s + 6.0 * s * s)  # 1 -> 0, zero slope and curvature at both ends
+            gd = -30.0 * s * s * (1.0 - s) ** 2 / duration
+            gdd = -60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+            ref = dataclasses.replace(ref, eta=ref.eta + g * off, eta_dot=ref.eta_dot + gd * off,
+                                      eta_ddot=ref.eta_ddot + gdd * off)
         return ref
+
+    def _start_rejoin(self, t: float, eta: np.ndarray) -> None:
+        """Resuming at ``eta`` after a hold: the reference starts there and ramps to the mission's,
+        the position over the time that keeps its extra speed within ``rejoin_speed_mps`` (the
+        ramp's largest slope is RAMP_PEAK x offset / duration), the heading within
+        ``rejoin_rate_dps``; an axis whose limit is 0 is not ramped."""
+        self._rejoin = None
+        if not all(map(math.isfinite, eta.tolist())):
+            return
+        ref = self._reference(t, rejoin=False)
+        e = eta - ref.eta
+        e[2] = wrap_float(float(e[2]))
+        off, duration = np.zeros(3), np.ones(3)
+        for axes, size, limit in ((slice(0, 2), math.hypot(e[0], e[1]), self._rejoin_limits[0]),
+                                  (slice(2, 3), abs(e[2]), self._rejoin_limits[1])):
+            if limit > 0 and size > 0:
+                off[axes], duration[axes] = e[axes], RAMP_PEAK * size / limit
+        if off.any():
+            self._rejoin = (t, duration, off)
 
     def tick(self, t: float, eta: np.ndarray, hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True,
@@ -150,6 +190,8 @@ class Autopilot:
         eta = np.array(eta, dtype=float)
         if not self.started:
             self.start(t, eta)
+        if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
+            self._rejoin = None
         finite = all(map(math.isfinite, eta.tolist()))
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
             return self._compensated(t, eta, taken if taken is not None and self._dated else (t, t), coast,
@@ -157,12 +199,15 @@ class Autopilot:
         ref = self._reference(t)
         if hold or not finite:
             self._held = True
+            self._rejoin = None
             if self.delay is not None:
                 self.delay.reset()
             if finite:
                 self.ctrl.observe(self.dt, eta if measured else None)
             return self._output(t, eta, eta.tolist(), ref, None, None, hold=True, finite=finite)
         if self._held:
+            self._start_rejoin(t, eta)
+            ref = self._reference(t)
             self.ctrl.resume(eta, ref)
             self._held = False
         adapt = getattr(self.ctrl, "adapt", None)
@@ -174,7 +219,7 @@ class Autopilot:
             if adapt:
                 self.ctrl.adapt = False  # nothing measured to learn from
         try:
-            return self._control(t, eta, ref)
+            return self._control(t, eta, ref, self._record_ref(t))
         finally:
             if coast and adapt:
                 self.ctrl.adapt = adapt
@@ -184,6 +229,7 @@ class Autopilot:
         """A tracking tick through the delay line: the observer replayed over the samples that
         arrived late, the law on the state predicted to when the setpoint takes effect."""
         if self._held:
+            self._start_rejoin(t, eta)
             self.ctrl.resume(eta, self._reference(t))
             self._held = False
         ctrl, line = self.ctrl, self.delay
@@ -194,7 +240,8 @@ class Autopilot:
         if coast and adapt:
             ctrl.adapt = False  # nothing measured to learn from
         try:
-            out = self._control(t, plan.eta, self._reference(t + line.lead * self.dt))
+            t_ref = t + line.lead * self.dt
+            out = self._control(t, plan.eta, self._reference(t_ref), self._record_ref(t_ref))
         finally:
             if coast and adapt:
                 ctrl.adapt = adapt
@@ -203,19 +250,25 @@ class Autopilot:
             if nxt is not None:
                 obs.eh, obs.nh = nxt
         if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
-            ref = self._reference(t)
+            ref = self._reference(t, rejoin=False)
             x, y, psi = plan.now.tolist()
             xd, yd, psid = ref.eta.tolist()
             out = dataclasses.replace(out, eta=plan.now, eta_d=ref.eta, eta_d_dot=ref.eta_dot,
                                       e=np.array((x - xd, y - yd, wrap_float(psi - psid))))
         return out
 
-    def _control(self, t: float, eta: np.ndarray, ref) -> TickOutput:
+    def _record_ref(self, t: float):
+        """The reference a tick records (the mission's; None: the one it tracks, no rejoin on)."""
+        return None if self._rejoin is None else self._reference(t, rejoin=False)
+
+    def _control(self, t: float, eta: np.ndarray, ref, rec=None) -> TickOutput:
+        """The law on ``ref``; the record's eta_d and e against ``rec`` (None: ``ref``)."""
         eta_l = eta.tolist()
+        rec = ref if rec is None else rec
         terms = self.ctrl.compute(eta, ref)
         tau_cmd = list(vec3(terms.tau_cmd))
         if not all(map(math.isfinite, tau_cmd)):
-            return self._output(t, eta, eta_l, ref, terms, None, hold=False, finite=False)
+            return self._output(t, eta, eta_l, rec, terms, None, hold=False, finite=False)
         # saturation (elementwise clip to +-limits), then the stick that produces it, on floats
         tau = tau_cmd if self._limits is None else [min(max(v, -lim), lim) for v, lim in zip(tau_cmd, self._limits)]
         saturated = tau != tau_cmd
@@ -225,7 +278,7 @@ class Autopilot:
             produced = produced.tolist()
             saturated = saturated or any(abs(p - v) > tol for p, v, tol in zip(produced, tau, self._tolerance))
             tau = produced
-        out = self._output(t, eta, eta_l, ref, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
+        out = self._output(t, eta, eta_l, rec, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
 

@@ -77,3 +77,30 @@ def test_pid_over_mavlink_tracks_as_offline_and_is_scored_by_the_truth(tmp_path)
     offline = simulate.run(cfg).metrics
     for axis in ("x", "y"):
         assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
+
+
+def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path):
+    """config/scenarios/pose_faults.yaml's 5 s position dropout alone (moved to 40 s), through the
+    real MAVLink path: the service coasts, holds, resumes and rejoins; the true heading (the log's
+    /truth against /reference) stays within 10 deg of the mission's."""
+    from auvftc.tools.runseries import run_series
+
+    text = (ROOT / "config" / "scenarios" / "pose_faults.yaml").read_text()
+    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("- {kind") or "dropout" in ln]
+    text = "\n".join(lines).replace("start_s: 100", "start_s: 40").replace("duration_s: 200", "duration_s: 60")
+    path = tmp_path / "dropout.yaml"
+    path.write_text(text + "\n")
+    (fault,) = config.load(path).sensors.faults
+    assert (fault.kind, fault.stream, fault.start_s, fault.duration_s) == ("dropout", "position", 40.0, 5.0)
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep", "--json",
+                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [(e["to"], e["reason"]) for e in m["failsafe_events"]["events"][1:]] == [
+        ("hold", "pose_stale"), ("tracking", "clear")]
+    assert m["service"]["pose"]["coasting_ticks"] > 100
+    rs = run_series(logread.scan(m["log"]))
+    t = rs.t - rs.t[0]
+    heading = np.degrees(np.abs(rs.e_true[:, 2]))
+    assert heading[(t > 30) & (t < 40)].max() < 4.0
+    assert heading[t >= 40].max() < 10.0

@@ -1,0 +1,111 @@
+"""The resume after a pose dropout: bounded heading swing (issue: < 10 deg after a 5 s position
+dropout with the heartbeat alive), for every controller, through the service's own pose path
+(tests/pose_mission: decoder, loop, failsafe) and offline (``auvftc simulate``, which treats a
+stale pose as the service does). Deterministic: no sockets, no wall clock."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pose_mission import Fault, fly, mission_config
+
+from auvftc import config as config_mod
+from auvftc.commands import simulate
+from auvftc.schema import Config, SensorFault
+from auvftc.service.core.autopilot import Autopilot
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+from auvftc.tools.fault_effect import effects
+
+T0 = 40.0
+CONTROLLERS = ("paper", "pid", "dsc")
+POSITION = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_a_5_s_position_dropout_swings_the_heading_less_than_10_deg(kind):
+    """Coast on the prediction (the yaw, still arriving, corrects the observer), hold for the rest
+    of the 5 s, then rejoin: the true heading stays within 10 deg of the mission's."""
+    res = fly(mission_config(**{"controller.kind": kind}), T0 + 20, (Fault(T0, T0 + 5.0, dropout=True,
+                                                                           streams=POSITION),))
+    held = np.array([s != "tracking" for s in res.state])
+    assert held[res.window(T0, T0 + 5.1)].any() and not held[res.window(T0 + 5.1, T0 + 20)].any()
+    assert res.coast[res.window(T0, T0 + 3.0)].mean() > 0.8
+    heading = np.degrees(np.abs(res.e_true[:, 2]))
+    assert heading[res.window(T0 - 10, T0)].max() < 4.0
+    assert heading[res.window(T0, T0 + 20)].max() < 10.0
+    assert res.pos_err()[res.t >= T0 + 18].max() < 0.2  # back on the mission
+
+
+def test_the_resume_rejoins_instead_of_attacking_the_error_at_full_saturation():
+    """The same dropout with the rejoin off (rejoin limits 0): the error the hold left is attacked at
+    once and the heading swings by tens of degrees; the rejoin is what bounds it."""
+    cfg = mission_config(**{"failsafe.rejoin_speed_mps": 0.0, "failsafe.rejoin_rate_dps": 0.0})
+    res = fly(cfg, T0 + 20, (Fault(T0, T0 + 5.0, dropout=True, streams=POSITION),))
+    assert np.degrees(np.abs(res.e_true[res.window(T0 + 5, T0 + 20), 2])).max() > 15.0
+
+
+def test_a_total_pose_dropout_holds_and_the_resume_adds_little_to_the_hold():
+    """No pose at all (the heartbeat alive): neutral after the pose timeout (the vehicle drifts and
+    turns on its own); the resume then does not swing the heading beyond where the hold left it."""
+    res = fly(mission_config(), T0 + 20, (Fault(T0, T0 + 5.0, dropout=True),))
+    heading = np.degrees(np.abs(res.e_true[:, 2]))
+    at_resume = heading[res.window(T0 + 5.0, T0 + 5.1)].max()
+    assert heading[res.window(T0 + 5.1, T0 + 20)].max() < at_resume + 2.0
+
+
+def test_rejoin_starts_at_the_vehicle_and_ends_on_the_mission():
+    """After a hold the tracked reference starts at the resumed pose (z1 = 0: no saturated
+    attack), its extra speed within failsafe.rejoin_speed_mps, and joins the mission's within
+    RAMP_PEAK x offset / limit; the record (eta_d, e) is the mission's throughout."""
+    cfg = Config()
+    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    dt = ap.dt
+    for k in range(500):
+        vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)
+    for k in range(500, 700):  # 4 s neutral: the vehicle drifts off the reference
+        vehicle.step(dt, ap.tick(k * dt, vehicle.eta, hold=True).tau)
+    t = 700 * dt
+    out = ap.tick(t, vehicle.eta)
+    mission = ap._reference(t, rejoin=False)
+    assert np.hypot(*out.e[:2]) > 0.3  # the mission error, recorded
+    assert out.eta_d.tolist() == pytest.approx(mission.eta.tolist())
+    assert np.abs(out.z1).max() < 1e-9  # the controller's own error: none at the resume
+    t0, duration, off = ap._rejoin
+    assert duration[0] == pytest.approx(1.875 * np.hypot(*off[:2]) / cfg.failsafe.rejoin_speed_mps)
+    extra = [np.hypot(*(ap._reference(t + s)).eta_dot[:2] - ap._reference(t + s, rejoin=False).eta_dot[:2])
+             for s in np.linspace(0, duration[0], 50)]
+    assert max(extra) <= cfg.failsafe.rejoin_speed_mps * (1 + 1e-9)
+    k_end = 700 + int(np.ceil(duration.max() / dt)) + 1
+    for k in range(701, k_end + 1):
+        vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)
+    assert ap._rejoin is None
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_offline_simulate_bounds_the_swing_of_the_scenario_dropout(kind):
+    """pose_faults.yaml's 5 s position dropout alone, moved to 40 s: auvftc simulate (which coasts
+    and holds like the service) against the same run without it, the true heading < 10 deg apart."""
+    cfg = config_mod.load(config_mod.resolve_path("scenarios/pose_faults.yaml"))
+    (drop,) = [f for f in cfg.sensors.faults if f.kind == "dropout"]
+    assert drop.stream == "position" and drop.duration_s == 5.0
+    fault = dataclasses.replace(drop, start_s=T0)
+    cfg = config_mod.replace(cfg, **{"controller.kind": kind, "simulation.duration_s": T0 + 20,
+                                     "sensors.faults": (fault,)})
+    (row,) = effects(cfg)
+    assert row["max_true_heading_deg"] < 10.0 and row["after_max_true_heading_deg"] < 10.0
+
+
+def test_offline_simulate_holds_on_a_total_pose_dropout_as_the_service_does():
+    cfg = config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **{
+        "simulation.duration_s": 20.0,
+        "sensors.faults": (SensorFault(kind="dropout", stream="pose", start_s=10.0, duration_s=2.0),)})
+    res = simulate.run(cfg)
+    events = res.metrics["failsafe_events"]["events"]
+    assert [(e["from"], e["to"], e["reason"]) for e in events[1:]] == [
+        ("tracking", "hold", "pose_stale"), ("hold", "tracking", "clear")]
+    assert events[1]["t_s"] == pytest.approx(10.0 + cfg.failsafe.pose_timeout_s, abs=0.05)
+    assert events[2]["t_s"] == pytest.approx(12.0, abs=0.05)
+    held = (res.t > events[1]["t_s"]) & (res.t < events[2]["t_s"])
+    assert not res.tau[held].any()
