@@ -217,6 +217,14 @@ class ObserverConfig:
         "paper", "the observer between samples: paper = (6) with the controller's f_hat (the NN); nominal = the "
         "nominal model (the model section) with a learnt disturbance acceleration, the delay compensation's "
         "predictor (slow or late fixes)")
+    velocity_source: Literal["observer", "vehicle", "blend"] = _f(
+        "observer", "the body velocity nu the controller uses: observer = nu_hat of (6) (the paper: velocity "
+        "unmeasured); vehicle = the vehicle's own report (GLOBAL_POSITION_INT / LOCAL_POSITION_NED vx, vy and "
+        "ATTITUDE yawspeed, rotated into the body frame), the observer going on from it; blend = velocity_blend x "
+        "the report + (1 - velocity_blend) x nu_hat each tick. A report older than velocity_timeout_s (or none): "
+        "nu_hat")
+    velocity_blend: float = _f(0.5, "blend: the report's weight per control tick", gt=0, le=1)
+    velocity_timeout_s: float = _f(0.5, "a velocity report older than this is not used (nu_hat instead) [s]", gt=0)
 
 
 @dataclass(frozen=True)

@@ -104,6 +104,7 @@ from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
+from auvftc.service.velocity import VelocityReports
 
 HEARTBEAT_S = 1.0
 ORIGIN_REPEAT = 10  # /origin is stated again every this many heartbeats
@@ -228,6 +229,7 @@ class Service:
         self._ts1_sent: collections.deque[int] = collections.deque(maxlen=8)  # our open TIMESYNC requests
         self._pose_age_ns: collections.deque[float] = collections.deque(maxlen=100_000)
         self.failsafe = Failsafe(cfg)
+        self.velocity = VelocityReports(cfg)  # the vehicle's own velocity (observer.velocity_source)
         self.notifier = SdNotifier()
         wd = self.notifier.watchdog_interval_s()
         self._watchdog_s = None if wd is None else wd / 2
@@ -242,7 +244,8 @@ class Service:
                                 pose=lambda: self.anchor.pose(self.pose.latest), vehicle=self.vehicle,
                                 send=self._send_setpoint, recorder=None, event=self.event,
                                 on_healthy=self._pet_watchdog, operator_stop=lambda: self.operator_stop,
-                                lockstep=lockstep, gate=self.pose, sample_time=self.vclock.sample_time_ns)
+                                lockstep=lockstep, gate=self.pose, sample_time=self.vclock.sample_time_ns,
+                                velocity=None if cfg.observer.velocity_source == "observer" else self.velocity.latest)
         self._rerequest: asyncio.Task[None] | None = None
         self._stop: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -313,6 +316,8 @@ class Service:
                 self.recorder.write("/truth", t_log, topics.truth_message(m.time_usec / 1e6, m.data[0:3], m.data[3:6]))
         elif kind == "GLOBAL_POSITION_INT" and self.recorder is not None:
             self.recorder.write("/location", t_ns, topics.location_message(t_ns, m.lat, m.lon, m.alt))
+        if kind in self.velocity.kinds:
+            self.velocity.on_message(m, t_ns)
         if kind == POSITION_MSGS[self.pose.source]:
             self._on_position(m, t_ns)
         else:
@@ -703,8 +708,16 @@ class Service:
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
                 "delay_compensation": self._delay_stats(),
+                "velocity": self._velocity_stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
+
+    def _velocity_stats(self) -> dict[str, Any]:
+        """Which velocity the controller used (``observer.velocity_source``): tracking ticks per
+        source (a stale or missing report falls back to the observer), the reports' checks."""
+        used = getattr(self.loop.ap, "velocity_ticks", None)  # (a calibration pilot has none)
+        return {"source": self.cfg.observer.velocity_source, "ticks": dict(used or {}),
+                "accepted": self.velocity.accepted, "rejects": dict(self.velocity.rejects)}
 
     def _delay_stats(self) -> dict[str, Any] | None:
         """What the delay line did: the lead [ms], the late samples that replayed the observer

@@ -105,7 +105,8 @@ class ControlLoop:
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
                  wall: Callable[[], float] = time.monotonic, lockstep: bool = False,
-                 gate: PoseGate | None = None, sample_time: Callable[[int], float | None] | None = None):
+                 gate: PoseGate | None = None, sample_time: Callable[[int], float | None] | None = None,
+                 velocity: Callable[[int], tuple[float, float, float] | None] | None = None):
         self.cfg = cfg
         self.clock = clock
         self.ap = autopilot
@@ -121,6 +122,8 @@ class ControlLoop:
         self.lockstep = lockstep  # tag each setpoint with the step it answers (contract.lockstep_tag)
         self.gate = gate  # the pose decoder's gate state (coasting); None: the pose is taken as it comes
         self.sample_time = sample_time  # vehicle time_boot_ms -> our ns (timesync.VehicleClock); None: as received
+        self.velocity = velocity  # our ns -> the vehicle's fresh velocity report (velocity.VelocityReports.latest)
+        self.velocity_used: str | None = None  # the velocity the last tracking tick's law used
         obs = cfg.observer
         self.latency_ns = (round(obs.position_latency_s * 1e9), round(obs.yaw_latency_s * 1e9))
         self._stamp: list[int | None] = [None, None]  # the latest position / yaw stamp dated
@@ -191,9 +194,12 @@ class ControlLoop:
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
                                coast=coast, coast_yaw=yaw_ok,
                                measured=not coast and now - pose.t_ns <= self.timeout_ns,
-                               taken=self._taken(pose, yaw, now, g.yaw_boot_ms if coast and yaw_ok else None))
+                               taken=self._taken(pose, yaw, now, g.yaw_boot_ms if coast and yaw_ok else None),
+                               velocity=None if self.velocity is None else self.velocity(now))
             if not out.finite:
                 self.failsafe.report_non_finite(now)
+            if self.velocity is not None and dec.track and out.velocity != self.velocity_used:
+                self._velocity_note(now, out.velocity)
         self._tracked = dec.track
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         if dec.send:
@@ -253,6 +259,15 @@ class ControlLoop:
                 self._stamp[i], self._dated[i] = ms, recv - age
             out.append((self._dated[i] - lat) / 1e9)
         return out[0], out[1]
+
+    def _velocity_note(self, now: int, used: str) -> None:
+        """``/log``: the velocity the law uses changed (observer.velocity_source vehicle or blend:
+        the report in use, or none fresh and nu_hat instead)."""
+        if self.recorder is not None:
+            text = (f"velocity: the vehicle's report in use ({used})" if used != "observer" else
+                    "velocity: no fresh vehicle report, the observer's nu_hat in use")
+            self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning"))
+        self.velocity_used = used
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

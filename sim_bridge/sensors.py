@@ -43,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import J, ned_to_geodetic, wrap_float
+from auvftc.service.velocity import VelocityReports
 from auvftc.sim_bridge.noise import Noise
 from auvftc.sim_bridge.sensor_faults import StreamFaults
 
@@ -254,6 +255,11 @@ class PoseSampler:
     repeats the last pose, a jump is taken as measured (there is no pose gate offline), and a
     time_boot_ms step changes nothing (there is no vehicle clock here).
 
+    With ``observer.velocity_source`` vehicle or blend, :attr:`velocity` holds the velocity
+    reports as the service reads them (GLOBAL_POSITION_INT / LOCAL_POSITION_NED vn, ve with
+    ``sensors.gps.velocity_noise_std_mps``, ATTITUDE's yaw rate with
+    ``sensors.compass.yaw_rate_noise_std_dps``; the same checks and timeout); else None.
+
     :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
     plant's steps are bit-identical however they are split).
     """
@@ -261,10 +267,15 @@ class PoseSampler:
     def __init__(self, cfg: Config, h: float, control_hz: float):
         model = SensorModel(cfg)
         gps_steps, compass_steps, gps_lat, compass_lat = sensor_intervals(cfg, h, control_hz)
+        # the vehicle's velocity report only where the controller uses it (the same draws either way)
+        self.velocity = None if cfg.observer.velocity_source == "observer" else VelocityReports(cfg)
+        full = self.velocity is not None
         if cfg.link.position_source == "local":
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, model.position_xy
+            pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                  model.position if full else model.position_xy)
         else:
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, model.global_position_xy
+            pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                  model.global_position if full else model.global_position_xy)
         att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
         self.h = h
         self.n = 0
@@ -291,6 +302,12 @@ class PoseSampler:
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
         for msg_id, p in self.streams.poll(self.n, x):
+            if self.velocity is not None:  # (vn, ve) of the position payload, the ATTITUDE's rate
+                t_ns = round(self.n * self.h * 1e9)
+                if msg_id == self._pos_id:
+                    self.velocity.on_ned(p[2], p[3], t_ns)
+                else:
+                    self.velocity.on_rate(p[1], t_ns)
             if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 self.rejected += 1
             elif msg_id == self._pos_id:

@@ -81,11 +81,12 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
     tick, pose, advance = pilot.tick, sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     stale = _Staleness(cfg)
+    velocity = None if sampler.velocity is None else sampler.velocity.latest
     for k in range(n):
         t = k * dt
         track, coast, coast_yaw, measured = stale.judge(t, sampler.arrived)
         out: TickOutput = tick(t, pose(), hold=not track, coast=coast, coast_yaw=coast_yaw, measured=measured,
-                               taken=sampler.taken)
+                               taken=sampler.taken, velocity=None if velocity is None else velocity(round(t * 1e9)))
         stale.tracked = track
         x = vehicle.x  # [eta, nu] at the tick
         tau.append(out.tau)
@@ -117,6 +118,9 @@ def run(cfg: Config, recorder=None) -> SimulationResult:
             {"t_s": tr.t_ns / 1e9, "from": tr.from_state, "to": tr.to_state, "reason": tr.reason}
             for tr in stale.failsafe.transitions]}
         res.metrics["coasting_ticks"] = stale.coasting
+    if sampler.velocity is not None:  # (absent with the default observer source)
+        res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
+                                   "rejects": dict(sampler.velocity.rejects)}
     return res
 
 

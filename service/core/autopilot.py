@@ -19,13 +19,15 @@ re-anchors after a relocation the pose gate accepted. A non-finite value anywher
 computation yields neutral output and leaves the state untouched. With ``taken`` (the instants
 the measurement describes) and ``observer.delay_compensation``, a late sample corrects the observer
 at its own time and the law acts on the pose predicted to when the setpoint takes effect
-(:mod:`delay`).
+(:mod:`delay`). ``velocity`` (the vehicle's own report, NED vn, ve and the yaw rate) replaces or
+blends into nu_hat before the law (``observer.velocity_source``; :meth:`Autopilot._use_velocity`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +71,8 @@ class TickOutput:
     controller: str
     stick: np.ndarray | None = None  # the MANUAL_CONTROL (x, y, r) that produces tau (stick mode)
     e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
+    velocity: str = "observer"  # the nu the law used: observer (nu_hat), vehicle (the report) or blend (not
+    # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
 
 
 def make_controller(cfg: Config, kind: str | None = None):
@@ -98,6 +102,9 @@ class Autopilot:
         self._rejoin_limits = (fs.rejoin_speed_mps, math.radians(fs.rejoin_rate_dps))
         self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
         obs = cfg.observer
+        self._vsource, self._vblend = obs.velocity_source, obs.velocity_blend
+        self._vused = "observer"  # this tick's
+        self.velocity_ticks: Counter[str] = Counter()  # tracking ticks per velocity used (vehicle/blend configured)
         self._nominal = obs.model == "nominal"
         self._dated = obs.delay_compensation  # samples have their own instants (else: taken as fresh)
         self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
@@ -178,16 +185,42 @@ class Autopilot:
         if off.any():
             self._rejoin = (t, duration, off)
 
+    def _use_velocity(self, psi: float, velocity: tuple[float, float, float] | None) -> None:
+        """``observer.velocity_source``: vehicle = nu_hat := the report (NED vn, ve rotated by psi
+        into the body frame; r as it is), blend = nu_hat := w report + (1 - w) nu_hat with w =
+        ``velocity_blend`` (a complementary filter: each tick the observer's prediction carries the
+        fast part, the report pulls the slow part with gain w); the observer goes on from there.
+        No report (or a stale one): nu_hat as it is."""
+        if self._vsource == "observer":
+            return
+        if velocity is None:
+            self._vused = "observer"
+        else:
+            vn, ve, r = velocity
+            c, s = math.cos(psi), math.sin(psi)
+            meas = (c * vn + s * ve, -s * vn + c * ve, float(r))
+            obs = self.ctrl.observer
+            if self._vsource == "vehicle":
+                obs.nh = meas
+            else:
+                w = self._vblend
+                obs.nh = tuple(w * m + (1.0 - w) * h for m, h in zip(meas, obs.nh))
+            self._vused = self._vsource
+        self.velocity_ticks[self._vused] += 1
+
     def tick(self, t: float, eta: np.ndarray, hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True,
-             taken: tuple[float, float] | None = None) -> TickOutput:
+             taken: tuple[float, float] | None = None,
+             velocity: tuple[float, float, float] | None = None) -> TickOutput:
         """One control period at time t (s) with measured eta = [x, y, psi].
 
         ``hold``: neutral, the observer propagated (with eta only if ``measured``); ``coast``:
         control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is).
         ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
-        compensation; None: as fresh)."""
+        compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
+        [rad/s]), None: none fresh."""
         eta = np.array(eta, dtype=float)
+        self._vused = "observer"
         if not self.started:
             self.start(t, eta)
         if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
@@ -195,7 +228,7 @@ class Autopilot:
         finite = all(map(math.isfinite, eta.tolist()))
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
             return self._compensated(t, eta, taken if taken is not None and self._dated else (t, t), coast,
-                                     coast_yaw)
+                                     coast_yaw, velocity)
         ref = self._reference(t)
         if hold or not finite:
             self._held = True
@@ -218,6 +251,7 @@ class Autopilot:
                 eta[2] = psi
             if adapt:
                 self.ctrl.adapt = False  # nothing measured to learn from
+        self._use_velocity(float(eta[2]), velocity)
         try:
             return self._control(t, eta, ref, self._record_ref(t))
         finally:
@@ -225,7 +259,7 @@ class Autopilot:
                 self.ctrl.adapt = adapt
 
     def _compensated(self, t: float, eta: np.ndarray, taken: tuple[float, float], coast: bool,
-                     coast_yaw: bool) -> TickOutput:
+                     coast_yaw: bool, velocity: tuple[float, float, float] | None = None) -> TickOutput:
         """A tracking tick through the delay line: the observer replayed over the samples that
         arrived late, the law on the state predicted to when the setpoint takes effect."""
         if self._held:
@@ -236,6 +270,7 @@ class Autopilot:
         obs = ctrl.observer
         plan = line.plan(t, eta, taken, not coast, not coast or coast_yaw, obs.eh, obs.nh, self.predict)
         obs.eh, obs.nh = plan.eh, plan.nh
+        self._use_velocity(float(plan.eta[2]), velocity)
         adapt = getattr(ctrl, "adapt", None)
         if coast and adapt:
             ctrl.adapt = False  # nothing measured to learn from
@@ -303,5 +338,5 @@ class Autopilot:
             tau_cmd=a(terms.tau_cmd if terms else zero), tau=a(zero if tau is None else tau),
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
-            stick=stick if stick is not None or self.actuator is None else a(zero),
+            stick=stick if stick is not None or self.actuator is None else a(zero), velocity=self._vused,
         )
