@@ -244,7 +244,7 @@ class PoseSampler:
     the position stream of ``link.position_source`` (GLOBAL_POSITION_INT or LOCAL_POSITION_NED)
     and ATTITUDE's yaw, with the same samplers, generators, rates and latencies as
     :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``; the position sampler
-    skips the velocity, which the pose does not use, but takes its draws). Not modelled: MAVLink's
+    skips the velocity unless the controller uses the reports (below), but takes its draws). Not modelled: MAVLink's
     field quantisation (lat/lon in 1e-7 deg) and link timing.
 
     The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
@@ -318,7 +318,6 @@ class PoseSampler:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
                 self._pose = None
-
         if self._faulted:
             t = self.n * self.h
             self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
