@@ -104,7 +104,7 @@ from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
-from auvftc.service.velocity import VelocityReports
+from auvftc.service.velocity import POSITION_MSGS, VelocityReports
 
 HEARTBEAT_S = 1.0
 ORIGIN_REPEAT = 10  # /origin is stated again every this many heartbeats
@@ -116,7 +116,6 @@ READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
-POSITION_MSGS = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}
 
 
 def check_log_dir(directory: str) -> None:

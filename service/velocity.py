@@ -23,7 +23,7 @@ from typing import Any
 from auvftc.schema import Config
 
 MAX_RATE = 2 * math.pi  # [rad/s]: no vehicle of this kind turns faster
-POSITION_MSGS = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}
+POSITION_MSGS = {"global": "GLOBAL_POSITION_INT", "local": "LOCAL_POSITION_NED"}  # per link.position_source
 
 
 class VelocityReports:
