@@ -104,3 +104,29 @@ def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path
     heading = np.degrees(np.abs(rs.e_true[:, 2]))
     assert heading[(t > 30) & (t < 40)].max() < 4.0
     assert heading[t >= 40].max() < 10.0
+
+
+def test_lockstep_vehicle_velocity_source_tracks_as_offline(tmp_path):
+    """observer.velocity_source: vehicle through the real MAVLink path: the plant's
+    GLOBAL_POSITION_INT vx, vy (cm/s) and ATTITUDE yawspeed, with their noise, decoded by the
+    service; the law uses them (a /log line says so) and tracks as the offline simulation does."""
+    text = (ROOT / "config" / "scenarios" / "vehicle_realistic.yaml").read_text()
+    text = text.replace("observer:\n", "observer:\n  velocity_source: vehicle\n", 1).replace(
+        "  gps: {rate_hz: 10, noise_std_m: 0.05}",
+        "  gps: {rate_hz: 10, noise_std_m: 0.05, velocity_noise_std_mps: 0.05}", 1)
+    path = tmp_path / "vehicle_velocity.yaml"
+    path.write_text(text)
+    cfg = config.replace(config.load(path), **{"simulation.duration_s": 60.0})
+    assert cfg.observer.velocity_source == "vehicle" and cfg.sensors.gps.velocity_noise_std_mps == 0.05
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep",
+                           "--duration", "60", "--json", "--log-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    offline = simulate.run(cfg).metrics
+    assert offline["velocity"]["ticks"] == {"vehicle": 3000}
+    for axis in ("x", "y"):
+        assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
+    logs = [p["message"] for _, p in logread.scan(m["log"], topics={"/log"}).payloads("/log")]
+    assert "velocity: the vehicle's report in use (vehicle)" in logs
+    assert not any("no fresh vehicle report" in line for line in logs)
