@@ -217,6 +217,14 @@ class ObserverConfig:
         "paper", "the observer between samples: paper = (6) with the controller's f_hat (the NN); nominal = the "
         "nominal model (the model section) with a learnt disturbance acceleration, the delay compensation's "
         "predictor (slow or late fixes)")
+    velocity_source: Literal["observer", "vehicle", "blend"] = _f(
+        "observer", "the body velocity nu the controller uses: observer = nu_hat of (6) (the paper: velocity "
+        "unmeasured); vehicle = the vehicle's own report (GLOBAL_POSITION_INT / LOCAL_POSITION_NED vx, vy and "
+        "ATTITUDE yawspeed, rotated into the body frame), the observer going on from it; blend = velocity_blend x "
+        "the report + (1 - velocity_blend) x nu_hat each tick. A report older than velocity_timeout_s (or none): "
+        "nu_hat")
+    velocity_blend: float = _f(0.5, "blend: the report's weight per control tick", gt=0, le=1)
+    velocity_timeout_s: float = _f(0.5, "a velocity report older than this is not used (nu_hat instead) [s]", gt=0)
 
 
 @dataclass(frozen=True)
@@ -362,6 +370,12 @@ class FailsafeConfig:
     relocation_samples: int = _f(5, "a relocation also needs at least this many agreeing fixes", ge=2)
     coast_s: float = _f(3.0, "while fixes arrive but are rejected, or only the position is missing (yaw alive), "
                         "the controller runs on the observer's prediction this long, then holds [s]", ge=0)
+    rejoin_speed_mps: float = _f(
+        0.25, "after a hold the reference rejoins the mission from where the vehicle resumed, converging no faster "
+        "than this (on top of the mission's own speed) [m/s]; 0 = the position resumes on the mission's at once",
+        ge=0)
+    rejoin_rate_dps: float = _f(10.0, "the same for the heading [deg/s]; 0 = the heading resumes on the mission's "
+                                "at once", ge=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 

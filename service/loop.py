@@ -48,7 +48,7 @@ from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
 from auvftc.service.core.autopilot import Autopilot, TickOutput
-from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition
+from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition, late_fix
 from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 
@@ -71,6 +71,7 @@ class PoseGate(Protocol):
 
     gating: tuple[int, int] | None  # (first, newest) service ns of the fixes being rejected
     yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
+    yaw_boot_ms: int | None  # that yaw's vehicle stamp
     fix_interval: Any  # ``pose.Interval``: ``late_ns``
     yaw_interval: Any
 
@@ -115,7 +116,8 @@ class ControlLoop:
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
                  wall: Callable[[], float] = time.monotonic, lockstep: bool = False,
-                 gate: PoseGate | None = None, sample_time: Callable[[int], float | None] | None = None):
+                 gate: PoseGate | None = None, sample_time: Callable[[int], float | None] | None = None,
+                 velocity: Callable[[int], tuple[float, float, float] | None] | None = None):
         self.cfg = cfg
         self.clock = clock
         self.ap = autopilot
@@ -131,6 +133,8 @@ class ControlLoop:
         self.lockstep = lockstep  # tag each setpoint with the step it answers (contract.lockstep_tag)
         self.gate = gate  # the pose decoder's gate state (coasting); None: the pose is taken as it comes
         self.sample_time = sample_time  # vehicle time_boot_ms -> our ns (timesync.VehicleClock); None: as received
+        self.velocity = velocity  # our ns -> the vehicle's fresh velocity report (velocity.VelocityReports.latest)
+        self.velocity_used: str | None = None  # the velocity the last tracking tick's law used
         obs = cfg.observer
         self.latency_ns = (round(obs.position_latency_s * 1e9), round(obs.yaw_latency_s * 1e9))
         self._stamp: list[int | None] = [None, None]  # the latest position / yaw stamp dated
@@ -178,11 +182,10 @@ class ControlLoop:
             age = now - pose.t_ns
             if gating is not None and now - gating[0] <= self.coast_ns:
                 coast, age_ns = True, gating[1]  # fixes arrive but are rejected
-            elif self._tracked and age > g.fix_interval.late_ns:  # the fix is late: no frozen pose as if new
-                if yaw_ok and age <= self.timeout_ns + self.coast_ns:
-                    coast, age_ns = True, yaw[1]  # a position dropout, yaw alive: dead reckoning in x, y
-                else:
-                    coast = age <= self.timeout_ns  # then the failsafe holds
+            elif self._tracked:  # a late fix: no frozen pose as if new; a position dropout, yaw alive: dead reckoning
+                coast, by_yaw = late_fix(age, g.fix_interval.late_ns, yaw_ok, self.timeout_ns, self.coast_ns)
+                if by_yaw:
+                    age_ns = yaw[1]
         if pose is not None and pose.epoch != self._epoch:
             if self._epoch is not None and self.ap.started:
                 step = np.array(pose.step)
@@ -211,9 +214,12 @@ class ControlLoop:
             out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
                                coast=coast, coast_yaw=yaw_ok,
                                measured=not coast and now - pose.t_ns <= self.timeout_ns,
-                               taken=self._taken(pose, yaw, now))
+                               taken=self._taken(pose, yaw, now, g.yaw_boot_ms if coast and yaw_ok else None),
+                               velocity=None if self.velocity is None else self.velocity(now))
             if not out.finite:
                 self.failsafe.report_non_finite(now)
+            if self.velocity is not None and dec.track and out.velocity != self.velocity_used:
+                self._velocity_note(now, out.velocity)
         self._tracked = dec.track
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         if dec.send or self.lockstep:  # lockstep: the plant steps on an answer, so a stop answers neutral
@@ -243,9 +249,13 @@ class ControlLoop:
             self.on_healthy()
         return out
 
-    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None) -> tuple[float, float]:
+    def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None,
+               yaw_ms: int | None = None) -> tuple[float, float]:
         """When the position and the yaw were taken [s, our clock]: the vehicle's stamps through
         the clock estimate (never after they arrived), less the configured estimate latencies.
+        ``yaw_ms``: the stamp of the gate's newest yaw, when the tick uses that yaw instead of the
+        pose's (coasting through a position dropout: the pose's yaw stamp stops with its fix, and a
+        yaw dated by it would be ignored by the delay line as already seen).
         Dated once per stamp: an age more than ``AGE_JUMP_NS`` off its stream's median (a vehicle
         clock step the estimate has not caught yet) is taken as the median. Lockstep: our clock is
         the plant's, so the stamp is the instant, bounded by ``now`` (the step's messages arrive
@@ -253,7 +263,8 @@ class ControlLoop:
         yaw_recv = pose.t_ns if yaw is None else max(yaw[1], pose.t_ns)
         out = []
         for i, (ms, recv, lat) in enumerate(((pose.boot_ms, pose.t_ns, self.latency_ns[0]),
-                                              (pose.yaw_boot_ms, yaw_recv, self.latency_ns[1]))):
+                                              (pose.yaw_boot_ms if yaw_ms is None else yaw_ms, yaw_recv,
+                                               self.latency_ns[1]))):
             if ms is None:
                 out.append((recv - lat) / 1e9)
                 continue
@@ -271,6 +282,15 @@ class ControlLoop:
                 self._stamp[i], self._dated[i] = ms, recv - age
             out.append((self._dated[i] - lat) / 1e9)
         return out[0], out[1]
+
+    def _velocity_note(self, now: int, used: str) -> None:
+        """``/log``: the velocity the law uses changed (observer.velocity_source vehicle or blend:
+        the report in use, or none fresh and nu_hat instead)."""
+        if self.recorder is not None:
+            text = (f"velocity: the vehicle's report in use ({used})" if used != "observer" else
+                    "velocity: no fresh vehicle report, the observer's nu_hat in use")
+            self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning"))
+        self.velocity_used = used
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

@@ -43,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import J, ned_to_geodetic, wrap_float
+from auvftc.service.velocity import VelocityReports
 from auvftc.sim_bridge.noise import Noise
 from auvftc.sim_bridge.sensor_faults import StreamFaults
 
@@ -243,14 +244,21 @@ class PoseSampler:
     the position stream of ``link.position_source`` (GLOBAL_POSITION_INT or LOCAL_POSITION_NED)
     and ATTITUDE's yaw, with the same samplers, generators, rates and latencies as
     :func:`sensor_streams` (a rate of 0: every tick at ``control_hz``; the position sampler
-    skips the velocity, which the pose does not use, but takes its draws). Not modelled: MAVLink's
+    skips the velocity unless the controller uses the reports (below), but takes its draws). Not modelled: MAVLink's
     field quantisation (lat/lon in 1e-7 deg) and link timing.
 
     The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
-    makes of them: a dropped or frozen stream keeps (repeats) the last pose, a jump is taken as
-    measured, a non-finite sample is not taken (the service's decoder rejects it too; counted in
-    :attr:`rejected`), and a time_boot_ms step changes nothing (there is no vehicle clock here).
-    There is no pose timeout offline (the service holds neutral after ``failsafe.pose_timeout_s``).
+    makes of them: a dropped stream or a non-finite sample (the service's decoder rejects it too;
+    counted in :attr:`rejected`) is not taken, and the loop judges the pose's age by
+    :attr:`arrived` (the streams' messages, which only such a fault stops) as the service does
+    (coast, then hold, ``failsafe.late_fix``); a frozen stream
+    repeats the last pose, a jump is taken as measured (there is no pose gate offline), and a
+    time_boot_ms step changes nothing (there is no vehicle clock here).
+
+    With ``observer.velocity_source`` vehicle or blend, :attr:`velocity` holds the velocity
+    reports as the service reads them (GLOBAL_POSITION_INT / LOCAL_POSITION_NED vn, ve with
+    ``sensors.gps.velocity_noise_std_mps``, ATTITUDE's yaw rate with
+    ``sensors.compass.yaw_rate_noise_std_dps``; the same checks and timeout); else None.
 
     :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
     plant's steps are bit-identical however they are split).
@@ -259,10 +267,15 @@ class PoseSampler:
     def __init__(self, cfg: Config, h: float, control_hz: float):
         model = SensorModel(cfg)
         gps_steps, compass_steps, gps_lat, compass_lat = sensor_intervals(cfg, h, control_hz)
+        # the vehicle's velocity report only where the controller uses it (the same draws either way)
+        self.velocity = None if cfg.observer.velocity_source == "observer" else VelocityReports(cfg)
+        full = self.velocity is not None
         if cfg.link.position_source == "local":
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, model.position_xy
+            pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                  model.position if full else model.position_xy)
         else:
-            pos_id, pos_sample = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, model.global_position_xy
+            pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                  model.global_position if full else model.global_position_xy)
         att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
         self.h = h
         self.n = 0
@@ -272,18 +285,29 @@ class PoseSampler:
         self._lat = (lat.position_latency_s, lat.yaw_latency_s)
         self.taken: tuple[float, float] = (0.0, 0.0)  # when xy and psi arrived, less those latencies [s]
         self.rejected = 0  # non-finite samples not taken
+        # when the position / yaw stream last sent something usable [s, simulation time]: in the SITL the
+        # plant streams at the rate the service asks for, so only a dropout or a non-finite fault stops it
+        self.arrived: tuple[float, float] = (0.0, 0.0)
         self._pos_id = pos_id
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
+        self._faults = (stream_faults(cfg, pos_id, h), stream_faults(cfg, att_id, h))
+        self._faulted = any(f is not None for f in self._faults)
         self.streams = StreamSet(h, [
             MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
-                          stream_faults(cfg, pos_id, h)),
+                          self._faults[0]),
             MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
-                          stream_rng(cfg, att_id), stream_faults(cfg, att_id, h)),
+                          stream_rng(cfg, att_id), self._faults[1]),
         ])
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
         for msg_id, p in self.streams.poll(self.n, x):
+            if self.velocity is not None:  # (vn, ve) of the position payload, the ATTITUDE's rate
+                t_ns = round(self.n * self.h * 1e9)
+                if msg_id == self._pos_id:
+                    self.velocity.on_ned(p[2], p[3], t_ns)
+                else:
+                    self.velocity.on_rate(p[1], t_ns)
             if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 self.rejected += 1
             elif msg_id == self._pos_id:
@@ -294,6 +318,16 @@ class PoseSampler:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
                 self._pose = None
+        if self._faulted:
+            t = self.n * self.h
+            self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
+        else:
+            self.arrived = (self.n * self.h,) * 2
+
+    def _silent(self, k: int) -> bool:
+        """Stream k (0 position, 1 yaw) sends nothing usable now: a dropout or non-finite fault."""
+        f = self._faults[k]
+        return f is not None and any(x.kind in ("dropout", "nan") for x in f.active(self.n))
 
     def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:
         """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""

@@ -104,3 +104,56 @@ def test_acoustic_fixes_over_mavlink_are_taken_not_fought(tmp_path):
     offline = simulate.run(config.replace(config.load(preset), **{"simulation.duration_s": 60.0})).metrics
     for axis in ("x", "y"):
         assert m["rmse_steady"][axis] < 1.2 and m["rmse_steady"][axis] < 1.6 * offline["rmse_steady"][axis]
+
+
+def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path):
+    """config/scenarios/pose_faults.yaml's 5 s position dropout alone (moved to 40 s), through the
+    real MAVLink path: the service coasts, holds, resumes and rejoins; the true heading (the log's
+    /truth against /reference) stays within 10 deg of the mission's."""
+    from auvftc.tools.runseries import run_series
+
+    text = (ROOT / "config" / "scenarios" / "pose_faults.yaml").read_text()
+    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("- {kind") or "dropout" in ln]
+    text = "\n".join(lines).replace("start_s: 100", "start_s: 40").replace("duration_s: 200", "duration_s: 60")
+    path = tmp_path / "dropout.yaml"
+    path.write_text(text + "\n")
+    (fault,) = config.load(path).sensors.faults
+    assert (fault.kind, fault.stream, fault.start_s, fault.duration_s) == ("dropout", "position", 40.0, 5.0)
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep", "--json",
+                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [(e["to"], e["reason"]) for e in m["failsafe_events"]["events"][1:]] == [
+        ("hold", "pose_stale"), ("tracking", "clear")]
+    assert m["service"]["pose"]["coasting_ticks"] > 100
+    rs = run_series(logread.scan(m["log"]))
+    t = rs.t - rs.t[0]
+    heading = np.degrees(np.abs(rs.e_true[:, 2]))
+    assert heading[(t > 30) & (t < 40)].max() < 4.0
+    assert heading[t >= 40].max() < 10.0
+
+
+def test_lockstep_vehicle_velocity_source_tracks_as_offline(tmp_path):
+    """observer.velocity_source: vehicle through the real MAVLink path: the plant's
+    GLOBAL_POSITION_INT vx, vy (cm/s) and ATTITUDE yawspeed, with their noise, decoded by the
+    service; the law uses them (a /log line says so) and tracks as the offline simulation does."""
+    text = (ROOT / "config" / "scenarios" / "vehicle_realistic.yaml").read_text()
+    text = text.replace("observer:\n", "observer:\n  velocity_source: vehicle\n", 1).replace(
+        "  gps: {rate_hz: 10, noise_std_m: 0.05}",
+        "  gps: {rate_hz: 10, noise_std_m: 0.05, velocity_noise_std_mps: 0.05}", 1)
+    path = tmp_path / "vehicle_velocity.yaml"
+    path.write_text(text)
+    cfg = config.replace(config.load(path), **{"simulation.duration_s": 60.0})
+    assert cfg.observer.velocity_source == "vehicle" and cfg.sensors.gps.velocity_noise_std_mps == 0.05
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep",
+                           "--duration", "60", "--json", "--log-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    offline = simulate.run(cfg).metrics
+    assert offline["velocity"]["ticks"] == {"vehicle": 3000}
+    for axis in ("x", "y"):
+        assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
+    logs = [p["message"] for _, p in logread.scan(m["log"], topics={"/log"}).payloads("/log")]
+    assert "velocity: the vehicle's report in use (vehicle)" in logs
+    assert not any("no fresh vehicle report" in line for line in logs)
