@@ -262,6 +262,12 @@ class ControllerConfig:
     gamma: float = _f(30.0, "adaptation gain Gamma (32)", ge=0)
     sigma: float = _f(1.0, "sigma-modification leakage (32)", ge=0)
     adapt: bool = _f(True, "run the adaptive NN law")
+    nn_law: Literal["tracking", "observer", "composite"] = _f(
+        "tracking", "what drives the adaptive law (32): tracking = nu2 (the paper); observer = the observer's "
+        "velocity correction K2 J^T eta_tilde (the NN learns f(nu), nu_hat stays an estimate); composite = both")
+    nn_observer_weight: float = _f(
+        0.1, "nn_law observer / composite: the share of the observer's correction that drives (32) (1 made the "
+        "observer-NN loop unstable on vehicle_realistic)", gt=0, le=1)
     feedback: Literal["measured", "observer"] = _f(
         "measured", "pose fed back in z1 (14): the measurement (paper) or the observer's eta_hat (input filtering)")
     substeps: int = _f(1, "explicit Euler sub-steps per control tick", ge=1, le=100)

@@ -16,6 +16,12 @@ and the states advance by explicit Euler steps:
     theta_dot = Gamma phi nu2^T - sigma theta                              (32)
     observer (6); command filter (15)-(17).
 
+``controller.nn_law`` picks the signal that drives (32): ``tracking`` nu2 (the paper),
+``observer`` a share (``nn_observer_weight``) of the velocity-level innovation the observer (6)
+injects, K2 J^T eta_tilde (what f_hat misses: theta then learns f(nu) instead of cancelling
+tracking error, so nu_hat stays an estimate; the whole of it makes the observer-NN loop
+unstable), ``composite`` their sum.
+
 ``compensation=False`` with s1 = s2 = 0 gives the `dsc` baseline (command-filtered
 backstepping without compensation or fractional terms, same observer and NN; its xi2 keeps
 only the anti-windup input of (20), :func:`windup_step`).
@@ -187,6 +193,18 @@ def windup_step(h: float, xi2: Vec3, C2: Vec3, windup: Vec3) -> Vec3:
             xi2[2] + h * (-C2[2] * xi2[2] + windup[2]))
 
 
+def _adapt_signal(kind: str, law: LawTerms, w: Vec3) -> Vec3:
+    """What drives (32) for ``nn_law`` observer / composite: w K2 J^T eta_tilde (the observer's
+    correction of nu_hat in (6), ``w`` = nn_observer_weight x K2), plus nu2 for composite."""
+    c, s = law.c, law.s
+    ex, ey, en = law.eta_tilde
+    o = (w[0] * (c * ex + s * ey), w[1] * (-s * ex + c * ey), w[2] * en)
+    if kind == "observer":
+        return o
+    n = law.nu2
+    return o[0] + n[0], o[1] + n[1], o[2] + n[2]
+
+
 def kinetic(model: VesselModel, nu: Vec3) -> float:
     """nu^T diag(M) nu (twice the kinetic energy in the diagonal inertia)."""
     return model.m11 * nu[0] * nu[0] + model.m22 * nu[1] * nu[1] + model.m33 * nu[2] * nu[2]  # (inf, not OverflowError)
@@ -238,6 +256,8 @@ class PaperController:
         self.r = c.r
         self.gamma, self.sigma = c.gamma, c.sigma
         self.adapt = c.adapt
+        self.nn_law = c.nn_law
+        self._nn_w = tuple(c.nn_observer_weight * k for k in _f3(o.K2))
         self.use_estimate = c.feedback == "observer"
         self.substeps = c.substeps
         self.compensation = compensation
@@ -373,7 +393,8 @@ class PaperController:
             elif aw:  # dsc: xi2 with only the anti-windup input of (20), xi2_dot = -C2 xi2 + windup
                 q2 = windup_step(h, q2, cg.C2, windup)
             if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
-                nn.step(law.nu2, h_gamma, decay)
+                nn.step(law.nu2 if self.nn_law == "tracking" else _adapt_signal(self.nn_law, law, self._nn_w),
+                        h_gamma, decay)
         obs.eh, obs.nh, filt.p1, filt.p2 = eh, nh, p1, p2
         if comp or aw:
             self.q1, self.q2 = q1, q2

@@ -66,3 +66,23 @@ def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
             worst = max(worst, abs(out.e[2]))
     assert crossings >= 3  # the heading really went round: 3 turns (12.6 s period, 40 s)
     assert worst < 0.05
+
+
+def test_an_observer_driven_nn_law_keeps_nu_hat_an_estimate():
+    """controller.nn_law: observer. Driven by the observer's correction instead of the tracking
+    error, the NN learns f(nu): the observer's velocity error falls (it was biased by an NN that
+    cancels tracking error), and the tracking is no worse. The default stays the paper's (32)."""
+    base = config.replace(config.load(CONFIG / "scenarios" / "vehicle_realistic.yaml"),
+                          **{"simulation.duration_s": 60.0, "simulation.steady_from_s": 20.0})
+    assert base.controller.nn_law == "tracking"
+    paper = run(base).metrics
+    obs = run(config.replace(base, **{"controller.nn_law": "observer"})).metrics
+
+    def nu_err(m):
+        return math.sqrt(sum(v * v for v in m["observer_rmse"].values()))
+
+    def pos(m):
+        return math.hypot(m["rmse_steady"]["x"], m["rmse_steady"]["y"])
+
+    assert nu_err(obs) < 0.7 * nu_err(paper), (nu_err(obs), nu_err(paper))
+    assert pos(obs) < 1.1 * pos(paper), (pos(obs), pos(paper))
