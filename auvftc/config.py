@@ -245,9 +245,9 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
 
 # the keys that belong to one fault kind (sensors.faults), with their defaults = "not given"
 FAULT_KEYS = {"jump": ("north_m", "east_m", "yaw_deg"), "nan": ("value",), "time_step": ("time_step_ms",),
-              "latency": ("latency_s",)}
+              "latency": ("latency_s",), "reorder": ("latency_s", "every_n")}
 FAULT_KEY_DEFAULTS = {"north_m": 0.0, "east_m": 0.0, "yaw_deg": 0.0, "value": "nan", "time_step_ms": 0,
-                      "latency_s": 0.0}
+                      "latency_s": 0.0, "every_n": 3}
 
 
 def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
@@ -265,10 +265,9 @@ def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
         given = [k for k, d in FAULT_KEY_DEFAULTS.items() if getattr(f, k) != d]
         for k in given:
             if k not in FAULT_KEYS.get(f.kind, ()):
-                owner = next(kind for kind, keys in FAULT_KEYS.items() if k in keys)
+                owner = " or ".join(kind for kind, keys in FAULT_KEYS.items() if k in keys)
                 probs.add_cross((f"{item}.{k}", *here), f"only for kind {owner}, not {f.kind}")
-        if f.kind in ("time_step", "latency") and not given:
-            key = FAULT_KEYS[f.kind][0]
+        if f.kind in ("time_step", "latency", "reorder") and not getattr(f, key := FAULT_KEYS[f.kind][0]):
             probs.add_cross((f"{item}.{key}", *here), f"missing: kind {f.kind} needs a non-zero {key}")
         if f.kind == "jump":
             if not given:

@@ -136,7 +136,7 @@ class CompassConfig:
     yaw_rate_noise_std_dps: float = _f(0.0, "white yaw-rate noise std [deg/s]", ge=0)
 
 
-SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency")
+SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder")
 
 
 @dataclass(frozen=True)
@@ -148,9 +148,10 @@ class SensorFault:
     pose = all four. The ground truth is never affected.
     """
 
-    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency"] | None = _f(
+    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder"] | None = _f(
         None, "dropout (not sent) | jump (offset) | nan (invalid fields) | freeze (last values repeated) | "
-        "time_step (time_boot_ms offset) | latency (extra delay); required")
+        "time_step (time_boot_ms offset) | latency (extra delay) | reorder (single samples held up, "
+        "overtaken); required")
     stream: Literal["position", "yaw", "pose"] = _f(
         "pose", "messages affected: position (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED), yaw "
         "(ATTITUDE) or pose (both)")
@@ -163,7 +164,9 @@ class SensorFault:
         "nan", "nan: the value of the float fields (integer fields: signed the type's minimum, what a C cast "
         "of a NaN gives on x86; unsigned its maximum, MAVLink's unknown)")
     time_step_ms: int = _f(0, "time_step: added to time_boot_ms (negative: back in time) [ms]")
-    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window [s]", ge=0, le=5)
+    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window; reorder: of the held-up "
+                              "ones [s]", ge=0, le=5)
+    every_n: int = _f(3, "reorder: one sample in every_n of those taken in the window is held up", ge=1)
 
 
 @dataclass(frozen=True)

@@ -45,9 +45,12 @@ and stderr. A hold longer than ``failsafe.stop_timeout_s`` ends in the failsafe'
 ``--duration`` is sim time; a repeated marker (our setpoint was lost) re-sends the last one.
 Heartbeat loss is judged on wall time in both modes.
 
-Vehicle reboot: a stream's ``time_boot_ms`` going back by more than 1 s marks the vehicle
-disarmed and in no mode (event "vehicle reboot detected"): neutral until its HEARTBEAT reports
-armed in MANUAL again (the service never re-arms by itself); stream rates are re-requested.
+Vehicle reboot: a stream's ``time_boot_ms`` going back by more than 1 s to a time the vehicle can
+have counted since the stream fell silent marks the vehicle disarmed and in no mode (event
+"vehicle reboot detected"): neutral until its HEARTBEAT reports armed in MANUAL again (the
+service never re-arms by itself); stream rates are re-requested. A step either way while the
+stream keeps arriving is a clock step (event "vehicle clock step"): the stream's stamps are
+re-based and control goes on (``vehicle.VehicleMonitor``).
 
 Command authority: a MANUAL_CONTROL for our vehicle from any other source is a conflict,
 reported (log + STATUSTEXT, once per source); ``failsafe.conflict_action: stop`` also stops
@@ -103,7 +106,7 @@ from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.timesync import StepEvent, VehicleClock
-from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
+from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
 HEARTBEAT_S = 1.0
 ORIGIN_REPEAT = 10  # /origin is stated again every this many heartbeats
@@ -291,7 +294,7 @@ class Service:
     def _on_vehicle(self, m: Message, t_ns: int) -> None:
         kind = m.get_type()
         self.rates.count(m.get_msgId())
-        for note in self.monitor.on_message(m, time.monotonic()):
+        for note in self.monitor.on_message(m, time.monotonic(), t_ns):  # (re-bases a stepped stamp in m)
             if note.kind == STATUSTEXT:
                 self._log(t_ns, note.text, note.level, name="vehicle")
                 if note.screen:
@@ -299,6 +302,8 @@ class Service:
             elif note.kind == REBOOT:
                 self.event(note.text, note.level)
                 self._rerequest_streams()
+            elif note.kind == CLOCK_STEP:
+                self.event(note.text, note.level, statustext=False)
             elif note.kind == RESET:
                 self._origin_reset(note.text)
         if kind in STAMPED:
@@ -695,6 +700,7 @@ class Service:
                 "failsafe_transitions": len(self.failsafe.transitions),
                 "failsafe_state": self.failsafe.state,
                 "pose": {"accepted": self.pose.accepted, "rejects": dict(self.pose.rejects),
+                         "out_of_order": self.pose.out_of_order,
                          "relocations": self.pose.relocations, "coasting_ticks": self.loop.coasting},
                 "link": None if self.link is None else self.link.stats(), "conflicts": self.authority.conflicts,
                 "conflict_sources": sorted(self.authority.sources), "setpoints_suppressed": self.setpoints_suppressed,
@@ -725,4 +731,5 @@ class Service:
                 "uncertainty_ms": None if est is None else est.uncertainty_ns / 1e6,
                 "drift_ppm": None if est is None else est.drift_ppm,
                 "timesync_replies": vc.replies, "ignored": vc.ignored, "steps": vc.steps,
+                "stream_steps": self.monitor.clock_steps,
                 "pose_age_ms": {"p50": pct(0.5), "p99": pct(0.99), "n": len(ages)}}

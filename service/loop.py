@@ -1,8 +1,10 @@
 """The control loop: fixed rate on absolute deadlines from an injected clock (docs/mavlink.md).
 
 One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
-record. Coasting on the observer's prediction of x, y (and of the yaw unless a fresh accepted yaw
-is at hand) instead of acting on a pose that is not new: while the pose gate
+record. Out-of-order fixes the decoder queued (``PoseGate.late``) go to the autopilot's delay
+line first (``Autopilot.late_fix``), dated as the newest fix is. Coasting on the observer's
+prediction of x, y (and of the yaw unless a fresh accepted yaw is at hand) instead of acting on
+a pose that is not new: while the pose gate
 (``pose.PoseDecoder.gating``) rejects fixes that keep arriving (up to ``failsafe.coast_s``); when
 the newest fix is late (2.5 usual intervals, ``pose.Interval``) up to the pose timeout, and
 beyond it by up to ``coast_s`` while the yaw still arrives (a position dropout). The pose age the
@@ -62,6 +64,7 @@ class PoseGate(Protocol):
     yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
     fix_interval: Any  # ``pose.Interval``: ``late_ns``
     yaw_interval: Any
+    late: Any  # a deque of out-of-order ``PoseSample``s (older than the newest), drained every tick
 
 
 @dataclass
@@ -184,6 +187,14 @@ class ControlLoop:
         if dec.transition is not None:
             self._transition(dec.transition)
         out = None
+        if g is not None and g.late:  # out-of-order fixes: the delay line replays from their own ticks
+            late, add = list(g.late), getattr(self.ap, "late_fix", None)  # (a calibration pilot has none)
+            g.late.clear()
+            if dec.track and add is not None and pose is not None:
+                for fix in late:
+                    t = None if fix.boot_ms is None else self._stamp_time(fix.boot_ms, fix.t_ns, now)
+                    if fix.epoch == pose.epoch and t is not None:  # (no clock estimate: no instant)
+                        add((t - self.latency_ns[0]) / 1e9, fix.x, fix.y)
         if pose is not None and (dec.track or self.ap.started):
             coast = coast and dec.track
             self.coasting += coast
@@ -235,11 +246,10 @@ class ControlLoop:
                 out.append((recv - lat) / 1e9)
                 continue
             if ms != self._stamp[i]:
-                if self.lockstep:
-                    recv, t = (recv if now is None else now), ms * 1_000_000
-                else:
-                    t = None if self.sample_time is None else self.sample_time(ms)
-                age = 0.0 if t is None or t > recv else recv - t
+                if self.lockstep and now is not None:
+                    recv = now
+                t = self._stamp_time(ms, recv, now)
+                age = 0.0 if t is None else recv - t
                 ages = self._ages[i]
                 ages.append(age)
                 median = sorted(ages)[len(ages) // 2]
@@ -248,6 +258,15 @@ class ControlLoop:
                 self._stamp[i], self._dated[i] = ms, recv - age
             out.append((self._dated[i] - lat) / 1e9)
         return out[0], out[1]
+
+    def _stamp_time(self, ms: int, recv: int, now: int | None) -> float | None:
+        """When a sample stamped ``ms`` (received at ``recv``) was taken on our clock, never after
+        it arrived: the stamp through the clock estimate (None: no estimate yet); lockstep: the
+        stamp, bounded by ``now``."""
+        if self.lockstep:
+            return float(min(ms * 1_000_000, recv if now is None else now))
+        t = None if self.sample_time is None else self.sample_time(ms)
+        return None if t is None else min(t, float(recv))
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

@@ -12,8 +12,10 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 ``no_fix``        GLOBAL_POSITION_INT with lat = lon = 0 (autopilot has no position yet)
 ``bad_latlon``    latitude/longitude out of range
 ``no_yaw``        no fresh ATTITUDE and no valid ``hdg``
-``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one
-                  (duplicated or reordered datagram; position or ATTITUDE)
+``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one: a repeat
+                  of a stamp already accepted (duplicated datagram), an ATTITUDE, or (without
+                  ``observer.delay_compensation``) any older fix; with it, a fix older than
+                  ``observer.history_s`` before the newest or than the track's last re-anchoring
 ``frozen``        the same position as the last ``FROZEN_REPEATS`` fixes, bit for bit, with new time
                   stamps, while the track says the vehicle moves (> ``FROZEN_SPEED``): a source that
                   repeats its last value (noise makes two real fixes of a moving vehicle differ);
@@ -44,6 +46,13 @@ are taken as they are, without a relocation step: the vehicle moved unseen.
 While fixes are rejected :attr:`PoseDecoder.gating` says since when (the loop coasts
 on the observer's prediction, ``failsafe.coast_s``).
 
+**Out of order** (counted in :attr:`PoseDecoder.out_of_order`, not a reject): a position fix
+older than the newest accepted one but within ``observer.history_s`` of it, stamped after the
+track's last re-anchoring and not a repeat, is judged against the track predicted back to its
+stamp (the allowance of that |dt|; off it: an ``innovation`` reject, the gate's state untouched)
+and queued in :attr:`PoseDecoder.late` for the delay line (``core/delay.py``: the observer is
+replayed from the tick it belongs to); it changes neither :attr:`PoseDecoder.latest` nor the track.
+
 The gate re-anchors (takes the next valid fix as it is) when the last accepted fix is older
 than ``failsafe.pose_timeout_s`` on the service clock *and* the vehicle clock did not move on
 (a reboot reset time_boot_ms), and when the caller calls :meth:`PoseDecoder.reanchor` (origin
@@ -54,7 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import Counter
+from collections import Counter, deque
 from typing import Any
 
 from auvftc.schema import Config
@@ -68,6 +77,8 @@ STEP_FIXES = 3  # a relocation's step is measured on its first fixes
 HORIZON_S = 3.0  # the tracker extrapolates its velocity this far at most (a held vehicle slows)
 ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
 CAND_BETA = 0.3  # a relocation candidate learns its own velocity faster
+RECENT = 64  # accepted fix stamps remembered (a repeat of one of them is a duplicate)
+LATE_MAX = 16  # out-of-order fixes queued for the loop at most (it drains them every tick)
 
 
 @dataclasses.dataclass
@@ -246,6 +257,12 @@ class PoseDecoder:
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
                              fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, 4 * math.pi, angular=True)
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
+        obs = cfg.observer
+        self.history_ms = round(obs.history_s * 1e3) if obs.delay_compensation else 0  # 0: no late fix
+        self.late: deque[PoseSample] = deque(maxlen=LATE_MAX)  # out-of-order fixes, drained by the loop
+        self.out_of_order = 0
+        self._recent: deque[int] = deque(maxlen=RECENT)  # stamps of the accepted fixes
+        self._since_ms: int | None = None  # the track's last re-anchoring (vehicle ms): no late fix before it
         self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
         self.yaw_interval = Interval(self.timeout_ns)
         self._yaw: tuple[float, int] | None = None  # (yaw [rad], t_ns received)
@@ -270,6 +287,7 @@ class PoseDecoder:
     def reanchor(self) -> None:
         """Take the next valid fix as it is (the caller's frame changed: origin reset)."""
         self.latest = None
+        self.late.clear()
         self.pos_gate.reset()
         self.yaw_gate.reset()
         self._end_gating(None)
@@ -357,6 +375,9 @@ class PoseDecoder:
         psi, yaw_ms = yaw
         g = self.pos_gate
         last = self.latest
+        if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms \
+                and t_ns - last.t_ns <= self.timeout_ns:
+            return self._older(x, y, psi, boot_ms, t_ns, source)
         self._repeats = self._repeats + 1 if (x, y) == self._raw else 0
         self._raw = (x, y)
         if (self._repeats >= FROZEN_REPEATS and g.track is not None and math.hypot(*g.track.v) > FROZEN_SPEED
@@ -364,12 +385,10 @@ class PoseDecoder:
             self.rejects["frozen"] += 1
             self._gate_note(t_ns, f"position frozen at {x:.2f}, {y:.2f} m ({self._repeats + 1} identical fixes)")
             return None
-        if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms:
-            if t_ns - last.t_ns <= self.timeout_ns:
-                return self._reject("stale")
-            g.reset()  # the vehicle clock went back after a silence: a reboot, take the fix as it is
-        if last is None:
-            g.reset()
+        if last is None or self._boot_ms is not None and boot_ms <= self._boot_ms:
+            g.reset()  # (the vehicle clock went back after a silence: a reboot, take the fix as it is)
+        if g.track is None:
+            self._since_ms = boot_ms
         err, allow = g.innovation([x, y], boot_ms)
         if err > allow:
             dt = (boot_ms - self._boot_ms) * 1e-3 if self._boot_ms is not None else math.inf
@@ -382,6 +401,7 @@ class PoseDecoder:
                 return None
             self._relocated(t_ns, None if g.step is None else f"position {g.step[0]:+.2f}, {g.step[1]:+.2f} m",
                             (0.0, 0.0, 0.0) if g.step is None else (g.step[0], g.step[1], 0.0))
+            self._since_ms = boot_ms
         else:
             g.accept([x, y], boot_ms)
             if self.yaw_gate.rejected_since is None:
@@ -389,11 +409,29 @@ class PoseDecoder:
         if self._boot_ms is not None:
             self.fix_interval.add((boot_ms - self._boot_ms) * MS)
         self._boot_ms = boot_ms
+        self._recent.append(boot_ms)
         self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
                                  step=self._step, boot_ms=boot_ms,
                                  yaw_boot_ms=yaw_ms)
         self.accepted += 1
         return self.latest
+
+    def _older(self, x: float, y: float, psi: float, boot_ms: int, t_ns: int, source: str) -> None:
+        """A fix not newer than the newest accepted one, the stream alive: a duplicate (``stale``)
+        or an out-of-order fix for the delay line (module docstring). Never the new ``latest``."""
+        g = self.pos_gate
+        if (boot_ms in self._recent or boot_ms < self._boot_ms - self.history_ms or g.track is None
+                or self._since_ms is None or boot_ms <= self._since_ms):
+            return self._reject("stale")
+        dt = (boot_ms - g.track.ms) * 1e-3
+        err = math.hypot(*g._diff([x, y], g.track.predict(boot_ms)))
+        if err > g.allowance(abs(dt)):
+            return self._reject("innovation")
+        self._recent.append(boot_ms)
+        self.out_of_order += 1
+        self.late.append(PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
+                                    step=self._step, boot_ms=boot_ms))
+        return None
 
     # ------------------------------------------------------------------ gate episodes
     def _gate_note(self, t_ns: int, what: str) -> None:

@@ -5,9 +5,17 @@ passes the wall time) and keeps
 
 - the :class:`~auvftc.service.loop.VehicleStatus` the control loop reads (HEARTBEAT time,
   armed, custom mode);
-- reboot detection: a stream's ``time_boot_ms`` going back by more than ``REBOOT_BACK_MS``
-  (per message id, not across the uint32 wrap) marks the vehicle disarmed and in no mode until
-  its next HEARTBEAT says otherwise;
+- the vehicle's clock, per stamped stream (message id: ``time_boot_ms``, and TIMESYNC's ``tc1``):
+  a stamp more than ``CLOCK_STEP_MS`` behind the stream's newest one, or that many ms further on
+  than our clock went since that one arrived (not across the uint32 wrap), is a discontinuity.
+  It is a **reboot** when it goes back to a time the vehicle can have counted since the stream
+  fell silent (new stamp <= the silence + ``REBOOT_SLACK_MS``: a rebooted vehicle stops talking
+  before it starts counting again): the vehicle counts as disarmed and in no mode until its next
+  HEARTBEAT says otherwise, and every stream's history starts again. Anything else (a step
+  either way while the stream kept arriving) is a **clock step**: logged, and the stream's stamps
+  are re-based from then on (:meth:`VehicleMonitor.on_message` rewrites them in the message) so
+  that they go on from its newest one as our clock did: the decoder, the clock estimate and the
+  delay line downstream see one continuous vehicle clock (docs/mavlink.md);
 - STATUSTEXT: every one is logged; severity WARNING or worse also goes to the operator's
   screen, every time during start-up and once per distinct text after it;
 - position readiness: the vehicle stands by its position when its EKF_STATUS_REPORT flags show
@@ -33,13 +41,15 @@ from auvftc.contract import EKF_POS_OK, EKF_UNINITIALIZED
 from auvftc.service.core.frames import geodetic_to_ned
 from auvftc.service.loop import VehicleStatus
 
-REBOOT_BACK_MS = 1000  # a vehicle time_boot_ms this far behind the last one of its stream = reboot
+CLOCK_STEP_MS = 1000  # a stream's stamp this far back (beyond reordering), or on (beyond jitter): a discontinuity
+REBOOT_SLACK_MS = 1000  # a rebooted vehicle's first stamp is at most its stream's silence + this (link jitter)
 BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
+WRAP_NEAR_MS = 60_000  # a stamp this close below the wrap followed by one this close above it: the wrap
 ORIGIN_MOVE_M = 0.5  # GPS_GLOBAL_ORIGIN / HOME_POSITION moved further than this = a reset
 GPS_FIX_3D = 3
 
 # kinds of Note
-REBOOT, STATUSTEXT, RESET = "reboot", "statustext", "reset"
+REBOOT, STATUSTEXT, RESET, CLOCK_STEP = "reboot", "statustext", "reset", "clock_step"
 
 
 @dataclass(frozen=True)
@@ -47,7 +57,8 @@ class Note:
     """Something the caller acts on.
 
     ``kind``: ``reboot`` (re-request streams), ``statustext`` (a vehicle message), ``reset``
-    (origin change or position step: hold until :attr:`VehicleMonitor.position_ok`).
+    (origin change or position step: hold until :attr:`VehicleMonitor.position_ok`),
+    ``clock_step`` (a stream's stamps stepped and are re-based: log it).
     ``screen``: show on stderr.
     """
 
@@ -100,6 +111,19 @@ class Readiness:
 
 
 @dataclass
+class _Stream:
+    """One stamped stream: its newest raw stamp [ms], when it arrived (wall s, service ns), the
+    shift [ms] its stamps get (the steps seen since the last reboot, undone) and its last gap [ms]
+    between two stamps in a row."""
+
+    raw: int
+    wall_s: float
+    t_ns: int | None
+    shift: int = 0
+    gap: int | None = None
+
+
+@dataclass
 class VehicleMonitor:
     """Feed it every vehicle message (:meth:`on_message`) and the pose decoder's verdicts
     (:meth:`on_position`); read :attr:`status`, :attr:`readiness`, :attr:`reset_reason`."""
@@ -108,23 +132,32 @@ class VehicleMonitor:
     readiness: Readiness = field(default_factory=Readiness)
     started: bool = False  # start-up is over (tracking): origin changes count, STATUSTEXT deduplicated
     reboots: int = 0
+    clock_steps: int = 0
     resets: int = 0
     statustexts: int = 0
     reset_reason: str | None = None  # set while a reset waits for the position to be good again
     last_warning: tuple[float, str] | None = None  # (wall_s, text) of the latest WARNING-or-worse STATUSTEXT
-    _boot_ms: dict[int, int] = field(default_factory=dict)
+    _streams: dict[int, _Stream] = field(default_factory=dict)
     _origin: dict[str, tuple[float, float]] = field(default_factory=dict)  # "GPS_GLOBAL_ORIGIN"/"HOME"
     _shown: set[str] = field(default_factory=set)
 
     # ------------------------------------------------------------------ input
-    def on_message(self, m: Any, wall_s: float) -> list[Note]:
-        """One message from the vehicle, received at ``wall_s`` (time.monotonic())."""
+    def on_message(self, m: Any, wall_s: float, t_ns: int | None = None) -> list[Note]:
+        """One message from the vehicle, received at ``wall_s`` (time.monotonic()) and ``t_ns``
+        (the service clock: sim time in lockstep; None: wall time only). A stamped stream's
+        stamp is re-based in ``m`` after a clock step (module docstring)."""
         notes: list[Note] = []
         self.status.message_t = wall_s
+        kind = m.get_type()
         boot_ms = getattr(m, "time_boot_ms", None)
         if boot_ms is not None:
-            notes += self._check_reboot(m.get_msgId(), int(boot_ms))
-        kind = m.get_type()
+            shift = self._check_stamp(m.get_msgId(), int(boot_ms), wall_s, t_ns, notes)
+            if shift:
+                m.time_boot_ms = (int(boot_ms) + shift) % BOOT_WRAP_MS
+        elif kind == "TIMESYNC" and isinstance(m.tc1, int) and m.tc1 > 0:  # a reply: the vehicle's time [ns]
+            shift = self._check_stamp(m.get_msgId(), m.tc1 // 1_000_000, wall_s, t_ns, notes, wraps=False)
+            if shift:
+                m.tc1 += shift * 1_000_000
         if kind == "HEARTBEAT":
             self.status.heartbeat_t = wall_s
             self.status.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -157,21 +190,46 @@ class VehicleMonitor:
         self.reset_reason = None
 
     # ------------------------------------------------------------------ pieces
-    def _check_reboot(self, msg_id: int, boot_ms: int) -> list[Note]:
-        last = self._boot_ms.get(msg_id)
-        self._boot_ms[msg_id] = boot_ms
-        if last is None or last - boot_ms <= REBOOT_BACK_MS:
-            return []
-        if last > BOOT_WRAP_MS - 60_000 and boot_ms < 60_000:
-            return []  # the 49.7-day wrap, not a reboot
-        self._boot_ms = {msg_id: boot_ms}
-        self.reboots += 1
-        was = "armed" if self.status.armed else "disarmed"
-        self.status.armed = False
-        self.status.custom_mode = None
+    def _check_stamp(self, msg_id: int, raw: int, wall_s: float, t_ns: int | None, notes: list[Note],
+                     wraps: bool = True) -> int:
+        """The stream's stamp against its newest one: a reboot, a clock step (notes), or neither;
+        returns the shift [ms] this stamp gets."""
+        s = self._streams.get(msg_id)
+        if s is None:
+            self._streams[msg_id] = _Stream(raw, wall_s, t_ns)
+            return 0
+        gap = raw - s.raw
+        if wraps and s.raw > BOOT_WRAP_MS - WRAP_NEAR_MS and raw < WRAP_NEAR_MS:
+            gap += BOOT_WRAP_MS  # the 49.7-day wrap, not a reboot
+        ours = max(0.0, wall_s - s.wall_s) * 1e3  # how long our clocks say it was [ms]: lockstep's is sim time
+        if t_ns is not None and s.t_ns is not None:
+            ours = max(ours, (t_ns - s.t_ns) / 1e6)
+        if -CLOCK_STEP_MS <= gap <= ours + CLOCK_STEP_MS:
+            if gap > 0:
+                s.raw, s.wall_s, s.t_ns, s.gap = raw, wall_s, t_ns, gap
+            return s.shift  # (a stamp behind the newest: reordering, the decoder's to judge)
         name = mavlink.mavlink_map[msg_id].msgname if msg_id in mavlink.mavlink_map else str(msg_id)
-        return [Note(REBOOT, f"vehicle reboot detected ({name} time_boot_ms {last} -> {boot_ms}; was {was}): "
-                             "neutral until armed in MANUAL", "warning")]
+        field_name = "tc1" if name == "TIMESYNC" else "time_boot_ms"
+        if gap < 0 and raw <= ours + REBOOT_SLACK_MS:
+            self._streams = {msg_id: _Stream(raw, wall_s, t_ns)}
+            self.reboots += 1
+            was = "armed" if self.status.armed else "disarmed"
+            self.status.armed = False
+            self.status.custom_mode = None
+            notes.append(Note(REBOOT, f"vehicle reboot detected ({name} {field_name} {s.raw} -> {raw} ms after "
+                                      f"{ours / 1e3:.1f} s of silence; was {was}): neutral until armed in MANUAL",
+                              "warning"))
+            return 0
+        # the stream goes on from its newest stamp: by its last gap if this is the next message of a
+        # regular stream (within two of them), else as our clock went (jitter, lockstep's ticks)
+        went = s.gap if s.gap is not None and ours <= 2 * s.gap else round(ours)
+        shift = s.shift + went - gap
+        self._streams[msg_id] = _Stream(raw, wall_s, t_ns, shift, s.gap)
+        self.clock_steps += 1
+        notes.append(Note(CLOCK_STEP, f"vehicle clock step: {name} {field_name} {s.raw} -> {raw} ms "
+                                      f"({gap / 1e3:+.3f} s in {ours / 1e3:.3f} s of ours, the stream went on: "
+                                      f"not a reboot); its stamps shifted by {shift:+d} ms", "warning"))
+        return shift
 
     def warning_since(self, wall_s: float) -> str | None:
         """The latest WARNING-or-worse STATUSTEXT received at or after ``wall_s``."""

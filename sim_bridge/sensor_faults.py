@@ -4,7 +4,8 @@ Pure, on whole plant steps like the stream scheduler: a fault with window
 ``[start_s, start_s + duration_s)`` is active at the plant steps ``round(start_s / h) <= n <
 round((start_s + duration_s) / h)``; simulation time since the plant started, so lockstep and
 the offline simulation see the same steps, realtime the same times since plant start. Faults act on
-the messages *sent* in the window, except ``latency``, which acts on the samples *taken* in it:
+the messages *sent* in the window, except ``latency`` and ``reorder``, which act on the samples
+*taken* in it:
 
 ==========  =========================================================================
 dropout     not sent (the heartbeat and the other streams go on)
@@ -18,6 +19,9 @@ time_step   time_boot_ms + time_step_ms (GPS_RAW_INT time_usec + 1000 time_step_
             modulo 2^32; the step is undone when the window ends
 latency     sent latency_s later; the queue stays in order (a message never overtakes an
             older one), so when the window ends the backlog leaves at once
+reorder     one sample in ``every_n`` (the first, then every n-th taken in the window) is held
+            up latency_s and stamped when it was due, as a datagram delayed on the link: the
+            newer ones overtake it (:meth:`StreamFaults.held_up`)
 ==========  =========================================================================
 
 Several faults active at once apply in the order listed in the config. The samples are drawn
@@ -27,6 +31,7 @@ whatever the faults (a fault never changes the noise of another message); the gr
 
 from __future__ import annotations
 
+import heapq
 import math
 from typing import Any
 
@@ -54,6 +59,8 @@ class StreamFaults:
         self.windows = [(round(f.start_s / h), round((f.start_s + f.duration_s) / h), f)
                         for f in faults if msg_id in STREAM_IDS[f.stream]]
         self._last: Any = None  # payload of the last message sent outside a freeze
+        self._taken: dict[int, int] = {}  # reorder: samples taken in each fault's window so far
+        self.held: list[tuple[int, int, int, Any]] = []  # reorder: heap of (send, seq, stamp step, payload)
 
     def __bool__(self) -> bool:
         return bool(self.windows)
@@ -67,6 +74,32 @@ class StreamFaults:
         latency faults active at ``n_sample``, never before the message queued before it."""
         send += sum(round(f.latency_s / self.h) for f in self.active(n_sample, "latency"))
         return send if last_queued is None else max(send, last_queued)
+
+    def held_up(self, n_sample: int, send: int, p: Any) -> bool:
+        """reorder: True if the sample taken at ``n_sample`` (due at ``send``) is held up (then it
+        waits in :attr:`held`, stamped with ``send``, and :meth:`release` gives it back)."""
+        late = 0
+        for i, (n0, n1, f) in enumerate(self.windows):
+            if f.kind == "reorder" and n0 <= n_sample < n1:
+                k = self._taken.get(i, 0)
+                self._taken[i] = k + 1
+                if k % f.every_n == 0:
+                    late += round(f.latency_s / self.h)
+        if not late:
+            return False
+        heapq.heappush(self.held, (send + late, n_sample, send, p))
+        return True
+
+    def release(self, n: int) -> list[tuple[int, Any]]:
+        """The held-up samples due by step n: (stamp step, payload), oldest due first."""
+        out = []
+        while self.held and self.held[0][0] <= n:
+            _, _, stamp, p = heapq.heappop(self.held)
+            out.append((stamp, p))
+        return out
+
+    def next_release(self) -> int | None:
+        return self.held[0][0] if self.held else None
 
     def payload(self, p: Any, n: int) -> Any:
         """The payload sent at step n (None: dropped)."""

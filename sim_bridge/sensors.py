@@ -115,6 +115,9 @@ class StreamSet:
                 best = s.next_sample
             if s.queue and (best is None or s.queue[0][0] < best):
                 best = s.queue[0][0]
+            held = None if s.faults is None else s.faults.next_release()
+            if held is not None and (best is None or held < best):
+                best = held
         return best
 
     def poll(self, n: int, x: np.ndarray) -> list[mavlink.MAVLink_message]:
@@ -123,17 +126,22 @@ class StreamSet:
         for s in self.streams.values():
             faults, queue = s.faults, s.queue
             while s.interval_steps is not None and s.next_sample <= n:
-                send = s.next_sample + s.latency_steps
-                if faults is not None:
-                    send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
-                queue.append((send, s.sample(x, s.noise)))
+                send, p = s.next_sample + s.latency_steps, s.sample(x, s.noise)
+                if faults is None or not faults.held_up(s.next_sample, send, p):
+                    if faults is not None:
+                        send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
+                    queue.append((send, p))
                 s.next_sample += s.interval_steps
+            due = []
             while queue and queue[0][0] <= n:
-                p = queue.popleft()[1]
+                due.append((n, queue.popleft()[1]))
+            if faults is not None:
+                due += faults.release(n)  # held-up samples, stamped when they were due
+            for stamp, p in due:
                 if faults is None:
-                    out.append(s.encode(p, n))
+                    out.append(s.encode(p, stamp))
                 elif (p := faults.payload(p, n)) is not None:
-                    msg = s.encode(p, n)
+                    msg = s.encode(p, stamp)
                     out.append(msg if msg is None else faults.stamp(msg, n))
         return out
 
@@ -249,7 +257,8 @@ class PoseSampler:
     The scheduled faults (``sensors.faults``) apply as in the SITL streams; what the offline loop
     makes of them: a dropped or frozen stream keeps (repeats) the last pose, a jump is taken as
     measured, a non-finite sample is not taken (the service's decoder rejects it too; counted in
-    :attr:`rejected`), and a time_boot_ms step changes nothing (there is no vehicle clock here).
+    :attr:`rejected`), a time_boot_ms step changes nothing (there is no vehicle clock here) and a
+    held-up sample (``reorder``) is not taken (it is older than the one taken before it).
     There is no pose timeout offline (the service holds neutral after ``failsafe.pose_timeout_s``).
 
     :meth:`advance` steps the vehicle, stopping at every plant step where a stream samples (the
@@ -273,17 +282,21 @@ class PoseSampler:
         self.taken: tuple[float, float] = (0.0, 0.0)  # when xy and psi arrived, less those latencies [s]
         self.rejected = 0  # non-finite samples not taken
         self._pos_id = pos_id
+        self._stamp: dict[int, int] = {}  # per stream: the send step of the newest sample taken
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
         self.streams = StreamSet(h, [
-            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
-                          stream_faults(cfg, pos_id, h)),
-            MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
+            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p, n),
+                          stream_rng(cfg, pos_id), stream_faults(cfg, pos_id, h)),
+            MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p, n),
                           stream_rng(cfg, att_id), stream_faults(cfg, att_id, h)),
         ])
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
-        for msg_id, p in self.streams.poll(self.n, x):
+        for msg_id, p, stamp in self.streams.poll(self.n, x):
+            if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
+                continue
+            self._stamp[msg_id] = stamp
             if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 self.rejected += 1
             elif msg_id == self._pos_id:

@@ -94,8 +94,11 @@ def _faulty(m, t: float, faults: tuple[Fault, ...], cfg: Config):
     return m
 
 
-def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = ()) -> Result:
-    """The mission for ``duration_s`` of plant time; returns the true error per control tick."""
+def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: bool = False,
+        loop_out: list | None = None) -> Result:
+    """The mission for ``duration_s`` of plant time; returns the true error per control tick.
+    ``dated``: the loop dates fixes by their stamps (the plant's clock is ours, as in lockstep);
+    ``loop_out`` receives the loop (its pieces' counters)."""
     vehicle = SimulatedVehicle(cfg)
     h = vehicle.h
     streams = StreamSet(h, sensor_streams(cfg, h))
@@ -107,7 +110,9 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = ()) -> Resul
     pilot = Autopilot(cfg, stick=True)
     loop = ControlLoop(cfg, clock, pilot, Failsafe(cfg), pose=lambda: decoder.latest, vehicle=status,
                        send=sent.append, event=lambda text, level: events.append(text),
-                       wall=lambda: 0.0, gate=decoder)
+                       wall=lambda: 0.0, gate=decoder, sample_time=(lambda ms: ms * 1e6) if dated else None)
+    if loop_out is not None:
+        loop_out.append(loop)
     act = plant_actuator(cfg)
     per_tick = round(1.0 / (cfg.controller.rate_hz * h))
     n_ticks = round(duration_s * cfg.controller.rate_hz)

@@ -157,8 +157,9 @@ SENSOR_CASES: tuple[Case, ...] = (
     _sensor_case("pos_frozen3", "position frozen (last values repeated, fresh time stamps) for 3 s: not "
                                 "detectable from one message; the error after it is judged",
                  {"kind": "freeze", "stream": "position", "start_s": 0, "duration_s": 3}, expect_neutral=None),
-    _sensor_case("time_step", "time_boot_ms of the position messages 5 s back for 3 s (then forward again): "
-                              "stale/reboot handling; may hold, must recover",
+    _sensor_case("time_step", "time_boot_ms of the position messages 5 s back for 3 s (then forward again) "
+                              "while every stream goes on: two clock steps logged (the stamps re-based), never "
+                              "a reboot; may hold, must recover",
                  {"kind": "time_step", "stream": "position", "start_s": 0, "duration_s": 3, "time_step_ms": -5000},
                  expect_neutral=None),
     _sensor_case("pos_latency", "position messages 0.4 s later for 5 s (a latency step; the receiver cannot "
@@ -296,6 +297,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
     reboots = [t for t, p in payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
+    clock_steps = [t for t, p in payloads("/log") if "vehicle clock step" in p.get("message", "")]
     loop = payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
@@ -308,6 +310,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
         "pre": band(ref - w, ref) if t_fault0_ns is not None else None,
         "post": band(t_end_ns - w, t_end_ns),
         "reboot_detected_s": [round((t - ref) / 1e9, 3) for t in reboots],
+        "clock_step_s": [round((t - ref) / 1e9, 3) for t in clock_steps],
         "lateness_p99_ms": float(np.percentile(late, 99)) if late.size else None,
         "lateness_max_ms": float(late.max()) if late.size else None,
         "missed": int(sum(p["missed"] for _, p in loop)),
@@ -402,6 +405,8 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
         "recover_ok": (row.get("recovered", False) or not row.get("went_neutral")) if case.expect_recover
         else not row.get("recovered", False),
     }
+    if any(f["kind"] == "time_step" for f in case.sensor):  # a clock step, read as one, never as a reboot
+        v["clock_step_ok"] = bool(row.get("clock_step_s")) and not row.get("reboot_detected_s")
     if case.max_true_m is not None or case.max_true_deg is not None:  # scheduled sensor faults
         m, deg = row.get("true_excursion_m"), row.get("true_excursion_deg")
         v["excursion_ok"] = (m is not None and deg is not None
@@ -411,7 +416,7 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
         v.update(neutral_ok=None, recover_ok=None)
     v["pass"] = bool(not row.get("crashed") and not row.get("startup_failed") and v["neutral_ok"]
                      and v["recover_ok"] and (v["in_band"] is not False or not case.expect_band)
-                     and v.get("excursion_ok", True))
+                     and v.get("excursion_ok", True) and v.get("clock_step_ok", True))
     return v
 
 
@@ -468,7 +473,8 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
     for r in rows:
         v = r.get("verdict", {})
         ev = "; ".join([f"{e['t_s']:+.2f} s {e['from']}->{e['to']} ({e['reason']})" for e in r.get("events", [])[1:]]
-                       + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []])
+                       + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []]
+                       + [f"{t:+.2f} s clock step" for t in r.get("clock_step_s") or []])
         lines.append("| " + " | ".join([
             r["case"], r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
             _fmt(r.get("neutral_latency_s"), ".2f"), _fmt(r.get("recovered")), _fmt(r.get("recovery_s"), ".2f"),

@@ -132,6 +132,13 @@ class Autopilot:
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
 
+    def late_fix(self, taken: float, x: float, y: float) -> None:
+        """An out-of-order position fix taken at ``taken`` [s]: the next tracking tick replays the
+        observer from its own instant (:meth:`delay.DelayLine.late`; without delay compensation,
+        or before the start, it is not used)."""
+        if self.delay is not None and self._dated and self.started:
+            self.delay.late(taken, x, y)
+
     def _reference(self, t: float):
         ref = self.reference.sample(t - self.t0)
         if self.offset[0] or self.offset[1]:

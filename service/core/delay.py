@@ -10,8 +10,9 @@ replayed tick corrected by the sample that stood for the vehicle then and driven
 effect at the vehicle then. A sample stands for the vehicle from its own tick until its stream's
 usual gap has passed (the held-sample correction the observer makes without delay); later ticks
 run on the prediction. So a late sample updates the estimate at its own time, never as if it were
-fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one replays
-from its own, older, tick and gives way from the ticks a newer sample owns.
+fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one (older
+than the newest, :meth:`DelayLine.late`) replays from its own, older, tick and gives way from the
+ticks a newer sample owns.
 
 The tick's law acts on the sample that stands for the vehicle now (none: the prediction), and
 with a setpoint delay of ``lead`` ticks on the state predicted to ``now + lead`` through the
@@ -113,6 +114,7 @@ class DelayLine:
         self.replays = 0  # samples that caused a replay
         self.replayed = 0  # ticks replayed in all
         self.too_old = 0  # samples taken before the history began (applied from its oldest tick)
+        self._from: int | None = None  # the oldest tick an out-of-order sample (:meth:`late`) replays from
 
     def reset(self, sent: Vec3 = ZERO3) -> None:
         """Forget the history (start, hold, relocation: the stored states no longer apply);
@@ -125,6 +127,16 @@ class DelayLine:
         self._d = ZERO3
         self._hold = [math.inf, math.inf]
         self._added = [0, 0]
+        self._from = None
+
+    def late(self, taken: float, x: float, y: float) -> None:
+        """An out-of-order position sample (taken before the newest one): kept in time order, and
+        the next :meth:`plan` replays the observer from the tick it belongs to."""
+        if not self.ticks:
+            return
+        self._add(0, self.pos, (taken, x, y))
+        k = self._owner(taken, count=True)
+        self._from = k if self._from is None else min(self._from, k)
 
     def set_lead(self, lead_ticks: int) -> None:
         """The setpoint delay in ticks (it may be measured while running)."""
@@ -138,7 +150,8 @@ class DelayLine:
         """The tick at ``t`` reads ``eta`` (position taken at ``taken[0]``, yaw at ``taken[1]``);
         ``pos_ok``/``yaw_ok``: usable (not coasting); (eh, nh): the observer's state now."""
         ticks, n = self.ticks, len(self.ticks)
-        start = n
+        start = n if self._from is None else self._from
+        self._from = None
         x, y, psi = eta.tolist()
         if pos_ok and taken[0] != self._seen[0]:
             self._add(0, self.pos, (taken[0], x, y))

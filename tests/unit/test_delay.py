@@ -73,15 +73,19 @@ def toy_predict(h, state, meas, tau):
             tuple(n + h * (u + K * x) for n, u, x in zip(nh, tau, et)), d)
 
 
-def run_line(arrivals: dict[int, tuple[float, float]], ticks: int) -> tuple[DelayLine, list]:
+def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
+             late: dict[int, tuple[float, float]] | None = None) -> tuple[DelayLine, list]:
     """Feed a DelayLine one tick at a time: from tick k on the pose read is ``arrivals[k]``
-    (taken, x); the controller's own step is the toy observer's on the pose the plan gives."""
+    (taken, x), and ``late[k]`` (taken, x) arrives out of order before tick k; the controller's
+    own step is the toy observer's on the pose the plan gives."""
     line = DelayLine(DT, 2.0)
     eh, nh = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     current = (0.0, 0.0)
     states = []
     for k in range(ticks):
         current = arrivals.get(k, current)
+        if late and k in late:
+            line.late(late[k][0], late[k][1], 0.0)
         plan = line.plan(k * DT, np.array([current[1], 0.0, 0.0]), (current[0], k * DT), True, True, eh, nh,
                          toy_predict)
         eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
@@ -112,6 +116,18 @@ def test_out_of_order_samples_end_where_in_order_ones_do() -> None:
     _, a = run_line(in_order, 40)
     _, b = run_line(swapped, 40)
     assert a[20] != b[20] and a[21:] == b[21:]
+
+
+def test_an_overtaken_fix_given_late_replays_from_its_own_tick() -> None:
+    """The fix taken at 0.10 s is overtaken by the one of 0.14 s and arrives a tick after it, not as
+    the pose read but as an out-of-order sample (``late``): from then on the estimate is the one the
+    in-order arrival gives, and it was used (a replay), not dropped."""
+    in_order = {20: (0.10, 1.0), 21: (0.14, 1.1)}
+    _, a = run_line(in_order, 40)
+    line, b = run_line({21: (0.14, 1.1)}, 40, late={22: (0.10, 1.0)})
+    _, dropped = run_line({21: (0.14, 1.1)}, 40)
+    assert b[22:] == a[22:] and dropped[22:] != a[22:]
+    assert line.replays == 2 and line.too_old == 0
 
 
 def test_a_sample_older_than_the_history_is_counted_and_used_from_the_oldest_tick() -> None:
@@ -164,3 +180,24 @@ def test_a_vehicle_clock_step_does_not_date_fixes_seconds_back() -> None:
     stepped = loop._taken(PoseSample(t_ns=recv, x=0.0, y=0.0, psi=0.0, boot_ms=recv // 1_000_000 - 5050,
                                      yaw_boot_ms=recv // 1_000_000 - 5050), None)
     assert math.isclose(stepped[0], recv / 1e9 - 0.05) and math.isclose(stepped[1], recv / 1e9 - 0.05)
+
+
+def test_reordered_fixes_reach_the_delay_line_through_the_decoder_and_the_loop() -> None:
+    """The plant holds up one position fix in two by 0.25 s for 10 s (``reorder``: the next two
+    overtake it), through the service's decoder and loop: each held-up fix is out of order, none
+    is rejected, each replays the observer from its own tick, and the true error stays what it is
+    without the fault (measured: RMS 0.038 m against 0.039 m, the largest 0.089 m against 0.065 m)."""
+    from pose_mission import fly, mission_config
+
+    from auvftc.schema import SensorFault
+
+    fault = SensorFault(kind="reorder", stream="position", start_s=20.0, duration_s=10.0, latency_s=0.25, every_n=2)
+    loops: list = []
+    base = fly(mission_config(), 40.0, dated=True)
+    res = fly(mission_config(**{"sensors.faults": (fault,)}), 40.0, dated=True, loop_out=loops)
+    decoder, line = loops[0].gate, loops[0].ap.delay
+    assert decoder.out_of_order == 50 and res.rejects == base.rejects
+    assert line.replays >= 50 and line.too_old == 0
+    during = res.window(20.0, 35.0)
+    rms = [float(np.sqrt(np.mean(r.pos_err()[during] ** 2))) for r in (res, base)]
+    assert rms[0] < 1.1 * rms[1] and res.pos_err()[during].max() < 0.15, rms

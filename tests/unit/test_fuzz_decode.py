@@ -306,7 +306,7 @@ def test_service_pieces_survive_hostile_vehicle_traffic(msgs) -> None:
     assert r.ekf_flags is None or 0 <= r.ekf_flags <= 65535
     assert r.gps_fix is None or 0 <= r.gps_fix <= 255
     assert all(isinstance(text, str) for text in p.monitor.missing())
-    assert all(n.kind in ("reboot", "statustext", "reset") and isinstance(n.text, str) for n in p.notes)
+    assert all(n.kind in ("reboot", "statustext", "reset", "clock_step") and isinstance(n.text, str) for n in p.notes)
     assert p.anchor.state in ("ok", "hold", "stopped")
     assert p.authority.conflicts <= sum(m.get_type() == "MANUAL_CONTROL" for m, _, _ in msgs)
 

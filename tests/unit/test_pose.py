@@ -87,13 +87,41 @@ def test_rejects_by_reason():
     d.on_message(att(0, 0.0), 0)
     assert d.on_message(lpn(1000, 0.0, 0.0), 0) is not None
     assert d.on_message(lpn(1000, 0.1, 0.0), S // 100) is None  # same vehicle time: duplicate
-    assert d.on_message(lpn(900, 0.1, 0.0), S // 100) is None  # older: reordered
+    assert d.on_message(lpn(900, 0.1, 0.0), S // 100) is None  # older than the track's first fix
     assert d.on_message(lpn(1100, 2.5, 0.0), S // 10) is None  # 2.5 m > 2 m
     assert d.on_message(lpn(1100, 0.5, 0.0), S // 10) is None  # 5 m/s > 3 m/s
     assert d.on_message(lpn(1100, float("nan"), 0.0), S // 10) is None
     assert d.on_message(lpn(1100, 0.2, 0.0), S // 10) is not None  # 2 m/s: fine
     assert dict(d.rejects) == {"stale": 2, "jump": 1, "speed": 1, "non_finite": 1}
-    assert d.accepted == 2
+    assert d.accepted == 2 and d.out_of_order == 0
+
+
+def test_an_older_fix_goes_to_the_delay_line_a_repeat_is_a_duplicate() -> None:
+    """Fixes at 10 Hz of a vehicle at 1 m/s north. One overtaken by the next (the link reordered
+    them) is queued as out of order, never the latest; a repeat of an accepted stamp, one older
+    than observer.history_s (2 s) before the newest, or one before the track's re-anchoring is
+    stale; one off the track predicted back to its stamp is an innovation reject."""
+    d = decoder(**{"link.position_source": "local"})
+    for k in (*range(18), 19):  # the fix of 2800 ms is held up on the link
+        d.on_message(att(1000 + 100 * k, 0.0), k * S // 10)
+        assert d.on_message(lpn(1000 + 100 * k, 0.1 * k, 0.0), k * S // 10) is not None
+    newest = d.latest
+    assert d.on_message(lpn(2800, 1.8, 0.0), 2 * S) is None  # overtaken by the fix of 2900 ms
+    assert d.latest is newest and [(f.boot_ms, f.x, f.t_ns) for f in d.late] == [(2800, 1.8, 2 * S)]
+    assert d.on_message(lpn(2800, 1.8, 0.0), 2 * S) is None  # the same datagram again
+    assert d.on_message(lpn(2900, 1.9, 0.0), 2 * S) is None  # a repeat of the newest
+    assert d.on_message(lpn(800, -0.2, 0.0), 2 * S) is None  # 2.1 s before the newest
+    assert d.on_message(lpn(2850, 5.0, 0.0), 2 * S) is None  # 3.1 m off where the track was then
+    assert (d.out_of_order, dict(d.rejects)) == (1, {"stale": 3, "innovation": 1}) and len(d.late) == 1
+    assert d.gating is None and d.latest is newest  # the gate's episode and the track untouched
+    d.reanchor()  # origin reset: the queue is dropped, nothing before the new anchor is late
+    assert not d.late
+    d.on_message(lpn(3000, 2.0, 0.0), 2 * S + S // 10)
+    assert d.on_message(lpn(2950, 1.95, 0.0), 2 * S + S // 10) is None and d.rejects["stale"] == 4
+    off = decoder(**{"link.position_source": "local", "observer.delay_compensation": False})
+    off.on_message(att(0, 0.0), 0)
+    off.on_message(lpn(1000, 0.0, 0.0), 0)
+    assert off.on_message(lpn(950, 0.0, 0.0), S // 100) is None and (off.out_of_order, off.rejects["stale"]) == (0, 1)
 
 
 def test_checks_reanchor_after_a_dropout():

@@ -181,7 +181,9 @@ def test_offline_sampler_sees_the_same_schedule():
     ("{kind: jump, stream: yaw, start_s: 1, duration_s: 2, north_m: 3}", "stream yaw (ATTITUDE) has no position"),
     ("{kind: latency, start_s: 1, duration_s: 2}", "latency_s: missing: kind latency needs a non-zero latency_s"),
     ("{kind: time_step, start_s: 1, duration_s: 2}", "kind time_step needs a non-zero time_step_ms"),
-    ("{kind: dropout, start_s: 1, duration_s: 2, latency_s: 0.2}", "latency_s: only for kind latency, not dropout"),
+    ("{kind: dropout, start_s: 1, duration_s: 2, latency_s: 0.2}",
+     "latency_s: only for kind latency or reorder, not dropout"),
+    ("{kind: reorder, start_s: 1, duration_s: 2, every_n: 2}", "kind reorder needs a non-zero latency_s"),
     ("{kind: dropout, start_s: 1, duration_s: 2, nort_m: 3}", "sensors.faults[0].nort_m: unknown key (did you mean "
                                                            "north_m?"),
     ("{kind: nan, stream: gps, start_s: 1, duration_s: 2}", "stream: expected one of position, yaw, pose"),
@@ -217,3 +219,25 @@ def test_fault_effect_measures_what_a_fault_does_to_the_true_vehicle():
     assert jump["max_true_shift_m"] > 0.3 and jump["after_max_true_shift_m"] >= jump["max_true_shift_m"]
     # a 2 pi yaw jump wraps to the same heading: nothing happens
     assert full_turn["max_true_shift_m"] == 0.0 and full_turn["max_true_heading_deg"] == 0.0
+
+
+def test_reorder_holds_up_single_samples_stamped_when_due_and_newer_ones_overtake():
+    got = messages(cfg_with(fault(kind="reorder", stream="position", latency_s=0.25, every_n=2)),
+                   x_of_n=lambda n: np.array([n * H, 0, 0, 0, 0, 0]))  # x = t [m]
+    local = of(got, LOCAL)
+    # taken in [200, 400) ms: 200 and 300; the first of every 2 (200) leaves 250 ms late with its
+    # own stamp, after the ones taken at 300 and 400 overtook it
+    assert [(n, m.time_boot_ms) for n, m in local][:7] == [(0, 0), (100, 100), (300, 300), (400, 400),
+                                                           (450, 200), (500, 500), (600, 600)]
+    assert next(m.x for n, m in local if n == 450) == pytest.approx(0.2)  # the sample of 200 ms
+    assert [n for n, _ in of(got, ATT)] == list(range(0, 1001, 50))  # the yaw stream is untouched
+    # offline: the held-up sample is older than the ones taken since: not taken
+    cfg = cfg_with(fault(kind="reorder", stream="position", latency_s=0.25, every_n=2))
+    v = SimulatedVehicle(cfg)
+    sampler = PoseSampler(cfg, v.h, 50.0)
+    sampler.poll(v.x)
+    taken = []
+    for _ in range(30):
+        sampler.advance(v, 0.02, np.zeros(3))
+        taken.append(sampler.taken[0])
+    assert taken == sorted(taken) and 0.2 not in taken

@@ -16,7 +16,7 @@ from auvftc.service.messages import PoseSample
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.preflight import Backoff, result_name
 from auvftc.service.rates import RateMonitor
-from auvftc.service.vehicle import REBOOT, RESET, STATUSTEXT, VehicleMonitor
+from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor
 
 LAT, LON = 473976000, 85000000
 GOOD = EKF_POS_OK | mavlink.EKF_ATTITUDE
@@ -53,11 +53,78 @@ def test_reboot_detected_per_stream_not_on_wrap() -> None:
     v.on_message(att(50_000), 0.0)
     assert v.on_message(att(49_500), 0.0) == []  # 0.5 s back: reordering, not a reboot
     notes = v.on_message(att(100), 0.0)
-    assert [n.kind for n in notes] == [REBOOT] and "ATTITUDE time_boot_ms 49500 -> 100; was armed" in notes[0].text
+    assert [n.kind for n in notes] == [REBOOT] and "ATTITUDE time_boot_ms 50000 -> 100 ms" in notes[0].text
+    assert "was armed" in notes[0].text
     assert not v.status.armed and v.status.custom_mode is None and v.reboots == 1
     w = VehicleMonitor()
     w.on_message(att(2**32 - 1000), 0.0)
-    assert w.on_message(att(500), 0.0) == [] and w.reboots == 0  # uint32 wrap
+    assert w.on_message(att(500), 1.5) == [] and w.reboots == w.clock_steps == 0  # uint32 wrap, 1.5 s on
+
+
+def gpi(ms: int):
+    return mavlink.MAVLink_global_position_int_message(ms, LAT, LON, 0, 0, 0, 0, 0, 0)
+
+
+def feed(v: VehicleMonitor, make, stamps, t0_s: float, period_s: float, *, lockstep: bool = False):
+    """Messages ``make(stamp)`` received every ``period_s`` from ``t0_s``; (their stamps as the
+    monitor left them, the notes). Lockstep: the wall clock runs 10x slower than the service's."""
+    out, notes = [], []
+    for i, ms in enumerate(stamps):
+        t = t0_s + i * period_s
+        m = make(ms)
+        notes += v.on_message(m, t / 10 if lockstep else t, round(t * 1e9))
+        out.append(m.time_boot_ms)
+    return out, notes
+
+
+def test_a_stamp_step_while_the_stream_goes_on_is_a_clock_step_rebased_not_a_reboot() -> None:
+    v = VehicleMonitor()
+    v.on_message(hb(), 0.0)
+    before, _ = feed(v, gpi, range(100_000, 101_000, 100), 100.0, 0.1)
+    assert before == list(range(100_000, 101_000, 100))
+    # 5 s back for 3 s, then forward again (the plant's time_step fault): both steps seen, the stamps
+    # downstream go on 100 ms apart, as the stream arrived, and the vehicle is still armed in MANUAL
+    stepped = [101_000 - 5000 + 100 * i for i in range(30)] + [104_000 + 100 * i for i in range(10)]
+    seen, notes = feed(v, gpi, stepped, 101.0, 0.1)
+    assert [n.kind for n in notes] == [CLOCK_STEP, CLOCK_STEP], describe_notes(notes)
+    assert "GLOBAL_POSITION_INT time_boot_ms 100900 -> 96000 ms (-4.900 s" in notes[0].text
+    assert "shifted by +5000 ms" in notes[0].text and "shifted by +0 ms" in notes[1].text
+    assert seen == list(range(101_000, 105_000, 100))
+    assert v.status.armed and v.status.custom_mode == 19 and (v.reboots, v.clock_steps) == (0, 2)
+    # another stream is not shifted by this one's step
+    assert v.on_message(att(105_000), 105.0, 105 * 10**9) == []
+
+
+def test_latency_dropouts_and_reordering_are_no_clock_step() -> None:
+    v = VehicleMonitor()
+    _, a = feed(v, gpi, range(0, 3000, 100), 1.0, 0.1)
+    _, b = feed(v, gpi, range(3000, 4000, 100), 4.0, 0.5)  # each fix 0.4 s later than the last (latency)
+    _, c = feed(v, gpi, range(4000, 5000, 100), 9.0, 0.0)  # the backlog leaves at once
+    _, d = feed(v, gpi, [11_000, 10_900, 11_100], 15.0, 0.1)  # a 6 s dropout, then a reordered pair
+    w = VehicleMonitor()  # lockstep: the service clock is sim time, the wall clock runs slower
+    _, e = feed(w, gpi, range(20_000, 30_000, 100), 20.0, 0.1, lockstep=True)
+    _, f = feed(w, gpi, range(40_000, 41_000, 100), 40.0, 0.1, lockstep=True)  # a 10 s dropout in sim time
+    assert a + b + c + d + e + f == [] and v.clock_steps == w.clock_steps == 0
+
+
+def test_a_reboot_restarts_near_zero_after_a_silence_and_clears_the_shifts() -> None:
+    v = VehicleMonitor()
+    v.on_message(hb(), 0.0)
+    feed(v, gpi, range(60_000, 61_000, 100), 60.0, 0.1)
+    _, steps = feed(v, gpi, [80_000], 61.0, 0.1)  # 19 s forward in 0.1 s: a clock step
+    assert [n.kind for n in steps] == [CLOCK_STEP]
+    # the vehicle reboots: 3 s of silence, then it counts from 0 again (first stamp 2.5 s)
+    seen, notes = feed(v, gpi, [2500, 2600], 64.1, 0.1)
+    assert [n.kind for n in notes] == [REBOOT] and "after 3.1 s of silence" in notes[0].text
+    assert seen == [2500, 2600] and not v.status.armed and v.reboots == 1  # the shift is gone
+    # a lockstep plant restarted: its sim time did not advance ours, the wall clock did
+    w = VehicleMonitor()
+    w.on_message(att(50_000), 10.0, 50 * 10**9)
+    assert [n.kind for n in w.on_message(att(20), 12.0, 50 * 10**9)] == [REBOOT]
+
+
+def describe_notes(notes) -> list[str]:
+    return [n.text for n in notes]
 
 
 def test_statustext_warnings_on_screen_during_startup_then_once_per_text() -> None:
