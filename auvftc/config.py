@@ -29,7 +29,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from auvftc.schema import REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
+from auvftc.schema import LINK_FAULT_KINDS, REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
 
 
 # --------------------------------------------------------------------------- loading
@@ -245,9 +245,9 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
 
 # the keys that belong to one fault kind (sensors.faults), with their defaults = "not given"
 FAULT_KEYS = {"jump": ("north_m", "east_m", "yaw_deg"), "nan": ("value",), "time_step": ("time_step_ms",),
-              "latency": ("latency_s",), "reorder": ("latency_s", "every_n")}
+              "latency": ("latency_s",), "reorder": ("latency_s", "every_n"), "loss": ("loss",)}
 FAULT_KEY_DEFAULTS = {"north_m": 0.0, "east_m": 0.0, "yaw_deg": 0.0, "value": "nan", "time_step_ms": 0,
-                      "latency_s": 0.0, "every_n": 3}
+                      "latency_s": 0.0, "every_n": 3, "loss": 0.0}
 
 
 def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
@@ -267,8 +267,11 @@ def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
             if k not in FAULT_KEYS.get(f.kind, ()):
                 owner = " or ".join(kind for kind, keys in FAULT_KEYS.items() if k in keys)
                 probs.add_cross((f"{item}.{k}", *here), f"only for kind {owner}, not {f.kind}")
-        if f.kind in ("time_step", "latency", "reorder") and not getattr(f, key := FAULT_KEYS[f.kind][0]):
+        if f.kind in ("time_step", "latency", "reorder", "loss") and not getattr(f, key := FAULT_KEYS[f.kind][0]):
             probs.add_cross((f"{item}.{key}", *here), f"missing: kind {f.kind} needs a non-zero {key}")
+        if (f.stream == "link") != (f.kind == "loss") and f.kind not in ("dropout", "latency"):
+            probs.add_cross((f"{item}.stream", f"{item}.kind", *here),
+                            f"stream link takes kinds {', '.join(LINK_FAULT_KINDS)}; kind loss needs stream link")
         if f.kind == "jump":
             if not given:
                 probs.add_cross((f"{item}.north_m", *here),

@@ -136,7 +136,8 @@ class CompassConfig:
     yaw_rate_noise_std_dps: float = _f(0.0, "white yaw-rate noise std [deg/s]", ge=0)
 
 
-SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder")
+SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder", "loss")
+LINK_FAULT_KINDS = ("dropout", "latency", "loss")  # the kinds stream "link" takes
 
 
 @dataclass(frozen=True)
@@ -145,16 +146,18 @@ class SensorFault:
     start_s <= t < start_s + duration_s on the simulation clock (sim_bridge/sensor_faults.py).
 
     stream: position = GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED; yaw = ATTITUDE;
-    pose = all four. The ground truth is never affected.
+    pose = all four; link = the whole link (kinds dropout, latency, loss: every message to the
+    service but SYSTEM_TIME and the ground truth, and dropout/loss also the setpoints back). The
+    ground truth is never affected.
     """
 
-    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder"] | None = _f(
+    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder", "loss"] | None = _f(
         None, "dropout (not sent) | jump (offset) | nan (invalid fields) | freeze (last values repeated) | "
         "time_step (time_boot_ms offset) | latency (extra delay) | reorder (single samples held up, "
-        "overtaken); required")
-    stream: Literal["position", "yaw", "pose"] = _f(
+        "overtaken) | loss (stream link: each message lost with probability loss); required")
+    stream: Literal["position", "yaw", "pose", "link"] = _f(
         "pose", "messages affected: position (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED), yaw "
-        "(ATTITUDE) or pose (both)")
+        "(ATTITUDE), pose (both) or link (everything both ways but SYSTEM_TIME and the truth)")
     start_s: float | None = _f(None, "window start, simulation time since the plant started [s]; required", ge=0)
     duration_s: float | None = _f(None, "window length [s]; required", gt=0)
     north_m: float = _f(0.0, "jump: north offset of the reported position [m]")
@@ -164,9 +167,10 @@ class SensorFault:
         "nan", "nan: the value of the float fields (integer fields: signed the type's minimum, what a C cast "
         "of a NaN gives on x86; unsigned its maximum, MAVLink's unknown)")
     time_step_ms: int = _f(0, "time_step: added to time_boot_ms (negative: back in time) [ms]")
-    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window; reorder: of the held-up "
-                              "ones [s]", ge=0, le=5)
+    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window (stream link: of the "
+                              "messages sent in it); reorder: of the held-up ones [s]", ge=0, le=5)
     every_n: int = _f(3, "reorder: one sample in every_n of those taken in the window is held up", ge=1)
+    loss: float = _f(0.0, "loss: probability that a message (either way) is lost", ge=0, le=1)
 
 
 @dataclass(frozen=True)

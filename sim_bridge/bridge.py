@@ -64,6 +64,7 @@ from auvftc.schema import Config
 from auvftc.sim_bridge.ardusub import COUNTER_NAMES, ArduSub
 from auvftc.sim_bridge.ekf import EkfPhases
 from auvftc.sim_bridge.endpoint import Endpoint
+from auvftc.sim_bridge.sensor_faults import LinkFaults
 from auvftc.sim_bridge.sensors import MessageStream, StreamSet, sensor_streams, steps_for_rate
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
@@ -71,6 +72,7 @@ __all__ = ["COUNTER_NAMES", "SimBridge"]
 
 TICK_S = 0.001  # housekeeping / realtime advance period [s]
 HEARTBEAT_S = 1.0  # [s] wall
+PILOT_INPUT = ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE")  # each one ends a lockstep step
 
 
 class SimBridge:
@@ -97,6 +99,7 @@ class SimBridge:
         self.stale_setpoints = 0  # lockstep: tagged answers to a step already taken
         self._t0: float | None = None  # wall clock at start (boot)
         self.endpoint = Endpoint(sc, self._on_message, clock)
+        self.link = LinkFaults(cfg.sensors.faults, self.h, cfg.sensors.seed)  # sensors.faults of stream link
         self.ekf = EkfPhases(sc.boot)
         sensors = sensor_streams(cfg, self.h)
         self.ekf.wrap(sensors)
@@ -185,6 +188,7 @@ class SimBridge:
             "ekf": self.ekf.phase, "frames_in": ep["frames_in"], "frames_out": ep["frames_out"],
             "manual_control": self.counters(), "params": ap["params"], "peers": ep["peers"],
             "impair_in": ep["impair_in"], "impair_out": ep["impair_out"], "signing": ep["signing"],
+            "link_faults": {"lost": self.link.lost, "lost_in": self.link.lost_in, "delayed": self.link.delayed},
         }
 
     # ------------------------------------------------------------------ plant and clock
@@ -195,18 +199,19 @@ class SimBridge:
             self._advance(n_target)
 
     def _advance(self, n_target: int) -> None:
-        ap = self.ardusub
+        ap, link = self.ardusub, self.link
         while True:
             ap.check_pilot_timeout(self.n)
-            msgs = [m for m in self.streams.poll(self.n, self.vehicle.x) if m is not None]
-            for m in msgs:
-                self._send(m)
+            sent = link.release(self.n)  # held up by a link latency fault: they go first
+            for m in sent:
+                self.endpoint.send(m)
+            sent += [m for m in self.streams.poll(self.n, self.vehicle.x) if m is not None and self._send(m)]
             if self.lockstep:
-                self._last_step.extend(msgs)
+                self._last_step.extend(sent)
             if self.n >= n_target:
                 return
             nxt = n_target
-            for due in (self.streams.next_step(), ap.deadline()):
+            for due in (self.streams.next_step(), ap.deadline(), link.next_release()):
                 if due is not None:
                     nxt = min(nxt, due)
             nxt = max(nxt, self.n + 1)
@@ -238,8 +243,8 @@ class SimBridge:
                 self._advance_to(math.floor((now - self._t0) / self.h))
             elif now >= self._next_resend:
                 with self.endpoint.batch():
-                    for m in self._last_step:
-                        self._send(m)
+                    for m in self._last_step:  # (through the link faults once already)
+                        self.endpoint.send(m)
                 while self._next_resend <= now:  # a fixed grid from the last step: no drift
                     self._next_resend += self.cfg.sim.lockstep_resend_s
             if now >= self._next_heartbeat:
@@ -251,8 +256,12 @@ class SimBridge:
             await asyncio.sleep(TICK_S)
 
     # ------------------------------------------------------------------ messages
-    def _send(self, msg: mavlink.MAVLink_message) -> None:
+    def _send(self, msg: mavlink.MAVLink_message) -> bool:
+        """One message to the service, through the link faults (False: dropped or held up)."""
+        if self.link and not self.link.send(msg, self.n):
+            return False
         self.endpoint.send(msg)
+        return True
 
     def _on_message(self, m: mavlink.MAVLink_message) -> None:
         if self.lockstep and m.get_type() == "MANUAL_CONTROL":
@@ -260,6 +269,10 @@ class SimBridge:
             if tag and tag != lockstep_tag(round(self.n * self.h * 1e3)):
                 self.stale_setpoints += 1
                 return
+        if self.link and self.link.receive_lost(m.get_msgId(), self.n):
+            if self.lockstep and m.get_type() in PILOT_INPUT:
+                self._lockstep_step()  # lost on the way: the step ends on the last input
+            return
         if self.ardusub.handle(m) and self.lockstep:
             self._lockstep_step()
 

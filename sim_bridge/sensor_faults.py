@@ -24,6 +24,15 @@ reorder     one sample in ``every_n`` (the first, then every n-th taken in the w
             newer ones overtake it (:meth:`StreamFaults.held_up`)
 ==========  =========================================================================
 
+Stream ``link`` (:class:`LinkFaults`, the bridge's send and receive): ``dropout`` = the vehicle
+silent and deaf (a freeze: no pose, no heartbeat, and its setpoints lost: the vehicle keeps its
+last pilot input until its pilot timeout); ``loss`` = each message either way lost with
+probability ``loss`` (a loss burst; the draw is a hash of the seed, the message id and the
+plant step, so lockstep repeats it exactly); ``latency`` = every message to the service sent
+``latency_s`` later, in order (a delay step; the setpoints go on time: lockstep's step waits for
+each). SYSTEM_TIME (lockstep's step marker) and the ground truth are never affected; in lockstep
+a lost setpoint still ends its step (on the last input).
+
 Several faults active at once apply in the order listed in the config. The samples are drawn
 whatever the faults (a fault never changes the noise of another message); the ground truth
 (the bridge's own stream) is never affected.
@@ -43,7 +52,9 @@ from auvftc.service.core.frames import wrap
 POSITION_IDS = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
 YAW_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE,)
-STREAM_IDS = {"position": POSITION_IDS, "yaw": YAW_IDS, "pose": POSITION_IDS + YAW_IDS}
+STREAM_IDS = {"position": POSITION_IDS, "yaw": YAW_IDS, "pose": POSITION_IDS + YAW_IDS, "link": ()}
+LINK_EXEMPT = (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY)  # marker, truth
+MASK64 = 2**64 - 1
 # where a payload (sensors.SensorModel) keeps its heading: GLOBAL_POSITION_INT (n, e, vn, ve, yaw),
 # ATTITUDE (yaw, rate); GPS_RAW_INT and LOCAL_POSITION_NED (n, e, vn, ve) carry none
 HEADING_INDEX = {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 4, mavlink.MAVLINK_MSG_ID_ATTITUDE: 0}
@@ -135,3 +146,74 @@ class StreamFaults:
         elif step_ms and hasattr(msg, "time_usec"):
             msg.time_usec = max(0, msg.time_usec + 1000 * step_ms)
         return msg
+
+
+def _uniform(*key: int) -> float:
+    """A uniform draw in [0, 1) from integers (splitmix64 over them): the same key, the same draw."""
+    z = 0
+    for k in key:
+        z = (z + (k & MASK64) + 0x9E3779B97F4A7C15) & MASK64
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+        z ^= z >> 31
+    return z / 2**64
+
+
+IN = -1  # the draws of the messages received (setpoints, commands) are keyed apart
+
+
+class LinkFaults:
+    """The faults of stream ``link`` on plant steps of length h [s] (module docstring)."""
+
+    def __init__(self, faults: tuple[SensorFault, ...], h: float, seed: int):
+        self.h = h
+        self.seed = seed
+        self.windows = [(round(f.start_s / h), round((f.start_s + f.duration_s) / h), f)
+                        for f in faults if f.stream == "link"]
+        self.held: list[tuple[int, int, Any]] = []  # heap of (due step, seq, message)
+        self._seq = 0
+        self._last_due = 0
+        self.lost = 0  # messages to the service dropped
+        self.lost_in = 0  # messages from the service lost
+        self.delayed = 0
+
+    def __bool__(self) -> bool:
+        return bool(self.windows)
+
+    def _lost(self, faults: list[SensorFault], *key: int) -> bool:
+        u = _uniform(self.seed, *key)  # (not a running count: wall-time heartbeats interleave)
+        return any(f.kind == "dropout" or f.kind == "loss" and u < f.loss for f in faults)
+
+    def send(self, msg: Any, n: int) -> bool:
+        """A message to the service at step n: True to send it now (else dropped, or held)."""
+        msg_id = msg.get_msgId()
+        faults = [f for n0, n1, f in self.windows if n0 <= n < n1] if msg_id not in LINK_EXEMPT else []
+        self._seq += 1
+        if faults and self._lost(faults, msg_id, n):
+            self.lost += 1
+            return False
+        due = max(n + sum(round(f.latency_s / self.h) for f in faults if f.kind == "latency"), self._last_due)
+        if due <= n and not self.held:
+            return True
+        self._last_due = due  # in order: nothing overtakes a held message
+        heapq.heappush(self.held, (due, self._seq, msg))
+        self.delayed += 1
+        return False
+
+    def release(self, n: int) -> list[Any]:
+        """The held messages due by step n, in order."""
+        out = []
+        while self.held and self.held[0][0] <= n:
+            out.append(heapq.heappop(self.held)[2])
+        return out
+
+    def next_release(self) -> int | None:
+        return self.held[0][0] if self.held else None
+
+    def receive_lost(self, msg_id: int, n: int) -> bool:
+        """True if a message the vehicle receives at step n is lost (dropout, loss)."""
+        faults = [f for n0, n1, f in self.windows if n0 <= n < n1 and f.kind != "latency"]
+        if faults and self._lost(faults, IN, msg_id, n):
+            self.lost_in += 1
+            return True
+        return False

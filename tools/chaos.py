@@ -1,14 +1,16 @@
-"""`auvftc chaos`: a seeded lockstep soak with a random sensor fault every minute.
+"""`auvftc chaos`: a seeded lockstep soak with a random sensor or link fault every minute.
 
 ``auvftc chaos [--duration S] [--every S] [--seed N] [--config F] [--json] [--out FILE.md]``
 
 The plant (``auvftc sim --mode lockstep``) and the service (``auvftc run --lockstep``) run for
 ``--duration`` simulated seconds (default 7200: two hours, about 10 min of wall time on an idle
-2-core machine). After a fault-free warm-up (``WARMUP_S``) a fault drawn from the plant's sensor
-catalogue (the fault matrix's scheduled cases: position / yaw jumps of random direction and
-size, NaN bursts, one-stream and whole-pose dropouts with the heartbeat on, frozen positions,
-time_boot_ms steps, latency steps) starts every ``--every`` seconds, scheduled in
-``sensors.faults``. The log rotates every 10 minutes of log time.
+2-core machine). After a fault-free warm-up (``WARMUP_S``) a fault drawn from the whole
+catalogue starts every ``--every`` seconds, scheduled in ``sensors.faults`` on the plant's clock:
+the fault matrix's sensor cases (position / yaw jumps of random direction and size, NaN bursts,
+one-stream and whole-pose dropouts with the heartbeat on, frozen positions, time_boot_ms steps,
+reordered fixes, latency steps) and the link's (:data:`LINK_FAULTS`, stream ``link``: loss bursts
+both ways, delay steps, freezes of the whole vehicle). The log rotates every 10 minutes of log
+time.
 
 Judged, and reported with the figures:
 
@@ -22,10 +24,11 @@ Judged, and reported with the figures:
   plant's truth moved into the service's frame by its ``/origin``, against the mission's
   reference less the relocations' shift, ``/relocation``) are back in the band and stay there
   5 s. The band is 3x the 95th percentile of the warm-up's errors (at least 0.3 m and 10 deg).
-  Pass: every fault recovers within ``RECOVER_S`` = 30 s.
+  Pass: every fault recovers within ``RECOVER_S`` = 30 s. Reported overall and per kind.
 
-Link faults (loss, delay, reordering) are datagram impairments on wall time and are not
-scheduled here: ``auvftc faults`` runs them in realtime.
+The link's wall-time datagram impairments (``sim.impair_in/out``: jitter, duplication, random
+reordering) are not scheduled here: lockstep waits for every setpoint, so they would slow the
+run, not the vehicle's clock; ``auvftc faults`` runs them in realtime.
 """
 
 from __future__ import annotations
@@ -52,9 +55,25 @@ STAY_S = 5.0  # back in band means: stays in band this long
 ROTATE_S = 600.0
 
 
+# The link's faults (``sensors.faults`` stream link, scheduled on the plant's clock: lockstep repeats
+# them exactly), each drawn with random parameters in :func:`draw_faults`: a loss burst both ways, a
+# delay step of everything the vehicle sends, a freeze (the vehicle silent and deaf).
+LINK_FAULTS: tuple[dict[str, Any], ...] = (
+    {"kind": "loss", "stream": "link", "start_s": 0, "duration_s": 10, "loss": 0.5},
+    {"kind": "latency", "stream": "link", "start_s": 0, "duration_s": 10, "latency_s": 0.2},
+    {"kind": "dropout", "stream": "link", "start_s": 0, "duration_s": 2},
+)
+
+
+def fault_kind(f: dict[str, Any]) -> str:
+    """A fault's kind in the report: ``kind/stream`` (``dropout/link`` is a freeze)."""
+    return f"{f['kind']}/{f['stream']}"
+
+
 def draw_faults(rng: np.random.Generator, duration_s: float, every_s: float) -> list[dict[str, Any]]:
-    """One fault per ``every_s`` from WARMUP_S on (each ends >= RECOVER_S before the next)."""
-    catalogue = [f for case in F.SENSOR_CASES for f in case.sensor]
+    """One fault per ``every_s`` from WARMUP_S on (each ends >= RECOVER_S before the next), drawn
+    from the whole catalogue: the fault matrix's sensor cases and :data:`LINK_FAULTS`."""
+    catalogue = [f for case in F.SENSOR_CASES for f in case.sensor] + list(LINK_FAULTS)
     out = []
     t = WARMUP_S
     while t + every_s <= duration_s + 1e-9:
@@ -64,6 +83,14 @@ def draw_faults(rng: np.random.Generator, duration_s: float, every_s: float) -> 
             f.update(north_m=round(size * math.cos(bearing), 3), east_m=round(size * math.sin(bearing), 3))
         elif f["kind"] == "jump":
             f["yaw_deg"] = round(float(rng.choice([-1, 1]) * rng.uniform(10.0, 60.0)), 2)
+        elif f["stream"] == "link":  # a burst of 20-90 % loss for 2-15 s, a 0.05-0.5 s delay step for
+            # 5-20 s, a freeze of 0.5-10 s
+            lo, hi = {"loss": (2.0, 15.0), "latency": (5.0, 20.0), "dropout": (0.5, 10.0)}[f["kind"]]
+            f["duration_s"] = round(float(rng.uniform(lo, hi)), 2)
+            if f["kind"] == "loss":
+                f["loss"] = round(float(rng.uniform(0.2, 0.9)), 2)
+            elif f["kind"] == "latency":
+                f["latency_s"] = round(float(rng.uniform(0.05, 0.5)), 3)
         f["duration_s"] = min(float(f["duration_s"]), every_s - RECOVER_S)
         f["start_s"] = round(t + rng.uniform(0.0, 5.0), 3)
         out.append(f)
@@ -106,6 +133,17 @@ def run(config: str | Path, duration_s: float, every_s: float, seed: int, workdi
 
 def _band(values: np.ndarray, floor: float) -> float:
     return max(floor, 3.0 * float(np.percentile(values, 95))) if len(values) else floor
+
+
+def _distribution(rec: list[float | None]) -> dict[str, Any] | None:
+    """Recovery times [s]: how many faults, the median, p95 and max of those that recovered, and
+    how many did not (within 60 s)."""
+    done = np.array([r for r in rec if r is not None], dtype=float)
+    if not rec:
+        return None
+    return {"n": len(rec), "median": float(np.median(done)) if len(done) else None,
+            "p95": float(np.percentile(done, 95)) if len(done) else None,
+            "max": float(done.max()) if len(done) else None, "not_recovered": len(rec) - len(done)}
 
 
 def judge(res: dict[str, Any], duration_s: float) -> dict[str, Any]:
@@ -176,9 +214,9 @@ def judge(res: dict[str, Any], duration_s: float) -> dict[str, Any]:
                          "recovery_s": rec})
     rec = [r["recovery_s"] for r in rows]
     checks["recovered_within_30s"] = bool(rows) and all(r is not None and r <= RECOVER_S for r in rec)
-    done = np.array([r for r in rec if r is not None], dtype=float)
-    out["recovery_s"] = ({"median": float(np.median(done)), "p95": float(np.percentile(done, 95)),
-                          "max": float(done.max())} if len(done) else None)
+    out["recovery_s"] = _distribution(rec)
+    out["recovery_by_kind"] = {k: _distribution([r["recovery_s"] for r in rows if fault_kind(r) == k])
+                               for k in sorted({fault_kind(r) for r in rows})}
     out["faults"] = rows
     out["not_recovered"] = sum(r is None or r > RECOVER_S for r in rec)
     out["checks"] = {k: bool(v) for k, v in checks.items()}
@@ -201,6 +239,11 @@ def markdown(res: dict[str, Any], command: str, load: tuple[str, str]) -> str:
               f"fault ends: median {r.get('median')} s, p95 {r.get('p95')} s, max {r.get('max')} s; "
               f"{res['not_recovered']} not back within {RECOVER_S:g} s. Service RSS {res['rss_kb_warm']} kB after "
               f"warm-up, {res['rss_kb_end']} kB at the end.", "",
+              "Recovery per kind of fault:", "", "| kind / stream | faults | median [s] | p95 [s] | max [s] "
+              "| not back within 60 s |", "|---|---|---|---|---|---|"]
+    for k, d in (res.get("recovery_by_kind") or {}).items():
+        lines.append(f"| {k} | {d['n']} | {d['median']} | {d['p95']} | {d['max']} | {d['not_recovered']} |")
+    lines += ["",
               "| start [s] | kind | stream | parameters | duration [s] | max error [m] | max heading error [deg] "
               "| recovery [s] |", "|---|---|---|---|---|---|---|---|"]
     for f in res["faults"]:

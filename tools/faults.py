@@ -9,7 +9,7 @@ from the case, and faults injected from outside on the wall clock (``SIGSTOP``/`
 plant = pose and heartbeat dropout, plant killed and restarted on the same port = vehicle
 reboot), or scheduled in the plant's sensor streams (``sensors.faults``: a position or yaw jump,
 NaN fields, a dropout of one stream while the heartbeat goes on, frozen values, a time_boot_ms
-step, a latency step; :data:`SENSOR_CASES`). Each case runs in three phases: ``pre`` (nominal),
+step, reordered fixes, a latency step; :data:`SENSOR_CASES`). Each case runs in three phases: ``pre`` (nominal),
 ``fault``, ``post`` (fault cleared). From the service's MCAP log it records: did the service crash
 (exit code, and the log must be readable), did it go neutral (a failsafe transition to ``hold``/``stopped``) and
 when it should have, did it recover (back to ``tracking``), the steady tracking error after
@@ -162,6 +162,11 @@ SENSOR_CASES: tuple[Case, ...] = (
                               "a reboot; may hold, must recover",
                  {"kind": "time_step", "stream": "position", "start_s": 0, "duration_s": 3, "time_step_ms": -5000},
                  expect_neutral=None),
+    _sensor_case("pos_reorder", "one position fix in two held up 0.25 s for 5 s, stamped when it was due: the "
+                                "next ones overtake it (out of order, for the delay line, not a reject); target: "
+                                "the vehicle moves < 0.5 m",
+                 {"kind": "reorder", "stream": "position", "start_s": 0, "duration_s": 5, "latency_s": 0.25,
+                  "every_n": 2}, max_true_m=0.5),
     _sensor_case("pos_latency", "position messages 0.4 s later for 5 s (a latency step; the receiver cannot "
                                 "see it in time_boot_ms)",
                  {"kind": "latency", "stream": "position", "start_s": 0, "duration_s": 5, "latency_s": 0.4},
@@ -372,6 +377,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
                 row.update(true_excursion(logs[-1], t_fault0, t_end, timing.window_s))
         if stats:
             row["pose_rejects"] = stats["pose"]["rejects"]
+            row["pose_out_of_order"] = stats["pose"].get("out_of_order")
             row["link_ignored"] = stats["link"]["ignored"]
             row["recorder_error"] = stats["recorder"]["error"]
         return row
@@ -488,14 +494,15 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
                          "| | | | | | | | | | |")
     lines += [
         "",
-        "Pose rejects and ignored frames per case (service stats at exit):",
+        "Pose rejects, out-of-order fixes (older than the newest, given to the delay line) and ignored "
+        "frames per case (service stats at exit):",
         "",
-        "| case | pose rejects | link ignored | recorder error |",
-        "|---|---|---|---|",
+        "| case | pose rejects | out of order | link ignored | recorder error |",
+        "|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('link_ignored'))} "
-                     f"| {_fmt(r.get('recorder_error'))} |")
+        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('pose_out_of_order'))} "
+                     f"| {_fmt(r.get('link_ignored'))} | {_fmt(r.get('recorder_error'))} |")
     sensor = [r for r in rows if "true_excursion_m" in r]
     if sensor:
         lines += ["", "Scheduled sensor faults (`sensors.faults` in the plant): the true excursion = the largest "

@@ -56,3 +56,31 @@ def test_jump_dropout_and_nan_arrive_as_configured(start_sim, clients):
     nan = [t for t, m in att.items() if math.isnan(m.yaw)]
     assert nan == [5500, 5550]
     assert all(m.yaw == pytest.approx(math.radians(30.0)) for t, m in att.items() if t not in nan)
+
+
+LINK_YAML = """
+sim: {mode: lockstep}
+sensors:
+  faults:
+    - {kind: dropout, stream: link, start_s: 1.0, duration_s: 0.5}
+    - {kind: latency, stream: link, start_s: 2.0, duration_s: 0.5, latency_s: 0.2}
+"""
+
+
+def test_link_faults_in_lockstep_silence_and_delay_the_vehicle_the_steps_go_on(start_sim, clients):
+    sim = start_sim(LINK_YAML)
+    c = clients(sim.port)
+    c.hello()
+    c.until_marker()
+    arrived: dict[int, int] = {}  # GLOBAL_POSITION_INT stamp -> the marker it came with
+    for _ in range(150):  # 3 s of sim time: every setpoint in the dropout is lost, each step still ends
+        for m in c.step():
+            if m.get_type() == "GLOBAL_POSITION_INT":
+                arrived[m.time_boot_ms] = c.marker_ms
+    stats = sim.stop()
+    assert stats["sim_time_s"] == pytest.approx(3.0)
+    assert stats["link_faults"]["lost_in"] == 25  # the setpoints of the 25 steps in [1.0, 1.5) s
+    assert [t for t in arrived if 1000 <= t < 1500] == []  # the vehicle silent
+    late = {t: arrived[t] - t for t in arrived if 2000 <= t < 2500}
+    assert late == {t: 200 for t in range(2000, 2500, 100)}  # sent 0.2 s later, with their own stamps
+    assert all(arrived[t] == t for t in arrived if t < 1000 or 1500 <= t < 2000 or t > 2700)

@@ -1,15 +1,14 @@
-"""Soak: a lockstep SITL run with noise, disturbances and a random sensor fault every minute
-(``auvftc chaos``, tools/chaos.py), checked for crashes and slow failures.
+"""Soak: a lockstep SITL run with noise, disturbances and a random sensor or link fault every
+minute (``auvftc chaos``, tools/chaos.py), checked for crashes and slow failures.
 
 CI version (``test_chaos_ten_minutes``): ``AUVFTC_SOAK_S`` simulated seconds (default 600, under a
-minute of wall time: lockstep runs ~12x real time), log rotation every 200 s, eight faults. The
-2-hour version (``test_chaos_two_hours``, rotation every 10 min, 118 faults) runs only with
-``--run-slow`` or ``AUVFTC_SOAK_LONG=1``; its figures are docs/chaos.md.
+minute of wall time: lockstep runs ~12x real time), log rotation every 200 s, eight faults (seed 1:
+sensor and link faults both). The 2-hour version (``test_chaos_two_hours``, rotation every 10 min,
+118 faults) runs only with ``--run-slow`` or ``AUVFTC_SOAK_LONG=1``; its figures are docs/chaos.md.
 
 Every check of ``chaos.judge`` must hold: exit 0 and tracking at the end, every rotated file
 valid, every tick logged once, nothing dropped, memory flat, NN weights bounded, loop timing
-flat, and every fault's true error back in band within 30 s, except after a time_boot_ms step
-(``KNOWN_SLOW``: reported, not asserted).
+flat, and every fault's true error back in band within 30 s.
 """
 
 from __future__ import annotations
@@ -21,26 +20,20 @@ import pytest
 
 from auvftc.tools import chaos
 
-# A time_boot_ms step reads as a vehicle reboot to the service today (an open problem): its
-# recovery is reported by `auvftc chaos`, not asserted here; every other fault's is.
-KNOWN_SLOW = ("time_step",)
-
 
 def _soak(tmp_path: Path, sim_s: float) -> dict:
     res = chaos.judge(chaos.run(chaos.F.BASE, sim_s, 60.0, 1, tmp_path), sim_s)
     print({k: v for k, v in res.items() if k != "faults"})
     assert res["files"] >= 2
-    failed = {k: v for k, v in res["checks"].items() if not v and k != "recovered_within_30s"}
+    failed = {k: v for k, v in res["checks"].items() if not v}
     assert not failed, (failed, res["faults"])
-    slow = [f for f in res["faults"] if f["kind"] not in KNOWN_SLOW
-            and (f["recovery_s"] is None or f["recovery_s"] > chaos.RECOVER_S)]
-    assert not slow, slow
     return res
 
 
 def test_chaos_ten_minutes(tmp_path: Path) -> None:
     res = _soak(tmp_path, float(os.environ.get("AUVFTC_SOAK_S", "600")))
-    assert len(res["faults"]) >= 7
+    streams = {f["stream"] for f in res["faults"]}
+    assert len(res["faults"]) >= 7 and "link" in streams and streams - {"link"}
 
 
 def _slow_enabled(config: pytest.Config) -> bool:

@@ -184,6 +184,9 @@ def test_offline_sampler_sees_the_same_schedule():
     ("{kind: dropout, start_s: 1, duration_s: 2, latency_s: 0.2}",
      "latency_s: only for kind latency or reorder, not dropout"),
     ("{kind: reorder, start_s: 1, duration_s: 2, every_n: 2}", "kind reorder needs a non-zero latency_s"),
+    ("{kind: loss, start_s: 1, duration_s: 2, loss: 0.5}", "kind loss needs stream link"),
+    ("{kind: nan, stream: link, start_s: 1, duration_s: 2}", "stream link takes kinds dropout, latency, loss"),
+    ("{kind: loss, stream: link, start_s: 1, duration_s: 2}", "kind loss needs a non-zero loss"),
     ("{kind: dropout, start_s: 1, duration_s: 2, nort_m: 3}", "sensors.faults[0].nort_m: unknown key (did you mean "
                                                            "north_m?"),
     ("{kind: nan, stream: gps, start_s: 1, duration_s: 2}", "stream: expected one of position, yaw, pose"),
@@ -241,3 +244,54 @@ def test_reorder_holds_up_single_samples_stamped_when_due_and_newer_ones_overtak
         sampler.advance(v, 0.02, np.zeros(3))
         taken.append(sampler.taken[0])
     assert taken == sorted(taken) and 0.2 not in taken
+
+
+# ---------------------------------------------------------------------- stream link (the bridge's)
+def link(*faults: SensorFault, seed: int = 2):
+    from auvftc.sim_bridge.sensor_faults import LinkFaults
+
+    return LinkFaults(faults, H, seed)
+
+
+def msg(kind: str):
+    return {"HEARTBEAT": mavlink.MAVLink_heartbeat_message(12, 3, 0, 19, 4, 3),
+            "GPI": mavlink.MAVLink_global_position_int_message(0, 1, 1, 0, 0, 0, 0, 0, 0),
+            "SYSTEM_TIME": mavlink.MAVLink_system_time_message(0, 0),
+            "TRUTH": mavlink.MAVLink_debug_float_array_message(0, b"SIM_STATE", 0, [0.0] * 58)}[kind]
+
+
+def test_link_dropout_silences_and_deafens_the_vehicle_but_not_the_marker_or_the_truth():
+    lf = link(fault(kind="dropout", stream="link"))
+    sent = {k: [n for n in range(0, 600, 50) if lf.send(msg(k), n)] for k in ("HEARTBEAT", "GPI", "SYSTEM_TIME",
+                                                                                "TRUTH")}
+    assert sent["HEARTBEAT"] == sent["GPI"] == [0, 50, 100, 150, 400, 450, 500, 550]
+    assert sent["SYSTEM_TIME"] == sent["TRUTH"] == list(range(0, 600, 50))
+    assert [n for n in range(0, 600, 50) if lf.receive_lost(69, n)] == [200, 250, 300, 350]
+    assert (lf.lost, lf.lost_in) == (8, 4)
+
+
+def test_link_loss_is_a_seeded_draw_per_message_and_step_both_ways():
+    a = link(fault(kind="loss", stream="link", start_s=0.0, duration_s=10.0, loss=0.3))
+    b = link(fault(kind="loss", stream="link", start_s=0.0, duration_s=10.0, loss=0.3))
+    out = [a.send(msg("GPI"), n) for n in range(5000)]
+    b.send(msg("HEARTBEAT"), 7)  # other messages in between change nothing
+    assert out == [b.send(msg("GPI"), n) for n in range(5000)]
+    assert 0.27 < 1 - sum(out) / 5000 < 0.33
+    lost_in = sum(a.receive_lost(69, n) for n in range(5000))
+    assert 0.27 < lost_in / 5000 < 0.33 and a.lost_in == lost_in
+    other_seed = link(fault(kind="loss", stream="link", start_s=0.0, duration_s=10.0, loss=0.3), seed=3)
+    assert out != [other_seed.send(msg("GPI"), n) for n in range(5000)]
+
+
+def test_link_latency_holds_everything_in_order_and_nothing_overtakes_at_the_end():
+    lf = link(fault(kind="latency", stream="link", latency_s=0.12))
+    out = []
+    for n in range(0, 600, 10):
+        out += [(n, m.get_type()) for m in lf.release(n)]
+        if lf.send(msg("GPI"), n):
+            out.append((n, "now"))
+        assert not lf.receive_lost(69, n)  # the setpoints go on time
+    # sent at 200..390 leave 120 ms later; those sent at 400..500 wait behind the last held one (510)
+    assert [n for n, k in out if k == "now"] == list(range(0, 200, 10)) + list(range(510, 600, 10))
+    assert [n for n, k in out if k != "now"] == list(range(320, 510, 10)) + [510] * 12
+    assert lf.delayed == 31 and lf.next_release() is None
