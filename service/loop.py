@@ -64,7 +64,7 @@ class PoseGate(Protocol):
     yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
     fix_interval: Any  # ``pose.Interval``: ``late_ns``
     yaw_interval: Any
-    late: Any  # a deque of out-of-order ``PoseSample``s (older than the newest), drained every tick
+    late: Any  # a deque of out-of-order ``pose.LateSample``s (older than the newest), drained every tick
 
 
 @dataclass
@@ -192,9 +192,9 @@ class ControlLoop:
             g.late.clear()
             if dec.track and add is not None and pose is not None:
                 for fix in late:
-                    t = None if fix.boot_ms is None else self._stamp_time(fix.boot_ms, fix.t_ns, now)
+                    t = self._stamp_time(fix.boot_ms, fix.t_ns, now)
                     if fix.epoch == pose.epoch and t is not None:  # (no clock estimate: no instant)
-                        add((t - self.latency_ns[0]) / 1e9, fix.x, fix.y)
+                        add((t - self.latency_ns[fix.yaw]) / 1e9, fix.value, fix.yaw)
         if pose is not None and (dec.track or self.ap.started):
             coast = coast and dec.track
             self.coasting += coast

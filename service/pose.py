@@ -13,9 +13,10 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 ``bad_latlon``    latitude/longitude out of range
 ``no_yaw``        no fresh ATTITUDE and no valid ``hdg``
 ``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one: a repeat
-                  of a stamp already accepted (duplicated datagram), an ATTITUDE, or (without
-                  ``observer.delay_compensation``) any older fix; with it, a fix older than
-                  ``observer.history_s`` before the newest or than the track's last re-anchoring
+                  of a stamp already accepted (duplicated datagram), or (without
+                  ``observer.delay_compensation``) any older fix or ATTITUDE; with it, one older
+                  than ``observer.history_s`` before the newest (a fix: or than the track's last
+                  re-anchoring)
 ``frozen``        the same position as the last ``FROZEN_REPEATS`` fixes, bit for bit, with new time
                   stamps, while the track says the vehicle moves (> ``FROZEN_SPEED``): a source that
                   repeats its last value (noise makes two real fixes of a moving vehicle differ);
@@ -50,8 +51,10 @@ on the observer's prediction, ``failsafe.coast_s``).
 older than the newest accepted one but within ``observer.history_s`` of it, stamped after the
 track's last re-anchoring and not a repeat, is judged against the track predicted back to its
 stamp (the allowance of that |dt|; off it: an ``innovation`` reject, the gate's state untouched)
-and queued in :attr:`PoseDecoder.late` for the delay line (``core/delay.py``: the observer is
-replayed from the tick it belongs to); it changes neither :attr:`PoseDecoder.latest` nor the track.
+and queued in :attr:`PoseDecoder.late` (a :class:`LateSample`) for the delay line
+(``core/delay.py``: the observer is replayed from the tick it belongs to); it changes neither
+:attr:`PoseDecoder.latest` nor the track. An ATTITUDE likewise (with ``failsafe.gate_yaw``
+judged against the yaw track, ``yaw_innovation``).
 
 The gate re-anchors (takes the next valid fix as it is) when the last accepted fix is older
 than ``failsafe.pose_timeout_s`` on the service clock *and* the vehicle clock did not move on
@@ -207,6 +210,18 @@ class Gate:
             self.cand_step = [a + b for a, b in zip(self.cand_step, self._diff(z, self.track.predict(ms)))]
 
 
+@dataclasses.dataclass(frozen=True)
+class LateSample:
+    """An out-of-order sample for the delay line: a position (x, y) or, ``yaw``, a heading (psi,)
+    [m, rad], its stamp, when it arrived [ns, service clock], the relocation epoch it belongs to."""
+
+    yaw: bool
+    value: tuple[float, ...]
+    boot_ms: int
+    t_ns: int
+    epoch: int
+
+
 class Interval:
     """The usual interval of a stream (a slow average of its gaps on the vehicle's clock: a
     burst of delayed frames does not shorten it) and when its newest sample is late on the
@@ -259,9 +274,10 @@ class PoseDecoder:
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
         obs = cfg.observer
         self.history_ms = round(obs.history_s * 1e3) if obs.delay_compensation else 0  # 0: no late fix
-        self.late: deque[PoseSample] = deque(maxlen=LATE_MAX)  # out-of-order fixes, drained by the loop
+        self.late: deque[LateSample] = deque(maxlen=LATE_MAX)  # out-of-order samples, drained by the loop
         self.out_of_order = 0
         self._recent: deque[int] = deque(maxlen=RECENT)  # stamps of the accepted fixes
+        self._recent_yaw: deque[int] = deque(maxlen=RECENT)  # and yaws
         self._since_ms: int | None = None  # the track's last re-anchoring (vehicle ms): no late fix before it
         self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
         self.yaw_interval = Interval(self.timeout_ns)
@@ -313,7 +329,7 @@ class PoseDecoder:
         g = self.yaw_gate
         if self._yaw is not None and self._yaw_ms is not None and ms <= self._yaw_ms:
             if t_ns - self._yaw[1] <= self.timeout_ns:
-                self.rejects["stale"] += 1  # a duplicate or reordered ATTITUDE: keep the newer yaw
+                self._older_yaw(yaw, ms, t_ns)  # keep the newer yaw
                 return
             g.reset()  # the vehicle clock went back after a silence: a reboot
         err, allow = g.innovation([yaw], ms)
@@ -334,6 +350,7 @@ class PoseDecoder:
         if self._yaw_ms is not None:
             self.yaw_interval.add((ms - self._yaw_ms) * MS)
         self._yaw, self._yaw_ms = (yaw, t_ns), ms
+        self._recent_yaw.append(ms)
         if self.latest is not None and t_ns - self.latest.t_ns <= self.timeout_ns:
             self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step,
                                               yaw_boot_ms=ms)
@@ -427,11 +444,25 @@ class PoseDecoder:
         err = math.hypot(*g._diff([x, y], g.track.predict(boot_ms)))
         if err > g.allowance(abs(dt)):
             return self._reject("innovation")
-        self._recent.append(boot_ms)
-        self.out_of_order += 1
-        self.late.append(PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
-                                    step=self._step, boot_ms=boot_ms))
+        self._late(False, (x, y), boot_ms, t_ns, self._recent)
         return None
+
+    def _older_yaw(self, yaw: float, ms: int, t_ns: int) -> None:
+        """An ATTITUDE not newer than the newest accepted one: ``stale`` or out of order (as
+        :meth:`_older`; gated against the yaw track predicted back with ``failsafe.gate_yaw``)."""
+        g = self.yaw_gate
+        if ms in self._recent_yaw or ms < self._yaw_ms - self.history_ms:
+            self.rejects["stale"] += 1
+        elif self.gate_yaw and g.track is not None and abs(g._diff([yaw], g.track.predict(ms))[0]) > \
+                g.allowance(abs(ms - g.track.ms) * 1e-3):
+            self.rejects["yaw_innovation"] += 1
+        else:
+            self._late(True, (yaw,), ms, t_ns, self._recent_yaw)
+
+    def _late(self, yaw: bool, value: tuple[float, ...], ms: int, t_ns: int, recent: deque[int]) -> None:
+        recent.append(ms)
+        self.out_of_order += 1
+        self.late.append(LateSample(yaw, value, ms, t_ns, self.relocations))
 
     # ------------------------------------------------------------------ gate episodes
     def _gate_note(self, t_ns: int, what: str) -> None:

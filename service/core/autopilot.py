@@ -132,12 +132,12 @@ class Autopilot:
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
 
-    def late_fix(self, taken: float, x: float, y: float) -> None:
-        """An out-of-order position fix taken at ``taken`` [s]: the next tracking tick replays the
-        observer from its own instant (:meth:`delay.DelayLine.late`; without delay compensation,
-        or before the start, it is not used)."""
+    def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
+        """An out-of-order sample taken at ``taken`` [s], a position (x, y) or a yaw (psi,): the
+        next tracking tick replays the observer from its own instant (:meth:`delay.DelayLine.late`;
+        without delay compensation, or before the start, it is not used)."""
         if self.delay is not None and self._dated and self.started:
-            self.delay.late(taken, x, y)
+            self.delay.late(taken, value, yaw)
 
     def _reference(self, t: float):
         ref = self.reference.sample(t - self.t0)

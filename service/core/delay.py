@@ -129,12 +129,13 @@ class DelayLine:
         self._added = [0, 0]
         self._from = None
 
-    def late(self, taken: float, x: float, y: float) -> None:
-        """An out-of-order position sample (taken before the newest one): kept in time order, and
-        the next :meth:`plan` replays the observer from the tick it belongs to."""
+    def late(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
+        """An out-of-order sample (taken before the newest one), a position (x, y) or a yaw (psi,):
+        kept in time order, and the next :meth:`plan` replays the observer from the tick it
+        belongs to."""
         if not self.ticks:
             return
-        self._add(0, self.pos, (taken, x, y))
+        self._add(int(yaw), self.yaw if yaw else self.pos, (taken, *value))
         k = self._owner(taken, count=True)
         self._from = k if self._from is None else min(self._from, k)
 

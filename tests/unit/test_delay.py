@@ -85,7 +85,7 @@ def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
     for k in range(ticks):
         current = arrivals.get(k, current)
         if late and k in late:
-            line.late(late[k][0], late[k][1], 0.0)
+            line.late(late[k][0], (late[k][1], 0.0))
         plan = line.plan(k * DT, np.array([current[1], 0.0, 0.0]), (current[0], k * DT), True, True, eh, nh,
                          toy_predict)
         eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
@@ -183,20 +183,21 @@ def test_a_vehicle_clock_step_does_not_date_fixes_seconds_back() -> None:
 
 
 def test_reordered_fixes_reach_the_delay_line_through_the_decoder_and_the_loop() -> None:
-    """The plant holds up one position fix in two by 0.25 s for 10 s (``reorder``: the next two
-    overtake it), through the service's decoder and loop: each held-up fix is out of order, none
-    is rejected, each replays the observer from its own tick, and the true error stays what it is
-    without the fault (measured: RMS 0.038 m against 0.039 m, the largest 0.089 m against 0.065 m)."""
+    """The plant holds up one position fix and one ATTITUDE in two by 0.25 s for 10 s (``reorder``
+    on stream pose: the next ones overtake them), through the service's decoder and loop: each
+    held-up sample is out of order (50 fixes, 100 yaws), none is rejected, they replay the observer
+    from their own ticks, and the true error stays what it is without the fault (measured: RMS
+    0.038 m against 0.039 m, the largest 0.091 m against 0.065 m)."""
     from pose_mission import fly, mission_config
 
     from auvftc.schema import SensorFault
 
-    fault = SensorFault(kind="reorder", stream="position", start_s=20.0, duration_s=10.0, latency_s=0.25, every_n=2)
+    fault = SensorFault(kind="reorder", stream="pose", start_s=20.0, duration_s=10.0, latency_s=0.25, every_n=2)
     loops: list = []
     base = fly(mission_config(), 40.0, dated=True)
     res = fly(mission_config(**{"sensors.faults": (fault,)}), 40.0, dated=True, loop_out=loops)
     decoder, line = loops[0].gate, loops[0].ap.delay
-    assert decoder.out_of_order == 50 and res.rejects == base.rejects
+    assert decoder.out_of_order == 150 and res.rejects == base.rejects
     assert line.replays >= 50 and line.too_old == 0
     during = res.window(20.0, 35.0)
     rms = [float(np.sqrt(np.mean(r.pos_err()[during] ** 2))) for r in (res, base)]

@@ -107,7 +107,8 @@ def test_an_older_fix_goes_to_the_delay_line_a_repeat_is_a_duplicate() -> None:
         assert d.on_message(lpn(1000 + 100 * k, 0.1 * k, 0.0), k * S // 10) is not None
     newest = d.latest
     assert d.on_message(lpn(2800, 1.8, 0.0), 2 * S) is None  # overtaken by the fix of 2900 ms
-    assert d.latest is newest and [(f.boot_ms, f.x, f.t_ns) for f in d.late] == [(2800, 1.8, 2 * S)]
+    assert d.latest is newest and [(f.yaw, f.boot_ms, f.value, f.t_ns) for f in d.late] == [
+        (False, 2800, (1.8, 0.0), 2 * S)]
     assert d.on_message(lpn(2800, 1.8, 0.0), 2 * S) is None  # the same datagram again
     assert d.on_message(lpn(2900, 1.9, 0.0), 2 * S) is None  # a repeat of the newest
     assert d.on_message(lpn(800, -0.2, 0.0), 2 * S) is None  # 2.1 s before the newest
@@ -118,6 +119,13 @@ def test_an_older_fix_goes_to_the_delay_line_a_repeat_is_a_duplicate() -> None:
     assert not d.late
     d.on_message(lpn(3000, 2.0, 0.0), 2 * S + S // 10)
     assert d.on_message(lpn(2950, 1.95, 0.0), 2 * S + S // 10) is None and d.rejects["stale"] == 4
+    # an ATTITUDE overtaken by a newer one: out of order too (its yaw, not the newest); a repeat is stale
+    d.on_message(att(3100, 0.3), 2 * S + S // 10)
+    d.on_message(att(3050, 0.2), 2 * S + S // 10)
+    d.on_message(att(3100, 0.3), 2 * S + S // 10)
+    assert d.yaw == (pytest.approx(0.3), 2 * S + S // 10) and d.rejects["stale"] == 5
+    assert [(f.yaw, f.boot_ms, f.value) for f in d.late] == [(True, 3050, (pytest.approx(0.2),))]
+    assert d.out_of_order == 2
     off = decoder(**{"link.position_source": "local", "observer.delay_compensation": False})
     off.on_message(att(0, 0.0), 0)
     off.on_message(lpn(1000, 0.0, 0.0), 0)
