@@ -2,7 +2,7 @@
 
 One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
 record. Out-of-order fixes the decoder queued (``PoseGate.late``) go to the autopilot's delay
-line first (``Autopilot.late_fix``), dated as the newest fix is. Coasting on the observer's
+line first (``Autopilot.late_fix``), dated by their stamps. Coasting on the observer's
 prediction of x, y (and of the yaw unless a fresh accepted yaw is at hand) instead of acting on
 a pose that is not new: while the pose gate
 (``pose.PoseDecoder.gating``) rejects fixes that keep arriving (up to ``failsafe.coast_s``); when

@@ -133,7 +133,7 @@ class Gate:
         self.rejected_since = None
 
     def allowance(self, dt: float) -> float:
-        dt = max(dt, 0.0)
+        dt = abs(dt)  # (back in time: an out-of-order fix against the track predicted back)
         return self.base + self.accel * (dt + 0.5 * dt * dt)
 
     def _diff(self, z: list[float], p: list[float]) -> list[float]:
@@ -394,7 +394,7 @@ class PoseDecoder:
         last = self.latest
         if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms \
                 and t_ns - last.t_ns <= self.timeout_ns:
-            return self._older(x, y, psi, boot_ms, t_ns, source)
+            return self._older(x, y, boot_ms, t_ns)
         self._repeats = self._repeats + 1 if (x, y) == self._raw else 0
         self._raw = (x, y)
         if (self._repeats >= FROZEN_REPEATS and g.track is not None and math.hypot(*g.track.v) > FROZEN_SPEED
@@ -433,16 +433,14 @@ class PoseDecoder:
         self.accepted += 1
         return self.latest
 
-    def _older(self, x: float, y: float, psi: float, boot_ms: int, t_ns: int, source: str) -> None:
+    def _older(self, x: float, y: float, boot_ms: int, t_ns: int) -> None:
         """A fix not newer than the newest accepted one, the stream alive: a duplicate (``stale``)
         or an out-of-order fix for the delay line (module docstring). Never the new ``latest``."""
-        g = self.pos_gate
-        if (boot_ms in self._recent or boot_ms < self._boot_ms - self.history_ms or g.track is None
+        if (boot_ms in self._recent or boot_ms < self._boot_ms - self.history_ms or self.pos_gate.track is None
                 or self._since_ms is None or boot_ms <= self._since_ms):
             return self._reject("stale")
-        dt = (boot_ms - g.track.ms) * 1e-3
-        err = math.hypot(*g._diff([x, y], g.track.predict(boot_ms)))
-        if err > g.allowance(abs(dt)):
+        err, allow = self.pos_gate.innovation([x, y], boot_ms)
+        if err > allow:
             return self._reject("innovation")
         self._late(False, (x, y), boot_ms, t_ns, self._recent)
         return None
@@ -450,11 +448,10 @@ class PoseDecoder:
     def _older_yaw(self, yaw: float, ms: int, t_ns: int) -> None:
         """An ATTITUDE not newer than the newest accepted one: ``stale`` or out of order (as
         :meth:`_older`; gated against the yaw track predicted back with ``failsafe.gate_yaw``)."""
-        g = self.yaw_gate
+        err, allow = self.yaw_gate.innovation([yaw], ms)
         if ms in self._recent_yaw or ms < self._yaw_ms - self.history_ms:
             self.rejects["stale"] += 1
-        elif self.gate_yaw and g.track is not None and abs(g._diff([yaw], g.track.predict(ms))[0]) > \
-                g.allowance(abs(ms - g.track.ms) * 1e-3):
+        elif self.gate_yaw and err > allow:
             self.rejects["yaw_innovation"] += 1
         else:
             self._late(True, (yaw,), ms, t_ns, self._recent_yaw)
