@@ -98,12 +98,9 @@ def draw_faults(rng: np.random.Generator, duration_s: float, every_s: float) -> 
     return out
 
 
-def run(config: str | Path, duration_s: float, every_s: float, seed: int, workdir: Path,
-        faults: list[dict[str, Any]] | None = None) -> dict[str, Any]:
-    """Plant + service in lockstep with the drawn faults (or ``faults``, given); the service's
-    stats, RSS samples, logs."""
-    if faults is None:
-        faults = draw_faults(np.random.default_rng(seed), duration_s, every_s)
+def run(config: str | Path, duration_s: float, every_s: float, seed: int, workdir: Path) -> dict[str, Any]:
+    """Plant + service in lockstep with the drawn faults; the service's stats, RSS samples, logs."""
+    faults = draw_faults(np.random.default_rng(seed), duration_s, every_s)
     over = {
         "controller": {"rate_hz": RATE_HZ},
         "sim": {"mode": "lockstep", "lockstep_step_s": 1.0 / RATE_HZ},

@@ -469,7 +469,7 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
         f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m). Times are "
         f"on the service's clock, relative to the fault start. Realtime runs on a shared 2-core machine: load "
         f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); single runs, so a "
-        "case near its band can pass or fail from run to run. The chaos soak (a random sensor fault every "
+        "case near its band can pass or fail from run to run. The chaos soak (a random sensor or link fault every "
         "minute for two hours, lockstep): [chaos.md](chaos.md).",
         "",
         "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
