@@ -176,3 +176,21 @@ def test_scheduled_sensor_fault_cases(tmp_path: Path) -> None:
     forces = [p["applied"] for _, p in s.payloads("/tau")]
     assert poses and all(p[k] is not None and np.isfinite(p[k]) for p in poses for k in ("x", "y", "psi"))
     assert forces and all(f[k] is not None and np.isfinite(f[k]) for f in forces for k in f)
+
+
+def test_a_clock_step_is_no_reboot_and_reordered_fixes_reach_the_delay_line(tmp_path: Path) -> None:
+    """``time_step`` (the position stream's time_boot_ms 5 s back for 3 s, every stream going on):
+    logged as clock steps (at the step and when it is undone), never a reboot, no hold, no stale
+    fix; ``pos_reorder`` (one fix in two held up 0.25 s, overtaken): each held-up fix is out of
+    order (no reject), no hold."""
+    cases = {c.name: c for c in F.CASES if c.name in ("time_step", "pos_reorder")}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        rows = dict(zip(cases, pool.map(lambda c: F.run_case(c, tmp_path / c.name, TIMING), cases.values())))
+    for name, row in rows.items():
+        assert not row.get("crashed") and row.get("exit_code") == 0, row
+        assert not unexplained_holds(_service_log(tmp_path / name)), row["events"]
+    ts = rows["time_step"]
+    assert ts["reboot_detected_s"] == [] and len(ts["clock_step_s"]) >= 2, ts  # GPI (and LOCAL): in and out
+    assert "stale" not in ts["pose_rejects"] and F.judge(ts, cases["time_step"], None)["clock_step_ok"], ts
+    ro = rows["pos_reorder"]
+    assert ro["pose_out_of_order"] >= 20 and ro["pose_rejects"] == {}, ro  # 25 held up in the 5 s window
