@@ -302,7 +302,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
     reboots = [t for t, p in payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
-    clock_steps = [t for t, p in payloads("/log") if "vehicle clock step" in p.get("message", "")]
+    clock_steps = [t for t, p in payloads("/log") if "vehicle clock step:" in p.get("message", "")]  # (not "stepped")
     loop = payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
