@@ -37,7 +37,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "faults": ("auvftc.tools.faults", "vehicle_realistic.yaml",
                "test a config against the fault matrix (plant + service over UDP)"),
     "chaos": ("auvftc.tools.chaos", "vehicle_realistic.yaml",
-              "a seeded lockstep soak with a random sensor fault every minute (docs/chaos.md)"),
+              "a seeded lockstep soak with a random sensor or link fault every minute (docs/chaos.md)"),
     "presets": ("auvftc.commands.presets", "default.yaml", "list the shipped configuration presets"),
 }
 
