@@ -95,6 +95,23 @@ def test_a_stamp_step_while_the_stream_goes_on_is_a_clock_step_rebased_not_a_reb
     assert v.on_message(att(105_000), 105.0, 105 * 10**9) == []
 
 
+def test_a_step_of_the_whole_vehicle_clock_rebases_timesync_too() -> None:
+    """Every stream and the TIMESYNC replies step 30 s on at once (a resync, not a reboot): each
+    stream is re-based on its own, so the clock estimate fed from them never sees the step."""
+    v = VehicleMonitor()
+    out = []
+    for k in range(20):
+        step = 30_000 if k >= 10 else 0
+        t = 50.0 + k
+        sync = mavlink.MAVLink_timesync_message((100_000 + 1000 * k + step) * 1_000_000, 7)
+        fix = gpi(100_000 + 1000 * k + step)
+        notes = v.on_message(sync, t, round(t * 1e9)) + v.on_message(fix, t, round(t * 1e9))
+        out.append((sync.tc1 // 1_000_000, fix.time_boot_ms, [n.kind for n in notes]))
+    assert [(a, b) for a, b, _ in out] == [(100_000 + 1000 * k,) * 2 for k in range(20)]
+    assert out[10][2] == [CLOCK_STEP, CLOCK_STEP] and all(not n for i, (_, _, n) in enumerate(out) if i != 10)
+    assert v.reboots == 0 and v.clock_steps == 2
+
+
 def test_latency_dropouts_and_reordering_are_no_clock_step() -> None:
     v = VehicleMonitor()
     _, a = feed(v, gpi, range(0, 3000, 100), 1.0, 0.1)
