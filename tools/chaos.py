@@ -133,14 +133,17 @@ def _band(values: np.ndarray, floor: float) -> float:
 
 
 def _distribution(rec: list[float | None]) -> dict[str, Any] | None:
-    """Recovery times [s]: how many faults, the median, p95 and max of those that recovered, and
-    how many did not (within 60 s)."""
-    done = np.array([r for r in rec if r is not None], dtype=float)
+    """Recovery times [s]: how many faults, the median, p95 and max of those that recovered
+    (rounded to 10 ms, the tick's half), and how many did not (within 60 s)."""
     if not rec:
         return None
-    return {"n": len(rec), "median": float(np.median(done)) if len(done) else None,
-            "p95": float(np.percentile(done, 95)) if len(done) else None,
-            "max": float(done.max()) if len(done) else None, "not_recovered": len(rec) - len(done)}
+    done = np.array([r for r in rec if r is not None], dtype=float)
+    out: dict[str, Any] = {"n": len(rec), "median": None, "p95": None, "max": None,
+                           "not_recovered": len(rec) - len(done)}
+    if len(done):
+        out.update(median=round(float(np.median(done)), 2), p95=round(float(np.percentile(done, 95)), 2),
+                   max=round(float(done.max()), 2))
+    return out
 
 
 def judge(res: dict[str, Any], duration_s: float) -> dict[str, Any]:

@@ -5,7 +5,6 @@ distribution per kind."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from auvftc.tools import chaos
 from auvftc.tools import faults as F
@@ -27,6 +26,6 @@ def test_every_kind_of_the_catalogue_is_drawn_link_ones_with_random_parameters()
 
 def test_recovery_distribution_counts_the_faults_that_did_not_recover() -> None:
     d = chaos._distribution([0.0, 2.0, None, 4.0])
-    assert d == {"n": 4, "median": 2.0, "p95": pytest.approx(3.8), "max": 4.0, "not_recovered": 1}
+    assert d == {"n": 4, "median": 2.0, "p95": 3.8, "max": 4.0, "not_recovered": 1}
     assert chaos._distribution([None]) == {"n": 1, "median": None, "p95": None, "max": None, "not_recovered": 1}
     assert chaos._distribution([]) is None
