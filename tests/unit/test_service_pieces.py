@@ -16,7 +16,7 @@ from auvftc.service.messages import PoseSample
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.preflight import Backoff, result_name
 from auvftc.service.rates import RateMonitor
-from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor
+from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, describe
 
 LAT, LON = 473976000, 85000000
 GOOD = EKF_POS_OK | mavlink.EKF_ATTITUDE
@@ -86,7 +86,7 @@ def test_a_stamp_step_while_the_stream_goes_on_is_a_clock_step_rebased_not_a_reb
     # downstream go on 100 ms apart, as the stream arrived, and the vehicle is still armed in MANUAL
     stepped = [101_000 - 5000 + 100 * i for i in range(30)] + [104_000 + 100 * i for i in range(10)]
     seen, notes = feed(v, gpi, stepped, 101.0, 0.1)
-    assert [n.kind for n in notes] == [CLOCK_STEP, CLOCK_STEP], describe_notes(notes)
+    assert [n.kind for n in notes] == [CLOCK_STEP, CLOCK_STEP], describe(notes)
     assert "GLOBAL_POSITION_INT time_boot_ms 100900 -> 96000 ms (-4.900 s" in notes[0].text
     assert "shifted by +5000 ms" in notes[0].text and "shifted by +0 ms" in notes[1].text
     assert seen == list(range(101_000, 105_000, 100))
@@ -130,7 +130,7 @@ def test_a_reboot_restarts_near_zero_after_a_silence_and_clears_the_shifts() -> 
     feed(v, gpi, range(60_000, 61_000, 100), 60.0, 0.1)
     _, steps = feed(v, gpi, [80_000], 61.0, 0.1)  # 19 s forward in 0.1 s: a clock step
     assert [n.kind for n in steps] == [CLOCK_STEP]
-    # the vehicle reboots: 3 s of silence, then it counts from 0 again (first stamp 2.5 s)
+    # the vehicle reboots: 3.1 s of silence, then it counts from 0 again (first stamp 2.5 s)
     seen, notes = feed(v, gpi, [2500, 2600], 64.1, 0.1)
     assert [n.kind for n in notes] == [REBOOT] and "after 3.1 s of silence" in notes[0].text
     assert seen == [2500, 2600] and not v.status.armed and v.reboots == 1  # the shift is gone
@@ -138,10 +138,6 @@ def test_a_reboot_restarts_near_zero_after_a_silence_and_clears_the_shifts() -> 
     w = VehicleMonitor()
     w.on_message(att(50_000), 10.0, 50 * 10**9)
     assert [n.kind for n in w.on_message(att(20), 12.0, 50 * 10**9)] == [REBOOT]
-
-
-def describe_notes(notes) -> list[str]:
-    return [n.text for n in notes]
 
 
 def test_statustext_warnings_on_screen_during_startup_then_once_per_text() -> None:
