@@ -12,8 +12,11 @@ Validity checks, each reject counted by reason in :attr:`PoseDecoder.rejects`:
 ``no_fix``        GLOBAL_POSITION_INT with lat = lon = 0 (autopilot has no position yet)
 ``bad_latlon``    latitude/longitude out of range
 ``no_yaw``        no fresh ATTITUDE and no valid ``hdg``
-``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one
-                  (duplicated or reordered datagram; position or ATTITUDE)
+``stale``         vehicle timestamp (time_boot_ms) not newer than the last accepted one: a repeat
+                  of a stamp already accepted (duplicated datagram), or (without
+                  ``observer.delay_compensation``) any older fix or ATTITUDE; with it, one older
+                  than ``observer.history_s`` before the newest (a fix: or than the track's last
+                  re-anchoring)
 ``frozen``        the same position as the last ``FROZEN_REPEATS`` fixes, bit for bit, with new time
                   stamps, while the track says the vehicle moves (> ``FROZEN_SPEED``): a source that
                   repeats its last value (noise makes two real fixes of a moving vehicle differ);
@@ -44,6 +47,15 @@ are taken as they are, without a relocation step: the vehicle moved unseen.
 While fixes are rejected :attr:`PoseDecoder.gating` says since when (the loop coasts
 on the observer's prediction, ``failsafe.coast_s``).
 
+**Out of order** (counted in :attr:`PoseDecoder.out_of_order`, not a reject): a position fix
+older than the newest accepted one but within ``observer.history_s`` of it, stamped after the
+track's last re-anchoring and not a repeat, is judged against the track predicted back to its
+stamp (the allowance of that |dt|; off it: an ``innovation`` reject, the gate's state untouched)
+and queued in :attr:`PoseDecoder.late` (a :class:`LateSample`) for the delay line
+(``core/delay.py``: the observer is replayed from the tick it belongs to); it changes neither
+:attr:`PoseDecoder.latest` nor the track. An ATTITUDE likewise (with ``failsafe.gate_yaw``
+judged against the yaw track, ``yaw_innovation``).
+
 The gate re-anchors (takes the next valid fix as it is) when the last accepted fix is older
 than ``failsafe.pose_timeout_s`` on the service clock *and* the vehicle clock did not move on
 (a reboot reset time_boot_ms), and when the caller calls :meth:`PoseDecoder.reanchor` (origin
@@ -54,7 +66,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import Counter
+from collections import Counter, deque
 from typing import Any
 
 from auvftc.schema import Config
@@ -68,6 +80,8 @@ STEP_FIXES = 3  # a relocation's step is measured on its first fixes
 HORIZON_S = 3.0  # the tracker extrapolates its velocity this far at most (a held vehicle slows)
 ALPHA, BETA = 0.5, 0.1  # alpha-beta tracker gains: position follows the fixes, velocity is smoothed
 CAND_BETA = 0.3  # a relocation candidate learns its own velocity faster
+RECENT = 64  # accepted fix stamps remembered (a repeat of one of them is a duplicate)
+LATE_MAX = 16  # out-of-order fixes queued for the loop at most (it drains them every tick)
 
 
 @dataclasses.dataclass
@@ -119,7 +133,7 @@ class Gate:
         self.rejected_since = None
 
     def allowance(self, dt: float) -> float:
-        dt = max(dt, 0.0)
+        dt = abs(dt)  # (back in time: an out-of-order fix against the track predicted back)
         return self.base + self.accel * (dt + 0.5 * dt * dt)
 
     def _diff(self, z: list[float], p: list[float]) -> list[float]:
@@ -196,6 +210,18 @@ class Gate:
             self.cand_step = [a + b for a, b in zip(self.cand_step, self._diff(z, self.track.predict(ms)))]
 
 
+@dataclasses.dataclass(frozen=True)
+class LateSample:
+    """An out-of-order sample for the delay line: a position (x, y) or, ``yaw``, a heading (psi,)
+    [m, rad], its stamp, when it arrived [ns, service clock], the relocation epoch it belongs to."""
+
+    yaw: bool
+    value: tuple[float, ...]
+    boot_ms: int
+    t_ns: int
+    epoch: int
+
+
 class Interval:
     """The usual interval of a stream (a slow average of its gaps on the vehicle's clock: a
     burst of delayed frames does not shorten it) and when its newest sample is late on the
@@ -246,6 +272,13 @@ class PoseDecoder:
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
                              fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, 4 * math.pi, angular=True)
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
+        obs = cfg.observer
+        self.history_ms = round(obs.history_s * 1e3) if obs.delay_compensation else 0  # 0: no late fix
+        self.late: deque[LateSample] = deque(maxlen=LATE_MAX)  # out-of-order samples, drained by the loop
+        self.out_of_order = 0
+        self._recent: deque[int] = deque(maxlen=RECENT)  # stamps of the accepted fixes
+        self._recent_yaw: deque[int] = deque(maxlen=RECENT)  # and yaws
+        self._since_ms: int | None = None  # the track's last re-anchoring (vehicle ms): no late fix before it
         self.fix_interval = Interval(self.timeout_ns)  # of the accepted fixes and yaws, service clock
         self.yaw_interval = Interval(self.timeout_ns)
         self._yaw: tuple[float, int] | None = None  # (yaw [rad], t_ns received)
@@ -276,6 +309,7 @@ class PoseDecoder:
     def reanchor(self) -> None:
         """Take the next valid fix as it is (the caller's frame changed: origin reset)."""
         self.latest = None
+        self.late.clear()
         self.pos_gate.reset()
         self.yaw_gate.reset()
         self._end_gating(None)
@@ -301,7 +335,7 @@ class PoseDecoder:
         g = self.yaw_gate
         if self._yaw is not None and self._yaw_ms is not None and ms <= self._yaw_ms:
             if t_ns - self._yaw[1] <= self.timeout_ns:
-                self.rejects["stale"] += 1  # a duplicate or reordered ATTITUDE: keep the newer yaw
+                self._older_yaw(yaw, ms, t_ns)  # keep the newer yaw
                 return
             g.reset()  # the vehicle clock went back after a silence: a reboot
         err, allow = g.innovation([yaw], ms)
@@ -322,6 +356,7 @@ class PoseDecoder:
         if self._yaw_ms is not None:
             self.yaw_interval.add((ms - self._yaw_ms) * MS)
         self._yaw, self._yaw_ms = (yaw, t_ns), ms
+        self._recent_yaw.append(ms)
         if self.latest is not None and t_ns - self.latest.t_ns <= self.timeout_ns:
             self.latest = dataclasses.replace(self.latest, psi=yaw, epoch=self.relocations, step=self._step,
                                               yaw_boot_ms=ms)
@@ -363,6 +398,9 @@ class PoseDecoder:
         psi, yaw_ms = yaw
         g = self.pos_gate
         last = self.latest
+        if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms \
+                and t_ns - last.t_ns <= self.timeout_ns:
+            return self._older(x, y, boot_ms, t_ns)
         self._repeats = self._repeats + 1 if (x, y) == self._raw else 0
         self._raw = (x, y)
         if (self._repeats >= FROZEN_REPEATS and g.track is not None and math.hypot(*g.track.v) > FROZEN_SPEED
@@ -370,12 +408,10 @@ class PoseDecoder:
             self.rejects["frozen"] += 1
             self._gate_note(t_ns, f"position frozen at {x:.2f}, {y:.2f} m ({self._repeats + 1} identical fixes)")
             return None
-        if last is not None and self._boot_ms is not None and boot_ms <= self._boot_ms:
-            if t_ns - last.t_ns <= self.timeout_ns:
-                return self._reject("stale")
-            g.reset()  # the vehicle clock went back after a silence: a reboot, take the fix as it is
-        if last is None:
-            g.reset()
+        if last is None or self._boot_ms is not None and boot_ms <= self._boot_ms:
+            g.reset()  # (the vehicle clock went back after a silence: a reboot, take the fix as it is)
+        if g.track is None:
+            self._since_ms = boot_ms
         err, allow = g.innovation([x, y], boot_ms)
         if err > allow:
             dt = (boot_ms - self._boot_ms) * 1e-3 if self._boot_ms is not None else math.inf
@@ -388,6 +424,7 @@ class PoseDecoder:
                 return None
             self._relocated(t_ns, None if g.step is None else f"position {g.step[0]:+.2f}, {g.step[1]:+.2f} m",
                             (0.0, 0.0, 0.0) if g.step is None else (g.step[0], g.step[1], 0.0))
+            self._since_ms = boot_ms
         else:
             g.accept([x, y], boot_ms)
             if self.yaw_gate.rejected_since is None:
@@ -395,11 +432,40 @@ class PoseDecoder:
         if self._boot_ms is not None:
             self.fix_interval.add((boot_ms - self._boot_ms) * MS)
         self._boot_ms = boot_ms
+        self._recent.append(boot_ms)
         self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
                                  step=self._step, boot_ms=boot_ms,
                                  yaw_boot_ms=yaw_ms)
         self.accepted += 1
         return self.latest
+
+    def _older(self, x: float, y: float, boot_ms: int, t_ns: int) -> None:
+        """A fix not newer than the newest accepted one, the stream alive: a duplicate (``stale``)
+        or an out-of-order fix for the delay line (module docstring). Never the new ``latest``."""
+        if (boot_ms in self._recent or boot_ms < self._boot_ms - self.history_ms or self.pos_gate.track is None
+                or self._since_ms is None or boot_ms <= self._since_ms):
+            return self._reject("stale")
+        err, allow = self.pos_gate.innovation([x, y], boot_ms)
+        if err > allow:
+            return self._reject("innovation")
+        self._late(False, (x, y), boot_ms, t_ns, self._recent)
+        return None
+
+    def _older_yaw(self, yaw: float, ms: int, t_ns: int) -> None:
+        """An ATTITUDE not newer than the newest accepted one: ``stale`` or out of order (as
+        :meth:`_older`; gated against the yaw track predicted back with ``failsafe.gate_yaw``)."""
+        err, allow = self.yaw_gate.innovation([yaw], ms)
+        if ms in self._recent_yaw or ms < self._yaw_ms - self.history_ms:
+            self.rejects["stale"] += 1
+        elif self.gate_yaw and err > allow:
+            self.rejects["yaw_innovation"] += 1
+        else:
+            self._late(True, (yaw,), ms, t_ns, self._recent_yaw)
+
+    def _late(self, yaw: bool, value: tuple[float, ...], ms: int, t_ns: int, recent: deque[int]) -> None:
+        recent.append(ms)
+        self.out_of_order += 1
+        self.late.append(LateSample(yaw, value, ms, t_ns, self.relocations))
 
     # ------------------------------------------------------------------ gate episodes
     def _gate_note(self, t_ns: int, what: str) -> None:

@@ -116,6 +116,9 @@ class StreamSet:
                 best = s.next_sample
             if s.queue and (best is None or s.queue[0][0] < best):
                 best = s.queue[0][0]
+            held = None if s.faults is None else s.faults.next_release()
+            if held is not None and (best is None or held < best):
+                best = held
         return best
 
     def poll(self, n: int, x: np.ndarray) -> list[mavlink.MAVLink_message]:
@@ -124,17 +127,22 @@ class StreamSet:
         for s in self.streams.values():
             faults, queue = s.faults, s.queue
             while s.interval_steps is not None and s.next_sample <= n:
-                send = s.next_sample + s.latency_steps
-                if faults is not None:
-                    send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
-                queue.append((send, s.sample(x, s.noise)))
+                send, p = s.next_sample + s.latency_steps, s.sample(x, s.noise)
+                if faults is None or not faults.held_up(s.next_sample, send, p):
+                    if faults is not None:
+                        send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
+                    queue.append((send, p))
                 s.next_sample += s.interval_steps
+            due = []
             while queue and queue[0][0] <= n:
-                p = queue.popleft()[1]
+                due.append((n, queue.popleft()[1]))
+            if faults is not None:
+                due += faults.release(n)  # held-up samples, stamped when they were due
+            for stamp, p in due:
                 if faults is None:
-                    out.append(s.encode(p, n))
+                    out.append(s.encode(p, stamp))
                 elif (p := faults.payload(p, n)) is not None:
-                    msg = s.encode(p, n)
+                    msg = s.encode(p, stamp)
                     out.append(msg if msg is None else faults.stamp(msg, n))
         return out
 
@@ -252,8 +260,9 @@ class PoseSampler:
     counted in :attr:`rejected`) is not taken, and the loop judges the pose's age by
     :attr:`arrived` (the streams' messages, which only such a fault stops) as the service does
     (coast, then hold, ``failsafe.late_fix``); a frozen stream
-    repeats the last pose, a jump is taken as measured (there is no pose gate offline), and a
-    time_boot_ms step changes nothing (there is no vehicle clock here).
+    repeats the last pose, a jump is taken as measured (there is no pose gate offline), a
+    time_boot_ms step changes nothing (there is no vehicle clock here) and a held-up sample
+    (``reorder``) is not taken (it is older than the one taken before it).
 
     With ``observer.velocity_source`` vehicle or blend, :attr:`velocity` holds the velocity
     reports as the service reads them (GLOBAL_POSITION_INT / LOCAL_POSITION_NED vn, ve with
@@ -289,19 +298,23 @@ class PoseSampler:
         # plant streams at the rate the service asks for, so only a dropout or a non-finite fault stops it
         self.arrived: tuple[float, float] = (0.0, 0.0)
         self._pos_id = pos_id
+        self._stamp: dict[int, int] = {}  # per stream: the send step of the newest sample taken
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
         self._faults = (stream_faults(cfg, pos_id, h), stream_faults(cfg, att_id, h))
         self._faulted = any(f is not None for f in self._faults)
         self.streams = StreamSet(h, [
-            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p), stream_rng(cfg, pos_id),
-                          self._faults[0]),
-            MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p),
+            MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p, n),
+                          stream_rng(cfg, pos_id), self._faults[0]),
+            MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p, n),
                           stream_rng(cfg, att_id), self._faults[1]),
         ])
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
-        for msg_id, p in self.streams.poll(self.n, x):
+        for msg_id, p, stamp in self.streams.poll(self.n, x):
+            if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
+                continue
+            self._stamp[msg_id] = stamp
             if self.velocity is not None:  # (vn, ve) of the position payload, the ATTITUDE's rate
                 t_ns = round(self.n * self.h * 1e9)
                 if msg_id == self._pos_id:

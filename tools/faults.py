@@ -9,7 +9,7 @@ from the case, and faults injected from outside on the wall clock (``SIGSTOP``/`
 plant = pose and heartbeat dropout, plant killed and restarted on the same port = vehicle
 reboot), or scheduled in the plant's sensor streams (``sensors.faults``: a position or yaw jump,
 NaN fields, a dropout of one stream while the heartbeat goes on, frozen values, a time_boot_ms
-step, a latency step; :data:`SENSOR_CASES`). Each case runs in three phases: ``pre`` (nominal),
+step, reordered fixes, a latency step; :data:`SENSOR_CASES`). Each case runs in three phases: ``pre`` (nominal),
 ``fault``, ``post`` (fault cleared). From the service's MCAP log it records: did the service crash
 (exit code, and the log must be readable), did it go neutral (a failsafe transition to ``hold``/``stopped``) and
 when it should have, did it recover (back to ``tracking``), the steady tracking error after
@@ -157,10 +157,16 @@ SENSOR_CASES: tuple[Case, ...] = (
     _sensor_case("pos_frozen3", "position frozen (last values repeated, fresh time stamps) for 3 s: not "
                                 "detectable from one message; the error after it is judged",
                  {"kind": "freeze", "stream": "position", "start_s": 0, "duration_s": 3}, expect_neutral=None),
-    _sensor_case("time_step", "time_boot_ms of the position messages 5 s back for 3 s (then forward again): "
-                              "stale/reboot handling; may hold, must recover",
+    _sensor_case("time_step", "time_boot_ms of the position messages 5 s back for 3 s (then forward again) "
+                              "while every stream goes on: two clock steps logged (the stamps re-based), never "
+                              "a reboot; may hold, must recover",
                  {"kind": "time_step", "stream": "position", "start_s": 0, "duration_s": 3, "time_step_ms": -5000},
                  expect_neutral=None),
+    _sensor_case("pos_reorder", "one position fix in two held up 0.25 s for 5 s, stamped when it was due: the "
+                                "next ones overtake it (out of order, for the delay line, not a reject); target: "
+                                "the vehicle moves < 0.5 m",
+                 {"kind": "reorder", "stream": "position", "start_s": 0, "duration_s": 5, "latency_s": 0.25,
+                  "every_n": 2}, max_true_m=0.5),
     _sensor_case("pos_latency", "position messages 0.4 s later for 5 s (a latency step; the receiver cannot "
                                 "see it in time_boot_ms)",
                  {"kind": "latency", "stream": "position", "start_s": 0, "duration_s": 5, "latency_s": 0.4},
@@ -296,6 +302,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
     reboots = [t for t, p in payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
+    clock_steps = [t for t, p in payloads("/log") if "vehicle clock step:" in p.get("message", "")]  # (not "stepped")
     loop = payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
@@ -308,6 +315,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
         "pre": band(ref - w, ref) if t_fault0_ns is not None else None,
         "post": band(t_end_ns - w, t_end_ns),
         "reboot_detected_s": [round((t - ref) / 1e9, 3) for t in reboots],
+        "clock_step_s": [round((t - ref) / 1e9, 3) for t in clock_steps],
         "lateness_p99_ms": float(np.percentile(late, 99)) if late.size else None,
         "lateness_max_ms": float(late.max()) if late.size else None,
         "missed": int(sum(p["missed"] for _, p in loop)),
@@ -369,6 +377,7 @@ def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str
                 row.update(true_excursion(logs[-1], t_fault0, t_end, timing.window_s))
         if stats:
             row["pose_rejects"] = stats["pose"]["rejects"]
+            row["pose_out_of_order"] = stats["pose"].get("out_of_order")
             row["link_ignored"] = stats["link"]["ignored"]
             row["recorder_error"] = stats["recorder"]["error"]
         return row
@@ -402,6 +411,8 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
         "recover_ok": (row.get("recovered", False) or not row.get("went_neutral")) if case.expect_recover
         else not row.get("recovered", False),
     }
+    if any(f["kind"] == "time_step" for f in case.sensor):  # a clock step, read as one, never as a reboot
+        v["clock_step_ok"] = bool(row.get("clock_step_s")) and not row.get("reboot_detected_s")
     if case.max_true_m is not None or case.max_true_deg is not None:  # scheduled sensor faults
         m, deg = row.get("true_excursion_m"), row.get("true_excursion_deg")
         v["excursion_ok"] = (m is not None and deg is not None
@@ -411,7 +422,7 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
         v.update(neutral_ok=None, recover_ok=None)
     v["pass"] = bool(not row.get("crashed") and not row.get("startup_failed") and v["neutral_ok"]
                      and v["recover_ok"] and (v["in_band"] is not False or not case.expect_band)
-                     and v.get("excursion_ok", True))
+                     and v.get("excursion_ok", True) and v.get("clock_step_ok", True))
     return v
 
 
@@ -458,7 +469,7 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
         f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m). Times are "
         f"on the service's clock, relative to the fault start. Realtime runs on a shared 2-core machine: load "
         f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); single runs, so a "
-        "case near its band can pass or fail from run to run. The chaos soak (a random sensor fault every "
+        "case near its band can pass or fail from run to run. The chaos soak (a random sensor or link fault every "
         "minute for two hours, lockstep): [chaos.md](chaos.md).",
         "",
         "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
@@ -468,7 +479,8 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
     for r in rows:
         v = r.get("verdict", {})
         ev = "; ".join([f"{e['t_s']:+.2f} s {e['from']}->{e['to']} ({e['reason']})" for e in r.get("events", [])[1:]]
-                       + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []])
+                       + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []]
+                       + [f"{t:+.2f} s clock step" for t in r.get("clock_step_s") or []])
         lines.append("| " + " | ".join([
             r["case"], r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
             _fmt(r.get("neutral_latency_s"), ".2f"), _fmt(r.get("recovered")), _fmt(r.get("recovery_s"), ".2f"),
@@ -482,14 +494,15 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
                          "| | | | | | | | | | |")
     lines += [
         "",
-        "Pose rejects and ignored frames per case (service stats at exit):",
+        "Pose rejects, out-of-order fixes (older than the newest, given to the delay line) and ignored "
+        "frames per case (service stats at exit):",
         "",
-        "| case | pose rejects | link ignored | recorder error |",
-        "|---|---|---|---|",
+        "| case | pose rejects | out of order | link ignored | recorder error |",
+        "|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('link_ignored'))} "
-                     f"| {_fmt(r.get('recorder_error'))} |")
+        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('pose_out_of_order'))} "
+                     f"| {_fmt(r.get('link_ignored'))} | {_fmt(r.get('recorder_error'))} |")
     sensor = [r for r in rows if "true_excursion_m" in r]
     if sensor:
         lines += ["", "Scheduled sensor faults (`sensors.faults` in the plant): the true excursion = the largest "
