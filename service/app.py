@@ -95,6 +95,7 @@ from auvftc.service import preflight
 from auvftc.service.authority import CommandAuthority
 from auvftc.service.clock import ManualClock, MonotonicClock
 from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
@@ -107,7 +108,6 @@ from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
 from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
-from auvftc.service.velocity import POSITION_MSGS, VelocityReports
 
 HEARTBEAT_S = 1.0
 ORIGIN_REPEAT = 10  # /origin is stated again every this many heartbeats

@@ -43,7 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import J, ned_to_geodetic, wrap_float
-from auvftc.service.velocity import VelocityReports
+from auvftc.service.core.velocity import VelocityReports
 from auvftc.sim_bridge.noise import Noise
 from auvftc.sim_bridge.sensor_faults import StreamFaults
 

@@ -15,7 +15,7 @@ from auvftc import config as config_mod
 from auvftc.commands import simulate
 from auvftc.schema import Config, SensorFault
 from auvftc.service.core.autopilot import Autopilot
-from auvftc.service.velocity import VelocityReports
+from auvftc.service.core.velocity import VelocityReports
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
