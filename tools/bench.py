@@ -5,6 +5,9 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``control_step_us``: one controller + observer step (``compute`` + ``advance``, with the
   config's ``controller.substeps``) of the paper controller in closed loop with the plant;
   ``baselines`` the same for ``dsc`` and ``pid``. The RBF size is stated.
+- ``control_step_by_rbf``: the paper controller's step with RBF grids of 27, 125, 343 and 729
+  centres (3-9 per axis over the config's ranges).
+- ``load_start``, ``load_end``: ``os.getloadavg()`` when the bench began and ended.
 - ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
   GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
   ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
@@ -15,7 +18,8 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
   50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden);
   latency = pose frame arrival -> next MANUAL_CONTROL
-  sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick).
+  sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick;
+  ``schedule`` is the service's own account: pose-started ticks, pose -> setpoint p50 / p99).
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
 - ``simulate_speedup``: simulated seconds per wall second of ``commands.simulate.run`` for the
   bench config and for ``paper_table3.yaml`` (1 kHz control).
@@ -105,6 +109,22 @@ def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[
         samples.append(clock() - t0)
     out = pct(samples)
     out["n"] = len(samples)
+    return out
+
+
+RBF_GRIDS = (3, 5, 7, 9)  # centres per axis: N = 27, 125, 343, 729
+
+
+def bench_rbf_sizes(cfg: Config, poses: list[np.ndarray]) -> dict[str, Any]:
+    """``control_step_by_rbf``: the paper controller's step (as ``control_step_us``) with
+    ``observer.rbf`` grids of :data:`RBF_GRIDS` centres per axis (same ranges), keyed by N."""
+    out = {}
+    for k in RBF_GRIDS:
+        rbf = cfg.observer.rbf
+        c = config_mod.replace(cfg, **{"observer.rbf.u_grid": (rbf.u_grid[0], rbf.u_grid[1], float(k)),
+                                       "observer.rbf.v_grid": (rbf.v_grid[0], rbf.v_grid[1], float(k)),
+                                       "observer.rbf.r_grid": (rbf.r_grid[0], rbf.r_grid[1], float(k))})
+        out[str(k ** 3)] = bench_control_step(c, "paper", poses)
     return out
 
 
@@ -376,6 +396,7 @@ def bench_realtime(cfg: Config, rate_hz: float, duration: float, tmp: str) -> di
         "compute_us": loop.get("compute_us"),
         "missed_deadlines": loop.get("missed_deadlines"),
         "latency_ms": {k: v for k, v in pct(lat, 1e6).items() if k in ("p50", "p99")} if lat else None,
+        "schedule": (summary.get("service") or {}).get("schedule"),
         "ticks": summary.get("ticks"),
         "peak_rss_mb": {k: v / 1024 for k, v in mon.peak_kb.items()},
     }
@@ -500,15 +521,24 @@ def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------- main
 def run_bench(cfg: Config, quick: bool, skip_sitl: bool = False) -> dict[str, Any]:
+    """Every figure (module docstring), with the machine's load average at the start and the end."""
+    res = _run_bench(cfg, quick, skip_sitl)
+    res["load_end"] = list(os.getloadavg())
+    return res
+
+
+def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     n = 500 if quick else 3000
     res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
-                           "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count()}
+                           "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count(),
+                           "load_start": list(os.getloadavg())}
     poses = _closed_loop_states(cfg, n)
     step = {kind: bench_control_step(cfg, kind, poses) for kind in ("paper", "dsc", "pid")}
     from auvftc.service.core.controller import PaperController
 
     res["rbf_size"] = PaperController(cfg).rbf.size
     res["control_step_us"] = {**step["paper"], "baselines": {"dsc": step["dsc"], "pid": step["pid"]}}
+    res["control_step_by_rbf"] = bench_rbf_sizes(cfg, poses[: n // 3])
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 
@@ -576,6 +606,8 @@ def _fmt(res: dict[str, Any]) -> str:
              f"  control step paper   {q(cs, 'us')}"]
     for k, v in cs["baselines"].items():
         lines.append(f"  control step {k:<7} {q(v, 'us')}")
+    for size, v in (res.get("control_step_by_rbf") or {}).items():
+        lines.append(f"  control step N={size:<4}  {q(v, 'us')}")
     lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
     if res.get("tick_us_paced"):
         lines.append(f"  full tick, paced     {q(res['tick_us_paced'], 'us')}")

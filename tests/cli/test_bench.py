@@ -36,6 +36,10 @@ def test_control_and_tick_figures(bench: dict) -> None:
         assert _positive(d["p50"]) and _positive(d["p99"])
         assert d["p99"] >= d["p50"]
     assert bench["rbf_size"] > 0
+    by_size = bench["control_step_by_rbf"]
+    assert set(by_size) == {"27", "125", "343", "729"}
+    assert all(_positive(d["p50"]) and d["p99"] >= d["p50"] for d in by_size.values())
+    assert len(bench["load_start"]) == len(bench["load_end"]) == 3
 
 
 def test_throughput_and_recorder_figures(bench: dict) -> None:
