@@ -110,7 +110,6 @@ from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
 HEARTBEAT_S = 1.0
-ORIGIN_REPEAT = 10  # /origin is stated again every this many heartbeats
 STAMPED = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")  # time_boot_ms: the vehicle's clock
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
@@ -448,11 +447,7 @@ class Service:
         assert self.link is not None
         states = {"tracking": mavlink.MAV_STATE_ACTIVE, "hold": mavlink.MAV_STATE_CRITICAL,
                   "stopped": mavlink.MAV_STATE_EMERGENCY}
-        beats = 0
         while True:
-            beats += 1
-            if self._ready and beats % ORIGIN_REPEAT == 0:
-                self._record_origin("repeat")  # so that each rotated log file states its frame
             dec = self.loop.last_decision
             state = states.get(dec.state if dec else "", mavlink.MAV_STATE_STANDBY)
             self.link.send(mavlink.MAVLink_heartbeat_message(

@@ -37,6 +37,9 @@ adds to log time to get Unix time: files of earlier versions logged the control 
 the offset there), and a static ``foxglove.FrameTransform`` ``map`` -> ``ned`` on ``/tf`` at
 the file's first message.
 
+A rotated file starts with the newest message of each ``LATCHED`` topic (``/origin``: the frame
+its positions are in), so every file can be read on its own.
+
 Taps (:meth:`Recorder.add_tap`, e.g. the live view of ``service/io/live.py``) get every
 message as ``(topic, log_time_ns, json_bytes)``, the bytes the file gets. The encoding is done
 once, in the recorder process, which sends the encoded messages back on its status pipe (only
@@ -217,6 +220,7 @@ class _Writer:
         self._reported_drops = 0
         self._interval = cfg.flush_interval_s
         self.next_flush = time.monotonic() + self._interval
+        self._latched: dict[str, bytes] = {}  # LATCHED topics: their newest message, encoded
         self._dir.mkdir(parents=True, exist_ok=True)
         self.file: _McapFile | None = self._open(0)
 
@@ -241,10 +245,12 @@ class _Writer:
         if self.file is None:
             self.dropped += 1
             return
+        if topic in LATCHED:
+            self._latched[topic] = data
         try:
             first = self.file.first_t_ns
             if self.cfg.rotate_s > 0 and first is not None and log_ns - first >= self.cfg.rotate_s * 1e9:
-                self._rotate()
+                self._rotate(log_ns)
             self.file.add(topic, log_ns, data)
             self.messages += 1
         except Exception as exc:  # reported, never raised into the loop
@@ -276,7 +282,7 @@ class _Writer:
                 self._reported_drops = drops
             self.file.writer.flush()
             if self.cfg.rotate_mb > 0 and self.file.size() >= self.cfg.rotate_mb * 1e6:
-                self._rotate()
+                self._rotate(self.file.last_t_ns)
         except Exception as exc:
             self._fail(f"recorder: {exc}")
 
@@ -304,11 +310,16 @@ class _Writer:
             self.file = None
 
     # ------------------------------------------------------------------ files
-    def _rotate(self) -> None:
+    def _rotate(self, log_ns: int | None) -> None:
+        """The next file; it starts with the newest message of each LATCHED topic (at ``log_ns``)."""
         assert self.file is not None
         self.file.close()
         self.file = None
         self.file = self._open(len(self.files))
+        if log_ns is not None:
+            for topic, data in self._latched.items():
+                self.file.add(topic, log_ns, data)
+                self.messages += 1
 
     def _name(self, index: int) -> Path:
         if self._explicit is not None:
@@ -764,6 +775,7 @@ class Recorder:
             self._proc.wait(max(0.0, deadline - time.monotonic()))
 
 
+LATCHED = ("/origin",)  # the frame the positions are in: every rotated file states it at its start
 _START_TIMEOUT_S = 30.0
 WAIT_S = 5.0  # wait_when_full: the longest one message waits for room in the pipe
 _TICK_TOPICS = len(tick_messages(example_tick(0.0)))

@@ -162,6 +162,29 @@ def test_rotation_by_time_and_retention(tmp_path: Path) -> None:
         assert s.count("/tf") == 1 and "run" in s.metadata
 
 
+def test_every_rotated_file_states_the_frame_it_is_in(tmp_path: Path) -> None:
+    """/origin (the NED origin the positions are relative to) is written once, at the start and at
+    a re-anchor; a file rotated after it begins with the newest one, so its positions can still
+    be scored against the plant's truth (the chaos soak's rotated files lost theirs when the
+    heartbeat-paced repeat fell between rotations)."""
+    cfg = RecorderConfig(directory=str(tmp_path / "logs"), rotate_s=1.0)
+    with Recorder(cfg, run_name="rot", synchronous=True) as rec:
+        rec.write("/origin", T0, topics.origin_message(47.3769, 8.5417, (0.0, 0.0), "start"))
+        for i in range(200):  # 4 s at 50 Hz, the origin moved at 2.5 s
+            if i == 125:
+                rec.write("/origin", T0 + i * 20_000_000, topics.origin_message(47.3769, 8.5417, (1.0, -2.0),
+                                                                                "re-anchor"))
+            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+    assert len(rec.files) == 4
+    firsts = []
+    for p in rec.files:
+        s = logread.scan(p)
+        (t0, first), *_ = s.payloads("/origin")
+        assert t0 == min(t for msgs in s.messages.values() for t, _ in msgs)  # at the file's start
+        firsts.append(first["reason"])
+    assert firsts == ["start", "start", "start", "re-anchor"]
+
+
 def test_unwritable_directory_raises_at_construction(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
