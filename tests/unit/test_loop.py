@@ -126,29 +126,20 @@ def test_other_traffic_keeps_the_link_alive_within_the_heartbeat_grace():
     assert VehicleStatus(heartbeat_t=0.0, message_t=3.9).heartbeat_age_s(4.0) == 4.0  # no grace: the HEARTBEAT alone
 
 
-def test_stop_action_stop_stops_sending():
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_stop_action_stop_stops_sending(lockstep):
+    """Realtime: a stopped service sends nothing. Lockstep: the plant advances only on an answer,
+    so a stopped service answers every step with neutral (sending nothing froze sim time and the
+    run never reached its end)."""
     r = Rig(**{"failsafe.stop_action": "stop", "failsafe.stop_timeout_s": 1.0})
+    r.loop.lockstep = lockstep
     r.tick_at(0)
     r.vehicle.armed = False
     r.tick_at(20)
     n = len(r.sent)
     r.tick_at(1100)
     r.tick_at(1120)
-    assert len(r.sent) == n + 0 and r.loop.failsafe.state == "stopped"
-
-
-def test_a_lockstep_stop_still_answers_every_step_with_neutral():
-    """Lockstep: the plant advances only on an answer; a stopped service that sent nothing would
-    freeze sim time and never reach the end of its run."""
-    r = Rig(**{"failsafe.stop_action": "stop", "failsafe.stop_timeout_s": 1.0})
-    r.loop.lockstep = True
-    r.tick_at(0)
-    r.vehicle.armed = False
-    r.tick_at(20)
-    n = len(r.sent)
-    r.tick_at(1100)
-    r.tick_at(1120)
-    assert r.loop.failsafe.state == "stopped" and len(r.sent) == n + 2
+    assert r.loop.failsafe.state == "stopped" and len(r.sent) == n + (2 if lockstep else 0)
     assert all((m.x, m.y, m.r) == (0, 0, 0) and m.aux6 != 0 for m in r.sent[n:])
 
 
