@@ -100,6 +100,7 @@ class Autopilot:
         self._held = False
         fs = cfg.failsafe
         self._rejoin_limits = (fs.rejoin_speed_mps, math.radians(fs.rejoin_rate_dps))
+        self._rejoin_max_m = fs.rejoin_max_m
         self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
         obs = cfg.observer
         self._vsource, self._vblend = obs.velocity_source, obs.velocity_blend
@@ -177,7 +178,8 @@ class Autopilot:
         """Resuming at ``eta`` after a hold: the reference starts there and ramps to the mission's,
         the position over the time that keeps its extra speed within ``rejoin_speed_mps`` (the
         ramp's largest slope is RAMP_PEAK x offset / duration), the heading within
-        ``rejoin_rate_dps``; an axis whose limit is 0 is not ramped."""
+        ``rejoin_rate_dps``; an axis whose limit is 0 is not ramped, and a vehicle farther than
+        ``rejoin_max_m`` from the mission resumes on it at once."""
         self._rejoin = None
         if not all(map(math.isfinite, eta.tolist())):
             return
@@ -185,7 +187,10 @@ class Autopilot:
         e = eta - ref.eta
         e[2] = wrap_float(float(e[2]))
         off, duration = np.zeros(3), np.ones(3)
-        for axes, size, limit in ((slice(0, 2), math.hypot(e[0], e[1]), self._rejoin_limits[0]),
+        dist = math.hypot(e[0], e[1])
+        if dist > self._rejoin_max_m:
+            return
+        for axes, size, limit in ((slice(0, 2), dist, self._rejoin_limits[0]),
                                   (slice(2, 3), abs(e[2]), self._rejoin_limits[1])):
             if limit > 0 and size > 0:
                 off[axes], duration[axes] = e[axes], RAMP_PEAK * size / limit
