@@ -363,7 +363,6 @@ class ControlLoop:
             k += 1
             await asyncio.sleep(0)  # let I/O in between ticks even when running late
 
-
     async def _run_phased(self, duration_s: float | None) -> None:
         """The pose-phased schedule (module docstring): deadlines a period apart, each moved
         towards the pose stream's phase; a fresh pair within the window starts the tick."""
@@ -380,7 +379,6 @@ class ControlLoop:
                     await self._wait(deadline, wake)
                 now = self.clock.now_ns()
                 arrived = self._fresh_ns
-                skipped = 0
                 if arrived is not None and now < deadline:
                     self.tick(max(arrived, deadline - window), 0, "pose")
                 else:
