@@ -102,7 +102,7 @@ from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connectio
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
 from auvftc.service.io.signing import load_key, open_signing
-from auvftc.service.loop import NEUTRAL, ControlLoop
+from auvftc.service.loop import NEUTRAL, ControlLoop, ms_quantiles
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
@@ -321,14 +321,14 @@ class Service:
             self.recorder.write("/location", t_ns, topics.location_message(t_ns, m.lat, m.lon, m.alt))
         if kind in self.velocity.kinds:
             self.velocity.on_message(m, t_ns)
-        if kind == POSITION_MSGS[self.pose.source]:
+        position = kind == POSITION_MSGS[self.pose.source]
+        if position:
             self._on_position(m, t_ns)
-            self.loop.pose_arrived()
         else:
             self.pose.on_message(m, t_ns)
             self._pose_notes()
-            if kind == "ATTITUDE":
-                self.loop.pose_arrived()
+        if position or kind == "ATTITUDE":
+            self.loop.pose_arrived()
 
     def _on_position(self, m: Message, t_ns: int) -> None:
         """A position fix: decoder (its gate notes logged), then the frame anchor."""
@@ -734,12 +734,10 @@ class Service:
     def _vehicle_time_stats(self) -> dict[str, Any]:
         """The vehicle clock estimate and the ages of the accepted position fixes [ms]."""
         est, vc = self.vclock.estimate, self.vclock
-        ages = sorted(self._pose_age_ns)
-        pct = (lambda q: round(ages[min(len(ages) - 1, int(q * len(ages)))] / 1e6, 3)) if ages else (lambda q: None)
         return {"source": None if est is None else est.source,
                 "offset_ms": None if est is None else est.offset_ns / 1e6,
                 "uncertainty_ms": None if est is None else est.uncertainty_ns / 1e6,
                 "drift_ppm": None if est is None else est.drift_ppm,
                 "timesync_replies": vc.replies, "ignored": vc.ignored, "steps": vc.steps,
                 "stream_steps": self.monitor.clock_steps,
-                "pose_age_ms": {"p50": pct(0.5), "p99": pct(0.99), "n": len(ages)}}
+                "pose_age_ms": ms_quantiles(self._pose_age_ns)}

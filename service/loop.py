@@ -335,10 +335,8 @@ class ControlLoop:
 
     def latency_stats(self) -> dict[str, Any]:
         """Position fix received -> setpoint sent [ms] over the last ticks, and the ticks a pose started."""
-        lat = sorted(self.pose_latency_ns)
-        pct = (lambda q: round(lat[min(len(lat) - 1, int(q * len(lat)))] / 1e6, 3)) if lat else (lambda q: None)
         return {"schedule": "pose" if self.phased else "fixed", "pose_ticks": self.pose_ticks,
-                "pose_to_setpoint_ms": {"p50": pct(0.5), "p99": pct(0.99), "n": len(lat)}}
+                "pose_to_setpoint_ms": ms_quantiles(self.pose_latency_ns)}
 
     # ------------------------------------------------------------------ schedule
     async def run(self, duration_s: float | None = None) -> None:
@@ -409,6 +407,13 @@ class ControlLoop:
 
 
 LATENCY_TICKS = 4096  # ticks of pose -> setpoint latency kept for the stats
+
+
+def ms_quantiles(values_ns: Any) -> dict[str, Any]:
+    """{"p50", "p99" [ms, None without values], "n"} of a collection of durations [ns]."""
+    v = sorted(values_ns)
+    pct = (lambda q: round(v[min(len(v) - 1, int(q * len(v)))] / 1e6, 3)) if v else (lambda q: None)
+    return {"p50": pct(0.5), "p99": pct(0.99), "n": len(v)}
 
 
 def _stamps(pose: PoseSample) -> tuple[Any, Any]:

@@ -186,10 +186,10 @@ class Autopilot:
         ref = self._reference(t, rejoin=False)
         e = eta - ref.eta
         e[2] = wrap_float(float(e[2]))
-        off, duration = np.zeros(3), np.ones(3)
         dist = math.hypot(e[0], e[1])
         if dist > self._rejoin_max_m:
             return
+        off, duration = np.zeros(3), np.ones(3)
         for axes, size, limit in ((slice(0, 2), dist, self._rejoin_limits[0]),
                                   (slice(2, 3), abs(e[2]), self._rejoin_limits[1])):
             if limit > 0 and size > 0:
