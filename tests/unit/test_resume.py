@@ -83,6 +83,21 @@ def test_rejoin_starts_at_the_vehicle_and_ends_on_the_mission():
     assert ap._rejoin is None
 
 
+def test_a_vehicle_resuming_far_off_goes_straight_for_the_mission():
+    """Beyond failsafe.rejoin_max_m (a long hold: the mission has moved on) no rejoin ramp: the
+    vehicle saturates either way, and a slow ramp only delayed its return (10 s freeze: 50 s)."""
+    cfg = config_mod.replace(Config(), **{"failsafe.rejoin_max_m": 0.3})
+    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    dt = ap.dt
+    for k in range(500):
+        vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)
+    for k in range(500, 700):  # 4 s neutral: the vehicle drifts > 0.3 m off the reference
+        vehicle.step(dt, ap.tick(k * dt, vehicle.eta, hold=True).tau)
+    out = ap.tick(700 * dt, vehicle.eta)
+    assert np.hypot(*out.e[:2]) > 0.3 and ap._rejoin is None
+    assert np.abs(out.z1 - out.e).max() < 1e-9  # the controller's error is the mission's
+
+
 @pytest.mark.parametrize("kind", CONTROLLERS)
 def test_offline_simulate_bounds_the_swing_of_the_scenario_dropout(kind):
     """pose_faults.yaml's 5 s position dropout alone, moved to 40 s: auvftc simulate (which coasts
