@@ -372,6 +372,16 @@ class FailsafeConfig:
     gate_yaw: bool = _f(False, "gate ATTITUDE yaws too (off: a yaw is taken as it comes; 2 pi jumps are wrapped "
                         "either way). The yaw of a small vehicle under high gains outruns the gate's constant-rate "
                         "prediction: turn it on for a vehicle whose yaw acceleration stays within max_yaw_accel_dps2")
+    yaw_gyro: bool = _f(True, "gate ATTITUDE yaws against the heading the vehicle's own rate (ATTITUDE.yawspeed, "
+                        "the gyro) integrates from the last accepted yaw: a yaw that jumps while the gyro does not "
+                        "turn is rejected and the heading goes on on the gyro (up to yaw_relocation_s); takes the "
+                        "place of gate_yaw's constant-rate prediction while the rate arrives")
+    gyro_drift_dps: float = _f(1.0, "with yaw_gyro: how fast the integrated rate may drift off the true heading "
+                               "(bias, noise); the gate's allowance grows by this per second since the last "
+                               "accepted yaw [deg/s]", gt=0)
+    yaw_relocation_s: float = _f(10.0, "with yaw_gyro: rejected yaws that agree with each other this long are a "
+                                 "new heading (a relocation: the vehicle turns to it); yaws rejected this long "
+                                 "without agreeing leave the pose without a yaw (the failsafe holds) [s]", gt=0)
     yaw_noise_deg: float = _f(2.0, "expected 1-sigma noise of a yaw reading, for the pose gate [deg]", gt=0)
     gate_sigma: float = _f(4.0, "pose gate: a fix off the prediction by more than gate_sigma x sqrt(2) x noise "
                            "(+ the growth below) is an outlier", gt=0)

@@ -210,6 +210,83 @@ class Gate:
             self.cand_step = [a + b for a, b in zip(self.cand_step, self._diff(z, self.track.predict(ms)))]
 
 
+GYRO_GAP_MS = 500  # ATTITUDE silent longer: the integrated rate starts again from the next yaw
+
+
+class GyroHeading:
+    """The yaw gate on the vehicle's rate gyro (``failsafe.yaw_gyro``): the heading integrated
+    from ATTITUDE.yawspeed (trapezoid, on the vehicle's clock) since the last accepted yaw
+    predicts the next one; the allowance is ``base`` plus ``drift`` x the time since that yaw.
+    A yaw off it is rejected and :attr:`est` (the integrated heading) is the heading meanwhile.
+    Rejected yaws whose offsets from the integrated heading agree (each within ``base`` of their
+    mean) for ``relocation_ms`` and ``samples`` yaws are a new heading (a relocation by their
+    mean offset, :attr:`step`); yaws rejected that long without agreeing: :attr:`lost`."""
+
+    def __init__(self, noise: float, drift: float, sigma: float, relocation_ms: int, samples: int):
+        self.base = sigma * math.sqrt(2.0) * noise
+        self.drift = drift  # [rad/s]
+        self.relocation_ms = relocation_ms
+        self.samples = samples
+        self.step = 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        self.est: float | None = None  # [rad]
+        self.ms = 0
+        self.rate = 0.0
+        self.accepted_ms = 0
+        self.rejected_since: int | None = None  # vehicle ms of the first yaw rejected in a row
+        self.cand: tuple[int, int, float] | None = None  # agreeing rejects: (first ms, count, sum of offsets)
+        self.history: deque[tuple[int, float, float]] = deque(maxlen=RECENT)  # (ms, est, rate)
+
+    @property
+    def lost(self) -> bool:
+        return self.rejected_since is not None and self.ms - self.rejected_since > self.relocation_ms
+
+    def allowance(self, ms: int) -> float:
+        return self.base + self.drift * abs(ms - self.accepted_ms) * 1e-3
+
+    def judge(self, yaw: float, rate: float, ms: int) -> tuple[str, float]:
+        """One ATTITUDE (yaw wrapped [rad], rate [rad/s], newer than the last): ("accept" |
+        "reject" | "relocate", its offset from the integrated heading [rad])."""
+        if self.est is None or ms - self.ms > GYRO_GAP_MS:
+            self._take(yaw, rate, ms)
+            return "accept", 0.0
+        self.est = float(wrap(self.est + 0.5 * (self.rate + rate) * (ms - self.ms) * 1e-3))
+        self.ms, self.rate = ms, rate
+        d = float(wrap(yaw - self.est))
+        if abs(d) <= self.allowance(ms):
+            self._take(yaw, rate, ms)
+            return "accept", d
+        if self.rejected_since is None:
+            self.rejected_since = ms
+        c = self.cand
+        if c is None or abs(wrap(d - c[2] / c[1])) > self.base:
+            self.cand = (ms, 1, d)
+        else:
+            self.cand = c = (c[0], c[1] + 1, c[2] + d)
+            if ms - c[0] >= self.relocation_ms and c[1] >= self.samples:
+                self.step = c[2] / c[1]
+                self._take(yaw, rate, ms)
+                return "relocate", d
+        self.history.append((ms, self.est, rate))
+        return "reject", d
+
+    def agrees(self, yaw: float, ms: int) -> bool:
+        """An out-of-order yaw against the integrated heading of its time (the newest entry
+        before it, moved by its rate)."""
+        before = [h for h in self.history if h[0] <= ms]
+        if not before:
+            return False
+        h_ms, est, rate = before[-1]
+        return abs(wrap(yaw - est - rate * (ms - h_ms) * 1e-3)) <= self.base
+
+    def _take(self, yaw: float, rate: float, ms: int) -> None:
+        self.est, self.ms, self.rate, self.accepted_ms = yaw, ms, rate, ms
+        self.rejected_since = self.cand = None
+        self.history.append((ms, yaw, rate))
+
+
 @dataclasses.dataclass(frozen=True)
 class LateSample:
     """An out-of-order sample for the delay line: a position (x, y) or, ``yaw``, a heading (psi,)
@@ -271,6 +348,9 @@ class PoseDecoder:
                              fs.relocation_samples, timeout_ms, fs.max_speed_mps)
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
                              fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, 4 * math.pi, angular=True)
+        self.gyro = GyroHeading(math.radians(fs.yaw_noise_deg), math.radians(fs.gyro_drift_dps), fs.gate_sigma,
+                                round(fs.yaw_relocation_s * 1e3), fs.relocation_samples) if fs.yaw_gyro else None
+        self._gyro_rejected = 0  # yaws the gyro gate rejected in the current episode
         self._boot_ms: int | None = None  # vehicle time of the latest accepted fix
         obs = cfg.observer
         self.history_ms = round(obs.history_s * 1e3) if obs.delay_compensation else 0  # 0: no late fix
@@ -333,14 +413,39 @@ class PoseDecoder:
             return
         yaw, ms = float(wrap(msg.yaw)), int(msg.time_boot_ms)
         g = self.yaw_gate
+        gyro = self.gyro
+        if gyro is not None and not math.isfinite(msg.yawspeed):
+            gyro.reset()  # no rate: the yaw as without the gyro gate
+            gyro = None
         if self._yaw is not None and self._yaw_ms is not None and ms <= self._yaw_ms:
             if t_ns - self._yaw[1] <= self.timeout_ns:
                 self._older_yaw(yaw, ms, t_ns)  # keep the newer yaw
                 return
             g.reset()  # the vehicle clock went back after a silence: a reboot
+            if gyro is not None:
+                gyro.reset()
         err, allow = g.innovation([yaw], ms)
-        relocated = False
-        if err > allow and self.gate_yaw:
+        if gyro is not None:
+            verdict, off = gyro.judge(yaw, float(msg.yawspeed), ms)
+            if verdict == "reject":
+                self.rejects["yaw_innovation"] += 1
+                if self._gyro_rejected == 0:
+                    self.notes.append(f"pose gate: yaw {math.degrees(off):+.1f} deg off the heading the gyro "
+                                      f"integrated (gate {math.degrees(gyro.allowance(ms)):.1f} deg): rejected, "
+                                      "the heading goes on on the gyro")
+                self._gyro_rejected += 1
+                if gyro.lost:
+                    return  # the fixes find no yaw: the pose goes stale, the failsafe holds
+                yaw = gyro.est
+            elif verdict == "relocate":
+                self._gyro_rejected = 0
+                self._relocated(t_ns, f"yaw {math.degrees(gyro.step):+.1f} deg", (0.0, 0.0, gyro.step))
+            elif self._gyro_rejected:
+                self.notes.append(f"pose gate: the yaw agrees with the gyro's heading again "
+                                  f"({self._gyro_rejected} rejected)")
+                self._gyro_rejected = 0
+            g.accept([yaw], ms)  # (the constant-rate track stays current for a vehicle whose rate stops)
+        elif err > allow and self.gate_yaw:
             self.rejects["yaw_innovation"] += 1
             relocated = g.reject([yaw], ms)
             if not relocated:
@@ -379,7 +484,10 @@ class PoseDecoder:
 
     # ------------------------------------------------------------------ checks
     def _yaw_now(self, t_ns: int, fallback: float | None, boot_ms: int) -> tuple[float, int | None] | None:
-        """(yaw, its time_boot_ms) for a fix: the newest ATTITUDE's, else the fix's own heading."""
+        """(yaw, its time_boot_ms) for a fix: the newest ATTITUDE's, else the fix's own heading
+        (none while the gyro gate has lost the heading: the fix's is the same source)."""
+        if self.gyro is not None and self.gyro.lost:
+            return None
         if self._yaw is not None and (t_ns - self._yaw[1] <= self.timeout_ns or self.yaw_gate.rejected_since
                                       is not None):
             return self._yaw[0], self._yaw_ms  # while yaws are being rejected: the last accepted one (the loop coasts)
@@ -455,9 +563,10 @@ class PoseDecoder:
         """An ATTITUDE not newer than the newest accepted one: ``stale`` or out of order (as
         :meth:`_older`; gated against the yaw track predicted back with ``failsafe.gate_yaw``)."""
         err, allow = self.yaw_gate.innovation([yaw], ms)
+        gyro = self.gyro if self.gyro is not None and self.gyro.est is not None else None
         if ms in self._recent_yaw or ms < self._yaw_ms - self.history_ms:
             self.rejects["stale"] += 1
-        elif self.gate_yaw and err > allow:
+        elif gyro is not None and not gyro.agrees(yaw, ms) or gyro is None and self.gate_yaw and err > allow:
             self.rejects["yaw_innovation"] += 1
         else:
             self._late(True, (yaw,), ms, t_ns, self._recent_yaw)

@@ -4,6 +4,10 @@ import os
 
 import pytest
 
+# pymavlink picks its wire protocol when mavutil is first imported, by whichever module does it
+# first: MAVLink 2 framing (and its extension fields) for every test, whatever the order
+os.environ.setdefault("MAVLINK20", "1")
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--run-slow", action="store_true", help="also run tests marked slow (long soaks)")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 from collections.abc import Callable, Iterator
@@ -10,11 +9,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from pymavlink import mavutil  # (MAVLink 2: tests/conftest.py)
 
 from auvftc import procs
-
-os.environ.setdefault("MAVLINK20", "1")  # pymavlink: MAVLink 2 framing from the first frame
-from pymavlink import mavutil  # noqa: E402
 
 mavlink = mavutil.mavlink
 

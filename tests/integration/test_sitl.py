@@ -106,31 +106,53 @@ def test_acoustic_fixes_over_mavlink_are_taken_not_fought(tmp_path):
         assert m["rmse_steady"][axis] < 1.2 and m["rmse_steady"][axis] < 1.6 * offline["rmse_steady"][axis]
 
 
+def _pose_fault_alone(tmp_path: Path, kind: str, start: str) -> dict:
+    """config/scenarios/pose_faults.yaml with only its fault whose line has ``kind`` (its
+    ``start`` moved to 40 s), a 60 s mission, flown by ``auvftc sitl --lockstep``: its JSON."""
+    text = (ROOT / "config" / "scenarios" / "pose_faults.yaml").read_text()
+    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("- {kind") or kind in ln]
+    text = "\n".join(lines).replace(start, "start_s: 40").replace("duration_s: 200", "duration_s: 60")
+    path = tmp_path / "fault.yaml"
+    path.write_text(text + "\n")
+    assert len(config.load(path).sensors.faults) == 1
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep", "--json",
+                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _true_heading_error(m: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s] from the first tick, |true heading - the mission's| [deg]) from the run's log."""
+    from auvftc.tools.runseries import run_series
+
+    rs = run_series(logread.scan(m["log"]))
+    return rs.t - rs.t[0], np.degrees(np.abs(rs.e_true[:, 2]))
+
+
 def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path):
     """config/scenarios/pose_faults.yaml's 5 s position dropout alone (moved to 40 s), through the
     real MAVLink path: the service coasts, holds, resumes and rejoins; the true heading (the log's
     /truth against /reference) stays within 10 deg of the mission's."""
-    from auvftc.tools.runseries import run_series
-
-    text = (ROOT / "config" / "scenarios" / "pose_faults.yaml").read_text()
-    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("- {kind") or "dropout" in ln]
-    text = "\n".join(lines).replace("start_s: 100", "start_s: 40").replace("duration_s: 200", "duration_s: 60")
-    path = tmp_path / "dropout.yaml"
-    path.write_text(text + "\n")
-    (fault,) = config.load(path).sensors.faults
-    assert (fault.kind, fault.stream, fault.start_s, fault.duration_s) == ("dropout", "position", 40.0, 5.0)
-    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(path), "--lockstep", "--json",
-                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    m = json.loads(proc.stdout.strip().splitlines()[-1])
+    m = _pose_fault_alone(tmp_path, "dropout", "start_s: 100")
     assert [(e["to"], e["reason"]) for e in m["failsafe_events"]["events"][1:]] == [
         ("hold", "pose_stale"), ("tracking", "clear")]
     assert m["service"]["pose"]["coasting_ticks"] > 100
-    rs = run_series(logread.scan(m["log"]))
-    t = rs.t - rs.t[0]
-    heading = np.degrees(np.abs(rs.e_true[:, 2]))
+    t, heading = _true_heading_error(m)
     assert heading[(t > 30) & (t < 40)].max() < 4.0
     assert heading[t >= 40].max() < 10.0
+
+
+def test_lockstep_30_deg_yaw_step_is_kept_out_by_the_gyro(tmp_path):
+    """pose_faults.yaml's 30 deg step of the reported yaw for 5 s (ATTITUDE and hdg; the gyro's
+    yawspeed does not see it) alone at 40 s: every stepped yaw rejected, the heading goes on on the
+    integrated rate, no hold, and the true heading moves less than 2 deg (the fault matrix's
+    yaw_jump30 target: 10 deg)."""
+    m = _pose_fault_alone(tmp_path, "yaw_deg: 30", "start_s: 150")
+    assert len(m["failsafe_events"]["events"]) == 1  # waiting -> tracking only
+    pose = m["service"]["pose"]
+    assert 80 <= pose["rejects"]["yaw_innovation"] <= 101 and pose["relocations"] == 0, pose  # 20 Hz for 5 s
+    t, heading = _true_heading_error(m)
+    assert heading[t >= 40].max() - heading[(t > 30) & (t < 40)].max() < 2.0
 
 
 def test_lockstep_vehicle_velocity_source_tracks_as_offline(tmp_path):

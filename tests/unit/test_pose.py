@@ -120,11 +120,11 @@ def test_an_older_fix_goes_to_the_delay_line_a_repeat_is_a_duplicate() -> None:
     d.on_message(lpn(3000, 2.0, 0.0), 2 * S + S // 10)
     assert d.on_message(lpn(2950, 1.95, 0.0), 2 * S + S // 10) is None and d.rejects["stale"] == 4
     # an ATTITUDE overtaken by a newer one: out of order too (its yaw, not the newest); a repeat is stale
-    d.on_message(att(3100, 0.3), 2 * S + S // 10)
-    d.on_message(att(3050, 0.2), 2 * S + S // 10)
-    d.on_message(att(3100, 0.3), 2 * S + S // 10)
-    assert d.yaw == (pytest.approx(0.3), 2 * S + S // 10) and d.rejects["stale"] == 5
-    assert [(f.yaw, f.boot_ms, f.value) for f in d.late] == [(True, 3050, (pytest.approx(0.2),))]
+    d.on_message(att(3100, 0.03), 2 * S + S // 10)
+    d.on_message(att(3050, 0.02), 2 * S + S // 10)
+    d.on_message(att(3100, 0.03), 2 * S + S // 10)
+    assert d.yaw == (pytest.approx(0.03), 2 * S + S // 10) and d.rejects["stale"] == 5
+    assert [(f.yaw, f.boot_ms, f.value) for f in d.late] == [(True, 3050, (pytest.approx(0.02),))]
     assert d.out_of_order == 2
     off = decoder(**{"link.position_source": "local", "observer.delay_compensation": False})
     off.on_message(att(0, 0.0), 0)

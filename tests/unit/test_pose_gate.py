@@ -29,8 +29,8 @@ def lpn(ms: int, x: float, y: float):
     return mavlink.MAVLink_local_position_ned_message(ms, x, y, 0.0, 0.0, 0.0, 0.0)
 
 
-def att(ms: int, yaw: float):
-    return mavlink.MAVLink_attitude_message(ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0)
+def att(ms: int, yaw: float, rate: float = 0.0):
+    return mavlink.MAVLink_attitude_message(ms, 0.0, 0.0, yaw, 0.0, 0.0, rate)
 
 
 def gpi(ms: int, north: float, east: float):
@@ -129,7 +129,8 @@ def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_st
 
 
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
-    d = local_decoder(**{"failsafe.relocation_s": 0.5, "failsafe.gate_yaw": True})
+    """The constant-rate yaw gate (failsafe.gate_yaw, without the gyro's)."""
+    d = local_decoder(**{"failsafe.relocation_s": 0.5, "failsafe.gate_yaw": True, "failsafe.yaw_gyro": False})
     for k in range(20):
         d.on_message(att(k * 50, 0.2), k * 50 * MS)
     d.on_message(lpn(1000, 0.0, 0.0), 1000 * MS)
@@ -143,6 +144,69 @@ def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
         d.on_message(att(1000 + 50 * k, 1.2), (1000 + 50 * k) * MS)
     assert d.relocations == 1 and d.latest.psi == pytest.approx(1.2) and d.latest.step[2] == pytest.approx(1.0)
     assert d.gating is None
+
+
+def _turning(d: PoseDecoder, ms0: int, ms1: int, yaw0: float, rate, offset=lambda ms: 0.0) -> float:
+    """ATTITUDE at 50 Hz from ms0 to ms1 of a vehicle turning at rate(ms) [rad/s] from yaw0, the
+    reported yaw + offset(ms), a fix with each; returns the true yaw at ms1."""
+    yaw = yaw0
+    for ms in range(ms0, ms1, 20):
+        yaw += rate(ms) * 0.020  # (the rate held over each 20 ms: the trapezoid is exact at the ends)
+        d.on_message(att(ms, math.remainder(yaw + offset(ms), math.tau), rate(ms + 1)), ms * MS)
+        d.on_message(lpn(ms, 0.0, 0.0), ms * MS)
+    return yaw
+
+
+def test_gyro_gate_follows_any_turn_the_gyro_sees_and_keeps_a_compass_step_out():
+    d = local_decoder()
+    # a turn the constant-rate gate's 60 deg/s^2 could not follow: 0 -> 2 rad/s in 0.1 s and back
+    yaw = _turning(d, 0, 3000, 0.0, lambda ms: 2.0 if 1000 <= ms < 2000 else 0.0)
+    assert "yaw_innovation" not in d.rejects and d.latest.psi == pytest.approx(math.remainder(yaw, math.tau))
+    # a 30 deg step of the reported yaw for 5 s, the gyro saying the vehicle turns steadily at 0.1 rad/s
+    yaw = _turning(d, 3000, 8000, yaw, lambda ms: 0.1, lambda ms: math.radians(30))
+    assert d.rejects["yaw_innovation"] == 250 and d.relocations == 0
+    assert abs(math.remainder(d.latest.psi - yaw, math.tau)) < math.radians(1)  # the heading on the gyro
+    assert any("goes on on the gyro" in n for n in d.notes)
+    _turning(d, 8000, 8100, yaw, lambda ms: 0.1)  # the step ends: taken at once
+    assert d.rejects["yaw_innovation"] == 250 and any("agrees with the gyro's heading again" in n for n in d.notes)
+
+
+def test_gyro_gate_takes_a_step_that_persists_as_a_relocation_and_loses_a_heading_it_cannot_place():
+    d = local_decoder(**{"failsafe.yaw_relocation_s": 2.0})
+    _turning(d, 0, 1000, 0.0, lambda ms: 0.0)
+    _turning(d, 1000, 3100, 0.0, lambda ms: 0.0, lambda ms: 0.5)  # a new heading (an EKF yaw reset)
+    assert d.relocations == 1 and d.latest.step[2] == pytest.approx(0.5) and d.latest.psi == pytest.approx(0.5)
+    _turning(d, 3100, 4000, 0.0, lambda ms: 0.0, lambda ms: 0.5)
+    assert d.relocations == 1 and d.latest.psi == pytest.approx(0.5)
+    # yaws that jump about without agreeing: on the gyro for yaw_relocation_s, then no yaw at all
+    rejected = d.rejects["yaw_innovation"]
+    _turning(d, 4000, 6000, 0.0, lambda ms: 0.0, lambda ms: 0.5 + (1.0 if ms // 20 % 2 else -1.0))
+    assert d.rejects["yaw_innovation"] - rejected == 100 and d.latest.psi == pytest.approx(0.5)
+    _turning(d, 6000, 6500, 0.0, lambda ms: 0.0, lambda ms: 0.5 + (1.0 if ms // 20 % 2 else -1.0))
+    assert d.rejects["no_yaw"] >= 20 and d.latest.boot_ms < 6020  # the pose goes stale: the failsafe holds
+    _turning(d, 6500, 6600, 0.0, lambda ms: 0.0, lambda ms: 0.5)  # the heading back where the gyro has it
+    assert d.latest.boot_ms == 6580 and d.latest.psi == pytest.approx(0.5)
+
+
+def test_gyro_gate_without_a_rate_takes_the_yaw_as_it_comes():
+    d = local_decoder()
+    for ms in range(0, 1000, 20):
+        d.on_message(att(ms, 0.0, math.nan), ms * MS)
+    d.on_message(att(1000, 1.0, math.nan), 1000 * MS)
+    d.on_message(lpn(1000, 0.0, 0.0), 1000 * MS)
+    assert "yaw_innovation" not in d.rejects and d.latest.psi == pytest.approx(1.0)
+
+
+def test_mission_30_deg_yaw_step_for_5_s_leaves_the_true_heading_where_it_was():
+    """The fault matrix's yaw_jump30 offline: the heading loop never sees the step (34.5 deg of
+    true heading excursion with the gyro gate off)."""
+    def excursion(**changes) -> float:
+        r = fly(mission_config(**changes), 60.0, (Fault(40.0, 45.0, yaw=math.radians(30)),), dated=True)
+        psi = np.degrees(np.abs(r.e_true[:, 2]))
+        return float(psi[r.window(40, 60)].max() - psi[r.window(30, 40)].max())
+
+    assert excursion() < 2.0
+    assert excursion(**{"failsafe.yaw_gyro": False}) > 25.0
 
 
 # ---------------------------------------------------------------------- autopilot
