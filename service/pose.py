@@ -32,8 +32,10 @@ sqrt(2) x the fix noise (``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus
 ``speed``         faster than ``failsafe.max_speed_mps`` from the last accepted fix, beyond the noise
                   (two fixes 1 ms apart differ by their noise, not by a speed)
 ``innovation``    off the position prediction by more than the allowance
-``yaw_innovation`` with ``failsafe.gate_yaw``: an ATTITUDE yaw off the yaw prediction by more
-                  than its allowance (the previous yaw is kept)
+``yaw_innovation`` an ATTITUDE yaw off the heading its own ``yawspeed`` integrated since the last
+                  accepted yaw (``failsafe.yaw_gyro``, :class:`GyroHeading`: the integrated heading
+                  is the yaw meanwhile), or with ``failsafe.gate_yaw`` alone off the constant-rate
+                  yaw prediction by more than its allowance (the previous yaw is kept)
 
 A rejected fix is not adopted because a timer ran out: the allowance grows only as far as the
 vehicle could have gone off the prediction (``max_accel_mps2``). Relocation: rejected fixes that agree

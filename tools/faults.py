@@ -92,8 +92,14 @@ class Case:
     sensor: tuple[dict[str, Any], ...] = ()
     max_true_m: float | None = None
     max_true_deg: float | None = None
+    band_x: float = 2.0  # the normal band: max(band_x x nominal, nominal + 0.05 m)
+    nominal: str = "nominal"  # the case whose steady error is this one's nominal
 
 
+# the service's side of 1 Hz fixes (config/scenarios/acoustic_hold.yaml's): the stream requested at its rate,
+# a pose timeout above the interval, the vehicle's acceleration between fixes allowed for by the gate
+ACOUSTIC: dict[str, Any] = {"link": {"stream_rates": {"GLOBAL_POSITION_INT": 1}},
+                            "failsafe": {"pose_timeout_s": 2.5, "max_accel_mps2": 1.0}}
 CASES: tuple[Case, ...] = (
     Case("nominal", "no fault (the reference band)"),
     Case("loss5", "5 % packet loss, both directions", {"loss": 0.05}),
@@ -106,6 +112,15 @@ CASES: tuple[Case, ...] = (
     Case("delay50", "50 ms delay each way", {"delay_s": 0.05}),
     Case("delay200", "200 ms delay each way", {"delay_s": 0.20}),
     Case("jitter", "0-100 ms jitter each way", {"jitter_s": 0.10}),
+    Case("acoustic1hz", "acoustic-like positioning without its latency, the reference of acoustic500: position "
+                        "fixes at 1 Hz (the plant's sensors.gps.rate_hz; the service requests the 1 Hz stream, "
+                        "failsafe.pose_timeout_s 2.5, max_accel_mps2 1.0 as config/scenarios/acoustic_hold.yaml); "
+                        "its error is reported, not judged against the 10 Hz nominal",
+         overrides={"sensors": {"gps": {"rate_hz": 1}}, **ACOUSTIC}, expect_band=False),
+    Case("acoustic500", "acoustic1hz with each fix 0.5 s old when sent (sensors.gps.latency_s; the service told: "
+                        "observer.position_latency_s 0.5); band 3 x acoustic1hz",
+         overrides={"sensors": {"gps": {"rate_hz": 1, "latency_s": 0.5}}, "observer": {"position_latency_s": 0.5},
+                    **ACOUSTIC}, band_x=3.0, nominal="acoustic1hz"),
     Case("duplicate", "20 % duplicated datagrams", {"duplicate": 0.20}),
     Case("reorder", "20 % reordered datagrams", {"reorder": 0.20}),
     Case("freeze0.5", "vehicle/link silent 0.5 s (plant SIGSTOP; = the pose timeout, so a hold of a tick "
@@ -395,7 +410,7 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
     """Verdicts: neutral when it should, recovery when it can, error back in the normal band."""
     post = (row.get("post") or {}).get("pos_rms_m")
     ref = nominal_pos_rms if nominal_pos_rms is not None else (row.get("pre") or {}).get("pos_rms_m")
-    band = None if ref is None else max(2.0 * ref, ref + 0.05)
+    band = None if ref is None else max(case.band_x * ref, ref + 0.05)
     if case.expect_neutral is None:
         neutral_ok = True
     elif case.expect_neutral:
@@ -433,10 +448,9 @@ def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 
     cases = [c for c in CASES if c.name in names]
     with ThreadPoolExecutor(max_workers=parallel) as pool:
         rows = list(pool.map(lambda c: run_case(c, workdir / c.name, timing, base), cases))
-    nominal = next((r for r in rows if r["case"] == "nominal"), None)
-    ref = (nominal or {}).get("post", {}) or {}
+    post = {r["case"]: (r.get("post") or {}).get("pos_rms_m") for r in rows}
     for case, row in zip(cases, rows):
-        row["verdict"] = judge(row, case, ref.get("pos_rms_m"))
+        row["verdict"] = judge(row, case, post.get(case.nominal))
     return rows
 
 
@@ -466,7 +480,8 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
         "stop action neutral). Impairments (`sim.impair_in`/`impair_out`, both directions) last the "
         f"whole run; events are injected after {timing.pre_s:g} s of tracking and the run goes on "
         f"{timing.post_s:g} s after the fault ends. Steady error = RMS of the position error over the "
-        f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m). Times are "
+        f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m) (nominal: the case "
+        f"'nominal' unless a case names another, 3 x where a case says so). Times are "
         f"on the service's clock, relative to the fault start. Realtime runs on a shared 2-core machine: load "
         f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); single runs, so a "
         "case near its band can pass or fail from run to run. The chaos soak (a random sensor or link fault every "
@@ -540,8 +555,9 @@ def main(args: argparse.Namespace) -> int:
     base = str(config_mod.resolve_path(args.config)) if getattr(args, "config", None) else BASE
     config_mod.load(config_mod.resolve_path(base))  # a bad config is an error before any process starts
     names = args.only or (list(QUICK) if args.quick else [c.name for c in CASES])
-    if "nominal" not in names:
-        names = ["nominal", *names]
+    by_name = {c.name: c for c in CASES}
+    refs = [by_name[n].nominal for n in names if n in by_name]  # every case's nominal runs too
+    names = [*dict.fromkeys(r for r in ["nominal", *refs] if r not in names), *names]
     timing = QUICK_TIMING if args.quick else FULL_TIMING
     load0 = _load()
     with tempfile.TemporaryDirectory(prefix="auvftc-faults-") as tmp:

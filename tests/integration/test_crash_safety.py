@@ -196,6 +196,19 @@ def test_log_write_failure_during_run_keeps_controlling(sitl) -> None:
     assert code == 0 and rec["messages"] > 0  # what was written before the failure is readable
 
 
+def test_sitl_refuses_to_summarise_a_log_its_writer_could_not_finish(tmp_path: Path) -> None:
+    """`auvftc sitl` whose service's log fails mid-run (the file-size limit, as a full disk):
+    exit 1 with the reason, no summary of part of the run."""
+    cfg = Path(__file__).resolve().parents[2] / "config" / "sitl_paper.yaml"
+    proc = subprocess.run([sys.executable, "-m", "auvftc", "sitl", "--config", str(cfg), "--lockstep", "--json",
+                           "--duration", "60", "--log-dir", str(tmp_path)], capture_output=True, text=True,
+                          timeout=300, preexec_fn=_limit_file_size)
+    assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
+    assert "is incomplete" in proc.stderr and "recorder" in proc.stderr.lower(), proc.stderr[-2000:]
+    out = json.loads(proc.stdout)  # (--json: the error as the one line of output, no metrics)
+    assert out["exit"] == 1 and "is incomplete" in out["error"] and "rmse" not in out
+
+
 def _children(pid: int) -> list[int]:
     with open(f"/proc/{pid}/task/{pid}/children") as f:  # spawned from the main thread
         return [int(p) for p in f.read().split()]
