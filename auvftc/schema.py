@@ -399,10 +399,13 @@ class FailsafeConfig:
         ge=0)
     rejoin_rate_dps: float = _f(10.0, "the same for the heading [deg/s]; 0 = the heading resumes on the mission's "
                                 "at once", ge=0)
+    rejoin_max_s: float = _f(
+        8.0, "the rejoin ramp lasts at most this long: from farther off (a long hold: the mission moved on) it "
+        "converges faster than rejoin_speed_mps / rejoin_rate_dps, so the vehicle is back on the mission soon "
+        "without attacking the whole error at saturation (which overshot it by metres) [s]", gt=0)
     rejoin_max_m: float = _f(
-        3.0, "the rejoin ramps only when the vehicle resumed within this distance of the mission; farther (a long "
-        "hold: the mission moved on) it resumes on the mission's at once, as the vehicle saturates "
-        "either way and a slow ramp only delays its return (a 7 m error after a 10 s freeze took 50 s) [m]", gt=0)
+        20.0, "the rejoin ramps only when the vehicle resumed within this distance of the mission; farther it "
+        "resumes on the mission's at once [m]", gt=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 

@@ -9,7 +9,8 @@ usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 
 The resume after a hold rejoins the mission (:meth:`Autopilot._start_rejoin`): the reference
 the controller tracks starts at the pose the vehicle resumed at and converges to the mission's
 on a smooth (quintic) ramp no faster than ``failsafe.rejoin_speed_mps`` / ``rejoin_rate_dps``
-on top of the mission's own motion, so the error the hold left is not attacked at full
+on top of the mission's own motion (or over ``rejoin_max_s`` if that is longer), so the error
+the hold left is not attacked at full
 saturation (through the hydrodynamic coupling that knocks the heading); the record (``eta_d``,
 ``e``) stays the mission's.
 ``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
@@ -101,6 +102,7 @@ class Autopilot:
         fs = cfg.failsafe
         self._rejoin_limits = (fs.rejoin_speed_mps, math.radians(fs.rejoin_rate_dps))
         self._rejoin_max_m = fs.rejoin_max_m
+        self._rejoin_max_s = fs.rejoin_max_s
         self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
         obs = cfg.observer
         self._vsource, self._vblend = obs.velocity_source, obs.velocity_blend
@@ -178,8 +180,9 @@ class Autopilot:
         """Resuming at ``eta`` after a hold: the reference starts there and ramps to the mission's,
         the position over the time that keeps its extra speed within ``rejoin_speed_mps`` (the
         ramp's largest slope is RAMP_PEAK x offset / duration), the heading within
-        ``rejoin_rate_dps``; an axis whose limit is 0 is not ramped, and a vehicle farther than
-        ``rejoin_max_m`` from the mission resumes on it at once."""
+        ``rejoin_rate_dps``, each over ``rejoin_max_s`` at most (faster from farther off); an axis
+        whose limit is 0 is not ramped, and a vehicle farther than ``rejoin_max_m`` from the
+        mission resumes on it at once."""
         self._rejoin = None
         if not all(map(math.isfinite, eta.tolist())):
             return
@@ -193,7 +196,7 @@ class Autopilot:
         for axes, size, limit in ((slice(0, 2), dist, self._rejoin_limits[0]),
                                   (slice(2, 3), abs(e[2]), self._rejoin_limits[1])):
             if limit > 0 and size > 0:
-                off[axes], duration[axes] = e[axes], RAMP_PEAK * size / limit
+                off[axes], duration[axes] = e[axes], min(RAMP_PEAK * size / limit, self._rejoin_max_s)
         if off.any():
             self._rejoin = (t, duration, off)
 

@@ -57,8 +57,9 @@ def test_a_total_pose_dropout_holds_and_the_resume_adds_little_to_the_hold():
 
 def test_rejoin_starts_at_the_vehicle_and_ends_on_the_mission():
     """After a hold the tracked reference starts at the resumed pose (z1 = 0: no saturated
-    attack), its extra speed within failsafe.rejoin_speed_mps, and joins the mission's within
-    RAMP_PEAK x offset / limit; the record (eta_d, e) is the mission's throughout."""
+    attack), its extra speed within failsafe.rejoin_speed_mps (or what a ramp of rejoin_max_s
+    needs), and joins the mission's within RAMP_PEAK x offset / limit (at most rejoin_max_s);
+    the record (eta_d, e) is the mission's throughout."""
     cfg = Config()
     ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
     dt = ap.dt
@@ -73,19 +74,38 @@ def test_rejoin_starts_at_the_vehicle_and_ends_on_the_mission():
     assert out.eta_d.tolist() == pytest.approx(mission.eta.tolist())
     assert np.abs(out.z1).max() < 1e-9  # the controller's own error: none at the resume
     t0, duration, off = ap._rejoin
-    assert duration[0] == pytest.approx(1.875 * np.hypot(*off[:2]) / cfg.failsafe.rejoin_speed_mps)
+    assert duration[0] == pytest.approx(min(1.875 * np.hypot(*off[:2]) / cfg.failsafe.rejoin_speed_mps,
+                                            cfg.failsafe.rejoin_max_s))
     extra = [np.hypot(*(ap._reference(t + s)).eta_dot[:2] - ap._reference(t + s, rejoin=False).eta_dot[:2])
              for s in np.linspace(0, duration[0], 50)]
-    assert max(extra) <= cfg.failsafe.rejoin_speed_mps * (1 + 1e-9)
+    # within rejoin_speed_mps, or faster as far as the ramp must to last rejoin_max_s at most
+    limit = max(cfg.failsafe.rejoin_speed_mps, 1.875 * np.hypot(*off[:2]) / cfg.failsafe.rejoin_max_s)
+    assert max(extra) <= limit * (1 + 1e-9)
     k_end = 700 + int(np.ceil(duration.max() / dt)) + 1
     for k in range(701, k_end + 1):
         vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)
     assert ap._rejoin is None
 
 
+def test_a_far_resume_rejoins_within_rejoin_max_s_without_overshooting():
+    """Every pose stream lost for 10 s (the heartbeat alive): the vehicle resumes ~5 m off; the
+    ramp, sped up to last failsafe.rejoin_max_s (8 s), brings it back without a saturated attack:
+    on the mission 2 s after the ramp, the heading swing a third of going straight for it."""
+    def fly_far(**changes):
+        res = fly(mission_config(**changes), T0 + 30, (Fault(T0, T0 + 10.0, dropout=True),))
+        err, after = res.pos_err(), res.window(T0 + 10.5, T0 + 30)
+        return err, res, after
+
+    err, res, after = fly_far()
+    assert err[res.window(T0 + 10.0, T0 + 10.6)].max() > 4.0  # far off at the resume
+    assert err[res.window(T0 + 20.0, T0 + 30)].max() < 0.15
+    swing = np.degrees(np.abs(res.e_true[after, 2])).max()
+    err0, res0, after0 = fly_far(**{"failsafe.rejoin_max_m": 0.3})  # straight for the mission
+    assert np.degrees(np.abs(res0.e_true[after0, 2])).max() > 2.5 * swing
+
+
 def test_a_vehicle_resuming_far_off_goes_straight_for_the_mission():
-    """Beyond failsafe.rejoin_max_m (a long hold: the mission has moved on) no rejoin ramp: the
-    vehicle saturates either way, and a slow ramp only delayed its return (10 s freeze: 50 s)."""
+    """Beyond failsafe.rejoin_max_m no rejoin ramp: the controller attacks the mission's error."""
     cfg = config_mod.replace(Config(), **{"failsafe.rejoin_max_m": 0.3})
     ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
     dt = ap.dt
