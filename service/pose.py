@@ -277,10 +277,10 @@ class GyroHeading:
     def agrees(self, yaw: float, ms: int) -> bool:
         """An out-of-order yaw against the integrated heading of its time (the newest entry
         before it, moved by its rate)."""
-        before = [h for h in self.history if h[0] <= ms]
-        if not before:
+        before = next((h for h in reversed(self.history) if h[0] <= ms), None)
+        if before is None:
             return False
-        h_ms, est, rate = before[-1]
+        h_ms, est, rate = before
         return abs(wrap(yaw - est - rate * (ms - h_ms) * 1e-3)) <= self.base
 
     def _take(self, yaw: float, rate: float, ms: int) -> None:
@@ -426,7 +426,6 @@ class PoseDecoder:
             g.reset()  # the vehicle clock went back after a silence: a reboot
             if gyro is not None:
                 gyro.reset()
-        err, allow = g.innovation([yaw], ms)
         if gyro is not None:
             verdict, off = gyro.judge(yaw, float(msg.yawspeed), ms)
             if verdict == "reject":
@@ -447,12 +446,11 @@ class PoseDecoder:
                                   f"({self._gyro_rejected} rejected)")
                 self._gyro_rejected = 0
             g.accept([yaw], ms)  # (the constant-rate track stays current for a vehicle whose rate stops)
-        elif err > allow and self.gate_yaw:
+        elif self.gate_yaw and (ea := g.innovation([yaw], ms))[0] > ea[1]:
             self.rejects["yaw_innovation"] += 1
-            relocated = g.reject([yaw], ms)
-            if not relocated:
-                self._gate_note(t_ns, f"yaw {math.degrees(err):.1f} deg off the prediction "
-                                      f"(gate {math.degrees(allow):.1f} deg)")
+            if not g.reject([yaw], ms):
+                self._gate_note(t_ns, f"yaw {math.degrees(ea[0]):.1f} deg off the prediction "
+                                      f"(gate {math.degrees(ea[1]):.1f} deg)")
                 return
             self._relocated(t_ns, None if g.step is None else f"yaw {math.degrees(g.step[0]):+.1f} deg",
                             (0.0, 0.0, 0.0 if g.step is None else g.step[0]))
