@@ -97,6 +97,7 @@ from auvftc.service.clock import ManualClock, MonotonicClock
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
+from auvftc.service.gcwatch import GcWatch
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
@@ -252,6 +253,7 @@ class Service:
         self._tasks: list[asyncio.Task[None]] = []
         self._sigints = 0
         self.deadline = ShutdownDeadline()
+        self.gc = GcWatch()
 
     # compatibility views of the pieces' state
     @property
@@ -668,8 +670,10 @@ class Service:
 
     async def _main(self) -> None:
         await self._start()
+        self.gc.freeze()  # start-up's objects out of the collector's way (service/gcwatch.py)
         self._tracking_since = time.monotonic()
-        await self.loop.run(self.duration_s)
+        with self.gc:
+            await self.loop.run(self.duration_s)
 
     async def run(self) -> dict[str, Any]:
         """Start up, track until the duration ends or a signal; returns the run's stats."""
@@ -711,7 +715,7 @@ class Service:
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
                 "delay_compensation": self._delay_stats(), "schedule": self.loop.latency_stats(),
-                "velocity": self._velocity_stats(),
+                "velocity": self._velocity_stats(), "gc": self.gc.stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
 

@@ -15,8 +15,9 @@ What is measured (docs/performance.md explains each figure and the targets):
   non-blocking hand-off), ticks back to back (the process may fall behind and drop then).
   ``tick_us_paced``: the same with a 2 ms idle (not timed) between ticks, as the real loop idles
   for most of its period.
-- ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime) at
-  50 Hz and 200 Hz against the SITL plant, with ``config/sitl_paper.yaml`` (rate overridden);
+- ``loop_lateness_ms``, ``missed_deadlines``, ``latency_ms``: ``auvftc sitl`` (realtime, 60 s;
+  5 s with ``--quick``) at 50 Hz and 200 Hz against the SITL plant, with
+  ``config/sitl_paper.yaml`` (the rate overridden, its pose streams requested at that rate);
   latency = pose frame arrival -> next MANUAL_CONTROL
   sent, from the raw frames in the service's MCAP (so it includes the wait for the next tick;
   ``schedule`` is the service's own account: pose-started ticks, pose -> setpoint p50 / p99).
@@ -37,7 +38,8 @@ What is measured (docs/performance.md explains each figure and the targets):
   path on 1 and 2 local workers, medians of :data:`CAMPAIGN_REPS` repetitions
   (``campaign_repetitions``).
 
-Figures that need the SITL processes are null with a ``reason`` when those fail.
+Figures that need the SITL processes are null with a ``reason`` when those fail. ``--report FILE``
+writes the figures against the performance targets as a Markdown table (:func:`report_markdown`).
 """
 
 from __future__ import annotations
@@ -63,12 +65,16 @@ from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.schema import Config
 
+REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="short runs (< 60 s in all), for CI smoke tests")
     p.add_argument("--skip-sitl", action="store_true", help="skip the SITL process runs (report them as null)")
+    p.add_argument("--report", metavar="FILE.md",
+                   help="also write the figures against their targets as a Markdown table into FILE.md, "
+                        f"between the lines {REPORT_BEGIN!r} and {REPORT_END!r} if it has them (else the whole file)")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -341,7 +347,12 @@ class RssMonitor:
 
 
 def _sitl_config(cfg: Config, rate_hz: float, directory: str) -> str:
-    return str(config_mod.write_resolved(config_mod.replace(cfg, **{"controller.rate_hz": rate_hz}),
+    """``cfg`` at ``rate_hz``, the pose streams it uses requested at that rate (a faster loop asks
+    for fresher poses), written where ``auvftc sitl`` can read it."""
+    pose = "LOCAL_POSITION_NED" if cfg.link.position_source == "local" else "GLOBAL_POSITION_INT"
+    rates = {f"link.stream_rates.{name}": max(getattr(cfg.link.stream_rates, name), rate_hz)
+             for name in (pose, "ATTITUDE")}
+    return str(config_mod.write_resolved(config_mod.replace(cfg, **{"controller.rate_hz": rate_hz, **rates}),
                                          Path(directory) / f"bench_{int(rate_hz)}hz.yaml"))
 
 
@@ -562,7 +573,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
         res.update(dict.fromkeys(null_keys))
         res["reason"] = "--skip-sitl"
         return res
-    rt_s = 5.0 if quick else 30.0
+    rt_s = 5.0 if quick else 60.0
     # the SITL figures use the SITL mission config (noise-free paper example): what is timed is
     # the loop, the link and the processes, not the tuning
     scfg = config_mod.load(str(config_mod.preset_dir() / "sitl_paper.yaml"))
@@ -639,10 +650,115 @@ def _fmt(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _get(res: dict[str, Any], *path: str) -> Any:
+    for k in path:
+        if not isinstance(res, dict) or res.get(k) is None:
+            return None
+        res = res[k]
+    return res
+
+
+def _n(v: Any, fmt: str = ".3g") -> str:
+    return "n/a" if v is None else format(v, fmt)
+
+
+def report_markdown(res: dict[str, Any]) -> str:
+    """The figures of one bench result against the targets of the performance issue, as a
+    Markdown table (``--report``): every number comes from ``res``; "met?" is computed."""
+    def row(name: str, measured: str, target: str, ok: bool | None) -> str:
+        return f"| {name} | {measured} | {target} | {'n/a' if ok is None else 'yes' if ok else 'no'} |"
+
+    def within(v: Any, limit: float) -> bool | None:
+        return None if v is None else v <= limit
+
+    def both(*oks: bool | None) -> bool | None:
+        return None if any(o is None for o in oks) else all(oks)
+
+    cs, tick = res["control_step_us"], res["tick_us"]
+    rt50, rt200 = _get(res, "realtime", "50hz"), _get(res, "realtime", "200hz")
+    load0, load1 = res["load_start"][0], res["load_end"][0]
+    lines = [f"`auvftc bench{' --quick' if res['quick'] else ''}` on {res['config']} ({res['rate_hz']:g} Hz, "
+             f"substeps {res['substeps']}, RBF N = {res['rbf_size']}), {res['cpu_count']} CPUs, load average "
+             f"(1 min) {load0:.2f} at the start, {load1:.2f} at the end. Generated by `--report`: no number "
+             "here is copied by hand.", "",
+             "| figure | measured | target | met? |", "|---|---|---|---|"]
+    lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs (dsc p50 "
+                     f"{cs['baselines']['dsc']['p50']:.1f}, pid {cs['baselines']['pid']['p50']:.1f})",
+                     "25 / 60 µs", both(within(cs["p50"], 25), within(cs["p99"], 60))))
+    paced = res.get("tick_us_paced")
+    lines.append(row("full tick (parse → tick → encode → record) p50 / p99",
+                     f"{tick['p50']:.0f} / {tick['p99']:.0f} µs"
+                     + (f" (paced: {paced['p50']:.0f} / {paced['p99']:.0f} µs)" if paced else ""),
+                     "p50 150 µs, p99 1 ms", both(within(tick["p50"], 150), within(tick["p99"], 1000))))
+    lines.append(row(f"offline simulate, {Path(res['config']).name}", f"{res['simulate_speedup']:.1f}× real time",
+                     "300×", res["simulate_speedup"] >= 300))
+    lines.append(row("offline simulate, paper_table3 at 1 kHz", f"{res['simulate_speedup_paper']:.1f}×", "30×",
+                     res["simulate_speedup_paper"] >= 30))
+    ls = res.get("lockstep_speedup")
+    lines.append(row("lockstep SITL over UDP (control loop)",
+                     "n/a" if ls is None else f"{ls:.1f}× ({res['lockstep_speedup_with_startup']:.1f}× with both "
+                     "start-ups and the summary)", "40×", None if ls is None else ls >= 40))
+    for name, r, p99 in (("50 Hz", rt50, 1.0), ("200 Hz", rt200, None)):
+        late, missed = _get(r, "loop_lateness_ms"), _get(r, "missed_deadlines")
+        dur = _get(r, "duration_s")
+        measured = ("n/a" if late is None else f"lateness p50 / p99 / max {late['p50']:.2f} / {late['p99']:.2f} / "
+                    f"{late['max']:.1f} ms; missed {missed} in {dur:g} s; compute p50 "
+                    f"{_n(_get(r, 'compute_us', 'p50'), '.0f')} µs")
+        target = ("p99 1 ms, 0 missed in 60 s" if p99 else "0 missed in 60 s")
+        ok = None if late is None else (missed == 0 and dur >= 60 and (p99 is None or late["p99"] <= p99))
+        lines.append(row(f"realtime {name} SITL", measured, target, ok))
+    for name, r in (("50 Hz", rt50), ("200 Hz", rt200)):
+        lat, sched = _get(r, "latency_ms"), _get(r, "schedule")
+        measured = "n/a" if lat is None else (
+            f"{lat['p50']:.2f} / {lat['p99']:.2f} ms from the log's raw frames"
+            + (f"; {sched['pose_ticks']} of {r['ticks']} ticks started by a pose" if sched else ""))
+        lines.append(row(f"pose arrival → setpoint sent, {name} p50 / p99", measured, "p50 2 ms",
+                         None if lat is None else lat["p50"] <= 2.0))
+    lines.append(row("recorder on the loop's thread", f"{res['recorder_us_per_tick']:.1f} µs per tick (the recorder "
+                     f"process: {res['recorder_writer_us_per_tick']:.0f} µs of CPU per tick)",
+                     "a non-blocking hand-off", None))
+    lv = res.get("live")
+    if lv and lv.get("live_us_per_tick") is not None:
+        lines.append(row("live view, a client on a typical layout", f"{lv['live_us_per_tick']:.1f} µs per tick, "
+                         f"{lv.get('missed_deadlines')} missed deadlines, {lv.get('received')} messages received",
+                         "≤ 50 µs, 0 missed", both(within(lv["live_us_per_tick"], 50),
+                                                   lv.get("missed_deadlines") == 0)))
+    if res.get("campaign_runs_per_s"):
+        rps, ovh = res["campaign_runs_per_s"], res["campaign_overhead"]
+        lines.append(row("campaign runs per second, 1 / 2 workers", f"{rps['1']:.2f} / {rps['2']:.2f} "
+                         f"({res['campaign_scaling_2w']:.2f}×); overhead {ovh['1']:.1%} / {ovh['2']:.1%}",
+                         "≥ 1.7×, ≤ 5 %", both(res["campaign_scaling_2w"] >= 1.7, max(ovh.values()) <= 0.05)))
+    lines.append(row("log size per simulated hour (no raw frames)", f"{res['log_bytes_per_sim_hour'] / 1e6:.0f} MB",
+                     "", None))
+    if res.get("peak_rss_mb"):
+        lines.append(row("service peak RSS", f"{res['peak_rss_mb']:.0f} MB", "", None))
+    lines += ["", "Control step against the RBF size (paper controller):", "",
+              "| RBF centres N | p50 | p99 |", "|---|---|---|"]
+    lines += [f"| {n} | {v['p50']:.1f} µs | {v['p99']:.1f} µs |" for n, v in res["control_step_by_rbf"].items()]
+    if res.get("reason"):
+        lines += ["", f"Not measured: {res['reason']}."]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(path: str | Path, res: dict[str, Any]) -> None:
+    """``report_markdown`` into ``path``: between its markers if it has them, else the whole file."""
+    p = Path(path)
+    table = report_markdown(res)
+    text = p.read_text(encoding="utf-8") if p.exists() else ""
+    head, sep, rest = text.partition(REPORT_BEGIN + "\n")
+    _, sep2, tail = rest.partition(REPORT_END)
+    if sep and sep2:
+        p.write_text(f"{head}{REPORT_BEGIN}\n{table}{REPORT_END}{tail}", encoding="utf-8")
+    else:
+        p.write_text(table, encoding="utf-8")
+
+
 def main(args: argparse.Namespace) -> int:
     from auvftc.config import load_config
 
     cfg = load_config(args)
     res = run_bench(cfg, args.quick, getattr(args, "skip_sitl", False))
+    if getattr(args, "report", None):
+        write_report(args.report, res)
     print(json.dumps(res) if args.json else _fmt(res), flush=True)
     return 0

@@ -184,7 +184,7 @@ def main(args: argparse.Namespace) -> int:
     m["log"] = stats["log"]
     m["controller"] = cfg.controller.kind
     m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
-                                                    "tracking_wall_s", "live", "vehicle_time", "schedule")}
+                                                    "tracking_wall_s", "live", "vehicle_time", "schedule", "gc")}
     m["interrupted"] = stats["interrupted"]
     print(json.dumps(m) if args.json else _format(m), flush=True)
     return 130 if stats["interrupted"] else 0

@@ -71,3 +71,26 @@ def test_campaign_figures(bench: dict) -> None:
         assert bench["campaign_runs_per_s"][k] == reps[0][k]["runs_per_s"]
         assert 1 <= reps[0][k]["tasks"] <= reps[0][k]["runs"]
     assert _positive(bench["campaign_scaling_2w"])
+
+
+def test_report_table_has_every_figure_and_judges_it_against_its_target(bench: dict, tmp_path) -> None:
+    from auvftc.tools.bench import REPORT_BEGIN, REPORT_END, report_markdown, write_report
+
+    table = report_markdown(bench)
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines() if line.startswith("| ")}
+    for figure in ("control step paper p50 / p99", "offline simulate, paper_table3 at 1 kHz",
+                   "lockstep SITL over UDP (control loop)", "realtime 50 Hz SITL", "realtime 200 Hz SITL",
+                   "pose arrival → setpoint sent, 50 Hz p50 / p99", "recorder on the loop's thread"):
+        assert figure in rows, figure
+    # a quick run's realtime legs last 5 s: a "0 missed in 60 s" target cannot be met by them
+    assert rows["realtime 200 Hz SITL"].endswith("| no |")
+    met = "yes" if bench["simulate_speedup_paper"] >= 30 else "no"
+    assert rows["offline simulate, paper_table3 at 1 kHz"].endswith(f"| {met} |")
+    assert f"{bench['load_start'][0]:.2f} at the start" in table
+    # into an existing document: only the part between the markers is replaced
+    doc = tmp_path / "performance.md"
+    doc.write_text(f"# Performance\n\nintro\n{REPORT_BEGIN}\nold table\n{REPORT_END}\n\nafter\n")
+    write_report(doc, bench)
+    text = doc.read_text()
+    assert text.startswith("# Performance\n\nintro\n") and text.endswith(f"{REPORT_END}\n\nafter\n")
+    assert "old table" not in text and table in text

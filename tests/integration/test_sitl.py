@@ -63,6 +63,9 @@ def test_realtime_mission_reports_loop_timing(tmp_path):
     assert np.all(np.abs(step) <= 0.35 * 20_000_000), step
     assert set(trig) <= {"pose", "deadline"} and m["service"]["schedule"]["pose_ticks"] == list(trig).count("pose")
     assert m["service"]["schedule"]["pose_to_setpoint_ms"]["n"] > 0
+    # start-up's objects frozen out of the collector: no full collection walks them while tracking
+    gcs = m["service"]["gc"]
+    assert gcs["frozen_objects"] > 10_000 and len(gcs["collections"]) == 3
     # (locking onto the pose stream moves the schedule by less than a period: one tick more at most)
     assert len(late) + lp["missed_deadlines"] <= 201 and sched[-1] - sched[0] < 4 * S
     assert m["plots"] and all(Path(p).is_file() for p in m["plots"])
