@@ -34,7 +34,9 @@ POSE_MSGS = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
 
 @dataclass(frozen=True)
 class Fault:
-    """From t0 to t1 [s]: a position offset (N, E) [m], a yaw offset [rad], or no pose at all."""
+    """From t0 to t1 [s]: a position offset (N, E) [m], a yaw offset [rad], or no pose at all;
+    ``moved`` (N, E [m], yaw [rad]) displaces the vehicle itself at t1 (where a frozen link's
+    vehicle turns up: the SITL plant catches up a SIGSTOP on its last command)."""
 
     t0: float
     t1: float
@@ -42,6 +44,7 @@ class Fault:
     yaw: float = 0.0
     dropout: bool = False
     streams: tuple[str, ...] = POSE_MSGS  # what a dropout drops
+    moved: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def active(self, t: float) -> bool:
         return self.t0 <= t < self.t1
@@ -122,6 +125,9 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
     for _k in range(n_ticks):
         for _ in range(per_tick):
             t = n * h
+            for f in faults:
+                if any(f.moved) and n == round(f.t1 / h):
+                    vehicle.x = vehicle.x + np.array([*f.moved, 0.0, 0.0, 0.0])
             for m in streams.poll(n, vehicle.x):
                 m = _faulty(m, t, faults, cfg)
                 if m is not None:

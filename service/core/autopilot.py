@@ -11,8 +11,8 @@ the controller tracks starts at the pose the vehicle resumed at and converges to
 on a smooth (quintic) ramp no faster than ``failsafe.rejoin_speed_mps`` / ``rejoin_rate_dps``
 on top of the mission's own motion (or over ``rejoin_max_s`` if that is longer), so the error
 the hold left is not attacked at full
-saturation (through the hydrodynamic coupling that knocks the heading); the record (``eta_d``,
-``e``) stays the mission's.
+saturation (through the hydrodynamic coupling that knocks the heading), and with no NN
+adaptation while it runs; the record (``eta_d``, ``e``) stays the mission's.
 ``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
 controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
 ``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`
@@ -258,20 +258,18 @@ class Autopilot:
             ref = self._reference(t)
             self.ctrl.resume(eta, ref)
             self._held = False
-        adapt = getattr(self.ctrl, "adapt", None)
         if coast:
             psi = eta[2]
             eta = self.ctrl.observer.eta_hat  # the prediction: no innovation
             if coast_yaw:
                 eta[2] = psi
-            if adapt:
-                self.ctrl.adapt = False  # nothing measured to learn from
         self._use_velocity(float(eta[2]), velocity)
+        adapt = self._pause_learning(coast)
         try:
             return self._control(t, eta, ref, self._record_ref(t))
         finally:
-            if coast and adapt:
-                self.ctrl.adapt = adapt
+            if adapt:
+                self.ctrl.adapt = True
 
     def _compensated(self, t: float, eta: np.ndarray, taken: tuple[float, float], coast: bool,
                      coast_yaw: bool, velocity: tuple[float, float, float] | None = None) -> TickOutput:
@@ -286,15 +284,13 @@ class Autopilot:
         plan = line.plan(t, eta, taken, not coast, not coast or coast_yaw, obs.eh, obs.nh, self.predict)
         obs.eh, obs.nh = plan.eh, plan.nh
         self._use_velocity(float(plan.eta[2]), velocity)
-        adapt = getattr(ctrl, "adapt", None)
-        if coast and adapt:
-            ctrl.adapt = False  # nothing measured to learn from
+        adapt = self._pause_learning(coast)
         try:
             t_ref = t + line.lead * self.dt
             out = self._control(t, plan.eta, self._reference(t_ref), self._record_ref(t_ref))
         finally:
-            if coast and adapt:
-                ctrl.adapt = adapt
+            if adapt:
+                ctrl.adapt = True
         if out.finite:
             nxt = line.commit(vec3(out.tau), self.predict)
             if nxt is not None:
@@ -306,6 +302,17 @@ class Autopilot:
             out = dataclasses.replace(out, eta=plan.now, eta_d=ref.eta, eta_d_dot=ref.eta_dot,
                                       e=np.array((x - xd, y - yd, wrap_float(psi - psid))))
         return out
+
+    def _pause_learning(self, coast: bool) -> bool:
+        """No NN adaptation this tick when coasting (nothing measured to learn from) or while the
+        rejoin ramp runs: a resume from far off is a transient the ramp shapes, saturated for
+        seconds, whose errors are not the model error the NN is for (learnt, they wound theta up
+        and biased the observer's velocity through f_hat for tens of seconds after a 10 s freeze).
+        True: adaptation was on and is paused (the caller turns it back on)."""
+        if (coast or self._rejoin is not None) and getattr(self.ctrl, "adapt", False):
+            self.ctrl.adapt = False
+            return True
+        return False
 
     def _record_ref(self, t: float):
         """The reference a tick records (the mission's; None: the one it tracks, no rejoin on)."""

@@ -104,6 +104,20 @@ def test_a_far_resume_rejoins_within_rejoin_max_s_without_overshooting():
     assert np.degrees(np.abs(res0.e_true[after0, 2])).max() > 2.5 * swing
 
 
+def test_a_saturated_resume_far_off_and_turned_away_settles_on_the_mission():
+    """A 10 s silent link after which the vehicle turns up 8.5 m further off and turned 80 deg (as
+    a SIGSTOPped plant catches up on its last command): the rejoin is saturated for seconds. With
+    no NN adaptation during the ramp the vehicle is back in its nominal band 15 s after the resume;
+    learning that transient wound theta up (|theta| 0.2 -> 16) and biased the observer's velocity
+    for tens of seconds (the same run then had 1.6 m RMS over 15-30 s after the resume)."""
+    moved = (8.5, 0.0, np.radians(80.0))
+    res = fly(mission_config(), T0 + 40, (Fault(T0 - 10.0, T0, dropout=True, moved=moved),), dated=True)
+    err = res.pos_err()
+    assert err[res.window(T0 + 0.5, T0 + 1.0)].min() > 10.0  # far off at the resume
+    assert np.sqrt(np.mean(err[res.window(T0 + 15, T0 + 30)] ** 2)) < 0.2
+    assert np.degrees(np.abs(res.e_true[res.window(T0 + 15, T0 + 40), 2])).max() < 5.0
+
+
 def test_a_vehicle_resuming_far_off_goes_straight_for_the_mission():
     """Beyond failsafe.rejoin_max_m no rejoin ramp: the controller attacks the mission's error."""
     cfg = config_mod.replace(Config(), **{"failsafe.rejoin_max_m": 0.3})
