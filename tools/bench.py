@@ -660,10 +660,6 @@ def _get(res: dict[str, Any], *path: str) -> Any:
     return res
 
 
-def _n(v: Any, fmt: str = ".3g") -> str:
-    return "n/a" if v is None else format(v, fmt)
-
-
 def report_markdown(res: dict[str, Any]) -> str:
     """The figures of one bench result against the targets of the performance issue, as a
     Markdown table (``--report``): every number comes from ``res``; "met?" is computed."""
@@ -703,10 +699,10 @@ def report_markdown(res: dict[str, Any]) -> str:
                      "start-ups and the summary)", "40×", None if ls is None else ls >= 40))
     for name, r, p99 in (("50 Hz", rt50, 1.0), ("200 Hz", rt200, None)):
         late, missed = _get(r, "loop_lateness_ms"), _get(r, "missed_deadlines")
-        dur = _get(r, "duration_s")
+        dur, compute = _get(r, "duration_s"), _get(r, "compute_us", "p50")
         measured = ("n/a" if late is None else f"lateness p50 / p99 / max {late['p50']:.2f} / {late['p99']:.2f} / "
                     f"{late['max']:.1f} ms; missed {missed} in {dur:g} s; compute p50 "
-                    f"{_n(_get(r, 'compute_us', 'p50'), '.0f')} µs")
+                    + ("n/a" if compute is None else f"{compute:.0f} µs"))
         target = ("p99 1 ms, 0 missed in 60 s" if p99 else "0 missed in 60 s")
         ok = None if late is None else (missed == 0 and dur >= 60 and (p99 is None or late["p99"] <= p99))
         lines.append(row(f"realtime {name} SITL", measured, target, ok))
