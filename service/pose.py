@@ -446,11 +446,12 @@ class PoseDecoder:
                                   f"({self._gyro_rejected} rejected)")
                 self._gyro_rejected = 0
             g.accept([yaw], ms)  # (the constant-rate track stays current for a vehicle whose rate stops)
-        elif self.gate_yaw and (ea := g.innovation([yaw], ms))[0] > ea[1]:
+        elif self.gate_yaw and (off := g.innovation([yaw], ms))[0] > off[1]:  # (error, allowance)
             self.rejects["yaw_innovation"] += 1
             if not g.reject([yaw], ms):
-                self._gate_note(t_ns, f"yaw {math.degrees(ea[0]):.1f} deg off the prediction "
-                                      f"(gate {math.degrees(ea[1]):.1f} deg)")
+                err, allow = off
+                self._gate_note(t_ns, f"yaw {math.degrees(err):.1f} deg off the prediction "
+                                      f"(gate {math.degrees(allow):.1f} deg)")
                 return
             self._relocated(t_ns, None if g.step is None else f"yaw {math.degrees(g.step[0]):+.1f} deg",
                             (0.0, 0.0, 0.0 if g.step is None else g.step[0]))

@@ -9,10 +9,10 @@ usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 
 The resume after a hold rejoins the mission (:meth:`Autopilot._start_rejoin`): the reference
 the controller tracks starts at the pose the vehicle resumed at and converges to the mission's
 on a smooth (quintic) ramp no faster than ``failsafe.rejoin_speed_mps`` / ``rejoin_rate_dps``
-on top of the mission's own motion (or over ``rejoin_max_s`` if that is longer), so the error
-the hold left is not attacked at full
-saturation (through the hydrodynamic coupling that knocks the heading), and with no NN
-adaptation while it runs; the record (``eta_d``, ``e``) stays the mission's.
+on top of the mission's own motion, but over ``rejoin_max_s`` at most (faster from farther off),
+so the error the hold left is not attacked at full saturation (through the hydrodynamic coupling
+that knocks the heading), and with no NN adaptation while it runs; the record (``eta_d``,
+``e``) stays the mission's.
 ``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
 controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
 ``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`

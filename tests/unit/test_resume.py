@@ -100,7 +100,7 @@ def test_a_far_resume_rejoins_within_rejoin_max_s_without_overshooting():
     assert err[res.window(T0 + 10.0, T0 + 10.6)].max() > 4.0  # far off at the resume
     assert err[res.window(T0 + 20.0, T0 + 30)].max() < 0.15
     swing = np.degrees(np.abs(res.e_true[after, 2])).max()
-    err0, res0, after0 = fly_far(**{"failsafe.rejoin_max_m": 0.3})  # straight for the mission
+    _, res0, after0 = fly_far(**{"failsafe.rejoin_max_m": 0.3})  # straight for the mission
     assert np.degrees(np.abs(res0.e_true[after0, 2])).max() > 2.5 * swing
 
 
