@@ -249,6 +249,32 @@ class DscConfig:
 
 
 @dataclass(frozen=True)
+class RobustConfig:
+    """The robust adaptive law (controller.adaptation: robust; docs/control_law.md)."""
+
+    weight_share: float = _f(
+        1.0, "projection bound: the network's force on an axis (M_hat theta^T phi) stays within this share of "
+        "actuation.limits (||theta_j|| <= share x (limit_j / M_hat_jj) / max ||phi||)", gt=0, le=10)
+    projection_eps: float = _f(
+        0.1, "smooth projection: the update's outward part fades out between ||theta_j||^2 = bound^2 / (1 + eps) "
+        "and bound^2", gt=0, le=1)
+    sigma: float = _f(0.0, "leakage of the robust law (controller.sigma is the paper law's): the projection bounds the "
+                      "weights without it", ge=0)
+    saturation: Literal["scale", "freeze", "off"] = _f(
+        "scale", "saturation-aware learning: scale = axis j's rate x the share of its command the actuators "
+        "applied (clip(tau_applied / tau_cmd, 0, 1)); freeze = no learning on a saturated axis; off = as (32)")
+    dead_zone: float = _f(
+        1.0, "noise-aware learning: no learning while the position (yaw) error is within dead_zone x the error "
+        "the fix noise leaves in the observer's pose (failsafe.position_noise_m at the position stream's rate, "
+        "failsafe.yaw_noise_deg at ATTITUDE's, through the observer's K1, K2), full rate beyond twice that; "
+        "0 = off", ge=0, le=10)
+    rate_aware: bool = _f(
+        True, "no faster learning than the position and yaw streams support (link.stream_rates of the position "
+        "source, ATTITUDE): full rate while the adaptive loop's bandwidth Gamma max||phi||^2 / k2 is at most half the "
+        "stream's rate, none from the rate on")
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     kind: Literal["paper", "dsc", "pid"] = _f("paper", "controller: paper | dsc | pid")
     rate_hz: float = _f(50.0, "control rate [Hz]", ge=10, le=5000)
@@ -281,6 +307,14 @@ class ControllerConfig:
     nominal_model: bool = _f(
         False, "f_hat = the model's -M^-1 (C + D) nu_hat + the NN (observer and law); false = the paper: the NN "
         "learns all of f(nu)")
+    adaptation: Literal["paper", "robust"] = _f(
+        "paper", "the adaptive law: paper = (32) as printed; robust = (32) with its weights projected onto a bound "
+        "set by the actuator limits, learning only from the part of the error the actuators acted on and not from "
+        "the fix noise (controller.robust)")
+    robust: RobustConfig = field(default_factory=RobustConfig)
+    start_ramp: bool = _f(
+        False, "at the start of tracking the reference starts at the vehicle and joins the mission on the rejoin "
+        "ramp (failsafe.rejoin_*), with no learning while it runs, so a far start is not attacked at saturation")
     pid: PidConfig = field(default_factory=PidConfig)
     dsc: DscConfig = field(default_factory=DscConfig)
 

@@ -72,6 +72,12 @@ controller:
   filter_r2: [30, 30, 10]
   gamma: 5
   sigma: 0.1
+  # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
+  # no learning from what the actuators could not apply, from fix noise, or faster than the position
+  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  adaptation: robust
+  # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
+  start_ramp: true
 trajectory:
   kind: circle
   radius: 5
@@ -98,6 +104,10 @@ failsafe:
   max_position_jump_m: 3
   max_speed_mps: 3
   conflict_action: stop
+  # The fixes' 1-sigma noise, as the service is told it (the pose gate's allowance and the robust
+  # law's dead zone): the simulated sensors' 0.02 m position, 0.1 deg yaw.
+  position_noise_m: 0.02
+  yaw_noise_deg: 0.1
 recorder:
   directory: logs
   raw_frames: true

@@ -25,6 +25,12 @@ controller:
   filter_r2: 30
   gamma: 5
   sigma: 0.1
+  # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
+  # no learning from what the actuators could not apply, from fix noise, or faster than the position
+  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  adaptation: robust
+  # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
+  start_ramp: true
 trajectory:
   kind: circle
   radius: 5
@@ -43,6 +49,10 @@ link:
   arm_on_start: false
   set_manual_on_start: false
 failsafe:
+  # Declare your fixes' 1-sigma noise: the pose gate's allowance and the robust law's dead zone are
+  # sized from it (the defaults, 0.2 m and 2 deg, stop the learning below ~0.13 m of error at 10 Hz).
+  position_noise_m: 0.2
+  yaw_noise_deg: 2.0
   pose_timeout_s: 0.5
   stop_timeout_s: 10
   stop_action: stop              # stop commanding: ArduSub's FS_PILOT_INPUT takes over

@@ -26,6 +26,8 @@ controller:
   filter_kappa: 1.0
   gamma: 30
   sigma: 1
+  adaptation: paper          # (32) as printed, no start ramp: the paper's method
+  start_ramp: false
 actuation:
   saturation: false
 trajectory:

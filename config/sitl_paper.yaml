@@ -37,6 +37,8 @@ controller:
   filter_r2: 30
   gamma: 30
   sigma: 1
+  adaptation: paper          # (32) as printed, no start ramp: the paper's method
+  start_ramp: false
 trajectory:
   kind: circle
   radius: 5

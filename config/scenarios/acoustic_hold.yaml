@@ -54,6 +54,12 @@ controller:
   filter_r2: 30
   gamma: 5
   sigma: 0.1
+  # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
+  # no learning from what the actuators could not apply, from fix noise, or faster than the position
+  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  adaptation: robust
+  # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
+  start_ramp: true
   dsc:
     k1: [3, 3, 3]
     k2: [5, 5, 10]
@@ -80,10 +86,13 @@ link:
 # next one (the hold waits longer than that), the gate is told the fixes' noise, and in a second
 # between fixes this vehicle (60 N on 26 kg) can do more than the default 0.1 m/s^2 of unmodelled
 # acceleration: with the defaults the gate rejected the vehicle's real motion as outliers and coasted.
-# Offline (auvftc simulate) there is no gate or pose timeout: these change nothing there.
+# Offline (auvftc simulate) there is no gate or pose timeout; the noise sizes the robust law's dead zone.
 failsafe:
   pose_timeout_s: 2.5
-  position_noise_m: 0.3
   max_accel_mps2: 1.0
+  # The fixes' 1-sigma noise, as the service is told it (the pose gate's allowance and the robust
+  # law's dead zone): the simulated sensors' 0.3 m position, 0.5 deg yaw.
+  position_noise_m: 0.3
+  yaw_noise_deg: 0.5
 sim:
   lockstep_step_s: 0.02

@@ -47,6 +47,12 @@ controller:
   filter_r2: 30
   gamma: 5
   sigma: 0.1
+  # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
+  # no learning from what the actuators could not apply, from fix noise, or faster than the position
+  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  adaptation: robust
+  # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
+  start_ramp: true
   dsc:
     k1: [3, 3, 3]
     k2: [5, 5, 10]
@@ -87,3 +93,8 @@ link:
   param_check_timeout_s: 0.3
 sim:
   lockstep_step_s: 0.02
+failsafe:
+  # The fixes' 1-sigma noise, as the service is told it (the pose gate's allowance and the robust
+  # law's dead zone): the simulated sensors' 0.05 m position, 0.5 deg yaw.
+  position_noise_m: 0.05
+  yaw_noise_deg: 0.5

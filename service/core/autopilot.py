@@ -128,12 +128,16 @@ class Autopilot:
         return self.reference is not None
 
     def start(self, t: float, eta: np.ndarray) -> None:
-        """Anchor the reference (relative trajectories start at eta) and initialise states."""
+        """Anchor the reference (relative trajectories start at eta) and initialise states; with
+        ``controller.start_ramp`` the reference starts at eta and joins the mission on the rejoin
+        ramp (:meth:`_start_rejoin`), learning paused while it runs."""
         self.t0 = t
         self.offset = np.zeros(3)
         self._rejoin = None
         self.reference = make_reference(self.cfg.trajectory, eta)
-        self.ctrl.start(np.asarray(eta, dtype=float), self.reference.sample(0.0))
+        if self.cfg.controller.start_ramp:  # a far start joins the mission as a resume does
+            self._start_rejoin(t, np.asarray(eta, dtype=float))
+        self.ctrl.start(np.asarray(eta, dtype=float), self._reference(t))
         if self.delay is not None:
             self.delay.reset()
 

@@ -45,6 +45,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from auvftc.schema import Config
+from auvftc.service.core.adaptation import RobustLaw
 from auvftc.service.core.command_filter import CommandFilter, FilterGains, filter_rate, filter_step
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.model import VesselModel
@@ -265,7 +266,9 @@ class PaperController:
         self.rbf = RBF.grid(o.rbf.u_grid, o.rbf.v_grid, o.rbf.r_grid, o.rbf.width)
         self.observer = NNObserver(ObserverGains(_f3(o.K1), _f3(o.K2)))
         self.filter = CommandFilter(FilterGains(_f3(c.filter_r1), _f3(c.filter_r2), float(c.filter_kappa)))
-        self.nn = NNWeights(self.rbf)  # theta_hat and phi(nu_hat) of the current sub-step
+        # theta_hat and phi(nu_hat) of the current sub-step; adaptation robust: projected (adaptation.py)
+        self.robust = RobustLaw(cfg, self.model, self.rbf) if c.adaptation == "robust" else None
+        self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
         self.q1: Vec3 = ZERO3  # xi1, xi2 as floats
         self.q2: Vec3 = ZERO3
         self.law_gains: LawGains | None = None  # made at start() from the gain attributes
@@ -307,6 +310,8 @@ class PaperController:
         fractional = any(s1) or any(s2)
         self.law_gains = LawGains(_f3(self.k1), _f3(self.k2), s1, s2, float(self.r), fractional)
         self.comp_gains = CompensationGains(_f3(self.C1), _f3(self.C2), s1, s2, float(self.r), fractional)
+        if self.robust is not None:
+            self.robust.set_gains(float(self.gamma), _f3(self.k2))
 
     # ------------------------------------------------------------------ per tick
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
@@ -381,7 +386,9 @@ class PaperController:
         else:
             windup = ZERO3
         m_tau = model.solve_M(*tau_a)  # M^-1 tau_applied, held over the sub-steps
-        h_gamma, decay = h * self.gamma, 1.0 - h * self.sigma
+        robust = self.robust
+        h_gamma, decay = h * self.gamma, 1.0 - h * (self.sigma if robust is None else robust.sigma)
+        applied = robust.applied(law.tau, tau_a) if robust is not None and self.adapt else None
         for k in range(self.substeps):
             if k:
                 law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)
@@ -393,8 +400,10 @@ class PaperController:
             elif aw:  # dsc: xi2 with only the anti-windup input of (20), xi2_dot = -C2 xi2 + windup
                 q2 = windup_step(h, q2, cg.C2, windup)
             if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
-                nn.step(law.nu2 if self.nn_law == "tracking" else _adapt_signal(self.nn_law, law, self._nn_w),
-                        h_gamma, decay)
+                drive = law.nu2 if self.nn_law == "tracking" else _adapt_signal(self.nn_law, law, self._nn_w)
+                if robust is not None:  # x the applied, fix-rate and dead-zone shares
+                    drive = robust.drive(drive, law.z1, applied)
+                nn.step(drive, h_gamma, decay)
         obs.eh, obs.nh, filt.p1, filt.p2 = eh, nh, p1, p2
         if comp or aw:
             self.q1, self.q2 = q1, q2

@@ -11,6 +11,9 @@
     (21)       alpha1 = J^T (-k1 z1 + X_d_dot - s1 sig(nu1)^r)
     (22)       tau = M (-k2 z2 + X_2c_dot - J^T z1 - f_hat - s2 sig(nu2)^r)
     (32)       theta_dot = Gamma phi nu2^T - sigma theta
+    robust     per column j: theta_j_dot = Proj(theta_j, Gamma phi d_j - sigma theta_j), d = nu2 x applied share x
+               fix-rate share x dead zone; Proj the smooth projection onto ||theta_j|| <= bar_j (Lavretsky & Wise
+               2013, Sec. 11.4), the Euler step then cut radially back to bar_j
     f_hat = theta^T phi(nu_hat) [- M^-1 (C(nu_hat) + D(nu_hat)) nu_hat with the nominal model],
     phi_i(x) = exp(-||x - mu_i||^2 / b^2)
 """
@@ -80,6 +83,87 @@ def adaptive_law(theta, phi, nu2, gamma, sigma):
     return gamma * np.outer(phi, nu2) - sigma * theta
 
 
+# ---------------------------------------------------------------------- the robust law
+def phi_norm_max(centres: np.ndarray, width: float, spacing: float) -> float:
+    """max ||phi(x)|| over a grid of the centres' box at ``spacing`` (a lower bound of the sup)."""
+    lo, hi = centres.min(axis=0), centres.max(axis=0)
+    axes = [np.arange(a, b + spacing / 2, spacing) for a, b in zip(lo, hi)]
+    pts = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
+    return float(max(np.linalg.norm(rbf(centres, width, x)) for x in pts))
+
+
+def accel_box_ok(Mm: np.ndarray, f_max: np.ndarray, limits: np.ndarray) -> bool:
+    """Every corner of the box |f_j| <= f_max_j gives |M f| within the limits."""
+    corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3, indexing="ij")).reshape(3, -1).T * f_max
+    return bool(np.all(np.abs(corners @ Mm.T) <= limits * (1 + 1e-12)))
+
+
+def projection(theta: np.ndarray, y: np.ndarray, bar: float, eps: float) -> np.ndarray:
+    """Proj(theta, y) onto ||theta|| <= bar: y, less its outward part scaled by f(theta) in [0, 1]
+    on the shell bar^2 / (1 + eps) <= ||theta||^2 <= bar^2."""
+    f = ((1 + eps) * theta @ theta - bar**2) / (eps * bar**2)
+    grad = 2 * (1 + eps) * theta / (eps * bar**2)  # of f
+    if f > 0 and y @ grad > 0:
+        return y - np.outer(grad, grad) @ y / (grad @ grad) * f
+    return y
+
+
+def robust_step(theta, phi, drive, gamma, sigma, bars, eps, h) -> np.ndarray:
+    """One explicit Euler step of the projected law per column, then the cut back to the bound."""
+    out = theta.copy()
+    for j in range(theta.shape[1]):
+        y = gamma * phi * drive[j] - sigma * theta[:, j]
+        col = theta[:, j] + h * projection(theta[:, j], y, bars[j], eps)
+        n = np.linalg.norm(col)
+        out[:, j] = col * bars[j] / n if n > bars[j] else col
+    return out
+
+
+def applied_share(tau_cmd, tau_applied, mode: str, limits) -> np.ndarray:
+    """Per axis, what of the command the actuators applied: scale clip(tau_a / tau_c, 0, 1) (1 for a
+    command within 1e-6 of a limit of 0), freeze 1 within 1 % of the limit else 0, off 1."""
+    if mode == "off":
+        return np.ones(3)
+    if mode == "freeze":
+        return (np.abs(tau_applied - tau_cmd) <= 0.01 * limits).astype(float)
+    small = np.abs(tau_cmd) <= 1e-6 * limits
+    return np.where(small, 1.0, np.clip(tau_applied / np.where(small, 1.0, tau_cmd), 0.0, 1.0))
+
+
+def observer_noise(sigma, rate, K1, K2) -> float:
+    """The 1-sigma error of eta_hat from white fix noise held over 1 / rate: the integral of
+    |(K1 s + K2) / (s^2 + K1 s + K2)|^2 over the fix noise's density sigma^2 / rate, computed
+    numerically (at most the fix's own sigma)."""
+    W = 2000.0
+    w = np.linspace(-W, W, 400001)
+    s = 1j * w
+    H2 = np.abs((K1 * s + K2) / (s * s + K1 * s + K2)) ** 2
+    integral = float(((H2[1:] + H2[:-1]) / 2 * np.diff(w)).sum()) + 2 * K1**2 / W  # + the tails ~ K1^2 / w^2
+    var = sigma**2 / rate * integral / (2 * np.pi)
+    return float(min(sigma, np.sqrt(var)))
+
+
+def dead_zone(error, floor) -> float:
+    return 1.0 if floor <= 0 else float(np.clip(abs(error) / floor - 1.0, 0.0, 1.0))
+
+
+def robust_drive(nu2, z1, applied, rate, floor_xy, floor_yaw) -> np.ndarray:
+    g = np.array([dead_zone(np.hypot(z1[0], z1[1]), floor_xy)] * 2 + [dead_zone(z1[2], floor_yaw)])
+    return nu2 * applied * rate * g
+
+
+@dataclass(frozen=True)
+class Robust:
+    bars: np.ndarray
+    eps: float
+    sigma: float
+    saturation: str
+    limits: np.ndarray
+    rate: np.ndarray  # fix-rate share per axis
+    floor_xy: float
+    floor_yaw: float
+
+
 @dataclass(frozen=True)
 class Gains:
     k1: np.ndarray
@@ -105,6 +189,7 @@ class Gains:
     compensation: bool
     adapt: bool
     anti_windup: bool
+    robust: Robust | None = None
 
 
 @dataclass(frozen=True)
@@ -174,7 +259,12 @@ def tick(g: Gains, st: State, eta, eta_d, eta_d_dot, dt: float, saturate) -> tup
             new.update(xi1=st.xi1 + h * d1, xi2=st.xi2 + h * d2)
         elif g.anti_windup:  # dsc: xi2 with only the anti-windup input of (20)
             new.update(xi2=st.xi2 + h * (-g.C2 * st.xi2 + windup))
-        if g.adapt:
+        if g.adapt and g.robust is not None:
+            rb = g.robust
+            drive = robust_drive(lw.nu2, lw.z1, applied_share(first.tau, tau_a, rb.saturation, rb.limits), rb.rate,
+                                 rb.floor_xy, rb.floor_yaw)
+            new["theta"] = robust_step(st.theta, lw.phi, drive, g.gamma, rb.sigma, rb.bars, rb.eps, h)
+        elif g.adapt:
             new["theta"] = st.theta + h * adaptive_law(st.theta, lw.phi, lw.nu2, g.gamma, g.sigma)
         st = replace(st, **new)
     return first, tau_a, st

@@ -13,12 +13,14 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from reference import core as ref
 from reference import plant as ref_plant
 
-from auvftc.schema import Config
+from auvftc.schema import Config, RobustConfig, StreamRates
+from auvftc.service.core.adaptation import BoundedWeights, accel_limits, applied_share, noise_floor, phi_max
 from auvftc.service.core.command_filter import FilterGains, filter_rate, filter_step
 from auvftc.service.core.controller import (
     CompensationGains,
@@ -185,6 +187,76 @@ def test_rbf_and_adaptive_law_32(seed, nu_hat, nu2, gamma, sigma, h):
     close(nn.theta, expected, np.abs(theta) + h * gamma * np.outer(phi, np.abs(A(nu2))) * 1e2)
 
 
+# ---------------------------------------------------------------------- the robust law
+@SETTINGS
+@given(st.integers(0, 2**31), st.tuples(*[st.floats(-2, 2)] * 3), vec, st.floats(0.1, 50.0), st.floats(0.0, 2.0),
+       step, st.tuples(*[st.floats(0.05, 5.0)] * 3), st.floats(0.01, 1.0), st.sampled_from([0.3, 0.95, 1.0, 1.5]))
+def test_projected_adaptive_law(seed, nu_hat, drive, gamma, sigma, h, bars, eps, size):
+    """BoundedWeights.step = one Euler step of the projected law per column, cut back to the
+    bound; ``size`` puts theta inside, on the projection's shell, at or beyond the bound."""
+    rbf = RBF.grid((-2.0, 2.0, 3), (-1.0, 1.0, 3), (-1.0, 1.0, 3), 0.8)
+    theta = np.random.default_rng(seed).normal(0.0, 1.0, (rbf.size, 3))
+    theta *= size * A(bars) / np.linalg.norm(theta, axis=0)
+    nn = BoundedWeights(rbf, bars, eps)
+    nn.theta = theta
+    nn.evaluate(nu_hat)
+    phi = ref.rbf(rbf.centres, 0.8, A(nu_hat))
+    drive = A(drive) * 20.0
+    nn.step(tuple(drive.tolist()), h * gamma, 1.0 - h * sigma)
+    expected = ref.robust_step(theta, phi, drive, gamma, sigma, A(bars), eps, h)
+    close(nn.theta, expected, np.abs(theta) + h * gamma * np.outer(phi, np.abs(drive)) * 1e2 + A(bars) * 1e2)
+    norms = np.linalg.norm(nn.theta, axis=0)
+    assert np.all(norms <= A(bars) * (1 + 1e-9) + 1e-12) or size > 1.0  # from beyond, one step cuts it back
+    assert np.all(norms <= np.maximum(A(bars), np.linalg.norm(theta, axis=0)) * (1 + 1e-9))
+    close(nn._t2, norms**2, norms**2 * 1e3 + 1e-300)  # the carried squared norms are the norms
+
+
+@SETTINGS
+@given(vec, vec, st.sampled_from(["scale", "freeze", "off"]), st.floats(0.0, 1.2))
+def test_applied_share(tau_cmd, frac, mode, clip_at):
+    """How much of each axis' command was applied, the three ways the law can take it."""
+    limits = A((60.0, 60.0, 15.0))
+    cmd = A(tau_cmd) * 40.0
+    applied = np.clip(cmd, -clip_at * limits, clip_at * limits)
+    from auvftc.service.core.adaptation import RobustLaw
+
+    law = RobustLaw.__new__(RobustLaw)
+    law.saturation, law.tiny, law.tolerance = mode, tuple(1e-6 * limits), tuple(0.01 * limits)
+    fast = law.applied(tuple(cmd.tolist()), tuple(applied.tolist()))
+    close(fast, ref.applied_share(cmd, applied, mode, limits), np.ones(3))
+    if mode == "scale":
+        close(applied_share(tuple(cmd.tolist()), tuple(applied.tolist()), law.tiny), fast, np.ones(3))
+
+
+@SETTINGS
+@given(st.floats(0.001, 1.0), st.sampled_from([1.0, 5.0, 10.0, 50.0]), st.floats(0.5, 10.0), st.floats(0.5, 50.0))
+def test_noise_floor_is_the_observer_filtered_fix_noise(sigma, rate, K1, K2):
+    fast = noise_floor(sigma, rate, sigma, rate, (K1, K1, K1), (K2, K2, K2))
+    expected = ref.observer_noise(sigma, rate, K1, K2)
+    close(fast, np.full(3, expected), np.full(3, expected * 1e6))  # the reference integrates numerically
+
+
+@pytest.mark.parametrize("grid", [((-1.0, 2.0, 5), (-1.0, 1.0, 5), (-1.0, 1.0, 5), 0.6),
+                                  ((-2.0, 2.0, 3), (-1.0, 1.0, 4), (-0.5, 0.5, 2), 0.8),
+                                  ((0.0, 1.0, 1), (-1.0, 1.0, 3), (-1.0, 1.0, 6), 0.3)])
+def test_phi_max_is_the_sup_of_the_activations(grid):
+    rbf = RBF.grid(*grid)
+    fast = phi_max(rbf)
+    sampled = ref.phi_norm_max(rbf.centres, grid[3], 0.05)
+    assert sampled <= fast * (1 + 1e-12) and fast <= sampled * (1 + 2e-3)
+
+
+@SETTINGS
+@given(vessel(), st.tuples(*[st.floats(1.0, 200.0)] * 3))
+def test_accel_limits_keep_the_networks_force_within_the_limits(model, limits):
+    """Every acceleration in the box f_max gives M_hat f within the limits, and the box is tight on
+    some row (no smaller than it must be)."""
+    f = A(accel_limits(model, limits))
+    Mm = ref_plant.M(model)
+    assert ref.accel_box_ok(Mm, f, A(limits))
+    assert np.any(np.isclose(np.abs(Mm) @ f, A(limits), rtol=1e-9))
+
+
 # ---------------------------------------------------------------------- a whole tick
 @st.composite
 def controller_case(draw):
@@ -211,6 +283,13 @@ def controller_case(draw):
         "controller.filter_r1": draw(st.floats(1, 30)), "controller.filter_r2": draw(st.floats(1, 30)),
         "controller.filter_kappa": draw(st.floats(1, 10)),
         "controller.gamma": draw(st.floats(0.1, 30)), "controller.sigma": draw(st.floats(0, 1)),
+        "controller.adaptation": draw(st.sampled_from(["paper", "robust"])),
+        "controller.robust": RobustConfig(
+            sigma=draw(st.floats(0, 1)), saturation=draw(st.sampled_from(["scale", "freeze", "off"])),
+            dead_zone=draw(st.floats(0, 3)), weight_share=draw(st.floats(0.05, 2)),
+            projection_eps=draw(st.floats(0.01, 1)), rate_aware=draw(st.booleans())),
+        "failsafe.position_noise_m": draw(st.floats(0.01, 1.0)), "failsafe.yaw_noise_deg": draw(st.floats(0.1, 5)),
+        "link.stream_rates": StreamRates(GLOBAL_POSITION_INT=draw(st.sampled_from([1.0, 10.0]))),
         "controller.rate_hz": draw(st.sampled_from([20.0, 50.0, 200.0])),
         "observer.K1": draw(st.tuples(*[st.floats(0.5, 10)] * 3)),
         "observer.K2": draw(st.tuples(*[st.floats(0.5, 50)] * 3)),
@@ -247,8 +326,15 @@ def test_one_controller_tick_matches_the_equations(case):
         ctrl.xi2 = state["xi2"]
     else:
         state["xi1"] = state["xi2"] = np.zeros(3)
-    ctrl.theta = theta
     c, o, a = cfg.controller, cfg.observer, cfg.actuation
+    rb = None
+    if ctrl.robust is not None:  # theta drawn around the bound: inside, on the projection's shell, beyond
+        theta *= draw_size(theta_seed) * A(ctrl.robust.bounds) / np.linalg.norm(theta, axis=0)
+        law = ctrl.robust
+        rb = ref.Robust(bars=A(law.bounds), eps=c.robust.projection_eps, sigma=c.robust.sigma,
+                        saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor[0],
+                        floor_yaw=law.floor[1])
+    ctrl.theta = theta
     own = c.dsc if ctrl.name == "dsc" else None
     frac = ctrl.name == "paper"
     g = ref.Gains(
@@ -260,7 +346,7 @@ def test_one_controller_tick_matches_the_equations(case):
         K1=A(o.K1) * np.ones(3), K2=A(o.K2) * np.ones(3), gamma=c.gamma, sigma=c.sigma,
         centres=ctrl.rbf.centres, width=o.rbf.width, model=VesselModel.from_config(cfg.model),
         nominal=c.nominal_model, use_estimate=c.feedback == "observer", substeps=c.substeps,
-        compensation=ctrl.compensation, adapt=c.adapt, anti_windup=a.saturation and a.anti_windup)
+        compensation=ctrl.compensation, adapt=c.adapt, anti_windup=a.saturation and a.anti_windup, robust=rb)
     limits = A(a.limits)
 
     def saturate(tau):
@@ -287,6 +373,10 @@ def test_one_controller_tick_matches_the_equations(case):
     close(ctrl.xi1, after.xi1, scale)
     close(ctrl.xi2, after.xi2, scale)
     close(ctrl.theta, after.theta, np.abs(after.theta) + scale)
+
+
+def draw_size(seed: int) -> float:
+    return (0.5, 0.97, 1.0, 1.2)[seed % 4]
 
 
 # ---------------------------------------------------------------------- the plant

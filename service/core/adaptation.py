@@ -1,0 +1,216 @@
+"""The robust adaptive law (``controller.adaptation: robust``): (32) bounded, saturation-aware and
+noise-aware, on floats (docs/control_law.md, "The robust adaptive law").
+
+Per output axis j (column theta_j of theta_hat, N x 3), with the drive d = w * g * nu2:
+
+    y_j = Gamma phi d_j - sigma theta_j                                   (32) with the drive d
+    theta_j_dot = Proj(theta_j, y_j)                                      projection onto ||theta_j|| <= bar_j
+    Proj(theta, y) = y - f(theta) (theta^T y / ||theta||^2) theta   if f(theta) > 0 and theta^T y > 0, else y
+    f(theta) = ((1 + eps) ||theta||^2 - bar^2) / (eps bar^2)
+
+(the smooth projection operator of Lavretsky & Gibson 2011, Lavretsky & Wise 2013 Sec. 11.4;
+Ioannou & Sun 1996 Sec. 4.5 for the plain projection), then the Euler step's overshoot is cut
+radially back to bar_j. The bound: |theta_j^T phi| <= ||theta_j|| ||phi|| <= bar_j phi_max, so
+with bar_j = share * f_max_j / phi_max the network's acceleration on axis j stays within f_max_j,
+the largest acceleration whose force M_hat f fits the actuator limits (:func:`accel_limits`).
+
+- w_j (saturation): the share of axis j's command the actuators applied, clip(tau_a / tau_c, 0, 1)
+  (:func:`applied_share`): nothing is learnt from the part of the error the actuators could not act on.
+- g (noise): a smooth dead zone on the position error, 0 within the error the position noise alone
+  makes in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from auvftc.schema import Config
+from auvftc.service.core.frames import Vec3, vec3
+from auvftc.service.core.model import VesselModel
+from auvftc.service.core.observer import NNWeights
+from auvftc.service.core.rbf import RBF
+
+
+def phi_max(rbf: RBF) -> float:
+    """sup over x of ||phi(x)|| (the Gaussian sum ||phi||^2 peaks inside the centres' hull): a grid
+    search on the centres' box at a quarter of the finest spacing, then mean-shift ascent from the
+    best point (each step moves to the weighted mean of the centres, a local maximum's fixed point)."""
+    c = rbf.centres
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    axes = []
+    for k in range(c.shape[1]):
+        vals = np.unique(c[:, k])
+        step = np.diff(vals).min() / 4.0 if len(vals) > 1 else 1.0
+        axes.append(np.arange(lo[k], hi[k] + step / 2, step))
+    pts = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
+    inv = 2.0 * rbf.inv_b2  # ||phi||^2 = sum exp(-2 ||x - mu||^2 / b^2)
+    d2 = ((pts[:, None, :] - c[None, :, :]) ** 2).sum(axis=2)
+    s = np.exp(-inv * d2).sum(axis=1)
+    x = pts[int(np.argmax(s))]
+    for _ in range(200):
+        w = np.exp(-inv * ((c - x) ** 2).sum(axis=1))
+        nxt = w @ c / w.sum()
+        if np.abs(nxt - x).max() < 1e-12:
+            break
+        x = nxt
+    best = max(float(s.max()), float(np.exp(-inv * ((c - x) ** 2).sum(axis=1)).sum()))
+    return math.sqrt(best)
+
+
+def accel_limits(model: VesselModel, limits: Vec3) -> Vec3:
+    """f_max: per axis the largest |f_j| such that every f with |f_j| <= f_max_j has |M_hat f| within
+    the limits on every axis. Diagonal M_hat: limits / diag(M_hat). With the sway-yaw coupling
+    m23, m32 the axes' shares shrink by the worst row's overshoot (|M_hat| f0 / limits, f0 = the
+    diagonal's)."""
+    M = np.array([[model.m11, 0.0, 0.0], [0.0, model.m22, model.m23], [0.0, model.m32, model.m33]])
+    lim = np.asarray(limits, dtype=float)
+    f0 = lim / np.diag(M)
+    over = np.abs(M) @ f0 / lim  # >= 1, 1 on an uncoupled row
+    f = np.array([f0[j] / over[M[:, j] != 0].max() for j in range(3)])
+    return float(f[0]), float(f[1]), float(f[2])
+
+
+def applied_share(tau_cmd: Vec3, tau_applied: Vec3, tiny: Vec3) -> Vec3:
+    """w_j = clip(tau_a_j / tau_c_j, 0, 1): how much of axis j's command the actuators applied (1 for
+    a command within ``tiny`` of zero: no saturation to speak of)."""
+    out = []
+    for c, a, t in zip(tau_cmd, tau_applied, tiny):
+        out.append(1.0 if abs(c) <= t else min(max(a / c, 0.0), 1.0))
+    return out[0], out[1], out[2]
+
+
+def noise_floor(position_noise_m: float, position_rate_hz: float, yaw_noise_rad: float, yaw_rate_hz: float,
+                K1: Vec3, K2: Vec3) -> Vec3:
+    """The 1-sigma error white fix noise leaves in the observer's pose, per axis [m, m, rad].
+
+    A fix held over its interval 1/f is noise of one-sided density 2 sigma^2 / f at low frequency;
+    the observer (6) passes it to eta_hat through (K1 s + K2) / (s^2 + K1 s + K2) (its kinematic
+    part), whose noise bandwidth is (K1^2 + K2) / (4 K1) Hz: variance sigma^2 min(1, 2 B / f).
+    """
+    out = []
+    for sigma, rate, k1, k2 in ((position_noise_m, position_rate_hz, K1[0], K2[0]),
+                                (position_noise_m, position_rate_hz, K1[1], K2[1]),
+                                (yaw_noise_rad, yaw_rate_hz, K1[2], K2[2])):
+        band = (k1 * k1 + k2) / (4.0 * k1)
+        out.append(sigma * math.sqrt(min(1.0, 2.0 * band / rate)) if rate > 0 else sigma)
+    return out[0], out[1], out[2]
+
+
+def rate_share(gamma: float, phi_max: float, k2: Vec3, fix_rates: Vec3, control_rate: float) -> Vec3:
+    """Per axis, how much of the adaptation the fix rate supports: 1 while the adaptive loop's
+    bandwidth w_a = Gamma phi_max^2 / k2 (theta integrates nu2 into f_hat at Gamma ||phi||^2, and
+    the velocity loop turns an f_hat error into nu2 at 1 / k2) is at most half the fix rate
+    (w_a T <= 0.5, T = 1 / fix rate: a sampled loop's rule of thumb), falling linearly to 0 at
+    w_a T = 1. A rate of 0 (unknown) counts as the control rate."""
+    out = []
+    for k, f in zip(k2, fix_rates):
+        T = 1.0 / (f if f > 0 else control_rate)
+        out.append(min(max(2.0 - 2.0 * (gamma * phi_max * phi_max / k) * T, 0.0), 1.0))
+    return out[0], out[1], out[2]
+
+
+def dead_zone(error: float, floor: float) -> float:
+    """g = 0 for |error| <= floor, rising linearly to 1 at 2 floor (continuous: no switching)."""
+    if floor <= 0.0:
+        return 1.0
+    return min(max(abs(error) / floor - 1.0, 0.0), 1.0)
+
+
+class BoundedWeights(NNWeights):
+    """theta_hat under the projection (module docstring): each Euler step of the robust law is, per
+    column, theta_j <- a_j theta_j + b_j phi like (32)'s (so one (3 x 4) @ (4 x N) product as in
+    :class:`NNWeights`), with a_j reduced by the projection and both scaled back at the bound. The
+    squared column norms are carried along (from theta_j^T phi, which :meth:`evaluate` returns, and
+    phi^T phi), so the step needs no norm of theta."""
+
+    def __init__(self, rbf: RBF, bounds: Vec3, eps: float = 0.1):
+        super().__init__(rbf)
+        self.bounds = bounds
+        self.eps = eps
+        self._t2 = [0.0, 0.0, 0.0]  # ||theta_j||^2
+        self._p: list[float] = [0.0, 0.0, 0.0]  # theta_j^T phi of the last evaluate
+        self._q = 0.0  # phi^T phi of the last evaluate
+
+    @NNWeights.theta.setter
+    def theta(self, value: np.ndarray) -> None:
+        NNWeights.theta.fset(self, value)
+        t = self._views[self._cur][0]
+        self._t2 = np.einsum("ij,ij->i", t, t).tolist()
+
+    def evaluate(self, nu_hat: tuple[float, float, float]) -> list[float]:
+        out = super().evaluate(nu_hat)
+        phi = self._views[self._cur][1]
+        self._p, self._q = out, float(phi.dot(phi))
+        return out
+
+    def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
+        """One Euler step of the projected law with drive ``nu2`` (already weighted), then the cut
+        back to the bound; decay = 1 - h sigma."""
+        B, t2, p, q, eps = self._Bf, self._t2, self._p, self._q, self.eps
+        for j in range(3):
+            a, b, bar2, n2 = decay, h_gamma * nu2[j], self.bounds[j] ** 2, t2[j]
+            if n2 > 0.0:
+                f = ((1.0 + eps) * n2 - bar2) / (eps * bar2)
+                ty = b * p[j] - (1.0 - decay) * n2  # theta^T (h y)
+                if f > 0.0 and ty > 0.0:
+                    a -= f * ty / n2
+            new = a * a * n2 + 2.0 * a * b * p[j] + b * b * q
+            if new > bar2:
+                k = math.sqrt(bar2 / new)
+                a, b, new = a * k, b * k, bar2
+            B[5 * j], B[4 * j + 3], t2[j] = a, b, new
+        self._decay = math.nan  # the diagonal of _B is per step here (NNWeights.step resets it)
+        nxt = 1 - self._cur
+        self._B.dot(self._P[self._cur], out=self._views[nxt][0])
+        self._cur = nxt
+
+
+class RobustLaw:
+    """What the robust law takes from the configuration, and its per-tick pieces (the controller
+    calls :meth:`applied` once a tick and :meth:`drive` once a sub-step)."""
+
+    def __init__(self, cfg: Config, model: VesselModel, rbf: RBF):
+        c, rc, o = cfg.controller, cfg.controller.robust, cfg.observer
+        limits = vec3(cfg.actuation.limits)
+        self.phi_max = phi_max(rbf)
+        self.bounds: Vec3 = tuple(rc.weight_share * f / self.phi_max  # type: ignore[assignment]
+                                  for f in accel_limits(model, limits))
+        self.eps, self.sigma, self.saturation, self.rate_aware = (rc.projection_eps, rc.sigma, rc.saturation,
+                                                                  rc.rate_aware)
+        self.tiny: Vec3 = tuple(1e-6 * v for v in limits)  # type: ignore[assignment]
+        self.tolerance: Vec3 = tuple(0.01 * v for v in limits)  # type: ignore[assignment]  # freeze: 1 % of the limit
+        fs, rates = cfg.failsafe, cfg.link.stream_rates
+        pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
+        self.fix_rates: Vec3 = (pos, pos, rates.ATTITUDE)
+        self.control_rate = c.rate_hz
+        fx, fy, fn = noise_floor(fs.position_noise_m, min(pos or c.rate_hz, c.rate_hz), math.radians(fs.yaw_noise_deg),
+                                 min(rates.ATTITUDE or c.rate_hz, c.rate_hz), vec3(o.K1), vec3(o.K2))
+        self.floor = (rc.dead_zone * math.hypot(fx, fy), rc.dead_zone * fn)  # horizontal [m], yaw [rad]
+        self.rate: Vec3 = (1.0, 1.0, 1.0)  # rate_share, set by :meth:`set_gains`
+
+    def set_gains(self, gamma: float, k2: Vec3) -> None:
+        """The fix-rate shares of the adaptation for these gains (the controller's, at its start)."""
+        if self.rate_aware:
+            self.rate = rate_share(gamma, self.phi_max, k2, self.fix_rates, self.control_rate)
+
+    def weights(self, rbf: RBF) -> BoundedWeights:
+        return BoundedWeights(rbf, self.bounds, self.eps)
+
+    def applied(self, tau_cmd: Vec3, tau_applied: Vec3) -> Vec3:
+        """Per axis, how much of this tick's learning the actuators allow (``robust.saturation``)."""
+        if self.saturation == "scale":
+            return applied_share(tau_cmd, tau_applied, self.tiny)
+        if self.saturation == "freeze":
+            return tuple(1.0 if abs(a - c) <= t else 0.0  # type: ignore[return-value]
+                         for c, a, t in zip(tau_cmd, tau_applied, self.tolerance))
+        return 1.0, 1.0, 1.0
+
+    def drive(self, nu2: Vec3, z1: Vec3, applied: Vec3) -> Vec3:
+        """(32)'s drive nu2 x, per axis, the applied share, the fix-rate share and the noise dead
+        zone (of the horizontal position error for surge and sway, of the yaw error for yaw)."""
+        g = dead_zone(math.hypot(z1[0], z1[1]), self.floor[0])
+        gn = dead_zone(z1[2], self.floor[1])
+        w = self.rate
+        return (nu2[0] * applied[0] * w[0] * g, nu2[1] * applied[1] * w[1] * g, nu2[2] * applied[2] * w[2] * gn)
