@@ -260,9 +260,10 @@ class RobustConfig:
         "and bound^2", gt=0, le=1)
     sigma: float = _f(0.0, "leakage of the robust law (controller.sigma is the paper law's): the projection bounds the "
                       "weights without it", ge=0)
-    saturation: Literal["scale", "freeze", "off"] = _f(
-        "scale", "saturation-aware learning: scale = axis j's rate x the share of its command the actuators "
-        "applied (clip(tau_applied / tau_cmd, 0, 1)); freeze = no learning on a saturated axis; off = as (32)")
+    saturation: Literal["freeze", "scale", "off"] = _f(
+        "freeze", "saturation-aware learning: freeze = no learning on an axis whose applied wrench is off its command "
+        "by more than 1 % of its limit; scale = axis j's rate x the share of its command the actuators applied "
+        "(clip(tau_applied / tau_cmd, 0, 1)); off = as (32)")
     dead_zone: float = _f(
         1.0, "noise-aware learning: no learning while the position (yaw) error is within dead_zone x the error "
         "the fix noise leaves in the observer's pose (failsafe.position_noise_m at the position stream's rate, "

@@ -1,23 +1,26 @@
 """The robust adaptive law (``controller.adaptation: robust``): (32) bounded, saturation-aware and
 noise-aware, on floats (docs/control_law.md, "The robust adaptive law").
 
-Per output axis j (column theta_j of theta_hat, N x 3), with the drive d = w * g * nu2:
+Per output axis j (column theta_j of theta_hat, N x 3), with the drive d = applied * rate * g * nu2:
 
     y_j = Gamma phi d_j - sigma theta_j                                   (32) with the drive d
     theta_j_dot = Proj(theta_j, y_j)                                      projection onto ||theta_j|| <= bar_j
     Proj(theta, y) = y - f(theta) (theta^T y / ||theta||^2) theta   if f(theta) > 0 and theta^T y > 0, else y
     f(theta) = ((1 + eps) ||theta||^2 - bar^2) / (eps bar^2)
 
-(the smooth projection operator of Lavretsky & Gibson 2011, Lavretsky & Wise 2013 Sec. 11.4;
-Ioannou & Sun 1996 Sec. 4.5 for the plain projection), then the Euler step's overshoot is cut
+(the smooth projection operator of Lavretsky & Gibson 2011 and Lavretsky & Wise 2013, ch. 11;
+Ioannou & Sun 1996, ch. 8, for projection and dead zones), then the Euler step's overshoot is cut
 radially back to bar_j. The bound: |theta_j^T phi| <= ||theta_j|| ||phi|| <= bar_j phi_max, so
 with bar_j = share * f_max_j / phi_max the network's acceleration on axis j stays within f_max_j,
 the largest acceleration whose force M_hat f fits the actuator limits (:func:`accel_limits`).
 
-- w_j (saturation): the share of axis j's command the actuators applied, clip(tau_a / tau_c, 0, 1)
-  (:func:`applied_share`): nothing is learnt from the part of the error the actuators could not act on.
-- g (noise): a smooth dead zone on the position error, 0 within the error the position noise alone
-  makes in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
+- applied (saturation): 0 on an axis whose applied wrench is off its command by more than 1 % of its
+  limit, else 1 (``robust.saturation: freeze``; ``scale``: clip(tau_a / tau_c, 0, 1),
+  :func:`applied_share`): nothing is learnt from the error the actuators could not act on.
+- rate (fix rate): 1 while the adaptive loop is slow against the position (yaw) stream, 0 when it is
+  not (:func:`rate_share`): between slow fixes the error is the observer's prediction, not a measurement.
+- g (noise): a smooth dead zone on the position (yaw) error, 0 within the error the fix noise alone
+  leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
 """
 
 from __future__ import annotations
@@ -129,6 +132,9 @@ class BoundedWeights(NNWeights):
         super().__init__(rbf)
         self.bounds = bounds
         self.eps = eps
+        # f(theta) = c ||theta||^2 - 1/eps per axis, c = (1 + eps) / (eps bar^2)
+        self._axes = tuple((b * b, (1.0 + eps) / (eps * b * b)) for b in bounds)
+        self._inv_eps = 1.0 / eps
         self._t2 = [0.0, 0.0, 0.0]  # ||theta_j||^2
         self._p: list[float] = [0.0, 0.0, 0.0]  # theta_j^T phi of the last evaluate
         self._q = 0.0  # phi^T phi of the last evaluate
@@ -148,24 +154,28 @@ class BoundedWeights(NNWeights):
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
         """One Euler step of the projected law with drive ``nu2`` (already weighted), then the cut
         back to the bound; decay = 1 - h sigma."""
-        B, t2, p, q, eps = self._Bf, self._t2, self._p, self._q, self.eps
-        for j in range(3):
-            a, b, bar2, n2 = decay, h_gamma * nu2[j], self.bounds[j] ** 2, t2[j]
-            if n2 > 0.0:
-                f = ((1.0 + eps) * n2 - bar2) / (eps * bar2)
-                ty = b * p[j] - (1.0 - decay) * n2  # theta^T (h y)
-                if f > 0.0 and ty > 0.0:
-                    a -= f * ty / n2
-            new = a * a * n2 + 2.0 * a * b * p[j] + b * b * q
-            if new > bar2:
-                k = math.sqrt(bar2 / new)
-                a, b, new = a * k, b * k, bar2
-            B[5 * j], B[4 * j + 3], t2[j] = a, b, new
+        B, t2, p, q, axis = self._Bf, self._t2, self._p, self._q, self._axis
+        B[0], B[3], t2[0] = axis(0, decay, h_gamma * nu2[0], t2[0], p[0], q)
+        B[5], B[7], t2[1] = axis(1, decay, h_gamma * nu2[1], t2[1], p[1], q)
+        B[10], B[11], t2[2] = axis(2, decay, h_gamma * nu2[2], t2[2], p[2], q)
         self._decay = math.nan  # the diagonal of _B is per step here (NNWeights.step resets it)
         nxt = 1 - self._cur
         self._B.dot(self._P[self._cur], out=self._views[nxt][0])
         self._cur = nxt
 
+    def _axis(self, j: int, a: float, b: float, n2: float, p: float, q: float) -> tuple[float, float, float]:
+        """Column j's step theta_j <- a theta_j + b phi: (a, b) after the projection and the cut, and
+        the new ||theta_j||^2 (n2 = the old one, p = theta_j^T phi, q = phi^T phi)."""
+        bar2, c = self._axes[j]
+        if n2 * c > self._inv_eps:  # on the shell: f(theta) = c ||theta||^2 - 1/eps > 0
+            ty = b * p - (1.0 - a) * n2  # theta^T (h y): outward if > 0
+            if ty > 0.0:
+                a -= (c * n2 - self._inv_eps) * ty / n2
+        new = a * a * n2 + 2.0 * a * b * p + b * b * q
+        if new > bar2:
+            k = math.sqrt(bar2 / new)
+            return a * k, b * k, bar2
+        return a, b, new
 
 class RobustLaw:
     """What the robust law takes from the configuration, and its per-tick pieces (the controller
@@ -203,8 +213,9 @@ class RobustLaw:
         if self.saturation == "scale":
             return applied_share(tau_cmd, tau_applied, self.tiny)
         if self.saturation == "freeze":
-            return tuple(1.0 if abs(a - c) <= t else 0.0  # type: ignore[return-value]
-                         for c, a, t in zip(tau_cmd, tau_applied, self.tolerance))
+            (c0, c1, c2), (a0, a1, a2), (t0, t1, t2) = tau_cmd, tau_applied, self.tolerance
+            return (1.0 if abs(a0 - c0) <= t0 else 0.0, 1.0 if abs(a1 - c1) <= t1 else 0.0,
+                    1.0 if abs(a2 - c2) <= t2 else 0.0)
         return 1.0, 1.0, 1.0
 
     def drive(self, nu2: Vec3, z1: Vec3, applied: Vec3) -> Vec3:
