@@ -1,0 +1,121 @@
+"""The simulated vehicle's plant steps as plain functions on floats, compiled by numba when the
+accelerator is on (:mod:`auvftc.jit`); the same source runs as it is without it.
+
+State x = [x, y, psi, u, v, r] (NED position, heading; body velocities). The dynamics are eq. (1)
+with the true ``plant`` parameters (:func:`auvftc.service.core.model.accel`, the controller's
+own equations, compiled here). The ocean current enters through the relative velocity
+nu_r = nu - J(psi)^T [Vc_n, Vc_e, 0]: Coriolis and damping act on nu_r, which for an
+irrotational, constant current is Fossen's relative-velocity model.
+
+Arguments are flat float sequences: numpy arrays when compiled, lists or tuples when not (there
+numpy's scalar arithmetic would cost ~3x Python's floats); ``x, y, psi, ... = seq`` reads both.
+:class:`auvftc.sim_bridge.vehicle.SimulatedVehicle` builds them (``constants``) and keeps the
+state between calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from auvftc.jit import jit
+from auvftc.service.core import model
+
+accel = jit(model.accel)
+
+# the plant step's constants, in this order (SimulatedVehicle builds them); flags are 1.0 / 0.0
+CONSTANTS = ("h", "lag", "lim_x", "lim_y", "lim_n", "amp_x", "amp_y", "amp_n", "omega", "a_w", "g_x", "g_y", "g_n",
+             "cur_n", "cur_e", "dir_n", "dir_e", "cur_var", "cur_period",
+             "has_lag", "has_limits", "sine", "random", "steady")
+
+
+@jit
+def current_ned(cur_n: float, cur_e: float, dir_n: float, dir_e: float, var: float, period: float,
+                t: float) -> tuple[float, float]:
+    """The current at t [m/s]: the mean plus var sin(2 pi t / period) along its direction."""
+    s = math.sin(2.0 * math.pi * t / period)
+    return cur_n + dir_n * var * s, cur_e + dir_e * var * s
+
+
+@jit
+def xdot(c: Sequence[float], psi: float, u: float, v: float, r: float, fx: float, fy: float, fn: float,
+         vc_n: float, vc_e: float) -> tuple[float, float, float, float, float, float]:
+    """x_dot of eq. (1), eta_dot = J nu, M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + d, for
+    the model c (:attr:`VesselModel.coefficients`), (fx, fy, fn) = tau + d [N, N, N m] and
+    (vc_n, vc_e) the current in NED [m/s]. x and y do not enter the dynamics."""
+    cs, sn = math.cos(psi), math.sin(psi)
+    # relative velocity: the current in body axes subtracted
+    du, dv, dr = accel(c, u - (cs * vc_n + sn * vc_e), v - (-sn * vc_n + cs * vc_e), r, fx, fy, fn)
+    return cs * u - sn * v, sn * u + cs * v, r, du, dv, dr
+
+
+@jit
+def clip(v: float, lim: float) -> float:
+    """min(max(v, -lim), lim), as Python evaluates it (a NaN stays NaN)."""
+    if -lim > v:
+        v = -lim
+    return lim if lim < v else v
+
+
+@jit
+def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: Sequence[float],
+                tc: Sequence[float], c: Sequence[float], p: Sequence[float], noise: Sequence[float], k: int
+                ) -> tuple[tuple[float, float, float, float, float, float], tuple[float, float, float],
+                           tuple[float, float, float], int]:
+    """n plant steps of h from step number ``steps`` (t = steps h) holding the commanded tau tc
+    (ZOH): thrust limits, first-order thruster lag, the Gauss-Markov random force
+    w <- a w + g noise (three draws from noise[k:] a step), then classical RK4 of :func:`xdot`
+    with d(t) = A sin(w t) + w. Returns (x, delivered tau, w, the next k).
+
+    Written out on scalars (with 6 states, per-call overhead would cost more than the
+    arithmetic in pure Python); tests/reference/plant.py holds the same step in numpy (matrix
+    form of eq. (1), generic RK4) and the tests compare them. Without a sine disturbance the
+    force is the same at the four stages of a step."""
+    (h, lag, lim0, lim1, lim2, amp0, amp1, amp2, omega, a_w, g0, g1, g2, cur_n, cur_e, dir_n, dir_e, cur_var,
+     cur_period, has_lag, has_limits, sine, random, steady) = p
+    half, sixth = 0.5 * h, h / 6.0
+    tc0, tc1, tc2 = tc
+    if has_limits:
+        tc0, tc1, tc2 = clip(tc0, lim0), clip(tc1, lim1), clip(tc2, lim2)
+    ta0, ta1, ta2 = ta
+    w0, w1, w2 = w
+    x0, x1, psi, u, v, r = x
+    t0 = steps * h
+    vn, ve = (cur_n, cur_e) if steady else current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, t0)
+    for _ in range(n):
+        if has_lag:  # first-order thruster lag
+            ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
+        else:
+            ta0, ta1, ta2 = tc0, tc1, tc2
+        if random:
+            w0, w1, w2 = a_w * w0 + g0 * noise[k], a_w * w1 + g1 * noise[k + 1], a_w * w2 + g2 * noise[k + 2]
+            k += 3
+        if not steady:
+            vn, ve = current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, t0)
+        # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
+        if sine:
+            s0 = math.sin(omega * t0)
+            fx, fy, fn = ta0 + (amp0 * s0 + w0), ta1 + (amp1 * s0 + w1), ta2 + (amp2 * s0 + w2)
+        else:
+            fx, fy, fn = ta0 + w0, ta1 + w1, ta2 + w2
+        a0, a1, a2, a3, a4, a5 = xdot(c, psi, u, v, r, fx, fy, fn, vn, ve)
+        if sine:
+            s1 = math.sin(omega * (t0 + half))
+            fx, fy, fn = ta0 + (amp0 * s1 + w0), ta1 + (amp1 * s1 + w1), ta2 + (amp2 * s1 + w2)
+        b0, b1, b2, b3, b4, b5 = xdot(c, psi + half * a2, u + half * a3, v + half * a4, r + half * a5,
+                                      fx, fy, fn, vn, ve)
+        c0, c1, c2, c3, c4, c5 = xdot(c, psi + half * b2, u + half * b3, v + half * b4, r + half * b5,
+                                      fx, fy, fn, vn, ve)
+        if sine:
+            s4 = math.sin(omega * (t0 + h))
+            fx, fy, fn = ta0 + (amp0 * s4 + w0), ta1 + (amp1 * s4 + w1), ta2 + (amp2 * s4 + w2)
+        d0, d1, d2, d3, d4, d5 = xdot(c, psi + h * c2, u + h * c3, v + h * c4, r + h * c5, fx, fy, fn, vn, ve)
+        x0 += sixth * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        x1 += sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        psi += sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        u += sixth * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        v += sixth * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        r += sixth * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        steps += 1
+        t0 = steps * h
+    return (x0, x1, psi, u, v, r), (ta0, ta1, ta2), (w0, w1, w2), k
