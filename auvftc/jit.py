@@ -21,8 +21,11 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import inspect
+import json
 import os
+import subprocess
+import sys
+import tempfile
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -45,12 +48,14 @@ def _numba() -> Any:
 
 numba = _numba()
 ENABLED = numba is not None
-compiled: list[Any] = []  # every dispatcher jit made, in order (see :func:`stats`)
+functions: list[Callable[..., Any]] = []  # every function given to jit, in order
+compiled: list[Any] = []  # their dispatchers, when on (see :func:`stats`)
 
 
 def jit(fn: F) -> F:
     """``numba.njit(cache=True)(fn)`` (the cache keyed by :data:`SOURCES` too) when the
     accelerator is on, else ``fn`` itself. The pure function stays at ``.py_func``."""
+    functions.append(fn)
     if not ENABLED:
         return fn
     disp = numba.njit(fn)
@@ -87,9 +92,48 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
-def source_module(fn: Callable[..., Any]) -> str:
-    """The module a function passed to :func:`jit` was defined in."""
-    return inspect.getmodule(getattr(fn, "py_func", fn)).__name__
+WARM_UP = "auvftc.sim_bridge.vehicle:warm_up"  # calls every compiled function once, as the plant does
+
+_PROBE = """
+import importlib, json, sys, time
+t0 = time.perf_counter()
+from auvftc import jit
+mod, _, name = sys.argv[1].partition(":")
+warm_up = getattr(importlib.import_module(mod), name)
+t1 = time.perf_counter()
+warm_up()
+t2 = time.perf_counter()
+print(json.dumps({"enabled": jit.ENABLED, "import_s": t1 - t0, "first_call_s": t2 - t1, "stats": jit.stats()}))
+"""
+
+
+def start_times(warm_up: str = WARM_UP, timeout: float = 600.0) -> dict[str, Any]:
+    """The accelerator's start-up costs, measured in two fresh processes sharing an empty cache
+    (``NUMBA_CACHE_DIR`` set to a new directory, so the real cache is neither used nor touched):
+    the first compiles (``compile_s``: the first call of every compiled function), the second
+    loads from that cache (``cached_s``); ``import_s`` is importing numba and the compiled
+    module. ``{"accelerator": status}`` alone when the accelerator is off.
+
+    A second process that compiled anything instead of loading it raises RuntimeError."""
+    if not ENABLED:
+        return {"accelerator": status()}
+    env = {k: v for k, v in os.environ.items() if k != "AUVFTC_NO_JIT"}
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="auvftc-jit-") as cache:
+        env["NUMBA_CACHE_DIR"] = cache
+        for _ in range(2):
+            p = subprocess.run([sys.executable, "-c", _PROBE, warm_up], env=env, capture_output=True, text=True,
+                               timeout=timeout, check=False)
+            if p.returncode != 0:
+                raise RuntimeError(f"auvftc.jit.start_times: the probe failed: {p.stderr[-2000:]}")
+            runs.append(json.loads(p.stdout.splitlines()[-1]))
+    cold, warm = runs
+    compiled_again = sorted(name for name, st in warm["stats"].items() if st["misses"])
+    if compiled_again:
+        raise RuntimeError(f"auvftc.jit.start_times: compiled again instead of loading from the cache: "
+                           f"{', '.join(compiled_again)}")
+    return {"accelerator": status(), "import_s": warm["import_s"], "compile_s": cold["first_call_s"],
+            "cached_s": warm["first_call_s"], "functions": len(cold["stats"])}
 
 
 _CACHE: Any = None

@@ -25,7 +25,7 @@ the sim step (``sim_step()``, plant steps) and the wall time since boot (``boot_
   channel 5 forward, 6 lateral, 4 yaw, 3 throttle (checked, then ignored: 3-DOF); 1500 µs
   neutral, 1100–1900 µs, ±400 µs = ±1000 stick; 65535 = leave that channel as it is, 0 = release
   it (neutral); any other value outside 1100–1900 rejects the message (REJ_RC). The stick becomes
-  a force through the plant's true actuator map (``plant_actuator(cfg)``: ``plant.thrusters``, else
+  a force through the plant's true actuator map (``plant_thrusters(cfg)``: ``plant.thrusters``, else
   ``actuation``). With a thruster map, ArduSub's joystick gain (JS_GAIN_DEFAULT) scales
   MANUAL_CONTROL only: ArduSub turns MANUAL_CONTROL into PWM 1500 ± 400·gain·stick/1000, while an
   RC override *is* a PWM (RC 1900 = full motor input at any gain). Applied only when armed and in
@@ -72,9 +72,10 @@ from auvftc.contract import (
     STICK_MAX,
 )
 from auvftc.schema import Config
-from auvftc.service.core.thrusters import LinearMap, ThrusterMap, plant_actuator
+from auvftc.service.core.thrusters import LinearMap, ThrusterMap
 from auvftc.sim_bridge.params import Param, ParamTable, param_name
 from auvftc.sim_bridge.sensors import StreamSet
+from auvftc.sim_bridge.vehicle import PlantThrusters, plant_thrusters
 
 COUNTER_NAMES = {  # stats key -> NAMED_VALUE_INT name (<= 10 chars)
     "accepted": "MC_OK", "rc_override": "RC_OK", "wrong_sysid": "REJ_SYSID", "wrong_target": "REJ_TARGET",
@@ -399,16 +400,16 @@ class ArduSub:
         return sorted(table, key=lambda p: p.name)  # stable indices, in name order
 
 
-def _pilot_map(cfg: Config) -> tuple[float | None, LinearMap | ThrusterMap]:
+def _pilot_map(cfg: Config) -> tuple[float | None, LinearMap | ThrusterMap | PlantThrusters]:
     """(JS_GAIN_DEFAULT or None, the map from pilot input to force).
 
     With thrusters (``plant.thrusters``, else ``actuation.thrusters`` when ``actuation.map`` is
-    thrusters) the map is ``plant_actuator`` at gain 1 and MANUAL_CONTROL sticks are scaled by the
+    thrusters) the map is ``plant_thrusters`` at gain 1 and MANUAL_CONTROL sticks are scaled by the
     gain first: the same force as the map at that gain, and room for RC overrides (which bypass
     the gain) to reach full motor input. A linear map has no gain: both inputs go straight in.
     """
     if cfg.plant.thrusters is not None:
-        return cfg.plant.thrusters.gain, plant_actuator(replace(cfg, **{"plant.thrusters.gain": 1.0}))
+        return cfg.plant.thrusters.gain, plant_thrusters(replace(cfg, **{"plant.thrusters.gain": 1.0}))
     if cfg.actuation.map == "thrusters":
-        return cfg.actuation.thrusters.gain, plant_actuator(replace(cfg, **{"actuation.thrusters.gain": 1.0}))
-    return None, plant_actuator(cfg)
+        return cfg.actuation.thrusters.gain, plant_thrusters(replace(cfg, **{"actuation.thrusters.gain": 1.0}))
+    return None, plant_thrusters(cfg)

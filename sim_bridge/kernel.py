@@ -19,9 +19,10 @@ import math
 from collections.abc import Sequence
 
 from auvftc.jit import jit
-from auvftc.service.core import model
+from auvftc.service.core import model, thrusters
 
 accel = jit(model.accel)
+thruster_wrench = jit(thrusters.motor_wrench)  # the plant's true thrusters, stick -> wrench
 
 # the plant step's constants, in this order (SimulatedVehicle builds them); flags are 1.0 / 0.0
 CONSTANTS = ("h", "lag", "lim_x", "lim_y", "lim_n", "amp_x", "amp_y", "amp_n", "omega", "a_w", "g_x", "g_y", "g_n",

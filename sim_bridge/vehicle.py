@@ -11,7 +11,9 @@ import math
 import numpy as np
 
 from auvftc import jit
-from auvftc.schema import Config
+from auvftc.config import replace
+from auvftc.schema import Config, ThrustersConfig
+from auvftc.service.core.thrusters import LinearMap, ThrusterMap, plant_actuator
 from auvftc.sim_bridge import kernel
 from auvftc.sim_bridge.noise import NOISE_BLOCK
 from auvftc.sim_bridge.plant import plant_model
@@ -114,3 +116,36 @@ class SimulatedVehicle:
     @property
     def nu(self) -> np.ndarray:
         return self.x[3:]
+
+
+class PlantThrusters:
+    """A :class:`ThrusterMap`'s forward map (stick -> wrench) through the compiled
+    :func:`kernel.thruster_wrench`: the same function, bit for bit."""
+
+    def __init__(self, m: ThrusterMap):
+        self.map = m
+        self._c = np.array(m.coefficients)
+        xs, ys = (m.curve.xs, m.curve.ys) if m.curve.xs else ([0.0], [0.0])
+        self._xs, self._ys = np.array(xs, dtype=float), np.array(ys, dtype=float)
+
+    def wrench(self, stick: np.ndarray) -> np.ndarray:
+        s0, s1, s2 = stick
+        return np.array(kernel.thruster_wrench(self._c, self._xs, self._ys, float(s0), float(s1), float(s2)))
+
+
+def plant_thrusters(cfg: Config) -> LinearMap | ThrusterMap | PlantThrusters:
+    """The plant's true stick -> wrench map (:func:`plant_actuator`), compiled when the
+    accelerator is on."""
+    act = plant_actuator(cfg)
+    return PlantThrusters(act) if jit.ENABLED and isinstance(act, ThrusterMap) else act
+
+
+def warm_up() -> None:
+    """Call every compiled plant function once with the types the plant passes (compiling them,
+    or loading them from the cache): the thrusters, a step with every disturbance, the current."""
+    cfg = replace(Config(), **{"disturbance.random_std": (1.0, 1.0, 0.1), "disturbance.current_variation": 0.1,
+                               "plant.thrust_limits": (50.0, 50.0, 10.0), "plant.thruster_lag_s": 0.1,
+                               "plant.thrusters": ThrustersConfig()})
+    v = SimulatedVehicle(cfg)
+    v.step(0.02, plant_thrusters(cfg).wrench(np.array([100.0, 0.0, 0.0])))
+    v.dist.current_ned(v.t)

@@ -20,3 +20,20 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(params=["compiled", "pure"])
+def plant_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """The test runs twice: on the compiled plant (numba, skipped when the accelerator is off)
+    and on the same source as plain Python (every compiled function of sim_bridge/kernel.py
+    swapped for its ``py_func``, and the plant's sequences as Python floats, as without numba)."""
+    from helpers import pure_plant
+
+    from auvftc import jit
+
+    if request.param == "compiled":
+        if not jit.ENABLED:
+            pytest.skip(f"the accelerator is {jit.status()}")
+    else:
+        pure_plant(monkeypatch)
+    return request.param

@@ -1,7 +1,7 @@
 """Shared test helpers (tests/ is on sys.path: ``from helpers import wait_until``): a deadline-polling
 wait, a UDP relay between the service and the plant, the kernel's drop count of a UDP socket, and
-the failsafe holds a service log explains by its own input, and whether it logged a window as
-controlled (a tracking band is judged on those)."""
+the failsafe holds a service log explains by its own input, whether it logged a window as
+controlled (a tracking band is judged on those), and the plant as plain Python (``pure_plant``)."""
 
 from __future__ import annotations
 
@@ -143,3 +143,16 @@ def controlled(scan: Any, t0: int, t1: int) -> bool:
     missed = sum(p["missed"] for p in loop)
     return bool(loop) and missed <= 0.2 * (len(loop) + missed) and not any(
         t0 <= t <= t1 for t, _ in scan.payloads("/failsafe"))
+
+
+def pure_plant(monkeypatch: Any) -> None:
+    """From here on (until the monkeypatch undoes it) the plant runs as it does without numba:
+    every compiled function of sim_bridge/kernel.py swapped for its ``py_func``, the plant's
+    sequences built as Python floats. A no-op when the accelerator is off anyway."""
+    from auvftc import jit
+    from auvftc.sim_bridge import kernel
+
+    monkeypatch.setattr(jit, "ENABLED", False)
+    for name, obj in vars(kernel).copy().items():
+        if hasattr(obj, "py_func"):
+            monkeypatch.setattr(kernel, name, obj.py_func)

@@ -52,24 +52,19 @@ class LinearMap:
 
 
 class Curve:
-    """Motor output o in [-1, 1] -> thrust [N] (``thrust``), and the slope the inverse steers
-    by (``slope``: inside the dead band, the slope at its edge, so a motor parked there can be
-    driven out when another axis needs it)."""
+    """Motor output o in [-1, 1] -> thrust [N] (in :func:`motor_wrench`), and the slope the
+    inverse steers by (``slope``: inside the dead band, the slope at its edge, so a motor parked
+    there can be driven out when another axis needs it)."""
 
     def __init__(self, c: ThrustCurve):
         self.kind = c.kind
         self.dead = c.deadband
         self.k = c.max_thrust_n
+        self.xs: list[float] = []  # the table's outputs and thrusts (kind: table)
+        self.ys: list[float] = []
         if c.kind == "table":
             pts = np.asarray(c.table, dtype=float)
             self.xs, self.ys = pts[:, 0].tolist(), pts[:, 1].tolist()
-
-    def thrust(self, o: float) -> float:
-        if self.kind == "table":
-            return float(np.interp(o, self.xs, self.ys))
-        if abs(o) < self.dead:
-            return 0.0
-        return self.k * o * abs(o) if self.kind == "deadband_quadratic" else self.k * o
 
     def slope(self, o: float) -> float:
         if self.kind == "table":
@@ -94,6 +89,10 @@ class ThrusterMap:
         self.arm = cfg.yaw_arm_m
         self.curve = Curve(cfg.curve)
         self._scale = self.gain / STICK_MAX
+        # what motor_wrench takes: (gain / 1000, yaw arm, curve kind, dead band, max thrust, then
+        # forward, lateral, yaw of each motor), all floats
+        self.coefficients = (self._scale, float(self.arm), float(CURVE_KINDS.index(self.curve.kind)),
+                             float(self.curve.dead), float(self.curve.k), *(v for m in self.motors for v in m))
         # one-axis forward tables over every integer stick (monotonic): the inverse's start
         grid = np.arange(-STICK_MAX, STICK_MAX + 1.0)
         self._tables = [np.array([self.wrench(tuple(v if i == k else 0.0 for i in range(3)))[k] for v in grid])
@@ -127,14 +126,8 @@ class ThrusterMap:
         return np.array(self._wrench(stick))
 
     def _wrench(self, stick: Sequence[float]) -> tuple[float, float, float]:
-        thrust = self.curve.thrust
-        X = Y = N = 0.0
-        for (f, l, w), o in zip(self.motors, self.outputs(stick)):
-            t = thrust(o)
-            X += f * t
-            Y += l * t
-            N += w * t
-        return X, Y, N * self.arm
+        s0, s1, s2 = stick
+        return motor_wrench(self.coefficients, self.curve.xs, self.curve.ys, float(s0), float(s1), float(s2))
 
     def _one_axis(self, k: int, tau_k: float) -> float:
         """The stick on axis k alone whose wrench is nearest tau_k (inside the dead band's jump:
@@ -202,6 +195,44 @@ class ThrusterMap:
         self._last = tuple(s)
         stick = np.clip(np.rint(s), -cap, cap)
         return stick, self.wrench(stick)
+
+
+CURVE_KINDS = ("deadband_quadratic", "linear", "table")  # ThrusterMap.coefficients[2] indexes this
+
+
+def motor_wrench(c: Sequence[float], xs: Sequence[float], ys: Sequence[float], s0: float, s1: float, s2: float
+                 ) -> tuple[float, float, float]:
+    """The body wrench (X, Y, N) of stick (s0, s1, s2) through the thrusters c =
+    :attr:`ThrusterMap.coefficients` (the table's points xs, ys when the curve is one): the
+    module docstring's path, stick clipped to +-1000, motor outputs to +-1.
+
+    The one forward map: the controller's inverse calls it as it is, the simulated plant
+    (sim_bridge/kernel.py) compiles this same function when the accelerator is on (plain floats,
+    a flat tuple, no calls numba could not compile)."""
+    scale, arm, kind, dead, k = c[0], c[1], c[2], c[3], c[4]
+    cap = STICK_MAX
+    s0 = -cap if -cap > s0 else s0  # min(max(s, -cap), cap)
+    s1 = -cap if -cap > s1 else s1
+    s2 = -cap if -cap > s2 else s2
+    x, y, r = (cap if cap < s0 else s0) * scale, (cap if cap < s1 else s1) * scale, (cap if cap < s2 else s2) * scale
+    X = Y = N = 0.0
+    for i in range(5, len(c), 3):
+        f, lat, w = c[i], c[i + 1], c[i + 2]
+        o = f * x + lat * y + w * r
+        o = -1.0 if o < -1.0 else o
+        o = 1.0 if o > 1.0 else o
+        if kind == 2.0:  # table
+            t = float(np.interp(o, xs, ys))
+        elif abs(o) < dead:
+            t = 0.0
+        elif kind == 0.0:  # deadband_quadratic
+            t = k * o * abs(o)
+        else:  # linear
+            t = k * o
+        X += f * t
+        Y += lat * t
+        N += w * t
+    return X, Y, N * arm
 
 
 def _solve3(H: list[list[float]], g: list[float]) -> list[float]:

@@ -1,19 +1,24 @@
 """The package installs anywhere: a wheel with the presets inside, in a fresh venv, run from an
-empty directory (no checkout on the path, no ``config/`` beside it)."""
+empty directory (no checkout on the path, no ``config/`` beside it); the vehicle's install
+pulls no compiler, JIT or LLVM package (numba is the ``fast`` extra's)."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
+from email.parser import Parser
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME_DEPS = ["pymavlink", "numpy", "pyyaml", "mcap", "zstandard"]
+# compilers, JITs and LLVM bindings: none may come with `pip install auvftc`
+HEAVY = re.compile(r"numba|llvm|cython|pythran|nuitka|mypy|jax|torch|triton", re.IGNORECASE)
 
 
 def _run(cmd: list[str], timeout: float = 600, **kw) -> subprocess.CompletedProcess[str]:
@@ -68,3 +73,28 @@ def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path:
     assert d["presets"] == want
     p = _run([exe, "run", "--check-config", "--config", "default"], cwd=empty, env=env)
     assert p.stderr.strip().endswith("default.yaml: OK") and str(installed) in p.stderr
+
+
+def _name(requirement: str) -> str:
+    return re.split(r"[\s\[<>=!~;(]", requirement, maxsplit=1)[0].lower()
+
+
+def test_the_vehicle_install_pulls_no_compiler_or_jit(installed: Path) -> None:
+    """The wheel requires only the run-time dependencies (numba only with the ``fast`` extra),
+    the fresh venv holds no compiler, JIT or LLVM package, and the installed package runs its
+    plant as plain Python."""
+    wheel = next((installed.parent / "wheels").glob("auvftc-*.whl"))
+    with zipfile.ZipFile(wheel) as z:
+        meta = Parser().parsestr(z.read(next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))).decode())
+    requires = meta.get_all("Requires-Dist") or []
+    plain = sorted(_name(r) for r in requires if "extra ==" not in r)
+    assert plain == sorted(RUNTIME_DEPS)
+    assert [_name(r) for r in requires if 'extra == "fast"' in r] == ["numba"]
+    code = ("import importlib.metadata as m, json; "
+            "print(json.dumps(sorted(d.metadata['Name'] for d in m.distributions())))")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    dists = json.loads(_run([str(installed / "bin" / "python"), "-c", code], env=env).stdout)
+    assert "auvftc" in dists and set(map(str.lower, RUNTIME_DEPS)) <= {d.lower() for d in dists}
+    assert [d for d in dists if HEAVY.search(d)] == []
+    p = _run([str(installed / "bin" / "python"), "-c", "from auvftc import jit; print(jit.status())"], env=env)
+    assert p.stdout.strip() == "off (numba not installed: pip install 'auvftc[fast]')"

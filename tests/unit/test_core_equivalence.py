@@ -1,4 +1,4 @@
-"""The fast float code that runs (service/core, sim_bridge/vehicle.py) against the numpy
+"""The fast float code that runs (service/core, sim_bridge/kernel.py) against the numpy
 transcription of the equations (tests/reference): one step of each piece, then one whole
 controller tick and one plant step, on random states, gains and vessel models (off-diagonal
 inertia m23/m32, cross damping Yr/Nv, Coriolis on/off, the controller's nominal model).
@@ -290,11 +290,13 @@ def test_one_controller_tick_matches_the_equations(case):
 
 
 # ---------------------------------------------------------------------- the plant
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(st.data())
-def test_one_plant_step_is_rk4_of_eq_1(data):
+def test_one_plant_step_is_rk4_of_eq_1(plant_path, data):
     """SimulatedVehicle.step over one plant step = generic RK4 of the matrix form of eq. (1),
-    with thrust limits, thruster lag, the sine and random disturbance and a varying current."""
+    with thrust limits, thruster lag, the sine and random disturbance and a varying current;
+    on the compiled plant and on the same source as plain Python (``plant_path``)."""
     d = data.draw
     m22, m33 = d(st.floats(5, 60)), d(st.floats(1, 20))
     lim = 0.4 * math.sqrt(m22 * m33)
