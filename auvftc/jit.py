@@ -4,10 +4,11 @@ plain function is the implementation, numba only compiles it.
 
 - Off when numba does not import or ``AUVFTC_NO_JIT`` is set (to anything but ``0``): the
   pure-Python path, bit for bit what the code computed before the accelerator existed.
-- Compiled code is cached on disk (numba's ``cache=True``): next to the source in
-  ``__pycache__`` when that is writable, else in the user's cache directory
-  (``~/.cache/numba``), or under ``NUMBA_CACHE_DIR`` when that is set. So a campaign's
-  workers, and every run after the first, load the compiled plant instead of compiling it.
+- Compiled code is cached on disk (numba's ``cache=True``): under ``NUMBA_CACHE_DIR`` when that
+  is set, else next to the source in ``__pycache__`` when that is writable, else in the user's
+  cache directory (``~/.cache/numba``). So a campaign's workers, and every run after the first,
+  load the compiled plant instead of compiling it. With none writable it still runs, compiled
+  in every process (a RuntimeWarning says so).
 - numba keys a cache entry by the compiled function's own file, not by the files of the
   functions it calls. The plant calls the vessel equations of service/core/model.py, so here
   every entry is also keyed by the digest of all of :data:`SOURCES`: an edit to any of them
@@ -26,6 +27,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -50,6 +52,7 @@ numba = _numba()
 ENABLED = numba is not None
 functions: list[Callable[..., Any]] = []  # every function given to jit, in order
 compiled: list[Any] = []  # their dispatchers, when on (see :func:`stats`)
+uncached: list[Callable[..., Any]] = []  # those without a writable cache directory
 
 
 def jit(fn: F) -> F:
@@ -59,7 +62,13 @@ def jit(fn: F) -> F:
     if not ENABLED:
         return fn
     disp = numba.njit(fn)
-    disp._cache = _cache_class()(fn)  # what enable_caching() sets, with the wider key
+    try:
+        disp._cache = _cache_class()(fn)  # what enable_caching() sets, with the wider key
+    except RuntimeError as exc:  # numba found no writable cache directory
+        if not uncached:
+            warnings.warn(f"auvftc: the compiled plant is not cached ({exc}): every process compiles it "
+                          "(seconds); set NUMBA_CACHE_DIR to a writable directory", RuntimeWarning, stacklevel=2)
+        uncached.append(fn)
     compiled.append(disp)
     return disp
 

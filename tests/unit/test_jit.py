@@ -193,3 +193,9 @@ def test_the_cache_is_shared_by_processes_and_follows_edits_of_callees(tmp_path:
     assert probe() == (4.0, 1, 0)  # loaded
     (pkg / "callee.py").write_text(CALLEE.format(add=5.0))
     assert probe() == (12.0, 0, 1)  # the edit seen: compiled again
+    # no writable cache directory anywhere (only the NUMBA_CACHE_DIR locator, pointing nowhere):
+    # it runs, compiled, and says why it will compile again next time
+    env.update(NUMBA_CACHE_LOCATOR_CLASSES="UserProvidedCacheLocator", NUMBA_CACHE_DIR="/dev/null/cache")
+    p = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert json.loads(p.stdout)[0] == 12.0 and "is not cached" in p.stderr and "NUMBA_CACHE_DIR" in p.stderr
