@@ -3,7 +3,8 @@ statement, also those inside functions):
 
 - core (service/core) imports only the standard library (no I/O, concurrency or clock modules),
   numpy, auvftc.schema and itself;
-- service never imports sim_bridge, tools, commands or the CLI;
+- service never imports sim_bridge, tools, commands or the CLI, nor the offline accelerator
+  (auvftc.jit, numba);
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
 - the shared modules (auvftc.schema, config, contract, errors) import no service, sim_bridge,
@@ -25,6 +26,7 @@ TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools"
          "auvftc": "auvftc"}
 SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.commands", "auvftc.cli")
 SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
+OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never on the vehicle
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
@@ -59,7 +61,8 @@ def violations(module: str, targets: set[str]) -> list[str]:
             ok = ((top in sys.stdlib_module_names and top not in NOT_IN_CORE) or top == "numpy"
                   or _under(t, "auvftc.schema") or _under(t, "auvftc.service.core"))
         elif _under(module, "auvftc.service"):
-            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service")
+            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service") and not any(
+                _under(t, s) for s in OFFLINE)
         elif _under(module, "auvftc.sim_bridge"):
             ok = not any(_under(t, s) for s in SIDES if s != "auvftc.sim_bridge") or _under(
                 t, "auvftc.service.core")
@@ -124,6 +127,11 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
     ("auvftc.commands.run", "from auvftc.service.app import Service", False),
     ("auvftc.sim_bridge.bridge", "from auvftc.commands import sim", True),
+    ("auvftc.service.core.model", "from auvftc.jit import jit", True),
+    ("auvftc.service.core.model", "import numba", True),
+    ("auvftc.service.loop", "from auvftc import jit", True),
+    ("auvftc.service.app", "import numba", True),
+    ("auvftc.sim_bridge.kernel", "from auvftc.jit import jit", False),
 ])
 def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
     assert bool(violations(module, imports(source))) is bad
