@@ -90,6 +90,8 @@ class SimulatedVehicle:
         # the kernel's flat sequences: arrays for the compiled code, Python floats for the plain one
         self._c = np.array(self.params.coefficients) if jit.ENABLED else self.params.coefficients
         self._p = np.array(consts) if jit.ENABLED else tuple(consts)
+        if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
+            kernel.plant_steps(0, 0, self.x, self.tau_actual, d.w, self.tau_actual, self._c, self._p, d.noise, 0)
 
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
         """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH)."""
@@ -127,6 +129,7 @@ class PlantThrusters:
         self._c = np.array(m.coefficients)
         xs, ys = (m.curve.xs, m.curve.ys) if m.curve.xs else ([0.0], [0.0])
         self._xs, self._ys = np.array(xs, dtype=float), np.array(ys, dtype=float)
+        self.wrench(np.zeros(3))  # loaded (or compiled) now, not at the first stick
 
     def wrench(self, stick: np.ndarray) -> np.ndarray:
         s0, s1, s2 = stick
