@@ -178,8 +178,9 @@ def test_the_cache_is_shared_by_processes_and_follows_edits_of_callees(tmp_path:
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     monkeypatch.delenv("AUVFTC_NO_JIT", raising=False)
 
-    times = jit.start_times("jitprobe.caller:warm_up")  # two processes, their own empty cache
-    assert times["functions"] == 2 and times["cached_s"] < times["compile_s"]
+    # two processes, their own empty cache (start_times raises if the second compiled anything)
+    times = jit.start_times("jitprobe.caller:warm_up")
+    assert times["functions"] == 2 and min(times["import_s"], times["compile_s"], times["cached_s"]) > 0
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
 
