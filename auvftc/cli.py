@@ -68,10 +68,12 @@ def load_config(args: argparse.Namespace):
 
 def _check_config(args: argparse.Namespace) -> int:
     """``--check-config``: the resolved config on stdout (YAML, or JSON with ``--json``),
-    ``FILE: OK`` on stderr."""
+    ``FILE: OK`` on stderr. A command module's ``check(args) -> Config`` (if it has one) replaces
+    the plain load: its flags applied and everything it would refuse before it starts checked."""
     from auvftc.config import to_dict
 
-    cfg = load_config(args)
+    module = importlib.import_module(args._module)  # a command may check more than the file (run: its inputs)
+    cfg = module.check(args) if hasattr(module, "check") else load_config(args)
     d = to_dict(cfg)
     if args.json:
         print(json.dumps(d), flush=True)

@@ -29,6 +29,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
+from auvftc.connection import connection_problem
 from auvftc.schema import LINK_FAULT_KINDS, REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
 
 
@@ -241,6 +242,9 @@ def _cross_checks(cfg: Config, probs: _Problems) -> None:
         _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
     _check_calibrate(cfg, probs)
     _check_sensor_faults(cfg, probs)
+    problem = connection_problem(cfg.link.connection)
+    if problem:
+        probs.add_cross(("link.connection",), problem)
 
 
 # the keys that belong to one fault kind (sensors.faults), with their defaults = "not given"
@@ -524,4 +528,44 @@ def load_config(args: Any) -> Config:
     name; default: the command's preset ``args._default_cfg``), with the ``--model`` files (where
     the command has the flag) merged over it."""
     path = resolve_path(args.config) if args.config else preset_dir() / args._default_cfg
+    if args.config and not path.exists():
+        raise ConfigError([f"{path}: cannot read config file: no such file, nor a preset of that name "
+                           f"({_did_you_mean(args.config)}`auvftc presets` lists them)"])
     return load(path, getattr(args, "model", None) or ())
+
+
+def _did_you_mean(name: str) -> str:
+    """``did you mean NAME? `` for the preset closest to ``name`` ('' if none is close)."""
+    stem = Path(name.removeprefix("config/")).with_suffix("").as_posix()
+    close = difflib.get_close_matches(stem, presets(), n=1, cutoff=0.6)
+    return f"did you mean {close[0]}? " if close else ""
+
+
+def _get(obj: Any, path: str) -> Any:
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def locate(cfg: Config, path: str) -> str:
+    """Where the value of key ``path`` (dotted) came from: ``FILE:LINE`` of the key in the file
+    ``cfg`` was loaded from; the file alone when the key is not in it and has its default;
+    ``FILE (set on the command line)`` when the value is neither the file's nor the default
+    (``--log-dir``, ``--connection``)."""
+    source = cfg.source
+    try:
+        node: yaml.Node | None = _compose(Path(source).read_text(encoding="utf-8"), source)
+    except (OSError, ConfigError):
+        return source
+    key = None
+    for part in path.split("."):
+        key, node = next(((k, v) for k, v in getattr(node, "value", ()) if isinstance(node, yaml.MappingNode)
+                          and isinstance(k, yaml.ScalarNode) and k.value == part), (None, None))
+        if key is None:
+            break
+    value = _get(cfg, path)
+    if key is None or node is None:
+        return source if value == _get(Config(), path) else f"{source} (set on the command line)"
+    if isinstance(node, yaml.ScalarNode) and _scalar(node) != value:
+        return f"{source} (set on the command line)"
+    return f"{source}:{key.start_mark.line + 1}"

@@ -82,7 +82,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -98,11 +97,12 @@ from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.gcwatch import GcWatch
+from auvftc.service.inputs import check_inputs
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
-from auvftc.service.io.signing import load_key, open_signing
+from auvftc.service.io.signing import open_signing
 from auvftc.service.loop import NEUTRAL, ControlLoop, ms_quantiles
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
@@ -119,18 +119,6 @@ READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
-
-
-def check_log_dir(directory: str) -> None:
-    """The recorder's directory exists or can be created, and is writable (CommandError)."""
-    d = Path(directory).absolute()
-    probe = d
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CommandError(f"cannot write logs to {directory}: Not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CommandError(f"cannot write logs to {directory}: Permission denied")
 
 
 class ShutdownDeadline:
@@ -206,9 +194,7 @@ class Service:
         lc = cfg.link
         # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
         self.endpoint = parse_connection(lc.connection)
-        if lc.signing_key_file:
-            load_key(lc.signing_key_file)
-        check_log_dir(cfg.recorder.directory)
+        check_inputs(cfg)  # the signing key, the log directory (auvftc run --check-config: the same)
         self.lockstep = lockstep
         self.duration_s = duration_s
         self.quiet = quiet

@@ -1008,10 +1008,11 @@ class Progress:
 
 
 def _dask():
-    try:
-        import distributed
-    except ImportError:
-        raise CommandError("Dask is not installed: pip install 'auvftc[campaign]'") from None
+    from auvftc import extras
+
+    extras.require("campaign", "auvftc campaign")
+    import distributed
+
     return distributed
 
 

@@ -14,6 +14,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from auvftc import extras
 from auvftc.errors import CommandError
 from auvftc.tools import export, logread, logrepair, metrics, runseries
 from auvftc.tools.logread import LogError
@@ -166,6 +167,7 @@ def _summary(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
+    extras.require("plot", "log plot")
     from auvftc.tools import plots
 
     s = _scan(args.file, runseries.RUN_TOPICS)
@@ -202,6 +204,7 @@ def _compare(args: argparse.Namespace) -> int:
     scans = [_scan(f, runseries.RUN_TOPICS) for f in args.files]
     d = metrics.compare(scans, args.steady_from)
     if args.out:
+        extras.require("plot", "log compare --out")
         from auvftc.tools import plots
 
         runs = [(r["label"], runseries.run_series(s)) for r, s in zip(d["runs"], scans)]

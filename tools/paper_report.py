@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvftc import config
+from auvftc import config, extras
 from auvftc.commands.simulate import SimulationResult, run
 
 PAPER_TABLE3 = {"paper": (0.0427, 0.0565, 0.0463), "dsc": (0.0611, 0.0584, 0.0883)}
@@ -95,6 +95,7 @@ def _row(kind: str, m: dict, key: str = "rmse") -> str:
 
 
 def main(args: argparse.Namespace) -> int:
+    extras.require("plot", "auvftc paper")  # its figures: before minutes of simulation
     out = Path(args.out)
     cdir = config.preset_dir()
     t_start = time.time()

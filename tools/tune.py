@@ -156,10 +156,10 @@ def evaluate(engine: cp.Engine, cfgs: Sequence[Any], weights: dict[str, float]) 
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        import optuna
-    except ImportError:
-        raise CommandError("Optuna is not installed: pip install 'auvftc[campaign]'") from None
+    from auvftc import extras
+
+    extras.require("campaign", "auvftc tune")
+    import optuna
     if args.trials < 0:
         raise CommandError(f"--trials must be >= 0, got {args.trials}")
     if args.workers is not None and args.workers < 1:

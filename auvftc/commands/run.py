@@ -51,8 +51,21 @@ def resolve(args: argparse.Namespace) -> Config:
         changes["link.connection"] = args.connection
     cfg = config_mod.replace(cfg, **changes) if changes else cfg
     if args.lockstep and abs(cfg.sim.lockstep_step_s * cfg.controller.rate_hz - 1.0) > 1e-9:
-        raise CommandError(f"--lockstep needs sim.lockstep_step_s = 1 / controller.rate_hz "
-                           f"({1 / cfg.controller.rate_hz:g} s), got {cfg.sim.lockstep_step_s:g} s")
+        raise config_mod.ConfigError([f"{config_mod.locate(cfg, 'sim.lockstep_step_s')}: sim.lockstep_step_s: "
+                                      f"--lockstep needs 1 / controller.rate_hz ({1 / cfg.controller.rate_hz:g} s), "
+                                      f"got {cfg.sim.lockstep_step_s:g} s"])
+    return cfg
+
+
+def check(args: argparse.Namespace) -> Config:
+    """``--check-config``: the config as :func:`main` would run it, and everything :func:`main`
+    would refuse before it connects (inputs, ``--live``)."""
+    from auvftc.service.inputs import check_inputs
+    from auvftc.service.io import live
+
+    cfg = resolve(args)
+    check_inputs(cfg)
+    live.check(getattr(args, "live", None))
     return cfg
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from auvftc import config as config_mod
-from auvftc import procs
+from auvftc import extras, procs
 from auvftc.errors import CommandError
 
 START_TIMEOUT_S = 15.0
@@ -116,11 +116,11 @@ def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[st
 
     scan = logread.scan(log)
     m = metrics.summarize(scan, steady_from_s)
-    if plots:
-        try:
-            from auvftc.tools import plots as plots_mod
-        except ImportError as exc:
-            raise CommandError(f"--plots needs the plot tool: {exc}") from None
+    if plots and extras.missing("plot"):  # the mission has flown: its summary, without the plots
+        print(f"auvftc sitl: warning: {extras.message('plot', '--plots')}; plots skipped", file=sys.stderr)
+    elif plots:
+        from auvftc.tools import plots as plots_mod
+
         m["plots"] = [str(p) for p in plots_mod.plot_run(runseries.run_series(scan), plots, Path(log).stem)]
     return m
 
@@ -156,6 +156,8 @@ def main(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, _terminate)
     cfg = load_config(args)
+    if args.live is not None:
+        extras.require("live", "--live")
     config, models = args.config or cfg.source, args.model
     duration = cfg.simulation.duration_s if args.duration is None else args.duration
     if not duration > 0:

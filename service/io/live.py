@@ -29,6 +29,7 @@ import threading
 import time
 from typing import Any
 
+from auvftc import extras
 from auvftc.errors import CommandError
 from auvftc.service.io.topics import TOPICS, ned_frame_transform
 
@@ -40,7 +41,7 @@ BACKLOG = 1024  # messages buffered per client by the SDK (a slow client loses t
 BATCH_S = 0.1  # the sender hands the queue to the SDK this often: a 10 Hz live view (each burst has
 # a fixed cost of ~70 us in the SDK, each message ~3 us: fewer, larger bursts halve the cost per tick)
 QUEUE_MAX = 20_000  # messages waiting for the sender (about 20 s of every topic at 50 Hz)
-INSTALL_HINT = "pip install 'auvftc[live]'"
+INSTALL_HINT = extras.install_hint("live")
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -65,10 +66,9 @@ def add_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _sdk() -> Any:
-    try:
-        import foxglove
-    except ImportError:
-        raise CommandError(f"--live needs the Foxglove SDK: {INSTALL_HINT}") from None
+    extras.require("live", "--live")
+    import foxglove
+
     return foxglove
 
 
@@ -186,6 +186,13 @@ class LiveView:
         for ch in self._channels.values():
             ch.close()
         self._server.stop()
+
+
+def check(value: str | None) -> None:
+    """What :func:`open_live` would refuse before serving: the address, the missing extra."""
+    if value is not None:
+        parse_address(value)
+        extras.require("live", "--live")
 
 
 def open_live(value: str | None) -> LiveView | None:

@@ -1,11 +1,7 @@
 """asyncio MAVLink 2 link (docs/mavlink.md): transports around pymavlink's parser, filter, recording.
 
-Connection strings as pymavlink spells them:
-
-``udpout:HOST:PORT``  send to HOST:PORT, receive its replies (the SITL plant is a server)
-``udpin:HOST:PORT``   bind HOST:PORT, reply to whoever sent last (``udp:`` is the same)
-``tcp:HOST:PORT``     TCP client
-``/dev/ttyX[,BAUD]``  serial port (raw termios, default 115200 Bd), also ``serial:/dev/ttyX[:BAUD]``
+Connection strings as pymavlink spells them (``auvftc/connection.py`` parses them: ``udpout:``,
+``udpin:``, ``tcp:``, a serial ``/dev/ttyX[,BAUD]`` opened raw with termios).
 
 Nothing blocks the event loop: UDP and TCP use asyncio transports, a serial port is a
 non-blocking fd watched with ``loop.add_reader``. Every frame, in and out, goes to the
@@ -27,46 +23,17 @@ import termios
 import tty
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc.connection import parse_connection
 from auvftc.errors import CommandError
 from auvftc.service.io.signing import Signing
 
 Message = mavlink.MAVLink_message
 Handler = Callable[[Message, int], None]
 RawHook = Callable[[str, int, bytes, int, int, int], None]  # direction, t_ns, data, id, sys, comp
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection string."""
-
-    kind: str  # "udpout" | "udpin" | "tcp" | "serial"
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 115200
-
-
-def parse_connection(url: str) -> Endpoint:
-    """Parse a pymavlink-style connection string; CommandError on a bad one."""
-    if url.startswith("/dev/") or url.startswith("serial:"):
-        rest = url.removeprefix("serial:")
-        sep = "," if "," in rest else (":" if rest.count(":") == 1 else None)
-        device, baud = rest.split(sep) if sep else (rest, "115200")
-        if not baud.isdigit():
-            raise CommandError(f"bad serial baud rate in {url!r}")
-        return Endpoint("serial", device=device, baud=int(baud))
-    kind, _, addr = url.partition(":")
-    kind = {"udp": "udpin"}.get(kind, kind)
-    host, _, port = addr.rpartition(":")
-    if kind not in ("udpout", "udpin", "tcp") or not host or not port.isdigit():
-        raise CommandError(f"unsupported connection string {url!r} "
-                           "(udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[,BAUD])")
-    return Endpoint(kind, host=host, port=int(port))
 
 
 # ---------------------------------------------------------------------- transports

@@ -98,3 +98,57 @@ def test_every_command_has_check_config(command: str, good_yaml: Path, capsys: p
     # the parser of every command takes the common options, even before its module exists
     args = cli.build_parser([]).parse_args([command, "--check-config", "--json", "--config", str(good_yaml)])
     assert args.check_config and args.json and args.config == str(good_yaml)
+
+
+def test_a_misspelt_preset_suggests_the_close_one(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["sitl", "--check-config", "--config", "bluerov"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[1].strip() == ("bluerov: cannot read config file: no such file, nor a preset of that name "
+                              "(did you mean bluerov2? `auvftc presets` lists them)")
+    assert cli.main(["run", "--check-config", "--config", "zzzz_nothing"]) == 2
+    assert "(`auvftc presets` lists them)" in capsys.readouterr().err  # nothing close: no guess
+
+
+def _run_rejects(tmp_path: Path) -> list[tuple[str, list[str], str]]:
+    """(config text, flags, the problem's start) of inputs ``auvftc run`` refuses before it connects."""
+    key = tmp_path / "mav.key"
+    key.write_text("ab" * 32)
+    key.chmod(0o644)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    base = "link:\n  connection: udpout:127.0.0.1:9\n"
+    return [
+        ("link:\n  connection: bogus:xx\n", [], "{cfg}:2: link.connection: expected udpout:HOST:PORT"),
+        (base, ["--connection", "udpout:127.0.0.1:99999"],
+         "{cfg} (with link.connection): link.connection: expected a port 1-65535"),
+        (base + f"  signing_key_file: {key}\n", [],
+         f"{{cfg}}:3: link.signing_key_file: signing key {key}: permissions 0644 are too open"),
+        (base + "recorder:\n  directory: " + str(blocker / "logs") + "\n", [],
+         f"{{cfg}}:4: recorder.directory: cannot write logs to {blocker / 'logs'}: Not a directory"),
+        (base, ["--log-dir", str(blocker / "logs")],
+         "{cfg} (set on the command line): recorder.directory: cannot write logs"),
+        (base + "controller:\n  rate_hz: 50\nsim:\n  lockstep_step_s: 0.01\n", ["--lockstep"],
+         "{cfg}:6: sim.lockstep_step_s: --lockstep needs 1 / controller.rate_hz (0.02 s), got 0.01 s"),
+    ]
+
+
+def test_check_config_refuses_what_run_refuses_with_file_and_line(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """Each input ``auvftc run`` would refuse before connecting: ``--check-config`` refuses it too,
+    with the same lines (file:line, key, what is wrong), exit 2; ``run`` itself sends nothing."""
+    for i, (text, flags, want) in enumerate(_run_rejects(tmp_path)):
+        cfg = tmp_path / f"c{i}.yaml"
+        cfg.write_text(text)
+        args = ["run", "--config", str(cfg), *flags]
+        assert cli.main([*args, "--check-config"]) == 2, (text, flags)
+        checked = capsys.readouterr()
+        assert checked.out == ""
+        lines = checked.err.strip().splitlines()
+        assert lines[0] == "auvftc run: invalid configuration (1 problem):", checked.err
+        assert lines[1].strip().startswith(want.format(cfg=cfg)), (lines, want)
+        assert cli.main([*args, "--duration", "1"]) == 2
+        assert capsys.readouterr().err == checked.err
+    assert cli.main(["run", "--check-config", "--config", "sitl_paper", "--live", "bogus"]) == 2
+    assert capsys.readouterr().err.strip() == ("auvftc run: --live: expected PORT or HOST:PORT (port 0-65535), "
+                                               "got 'bogus'")
+    assert cli.main(["run", "--check-config", "--config", "sitl_paper", "--lockstep", "--live", "0"]) == 0

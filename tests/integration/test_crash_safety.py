@@ -161,9 +161,12 @@ def test_unwritable_log_dir_run_fails_at_start(tmp_path: Path) -> None:
         with contextlib.suppress(BlockingIOError):
             got = vehicle.recv(65536)
             raise AssertionError(f"the service talked to the vehicle before failing: {got!r}")
-    assert p.returncode != 0
+    assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and "cannot write logs" in lines[0] and "Traceback" not in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr, p.stderr
+    assert lines == ["auvftc run: invalid configuration (1 problem):",
+                     f"  {cfg} (set on the command line): recorder.directory: cannot write logs to "
+                     f"{_not_a_dir(tmp_path)}: Not a directory"], lines
 
 
 def test_unwritable_log_dir_simulate_fails_at_start(tmp_path: Path) -> None:

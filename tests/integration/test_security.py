@@ -247,9 +247,13 @@ def test_world_readable_key_is_a_one_line_error(tmp_path: Path, command: str) ->
                        capture_output=True, text=True, timeout=30)
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 2, p.stderr
-    assert len(lines) == 1, lines
-    assert lines[0] == (f"auvftc {command}: signing key {key}: permissions 0644 are too open "
-                        f"(group and others can access it); run: chmod 600 {key}")
+    reason = f"signing key {key}: permissions 0644 are too open (group and others can access it); run: chmod 600 {key}"
+    if command == "run":  # a config problem (auvftc run --check-config finds it too): file:line, key
+        line = next(i for i, ln in enumerate(cfg.read_text().splitlines(), 1) if "signing_key_file" in ln)
+        assert lines == ["auvftc run: invalid configuration (1 problem):",
+                         f"  {cfg}:{line}: link.signing_key_file: {reason}"], lines
+    else:
+        assert lines == [f"auvftc sim: {reason}"], lines
     assert not list((tmp_path / "logs").glob("*.mcap"))  # refused before any log was opened
 
 

@@ -29,7 +29,8 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     wheels, deps, venv = d / "wheels", d / "deps", d / "venv"
     pip = [sys.executable, "-m", "pip"]
     # the wheel (the build environment's setuptools, no isolated re-download)
-    _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)])
+    build = _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)])
+    (d / "build.log").write_text(build.stdout + build.stderr)
     # the run-time dependencies as wheels, from the configured index
     _run([*pip, "download", "-q", "--only-binary", ":all:", "-d", str(deps), *RUNTIME_DEPS])
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
@@ -38,6 +39,12 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     _run([*pip, "--python", str(py), "install", "-q", "--no-compile", "--no-index", "--find-links", str(wheels),
           "--find-links", str(deps), str(wheel)])
     return venv
+
+
+def test_the_build_gives_no_warnings(installed: Path) -> None:
+    """Every preset directory is a package of its own (pyproject): setuptools has nothing to warn about."""
+    log = (installed.parent / "build.log").read_text()
+    assert "Warning" not in log, log[-3000:]
 
 
 def test_wheel_contains_the_presets(installed: Path) -> None:
@@ -68,3 +75,58 @@ def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path:
     assert d["presets"] == want
     p = _run([exe, "run", "--check-config", "--config", "default"], cwd=empty, env=env)
     assert p.stderr.strip().endswith("default.yaml: OK") and str(installed) in p.stderr
+
+
+def _bare(installed: Path, cwd: Path, *args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """``auvftc ARGS`` of the bare install (no extras), from ``cwd``."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    return subprocess.run([str(installed / "bin" / "auvftc"), *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, env=env)
+
+
+def _one_line_hint(p: subprocess.CompletedProcess[str], extra: str) -> None:
+    """Exit 2, one line on stderr naming the extra to install, the JSON error object on stdout."""
+    assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
+    assert "Traceback" not in p.stderr, p.stderr[-2000:]
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"pip install 'auvftc[{extra}]'" in lines[0], p.stderr
+    assert f"'{extra}' extra" in lines[0], lines[0]
+    err = json.loads(p.stdout)
+    assert err["exit"] == 2 and f"auvftc[{extra}]" in err["error"], err
+
+
+def test_a_missing_extra_is_a_one_line_hint(installed: Path, tmp_path: Path) -> None:
+    """Without matplotlib, Dask/Optuna or the Foxglove SDK, each entry point that needs one says
+    which extra to install (exit 2), before it starts anything."""
+    for name in ("matplotlib", "distributed", "optuna", "foxglove"):
+        probe = subprocess.run([str(installed / "bin" / "python"), "-c", f"import {name}"], capture_output=True)
+        assert probe.returncode != 0, f"{name} is installed in the bare venv"
+    log = tmp_path / "run.mcap"
+    p = _bare(installed, tmp_path, "simulate", "--config", "paper_example", "--duration", "2", "--out", str(log))
+    assert p.returncode == 0 and log.is_file(), p.stderr[-2000:]
+    cases = {
+        "plot": [["log", "plot", str(log), "--out", "plots"], ["log", "compare", str(log), str(log), "--out", "c"],
+                 ["paper", "--out", "docs"]],
+        "campaign": [["campaign", "campaigns/example", "--out", "camp"],
+                     ["tune", "--controller", "pid", "--suite", "campaigns/example", "--trials", "1",
+                      "--out", "gains.yaml"]],
+        "live": [["run", "--config", "sitl_paper", "--live", "127.0.0.1:0", "--duration", "1"],
+                 ["sitl", "--lockstep", "--duration", "1", "--live", "127.0.0.1:0"]],
+    }
+    for extra, commands in cases.items():
+        for args in commands:
+            p = _bare(installed, tmp_path, *args, "--json", timeout=60)
+            _one_line_hint(p, extra)
+    assert not (tmp_path / "plots").exists() and not (tmp_path / "docs").exists()
+
+
+def test_sitl_plots_without_matplotlib_still_prints_the_summary(installed: Path, tmp_path: Path) -> None:
+    p = _bare(installed, tmp_path, "sitl", "--lockstep", "--duration", "2", "--log-dir", "logs",
+              "--plots", "plots", "--json", timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "Traceback" not in p.stderr
+    m = json.loads(p.stdout)
+    assert m["ticks"] >= 95 and Path(tmp_path, m["log"]).is_file() and "plots" not in m
+    warning = [ln for ln in p.stderr.splitlines() if "plots skipped" in ln]
+    assert len(warning) == 1 and "pip install 'auvftc[plot]'" in warning[0], p.stderr[-2000:]
+    assert not (tmp_path / "plots").exists()

@@ -3,15 +3,16 @@ stream rates, retry backoff, shutdown deadline. Real pymavlink messages, no sock
 
 from __future__ import annotations
 
+import re
 import threading
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.contract import EKF_POS_OK, EKF_UNINITIALIZED
-from auvftc.errors import CommandError
-from auvftc.service.app import ShutdownDeadline, check_log_dir
+from auvftc.service.app import ShutdownDeadline
 from auvftc.service.authority import CONFLICT_QUIET_S, CommandAuthority
+from auvftc.service.inputs import log_dir_problem
 from auvftc.service.messages import PoseSample
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.preflight import Backoff, result_name
@@ -290,8 +291,7 @@ def test_shutdown_deadline_overrun_and_done() -> None:
 
 
 def test_log_dir_checked_without_creating_anything(tmp_path) -> None:
-    check_log_dir(str(tmp_path / "a" / "b"))
+    assert log_dir_problem(str(tmp_path / "a" / "b")) is None
     assert not (tmp_path / "a").exists()
     (tmp_path / "file").write_text("x")
-    with pytest.raises(CommandError, match="cannot write logs to .*: Not a directory"):
-        check_log_dir(str(tmp_path / "file" / "logs"))
+    assert re.fullmatch("cannot write logs to .*: Not a directory", log_dir_problem(str(tmp_path / "file" / "logs")))
