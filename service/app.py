@@ -115,6 +115,7 @@ STAMPED = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")  # time_boot
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
 READY_POLL_S = 0.05
+DURATION_WAIT_MIN_S = 2.0  # two of the vehicle's 1 Hz HEARTBEATs: the shortest wait for one
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
@@ -445,12 +446,17 @@ class Service:
             await asyncio.sleep(HEARTBEAT_S)
 
     async def _wait_vehicle(self) -> None:
+        """The vehicle's first HEARTBEAT, within ``link.heartbeat_wait_s`` (a ``--duration`` run
+        waits no longer than its duration, but at least ``DURATION_WAIT_MIN_S``)."""
         assert self.link is not None
         lc = self.cfg.link
-        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
+        wait_s = lc.heartbeat_wait_s
+        if self.duration_s is not None:
+            wait_s = min(wait_s, max(self.duration_s, DURATION_WAIT_MIN_S))
+        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", wait_s)
         if hb is None:
             raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
-                               f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
+                               f"on {lc.connection} within {wait_s:g} s", exit_code=1)
         self._note(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
                    f"{hb.autopilot} mode {hb.custom_mode}{' armed' if self.vehicle.armed else ''}")
 

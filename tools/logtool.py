@@ -161,9 +161,16 @@ def _summary_text(m: dict[str, Any]) -> str:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    m = metrics.summarize(_scan(args.file, runseries.RUN_TOPICS), args.steady_from)
+    """The metrics; of an unfinished file, those of its readable part, flagged (``finished``:
+    false, ``truncated``: why), with a warning on stderr and exit 1 (as ``check``)."""
+    s = _scan(args.file, runseries.RUN_TOPICS)
+    m = metrics.summarize(s, args.steady_from)
+    if not s.finished:
+        m.update(finished=False, truncated=s.truncated)
+        print(f"auvftc log: warning: {args.file} is unfinished ({s.truncated}): these are the metrics of its "
+              f"readable part; `auvftc log recover` makes a finished copy", file=sys.stderr)
     _emit(args, m, _summary_text(m))
-    return 0
+    return 0 if s.finished else 1
 
 
 def _plot(args: argparse.Namespace) -> int:

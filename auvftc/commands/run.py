@@ -27,7 +27,8 @@ GIL_SWITCH_S = 0.0005
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S",
-                   help="stop after S seconds (sim seconds with --lockstep; default: until signalled)")
+                   help="stop after S seconds of tracking (sim seconds with --lockstep; default: until "
+                        "signalled); a vehicle that sends no HEARTBEAT within S s (at least 2 s) ends the run")
     p.add_argument("--log-dir", metavar="DIR", help="override recorder.directory")
     p.add_argument("--lockstep", action="store_true",
                    help="tick on the vehicle's SYSTEM_TIME (SITL lockstep plant)")

@@ -115,3 +115,21 @@ def test_simulate_out_says_where_the_log_went(tmp_path: Path) -> None:
     assert r.stdout.strip().splitlines()[-1] == f"log: {out}" and out.exists()
     j = auvftc("simulate", "--config", "paper_example", "--duration", "2", "--out", out, "--json")
     assert json.loads(j.stdout)["log"] == str(out)
+
+
+@pytest.mark.parametrize("args,usage,error", [
+    (["sitl", "--connection", "x"], "usage: auvftc sitl ",
+     "auvftc sitl: error: unrecognized arguments: --connection x"),
+    (["log", "summary", "f.mcap", "--bogus"], "usage: auvftc log summary ",
+     "auvftc log summary: error: unrecognized arguments: --bogus"),
+])
+def test_an_unknown_flag_shows_the_usage_of_its_command(args: list[str], usage: str, error: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from auvftc import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(args)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.startswith(usage), err
+    assert err.strip().splitlines()[-1] == error

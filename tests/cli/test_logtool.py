@@ -145,6 +145,21 @@ def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:
     assert log("check", tmp_path / "fixed.mcap").returncode == 0
 
 
+def test_summary_of_a_cut_file_warns_and_fails(runs: dict, tmp_path: Path) -> None:
+    """The metrics of the readable part, flagged as such: a warning, exit 1 (as ``check``)."""
+    cut = tmp_path / "cut.mcap"
+    data = runs["paper"].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    p = log("summary", cut, "--json", check=False)
+    assert p.returncode == 1
+    m = json.loads(p.stdout)
+    assert m["finished"] is False and "writer stopped before finish" in m["truncated"]
+    assert 0 < m["ticks"] < 1500
+    (warning,) = p.stderr.strip().splitlines()
+    assert warning.startswith(f"auvftc log: warning: {cut} is unfinished (") and "log recover" in warning
+    assert "finished" not in json.loads(log("summary", runs["paper"], "--json").stdout)
+
+
 def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:
     bad = tmp_path / "bad.mcap"
     bad.write_text("not mcap")

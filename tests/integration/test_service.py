@@ -120,6 +120,19 @@ def test_no_vehicle_is_a_one_line_error(tmp_path):
     assert lines[-1].startswith("auvftc run: no HEARTBEAT from vehicle 1/1 on udpout:127.0.0.1:")
 
 
+def test_no_vehicle_ends_a_short_run_within_about_its_duration(tmp_path):
+    """``--duration 1`` and nobody there: the run waits for a HEARTBEAT about that long (at
+    least two of the vehicle's 1 Hz ones), not the 30 s of ``link.heartbeat_wait_s``."""
+    cfg = write_config(tmp_path, link={"heartbeat_wait_s": 30.0})
+    t0 = time.monotonic()
+    run = start_run(cfg, free_udp_port(), "--duration", "1")
+    rc, _ = run.wait(40)
+    took = time.monotonic() - t0
+    assert rc == 1
+    assert run.stderr_text().strip().splitlines()[-1].endswith(" within 2 s"), run.stderr_text()
+    assert took < 10, took  # 2 s of waiting plus the interpreter's start-up on a loaded machine
+
+
 # ---------------------------------------------------------------------- relay scenarios
 POSE = {"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT"}
 

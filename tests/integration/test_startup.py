@@ -300,5 +300,7 @@ def test_bad_connection_is_refused_before_any_log_is_opened(tmp_path: Path, url:
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and "unsupported connection string" in lines[0], p.stderr
+    assert lines == ["auvftc run: invalid configuration (1 problem):",
+                     f"  {cfg} (with link.connection): link.connection: expected udpout:HOST:PORT, udpin:HOST:PORT, "
+                     f"tcp:HOST:PORT or /dev/ttyX[,BAUD], got {url!r}"], p.stderr
     assert not (tmp_path / "logs").exists() or not list((tmp_path / "logs").iterdir())
