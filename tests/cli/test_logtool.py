@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -97,6 +98,47 @@ def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
                      "tau_steady.png", "loop.png"}
     for p in d["plots"]:
         assert Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plots_show_the_reference_under_the_track_and_say_which_error(runs: dict) -> None:
+    from auvftc.tools import plots, runseries
+
+    rs = runseries.run_series(logread.scan(runs["paper"]))
+    figs = plots.figures(rs, "paper")
+    try:
+        lines = {ln.get_label(): ln for ln in figs["xy.png"].axes[0].get_lines()}
+        assert {"reference", "vehicle (measured)", "start", "end"} <= set(lines)
+        ref, track = lines["reference"], lines["vehicle (measured)"]
+        # a wide band under a thin track: where they coincide, both are seen
+        assert ref.get_zorder() < track.get_zorder() and ref.get_linewidth() >= 3 * track.get_linewidth()
+        assert list(lines["start"].get_xydata()[0]) == [rs.eta[0, 1], rs.eta[0, 0]]
+        assert list(lines["end"].get_xydata()[0]) == [rs.eta[-1, 1], rs.eta[-1, 0]]
+        # the error plots say which error they show: this log's truth is in another frame (no
+        # /origin), so it is scored by the measured error; with the true one, both are shown
+        fig = figs["errors.png"]
+        assert "(measured error = pose - reference)" in fig._suptitle.get_text()
+        assert [ln.get_label() for ln in fig.axes[0].get_lines() if not ln.get_label().startswith("_")] == [
+            "measured (the pose the controller saw)"]
+        assert fig.axes[0].get_title(loc="right").startswith("measured RMSE ")
+        truth = dataclasses.replace(rs, e_true=rs.e_measured / 2, e=rs.e_measured / 2)
+        for name, fig in plots.figures(truth, "paper").items():
+            if name.startswith("errors"):
+                assert "(true error = pose - reference)" in fig._suptitle.get_text()
+                assert [ln.get_label() for ln in fig.axes[0].get_lines()[:2]] == [
+                    "measured (the pose the controller saw)", "true (the plant's pose)"]
+                assert fig.axes[0].get_title(loc="right").startswith("true RMSE ")
+        # no legend over the data: every legend is the figure's, clear of every axes
+        for name, fig in figs.items():
+            plots.layout(fig).canvas.draw()
+            renderer = fig.canvas.get_renderer()
+            assert not any(ax.get_legend() for ax in fig.axes), name
+            for legend in fig.legends:
+                box = legend.get_window_extent(renderer)
+                assert not any(box.overlaps(ax.get_window_extent(renderer)) for ax in fig.axes), name
+        assert {"xy.png", "pose.png", "errors.png", "tau.png", "tau_steady.png"} <= {
+            n for n, f in figs.items() if f.legends}
+    finally:
+        plots._pyplot().close("all")
 
 
 def test_export_csv_and_ndjson(runs: dict, tmp_path: Path) -> None:
