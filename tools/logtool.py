@@ -146,6 +146,7 @@ def _summary_text(m: dict[str, Any]) -> str:
              f"observer_rmse   {_axes(m['observer_rmse'], body)}",
              f"tau_rms         {_axes(m['tau_rms'], wrench)}",
              f"tau_peak        {_axes(m['tau_peak'], wrench)}",
+             f"tau_limits      {_axes(m['tau_limits'], wrench) if m.get('tau_limits') else '- (no saturation)'}",
              f"saturation      {_fmt(m['saturation_fraction'], '.1%')}"]
     if m["loop"]:
         lp = m["loop"]

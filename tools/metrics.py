@@ -113,12 +113,22 @@ def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]
         raise LogError(f"{scan_.path}: no /tau messages")
     loop = rs.loop
     has_loop = len(loop["log_time_ns"]) > 0
-    return compute_metrics(
+    m = compute_metrics(
         rs.t, rs.e, rs.tau, rs.nu_hat, rs.nu_true, steady_from_s, observer_from_s=observer_from_s,
         saturated=rs.saturated,
         lateness_ms=loop["lateness_ms"] if has_loop else None,
         compute_us=loop["compute_us"] if has_loop else None,
         missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe, error_source=rs.e_source)
+    m["tau_limits"] = tau_limits(rs, (scan_.config() or {}).get("actuation", {}).get("saturation"))
+    return m
+
+
+def tau_limits(rs: Any, saturation: bool | None) -> dict[str, float | None] | None:
+    """The wrench limits the run was held to (the largest logged per axis; None where the run
+    had no saturation), beside ``tau_peak``."""
+    if not saturation or rs.limits is None or not np.isfinite(rs.limits).any():
+        return None
+    return _axes(WRENCH, np.nanmax(rs.limits, axis=0))
 
 
 def run_label(scan_: Scan) -> str:

@@ -35,7 +35,7 @@ from auvftc.errors import CommandError
 
 START_TIMEOUT_S = 15.0
 STOP_TIMEOUT_S = 15.0  # the service's own graceful stop has an 8 s deadline
-KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
+KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "tau_limits", "loop",
         "failsafe_events", "ticks", "duration_s", "saturation_fraction", "error_source")
 
 
@@ -134,8 +134,10 @@ def _format(m: dict[str, Any]) -> str:
     if m.get("observer_rmse"):
         o = m["observer_rmse"]
         lines.append(f"  {'observer':<12} u {o['u']:.4g} m/s  v {o['v']:.4g} m/s  r {o['r']:.4g} rad/s")
-    v = m["tau_rms"]
-    lines.append(f"  {'tau_rms':<12} X {v['x']:.4g} N  Y {v['y']:.4g} N  N {v['n']:.4g} N m")
+    for key in ("tau_rms", "tau_peak", "tau_limits"):
+        if m.get(key):
+            v = m[key]
+            lines.append(f"  {key:<12} X {v['x']:.4g} N  Y {v['y']:.4g} N  N {v['n']:.4g} N m")
     if m.get("loop"):
         lp = m["loop"]
         lines.append(f"  {'loop':<12} lateness p50 {lp['lateness_ms']['p50']:.3f} ms  p99 "

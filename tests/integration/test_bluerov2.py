@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from auvftc import config
@@ -61,6 +63,15 @@ def test_naive_config_differs_only_in_model_and_map() -> None:
     assert np.allclose(b["actuation.full_scale"], ThrusterMap(config.load(PRESET).plant.thrusters).full)
 
 
+def test_the_demo_flies_this_preset() -> None:
+    """``./run demo`` (the README's first command) flies the BlueROV2, a vehicle with limits."""
+    demo = (ROOT / "run").read_text().split("\n  demo)", 1)[1].split(";;", 1)[0]
+    configs = re.findall(r"auvftc\" sitl --config (\S+)", demo)
+    assert configs == ["config/bluerov2.yaml"], configs
+    cfg = config.load(ROOT / configs[0])
+    assert cfg.actuation.map == "thrusters" and cfg.actuation.saturation
+
+
 def _fast_preset(tmp_path: Path) -> Path:
     """The preset with the boot delays at 0 (they are wall time) and a short mission."""
     cfg = config.replace(config.load(PRESET), **{
@@ -86,6 +97,9 @@ def test_lockstep_mission_arms_tracks_and_drives_the_thrusters(tmp_path: Path) -
     events = m["failsafe_events"]["events"]
     assert [(e["from"], e["to"]) for e in events] == [("waiting", "tracking")], events
     assert m["ticks"] >= DURATION_S * 50 - 5
+    # no force beyond the vehicle's: the summary shows the thrusters' limits beside the peaks
+    assert m["tau_limits"] == pytest.approx({"x": 51.48, "y": 51.48, "n": 12.87})
+    assert all(abs(m["tau_peak"][k]) <= m["tau_limits"][k] + 1e-9 for k in ("x", "y", "n")), m["tau_peak"]
 
     res = yaw_oscillation.analyse(m["log"], STEADY_FROM_S)
     assert res["position_rmse_m"] < 0.06, res  # the true pose, from the plant's ground truth

@@ -113,7 +113,7 @@ def test_summary_of_a_log_equals_compute_metrics_of_its_arrays(tmp_path: Path) -
     want = compute_metrics(a["t"], a["e"], a["tau"], a["nu_hat"], a["nu_true"], 10.0,
                            saturated=a["sat"], lateness_ms=np.arange(n) % 7 * 0.1,
                            compute_us=800.0 + np.arange(n) % 5, missed=np.zeros(n), error_source="true")
-    assert got == want
+    assert got == {**want, "tau_limits": None}  # the log has no config: no saturation to show
 
 
 def test_truth_farther_than_the_match_window_is_not_used(tmp_path: Path) -> None:
