@@ -165,6 +165,15 @@ class ControlLoop:
         self._consumed: tuple[Any, Any] | None = None  # the (position, yaw) stamps the last tick read
         self._fresh_ns: int | None = None  # when the newest pair completed (None: no fresh pair)
         self._wake: asyncio.Event | None = None
+        self._path_next_ns = 0  # when /reference_path is next written
+
+    def _record_path(self, t: float, now: int) -> None:
+        """``/reference_path`` (the mission around now, for Foxglove's 3D panel) once a second."""
+        path = getattr(self.ap, "reference_path", None)  # (a calibration pilot has none)
+        points = [] if path is None else path(t, *PATH_WINDOW)
+        if points and self.recorder is not None:
+            self.recorder.write("/reference_path", now, topics.reference_path_message(now, points))
+        self._path_next_ns = now + PATH_PERIOD_NS
 
     # ------------------------------------------------------------------ one tick
     def tick(self, t_sched_ns: int, missed: int = 0, trigger: str = "deadline") -> TickOutput | None:
@@ -252,6 +261,8 @@ class ControlLoop:
         if self.recorder is not None:
             self.recorder.write("/loop", now, topics.loop_message(
                 self.ticks, t_sched_ns, lateness_ms, compute_us, missed, trigger))
+            if out is not None and now >= self._path_next_ns:  # (after the tick's timing: not in compute_us)
+                self._record_path(t_sched_ns / 1e9, now)
         self.ticks += 1
         self.pose_ticks += trigger == "pose"
         self.missed += missed
@@ -407,6 +418,8 @@ class ControlLoop:
 
 
 LATENCY_TICKS = 4096  # ticks of pose -> setpoint latency kept for the stats
+PATH_PERIOD_NS = 1_000_000_000  # /reference_path once a second (a late viewer has it within 1 s)
+PATH_WINDOW = (30.0, 60.0, 1.0)  # its span: seconds back, seconds ahead, spacing
 
 
 def ms_quantiles(values_ns: Any) -> dict[str, Any]:

@@ -42,6 +42,7 @@ Clock modes:
      and a re-sent marker crossed): dropped and counted (``stale_setpoints``), so a step is
      never taken twice. Untagged input (a ground station) advances as in 2.
 
+  Paced (``speed``, ``auvftc sim --speed F``: ``pacing.py``), step 2 waits for its wall time.
   The SYSTEM_TIME stream interval is ignored in lockstep (one marker per step). Same seed and
   same inputs give bit-identical ground truth. ``time_unix_usec`` is 0 in lockstep. The boot
   phases (``sim.boot``) and the GCS failsafe stay on wall time, as on a real vehicle.
@@ -64,6 +65,7 @@ from auvftc.schema import Config
 from auvftc.sim_bridge.ardusub import COUNTER_NAMES, ArduSub
 from auvftc.sim_bridge.ekf import EkfPhases
 from auvftc.sim_bridge.endpoint import Endpoint
+from auvftc.sim_bridge.pacing import Pacer
 from auvftc.sim_bridge.sensor_faults import LinkFaults
 from auvftc.sim_bridge.sensors import MessageStream, StreamSet, sensor_streams, steps_for_rate
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
@@ -86,11 +88,15 @@ class SimBridge:
         await sim.stop(); sim.stats()
     """
 
-    def __init__(self, cfg: Config, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, cfg: Config, clock: Callable[[], float] = time.monotonic, speed: float | None = None):
+        """``speed``: lockstep paced to that many sim seconds per wall second (``pacing.py``;
+        None: as fast as the controller answers)."""
         self.cfg = cfg
         sc = cfg.sim
         self.clock = clock
         self.lockstep = sc.mode == "lockstep"
+        self.pacer = Pacer(speed) if speed is not None and self.lockstep else None
+        self._pending: asyncio.TimerHandle | None = None  # a paced step waiting for its wall time
         self.vehicle = SimulatedVehicle(cfg)
         self.h = self.vehicle.h
         self.n = 0  # sim time in plant steps
@@ -162,6 +168,8 @@ class SimBridge:
 
     async def stop(self) -> None:
         """Stop the clock and close the socket."""
+        if self._pending is not None:
+            self._pending.cancel()
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -225,6 +233,25 @@ class SimBridge:
         self._last_step.append(marker)
         self._next_resend = self.clock() + self.cfg.sim.lockstep_resend_s
 
+    def _step(self) -> None:
+        """Lockstep: the controller answered; step now or, paced, when the step is due (one at a
+        time: an answer that arrives while the step waits changes the setpoint, not the count)."""
+        if self.pacer is None:
+            self._lockstep_step()
+            return
+        if self._pending is not None:
+            return
+        delay = self.pacer.delay((self.n + self.step_n) * self.h, self.clock())
+        if delay <= 0:
+            self._lockstep_step()
+            return
+        self._next_resend = math.inf  # the answer came: no re-sent marker while the step waits
+        self._pending = asyncio.get_running_loop().call_later(delay, self._paced_step)
+
+    def _paced_step(self) -> None:
+        self._pending = None
+        self._lockstep_step()
+
     def _lockstep_step(self) -> None:
         self._last_step = []
         self.lockstep_steps += 1
@@ -271,10 +298,10 @@ class SimBridge:
                 return
         if self.link and self.link.receive_lost(m.get_msgId(), self.n):
             if self.lockstep and m.get_type() in PILOT_INPUT:
-                self._lockstep_step()  # lost on the way: the step ends on the last input
+                self._step()  # lost on the way: the step ends on the last input
             return
         if self.ardusub.handle(m) and self.lockstep:
-            self._lockstep_step()
+            self._step()
 
     def _handle_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         """One datagram as if it had arrived (tests drive the handler with it)."""

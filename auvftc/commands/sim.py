@@ -34,12 +34,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="UDP port to bind (default: sim.port; 0 = any free port)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
+    parser.add_argument("--speed", type=float, default=None, metavar="F",
+                        help="lockstep: pace the plant to F sim seconds per wall second (1 = real time; "
+                             "default: as fast as the controller answers)")
 
 
 async def serve(cfg: Config, duration: float | None = None,
-                on_listening: Callable[[SimBridge], None] | None = None) -> dict[str, Any]:
+                on_listening: Callable[[SimBridge], None] | None = None, speed: float | None = None) -> dict[str, Any]:
     """Run a sim until SIGINT/SIGTERM or ``duration`` [s wall]; returns its stats."""
-    sim = SimBridge(cfg)
+    sim = SimBridge(cfg, speed=speed)
     await sim.start()
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
@@ -63,19 +66,23 @@ def main(args: argparse.Namespace) -> int:
         raise CommandError(f"--port: expected 0..65535, got {args.port}")
     if args.duration is not None and not args.duration > 0:
         raise CommandError(f"--duration: expected > 0, got {args.duration}")
+    if args.speed is not None and not args.speed > 0:
+        raise CommandError(f"--speed: expected > 0, got {args.speed}")
     changes: dict[str, Any] = {}
     if args.mode is not None:
         changes["sim.mode"] = args.mode
     if args.port is not None:
         changes["sim.port"] = args.port
     cfg = replace(cfg, **changes)
+    if args.speed is not None and cfg.sim.mode != "lockstep":
+        raise CommandError("--speed paces a lockstep plant: it needs --mode lockstep (sim.mode)")
 
     def listening(sim: SimBridge) -> None:
         host, port = sim.address
         sc = sim.cfg.sim
         print(listening_line(host, port, sc.mode, sc.system_id, sc.gcs_sysid), file=sys.stderr, flush=True)
 
-    stats = asyncio.run(serve(cfg, args.duration, listening))
+    stats = asyncio.run(serve(cfg, args.duration, listening, args.speed))
     if args.json:
         print(json.dumps(stats))
     else:

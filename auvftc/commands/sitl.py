@@ -1,6 +1,6 @@
 """`auvftc sitl`: a whole SITL mission, ``auvftc sim`` + ``auvftc run`` as two processes.
 
-``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]
+``auvftc sitl --config FILE --duration S [--lockstep [--speed F]] [--json] [--log-dir DIR] [--plots DIR]
 [--model FILE] [--controller paper|dsc|pid] [--live [HOST:]PORT]``
 
 The plant binds a free UDP port on 127.0.0.1, the service connects to it with
@@ -14,7 +14,8 @@ Both children die with this process (``auvftc.procs.spawn``: a SIGKILLed ``sitl`
 plant holding its port). SIGINT/SIGTERM stop the mission early: the service stops gracefully
 (neutral, log finished) and the summary of what ran is printed, with ``"interrupted": true``
 and exit code 130. ``--live`` is passed to the service, whose stderr then goes straight through
-so its address shows at once.
+so its address shows at once, and a ``--lockstep`` mission is paced to real time (``--speed F``:
+F sim seconds per wall second; ``auvftc sim --speed``) so that it can be watched.
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="mission length (sim seconds with --lockstep; default simulation.duration_s)")
     p.add_argument("--lockstep", action="store_true", help="plant and service in lockstep (sim time)")
+    p.add_argument("--speed", type=float, metavar="F",
+                   help="--lockstep: pace the mission to F sim seconds per wall second (default with --live: 1, "
+                        "real time, so it can be watched; else as fast as it runs)")
     p.add_argument("--log-dir", metavar="DIR", help="where the service writes its MCAP (default recorder.directory)")
     p.add_argument("--plots", metavar="DIR", help="also write the log's plots (PNG) here")
     config_mod.add_model_argument(p)
@@ -62,13 +66,14 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
                 stderr: IO[str] | None = None, models: list[str] | None = None,
-                live: str | None = None) -> dict[str, Any]:
+                live: str | None = None, speed: float | None = None) -> dict[str, Any]:
     """Run plant + service; returns the service's final stats (``log`` = the MCAP path;
-    ``interrupted`` when SIGINT/SIGTERM ended it early)."""
+    ``interrupted`` when SIGINT/SIGTERM ended it early). ``speed``: a paced lockstep plant."""
     port = free_udp_port()
     mode = "lockstep" if lockstep else "realtime"
     # the plant's stderr is copied to ours (or ``stderr``) once it listens, so its pipe never fills
-    sim = procs.Plant(config, mode=mode, port=port, timeout=START_TIMEOUT_S, forward=stderr or sys.stderr)
+    sim = procs.Plant(config, *(("--speed", f"{speed:g}") if speed else ()), mode=mode, port=port,
+                      timeout=START_TIMEOUT_S, forward=stderr or sys.stderr)
     run: subprocess.Popen[str] | None = None
     try:
         extra = ["--connection", f"udpout:127.0.0.1:{port}", "--duration", f"{duration:g}", "--json"]
@@ -83,7 +88,7 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
         run = procs.spawn(procs.auvftc_cmd("run", config, *extra), stdout=subprocess.PIPE,
                           stderr=None if live is not None else stderr, text=True)
         # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
-        limit = duration * (4.0 if lockstep else 1.0) + 60.0
+        limit = duration * (4.0 if lockstep else 1.0) / min(speed or 1.0, 1.0) + 60.0
         interrupted = False
         try:
             out, _ = run.communicate(timeout=limit)
@@ -147,6 +152,14 @@ def _format(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def pacing(args: argparse.Namespace) -> float | None:
+    """The lockstep plant's speed: ``--speed``, else 1 (real time) with ``--live``."""
+    if args.speed is not None and not (args.lockstep and args.speed > 0):
+        raise CommandError(f"--speed paces a --lockstep mission and must be > 0, got {args.speed:g}"
+                           + ("" if args.lockstep else " without --lockstep"))
+    return args.speed if args.speed is not None else (1.0 if args.lockstep and args.live is not None else None)
+
+
 def _terminate(signum: int, frame: Any) -> None:
     """SIGTERM to the orchestrator: unwind, so both children are stopped in ``finally``."""
     raise KeyboardInterrupt
@@ -164,13 +177,14 @@ def main(args: argparse.Namespace) -> int:
     duration = cfg.simulation.duration_s if args.duration is None else args.duration
     if not duration > 0:
         raise CommandError(f"--duration must be > 0, got {duration:g}")
+    speed = pacing(args)
     with tempfile.TemporaryFile("w+") as err, tempfile.TemporaryDirectory(prefix="auvftc-sitl-") as tmp:
         if args.controller:  # both children run the same resolved config (model files included)
             cfg = replace(cfg, **{"controller.kind": args.controller})
             config, models = str(write_resolved(cfg, Path(tmp) / "config.yaml")), None
         try:
             stats = run_mission(config, duration, args.lockstep, args.log_dir, stderr=err, models=models,
-                                live=args.live)
+                                live=args.live, speed=speed)
         except CommandError:
             err.seek(0)
             sys.stderr.write(err.read())

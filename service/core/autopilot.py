@@ -160,6 +160,18 @@ class Autopilot:
         if self.delay is not None and self._dated and self.started:
             self.delay.late(taken, value, yaw)
 
+    def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
+        """The mission's path (x_d, y_d), moved by relocations, from ``t - before_s`` (not before
+        the start) to ``t + after_s`` every ``step_s`` [s]; empty before the start. For display
+        (``/reference_path``): the reference the controller tracks is unchanged."""
+        if self.reference is None or self.t0 is None:
+            return []
+        t_rel = t - self.t0
+        n0 = -min(round(before_s / step_s), int(t_rel // step_s))
+        ts = [t_rel + k * step_s for k in range(n0, round(after_s / step_s) + 1)]
+        dx, dy = float(self.offset[0]), float(self.offset[1])
+        return [(x + dx, y + dy) for x, y in self.reference.positions(ts)]
+
     def _reference(self, t: float, rejoin: bool = True):
         """The reference at t: the mission's (moved by relocations), and with ``rejoin`` the
         rejoin ramp after a resume added."""

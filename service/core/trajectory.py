@@ -170,6 +170,17 @@ class Reference:
         return RefSample(np.array([px, py, psi]), np.array([vx, vy, r]), np.array([ax, ay, 0.0]))
 
 
+    def positions(self, ts: list[float]) -> list[tuple[float, float]]:
+        """(x_d, y_d) at each time of ``ts``, placed as :meth:`sample` places them; the heading's
+        continuity anchor is not touched (the controller's reference is unchanged)."""
+        c, s, ox, oy = self._cs
+        out = []
+        for t in ts:
+            px, py = self.path.sample_floats(t)[:2]
+            out.append((c * px - s * py + ox, s * px + c * py + oy))
+        return out
+
+
 def make_path(cfg: TrajectoryConfig) -> Path2D:
     if cfg.kind == "circle":
         return Circle(cfg.radius, cfg.omega)

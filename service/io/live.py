@@ -31,11 +31,13 @@ from typing import Any
 
 from auvftc import extras
 from auvftc.errors import CommandError
+from auvftc.service.io.subprotocol import SubprotocolFront
 from auvftc.service.io.topics import TOPICS, ned_frame_transform
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 DEFAULT = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+SDK_HOST = "127.0.0.1"  # where the SDK's own server listens (any port): only the front reaches it
 TF_REPEAT_NS = 1_000_000_000
 BACKLOG = 1024  # messages buffered per client by the SDK (a slow client loses the oldest)
 BATCH_S = 0.1  # the sender hands the queue to the SDK this often: a 10 Hz live view (each burst has
@@ -101,12 +103,17 @@ class LiveView:
             def on_unsubscribe(self, client: Any, channel: Any) -> None:
                 view._subscribed(client.id, channel.topic, False)
 
-        try:
-            self._server = fg.start_server(name=name, host=host, port=port, context=self._ctx,
+        try:  # the SDK on loopback, behind the front that also takes foxglove.websocket.v1
+            self._server = fg.start_server(name=name, host=SDK_HOST, port=0, context=self._ctx,
                                            message_backlog_size=backlog, server_listener=_Listener())
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
-            raise CommandError(f"--live: cannot serve on {host}:{port}: {exc}") from None
-        self.port: int = int(self._server.port)
+            raise CommandError(f"--live: cannot start the Foxglove server: {exc}") from None
+        try:
+            self._front = SubprotocolFront(host, port, (SDK_HOST, int(self._server.port)))
+        except OSError as exc:
+            self._server.stop()
+            raise CommandError(f"--live: cannot serve on {host}:{port}: {exc.strerror or exc}") from None
+        self.port: int = self._front.port
         self._channels = {
             t.name: fg.Channel(t.name, schema=fg.Schema(name=t.schema_name, encoding="jsonschema",
                                                         data=json.dumps(t.schema).encode()),
@@ -172,6 +179,7 @@ class LiveView:
         """Address, messages queued (wanted by a client) and sent, errors, cost (CPU and wall)."""
         n = self.published
         return {"url": self.url, "queued": self.queued, "published": n, "errors": self.errors,
+                "clients": self._front.connections, "legacy_clients": self._front.renamed,
                 "dropped": self.queued - n - len(self._queue),
                 "cpu_us_per_message": self.cpu_ns / n / 1e3 if n else None,
                 "cpu_ns_total": self.cpu_ns, "publish_ns_total": self.publish_ns}
@@ -185,6 +193,7 @@ class LiveView:
         self._thread.join(5.0)
         for ch in self._channels.values():
             ch.close()
+        self._front.close()
         self._server.stop()
 
 

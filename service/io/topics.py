@@ -184,6 +184,12 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         "text: events, STATUSTEXT",
         timestamp=_TIME, level=_LOG_LEVELS, message=_STR, name=_STR, file=_STR,
         line={"type": "integer", "minimum": 0})),
+    ("/reference_path", "foxglove.PosesInFrame", _obj(
+        "the mission's path around now (x_d, y_d; 30 s back, 60 s ahead, one pose a second), for "
+        "Foxglove's 3D panel (as a line); written once a second while tracking",
+        timestamp=_TIME, frame_id=_STR,
+        poses={"type": "array", "items": _obj("pose", position=_vec3_schema("position [m]"),
+                                               orientation=_QUAT)})),
     ("/tf", "foxglove.FrameTransform", _obj(
         "static transform map -> ned",
         timestamp=_TIME, parent_frame_id=_STR, child_frame_id=_STR,
@@ -264,6 +270,13 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
                  "finite": bool(getattr(tick, "finite", True)),
                  "controller": str(tick.controller)}),
     ]
+
+
+def reference_path_message(t_ns: int, points: list[tuple[float, float]]) -> dict[str, Any]:
+    """``/reference_path``: (x, y) points [m] as a Foxglove pose array in the ``ned`` frame."""
+    heading = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    return {"timestamp": stamp(t_ns), "frame_id": NED_FRAME,
+            "poses": [{"position": {"x": _f(x), "y": _f(y), "z": 0.0}, "orientation": heading} for x, y in points]}
 
 
 def loop_message(tick: int, t_sched_ns: int, lateness_ms: float, compute_us: float,

@@ -450,3 +450,51 @@ def test_timesync_answer_is_never_a_request():
         return answers
 
     assert asyncio.run(scenario()) == [(1, 123), (20_000_000, 456)]
+
+
+def test_paced_lockstep_keeps_to_the_wall_clock():
+    """``speed`` 2: each step waits for its wall time (sim time / 2), a second answer to a waiting
+    step changes nothing, and the steps are still one per answer."""
+    import asyncio
+    import time
+
+    from auvftc.config import replace
+    from auvftc.schema import Config
+    from auvftc.sim_bridge.bridge import SimBridge
+    from auvftc.sim_bridge.pacing import REANCHOR_S, Pacer
+
+    cfg = replace(Config(), **{"sim.port": 0, "sim.mode": "lockstep"})
+
+    async def scenario():
+        sim = SimBridge(cfg, speed=2.0)
+        host, port = await sim.start()
+        loop = asyncio.get_running_loop()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        sock.connect((host, port))
+        gcs = mavlink.MAVLink(None, 255, 191)
+        markers, t0 = [], None
+        for _ in range(26):
+            for _ in range(2):  # the answer twice: the second arrives while the step waits
+                await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
+            while True:
+                data = await asyncio.wait_for(loop.sock_recv(sock, 65536), 2.0)
+                msgs = [m for m in gcs.parse_buffer(data) or [] if m.get_type() == "SYSTEM_TIME"]
+                if msgs and (not markers or msgs[-1].time_boot_ms > markers[-1]):
+                    markers.append(msgs[-1].time_boot_ms)
+                    break
+            t0 = t0 or time.monotonic()  # from the first step on (it goes at once)
+        took = time.monotonic() - t0
+        sock.close()
+        await sim.stop()
+        return markers, took, sim.stats()
+
+    markers, took, stats = asyncio.run(scenario())
+    assert markers[:3] == [20, 40, 60] and markers == sorted(set(markers))
+    assert stats["lockstep_steps"] <= len(markers) + 1  # never two steps for one (doubled) answer
+    assert took >= 0.8 * (markers[-1] - markers[0]) / 1000 / 2.0, took  # 25 steps of 20 ms at 2x: 0.25 s
+    p = Pacer(1.0)  # the schedule itself: due on the wall clock, a stall moves the origin
+    assert p.delay(0.02, 100.0) == 0.0 and p.delay(0.04, 100.0) == pytest.approx(0.02)
+    assert p.delay(0.06, 100.03) == pytest.approx(0.01)
+    assert p.delay(0.08, 100.02 + 0.06 + REANCHOR_S + 0.1) == 0.0 and p.reanchors == 1
+    assert p.delay(0.10, 100.02 + 0.06 + REANCHOR_S + 0.1) == pytest.approx(0.02)

@@ -50,6 +50,7 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
     rec.write("/vehicle_time", T0, topics.vehicle_time_message(
         TimeEstimate(T0, -1.5e9, 12.0, 2.5e6, "timesync", 8), 5_000_000))
     rec.write("/log", T0, topics.log_message(T0, "started", "info"))
+    rec.write("/reference_path", T0, topics.reference_path_message(T0, [(0.0, 0.0), (0.5, 0.1)]))
     rec.write_raw("in", T0, hb, 0, 1, 1, name="HEARTBEAT")
 
 
@@ -106,7 +107,7 @@ def test_log_time_is_unix_time_and_tf_is_static(tmp_path: Path) -> None:
     assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("map", "ned")
     # Foxglove header timestamps = log time
     for _, c, m in msgs:
-        if c.topic in ("/pose_foxglove", "/tf", "/log", "/location"):
+        if c.topic in ("/pose_foxglove", "/tf", "/log", "/location", "/reference_path"):
             st = json.loads(m.data)["timestamp"]
             assert st["sec"] * 10**9 + st["nsec"] == m.log_time, c.topic
     pose = [json.loads(m.data) for _, c, m in msgs if c.topic == "/pose_foxglove"][0]

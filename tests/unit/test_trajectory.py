@@ -59,3 +59,32 @@ def test_relative_reference_starts_at_the_vehicle_pose_along_its_heading():
     r0 = ref.sample(0.0)
     np.testing.assert_allclose(r0.eta, start, atol=1e-12)
     assert r0.eta_dot[1] > 0 and abs(r0.eta_dot[0]) < 1e-12  # initially moving east
+
+
+def test_the_displayed_path_is_the_reference_and_leaves_it_untouched():
+    """``Autopilot.reference_path`` (``/reference_path``): the mission's positions around now, on
+    the placed (relative, relocated) reference; sampling it changes nothing the controller uses."""
+    from auvftc import config
+    from auvftc.service.core.autopilot import Autopilot
+
+    cfg = config.load(config.preset_dir() / "bluerov2.yaml")  # relative circle, r = 5 m
+    ap, twin = Autopilot(cfg, stick=True), Autopilot(cfg, stick=True)
+    start = np.array([3.0, -2.0, 0.4])
+    for a in (ap, twin):
+        a.start(10.0, start)
+    assert ap.reference_path(10.0, 30.0, 60.0, 1.0)[0] == pytest.approx((3.0, -2.0))  # not before the start
+    eta = start.copy()
+    for k in range(1, 400):  # 8 s; psi_d winds past +-pi on the way
+        t = 10.0 + 0.02 * k
+        path = ap.reference_path(t, 30.0, 60.0, 1.0)
+        a, b = ap.tick(t, eta), twin.tick(t, eta)
+        np.testing.assert_array_equal(a.eta_d, b.eta_d)
+        np.testing.assert_array_equal(a.tau, b.tau)
+    back = int((t - ap.t0) // 1.0)  # whole seconds since the start (fewer than 30)
+    assert len(path) == back + 1 + 60
+    assert np.allclose(path[back], a.eta_d[:2], atol=1e-12)  # "now" is the tick's reference
+    centre = start[:2] + 5.0 * np.array([-math.sin(start[2]), math.cos(start[2])])  # the circle placed on the start
+    assert np.allclose(np.hypot(*(np.array(path) - centre).T), 5.0, atol=1e-9)
+    ap.relocate(np.array([1.0, 2.0, 0.0]), shift=True)  # a relocation moves the mission: the path too
+    moved = ap.reference_path(t, 30.0, 60.0, 1.0)
+    assert np.allclose(np.array(moved) - np.array(path), [1.0, 2.0])
