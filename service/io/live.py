@@ -3,7 +3,9 @@
 ``auvftc run --live [HOST:]PORT`` starts a Foxglove SDK WebSocket server (the ``live`` extra,
 PyPI ``foxglove-sdk``, imported only here and only when asked) with one channel per
 ``topics.TOPICS`` entry: the same topic names, schema names and JSON schemas as the MCAP file,
-so one Foxglove layout works on a live run and on its log.
+so one Foxglove layout (docs/foxglove_layout.json) works on a live run and on its log. The SDK
+listens on 127.0.0.1 behind ``subprotocol.SubprotocolFront``, which listens where ``--live``
+says and also takes clients that offer the protocol's original name, ``foxglove.websocket.v1``.
 
 Where it sits: :meth:`LiveView.publish` is a recorder tap (``Recorder.add_tap``), called on the
 recorder's reader thread with the JSON bytes the file gets (encoded in the recorder process)
@@ -176,13 +178,15 @@ class LiveView:
         self.publish_ns += time.perf_counter_ns() - t0
 
     def stats(self) -> dict[str, Any]:
-        """Address, messages queued (wanted by a client) and sent, errors, cost (CPU and wall)."""
-        n = self.published
+        """Address, clients (``legacy_clients``: those that offered foxglove.websocket.v1 only),
+        messages queued (wanted by a client) and sent, errors, cost (CPU: the tap, the sender's SDK
+        calls and the front's copying; wall of the SDK calls)."""
+        n, cpu = self.published, self.cpu_ns + self._front.cpu_ns
         return {"url": self.url, "queued": self.queued, "published": n, "errors": self.errors,
                 "clients": self._front.connections, "legacy_clients": self._front.renamed,
                 "dropped": self.queued - n - len(self._queue),
-                "cpu_us_per_message": self.cpu_ns / n / 1e3 if n else None,
-                "cpu_ns_total": self.cpu_ns, "publish_ns_total": self.publish_ns}
+                "cpu_us_per_message": cpu / n / 1e3 if n else None,
+                "cpu_ns_total": cpu, "front_cpu_ns_total": self._front.cpu_ns, "publish_ns_total": self.publish_ns}
 
     def close(self) -> None:
         """Send what is queued, stop the server (clients are disconnected)."""

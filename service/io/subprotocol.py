@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import socket
 import threading
+import time
 
 LEGACY = "foxglove.websocket.v1"
 SDK_NAMES = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
@@ -70,15 +71,6 @@ def _read_head(sock: socket.socket) -> tuple[bytes, bytes]:
     return head + b"\r\n\r\n", rest
 
 
-def _pump(src: socket.socket, dst: socket.socket) -> None:
-    """Copy ``src`` to ``dst`` until ``src`` ends; then end ``dst``'s sending side."""
-    with contextlib.suppress(OSError):
-        while data := src.recv(CHUNK):
-            dst.sendall(data)
-    with contextlib.suppress(OSError):
-        dst.shutdown(socket.SHUT_WR)
-
-
 class SubprotocolFront:
     """Listens on ``host:port`` (0: any free port, see :attr:`port`) and passes each connection
     to ``backend`` (the SDK's server), renaming the legacy subprotocol (module docstring).
@@ -93,6 +85,7 @@ class SubprotocolFront:
         self.port: int = self._listener.getsockname()[1]
         self.connections = 0
         self.renamed = 0  # connections that offered foxglove.websocket.v1 only
+        self.cpu_ns = 0  # CPU time of the copying threads (the live view's cost includes it)
         self._lock = threading.Lock()
         self._open: set[socket.socket] = set()
         self._closed = False
@@ -131,9 +124,9 @@ class SubprotocolFront:
             self.renamed += renamed
             client.settimeout(None)
             upstream.settimeout(None)
-            back = threading.Thread(target=_pump, args=(upstream, client), name="live-front-out", daemon=True)
+            back = threading.Thread(target=self._pump, args=(upstream, client), name="live-front-out", daemon=True)
             back.start()
-            _pump(client, upstream)
+            self._pump(client, upstream)
             back.join()
         except (OSError, ValueError):
             pass  # a client that went away, or not HTTP: nothing to serve
@@ -144,6 +137,18 @@ class SubprotocolFront:
                         self._open.discard(s)
                     with contextlib.suppress(OSError):
                         s.close()
+
+    def _pump(self, src: socket.socket, dst: socket.socket) -> None:
+        """Copy ``src`` to ``dst`` until ``src`` ends; then end ``dst``'s sending side."""
+        c0 = time.thread_time_ns()
+        with contextlib.suppress(OSError):
+            while data := src.recv(CHUNK):
+                dst.sendall(data)
+                c1 = time.thread_time_ns()
+                self.cpu_ns += c1 - c0
+                c0 = c1
+        with contextlib.suppress(OSError):
+            dst.shutdown(socket.SHUT_WR)
 
     def close(self) -> None:
         """Stop listening and end every connection."""
