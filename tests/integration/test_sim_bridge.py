@@ -335,6 +335,15 @@ def test_cli_one_line_errors_and_clean_exit(tmp_path):
     assert r.returncode == 2 and "--duration" in r.stderr
 
 
+async def _gcs_socket(sim):
+    """Start an in-process plant; a non-blocking UDP socket to it and a GCS's MAVLink encoder."""
+    host, port = await sim.start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setblocking(False)
+    sock.connect((host, port))
+    return sock, mavlink.MAVLink(None, 255, 191)
+
+
 def test_in_process_bridge_lockstep():
     import asyncio
 
@@ -346,12 +355,8 @@ def test_in_process_bridge_lockstep():
 
     async def scenario():
         sim = SimBridge(cfg)
-        host, port = await sim.start()
+        sock, gcs = await _gcs_socket(sim)
         loop = asyncio.get_running_loop()
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setblocking(False)
-        sock.connect((host, port))
-        gcs = mavlink.MAVLink(None, 255, 191)
         markers = []
         for _ in range(5):
             await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
@@ -391,12 +396,8 @@ def test_lockstep_step_is_one_datagram_unless_the_output_is_impaired(impaired):
 
     async def scenario():
         sim = SimBridge(cfg)
-        host, port = await sim.start()
+        sock, gcs = await _gcs_socket(sim)
         loop = asyncio.get_running_loop()
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setblocking(False)
-        sock.connect((host, port))
-        gcs = mavlink.MAVLink(None, 255, 191)
         steps = []  # per step: the message types of each datagram
         for _ in range(3):
             await loop.sock_sendall(sock, gcs.manual_control_encode(1, 0, 0, 500, 0, 0).pack(gcs))
@@ -431,12 +432,8 @@ def test_timesync_answer_is_never_a_request():
 
     async def scenario():
         sim = SimBridge(cfg)
-        host, port = await sim.start()
+        sock, gcs = await _gcs_socket(sim)
         loop = asyncio.get_running_loop()
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setblocking(False)
-        sock.connect((host, port))
-        gcs = mavlink.MAVLink(None, 255, 191)
         answers = []
         for ts1, step in ((123, False), (456, True)):
             if step:
@@ -467,12 +464,8 @@ def test_paced_lockstep_keeps_to_the_wall_clock():
 
     async def scenario():
         sim = SimBridge(cfg, speed=2.0)
-        host, port = await sim.start()
+        sock, gcs = await _gcs_socket(sim)
         loop = asyncio.get_running_loop()
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setblocking(False)
-        sock.connect((host, port))
-        gcs = mavlink.MAVLink(None, 255, 191)
         markers, t0 = [], None
         for _ in range(26):
             for _ in range(2):  # the answer twice: the second arrives while the step waits
