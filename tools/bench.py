@@ -424,7 +424,8 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     (``auvftc sim`` + ``auvftc run --live 127.0.0.1:0``, the config's rate) with a WebSocket client
     subscribed for the whole run to the channels of a typical layout (``subscribe``; None = every
     channel, raw MAVLink frames included: the worst case): the recorder reader thread's CPU time in the live tap
-    and the live view's sender thread per tick (``stats.live.cpu_ns_total`` / ticks; the wall
+    and the live view's sender thread and front (``service/io/subprotocol.py``: its copying to the
+    client) per tick (``stats.live.cpu_ns_total`` / ticks; the wall
     time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
     import asyncio
