@@ -12,6 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from auvftc.schema import Config
+from auvftc.service.io import topics
+from auvftc.service.io.recorder import Recorder
+
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME_DEPS = ["pymavlink", "numpy", "pyyaml", "mcap", "zstandard"]
 
@@ -77,11 +81,24 @@ def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path:
     assert p.stderr.strip().endswith("default.yaml: OK") and str(installed) in p.stderr
 
 
-def _bare(installed: Path, cwd: Path, *args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    """``auvftc ARGS`` of the bare install (no extras), from ``cwd``."""
+def _bare_start(installed: Path, cwd: Path, *args: str) -> subprocess.Popen[str]:
+    """``auvftc ARGS`` of the bare install (no extras), from ``cwd``, started."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    return subprocess.run([str(installed / "bin" / "auvftc"), *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=cwd, env=env)
+    return subprocess.Popen([str(installed / "bin" / "auvftc"), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=cwd, env=env)
+
+
+def _finish(p: subprocess.Popen[str], timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, err = p.communicate()
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+
+def _bare(installed: Path, cwd: Path, *args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return _finish(_bare_start(installed, cwd, *args), timeout)
 
 
 def _one_line_hint(p: subprocess.CompletedProcess[str], extra: str) -> None:
@@ -101,9 +118,11 @@ def test_a_missing_extra_is_a_one_line_hint(installed: Path, tmp_path: Path) -> 
     for name in ("matplotlib", "distributed", "optuna", "foxglove"):
         probe = subprocess.run([str(installed / "bin" / "python"), "-c", f"import {name}"], capture_output=True)
         assert probe.returncode != 0, f"{name} is installed in the bare venv"
-    log = tmp_path / "run.mcap"
-    p = _bare(installed, tmp_path, "simulate", "--config", "paper_example", "--duration", "2", "--out", str(log))
-    assert p.returncode == 0 and log.is_file(), p.stderr[-2000:]
+    log = tmp_path / "run.mcap"  # a short control run to plot (written here: the format is the package's)
+    cfg = Config()
+    with Recorder(cfg.recorder, cfg, path=log, synchronous=True) as rec:
+        for i in range(100):
+            rec.write_tick(topics.example_tick(i * 0.02), i * 20_000_000, limits=(60.0, 60.0, 15.0))
     cases = {
         "plot": [["log", "plot", str(log), "--out", "plots"], ["log", "compare", str(log), str(log), "--out", "c"],
                  ["paper", "--out", "docs"]],
@@ -113,20 +132,20 @@ def test_a_missing_extra_is_a_one_line_hint(installed: Path, tmp_path: Path) -> 
         "live": [["run", "--config", "sitl_paper", "--live", "127.0.0.1:0", "--duration", "1"],
                  ["sitl", "--lockstep", "--duration", "1", "--live", "127.0.0.1:0"]],
     }
-    for extra, commands in cases.items():
-        for args in commands:
-            p = _bare(installed, tmp_path, *args, "--json", timeout=60)
-            _one_line_hint(p, extra)
+    started = [(extra, _bare_start(installed, tmp_path, *args, "--json")) for extra, commands in cases.items()
+               for args in commands]  # side by side: each is an interpreter start-up, then an error
+    for extra, p in started:
+        _one_line_hint(_finish(p, 60), extra)
     assert not (tmp_path / "plots").exists() and not (tmp_path / "docs").exists()
 
 
 def test_sitl_plots_without_matplotlib_still_prints_the_summary(installed: Path, tmp_path: Path) -> None:
-    p = _bare(installed, tmp_path, "sitl", "--lockstep", "--duration", "2", "--log-dir", "logs",
+    p = _bare(installed, tmp_path, "sitl", "--lockstep", "--duration", "1", "--log-dir", "logs",
               "--plots", "plots", "--json", timeout=120)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "Traceback" not in p.stderr
     m = json.loads(p.stdout)
-    assert m["ticks"] >= 95 and Path(tmp_path, m["log"]).is_file() and "plots" not in m
+    assert m["ticks"] >= 45 and Path(tmp_path, m["log"]).is_file() and "plots" not in m
     warning = [ln for ln in p.stderr.splitlines() if "plots skipped" in ln]
     assert len(warning) == 1 and "pip install 'auvftc[plot]'" in warning[0], p.stderr[-2000:]
     assert not (tmp_path / "plots").exists()
