@@ -1,6 +1,7 @@
 """The metrics of docs/control_law.md: :func:`compute_metrics` is their single implementation;
 the offline simulator calls it on in-memory arrays, ``auvftc log summary`` / ``compare`` on
-arrays read back from a log (:func:`summarize`)."""
+arrays read back from a log (:func:`summarize`). :func:`rms` and :func:`percentiles` are the
+statistics every tool reports with (fault matrix, plots, bench, yaw oscillation)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.frames import wrap
-from auvftc.tools.logread import LogError, Scan
-from auvftc.tools.runseries import BODY, NED, WRENCH, run_series
+from auvftc.tools.logs.logread import LogError, Scan
+from auvftc.tools.logs.runseries import BODY, NED, WRENCH, run_series
 
 STEADY_FROM_S = 20.0
 OBSERVER_FROM_S = 10.0
@@ -20,6 +21,23 @@ OBSERVER_FROM_S = 10.0
 def _num(v: float) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
+
+
+def rms(values: Any, empty: float | None = None) -> float | None:
+    """Root mean square of the finite values; ``empty`` when there are none."""
+    a = np.asarray(values, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(np.sqrt(np.mean(a**2))) if len(a) else empty
+
+
+def percentiles(values: Any, qs: tuple[float, ...] = (50, 99), peak: bool = False) -> dict[str, float | None]:
+    """``{"p50": ..., "p99": ...}`` of the values (``qs``), with ``"max"`` when ``peak``; non-finite
+    results are None."""
+    a = np.asarray(values, dtype=float)
+    out = {f"p{q:g}": _num(np.percentile(a, q)) for q in qs}
+    if peak:
+        out["max"] = _num(np.max(a))
+    return out
 
 
 def _axes(keys: tuple[str, ...], vals: np.ndarray) -> dict[str, float | None]:
@@ -89,9 +107,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
         lat = np.asarray(lateness_ms, dtype=float)
         cu = np.asarray(compute_us if compute_us is not None else [np.nan], dtype=float)
         out["loop"] = {
-            "lateness_ms": {"p50": _num(np.percentile(lat, 50)), "p99": _num(np.percentile(lat, 99)),
-                            "max": _num(np.max(lat))},
-            "compute_us": {"p50": _num(np.percentile(cu, 50)), "p99": _num(np.percentile(cu, 99))},
+            "lateness_ms": percentiles(lat, peak=True),
+            "compute_us": percentiles(cu),
             "missed_deadlines": int(np.sum(missed)) if missed is not None else 0,
         }
     return out

@@ -545,7 +545,7 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
 def hold_reason(log: str) -> str | None:
     """The failsafe conditions of the service's last hold transition, from the log's ``/failsafe``
     topic (what ended a plan on a hold: the plan stops at its first hold)."""
-    from auvftc.tools.logread import LogError, scan
+    from auvftc.tools.logs.logread import LogError, scan
 
     try:
         items = scan(log, topics={"/failsafe"}).payloads("/failsafe")

@@ -112,13 +112,14 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
 
 def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
     """the metrics (docs/control_law.md) of the recorded run (and its plots when asked)."""
-    from auvftc.tools import logread, metrics, runseries
+    from auvftc.tools import metrics
+    from auvftc.tools.logs import logread, runseries
 
     scan = logread.scan(log)
     m = metrics.summarize(scan, steady_from_s)
     if plots:
         try:
-            from auvftc.tools import plots as plots_mod
+            from auvftc.tools.logs import plots as plots_mod
         except ImportError as exc:
             raise CommandError(f"--plots needs the plot tool: {exc}") from None
         m["plots"] = [str(p) for p in plots_mod.plot_run(runseries.run_series(scan), plots, Path(log).stem)]

@@ -21,7 +21,8 @@ from auvftc.config import replace
 from auvftc.schema import Config
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
-from auvftc.tools import logread, metrics
+from auvftc.tools import metrics
+from auvftc.tools.logs import logread
 
 T0 = 2_000_000_000
 OFFSET = 1_700_000_000_000_000_000  # service clock -> Unix time

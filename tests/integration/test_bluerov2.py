@@ -15,9 +15,9 @@ import yaml
 from auvftc import config
 from auvftc.schema import VESSEL_KEYS
 from auvftc.service.core.thrusters import LinearMap, ThrusterMap
-from auvftc.tools import yaw_oscillation
-from auvftc.tools.logread import scan, series
-from auvftc.tools.runseries import nearest
+from auvftc.tools.logs import yaw_oscillation
+from auvftc.tools.logs.logread import scan, series
+from auvftc.tools.logs.runseries import nearest
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESET = ROOT / "config" / "bluerov2.yaml"

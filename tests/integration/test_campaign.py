@@ -24,7 +24,7 @@ from helpers import wait_until
 from auvftc import config, procs
 from auvftc.commands import simulate
 from auvftc.tools import campaign as cp
-from auvftc.tools import tune as tn
+from auvftc.tools.campaign import tune as tn
 from auvftc.tools.metrics import compute_metrics
 
 CLI_TIMEOUT_S = 600

@@ -37,8 +37,8 @@ import pytest
 from helpers import wait_until
 
 from auvftc import cli, procs
-from auvftc.tools import faults as F
-from auvftc.tools import logread, logrepair
+from auvftc.tools.logs import logread, logrepair
+from auvftc.tools.robustness import faults as F
 
 TRIALS = 20
 FLUSH_S = 1.0  # recorder.flush_interval_s (the default)

@@ -23,8 +23,8 @@ import numpy as np
 from helpers import POSITION, controlled, holds, unexplained_holds
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from auvftc.tools import faults as F
-from auvftc.tools import logread
+from auvftc.tools.logs import logread
+from auvftc.tools.robustness import faults as F
 
 POSE_TIMEOUT_S = F.BASE_OVERRIDES["failsafe"]["pose_timeout_s"]
 

@@ -19,7 +19,7 @@ import pytest
 
 from auvftc import procs
 from auvftc.service.io.topics import TOPICS
-from auvftc.tools import logread
+from auvftc.tools.logs import logread
 
 pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")

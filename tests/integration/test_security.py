@@ -39,8 +39,8 @@ from auvftc import config as config_mod
 from auvftc import procs
 from auvftc.contract import TRUTH_FIELDS
 from auvftc.service.io import signing as sg
-from auvftc.tools import faults as F
-from auvftc.tools import logread, runseries
+from auvftc.tools.logs import logread, runseries
+from auvftc.tools.robustness import faults as F
 
 KEY = bytes(range(1, 33))
 WRONG_KEY = bytes(range(101, 133))

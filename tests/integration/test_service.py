@@ -27,7 +27,8 @@ from auvftc import procs
 from auvftc.commands.sitl import free_udp_port
 from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
-from auvftc.tools import logread, metrics, runseries
+from auvftc.tools import metrics
+from auvftc.tools.logs import logread, runseries
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"

@@ -12,7 +12,7 @@ import pytest
 
 from auvftc import config
 from auvftc.commands import simulate
-from auvftc.tools import logread
+from auvftc.tools.logs import logread
 
 ROOT = Path(__file__).resolve().parents[2]
 SITL = ROOT / "config" / "sitl_paper.yaml"
@@ -126,7 +126,7 @@ def _pose_fault_alone(tmp_path: Path, kind: str, start: str) -> dict:
 
 def _true_heading_error(m: dict) -> tuple[np.ndarray, np.ndarray]:
     """(t [s] from the first tick, |true heading - the mission's| [deg]) from the run's log."""
-    from auvftc.tools.runseries import run_series
+    from auvftc.tools.logs.runseries import run_series
 
     rs = run_series(logread.scan(m["log"]))
     return rs.t - rs.t[0], np.degrees(np.abs(rs.e_true[:, 2]))

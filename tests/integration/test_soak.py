@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from auvftc.tools import chaos
+from auvftc.tools.robustness import chaos
 
 
 def _soak(tmp_path: Path, sim_s: float) -> dict:

@@ -37,7 +37,7 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import procs
-from auvftc.tools import logread
+from auvftc.tools.logs import logread
 
 LAT0, LON0 = 47.3976, 8.5000
 DR_OFFSET_M = 20.0  # the dead-reckoned position before the EKF uses GPS

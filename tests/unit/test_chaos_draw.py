@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvftc.tools import chaos
-from auvftc.tools import faults as F
+from auvftc.tools.robustness import chaos
+from auvftc.tools.robustness import faults as F
 
 
 def test_every_kind_of_the_catalogue_is_drawn_link_ones_with_random_parameters() -> None:

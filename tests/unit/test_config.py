@@ -168,7 +168,7 @@ def test_shipped_configs_are_valid(path: Path) -> None:
 
 
 def test_configuration_reference_is_up_to_date() -> None:
-    from auvftc.tools import config_reference
+    from auvftc.tools.reports import config_reference
 
     doc = config_reference.DOC
     assert doc.exists() and doc.read_text(encoding="utf-8") == config_reference.render(), (

@@ -3,7 +3,7 @@ the nominal it names."""
 
 from __future__ import annotations
 
-from auvftc.tools import faults as F
+from auvftc.tools.robustness import faults as F
 
 CASES = {c.name: c for c in F.CASES}
 

@@ -12,8 +12,8 @@ from auvftc import config
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ThrustCurve, ThrustersConfig
 from auvftc.service.core.thrusters import ThrusterMap
-from auvftc.tools import logread
 from auvftc.tools.identify import identify_logs, unit_wrench, write_model
+from auvftc.tools.logs import logread
 
 FITTED = ("m22", "m33", "Xuu", "Yvv", "Nrr", "deadband", "max_thrust_n")
 

@@ -12,7 +12,8 @@ import pytest
 from auvftc.schema import RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
-from auvftc.tools import logread, metrics, runseries
+from auvftc.tools import metrics
+from auvftc.tools.logs import logread, runseries
 from auvftc.tools.metrics import compute_metrics
 
 RATE = 50.0

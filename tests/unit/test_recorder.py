@@ -22,8 +22,8 @@ from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.timesync import TimeEstimate
-from auvftc.tools import logread, logrepair
-from auvftc.tools.bench import bench_recorder
+from auvftc.tools.logs import logread, logrepair
+from auvftc.tools.reports.bench import bench_recorder
 
 T0 = 5_000_000_000  # the service clock does not start at 0
 

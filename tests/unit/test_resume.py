@@ -16,7 +16,7 @@ from auvftc.commands import simulate
 from auvftc.schema import Config, SensorFault
 from auvftc.service.core.autopilot import Autopilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
-from auvftc.tools.fault_effect import effects
+from auvftc.tools.robustness.fault_effect import effects
 
 T0 = 40.0
 CONTROLLERS = ("paper", "pid", "dsc")

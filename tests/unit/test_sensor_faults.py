@@ -211,7 +211,7 @@ def test_a_valid_schedule_loads_and_survives_replace():
 
 
 def test_fault_effect_measures_what_a_fault_does_to_the_true_vehicle():
-    from auvftc.tools import fault_effect
+    from auvftc.tools.robustness import fault_effect
 
     base = load(Path(__file__).resolve().parents[2] / "config" / "vehicle_realistic.yaml")
     cfg = replace(base, **{"simulation.duration_s": 12.0, "sensors.faults": (

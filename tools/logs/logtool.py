@@ -1,4 +1,4 @@
-"""``auvftc log info|summary|plot|export|tlog|compare|check|recover``: thin CLI over the log modules.
+"""``auvftc log info|summary|plot|export|tlog|compare|check|recover|yaw``: thin CLI over the log modules.
 
 With ``--json`` each command prints one JSON object on stdout. Progress goes to stderr only
 when stdout is a terminal. A file that is not a readable MCAP log ends the command with a
@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from auvftc.errors import CommandError
-from auvftc.tools import export, logread, logrepair, metrics, runseries
-from auvftc.tools.logread import LogError
+from auvftc.tools import metrics
+from auvftc.tools.logs import export, logread, logrepair, runseries, yaw_oscillation
+from auvftc.tools.logs.logread import LogError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,6 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     cmd("check", "integrity: finished, readable, summary and counts")
     p = cmd("recover", "salvage an unfinished file into a finished one")
     p.add_argument("out", metavar="OUT", help="the new MCAP file")
+    yaw_oscillation.add_arguments(cmd("yaw", "steady-window tracking and yaw-rate oscillation of a control run"))
 
 
 def _progress() -> Any:
@@ -166,7 +168,7 @@ def _summary(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from auvftc.tools import plots
+    from auvftc.tools.logs import plots
 
     s = _scan(args.file, runseries.RUN_TOPICS)
     steady = args.steady_from
@@ -202,7 +204,7 @@ def _compare(args: argparse.Namespace) -> int:
     scans = [_scan(f, runseries.RUN_TOPICS) for f in args.files]
     d = metrics.compare(scans, args.steady_from)
     if args.out:
-        from auvftc.tools import plots
+        from auvftc.tools.logs import plots
 
         runs = [(r["label"], runseries.run_series(s)) for r, s in zip(d["runs"], scans)]
         d["plot"] = str(plots.plot_compare_xy(runs, Path(args.out) / "compare_xy.png"))
@@ -244,7 +246,7 @@ def _recover(args: argparse.Namespace) -> int:
 
 
 _ACTIONS = {"info": _info, "summary": _summary, "plot": _plot, "export": _export,
-            "tlog": _tlog, "compare": _compare, "check": _check, "recover": _recover}
+            "tlog": _tlog, "compare": _compare, "check": _check, "recover": _recover, "yaw": yaw_oscillation.main}
 
 
 def main(args: argparse.Namespace) -> int:

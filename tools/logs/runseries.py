@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic, wrap
-from auvftc.tools.logread import LogError, Scan, series
+from auvftc.tools.logs.logread import LogError, Scan, series
 
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
 NED, BODY, WRENCH = ("x", "y", "psi"), ("u", "v", "r"), ("x", "y", "n")

@@ -91,9 +91,9 @@ def base_values(cfg: Any, space: Sequence[Gain]) -> dict[str, Any]:
     """The gains of ``cfg`` for ``space`` (vectors as lists; a null key takes its fallback)."""
     out = {}
     for g in space:
-        v = cp._get(cfg, g.key)
+        v = cp.dotted_get(cfg, g.key)
         if v is None and g.fallback:
-            v = cp._get(cfg, g.fallback)
+            v = cp.dotted_get(cfg, g.fallback)
         out[g.key] = list(v) if isinstance(v, tuple) else v
     return out
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from auvftc.tools.metrics import STEADY_FROM_S
-from auvftc.tools.runseries import RunSeries
+from auvftc.tools.logs.runseries import RunSeries
+from auvftc.tools.metrics import STEADY_FROM_S, rms
 
 _AXES = (("x", "x [m]"), ("y", "y [m]"), ("psi", "psi [rad]"))
 _BODY = (("u", "u [m/s]"), ("v", "v [m/s]"), ("r", "r [rad/s]"))
@@ -41,11 +42,6 @@ def _three(plt: Any, title: str, labels: tuple[tuple[str, str], ...]) -> tuple[A
     return fig, axes
 
 
-def _rms(a: np.ndarray) -> float:
-    a = a[np.isfinite(a)]
-    return float(np.sqrt(np.mean(a**2))) if len(a) else float("nan")
-
-
 def _steady(plt: Any, rs: RunSeries, t: np.ndarray, steady_from_s: float, prefix: str, out: Path) -> list[Path]:
     """errors_steady.png and tau_steady.png: the window ``t >= steady_from_s`` on its own scale
     (over the whole run the start-up transient sets the scale and hides the steady error)."""
@@ -59,7 +55,7 @@ def _steady(plt: Any, rs: RunSeries, t: np.ndarray, steady_from_s: float, prefix
         e = rs.e[keep, i]
         ax.plot(ts, e, lw=1)
         ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_title(f"RMSE {_rms(e):.3g}, max |e| {np.nanmax(np.abs(e)):.3g}", fontsize=9, loc="right")
+        ax.set_title(f"RMSE {rms(e, math.nan):.3g}, max |e| {np.nanmax(np.abs(e)):.3g}", fontsize=9, loc="right")
     written.append(_save(fig, out / "errors_steady.png"))
     if rs.tau is not None:
         fig, axes = _three(plt, f"{prefix}control effort, steady window (t >= {steady_from_s:g} s)", _WRENCH)

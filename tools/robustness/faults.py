@@ -40,6 +40,7 @@ import yaml
 
 from auvftc import config as config_mod
 from auvftc.procs import Plant, ServiceProc
+from auvftc.tools.metrics import rms
 
 # A realistic vehicle under the service's own failsafe: gentle gains, saturation, noise.
 BASE = "vehicle_realistic.yaml"
@@ -201,7 +202,7 @@ def true_excursion(log: Path, t_fault0_ns: int, t_end_ns: int, window_s: float) 
     largest of the window_s before the fault (the service's clock): the log's /truth (nearest
     within runseries.TRUTH_MATCH_S) - /reference per tick; None without truth in both spans."""
     from auvftc.service.core.frames import wrap
-    from auvftc.tools import logread, runseries
+    from auvftc.tools.logs import logread, runseries
 
     s = logread.scan(log, topics={"/tracking_error", "/truth", "/reference", "/origin", "/relocation"})
     none = {"true_excursion_m": None, "true_excursion_deg": None}
@@ -287,14 +288,10 @@ def _gcs_rearm(port: int, timeout: float = 5.0) -> bool:
         conn.close()
 
 
-def _rms(values: list[float]) -> float | None:
-    return float(np.sqrt(np.mean(np.square(values)))) if values else None
-
-
 def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: int | None,
             t_end_ns: int, timing: Timing) -> dict[str, Any]:
     """Failsafe events and tracking-error bands from the service's log (times: its clock)."""
-    from auvftc.tools import logread
+    from auvftc.tools.logs import logread
 
     s = logread.scan(log, topics={"/failsafe", "/tracking_error", "/loop", "/log"})
     off = s.control_offset_ns()  # log time = the service clock + this (Unix time)
@@ -310,7 +307,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
 
     def band(t0: int, t1: int) -> dict[str, float | None]:
         sel = [(d, psi) for t, d, psi in err if t0 <= t < t1]
-        return {"pos_rms_m": _rms([d for d, _ in sel]), "yaw_rms_rad": _rms([p for _, p in sel]), "n": len(sel)}
+        return {"pos_rms_m": rms([d for d, _ in sel]), "yaw_rms_rad": rms([p for _, p in sel]), "n": len(sel)}
 
     fault_end = t_fault1_ns if t_fault1_ns is not None else t_track_ns
     neutral = [e for e in events if e[2] in ("hold", "stopped") and e[0] >= t_track_ns]

@@ -7,7 +7,7 @@ import struct
 from pathlib import Path
 from typing import Any
 
-from auvftc.tools.logread import LogError, Scan, flat_rows
+from auvftc.tools.logs.logread import LogError, Scan, flat_rows
 
 
 def export_rows(scan_: Scan, topic: str, fmt: str, out: Any) -> int:

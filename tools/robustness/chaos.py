@@ -45,8 +45,8 @@ from typing import Any
 import numpy as np
 
 from auvftc import procs
-from auvftc.tools import faults as F
-from auvftc.tools import logread, logrepair, runseries
+from auvftc.tools.logs import logread, logrepair, runseries
+from auvftc.tools.robustness import faults as F
 
 RATE_HZ = 50.0
 WARMUP_S = 120.0  # no fault before this; [WARMUP_S / 2, WARMUP_S) sets the band

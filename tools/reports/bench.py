@@ -65,6 +65,7 @@ import numpy as np
 from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.schema import Config
+from auvftc.tools.metrics import percentiles
 
 REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
@@ -81,8 +82,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # ---------------------------------------------------------------------- helpers
 def pct(samples_ns: list[int] | np.ndarray, scale: float = 1e3) -> dict[str, float]:
     """p50 / p99 / max of nanosecond samples, in µs (scale 1e3) or ms (1e6)."""
-    a = np.asarray(samples_ns, dtype=float) / scale
-    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+    return percentiles(np.asarray(samples_ns, dtype=float) / scale, peak=True)
 
 
 def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
@@ -431,7 +431,8 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     import struct
 
     from auvftc import procs
-    from auvftc.tools import logread, metrics, runseries
+    from auvftc.tools import metrics
+    from auvftc.tools.logs import logread, runseries
 
     try:
         import foxglove  # noqa: F401  (the live extra)

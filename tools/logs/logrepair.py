@@ -10,7 +10,7 @@ from typing import Any
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from auvftc.tools.logread import LogError, Records, scan
+from auvftc.tools.logs.logread import LogError, Records, scan
 
 
 def check(path: str | Path) -> dict[str, Any]:

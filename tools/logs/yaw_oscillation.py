@@ -1,6 +1,6 @@
 """Steady-window tracking and yaw-rate oscillation of a control run, from its MCAP log.
 
-``python -m auvftc.tools.yaw_oscillation LOG.mcap [--steady-from S] [--json]``
+``auvftc log yaw LOG.mcap [--steady-from S] [--json]``
 
 Works on the logs of ``auvftc simulate --out`` and of ``auvftc sitl`` / ``auvftc run`` against the
 SITL plant (both record ``/reference``, ``/observer``, ``/tau``, ``/truth``; the service also
@@ -23,21 +23,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from typing import Any
 
 import numpy as np
 
 from auvftc.service.core.frames import wrap
-from auvftc.tools.logread import LogError, scan, series
-from auvftc.tools.runseries import TRUTH_MATCH_S, aligned, nearest, ticks
+from auvftc.tools.logs.logread import scan, series
+from auvftc.tools.logs.runseries import TRUTH_MATCH_S, aligned, nearest, ticks
+from auvftc.tools.metrics import rms
 
 TOPICS = {"/tracking_error", "/reference", "/observer", "/truth", "/tau", "/setpoint"}
-
-
-def _rms(a: np.ndarray) -> float | None:
-    a = a[np.isfinite(a)]
-    return float(np.sqrt(np.mean(a**2))) if len(a) else None
 
 
 def _oscillation(d: np.ndarray, dt: float) -> dict[str, float | None]:
@@ -48,7 +43,7 @@ def _oscillation(d: np.ndarray, dt: float) -> dict[str, float | None]:
     spec = np.abs(np.fft.rfft(d - d.mean()))
     freqs = np.fft.rfftfreq(len(d), dt)
     k = int(np.argmax(spec[1:]) + 1)
-    return {"rms": _rms(d), "peak_to_peak": float(d.max() - d.min()), "dominant_hz": float(freqs[k])}
+    return {"rms": rms(d), "peak_to_peak": float(d.max() - d.min()), "dominant_hz": float(freqs[k])}
 
 
 def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
@@ -67,8 +62,8 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
     e_meas = np.column_stack([te["x"], te["y"], wrap(te["psi"])])[steady]
     out: dict[str, Any] = {
         "log": str(path), "steady_from_s": steady_from_s, "ticks_steady": int(steady.sum()),
-        "measured": {"position_rmse_m": _rms(np.hypot(e_meas[:, 0], e_meas[:, 1])),
-                     "heading_rmse_deg": _deg(_rms(e_meas[:, 2]))},
+        "measured": {"position_rmse_m": rms(np.hypot(e_meas[:, 0], e_meas[:, 1])),
+                     "heading_rmse_deg": _deg(rms(e_meas[:, 2]))},
     }
     truth = series(sc, "/truth")
     if len(truth["log_time_ns"]):
@@ -80,10 +75,10 @@ def analyse(path: str, steady_from_s: float | None = None) -> dict[str, Any]:
         e[:, 2] = wrap(e[:, 2])
         e = e[steady]
         dist = np.hypot(e[:, 0], e[:, 1])
-        out["position_rmse_m"] = _rms(dist)
+        out["position_rmse_m"] = rms(dist)
         out["max_position_error_m"] = float(np.nanmax(dist)) if np.isfinite(dist).any() else None
-        out["rmse_m"] = {"x": _rms(e[:, 0]), "y": _rms(e[:, 1])}
-        out["heading_rmse_deg"] = _deg(_rms(e[:, 2]))
+        out["rmse_m"] = {"x": rms(e[:, 0]), "y": rms(e[:, 1])}
+        out["heading_rmse_deg"] = _deg(rms(e[:, 2]))
         out["yaw_rate"] = _oscillation((true[:, 3] - r_d)[steady], dt)
     obs = series(sc, "/observer")
     if len(obs["log_time_ns"]):
@@ -106,36 +101,33 @@ def _deg(v: float | None) -> float | None:
     return None if v is None else math.degrees(v)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m auvftc.tools.yaw_oscillation", description=__doc__.splitlines()[0])
-    p.add_argument("log", help="an MCAP log of a control run")
-    p.add_argument("--steady-from", type=float, metavar="S", help="start of the steady window [s]")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    args = p.parse_args(argv)
-    try:
-        res = analyse(args.log, args.steady_from)
-    except (LogError, OSError) as exc:
-        print(f"yaw_oscillation: {exc}", file=sys.stderr)
-        return 2
-    if args.json:
-        print(json.dumps(res))
-    else:
-        y = res.get("yaw_rate") or {}
-        print(f"{res['log']}: steady from {res['steady_from_s']:g} s, {res['ticks_steady']} ticks")
-        if "position_rmse_m" in res:
-            print(f"  true      position RMSE {res['position_rmse_m']:.4f} m, heading RMSE "
-                  f"{res['heading_rmse_deg']:.3f} deg")
-            print(f"  r - r_d   RMS {y['rms']:.4g} rad/s, peak-to-peak {y['peak_to_peak']:.4g} rad/s, "
-                  f"dominant {y['dominant_hz']:.3g} Hz")
-        m = res["measured"]
-        print(f"  measured  position RMSE {m['position_rmse_m']:.4f} m, heading RMSE {m['heading_rmse_deg']:.3f} deg")
-        if "saturation_fraction" in res:
-            print(f"  saturated {res['saturation_fraction']:.4f} of ticks "
-                  f"({res['saturation_fraction_steady']:.4f} steady)")
-        if "stick_at_limit_fraction" in res:
-            print(f"  a stick at +-1000 on {res['stick_at_limit_fraction']:.4f} of ticks")
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``auvftc log yaw``'s flags (the log is the action's FILE)."""
+    p.add_argument("--steady-from", type=float, metavar="S",
+                   help="start of the steady window [s] (default: the logged simulation.steady_from_s, else 20)")
+
+
+def main(args: argparse.Namespace) -> int:
+    """``auvftc log yaw FILE``: :func:`analyse`, as JSON (``--json``) or as text."""
+    res = analyse(args.file, args.steady_from)
+    print(json.dumps(res) if args.json else text(res))
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def text(res: dict[str, Any]) -> str:
+    y = res.get("yaw_rate") or {}
+    lines = [f"{res['log']}: steady from {res['steady_from_s']:g} s, {res['ticks_steady']} ticks"]
+    if "position_rmse_m" in res:
+        lines.append(f"  true      position RMSE {res['position_rmse_m']:.4f} m, heading RMSE "
+                     f"{res['heading_rmse_deg']:.3f} deg")
+        lines.append(f"  r - r_d   RMS {y['rms']:.4g} rad/s, peak-to-peak {y['peak_to_peak']:.4g} rad/s, "
+                     f"dominant {y['dominant_hz']:.3g} Hz")
+    m = res["measured"]
+    lines.append(f"  measured  position RMSE {m['position_rmse_m']:.4f} m, heading RMSE "
+                 f"{m['heading_rmse_deg']:.3f} deg")
+    if "saturation_fraction" in res:
+        lines.append(f"  saturated {res['saturation_fraction']:.4f} of ticks "
+                     f"({res['saturation_fraction_steady']:.4f} steady)")
+    if "stick_at_limit_fraction" in res:
+        lines.append(f"  a stick at +-1000 on {res['stick_at_limit_fraction']:.4f} of ticks")
+    return "\n".join(lines)
