@@ -38,6 +38,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                "test a config against the fault matrix (plant + service over UDP)"),
     "chaos": ("auvftc.tools.robustness.chaos", "vehicle_realistic.yaml",
               "a seeded lockstep soak with a random sensor or link fault every minute (docs/chaos.md)"),
+    "fault-effect": ("auvftc.tools.robustness.fault_effect", "scenarios/pose_faults.yaml",
+                     "what each scheduled sensor fault does to the true vehicle, offline (with and without it)"),
     "presets": ("auvftc.commands.presets", "default.yaml", "list the shipped configuration presets"),
 }
 

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import pytest
 
-from auvftc.tools.robustness import chaos
+from auvftc.tools.robustness import cases, chaos
 
 
 def _soak(tmp_path: Path, sim_s: float) -> dict:
-    res = chaos.judge(chaos.run(chaos.F.BASE, sim_s, 60.0, 1, tmp_path), sim_s)
+    res = chaos.judge(chaos.run(cases.BASE, sim_s, 60.0, 1, tmp_path), sim_s)
     print({k: v for k, v in res.items() if k != "faults"})
     assert res["files"] >= 2
     failed = {k: v for k, v in res["checks"].items() if not v}

@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvftc.tools.robustness import chaos
-from auvftc.tools.robustness import faults as F
+from auvftc.tools.robustness import cases, chaos
 
 
 def test_every_kind_of_the_catalogue_is_drawn_link_ones_with_random_parameters() -> None:
     drawn = chaos.draw_faults(np.random.default_rng(7), 120.0 + 60.0 * 400, 60.0)
     kinds = {chaos.fault_kind(f) for f in drawn}
-    catalogue = {chaos.fault_kind(f) for case in F.SENSOR_CASES for f in case.sensor}
+    catalogue = {chaos.fault_kind(f) for case in cases.SENSOR_CASES for f in case.sensor}
     assert kinds == catalogue | {"loss/link", "latency/link", "dropout/link"}
     link = [f for f in drawn if f["stream"] == "link"]
     assert all(0.2 <= f["loss"] <= 0.9 and 2.0 <= f["duration_s"] <= 15.0 for f in link if f["kind"] == "loss")

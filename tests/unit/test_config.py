@@ -172,7 +172,7 @@ def test_configuration_reference_is_up_to_date() -> None:
 
     doc = config_reference.DOC
     assert doc.exists() and doc.read_text(encoding="utf-8") == config_reference.render(), (
-        "docs/configuration.md is out of date: run python -m auvftc.tools.config_reference"
+        "docs/configuration.md is out of date: run python -m auvftc.tools.reports.config_reference"
     )
 
 

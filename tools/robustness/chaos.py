@@ -46,7 +46,7 @@ import numpy as np
 
 from auvftc import procs
 from auvftc.tools.logs import logread, logrepair, runseries
-from auvftc.tools.robustness import faults as F
+from auvftc.tools.robustness import cases
 
 RATE_HZ = 50.0
 WARMUP_S = 120.0  # no fault before this; [WARMUP_S / 2, WARMUP_S) sets the band
@@ -73,7 +73,7 @@ def fault_kind(f: dict[str, Any]) -> str:
 def draw_faults(rng: np.random.Generator, duration_s: float, every_s: float) -> list[dict[str, Any]]:
     """One fault per ``every_s`` from WARMUP_S on (each ends >= RECOVER_S before the next), drawn
     from the whole catalogue: the fault matrix's sensor cases and :data:`LINK_FAULTS`."""
-    catalogue = [f for case in F.SENSOR_CASES for f in case.sensor] + list(LINK_FAULTS)
+    catalogue = [f for case in cases.SENSOR_CASES for f in case.sensor] + list(LINK_FAULTS)
     out = []
     t = WARMUP_S
     while t + every_s <= duration_s + 1e-9:
@@ -108,7 +108,7 @@ def run(config: str | Path, duration_s: float, every_s: float, seed: int, workdi
         "link": {"heartbeat_timeout_s": 5.0},
         "sensors": {"faults": faults, "seed": seed},
     }
-    cfg = F.write_yaml(workdir / "chaos.yaml", config, F.BASE_OVERRIDES, over)
+    cfg = cases.write_yaml(workdir / "chaos.yaml", config, cases.BASE_OVERRIDES, over)
     plant = procs.Plant(cfg, mode="lockstep")
     svc = procs.ServiceProc(cfg, plant.port, workdir / "logs", "--lockstep", "--duration", f"{duration_s:g}")
     rss: list[int] = []
@@ -266,7 +266,7 @@ def main(args: argparse.Namespace) -> int:
 
     if not args.duration >= WARMUP_S + args.every or not args.every > RECOVER_S:
         raise CommandError(f"--duration must be >= {WARMUP_S:g} + --every, and --every > {RECOVER_S:g} s")
-    config = args.config or F.BASE
+    config = args.config or cases.BASE
     load0 = Path("/proc/loadavg").read_text().split()[0] if Path("/proc/loadavg").exists() else "?"
     with tempfile.TemporaryDirectory(prefix="auvftc-chaos-") as tmp:
         res = judge(run(config, args.duration, args.every, args.seed, Path(tmp)), args.duration)

@@ -1,11 +1,12 @@
 """What each scheduled sensor fault (``sensors.faults``) does to the *true* vehicle, offline.
 
-``python -m auvftc.tools.fault_effect --config config/scenarios/pose_faults.yaml [--settle 15] [--controller K]``
+``auvftc fault-effect [--config config/scenarios/pose_faults.yaml] [--settle 15] [--controller K] [--json]``
 
 Runs ``auvftc simulate`` on the config without its ``sensors.faults`` and once with each fault
-alone (same seeds), and prints one JSON row per fault: over the fault's window plus ``--settle``
-seconds after it, the largest distance between the two true positions (``max_true_shift_m``:
-how far the fault moved the vehicle) and the largest true heading difference
+alone (same seeds), and gives one row per fault (``--json``: ``{"config", "settle_s",
+"faults": [rows]}``): over the fault's window plus ``--settle`` seconds after it, the largest
+distance between the two true positions (``max_true_shift_m``: how far the fault moved the
+vehicle) and the largest true heading difference
 (``max_true_heading_deg``), both during the window and after it (``after_*``: the resume
 transient). Deterministic: the sensor noise is drawn whatever the faults.
 """
@@ -14,12 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 import numpy as np
 
 from auvftc import config as config_mod
 from auvftc.commands import simulate
+from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.service.core.frames import wrap
 
@@ -47,26 +48,28 @@ def _max(v: np.ndarray, sel: np.ndarray) -> float | None:
     return round(float(v[sel].max()), 3) if sel.any() else None
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m auvftc.tools.fault_effect", description=__doc__.splitlines()[0])
-    p.add_argument("--config", required=True, help="a config with sensors.faults (a file or a preset name)")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settle", type=float, default=15.0, metavar="S", help="seconds after each fault scored")
     p.add_argument("--controller", choices=["paper", "dsc", "pid"], help="override controller.kind")
-    args = p.parse_args(argv)
-    try:
-        cfg = config_mod.load(config_mod.resolve_path(args.config))
-        if args.controller:
-            cfg = config_mod.replace(cfg, **{"controller.kind": args.controller})
-    except config_mod.ConfigError as exc:
-        print(exc, file=sys.stderr)
-        return 2
+
+
+def main(args: argparse.Namespace) -> int:
+    cfg = config_mod.load_config(args)
+    if args.controller:
+        cfg = config_mod.replace(cfg, **{"controller.kind": args.controller})
     if not cfg.sensors.faults:
-        print(f"{args.config}: no sensors.faults to measure", file=sys.stderr)
-        return 2
-    for row in effects(cfg, args.settle):
-        print(json.dumps(row))
+        raise CommandError(f"{cfg.source}: no sensors.faults to measure")
+    rows = effects(cfg, args.settle)
+    if args.json:
+        print(json.dumps({"config": cfg.source, "settle_s": args.settle, "faults": rows}))
+        return 0
+    for r in rows:
+        print(f"{r['kind']} ({r['stream']}) at {r['start_s']:g} s for {r['duration_s']:g} s: true shift "
+              f"{_fmt(r['max_true_shift_m'])} m, heading {_fmt(r['max_true_heading_deg'])} deg; in the "
+              f"{args.settle:g} s after: {_fmt(r['after_max_true_shift_m'])} m, "
+              f"{_fmt(r['after_max_true_heading_deg'])} deg")
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:g}"
