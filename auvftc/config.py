@@ -8,27 +8,25 @@ its file, line and key path::
 
     config/bad.yaml:12: controller.r: expected a number with 0 < r < 1, got 1.5
 
-:func:`replace` changes keys of a loaded config and validates the result the same way.
+:func:`replace` changes keys of a loaded config and validates the result the same way. The
+conversion of YAML nodes to the dataclasses (types, bounds, unknown keys) is
+:mod:`auvftc.config_build`; the checks that involve several keys are here.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import io
 import json
-import math
-import re
-import types
-import typing
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import yaml
 
+from auvftc.config_build import Problems, build, describe
 from auvftc.schema import LINK_FAULT_KINDS, REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
 
 
@@ -41,177 +39,7 @@ class ConfigError(Exception):
         super().__init__("\n".join(problems))
 
 
-class _Problems:
-    def __init__(self, source: str, lines: bool = True):
-        self.source = source
-        self.lines = lines  # False: the text was generated (replace), its lines mean nothing
-        self.items: list[str] = []
-        self.nodes: dict[str, yaml.Node] = {}  # key path -> the YAML key node that set it
-        self.bad: set[str] = set()  # key paths that already have a problem
-
-    def add(self, node: yaml.Node | None, path: str, msg: str) -> None:
-        """A problem at ``node`` (its file and line: overlays keep their own) or, without a
-        node, at the main file."""
-        where = (self.source if node is None or not self.lines
-                 else f"{_mark_name(node, self.source)}:{node.start_mark.line + 1}")
-        self.bad.add(path)
-        self.items.append(f"{where}: {path or '<top>'}: {msg}")
-
-    def add_cross(self, paths: tuple[str, ...], msg: str) -> None:
-        """A problem involving several keys: reported at the first of them present in the file
-        (that line), and not at all when one of them already has its own problem (its value
-        was replaced by the default, so the comparison would be spurious)."""
-        if any(p == b or b.startswith(p + "[") for p in paths for b in self.bad):
-            return
-        node = next((self.nodes[p] for p in paths if p in self.nodes), None)
-        self.add(node, paths[0], msg)
-
-
-def _mark_name(node: yaml.Node, default: str) -> str:
-    name = node.start_mark.name
-    return default if not name or name.startswith("<") else name
-
-
-def _describe(node: yaml.Node) -> str:
-    if isinstance(node, yaml.ScalarNode):
-        return repr(node.value) if node.value != "" else "nothing"
-    return "a list" if isinstance(node, yaml.SequenceNode) else "a mapping"
-
-
-def _scalar(node: yaml.Node) -> Any:
-    value = yaml.constructor.SafeConstructor().construct_object(node, deep=True)
-    # YAML 1.1 reads an unquoted 1e3 as a string: take it as the number it looks like
-    plain = isinstance(node, yaml.ScalarNode) and node.style is None
-    if plain and isinstance(value, str) and _FLOAT_RE.fullmatch(value):
-        return float(value)
-    return value
-
-
-_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
-
-
-def _is_vec3(tp: Any) -> bool:
-    return typing.get_origin(tp) is tuple and typing.get_args(tp) == (float, float, float)
-
-
-def _convert(tp: Any, node: yaml.Node, path: str, meta: dict, probs: _Problems) -> Any:
-    """Convert one YAML node to ``tp``; record problems and return None on failure."""
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin in (typing.Union, types.UnionType):
-        if isinstance(node, yaml.ScalarNode) and _scalar(node) is None:
-            return None
-        inner = [a for a in args if a is not type(None)][0]
-        return _convert(inner, node, path, meta, probs)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(node, yaml.MappingNode):
-            probs.add(node, path, f"expected a mapping (section {tp.__name__}), got {_describe(node)}")
-            return None
-        return _build(tp, node, path, probs)
-    if origin is tuple:
-        if _is_vec3(tp) and isinstance(node, yaml.ScalarNode):
-            val = _convert(float, node, path, meta, probs)
-            return None if val is None else (val, val, val)
-        if not isinstance(node, yaml.SequenceNode):
-            probs.add(node, path, f"expected a list, got {_describe(node)}")
-            return None
-        if len(args) == 2 and args[1] is Ellipsis:
-            items = [_convert(args[0], n, f"{path}[{i}]", meta, probs) for i, n in enumerate(node.value)]
-        else:
-            if len(node.value) != len(args):
-                probs.add(node, path, f"expected a list of {len(args)} numbers, got {len(node.value)} items")
-                return None
-            items = [_convert(a, n, f"{path}[{i}]", meta, probs) for i, (a, n) in enumerate(zip(args, node.value))]
-        return None if any(i is None for i in items) else tuple(items)
-    if not isinstance(node, yaml.ScalarNode):
-        probs.add(node, path, f"expected {_type_name(tp)}, got {_describe(node)}")
-        return None
-    value = _scalar(node)
-    if origin is Literal:
-        if value not in args:
-            probs.add(node, path, f"expected one of {', '.join(map(str, args))}, got {value!r}")
-            return None
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            probs.add(node, path, f"expected true or false, got {value!r}")
-            return None
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            probs.add(node, path, f"expected a string, got {value!r}")
-            return None
-        return value
-    if tp in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            tp is int and not isinstance(value, int)
-        ):
-            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
-            return None
-        if not math.isfinite(value) or not _in_bounds(value, meta):
-            probs.add(node, path, f"expected {_type_name(tp)}{_bounds(meta)}, got {value!r}")
-            return None
-        return tp(value)
-    raise TypeError(f"unsupported config type {tp!r} at {path}")  # programming error
-
-
-def _type_name(tp: Any) -> str:
-    return {int: "an integer", float: "a number", str: "a string", bool: "true or false"}.get(tp, str(tp))
-
-
-def _bounds(meta: dict) -> str:
-    parts = [f"{op} {meta[k]:g}" for k, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")) if k in meta]
-    return f" {' and '.join(parts)}" if parts else ""
-
-
-def _in_bounds(v: float, meta: dict) -> bool:
-    return not (
-        ("gt" in meta and not v > meta["gt"])
-        or ("ge" in meta and not v >= meta["ge"])
-        or ("lt" in meta and not v < meta["lt"])
-        or ("le" in meta and not v <= meta["le"])
-    )
-
-
-def _build(cls: type, node: yaml.MappingNode, path: str, probs: _Problems) -> Any:
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
-    kwargs: dict[str, Any] = {}
-    seen: set[str] = set()
-    for key_node, val_node in node.value:
-        key = _scalar(key_node) if isinstance(key_node, yaml.ScalarNode) else None
-        if not isinstance(key, str):
-            probs.add(key_node, path, f"expected a key name, got {_describe(key_node)}")
-            continue
-        sub = f"{path}.{key}" if path else key
-        if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f"did you mean {close[0]}? " if close else ""
-            probs.add(key_node, sub, f"unknown key ({hint}known here: {', '.join(sorted(fields))})")
-            continue
-        if key in seen:
-            probs.add(key_node, sub, "duplicate key")
-        seen.add(key)
-        probs.nodes[sub] = key_node
-        value = _convert(hints[key], val_node, sub, dict(fields[key].metadata), probs)
-        if value is not None or (_scalar_is_null(val_node) and _is_optional(hints[key])):
-            kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:  # only when a required field is missing: a programming error
-        probs.add(node, path, str(exc))
-        return None
-
-
-def _is_optional(tp: Any) -> bool:
-    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
-
-
-def _scalar_is_null(node: yaml.Node) -> bool:
-    return isinstance(node, yaml.ScalarNode) and _scalar(node) is None
-
-
-def _cross_checks(cfg: Config, probs: _Problems) -> None:
+def _cross_checks(cfg: Config, probs: Problems) -> None:
     """Checks that involve more than one key."""
     c = cfg.controller
     if c.rate_hz > cfg.plant.rate_hz:
@@ -250,7 +78,7 @@ FAULT_KEY_DEFAULTS = {"north_m": 0.0, "east_m": 0.0, "yaw_deg": 0.0, "value": "n
                       "latency_s": 0.0, "every_n": 3, "loss": 0.0}
 
 
-def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
+def _check_sensor_faults(cfg: Config, probs: Problems) -> None:
     """Each scheduled sensor fault has a kind, a window, and the keys its kind needs (no others)."""
     for i, f in enumerate(cfg.sensors.faults):
         item = f"sensors.faults[{i}]"
@@ -284,7 +112,7 @@ def _check_sensor_faults(cfg: Config, probs: _Problems) -> None:
 AXES = ("surge", "sway", "yaw")
 
 
-def _check_calibrate(cfg: Config, probs: _Problems) -> None:
+def _check_calibrate(cfg: Config, probs: Problems) -> None:
     """A plan with something to fly, limits the pose checks let through."""
     c = cfg.calibrate
     if not c.axes or len(set(c.axes)) != len(c.axes):
@@ -298,7 +126,7 @@ def _check_calibrate(cfg: Config, probs: _Problems) -> None:
                         f"rejected as implausible), got {c.max_speed_mps:g}")
 
 
-def _check_thrusters(t: ThrustersConfig, path: str, probs: _Problems) -> None:
+def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
     """A mixer that can produce every axis; a thrust table that is monotonic and spans the output."""
     if not t.motors:
         probs.add_cross((f"{path}.motors",), "expected at least one motor")
@@ -359,7 +187,7 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
     ``actuation``; nothing else."""
     if not isinstance(node, yaml.MappingNode):
         raise ConfigError([f"{source}:1: <top>: expected a model file (a mapping with a model section)"])
-    probs = _Problems(source)
+    probs = Problems(source)
     sections = {}
     for key, val in node.value:
         name = key.value if isinstance(key, yaml.ScalarNode) else None
@@ -383,17 +211,17 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
 def loads(text: str, source: str = "<string>", overlays: Sequence[tuple[str, str]] = ()) -> Config:
     """Parse and validate YAML text (with ``overlays``: (text, source) model files merged over
     it, in order); raise ConfigError listing every problem."""
-    probs = _Problems(source)
+    probs = Problems(source)
     root = _compose(text, source)
     if root is not None and not isinstance(root, yaml.MappingNode):
-        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {_describe(root)}"])
+        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
     for over_text, over_source in overlays:
         over = _check_overlay(_compose(over_text, over_source), over_source)
         if root is None:
             root = over
         else:
             _merge(root, over)
-    cfg = Config() if root is None else _build(Config, root, "", probs)
+    cfg = Config() if root is None else build(Config, root, "", probs)
     if cfg is not None:
         _cross_checks(cfg, probs)
     if probs.items:
@@ -448,8 +276,8 @@ def replace(cfg: Any, **changes: Any) -> Any:
 
 
 def _loads_generated(text: str, source: str) -> Config:
-    probs = _Problems(source, lines=False)
-    cfg = _build(Config, _compose(text, source), "", probs)
+    probs = Problems(source, lines=False)
+    cfg = build(Config, _compose(text, source), "", probs)
     if cfg is not None:
         _cross_checks(cfg, probs)
     if probs.items:

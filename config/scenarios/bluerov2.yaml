@@ -9,7 +9,7 @@
 # Figures quoted in the comments: `auvftc simulate` of this file with one setting changed at a
 # time, steady window t >= 20 s of the 180 s circle; "position RMSE" is sqrt(rmse_x^2 + rmse_y^2),
 # the RMS horizontal distance to the reference; "r - r_d" is the true yaw rate minus the
-# reference's (python -m auvftc.tools.yaw_oscillation LOG.mcap); "chatter" is the RMS of the
+# reference's (auvftc log yaw LOG.mcap); "chatter" is the RMS of the
 # tick-to-tick change of a force. This file as it is: position 0.015 m, heading 0.112 deg,
 # r - r_d 0.0034 rad/s RMS, no saturated tick (SITL lockstep: 0.016 m, 0.114 deg).
 

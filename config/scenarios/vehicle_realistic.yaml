@@ -2,7 +2,7 @@
 # The paper's vehicle as it would really fly: thrust limits, GPS/compass noise, a current,
 # 50 Hz discrete control. Same code as the paper run: only configuration differs.
 #
-# Tuning rationale (numbers from `python -m auvftc.tools.paper_report`, docs/paper_reproduction.md):
+# Tuning rationale (numbers from `auvftc paper`, docs/paper_reproduction.md):
 # - Paper gains amplify position noise by ~1e4 N/m (M k1 k2 = 25.8*15*30): with 0.05 m GPS noise
 #   the command is pure saturation. Position-loop gains are cut to k1 = 1, k2 = 3 (M k1 k2 ~ 80 N/m),
 #   yaw keeps more (k1 = 3, k2 = 10): the compass is ~6x less noisy (0.5 deg) and m33 is small.

@@ -6,9 +6,10 @@ plain data (a tick: its vectors as lists) ``marshal``-ed into a length-prefixed 
 written to an ``os.pipe`` opened ``O_NONBLOCK`` (capacity ``queue_size`` x 128 bytes, at most
 1 MiB). When the pipe is full the message is dropped and counted, never waited for. A child
 process (``recorder_proc``, started with ``auvftc.procs.spawn``: SIGTERM when the service dies)
-does the rest, off the service's GIL: it encodes JSON, writes zstd chunks, calls
-``Writer.flush()`` every ``flush_interval_s`` of wall time, rotates files after ``rotate_mb`` /
-``rotate_s`` and keeps at most ``keep_files`` ``*.mcap`` files in the directory.
+does the rest, off the service's GIL (``recorder_writer.LogWriter``): it encodes JSON, writes
+zstd chunks, calls ``Writer.flush()`` every ``flush_interval_s`` of wall time, rotates files after
+``rotate_mb`` / ``rotate_s`` and keeps at most ``keep_files`` ``*.mcap`` files in the directory.
+The frames on the pipes are ``recorder_ipc``'s.
 
 Crash behaviour. SIGKILL of the service: the process reads the pipe to its end (EOF: every
 write end is gone), writes the summary and indexes and exits, so the file is complete and
@@ -53,14 +54,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
-import functools
 import json
-import marshal
-import math
-import operator
 import os
 import select
-import struct
 import subprocess
 import sys
 import threading
@@ -68,363 +64,17 @@ import time
 from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
-from types import SimpleNamespace
-from typing import IO, Any
+from typing import Any
 
-import numpy as np
-from mcap.writer import CompressionType, Writer
-
-from auvftc import __version__
 from auvftc.config import config_digest, to_dict
 from auvftc.schema import RecorderConfig
-from auvftc.service.io.topics import (
-    TOPICS,
-    example_tick,
-    log_message,
-    ned_frame_transform,
-    raw_frame_message,
-    stamp,
-    tick_messages,
-)
-
-_ENCODING = "json"
-_SCHEMA_ENCODING = "jsonschema"
-# channels with a Foxglove ``timestamp`` field (well-known schemas): stamped with the log time
-_STAMPED = frozenset(t.name for t in TOPICS.values() if t.schema_name.startswith("foxglove."))
-
-Tap = Callable[[str, int, bytes], None]
+from auvftc.service.io.recorder_ipc import frame, plain, tick_fields, unframe
+from auvftc.service.io.recorder_writer import LogWriter, Tap, call_taps
+from auvftc.service.io.topics import TOPICS, example_tick, tick_messages
 
 
 class RecorderError(Exception):
     """The recorder cannot start (e.g. the log directory is not writable)."""
-
-
-def _sanitize(obj: Any) -> Any:
-    """Replace non-finite floats by None (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _sanitize(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_sanitize(v) for v in obj]
-    return obj
-
-
-def encode(payload: dict[str, Any]) -> bytes:
-    """Compact strict JSON; non-finite numbers become null."""
-    try:
-        text = json.dumps(payload, separators=(",", ":"), allow_nan=False)
-    except ValueError:
-        text = json.dumps(_sanitize(payload), separators=(",", ":"), allow_nan=False)
-    return text.encode()
-
-
-@functools.lru_cache(maxsize=512)
-def mavlink_name(msg_id: int) -> str:
-    """MAVLink message name for an id (ardupilotmega dialect, includes common)."""
-    from pymavlink.dialects.v20 import ardupilotmega
-
-    cls = ardupilotmega.mavlink_map.get(msg_id)
-    return cls.msgname if cls is not None else f"UNKNOWN_{msg_id}"
-
-
-def call_taps(taps: list[Tap], topic: str, log_ns: int, data: bytes) -> int:
-    """Hand one encoded message to every tap; a tap that raises is removed (returns how many)."""
-    failed = 0
-    for tap in list(taps):
-        try:
-            tap(topic, log_ns, data)
-        except Exception:  # a live view's failure never touches the file
-            failed += 1
-            taps.remove(tap)
-    return failed
-
-
-class _McapFile:
-    """One open MCAP file with every channel registered."""
-
-    def __init__(self, path: Path, meta: dict[str, dict[str, str]]):
-        self.path = path
-        self.stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 (closed in close())
-        try:
-            self.writer = Writer(self.stream, compression=CompressionType.ZSTD)
-            self.writer.start(profile="", library=f"auvftc {__version__}")
-            for name, data in meta.items():
-                self.writer.add_metadata(name, data)
-            schema_ids: dict[str, int] = {}
-            self.channels: dict[str, int] = {}
-            for topic in TOPICS.values():
-                if topic.schema_name not in schema_ids:
-                    schema_ids[topic.schema_name] = self.writer.register_schema(
-                        topic.schema_name, _SCHEMA_ENCODING,
-                        json.dumps(topic.schema).encode())
-                self.channels[topic.name] = self.writer.register_channel(
-                    topic.name, _ENCODING, schema_ids[topic.schema_name])
-            self.writer.flush()
-        except BaseException:
-            self.stream.close()
-            raise
-        self.messages = 0
-        self.first_t_ns: int | None = None
-        self.last_t_ns = 0
-
-    def add(self, topic: str, t_ns: int, data: bytes) -> None:
-        if self.first_t_ns is None:
-            self.first_t_ns = t_ns
-            self.writer.add_message(self.channels["/tf"], t_ns, encode(ned_frame_transform(t_ns)),
-                                    t_ns)
-        self.writer.add_message(self.channels[topic], t_ns, data, t_ns)
-        self.messages += 1
-        self.last_t_ns = max(self.last_t_ns, t_ns)
-
-    def size(self) -> int:
-        return self.stream.tell()
-
-    def close(self) -> None:
-        try:
-            self.writer.finish()
-        finally:
-            self.stream.close()
-
-
-class _Writer:
-    """The writer side: encodes JSON, writes zstd chunks, flushes every ``flush_interval_s`` of
-    wall time, rotates and keeps ``keep_files``. Runs inline (synchronous mode) or in the recorder
-    process (``recorder_proc``). Never raises after construction: the first failure sets
-    :attr:`error`, calls ``on_error`` and abandons the file (readable up to its last flush).
-
-    :raises OSError: the first file cannot be created.
-    """
-
-    def __init__(self, cfg: RecorderConfig, config_meta: dict[str, str], *, run_name: str,
-                 explicit: Path | None, stamp: str, offset_ns: int, control_clock: str,
-                 on_error: Callable[[str], None] | None = None,
-                 on_file: Callable[[Path], None] | None = None):
-        self.cfg = cfg
-        self.error: str | None = None
-        self._on_error = on_error
-        self._on_file = on_file
-        self._explicit = explicit
-        self._dir = explicit.parent if explicit else Path(cfg.directory)
-        self._run_name = run_name
-        self._stamp = stamp
-        self._config_meta = config_meta
-        self._offset_ns = offset_ns
-        self._control_clock = control_clock
-        self.taps: list[Tap] = []
-        self.tap_errors = 0
-        self.files: list[Path] = []
-        self.messages = 0
-        self.dropped = 0  # writer side: after a failure
-        self.caller_dropped = 0  # caller side, told by the caller (for the /log drop notices)
-        self._reported_drops = 0
-        self._interval = cfg.flush_interval_s
-        self.next_flush = time.monotonic() + self._interval
-        self._latched: dict[str, bytes] = {}  # LATCHED topics: their newest message, encoded
-        self._dir.mkdir(parents=True, exist_ok=True)
-        self.file: _McapFile | None = self._open(0)
-
-    def handle(self, topic: str, t_ns: int, payload: Any) -> None:
-        """Encode and write one message (``payload``: a dict, or a raw-frame tuple)."""
-        log_ns = t_ns + self._offset_ns
-        if self.file is None and not self.taps:
-            self.dropped += 1
-            return
-        try:
-            if isinstance(payload, tuple):
-                direction, data, msg_id, sysid, compid, name = payload
-                payload = raw_frame_message(direction, data, msg_id, sysid, compid,
-                                            name or mavlink_name(msg_id))
-            elif topic in _STAMPED:
-                payload = {**payload, "timestamp": stamp(log_ns)}
-            data = encode(payload)
-        except Exception as exc:  # reported, never raised into the loop
-            self._fail(f"recorder: {exc}")
-            return
-        self._tap(topic, log_ns, data)
-        if self.file is None:
-            self.dropped += 1
-            return
-        if topic in LATCHED:
-            self._latched[topic] = data
-        try:
-            first = self.file.first_t_ns
-            if self.cfg.rotate_s > 0 and first is not None and log_ns - first >= self.cfg.rotate_s * 1e9:
-                self._rotate(log_ns)
-            self.file.add(topic, log_ns, data)
-            self.messages += 1
-        except Exception as exc:  # reported, never raised into the loop
-            self._fail(f"recorder: {exc}")
-
-    def handle_tick(self, tick: Any, t_ns: int, limits: Any) -> None:
-        for topic, payload in tick_messages(tick, t_ns, limits):
-            self.handle(topic, t_ns, payload)
-
-    def maybe_flush(self) -> None:
-        if time.monotonic() >= self.next_flush:
-            self.flush()
-
-    def _tap(self, topic: str, log_ns: int, data: bytes) -> None:
-        self.tap_errors += call_taps(self.taps, topic, log_ns, data)
-
-    def flush(self) -> None:
-        self.next_flush = time.monotonic() + self._interval
-        if self.file is None:
-            return
-        try:
-            drops = self.dropped + self.caller_dropped
-            if drops > self._reported_drops and self.file.first_t_ns is not None:
-                log_ns = self.file.last_t_ns  # already log time
-                data = encode(log_message(log_ns, f"recorder dropped {drops - self._reported_drops} messages",
-                                          "warning", name="recorder"))
-                self.file.add("/log", log_ns, data)
-                self._tap("/log", log_ns, data)
-                self._reported_drops = drops
-            self.file.writer.flush()
-            if self.cfg.rotate_mb > 0 and self.file.size() >= self.cfg.rotate_mb * 1e6:
-                self._rotate(self.file.last_t_ns)
-        except Exception as exc:
-            self._fail(f"recorder: {exc}")
-
-    def finish(self) -> None:
-        """Summary and indexes: the file is complete."""
-        if self.file is not None:
-            try:
-                self.file.close()
-            except Exception as exc:
-                self._fail(f"recorder: {exc}")
-            self.file = None
-
-    def _report(self, message: str) -> None:
-        if self.error is None:
-            self.error = message
-            if self._on_error is not None:
-                self._on_error(message)
-
-    def _fail(self, message: str) -> None:
-        """Report and abandon the file (it stays readable up to its last flush)."""
-        self._report(message)
-        if self.file is not None:
-            with contextlib.suppress(OSError):
-                self.file.stream.close()
-            self.file = None
-
-    # ------------------------------------------------------------------ files
-    def _rotate(self, log_ns: int | None) -> None:
-        """The next file; it starts with the newest message of each LATCHED topic (at ``log_ns``)."""
-        assert self.file is not None
-        self.file.close()
-        self.file = None
-        self.file = self._open(len(self.files))
-        if log_ns is not None:
-            for topic, data in self._latched.items():
-                self.file.add(topic, log_ns, data)
-                self.messages += 1
-
-    def _name(self, index: int) -> Path:
-        if self._explicit is not None:
-            p = self._explicit
-            return p if index == 0 else p.with_name(f"{p.stem}_{index:03d}{p.suffix}")
-        base = f"{self._run_name}_{self._stamp}"
-        name = self._dir / (f"{base}.mcap" if index == 0 else f"{base}_{index:03d}.mcap")
-        n = 1
-        while name.exists():  # two runs started in the same second
-            name = self._dir / f"{base}_{index:03d}-{n}.mcap"
-            n += 1
-        return name
-
-    def _open(self, index: int) -> _McapFile:
-        path = self._name(index)
-        if self._explicit is not None and path.exists():
-            path.unlink()
-        meta = {"run": {"run_name": self._run_name, "file_index": str(index),
-                        "started_utc": self._stamp, "auvftc_version": __version__,
-                        "log_time": "unix_ns", "control_clock": self._control_clock,
-                        "control_offset_ns": str(self._offset_ns),
-                        "log_time_is": "control clock [ns] + control_offset_ns (Unix epoch ns)",
-                        "unix_offset_ns": "0"}}
-        if self._config_meta:
-            meta["config"] = self._config_meta
-        f = _McapFile(path, meta)
-        self.files.append(path)
-        if self._on_file is not None:
-            self._on_file(path)
-        if self._explicit is None and self.cfg.keep_files > 0:
-            self._retain(path)
-        return f
-
-    def _retain(self, current: Path) -> None:
-        """Delete the oldest ``*.mcap`` in the directory beyond ``keep_files``."""
-        others = sorted((p for p in self._dir.glob("*.mcap") if p != current),
-                        key=lambda p: (p.stat().st_mtime, p.name))
-        for old in others[: max(0, len(others) + 1 - self.cfg.keep_files)]:
-            old.unlink(missing_ok=True)
-
-
-# ---------------------------------------------------------------------- the hand-off
-# Frames on the pipes: 4-byte little-endian length + ``marshal`` of plain data (str, int,
-# float, bool, None, bytes, tuple, list, dict: no objects, no pickle). Caller -> process:
-# ("w", topic, t_ns, payload), ("t", t_ns, tick fields, limits), ("r", topic, t_ns, raw tuple),
-# ("f",) flush now, ("d", caller drops so far), ("tap",) forward encoded messages from now on;
-# the first frame is ("init", {...}); end of input (EOF) = finish the file and exit.
-# Process -> caller: ("file", path), ("ready", cpu_ns), ("fatal", reason), ("error", reason),
-# ("n", messages, writer drops), ("tap", [(topic, log_ns, json), ...]), ("done", messages,
-# writer drops, cpu_ns).
-_LEN = struct.Struct("<I")
-# the TickOutput fields ``topics.tick_messages`` reads, handed over as plain lists
-_TICK_FIELDS = ("t", "eta", "eta_d", "eta_d_dot", "e", "eta_hat", "nu_hat", "alpha1", "x2c", "x2c_dot",
-                "xi1", "xi2", "z1", "z2", "tau_cmd", "tau", "saturated", "theta_norm", "hold", "finite",
-                "controller", "e_true")
-_TICK_VECTORS = operator.attrgetter(*_TICK_FIELDS[1:16])
-
-
-def _plain(obj: Any) -> Any:
-    """numpy arrays and scalars (and containers of them) as Python lists and numbers."""
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, tuple):
-        return tuple(_plain(v) for v in obj)
-    if isinstance(obj, list):
-        return [_plain(v) for v in obj]
-    return obj
-
-
-def frame(item: tuple[Any, ...]) -> bytes:
-    """One length-prefixed marshal frame."""
-    try:
-        body = marshal.dumps(item)
-    except ValueError:  # a numpy value somewhere in a payload
-        body = marshal.dumps(_plain(item))
-    return _LEN.pack(len(body)) + body
-
-
-def unframe(buf: bytearray) -> list[Any]:
-    """The complete frames at the start of ``buf`` (removed from it)."""
-    items, pos, n = [], 0, len(buf)
-    while n - pos >= 4:
-        (size,) = _LEN.unpack_from(buf, pos)
-        if n - pos - 4 < size:
-            break
-        items.append(marshal.loads(bytes(buf[pos + 4: pos + 4 + size])))
-        pos += 4 + size
-    del buf[:pos]
-    return items
-
-
-def tick_fields(tick: Any) -> tuple[Any, ...]:
-    """A TickOutput as a tuple of plain values (order: ``_TICK_FIELDS``; ~3 us)."""
-    e_true = getattr(tick, "e_true", None)
-    vectors = [v.tolist() if type(v) is np.ndarray else _plain(v) for v in _TICK_VECTORS(tick)]
-    return (float(tick.t), *vectors, bool(tick.saturated), float(tick.theta_norm), bool(tick.hold),
-            bool(getattr(tick, "finite", True)), str(tick.controller), None if e_true is None else _plain(e_true))
-
-
-def tick_from_fields(fields: tuple[Any, ...]) -> SimpleNamespace:
-    return SimpleNamespace(**dict(zip(_TICK_FIELDS, fields)))
 
 
 class Recorder:
@@ -479,11 +129,11 @@ class Recorder:
         self._dropped_caller = 0
         self._closed = False
         self._sync = synchronous
-        self._w: _Writer | None = None
+        self._w: LogWriter | None = None
         self._proc: Any = None
         if synchronous:
             try:
-                self._w = _Writer(cfg, config_meta, run_name=run_name, explicit=explicit, stamp=init["stamp"],
+                self._w = LogWriter(cfg, config_meta, run_name=run_name, explicit=explicit, stamp=init["stamp"],
                                   offset_ns=self._offset_ns, control_clock=init["control_clock"],
                                   on_error=self._report)
             except OSError as exc:
@@ -558,7 +208,7 @@ class Recorder:
                 self._w.handle_tick(tick, t_ns, limits)
                 self._w.maybe_flush()
         else:
-            self._hand_off(("t", t_ns, tick_fields(tick), None if limits is None else _plain(limits)), _TICK_TOPICS)
+            self._hand_off(("t", t_ns, tick_fields(tick), None if limits is None else plain(limits)), _TICK_TOPICS)
 
     def write_raw(self, direction: str, t_ns: int, data: bytes, msg_id: int, sysid: int,
                   compid: int, name: str | None = None) -> None:
@@ -775,7 +425,6 @@ class Recorder:
             self._proc.wait(max(0.0, deadline - time.monotonic()))
 
 
-LATCHED = ("/origin",)  # the frame the positions are in: every rotated file states it at its start
 _START_TIMEOUT_S = 30.0
 WAIT_S = 5.0  # wait_when_full: the longest one message waits for room in the pipe
 _TICK_TOPICS = len(tick_messages(example_tick(0.0)))

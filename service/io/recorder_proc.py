@@ -1,8 +1,8 @@
 """The recorder process: ``python -m auvftc.service.io.recorder_proc FD`` (started by
 ``Recorder``, never by hand).
 
-Reads the frames ``Recorder`` hands off on pipe ``FD`` (see ``recorder``: the first is the
-init frame), does the encoding, compression, flushing and rotation of ``recorder._Writer``,
+Reads the frames ``Recorder`` hands off on pipe ``FD`` (see ``recorder_ipc``: the first is the
+init frame), does the encoding, compression, flushing and rotation of ``recorder_writer.LogWriter``,
 and reports on stdout (files, counts, errors, encoded messages for taps). End of input (the
 service closed the recorder, or died: the kernel closes its write end) finishes the file
 (summary and indexes) and exits. SIGTERM (the death signal ``procs.spawn`` sets, or a stop)
@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from auvftc.schema import RecorderConfig
-from auvftc.service.io.recorder import _Writer, frame, tick_from_fields, unframe
+from auvftc.service.io.recorder_ipc import frame, tick_from_fields, unframe
+from auvftc.service.io.recorder_writer import LogWriter
 
 TERM_DRAIN_S = 2.0
 READ_BYTES = 1 << 20
@@ -94,7 +95,7 @@ def main(argv: list[str]) -> int:
     explicit = Path(init["explicit"]) if init["explicit"] else None
     cfg = RecorderConfig(**init["cfg"])
     try:
-        w = _Writer(cfg, init["config_meta"], run_name=init["run_name"], explicit=explicit,
+        w = LogWriter(cfg, init["config_meta"], run_name=init["run_name"], explicit=explicit,
                     stamp=init["stamp"], offset_ns=init["offset_ns"], control_clock=init["control_clock"],
                     on_error=lambda msg: status.send(("error", msg)),
                     on_file=lambda p: status.send(("file", str(p))))
@@ -127,7 +128,7 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def _apply(w: _Writer, item: tuple[Any, ...], tapped: list[tuple[str, int, bytes]]) -> bool:
+def _apply(w: LogWriter, item: tuple[Any, ...], tapped: list[tuple[str, int, bytes]]) -> bool:
     """Act on one frame; True if it was a flush."""
     kind = item[0]
     if kind == "t":

@@ -115,3 +115,25 @@ def test_simulate_out_says_where_the_log_went(tmp_path: Path) -> None:
     assert r.stdout.strip().splitlines()[-1] == f"log: {out}" and out.exists()
     j = auvftc("simulate", "--config", "paper_example", "--duration", "2", "--out", out, "--json")
     assert json.loads(j.stdout)["log"] == str(out)
+
+
+def test_fault_effect_command_gives_the_library_rows_and_refuses_a_config_without_faults(tmp_path: Path) -> None:
+    """``auvftc fault-effect --json``: one object whose rows are ``fault_effect.effects`` of the
+    config (deterministic); a config without ``sensors.faults`` is a one-line error, exit 2."""
+    from auvftc.tools.robustness.fault_effect import effects
+
+    cfg = config.replace(config.load(config.resolve_path("vehicle_realistic")), **{
+        "simulation.duration_s": 10.0, "sensors.faults": ({"kind": "jump", "stream": "position", "start_s": 4.0,
+                                                           "duration_s": 2.0, "north_m": 3.0},)})
+    path = config.write_resolved(cfg, tmp_path / "jump.yaml")
+    p = auvftc("fault-effect", "--config", path, "--settle", 2, "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["settle_s"] == 2.0 and out["config"] == str(path)
+    assert out["faults"] == effects(config.load(path), settle_s=2.0)
+    assert out["faults"][0]["kind"] == "jump" and out["faults"][0]["max_true_shift_m"] > 0.1
+    text = auvftc("fault-effect", "--config", path, "--settle", 2).stdout
+    assert text.startswith("jump (position) at 4 s for 2 s: true shift ")
+    clean = config.write_resolved(config.replace(cfg, **{"sensors.faults": ()}), tmp_path / "clean.yaml")
+    p = auvftc("fault-effect", "--config", clean)
+    assert p.returncode == 2 and "no sensors.faults to measure" in p.stderr and "Traceback" not in p.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -132,6 +133,19 @@ def test_compare_table_and_overlay(runs: dict, tmp_path: Path) -> None:
     assert Path(d["plot"]).is_file()
     text = log("compare", runs["paper"], runs["pid"]).stdout
     assert "method" in text and "paper" in text and "pid" in text
+
+
+def test_yaw_scores_the_true_steady_tracking_and_the_yaw_rate_error(runs: dict) -> None:
+    """``auvftc log yaw``: over the steady window, the true position and heading RMSE (``/truth``
+    against ``/reference``) and the yaw-rate error r - r_d; the same figures as text."""
+    d = json.loads(log("yaw", runs["pid"], "--steady-from", "5", "--json").stdout)
+    assert d["ticks_steady"] == 1500 - 250  # the first 5 s of 50 Hz ticks are outside the window
+    assert d["position_rmse_m"] == pytest.approx(0.03, rel=1e-6)  # |e| = 3 x 0.01 m on every tick
+    assert d["heading_rmse_deg"] == pytest.approx(math.degrees(0.006), rel=1e-6)
+    assert d["yaw_rate"]["rms"] == pytest.approx(0.01, rel=1e-6)  # true r = 0.1 + 0.01, r_d = 0.1
+    assert d["yaw_rate"]["peak_to_peak"] == pytest.approx(0.0, abs=1e-9)
+    assert d["measured"]["position_rmse_m"] == pytest.approx(0.03, rel=1e-6)
+    assert "true      position RMSE 0.0300 m" in log("yaw", runs["pid"], "--steady-from", "5").stdout
 
 
 def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:

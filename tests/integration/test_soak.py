@@ -1,5 +1,5 @@
 """Soak: a lockstep SITL run with noise, disturbances and a random sensor or link fault every
-minute (``auvftc chaos``, tools/chaos.py), checked for crashes and slow failures.
+minute (``auvftc chaos``, tools/robustness/chaos.py), checked for crashes and slow failures.
 
 CI version (``test_chaos_ten_minutes``): ``AUVFTC_SOAK_S`` simulated seconds (default 600, under a
 minute of wall time: lockstep runs ~12x real time), log rotation every 200 s, eight faults (seed 1:

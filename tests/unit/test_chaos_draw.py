@@ -1,4 +1,4 @@
-"""The chaos soak's draw (tools/chaos.py): the whole catalogue, sensor and link, with random
+"""The chaos soak's draw (tools/robustness/chaos.py): the whole catalogue, sensor and link, with random
 parameters in their ranges, each fault over before the next one's recovery window; the recovery
 distribution per kind."""
 

@@ -6,8 +6,8 @@ statement, also those inside functions):
 - service never imports sim_bridge, tools, commands or the CLI;
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
-- the shared modules (auvftc.schema, config, contract, errors) import no service, sim_bridge,
-  tools, commands or CLI.
+- the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
+  errors) import no service, sim_bridge, tools, commands or CLI.
 
 Commands that compose several sides live in auvftc/commands/ and tools/.
 """
@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools": "auvftc.tools",
          "auvftc": "auvftc"}
 SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.commands", "auvftc.cli")
-SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
+SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.config", "auvftc.config_build",
+          "auvftc.contract", "auvftc.errors")
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)

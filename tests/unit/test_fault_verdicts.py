@@ -1,4 +1,4 @@
-"""The fault matrix's verdicts (tools/faults.py ``judge``): the band a case is held to, against
+"""The fault matrix's verdicts (tools/robustness/faults.py ``judge``): the band a case is held to, against
 the nominal it names."""
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from auvftc import config as config_mod
+from auvftc import config_build
 from auvftc.schema import Config
 from auvftc.tools.campaign.suite import CONTROLLERS, TUNE_WEIGHTS, Dist, Perturbation, TuneSpec
 
@@ -63,7 +63,7 @@ def describe(node: yaml.Node) -> str:
 
 
 def node_value(node: yaml.Node) -> Any:
-    return config_mod._scalar(node) if isinstance(node, yaml.ScalarNode) else None
+    return config_build.scalar(node) if isinstance(node, yaml.ScalarNode) else None
 
 
 def _plain(node: yaml.Node) -> Any:

@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 
 from auvftc import config as config_mod
+from auvftc import config_build
 from auvftc.config import ConfigError
 from auvftc.schema import Config
 from auvftc.tools.campaign.checks import (
@@ -74,8 +75,8 @@ def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] 
             root = overlay
         else:
             config_mod._merge(root, overlay)
-    probs = config_mod._Problems(source)
-    cfg = Config() if root is None else config_mod._build(Config, root, "", probs)
+    probs = config_build.Problems(source)
+    cfg = Config() if root is None else config_build.build(Config, root, "", probs)
     if cfg is not None:
         config_mod._cross_checks(cfg, probs)
     if probs.items:

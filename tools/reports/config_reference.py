@@ -14,7 +14,7 @@ import typing
 from pathlib import Path
 from typing import Any, Literal
 
-from auvftc import config
+from auvftc import config, config_build
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "configuration.md"
 
@@ -66,7 +66,7 @@ def type_name(tp: Any) -> str:
     if origin is tuple:
         if len(args) == 2 and args[1] is Ellipsis:
             return f"list of {type_name(args[0])}"
-        if config._is_vec3(tp):
+        if config_build.is_vec3(tp):
             return "3 numbers"
         return f"{len(args)} numbers"
     if dataclasses.is_dataclass(tp):
