@@ -117,14 +117,15 @@ def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | Non
 
 def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
     """the metrics (docs/control_law.md) of the recorded run (and its plots when asked)."""
-    from auvftc.tools import logread, metrics, runseries
+    from auvftc.tools import metrics
+    from auvftc.tools.logs import logread, runseries
 
     scan = logread.scan(log)
     m = metrics.summarize(scan, steady_from_s)
     if plots and extras.missing("plot"):  # the mission has flown: its summary, without the plots
         print(f"auvftc sitl: warning: {extras.message('plot', '--plots')}; plots skipped", file=sys.stderr)
     elif plots:
-        from auvftc.tools import plots as plots_mod
+        from auvftc.tools.logs import plots as plots_mod
 
         m["plots"] = [str(p) for p in plots_mod.plot_run(runseries.run_series(scan), plots, Path(log).stem)]
     return m

@@ -1,4 +1,4 @@
-"""``auvftc log info|summary|plot|export|tlog|compare|check|recover``: thin CLI over the log modules.
+"""``auvftc log info|summary|plot|export|tlog|compare|check|recover|yaw``: thin CLI over the log modules.
 
 With ``--json`` each command prints one JSON object on stdout. Progress goes to stderr only
 when stdout is a terminal. A file that is not a readable MCAP log ends the command with a
@@ -16,8 +16,9 @@ from typing import Any
 
 from auvftc import extras
 from auvftc.errors import CommandError
-from auvftc.tools import export, logread, logrepair, metrics, runseries
-from auvftc.tools.logread import LogError
+from auvftc.tools import metrics
+from auvftc.tools.logs import export, logread, logrepair, runseries, yaw_oscillation
+from auvftc.tools.logs.logread import LogError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     cmd("check", "integrity: finished, readable, summary and counts")
     p = cmd("recover", "salvage an unfinished file into a finished one")
     p.add_argument("out", metavar="OUT", help="the new MCAP file")
+    yaw_oscillation.add_arguments(cmd("yaw", "steady-window tracking and yaw-rate oscillation of a control run"))
 
 
 def _progress() -> Any:
@@ -176,7 +178,7 @@ def _summary(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     extras.require("plot", "log plot")
-    from auvftc.tools import plots
+    from auvftc.tools.logs import plots
 
     s = _scan(args.file, runseries.RUN_TOPICS)
     steady = args.steady_from
@@ -213,7 +215,7 @@ def _compare(args: argparse.Namespace) -> int:
     d = metrics.compare(scans, args.steady_from)
     if args.out:
         extras.require("plot", "log compare --out")
-        from auvftc.tools import plots
+        from auvftc.tools.logs import plots
 
         runs = [(r["label"], runseries.run_series(s)) for r, s in zip(d["runs"], scans)]
         d["plot"] = str(plots.plot_compare_xy(runs, Path(args.out) / "compare_xy.png"))
@@ -255,7 +257,7 @@ def _recover(args: argparse.Namespace) -> int:
 
 
 _ACTIONS = {"info": _info, "summary": _summary, "plot": _plot, "export": _export,
-            "tlog": _tlog, "compare": _compare, "check": _check, "recover": _recover}
+            "tlog": _tlog, "compare": _compare, "check": _check, "recover": _recover, "yaw": yaw_oscillation.main}
 
 
 def main(args: argparse.Namespace) -> int:

@@ -9,13 +9,14 @@ first) and its RMSE.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from auvftc.tools.metrics import STEADY_FROM_S
-from auvftc.tools.runseries import RunSeries
+from auvftc.tools.logs.runseries import RunSeries
+from auvftc.tools.metrics import STEADY_FROM_S, rms
 
 _AXES = (("x", "x [m]"), ("y", "y [m]"), ("psi", "psi [rad]"))
 _BODY = (("u", "u [m/s]"), ("v", "v [m/s]"), ("r", "r [rad/s]"))
@@ -64,11 +65,6 @@ def _three(plt: Any, title: str, labels: tuple[tuple[str, str], ...]) -> tuple[A
     return fig, axes
 
 
-def _rms(a: np.ndarray) -> float:
-    a = a[np.isfinite(a)]
-    return float(np.sqrt(np.mean(a**2))) if len(a) else float("nan")
-
-
 def _errors(plt: Any, rs: RunSeries, t: np.ndarray, keep: np.ndarray, title: str) -> Any:
     """The tracking error over ``keep``: the scored one (true where the log has ground truth)
     and, when that is the true one, the measured one beside it; RMSE and max of the scored."""
@@ -80,7 +76,7 @@ def _errors(plt: Any, rs: RunSeries, t: np.ndarray, keep: np.ndarray, title: str
             ax.plot(t[keep], rs.e_measured[keep, i], lw=0.7, color="0.55", label=ERROR_LABEL["measured"])
         ax.plot(t[keep], e, lw=1, color="C0", label=ERROR_LABEL[rs.e_source])
         ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_title(f"{rs.e_source} RMSE {_rms(e):.3g}, max |e| {np.nanmax(np.abs(e)):.3g}", fontsize=9,
+        ax.set_title(f"{rs.e_source} RMSE {rms(e, math.nan):.3g}, max |e| {np.nanmax(np.abs(e)):.3g}", fontsize=9,
                      loc="right")
     _legend(fig, axes[0])
     return fig
