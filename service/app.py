@@ -7,8 +7,9 @@ re-anchor across an origin reset), ``authority.CommandAuthority`` (other MANUAL_
 sources), ``rates.RateMonitor`` (stream rates), ``preflight`` (sysid check, stream requests,
 mode/arm with retries), ``failsafe.Failsafe`` and ``loop.ControlLoop``.
 
-Data flow, one way: link -> decode (pose) -> ``ControlLoop.tick`` (failsafe, Autopilot,
-saturation) -> MANUAL_CONTROL -> link; the recorder listens at each step.
+Data flow, one way: link -> decode (pose) -> ``ControlLoop.tick`` (the control step,
+``step.ControlStep``: staleness, failsafe, the pilot's tick) -> MANUAL_CONTROL -> link; the
+recorder listens at each step.
 
 Inputs first: the connection URL, the signing key, the log directory and the config are all
 checked when the :class:`Service` is built, before anything is opened (a bad one is a one-line
@@ -95,6 +96,7 @@ from auvftc.service import preflight
 from auvftc.service.authority import CommandAuthority
 from auvftc.service.clock import ManualClock, MonotonicClock
 from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.gcwatch import GcWatch
@@ -194,7 +196,7 @@ class Service:
     """One run of the companion service: validate, build, start up, track, shut down."""
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
-                 quiet: bool = False, pilot: Any = None, run_name: str = "run",
+                 quiet: bool = False, pilot: Pilot | None = None, run_name: str = "run",
                  taps: Sequence[Callable[[str, int, bytes], None]] = ()):
         """Checks every input and builds the pure pieces; opens nothing (see :meth:`run`).
 
@@ -381,9 +383,7 @@ class Service:
         est = self.vclock.estimate
         if est is not None and est.source == "timesync" and self.cfg.observer.setpoint_delay_s is None \
                 and not self.lockstep:  # (lockstep: the plant waits for the setpoint, no delay)
-            lead = getattr(self.loop.ap, "set_setpoint_delay", None)  # (a calibration pilot has none)
-            if lead is not None:
-                lead(est.uncertainty_ns / 1e9)  # half the best round trip
+            self.loop.ap.set_setpoint_delay(est.uncertainty_ns / 1e9)  # half the best round trip
         if est is not None and self.recorder is not None:
             self.recorder.write("/vehicle_time", t_ns, topics.vehicle_time_message(est, t_ns - m.ts1))
 
@@ -714,7 +714,7 @@ class Service:
                 "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
-                "delay_compensation": self._delay_stats(), "schedule": self.loop.latency_stats(),
+                "delay_compensation": self.loop.ap.delay_stats(), "schedule": self.loop.latency_stats(),
                 "velocity": self._velocity_stats(), "gc": self.gc.stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
@@ -722,18 +722,8 @@ class Service:
     def _velocity_stats(self) -> dict[str, Any]:
         """Which velocity the controller used (``observer.velocity_source``): tracking ticks per
         source (a stale or missing report falls back to the observer), the reports' checks."""
-        used = getattr(self.loop.ap, "velocity_ticks", None)  # (a calibration pilot has none)
-        return {"source": self.cfg.observer.velocity_source, "ticks": dict(used or {}),
+        return {"source": self.cfg.observer.velocity_source, "ticks": dict(self.loop.ap.velocity_ticks),
                 "accepted": self.velocity.accepted, "rejects": dict(self.velocity.rejects)}
-
-    def _delay_stats(self) -> dict[str, Any] | None:
-        """What the delay line did: the lead [ms], the late samples that replayed the observer
-        and the ticks replayed, the samples older than its history."""
-        line = getattr(self.loop.ap, "delay", None)  # (a calibration pilot has none)
-        if line is None:
-            return None
-        return {"lead_ms": round(line.lead * self.loop.ap.dt * 1e3, 3), "replays": line.replays,
-                "ticks_replayed": line.replayed, "too_old": line.too_old}
 
     def _vehicle_time_stats(self) -> dict[str, Any]:
         """The vehicle clock estimate and the ages of the accepted position fixes [ms]."""

@@ -1,19 +1,14 @@
-"""The control loop: fixed rate on absolute deadlines from an injected clock (docs/mavlink.md).
+"""The control loop: the I/O shell around the control step, at a fixed rate on absolute deadlines
+from an injected clock (docs/mavlink.md).
 
-One tick: latest pose -> failsafe decision -> ``Autopilot.tick`` -> MANUAL_CONTROL -> send ->
-record. Out-of-order fixes the decoder queued (``PoseGate.late``) go to the autopilot's delay
-line first (``Autopilot.late_fix``), dated by their stamps. Coasting on the observer's
-prediction of x, y (and of the yaw unless a fresh accepted yaw is at hand) instead of acting on
-a pose that is not new: while the pose gate
-(``pose.PoseDecoder.gating``) rejects fixes that keep arriving (up to ``failsafe.coast_s``); when
-the newest fix is late (2.5 usual intervals, ``pose.Interval``) up to the pose timeout, and
-beyond it by up to ``coast_s`` while the yaw still arrives (a position dropout). The pose age the
-failsafe sees is then that of the newest fix or yaw received; after that the stale pose holds
-as usual. A pose
-whose ``epoch`` changed (a relocation the gate accepted) re-anchors the autopilot
-(``Autopilot.relocate``; the reference moves with it unless the NED origin is configured; a
-relocation that brings the fixes back within the gate's noise allowance of the frame they had
-left cancels the offset exactly).
+One tick: the latest pose, the gate's freshness and the vehicle's link status read ->
+:class:`~auvftc.service.step.ControlStep` (every decision: staleness and coasting, relocation,
+failsafe, the pilot's tick, the stick; ``service/step.py``) -> MANUAL_CONTROL -> send -> record
+(``/relocation``, ``/failsafe``, ``/setpoint``, the tick, ``/loop``) and events. What the shell
+adds to the step's inputs: the dating of samples by their vehicle stamps (:meth:`ControlLoop._taken`:
+the clock estimate, a clock step the estimate has not caught yet taken as the median age; the
+out-of-order fixes the decoder queued, ``PoseGate.late``, drained and dated every tick), the
+heartbeat's age on the wall clock, the vehicle's velocity report.
 :meth:`ControlLoop.tick` does exactly one tick and touches no socket and no clock
 other than the injected one, so a test drives it with a ``ManualClock`` and a list as ``send``.
 :meth:`ControlLoop.run` schedules ticks at ``t0 + k / controller.rate_hz``; a tick that starts
@@ -28,15 +23,15 @@ the tick acts on a pose a compute time old instead of up to a period. The contro
 fixed dt: locked, ticks are a period apart give or take the pose stream's jitter (within a
 window), and a pose-started tick's time (its reference, its record) is its trigger.
 
-Setpoints: the stick (x, y, r) the autopilot solved for through the ``actuation`` map
-(``service/core/thrusters.py``), z = 500 (neutral heave), target = the vehicle sysid
-(``auvftc.contract.manual_control``). Neutral is x = y = r = 0.
+Setpoints: the stick (x, y, r) the step decided (the pilot's, solved through the ``actuation``
+map, ``service/core/thrusters.py``; or neutral x = y = r = 0), z = 500 (neutral heave), target =
+the vehicle sysid (``auvftc.contract.manual_control``); sent when the failsafe says so, and in
+lockstep always (the plant steps on an answer).
 """
 
 from __future__ import annotations
 
 import asyncio
-import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -49,12 +44,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
-from auvftc.service.core.autopilot import Autopilot, TickOutput
-from auvftc.service.failsafe import Decision, Failsafe, Inputs, Transition, late_fix
+from auvftc.service.core.autopilot import TickOutput
+from auvftc.service.core.interfaces import Pilot
+from auvftc.service.failsafe import Decision, Failsafe, Transition
 from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
+from auvftc.service.step import NEUTRAL, ControlStep, LateFix, Link, PoseTiming, Relocation
 
-NEUTRAL = (0, 0, 0)
+__all__ = ["NEUTRAL", "ControlLoop", "VehicleStatus", "disarm_command", "ms_quantiles"]
 PHASE_WINDOW = 0.25  # pose schedule: a fresh pose starts the tick at most this part of a period early
 PHASE_STEP = 0.1  # and moves the schedule by at most this part of a period per tick
 AGE_JUMP_NS = 250_000_000  # a pose age this far off its stream's median is a clock step, not a delay
@@ -112,7 +109,7 @@ class ControlLoop:
     :param operator_stop: returns True while the operator requests a stop.
     """
 
-    def __init__(self, cfg: Config, clock: Clock, autopilot: Autopilot, failsafe: Failsafe, *,
+    def __init__(self, cfg: Config, clock: Clock, autopilot: Pilot, failsafe: Failsafe, *,
                  pose: Callable[[], PoseSample | None], vehicle: VehicleStatus,
                  send: Callable[[Any], None], recorder: Sink | None = None,
                  event: Callable[[str, str], None] | None = None,
@@ -125,6 +122,7 @@ class ControlLoop:
         self.clock = clock
         self.ap = autopilot
         self.failsafe = failsafe
+        self.step = ControlStep(cfg, autopilot, failsafe)
         self.pose = pose
         self.vehicle = vehicle
         self.send = send
@@ -143,14 +141,6 @@ class ControlLoop:
         self._stamp: list[int | None] = [None, None]  # the latest position / yaw stamp dated
         self._ages: tuple[deque[float], deque[float]] = (deque(maxlen=15), deque(maxlen=15))  # [ns]
         self._dated = [0.0, 0.0]  # the instant [ns] of that stamp
-        self.coast_ns = round(cfg.failsafe.coast_s * 1e9)
-        self.timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
-        self.shift = cfg.link.origin_lat_deg is None  # relocations move the mission frame
-        fs = cfg.failsafe
-        self.return_m = fs.gate_sigma * math.sqrt(2.0) * fs.position_noise_m  # a relocation back: within the noise
-        self._epoch: int | None = None  # the pose epoch the autopilot is anchored on
-        self.coasting = 0  # ticks run on the prediction
-        self._tracked = False  # the last tick tracked
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
         self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
         self.target = cfg.link.vehicle_system
@@ -175,64 +165,27 @@ class ControlLoop:
         pose = self.pose()
         if pose is not None:
             self._consumed, self._fresh_ns = _stamps(pose), None
-        v = self.vehicle
-        coast, yaw_ok, yaw = False, False, None
-        age_ns = None if pose is None else pose.t_ns
-        g = self.gate
-        if pose is not None and g is not None:
-            gating, yaw = g.gating, g.yaw
-            yaw_ok = yaw is not None and now - yaw[1] <= g.yaw_interval.late_ns
-            age = now - pose.t_ns
-            if gating is not None and now - gating[0] <= self.coast_ns:
-                coast, age_ns = True, gating[1]  # fixes arrive but are rejected
-            elif self._tracked:  # a late fix: no frozen pose as if new; a position dropout, yaw alive: dead reckoning
-                coast, by_yaw = late_fix(age, g.fix_interval.late_ns, yaw_ok, self.timeout_ns, self.coast_ns)
-                if by_yaw:
-                    age_ns = yaw[1]
-        if pose is not None and pose.epoch != self._epoch:
-            if self._epoch is not None and self.ap.started:
-                step = np.array(pose.step)
-                back = -self.ap.offset
-                if self.shift and math.hypot(step[0] - back[0], step[1] - back[1]) <= self.return_m:
-                    step[:2] = back[:2]  # the fixes came back to the frame they had left: the offset is 0 again
-                self.ap.relocate(step, self.shift)
-                if self.recorder is not None:
-                    self.recorder.write("/relocation", now, topics.relocation_message(step, self.ap.offset, self.shift))
-                if self.event is not None:
-                    self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
-                               f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if self.shift
-                                                                     else "; absolute frame kept"), "warning")
-            self._epoch = pose.epoch
-        dec = self.failsafe.update(Inputs(
-            t_ns=now, pose_age_s=None if age_ns is None else (now - age_ns) / 1e9,
-            heartbeat_age_s=v.heartbeat_age_s(self.wall()), armed=v.armed,
-            manual=v.custom_mode == MODE_MANUAL, operator_stop=self.operator_stop()))
+        v, g = self.vehicle, self.gate
+        late: tuple[LateFix, ...] = ()
+        if g is not None and g.late:  # drained every tick; dated here (the step has no clock estimate)
+            late = tuple(LateFix(self._late_taken(fix, now), fix.value, fix.yaw, fix.epoch) for fix in g.late)
+            g.late.clear()
+        timing = None if g is None else PoseTiming(g.fix_interval.late_ns, g.yaw_interval.late_ns, g.yaw, g.gating)
+        yaw = None if pose is None or g is None else g.yaw
+        res = self.step(
+            t_sched_ns / 1e9, now, pose,
+            Link(v.heartbeat_age_s(self.wall()), v.armed, v.custom_mode == MODE_MANUAL, self.operator_stop()),
+            timing=timing, late=late,
+            taken=None if pose is None else (
+                lambda gate_yaw: self._taken(pose, yaw, now, g.yaw_boot_ms if gate_yaw else None)),
+            velocity=None if self.velocity is None else self.velocity(now))
+        dec, out, stick = res.decision, res.out, res.stick
+        if res.relocation is not None:
+            self._relocated(now, res.relocation)
         if dec.transition is not None:
             self._transition(dec.transition)
-        out = None
-        if g is not None and g.late:  # out-of-order fixes: the delay line replays from their own ticks
-            late, add = list(g.late), getattr(self.ap, "late_fix", None)  # (a calibration pilot has none)
-            g.late.clear()
-            if dec.track and add is not None and pose is not None:
-                for fix in late:
-                    t = self._stamp_time(fix.boot_ms, fix.t_ns, now)
-                    if fix.epoch == pose.epoch and t is not None:  # (no clock estimate: no instant)
-                        add((t - self.latency_ns[fix.yaw]) / 1e9, fix.value, fix.yaw)
-        if pose is not None and (dec.track or self.ap.started):
-            coast = coast and dec.track
-            self.coasting += coast
-            psi = yaw[0] if coast and yaw_ok else pose.psi
-            out = self.ap.tick(t_sched_ns / 1e9, np.array([pose.x, pose.y, psi]), hold=not dec.track,
-                               coast=coast, coast_yaw=yaw_ok,
-                               measured=not coast and now - pose.t_ns <= self.timeout_ns,
-                               taken=self._taken(pose, yaw, now, g.yaw_boot_ms if coast and yaw_ok else None),
-                               velocity=None if self.velocity is None else self.velocity(now))
-            if not out.finite:
-                self.failsafe.report_non_finite(now)
-            if self.velocity is not None and dec.track and out.velocity != self.velocity_used:
-                self._velocity_note(now, out.velocity)
-        self._tracked = dec.track
-        stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
+        if out is not None and self.velocity is not None and dec.track and out.velocity != self.velocity_used:
+            self._velocity_note(now, out.velocity)
         if dec.send or self.lockstep:  # lockstep: the plant steps on an answer, so a stop answers neutral
             tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0
             self.last_setpoint = manual_control(stick, self.target, tag)
@@ -259,6 +212,26 @@ class ControlLoop:
         if self.on_healthy is not None and missed == 0 and now - t_sched_ns < self.period_ns:
             self.on_healthy()
         return out
+
+    @property
+    def coasting(self) -> int:
+        """Ticks run on the prediction."""
+        return self.step.coasting
+
+    def _relocated(self, now: int, r: Relocation) -> None:
+        """``/relocation`` and the event of a re-anchoring the step made."""
+        step = r.step
+        if self.recorder is not None:
+            self.recorder.write("/relocation", now, topics.relocation_message(step, r.offset, r.shift))
+        if self.event is not None:
+            self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
+                       f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if r.shift
+                                                             else "; absolute frame kept"), "warning")
+
+    def _late_taken(self, fix: Any, now: int) -> float | None:
+        """When an out-of-order fix was taken [s], less its stream's estimate latency (None: no instant)."""
+        t = self._stamp_time(fix.boot_ms, fix.t_ns, now)
+        return None if t is None else (t - self.latency_ns[fix.yaw]) / 1e9
 
     def _taken(self, pose: PoseSample, yaw: tuple[float, int] | None, now: int | None = None,
                yaw_ms: int | None = None) -> tuple[float, float]:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,10 +39,15 @@ from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController, nominal_model
 from auvftc.service.core.delay import DelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, vec3, wrap_float
+from auvftc.service.core.interfaces import Controller, Pilot
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
-CONTROLLERS = {"paper": PaperController, "dsc": DSCController, "pid": PIDController}
+# the controller registry: ``controller.kind`` (schema.py's Literal, checked against it by a test),
+# the --controller choices, campaign suites and the tests read it; the first is the default
+CONTROLLERS: dict[str, Callable[[Config], Controller]] = {
+    "paper": PaperController, "dsc": DSCController, "pid": PIDController}
+KINDS: tuple[str, ...] = tuple(CONTROLLERS)
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
@@ -76,12 +82,13 @@ class TickOutput:
     # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
 
 
-def make_controller(cfg: Config, kind: str | None = None):
+def make_controller(cfg: Config, kind: str | None = None) -> Controller:
     return CONTROLLERS[kind or cfg.controller.kind](cfg)
 
 
-class Autopilot:
-    """Owns the reference, the controller (with its observer) and the saturation."""
+class Autopilot(Pilot):
+    """Owns the reference, the controller (with its observer) and the saturation: the tracking
+    :class:`~auvftc.service.core.interfaces.Pilot`."""
 
     def __init__(self, cfg: Config, kind: str | None = None, *, stick: bool = False):
         """``stick``: the actuator is a MANUAL_CONTROL stick turned into force by the
@@ -152,6 +159,15 @@ class Autopilot:
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
+
+    def delay_stats(self) -> dict[str, float | int] | None:
+        """What the delay line did: the lead [ms], the late samples that replayed the observer
+        and the ticks replayed, the samples older than its history (None: no delay line)."""
+        line = self.delay
+        if line is None:
+            return None
+        return {"lead_ms": round(line.lead * self.dt * 1e3, 3), "replays": line.replays,
+                "ticks_replayed": line.replayed, "too_old": line.too_old}
 
     def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
         """An out-of-order sample taken at ``taken`` [s], a position (x, y) or a yaw (psi,): the
@@ -309,7 +325,7 @@ class Autopilot:
         seconds, whose errors are not the model error the NN is for (learnt, they wound theta up
         and biased the observer's velocity through f_hat for tens of seconds after a 10 s freeze).
         True: adaptation was on and is paused (the caller turns it back on)."""
-        if (coast or self._rejoin is not None) and getattr(self.ctrl, "adapt", False):
+        if (coast or self._rejoin is not None) and self.ctrl.adapt:
             self.ctrl.adapt = False
             return True
         return False
@@ -349,13 +365,12 @@ class Autopilot:
         obs = c.observer
         a = np.array
         zero = ZERO3
-        xi1, xi2 = getattr(c, "xi1", None), getattr(c, "xi2", None)  # the pid has no xi
         return TickOutput(
             t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=a(e),
             eta_hat=obs.eta_hat, nu_hat=obs.nu_hat,
             alpha1=a(terms.alpha1 if terms else zero), x2c=a(terms.x2c if terms else zero),
             x2c_dot=a(terms.x2c_dot if terms else zero),
-            xi1=a(zero) if xi1 is None else xi1, xi2=a(zero) if xi2 is None else xi2,
+            xi1=c.xi1, xi2=c.xi2,
             z1=a(terms.z1 if terms else e), z2=a(terms.z2 if terms else zero),
             tau_cmd=a(terms.tau_cmd if terms else zero), tau=a(zero if tau is None else tau),
             saturated=saturated,

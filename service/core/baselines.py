@@ -44,6 +44,16 @@ class PIDTerms(NamedTuple):
 
 class PIDController:
     name = "pid"
+    adapt = False  # no NN: nothing to learn
+
+    @property
+    def xi1(self) -> np.ndarray:
+        """No compensation signals (19), (20): zeros."""
+        return np.zeros(3)
+
+    @property
+    def xi2(self) -> np.ndarray:
+        return np.zeros(3)
 
     def __init__(self, cfg: Config):
         p = cfg.controller.pid

@@ -1,0 +1,177 @@
+"""The offline closed loop in one process (``auvftc simulate``): no network, exact and deterministic.
+
+plant (``sim_bridge.vehicle``: RK4, ZOH on tau) -> sampled, noisy pose -> the control step
+(``service/step.py``: staleness, coasting, failsafe, then ``Autopilot.tick``: observer,
+controller, saturation) -> plant, at the configured control rate. The step and the Autopilot are
+the service's, and the pose is sampled by the SITL plant's own sensor model
+(``sim_bridge.sensors.PoseSampler``: same noise, bias, rates, latencies and seeds), so this is the
+reference the SITL path is checked against. A pose that stops arriving (a scheduled dropout, a
+non-finite burst) is judged as the service judges it: its age by when the streams last sent
+something usable (``PoseSampler.arrived``), the usual intervals from the configured sample rates;
+the link, arming and mode are always fine offline (``step.LINK_OK``), and there is no pose gate
+(no relocations, no out-of-order fixes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from auvftc.schema import Config
+from auvftc.service.core.autopilot import Autopilot, TickOutput
+from auvftc.service.core.frames import wrap
+from auvftc.service.core.thrusters import plant_actuator
+from auvftc.service.failsafe import Failsafe
+from auvftc.service.io.topics import truth_message
+from auvftc.service.messages import PoseSample
+from auvftc.service.pose import Interval
+from auvftc.service.step import LINK_OK, ControlStep, PoseTiming
+from auvftc.sim_bridge.sensors import PoseSampler
+from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+ZERO = np.zeros(3)
+
+
+@dataclass
+class SimulationResult:
+    t: np.ndarray
+    e: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray
+    nu_hat: np.ndarray
+    nu_true: np.ndarray
+    eta_true: np.ndarray
+    eta_d: np.ndarray
+    saturated: np.ndarray
+    metrics: dict = field(default_factory=dict)
+
+
+def late_intervals(cfg: Config) -> tuple[int, int]:
+    """When a position fix and a yaw are late [ns]: the service's rule (``pose.Interval``) on the
+    configured sample rates (a rate of 0: one sample per control tick)."""
+    timeout_ns = round(cfg.failsafe.pose_timeout_s * 1e9)
+    dt_ns = 1e9 / cfg.controller.rate_hz
+    out = []
+    for rate in (cfg.sensors.gps.rate_hz, cfg.sensors.compass.rate_hz):
+        iv = Interval(timeout_ns)
+        iv.add(round(1e9 / rate) if rate else round(dt_ns))
+        out.append(iv.late_ns)
+    return out[0], out[1]
+
+
+def run(cfg: Config, recorder: Any = None) -> SimulationResult:
+    """Closed loop for simulation.duration_s at controller.rate_hz; pure apart from the recorder.
+
+    Per tick the loop keeps references to the tick's own arrays (each tick and each plant step
+    makes new ones) and stacks them once at the end; the true error is computed there too."""
+    rate = cfg.controller.rate_hz
+    dt = 1.0 / rate
+    n = int(round(cfg.simulation.duration_s * rate))
+    vehicle = SimulatedVehicle(cfg)
+    # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
+    stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
+    pilot = Autopilot(cfg, stick=stick_mode)
+    thrusters = plant_actuator(cfg) if stick_mode else None
+    sampler = PoseSampler(cfg, vehicle.h, rate)
+    sampler.poll(vehicle.x)
+    limits = cfg.actuation.limits if cfg.actuation.saturation else None
+    tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
+    pose, advance = sampler.pose, sampler.advance
+    late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
+    failsafe = Failsafe(cfg)
+    step = ControlStep(cfg, pilot, failsafe)
+    fix_late_ns, yaw_late_ns = late_intervals(cfg)
+
+    def taken(gate_yaw: bool) -> tuple[float, float]:
+        return sampler.taken
+
+    velocity = None if sampler.velocity is None else sampler.velocity.latest
+    for k in range(n):
+        t = k * dt
+        now = round(t * 1e9)
+        fix_s, yaw_s = sampler.arrived
+        eta = pose()
+        res = step(t, now, PoseSample(round(fix_s * 1e9), eta[0], eta[1], eta[2]), LINK_OK,
+                   timing=PoseTiming(fix_late_ns, yaw_late_ns, (eta[2], round(yaw_s * 1e9))), taken=taken,
+                   velocity=None if velocity is None else velocity(now))
+        out: TickOutput | None = res.out
+        if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
+            raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
+        x = vehicle.x  # [eta, nu] at the tick
+        tau.append(out.tau)
+        tau_cmd.append(out.tau_cmd)
+        nu_hat.append(out.nu_hat)
+        eta_d.append(out.eta_d)
+        state.append(x)
+        sat.append(out.saturated)
+        if recorder is not None:
+            # /tracking_error: the measured error (as the controller saw it) and the true one,
+            # which the metrics below and the log's summary score
+            t_ns = int(round(t * 1e9))
+            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:3], out.eta_d)), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
+        wrench = out.tau if thrusters is None else thrusters.wrench(res.stick)
+        if late:
+            late.append(wrench)
+            wrench = late.popleft()
+        advance(vehicle, dt, wrench)
+    x = np.array(state).reshape(-1, 6)
+    eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
+    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr),
+                           tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
+                           nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
+                           eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    res.metrics = metrics(cfg, res)
+    if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
+        res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
+            {"t_s": tr.t_ns / 1e9, "from": tr.from_state, "to": tr.to_state, "reason": tr.reason}
+            for tr in failsafe.transitions]}
+        res.metrics["coasting_ticks"] = step.coasting
+    if sampler.velocity is not None:  # (absent with the default observer source)
+        res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
+                                   "rejects": dict(sampler.velocity.rejects)}
+    return res
+
+
+def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
+    """Tracking error of the vehicle (not of the noisy measurement): e(t) of docs/control_law.md
+    (rows of [x - x_d, y - y_d, wrap(psi - psi_d)], or one such row)."""
+    e = eta_true - eta_d
+    e[..., 2] = wrap(e[..., 2])
+    return e
+
+
+def metrics(cfg: Config, res: SimulationResult) -> dict:
+    """The run's metrics (``tools.metrics.compute_metrics`` on the true error) and what ran."""
+    from auvftc.tools.metrics import compute_metrics
+
+    m = compute_metrics(res.t, res.e, res.tau, res.nu_hat, res.nu_true, steady_from_s=cfg.simulation.steady_from_s,
+                        observer_from_s=cfg.simulation.observer_from_s, saturated=res.saturated,
+                        error_source="true")
+    m["controller"] = cfg.controller.kind
+    m["rate_hz"] = cfg.controller.rate_hz
+    m["config"] = cfg.source
+    return m
+
+
+def format_metrics(m: dict) -> str:
+    """The metrics as ``auvftc simulate`` prints them without ``--json``."""
+    def g(v: float | None) -> str:  # a metric the window did not cover (a run shorter than it) is null
+        return "n/a" if v is None else f"{v:.4g}"
+
+    lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
+    for key in ("rmse", "rmse_steady", "max_abs_steady"):
+        v = m[key]
+        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad")
+    if m.get("observer_rmse"):
+        o = m["observer_rmse"]
+        lines.append(f"  {'observer_rmse':<15} u {g(o['u'])} m/s  v {g(o['v'])} m/s  r {g(o['r'])} rad/s")
+    for key in ("tau_rms", "tau_peak", "tau_chatter"):
+        if m.get(key):
+            v = m[key]
+            lines.append(f"  {key:<15} X {g(v['x'])} N   Y {g(v['y'])} N   N {g(v['n'])} N m")
+    return "\n".join(lines)

@@ -1,0 +1,85 @@
+"""The interfaces of what computes a tick, written once.
+
+``Controller``: a control law with its observer, what :class:`autopilot.Autopilot` drives (the
+kinds of ``autopilot.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the control step
+(``service/step.py``) drives each period: the tracking :class:`autopilot.Autopilot`, or
+``auvftc calibrate``'s manoeuvre pilot (``service/calibration/manoeuvres.py``). Both pilots
+subclass :class:`Pilot` and define every member themselves (a test checks it), so nothing
+probes a pilot or a controller for what it has.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:  # (the autopilot and the controllers import this module)
+    from auvftc.service.core.autopilot import TickOutput
+    from auvftc.service.core.controller import ControlTerms
+    from auvftc.service.core.observer import NNObserver
+    from auvftc.service.core.trajectory import RefSample
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A control law with its observer (6): one of ``autopilot.CONTROLLERS``."""
+
+    name: str
+    observer: NNObserver
+    adapt: bool  # the NN adaptation (32) is on (the Autopilot pauses it while coasting, rejoining)
+    xi1: np.ndarray  # the compensation signals (19), (20); zeros for a law without them
+    xi2: np.ndarray
+    theta_norm: float  # ||theta_hat||, 0 without an NN
+
+    def start(self, eta: np.ndarray, ref: RefSample) -> None: ...
+
+    def resume(self, eta: np.ndarray, ref: RefSample) -> None: ...
+
+    def observe(self, dt: float, eta: np.ndarray | None) -> None: ...
+
+    def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms: ...
+
+    def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
+                tau_applied: np.ndarray) -> None: ...
+
+
+@runtime_checkable
+class Pilot(Protocol):
+    """What the control step drives (``service/step.py``); time [s] is the caller's."""
+
+    offset: np.ndarray  # how far relocations moved the reference [x, y, psi] (zeros: none, or no reference)
+    velocity_ticks: Counter[str]  # tracking ticks per velocity the law used (observer.velocity_source)
+
+    @property
+    def started(self) -> bool:
+        """The pilot has anchored on a pose (it ticks on through holds from then on)."""
+        ...
+
+    def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
+             coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,
+             velocity: tuple[float, float, float] | None = None) -> TickOutput:
+        """One control period at t with the measured eta = [x, y, psi]: ``hold`` neutral (``measured``:
+        eta is a fix, else dead reckoning); ``coast`` control on the prediction (``coast_yaw``: with
+        eta's yaw); ``taken`` when the position and the yaw were taken; ``velocity`` the vehicle's
+        report (vn, ve, r)."""
+        ...
+
+    def relocate(self, step: Any, shift: bool) -> None:
+        """The pose gate accepted a relocation by ``step`` = [dx, dy, dpsi] (``shift``: the
+        reference moves with it)."""
+        ...
+
+    def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
+        """An out-of-order sample taken at ``taken`` [s]: a position (x, y) or, ``yaw``, (psi,)."""
+        ...
+
+    def set_setpoint_delay(self, seconds: float) -> None:
+        """The measured delay from a setpoint sent to its effect."""
+        ...
+
+    def delay_stats(self) -> dict[str, Any] | None:
+        """What the delay line did (None: the pilot has none)."""
+        ...
