@@ -23,7 +23,7 @@ What is measured (docs/performance.md explains each figure and the targets):
   ``schedule`` is the service's own account: pose-started ticks, pose -> setpoint p50 / p99;
   ``gc`` its garbage collections).
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
-- ``simulate_speedup``: simulated seconds per wall second of ``commands.simulate.run`` for the
+- ``simulate_speedup``: simulated seconds per wall second of ``missions.offline.run`` for the
   bench config and for ``paper_table3.yaml`` (1 kHz control).
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
@@ -65,6 +65,7 @@ import numpy as np
 from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS
 
 REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
@@ -194,7 +195,7 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
 
 
 def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
-    from auvftc.commands.simulate import run
+    from auvftc.missions.offline import run
 
     c = config_mod.replace(cfg, **{"simulation.duration_s": duration_s})
     t0 = time.perf_counter()
@@ -546,7 +547,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
                            "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count(),
                            "load_start": list(os.getloadavg())}
     poses = _closed_loop_states(cfg, n)
-    step = {kind: bench_control_step(cfg, kind, poses) for kind in ("paper", "dsc", "pid")}
+    step = {kind: bench_control_step(cfg, kind, poses) for kind in KINDS}
     from auvftc.service.core.controller import PaperController
 
     res["rbf_size"] = PaperController(cfg).rbf.size

@@ -1,7 +1,7 @@
 """`auvftc campaign SUITE`: Monte Carlo campaigns of offline runs on a Dask cluster.
 
 A campaign expands scenarios x controllers x seeds x perturbation draws into runs. Each run is
-one :func:`auvftc.commands.simulate.run` of its resolved config (a pure function of it), executed
+one :func:`auvftc.missions.offline.run` of its resolved config (a pure function of it), executed
 by a Dask worker: a local cluster (one single-threaded worker process per core) or an existing
 scheduler (``--scheduler tcp://HOST:PORT``: ``dask scheduler`` / ``dask worker``, dask-jobqueue,
 Kubernetes; docs/campaigns.md). Results are one CSV row per run under ``--out``, appended and
@@ -65,8 +65,8 @@ from auvftc import config as config_mod
 from auvftc.config import ConfigError
 from auvftc.errors import CommandError
 from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS as CONTROLLERS
 
-CONTROLLERS = ("paper", "dsc", "pid")
 RESULTS_FILE = "runs.csv"
 TASK_RETRIES = 1  # a run that raised inside Dask itself (execute_run catches its own errors)
 BOOTSTRAP_RESAMPLES = 2000
@@ -839,7 +839,7 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
     t0, cpu0 = time.perf_counter(), time.thread_time()
     out: dict[str, Any] = {"worker": worker_name(), "log": log_path or "", "metrics": None, "error": ""}
     try:
-        from auvftc.commands import simulate
+        from auvftc.missions import offline as simulate
 
         recorder = None
         if log_path:

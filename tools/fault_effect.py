@@ -19,8 +19,9 @@ import sys
 import numpy as np
 
 from auvftc import config as config_mod
-from auvftc.commands import simulate
+from auvftc.missions import offline as simulate
 from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS
 from auvftc.service.core.frames import wrap
 
 
@@ -51,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m auvftc.tools.fault_effect", description=__doc__.splitlines()[0])
     p.add_argument("--config", required=True, help="a config with sensors.faults (a file or a preset name)")
     p.add_argument("--settle", type=float, default=15.0, metavar="S", help="seconds after each fault scored")
-    p.add_argument("--controller", choices=["paper", "dsc", "pid"], help="override controller.kind")
+    p.add_argument("--controller", choices=KINDS, help="override controller.kind")
     args = p.parse_args(argv)
     try:
         cfg = config_mod.load(config_mod.resolve_path(args.config))

@@ -28,7 +28,6 @@ import argparse
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
@@ -576,8 +575,3 @@ def main(args: argparse.Namespace) -> int:
                   f"post RMS {_fmt((r.get('post') or {}).get('pos_rms_m'))} m")
     return 0 if all(r.get("verdict", {}).get("pass") for r in rows) else 1
 
-
-if __name__ == "__main__":  # ``python -m auvftc.tools.faults`` = ``auvftc faults``
-    from auvftc.cli import main as _cli_main
-
-    sys.exit(_cli_main(["faults", *sys.argv[1:]]))

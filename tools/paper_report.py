@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from auvftc import config
-from auvftc.commands.simulate import SimulationResult, run
+from auvftc.missions.offline import SimulationResult, run
+from auvftc.service.core.autopilot import KINDS as CONTROLLERS
 
 PAPER_TABLE3 = {"paper": (0.0427, 0.0565, 0.0463), "dsc": (0.0611, 0.0584, 0.0883)}
-CONTROLLERS = ("paper", "dsc", "pid")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

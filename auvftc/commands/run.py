@@ -14,11 +14,9 @@ import argparse
 import asyncio
 import json
 import sys
-from typing import Any
 
 from auvftc import config as config_mod
-from auvftc.errors import CommandError
-from auvftc.schema import Config
+from auvftc.missions.service import resolve
 
 # the recorder's writer thread holds the GIL while encoding: hand it back quickly so the
 # loop wakes on time (the default 5 ms switch interval shows up as lateness)
@@ -38,29 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     live.add_argument(p)
 
 
-def resolve(args: argparse.Namespace) -> Config:
-    """The config with ``--log-dir`` / ``--connection`` applied, ``--duration`` and the lockstep
-    step checked (also used by ``auvftc calibrate``)."""
-    cfg = config_mod.load_config(args)
-    if args.duration is not None and not args.duration > 0:
-        raise CommandError(f"--duration must be > 0, got {args.duration:g}")
-    changes: dict[str, Any] = {}
-    if args.log_dir:
-        changes["recorder.directory"] = args.log_dir
-    if args.connection:
-        changes["link.connection"] = args.connection
-    cfg = config_mod.replace(cfg, **changes) if changes else cfg
-    if args.lockstep and abs(cfg.sim.lockstep_step_s * cfg.controller.rate_hz - 1.0) > 1e-9:
-        raise CommandError(f"--lockstep needs sim.lockstep_step_s = 1 / controller.rate_hz "
-                           f"({1 / cfg.controller.rate_hz:g} s), got {cfg.sim.lockstep_step_s:g} s")
-    return cfg
-
-
 def main(args: argparse.Namespace) -> int:
     from auvftc.service.app import Service
     from auvftc.service.io.live import open_live
 
-    cfg = resolve(args)
+    cfg = resolve(args, args.duration)
     # --live: a recorder tap serving the same topics over the Foxglove WebSocket protocol
     live = open_live(getattr(args, "live", None))
     if live is not None:

@@ -3,15 +3,11 @@
 ``auvftc sitl --config FILE --duration S [--lockstep] [--json] [--log-dir DIR] [--plots DIR]
 [--model FILE] [--controller paper|dsc|pid] [--live [HOST:]PORT]``
 
-The plant binds a free UDP port on 127.0.0.1, the service connects to it with
-``udpout:127.0.0.1:PORT``; the service stops itself after ``--duration`` (sim seconds with
-``--lockstep``, wall seconds otherwise), then the plant gets SIGTERM (SIGKILL after a
-timeout). The recorded MCAP is summarised with ``tools.metrics.summarize``; ``--json`` prints
-one object: ``mse``, ``rmse``, ``mse_steady``, ``rmse_steady``, ``observer_rmse``,
-``tau_rms``, ``tau_peak``, ``loop``, ``failsafe_events``, ``log`` (and a few more).
-
-Both children die with this process (``auvftc.procs.spawn``: a SIGKILLed ``sitl`` leaves no
-plant holding its port). SIGINT/SIGTERM stop the mission early: the service stops gracefully
+The mission is ``auvftc.missions.sitl``'s (the plant and the service as processes on 127.0.0.1,
+both dying with this one); the recorded MCAP is summarised with ``tools.metrics.summarize``;
+``--json`` prints one object: ``mse``, ``rmse``, ``mse_steady``, ``rmse_steady``,
+``observer_rmse``, ``tau_rms``, ``tau_peak``, ``loop``, ``failsafe_events``, ``log`` (and a few
+more). SIGINT/SIGTERM stop the mission early: the service stops gracefully
 (neutral, log finished) and the summary of what ran is printed, with ``"interrupted": true``
 and exit code 130. ``--live`` is passed to the service, whose stderr then goes straight through
 so its address shows at once.
@@ -22,127 +18,33 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import socket
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from auvftc import config as config_mod
-from auvftc import procs
 from auvftc.errors import CommandError
+from auvftc.missions.sitl import format_summary, run_mission, summary
 
-START_TIMEOUT_S = 15.0
-STOP_TIMEOUT_S = 15.0  # the service's own graceful stop has an 8 s deadline
 KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", "tau_peak", "loop",
         "failsafe_events", "ticks", "duration_s", "saturation_fraction", "error_source")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from auvftc.service.core.autopilot import KINDS
+
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="mission length (sim seconds with --lockstep; default simulation.duration_s)")
     p.add_argument("--lockstep", action="store_true", help="plant and service in lockstep (sim time)")
     p.add_argument("--log-dir", metavar="DIR", help="where the service writes its MCAP (default recorder.directory)")
     p.add_argument("--plots", metavar="DIR", help="also write the log's plots (PNG) here")
     config_mod.add_model_argument(p)
-    p.add_argument("--controller", choices=["paper", "dsc", "pid"],
+    p.add_argument("--controller", choices=KINDS,
                    help="override controller.kind (the service runs a resolved copy of the config)")
     from auvftc.service.io import live
 
     live.add_argument(p)
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
-def run_mission(config: str, duration: float, lockstep: bool, log_dir: str | None,
-                stderr: IO[str] | None = None, models: list[str] | None = None,
-                live: str | None = None) -> dict[str, Any]:
-    """Run plant + service; returns the service's final stats (``log`` = the MCAP path;
-    ``interrupted`` when SIGINT/SIGTERM ended it early)."""
-    port = free_udp_port()
-    mode = "lockstep" if lockstep else "realtime"
-    # the plant's stderr is copied to ours (or ``stderr``) once it listens, so its pipe never fills
-    sim = procs.Plant(config, mode=mode, port=port, timeout=START_TIMEOUT_S, forward=stderr or sys.stderr)
-    run: subprocess.Popen[str] | None = None
-    try:
-        extra = ["--connection", f"udpout:127.0.0.1:{port}", "--duration", f"{duration:g}", "--json"]
-        if lockstep:
-            extra.append("--lockstep")
-        if log_dir:
-            extra += ["--log-dir", log_dir]
-        for model in models or ():
-            extra += ["--model", model]
-        if live is not None:
-            extra += ["--live", live]
-        run = procs.spawn(procs.auvftc_cmd("run", config, *extra), stdout=subprocess.PIPE,
-                          stderr=None if live is not None else stderr, text=True)
-        # lockstep runs faster than real time on an idle machine; allow slack for a loaded one
-        limit = duration * (4.0 if lockstep else 1.0) + 60.0
-        interrupted = False
-        try:
-            out, _ = run.communicate(timeout=limit)
-        except subprocess.TimeoutExpired:
-            procs.stop(run)
-            raise CommandError(f"auvftc run did not finish within {limit:g} s", exit_code=1) from None
-        except KeyboardInterrupt:  # SIGINT/SIGTERM to us: the service stops as it would (neutral, log)
-            interrupted = True
-            if run.poll() is None:
-                run.send_signal(signal.SIGTERM)
-            try:
-                out, _ = run.communicate(timeout=STOP_TIMEOUT_S)  # resumes the interrupted read
-            except subprocess.TimeoutExpired:
-                procs.stop(run, 0.0)
-                out = ""
-        stats = procs.last_json(out)
-        if stats is None or (run.returncode != 0 and not interrupted):
-            raise CommandError(f"auvftc run failed (exit {run.returncode})", exit_code=1)
-        stats["interrupted"] = interrupted or run.returncode != 0
-        return stats
-    finally:
-        if run is not None:
-            procs.stop(run, STOP_TIMEOUT_S)
-        sim.stop(STOP_TIMEOUT_S)
-
-
-def summary(log: str, steady_from_s: float, plots: str | None = None) -> dict[str, Any]:
-    """the metrics (docs/control_law.md) of the recorded run (and its plots when asked)."""
-    from auvftc.tools import logread, metrics, runseries
-
-    scan = logread.scan(log)
-    m = metrics.summarize(scan, steady_from_s)
-    if plots:
-        try:
-            from auvftc.tools import plots as plots_mod
-        except ImportError as exc:
-            raise CommandError(f"--plots needs the plot tool: {exc}") from None
-        m["plots"] = [str(p) for p in plots_mod.plot_run(runseries.run_series(scan), plots, Path(log).stem)]
-    return m
-
-
-def _format(m: dict[str, Any]) -> str:
-    lines = [f"auvftc sitl: {m['ticks']} ticks over {m['duration_s']:.1f} s"
-             f"{' (interrupted)' if m.get('interrupted') else ''}; log {m['log']}"]
-    for key in ("rmse", "rmse_steady"):
-        v = m[key]
-        lines.append(f"  {key:<12} x {v['x']:.4g} m  y {v['y']:.4g} m  psi {v['psi']:.4g} rad")
-    if m.get("observer_rmse"):
-        o = m["observer_rmse"]
-        lines.append(f"  {'observer':<12} u {o['u']:.4g} m/s  v {o['v']:.4g} m/s  r {o['r']:.4g} rad/s")
-    v = m["tau_rms"]
-    lines.append(f"  {'tau_rms':<12} X {v['x']:.4g} N  Y {v['y']:.4g} N  N {v['n']:.4g} N m")
-    if m.get("loop"):
-        lp = m["loop"]
-        lines.append(f"  {'loop':<12} lateness p50 {lp['lateness_ms']['p50']:.3f} ms  p99 "
-                     f"{lp['lateness_ms']['p99']:.3f} ms  max {lp['lateness_ms']['max']:.3f} ms; compute p99 "
-                     f"{lp['compute_us']['p99']:.0f} us; missed {lp['missed_deadlines']}")
-    lines.append(f"  failsafe events {m['failsafe_events']['count']}")
-    return "\n".join(lines)
 
 
 def _terminate(signum: int, frame: Any) -> None:
@@ -186,5 +88,5 @@ def main(args: argparse.Namespace) -> int:
     m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
                                                     "tracking_wall_s", "live", "vehicle_time", "schedule", "gc")}
     m["interrupted"] = stats["interrupted"]
-    print(json.dumps(m) if args.json else _format(m), flush=True)
+    print(json.dumps(m) if args.json else format_summary(m), flush=True)
     return 130 if stats["interrupted"] else 0

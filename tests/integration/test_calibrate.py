@@ -24,8 +24,10 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config, procs
-from auvftc.commands import calibrate
-from auvftc.commands.sitl import free_udp_port
+from auvftc.missions.sitl import free_udp_port
+from auvftc.service.calibration.estimators import RateEstimator
+from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
+from auvftc.service.calibration.plan import build_plan, plan_length_s
 from auvftc.service.core.thrusters import ThrusterMap
 
 RATE = 50  # controller.rate_hz (ticks per second of sim time)
@@ -126,7 +128,7 @@ def runs(seq: list) -> list[tuple]:
 def test_flies_the_plan_and_cuts_steps_at_the_speed_limit(tmp_path, sim_for):
     cfg_path = write_config(tmp_path)
     cfg = config.load(cfg_path)
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     sim = sim_for(cfg_path)
     out = tmp_path / "model.yaml"
     rc, res, err = fly(cfg_path, sim.port, out)
@@ -229,7 +231,7 @@ def test_realtime_flight_completes(tmp_path):
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert res["stop_reason"] == "completed", proc.stderr
     cfg = config.load(cfg_path)
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     assert [v for v, _ in runs(read_log(res["log"])["setpoint"]) if v != (0, 0, 0)] == [
         s.stick for s in plan if s.stick != (0, 0, 0)]
     # 1 s of excitation is too little to identify: said so, no model written, exit 1
@@ -258,7 +260,7 @@ def test_dry_run_prints_plan_and_excursion_and_sends_nothing(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     d = json.loads(proc.stdout)
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     assert d["plan"] == [s.row() for s in plan]
     assert d["duration_s"] == pytest.approx(sum(s.duration_s for s in plan))
     # a 6 s full-stick surge step reaches the terminal speed of X = Xuu u^2 (tau from ArduSub's mixer)
@@ -329,7 +331,7 @@ def test_plan_alternates_signs_in_level_order_then_zigzags():
     cfg = config.loads(yaml.safe_dump({"calibrate": {"axes": ["yaw", "surge"], "levels": [0.2, 0.5], "step_s": 3,
                                                      "rest_s": 2, "zigzag_cycles": 2, "zigzag_level": 0.4,
                                                      "zigzag_half_period_s": 1.5}}))
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     kinds = [(s.axis, s.kind, s.level, s.duration_s) for s in plan]
     steps = [("yaw", "step", 0.2, 3.0), ("yaw", "step", -0.2, 3.0), ("yaw", "step", 0.5, 3.0),
              ("yaw", "step", -0.5, 3.0)]
@@ -342,11 +344,11 @@ def test_plan_alternates_signs_in_level_order_then_zigzags():
     assert plan[1].stick == (0, 0, 200) and plan[3].stick == (0, 0, -200)
     assert [s.stick for s in plan if s.axis == "surge" and s.kind == "step"] == [
         (200, 0, 0), (-200, 0, 0), (500, 0, 0), (-500, 0, 0)]
-    assert calibrate.plan_length_s(plan) == pytest.approx(1 * 2 + 2 * (4 * (3 + 2) + 4 * 1.5 + 2))
+    assert plan_length_s(plan) == pytest.approx(1 * 2 + 2 * (4 * (3 + 2) + 4 * 1.5 + 2))
 
 
 def test_speed_estimate_from_a_gps_staircase():
-    est = calibrate.RateEstimator()
+    est = RateEstimator()
     # 0.8 m/s north-east at 45 deg, heading turning at 0.5 rad/s across the +-pi wrap; GPS at 10 Hz,
     # heading at 20 Hz, ticks at 50 Hz (the latest sample repeats between updates)
     for k in range(200):
@@ -364,9 +366,9 @@ def test_pilot_limits_only_cut_a_zigzag_side_that_drives_faster():
     cfg = config.loads(yaml.safe_dump({"calibrate": {"axes": ["surge"], "levels": [], "rest_s": 0,
                                                      "zigzag_cycles": 1, "zigzag_half_period_s": 4.0,
                                                      "max_speed_mps": 0.5}}))
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     assert [s.level for s in plan] == [0.5, -0.5]
-    pilot = calibrate.ManoeuvrePilot(cfg, plan)
+    pilot = ManoeuvrePilot(cfg, plan)
     x = 0.0
     sticks = []
     speeds = [0.8] * 60 + [0.8 - 0.02 * k for k in range(100)]  # fast forward, then braking and reversing
@@ -387,9 +389,9 @@ def test_pilot_limits_only_cut_a_zigzag_side_that_drives_faster():
 
 def test_pilot_stops_on_a_failsafe_hold():
     cfg = config.loads(yaml.safe_dump({"calibrate": dict(SHORT_PLAN)}))
-    plan = calibrate.build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate)
     finished = []
-    pilot = calibrate.ManoeuvrePilot(cfg, plan, on_finish=lambda: finished.append(True))
+    pilot = ManoeuvrePilot(cfg, plan, on_finish=lambda: finished.append(True))
     for k in range(80):
         assert pilot.tick(k / RATE, (0.0, 0.0, 0.0)).stick is not None
     out = pilot.tick(80 / RATE, (0.0, 0.0, 0.0), hold=True)
@@ -403,8 +405,8 @@ def test_pilot_cuts_a_yaw_step_at_the_yaw_rate_limit_and_leaves_the_radius_to_ne
     cfg = config.loads(yaml.safe_dump({"calibrate": {"axes": ["yaw"], "levels": [0.5], "step_s": 2.0, "rest_s": 0.5,
                                                      "zigzag_cycles": 0, "max_yaw_rate_dps": 30.0,
                                                      "radius_m": 1.0}}))
-    plan = calibrate.build_plan(cfg.calibrate)
-    pilot = calibrate.ManoeuvrePilot(cfg, plan)
+    plan = build_plan(cfg.calibrate)
+    pilot = ManoeuvrePilot(cfg, plan)
     psi = 0.0
     for k in range(100):  # turning at 60 deg/s while the +0.5 yaw step is on
         out = pilot.tick(k / RATE, (0.0, 0.0, psi))

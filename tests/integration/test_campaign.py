@@ -22,7 +22,7 @@ import yaml
 from helpers import wait_until
 
 from auvftc import config, procs
-from auvftc.commands import simulate
+from auvftc.missions import offline
 from auvftc.tools import campaign as cp
 from auvftc.tools import tune as tn
 from auvftc.tools.metrics import compute_metrics
@@ -149,7 +149,7 @@ def test_campaign_on_a_scheduler_writes_every_row(campaign_run) -> None:
     assert len(seeds) == 2
     # a row is the pure function of its resolved config: rerun one here and compare
     spec = next(s for s in cp.expand(cp.load_suite(suite), ["pid"], 2, 1) if s.scenario == "vehicle_realistic")
-    m = simulate.run(spec.cfg).metrics
+    m = offline.run(spec.cfg).metrics
     assert float(by[("vehicle_realistic", str(spec.seed), "pid")]["rmse_steady.x"]) == m["rmse_steady"]["x"]
     # the aggregate and the report
     groups = {(g["scenario"], g["controller"]): g for g in summary["groups"]}
@@ -282,7 +282,7 @@ def test_tune_improves_on_the_preset_and_resumes(cluster: DaskCluster, tmp_path:
                                    "controller.pid.integral_ratio": pid["integral_ratio"]})
     spec = cp.expand(cp.load_suite(suite), ["pid"], 1, 1)[0]
     tuned = config.replace(tuned, **{"disturbance.seed": spec.disturbance_seed, "sensors.seed": spec.sensors_seed})
-    value = tn.run_objective({"metrics": simulate.run(tuned).metrics, "error": ""},
+    value = tn.run_objective({"metrics": offline.run(tuned).metrics, "error": ""},
                              {"chatter": 0.0005, "saturation": 0.5})
     assert value == pytest.approx(first["best_value"], rel=1e-3)
     # a second call resumes the stored study

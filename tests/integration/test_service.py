@@ -24,7 +24,7 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import procs
-from auvftc.commands.sitl import free_udp_port
+from auvftc.missions.sitl import free_udp_port
 from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
 from auvftc.tools import logread, metrics, runseries

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from auvftc import config
-from auvftc.commands import simulate
+from auvftc.missions import offline as simulate
 from auvftc.tools import logread
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from auvftc import config
-from auvftc.commands.simulate import run
-from auvftc.service.core.autopilot import Autopilot
+from auvftc.missions.offline import run
+from auvftc.service.core.autopilot import KINDS, Autopilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -30,7 +30,7 @@ def test_same_config_gives_identical_numbers():
     np.testing.assert_array_equal(a.e, b.e)
 
 
-@pytest.mark.parametrize("kind", ["paper", "dsc", "pid"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_every_controller_stays_bounded_on_the_realistic_vehicle(kind):
     """Noise, current, thrust limits, 50 Hz: 200 s stay bounded and track within 0.3 m."""
     cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),

@@ -78,7 +78,7 @@ def test_command_filter_tracks_a_sinusoid_and_its_derivative():
 
 
 def _paper_example(seconds: float, monkeypatch=None, flip_sign: bool = False):
-    from auvftc.commands.simulate import run
+    from auvftc.missions.offline import run
 
     if flip_sign:  # theta_dot = -Gamma phi nu2^T - sigma theta instead of (32)
         step = NNWeights.step

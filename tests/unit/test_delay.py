@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from auvftc.commands import simulate
 from auvftc.config import load, replace
+from auvftc.missions import offline
 from auvftc.schema import Config
 from auvftc.service.clock import ManualClock
 from auvftc.service.core.autopilot import Autopilot
@@ -22,7 +22,7 @@ DT = 0.02
 
 
 def steady_position_rmse(cfg: Config) -> float:
-    r = simulate.run(cfg).metrics["rmse_steady"]
+    r = offline.run(cfg).metrics["rmse_steady"]
     return math.hypot(r["x"], r["y"])
 
 
@@ -33,8 +33,8 @@ def realistic(**changes) -> Config:
 
 def test_fresh_samples_leave_the_closed_loop_exactly_as_without_compensation() -> None:
     """10 Hz GPS and 20 Hz compass at 50 Hz control, no latency: the same run to the last bit."""
-    on = simulate.run(realistic(**{"simulation.duration_s": 15.0}))
-    off = simulate.run(realistic(**{"simulation.duration_s": 15.0, "observer.delay_compensation": False}))
+    on = offline.run(realistic(**{"simulation.duration_s": 15.0}))
+    off = offline.run(realistic(**{"simulation.duration_s": 15.0, "observer.delay_compensation": False}))
     assert np.array_equal(on.e, off.e) and np.array_equal(on.tau, off.tau)
 
 

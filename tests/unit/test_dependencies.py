@@ -7,9 +7,14 @@ statement, also those inside functions):
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
 - the shared modules (auvftc.schema, config, contract, errors) import no service, sim_bridge,
-  tools, commands or CLI.
+  tools, missions, commands or CLI;
+- missions (auvftc/missions: what the commands run, composed of the sides) import every side
+  but no command and not the CLI; service and sim_bridge never import missions;
+- nothing imports a command or the CLI: a command imports no other command, tools and missions
+  none at all (the CLI loads the command modules by name, with importlib).
 
-Commands that compose several sides live in auvftc/commands/ and tools/.
+Commands are thin (parse, call the library, print): each module of auvftc/commands/ is at most
+``COMMAND_LINES`` lines.
 """
 
 from __future__ import annotations
@@ -23,7 +28,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools": "auvftc.tools",
          "auvftc": "auvftc"}
-SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.commands", "auvftc.cli")
+SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.missions", "auvftc.commands", "auvftc.cli")
+ENTRY = ("auvftc.commands", "auvftc.cli")  # what nothing imports (the CLI loads commands by name)
+COMMAND_LINES = 150
 SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
@@ -65,6 +72,8 @@ def violations(module: str, targets: set[str]) -> list[str]:
                 t, "auvftc.service.core")
         elif module in SHARED:
             ok = not any(_under(t, s) for s in SIDES)
+        elif any(_under(module, s) for s in ("auvftc.missions", "auvftc.tools", "auvftc.commands")):
+            ok = not any(_under(t, s) for s in ENTRY)
         else:
             ok = True
         if not ok:
@@ -87,6 +96,7 @@ def test_the_tree_has_the_parts_the_rules_name() -> None:
     names = {m for m, _ in _modules()}
     for m in ("auvftc.service.core.controller", "auvftc.service.app", "auvftc.sim_bridge.vehicle",
               "auvftc.tools.metrics", "auvftc.commands.simulate", "auvftc.commands.run", "auvftc.commands.sim",
+              "auvftc.missions.offline", "auvftc.service.step",
               *SHARED):
         assert m in names, m
 
@@ -100,6 +110,12 @@ def test_every_command_lives_in_commands_or_tools() -> None:
     for name, (module, _, _) in COMMANDS.items():
         assert module in names, (name, module)
         assert _under(module, "auvftc.commands") or _under(module, "auvftc.tools"), (name, module)
+
+
+def test_commands_are_thin() -> None:
+    long = {p.name: n for p in sorted((ROOT / "auvftc" / "commands").glob("*.py"))
+            if (n := len(p.read_text().splitlines())) > COMMAND_LINES}
+    assert long == {}
 
 
 @pytest.mark.parametrize("module,path", _modules(), ids=lambda v: v if isinstance(v, str) else "")
@@ -124,6 +140,17 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
     ("auvftc.commands.run", "from auvftc.service.app import Service", False),
     ("auvftc.sim_bridge.bridge", "from auvftc.commands import sim", True),
+    ("auvftc.commands.calibrate", "from auvftc.commands import run", True),
+    ("auvftc.commands.calibrate", "def f():\n    from auvftc.commands.run import resolve", True),
+    ("auvftc.commands.simulate", "from auvftc.missions.offline import run", False),
+    ("auvftc.tools.bench", "from auvftc.commands.simulate import run", True),
+    ("auvftc.tools.faults", "from auvftc.cli import main", True),
+    ("auvftc.missions.offline", "from auvftc.commands import simulate", True),
+    ("auvftc.missions.offline", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
+    ("auvftc.missions.calibrate", "from auvftc.tools.identify import write_model", False),
+    ("auvftc.service.loop", "from auvftc.missions.offline import run", True),
+    ("auvftc.sim_bridge.vehicle", "from auvftc.missions import offline", True),
+    ("auvftc.schema", "from auvftc.missions import offline", True),
 ])
 def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
     assert bool(violations(module, imports(source))) is bad

@@ -12,18 +12,17 @@ import pytest
 from pose_mission import Fault, fly, mission_config
 
 from auvftc import config as config_mod
-from auvftc.commands import simulate
+from auvftc.missions import offline
 from auvftc.schema import Config, SensorFault
-from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.autopilot import KINDS, Autopilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 from auvftc.tools.fault_effect import effects
 
 T0 = 40.0
-CONTROLLERS = ("paper", "pid", "dsc")
 POSITION = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
 
 
-@pytest.mark.parametrize("kind", CONTROLLERS)
+@pytest.mark.parametrize("kind", KINDS)
 def test_a_5_s_position_dropout_swings_the_heading_less_than_10_deg(kind):
     """Coast on the prediction (the yaw, still arriving, corrects the observer), hold for the rest
     of the 5 s, then rejoin: the true heading stays within 10 deg of the mission's."""
@@ -132,7 +131,7 @@ def test_a_vehicle_resuming_far_off_goes_straight_for_the_mission():
     assert np.abs(out.z1 - out.e).max() < 1e-9  # the controller's error is the mission's
 
 
-@pytest.mark.parametrize("kind", CONTROLLERS)
+@pytest.mark.parametrize("kind", KINDS)
 def test_offline_simulate_bounds_the_swing_of_the_scenario_dropout(kind):
     """pose_faults.yaml's 5 s position dropout alone, moved to 40 s: auvftc simulate (which coasts
     and holds like the service) against the same run without it, the true heading < 10 deg apart."""
@@ -150,7 +149,7 @@ def test_offline_simulate_holds_on_a_total_pose_dropout_as_the_service_does():
     cfg = config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **{
         "simulation.duration_s": 20.0,
         "sensors.faults": (SensorFault(kind="dropout", stream="pose", start_s=10.0, duration_s=2.0),)})
-    res = simulate.run(cfg)
+    res = offline.run(cfg)
     events = res.metrics["failsafe_events"]["events"]
     assert [(e["from"], e["to"], e["reason"]) for e in events[1:]] == [
         ("tracking", "hold", "pose_stale"), ("hold", "tracking", "clear")]

@@ -12,9 +12,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import config as config_mod
-from auvftc.commands import simulate
+from auvftc.missions import offline
 from auvftc.schema import Config, SensorFault
-from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.autopilot import KINDS, Autopilot
 from auvftc.service.core.velocity import VelocityReports
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
@@ -90,7 +90,7 @@ def _tracking(cfg: Config, velocity: bool, ticks: int = 300):
     return ap, vehicle, out
 
 
-@pytest.mark.parametrize("kind", ["paper", "pid", "dsc"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_vehicle_source_puts_the_report_in_the_law(kind):
     cfg = config_mod.replace(Config(), **{"observer.velocity_source": "vehicle", "controller.kind": kind})
     ap, vehicle, out = _tracking(cfg, True)
@@ -177,7 +177,7 @@ def test_offline_vehicle_source_falls_back_to_the_observer_in_a_nan_burst():
     cfg = config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **{
         "simulation.duration_s": 10.0, "observer.velocity_source": "vehicle",
         "sensors.faults": (SensorFault(kind="nan", stream="pose", start_s=5.0, duration_s=1.0),)})
-    res = simulate.run(cfg)
+    res = offline.run(cfg)
     v = res.metrics["velocity"]
     assert v["source"] == "vehicle" and v["rejects"]["non_finite"] > 0
     assert v["ticks"]["vehicle"] > 400 and v["ticks"].get("observer", 0) > 0  # stale after the timeout
