@@ -105,10 +105,11 @@ from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connectio
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
 from auvftc.service.io.signing import load_key, open_signing
-from auvftc.service.loop import NEUTRAL, ControlLoop, ms_quantiles
+from auvftc.service.loop import ControlLoop, ms_quantiles
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
+from auvftc.service.step import NEUTRAL
 from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 

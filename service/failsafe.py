@@ -65,7 +65,7 @@ def late_fix(age_ns: int, late_ns: int, yaw_ok: bool, timeout_ns: int, coast_ns:
     (coast on the observer's prediction, the pose's age is the yaw's). A position dropout with
     the yaw alive (``yaw_ok``) coasts up to the pose timeout + ``coast_ns`` and the failsafe
     judges the yaw's age; otherwise a late fix coasts up to the pose timeout, then the stale
-    pose holds. The service's loop and the offline simulation share this rule."""
+    pose holds. The control step (``service/step.py``) applies it for every driver."""
     if age_ns <= late_ns:
         return False, False
     if yaw_ok and age_ns <= timeout_ns + coast_ns:

@@ -51,7 +51,6 @@ from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
 from auvftc.service.step import NEUTRAL, ControlStep, LateFix, Link, PoseTiming, Relocation
 
-__all__ = ["NEUTRAL", "ControlLoop", "VehicleStatus", "disarm_command", "ms_quantiles"]
 PHASE_WINDOW = 0.25  # pose schedule: a fresh pose starts the tick at most this part of a period early
 PHASE_STEP = 0.1  # and moves the schedule by at most this part of a period per tick
 AGE_JUMP_NS = 250_000_000  # a pose age this far off its stream's median is a clock step, not a delay
@@ -66,7 +65,7 @@ class Sink(Protocol):
 
 
 class PoseGate(Protocol):
-    """What the loop reads of the pose decoder (``pose.PoseDecoder``) to coast."""
+    """What the loop reads of the pose decoder (``pose.PoseDecoder``): the step's ``PoseTiming`` and late fixes."""
 
     gating: tuple[int, int] | None  # (first, newest) service ns of the fixes being rejected
     yaw: tuple[float, int] | None  # the newest accepted yaw, its service ns
