@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,8 +48,22 @@ from auvftc.service.messages import PoseSample
 NEUTRAL = (0, 0, 0)  # stick x, y, r
 
 
-@dataclass(frozen=True)
-class PoseTiming:
+class Fix(NamedTuple):
+    """A pose as the step reads it (the service passes its ``messages.PoseSample``, which has
+    these fields too; the offline drivers this lighter record)."""
+
+    t_ns: int  # when its position fix arrived [ns, the step's clock]
+    x: float
+    y: float
+    psi: float
+    epoch: int = 0  # relocations accepted so far
+    step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the last relocation's step
+
+
+Pose = PoseSample | Fix
+
+
+class PoseTiming(NamedTuple):
     """How fresh the pose is beyond its fix's arrival (the pose decoder's gate; offline: the
     configured sample rates). Times on the step's clock [ns]."""
 
@@ -59,8 +73,7 @@ class PoseTiming:
     gating: tuple[int, int] | None = None  # (first, newest) arrival of the fixes the gate is rejecting
 
 
-@dataclass(frozen=True)
-class Link:
+class Link(NamedTuple):
     """The vehicle as the failsafe judges it (offline: :data:`LINK_OK`)."""
 
     heartbeat_age_s: float | None  # None: never heard
@@ -72,8 +85,7 @@ class Link:
 LINK_OK = Link(0.0)
 
 
-@dataclass(frozen=True)
-class LateFix:
+class LateFix(NamedTuple):
     """An out-of-order sample: a position (x, y) or, ``yaw``, (psi,), when it was taken [s, the
     pilot's clock; None: no instant, no clock estimate yet] and the relocation epoch it belongs to."""
 
@@ -83,8 +95,7 @@ class LateFix:
     epoch: int
 
 
-@dataclass(frozen=True)
-class Relocation:
+class Relocation(NamedTuple):
     """A re-anchoring this step made: the step [dx, dy, dpsi] and the pilot's offset after it."""
 
     step: np.ndarray
@@ -92,8 +103,7 @@ class Relocation:
     shift: bool  # the reference moved with it
 
 
-@dataclass(frozen=True)
-class Step:
+class Step(NamedTuple):
     """What one step decided."""
 
     decision: Decision  # the failsafe's (transition, send, disarm)
@@ -125,7 +135,7 @@ class ControlStep:
         self.tracked = False  # the last step tracked
         self.coasting = 0  # ticks run on the prediction
 
-    def __call__(self, t: float, now_ns: int, pose: PoseSample | None, link: Link, *,
+    def __call__(self, t: float, now_ns: int, pose: Pose | None, link: Link, *,
                  timing: PoseTiming | None = None, late: Sequence[LateFix] = (),
                  taken: Instants | None = None,
                  velocity: tuple[float, float, float] | None = None) -> Step:
@@ -146,11 +156,9 @@ class ControlStep:
                 coast, by_yaw = late_fix(now - pose.t_ns, timing.fix_late_ns, yaw_ok, self.timeout_ns, self.coast_ns)
                 if by_yaw:
                     age_ns = yaw[1]
-        relocation = self._reanchor(pose)
-        dec = self.failsafe.update(Inputs(
-            t_ns=now, pose_age_s=None if age_ns is None else (now - age_ns) / 1e9,
-            heartbeat_age_s=link.heartbeat_age_s, armed=link.armed, manual=link.manual,
-            operator_stop=link.operator_stop))
+        relocation = None if pose is None or pose.epoch == self.epoch else self._reanchor(pose)
+        dec = self.failsafe.update(Inputs(now, None if age_ns is None else (now - age_ns) / 1e9, link.heartbeat_age_s,
+                                          link.armed, link.manual, link.operator_stop))
         out = None
         pilot = self.pilot
         if pose is not None and dec.track:  # out-of-order fixes: the delay line replays from their own ticks
@@ -161,7 +169,7 @@ class ControlStep:
             coast = coast and dec.track
             self.coasting += coast
             gate_yaw = coast and yaw_ok
-            out = pilot.tick(t, np.array([pose.x, pose.y, yaw[0] if gate_yaw else pose.psi]), hold=not dec.track,
+            out = pilot.tick(t, (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi), hold=not dec.track,
                              coast=coast, coast_yaw=yaw_ok, measured=not coast and now - pose.t_ns <= self.timeout_ns,
                              taken=None if taken is None else taken(gate_yaw), velocity=velocity)
             if not out.finite:
@@ -172,10 +180,8 @@ class ControlStep:
         stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
         return Step(dec, out, stick, coast, relocation)
 
-    def _reanchor(self, pose: PoseSample | None) -> Relocation | None:
+    def _reanchor(self, pose: Pose) -> Relocation | None:
         """Rule 2: a new epoch re-anchors a started pilot (the first epoch only anchors)."""
-        if pose is None or pose.epoch == self.epoch:
-            return None
         moved = None
         if self.epoch is not None and self.pilot.started:
             step = np.array(pose.step)

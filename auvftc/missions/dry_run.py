@@ -20,8 +20,7 @@ from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
 from auvftc.service.calibration.plan import Segment, plan_length_s
 from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.failsafe import Failsafe
-from auvftc.service.messages import PoseSample
-from auvftc.service.step import LINK_OK, ControlStep
+from auvftc.service.step import LINK_OK, ControlStep, Fix
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 SAMPLE_S = 0.01  # the excursion's peaks are taken every this much of plant time
@@ -63,7 +62,7 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
             break
         x, y, psi = vehicle.eta.tolist()
         now = round(k / rate * 1e9)
-        wrench = thrusters.wrench(step(k / rate, now, PoseSample(now, x, y, psi), LINK_OK).stick)
+        wrench = thrusters.wrench(step(k / rate, now, Fix(now, x, y, psi), LINK_OK).stick)
         target = round((k + 1) * plant_hz / rate)  # whole plant steps, no drift
         while n < target:
             m = min(chunk, target - n)

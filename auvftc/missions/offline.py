@@ -27,9 +27,8 @@ from auvftc.service.core.frames import wrap
 from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
-from auvftc.service.messages import PoseSample
 from auvftc.service.pose import Interval
-from auvftc.service.step import LINK_OK, ControlStep, PoseTiming
+from auvftc.service.step import LINK_OK, ControlStep, Fix, PoseTiming
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
@@ -94,9 +93,9 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
-        eta = pose()
-        res = step(t, now, PoseSample(round(fix_s * 1e9), eta[0], eta[1], eta[2]), LINK_OK,
-                   timing=PoseTiming(fix_late_ns, yaw_late_ns, (eta[2], round(yaw_s * 1e9))), taken=taken,
+        mx, my, mpsi = pose().tolist()  # measured
+        res = step(t, now, Fix(round(fix_s * 1e9), mx, my, mpsi), LINK_OK,
+                   timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)

@@ -3,6 +3,8 @@ statement, also those inside functions):
 
 - core (service/core) imports only the standard library (no I/O, concurrency or clock modules),
   numpy, auvftc.schema and itself;
+- the service's other pure modules (the control step, the failsafe, the messages, calibrate's
+  pieces: ``PURE``) import what core may, core, and each other;
 - service never imports sim_bridge, tools, commands or the CLI;
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
@@ -37,6 +39,7 @@ SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
 NOT_IN_CORE = {"asyncio", "socket", "selectors", "subprocess", "threading", "multiprocessing", "signal", "time",
                "os", "io", "pathlib", "shutil", "logging"}
+PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration")
 ALLOWED = {("auvftc.sim_bridge.endpoint", "auvftc.service.io.signing")}
 
 
@@ -62,9 +65,12 @@ def violations(module: str, targets: set[str]) -> list[str]:
         top = t.split(".")[0]
         if any(m == module and _under(t, a) for m, a in ALLOWED):
             continue
+        pure = ((top in sys.stdlib_module_names and top not in NOT_IN_CORE) or top == "numpy"
+                or _under(t, "auvftc.schema") or _under(t, "auvftc.service.core"))
         if _under(module, "auvftc.service.core"):
-            ok = ((top in sys.stdlib_module_names and top not in NOT_IN_CORE) or top == "numpy"
-                  or _under(t, "auvftc.schema") or _under(t, "auvftc.service.core"))
+            ok = pure
+        elif any(_under(module, p) for p in PURE):
+            ok = pure or any(_under(t, p) for p in PURE)
         elif _under(module, "auvftc.service"):
             ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service")
         elif _under(module, "auvftc.sim_bridge"):
@@ -140,6 +146,11 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.commands.simulate", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
     ("auvftc.commands.run", "from auvftc.service.app import Service", False),
     ("auvftc.sim_bridge.bridge", "from auvftc.commands import sim", True),
+    ("auvftc.service.step", "import time", True),
+    ("auvftc.service.step", "from auvftc.service.io import topics", True),
+    ("auvftc.service.step", "from auvftc.service.failsafe import Failsafe, late_fix", False),
+    ("auvftc.service.calibration.manoeuvres", "import asyncio", True),
+    ("auvftc.service.core.autopilot", "from auvftc.service.step import ControlStep", True),
     ("auvftc.commands.calibrate", "from auvftc.commands import run", True),
     ("auvftc.commands.calibrate", "def f():\n    from auvftc.commands.run import resolve", True),
     ("auvftc.commands.simulate", "from auvftc.missions.offline import run", False),
