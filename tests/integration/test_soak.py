@@ -1,5 +1,5 @@
 """Soak: a lockstep SITL run with noise, disturbances and a random sensor or link fault every
-minute (``auvftc chaos``, tools/chaos.py), checked for crashes and slow failures.
+minute (``auvftc chaos``, tools/robustness/chaos.py), checked for crashes and slow failures.
 
 CI version (``test_chaos_ten_minutes``): ``AUVFTC_SOAK_S`` simulated seconds (default 600, under a
 minute of wall time: lockstep runs ~12x real time), log rotation every 200 s, eight faults (seed 1:
@@ -18,11 +18,11 @@ from pathlib import Path
 
 import pytest
 
-from auvftc.tools import chaos
+from auvftc.tools.robustness import cases, chaos
 
 
 def _soak(tmp_path: Path, sim_s: float) -> dict:
-    res = chaos.judge(chaos.run(chaos.F.BASE, sim_s, 60.0, 1, tmp_path), sim_s)
+    res = chaos.judge(chaos.run(cases.BASE, sim_s, 60.0, 1, tmp_path), sim_s)
     print({k: v for k, v in res.items() if k != "faults"})
     assert res["files"] >= 2
     failed = {k: v for k, v in res["checks"].items() if not v}

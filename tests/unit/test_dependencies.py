@@ -8,8 +8,8 @@ statement, also those inside functions):
 - service never imports sim_bridge, tools, commands or the CLI;
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
-- the shared modules (auvftc.schema, config, contract, errors) import no service, sim_bridge,
-  tools, missions, commands or CLI;
+- the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
+  errors) import no service, sim_bridge, tools, missions, commands or CLI;
 - missions (auvftc/missions: what the commands run, composed of the sides) import every side
   but no command and not the CLI; service and sim_bridge never import missions;
 - nothing imports a command or the CLI: a command imports no other command, tools and missions
@@ -33,7 +33,8 @@ TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools"
 SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.missions", "auvftc.commands", "auvftc.cli")
 ENTRY = ("auvftc.commands", "auvftc.cli")  # what nothing imports (the CLI loads commands by name)
 COMMAND_LINES = 150
-SHARED = ("auvftc.schema", "auvftc.config", "auvftc.contract", "auvftc.errors")
+SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.config", "auvftc.config_build",
+          "auvftc.contract", "auvftc.errors")
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
@@ -154,8 +155,8 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.commands.calibrate", "from auvftc.commands import run", True),
     ("auvftc.commands.calibrate", "def f():\n    from auvftc.commands.run import resolve", True),
     ("auvftc.commands.simulate", "from auvftc.missions.offline import run", False),
-    ("auvftc.tools.bench", "from auvftc.commands.simulate import run", True),
-    ("auvftc.tools.faults", "from auvftc.cli import main", True),
+    ("auvftc.tools.reports.bench", "from auvftc.commands.simulate import run", True),
+    ("auvftc.tools.robustness.faults", "from auvftc.cli import main", True),
     ("auvftc.missions.offline", "from auvftc.commands import simulate", True),
     ("auvftc.missions.offline", "from auvftc.sim_bridge.vehicle import SimulatedVehicle", False),
     ("auvftc.missions.calibrate", "from auvftc.tools.identify import write_model", False),

@@ -16,7 +16,7 @@ from auvftc.missions import offline
 from auvftc.schema import Config, SensorFault
 from auvftc.service.core.autopilot import KINDS, Autopilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
-from auvftc.tools.fault_effect import effects
+from auvftc.tools.robustness.fault_effect import effects
 
 T0 = 40.0
 POSITION = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
