@@ -16,6 +16,7 @@ conversion of YAML nodes to the dataclasses (types, bounds, unknown keys) is
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import hashlib
 import io
 import json

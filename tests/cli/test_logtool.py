@@ -103,7 +103,7 @@ def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
 
 
 def test_plots_show_the_reference_under_the_track_and_say_which_error(runs: dict) -> None:
-    from auvftc.tools import plots, runseries
+    from auvftc.tools.logs import plots, runseries
 
     rs = runseries.run_series(logread.scan(runs["paper"]))
     figs = plots.figures(rs, "paper")

@@ -37,7 +37,7 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
     t0, cpu0 = time.perf_counter(), time.thread_time()
     out: dict[str, Any] = {"worker": worker_name(), "log": log_path or "", "metrics": None, "error": ""}
     try:
-        from auvftc.commands import simulate
+        from auvftc.missions import offline as simulate
 
         recorder = None
         if log_path:

@@ -12,8 +12,8 @@ from typing import Any, Literal
 import numpy as np
 
 from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS as CONTROLLERS
 
-CONTROLLERS = ("paper", "dsc", "pid")
 TUNE_WEIGHTS = ("chatter", "chatter_moment", "saturation")
 CAMPAIGN_KEYS = ("scenarios", "controllers", "seeds", "draws", "seed", "set", "perturbations", "tune", "gains",
                  "gains_apply_to")

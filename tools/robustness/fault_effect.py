@@ -19,9 +19,10 @@ import json
 import numpy as np
 
 from auvftc import config as config_mod
-from auvftc.commands import simulate
 from auvftc.errors import CommandError
+from auvftc.missions import offline as simulate
 from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS
 from auvftc.service.core.frames import wrap
 
 
@@ -50,7 +51,7 @@ def _max(v: np.ndarray, sel: np.ndarray) -> float | None:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settle", type=float, default=15.0, metavar="S", help="seconds after each fault scored")
-    p.add_argument("--controller", choices=["paper", "dsc", "pid"], help="override controller.kind")
+    p.add_argument("--controller", choices=KINDS, help="override controller.kind")
 
 
 def main(args: argparse.Namespace) -> int:
