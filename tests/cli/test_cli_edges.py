@@ -155,3 +155,15 @@ def test_an_unknown_flag_shows_the_usage_of_its_command(args: list[str], usage: 
     assert exc.value.code == 2
     assert err.startswith(usage), err
     assert err.strip().splitlines()[-1] == error
+
+
+@pytest.mark.parametrize("args,reason", [
+    (["sitl", "--speed", "2", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, got 2 "
+                                                  "without --lockstep"),
+    (["sitl", "--lockstep", "--speed", "0", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, "
+                                                                "got 0"),
+    (["sim", "--speed", "1", "--duration", "1"], "--speed paces a lockstep plant: it needs --mode lockstep (sim.mode)"),
+])
+def test_speed_is_for_a_lockstep_plant(args: list[str], reason: str) -> None:
+    p = auvftc(*args)
+    assert p.returncode == 2 and p.stderr.strip() == f"auvftc {args[0]}: {reason}", p.stderr
