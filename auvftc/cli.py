@@ -23,21 +23,23 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "run": ("auvftc.commands.run", "default.yaml", "the companion service daemon"),
     "sitl": ("auvftc.commands.sitl", "sitl_paper.yaml",
              "a whole SITL mission: sim + run as processes over UDP on 127.0.0.1"),
-    "log": ("auvftc.tools.logtool", "default.yaml", "offline inspection of MCAP logs"),
-    "bench": ("auvftc.tools.bench", "vehicle_realistic.yaml", "performance figures"),
-    "paper": ("auvftc.tools.paper_report", "paper_table3.yaml",
+    "log": ("auvftc.tools.logs.logtool", "default.yaml", "offline inspection of MCAP logs"),
+    "bench": ("auvftc.tools.reports.bench", "vehicle_realistic.yaml", "performance figures"),
+    "paper": ("auvftc.tools.reports.paper_report", "paper_table3.yaml",
               "regenerate docs/paper_reproduction.md (Figures 2-8, Table 3) from offline runs"),
-    "identify": ("auvftc.tools.identify", "bluerov2.yaml",
+    "identify": ("auvftc.tools.identify.command", "bluerov2.yaml",
                  "system identification from logged runs: inertia, damping, thrust curve -> a model file"),
     "calibrate": ("auvftc.commands.calibrate", "bluerov2.yaml",
                   "fly the identification manoeuvres on a live vehicle, then identify its model"),
-    "campaign": ("auvftc.tools.campaign", "vehicle_realistic.yaml",
+    "campaign": ("auvftc.tools.campaign.command", "vehicle_realistic.yaml",
                  "Monte Carlo campaigns over scenarios, controllers and seeds on Dask"),
-    "tune": ("auvftc.tools.tune", "vehicle_realistic.yaml", "gain tuning with Optuna over a scenario suite"),
-    "faults": ("auvftc.tools.faults", "vehicle_realistic.yaml",
+    "tune": ("auvftc.tools.campaign.tune", "vehicle_realistic.yaml", "gain tuning with Optuna over a scenario suite"),
+    "faults": ("auvftc.tools.robustness.faults", "vehicle_realistic.yaml",
                "test a config against the fault matrix (plant + service over UDP)"),
-    "chaos": ("auvftc.tools.chaos", "vehicle_realistic.yaml",
+    "chaos": ("auvftc.tools.robustness.chaos", "vehicle_realistic.yaml",
               "a seeded lockstep soak with a random sensor or link fault every minute (docs/chaos.md)"),
+    "fault-effect": ("auvftc.tools.robustness.fault_effect", "scenarios/pose_faults.yaml",
+                     "what each scheduled sensor fault does to the true vehicle, offline (with and without it)"),
     "presets": ("auvftc.commands.presets", "default.yaml", "list the shipped configuration presets"),
 }
 
@@ -68,10 +70,12 @@ def load_config(args: argparse.Namespace):
 
 def _check_config(args: argparse.Namespace) -> int:
     """``--check-config``: the resolved config on stdout (YAML, or JSON with ``--json``),
-    ``FILE: OK`` on stderr."""
+    ``FILE: OK`` on stderr. A command module's ``check(args) -> Config`` (if it has one) replaces
+    the plain load: its flags applied and everything it would refuse before it starts checked."""
     from auvftc.config import to_dict
 
-    cfg = load_config(args)
+    module = importlib.import_module(args._module)  # a command may check more than the file (run: its inputs)
+    cfg = module.check(args) if hasattr(module, "check") else load_config(args)
     d = to_dict(cfg)
     if args.json:
         print(json.dumps(d), flush=True)
@@ -121,10 +125,22 @@ def _quiet_broken_pipe() -> int:
 BROKEN_PIPE_EXIT = 141  # 128 + SIGPIPE: what a shell reports for a tool stopped by a closed pipe
 
 
+def _innermost(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The deepest subcommand parser ``args`` went through (``auvftc log summary``: summary's)."""
+    while True:
+        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+        name = None if sub is None else getattr(args, sub.dest, None)
+        if name is None or name not in sub.choices:
+            return parser
+        parser = sub.choices[name]
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # the usage of the (sub)command that was given them, not the top level's
+        _innermost(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     from auvftc.config import ConfigError
 
     try:

@@ -115,3 +115,55 @@ def test_simulate_out_says_where_the_log_went(tmp_path: Path) -> None:
     assert r.stdout.strip().splitlines()[-1] == f"log: {out}" and out.exists()
     j = auvftc("simulate", "--config", "paper_example", "--duration", "2", "--out", out, "--json")
     assert json.loads(j.stdout)["log"] == str(out)
+
+
+def test_fault_effect_command_gives_the_library_rows_and_refuses_a_config_without_faults(tmp_path: Path) -> None:
+    """``auvftc fault-effect --json``: one object whose rows are ``fault_effect.effects`` of the
+    config (deterministic); a config without ``sensors.faults`` is a one-line error, exit 2."""
+    from auvftc.tools.robustness.fault_effect import effects
+
+    cfg = config.replace(config.load(config.resolve_path("vehicle_realistic")), **{
+        "simulation.duration_s": 10.0, "sensors.faults": ({"kind": "jump", "stream": "position", "start_s": 4.0,
+                                                           "duration_s": 2.0, "north_m": 3.0},)})
+    path = config.write_resolved(cfg, tmp_path / "jump.yaml")
+    p = auvftc("fault-effect", "--config", path, "--settle", 2, "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["settle_s"] == 2.0 and out["config"] == str(path)
+    assert out["faults"] == effects(config.load(path), settle_s=2.0)
+    assert out["faults"][0]["kind"] == "jump" and out["faults"][0]["max_true_shift_m"] > 0.1
+    text = auvftc("fault-effect", "--config", path, "--settle", 2).stdout
+    assert text.startswith("jump (position) at 4 s for 2 s: true shift ")
+    clean = config.write_resolved(config.replace(cfg, **{"sensors.faults": ()}), tmp_path / "clean.yaml")
+    p = auvftc("fault-effect", "--config", clean)
+    assert p.returncode == 2 and "no sensors.faults to measure" in p.stderr and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("args,usage,error", [
+    (["sitl", "--connection", "x"], "usage: auvftc sitl ",
+     "auvftc sitl: error: unrecognized arguments: --connection x"),
+    (["log", "summary", "f.mcap", "--bogus"], "usage: auvftc log summary ",
+     "auvftc log summary: error: unrecognized arguments: --bogus"),
+])
+def test_an_unknown_flag_shows_the_usage_of_its_command(args: list[str], usage: str, error: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from auvftc import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(args)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.startswith(usage), err
+    assert err.strip().splitlines()[-1] == error
+
+
+@pytest.mark.parametrize("args,reason", [
+    (["sitl", "--speed", "2", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, got 2 "
+                                                  "without --lockstep"),
+    (["sitl", "--lockstep", "--speed", "0", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, "
+                                                                "got 0"),
+    (["sim", "--speed", "1", "--duration", "1"], "--speed paces a lockstep plant: it needs --mode lockstep (sim.mode)"),
+])
+def test_speed_is_for_a_lockstep_plant(args: list[str], reason: str) -> None:
+    p = auvftc(*args)
+    assert p.returncode == 2 and p.stderr.strip() == f"auvftc {args[0]}: {reason}", p.stderr

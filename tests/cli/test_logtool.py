@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import signal
 import subprocess
@@ -21,7 +23,8 @@ from auvftc.config import replace
 from auvftc.schema import Config
 from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
-from auvftc.tools import logread, metrics
+from auvftc.tools import metrics
+from auvftc.tools.logs import logread
 
 T0 = 2_000_000_000
 OFFSET = 1_700_000_000_000_000_000  # service clock -> Unix time
@@ -99,6 +102,47 @@ def test_plot_writes_pngs(runs: dict, tmp_path: Path) -> None:
         assert Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_plots_show_the_reference_under_the_track_and_say_which_error(runs: dict) -> None:
+    from auvftc.tools.logs import plots, runseries
+
+    rs = runseries.run_series(logread.scan(runs["paper"]))
+    figs = plots.figures(rs, "paper")
+    try:
+        lines = {ln.get_label(): ln for ln in figs["xy.png"].axes[0].get_lines()}
+        assert {"reference", "vehicle (measured)", "start", "end"} <= set(lines)
+        ref, track = lines["reference"], lines["vehicle (measured)"]
+        # a wide band under a thin track: where they coincide, both are seen
+        assert ref.get_zorder() < track.get_zorder() and ref.get_linewidth() >= 3 * track.get_linewidth()
+        assert list(lines["start"].get_xydata()[0]) == [rs.eta[0, 1], rs.eta[0, 0]]
+        assert list(lines["end"].get_xydata()[0]) == [rs.eta[-1, 1], rs.eta[-1, 0]]
+        # the error plots say which error they show: this log's truth is in another frame (no
+        # /origin), so it is scored by the measured error; with the true one, both are shown
+        fig = figs["errors.png"]
+        assert "(measured error = pose - reference)" in fig._suptitle.get_text()
+        assert [ln.get_label() for ln in fig.axes[0].get_lines() if not ln.get_label().startswith("_")] == [
+            "measured (the pose the controller saw)"]
+        assert fig.axes[0].get_title(loc="right").startswith("measured RMSE ")
+        truth = dataclasses.replace(rs, e_true=rs.e_measured / 2, e=rs.e_measured / 2)
+        for name, fig in plots.figures(truth, "paper").items():
+            if name.startswith("errors"):
+                assert "(true error = pose - reference)" in fig._suptitle.get_text()
+                assert [ln.get_label() for ln in fig.axes[0].get_lines()[:2]] == [
+                    "measured (the pose the controller saw)", "true (the plant's pose)"]
+                assert fig.axes[0].get_title(loc="right").startswith("true RMSE ")
+        # no legend over the data: every legend is the figure's, clear of every axes
+        for name, fig in figs.items():
+            plots.layout(fig).canvas.draw()
+            renderer = fig.canvas.get_renderer()
+            assert not any(ax.get_legend() for ax in fig.axes), name
+            for legend in fig.legends:
+                box = legend.get_window_extent(renderer)
+                assert not any(box.overlaps(ax.get_window_extent(renderer)) for ax in fig.axes), name
+        assert {"xy.png", "pose.png", "errors.png", "tau.png", "tau_steady.png"} <= {
+            n for n, f in figs.items() if f.legends}
+    finally:
+        plots._pyplot().close("all")
+
+
 def test_export_csv_and_ndjson(runs: dict, tmp_path: Path) -> None:
     log("export", runs["paper"], "--topic", "/tau", "--format", "csv", "--out", tmp_path / "t.csv")
     lines = (tmp_path / "t.csv").read_text().splitlines()
@@ -133,6 +177,19 @@ def test_compare_table_and_overlay(runs: dict, tmp_path: Path) -> None:
     assert "method" in text and "paper" in text and "pid" in text
 
 
+def test_yaw_scores_the_true_steady_tracking_and_the_yaw_rate_error(runs: dict) -> None:
+    """``auvftc log yaw``: over the steady window, the true position and heading RMSE (``/truth``
+    against ``/reference``) and the yaw-rate error r - r_d; the same figures as text."""
+    d = json.loads(log("yaw", runs["pid"], "--steady-from", "5", "--json").stdout)
+    assert d["ticks_steady"] == 1500 - 250  # the first 5 s of 50 Hz ticks are outside the window
+    assert d["position_rmse_m"] == pytest.approx(0.03, rel=1e-6)  # |e| = 3 x 0.01 m on every tick
+    assert d["heading_rmse_deg"] == pytest.approx(math.degrees(0.006), rel=1e-6)
+    assert d["yaw_rate"]["rms"] == pytest.approx(0.01, rel=1e-6)  # true r = 0.1 + 0.01, r_d = 0.1
+    assert d["yaw_rate"]["peak_to_peak"] == pytest.approx(0.0, abs=1e-9)
+    assert d["measured"]["position_rmse_m"] == pytest.approx(0.03, rel=1e-6)
+    assert "true      position RMSE 0.0300 m" in log("yaw", runs["pid"], "--steady-from", "5").stdout
+
+
 def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:
     assert json.loads(log("check", runs["paper"], "--json").stdout)["ok"]
     cut = tmp_path / "cut.mcap"
@@ -143,6 +200,21 @@ def test_check_recover_of_a_cut_file(runs: dict, tmp_path: Path) -> None:
     d = json.loads(log("recover", cut, tmp_path / "fixed.mcap", "--json").stdout)
     assert 0 < d["messages"] < logread.info(logread.scan(runs["paper"]))["messages"]
     assert log("check", tmp_path / "fixed.mcap").returncode == 0
+
+
+def test_summary_of_a_cut_file_warns_and_fails(runs: dict, tmp_path: Path) -> None:
+    """The metrics of the readable part, flagged as such: a warning, exit 1 (as ``check``)."""
+    cut = tmp_path / "cut.mcap"
+    data = runs["paper"].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    p = log("summary", cut, "--json", check=False)
+    assert p.returncode == 1
+    m = json.loads(p.stdout)
+    assert m["finished"] is False and "writer stopped before finish" in m["truncated"]
+    assert 0 < m["ticks"] < 1500
+    (warning,) = p.stderr.strip().splitlines()
+    assert warning.startswith(f"auvftc log: warning: {cut} is unfinished (") and "log recover" in warning
+    assert "finished" not in json.loads(log("summary", runs["paper"], "--json").stdout)
 
 
 def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:

@@ -1,9 +1,9 @@
-"""The fault matrix's verdicts (tools/faults.py ``judge``): the band a case is held to, against
+"""The fault matrix's verdicts (tools/robustness/faults.py ``judge``): the band a case is held to, against
 the nominal it names."""
 
 from __future__ import annotations
 
-from auvftc.tools import faults as F
+from auvftc.tools.robustness import faults as F
 
 CASES = {c.name: c for c in F.CASES}
 

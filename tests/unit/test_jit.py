@@ -17,7 +17,7 @@ import pytest
 from helpers import pure_plant
 
 from auvftc import config, jit
-from auvftc.commands.simulate import run
+from auvftc.missions.offline import run
 from auvftc.schema import ThrustCurve, ThrustersConfig
 from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.sim_bridge import kernel
@@ -116,7 +116,7 @@ def test_no_jit_runs_the_plain_path_and_the_same_run() -> None:
     code = textwrap.dedent("""
         import json, sys
         from auvftc import config, jit
-        from auvftc.commands.simulate import run
+        from auvftc.missions.offline import run
         from auvftc.sim_bridge import kernel
         cfg = config.replace(config.load(sys.argv[1]), **{"simulation.duration_s": 10.0})
         m = run(cfg).metrics
