@@ -7,8 +7,9 @@ re-anchor across an origin reset), ``authority.CommandAuthority`` (other MANUAL_
 sources), ``rates.RateMonitor`` (stream rates), ``preflight`` (sysid check, stream requests,
 mode/arm with retries), ``failsafe.Failsafe`` and ``loop.ControlLoop``.
 
-Data flow, one way: link -> decode (pose) -> ``ControlLoop.tick`` (failsafe, Autopilot,
-saturation) -> MANUAL_CONTROL -> link; the recorder listens at each step.
+Data flow, one way: link -> decode (pose) -> ``ControlLoop.tick`` (the control step,
+``step.ControlStep``: staleness, failsafe, the pilot's tick) -> MANUAL_CONTROL -> link; the
+recorder listens at each step.
 
 Inputs first: the connection URL, the signing key, the log directory and the config are all
 checked when the :class:`Service` is built, before anything is opened (a bad one is a one-line
@@ -82,7 +83,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -95,18 +95,21 @@ from auvftc.service import preflight
 from auvftc.service.authority import CommandAuthority
 from auvftc.service.clock import ManualClock, MonotonicClock
 from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.gcwatch import GcWatch
+from auvftc.service.inputs import check_inputs
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
-from auvftc.service.io.signing import load_key, open_signing
-from auvftc.service.loop import NEUTRAL, ControlLoop, ms_quantiles
+from auvftc.service.io.signing import open_signing
+from auvftc.service.loop import ControlLoop, ms_quantiles
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
 from auvftc.service.rates import RateMonitor, requested_rates
+from auvftc.service.step import NEUTRAL
 from auvftc.service.timesync import StepEvent, VehicleClock
 from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, text_field
 
@@ -115,22 +118,11 @@ STAMPED = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")  # time_boot
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
 READY_POLL_S = 0.05
+DURATION_WAIT_MIN_S = 2.0  # two of the vehicle's 1 Hz HEARTBEATs: the shortest wait for one
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
-
-
-def check_log_dir(directory: str) -> None:
-    """The recorder's directory exists or can be created, and is writable (CommandError)."""
-    d = Path(directory).absolute()
-    probe = d
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CommandError(f"cannot write logs to {directory}: Not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CommandError(f"cannot write logs to {directory}: Permission denied")
 
 
 class ShutdownDeadline:
@@ -194,7 +186,7 @@ class Service:
     """One run of the companion service: validate, build, start up, track, shut down."""
 
     def __init__(self, cfg: Config, *, lockstep: bool = False, duration_s: float | None = None,
-                 quiet: bool = False, pilot: Any = None, run_name: str = "run",
+                 quiet: bool = False, pilot: Pilot | None = None, run_name: str = "run",
                  taps: Sequence[Callable[[str, int, bytes], None]] = ()):
         """Checks every input and builds the pure pieces; opens nothing (see :meth:`run`).
 
@@ -206,9 +198,7 @@ class Service:
         lc = cfg.link
         # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
         self.endpoint = parse_connection(lc.connection)
-        if lc.signing_key_file:
-            load_key(lc.signing_key_file)
-        check_log_dir(cfg.recorder.directory)
+        check_inputs(cfg)  # the signing key, the log directory (auvftc run --check-config: the same)
         self.lockstep = lockstep
         self.duration_s = duration_s
         self.quiet = quiet
@@ -381,9 +371,7 @@ class Service:
         est = self.vclock.estimate
         if est is not None and est.source == "timesync" and self.cfg.observer.setpoint_delay_s is None \
                 and not self.lockstep:  # (lockstep: the plant waits for the setpoint, no delay)
-            lead = getattr(self.loop.ap, "set_setpoint_delay", None)  # (a calibration pilot has none)
-            if lead is not None:
-                lead(est.uncertainty_ns / 1e9)  # half the best round trip
+            self.loop.ap.set_setpoint_delay(est.uncertainty_ns / 1e9)  # half the best round trip
         if est is not None and self.recorder is not None:
             self.recorder.write("/vehicle_time", t_ns, topics.vehicle_time_message(est, t_ns - m.ts1))
 
@@ -459,12 +447,17 @@ class Service:
             await asyncio.sleep(HEARTBEAT_S)
 
     async def _wait_vehicle(self) -> None:
+        """The vehicle's first HEARTBEAT, within ``link.heartbeat_wait_s`` (a ``--duration`` run
+        waits no longer than its duration, but at least ``DURATION_WAIT_MIN_S``)."""
         assert self.link is not None
         lc = self.cfg.link
-        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
+        wait_s = lc.heartbeat_wait_s
+        if self.duration_s is not None:
+            wait_s = min(wait_s, max(self.duration_s, DURATION_WAIT_MIN_S))
+        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", wait_s)
         if hb is None:
             raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
-                               f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
+                               f"on {lc.connection} within {wait_s:g} s", exit_code=1)
         self._note(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
                    f"{hb.autopilot} mode {hb.custom_mode}{' armed' if self.vehicle.armed else ''}")
 
@@ -714,7 +707,7 @@ class Service:
                 "statustexts": self.monitor.statustexts, "origin_resets": self.monitor.resets,
                 "reanchors": self.anchor.reanchors,
                 "vehicle_time": self._vehicle_time_stats(),
-                "delay_compensation": self._delay_stats(), "schedule": self.loop.latency_stats(),
+                "delay_compensation": self.loop.ap.delay_stats(), "schedule": self.loop.latency_stats(),
                 "velocity": self._velocity_stats(), "gc": self.gc.stats(),
                 "tracking_wall_s": None if self._tracking_since is None else time.monotonic() - self._tracking_since,
                 "recorder": self.recorder_stats}
@@ -722,18 +715,8 @@ class Service:
     def _velocity_stats(self) -> dict[str, Any]:
         """Which velocity the controller used (``observer.velocity_source``): tracking ticks per
         source (a stale or missing report falls back to the observer), the reports' checks."""
-        used = getattr(self.loop.ap, "velocity_ticks", None)  # (a calibration pilot has none)
-        return {"source": self.cfg.observer.velocity_source, "ticks": dict(used or {}),
+        return {"source": self.cfg.observer.velocity_source, "ticks": dict(self.loop.ap.velocity_ticks),
                 "accepted": self.velocity.accepted, "rejects": dict(self.velocity.rejects)}
-
-    def _delay_stats(self) -> dict[str, Any] | None:
-        """What the delay line did: the lead [ms], the late samples that replayed the observer
-        and the ticks replayed, the samples older than its history."""
-        line = getattr(self.loop.ap, "delay", None)  # (a calibration pilot has none)
-        if line is None:
-            return None
-        return {"lead_ms": round(line.lead * self.loop.ap.dt * 1e3, 3), "replays": line.replays,
-                "ticks_replayed": line.replayed, "too_old": line.too_old}
 
     def _vehicle_time_stats(self) -> dict[str, Any]:
         """The vehicle clock estimate and the ages of the accepted position fixes [ms]."""
