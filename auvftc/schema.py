@@ -260,10 +260,9 @@ class RobustConfig:
         "by more than 1 % of its limit; scale = axis j's rate x the share of its command the actuators applied "
         "(clip(tau_applied / tau_cmd, 0, 1)); off = as (32)")
     dead_zone: float = _f(
-        1.0, "noise-aware learning: no learning while the position (yaw) error is within dead_zone x the error "
-        "the fix noise leaves in the observer's pose (failsafe.position_noise_m at the position stream's rate, "
-        "failsafe.yaw_noise_deg at ATTITUDE's, through the observer's K1, K2), full rate beyond twice that; "
-        "0 = off", ge=0, le=10)
+        1.0, "noise-aware learning: no learning in surge and sway while the horizontal position error is within "
+        "dead_zone x the error the fix noise leaves in the observer's pose (failsafe.position_noise_m at the "
+        "position stream's rate, through the observer's K1, K2), full rate beyond twice that; 0 = off", ge=0, le=10)
     rate_aware: bool = _f(
         True, "no faster learning than the position and yaw streams support (link.stream_rates of the position "
         "source, ATTITUDE): full rate while the adaptive loop's bandwidth Gamma max||phi||^2 / k2 is at most half the "

@@ -19,8 +19,8 @@ the largest acceleration whose force M_hat f fits the actuator limits (:func:`ac
   :func:`applied_share`): nothing is learnt from the error the actuators could not act on.
 - rate (fix rate): 1 while the adaptive loop is slow against the position (yaw) stream, 0 when it is
   not (:func:`rate_share`): between slow fixes the error is the observer's prediction, not a measurement.
-- g (noise): a smooth dead zone on the position (yaw) error, 0 within the error the fix noise alone
-  leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
+- g (noise, surge and sway): a smooth dead zone on the horizontal position error, 0 within the error
+  the fix noise alone leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
 """
 
 from __future__ import annotations
@@ -84,21 +84,16 @@ def applied_share(tau_cmd: Vec3, tau_applied: Vec3, tiny: Vec3) -> Vec3:
     return out[0], out[1], out[2]
 
 
-def noise_floor(position_noise_m: float, position_rate_hz: float, yaw_noise_rad: float, yaw_rate_hz: float,
-                K1: Vec3, K2: Vec3) -> Vec3:
-    """The 1-sigma error white fix noise leaves in the observer's pose, per axis [m, m, rad].
+def noise_floor(sigma: float, rate_hz: float, k1: float, k2: float) -> float:
+    """The 1-sigma error white fix noise (sigma, held over its interval 1 / rate) leaves in the
+    observer's estimate of that axis of the pose.
 
-    A fix held over its interval 1/f is noise of one-sided density 2 sigma^2 / f at low frequency;
-    the observer (6) passes it to eta_hat through (K1 s + K2) / (s^2 + K1 s + K2) (its kinematic
-    part), whose noise bandwidth is (K1^2 + K2) / (4 K1) Hz: variance sigma^2 min(1, 2 B / f).
+    A held fix is noise of one-sided density 2 sigma^2 / f at low frequency; the observer (6) passes
+    it to eta_hat through (K1 s + K2) / (s^2 + K1 s + K2) (its kinematic part), whose noise bandwidth
+    is (K1^2 + K2) / (4 K1) Hz: variance sigma^2 min(1, 2 B / f).
     """
-    out = []
-    for sigma, rate, k1, k2 in ((position_noise_m, position_rate_hz, K1[0], K2[0]),
-                                (position_noise_m, position_rate_hz, K1[1], K2[1]),
-                                (yaw_noise_rad, yaw_rate_hz, K1[2], K2[2])):
-        band = (k1 * k1 + k2) / (4.0 * k1)
-        out.append(sigma * math.sqrt(min(1.0, 2.0 * band / rate)) if rate > 0 else sigma)
-    return out[0], out[1], out[2]
+    band = (k1 * k1 + k2) / (4.0 * k1)
+    return sigma * math.sqrt(min(1.0, 2.0 * band / rate_hz)) if rate_hz > 0 else sigma
 
 
 def rate_share(gamma: float, phi_max: float, k2: Vec3, fix_rates: Vec3, control_rate: float) -> Vec3:
@@ -195,9 +190,11 @@ class RobustLaw:
         pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
         self.fix_rates: Vec3 = (pos, pos, rates.ATTITUDE)
         self.control_rate = c.rate_hz
-        fx, fy, fn = noise_floor(fs.position_noise_m, min(pos or c.rate_hz, c.rate_hz), math.radians(fs.yaw_noise_deg),
-                                 min(rates.ATTITUDE or c.rate_hz, c.rate_hz), vec3(o.K1), vec3(o.K2))
-        self.floor = (rc.dead_zone * math.hypot(fx, fy), rc.dead_zone * fn)  # horizontal [m], yaw [rad]
+        K1, K2, rate = vec3(o.K1), vec3(o.K2), min(pos or c.rate_hz, c.rate_hz)
+        # the horizontal position's [m]; none in yaw: it gave 0.03 deg of steady heading and doubled the
+        # heading swing after a position dropout (docs/control_law.md)
+        self.floor = rc.dead_zone * math.hypot(noise_floor(fs.position_noise_m, rate, K1[0], K2[0]),
+                                               noise_floor(fs.position_noise_m, rate, K1[1], K2[1]))
         self.rate: Vec3 = (1.0, 1.0, 1.0)  # rate_share, set by :meth:`set_gains`
 
     def set_gains(self, gamma: float, k2: Vec3) -> None:
@@ -219,9 +216,8 @@ class RobustLaw:
         return 1.0, 1.0, 1.0
 
     def drive(self, nu2: Vec3, z1: Vec3, applied: Vec3) -> Vec3:
-        """(32)'s drive nu2 x, per axis, the applied share, the fix-rate share and the noise dead
-        zone (of the horizontal position error for surge and sway, of the yaw error for yaw)."""
-        g = dead_zone(math.hypot(z1[0], z1[1]), self.floor[0])
-        gn = dead_zone(z1[2], self.floor[1])
+        """(32)'s drive nu2 x, per axis, the applied share and the fix-rate share, and for surge and
+        sway the noise dead zone of the horizontal position error."""
+        g = dead_zone(math.hypot(z1[0], z1[1]), self.floor)
         w = self.rate
-        return (nu2[0] * applied[0] * w[0] * g, nu2[1] * applied[1] * w[1] * g, nu2[2] * applied[2] * w[2] * gn)
+        return nu2[0] * applied[0] * w[0] * g, nu2[1] * applied[1] * w[1] * g, nu2[2] * applied[2] * w[2]

@@ -147,8 +147,9 @@ def dead_zone(error, floor) -> float:
     return 1.0 if floor <= 0 else float(np.clip(abs(error) / floor - 1.0, 0.0, 1.0))
 
 
-def robust_drive(nu2, z1, applied, rate, floor_xy, floor_yaw) -> np.ndarray:
-    g = np.array([dead_zone(np.hypot(z1[0], z1[1]), floor_xy)] * 2 + [dead_zone(z1[2], floor_yaw)])
+def robust_drive(nu2, z1, applied, rate, floor_xy) -> np.ndarray:
+    """The drive: nu2 x the applied and fix-rate shares, surge and sway x the horizontal dead zone."""
+    g = np.array([dead_zone(np.hypot(z1[0], z1[1]), floor_xy)] * 2 + [1.0])
     return nu2 * applied * rate * g
 
 
@@ -161,7 +162,6 @@ class Robust:
     limits: np.ndarray
     rate: np.ndarray  # fix-rate share per axis
     floor_xy: float
-    floor_yaw: float
 
 
 @dataclass(frozen=True)
@@ -262,7 +262,7 @@ def tick(g: Gains, st: State, eta, eta_d, eta_d_dot, dt: float, saturate) -> tup
         if g.adapt and g.robust is not None:
             rb = g.robust
             drive = robust_drive(lw.nu2, lw.z1, applied_share(first.tau, tau_a, rb.saturation, rb.limits), rb.rate,
-                                 rb.floor_xy, rb.floor_yaw)
+                                 rb.floor_xy)
             new["theta"] = robust_step(st.theta, lw.phi, drive, g.gamma, rb.sigma, rb.bars, rb.eps, h)
         elif g.adapt:
             new["theta"] = st.theta + h * adaptive_law(st.theta, lw.phi, lw.nu2, g.gamma, g.sigma)

@@ -56,7 +56,8 @@ def test_pid_integrates_under_stick_quantisation():
 
 def test_pid_integrator_frozen_while_the_command_is_outside_the_limits():
     cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),
-                         **{"actuation.limits": (5.0, 5.0, 1.0), "plant.initial.x": 8.0})
+                         **{"actuation.limits": (5.0, 5.0, 1.0), "plant.initial.x": 8.0,
+                            "controller.start_ramp": False})  # a start attacked at saturation
     frozen = []
 
     def each(t, eta, out, veh):
@@ -68,9 +69,11 @@ def test_pid_integrator_frozen_while_the_command_is_outside_the_limits():
 
 def test_dsc_nn_does_not_wind_up_under_saturation():
     """Tight limits and a 5 m start error: with anti-windup the NN learns far less of the
-    saturation-caused error than without."""
+    saturation-caused error than without (the paper's law (32), attacking the start at once; the
+    robust law learns nothing on a saturated axis: test_robust_law)."""
     cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),
-                         **{"actuation.limits": (15.0, 15.0, 4.0), "plant.initial.x": 6.0})
+                         **{"actuation.limits": (15.0, 15.0, 4.0), "plant.initial.x": 6.0,
+                            "controller.adaptation": "paper", "controller.start_ramp": False})
     with_aw = _fly(cfg, "dsc", 20.0)
     without = _fly(config.replace(cfg, **{"actuation.anti_windup": False}), "dsc", 20.0)
     assert np.any(with_aw.ctrl.xi2 != 0.0) and np.all(without.ctrl.xi2 == 0.0)

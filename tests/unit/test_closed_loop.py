@@ -71,9 +71,11 @@ def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
 def test_an_observer_driven_nn_law_keeps_nu_hat_an_estimate():
     """controller.nn_law: observer. Driven by the observer's correction instead of the tracking
     error, the NN learns f(nu): the observer's velocity error falls (it was biased by an NN that
-    cancels tracking error), and the tracking is no worse. The default stays the paper's (32)."""
+    cancels tracking error), and the tracking is no worse. The default stays the paper's (32).
+    (Under the paper's law (32): the robust law's own nu_hat error is already 0.054 here.)"""
     base = config.replace(config.load(CONFIG / "scenarios" / "vehicle_realistic.yaml"),
-                          **{"simulation.duration_s": 60.0, "simulation.steady_from_s": 20.0})
+                          **{"simulation.duration_s": 60.0, "simulation.steady_from_s": 20.0,
+                             "controller.adaptation": "paper", "controller.start_ramp": False})
     assert base.controller.nn_law == "tracking"
     paper = run(base).metrics
     obs = run(config.replace(base, **{"controller.nn_law": "observer"})).metrics

@@ -231,9 +231,9 @@ def test_applied_share(tau_cmd, frac, mode, clip_at):
 @SETTINGS
 @given(st.floats(0.001, 1.0), st.sampled_from([1.0, 5.0, 10.0, 50.0]), st.floats(0.5, 10.0), st.floats(0.5, 50.0))
 def test_noise_floor_is_the_observer_filtered_fix_noise(sigma, rate, K1, K2):
-    fast = noise_floor(sigma, rate, sigma, rate, (K1, K1, K1), (K2, K2, K2))
+    fast = noise_floor(sigma, rate, K1, K2)
     expected = ref.observer_noise(sigma, rate, K1, K2)
-    close(fast, np.full(3, expected), np.full(3, expected * 1e6))  # the reference integrates numerically
+    assert fast == pytest.approx(expected, rel=1e-6)  # the reference integrates numerically
 
 
 @pytest.mark.parametrize("grid", [((-1.0, 2.0, 5), (-1.0, 1.0, 5), (-1.0, 1.0, 5), 0.6),
@@ -332,8 +332,7 @@ def test_one_controller_tick_matches_the_equations(case):
         theta *= draw_size(theta_seed) * A(ctrl.robust.bounds) / np.linalg.norm(theta, axis=0)
         law = ctrl.robust
         rb = ref.Robust(bars=A(law.bounds), eps=c.robust.projection_eps, sigma=c.robust.sigma,
-                        saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor[0],
-                        floor_yaw=law.floor[1])
+                        saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor)
     ctrl.theta = theta
     own = c.dsc if ctrl.name == "dsc" else None
     frac = ctrl.name == "paper"
