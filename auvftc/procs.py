@@ -41,7 +41,7 @@ from auvftc.errors import CommandError
 
 PR_SET_PDEATHSIG = 1
 STOP_TIMEOUT_S = 5.0
-# `auvftc run`'s graceful stop has its own 8 s deadline (service.app.SHUTDOWN_S) and systemd
+# `auvftc run`'s graceful stop has its own 8 s deadline (service.signals.SHUTDOWN_S) and systemd
 # allows 15 s (systemd/auvftc.service TimeoutStopSec): a harness stopping a service waits that long
 SERVICE_STOP_TIMEOUT_S = 15.0
 START_TIMEOUT_S = 20.0

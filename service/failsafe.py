@@ -11,8 +11,8 @@ States:
               (stop sending setpoints) or ``disarm`` (send one disarm command, then neutral).
               ``stop``/``disarm`` are latched until :meth:`Failsafe.reset` (operator resume).
 
-Conditions (the ``reason`` of a transition lists the active ones, comma separated):
-``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), ``non_finite`` (a
+Conditions (``codes.Code``, stable: a transition's ``codes``, and its ``reason`` lists them comma
+separated): ``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), ``non_finite`` (a
 non-finite controller output; held at least one pose timeout), ``heartbeat_lost`` (the vehicle's
 link silent for ``link.heartbeat_timeout_s``: no HEARTBEAT, nor, while the last HEARTBEAT is at
 most ``link.heartbeat_grace_s`` old, any other message), ``disarmed`` / ``not_manual`` (vehicle not
@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from auvftc.schema import Config
+from auvftc.service.codes import Code
 
 WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
 
@@ -45,7 +46,13 @@ class Transition:
     t_ns: int
     from_state: str
     to_state: str
-    reason: str
+    reason: str  # the codes, comma separated ("clear": none)
+    codes: tuple[Code, ...] = ()  # the active conditions, in their fixed order
+
+    @property
+    def code(self) -> Code:
+        """The first active condition, or ``clear``."""
+        return self.codes[0] if self.codes else Code.CLEAR
 
 
 @dataclass(frozen=True)
@@ -56,7 +63,7 @@ class Decision:
     track: bool  # run the controller (otherwise neutral, held)
     send: bool  # send a MANUAL_CONTROL setpoint
     disarm: bool  # send a disarm command now (once, on entering ``stopped`` with disarm)
-    reasons: tuple[str, ...]
+    reasons: tuple[Code, ...]
     transition: Transition | None = None
 
 
@@ -98,23 +105,23 @@ class Failsafe:
             self.state = WAITING
             self.since_ns = None
 
-    def conditions(self, inp: Inputs) -> tuple[str, ...]:
-        """The active failsafe conditions, in a fixed order."""
+    def conditions(self, inp: Inputs) -> tuple[Code, ...]:
+        """The active failsafe conditions, in a fixed order (``codes.FAILSAFE_CONDITIONS``)."""
         out = []
         if inp.pose_age_s is None:
-            out.append("pose_missing")
+            out.append(Code.POSE_MISSING)
         elif inp.pose_age_s > self.pose_timeout_s:
-            out.append("pose_stale")
+            out.append(Code.POSE_STALE)
         if self._non_finite_ns is not None and (inp.t_ns - self._non_finite_ns) <= self.pose_timeout_s * 1e9:
-            out.append("non_finite")
+            out.append(Code.NON_FINITE)
         if inp.heartbeat_age_s is None or inp.heartbeat_age_s > self.heartbeat_timeout_s:
-            out.append("heartbeat_lost")
+            out.append(Code.HEARTBEAT_LOST)
         if self.require_armed_manual and not inp.armed:
-            out.append("disarmed")
+            out.append(Code.DISARMED)
         if self.require_armed_manual and not inp.manual:
-            out.append("not_manual")
+            out.append(Code.NOT_MANUAL)
         if inp.operator_stop:
-            out.append("operator_stop")
+            out.append(Code.OPERATOR_STOP)
         return tuple(out)
 
     def update(self, inp: Inputs) -> Decision:
@@ -127,14 +134,14 @@ class Failsafe:
         transition = None
         disarm = False
         if new != old:
-            transition = Transition(inp.t_ns, old, new, ",".join(reasons) or "clear")
+            transition = Transition(inp.t_ns, old, new, ",".join(reasons) or Code.CLEAR.value, reasons)
             self.transitions.append(transition)
             self.state, self.since_ns = new, inp.t_ns
             disarm = new == STOPPED and self.stop_action == "disarm"
         send = not (new == STOPPED and self.stop_action == "stop")
         return Decision(new, new == TRACKING, send, disarm, reasons, transition)
 
-    def _next(self, state: str, reasons: tuple[str, ...], t_ns: int) -> str:
+    def _next(self, state: str, reasons: tuple[Code, ...], t_ns: int) -> str:
         if state == STOPPED:
             return TRACKING if not reasons and self.stop_action == "neutral" else STOPPED
         if not reasons:

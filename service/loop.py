@@ -44,8 +44,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
-from auvftc.service.core.autopilot import TickOutput
+from auvftc.service.codes import Code
 from auvftc.service.core.interfaces import Pilot
+from auvftc.service.core.tracking import TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Transition
 from auvftc.service.io import topics
 from auvftc.service.messages import PoseSample
@@ -102,16 +103,17 @@ class ControlLoop:
 
     :param pose: returns the latest valid pose (None before the first).
     :param send: sends one MAVLink message to the vehicle.
-    :param event: ``(text, level)`` for a failsafe transition (the app logs it and sends
-        STATUSTEXT); the transition itself is recorded on ``/failsafe`` here.
+    :param event: ``(code, text, level)`` for a failsafe transition and a re-anchoring (the app
+        logs it and sends STATUSTEXT, ``events.EventLog``); the transition itself is recorded on
+        ``/failsafe`` here.
     :param on_healthy: called after every tick that started on time (systemd watchdog).
     :param operator_stop: returns True while the operator requests a stop.
     """
 
-    def __init__(self, cfg: Config, clock: Clock, autopilot: Pilot, failsafe: Failsafe, *,
+    def __init__(self, cfg: Config, clock: Clock, pilot: Pilot, failsafe: Failsafe, *,
                  pose: Callable[[], PoseSample | None], vehicle: VehicleStatus,
                  send: Callable[[Any], None], recorder: Sink | None = None,
-                 event: Callable[[str, str], None] | None = None,
+                 event: Callable[[Code, str, str], None] | None = None,
                  on_healthy: Callable[[], None] | None = None,
                  operator_stop: Callable[[], bool] = lambda: False,
                  wall: Callable[[], float] = time.monotonic, lockstep: bool = False,
@@ -119,9 +121,9 @@ class ControlLoop:
                  velocity: Callable[[int], tuple[float, float, float] | None] | None = None):
         self.cfg = cfg
         self.clock = clock
-        self.ap = autopilot
+        self.pilot = pilot
         self.failsafe = failsafe
-        self.step = ControlStep(cfg, autopilot, failsafe)
+        self.step = ControlStep(cfg, pilot, failsafe)
         self.pose = pose
         self.vehicle = vehicle
         self.send = send
@@ -158,7 +160,7 @@ class ControlLoop:
     # ------------------------------------------------------------------ one tick
     def tick(self, t_sched_ns: int, missed: int = 0, trigger: str = "deadline") -> TickOutput | None:
         """Run one control period scheduled (or, ``trigger`` "pose", started by a pose) at
-        ``t_sched_ns``; returns the autopilot output."""
+        ``t_sched_ns``; returns the pilot's output."""
         perf0 = time.perf_counter_ns()
         now = self.clock.now_ns()
         pose = self.pose()
@@ -219,13 +221,13 @@ class ControlLoop:
 
     def _relocated(self, now: int, r: Relocation) -> None:
         """``/relocation`` and the event of a re-anchoring the step made."""
-        step = r.step
+        step = r.jump
         if self.recorder is not None:
             self.recorder.write("/relocation", now, topics.relocation_message(step, r.offset, r.shift))
         if self.event is not None:
-            self.event(f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, {step[1]:+.2f} m, "
-                       f"{np.degrees(step[2]):+.1f} deg" + ("; reference moved with it" if r.shift
-                                                             else "; absolute frame kept"), "warning")
+            self.event(Code.PILOT_RELOCATED, f"controller re-anchored on the relocated pose: step {step[0]:+.2f}, "
+                       f"{step[1]:+.2f} m, {np.degrees(step[2]):+.1f} deg"
+                       + ("; reference moved with it" if r.shift else "; absolute frame kept"), "warning")
 
     def _late_taken(self, fix: Any, now: int) -> float | None:
         """When an out-of-order fix was taken [s], less its stream's estimate latency (None: no instant)."""
@@ -271,7 +273,8 @@ class ControlLoop:
         if self.recorder is not None:
             text = (f"velocity: the vehicle's report in use ({used})" if used != "observer" else
                     "velocity: no fresh vehicle report, the observer's nu_hat in use")
-            self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning"))
+            self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning",
+                                                                code=Code.VELOCITY_SOURCE))
         self.velocity_used = used
 
     def _stamp_time(self, ms: int, recv: int, now: int | None) -> float | None:
@@ -286,10 +289,10 @@ class ControlLoop:
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:
             self.recorder.write("/failsafe", tr.t_ns, topics.failsafe_message(
-                tr.from_state, tr.to_state, tr.reason))
+                tr.from_state, tr.to_state, tr.reason, tr.codes))
         if self.event is not None:
             level = "info" if tr.to_state == "tracking" else "warning"
-            self.event(f"failsafe {tr.from_state} -> {tr.to_state}: {tr.reason}", level)
+            self.event(Code.FAILSAFE, f"failsafe {tr.from_state} -> {tr.to_state}: {tr.reason}", level)
 
     def resend(self) -> None:
         """Send the last setpoint again (lockstep: the plant repeated its step marker)."""

@@ -15,6 +15,6 @@ class PoseSample:
     psi: float
     source: str = "global"  # "global" (GLOBAL_POSITION_INT+ATTITUDE) | "local" | "sim"
     epoch: int = 0  # relocations accepted by the pose gate so far (a change: re-anchor the controller)
-    step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # that relocation's step off the prediction (x, y, psi)
+    jump: tuple[float, float, float] = (0.0, 0.0, 0.0)  # that relocation's jump off the prediction (x, y, psi)
     boot_ms: int | None = None  # the vehicle's stamp (time_boot_ms) of the position
     yaw_boot_ms: int | None = None  # and of the yaw

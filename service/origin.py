@@ -2,8 +2,8 @@
 
 :class:`FrameAnchor` sits between the pose decoder and the control loop. Normally it passes
 the decoder's pose through, shifted by its NED offset (zero until the first re-anchor). When
-the vehicle's frame changes under us (:class:`~auvftc.service.vehicle.VehicleMonitor` notes a
-``reset``: GPS_GLOBAL_ORIGIN or HOME_POSITION moved, the EKF lost ``EKF_POS_HORIZ_ABS``, or the
+the vehicle's frame changes under us (:class:`~auvftc.service.supervision.VehicleMonitor` notes an
+``origin_reset``: GPS_GLOBAL_ORIGIN or HOME_POSITION moved, the EKF lost ``EKF_POS_HORIZ_ABS``, or the
 pose decoder rejected several fixes in a row as a jump):
 
 ``hold``   the loop gets no pose (failsafe ``pose_missing``: neutral, controller frozen) until
@@ -16,7 +16,7 @@ the offset is moved by the step (last pose before the reset minus the first good
 so the vehicle's NED position is continuous: the mission goes on from where the vehicle is,
 not from where its old estimate put it. With a configured origin the frame is absolute and
 kept: the new position is taken as the truth and the controller resumes from it. Either way
-the controller resumes from the new pose (``Autopilot`` re-initialises its observer on leaving
+the controller resumes from the new pose (``TrackingPilot`` re-initialises its observer on leaving
 hold).
 """
 

@@ -1,4 +1,5 @@
-"""Start-up conversation with the vehicle: GCS sysid check, stream requests, mode and arm.
+"""Start-up conversation with the vehicle: its HEARTBEAT, the GCS sysid check, stream requests,
+mode and arm, the wait for a position it stands by; and the controller model announced.
 
 Each step talks through a link (``command_ack``, ``wait_for``, ``send``: a
 :class:`~auvftc.service.io.mavlink_link.MavlinkLink`) and reports through ``event(text,
@@ -17,6 +18,11 @@ level)``; a failure is a one-line :class:`~auvftc.errors.CommandError` (exit 1).
   until ``link.arm_timeout_s`` has passed since the first attempt; every attempt, its
   MAV_RESULT and the vehicle's latest warning (STATUSTEXT, e.g. "Arm: Battery 1 unhealthy")
   are logged. Then the vehicle's HEARTBEAT must confirm armed / MANUAL.
+- Ready (:func:`wait_ready`): a valid pose the vehicle stands by (``supervision.Readiness``),
+  within ``link.ready_timeout_s``; what is missing is shown after ``READY_QUIET_S`` and whenever
+  it changes, and a readiness stream the vehicle accepted but does not send within
+  ``READINESS_GRACE_S`` is not waited for (an ACK can be another client's: it does not name the
+  message).
 """
 
 from __future__ import annotations
@@ -31,11 +37,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.contract import GCS_PARAMS, MODE_MANUAL
 from auvftc.errors import CommandError
-from auvftc.schema import LinkConfig
-from auvftc.service.rates import msg_name
-from auvftc.service.vehicle import text_field
+from auvftc.schema import ActuationConfig, LinkConfig, ModelConfig
+from auvftc.service.codes import Code
+from auvftc.service.decode import heartbeat, msg_name, text_field
 
 READINESS_RATE_HZ = 2.0
+READY_POLL_S = 0.05
+READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
+READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 READINESS_STREAMS = (mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
 
 Event = Callable[[str, str], None]
@@ -168,8 +177,75 @@ async def mode_and_arm(link: Link, lc: LinkConfig, event: Event,
         wait_s = max(lc.heartbeat_timeout_s, min(lc.heartbeat_wait_s, lc.command_tries * lc.command_timeout_s))
         hb = await link.wait_for(
             lambda m: m.get_type() == "HEARTBEAT"
-            and (not lc.arm_on_start or m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            and (not lc.set_manual_on_start or m.custom_mode == MODE_MANUAL), wait_s)
+            and (not lc.arm_on_start or heartbeat(m).armed)
+            and (not lc.set_manual_on_start or heartbeat(m).manual), wait_s)
         if hb is None:
             raise CommandError(f"vehicle HEARTBEAT does not confirm armed/MANUAL within {wait_s:g} s", exit_code=1)
         event("vehicle armed in MANUAL" if lc.arm_on_start else "vehicle in MANUAL", "info")
+
+
+async def wait_vehicle(link: Link, lc: LinkConfig, event: Event) -> None:
+    """The vehicle's HEARTBEAT within ``link.heartbeat_wait_s`` (else exit 1)."""
+    hb = await link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
+    if hb is None:
+        raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
+                           f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
+    event(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
+          f"{hb.autopilot} mode {hb.custom_mode}{' armed' if heartbeat(hb).armed else ''}", "info")
+
+
+class Ready(Protocol):
+    """What :func:`wait_ready` reads: the vehicle's readiness and the pose decoder's verdicts."""
+
+    def missing(self) -> list[str]: ...  # supervision.VehicleMonitor.missing
+
+    readiness: Any  # supervision.Readiness
+
+
+async def wait_ready(lc: LinkConfig, monitor: Ready, pose: Any, origin_ok: Callable[[], bool],
+                     event: Event) -> None:
+    """A valid pose (``pose``: a ``pose.PoseDecoder``) the vehicle stands by, with the NED origin one
+    it stood by (``origin_ok``), within ``link.ready_timeout_s`` (module docstring)."""
+    t0 = time.monotonic()
+    said: list[str] | None = None
+    while True:
+        _drop_silent_expectations(monitor.readiness, time.monotonic() - t0, event)
+        missing = monitor.missing()
+        if pose.accepted == 0 or (not missing and (pose.latest is None or not origin_ok())):
+            missing.append(f"no valid pose (rejected: {dict(pose.rejects) or 'none'})")
+        if not missing:
+            return
+        waited = time.monotonic() - t0
+        if waited >= lc.ready_timeout_s:
+            raise CommandError(f"vehicle position not ready within {lc.ready_timeout_s:g} s: "
+                               + ", ".join(missing), exit_code=1)
+        brief = [m.split(" (")[0] for m in missing]
+        if waited >= READY_QUIET_S and brief != said:
+            event("waiting for the vehicle's position: " + ", ".join(missing), "info")
+            said = brief
+        await asyncio.sleep(READY_POLL_S)
+
+
+def _drop_silent_expectations(r: Any, waited_s: float, event: Event) -> None:
+    """A readiness stream the vehicle accepted but does not send within ``READINESS_GRACE_S``."""
+    if waited_s < READINESS_GRACE_S:
+        return
+    for attr, value, name in (("expect_ekf", r.ekf_flags, "EKF_STATUS_REPORT"),
+                              ("expect_gps", r.gps_fix, "GPS_RAW_INT")):
+        if getattr(r, attr) and value is None:
+            setattr(r, attr, False)
+            event(f"vehicle accepted {name} but sends none within {READINESS_GRACE_S:g} s: "
+                  "not waiting for it", "warning")
+
+
+def say_model(m: ModelConfig, act: ActuationConfig, note: Callable[[Code, str, str], None]) -> None:
+    """Which model the observer, the law and the anti-windup use (and the actuator map); a
+    warning when it is the built-in paper vessel."""
+    text = (f"controller model: m11 {m.m11:g} kg, m22 {m.m22:g} kg, m33 {m.m33:g} kg m^2, "
+            f"damping X {m.Xu:g}+{m.Xuu:g}|u|, Y {m.Yv:g}+{m.Yvv:g}|v|, N {m.Nr:g}+{m.Nrr:g}|r|; "
+            f"actuation {act.map}" + ("" if act.map == "linear" else
+                                      f" (gain {act.thrusters.gain:g}, {act.thrusters.curve.kind})"))
+    note(Code.STARTUP, text, "info")
+    if m == ModelConfig():
+        note(Code.DEFAULT_MODEL, "the controller model is the built-in paper vessel (25.8 kg), not your vehicle: "
+             "set the model section or pass --model FILE (auvftc calibrate / identify)", "warning")

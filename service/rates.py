@@ -12,19 +12,14 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from auvftc.service.decode import msg_id, msg_name
 
 RATE_SHORTFALL = 0.8
 
 
 def requested_rates(stream_rates: Mapping[str, float]) -> dict[int, float]:
     """``link.stream_rates`` (name -> Hz) as msg id -> Hz, streams at 0 left out."""
-    return {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): float(rate) for name, rate in stream_rates.items() if rate > 0}
-
-
-def msg_name(msg_id: int) -> str:
-    entry = mavlink.mavlink_map.get(msg_id)
-    return entry.msgname if entry is not None else str(msg_id)
+    return {msg_id(name): float(rate) for name, rate in stream_rates.items() if rate > 0}
 
 
 @dataclass(frozen=True)
@@ -42,8 +37,8 @@ class RateMonitor:
     achieved: dict[str, float] = field(default_factory=dict)
     counts: Counter[int] = field(default_factory=Counter)
 
-    def count(self, msg_id: int) -> None:
-        self.counts[msg_id] += 1
+    def count(self, i: int) -> None:
+        self.counts[i] += 1
 
     def reset(self) -> None:
         """Start a window now (counts so far dropped)."""
@@ -53,13 +48,13 @@ class RateMonitor:
         """Close the window of ``window_s`` seconds and start the next."""
         counts, self.counts = self.counts, Counter()
         lines, short = [], []
-        for msg_id, rate in self.requested.items():
-            got = counts[msg_id] / window_s
-            name = msg_name(msg_id)
+        for i, rate in self.requested.items():
+            got = counts[i] / window_s
+            name = msg_name(i)
             low = got < RATE_SHORTFALL * rate
             if name not in self.achieved or low:
                 lines.append(f"{name}: {got:.1f} Hz (requested {rate:g} Hz)")
             self.achieved[name] = got
             if low:
-                short.append(msg_id)
+                short.append(i)
         return RateCheck(dict(self.achieved), lines, short)

@@ -40,8 +40,8 @@ from typing import NamedTuple
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import TickOutput
 from auvftc.service.core.interfaces import Pilot
+from auvftc.service.core.tracking import TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Inputs, late_fix
 from auvftc.service.messages import PoseSample
 
@@ -57,7 +57,7 @@ class Fix(NamedTuple):
     y: float
     psi: float
     epoch: int = 0  # relocations accepted so far
-    step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the last relocation's step
+    jump: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the last relocation's jump off the prediction
 
 
 Pose = PoseSample | Fix
@@ -96,9 +96,9 @@ class LateFix(NamedTuple):
 
 
 class Relocation(NamedTuple):
-    """A re-anchoring this step made: the step [dx, dy, dpsi] and the pilot's offset after it."""
+    """A re-anchoring this step made: the jump [dx, dy, dpsi] and the pilot's offset after it."""
 
-    step: np.ndarray
+    jump: np.ndarray
     offset: np.ndarray
     shift: bool  # the reference moved with it
 
@@ -184,11 +184,11 @@ class ControlStep:
         """Rule 2: a new epoch re-anchors a started pilot (the first epoch only anchors)."""
         moved = None
         if self.epoch is not None and self.pilot.started:
-            step = np.array(pose.step)
+            jump = np.array(pose.jump)
             back = -self.pilot.offset
-            if self.shift and math.hypot(step[0] - back[0], step[1] - back[1]) <= self.return_m:
-                step[:2] = back[:2]  # the fixes came back to the frame they had left: the offset is 0 again
-            self.pilot.relocate(step, self.shift)
-            moved = Relocation(step, self.pilot.offset, self.shift)
+            if self.shift and math.hypot(jump[0] - back[0], jump[1] - back[1]) <= self.return_m:
+                jump[:2] = back[:2]  # the fixes came back to the frame they had left: the offset is 0 again
+            self.pilot.relocate(jump, self.shift)
+            moved = Relocation(jump, self.pilot.offset, self.shift)
         self.epoch = pose.epoch
         return moved

@@ -32,7 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from auvftc.errors import CommandError
 from auvftc.schema import SimConfig
 from auvftc.service.io.signing import Signing, open_signing
-from auvftc.sim_bridge.impair import DelayLine
+from auvftc.sim_bridge.impair import DatagramDelayLine
 
 MAX_PEERS = 16
 MAX_DATAGRAM = 1472  # bytes of one batched datagram (an Ethernet MTU's UDP payload)
@@ -57,8 +57,8 @@ class Endpoint(asyncio.DatagramProtocol):
         self.frames_out = 0  # frames packed (sent to every peer, or to none before the first peer)
         self.bad_frames = 0  # undecodable datagrams or frames
         self.peers: dict[tuple[str, int], int] = {}  # peer -> datagrams received from it
-        self.impair_in = DelayLine(sc.impair_in, [sc.seed, 0])
-        self.impair_out = DelayLine(sc.impair_out, [sc.seed, 1])
+        self.impair_in = DatagramDelayLine(sc.impair_in, [sc.seed, 0])
+        self.impair_out = DatagramDelayLine(sc.impair_out, [sc.seed, 1])
         if sc.require_signing and not sc.signing_key_file:
             raise CommandError("sim.require_signing is set but sim.signing_key_file is not")
         # one Signing for what we send and every per-datagram parser; its own timestamp file

@@ -1,6 +1,6 @@
 """Seeded link impairments for one direction of a datagram link (``sim.impair_in/out``).
 
-A :class:`DelayLine` takes datagrams in (``push``) and gives them back when they are due
+A :class:`DatagramDelayLine` takes datagrams in (``push``) and gives them back when they are due
 (``pop_due``), after applying, per datagram and in this order:
 
 - loss: dropped with probability ``loss``;
@@ -38,7 +38,7 @@ class ImpairStats:
     delivered: int = 0
 
 
-class DelayLine:
+class DatagramDelayLine:
     """Loss, duplication, delay/jitter and reordering of datagrams (see module docstring)."""
 
     def __init__(self, imp: Impairment, seed: int | list[int]):

@@ -2,7 +2,7 @@
 
 The SITL plant's pieces (``sim_bridge.vehicle`` RK4, ``sim_bridge.sensors`` streams: real
 GLOBAL_POSITION_INT / ATTITUDE frames with their noise) feed the service's ``PoseDecoder``; the
-``ControlLoop`` (``ManualClock``, failsafe, ``Autopilot`` in stick mode) answers with
+``ControlLoop`` (``ManualClock``, failsafe, ``TrackingPilot`` in stick mode) answers with
 MANUAL_CONTROL, which the plant's actuator map turns into a wrench. No sockets, no wall clock:
 the same run gives the same numbers. Faults are applied to the frames between the plant and
 the decoder: a position jump (N, E metres), a yaw jump, or a dropout of the pose streams with
@@ -20,9 +20,9 @@ from auvftc import config as config_mod
 from auvftc.contract import MODE_MANUAL
 from auvftc.schema import Config
 from auvftc.service.clock import ManualClock
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic, wrap
 from auvftc.service.core.thrusters import plant_actuator
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.loop import ControlLoop, VehicleStatus
 from auvftc.service.pose import PoseDecoder
@@ -110,9 +110,9 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
     status = VehicleStatus(heartbeat_t=0.0, armed=True, custom_mode=MODE_MANUAL)
     sent: list = []
     events: list[str] = []
-    pilot = Autopilot(cfg, stick=True)
+    pilot = TrackingPilot(cfg, stick=True)
     loop = ControlLoop(cfg, clock, pilot, Failsafe(cfg), pose=lambda: decoder.latest, vehicle=status,
-                       send=sent.append, event=lambda text, level: events.append(text),
+                       send=sent.append, event=lambda code, text, level: events.append(text),
                        wall=lambda: 0.0, gate=decoder, sample_time=(lambda ms: ms * 1e6) if dated else None)
     if loop_out is not None:
         loop_out.append(loop)
@@ -138,7 +138,7 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
         clock.set(t_ns)
         before = loop.coasting
         loop.tick(t_ns)
-        events += decoder.notes
+        events += [n.text for n in decoder.notes]
         decoder.notes.clear()
         sp = sent[-1]
         tau = act.wrench([sp.x, sp.y, sp.r])

@@ -16,7 +16,7 @@ from auvftc.schema import Config
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from auvftc.service.core.autopilot import KINDS
+    from auvftc.service.core.tracking import KINDS
 
     p.add_argument("--controller", choices=KINDS, help="override controller.kind")
     p.add_argument("--duration", type=float, metavar="S", help="override simulation.duration_s")

@@ -32,7 +32,7 @@ KEYS = ("mse", "rmse", "mse_steady", "rmse_steady", "observer_rmse", "tau_rms", 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from auvftc.service.core.autopilot import KINDS
+    from auvftc.service.core.tracking import KINDS
 
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="mission length (sim seconds with --lockstep; default simulation.duration_s)")

@@ -20,6 +20,7 @@ from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot, SegmentResult
 from auvftc.service.calibration.plan import MIN_SEGMENTS, Segment
+from auvftc.service.codes import Code
 
 
 def missing_data(plan: list[Segment], results: list[SegmentResult], axes: tuple[str, ...]) -> dict[str, str]:
@@ -45,7 +46,7 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
     holder: dict[str, Any] = {}
 
     def event(text: str, level: str, statustext: bool) -> None:
-        holder["service"].event(text, level, statustext=statustext)
+        holder["service"].events(Code.CALIBRATION, text, level, statustext=statustext)
 
     pilot = ManoeuvrePilot(cfg, plan, on_event=event, on_finish=lambda: holder["service"].stop())
     service = Service(cfg, lockstep=lockstep, duration_s=None, pilot=pilot, run_name="calibrate")

@@ -1,8 +1,8 @@
 """The offline closed loop in one process (``auvftc simulate``): no network, exact and deterministic.
 
 plant (``sim_bridge.vehicle``: RK4, ZOH on tau) -> sampled, noisy pose -> the control step
-(``service/step.py``: staleness, coasting, failsafe, then ``Autopilot.tick``: observer,
-controller, saturation) -> plant, at the configured control rate. The step and the Autopilot are
+(``service/step.py``: staleness, coasting, failsafe, then ``TrackingPilot.tick``: observer,
+controller, saturation) -> plant, at the configured control rate. The step and the TrackingPilot are
 the service's, and the pose is sampled by the SITL plant's own sensor model
 (``sim_bridge.sensors.PoseSampler``: same noise, bias, rates, latencies and seeds), so this is the
 reference the SITL path is checked against. A pose that stops arriving (a scheduled dropout, a
@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.thrusters import plant_actuator
+from auvftc.service.core.tracking import TickOutput, TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
@@ -73,7 +73,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     vehicle = SimulatedVehicle(cfg)
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
-    pilot = Autopilot(cfg, stick=stick_mode)
+    pilot = TrackingPilot(cfg, stick=stick_mode)
     thrusters = plant_actuator(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)

@@ -1,4 +1,4 @@
-"""The pilot that flies the calibration plan in place of the Autopilot (``auvftc calibrate``).
+"""The pilot that flies the calibration plan in place of the TrackingPilot (``auvftc calibrate``).
 
 Limits (:class:`ManoeuvrePilot`): a step or zig-zag side ends early (the plan goes on with the next
 segment) when the horizontal speed or the yaw rate estimated from successive poses (least-squares
@@ -21,10 +21,10 @@ import numpy as np
 from auvftc.schema import Config
 from auvftc.service.calibration.estimators import RateEstimator
 from auvftc.service.calibration.plan import AXES, Segment, plan_length_s
-from auvftc.service.core.autopilot import TickOutput
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.thrusters import actuator
+from auvftc.service.core.tracking import TickOutput
 
 
 @dataclass
@@ -53,7 +53,7 @@ class PilotState:
 
 
 class ManoeuvrePilot(Pilot):
-    """Flies a plan in place of the service's Autopilot (the same
+    """Flies a plan in place of the service's TrackingPilot (the same
     :class:`~auvftc.service.core.interfaces.Pilot`): ``tick(t, eta, hold) -> TickOutput``.
 
     Pure: no I/O, time from the caller. ``on_event(text, level, statustext)`` reports segment

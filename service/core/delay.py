@@ -1,5 +1,5 @@
 """Delay compensation (pure): the observer replayed over late pose samples, and the law acting
-on the pose predicted to the instant its setpoint takes effect. Owned by ``autopilot.Autopilot``.
+on the pose predicted to the instant its setpoint takes effect. Owned by ``tracking.TrackingPilot``.
 
 A pose sample describes the vehicle at the instant it was *taken* (the vehicle's stamp on our
 clock, less the estimate's own latency), earlier than the tick that first reads it. Each tick
@@ -11,7 +11,7 @@ effect at the vehicle then. A sample stands for the vehicle from its own tick un
 usual gap has passed (the held-sample correction the observer makes without delay); later ticks
 run on the prediction. So a late sample updates the estimate at its own time, never as if it were
 fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one (older
-than the newest, :meth:`DelayLine.late`) replays from its own, older, tick and gives way from the
+than the newest, :meth:`PoseDelayLine.late`) replays from its own, older, tick and gives way from the
 ticks a newer sample owns.
 
 The tick's law acts on the sample that stands for the vehicle now (none: the prediction), and
@@ -90,8 +90,9 @@ class Plan:
     nh: Vec3
 
 
-class DelayLine:
-    """Tick history, sample history and the replay (module docstring)."""
+class PoseDelayLine:
+    """What the pose samples' and the setpoints' delays do to a tick, undone: tick history,
+    sample history, the replay of late samples and the lead (module docstring)."""
 
     def __init__(self, dt: float, history_s: float, lead_ticks: int = 0, model: bool = False):
         """``model``: the predictor is the observer on every tick (``observer.model: nominal``),

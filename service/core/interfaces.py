@@ -1,8 +1,8 @@
 """The interfaces of what computes a tick, written once.
 
-``Controller``: a control law with its observer, what :class:`autopilot.Autopilot` drives (the
-kinds of ``autopilot.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the control step
-(``service/step.py``) drives each period: the tracking :class:`autopilot.Autopilot`, or
+``Controller``: a control law with its observer, what :class:`tracking.TrackingPilot` drives (the
+kinds of ``tracking.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the control step
+(``service/step.py``) drives each period: the tracking :class:`tracking.TrackingPilot`, or
 ``auvftc calibrate``'s manoeuvre pilot (``service/calibration/manoeuvres.py``). Both pilots
 subclass :class:`Pilot` and define every member themselves (a test checks it), so nothing
 probes a pilot or a controller for what it has.
@@ -16,20 +16,20 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-if TYPE_CHECKING:  # (the autopilot and the controllers import this module)
-    from auvftc.service.core.autopilot import TickOutput
+if TYPE_CHECKING:  # (the tracking pilot and the controllers import this module)
     from auvftc.service.core.controller import ControlTerms
     from auvftc.service.core.observer import NNObserver
+    from auvftc.service.core.tracking import TickOutput
     from auvftc.service.core.trajectory import RefSample
 
 
 @runtime_checkable
 class Controller(Protocol):
-    """A control law with its observer (6): one of ``autopilot.CONTROLLERS``."""
+    """A control law with its observer (6): one of ``tracking.CONTROLLERS``."""
 
     name: str
     observer: NNObserver
-    adapt: bool  # the NN adaptation (32) is on (the Autopilot pauses it while coasting, rejoining)
+    adapt: bool  # the NN adaptation (32) is on (the TrackingPilot pauses it while coasting, rejoining)
     xi1: np.ndarray  # the compensation signals (19), (20); zeros for a law without them
     xi2: np.ndarray
     theta_norm: float  # ||theta_hat||, 0 without an NN

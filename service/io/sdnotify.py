@@ -6,8 +6,10 @@
 
 from __future__ import annotations
 
+import math
 import os
 import socket
+import time
 from collections.abc import Mapping
 
 
@@ -17,6 +19,8 @@ class SdNotifier:
         self._addr: str | None = "\0" + addr[1:] if addr.startswith("@") else (addr or None)
         self._env = env
         self._sock: socket.socket | None = None
+        self._watchdog_s: float | None = None  # half the interval (inf: no watchdog)
+        self._next_pet = 0.0
 
     @property
     def enabled(self) -> bool:
@@ -47,6 +51,17 @@ class SdNotifier:
         except ValueError:
             return None
         return usec / 1e6 if usec > 0 else None
+
+    def pet_watchdog(self) -> None:
+        """``WATCHDOG=1``, at most every half watchdog interval (``time.monotonic``)."""
+        now_s = time.monotonic()
+        if self._watchdog_s is None:
+            wd = self.watchdog_interval_s()
+            self._watchdog_s = math.inf if wd is None else wd / 2
+        if now_s >= self._next_pet:
+            self._next_pet = now_s + self._watchdog_s
+            if self._watchdog_s < math.inf:
+                self.notify("WATCHDOG=1")
 
     def close(self) -> None:
         if self._sock is not None:

@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.service.core.autopilot import TickOutput
+from auvftc.service.codes import FAILSAFE_CONDITIONS, Code
 from auvftc.service.core.frames import wrap
+from auvftc.service.core.tracking import TickOutput
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
@@ -151,7 +152,13 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         t={"type": "number", "description": "service clock [s]"}, x=_INT, y=_INT, z=_INT, r=_INT,
         tracking={"type": "boolean", "description": "the controller's output (false: neutral)"})),
     ("/failsafe", "auvftc.Failsafe", _obj(
-        "failsafe state transition", **{"from": _STR}, to=_STR, reason=_STR)),
+        "failsafe state transition",
+        **{"from": _STR}, to=_STR,
+        reason={"type": "string", "description": "the active conditions, comma separated (clear: none)"},
+        code={"enum": [c.value for c in (*FAILSAFE_CONDITIONS, Code.CLEAR)],
+              "description": "the first active condition in the failsafe's order, or clear (docs/mavlink.md)"},
+        codes={"type": "array", "items": {"enum": [c.value for c in FAILSAFE_CONDITIONS]},
+               "description": "every active condition, in the failsafe's order"})),
     ("/mavlink/in", "auvftc.MavlinkFrame", _RAW),
     ("/mavlink/out", "auvftc.MavlinkFrame", _RAW),
     ("/truth", "auvftc.Truth", _t(
@@ -183,7 +190,10 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
     ("/log", "foxglove.Log", _obj(
         "text: events, STATUSTEXT",
         timestamp=_TIME, level=_LOG_LEVELS, message=_STR, name=_STR, file=_STR,
-        line={"type": "integer", "minimum": 0})),
+        line={"type": "integer", "minimum": 0},
+        code={"enum": [*(c.value for c in Code), None],
+              "description": "what the line reports, stable (docs/mavlink.md; null: no code); the "
+                             "message is for people"})),
     ("/tf", "foxglove.FrameTransform", _obj(
         "static transform map -> ned",
         timestamp=_TIME, parent_frame_id=_STR, child_frame_id=_STR,
@@ -280,9 +290,12 @@ def setpoint_message(t: float, msg: Any, tracking: bool) -> dict[str, Any]:
             "tracking": bool(tracking)}
 
 
-def failsafe_message(from_state: str, to_state: str, reason: str) -> dict[str, Any]:
-    """``/failsafe``: one state transition."""
-    return {"from": str(from_state), "to": str(to_state), "reason": str(reason)}
+def failsafe_message(from_state: str, to_state: str, reason: str,
+                     codes: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``/failsafe``: one state transition, its conditions as codes (``codes.Code``)."""
+    codes = [str(c) for c in codes]
+    return {"from": str(from_state), "to": str(to_state), "reason": str(reason),
+            "code": codes[0] if codes else Code.CLEAR.value, "codes": codes}
 
 
 def truth_message(t: float, eta: Any, nu: Any) -> dict[str, Any]:
@@ -320,11 +333,11 @@ def location_message(t_ns: int, lat_e7: int, lon_e7: int, alt_mm: int) -> dict[s
 LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 
 
-def log_message(t_ns: int, text: str, level: str = "info",
-                name: str = "auvftc") -> dict[str, Any]:
-    """``/log``: a ``foxglove.Log`` line (events, STATUSTEXT)."""
+def log_message(t_ns: int, text: str, level: str = "info", name: str = "auvftc",
+                code: str | None = None) -> dict[str, Any]:
+    """``/log``: a ``foxglove.Log`` line (events, STATUSTEXT) with its ``code`` (``codes.Code``)."""
     return {"timestamp": stamp(t_ns), "level": LOG_LEVELS.get(level, 0), "message": str(text),
-            "name": name, "file": "", "line": 0}
+            "name": name, "file": "", "line": 0, "code": None if code is None else str(code)}
 
 
 def raw_frame_message(direction: str, data: bytes, msg_id: int, sysid: int, compid: int,

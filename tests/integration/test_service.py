@@ -25,8 +25,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import procs
 from auvftc.missions.sitl import free_udp_port
-from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
+from auvftc.service.signals import SHUTDOWN_S
 from auvftc.tools import metrics
 from auvftc.tools.logs import logread, runseries
 

@@ -7,16 +7,16 @@ import numpy as np
 
 from auvftc import config
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.frames import J
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
-def _fly(cfg: Config, kind: str, seconds: float, stick: bool = False, each=None) -> Autopilot:
-    """Autopilot on the true pose of the simulated plant, the applied wrench fed back."""
-    veh, ap = SimulatedVehicle(cfg), Autopilot(cfg, kind, stick=stick)
+def _fly(cfg: Config, kind: str, seconds: float, stick: bool = False, each=None) -> TrackingPilot:
+    """TrackingPilot on the true pose of the simulated plant, the applied wrench fed back."""
+    veh, ap = SimulatedVehicle(cfg), TrackingPilot(cfg, kind, stick=stick)
     for k in range(int(seconds / ap.dt)):
         eta = veh.eta.copy()
         out = ap.tick(k * ap.dt, eta)
@@ -45,7 +45,7 @@ def test_pid_derivative_is_the_true_velocity_on_the_realistic_vehicle():
 
 
 def test_pid_integrates_under_stick_quantisation():
-    """Autopilot(stick=True) rounds the command to integer stick steps: the integrator must
+    """TrackingPilot(stick=True) rounds the command to integer stick steps: the integrator must
     still trim the current out as it does offline (not be frozen by the rounding)."""
     cfg = config.load(CONFIG / "vehicle_realistic.yaml")  # 0.2 m/s current: a constant disturbance
     offline = _fly(cfg, "pid", 20.0).ctrl.integral

@@ -8,7 +8,7 @@ import pytest
 
 from auvftc import config
 from auvftc.missions.offline import run
-from auvftc.service.core.autopilot import KINDS, Autopilot
+from auvftc.service.core.tracking import KINDS, TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -51,7 +51,7 @@ def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
         "controller: {rate_hz: 200}\n"
         "trajectory: {kind: circle, radius: 3, omega: 0.5}\n"
     )
-    veh, ap = SimulatedVehicle(cfg), Autopilot(cfg)
+    veh, ap = SimulatedVehicle(cfg), TrackingPilot(cfg)
     dt = 1 / 200
     worst = 0.0
     crossings = 0

@@ -232,7 +232,7 @@ def controller_case(draw):
 def test_one_controller_tick_matches_the_equations(case):
     """PaperController / DSCController compute + advance = the reference tick (same state in)."""
     cfg, state, eta, eta_d, eta_d_dot, theta_seed = case
-    from auvftc.service.core.autopilot import make_controller
+    from auvftc.service.core.tracking import make_controller
 
     ctrl: PaperController = make_controller(cfg)
     ref_eta = RefSample(eta_d, eta_d_dot, np.zeros(3))

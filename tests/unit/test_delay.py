@@ -12,8 +12,8 @@ from auvftc.config import load, replace
 from auvftc.missions import offline
 from auvftc.schema import Config
 from auvftc.service.clock import ManualClock
-from auvftc.service.core.autopilot import Autopilot
-from auvftc.service.core.delay import DelayLine
+from auvftc.service.core.delay import PoseDelayLine
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.loop import ControlLoop, VehicleStatus
 from auvftc.service.messages import PoseSample
@@ -74,11 +74,11 @@ def toy_predict(h, state, meas, tau):
 
 
 def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
-             late: dict[int, tuple[float, float]] | None = None) -> tuple[DelayLine, list]:
-    """Feed a DelayLine one tick at a time: from tick k on the pose read is ``arrivals[k]``
+             late: dict[int, tuple[float, float]] | None = None) -> tuple[PoseDelayLine, list]:
+    """Feed a PoseDelayLine one tick at a time: from tick k on the pose read is ``arrivals[k]``
     (taken, x), and ``late[k]`` (taken, x) arrives out of order before tick k; the controller's
     own step is the toy observer's on the pose the plan gives."""
-    line = DelayLine(DT, 2.0)
+    line = PoseDelayLine(DT, 2.0)
     eh, nh = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     current = (0.0, 0.0)
     states = []
@@ -140,7 +140,7 @@ def test_a_sample_older_than_the_history_is_counted_and_used_from_the_oldest_tic
 def test_the_loop_dates_samples_by_the_vehicle_clock_and_the_configured_latency() -> None:
     cfg = replace(Config(), **{"trajectory.kind": "hold", "observer.position_latency_s": 0.5})
     clock = ManualClock()
-    loop = ControlLoop(cfg, clock, Autopilot(cfg), Failsafe(cfg), pose=lambda: None,
+    loop = ControlLoop(cfg, clock, TrackingPilot(cfg), Failsafe(cfg), pose=lambda: None,
                        vehicle=VehicleStatus(), send=lambda m: None,
                        sample_time=lambda ms: ms * 1e6 - 3e9)  # the vehicle's clock is 3 s ahead of ours
     pose = PoseSample(t_ns=10_200_000_000, x=0.0, y=0.0, psi=0.0, boot_ms=13_000, yaw_boot_ms=13_150)
@@ -169,7 +169,7 @@ def test_a_vehicle_clock_step_does_not_date_fixes_seconds_back() -> None:
     """The stamps jump 5 s back (a re-sync the clock estimate has not seen yet): the fix is dated
     by its stream's usual age, not 5 s old."""
     cfg = replace(Config(), **{"trajectory.kind": "hold"})
-    loop = ControlLoop(cfg, ManualClock(), Autopilot(cfg), Failsafe(cfg), pose=lambda: None,
+    loop = ControlLoop(cfg, ManualClock(), TrackingPilot(cfg), Failsafe(cfg), pose=lambda: None,
                        vehicle=VehicleStatus(), send=lambda m: None, sample_time=lambda ms: ms * 1e6)
     for k in range(10):  # fixes 0.1 s apart, each 50 ms old when it arrives
         recv = 1_000_000_000 + k * 100_000_000
@@ -196,7 +196,7 @@ def test_reordered_fixes_reach_the_delay_line_through_the_decoder_and_the_loop()
     loops: list = []
     base = fly(mission_config(), 40.0, dated=True)
     res = fly(mission_config(**{"sensors.faults": (fault,)}), 40.0, dated=True, loop_out=loops)
-    decoder, line = loops[0].gate, loops[0].ap.delay
+    decoder, line = loops[0].gate, loops[0].pilot.delay
     assert decoder.out_of_order == 150 and res.rejects == base.rejects
     assert line.replays >= 50 and line.too_old == 0
     during = res.window(20.0, 35.0)

@@ -40,7 +40,8 @@ SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
 NOT_IN_CORE = {"asyncio", "socket", "selectors", "subprocess", "threading", "multiprocessing", "signal", "time",
                "os", "io", "pathlib", "shutil", "logging"}
-PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration")
+PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration",
+        "auvftc.service.codes")
 ALLOWED = {("auvftc.sim_bridge.endpoint", "auvftc.service.io.signing")}
 
 
@@ -151,7 +152,7 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.service.step", "from auvftc.service.io import topics", True),
     ("auvftc.service.step", "from auvftc.service.failsafe import Failsafe, late_fix", False),
     ("auvftc.service.calibration.manoeuvres", "import asyncio", True),
-    ("auvftc.service.core.autopilot", "from auvftc.service.step import ControlStep", True),
+    ("auvftc.service.core.tracking", "from auvftc.service.step import ControlStep", True),
     ("auvftc.commands.calibrate", "from auvftc.commands import run", True),
     ("auvftc.commands.calibrate", "def f():\n    from auvftc.commands.run import resolve", True),
     ("auvftc.commands.simulate", "from auvftc.missions.offline import run", False),

@@ -229,7 +229,7 @@ class Pieces:
         from auvftc.service.authority import CommandAuthority
         from auvftc.service.origin import FrameAnchor
         from auvftc.service.rates import RateMonitor, requested_rates
-        from auvftc.service.vehicle import RESET, VehicleMonitor
+        from auvftc.service.supervision import RESET, VehicleMonitor
 
         self.reset_kind = RESET
         self.t = [10**12]
@@ -306,7 +306,8 @@ def test_service_pieces_survive_hostile_vehicle_traffic(msgs) -> None:
     assert r.ekf_flags is None or 0 <= r.ekf_flags <= 65535
     assert r.gps_fix is None or 0 <= r.gps_fix <= 255
     assert all(isinstance(text, str) for text in p.monitor.missing())
-    assert all(n.kind in ("reboot", "statustext", "reset", "clock_step") and isinstance(n.text, str) for n in p.notes)
+    assert all(n.kind in ("vehicle_reboot", "statustext", "origin_reset", "clock_step") and isinstance(n.text, str)
+               for n in p.notes)
     assert p.anchor.state in ("ok", "hold", "stopped")
     assert p.authority.conflicts <= sum(m.get_type() == "MANUAL_CONTROL" for m, _, _ in msgs)
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from auvftc.schema import Impairment
-from auvftc.sim_bridge.impair import REORDER_HOLD_S, DelayLine
+from auvftc.sim_bridge.impair import REORDER_HOLD_S, DatagramDelayLine
 
 
 def feed(imp: Impairment, n: int = 4000, dt: float = 0.001, seed: int = 1):
     """Push items 0..n-1 every dt; returns [(delivery time, item)]."""
-    line, out = DelayLine(imp, seed), []
+    line, out = DatagramDelayLine(imp, seed), []
     t = 0.0
     for i in range(n):
         t = i * dt
@@ -51,7 +51,7 @@ def test_reorder_holds_behind_next():
 
 
 def test_reorder_without_successor_is_released_after_hold():
-    line = DelayLine(Impairment(reorder=1.0), 1)
+    line = DatagramDelayLine(Impairment(reorder=1.0), 1)
     line.push(0.0, "a")
     assert line.pop_due(0.01) == []
     assert line.next_due() == pytest.approx(REORDER_HOLD_S)

@@ -11,8 +11,8 @@ from auvftc.config import replace
 from auvftc.contract import manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import ManualClock
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.thrusters import LinearMap
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.loop import ControlLoop, VehicleStatus
 from auvftc.service.messages import PoseSample
@@ -47,9 +47,9 @@ class Rig:
         self.rec = FakeRecorder()
         self.events: list[tuple[str, str]] = []
         self.healthy = 0
-        self.loop = ControlLoop(self.cfg, self.clock, Autopilot(self.cfg, stick=True), Failsafe(self.cfg),
+        self.loop = ControlLoop(self.cfg, self.clock, TrackingPilot(self.cfg, stick=True), Failsafe(self.cfg),
                                 pose=lambda: self.pose, vehicle=self.vehicle, send=self.sent.append,
-                                recorder=self.rec, event=lambda text, level: self.events.append((text, level)),
+                                recorder=self.rec, event=lambda code, text, level: self.events.append((text, level)),
                                 on_healthy=self._healthy, wall=lambda: self.wall)
 
     def _healthy(self):
@@ -80,7 +80,8 @@ def test_tick_tracks_sends_one_setpoint_and_records():
     expected = np.clip(np.rint(out.tau / np.array(r.cfg.actuation.full_scale) * 1000), -1000, 1000)
     assert [sp.x, sp.y, sp.r] == list(expected)
     assert sp.x < 0  # 1 m north of a hold at the origin: push south
-    assert r.rec.topic("/failsafe") == [{"from": "waiting", "to": "tracking", "reason": "clear"}]
+    assert r.rec.topic("/failsafe") == [{"from": "waiting", "to": "tracking", "reason": "clear", "code": "clear",
+                                         "codes": []}]
     (lp,) = r.rec.topic("/loop")
     assert lp["tick"] == 0 and lp["lateness_ms"] == 0.0 and lp["missed"] == 0 and lp["compute_us"] > 0
     assert r.healthy == 1
@@ -98,6 +99,8 @@ def test_stale_pose_sends_neutral_and_holds_then_resumes():
     out = r.tick_at(700)
     assert not out.hold and r.sent[-1].x != 0
     assert [f["to"] for f in r.rec.topic("/failsafe")] == ["tracking", "hold", "tracking"]
+    hold = r.rec.topic("/failsafe")[1]
+    assert (hold["code"], hold["codes"], r.rec.topic("/failsafe")[2]["code"]) == ("pose_stale", ["pose_stale"], "clear")
 
 
 def test_no_controller_before_the_first_pose():
@@ -105,7 +108,7 @@ def test_no_controller_before_the_first_pose():
     r.pose = None
     assert r.loop.tick(0) is None
     assert (r.sent[0].x, r.sent[0].y, r.sent[0].r) == (0, 0, 0)
-    assert not r.loop.ap.started and r.rec.topic("tick") == []
+    assert not r.loop.pilot.started and r.rec.topic("tick") == []
 
 
 def test_heartbeat_loss_is_judged_on_wall_time():

@@ -2,7 +2,7 @@
 
 Both pilots the control step drives define every member of the Pilot protocol themselves, with
 the protocol's signature (an inherited stub would silently return None); every registered
-controller has what the Autopilot uses of it; the schema's controller kinds are the registry's.
+controller has what the TrackingPilot uses of it; the schema's controller kinds are the registry's.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import pytest
 from auvftc.schema import Config, ControllerConfig
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
 from auvftc.service.calibration.plan import build_plan
-from auvftc.service.core.autopilot import CONTROLLERS, KINDS, Autopilot, make_controller
 from auvftc.service.core.interfaces import Controller, Pilot
+from auvftc.service.core.tracking import CONTROLLERS, KINDS, TrackingPilot, make_controller
 
 MEMBERS = [n for n, v in vars(Pilot).items() if callable(v) or isinstance(v, property)]
 MEMBERS = [n for n in MEMBERS if not n.startswith("_")]
@@ -26,7 +26,7 @@ ATTRIBUTES = list(Pilot.__annotations__)
 
 def _pilots() -> list[Pilot]:
     cfg = Config()
-    return [Autopilot(cfg), Autopilot(cfg, stick=True), ManoeuvrePilot(cfg, build_plan(cfg.calibrate))]
+    return [TrackingPilot(cfg), TrackingPilot(cfg, stick=True), ManoeuvrePilot(cfg, build_plan(cfg.calibrate))]
 
 
 def test_the_protocol_has_the_members_the_step_and_the_service_use():
@@ -34,7 +34,7 @@ def test_the_protocol_has_the_members_the_step_and_the_service_use():
     assert set(ATTRIBUTES) == {"offset", "velocity_ticks"}
 
 
-@pytest.mark.parametrize("cls", [Autopilot, ManoeuvrePilot])
+@pytest.mark.parametrize("cls", [TrackingPilot, ManoeuvrePilot])
 @pytest.mark.parametrize("name", MEMBERS)
 def test_each_pilot_defines_every_member_with_the_protocols_signature(cls, name):
     assert Pilot in cls.__mro__  # subclassed explicitly

@@ -1,7 +1,7 @@
 """The pose gate (innovation gating + relocation rule), coasting and the resume after a hold.
 
 Decoder cases feed MAVLink messages straight into ``PoseDecoder``; the autopilot cases tick an
-offline ``Autopilot``; the mission cases fly vehicle_realistic through the service's own pose
+offline ``TrackingPilot``; the mission cases fly vehicle_realistic through the service's own pose
 path (``tests/pose_mission.py``: plant + sensor frames + decoder + ControlLoop, ManualClock).
 """
 
@@ -16,8 +16,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.config import replace
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.frames import ned_to_geodetic
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.service.pose import PoseDecoder
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
@@ -83,12 +83,12 @@ def test_single_outlier_is_rejected_and_never_adopted():
         assert f.fix() is not None
     assert f.fix(dx=8.0) is None  # an 8 m outlier
     assert d.rejects["jump"] == 1 and d.gating is not None
-    assert any("rejected, coasting" in n for n in d.notes)
+    assert any(n.kind == "pose_gated" and "rejected, coasting" in n.text for n in d.notes)
     # then a silence longer than the pose timeout: the outlier is not adopted when it ends
     p = f.fix(dt_ms=2000)
     assert p is not None and p.x == pytest.approx(0.5 * f.ms / 1000) and p.epoch == 0
     assert d.gating is None and d.relocations == 0
-    assert any("agree with the prediction again" in n for n in d.notes)
+    assert any(n.kind == "pose_gate_clear" for n in d.notes)
 
 
 def test_a_burst_of_outliers_that_disagree_is_never_accepted():
@@ -112,9 +112,9 @@ def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
     assert k == 10 and f.ms - 400 == t_first + 1000  # 11 agreeing fixes over 1.0 s: accepted on the last
     p = accepted[k]
     assert p.epoch == 1 and d.relocations == 1
-    assert p.step == pytest.approx((3.0, 0.0, 0.0), abs=0.05)  # off the prediction, not off the old fix
+    assert p.jump == pytest.approx((3.0, 0.0, 0.0), abs=0.05)  # off the prediction, not off the old fix
     assert all(q is not None and q.epoch == 1 for q in accepted[k + 1:])  # the new place is the track now
-    assert any("relocation accepted: position +3.00" in n for n in d.notes)
+    assert any(n.kind == "relocation" and "position +3.00" in n.text for n in d.notes)
 
 
 def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_step():
@@ -124,8 +124,8 @@ def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_st
     out = [f.fix(dy=4.0) for _ in range(12)]
     assert out[0] is None and d.rejects["innovation"] >= 1
     p = next(q for q in out if q is not None)
-    assert p.epoch == 0 and p.step == (0.0, 0.0, 0.0) and d.relocations == 0  # no frame step
-    assert p.y == pytest.approx(4.0) and any("re-acquired after a silence" in n for n in d.notes)
+    assert p.epoch == 0 and p.jump == (0.0, 0.0, 0.0) and d.relocations == 0  # no frame step
+    assert p.y == pytest.approx(4.0) and any(n.kind == "pose_reacquired" for n in d.notes)
 
 
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
@@ -142,7 +142,7 @@ def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
     assert d.on_message(lpn(1100, 0.0, 0.0), 1100 * MS).psi == pytest.approx(0.2)  # fixes keep the good yaw
     for k in range(2, 14):  # the offset persists: 0.6 s later it is a relocation
         d.on_message(att(1000 + 50 * k, 1.2), (1000 + 50 * k) * MS)
-    assert d.relocations == 1 and d.latest.psi == pytest.approx(1.2) and d.latest.step[2] == pytest.approx(1.0)
+    assert d.relocations == 1 and d.latest.psi == pytest.approx(1.2) and d.latest.jump[2] == pytest.approx(1.0)
     assert d.gating is None
 
 
@@ -166,16 +166,16 @@ def test_gyro_gate_follows_any_turn_the_gyro_sees_and_keeps_a_compass_step_out()
     yaw = _turning(d, 3000, 8000, yaw, lambda ms: 0.1, lambda ms: math.radians(30))
     assert d.rejects["yaw_innovation"] == 250 and d.relocations == 0
     assert abs(math.remainder(d.latest.psi - yaw, math.tau)) < math.radians(1)  # the heading on the gyro
-    assert any("goes on on the gyro" in n for n in d.notes)
+    assert any(n.kind == "pose_gated" and "goes on on the gyro" in n.text for n in d.notes)
     _turning(d, 8000, 8100, yaw, lambda ms: 0.1)  # the step ends: taken at once
-    assert d.rejects["yaw_innovation"] == 250 and any("agrees with the gyro's heading again" in n for n in d.notes)
+    assert d.rejects["yaw_innovation"] == 250 and any(n.kind == "pose_gate_clear" for n in d.notes)
 
 
 def test_gyro_gate_takes_a_step_that_persists_as_a_relocation_and_loses_a_heading_it_cannot_place():
     d = local_decoder(**{"failsafe.yaw_relocation_s": 2.0})
     _turning(d, 0, 1000, 0.0, lambda ms: 0.0)
     _turning(d, 1000, 3100, 0.0, lambda ms: 0.0, lambda ms: 0.5)  # a new heading (an EKF yaw reset)
-    assert d.relocations == 1 and d.latest.step[2] == pytest.approx(0.5) and d.latest.psi == pytest.approx(0.5)
+    assert d.relocations == 1 and d.latest.jump[2] == pytest.approx(0.5) and d.latest.psi == pytest.approx(0.5)
     _turning(d, 3100, 4000, 0.0, lambda ms: 0.0, lambda ms: 0.5)
     assert d.relocations == 1 and d.latest.psi == pytest.approx(0.5)
     # yaws that jump about without agreeing: on the gyro for yaw_relocation_s, then no yaw at all
@@ -210,8 +210,8 @@ def test_mission_30_deg_yaw_step_for_5_s_leaves_the_true_heading_where_it_was():
 
 
 # ---------------------------------------------------------------------- autopilot
-def _pilot() -> Autopilot:
-    return Autopilot(replace(Config(), **{"trajectory.kind": "hold"}))
+def _pilot() -> TrackingPilot:
+    return TrackingPilot(replace(Config(), **{"trajectory.kind": "hold"}))
 
 
 def test_hold_propagates_the_observer_and_the_resume_keeps_nu_hat():
@@ -219,7 +219,7 @@ def test_hold_propagates_the_observer_and_the_resume_keeps_nu_hat():
     from that nu_hat (not 0) with eta_hat on the new measurement. Closed loop on the plant model,
     no noise (the paper's circle)."""
     cfg = Config()
-    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    ap, vehicle = TrackingPilot(cfg), SimulatedVehicle(cfg)
     dt = ap.dt
     for k in range(1000):  # 20 s tracking
         out = ap.tick(k * dt, vehicle.eta)

@@ -14,7 +14,7 @@ from pose_mission import Fault, fly, mission_config
 from auvftc import config as config_mod
 from auvftc.missions import offline
 from auvftc.schema import Config, SensorFault
-from auvftc.service.core.autopilot import KINDS, Autopilot
+from auvftc.service.core.tracking import KINDS, TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 from auvftc.tools.robustness.fault_effect import effects
 
@@ -60,7 +60,7 @@ def test_rejoin_starts_at_the_vehicle_and_ends_on_the_mission():
     needs), and joins the mission's within RAMP_PEAK x offset / limit (at most rejoin_max_s);
     the record (eta_d, e) is the mission's throughout."""
     cfg = Config()
-    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    ap, vehicle = TrackingPilot(cfg), SimulatedVehicle(cfg)
     dt = ap.dt
     for k in range(500):
         vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)
@@ -120,7 +120,7 @@ def test_a_saturated_resume_far_off_and_turned_away_settles_on_the_mission():
 def test_a_vehicle_resuming_far_off_goes_straight_for_the_mission():
     """Beyond failsafe.rejoin_max_m no rejoin ramp: the controller attacks the mission's error."""
     cfg = config_mod.replace(Config(), **{"failsafe.rejoin_max_m": 0.3})
-    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    ap, vehicle = TrackingPilot(cfg), SimulatedVehicle(cfg)
     dt = ap.dt
     for k in range(500):
         vehicle.step(dt, ap.tick(k * dt, vehicle.eta).tau)

@@ -10,13 +10,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.contract import EKF_POS_OK, EKF_UNINITIALIZED
 from auvftc.errors import CommandError
-from auvftc.service.app import ShutdownDeadline, check_log_dir
+from auvftc.service.app import check_log_dir
 from auvftc.service.authority import CONFLICT_QUIET_S, CommandAuthority
 from auvftc.service.messages import PoseSample
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.preflight import Backoff, result_name
 from auvftc.service.rates import RateMonitor
-from auvftc.service.vehicle import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, describe
+from auvftc.service.signals import ShutdownDeadline
+from auvftc.service.supervision import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor, describe
 
 LAT, LON = 473976000, 85000000
 GOOD = EKF_POS_OK | mavlink.EKF_ATTITUDE

@@ -2,7 +2,7 @@
 
 Each test feeds the step poses, freshness and link states as plain values at chosen instants and
 checks what it decided: track, coast or hold, the stick it hands out, the re-anchoring after a
-relocation, the late fixes it passes on. The pilot is the real Autopilot (a subclass that also
+relocation, the late fixes it passes on. The pilot is the real TrackingPilot (a subclass that also
 notes the late fixes it is given).
 """
 
@@ -15,7 +15,7 @@ import pytest
 
 from auvftc.config import replace
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.messages import PoseSample
 from auvftc.service.step import LINK_OK, NEUTRAL, ControlStep, LateFix, Link, PoseTiming
@@ -25,7 +25,7 @@ PERIOD = 20 * MS  # 50 Hz
 LATE = 50 * MS  # a fix older than this is late (2.5 intervals of a 20 ms stream)
 
 
-class NotingAutopilot(Autopilot):
+class NotingPilot(TrackingPilot):
     def __init__(self, cfg: Config):
         super().__init__(cfg, stick=True)
         self.lates: list[tuple] = []
@@ -37,11 +37,11 @@ class NotingAutopilot(Autopilot):
 
 def make(**changes) -> ControlStep:
     cfg = replace(Config(), **{"trajectory.kind": "hold", **changes})
-    return ControlStep(cfg, NotingAutopilot(cfg), Failsafe(cfg))
+    return ControlStep(cfg, NotingPilot(cfg), Failsafe(cfg))
 
 
-def pose(t_ns: int, x: float = 1.0, psi: float = 0.0, epoch: int = 0, step=(0.0, 0.0, 0.0)) -> PoseSample:
-    return PoseSample(t_ns, x, 0.0, psi, epoch=epoch, step=step)
+def pose(t_ns: int, x: float = 1.0, psi: float = 0.0, epoch: int = 0, jump=(0.0, 0.0, 0.0)) -> PoseSample:
+    return PoseSample(t_ns, x, 0.0, psi, epoch=epoch, jump=jump)
 
 
 def timing(yaw_ns: int | None, gating=None, psi: float = 0.0) -> PoseTiming:
@@ -162,9 +162,9 @@ def test_a_relocation_re_anchors_and_a_relocation_back_cancels_the_offset():
         r = s(k * PERIOD / 1e9, k * PERIOD, pose(k * PERIOD, epoch=3), LINK_OK)
         assert r.relocation is None and r.decision.track
     now = 3 * PERIOD
-    r = s(now / 1e9, now, pose(now, x=9.0, epoch=4, step=(8.0, -1.0, 0.1)), LINK_OK)
+    r = s(now / 1e9, now, pose(now, x=9.0, epoch=4, jump=(8.0, -1.0, 0.1)), LINK_OK)
     assert r.relocation is not None and r.relocation.shift
-    assert r.relocation.step.tolist() == [8.0, -1.0, 0.1]
+    assert r.relocation.jump.tolist() == [8.0, -1.0, 0.1]
     assert s.pilot.offset.tolist() == [8.0, -1.0, 0.0]  # the heading is never shifted
     assert r.relocation.offset.tolist() == [8.0, -1.0, 0.0]
     assert r.out.e[0] == pytest.approx(1.0)  # the reference moved with the pose: the error as before (1 m)
@@ -172,15 +172,15 @@ def test_a_relocation_re_anchors_and_a_relocation_back_cancels_the_offset():
     r = s(now / 1e9, now, pose(now, x=9.0, epoch=4), LINK_OK)
     assert r.relocation is None  # the same epoch: nothing to do
     now += PERIOD
-    r = s(now / 1e9, now, pose(now, epoch=5, step=(-8.3, 1.2, 0.0)), LINK_OK)  # back, within the noise
-    assert r.relocation.step[:2].tolist() == [-8.0, 1.0]
+    r = s(now / 1e9, now, pose(now, epoch=5, jump=(-8.3, 1.2, 0.0)), LINK_OK)  # back, within the noise
+    assert r.relocation.jump[:2].tolist() == [-8.0, 1.0]
     assert s.pilot.offset.tolist() == [0.0, 0.0, 0.0]
 
 
 def test_with_the_origin_configured_a_relocation_keeps_the_frame():
     s = make(**{"link.origin_lat_deg": 47.0, "link.origin_lon_deg": 8.0})
     s(0.0, 0, pose(0), LINK_OK)
-    r = s(0.02, PERIOD, pose(PERIOD, x=9.0, epoch=1, step=(8.0, 0.0, 0.0)), LINK_OK)
+    r = s(0.02, PERIOD, pose(PERIOD, x=9.0, epoch=1, jump=(8.0, 0.0, 0.0)), LINK_OK)
     assert r.relocation is not None and not r.relocation.shift
     assert s.pilot.offset.tolist() == [0.0, 0.0, 0.0]
 

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from auvftc import config as config_mod
 from auvftc.missions import offline
 from auvftc.schema import Config, SensorFault
-from auvftc.service.core.autopilot import KINDS, Autopilot
+from auvftc.service.core.tracking import KINDS, TrackingPilot
 from auvftc.service.core.velocity import VelocityReports
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
@@ -80,7 +80,7 @@ def test_a_stale_report_is_not_used():
 
 def _tracking(cfg: Config, velocity: bool, ticks: int = 300):
     """The paper's circle closed on the plant model; the report is the true velocity in NED."""
-    ap, vehicle = Autopilot(cfg), SimulatedVehicle(cfg)
+    ap, vehicle = TrackingPilot(cfg), SimulatedVehicle(cfg)
     out = None
     for k in range(ticks):
         nu, psi = vehicle.nu, vehicle.eta[2]
@@ -130,7 +130,7 @@ def test_the_loop_logs_which_velocity_the_law_uses():
 
     cfg = config_mod.replace(Config(), **{"trajectory.kind": "hold", "observer.velocity_source": "vehicle"})
     clock, rec, reports = ManualClock(), FakeRecorder(), VelocityReports(cfg)
-    ap = Autopilot(cfg, stick=True)
+    ap = TrackingPilot(cfg, stick=True)
     loop = ControlLoop(cfg, clock, ap, Failsafe(cfg), pose=lambda: PoseSample(clock.now_ns(), 1.0, 0.0, 0.0),
                        vehicle=VehicleStatus(heartbeat_t=0.0, armed=True, custom_mode=19), send=lambda m: None,
                        recorder=rec, wall=lambda: 0.0, velocity=reports.latest)

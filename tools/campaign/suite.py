@@ -12,7 +12,7 @@ from typing import Any, Literal
 import numpy as np
 
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import KINDS as CONTROLLERS
+from auvftc.service.core.tracking import KINDS as CONTROLLERS
 
 TUNE_WEIGHTS = ("chatter", "chatter_moment", "saturation")
 CAMPAIGN_KEYS = ("scenarios", "controllers", "seeds", "draws", "seed", "set", "perturbations", "tune", "gains",

@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from auvftc.contract import MODE_MANUAL, STICK_MAX
+from auvftc.contract import STICK_MAX
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ThrustersConfig
+from auvftc.service import decode
 
-_ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
-_MSG = {"HEARTBEAT": 0, "ATTITUDE": 30, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33}
+_MSG = {name: decode.msg_id(name) for name in ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")}
 
 
 @dataclass
@@ -39,14 +39,26 @@ class Flight:
     axis_v: list[np.ndarray] = field(default_factory=list)  # ... and values (yaw: ATTITUDE's rate)
 
 
-
 def _retime(log_s: np.ndarray, boot_ms: np.ndarray) -> np.ndarray:
-    """Sample times on the log clock from the vehicle's ``time_boot_ms`` (no receive jitter):
-    per boot (``time_boot_ms`` going back = a reboot) the median log - boot offset."""
+    """Sample times on the log clock from the vehicle's ``time_boot_ms`` (no receive jitter): the
+    median log - boot offset per stretch of one continuous vehicle clock, split where the
+    service's rule sees a reboot or a clock step (``decode.discontinuity``, on the log clock);
+    the uint32 wrap is unwrapped."""
     if len(boot_ms) == 0 or not np.any(boot_ms):
         return log_s
-    boot = boot_ms / 1e3
-    starts = np.flatnonzero(np.diff(boot) < -1.0) + 1
+    boot = np.empty(len(boot_ms))
+    starts = []
+    newest, t_newest, unwrap = int(boot_ms[0]), float(log_s[0]), 0
+    for i, raw in enumerate(boot_ms.astype(np.int64).tolist()):
+        gap = decode.stamp_gap(newest, raw)
+        if i and decode.discontinuity(gap, raw, max(0.0, log_s[i] - t_newest) * 1e3) is not None:
+            starts.append(i)
+            newest, t_newest, unwrap = raw, float(log_s[i]), 0
+        elif gap > 0:
+            if raw < newest:
+                unwrap += decode.BOOT_WRAP_MS  # (the wrap: the gap is positive across it)
+            newest, t_newest = raw, float(log_s[i])
+        boot[i] = (raw + unwrap) / 1e3
     out = np.empty_like(log_s)
     for seg in np.split(np.arange(len(boot)), starts):
         out[seg] = boot[seg] + np.median(log_s[seg] - boot[seg])
@@ -148,7 +160,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
         r = np.interp(t_nu, att_t, yawspeed)
         velocity_source += ", ATTITUDE yaw/yawspeed"
     elif velocity_source and len(gpi[0]) >= 20:
-        hdg = np.where(gpi[3] == 65535, np.nan, np.radians(gpi[3] / 100.0))
+        hdg = np.where(gpi[3] == decode.HDG_UNKNOWN, np.nan, np.radians(gpi[3] / 100.0))
         ok = np.isfinite(hdg)
         psi = np.interp(t_nu, gpi[0][ok], np.unwrap(hdg[ok]))
         r = np.gradient(_smooth_irregular(t_nu, psi), t_nu)
@@ -174,7 +186,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
                                    "/pose (noisier)")
     hb = msgs[_MSG["HEARTBEAT"]]
     hb_t = np.array([t for t, _ in hb], dtype=float)
-    hb_active = np.array([bool(m.base_mode & _ARMED) and m.custom_mode == MODE_MANUAL for _, m in hb], dtype=bool)
+    hb_active = np.array([decode.heartbeat(m).active for _, m in hb], dtype=bool)
     hb_t, hb_active = _sorted_unique(hb_t, hb_active)
     axis_t = [t_nu, t_nu, t_nu]
     axis_v = [nu[:, 0], nu[:, 1], nu[:, 2]]

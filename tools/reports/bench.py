@@ -10,7 +10,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``load_start``, ``load_end``: ``os.getloadavg()`` when the bench began and ended.
 - ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
   GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
-  ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
+  ``TrackingPilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
   recorder process writing a temporary MCAP, as in the service: the tick pays only the
   non-blocking hand-off), ticks back to back (the process may fall behind and drop then).
   ``tick_us_paced``: the same with a 2 ms idle (not timed) between ticks, as the real loop idles
@@ -61,7 +61,7 @@ import numpy as np
 from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import KINDS
+from auvftc.service.core.tracking import KINDS
 from auvftc.tools.metrics import percentiles
 from auvftc.tools.reports.bench_campaign import bench_campaign
 from auvftc.tools.reports.bench_sitl import bench_live, bench_realtime, run_sitl, sitl_config
@@ -86,10 +86,10 @@ def pct(samples_ns: list[int] | np.ndarray, scale: float = 1e3) -> dict[str, flo
 
 def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
     """Measured poses of a closed-loop run (so the benchmark sees realistic, moving states)."""
-    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.service.core.tracking import TrackingPilot
     from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
-    ap, veh = Autopilot(cfg), SimulatedVehicle(cfg)
+    ap, veh = TrackingPilot(cfg), SimulatedVehicle(cfg)
     poses = []
     for k in range(n):
         eta = veh.eta.copy()
@@ -100,9 +100,9 @@ def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
 
 def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[str, Any]:
     """compute + advance of one controller on a replayed pose sequence."""
-    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.service.core.tracking import TrackingPilot
 
-    ap = Autopilot(cfg, kind)
+    ap = TrackingPilot(cfg, kind)
     ap.start(0.0, poses[0])
     ctrl, ref = ap.ctrl, ap.reference
     samples = []
@@ -143,8 +143,8 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     """
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from auvftc.service.core.autopilot import Autopilot
     from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic
+    from auvftc.service.core.tracking import TrackingPilot
     from auvftc.service.io.recorder import Recorder
     from auvftc.service.io.topics import loop_message
 
@@ -161,7 +161,7 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     service = mavlink.MAVLink(None, 255, 191)
     full_scale = np.array(cfg.actuation.full_scale, dtype=float)
     limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
-    ap = Autopilot(cfg)
+    ap = TrackingPilot(cfg)
     samples = []
     clock = time.perf_counter_ns
     with tempfile.TemporaryDirectory() as d:

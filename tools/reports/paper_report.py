@@ -17,7 +17,7 @@ import numpy as np
 
 from auvftc import config
 from auvftc.missions.offline import SimulationResult, run
-from auvftc.service.core.autopilot import KINDS as CONTROLLERS
+from auvftc.service.core.tracking import KINDS as CONTROLLERS
 
 PAPER_TABLE3 = {"paper": (0.0427, 0.0565, 0.0463), "dsc": (0.0611, 0.0584, 0.0883)}
 

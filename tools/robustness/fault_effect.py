@@ -22,8 +22,8 @@ from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.missions import offline as simulate
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import KINDS
 from auvftc.service.core.frames import wrap
+from auvftc.service.core.tracking import KINDS
 
 
 def effects(cfg: Config, settle_s: float = 15.0) -> list[dict]:

@@ -1,18 +1,15 @@
-"""What the vehicle says about itself, as a pure state machine: messages in, notes out.
+"""Supervision of the vehicle: what it says about itself, as a pure state machine, messages in,
+notes out (the messages decoded by ``decode``).
 
 :class:`VehicleMonitor` reads the vehicle's own messages (no socket, no clock: the caller
 passes the wall time) and keeps
 
 - the :class:`~auvftc.service.loop.VehicleStatus` the control loop reads (HEARTBEAT time,
   armed, custom mode);
-- the vehicle's clock, per stamped stream (message id: ``time_boot_ms``, and TIMESYNC's ``tc1``):
-  a stamp more than ``CLOCK_STEP_MS`` behind the stream's newest one, or that many ms further on
-  than our clock went since that one arrived (not across the uint32 wrap), is a discontinuity.
-  It is a **reboot** when it goes back to a time the vehicle can have counted since the stream
-  fell silent (new stamp <= the silence + ``REBOOT_SLACK_MS``: a rebooted vehicle stops talking
-  before it starts counting again): the vehicle counts as disarmed and in no mode until its next
-  HEARTBEAT says otherwise, and every stream's history starts again. Anything else (a step
-  either way while the stream kept arriving) is a **clock step**: logged, and the stream's stamps
+- the vehicle's clock, per stamped stream (message id: ``time_boot_ms``, and TIMESYNC's ``tc1``),
+  judged by ``decode.discontinuity``: after a **reboot** the vehicle counts as disarmed and in no
+  mode until its next HEARTBEAT says otherwise, and every stream's history starts again; after a
+  **clock step** (a step either way while the stream kept arriving): logged, and the stream's stamps
   are re-based from then on (:meth:`VehicleMonitor.on_message` rewrites them in the message) so
   that they go on from its newest one as our clock did: the decoder, the clock estimate and the
   delay line downstream see one continuous vehicle clock (docs/mavlink.md);
@@ -26,7 +23,7 @@ passes the wall time) and keeps
   ``ORIGIN_MOVE_M``, or the EKF flags losing ``EKF_POS_HORIZ_ABS``. (A step of the position
   itself is the pose gate's: ``pose.PoseDecoder``, its relocation rule.)
 
-Each call returns a list of :class:`Note` for the caller to act on (log, stderr, hold).
+Each call returns a list of ``codes.Note`` for the caller to act on (log, stderr, hold).
 """
 
 from __future__ import annotations
@@ -38,48 +35,18 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc.contract import EKF_POS_OK, EKF_UNINITIALIZED
+from auvftc.service import decode
+from auvftc.service.codes import Code, Note
 from auvftc.service.core.frames import geodetic_to_ned
 from auvftc.service.loop import VehicleStatus
 
-CLOCK_STEP_MS = 1000  # a stream's stamp this far back (beyond reordering), or on (beyond jitter): a discontinuity
-REBOOT_SLACK_MS = 1000  # a rebooted vehicle's first stamp is at most its stream's silence + this (link jitter)
-BOOT_WRAP_MS = 2**32  # time_boot_ms is uint32 (wraps after 49.7 days)
-WRAP_NEAR_MS = 60_000  # a stamp this close below the wrap followed by one this close above it: the wrap
 ORIGIN_MOVE_M = 0.5  # GPS_GLOBAL_ORIGIN / HOME_POSITION moved further than this = a reset
 GPS_FIX_3D = 3
 
-# kinds of Note
-REBOOT, STATUSTEXT, RESET, CLOCK_STEP = "reboot", "statustext", "reset", "clock_step"
-
-
-@dataclass(frozen=True)
-class Note:
-    """Something the caller acts on.
-
-    ``kind``: ``reboot`` (re-request streams), ``statustext`` (a vehicle message), ``reset``
-    (origin change or position step: hold until :attr:`VehicleMonitor.position_ok`),
-    ``clock_step`` (a stream's stamps stepped and are re-based: log it).
-    ``screen``: show on stderr.
-    """
-
-    kind: str
-    text: str
-    level: str = "info"
-    screen: bool = True
-
-
-def severity_level(severity: int) -> str:
-    """MAV_SEVERITY -> log level name."""
-    if severity <= mavlink.MAV_SEVERITY_ERROR:
-        return "error"
-    return "warning" if severity == mavlink.MAV_SEVERITY_WARNING else "info"
-
-
-def text_field(value: Any) -> str:
-    """A MAVLink char[] field as str (pymavlink gives str or bytes, NUL padded)."""
-    if isinstance(value, bytes):
-        value = value.decode("utf-8", "replace")
-    return str(value).split("\x00", 1)[0]
+# the kinds of its notes (``codes.Note``): ``vehicle_reboot`` (re-request streams), ``statustext`` (a
+# vehicle message), ``origin_reset`` (origin change or position step: hold until
+# VehicleMonitor.position_ok), ``clock_step`` (a stream's stamps stepped and are re-based: log it)
+REBOOT, STATUSTEXT, RESET, CLOCK_STEP = Code.VEHICLE_REBOOT, Code.STATUSTEXT, Code.ORIGIN_RESET, Code.CLOCK_STEP
 
 
 @dataclass
@@ -153,17 +120,17 @@ class VehicleMonitor:
         if boot_ms is not None:
             shift = self._check_stamp(m.get_msgId(), int(boot_ms), wall_s, t_ns, notes)
             if shift:
-                m.time_boot_ms = (int(boot_ms) + shift) % BOOT_WRAP_MS
+                m.time_boot_ms = (int(boot_ms) + shift) % decode.BOOT_WRAP_MS
         elif kind == "TIMESYNC" and isinstance(m.tc1, int) and m.tc1 > 0:  # a reply: the vehicle's time [ns]
             shift = self._check_stamp(m.get_msgId(), m.tc1 // 1_000_000, wall_s, t_ns, notes, wraps=False)
             if shift:
                 m.tc1 += shift * 1_000_000
         if kind == "HEARTBEAT":
+            hb = decode.heartbeat(m)
             self.status.heartbeat_t = wall_s
-            self.status.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.status.custom_mode = m.custom_mode
+            self.status.armed, self.status.custom_mode = hb.armed, hb.custom_mode
         elif kind == "STATUSTEXT":
-            notes += self._statustext(int(m.severity), text_field(m.text), wall_s)
+            notes += self._statustext(int(m.severity), decode.text_field(m.text), wall_s)
         elif kind == "EKF_STATUS_REPORT":
             notes += self._ekf(int(m.flags))
         elif kind == "GPS_RAW_INT":
@@ -198,19 +165,18 @@ class VehicleMonitor:
         if s is None:
             self._streams[msg_id] = _Stream(raw, wall_s, t_ns)
             return 0
-        gap = raw - s.raw
-        if wraps and s.raw > BOOT_WRAP_MS - WRAP_NEAR_MS and raw < WRAP_NEAR_MS:
-            gap += BOOT_WRAP_MS  # the 49.7-day wrap, not a reboot
+        gap = decode.stamp_gap(s.raw, raw, wraps)
         ours = max(0.0, wall_s - s.wall_s) * 1e3  # how long our clocks say it was [ms]: lockstep's is sim time
         if t_ns is not None and s.t_ns is not None:
             ours = max(ours, (t_ns - s.t_ns) / 1e6)
-        if -CLOCK_STEP_MS <= gap <= ours + CLOCK_STEP_MS:
+        kind = decode.discontinuity(gap, raw, ours)
+        if kind is None:
             if gap > 0:
                 s.raw, s.wall_s, s.t_ns, s.gap = raw, wall_s, t_ns, gap
             return s.shift  # (a stamp behind the newest: reordering, the decoder's to judge)
-        name = mavlink.mavlink_map[msg_id].msgname if msg_id in mavlink.mavlink_map else str(msg_id)
+        name = decode.msg_name(msg_id)
         field_name = "tc1" if name == "TIMESYNC" else "time_boot_ms"
-        if gap < 0 and raw <= ours + REBOOT_SLACK_MS:
+        if kind == REBOOT:
             self._streams = {msg_id: _Stream(raw, wall_s, t_ns)}
             self.reboots += 1
             was = "armed" if self.status.armed else "disarmed"
@@ -239,7 +205,7 @@ class VehicleMonitor:
 
     def _statustext(self, severity: int, text: str, wall_s: float) -> list[Note]:
         self.statustexts += 1
-        level = severity_level(severity)
+        level = decode.severity_level(severity)
         important = severity <= mavlink.MAV_SEVERITY_WARNING
         if important:
             self.last_warning = (wall_s, text)

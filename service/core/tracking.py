@@ -6,7 +6,7 @@ identical inputs. Failsafe *decisions* are the caller's; here ``hold=True`` mean
 output, no NN adaptation, no integrator growth, and the observer (6) dead-reckons through the
 hold with the neutral wrench actually applied (``measured=True``: corrected by the pose as
 usual), so that the resume starts from the propagated nu_hat, not from nu_hat = 0.
-The resume after a hold rejoins the mission (:meth:`Autopilot._start_rejoin`): the reference
+The resume after a hold rejoins the mission (:meth:`TrackingPilot._start_rejoin`): the reference
 the controller tracks starts at the pose the vehicle resumed at and converges to the mission's
 on a smooth (quintic) ramp no faster than ``failsafe.rejoin_speed_mps`` / ``rejoin_rate_dps``
 on top of the mission's own motion, but over ``rejoin_max_s`` at most (faster from farther off),
@@ -15,13 +15,13 @@ that knocks the heading), and with no NN adaptation while it runs; the record (`
 ``e``) stays the mission's.
 ``coast=True`` (no fix to trust: the pose gate rejects them, or a position dropout): the
 controller runs on the observer's prediction (eta = eta_hat, with the measured yaw if
-``coast_yaw``; no NN adaptation). :meth:`Autopilot.relocate`
+``coast_yaw``; no NN adaptation). :meth:`TrackingPilot.relocate`
 re-anchors after a relocation the pose gate accepted. A non-finite value anywhere in the
 computation yields neutral output and leaves the state untouched. With ``taken`` (the instants
 the measurement describes) and ``observer.delay_compensation``, a late sample corrects the observer
 at its own time and the law acts on the pose predicted to when the setpoint takes effect
 (:mod:`delay`). ``velocity`` (the vehicle's own report, NED vn, ve and the yaw rate) replaces or
-blends into nu_hat before the law (``observer.velocity_source``; :meth:`Autopilot._use_velocity`).
+blends into nu_hat before the law (``observer.velocity_source``; :meth:`TrackingPilot._use_velocity`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import numpy as np
 from auvftc.schema import Config
 from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController, nominal_model
-from auvftc.service.core.delay import DelayLine, model_predictor
+from auvftc.service.core.delay import PoseDelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, vec3, wrap_float
 from auvftc.service.core.interfaces import Controller, Pilot
 from auvftc.service.core.thrusters import actuator
@@ -86,7 +86,7 @@ def make_controller(cfg: Config, kind: str | None = None) -> Controller:
     return CONTROLLERS[kind or cfg.controller.kind](cfg)
 
 
-class Autopilot(Pilot):
+class TrackingPilot(Pilot):
     """Owns the reference, the controller (with its observer) and the saturation: the tracking
     :class:`~auvftc.service.core.interfaces.Pilot`."""
 
@@ -117,7 +117,7 @@ class Autopilot(Pilot):
         self.velocity_ticks: Counter[str] = Counter()  # tracking ticks per velocity used (vehicle/blend configured)
         self._nominal = obs.model == "nominal"
         self._dated = obs.delay_compensation  # samples have their own instants (else: taken as fresh)
-        self.delay = DelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
+        self.delay = PoseDelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
                                        cfg.failsafe.max_speed_mps)
@@ -171,7 +171,7 @@ class Autopilot(Pilot):
 
     def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
         """An out-of-order sample taken at ``taken`` [s], a position (x, y) or a yaw (psi,): the
-        next tracking tick replays the observer from its own instant (:meth:`delay.DelayLine.late`;
+        next tracking tick replays the observer from its own instant (:meth:`delay.PoseDelayLine.late`;
         without delay compensation, or before the start, it is not used)."""
         if self.delay is not None and self._dated and self.started:
             self.delay.late(taken, value, yaw)
