@@ -25,9 +25,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from auvftc.schema import Config
 from auvftc.service.core.controller import ControlTerms, _f3, hold_step, kinetic, nominal_model
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
+from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import RefSample
@@ -55,7 +55,7 @@ class PIDController:
     def xi2(self) -> np.ndarray:
         return np.zeros(3)
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: LawSections):
         p = cfg.controller.pid
         wn, zeta = np.array(p.wn), np.array(p.zeta)
         self.model = nominal_model(cfg)

@@ -44,9 +44,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from auvftc.schema import Config
 from auvftc.service.core.command_filter import CommandFilter, FilterGains, filter_rate, filter_step
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
+from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, NNWeights, ObserverGains, innovation, observer_step
 from auvftc.service.core.rbf import RBF
@@ -105,7 +105,7 @@ class LawTerms(NamedTuple):
     tau: Vec3
 
 
-def nominal_model(cfg: Config) -> VesselModel:
+def nominal_model(cfg: LawSections) -> VesselModel:
     """The controller's model (the ``model`` section): M_hat is its inertia, not the paper's
     scalar m; with ``controller.nominal_model`` its damping and Coriolis terms too."""
     return VesselModel.from_config(cfg.model)
@@ -243,7 +243,7 @@ class PaperController:
 
     name = "paper"
 
-    def __init__(self, cfg: Config, *, compensation: bool = True, fractional: bool = True):
+    def __init__(self, cfg: LawSections, *, compensation: bool = True, fractional: bool = True):
         c, o = cfg.controller, cfg.observer
         self.model = nominal_model(cfg)
         self.nominal = c.nominal_model
@@ -432,7 +432,7 @@ class DSCController(PaperController):
 
     name = "dsc"
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: LawSections):
         super().__init__(cfg, compensation=False, fractional=False)
         own = cfg.controller.dsc
         if own.k1 is not None:

@@ -6,6 +6,10 @@ kinds of ``tracking.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the c
 ``auvftc calibrate``'s manoeuvre pilot (``service/calibration/manoeuvres.py``). Both pilots
 subclass :class:`Pilot` and define every member themselves (a test checks it), so nothing
 probes a pilot or a controller for what it has.
+
+``LawSections`` and ``PilotSections``: the configuration sections a controller and the tracking
+pilot read, and nothing else (a ``schema.Config`` is both; tests/unit/test_pilots.py builds them
+from those sections alone).
 """
 
 from __future__ import annotations
@@ -17,10 +21,46 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 
 if TYPE_CHECKING:  # (the tracking pilot and the controllers import this module)
+    from auvftc.schema import (
+        ActuationConfig,
+        ControllerConfig,
+        FailsafeConfig,
+        ModelConfig,
+        ObserverConfig,
+        TrajectoryConfig,
+    )
     from auvftc.service.core.controller import ControlTerms
     from auvftc.service.core.observer import NNObserver
     from auvftc.service.core.tracking import TickOutput
     from auvftc.service.core.trajectory import RefSample
+
+
+class LawSections(Protocol):
+    """What a control law reads of the configuration: its gains (``controller``, ``observer``),
+    the nominal model (``model``) and the saturation and anti-windup (``actuation``)."""
+
+    @property
+    def controller(self) -> ControllerConfig: ...
+
+    @property
+    def observer(self) -> ObserverConfig: ...
+
+    @property
+    def model(self) -> ModelConfig: ...
+
+    @property
+    def actuation(self) -> ActuationConfig: ...
+
+
+class PilotSections(LawSections, Protocol):
+    """What the tracking pilot reads besides its law's: the mission (``trajectory``) and of
+    ``failsafe`` the rejoin after a hold (``rejoin_*``) and the speed bound (``max_speed_mps``)."""
+
+    @property
+    def trajectory(self) -> TrajectoryConfig: ...
+
+    @property
+    def failsafe(self) -> FailsafeConfig: ...
 
 
 @runtime_checkable

@@ -34,18 +34,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvftc.schema import Config
 from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController, nominal_model
 from auvftc.service.core.delay import PoseDelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, vec3, wrap_float
-from auvftc.service.core.interfaces import Controller, Pilot
+from auvftc.service.core.interfaces import Controller, LawSections, Pilot, PilotSections
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
 # the controller registry: ``controller.kind`` (schema.py's Literal, checked against it by a test),
 # the --controller choices, campaign suites and the tests read it; the first is the default
-CONTROLLERS: dict[str, Callable[[Config], Controller]] = {
+CONTROLLERS: dict[str, Callable[[LawSections], Controller]] = {
     "paper": PaperController, "dsc": DSCController, "pid": PIDController}
 KINDS: tuple[str, ...] = tuple(CONTROLLERS)
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
@@ -82,7 +81,7 @@ class TickOutput:
     # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
 
 
-def make_controller(cfg: Config, kind: str | None = None) -> Controller:
+def make_controller(cfg: LawSections, kind: str | None = None) -> Controller:
     return CONTROLLERS[kind or cfg.controller.kind](cfg)
 
 
@@ -90,7 +89,7 @@ class TrackingPilot(Pilot):
     """Owns the reference, the controller (with its observer) and the saturation: the tracking
     :class:`~auvftc.service.core.interfaces.Pilot`."""
 
-    def __init__(self, cfg: Config, kind: str | None = None, *, stick: bool = False):
+    def __init__(self, cfg: PilotSections, kind: str | None = None, *, stick: bool = False):
         """``stick``: the actuator is a MANUAL_CONTROL stick turned into force by the
         ``actuation`` map (integer -1000..1000); each tick solves for the stick and the observer
         and anti-windup see the wrench that stick really produces, not the request."""

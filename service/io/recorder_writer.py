@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from auvftc import __version__
 from auvftc.schema import RecorderConfig
+from auvftc.service.codes import Code
 from auvftc.service.io.topics import (
     TOPICS,
     log_message,
@@ -216,7 +217,7 @@ class LogWriter:
             if drops > self._reported_drops and self.file.first_t_ns is not None:
                 log_ns = self.file.last_t_ns  # already log time
                 data = encode(log_message(log_ns, f"recorder dropped {drops - self._reported_drops} messages",
-                                          "warning", name="recorder"))
+                                          "warning", name="recorder", code=Code.RECORDER_DROPPED))
                 self.file.add("/log", log_ns, data)
                 self._tap("/log", log_ns, data)
                 self._reported_drops = drops

@@ -114,7 +114,7 @@ def test_fault_cases(tmp_path: Path) -> None:
     # restarted plant sent (the service's log: after the longest silence of the link)
     assert len(rb["reboot_detected_s"]) == 1, rb
     s = _service_log(tmp_path / "reboot")
-    t_det = next(t for t, p in s.payloads("/log") if "vehicle reboot detected" in p["message"])
+    t_det = next(t for t, p in s.payloads("/log") if p["code"] == "vehicle_reboot")
     frames = _frames(s, {p["name"] for _, p in s.payloads("/mavlink/in")})
     gap = int(np.argmax(np.diff(frames)))
     assert frames[gap + 1] - frames[gap] >= 1.5e9  # the plant was down (the harness waited 2 s)

@@ -268,8 +268,8 @@ def test_foreign_traffic_is_ignored_and_counted(relay_run):
     assert stats["conflicts"] >= 30
     pose = logread.series(scan, "/pose")
     assert np.max(np.abs(pose["x"])) < 100  # the 900 m fix of sysid 42 never reached the loop
-    logs = [p["message"] for _, p in scan.payloads("/log")]
-    assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)
+    logs = [(p["code"], p["message"]) for _, p in scan.payloads("/log")]
+    assert any(code == "command_conflict" and "42/190" in text for code, text in logs)
 
 
 # ---------------------------------------------------------------------- transports

@@ -252,8 +252,9 @@ def test_refused_arm_retried_ready_waits_for_ekf_origin_reset_and_two_sigints(tm
     scan = logread.scan(log)
     xs = list(logread.series(scan, "/pose")["x"])
     assert max(abs(x) for x in xs) < 1.0, "the pose carries the dead-reckoning offset or the reset step"
-    logs = [p["message"] for _, p in scan.payloads("/log")]
-    assert REASON in logs and any("re-anchored" in text for text in logs)
+    logs = [(p["code"], p["message"]) for _, p in scan.payloads("/log")]
+    assert ("statustext", REASON) in logs and [c for c, _ in logs].count("default_model") == 1
+    assert [c for c, _ in logs if c in ("origin_reset", "reanchor")] == ["origin_reset", "reanchor"]
     # the service's own record: hold (no pose) across the reset, neutral sent all along it
     transitions = [(t, p["to"], p["reason"]) for t, p in scan.payloads("/failsafe")]
     hold = next((t, to) for t, to, why in transitions if to == "hold" and "pose_missing" in why)

@@ -8,11 +8,14 @@ controller has what the TrackingPilot uses of it; the schema's controller kinds 
 from __future__ import annotations
 
 import inspect
+import math
 import typing
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from auvftc import config as config_mod
 from auvftc.schema import Config, ControllerConfig
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
 from auvftc.service.calibration.plan import build_plan
@@ -64,7 +67,7 @@ def test_each_pilot_has_the_attributes_and_ticks_a_hold(pilot):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_every_registered_controller_has_what_the_autopilot_uses(kind):
+def test_every_registered_controller_has_what_the_tracking_pilot_uses(kind):
     c = make_controller(Config(), kind)
     assert isinstance(c, Controller) and c.name == kind
     assert isinstance(c.adapt, bool) and c.xi1.shape == (3,) and c.xi2.shape == (3,)
@@ -75,3 +78,19 @@ def test_the_schemas_controller_kinds_are_the_registrys():
     kinds = typing.get_args(typing.get_type_hints(ControllerConfig)["kind"])
     assert kinds == KINDS == tuple(CONTROLLERS)
     assert ControllerConfig().kind == KINDS[0]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_pilot_and_its_controller_run_on_their_sections_alone(kind):
+    """A controller reads only controller, observer, model, actuation (interfaces.LawSections);
+    the tracking pilot those, trajectory and failsafe (PilotSections): built from those sections
+    alone (nothing else of the Config to reach), each flies as it does from the whole Config."""
+    cfg = config_mod.load(config_mod.resolve_path("vehicle_realistic"))
+    law = SimpleNamespace(controller=cfg.controller, observer=cfg.observer, model=cfg.model, actuation=cfg.actuation)
+    sections = SimpleNamespace(**vars(law), trajectory=cfg.trajectory, failsafe=cfg.failsafe)
+    assert make_controller(law, kind).name == kind
+    a, b = TrackingPilot(cfg, kind, stick=True), TrackingPilot(sections, kind, stick=True)
+    for k in range(50):
+        eta = (0.1 * math.sin(0.1 * k), 0.02 * k, 0.01 * k)
+        oa, ob = a.tick(k * 0.02, eta, hold=10 <= k < 20), b.tick(k * 0.02, eta, hold=10 <= k < 20)
+        assert oa.stick.tolist() == ob.stick.tolist() and oa.tau.tolist() == ob.tau.tolist()

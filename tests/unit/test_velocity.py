@@ -143,6 +143,7 @@ def test_the_loop_logs_which_velocity_the_law_uses():
     logs = [p["message"] for p in rec.topic("/log")]
     assert logs == ["velocity: the vehicle's report in use (vehicle)",
                     "velocity: no fresh vehicle report, the observer's nu_hat in use"]
+    assert [p["code"] for p in rec.topic("/log")] == ["velocity_source"] * 2
     assert ap.velocity_ticks == {"vehicle": 45, "observer": 15}
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from auvftc import config as config_mod
 from auvftc.procs import Plant, ServiceProc
+from auvftc.service.codes import Code
 from auvftc.tools.metrics import rms
 from auvftc.tools.robustness.cases import (
     BASE,
@@ -143,7 +144,7 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     def payloads(topic: str) -> list[tuple[int, dict[str, Any]]]:
         return [(t - off, p) for t, p in s.payloads(topic)]
 
-    events = [(t, p["from"], p["to"], p["reason"]) for t, p in payloads("/failsafe")]
+    events = [(t, p["from"], p["to"], p["reason"]) for t, p in payloads("/failsafe")]  # (reason: the codes)
     err = [(t, math.hypot(p["x"], p["y"]), p["psi"]) for t, p in payloads("/tracking_error")
            if p["x"] is not None and p["y"] is not None and p["psi"] is not None]
     ref = t_fault0_ns if t_fault0_ns is not None else t_track_ns
@@ -157,8 +158,8 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     neutral = [e for e in events if e[2] in ("hold", "stopped") and e[0] >= t_track_ns]
     neutral_in_fault = [e for e in neutral if t_fault0_ns is not None and t_fault0_ns <= e[0] <= fault_end + 2e9]
     back = [e for e in events if e[2] == "tracking" and neutral and e[0] > neutral[0][0]]
-    reboots = [t for t, p in payloads("/log") if "vehicle reboot detected" in p.get("message", "")]
-    clock_steps = [t for t, p in payloads("/log") if "vehicle clock step:" in p.get("message", "")]  # (not "stepped")
+    reboots = [t for t, p in payloads("/log") if p.get("code") == Code.VEHICLE_REBOOT]
+    clock_steps = [t for t, p in payloads("/log") if p.get("code") == Code.CLOCK_STEP]  # (not the estimate's step)
     loop = payloads("/loop")
     late = np.array([p["lateness_ms"] for t, p in loop if t >= t_track_ns]) if loop else np.zeros(0)
     return {
