@@ -79,10 +79,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import time
 from collections.abc import Callable, Coroutine, Sequence
-from pathlib import Path
 from typing import Any
 
 from auvftc import config as config_mod
@@ -101,11 +99,12 @@ from auvftc.service.events import EventLog
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.gcwatch import GcWatch
 from auvftc.service.heartbeat import heartbeats
+from auvftc.service.inputs import check_inputs
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
-from auvftc.service.io.signing import load_key, open_signing
+from auvftc.service.io.signing import open_signing
 from auvftc.service.lockstep import StepMarkers
 from auvftc.service.loop import ControlLoop
 from auvftc.service.origin import FrameAnchor
@@ -117,18 +116,6 @@ from auvftc.service.step import NEUTRAL
 from auvftc.service.streams import Streams
 from auvftc.service.supervision import CLOCK_STEP, REBOOT, RESET, STATUSTEXT, VehicleMonitor
 from auvftc.service.vehicle_time import STAMPED, VehicleTime
-
-
-def check_log_dir(directory: str) -> None:
-    """The recorder's directory exists or can be created, and is writable (CommandError)."""
-    d = Path(directory).absolute()
-    probe = d
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CommandError(f"cannot write logs to {directory}: Not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CommandError(f"cannot write logs to {directory}: Permission denied")
 
 
 class Service:
@@ -147,9 +134,7 @@ class Service:
         lc = cfg.link
         # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
         self.endpoint = parse_connection(lc.connection)
-        if lc.signing_key_file:
-            load_key(lc.signing_key_file)
-        check_log_dir(cfg.recorder.directory)
+        check_inputs(cfg)  # the signing key, the log directory (auvftc run --check-config: the same)
         self.lockstep = lockstep
         self.duration_s = duration_s
         self.run_name = run_name
@@ -262,7 +247,7 @@ class Service:
         self._spawn(heartbeats(self.link, lambda: self.failsafe.state, self.signing))
         if lc.timesync_rate_hz > 0:
             self._spawn(self.time.requests(lc.timesync_rate_hz))
-        await preflight.wait_vehicle(self.link, lc, note)
+        await preflight.wait_vehicle(self.link, lc, note, self.duration_s)
         await preflight.check_gcs_sysid(self.link, lc, note)
         await self.streams.request()
         await preflight.mode_and_arm(self.link, lc, note, vehicle_says=self.monitor.warning_since)

@@ -43,6 +43,7 @@ from auvftc.service.decode import heartbeat, msg_name, text_field
 
 READINESS_RATE_HZ = 2.0
 READY_POLL_S = 0.05
+DURATION_WAIT_MIN_S = 2.0  # two of the vehicle's 1 Hz HEARTBEATs: the shortest wait for one
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 READINESS_STREAMS = (mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
@@ -184,12 +185,16 @@ async def mode_and_arm(link: Link, lc: LinkConfig, event: Event,
         event("vehicle armed in MANUAL" if lc.arm_on_start else "vehicle in MANUAL", "info")
 
 
-async def wait_vehicle(link: Link, lc: LinkConfig, event: Event) -> None:
-    """The vehicle's HEARTBEAT within ``link.heartbeat_wait_s`` (else exit 1)."""
-    hb = await link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
+async def wait_vehicle(link: Link, lc: LinkConfig, event: Event, duration_s: float | None = None) -> None:
+    """The vehicle's first HEARTBEAT within ``link.heartbeat_wait_s`` (else exit 1); a run of
+    ``duration_s`` waits no longer than its duration, but at least ``DURATION_WAIT_MIN_S``."""
+    wait_s = lc.heartbeat_wait_s
+    if duration_s is not None:
+        wait_s = min(wait_s, max(duration_s, DURATION_WAIT_MIN_S))
+    hb = await link.wait_for(lambda m: m.get_type() == "HEARTBEAT", wait_s)
     if hb is None:
         raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
-                           f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
+                           f"on {lc.connection} within {wait_s:g} s", exit_code=1)
     event(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
           f"{hb.autopilot} mode {hb.custom_mode}{' armed' if heartbeat(hb).armed else ''}", "info")
 

@@ -16,7 +16,9 @@ import json
 import sys
 
 from auvftc import config as config_mod
-from auvftc.missions.service import resolve
+from auvftc.missions.service import check, resolve  # check: what --check-config runs (cli.py)
+
+__all__ = ["add_arguments", "check", "main"]
 
 # the recorder's writer thread holds the GIL while encoding: hand it back quickly so the
 # loop wakes on time (the default 5 ms switch interval shows up as lateness)
@@ -25,7 +27,8 @@ GIL_SWITCH_S = 0.0005
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S",
-                   help="stop after S seconds (sim seconds with --lockstep; default: until signalled)")
+                   help="stop after S seconds of tracking (sim seconds with --lockstep; default: until "
+                        "signalled); a vehicle that sends no HEARTBEAT within S s (at least 2 s) ends the run")
     p.add_argument("--log-dir", metavar="DIR", help="override recorder.directory")
     p.add_argument("--lockstep", action="store_true",
                    help="tick on the vehicle's SYSTEM_TIME (SITL lockstep plant)")

@@ -171,6 +171,10 @@ class ManoeuvrePilot(Pilot):
         """No delay line."""
         return None
 
+    def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
+        """No path: the manoeuvres are open loop."""
+        return []
+
     def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,
              velocity: tuple[float, float, float] | None = None) -> TickOutput:

@@ -9,7 +9,7 @@ statement, also those inside functions):
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
 - the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
-  errors) import no service, sim_bridge, tools, missions, commands or CLI;
+  errors, connection, extras) import no service, sim_bridge, tools, missions, commands or CLI;
 - missions (auvftc/missions: what the commands run, composed of the sides) import every side
   but no command and not the CLI; service and sim_bridge never import missions;
 - nothing imports a command or the CLI: a command imports no other command, tools and missions
@@ -34,7 +34,7 @@ SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.missions
 ENTRY = ("auvftc.commands", "auvftc.cli")  # what nothing imports (the CLI loads commands by name)
 COMMAND_LINES = 150
 SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.config", "auvftc.config_build",
-          "auvftc.contract", "auvftc.errors")
+          "auvftc.contract", "auvftc.errors", "auvftc.connection", "auvftc.extras")
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)

@@ -14,6 +14,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from auvftc import extras
 from auvftc.errors import CommandError
 from auvftc.tools import metrics
 from auvftc.tools.logs import export, logread, logrepair, runseries, yaw_oscillation
@@ -147,6 +148,7 @@ def _summary_text(m: dict[str, Any]) -> str:
              f"observer_rmse   {_axes(m['observer_rmse'], body)}",
              f"tau_rms         {_axes(m['tau_rms'], wrench)}",
              f"tau_peak        {_axes(m['tau_peak'], wrench)}",
+             f"tau_limits      {_axes(m['tau_limits'], wrench) if m.get('tau_limits') else '- (no saturation)'}",
              f"saturation      {_fmt(m['saturation_fraction'], '.1%')}"]
     if m["loop"]:
         lp = m["loop"]
@@ -162,12 +164,20 @@ def _summary_text(m: dict[str, Any]) -> str:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    m = metrics.summarize(_scan(args.file, runseries.RUN_TOPICS), args.steady_from)
+    """The metrics; of an unfinished file, those of its readable part, flagged (``finished``:
+    false, ``truncated``: why), with a warning on stderr and exit 1 (as ``check``)."""
+    s = _scan(args.file, runseries.RUN_TOPICS)
+    m = metrics.summarize(s, args.steady_from)
+    if not s.finished:
+        m.update(finished=False, truncated=s.truncated)
+        print(f"auvftc log: warning: {args.file} is unfinished ({s.truncated}): these are the metrics of its "
+              f"readable part; `auvftc log recover` makes a finished copy", file=sys.stderr)
     _emit(args, m, _summary_text(m))
-    return 0
+    return 0 if s.finished else 1
 
 
 def _plot(args: argparse.Namespace) -> int:
+    extras.require("plot", "log plot")
     from auvftc.tools.logs import plots
 
     s = _scan(args.file, runseries.RUN_TOPICS)
@@ -204,6 +214,7 @@ def _compare(args: argparse.Namespace) -> int:
     scans = [_scan(f, runseries.RUN_TOPICS) for f in args.files]
     d = metrics.compare(scans, args.steady_from)
     if args.out:
+        extras.require("plot", "log compare --out")
         from auvftc.tools.logs import plots
 
         runs = [(r["label"], runseries.run_series(s)) for r, s in zip(d["runs"], scans)]
