@@ -1,6 +1,6 @@
 """``auvftc calibrate``'s flight: the plan flown through the companion service, then identified.
 
-It flies through ``auvftc run``'s ``Service``: the manoeuvre pilot replaces the autopilot, so the
+It flies through ``auvftc run``'s ``Service``: the manoeuvre pilot replaces the tracking pilot, so the
 link start-up (arming and MANUAL when ``link.arm_on_start`` / ``link.set_manual_on_start``,
 otherwise it waits for the operator), the failsafe (neutral on a stale pose, a lost link, disarm),
 the signals (SIGINT/SIGTERM: neutral, log finished; SIGUSR1 operator stop) and the MCAP log are the

@@ -55,8 +55,8 @@ from auvftc.service.core.trajectory import RefSample
 
 @dataclass(slots=True)
 class ControlTerms:
-    """What one tick computed before saturation, for the autopilot and the log: 3-vectors as
-    three floats (the autopilot makes the arrays of its :class:`TickOutput` from them)."""
+    """What one tick computed before saturation, for the tracking pilot and the log: 3-vectors as
+    three floats (the tracking pilot makes the arrays of its :class:`TickOutput` from them)."""
 
     z1: Vec3
     z2: Vec3

@@ -1,6 +1,6 @@
 """The pose gate (innovation gating + relocation rule), coasting and the resume after a hold.
 
-Decoder cases feed MAVLink messages straight into ``PoseDecoder``; the autopilot cases tick an
+Decoder cases feed MAVLink messages straight into ``PoseDecoder``; the pilot cases tick an
 offline ``TrackingPilot``; the mission cases fly vehicle_realistic through the service's own pose
 path (``tests/pose_mission.py``: plant + sensor frames + decoder + ControlLoop, ManualClock).
 """
@@ -209,7 +209,7 @@ def test_mission_30_deg_yaw_step_for_5_s_leaves_the_true_heading_where_it_was():
     assert excursion(**{"failsafe.yaw_gyro": False}) > 25.0
 
 
-# ---------------------------------------------------------------------- autopilot
+# ---------------------------------------------------------------------- the tracking pilot
 def _pilot() -> TrackingPilot:
     return TrackingPilot(replace(Config(), **{"trajectory.kind": "hold"}))
 

@@ -1,5 +1,5 @@
 """observer.velocity_source: the vehicle's velocity reports (real pymavlink frames) decoded and
-checked, the autopilot using them (vehicle / blend) or nu_hat (observer, or a stale report), the
+checked, the tracking pilot using them (vehicle / blend) or nu_hat (observer, or a stale report), the
 offline simulation's reports, and the config's validation."""
 
 from __future__ import annotations
