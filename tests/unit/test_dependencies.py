@@ -5,7 +5,8 @@ statement, also those inside functions):
   numpy, auvftc.schema and itself;
 - the service's other pure modules (the control step, the failsafe, the messages, calibrate's
   pieces: ``PURE``) import what core may, core, and each other;
-- service never imports sim_bridge, tools, commands or the CLI;
+- service never imports sim_bridge, tools, commands or the CLI, nor the offline accelerator
+  (auvftc.jit, numba);
 - sim_bridge imports nothing of service outside service.core (one listed exception), nor
   tools, commands or the CLI;
 - the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
@@ -35,6 +36,7 @@ ENTRY = ("auvftc.commands", "auvftc.cli")  # what nothing imports (the CLI loads
 COMMAND_LINES = 150
 SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.config", "auvftc.config_build",
           "auvftc.contract", "auvftc.errors", "auvftc.connection", "auvftc.extras")
+OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never on the vehicle
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)
 # core is pure maths: no I/O, no concurrency, no clock of its own (time is passed in)
@@ -74,7 +76,8 @@ def violations(module: str, targets: set[str]) -> list[str]:
         elif any(_under(module, p) for p in PURE):
             ok = pure or any(_under(t, p) for p in PURE)
         elif _under(module, "auvftc.service"):
-            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service")
+            ok = not any(_under(t, s) for s in SIDES if s != "auvftc.service") and not any(
+                _under(t, s) for s in OFFLINE)
         elif _under(module, "auvftc.sim_bridge"):
             ok = not any(_under(t, s) for s in SIDES if s != "auvftc.sim_bridge") or _under(
                 t, "auvftc.service.core")
@@ -164,6 +167,12 @@ def test_imports_go_one_way(module: str, path: Path) -> None:
     ("auvftc.service.loop", "from auvftc.missions.offline import run", True),
     ("auvftc.sim_bridge.vehicle", "from auvftc.missions import offline", True),
     ("auvftc.schema", "from auvftc.missions import offline", True),
+    ("auvftc.service.core.model", "from auvftc.jit import jit", True),
+    ("auvftc.service.core.model", "import numba", True),
+    ("auvftc.service.loop", "from auvftc import jit", True),
+    ("auvftc.service.app", "import numba", True),
+    ("auvftc.service.step", "from auvftc import jit", True),
+    ("auvftc.sim_bridge.kernel", "from auvftc.jit import jit", False),
 ])
 def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
     assert bool(violations(module, imports(source))) is bad
