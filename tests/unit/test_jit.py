@@ -137,7 +137,7 @@ def test_no_jit_runs_the_plain_path_and_the_same_run() -> None:
 def test_the_service_never_loads_numba() -> None:
     """The vehicle's process (auvftc run: the service and its control core) imports neither
     numba nor the jit module, whether or not they are installed."""
-    code = ("import sys, auvftc.cli, auvftc.commands.run, auvftc.service.app, auvftc.service.core.autopilot; "
+    code = ("import sys, auvftc.cli, auvftc.commands.run, auvftc.service.app, auvftc.service.core.tracking; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite') or m == 'auvftc.jit'))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr[-2000:]
