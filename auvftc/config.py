@@ -11,6 +11,11 @@ its file, line and key path::
 :func:`replace` changes keys of a loaded config and validates the result the same way. The
 conversion of YAML nodes to the dataclasses (types, bounds, unknown keys) is
 :mod:`auvftc.config_build`; the checks that involve several keys are here.
+
+What a file made of several (a campaign's scenario with its gains file and ``set`` keys) uses,
+the steps :func:`load` takes: :func:`read_text`, :func:`compose` (any YAML) or :func:`sections`
+(a config file's mapping), :func:`merge` (an overlay onto it), :func:`validate` (the whole as one
+config, every problem at its own file's line).
 """
 
 from __future__ import annotations
@@ -154,8 +159,9 @@ def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
                             "expected outputs spanning [-1, 1] with negative thrust at -1 and positive at +1")
 
 
-def _compose(text: str, source: str) -> yaml.Node | None:
-    """The YAML node tree of ``text``; its marks name ``source`` (so problems say which file)."""
+def compose(text: str, source: str) -> yaml.Node | None:
+    """The YAML node tree of ``text`` (None: an empty document); its marks name ``source`` (so
+    problems say which file); ConfigError if it is not YAML."""
     stream = io.StringIO(text)
     stream.name = source
     try:
@@ -166,17 +172,44 @@ def _compose(text: str, source: str) -> yaml.Node | None:
         raise ConfigError([f"{source}{line}: not valid YAML: {getattr(exc, 'problem', exc)}"]) from None
 
 
-def _merge(base: yaml.MappingNode, over: yaml.MappingNode) -> None:
-    """Overlay ``over`` onto ``base`` in place: mappings merge key by key, anything else replaces."""
+def sections(text: str, source: str) -> yaml.MappingNode | None:
+    """A config file's node tree: a mapping of sections (None: an empty file); ConfigError if it
+    is not YAML or not a mapping."""
+    root = compose(text, source)
+    if root is not None and not isinstance(root, yaml.MappingNode):
+        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
+    return root
+
+
+def merge(base: yaml.MappingNode | None, over: yaml.MappingNode) -> yaml.MappingNode:
+    """``over`` overlaid onto ``base`` (in place; None: ``over`` alone): mappings merge key by
+    key, anything else replaces. Each node keeps its own file's marks."""
+    if base is None:
+        return over
     index = {k.value: i for i, (k, _) in enumerate(base.value) if isinstance(k, yaml.ScalarNode)}
     for key, val in over.value:
         i = index.get(key.value) if isinstance(key, yaml.ScalarNode) else None
         if i is None:
             base.value.append((key, val))
         elif isinstance(val, yaml.MappingNode) and isinstance(base.value[i][1], yaml.MappingNode):
-            _merge(base.value[i][1], val)
+            merge(base.value[i][1], val)
         else:
             base.value[i] = (key, val)
+    return base
+
+
+def validate(root: yaml.MappingNode | None, source: str, lines: bool = True) -> Config:
+    """The :class:`Config` a node tree of sections gives (from :func:`sections`, with overlays
+    merged in by :func:`merge`; None: the defaults): every key, type and bound, then the checks
+    across keys; ConfigError listing every problem (each at its node's own file and line;
+    ``lines`` False: keys only, for generated text)."""
+    probs = Problems(source, lines=lines)
+    cfg = Config() if root is None else build(Config, root, "", probs)
+    if cfg is not None:
+        _cross_checks(cfg, probs)
+    if probs.items:
+        raise ConfigError(probs.items)
+    return dataclasses.replace(cfg, source=source)
 
 
 OVERLAY_SECTIONS = ("model", "actuation")
@@ -188,16 +221,16 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
     if not isinstance(node, yaml.MappingNode):
         raise ConfigError([f"{source}:1: <top>: expected a model file (a mapping with a model section)"])
     probs = Problems(source)
-    sections = {}
+    found = {}
     for key, val in node.value:
         name = key.value if isinstance(key, yaml.ScalarNode) else None
         if name not in OVERLAY_SECTIONS:
             probs.add(key, str(name), f"unknown section in a model file (expected {' or '.join(OVERLAY_SECTIONS)})")
-        sections[name] = (key, val)
-    if "model" not in sections:
+        found[name] = (key, val)
+    if "model" not in found:
         probs.add(node, "model", "missing: a model file needs a model section")
     else:
-        key, val = sections["model"]
+        key, val = found["model"]
         have = {k.value for k, _ in val.value} if isinstance(val, yaml.MappingNode) else set()
         missing = [k for k in REQUIRED_MODEL_KEYS if k not in have]
         if missing:
@@ -211,35 +244,24 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
 def loads(text: str, source: str = "<string>", overlays: Sequence[tuple[str, str]] = ()) -> Config:
     """Parse and validate YAML text (with ``overlays``: (text, source) model files merged over
     it, in order); raise ConfigError listing every problem."""
-    probs = Problems(source)
-    root = _compose(text, source)
-    if root is not None and not isinstance(root, yaml.MappingNode):
-        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
+    root = sections(text, source)
     for over_text, over_source in overlays:
-        over = _check_overlay(_compose(over_text, over_source), over_source)
-        if root is None:
-            root = over
-        else:
-            _merge(root, over)
-    cfg = Config() if root is None else build(Config, root, "", probs)
-    if cfg is not None:
-        _cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return dataclasses.replace(cfg, source=source)
+        root = merge(root, _check_overlay(compose(over_text, over_source), over_source))
+    return validate(root, source)
 
 
-def _read(path: str | Path) -> str:
+def read_text(path: str | Path, what: str = "config file") -> str:
+    """The text of a file a config is made of; ConfigError naming ``what`` it is if unreadable."""
     p = Path(path)
     try:
         return p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError([f"{p}: cannot read config file: {exc.strerror or exc}"]) from None
+        raise ConfigError([f"{p}: cannot read {what}: {exc.strerror or exc}"]) from None
 
 
 def load(path: str | Path, overlays: Sequence[str | Path] = ()) -> Config:
     """Load and validate a YAML config file, with model files merged over it (module docstring)."""
-    return loads(_read(path), str(path), [(_read(o), str(o)) for o in overlays])
+    return loads(read_text(path), str(path), [(read_text(o), str(o)) for o in overlays])
 
 
 def to_dict(cfg: Any) -> Any:
@@ -270,19 +292,10 @@ def replace(cfg: Any, **changes: Any) -> Any:
     if isinstance(new, Config) and changes:
         d = to_dict(new)
         d.pop("source")
-        checked = _loads_generated(yaml.safe_dump(d), f"{new.source} (with {', '.join(changes)})")
+        source = f"{new.source} (with {', '.join(changes)})"
+        checked = validate(compose(yaml.safe_dump(d), source), source, lines=False)
         new = dataclasses.replace(checked, source=new.source)
     return new
-
-
-def _loads_generated(text: str, source: str) -> Config:
-    probs = Problems(source, lines=False)
-    cfg = build(Config, _compose(text, source), "", probs)
-    if cfg is not None:
-        _cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return cfg
 
 
 def _replace(cfg: Any, **changes: Any) -> Any:

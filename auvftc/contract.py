@@ -1,11 +1,18 @@
-"""The MAVLink contract both sides keep (docs/mavlink.md): mode ids, stick range, identities.
+"""The MAVLink contract both sides keep (docs/mavlink.md): mode ids, stick range, identities;
+and the line the SITL plant announces its port with.
 
 The service (``auvftc run``) and the SITL plant (``auvftc sim``) import these values from here
 and nowhere else, so the two ends cannot drift apart. How a stick becomes a force is the
 actuator map's business (``service/core/thrusters.py``), shared the same way.
+
+``auvftc sim: listening on udp HOST:PORT (MODE, sysid N, GCS sysid M)`` on the plant's stderr
+(:func:`listening_line`): a parent that started it with ``--port 0`` learns the bound port from
+it (:func:`listening_port`; ``auvftc.procs.Plant`` waits for it).
 """
 
 from __future__ import annotations
+
+import re
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -53,3 +60,18 @@ def manual_control(stick: tuple[int, int, int], target: int, tag: int = 0) -> ma
     """MANUAL_CONTROL for stick (x, y, r), neutral heave, no buttons; ``tag``: lockstep_tag."""
     x, y, r = (max(-STICK_MAX, min(STICK_MAX, int(v))) for v in stick)
     return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0, aux6=tag)
+
+
+LISTENING = "listening on udp "  # what a parent waits for on the plant's stderr
+_LISTENING = re.compile(LISTENING + r"(\S+):(\d+)")
+
+
+def listening_line(host: str, port: int, mode: str, system_id: int, gcs_sysid: int) -> str:
+    """The announcement :func:`listening_port` recognises."""
+    return f"auvftc sim: {LISTENING}{host}:{port} ({mode}, sysid {system_id}, GCS sysid {gcs_sysid})"
+
+
+def listening_port(line: str) -> int | None:
+    """The port announced by a :func:`listening_line` (None for any other line)."""
+    m = _LISTENING.search(line)
+    return int(m.group(2)) if m else None

@@ -239,7 +239,7 @@ class Plant(Child):
 
     def __init__(self, config: str | Path, *args: str, mode: str | None = None, port: int | None = None,
                  timeout: float = START_TIMEOUT_S, forward: IO[str] | None = None):
-        from auvftc.sim_bridge.listening import LISTENING, listening_port
+        from auvftc.contract import LISTENING, listening_port  # (pymavlink: only where a plant starts)
 
         self.config = config
         extra = [*(("--mode", mode) if mode else ()), *(("--port", str(port)) if port is not None else ())]

@@ -4,7 +4,7 @@
 and runs a :class:`~auvftc.sim_bridge.bridge.SimBridge` until SIGINT/SIGTERM (exit 0) or
 ``--duration`` seconds of wall time.
 
-Output: one line on stderr saying where it listens (``sim_bridge/listening.py``;
+Output: one line on stderr saying where it listens (``auvftc.contract.listening_line``;
 ``auvftc.procs.Plant`` reads it from a child process), and at exit a summary line on stdout, or with
 ``--json`` one JSON object with :meth:`SimBridge.stats`.
 """
@@ -21,10 +21,10 @@ from collections.abc import Callable
 from typing import Any
 
 from auvftc.config import load_config, replace
+from auvftc.contract import listening_line
 from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.sim_bridge.bridge import SimBridge
-from auvftc.sim_bridge.listening import listening_line
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -2,7 +2,8 @@
 dry run (``dry_run``) and flight (``calibrate``), the SITL mission as two processes (``sitl``), the
 service's flags (``service``).
 
-Import rule (tests/unit/test_dependencies.py): missions may import service, sim_bridge, tools and
-the shared modules, never a command or the CLI; service, sim_bridge and the shared modules never
-import missions (commands, tools and tests do).
+Import rule (tests/unit/test_dependencies.py, docs/architecture.md): missions may import service,
+sim_bridge, the shared modules, tools' log library and identify, never a command, the CLI or a
+tool that runs missions (campaign, robustness, reports); service, sim_bridge and the shared modules
+never import missions (commands, tools and tests do).
 """

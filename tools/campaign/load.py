@@ -4,7 +4,6 @@ keys merged in, every problem at its own file's line."""
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,7 +12,6 @@ from typing import Any
 import yaml
 
 from auvftc import config as config_mod
-from auvftc import config_build
 from auvftc.config import ConfigError
 from auvftc.schema import Config
 from auvftc.tools.campaign.checks import (
@@ -55,44 +53,19 @@ def load_scenario(path: Path, sets: Sequence[tuple[yaml.ScalarNode, yaml.Node]] 
     """A full config file with a ``gains`` file, then dotted ``sets``, merged over it, validated
     as one (each problem at its own file's line: the scenario file's, the gains file's, or the
     campaign file's for a ``set``; a ``set`` of a gain wins over the gains file)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read config file: {exc.strerror or exc}"]) from None
-    source = str(path)
-    root = config_mod._compose(text, source)
-    if root is not None and not isinstance(root, yaml.MappingNode):
-        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
+    root = config_mod.sections(config_mod.read_text(path), str(path))
     if gains is not None:
-        frag = load_gains(gains)
-        if root is None:
-            root = frag
-        else:
-            config_mod._merge(root, frag)
+        root = config_mod.merge(root, load_gains(gains))
     if sets:
-        overlay = _dotted_overlay(sets)
-        if root is None:
-            root = overlay
-        else:
-            config_mod._merge(root, overlay)
-    probs = config_build.Problems(source)
-    cfg = Config() if root is None else config_build.build(Config, root, "", probs)
-    if cfg is not None:
-        config_mod._cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return dataclasses.replace(cfg, source=source)
+        root = config_mod.merge(root, _dotted_overlay(sets))
+    return config_mod.validate(root, str(path))
 
 
 def load_gains(path: Path) -> yaml.MappingNode:
     """A gains file (a config fragment as ``auvftc tune --out`` writes it) as a node tree; only
     the sections of :data:`GAINS_SECTIONS`, and not ``controller.kind`` (each run sets its own).
     Its keys and values are checked with the config it is merged into, at this file's lines."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read gains file: {exc.strerror or exc}"]) from None
-    root = config_mod._compose(text, str(path))
+    root = config_mod.compose(config_mod.read_text(path, "gains file"), str(path))
     if not isinstance(root, yaml.MappingNode) or not root.value:
         got = "nothing" if root is None else describe(root)
         raise ConfigError([f"{path}:1: <top>: expected a gains file (a mapping with controller and/or "
@@ -145,11 +118,7 @@ def load_suite(path: str | Path, gains: dict[str, str | Path] | None = None, use
         if not resolved.is_file():
             raise ConfigError([f"{p}: no such campaign file, scenario directory or preset"])
         p = resolved
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{p}: cannot read: {exc.strerror or exc}"]) from None
-    root = config_mod._compose(text, str(p))
+    root = config_mod.compose(config_mod.read_text(p, "campaign file"), str(p))
     if not (isinstance(root, yaml.MappingNode) and any(node_value(k) == "scenarios" for k, _ in root.value)):
         scenarios, problems = _scenarios([(p.stem, p, [])], extra if use_gains else {}, None)  # one full config
         if problems:
