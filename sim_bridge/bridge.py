@@ -276,7 +276,3 @@ class SimBridge:
         if self.ardusub.handle(m) and self.lockstep:
             self._lockstep_step()
 
-    def _handle_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        """One datagram as if it had arrived (tests drive the handler with it)."""
-        self.endpoint.handle_datagram(data, addr)
-

@@ -1,10 +1,12 @@
 """Shared test helpers (tests/ is on sys.path: ``from helpers import wait_until``): a deadline-polling
 wait, a UDP relay between the service and the plant, the kernel's drop count of a UDP socket, and
 the failsafe holds a service log explains by its own input, and whether it logged a window as
-controlled (a tracking band is judged on those)."""
+controlled (a tracking band is judged on those); a datagram into a SITL plant that is not started
+and what it answered (``plant_datagram``)."""
 
 from __future__ import annotations
 
+import math
 import select
 import socket
 import threading
@@ -143,3 +145,22 @@ def controlled(scan: Any, t0: int, t1: int) -> bool:
     missed = sum(p["missed"] for p in loop)
     return bool(loop) and missed <= 0.2 * (len(loop) + missed) and not any(
         t0 <= t <= t1 for t, _ in scan.payloads("/failsafe"))
+
+
+PLANT_PEER = ("127.0.0.1", 40000)
+
+
+def plant_datagram(bridge: Any, data: bytes, peer: tuple[str, int] = PLANT_PEER) -> list[Any]:
+    """One datagram into a ``SimBridge`` that is not started, through its endpoint's own entry
+    point (``datagram_received``, what the socket calls: input impairment, parser, the simulated
+    ArduSub), and the messages the plant sent back to ``peer`` since (what waits in the
+    endpoint's output queue: there is no socket to send it on)."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    bridge.endpoint.datagram_received(data, peer)
+    parser = mavlink.MAVLink(None, 255, 190)
+    out: list[Any] = []
+    for buf, to in bridge.endpoint.impair_out.pop_due(math.inf):
+        if to == peer:
+            out += parser.parse_buffer(buf) or []
+    return out

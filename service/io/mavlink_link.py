@@ -11,7 +11,9 @@ Nothing blocks the event loop: UDP and TCP use asyncio transports, a serial port
 non-blocking fd watched with ``loop.add_reader``. Every frame, in and out, goes to the
 ``on_raw`` hook (the recorder). Only frames from the configured vehicle sysid/compid reach the
 handlers; the rest are counted in :attr:`MavlinkLink.ignored` by reason (``other_system``,
-``other_component``, ``own_echo``); undecodable frames count as ``bad_frame`` and frames
+``other_component``, ``own_echo``); undecodable frames count as ``bad_frame``, frames of a
+message id outside the dialect as ``unknown_message`` (pymavlink cannot check their CRC nor name
+their source: a corrupted message id looks the same), and frames
 failing MAVLink 2 signing (when signing is on, unsigned ones included) as ``bad_signature``,
 with the reason (``unsigned``, ``bad_signature``, ``replay``) in the ``signing`` stats
 (:class:`auvftc.service.io.signing.Signing`, attached to the link's own ``MAVLink`` and to
@@ -298,6 +300,9 @@ class MavlinkLink:
     def _dispatch(self, m: Message, t_ns: int) -> None:
         if m.get_type() == "BAD_DATA":
             self.ignored["bad_signature" if "signature" in str(m.reason) else "bad_frame"] += 1
+            return
+        if isinstance(m, mavlink.MAVLink_unknown):
+            self.ignored["unknown_message"] += 1
             return
         self.frames_in += 1
         src = (m.get_srcSystem(), m.get_srcComponent())

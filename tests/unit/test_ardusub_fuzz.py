@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import plant_datagram
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -57,8 +58,7 @@ def bridge(request):
     if request.param == "thrusters":
         cfg = config_mod.replace(cfg, **{"plant.thrusters": {"gain": 0.5}})
     sim = SimBridge(cfg)
-    sim._handle_datagram(pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)),
-                         ("127.0.0.1", 40000))
+    plant_datagram(sim, pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)))
     assert sim.ardusub.armed
     return sim
 
@@ -66,7 +66,7 @@ def bridge(request):
 @FUZZ
 @given(batch=st.lists(msgs, min_size=1, max_size=12))
 def test_hostile_pilot_input_and_parameters(bridge, batch) -> None:
-    bridge._handle_datagram(b"".join(pack(m) for m in batch), ("127.0.0.1", 40000))
+    plant_datagram(bridge, b"".join(pack(m) for m in batch))
     ap = bridge.ardusub
     # the force commanded is finite and no more than what full stick / full motor input gives
     full = np.abs(ap.actuator.wrench([1000, 1000, 1000])) + np.abs(ap.actuator.wrench([1000, -1000, 1000]))

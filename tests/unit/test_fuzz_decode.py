@@ -8,7 +8,8 @@ whole service. Properties:
 - nothing raises, whatever the bytes (random, truncated, bad CRC, hostile field values);
 - a pose that is accepted is finite, its yaw in (-pi, pi];
 - every position message is either accepted or counted under exactly one reject reason;
-- undecodable input is counted (``bad_frame``), never delivered;
+- every frame decoded is counted and delivered or ignored by its source; undecodable input is
+  counted (``bad_frame``, ``unknown_message``), never delivered;
 - the vehicle monitor's state stays well-formed (flags, fix, origins) whatever it is fed.
 """
 
@@ -20,6 +21,7 @@ import os
 from pathlib import Path
 
 import pytest
+from helpers import plant_datagram
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -110,16 +112,31 @@ vehicle_msgs = st.one_of(attitude(), global_pos(), local_pos())
 
 
 # ---------------------------------------------------------------------- bytes level
-@FUZZ
-@given(data=st.binary(max_size=600))
-def test_random_bytes_never_raise_and_are_counted(data: bytes) -> None:
-    t = [0]
-    link, seen = make_link(vehicle_cfg(), t)
-    link._on_bytes(data, True)
-    link._on_bytes(data, False)  # the stream (tcp/serial) parser too
+def assert_accounted(link: MavlinkLink, seen: list) -> None:
+    """Every frame decoded is counted, and is either delivered (from the vehicle) or ignored
+    under the one reason that says whose it was."""
+    foreign = sum(link.ignored[r] for r in ("own_echo", "other_system", "other_component"))
+    assert link.frames_in == len(seen) + foreign
     for m in seen:
         assert (m.get_srcSystem(), m.get_srcComponent()) == VEHICLE
-    assert link.frames_in >= len(seen) // 2
+
+
+any_frame = st.builds(pack, vehicle_msgs, st.sampled_from([VEHICLE, (1, 2), (7, 1), (255, 190)]))
+
+
+@FUZZ
+@given(parts=st.lists(st.one_of(st.binary(max_size=80), any_frame), min_size=1, max_size=8))
+def test_random_bytes_never_raise_and_are_counted(parts: list[bytes]) -> None:
+    """Junk with whole frames (the vehicle's and strangers') between it: nothing raises, every
+    decoded frame is accounted for, and a datagram never vanishes uncounted."""
+    data = b"".join(parts)
+    link, seen = make_link(vehicle_cfg(), [0])
+    link._on_bytes(data, True)
+    assert_accounted(link, seen)
+    if data:  # delivered, ignored by source, or counted as bad
+        assert link.frames_in + link.ignored["bad_frame"] + link.ignored["unknown_message"] >= 1
+    link._on_bytes(data, False)  # the stream (tcp/serial) parser too
+    assert_accounted(link, seen)
 
 
 @FUZZ
@@ -137,15 +154,18 @@ def test_truncated_frames_are_counted_not_delivered(msg, cut: int) -> None:
 @FUZZ
 @given(msg=vehicle_msgs, pos=st.integers(0, 400), xor=st.integers(1, 255))
 def test_corrupted_frames_never_delivered_with_wrong_content(msg, pos: int, xor: int) -> None:
-    """One corrupted byte anywhere: the CRC (or the header checks) stop it, unless the byte
-    is one the CRC does not cover (the magic, the incompat/compat flags' unsigned padding)."""
+    """One corrupted byte anywhere: the CRC covers every byte but the magic (and a frame with a
+    corrupted magic is no frame), so nothing of the frame is delivered, whatever message type the
+    corruption leaves, and it is counted: as a bad frame, or as an unknown message when the
+    message id became one outside the dialect (a CRC-16 collision aside: a changed length byte
+    makes the parser check other bytes, which match with probability 2^-16)."""
     frame = bytearray(pack(msg))
     i = pos % len(frame)
     frame[i] ^= xor
     link, seen = make_link(vehicle_cfg(), [0])
     link._on_bytes(bytes(frame), True)
-    if seen and i > 0:  # delivered: it must be the original message (CRC collision aside)
-        assert seen[0].get_msgbuf() == frame or seen[0].get_type() == msg.get_type()
+    assert [m.to_dict() for m in seen] == []  # what got through, if anything
+    assert link.frames_in == 0 and link.ignored["bad_frame"] + link.ignored["unknown_message"] >= 1
 
 
 @FUZZ
@@ -331,11 +351,35 @@ plant_msgs = st.one_of(
 )
 
 
+COMMANDS = {mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL}  # the ones the plant implements
+
+
 @FUZZ
 @given(msgs=st.lists(plant_msgs, min_size=1, max_size=10), junk=st.binary(max_size=64))
 def test_plant_handler_survives_hostile_commands(bridge, msgs, junk: bytes) -> None:
     """The plant's datagram handler with hostile commands (NaN/inf params, unknown ids) and
-    junk: never raises (an exception in ``datagram_received`` loses the rest of the datagram
-    and the COMMAND_ACK)."""
+    junk: every frame of the datagram is handled (an exception in ``datagram_received`` would
+    lose the rest of it) and every command answered, in order, with a COMMAND_ACK for it:
+    DENIED for a non-finite parameter, UNSUPPORTED for one the plant does not implement; a
+    SET_MODE to us is answered as command 11 (as ArduPilot does)."""
     data = b"".join(pack(m, (255, 191)) for m in msgs) + junk
-    bridge._handle_datagram(data, ("127.0.0.1", 40000))
+    frames_before = bridge.endpoint.frames_in
+    replies = plant_datagram(bridge, data)
+    assert bridge.endpoint.frames_in - frames_before == len(msgs)
+    expected = []
+    for m in msgs:
+        if m.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
+            params = [m.param1, m.param2, m.param3, m.param4, getattr(m, "param5", 0.0), getattr(m, "param6", 0.0),
+                      getattr(m, "param7", getattr(m, "z", 0.0))]
+            result = (mavlink.MAV_RESULT_DENIED if not all(map(math.isfinite, params)) else
+                      None if m.command in COMMANDS else mavlink.MAV_RESULT_UNSUPPORTED)
+            expected.append((m.command, result))
+        elif m.get_type() == "SET_MODE" and m.target_system == bridge.cfg.sim.system_id:
+            expected.append((mavlink.MAVLINK_MSG_ID_SET_MODE, None))
+    acks = [(a.command, a.result) for a in replies if a.get_type() == "COMMAND_ACK"]
+    assert [c for c, _ in acks] == [c for c, _ in expected]
+    assert [r for (_, r), (_, want) in zip(acks, expected) if want is not None] == [
+        want for _, want in expected if want is not None]
+    assert all(a.target_system == 255 and a.target_component == 191 for a in replies
+               if a.get_type() == "COMMAND_ACK")
