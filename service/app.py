@@ -571,7 +571,6 @@ class Service:
         self._ready = True
         self.monitor.mark_started()
         self.notifier.notify("READY=1")
-        self.event(f"tracking at {self.cfg.controller.rate_hz:g} Hz ({'lockstep' if self.lockstep else 'realtime'})")
         self._spawn(self._monitor_rates())
 
     def _spawn(self, coro: Any) -> None:
@@ -673,8 +672,9 @@ class Service:
         await self._start()
         self.gc.freeze()  # start-up's objects out of the collector's way (service/gcwatch.py)
         self._tracking_since = time.monotonic()
-        with self.gc:
-            await self.loop.run(self.duration_s)
+        with self.gc:  # "tracking at" once the first tick has run (and is on /loop): control has begun
+            await self.loop.run(self.duration_s, started=lambda: self.event(
+                f"tracking at {self.cfg.controller.rate_hz:g} Hz ({'lockstep' if self.lockstep else 'realtime'})"))
 
     async def run(self) -> dict[str, Any]:
         """Start up, track until the duration ends or a signal; returns the run's stats."""

@@ -154,6 +154,7 @@ class ControlLoop:
         self._consumed: tuple[Any, Any] | None = None  # the (position, yaw) stamps the last tick read
         self._fresh_ns: int | None = None  # when the newest pair completed (None: no fresh pair)
         self._wake: asyncio.Event | None = None
+        self._started: Callable[[], None] | None = None  # run's "after the first tick" call
 
     # ------------------------------------------------------------------ one tick
     def tick(self, t_sched_ns: int, missed: int = 0, trigger: str = "deadline") -> TickOutput | None:
@@ -311,8 +312,10 @@ class ControlLoop:
                 "pose_to_setpoint_ms": ms_quantiles(self.pose_latency_ns)}
 
     # ------------------------------------------------------------------ schedule
-    async def run(self, duration_s: float | None = None) -> None:
-        """Tick on absolute deadlines until ``duration_s`` of clock time (or cancelled)."""
+    async def run(self, duration_s: float | None = None, started: Callable[[], None] | None = None) -> None:
+        """Tick on absolute deadlines until ``duration_s`` of clock time (or cancelled);
+        ``started`` is called once, after the first tick (control has begun)."""
+        self._started = started
         if self.phased:
             await self._run_phased(duration_s)
             return
@@ -330,6 +333,7 @@ class ControlLoop:
             if end is not None and start + k * self.period_ns >= end:
                 return
             self.tick(start + k * self.period_ns, skipped)
+            self._first_done()
             k += 1
             await asyncio.sleep(0)  # let I/O in between ticks even when running late
 
@@ -358,6 +362,7 @@ class ControlLoop:
                     if end is not None and deadline >= end:
                         return
                     self.tick(deadline, skipped, "deadline")
+                self._first_done()
                 if arrived is not None:  # towards the arrivals falling half a window before a deadline
                     err = (arrived + window // 2 - deadline + period // 2) % period - period // 2
                     deadline += min(max(err, -step), step)
@@ -365,6 +370,11 @@ class ControlLoop:
                 await asyncio.sleep(0)
         finally:
             self._wake = None
+
+    def _first_done(self) -> None:
+        if self._started is not None:
+            started, self._started = self._started, None
+            started()
 
     async def _wait(self, deadline: int, wake: asyncio.Event) -> None:
         """Until the clock reaches ``deadline`` or ``wake`` is set (the injected clock: a test's

@@ -129,17 +129,25 @@ def test_sigkill_20_trials_leave_a_finished_file_with_at_most_a_second_missing(s
 
 
 def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl) -> None:
+    """SIGKILL of the service as soon as its log is opened and a moment later (still starting up
+    on this machine: tracking comes >= 1 s after the log opens, waiting for the plant's 1 Hz
+    heartbeat among other things): the recorder process finishes the file, valid as it is, and
+    ``auvftc log recover`` gives back what it holds or says in one line that it holds nothing."""
     cfg, plant, d = sitl
-    for i, delay in enumerate((0.8, 1.5)):
+    for i, delay in enumerate((0.0, 0.3)):
         svc = procs.ServiceProc(cfg, plant.port, d / f"startup{i}")
+        wait_until(svc.logs, timeout=60.0, interval=0.002, what="the service to open its log")
         time.sleep(delay)
-        svc.kill()
-        for log in svc.logs():
-            code, rec, err = _recover_cli(log, log.with_suffix(".rec.mcap"))
-            if code == 0:
-                assert logrepair.check(log.with_suffix(".rec.mcap"))["ok"]
-            else:  # nothing complete yet: a one-line reason, not a traceback
-                assert "no complete messages" in err and err.count("\n") == 1, err
+        assert svc.kill() == -9
+        (log,) = svc.logs()
+        wait_until(lambda: _finished(log), timeout=20.0, what="the recorder process to finish the file")
+        assert logrepair.check(log)["ok"], logrepair.check(log)
+        rec_path = log.with_suffix(".rec.mcap")
+        code, rec, err = _recover_cli(log, rec_path)
+        if code == 0:
+            assert rec["messages"] > 0 and logrepair.check(rec_path)["ok"], rec
+        else:  # nothing complete yet: a one-line reason, not a traceback
+            assert "no complete messages" in err and err.count("\n") == 1, err
 
 
 def _not_a_dir(tmp_path: Path) -> Path:
