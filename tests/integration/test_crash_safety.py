@@ -140,7 +140,7 @@ def test_sigkill_during_startup_leaves_a_recoverable_or_clearly_empty_file(sitl)
         time.sleep(delay)
         assert svc.kill() == -9
         (log,) = svc.logs()
-        wait_until(lambda: _finished(log), timeout=20.0, what="the recorder process to finish the file")
+        wait_until(lambda log=log: _finished(log), timeout=20.0, what="the recorder process to finish the file")
         assert logrepair.check(log)["ok"], logrepair.check(log)
         rec_path = log.with_suffix(".rec.mcap")
         code, rec, err = _recover_cli(log, rec_path)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -14,6 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME_DEPS = ["pymavlink", "numpy", "pyyaml", "mcap", "zstandard"]
+SOURCES = ("pyproject.toml", "README.md", "auvftc", "service", "sim_bridge", "tools", "config")
+TREES = {"auvftc": "auvftc", "service": "auvftc/service", "sim_bridge": "auvftc/sim_bridge", "tools": "auvftc/tools"}
 
 
 def _run(cmd: list[str], timeout: float = 600, **kw) -> subprocess.CompletedProcess[str]:
@@ -26,10 +29,17 @@ def _run(cmd: list[str], timeout: float = 600, **kw) -> subprocess.CompletedProc
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``auvftc`` from a wheel of this tree, installed with ``--no-index`` into a new venv."""
     d = tmp_path_factory.mktemp("wheel")
-    wheels, deps, venv = d / "wheels", d / "deps", d / "venv"
+    src, wheels, deps, venv = d / "src", d / "wheels", d / "deps", d / "venv"
     pip = [sys.executable, "-m", "pip"]
-    # the wheel (the build environment's setuptools, no isolated re-download)
-    _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)])
+    # the wheel of a clean copy of the sources (a checkout's build/ would still hold what the
+    # package list left out), with the build environment's setuptools (no isolated re-download)
+    src.mkdir()
+    for name in SOURCES:
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(ROOT / name, src / name)
+    _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(src)])
     # the run-time dependencies as wheels, from the configured index
     _run([*pip, "download", "-q", "--only-binary", ":all:", "-d", str(deps), *RUNTIME_DEPS])
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
@@ -40,13 +50,18 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return venv
 
 
-def test_wheel_contains_the_presets(installed: Path) -> None:
+def test_wheel_contains_the_presets_and_every_module(installed: Path) -> None:
+    """Every preset (scenarios, campaigns, gains) and the scenarios' README; every module of the
+    four trees at its installed name (the packages are listed by hand in pyproject.toml: a new
+    package left out of that list would be missing from the vehicle's install)."""
     wheel = next((installed.parent / "wheels").glob("auvftc-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"auvftc/presets/{p.relative_to(ROOT / 'config')}" for p in (ROOT / "config").rglob("*.yaml")}
+    shipped |= {f"auvftc/presets/{p.relative_to(ROOT / 'config')}" for p in (ROOT / "config").rglob("*.md")}
     assert shipped and shipped <= names, sorted(shipped - names)
-    scenarios = {n for n in shipped if n.startswith("auvftc/presets/scenarios/")}
-    assert scenarios <= names  # config/scenarios/*.yaml, when the tree has any
+    modules = {f"{installed_as}/{p.relative_to(ROOT / tree)}" for tree, installed_as in TREES.items()
+               for p in (ROOT / tree).rglob("*.py")}
+    assert modules and modules <= names, sorted(modules - names)
 
 
 def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path: Path) -> None:

@@ -1,4 +1,5 @@
-"""The public scenario suite config/scenarios: every file is a full config that loads and flies."""
+"""The public scenario suite config/scenarios: every file is a full config that loads and flies
+(tracks in its steady window)."""
 
 import json
 import subprocess
@@ -22,15 +23,25 @@ def test_the_suite_has_its_scenarios_and_a_readme():
     assert all(f"{n}.yaml" in readme for n in names)
 
 
+STEADY_S = 10.0  # of the steady window flown
+TRACK_M, TRACK_RAD = 1.5, 0.5  # steady RMSE a scenario that flies stays within (a diverging run: metres more)
+
+
 @pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
-def test_each_scenario_runs_5_s_of_auvftc_simulate(path):
+def test_each_scenario_flies_into_its_steady_window(path):
+    """``auvftc simulate`` of each scenario up to ``STEADY_S`` into its steady window: it tracks
+    there (a few cm for most; ~0.8 m on acoustic_hold's 1 Hz, 0.3 m fixes), and nothing trips the
+    failsafe before its faults begin (pose_faults': from 40 s)."""
     cfg = config.load(path)
     assert cfg.simulation.duration_s >= 60
-    out = subprocess.run([sys.executable, "-m", "auvftc", "simulate", "--config", str(path), "--duration", "5",
-                          "--json"], capture_output=True, text=True, timeout=120)
+    duration = cfg.simulation.steady_from_s + STEADY_S
+    out = subprocess.run([sys.executable, "-m", "auvftc", "simulate", "--config", str(path), "--duration",
+                          f"{duration:g}", "--json"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     metrics = json.loads(out.stdout)
-    assert all(np.isfinite(v) for v in metrics["rmse"].values())
+    steady = metrics["rmse_steady"]
+    assert steady["x"] <= TRACK_M and steady["y"] <= TRACK_M and steady["psi"] <= TRACK_RAD, metrics
+    assert metrics["failsafe_events"]["count"] == 0, metrics["failsafe_events"]
 
 
 def test_the_scenarios_say_what_they_claim():
