@@ -223,12 +223,18 @@ def test_foreign_senders_cannot_command_a_signed_vehicle(tmp_path: Path) -> None
     rs = runseries.run_series(log)
     pose = logread.series(log, "/pose")
     assert np.max(np.abs(pose["x"])) < 50 and np.max(np.abs(pose["y"])) < 50  # no forged 900 m fix
-    e = np.hypot(rs.e[-100:, 0], rs.e[-100:, 1])  # the last 2 s; fault-matrix nominal RMS ~0.15 m
+    # tracking from the attack's start to the end (fault-matrix nominal RMS ~0.15 m), on every
+    # 2 s window the service logged as controlled: a starved one (a loaded machine: its holds are
+    # the explained ones above) is the machine's, not the attack's; at least one is judged
+    a0 = round(t_attack0 * 1e9) + log.control_offset_ns()
     t_end = max(t for t, _ in log.payloads("/loop"))
-    if controlled(log, t_end - 4 * 10**9, t_end):  # judged when the service logged it as controlled
-        assert np.sqrt(np.mean(e**2)) < 0.5, e
-    else:
-        print(f"\nsigning: last-2-s RMS {np.sqrt(np.mean(e**2)):.3f} m not judged: a starved window")
+    windows = [(a, a + 2 * 10**9) for a in range(a0, t_end - 2 * 10**9 + 1, 5 * 10**8)]
+    judged = {(a - a0) / 1e9: float(np.sqrt(np.mean(np.sum(rs.e[(rs.tick_ns >= a) & (rs.tick_ns <= b), :2] ** 2,
+                                                              axis=1))))
+              for a, b in windows if controlled(log, a, b)}
+    print(f"\nsigning: tracking RMS [m] of the controlled 2 s windows (s from the attack): {judged}; "
+          f"{len(windows) - len(judged)} of {len(windows)} starved")
+    assert judged and max(judged.values()) < 0.5, judged
 
     # timestamps persisted, one file per signer, 0600
     for f in (state / "mav.key.timestamp", tmp_path / "mav.key.sim.timestamp"):
