@@ -15,7 +15,7 @@ step, reordered fixes, a latency step; ``cases.SENSOR_CASES``). Each case runs i
 when it should have, did it recover (back to ``tracking``), the steady tracking error after
 recovery compared with the pre-fault band, and the failsafe events with their reasons.
 
-The decoder's handling of hostile field values is also covered by ``tests/unit/test_fuzz_decode.py``.
+Hostile traffic (signing, floods, a second pilot, fuzzed input) is the test suite's: docs/security.md.
 
 The plant and service children are ``auvftc.procs.Plant`` / ``ServiceProc`` (shared with the
 tests); :func:`run_case` and ``cases.write_yaml`` are also used by the fault, crash-safety, soak and
@@ -84,25 +84,6 @@ def true_excursion(log: Path, t_fault0_ns: int, t_end_ns: int, window_s: float) 
             "true_excursion_deg": round(float(psi[after].max() - psi[pre].max()), 2)}
 
 
-HOSTILE_TESTS = (
-    ("senders without the key, with a wrong key, and replayed signed MANUAL_CONTROL frames try to "
-     "command a plant that requires signing (setpoints, forced disarm, mode change) -> all rejected by "
-     "reason, vehicle stays armed in MANUAL, ground truth never shows their setpoint; forged vehicle "
-     "frames into the service rejected; the service keeps tracking",
-     "tests/integration/test_security.py::test_foreign_senders_cannot_command_a_signed_vehicle"),
-    ("signing key readable by group/others -> `auvftc run` / `auvftc sim` exit 2, one line",
-     "tests/integration/test_security.py::test_world_readable_key_is_a_one_line_error"),
-    ("10x the normal frame rate for 5 s (foreign systems/components, garbage, bad CRC, truncated) into "
-     "the service -> no missed deadline, lateness p99 < 10 ms, RSS growth < 20 MB, rejects by reason",
-     "tests/integration/test_security.py::test_flood_of_foreign_frames_and_garbage"),
-    ("a second MANUAL_CONTROL source for the vehicle -> STATUSTEXT + log; `conflict_action: stop` "
-     "stops commanding until operator resume, `report` keeps tracking",
-     "tests/integration/test_security.py::test_conflicting_manual_control_source_report_and_stop"),
-    ("random bytes, truncated frames, bad CRCs, hostile field values (hypothesis) into the decoders",
-     "tests/unit/test_fuzz_decode.py"),
-    ("a vehicle that never answers COMMAND_LONG -> `no COMMAND_ACK for ... after N tries`, exit 1",
-     "tests/integration/test_service.py::test_startup_command_without_any_ack_names_the_command_and_the_tries"),
-)
 
 
 
@@ -372,9 +353,8 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
             lines.append(f"| {r['case']} | {_fmt(r.get('true_excursion_m'))} "
                          f"| {_fmt(r.get('true_excursion_deg'), '.1f')} | {target} "
                          f"| {_fmt(r.get('verdict', {}).get('excursion_ok'))} |")
-    lines += ["", "Hostile traffic and start-up (integration tests, not run by this command):", "",
-              "| scenario | test |", "|---|---|"]
-    lines += [f"| {a} | `{b}` |" for a, b in HOSTILE_TESTS]
+    lines += ["", "Hostile traffic (signing, floods, a second pilot, fuzzed input) and start-up: the tests "
+              "listed in [security.md](security.md), not run by this command."]
     lines += ["", "Expected behaviour: impairments alone must not send the service neutral while pose keeps "
               "arriving within the pose timeout; a silence longer than the pose timeout must (and it must resume "
               "by itself when pose returns); a rebooted vehicle comes back disarmed, so the service holds "
