@@ -2,7 +2,7 @@
 wait, a UDP relay between the service and the plant, the kernel's drop count of a UDP socket, and
 the failsafe holds a service log explains by its own input, and whether it logged a window as
 controlled (a tracking band is judged on those); a datagram into a SITL plant that is not started
-and what it answered (``plant_datagram``)."""
+and what it answered (``plant_datagram``); a plausible control tick to record (``example_tick``)."""
 
 from __future__ import annotations
 
@@ -164,3 +164,24 @@ def plant_datagram(bridge: Any, data: bytes, peer: tuple[str, int] = PLANT_PEER)
         if to == peer:
             out += parser.parse_buffer(buf) or []
     return out
+
+
+def example_tick(t: float) -> Any:
+    """A plausible control tick on a 5 m circle, with every field the recorder writes (recorder
+    and log-tool tests; not a controller)."""
+    from types import SimpleNamespace
+
+    from auvftc.service.core.frames import wrap
+
+    c, s = math.cos(0.1 * t), math.sin(0.1 * t)
+    eta_d = np.array([5 * c, 5 * s, 0.1 * t + math.pi / 2])
+    e = np.array([0.01 * s, -0.01 * c, 0.002])
+    v3 = np.array([0.5, 0.01, 0.1])
+    tau = np.array([12.0, -3.0, 0.5])
+    eta = eta_d + e
+    eta[2] = wrap(float(eta[2]))  # measured yaw is wrapped
+    return SimpleNamespace(
+        t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
+        eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
+        xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
+        theta_norm=1.5, hold=False, controller="paper")

@@ -70,7 +70,7 @@ from auvftc.config import config_digest, to_dict
 from auvftc.schema import RecorderConfig
 from auvftc.service.io.recorder_ipc import frame, plain, tick_fields, unframe
 from auvftc.service.io.recorder_writer import LogWriter, Tap, call_taps
-from auvftc.service.io.topics import TOPICS, example_tick, tick_messages
+from auvftc.service.io.topics import TICK_TOPICS, TOPICS
 
 
 class RecorderError(Exception):
@@ -427,7 +427,7 @@ class Recorder:
 
 _START_TIMEOUT_S = 30.0
 WAIT_S = 5.0  # wait_when_full: the longest one message waits for room in the pipe
-_TICK_TOPICS = len(tick_messages(example_tick(0.0)))
+_TICK_TOPICS = len(TICK_TOPICS)
 
 
 WAIT_PIPE_BYTES = 1 << 16  # wait_when_full: ~100 ticks of ~530 bytes, ~25 ms of the writer's work

@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.autopilot import TickOutput
-from auvftc.service.core.frames import wrap
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
@@ -225,6 +224,11 @@ def yaw_quaternion(psi: float) -> dict[str, float | None]:
     return {"x": 0.0, "y": 0.0, "z": _f(math.sin(half)), "w": _f(math.cos(half))}
 
 
+# the topics of one control tick, as tick_messages writes them
+TICK_TOPICS = ("/pose", "/pose_foxglove", "/reference", "/observer", "/command_filter", "/compensation",
+               "/tracking_error", "/tau", "/nn")
+
+
 def tick_messages(tick: TickOutput, t_ns: int | None = None,
                   limits: Any = None) -> list[tuple[str, dict[str, Any]]]:
     """One control tick as ``(topic, payload)`` pairs.
@@ -342,21 +346,3 @@ def ned_frame_transform(t_ns: int) -> dict[str, Any]:
     return {"timestamp": stamp(t_ns), "parent_frame_id": MAP_FRAME, "child_frame_id": NED_FRAME,
             "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
             "rotation": {"x": h, "y": h, "z": 0.0, "w": 0.0}}
-
-
-def example_tick(t: float) -> Any:
-    """A plausible tick on a 5 m circle (tests and benchmarks; not a controller)."""
-    from types import SimpleNamespace
-
-    c, s = math.cos(0.1 * t), math.sin(0.1 * t)
-    eta_d = np.array([5 * c, 5 * s, 0.1 * t + math.pi / 2])
-    e = np.array([0.01 * s, -0.01 * c, 0.002])
-    v3 = np.array([0.5, 0.01, 0.1])
-    tau = np.array([12.0, -3.0, 0.5])
-    eta = eta_d + e
-    eta[2] = wrap(float(eta[2]))  # measured yaw is wrapped
-    return SimpleNamespace(
-        t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
-        eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
-        xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
-        theta_norm=1.5, hold=False, controller="paper")

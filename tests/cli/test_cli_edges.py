@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import example_tick
 
 from auvftc import config
 from auvftc.schema import Config
-from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
 
 AUVFTC = [sys.executable, "-m", "auvftc"]
@@ -41,7 +41,7 @@ def run_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cfg = Config()
     with Recorder(cfg.recorder, cfg, path=path, synchronous=True) as rec:
         for i in range(2000):  # CSV of /tau: ~300 kB, more than a pipe holds
-            rec.write_tick(topics.example_tick(i * 0.02), i * 20_000_000, limits=(60.0, 60.0, 15.0))
+            rec.write_tick(example_tick(i * 0.02), i * 20_000_000, limits=(60.0, 60.0, 15.0))
     return path
 
 

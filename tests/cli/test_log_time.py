@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import example_tick
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -38,7 +39,7 @@ def _write_new(path: Path, offset: int, ticks: int = 600) -> None:
     with Recorder(cfg.recorder, cfg, path=path, synchronous=True, unix_offset_ns=offset) as rec:
         for i in range(ticks):
             t_ns = T0 + i * 20_000_000
-            tick = topics.example_tick(i * 0.02)
+            tick = example_tick(i * 0.02)
             rec.write_tick(tick, t_ns, limits=(60.0, 60.0, 15.0))
             rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.1, 800.0))
             rec.write("/truth", t_ns, topics.truth_message(i * 0.02, tick.eta, tick.nu_hat + 0.02))

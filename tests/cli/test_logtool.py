@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import wait_until
+from helpers import example_tick, wait_until
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -46,7 +46,7 @@ def _write_run(path: Path, kind: str, ticks: int = 1500) -> list[tuple[int, byte
     with Recorder(cfg.recorder, cfg, path=path, synchronous=True, unix_offset_ns=OFFSET) as rec:
         for i in range(ticks):
             t_ns = T0 + i * 20_000_000
-            tick = topics.example_tick(i * 0.02)
+            tick = example_tick(i * 0.02)
             tick.e = tick.e * gain
             rec.write_tick(tick, t_ns, limits=(60.0, 60.0, 15.0))
             rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.1 * (i % 10), 850.0))
@@ -173,6 +173,8 @@ def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:
 
 WRITER = textwrap.dedent("""
     import sys, time
+    sys.path.insert(0, sys.argv[2])  # tests/: helpers
+    from helpers import example_tick
     from auvftc.schema import RecorderConfig
     from auvftc.service.io import topics
     from auvftc.service.io.recorder import Recorder
@@ -183,7 +185,7 @@ WRITER = textwrap.dedent("""
     t_next = time.monotonic_ns()
     while True:
         t_ns = time.monotonic_ns()
-        rec.write_tick(topics.example_tick(i * 0.02), t_ns)
+        rec.write_tick(example_tick(i * 0.02), t_ns)
         rec.write("/loop", t_ns, topics.loop_message(i, t_next, 0.0, 100.0))
         print(t_ns, flush=True)  # the tick is with the recorder
         i += 1
@@ -207,8 +209,8 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     script = tmp_path / "writer.py"
     script.write_text(WRITER)
     path = tmp_path / "killed.mcap"
-    proc = procs.spawn([sys.executable, str(script), str(path)], stdout=subprocess.PIPE,
-                            text=True)
+    proc = procs.spawn([sys.executable, str(script), str(path), str(Path(__file__).resolve().parents[1])],
+                       stdout=subprocess.PIPE, text=True)
     try:
         # the writer's own clock: kill once it has logged 3.5 s (mid-way between two flushes)
         t_first = last_tick_ns = int(proc.stdout.readline())

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import example_tick
 
 from auvftc.schema import RecorderConfig
 from auvftc.service.io import topics
@@ -97,7 +98,7 @@ def _random_run(path: Path, n: int = 1500, truth_every: int = 1) -> dict:
     with Recorder(RecorderConfig(), path=path, synchronous=True) as rec:
         for i in range(n):
             t_ns = 7_000_000_000 + i * 20_000_000
-            tick = topics.example_tick(t[i])
+            tick = example_tick(t[i])
             tick.e, tick.tau, tick.nu_hat, tick.saturated = e[i], tau[i], nu_hat[i], bool(sat[i])
             tick.e_true = e[i]  # as `auvftc simulate` records it: the score uses the true error
             rec.write_tick(tick, t_ns)
@@ -131,7 +132,7 @@ def test_unfinished_file_reads_up_to_the_last_complete_chunk(tmp_path: Path) -> 
     path = tmp_path / "r.mcap"
     with Recorder(RecorderConfig(), path=path, synchronous=True) as rec:
         for i in range(300):
-            rec.write_tick(topics.example_tick(i * 0.02), i * 20_000_000)
+            rec.write_tick(example_tick(i * 0.02), i * 20_000_000)
             if i in (99, 199):
                 rec.flush()  # chunks end after ticks 99 and 199 (and at finish)
     data = path.read_bytes()

@@ -13,10 +13,11 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
-from helpers import wait_until
+from helpers import example_tick, wait_until
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from auvftc import config
 from auvftc.config import config_hash
 from auvftc.schema import Config, RecorderConfig
 from auvftc.service.io import topics
@@ -37,7 +38,7 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
     hb = _frame(mavlink.MAVLink_heartbeat_message(18, 0, 0, 0, 4, 3))
     for i in range(ticks):
         t_ns = T0 + i * 20_000_000
-        rec.write_tick(topics.example_tick(i * 0.02), t_ns, limits=(60.0, 60.0, 15.0))
+        rec.write_tick(example_tick(i * 0.02), t_ns, limits=(60.0, 60.0, 15.0))
         rec.write("/loop", t_ns, topics.loop_message(i, t_ns, 0.2, 900.0, missed=0))
         rec.write("/truth", t_ns, topics.truth_message(i * 0.02, [1, 2, 0.3], [0.5, 0, 0.1]))
         rec.write("/setpoint", t_ns, topics.setpoint_message(
@@ -135,7 +136,7 @@ def test_monotonic_clock_with_offset_and_taps(tmp_path: Path) -> None:
 
 
 def test_non_finite_values_are_written_as_null(tmp_path: Path) -> None:
-    tick = topics.example_tick(0.0)
+    tick = example_tick(0.0)
     tick.e = np.array([np.nan, 1.0, np.inf])
     with Recorder(RecorderConfig(), path=tmp_path / "n.mcap", synchronous=True) as rec:
         rec.write_tick(tick, T0)
@@ -147,11 +148,16 @@ def test_non_finite_values_are_written_as_null(tmp_path: Path) -> None:
     assert by_topic["/loop"]["lateness_ms"] is None
 
 
+def test_a_tick_writes_the_tick_topics() -> None:
+    """``TICK_TOPICS`` (what the recorder counts a dropped tick as) is what a tick writes."""
+    assert [topic for topic, _ in topics.tick_messages(example_tick(0.0))] == list(topics.TICK_TOPICS)
+
+
 def test_rotation_by_time_and_retention(tmp_path: Path) -> None:
     cfg = RecorderConfig(directory=str(tmp_path / "logs"), rotate_s=1.0, keep_files=3)
     with Recorder(cfg, run_name="rot", synchronous=True) as rec:
         for i in range(250):  # 5 s of log time at 50 Hz
-            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+            rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     assert len(rec.files) == 5
     left = sorted((tmp_path / "logs").glob("*.mcap"))
     assert left == sorted(rec.files[-3:])
@@ -174,7 +180,7 @@ def test_every_rotated_file_states_the_frame_it_is_in(tmp_path: Path) -> None:
             if i == 125:
                 rec.write("/origin", T0 + i * 20_000_000, topics.origin_message(47.3769, 8.5417, (1.0, -2.0),
                                                                                 "re-anchor"))
-            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+            rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     assert len(rec.files) == 4
     firsts = []
     for p in rec.files:
@@ -197,7 +203,7 @@ def test_writer_failure_is_reported_not_raised(tmp_path: Path) -> None:
     errors: list[str] = []
     rec = Recorder(RecorderConfig(directory=str(logs), rotate_s=0.5), on_error=errors.append)
     for i in range(10):
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     rec.flush()
     # the recorder process has written and flushed the first file's ticks (its count comes back
     # after a flush) before the directory goes
@@ -205,7 +211,7 @@ def test_writer_failure_is_reported_not_raised(tmp_path: Path) -> None:
     shutil.rmtree(logs)
     logs.write_text("the log directory is now a file")  # the next rotation cannot open
     for i in range(10, 100):  # crosses the 0.5 s rotation point: never raises here
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     wait_until(lambda: rec.error, 30.0, what="the writer's failure reported")
     assert rec.error and errors == [rec.error]
     rec.write("/log", T0, topics.log_message(T0, "after the failure"))
@@ -245,7 +251,7 @@ def test_wait_when_full_bounds_the_backlog_and_keeps_the_writer_at_our_priority(
 
     def caller() -> None:
         for i in range(400):
-            rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+            rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
             done[0] += 1
 
     os.kill(rec.pid, signal.SIGSTOP)
@@ -276,7 +282,7 @@ def test_a_service_recorder_runs_niced(tmp_path: Path) -> None:
 def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1))
     for i in range(50):
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     # the writer flushes on its own (no close, no explicit flush)
     s = wait_until(lambda: (sc := logread.scan(rec.path)).count("/tracking_error") == 50 and sc,
                    timeout=20.0, what="the writer's periodic flush")
@@ -286,7 +292,7 @@ def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
 
 
 def test_bench_recorder_reports_figures() -> None:
-    b = bench_recorder(ticks=100)
+    b = bench_recorder(config.load(config.preset_dir() / "default.yaml"), ticks=100)
     assert b["messages"] == 100 * 10 and b["dropped"] == 0
     assert b["caller_us_per_tick"] > 0 and b["mb_per_hour"] > 0
 
@@ -297,7 +303,7 @@ def test_sigkill_of_the_recorder_process_is_reported_and_never_blocks(tmp_path: 
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=0.1), on_error=errors.append)
     assert rec.pid is not None and rec.pid != os.getpid()
     for i in range(20):
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     rec.flush()
     wait_until(lambda: logread.scan(rec.files[0]).count("/tracking_error") == 20, timeout=20.0,
                what="the first ticks on disk")
@@ -306,7 +312,7 @@ def test_sigkill_of_the_recorder_process_is_reported_and_never_blocks(tmp_path: 
     assert "recorder process died" in rec.error and "signal 9" in rec.error and errors == [rec.error]
     before = rec.dropped
     for i in range(20, 70):  # never raises, never blocks
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     stats = rec.close(timeout=5.0)
     assert stats["dropped"] == before + 50 * 9 and stats["error"] == rec.error
     assert logread.scan(rec.files[0]).count("/tracking_error") == 20  # readable up to the last flush
@@ -316,7 +322,7 @@ def test_end_of_input_finishes_the_file(tmp_path: Path) -> None:
     """The process finishes the file (summary, indexes) from what it read, once input ends."""
     rec = Recorder(RecorderConfig(directory=str(tmp_path), flush_interval_s=10.0))
     for i in range(30):
-        rec.write_tick(topics.example_tick(i * 0.02), T0 + i * 20_000_000)
+        rec.write_tick(example_tick(i * 0.02), T0 + i * 20_000_000)
     stats = rec.close()
     assert stats["messages"] == 30 * 9 and stats["dropped"] == 0 and stats["writer_cpu_ns"] > 0
     assert logrepair.check(rec.files[0])["ok"] and logread.scan(rec.files[0]).finished
@@ -331,7 +337,7 @@ def test_process_mode_writes_the_same_messages_as_synchronous(tmp_path: Path) ->
         p = tmp_path / f"{sync}.mcap"
         with Recorder(RecorderConfig(), path=p, synchronous=sync, unix_offset_ns=offset) as rec:
             _record_everything(rec, ticks=20)
-            tick = topics.example_tick(0.5)
+            tick = example_tick(0.5)
             tick.e_true = np.array([np.nan, 0.25, -1.0])
             rec.write_tick(tick, T0, limits=np.array([60.0, 60.0, 15.0]))
             rec.write("/loop", T0, {"tick": 3, "t_sched_ns": 0, "lateness_ms": math.inf,

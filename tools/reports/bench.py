@@ -84,18 +84,20 @@ def pct(samples_ns: list[int] | np.ndarray, scale: float = 1e3) -> dict[str, flo
     return percentiles(np.asarray(samples_ns, dtype=float) / scale, peak=True)
 
 
-def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
-    """Measured poses of a closed-loop run (so the benchmark sees realistic, moving states)."""
+def _closed_loop(cfg: Config, n: int) -> tuple[list[np.ndarray], list[Any]]:
+    """Measured poses and the ticks of a closed-loop run (so the benchmark sees realistic,
+    moving states)."""
     from auvftc.service.core.autopilot import Autopilot
     from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
     ap, veh = Autopilot(cfg), SimulatedVehicle(cfg)
-    poses = []
+    poses, ticks = [], []
     for k in range(n):
         eta = veh.eta.copy()
         poses.append(eta)
-        veh.step(ap.dt, ap.tick(k * ap.dt, eta).tau)
-    return poses
+        ticks.append(ap.tick(k * ap.dt, eta))
+        veh.step(ap.dt, ticks[-1].tau)
+    return poses, ticks
 
 
 def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[str, Any]:
@@ -203,10 +205,11 @@ def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
             "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
 
 
-def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
-    """The recorder alone, as the service runs it (the recorder process), fed in simulated
-    seconds: ``rate_hz`` ticks and their ``/loop`` handed off back to back, a flush, then a
-    wait until the process has written them (as the real loop idles between ticks).
+def bench_recorder(cfg: Config, ticks: int = 3000) -> dict[str, Any]:
+    """The recorder alone, as the service runs it (the recorder process), fed the ticks of a
+    closed-loop run of ``cfg`` in simulated seconds: ``controller.rate_hz`` ticks and their
+    ``/loop`` handed off back to back, a flush, then a wait until the process has written them
+    (as the real loop idles between ticks).
 
     ``caller_us_per_tick``: wall time of the hand-off on the caller's thread (``write_tick`` +
     ``write`` of ``/loop``, what the loop's thread pays); ``writer_us_per_tick``: the recorder
@@ -215,9 +218,10 @@ def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
     finished file, waits included; file size per simulated hour. No raw MAVLink frames."""
     from auvftc.schema import RecorderConfig
     from auvftc.service.io.recorder import Recorder
-    from auvftc.service.io.topics import example_tick, loop_message
+    from auvftc.service.io.topics import loop_message
 
-    sample = [example_tick(i / rate_hz) for i in range(ticks)]
+    sample = _closed_loop(cfg, ticks)[1]
+    rate_hz = cfg.controller.rate_hz
     dt_ns = round(1e9 / rate_hz)
     per_s = max(1, round(rate_hz))
     with tempfile.TemporaryDirectory() as d:
@@ -259,7 +263,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
                            "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count(),
                            "load_start": list(os.getloadavg())}
-    poses = _closed_loop_states(cfg, n)
+    poses = _closed_loop(cfg, n)[0]
     step = {kind: bench_control_step(cfg, kind, poses) for kind in KINDS}
     from auvftc.service.core.controller import PaperController
 
@@ -276,7 +280,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res["simulate_speedup"] = sim["config"]["speedup"]
     res["simulate_speedup_paper"] = sim["paper_table3"]["speedup"]
 
-    rb = bench_recorder(ticks=1000 if quick else 5000, rate_hz=cfg.controller.rate_hz)
+    rb = bench_recorder(cfg, ticks=1000 if quick else 5000)
     res["recorder"] = rb
     res["recorder_us_per_tick"] = rb["caller_us_per_tick"]
     res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
