@@ -9,7 +9,10 @@ import pytest
 
 from auvftc.config import ConfigError
 from auvftc.errors import CommandError
+from auvftc.schema import Config
+from auvftc.service.core.autopilot import KINDS
 from auvftc.tools import campaign as cp
+from auvftc.tools.campaign.tune import SPACES
 
 PID_GAINS = """# auvftc tune --controller pid ... (a fragment as tune writes it)
 controller:
@@ -139,3 +142,14 @@ def test_a_report_keeps_the_text_above_its_generated_part(tmp_path: Path) -> Non
     notes = tmp_path / "notes.md"
     notes.write_text("only notes\n")
     assert cp.report_preamble(notes) == "only notes"
+
+
+def test_tune_has_a_search_space_for_every_controller_of_config_keys() -> None:
+    """``auvftc tune --controller`` takes every kind of the registry: each has its search space,
+    of keys the config has (a new controller without one would be untunable)."""
+    assert set(SPACES) == set(KINDS)
+    for kind, space in SPACES.items():
+        assert space, kind
+        for gain in space:
+            for key in filter(None, (gain.key, gain.fallback)):
+                cp.dotted_get(Config(), key)  # AttributeError: not a config key

@@ -30,8 +30,8 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("suite", metavar="SUITE",
                    help="a campaign YAML (with scenarios:), a directory of scenario configs, or one config")
-    p.add_argument("--controllers", metavar="LIST", help="comma-separated, from paper,dsc,pid "
-                   "(default: the campaign's controllers, else all three)")
+    p.add_argument("--controllers", metavar="LIST", help=f"comma-separated, from {','.join(CONTROLLERS)} "
+                   "(default: the campaign's controllers, else all)")
     p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per run (default: the campaign's, else 1)")
     p.add_argument("--draws", type=int, metavar="N", help="perturbation draws per scenario (default: the campaign's)")
     add_engine_arguments(p)

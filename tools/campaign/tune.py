@@ -31,6 +31,7 @@ import yaml
 from auvftc import config as config_mod
 from auvftc.config import ConfigError
 from auvftc.errors import CommandError
+from auvftc.service.core.autopilot import KINDS
 from auvftc.tools import campaign as cp
 
 
@@ -52,7 +53,7 @@ class Gain:
         return f"{self.key}:factor" if self.vector else self.key
 
 
-# The search space of each controller, in one place.
+# The search space of each controller (every one of the registry's KINDS: tests/unit/test_campaign_gains.py).
 SPACES: dict[str, tuple[Gain, ...]] = {
     "paper": (
         Gain("controller.k1", 0.2, 5.0), Gain("controller.k2", 0.2, 5.0),
@@ -75,7 +76,7 @@ SPACES: dict[str, tuple[Gain, ...]] = {
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--controller", required=True, choices=sorted(SPACES), help="the controller to tune")
+    p.add_argument("--controller", required=True, choices=KINDS, help="the controller to tune")
     p.add_argument("--suite", required=True, metavar="SUITE",
                    help="a campaign YAML (its tune: section), a directory of scenario configs, or one config")
     p.add_argument("--trials", required=True, type=int, metavar="N", help="trials to add to the study")
