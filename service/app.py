@@ -83,7 +83,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -100,11 +99,12 @@ from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.velocity import POSITION_MSGS, VelocityReports
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.gcwatch import GcWatch
+from auvftc.service.inputs import check_inputs
 from auvftc.service.io import topics
 from auvftc.service.io.mavlink_link import MavlinkLink, Message, parse_connection
 from auvftc.service.io.recorder import Recorder, RecorderError
 from auvftc.service.io.sdnotify import SdNotifier
-from auvftc.service.io.signing import load_key, open_signing
+from auvftc.service.io.signing import open_signing
 from auvftc.service.loop import ControlLoop, ms_quantiles
 from auvftc.service.origin import FrameAnchor
 from auvftc.service.pose import GATE_REASONS, PoseDecoder
@@ -118,22 +118,11 @@ STAMPED = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")  # time_boot
 SHUTDOWN_S = 8.0  # the whole graceful stop: neutral, STOPPING=1, tasks, log finished (systemd: TimeoutStopSec=15s)
 SECOND_SIGNAL_S = 2.0  # a second SIGINT: what is left of the stop, at most
 READY_POLL_S = 0.05
+DURATION_WAIT_MIN_S = 2.0  # two of the vehicle's 1 Hz HEARTBEATs: the shortest wait for one
 READY_QUIET_S = 1.0  # show what start-up waits for once it takes this long
 READINESS_GRACE_S = 5.0  # an accepted readiness stream that sends nothing this long is not waited for
 SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING,
             "error": mavlink.MAV_SEVERITY_ERROR}
-
-
-def check_log_dir(directory: str) -> None:
-    """The recorder's directory exists or can be created, and is writable (CommandError)."""
-    d = Path(directory).absolute()
-    probe = d
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CommandError(f"cannot write logs to {directory}: Not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CommandError(f"cannot write logs to {directory}: Permission denied")
 
 
 class ShutdownDeadline:
@@ -209,9 +198,7 @@ class Service:
         lc = cfg.link
         # inputs first: a bad one is a one-line error (exit 2) before any file or socket exists
         self.endpoint = parse_connection(lc.connection)
-        if lc.signing_key_file:
-            load_key(lc.signing_key_file)
-        check_log_dir(cfg.recorder.directory)
+        check_inputs(cfg)  # the signing key, the log directory (auvftc run --check-config: the same)
         self.lockstep = lockstep
         self.duration_s = duration_s
         self.quiet = quiet
@@ -460,12 +447,17 @@ class Service:
             await asyncio.sleep(HEARTBEAT_S)
 
     async def _wait_vehicle(self) -> None:
+        """The vehicle's first HEARTBEAT, within ``link.heartbeat_wait_s`` (a ``--duration`` run
+        waits no longer than its duration, but at least ``DURATION_WAIT_MIN_S``)."""
         assert self.link is not None
         lc = self.cfg.link
-        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", lc.heartbeat_wait_s)
+        wait_s = lc.heartbeat_wait_s
+        if self.duration_s is not None:
+            wait_s = min(wait_s, max(self.duration_s, DURATION_WAIT_MIN_S))
+        hb = await self.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", wait_s)
         if hb is None:
             raise CommandError(f"no HEARTBEAT from vehicle {lc.vehicle_system}/{lc.vehicle_component} "
-                               f"on {lc.connection} within {lc.heartbeat_wait_s:g} s", exit_code=1)
+                               f"on {lc.connection} within {wait_s:g} s", exit_code=1)
         self._note(f"vehicle {lc.vehicle_system}/{lc.vehicle_component} type {hb.type} autopilot "
                    f"{hb.autopilot} mode {hb.custom_mode}{' armed' if self.vehicle.armed else ''}")
 

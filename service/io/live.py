@@ -3,7 +3,9 @@
 ``auvftc run --live [HOST:]PORT`` starts a Foxglove SDK WebSocket server (the ``live`` extra,
 PyPI ``foxglove-sdk``, imported only here and only when asked) with one channel per
 ``topics.TOPICS`` entry: the same topic names, schema names and JSON schemas as the MCAP file,
-so one Foxglove layout works on a live run and on its log.
+so one Foxglove layout (docs/foxglove_layout.json) works on a live run and on its log. The SDK
+listens on 127.0.0.1 behind ``subprotocol.SubprotocolFront``, which listens where ``--live``
+says and also takes clients that offer the protocol's original name, ``foxglove.websocket.v1``.
 
 Where it sits: :meth:`LiveView.publish` is a recorder tap (``Recorder.add_tap``), called on the
 recorder's reader thread with the JSON bytes the file gets (encoded in the recorder process)
@@ -29,18 +31,21 @@ import threading
 import time
 from typing import Any
 
+from auvftc import extras
 from auvftc.errors import CommandError
+from auvftc.service.io.subprotocol import SubprotocolFront
 from auvftc.service.io.topics import TOPICS, ned_frame_transform
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 DEFAULT = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+SDK_HOST = "127.0.0.1"  # where the SDK's own server listens (any port): only the front reaches it
 TF_REPEAT_NS = 1_000_000_000
 BACKLOG = 1024  # messages buffered per client by the SDK (a slow client loses the oldest)
 BATCH_S = 0.1  # the sender hands the queue to the SDK this often: a 10 Hz live view (each burst has
 # a fixed cost of ~70 us in the SDK, each message ~3 us: fewer, larger bursts halve the cost per tick)
 QUEUE_MAX = 20_000  # messages waiting for the sender (about 20 s of every topic at 50 Hz)
-INSTALL_HINT = "pip install 'auvftc[live]'"
+INSTALL_HINT = extras.install_hint("live")
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -65,10 +70,9 @@ def add_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _sdk() -> Any:
-    try:
-        import foxglove
-    except ImportError:
-        raise CommandError(f"--live needs the Foxglove SDK: {INSTALL_HINT}") from None
+    extras.require("live", "--live")
+    import foxglove
+
     return foxglove
 
 
@@ -101,12 +105,17 @@ class LiveView:
             def on_unsubscribe(self, client: Any, channel: Any) -> None:
                 view._subscribed(client.id, channel.topic, False)
 
-        try:
-            self._server = fg.start_server(name=name, host=host, port=port, context=self._ctx,
+        try:  # the SDK on loopback, behind the front that also takes foxglove.websocket.v1
+            self._server = fg.start_server(name=name, host=SDK_HOST, port=0, context=self._ctx,
                                            message_backlog_size=backlog, server_listener=_Listener())
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
-            raise CommandError(f"--live: cannot serve on {host}:{port}: {exc}") from None
-        self.port: int = int(self._server.port)
+            raise CommandError(f"--live: cannot start the Foxglove server: {exc}") from None
+        try:
+            self._front = SubprotocolFront(host, port, (SDK_HOST, int(self._server.port)))
+        except OSError as exc:
+            self._server.stop()
+            raise CommandError(f"--live: cannot serve on {host}:{port}: {exc.strerror or exc}") from None
+        self.port: int = self._front.port
         self._channels = {
             t.name: fg.Channel(t.name, schema=fg.Schema(name=t.schema_name, encoding="jsonschema",
                                                         data=json.dumps(t.schema).encode()),
@@ -169,12 +178,15 @@ class LiveView:
         self.publish_ns += time.perf_counter_ns() - t0
 
     def stats(self) -> dict[str, Any]:
-        """Address, messages queued (wanted by a client) and sent, errors, cost (CPU and wall)."""
-        n = self.published
+        """Address, clients (``legacy_clients``: those that offered foxglove.websocket.v1 only),
+        messages queued (wanted by a client) and sent, errors, cost (CPU: the tap, the sender's SDK
+        calls and the front's copying; wall of the SDK calls)."""
+        n, cpu = self.published, self.cpu_ns + self._front.cpu_ns
         return {"url": self.url, "queued": self.queued, "published": n, "errors": self.errors,
+                "clients": self._front.connections, "legacy_clients": self._front.renamed,
                 "dropped": self.queued - n - len(self._queue),
-                "cpu_us_per_message": self.cpu_ns / n / 1e3 if n else None,
-                "cpu_ns_total": self.cpu_ns, "publish_ns_total": self.publish_ns}
+                "cpu_us_per_message": cpu / n / 1e3 if n else None,
+                "cpu_ns_total": cpu, "front_cpu_ns_total": self._front.cpu_ns, "publish_ns_total": self.publish_ns}
 
     def close(self) -> None:
         """Send what is queued, stop the server (clients are disconnected)."""
@@ -185,7 +197,15 @@ class LiveView:
         self._thread.join(5.0)
         for ch in self._channels.values():
             ch.close()
+        self._front.close()
         self._server.stop()
+
+
+def check(value: str | None) -> None:
+    """What :func:`open_live` would refuse before serving: the address, the missing extra."""
+    if value is not None:
+        parse_address(value)
+        extras.require("live", "--live")
 
 
 def open_live(value: str | None) -> LiveView | None:

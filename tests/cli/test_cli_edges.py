@@ -137,3 +137,33 @@ def test_fault_effect_command_gives_the_library_rows_and_refuses_a_config_withou
     clean = config.write_resolved(config.replace(cfg, **{"sensors.faults": ()}), tmp_path / "clean.yaml")
     p = auvftc("fault-effect", "--config", clean)
     assert p.returncode == 2 and "no sensors.faults to measure" in p.stderr and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("args,usage,error", [
+    (["sitl", "--connection", "x"], "usage: auvftc sitl ",
+     "auvftc sitl: error: unrecognized arguments: --connection x"),
+    (["log", "summary", "f.mcap", "--bogus"], "usage: auvftc log summary ",
+     "auvftc log summary: error: unrecognized arguments: --bogus"),
+])
+def test_an_unknown_flag_shows_the_usage_of_its_command(args: list[str], usage: str, error: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from auvftc import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(args)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.startswith(usage), err
+    assert err.strip().splitlines()[-1] == error
+
+
+@pytest.mark.parametrize("args,reason", [
+    (["sitl", "--speed", "2", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, got 2 "
+                                                  "without --lockstep"),
+    (["sitl", "--lockstep", "--speed", "0", "--duration", "1"], "--speed paces a --lockstep mission and must be > 0, "
+                                                                "got 0"),
+    (["sim", "--speed", "1", "--duration", "1"], "--speed paces a lockstep plant: it needs --mode lockstep (sim.mode)"),
+])
+def test_speed_is_for_a_lockstep_plant(args: list[str], reason: str) -> None:
+    p = auvftc(*args)
+    assert p.returncode == 2 and p.stderr.strip() == f"auvftc {args[0]}: {reason}", p.stderr

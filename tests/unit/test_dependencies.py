@@ -16,9 +16,10 @@ it may import (:data:`MAY_IMPORT`), the standard library and the other installed
 - sim_bridge imports of service only service.core (one listed exception), and no tools,
   missions, commands or CLI;
 - the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
-  errors) import only each other; procs (child processes) only errors and contract;
+  errors, connection, extras) import only each other; procs (child processes) only errors and contract;
 - the log library (tools/logs, tools/metrics) imports of the product only the package, errors,
-  contract, service.core.frames and itself: no config, service, plant, missions or other tool;
+  contract, extras, service.core.frames and itself: no config, service, plant, missions or other
+  tool;
 - a tool package (identify, campaign, robustness) the sides, missions, procs, the log library and
   itself, never another tool package; reports (bench, the paper report) every tool package;
 - missions (auvftc/missions: what the commands run) the sides, procs, the log library and
@@ -49,7 +50,8 @@ TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools"
          "auvftc": "auvftc"}
 COMMAND_LINES = 150
 SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim")
-SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors")
+SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection",
+          "auvftc.extras")
 PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration")
 LOG_LIBRARY = ("auvftc.tools.logs", "auvftc.tools.metrics")
 TOOLS = ("auvftc.tools.identify", "auvftc.tools.campaign", "auvftc.tools.robustness")
@@ -82,7 +84,8 @@ MAY_IMPORT: dict[str, tuple[str, ...]] = {  # "{own}": the module's own package 
     "sim_bridge": (*BASE, "auvftc.service.core", "auvftc.sim_bridge"),
     "shared": SHARED,
     "procs": ("auvftc.errors", "auvftc.contract"),
-    "log library": ("auvftc", "auvftc.errors", "auvftc.contract", "auvftc.service.core.frames", *LOG_LIBRARY),
+    "log library": ("auvftc", "auvftc.errors", "auvftc.contract", "auvftc.extras", "auvftc.service.core.frames",
+                    *LOG_LIBRARY),
     "tool": (*SIDES_BELOW, "auvftc.missions", *LOG_LIBRARY, "{own}"),
     "reports": (*SIDES_BELOW, "auvftc.missions", "auvftc.tools"),
     "tools": (),
