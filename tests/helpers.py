@@ -1,8 +1,9 @@
 """Shared test helpers (tests/ is on sys.path: ``from helpers import wait_until``): a deadline-polling
 wait, a UDP relay between the service and the plant, the kernel's drop count of a UDP socket, and
-the failsafe holds a service log explains by its own input, and whether it logged a window as
-controlled (a tracking band is judged on those); a datagram into a SITL plant that is not started
-and what it answered (``plant_datagram``); a plausible control tick to record (``example_tick``)."""
+the failsafe holds a service log explains by its own input, whether it logged a window as
+controlled (a tracking band is judged on those), the plant as plain Python (``pure_plant``); a
+datagram into a SITL plant that is not started and what it answered (``plant_datagram``); a
+plausible control tick to record (``example_tick``)."""
 
 from __future__ import annotations
 
@@ -185,3 +186,16 @@ def example_tick(t: float) -> Any:
         eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
         xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
         theta_norm=1.5, hold=False, controller="paper")
+
+
+def pure_plant(monkeypatch: Any) -> None:
+    """From here on (until the monkeypatch undoes it) the plant runs as it does without numba:
+    every compiled function of sim_bridge/kernel.py swapped for its ``py_func``, the plant's
+    sequences built as Python floats. A no-op when the accelerator is off anyway."""
+    from auvftc import jit
+    from auvftc.sim_bridge import kernel
+
+    monkeypatch.setattr(jit, "ENABLED", False)
+    for name, obj in vars(kernel).copy().items():
+        if hasattr(obj, "py_func"):
+            monkeypatch.setattr(kernel, name, obj.py_func)

@@ -1,14 +1,17 @@
 """The package installs anywhere: a wheel with the presets inside, in a fresh venv, run from an
-empty directory (no checkout on the path, no ``config/`` beside it)."""
+empty directory (no checkout on the path, no ``config/`` beside it); the vehicle's install
+pulls no compiler, JIT or LLVM package (numba is the ``fast`` extra's)."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 import zipfile
+from email.parser import Parser
 from pathlib import Path
 
 import pytest
@@ -21,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 RUNTIME_DEPS = ["pymavlink", "numpy", "pyyaml", "mcap", "zstandard"]
 SOURCES = ("pyproject.toml", "README.md", "auvftc", "service", "sim_bridge", "tools", "config")
 TREES = {"auvftc": "auvftc", "service": "auvftc/service", "sim_bridge": "auvftc/sim_bridge", "tools": "auvftc/tools"}
+# compilers, JITs and LLVM bindings: none may come with `pip install auvftc`
+HEAVY = re.compile(r"numba|llvm|cython|pythran|nuitka|mypy|jax|torch|triton", re.IGNORECASE)
 
 
 def _run(cmd: list[str], timeout: float = 600, **kw) -> subprocess.CompletedProcess[str]:
@@ -164,3 +169,28 @@ def test_sitl_plots_without_matplotlib_still_prints_the_summary(installed: Path,
     warning = [ln for ln in p.stderr.splitlines() if "plots skipped" in ln]
     assert len(warning) == 1 and "pip install 'auvftc[plot]'" in warning[0], p.stderr[-2000:]
     assert not (tmp_path / "plots").exists()
+
+
+def _name(requirement: str) -> str:
+    return re.split(r"[\s\[<>=!~;(]", requirement, maxsplit=1)[0].lower()
+
+
+def test_the_vehicle_install_pulls_no_compiler_or_jit(installed: Path) -> None:
+    """The wheel requires only the run-time dependencies (numba only with the ``fast`` extra),
+    the fresh venv holds no compiler, JIT or LLVM package, and the installed package runs its
+    plant as plain Python."""
+    wheel = next((installed.parent / "wheels").glob("auvftc-*.whl"))
+    with zipfile.ZipFile(wheel) as z:
+        meta = Parser().parsestr(z.read(next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))).decode())
+    requires = meta.get_all("Requires-Dist") or []
+    plain = sorted(_name(r) for r in requires if "extra ==" not in r)
+    assert plain == sorted(RUNTIME_DEPS)
+    assert [_name(r) for r in requires if 'extra == "fast"' in r] == ["numba"]
+    code = ("import importlib.metadata as m, json; "
+            "print(json.dumps(sorted(d.metadata['Name'] for d in m.distributions())))")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    dists = json.loads(_run([str(installed / "bin" / "python"), "-c", code], env=env).stdout)
+    assert "auvftc" in dists and set(map(str.lower, RUNTIME_DEPS)) <= {d.lower() for d in dists}
+    assert [d for d in dists if HEAVY.search(d)] == []
+    p = _run([str(installed / "bin" / "python"), "-c", "from auvftc import jit; print(jit.status())"], env=env)
+    assert p.stdout.strip() == "off (numba not installed: pip install 'auvftc[fast]')"

@@ -12,7 +12,8 @@ it may import (:data:`MAY_IMPORT`), the standard library and the other installed
   failsafe, the messages, calibrate's pieces: ``PURE``) what core may, core and each other;
 - service/io (the adapters: link, recorder, live view) the shared modules, procs, core, the pure
   modules and itself, never the loop, the app or the other service modules that compose it;
-- service never imports sim_bridge, tools, missions, commands or the CLI;
+- service never imports sim_bridge, tools, missions, commands or the CLI, nor the offline
+  accelerator (auvftc.jit, numba: on the vehicle's install only where the plant runs);
 - sim_bridge imports of service only service.core (one listed exception), and no tools,
   missions, commands or CLI;
 - the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
@@ -52,6 +53,7 @@ COMMAND_LINES = 150
 SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim")
 SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection",
           "auvftc.extras")
+OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never in the service
 PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration")
 LOG_LIBRARY = ("auvftc.tools.logs", "auvftc.tools.metrics")
 TOOLS = ("auvftc.tools.identify", "auvftc.tools.campaign", "auvftc.tools.robustness")
@@ -71,17 +73,18 @@ SIDES = (  # (side, the modules on it); the first match wins
     ("commands", ("auvftc.commands",)),
     ("cli", ("auvftc.cli",)),
     ("main", ("auvftc.__main__",)),
+    ("accelerator", ("auvftc.jit",)),  # numba for the plant (offline code)
     ("package", ("auvftc",)),  # auvftc/__init__: the version
 )
 PACKAGE = ("auvftc", "auvftc.__version__")  # what auvftc/__init__ defines
 BASE = ("auvftc", *SHARED)  # the package (its __version__) and the shared modules
-SIDES_BELOW = (*BASE, "auvftc.procs", "auvftc.service", "auvftc.sim_bridge")
+SIDES_BELOW = (*BASE, "auvftc.procs", "auvftc.service", "auvftc.sim_bridge", "auvftc.jit")
 MAY_IMPORT: dict[str, tuple[str, ...]] = {  # "{own}": the module's own package (tools)
     "core": ("auvftc.service.core", *SCHEMA),
     "pure": ("auvftc.service.core", *SCHEMA, *PURE),
     "io": (*BASE, "auvftc.procs", "auvftc.service.core", *PURE, "auvftc.service.io"),
     "service": (*BASE, "auvftc.procs", "auvftc.service"),
-    "sim_bridge": (*BASE, "auvftc.service.core", "auvftc.sim_bridge"),
+    "sim_bridge": (*BASE, "auvftc.service.core", "auvftc.sim_bridge", "auvftc.jit"),
     "shared": SHARED,
     "procs": ("auvftc.errors", "auvftc.contract"),
     "log library": ("auvftc", "auvftc.errors", "auvftc.contract", "auvftc.extras", "auvftc.service.core.frames",
@@ -93,8 +96,10 @@ MAY_IMPORT: dict[str, tuple[str, ...]] = {  # "{own}": the module's own package 
     "commands": (*SIDES_BELOW, "auvftc.missions", "auvftc.tools"),
     "cli": BASE,
     "main": ("auvftc.cli",),
+    "accelerator": (),
     "package": (),
 }
+SERVICE_SIDES = ("core", "pure", "io", "service")
 # core and the pure modules: no I/O, concurrency or clock of their own (time is passed in)
 NOT_IN_CORE = {"asyncio", "socket", "selectors", "subprocess", "threading", "multiprocessing", "signal", "time",
                "os", "io", "pathlib", "shutil", "logging"}
@@ -190,8 +195,9 @@ def violations(module: str, targets: set[str]) -> list[str]:
         if t == DYNAMIC:
             ok = module in DYNAMIC_OK
         elif top != "auvftc":  # the standard library and the installed packages
-            ok = where not in ("core", "pure") or top == "numpy" or (
-                top in sys.stdlib_module_names and top not in NOT_IN_CORE)
+            ok = (where not in ("core", "pure") or top == "numpy" or (
+                top in sys.stdlib_module_names and top not in NOT_IN_CORE)) and not (
+                where in SERVICE_SIDES and top in OFFLINE)
         else:
             ok = (any(m == module and _under(t, a) for m, a in ALLOWED)
                   or any(t in PACKAGE if p == "auvftc" else _under(t, p) for p in allowed))
@@ -370,6 +376,12 @@ def test_no_private_name_of_another_package(module: str, path: Path) -> None:
     ("auvftc.schema", "from auvftc.missions import offline", True),
     ("auvftc.schema", "from .config import load", False),
     ("auvftc.__main__", "from auvftc.cli import main", False),
+    ("auvftc.service.core.model", "from auvftc.jit import jit", True),
+    ("auvftc.service.core.model", "import numba", True),
+    ("auvftc.service.loop", "from auvftc import jit", True),
+    ("auvftc.service.app", "import numba", True),
+    ("auvftc.service.step", "from auvftc import jit", True),
+    ("auvftc.sim_bridge.kernel", "from auvftc.jit import jit", False),
 ])
 def test_the_checker_flags_what_it_should(module: str, source: str, bad: bool) -> None:
     assert bool(violations(module, imports(source, module))) is bad
