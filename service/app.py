@@ -264,8 +264,6 @@ class Service:
         self.positions.ready = self.streams.ready = True
         self.monitor.mark_started()
         self.notifier.notify("READY=1")
-        self.events(Code.TRACKING, f"tracking at {self.cfg.controller.rate_hz:g} Hz "
-                    f"({'lockstep' if self.lockstep else 'realtime'})")
         self._spawn(self.streams.monitor())
 
     def _spawn(self, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
@@ -335,8 +333,10 @@ class Service:
         await self._start()
         self.gc.freeze()  # start-up's objects out of the collector's way (service/gcwatch.py)
         self.tracking_since = time.monotonic()
-        with self.gc:
-            await self.loop.run(self.duration_s)
+        with self.gc:  # "tracking at" once the first tick has run (and is on /loop): control has begun
+            await self.loop.run(self.duration_s, started=lambda: self.events(
+                Code.TRACKING, f"tracking at {self.cfg.controller.rate_hz:g} Hz "
+                f"({'lockstep' if self.lockstep else 'realtime'})"))
 
     async def run(self) -> dict[str, Any]:
         """Start up, track until the duration ends or a signal; returns the run's stats."""
