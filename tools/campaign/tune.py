@@ -31,7 +31,7 @@ import yaml
 from auvftc import config as config_mod
 from auvftc.config import ConfigError
 from auvftc.errors import CommandError
-from auvftc.service.core.autopilot import KINDS
+from auvftc.service.core.tracking import KINDS
 from auvftc.tools import campaign as cp
 
 
