@@ -1,6 +1,6 @@
 """``auvftc calibrate``'s flight: the plan flown through the companion service, then identified.
 
-It flies through ``auvftc run``'s ``Service``: the manoeuvre pilot replaces the autopilot, so the
+It flies through ``auvftc run``'s ``Service``: the manoeuvre pilot replaces the tracking pilot, so the
 link start-up (arming and MANUAL when ``link.arm_on_start`` / ``link.set_manual_on_start``,
 otherwise it waits for the operator), the failsafe (neutral on a stale pose, a lost link, disarm),
 the signals (SIGINT/SIGTERM: neutral, log finished; SIGUSR1 operator stop) and the MCAP log are the
@@ -20,6 +20,7 @@ from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot, SegmentResult
 from auvftc.service.calibration.plan import MIN_SEGMENTS, Segment
+from auvftc.service.codes import Code
 
 
 def missing_data(plan: list[Segment], results: list[SegmentResult], axes: tuple[str, ...]) -> dict[str, str]:
@@ -45,7 +46,7 @@ async def fly(cfg: Config, plan: list[Segment], lockstep: bool) -> tuple[dict[st
     holder: dict[str, Any] = {}
 
     def event(text: str, level: str, statustext: bool) -> None:
-        holder["service"].event(text, level, statustext=statustext)
+        holder["service"].events(Code.CALIBRATION, text, level, statustext=statustext)
 
     pilot = ManoeuvrePilot(cfg, plan, on_event=event, on_finish=lambda: holder["service"].stop())
     service = Service(cfg, lockstep=lockstep, duration_s=None, pilot=pilot, run_name="calibrate")

@@ -26,14 +26,17 @@ the largest acceleration whose force M_hat f fits the actuator limits (:func:`ac
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from auvftc.schema import Config
 from auvftc.service.core.frames import Vec3, vec3
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNWeights
 from auvftc.service.core.rbf import RBF
+
+if TYPE_CHECKING:
+    from auvftc.service.core.interfaces import LawSections
 
 
 def phi_max(rbf: RBF) -> float:
@@ -176,7 +179,7 @@ class RobustLaw:
     """What the robust law takes from the configuration, and its per-tick pieces (the controller
     calls :meth:`applied` once a tick and :meth:`drive` once a sub-step)."""
 
-    def __init__(self, cfg: Config, model: VesselModel, rbf: RBF):
+    def __init__(self, cfg: LawSections, model: VesselModel, rbf: RBF):
         c, rc, o = cfg.controller, cfg.controller.robust, cfg.observer
         limits = vec3(cfg.actuation.limits)
         self.phi_max = phi_max(rbf)

@@ -1,11 +1,16 @@
 """The interfaces of what computes a tick, written once.
 
-``Controller``: a control law with its observer, what :class:`autopilot.Autopilot` drives (the
-kinds of ``autopilot.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the control step
-(``service/step.py``) drives each period: the tracking :class:`autopilot.Autopilot`, or
+``Controller``: a control law with its observer, what :class:`tracking.TrackingPilot` drives (the
+kinds of ``tracking.CONTROLLERS``: the paper's, DSC, PID). ``Pilot``: what the control step
+(``service/step.py``) drives each period: the tracking :class:`tracking.TrackingPilot`, or
 ``auvftc calibrate``'s manoeuvre pilot (``service/calibration/manoeuvres.py``). Both pilots
 subclass :class:`Pilot` and define every member themselves (a test checks it), so nothing
 probes a pilot or a controller for what it has.
+
+``LawSections`` and ``PilotSections``: the configuration sections a controller and the tracking
+pilot read, and nothing else (the robust law sizes its dead zone and fix-rate share from
+``failsafe``'s fix noise and ``link``'s stream rates); a ``schema.Config`` is both, and
+tests/unit/test_pilots.py builds them from those sections alone.
 """
 
 from __future__ import annotations
@@ -16,20 +21,60 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-if TYPE_CHECKING:  # (the autopilot and the controllers import this module)
-    from auvftc.service.core.autopilot import TickOutput
+if TYPE_CHECKING:  # (the tracking pilot and the controllers import this module)
+    from auvftc.schema import (
+        ActuationConfig,
+        ControllerConfig,
+        FailsafeConfig,
+        LinkConfig,
+        ModelConfig,
+        ObserverConfig,
+        TrajectoryConfig,
+    )
     from auvftc.service.core.controller import ControlTerms
     from auvftc.service.core.observer import NNObserver
+    from auvftc.service.core.tracking import TickOutput
     from auvftc.service.core.trajectory import RefSample
+
+
+class LawSections(Protocol):
+    """What a control law reads of the configuration: its gains (``controller``, ``observer``),
+    the nominal model (``model``) and the saturation and anti-windup (``actuation``)."""
+
+    @property
+    def controller(self) -> ControllerConfig: ...
+
+    @property
+    def observer(self) -> ObserverConfig: ...
+
+    @property
+    def model(self) -> ModelConfig: ...
+
+    @property
+    def actuation(self) -> ActuationConfig: ...
+
+    @property
+    def failsafe(self) -> FailsafeConfig: ...
+
+    @property
+    def link(self) -> LinkConfig: ...
+
+
+class PilotSections(LawSections, Protocol):
+    """What the tracking pilot reads besides its law's: the mission (``trajectory``) and of
+    ``failsafe`` the rejoin after a hold (``rejoin_*``) and the speed bound (``max_speed_mps``)."""
+
+    @property
+    def trajectory(self) -> TrajectoryConfig: ...
 
 
 @runtime_checkable
 class Controller(Protocol):
-    """A control law with its observer (6): one of ``autopilot.CONTROLLERS``."""
+    """A control law with its observer (6): one of ``tracking.CONTROLLERS``."""
 
     name: str
     observer: NNObserver
-    adapt: bool  # the NN adaptation (32) is on (the Autopilot pauses it while coasting, rejoining)
+    adapt: bool  # the NN adaptation (32) is on (the TrackingPilot pauses it while coasting, rejoining)
     xi1: np.ndarray  # the compensation signals (19), (20); zeros for a law without them
     xi2: np.ndarray
     theta_norm: float  # ||theta_hat||, 0 without an NN
@@ -82,4 +127,9 @@ class Pilot(Protocol):
 
     def delay_stats(self) -> dict[str, Any] | None:
         """What the delay line did (None: the pilot has none)."""
+        ...
+
+    def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
+        """The path the pilot follows around ``t``, (x, y) every ``step_s`` [s], for display
+        (``/reference_path``); empty: none."""
         ...

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -14,13 +15,15 @@ from email.parser import Parser
 from pathlib import Path
 
 import pytest
+from helpers import example_tick
 
 from auvftc.schema import Config
-from auvftc.service.io import topics
 from auvftc.service.io.recorder import Recorder
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME_DEPS = ["pymavlink", "numpy", "pyyaml", "mcap", "zstandard"]
+SOURCES = ("pyproject.toml", "README.md", "auvftc", "service", "sim_bridge", "tools", "config")
+TREES = {"auvftc": "auvftc", "service": "auvftc/service", "sim_bridge": "auvftc/sim_bridge", "tools": "auvftc/tools"}
 # compilers, JITs and LLVM bindings: none may come with `pip install auvftc`
 HEAVY = re.compile(r"numba|llvm|cython|pythran|nuitka|mypy|jax|torch|triton", re.IGNORECASE)
 
@@ -35,10 +38,17 @@ def _run(cmd: list[str], timeout: float = 600, **kw) -> subprocess.CompletedProc
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``auvftc`` from a wheel of this tree, installed with ``--no-index`` into a new venv."""
     d = tmp_path_factory.mktemp("wheel")
-    wheels, deps, venv = d / "wheels", d / "deps", d / "venv"
+    src, wheels, deps, venv = d / "src", d / "wheels", d / "deps", d / "venv"
     pip = [sys.executable, "-m", "pip"]
-    # the wheel (the build environment's setuptools, no isolated re-download)
-    build = _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)])
+    # the wheel of a clean copy of the sources (a checkout's build/ would still hold what the
+    # package list left out), with the build environment's setuptools (no isolated re-download)
+    src.mkdir()
+    for name in SOURCES:
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(ROOT / name, src / name)
+    build = _run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(src)])
     (d / "build.log").write_text(build.stdout + build.stderr)
     # the run-time dependencies as wheels, from the configured index
     _run([*pip, "download", "-q", "--only-binary", ":all:", "-d", str(deps), *RUNTIME_DEPS])
@@ -56,13 +66,18 @@ def test_the_build_gives_no_warnings(installed: Path) -> None:
     assert "Warning" not in log, log[-3000:]
 
 
-def test_wheel_contains_the_presets(installed: Path) -> None:
+def test_wheel_contains_the_presets_and_every_module(installed: Path) -> None:
+    """Every preset (scenarios, campaigns, gains) and the scenarios' README; every module of the
+    four trees at its installed name (the packages are listed by hand in pyproject.toml: a new
+    package left out of that list would be missing from the vehicle's install)."""
     wheel = next((installed.parent / "wheels").glob("auvftc-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"auvftc/presets/{p.relative_to(ROOT / 'config')}" for p in (ROOT / "config").rglob("*.yaml")}
+    shipped |= {f"auvftc/presets/{p.relative_to(ROOT / 'config')}" for p in (ROOT / "config").rglob("*.md")}
     assert shipped and shipped <= names, sorted(shipped - names)
-    scenarios = {n for n in shipped if n.startswith("auvftc/presets/scenarios/")}
-    assert scenarios <= names  # config/scenarios/*.yaml, when the tree has any
+    modules = {f"{installed_as}/{p.relative_to(ROOT / tree)}" for tree, installed_as in TREES.items()
+               for p in (ROOT / tree).rglob("*.py")}
+    assert modules and modules <= names, sorted(modules - names)
 
 
 def test_installed_wheel_runs_from_an_empty_directory(installed: Path, tmp_path: Path) -> None:
@@ -127,7 +142,7 @@ def test_a_missing_extra_is_a_one_line_hint(installed: Path, tmp_path: Path) -> 
     cfg = Config()
     with Recorder(cfg.recorder, cfg, path=log, synchronous=True) as rec:
         for i in range(100):
-            rec.write_tick(topics.example_tick(i * 0.02), i * 20_000_000, limits=(60.0, 60.0, 15.0))
+            rec.write_tick(example_tick(i * 0.02), i * 20_000_000, limits=(60.0, 60.0, 15.0))
     cases = {
         "plot": [["log", "plot", str(log), "--out", "plots"], ["log", "compare", str(log), str(log), "--out", "c"],
                  ["paper", "--out", "docs"]],

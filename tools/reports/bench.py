@@ -10,7 +10,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``load_start``, ``load_end``: ``os.getloadavg()`` when the bench began and ended.
 - ``tick_us``: a full service tick built from the real pieces: a pymavlink-encoded
   GLOBAL_POSITION_INT + ATTITUDE datagram parsed with ``MAVLink.parse_buffer`` -> NED ->
-  ``Autopilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
+  ``TrackingPilot.tick`` -> ``manual_control_encode`` + pack -> ``Recorder.write_tick`` (the
   recorder process writing a temporary MCAP, as in the service: the tick pays only the
   non-blocking hand-off), ticks back to back (the process may fall behind and drop then).
   ``tick_us_paced``: the same with a 2 ms idle (not timed) between ticks, as the real loop idles
@@ -61,7 +61,7 @@ import numpy as np
 from auvftc import config as config_mod
 from auvftc.errors import CommandError
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import KINDS
+from auvftc.service.core.tracking import KINDS
 from auvftc.tools.metrics import percentiles
 from auvftc.tools.reports.bench_campaign import bench_campaign
 from auvftc.tools.reports.bench_sitl import bench_live, bench_realtime, run_sitl, sitl_config
@@ -84,25 +84,27 @@ def pct(samples_ns: list[int] | np.ndarray, scale: float = 1e3) -> dict[str, flo
     return percentiles(np.asarray(samples_ns, dtype=float) / scale, peak=True)
 
 
-def _closed_loop_states(cfg: Config, n: int) -> list[np.ndarray]:
-    """Measured poses of a closed-loop run (so the benchmark sees realistic, moving states)."""
-    from auvftc.service.core.autopilot import Autopilot
+def _closed_loop(cfg: Config, n: int) -> tuple[list[np.ndarray], list[Any]]:
+    """Measured poses and the ticks of a closed-loop run (so the benchmark sees realistic,
+    moving states)."""
+    from auvftc.service.core.tracking import TrackingPilot
     from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
-    ap, veh = Autopilot(cfg), SimulatedVehicle(cfg)
-    poses = []
+    ap, veh = TrackingPilot(cfg), SimulatedVehicle(cfg)
+    poses, ticks = [], []
     for k in range(n):
         eta = veh.eta.copy()
         poses.append(eta)
-        veh.step(ap.dt, ap.tick(k * ap.dt, eta).tau)
-    return poses
+        ticks.append(ap.tick(k * ap.dt, eta))
+        veh.step(ap.dt, ticks[-1].tau)
+    return poses, ticks
 
 
 def bench_control_step(cfg: Config, kind: str, poses: list[np.ndarray]) -> dict[str, Any]:
     """compute + advance of one controller on a replayed pose sequence."""
-    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.service.core.tracking import TrackingPilot
 
-    ap = Autopilot(cfg, kind)
+    ap = TrackingPilot(cfg, kind)
     ap.start(0.0, poses[0])
     ctrl, ref = ap.ctrl, ap.reference
     samples = []
@@ -143,8 +145,8 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     """
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from auvftc.service.core.autopilot import Autopilot
     from auvftc.service.core.frames import geodetic_to_ned, ned_to_geodetic
+    from auvftc.service.core.tracking import TrackingPilot
     from auvftc.service.io.recorder import Recorder
     from auvftc.service.io.topics import loop_message
 
@@ -161,7 +163,7 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     service = mavlink.MAVLink(None, 255, 191)
     full_scale = np.array(cfg.actuation.full_scale, dtype=float)
     limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
-    ap = Autopilot(cfg)
+    ap = TrackingPilot(cfg)
     samples = []
     clock = time.perf_counter_ns
     with tempfile.TemporaryDirectory() as d:
@@ -203,10 +205,11 @@ def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
             "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
 
 
-def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
-    """The recorder alone, as the service runs it (the recorder process), fed in simulated
-    seconds: ``rate_hz`` ticks and their ``/loop`` handed off back to back, a flush, then a
-    wait until the process has written them (as the real loop idles between ticks).
+def bench_recorder(cfg: Config, ticks: int = 3000) -> dict[str, Any]:
+    """The recorder alone, as the service runs it (the recorder process), fed the ticks of a
+    closed-loop run of ``cfg`` in simulated seconds: ``controller.rate_hz`` ticks and their
+    ``/loop`` handed off back to back, a flush, then a wait until the process has written them
+    (as the real loop idles between ticks).
 
     ``caller_us_per_tick``: wall time of the hand-off on the caller's thread (``write_tick`` +
     ``write`` of ``/loop``, what the loop's thread pays); ``writer_us_per_tick``: the recorder
@@ -215,9 +218,10 @@ def bench_recorder(ticks: int = 3000, rate_hz: float = 50.0) -> dict[str, Any]:
     finished file, waits included; file size per simulated hour. No raw MAVLink frames."""
     from auvftc.schema import RecorderConfig
     from auvftc.service.io.recorder import Recorder
-    from auvftc.service.io.topics import example_tick, loop_message
+    from auvftc.service.io.topics import loop_message
 
-    sample = [example_tick(i / rate_hz) for i in range(ticks)]
+    sample = _closed_loop(cfg, ticks)[1]
+    rate_hz = cfg.controller.rate_hz
     dt_ns = round(1e9 / rate_hz)
     per_s = max(1, round(rate_hz))
     with tempfile.TemporaryDirectory() as d:
@@ -259,12 +263,12 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res: dict[str, Any] = {"quick": quick, "config": cfg.source, "rate_hz": cfg.controller.rate_hz,
                            "substeps": cfg.controller.substeps, "cpu_count": os.cpu_count(),
                            "load_start": list(os.getloadavg())}
-    poses = _closed_loop_states(cfg, n)
+    poses = _closed_loop(cfg, n)[0]
     step = {kind: bench_control_step(cfg, kind, poses) for kind in KINDS}
     from auvftc.service.core.controller import PaperController
 
     res["rbf_size"] = PaperController(cfg).rbf.size
-    res["control_step_us"] = {**step["paper"], "baselines": {"dsc": step["dsc"], "pid": step["pid"]}}
+    res["control_step_us"] = {**step["paper"], "baselines": {k: step[k] for k in KINDS if k != "paper"}}
     res["control_step_by_rbf"] = bench_rbf_sizes(cfg, poses[: n // 3])
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
@@ -276,7 +280,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res["simulate_speedup"] = sim["config"]["speedup"]
     res["simulate_speedup_paper"] = sim["paper_table3"]["speedup"]
 
-    rb = bench_recorder(ticks=1000 if quick else 5000, rate_hz=cfg.controller.rate_hz)
+    rb = bench_recorder(cfg, ticks=1000 if quick else 5000)
     res["recorder"] = rb
     res["recorder_us_per_tick"] = rb["caller_us_per_tick"]
     res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
@@ -395,8 +399,8 @@ def report_markdown(res: dict[str, Any]) -> str:
              f"(1 min) {load0:.2f} at the start, {load1:.2f} at the end. Generated by `--report`: no number "
              "here is copied by hand.", "",
              "| figure | measured | target | met? |", "|---|---|---|---|"]
-    lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs (dsc p50 "
-                     f"{cs['baselines']['dsc']['p50']:.1f}, pid {cs['baselines']['pid']['p50']:.1f})",
+    others = ", ".join(f"{k} p50 {b['p50']:.1f}" for k, b in cs["baselines"].items())
+    lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs ({others})",
                      "25 / 60 µs", both(within(cs["p50"], 25), within(cs["p99"], 60))))
     paced = res.get("tick_us_paced")
     lines.append(row("full tick (parse → tick → encode → record) p50 / p99",
