@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from auvftc import config
-from auvftc.service.core.autopilot import Autopilot
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 PRESET = config.resolve_path("vehicle_realistic.yaml")
@@ -24,7 +24,7 @@ def fly(cfg, seconds: float, noise_m: float = 0.0, noise_deg: float = 0.0, seed:
     ATTITUDE) with white noise and held between samples; returns the autopilot and, per tick,
     ||theta_j|| / bound_j (robust) or ||theta_j|| (paper)."""
     rng = np.random.default_rng(seed)
-    veh, pilot = SimulatedVehicle(cfg), Autopilot(cfg)
+    veh, pilot = SimulatedVehicle(cfg), TrackingPilot(cfg)
     dt, rates = pilot.dt, cfg.link.stream_rates
     every = [max(1, round(cfg.controller.rate_hz / r)) for r in (rates.GLOBAL_POSITION_INT, rates.ATTITUDE)]
     bounds = np.array(pilot.ctrl.robust.bounds) if pilot.ctrl.robust is not None else np.ones(3)
@@ -60,7 +60,7 @@ def test_a_saturated_transient_cannot_push_the_weights_past_their_bound():
 def test_the_bound_keeps_the_networks_force_within_the_thrust_limits():
     """With every column at its bound, M_hat theta^T phi(nu) stays within actuation.limits for any nu."""
     cfg = preset(**{"controller.adaptation": "robust"})
-    pilot = Autopilot(cfg)
+    pilot = TrackingPilot(cfg)
     ctrl, rng = pilot.ctrl, np.random.default_rng(3)
     theta = rng.normal(0.0, 1.0, ctrl.theta.shape)
     theta *= np.array(ctrl.robust.bounds) / np.linalg.norm(theta, axis=0)
@@ -127,7 +127,7 @@ def test_a_far_start_starts_its_reference_at_the_vehicle():
     far = {"plant.initial.x": 0.0, "plant.initial.y": -10.0, "plant.initial.yaw_deg": 90.0,
            "controller.adaptation": "robust"}
     cfg = preset(**far, **{"controller.start_ramp": True})
-    veh, pilot = SimulatedVehicle(cfg), Autopilot(cfg)
+    veh, pilot = SimulatedVehicle(cfg), TrackingPilot(cfg)
     first = pilot.tick(0.0, veh.x[:3])
     assert np.allclose(first.z1, 0.0, atol=1e-12)
     assert math.hypot(first.e[0], first.e[1]) == pytest.approx(10.0)
