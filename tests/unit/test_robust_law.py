@@ -21,7 +21,7 @@ def preset(**changes):
 
 def fly(cfg, seconds: float, noise_m: float = 0.0, noise_deg: float = 0.0, seed: int = 0):
     """Closed loop on the true pose, sampled at the rates of link.stream_rates (GLOBAL_POSITION_INT,
-    ATTITUDE) with white noise and held between samples; returns the autopilot and, per tick,
+    ATTITUDE) with white noise and held between samples; returns the pilot and, per tick,
     ||theta_j|| / bound_j (robust) or ||theta_j|| (paper)."""
     rng = np.random.default_rng(seed)
     veh, pilot = SimulatedVehicle(cfg), TrackingPilot(cfg)
@@ -143,5 +143,5 @@ def test_a_far_start_starts_its_reference_at_the_vehicle():
     # after the ramp the law tracks the mission itself: z1 (of eta_hat, feedback: observer) and the
     # recorded error (of eta, against the mission) differ by eta_hat - eta only
     assert np.allclose(out.z1[:2] - out.e[:2], out.eta_hat[:2] - out.eta[:2], atol=1e-9)
-    plain = Autopilot(preset(**far, **{"controller.start_ramp": False})).tick(0.0, first.eta)
+    plain = TrackingPilot(preset(**far, **{"controller.start_ramp": False})).tick(0.0, first.eta)
     assert math.hypot(plain.z1[0], plain.z1[1]) == pytest.approx(10.0)
