@@ -29,7 +29,14 @@ import yaml
 
 from auvftc.config_build import Problems, build, describe, scalar
 from auvftc.connection import connection_problem
-from auvftc.schema import LINK_FAULT_KINDS, REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
+from auvftc.schema import (
+    LINK_FAULT_KINDS,
+    REQUIRED_HEAVE_KEYS,
+    REQUIRED_MODEL_KEYS,
+    SENSOR_FAULT_KINDS,
+    Config,
+    ThrustersConfig,
+)
 
 
 # --------------------------------------------------------------------------- loading
@@ -66,9 +73,11 @@ def _cross_checks(cfg: Config, probs: Problems) -> None:
         if vessel.m22 * vessel.m33 - vessel.m23 * vessel.m32 <= 0:
             probs.add_cross((f"{where}.m23", f"{where}.m32", f"{where}.m22"),
                             "expected an invertible inertia: m22 m33 - m23 m32 > 0")
-    _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs)
+    _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs, cfg.dof)
     if cfg.plant.thrusters is not None:
-        _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
+        _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs, cfg.dof)
+    if cfg.dof == 4:
+        _check_heave(cfg, probs)
     _check_calibrate(cfg, probs)
     _check_sensor_faults(cfg, probs)
     problem = connection_problem(cfg.link.connection)
@@ -117,11 +126,33 @@ def _check_sensor_faults(cfg: Config, probs: Problems) -> None:
 AXES = ("surge", "sway", "yaw")
 
 
+def _check_heave(cfg: Config, probs: Problems) -> None:
+    """dof 4: the heave parameters in plant and model, a start between the surface and the floor."""
+    for where in ("plant", "model"):
+        missing = [k for k in REQUIRED_HEAVE_KEYS if getattr(getattr(cfg, where), k) is None]
+        if missing:
+            probs.add_cross((*(f"{where}.{k}" for k in missing), where, "dof"),
+                            f"missing {', '.join(missing)}: dof 4 needs the heave parameters "
+                            f"{', '.join(REQUIRED_HEAVE_KEYS)} in plant and model")
+    p = cfg.plant
+    deepest = p.floor_depth_m - 0.5 * p.height_m
+    if not 0.0 <= p.initial.z <= deepest:
+        probs.add_cross(("plant.initial.z", "plant.floor_depth_m"),
+                        f"expected 0 <= z <= floor_depth_m - height_m / 2 ({deepest:g}: between the surface and "
+                        f"the floor), got {p.initial.z:g}")
+
+
 def _check_calibrate(cfg: Config, probs: Problems) -> None:
     """A plan with something to fly, limits the pose checks let through."""
     c = cfg.calibrate
     if not c.axes or len(set(c.axes)) != len(c.axes):
-        probs.add_cross(("calibrate.axes",), f"expected one or more of surge, sway, yaw, each once, got {list(c.axes)}")
+        probs.add_cross(("calibrate.axes",),
+                        f"expected one or more of surge, sway, yaw, heave, each once, got {list(c.axes)}")
+    if "heave" in c.axes and cfg.dof != 4:
+        probs.add_cross(("calibrate.axes", "dof"), "heave needs dof: 4 (a depth measurement and vertical motors)")
+    if c.min_depth_m >= c.max_depth_m:
+        probs.add_cross(("calibrate.min_depth_m", "calibrate.max_depth_m"),
+                        f"expected < calibrate.max_depth_m ({c.max_depth_m:g}), got {c.min_depth_m:g}")
     if not c.levels and c.zigzag_cycles == 0:
         probs.add_cross(("calibrate.levels", "calibrate.zigzag_cycles"),
                         "expected at least one step level or zig-zag cycle, got none")
@@ -131,8 +162,9 @@ def _check_calibrate(cfg: Config, probs: Problems) -> None:
                         f"rejected as implausible), got {c.max_speed_mps:g}")
 
 
-def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
-    """A mixer that can produce every axis; a thrust table that is monotonic and spans the output."""
+def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems, dof: int = 3) -> None:
+    """A mixer that can produce every axis (heave too in dof 4); a thrust table that is monotonic and
+    spans the output."""
     if not t.motors:
         probs.add_cross((f"{path}.motors",), "expected at least one motor")
     else:
@@ -145,6 +177,9 @@ def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
                 probs.add_cross((f"{path}.motors",),
                                 f"this mixer cannot produce {axis} on its own (its {axis} factors are "
                                 "zero or a combination of the other axes)")
+    if dof == 4 and not any(thr for thr, _ in t.vertical):
+        probs.add_cross((f"{path}.vertical",), "expected a vertical motor with a non-zero throttle factor (dof 4: "
+                                               "this mixer cannot produce heave)")
     c = t.curve
     if c.kind == "table":
         pts = np.array(c.table, dtype=float).reshape(-1, 2)

@@ -13,6 +13,13 @@ from typing import Literal
 
 from auvftc.schema_fields import Vec2, Vec3
 from auvftc.schema_fields import key as _f
+from auvftc.schema_sensors import LINK_FAULT_KINDS as LINK_FAULT_KINDS
+from auvftc.schema_sensors import SENSOR_FAULT_KINDS as SENSOR_FAULT_KINDS
+from auvftc.schema_sensors import CompassConfig as CompassConfig
+from auvftc.schema_sensors import DepthConfig as DepthConfig
+from auvftc.schema_sensors import GpsConfig as GpsConfig
+from auvftc.schema_sensors import SensorFault as SensorFault
+from auvftc.schema_sensors import SensorsConfig
 from auvftc.schema_sim import BootConfig as BootConfig
 from auvftc.schema_sim import Impairment as Impairment
 from auvftc.schema_sim import SimConfig
@@ -27,6 +34,8 @@ class InitialState:
     u: float = _f(0.0, "initial surge velocity [m/s]")
     v: float = _f(0.0, "initial sway velocity [m/s]")
     r: float = _f(0.0, "initial yaw rate [rad/s]")
+    z: float = _f(0.0, "initial depth (NED down; dof 4) [m]")
+    w: float = _f(0.0, "initial heave velocity (down positive; dof 4) [m/s]")
 
 
 @dataclass(frozen=True)
@@ -35,6 +44,8 @@ class Vessel:
 
     M = [[m11, 0, 0], [0, m22, m23], [0, m32, m33]];
     D(nu) nu = [(Xu + Xuu|u|) u, (Yv + Yvv|v|) v + Yr r, (Nr + Nrr|r|) r + Nv v].
+    With ``dof: 4`` also heave (NED z down, no pitch or roll):
+    mz w_dot + Zw w + Zww |w| w = tau_z - b, b = buoyancy_n when submerged (3-DOF ignores these).
     """
 
     m11: float = _f(25.8, "surge inertia (mass + added mass) [kg]", gt=0)
@@ -51,9 +62,18 @@ class Vessel:
     Yr: float = _f(0.0, "linear sway force per yaw rate D[1,2] [kg m/s]")
     Nv: float = _f(0.0, "linear yaw moment per sway speed D[2,1] [kg m/s]")
     coriolis: bool = _f(True, "include the Coriolis/centripetal term C(nu) nu (the paper: yes; ArduSub SITL: no)")
+    mz: float | None = _f(None, "heave inertia (mass + added mass) [kg]; dof 4 needs it", gt=0)
+    Zw: float = _f(0.0, "linear heave damping [kg/s]", ge=0)
+    Zww: float | None = _f(None, "quadratic heave damping Z_|w|w [kg/m]; dof 4 needs it", ge=0)
+    buoyancy_n: float | None = _f(
+        None, "net buoyancy when fully submerged, positive = floats up (ArduSub SITL: SIM_BUOYANCY) [N]; dof 4 "
+        "needs it")
 
 
-VESSEL_KEYS = ("m11", "m22", "m33", "m23", "m32", "Xu", "Yv", "Nr", "Xuu", "Yvv", "Nrr", "Yr", "Nv", "coriolis")
+HEAVE_KEYS = ("mz", "Zw", "Zww", "buoyancy_n")
+REQUIRED_HEAVE_KEYS = ("mz", "Zww", "buoyancy_n")  # what dof 4 needs in plant and model (Zw defaults to 0)
+VESSEL_KEYS = ("m11", "m22", "m33", "m23", "m32", "Xu", "Yv", "Nr", "Xuu", "Yvv", "Nrr", "Yr", "Nv", "coriolis",
+               *HEAVE_KEYS)
 REQUIRED_MODEL_KEYS = ("m11", "m22", "m33", "Xu", "Yv", "Nr", "Xuu", "Yvv", "Nrr")
 
 
@@ -74,17 +94,24 @@ class ThrustCurve:
 
 
 ARDUSUB_VECTORED: tuple[Vec3, ...] = ((-1.0, 1.0, 1.0), (-1.0, -1.0, -1.0), (1.0, 1.0, -1.0), (1.0, -1.0, 1.0))
+ARDUSUB_VERTICAL: tuple[Vec2, ...] = ((-1.0, 1.0), (-1.0, -1.0))  # motors 5, 6: (throttle, roll)
 
 
 @dataclass(frozen=True)
 class ThrustersConfig:
-    """ArduSub's stick -> mixer -> motor -> thrust path (horizontal motors only)."""
+    """ArduSub's stick -> mixer -> motor -> thrust path: the horizontal motors (x, y, r sticks) and,
+    with ``dof: 4``, the vertical ones (z stick)."""
 
     gain: float = _f(0.5, "JS_GAIN_DEFAULT: stick +-1000 is a pilot input of +-gain", gt=0, le=1)
     motors: tuple[Vec3, ...] = _f(ARDUSUB_VECTORED,
                                   "per motor (forward, lateral, yaw) factors of the mixer (ArduSub vectored frame)")
     yaw_arm_m: float = _f(0.25, "moment arm: yaw moment = sum thrust_i yaw_i yaw_arm_m [m]", gt=0)
     curve: ThrustCurve = field(default_factory=ThrustCurve)
+    vertical: tuple[Vec2, ...] = _f(
+        ARDUSUB_VERTICAL, "dof 4: per vertical motor (throttle, roll) factors of the mixer; its thrust acts along "
+        "body +z (down) with output o = clamp(throttle_i t + roll_i roll, -1, 1), t = throttle (> 0 up)")
+    throttle_gain: float = _f(1.0, "JS_THR_GAIN: z stick -> throttle t = gain throttle_gain (z - 500) / 500",
+                              gt=0, le=4)
 
 
 @dataclass(frozen=True)
@@ -98,6 +125,10 @@ class PlantConfig(Vessel):
     thrust_limits: Vec3 | None = _f(None, "physical actuator limits [N, N, N m]; null = none", gt=0)
     thrusters: ThrustersConfig | None = _f(
         None, "the true thrusters the plant turns sticks into force with; null = as actuation says")
+    height_m: float = _f(0.254, "dof 4: vehicle height; buoyancy is lost once its centre is less than half of it "
+                                "below the surface [m]", gt=0)
+    floor_depth_m: float = _f(50.0, "dof 4: sea floor depth; the vehicle rests on it (its centre at most "
+                                    "floor_depth_m - height_m / 2 deep) [m]", gt=0)
     initial: InitialState = field(default_factory=InitialState)
 
 
@@ -113,78 +144,13 @@ class DisturbanceConfig:
     seed: int = _f(1, "seed of the random disturbance")
 
 
-@dataclass(frozen=True)
-class GpsConfig:
-    rate_hz: float = _f(0.0, "position sample rate, 0 = every control tick [Hz]", ge=0)
-    noise_std_m: float = _f(0.0, "white position noise std per axis [m]", ge=0)
-    bias_m: Vec2 = _f((0.0, 0.0), "constant position bias N, E [m]")
-    latency_s: float = _f(0.0, "measurement latency [s]", ge=0, le=5)
-    velocity_noise_std_mps: float = _f(0.0, "white NED velocity noise std per axis [m/s]", ge=0)
-
-
-@dataclass(frozen=True)
-class CompassConfig:
-    rate_hz: float = _f(0.0, "heading sample rate, 0 = every control tick [Hz]", ge=0)
-    noise_std_deg: float = _f(0.0, "white heading noise std [deg]", ge=0)
-    bias_deg: float = _f(0.0, "constant heading bias [deg]")
-    latency_s: float = _f(0.0, "measurement latency [s]", ge=0, le=5)
-    yaw_rate_noise_std_dps: float = _f(0.0, "white yaw-rate noise std [deg/s]", ge=0)
-
-
-SENSOR_FAULT_KINDS = ("dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder", "loss")
-LINK_FAULT_KINDS = ("dropout", "latency", "loss")  # the kinds stream "link" takes
-
-
-@dataclass(frozen=True)
-class SensorFault:
-    """One scheduled fault of the simulated sensors (``sensors.faults``), active while
-    start_s <= t < start_s + duration_s on the simulation clock (sim_bridge/sensor_faults.py).
-
-    stream: position = GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED; yaw = ATTITUDE;
-    pose = all four; link = the whole link (kinds dropout, latency, loss: every message to the
-    service but SYSTEM_TIME and the ground truth, and dropout/loss also the setpoints back). The
-    ground truth is never affected.
-    """
-
-    kind: Literal["dropout", "jump", "nan", "freeze", "time_step", "latency", "reorder", "loss"] | None = _f(
-        None, "dropout (not sent) | jump (offset) | nan (invalid fields) | freeze (last values repeated) | "
-        "time_step (time_boot_ms offset) | latency (extra delay) | reorder (single samples held up, "
-        "overtaken) | loss (stream link: each message lost with probability loss); required")
-    stream: Literal["position", "yaw", "pose", "link"] = _f(
-        "pose", "messages affected: position (GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED), yaw "
-        "(ATTITUDE), pose (both) or link (everything both ways but SYSTEM_TIME and the truth)")
-    start_s: float | None = _f(None, "window start, simulation time since the plant started [s]; required", ge=0)
-    duration_s: float | None = _f(None, "window length [s]; required", gt=0)
-    north_m: float = _f(0.0, "jump: north offset of the reported position [m]")
-    east_m: float = _f(0.0, "jump: east offset of the reported position [m]")
-    yaw_deg: float = _f(0.0, "jump: offset of the reported heading [deg]")
-    value: Literal["nan", "inf", "-inf"] = _f(
-        "nan", "nan: the value of the float fields (integer fields: signed the type's minimum, what a C cast "
-        "of a NaN gives on x86; unsigned its maximum, MAVLink's unknown)")
-    time_step_ms: int = _f(0, "time_step: added to time_boot_ms (negative: back in time) [ms]")
-    latency_s: float = _f(0.0, "latency: extra delay of the samples taken in the window (stream link: of the "
-                              "messages sent in it); reorder: of the held-up ones [s]", ge=0, le=5)
-    every_n: int = _f(3, "reorder: one sample in every_n of those taken in the window is held up", ge=1)
-    loss: float = _f(0.0, "loss: probability that a message (either way) is lost", ge=0, le=1)
-
-
-@dataclass(frozen=True)
-class SensorsConfig:
-    gps: GpsConfig = field(default_factory=GpsConfig)
-    compass: CompassConfig = field(default_factory=CompassConfig)
-    origin_lat_deg: float = _f(47.3769, "latitude of the NED origin of the simulated world", ge=-89, le=89)
-    origin_lon_deg: float = _f(8.5417, "longitude of the NED origin of the simulated world", ge=-180, le=180)
-    seed: int = _f(2, "seed of the sensor noise")
-    system_time_rate_hz: float = _f(1.0, "SYSTEM_TIME stream rate in realtime mode [Hz]", ge=0)
-    faults: tuple[SensorFault, ...] = _f((), "scheduled sensor faults, in both simulate and sim (SensorFault)")
-
-
 # --------------------------------------------------------------------------- control
 @dataclass(frozen=True)
 class ActuationConfig:
     map: Literal["linear", "thrusters"] = _f(
         "linear", "stick -> force: linear (stick 1000 = full_scale) or thrusters (ArduSub's mixer and thrust curve)")
     full_scale: Vec3 = _f((100.0, 100.0, 25.0), "force/moment at stick 1000, map: linear [N, N, N m]", gt=0)
+    full_scale_z: float = _f(50.0, "dof 4, map: linear: heave force at full z stick (1000 up, 0 down) [N]", gt=0)
     thrusters: ThrustersConfig = field(default_factory=ThrustersConfig)
     saturation: bool = _f(False, "clip tau to limits (and compensate: the anti-windup of xi2)")
     limits: Vec3 = _f((60.0, 60.0, 15.0), "saturation limits [N, N, N m]", gt=0)
@@ -424,10 +390,14 @@ class CalibrateConfig:
     -level (stick = level * 1000 on that axis only), each held up to ``step_s`` then neutral for
     ``rest_s``; then ``zigzag_cycles`` cycles of +/- ``zigzag_level``. A step ends early when the
     measured speed or yaw rate passes its limit; leaving ``radius_m`` ends the whole plan.
+    Heave (``dof: 4``; z stick = 500 + 500 level, + = up): a dive to between the depth limits
+    first, then the steps (up, then down) and zig-zags, each ending early (and braking) before it
+    would leave ``min_depth_m``..``max_depth_m``, then a neutral drift of ``drift_s`` (the
+    buoyancy) and an ascent to ``min_depth_m`` (service/calibration/plan.py).
     """
 
-    axes: tuple[Literal["surge", "sway", "yaw"], ...] = _f(
-        ("surge", "sway", "yaw"), "axes to excite, in order, each at most once")
+    axes: tuple[Literal["surge", "sway", "yaw", "heave"], ...] = _f(
+        ("surge", "sway", "yaw"), "axes to excite, in order, each at most once (heave: dof 4)")
     levels: tuple[float, ...] = _f((0.1, 0.15, 0.2, 0.3, 0.45, 0.7, 1.0),
                                    "step stick levels as fractions of full stick, each flown + then -",
                                    gt=0, le=1)
@@ -441,6 +411,13 @@ class CalibrateConfig:
     max_yaw_rate_dps: float = _f(90.0, "a step ends early when the measured yaw rate passes this [deg/s]",
                                  gt=0, le=720)
     radius_m: float = _f(15.0, "beyond this distance from the start: neutral and the plan stops [m]", gt=0)
+    max_depth_m: float = _f(5.0, "heave: the deepest the plan goes (a step down ends and brakes before it; "
+                                 "deeper than it, the plan stops) [m]", gt=0)
+    min_depth_m: float = _f(1.0, "heave: the shallowest the plan works at (a step up ends and brakes before "
+                                 "it; rests and the drift end above it) [m]", gt=0)
+    dive_level: float = _f(0.5, "heave: stick level of the dive to the working depth and of the final ascent",
+                           gt=0, le=1)
+    drift_s: float = _f(20.0, "heave: neutral drift after the steps, for the buoyancy [s]", ge=0, le=600)
     mass_kg: float | None = _f(
         None, "the one known quantity that fixes the force scale: m11 [kg]; null = keep actuation's max thrust",
         gt=0)
@@ -448,6 +425,8 @@ class CalibrateConfig:
 
 @dataclass(frozen=True)
 class Config:
+    dof: Literal[3, 4] = _f(3, "degrees of freedom: 3 = x, y, psi (the paper); 4 = x, y, z, psi (heave: the "
+                               "vessel's mz, Zww, buoyancy_n in plant and model)")
     model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)

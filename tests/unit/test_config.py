@@ -27,6 +27,8 @@ def assert_problem(line: str, path: Path | str, lineno: int, key: str, *fragment
         assert frag in line, (frag, line)
 
 
+HEAVE_PLANT = "plant:\n  mz: 10\n  Zww: 69\n  buoyancy_n: 0.6\n"  # lines 2-5 after a first line
+HEAVE_MODEL = "model:\n  mz: 10\n  Zww: 69\n  buoyancy_n: 0.6\n"
 # (yaml, line, key path, fragments of the message)
 CASES = {
     "wrong type": ("controller:\n  rate_hz: fast\n", 2, "controller.rate_hz", ("expected a number", "'fast'")),
@@ -61,6 +63,19 @@ CASES = {
     "cross: too few waypoints": ("trajectory:\n  kind: waypoints\n  waypoints:\n    - {x: 1, y: 2}\n", 3,
                                  "trajectory.waypoints", ("at least 2", "got 1")),
     "cross: waypoints missing": ("trajectory:\n  kind: waypoints\n", 2, "trajectory.waypoints", ("at least 2",)),
+    # dof 4: the heave parameters in plant and model, a start in the water, vertical motors
+    "cross: dof 4, model without heave": (f"dof: 4\n{HEAVE_PLANT}model:\n  mz: 10\n", 6, "model.Zww",
+                                          ("missing Zww, buoyancy_n",)),
+    "bad dof": ("dof: 6\n", 1, "dof", ("one of 3, 4", "got 6")),
+    "cross: dof 4, start above the surface": (f"dof: 4\n{HEAVE_PLANT}  initial: {{z: -1}}\n{HEAVE_MODEL}", 6,
+                                              "plant.initial.z", ("between the surface and the floor", "got -1")),
+    "cross: dof 4, no vertical motor": (f"dof: 4\n{HEAVE_PLANT}{HEAVE_MODEL}actuation:\n  thrusters:\n"
+                                        "    vertical: [[0, 1]]\n", 12, "actuation.thrusters.vertical",
+                                        ("cannot produce heave",)),
+    "cross: heave calibration in 3-DOF": ("calibrate:\n  axes: [surge, heave]\n", 2, "calibrate.axes",
+                                          ("heave needs dof: 4",)),
+    "cross: depth band": ("calibrate:\n  min_depth_m: 6\n", 2, "calibrate.min_depth_m",
+                          ("< calibrate.max_depth_m (5)", "got 6")),
 }
 
 
@@ -192,3 +207,18 @@ def test_every_field_is_documented() -> None:
             elif f.name != "source" and not f.metadata.get("doc"):
                 undocumented.append(f"{cls.__name__}.{f.name}")
     assert not undocumented, f"fields without a doc= (they show up blank in docs/configuration.md): {undocumented}"
+
+
+def test_dof_4_without_heave_parameters_names_plant_and_model(tmp_path: Path) -> None:
+    found = problems(tmp_path, "controller:\n  kind: pid\ndof: 4\n")
+    assert len(found) == 2, found
+    for line, where in zip(found, ("plant", "model")):
+        assert_problem(line, tmp_path / "bad.yaml", 3, f"{where}.mz", "missing mz, Zww, buoyancy_n", "dof 4 needs")
+
+
+def test_dof_4_with_heave_parameters_loads(tmp_path: Path) -> None:
+    (tmp_path / "ok.yaml").write_text(f"dof: 4\n{HEAVE_PLANT}  initial: {{z: 2, w: 0.1}}\n{HEAVE_MODEL}")
+    cfg = load(tmp_path / "ok.yaml")
+    assert cfg.dof == 4 and (cfg.plant.mz, cfg.plant.Zw, cfg.plant.Zww, cfg.plant.buoyancy_n) == (10, 0, 69, 0.6)
+    assert (cfg.plant.initial.z, cfg.plant.initial.w) == (2, 0.1) and cfg.model.mz == 10
+    assert config.Config().dof == 3 and config.Config().plant.mz is None  # 3-DOF: no heave, none needed

@@ -34,8 +34,8 @@ TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools"
 SIDES = ("auvftc.service", "auvftc.sim_bridge", "auvftc.tools", "auvftc.missions", "auvftc.commands", "auvftc.cli")
 ENTRY = ("auvftc.commands", "auvftc.cli")  # what nothing imports (the CLI loads commands by name)
 COMMAND_LINES = 150
-SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sim", "auvftc.config", "auvftc.config_build",
-          "auvftc.contract", "auvftc.errors", "auvftc.connection", "auvftc.extras")
+SHARED = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sensors", "auvftc.schema_sim", "auvftc.config",
+          "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection", "auvftc.extras")
 OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never on the vehicle
 # the SITL plant signs and checks MAVLink 2 frames with the service's signing code (one key
 # loader and one timestamp store for both ends of the link)

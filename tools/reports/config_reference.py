@@ -41,7 +41,8 @@ USED_BY = {
              "`auvftc identify` / `calibrate`).",
     "plant": "The simulated vehicle (eq. (1) with the true parameters): read by `simulate` and `sim` only.",
     "disturbance": "Environmental forces on the simulated vehicle: `simulate` and `sim`.",
-    "sensors": "Simulated GPS and compass, and their scheduled faults (`sensors.faults`): `simulate` and `sim`.",
+    "sensors": "Simulated GPS, compass and depth sensor, and their scheduled faults (`sensors.faults`): "
+               "`simulate` and `sim`.",
     "actuation": "How a MANUAL_CONTROL stick becomes force (linear full scale, or ArduSub's mixer and thrust "
                  "curve) and saturation: `simulate`, `run`, `sim`.",
     "observer": "NN state observer (6) and its RBF network: `simulate` and `run`.",
@@ -93,6 +94,13 @@ def bounds(meta: typing.Mapping[str, Any]) -> str:
     return ", ".join(f"{op} {meta[k]:g}" for k, op in ops if k in meta)
 
 
+def row(f: dataclasses.Field, tp: Any) -> str:
+    """One key's line of a section's table."""
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    doc = str(f.metadata.get("doc", "")).replace("|", "\\|")
+    return f"| `{f.name}` | {type_name(tp)} | `{yaml_value(default)}` | {bounds(f.metadata)} | {doc} |"
+
+
 def section(cls: type, path: str, out: list[str], extra: list[tuple[str, type]]) -> None:
     hints = typing.get_type_hints(cls)
     rows = []
@@ -103,9 +111,7 @@ def section(cls: type, path: str, out: list[str], extra: list[tuple[str, type]])
         if dataclasses.is_dataclass(tp):
             extra.append((f"{path}.{f.name}", tp))
             continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        doc = str(f.metadata.get("doc", "")).replace("|", "\\|")
-        rows.append(f"| `{f.name}` | {type_name(tp)} | `{yaml_value(default)}` | {bounds(f.metadata)} | {doc} |")
+        rows.append(row(f, tp))
         optional = typing.get_origin(tp) in (typing.Union, types.UnionType)
         for arg in typing.get_args(tp):
             if dataclasses.is_dataclass(arg):
@@ -120,7 +126,12 @@ def section(cls: type, path: str, out: list[str], extra: list[tuple[str, type]])
 def render() -> str:
     out = [HEADER]
     hints = typing.get_type_hints(config.Config)
-    todo = [(f.name, hints[f.name]) for f in dataclasses.fields(config.Config) if f.name != "source"]
+    fields = [f for f in dataclasses.fields(config.Config) if f.name != "source"]
+    top = [f for f in fields if not dataclasses.is_dataclass(hints[f.name])]
+    if top:  # keys of the top level itself (dof)
+        out += ["## top level", "", "| key | type | default | range | meaning |", "|---|---|---|---|---|",
+                *(row(f, hints[f.name]) for f in top), ""]
+    todo = [(f.name, hints[f.name]) for f in fields if f not in top]
     while todo:
         path, cls = todo.pop(0)
         extra: list[tuple[str, type]] = []
