@@ -7,6 +7,8 @@ actuator map's business (``service/core/thrusters.py``), shared the same way.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 # ArduSub custom modes (HEARTBEAT.custom_mode)
@@ -22,7 +24,7 @@ Z_NEUTRAL = 500
 # RC_CHANNELS_OVERRIDE in MANUAL, as ArduSub maps it (1-based channel numbers)
 RC_NEUTRAL_US = 1500
 RC_MIN_US, RC_MAX_US = 1100, 1900
-RC_CHANNELS = {"throttle": 3, "yaw": 4, "forward": 5, "lateral": 6}
+RC_CHANNELS = {"roll": 2, "throttle": 3, "yaw": 4, "forward": 5, "lateral": 6}  # roll, throttle: 4-DOF
 
 # identities
 GCS_SYSID = 255  # ArduSub's default SYSID_MYGCS / MAV_GCS_SYSID
@@ -33,6 +35,8 @@ ONBOARD_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 TRUTH_NAME = "SIM_STATE"
 TRUTH_FIELDS = ("x", "y", "psi", "u", "v", "r", "tau_x", "tau_y", "tau_n",
                 "tau_cmd_x", "tau_cmd_y", "tau_cmd_n", "d_x", "d_y", "d_n", "vc_n", "vc_e")
+# dof 4: the same, then depth and heave velocity (down positive) and the heave force applied and commanded
+TRUTH_FIELDS_4DOF = (*TRUTH_FIELDS, "z", "w", "tau_z", "tau_cmd_z")
 
 # EKF_STATUS_REPORT.flags a position the vehicle stands by needs
 EKF_POS_OK = mavlink.EKF_POS_HORIZ_ABS
@@ -49,7 +53,9 @@ def lockstep_tag(time_boot_ms: int) -> int:
     return int(time_boot_ms) % LOCKSTEP_TAG_MOD + 1
 
 
-def manual_control(stick: tuple[int, int, int], target: int, tag: int = 0) -> mavlink.MAVLink_manual_control_message:
-    """MANUAL_CONTROL for stick (x, y, r), neutral heave, no buttons; ``tag``: lockstep_tag."""
-    x, y, r = (max(-STICK_MAX, min(STICK_MAX, int(v))) for v in stick)
-    return mavlink.MAVLink_manual_control_message(target, x, y, Z_NEUTRAL, r, 0, aux6=tag)
+def manual_control(stick: Sequence[float], target: int, tag: int = 0) -> mavlink.MAVLink_manual_control_message:
+    """MANUAL_CONTROL for stick (x, y, r) with neutral heave, or (x, y, r, z) (z 0..1000, > 500 up),
+    no buttons; ``tag``: lockstep_tag."""
+    x, y, r = (max(-STICK_MAX, min(STICK_MAX, int(v))) for v in stick[:3])
+    z = max(0, min(2 * Z_NEUTRAL, int(stick[3]))) if len(stick) > 3 else Z_NEUTRAL
+    return mavlink.MAVLink_manual_control_message(target, x, y, z, r, 0, aux6=tag)

@@ -19,16 +19,19 @@ the sim step (``sim_step()``, plant steps) and the wall time since boot (``boot_
   ArduPilot answers them: tc1 = our boot time [ns] (the sim time, the clock of every
   ``time_boot_ms``; at least 1: tc1 = 0 would be a request), ts1 echoed.
 - Pilot input, only from the GCS sysid (parameter SYSID_MYGCS / MAV_GCS_SYSID, ``sim.gcs_sysid``):
-  MANUAL_CONTROL with ``target`` = our sysid: x forward, y lateral, r yaw in ±1000 (z ignored:
-  3-DOF); RC_CHANNELS_OVERRIDE to us (target sysid and compid ours or 0 = broadcast, as ArduPilot's
-  routing takes it):
-  channel 5 forward, 6 lateral, 4 yaw, 3 throttle (checked, then ignored: 3-DOF); 1500 µs
-  neutral, 1100–1900 µs, ±400 µs = ±1000 stick; 65535 = leave that channel as it is, 0 = release
-  it (neutral); any other value outside 1100–1900 rejects the message (REJ_RC). The stick becomes
-  a force through the plant's true actuator map (``plant_thrusters(cfg)``: ``plant.thrusters``, else
-  ``actuation``). With a thruster map, ArduSub's joystick gain (JS_GAIN_DEFAULT) scales
-  MANUAL_CONTROL only: ArduSub turns MANUAL_CONTROL into PWM 1500 ± 400·gain·stick/1000, while an
-  RC override *is* a PWM (RC 1900 = full motor input at any gain). Applied only when armed and in
+  MANUAL_CONTROL with ``target`` = our sysid: x forward, y lateral, r yaw in ±1000, z heave 0..1000
+  (500 neutral, > 500 up; ignored in 3-DOF); RC_CHANNELS_OVERRIDE to us (target sysid and compid
+  ours or 0 = broadcast, as ArduPilot's routing takes it):
+  channel 5 forward, 6 lateral, 4 yaw, 3 throttle (4-DOF: the vertical motors; checked, then
+  ignored in 3-DOF) and, 4-DOF, 2 roll (the vertical pair's roll input); 1500 µs neutral,
+  1100–1900 µs, ±400 µs = ±1000 stick (throttle: z = 500 ± 500, up above 1500); 65535 = leave that
+  channel as it is, 0 = release it (neutral); any other value outside 1100–1900 rejects the message
+  (REJ_RC). The stick becomes a force through the plant's true actuator map
+  (``plant_thrusters(cfg)``: ``plant.thrusters``, else ``actuation``). With a thruster map,
+  ArduSub's joystick gain (JS_GAIN_DEFAULT, and JS_THR_GAIN for z) scales MANUAL_CONTROL only:
+  ArduSub turns MANUAL_CONTROL into PWM 1500 ± 400·gain·stick/1000 (throttle
+  1500 + (z - 500)·0.8·gain·JS_THR_GAIN), while an RC override *is* a PWM (RC 1900 = full motor
+  input at any gain). Applied only when armed and in
   MANUAL (19); held (ZOH) until the next accepted input. An input while disarmed or not in
   MANUAL counts as rejected for that reason (REJ_DISARM / REJ_MODE) and commands zero.
 - RC_OVERRIDE_TIME (``sim.pilot_timeout_s``, sim time): like ArduSub, the last pilot input is
@@ -70,6 +73,7 @@ from auvftc.contract import (
     RC_MIN_US,
     RC_NEUTRAL_US,
     STICK_MAX,
+    Z_NEUTRAL,
 )
 from auvftc.schema import Config
 from auvftc.service.core.thrusters import LinearMap, ThrusterMap
@@ -86,6 +90,7 @@ COUNTER_NAMES = {  # stats key -> NAMED_VALUE_INT name (<= 10 chars)
 RC_RELEASE, RC_IGNORE = 0, 65535  # RC_CHANNELS_OVERRIDE: give the channel back / leave it alone
 RC_HALF_RANGE_US = RC_MAX_US - RC_NEUTRAL_US  # 400 µs = full stick
 RC_AXES = (("forward", 0), ("lateral", 1), ("yaw", 2))  # RC_CHANNELS name -> stick axis (x, y, r)
+RC_HEAVE_AXES = (("throttle", 3), ("roll", 4))  # 4-DOF: the z stick and the roll input (ThrusterMap.wrench)
 ARM_FORCE = 2989  # ARM_DISARM param2: skip the arming checks (ArduPilot; MAVProxy "arm throttle force")
 FS_ACTIONS = (0.0, 1.0, 2.0)  # FS_*: 0 off, 1 warn only, 2 disarm
 GCS_TIMEOUT_DEFAULT_S = 5.0  # ArduSub's FS_GCS_TIMEOUT
@@ -117,11 +122,17 @@ class ArduSub:
         self.fs_gcs_timeout_s = sc.gcs_failsafe_s if sc.gcs_failsafe_s > 0 else GCS_TIMEOUT_DEFAULT_S
         self.gcs_seen_at: float | None = None  # boot time of the last GCS HEARTBEAT
         self.gcs_failsafe = False
-        self.axes = np.zeros(3)  # held pilot input (x, y, r) in sticks of the gain-1 map
-        self.tau_cmd = np.zeros(3)
+        self.dof = cfg.dof
+        # neutral pilot input: (x, y, r), 4-DOF (x, y, r, z, roll) with z = 500
+        self._neutral = np.zeros(3) if cfg.dof == 3 else np.array([0.0, 0.0, 0.0, Z_NEUTRAL, 0.0])
+        self.axes = self._neutral.copy()  # held pilot input in sticks of the gain-1 map
+        self.tau_cmd = np.zeros(cfg.dof)
+        # the RC channels checked (3-DOF: throttle too, as before, but not roll) and those that move sticks
+        self._rc_axes = RC_AXES + (RC_HEAVE_AXES if cfg.dof == 4 else ())
+        self._rc_checked = [RC_CHANNELS[name] for name in RC_CHANNELS if cfg.dof == 4 or name != "roll"]
         self.counters = dict.fromkeys(COUNTER_NAMES, 0)
         self._reported: set[str] = set()
-        self.js_gain, self.actuator = _pilot_map(cfg)
+        self.js_gain, self.thr_gain, self.actuator = _pilot_map(cfg)
         self.params = ParamTable(self._param_table())
 
     # ------------------------------------------------------------------ state
@@ -132,7 +143,7 @@ class ArduSub:
     def tau(self) -> np.ndarray:
         """The force commanded now: the held input when armed, in MANUAL and not expired."""
         ok = self.armed and self.mode == MODE_MANUAL and not self.expired
-        return self.tau_cmd if ok else np.zeros(3)
+        return self.tau_cmd if ok else np.zeros(self.dof)
 
     @property
     def pilot_failsafe(self) -> bool:
@@ -259,10 +270,10 @@ class ArduSub:
             if self.fs_pilot_input >= 1:
                 self.statustext(mavlink.MAV_SEVERITY_INFO, "Pilot input failsafe cleared")
         if not self.armed:
-            self.axes, self.tau_cmd = np.zeros(3), np.zeros(3)
+            self.axes, self.tau_cmd = self._neutral.copy(), np.zeros(self.dof)
             self._reject("disarmed", f"{what} ignored: disarmed")
         elif self.mode != MODE_MANUAL:
-            self.axes, self.tau_cmd = np.zeros(3), np.zeros(3)
+            self.axes, self.tau_cmd = self._neutral.copy(), np.zeros(self.dof)
             self._reject("not_manual", f"{what} ignored: not in MANUAL")
         else:
             self.axes = axes
@@ -273,31 +284,37 @@ class ArduSub:
         if not self._pilot_source_ok(m, "MANUAL_CONTROL", m.target == self.cfg.sim.system_id, str(m.target)):
             return
         stick = np.clip(np.array([m.x, m.y, m.r], dtype=float), -STICK_MAX, STICK_MAX)
-        self._pilot_input("MANUAL_CONTROL", "accepted", stick * (1.0 if self.js_gain is None else self.js_gain))
+        stick *= 1.0 if self.js_gain is None else self.js_gain
+        if self.dof == 4:  # throttle 1500 + (z - 500) 0.8 gain JS_THR_GAIN: z - 500 scaled likewise
+            z = min(max(float(m.z), 0.0), 2.0 * Z_NEUTRAL) - Z_NEUTRAL
+            z *= 1.0 if self.js_gain is None else self.js_gain * self.thr_gain
+            stick = np.array([*stick, Z_NEUTRAL + z, self.axes[4]])  # (roll: the RC override's)
+        self._pilot_input("MANUAL_CONTROL", "accepted", stick)
 
     def _rc_override(self, m: mavlink.MAVLink_message) -> None:
         ok = self._for_us(m.target_system, m.target_component)  # MAVLink routing: 0 = broadcast
         if not self._pilot_source_ok(m, "RC_CHANNELS_OVERRIDE", ok, f"{m.target_system}/{m.target_component}"):
             return
-        pwm = {ch: getattr(m, f"chan{ch}_raw") for ch in RC_CHANNELS.values()}
+        pwm = {ch: getattr(m, f"chan{ch}_raw") for ch in self._rc_checked}
         bad = {ch: v for ch, v in pwm.items() if v not in (RC_RELEASE, RC_IGNORE) and not RC_MIN_US <= v <= RC_MAX_US}
         if bad:
             ch, v = next(iter(bad.items()))
             self._reject("bad_rc", f"RC override ignored: chan{ch} {v} us not {RC_MIN_US}-{RC_MAX_US}")
             return
         axes = self.axes.copy()
-        for name, k in RC_AXES:
+        for name, k in self._rc_axes:
             v = pwm[RC_CHANNELS[name]]
+            neutral, half = (Z_NEUTRAL, Z_NEUTRAL) if name == "throttle" else (0.0, STICK_MAX)
             if v == RC_RELEASE:
-                axes[k] = 0.0
+                axes[k] = neutral
             elif v != RC_IGNORE:
-                axes[k] = (v - RC_NEUTRAL_US) / RC_HALF_RANGE_US * STICK_MAX
+                axes[k] = neutral + (v - RC_NEUTRAL_US) / RC_HALF_RANGE_US * half
         self._pilot_input("RC_CHANNELS_OVERRIDE", "rc_override", axes)
 
     def _disarm(self, text: str) -> None:
         self.armed = False
         self.expired = False
-        self.axes, self.tau_cmd = np.zeros(3), np.zeros(3)
+        self.axes, self.tau_cmd = self._neutral.copy(), np.zeros(self.dof)
         self.statustext(mavlink.MAV_SEVERITY_INFO, text)
 
     def _set_mode(self, custom_mode: float) -> int:
@@ -397,19 +414,25 @@ class ArduSub:
         ]
         if self.js_gain is not None:
             table.append(Param("JS_GAIN_DEFAULT", f32, lambda: self.js_gain, setter("js_gain"), 0.1, 1.0))
+            if self.dof == 4:
+                table.append(Param("JS_THR_GAIN", f32, lambda: self.thr_gain, setter("thr_gain"), 0.5, 4.0))
         return sorted(table, key=lambda p: p.name)  # stable indices, in name order
 
 
-def _pilot_map(cfg: Config) -> tuple[float | None, LinearMap | ThrusterMap | PlantThrusters]:
-    """(JS_GAIN_DEFAULT or None, the map from pilot input to force).
+def _pilot_map(cfg: Config) -> tuple[float | None, float, LinearMap | ThrusterMap | PlantThrusters]:
+    """(JS_GAIN_DEFAULT or None, JS_THR_GAIN, the map from pilot input to force).
 
     With thrusters (``plant.thrusters``, else ``actuation.thrusters`` when ``actuation.map`` is
-    thrusters) the map is ``plant_thrusters`` at gain 1 and MANUAL_CONTROL sticks are scaled by the
-    gain first: the same force as the map at that gain, and room for RC overrides (which bypass
-    the gain) to reach full motor input. A linear map has no gain: both inputs go straight in.
+    thrusters) the map is ``plant_thrusters`` at gain 1 (and JS_THR_GAIN 1) and MANUAL_CONTROL sticks
+    are scaled by the gains first: the same force as the map at those gains, and room for RC
+    overrides (which bypass them) to reach full motor input. A linear map has no gain: both inputs
+    go straight in.
     """
     if cfg.plant.thrusters is not None:
-        return cfg.plant.thrusters.gain, plant_thrusters(replace(cfg, **{"plant.thrusters.gain": 1.0}))
-    if cfg.actuation.map == "thrusters":
-        return cfg.actuation.thrusters.gain, plant_thrusters(replace(cfg, **{"actuation.thrusters.gain": 1.0}))
-    return None, plant_thrusters(cfg)
+        path, thr = "plant.thrusters", cfg.plant.thrusters
+    elif cfg.actuation.map == "thrusters":
+        path, thr = "actuation.thrusters", cfg.actuation.thrusters
+    else:
+        return None, 1.0, plant_thrusters(cfg)
+    unit = {f"{path}.gain": 1.0, f"{path}.throttle_gain": 1.0}
+    return thr.gain, thr.throttle_gain, plant_thrusters(replace(cfg, **unit))

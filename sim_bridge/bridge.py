@@ -11,7 +11,8 @@ Streams, each on the sim clock: the sensor streams (``sensors.py``, with the EKF
 DEBUG_FLOAT_ARRAY (common dialect, id 350) named "SIM_STATE", array_id 0, time_usec = sim time
 [µs], data[0:len(TRUTH_FIELDS)] = TRUTH_FIELDS (float32, SI units, the *true* state, psi
 continuous/unwrapped, tau_* applied by the thrusters after lag and limits, tau_cmd_* the gated
-command, d_* the disturbance force, vc_* the current [m/s]). At ``sim.truth_rate_hz`` (settable
+command, d_* the disturbance force, vc_* the current [m/s]; ``dof: 4``: TRUTH_FIELDS_4DOF, the
+same followed by z, w (depth, heave velocity: down positive), tau_z, tau_cmd_z). At ``sim.truth_rate_hz`` (settable
 with SET_MESSAGE_INTERVAL on id 350). A service ignores it; tools record it. Wall-time events
 (HEARTBEAT + counters at 1 Hz, the GCS failsafe, the EKF's STATUSTEXTs, lockstep re-sends) run
 on the housekeeping tick (~1 ms).
@@ -130,7 +131,9 @@ class SimBridge:
 
         def truth_sample(x: np.ndarray, _rng: np.random.Generator) -> list[float]:
             v = self.vehicle
-            return [*x, *v.tau_actual, *self.ardusub.tau(), *v.dist.force(v.t), *v.dist.current_ned(v.t)]
+            tau = self.ardusub.tau()
+            out = [*x[:6], *v.tau_actual[:3], *tau[:3], *v.dist.force(v.t), *v.dist.current_ned(v.t)]
+            return out if v.dof == 3 else out + [*x[6:], v.tau_actual[3], tau[3]]
 
         def truth_encode(data: list[float], n: int) -> mavlink.MAVLink_message:
             return mavlink.MAVLink_debug_float_array_message(

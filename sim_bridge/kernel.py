@@ -7,6 +7,12 @@ own equations, compiled here). The ocean current enters through the relative vel
 nu_r = nu - J(psi)^T [Vc_n, Vc_e, 0]: Coriolis and damping act on nu_r, which for an
 irrotational, constant current is Fossen's relative-velocity model.
 
+With ``dof: 4`` the state gains [z, w] (depth, NED down, and heave velocity) and
+:func:`heave_steps` advances them beside :func:`plant_steps`: with no pitch or roll the heave
+equation shares nothing with the horizontal one (the rigid-body Coriolis terms in w vanish for
+p = q = 0), so RK4 of the two apart is RK4 of the whole and the horizontal state is the 3-DOF
+plant's, bit for bit.
+
 Arguments are flat float sequences: numpy arrays when compiled, lists or tuples when not (there
 numpy's scalar arithmetic would cost ~3x Python's floats); ``x, y, psi, ... = seq`` reads both.
 :class:`auvftc.sim_bridge.vehicle.SimulatedVehicle` builds them (``constants``) and keeps the
@@ -23,6 +29,9 @@ from auvftc.service.core import model, thrusters
 
 accel = jit(model.accel)
 thruster_wrench = jit(thrusters.motor_wrench)  # the plant's true thrusters, stick -> wrench
+
+# the heave step's constants (4-DOF), in this order (SimulatedVehicle builds them)
+HEAVE_CONSTANTS = ("h", "lag", "has_lag", "mz", "Zw", "Zww", "buoyancy", "surface", "deepest", "cur_d")
 
 # the plant step's constants, in this order (SimulatedVehicle builds them); flags are 1.0 / 0.0
 CONSTANTS = ("h", "lag", "lim_x", "lim_y", "lim_n", "amp_x", "amp_y", "amp_n", "omega", "a_w", "g_x", "g_y", "g_n",
@@ -120,3 +129,46 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
         steps += 1
         t0 = steps * h
     return (x0, x1, psi, u, v, r), (ta0, ta1, ta2), (w0, w1, w2), k
+
+
+@jit
+def heave_accel(c: Sequence[float], z: float, w: float, tz: float) -> float:
+    """w_dot of the heave equation, mz w_dot + Zw w_r + Zww |w_r| w_r = tau_z - b(z), for the
+    constants c (:data:`HEAVE_CONSTANTS`), w_r = w - cur_d (the current's vertical component) and
+    b(z) = the net buoyancy once the vehicle's centre is at least half its height below the
+    surface (z >= surface), 0 above (it breaks the surface: it floats there)."""
+    mz, Zw, Zww, buoy, surface, cur_d = c[3], c[4], c[5], c[6], c[7], c[9]
+    wr = w - cur_d
+    b = buoy if z >= surface else 0.0
+    return (tz - (Zw + Zww * abs(wr)) * wr - b) / mz
+
+
+@jit
+def heave_steps(n: int, z: float, w: float, ta: float, tc: float, c: Sequence[float]
+                ) -> tuple[float, float, float]:
+    """n heave steps of h holding the commanded heave force tc (ZOH): the thruster lag as
+    :func:`plant_steps` applies it, then classical RK4 of (z_dot, w_dot) = (w, :func:`heave_accel`);
+    after each step the surface and the floor stop the vehicle: its centre never rises above the
+    surface (z >= 0) nor sinks deeper than ``deepest`` (resting on the floor), the velocity into
+    them set to 0. Returns (z, w, delivered tau_z). tests/reference/plant.py holds the same step
+    in numpy."""
+    h, lag, has_lag, deepest = c[0], c[1], c[2], c[8]
+    half, sixth = 0.5 * h, h / 6.0
+    for _ in range(n):
+        ta = ta + (tc - ta) * lag if has_lag else tc
+        a1 = heave_accel(c, z, w, ta)
+        z2, w2 = z + half * w, w + half * a1
+        a2 = heave_accel(c, z2, w2, ta)
+        z3, w3 = z + half * w2, w + half * a2
+        a3 = heave_accel(c, z3, w3, ta)
+        z4, w4 = z + h * w3, w + h * a3
+        a4 = heave_accel(c, z4, w4, ta)
+        z += sixth * (w + 2.0 * w2 + 2.0 * w3 + w4)
+        w += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if z < 0.0:  # the surface: the thrust that would lift it out goes into the air
+            z = 0.0
+            w = 0.0 if w < 0.0 else w
+        elif z > deepest:  # the sea floor: it rests there
+            z = deepest
+            w = 0.0 if w > 0.0 else w
+    return z, w, ta

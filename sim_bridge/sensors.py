@@ -28,6 +28,15 @@ GPS_RAW_INT          3D fix, same position model, vel [cm/s], cog [cdeg] (65535 
 ATTITUDE             yaw wrapped to (-pi, pi] [rad], yawspeed [rad/s]; roll = pitch = 0
 LOCAL_POSITION_NED   x/y noisy NED position [m], vx/vy [m/s]; z = vz = 0
 ==================== ============================================================
+
+With ``dof: 4`` a depth sensor (``sensors.depth``: rate, white noise, bias, latency; its own
+seed or ``sensors.seed``) samples the true depth z + bias + noise and the heave velocity w (+
+``sensors.gps.velocity_noise_std_mps`` noise) as SCALED_PRESSURE2 (the BlueROV2's pressure
+sensor: press_abs = (101325 + 1023.6 * 9.80665 * depth) / 100 hPa, 15 degC), streamed first
+at each step, and the position messages carry its newest reading when they are sent, as
+ArduSub's EKF reports its depth: LOCAL_POSITION_NED z [m] and vz [m/s] (down positive),
+GLOBAL_POSITION_INT alt = relative_alt = -1000 depth [mm] (negative below the surface) and vz
+[cm/s, down]. The scheduled faults do not reach the depth sensor.
 """
 
 from __future__ import annotations
@@ -189,14 +198,15 @@ class SensorModel:
         self._b0, self._b1 = (float(b) for b in self.bias)
         self.yaw_std, self.yaw_bias = math.radians(compass.noise_std_deg), math.radians(compass.bias_deg)
         self.rate_std = math.radians(compass.yaw_rate_noise_std_dps)
+        self.depth_std, self.depth_bias = cfg.sensors.depth.noise_std_m, cfg.sensors.depth.bias_m
         self._vel_key: tuple[float, ...] | None = None
         self._vel = (0.0, 0.0)
 
     def _velocity(self, x: np.ndarray) -> tuple[float, float]:
         """(vn, ve) = (J(psi) nu)[:2] of the true state [m/s] (cached for the last state)."""
-        key = tuple(x[2:].tolist())
+        key = tuple(x[2:6].tolist())
         if key != self._vel_key:
-            vn, ve = (J(x[2]) @ x[3:])[:2].tolist()
+            vn, ve = (J(x[2]) @ x[3:6])[:2].tolist()
             self._vel_key, self._vel = key, (vn, ve)
         return self._vel
 
@@ -232,6 +242,33 @@ class SensorModel:
     def attitude(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
         """ATTITUDE: (yaw, yaw rate)."""
         return self.heading(x, noise), float(x[5]) + self.rate_std * noise.take(1)[0]
+
+    def depth(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
+        """The depth sensor (4-DOF state): (depth [m], heave velocity [m/s]), both down positive."""
+        n0, n1 = noise.take(2)
+        return (float(x[6]) + self.depth_bias) + self.depth_std * n0, float(x[7]) + self.vel_std * n1
+
+
+class DepthReading:
+    """The newest depth reading the position messages carry (4-DOF; (0, 0) before the first and in
+    3-DOF): what the depth stream delivered last."""
+
+    def __init__(self) -> None:
+        self.z, self.w = 0.0, 0.0
+
+    def stream(self, cfg: Config, h: float, control_hz: float, model: SensorModel, encode: Encoder) -> MessageStream:
+        """The depth sensor's stream (SCALED_PRESSURE2): each delivered sample becomes the reading,
+        then encoded."""
+        depth = cfg.sensors.depth
+        msg_id = mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2
+
+        def deliver(p: tuple[float, float], n: int) -> Any:
+            self.z, self.w = p
+            return encode(p, n)
+
+        seed = cfg.sensors.seed if depth.seed is None else depth.seed
+        return MessageStream(msg_id, steps_for_rate(depth.rate_hz or control_hz, h), round(depth.latency_s / h),
+                             model.depth, deliver, np.random.default_rng([seed, msg_id]))
 
 
 def stream_rng(cfg: Config, msg_id: int) -> np.random.Generator:
@@ -302,7 +339,12 @@ class PoseSampler:
         self._pose: np.ndarray | None = None  # pose() of the current xy, psi
         self._faults = (stream_faults(cfg, pos_id, h), stream_faults(cfg, att_id, h))
         self._faulted = any(f is not None for f in self._faults)
+        # 4-DOF: the depth the position messages carry (their newest reading) and when it arrived [s]
+        self._reading = DepthReading() if cfg.dof == 4 else None
+        self.z: tuple[float, float] | None = None
+        depth = [] if self._reading is None else [self._reading.stream(cfg, h, control_hz, model, lambda p, n: None)]
         self.streams = StreamSet(h, [
+            *depth,
             MessageStream(pos_id, gps_steps, gps_lat, pos_sample, lambda p, n: (pos_id, p, n),
                           stream_rng(cfg, pos_id), self._faults[0]),
             MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p, n),
@@ -311,7 +353,10 @@ class PoseSampler:
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
-        for msg_id, p, stamp in self.streams.poll(self.n, x):
+        for item in self.streams.poll(self.n, x):
+            if item is None:  # the depth sensor's sample: taken into the reading
+                continue
+            msg_id, p, stamp = item
             if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
                 continue
             self._stamp[msg_id] = stamp
@@ -327,6 +372,8 @@ class PoseSampler:
                 self.xy = (p[0], p[1])
                 self.taken = (self.n * self.h - self._lat[0], self.taken[1])
                 self._pose = None
+                if self._reading is not None:
+                    self.z = (self._reading.z, self.n * self.h)
             else:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
@@ -352,6 +399,13 @@ class PoseSampler:
             self.n = nxt
             self.poll(vehicle.x)
 
+    def depth(self) -> tuple[float, float] | None:
+        """4-DOF: the newest measured depth [m, down] and when it arrived [s]: what the position
+        stream's newest message carried (the depth sensor's newest reading when it was sent, as
+        LOCAL_POSITION_NED z / GLOBAL_POSITION_INT relative_alt carry it); None before the first
+        and in 3-DOF."""
+        return self.z
+
     def pose(self) -> np.ndarray:
         """The newest measured [x, y, psi] (after the first :meth:`poll`); one array while it
         does not change (do not modify it)."""
@@ -361,7 +415,8 @@ class PoseSampler:
 
 
 def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
-    """GLOBAL_POSITION_INT, GPS_RAW_INT, ATTITUDE and LOCAL_POSITION_NED (module docstring)."""
+    """GLOBAL_POSITION_INT, GPS_RAW_INT, ATTITUDE and LOCAL_POSITION_NED, 4-DOF after the depth
+    sensor's SCALED_PRESSURE2 (module docstring)."""
     sc = cfg.sensors
     lat0, lon0 = sc.origin_lat_deg, sc.origin_lon_deg
     model = SensorModel(cfg)
@@ -375,11 +430,14 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
         lat, lon = ned_to_geodetic(pn, pe, lat0, lon0)
         return _int(lat * 1e7, 32), _int(lon * 1e7, 32)
 
+    reading = DepthReading()  # 4-DOF: the depth stream's newest (0 in 3-DOF: no depth stream)
+
     def gpi_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve, yaw = p
         lat, lon = lat_lon(pn, pe)
+        alt = _int(-1000.0 * reading.z, 32)
         return mavlink.MAVLink_global_position_int_message(
-            ms(n), lat, lon, 0, 0, _int(vn * 100, 16), _int(ve * 100, 16), 0, _cdeg(yaw))
+            ms(n), lat, lon, alt, alt, _int(vn * 100, 16), _int(ve * 100, 16), _int(reading.w * 100, 16), _cdeg(yaw))
 
     def raw_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve = p
@@ -396,14 +454,20 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
 
     def local_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
         pn, pe, vn, ve = p
-        return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, 0.0, vn, ve, 0.0)
+        return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, reading.z, vn, ve, reading.w)
+
+    def pressure_encode(p: tuple[float, float], n: int) -> mavlink.MAVLink_message:
+        return mavlink.MAVLink_scaled_pressure2_message(ms(n), (101325.0 + 1023.6 * 9.80665 * p[0]) / 100.0, 0.0,
+                                                        1500, 0)
 
     def rng(msg_id: int) -> np.random.Generator:
         return stream_rng(cfg, msg_id)
 
     ids = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
            mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+    depth = [reading.stream(cfg, h, 1.0 / cfg.sim.lockstep_step_s, model, pressure_encode)] if cfg.dof == 4 else []
     return [
+        *depth,
         MessageStream(ids[0], gps_steps, gps_lat, model.global_position, gpi_encode, rng(ids[0]),
                       stream_faults(cfg, ids[0], h)),
         MessageStream(ids[1], gps_steps, gps_lat, model.position, raw_encode, rng(ids[1]),

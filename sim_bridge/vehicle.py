@@ -13,10 +13,10 @@ import numpy as np
 from auvftc import jit
 from auvftc.config import replace
 from auvftc.schema import Config, ThrustersConfig
-from auvftc.service.core.thrusters import LinearMap, ThrusterMap, plant_actuator
+from auvftc.service.core.thrusters import Z_NEUTRAL, LinearMap, ThrusterMap, plant_actuator
 from auvftc.sim_bridge import kernel
 from auvftc.sim_bridge.noise import NOISE_BLOCK
-from auvftc.sim_bridge.plant import plant_model
+from auvftc.sim_bridge.plant import heave_parameters, plant_model
 
 
 class Disturbance:
@@ -65,19 +65,23 @@ class Disturbance:
 
 
 class SimulatedVehicle:
-    """State x = [x, y, psi, u, v, r]; ``step(dt, tau)`` integrates at the plant rate
-    (:func:`kernel.plant_steps`, compiled when the accelerator is on)."""
+    """State x = [x, y, psi, u, v, r] (``dof: 4``: [x, y, psi, u, v, r, z, w], z the depth and w
+    the heave velocity, NED down); ``step(dt, tau)`` integrates at the plant rate
+    (:func:`kernel.plant_steps` and, 4-DOF, :func:`kernel.heave_steps`, compiled when the
+    accelerator is on)."""
 
     def __init__(self, cfg: Config):
         pc = cfg.plant
+        self.dof = cfg.dof
         self.params = plant_model(pc)
         self.h = 1.0 / pc.rate_hz
         ini = pc.initial
-        self.x = np.array([ini.x, ini.y, math.radians(ini.yaw_deg), ini.u, ini.v, ini.r], dtype=float)
+        x = [ini.x, ini.y, math.radians(ini.yaw_deg), ini.u, ini.v, ini.r]
+        self.x = np.array(x + ([ini.z, ini.w] if self.dof == 4 else []), dtype=float)
         self.t = 0.0
         self.lag = pc.thruster_lag_s
         self.limits = None if pc.thrust_limits is None else np.array(pc.thrust_limits)
-        self.tau_actual = np.zeros(3)  # what the thrusters deliver (after lag and limits)
+        self.tau_actual = np.zeros(self.dof)  # what the thrusters deliver (after lag and limits)
         self.dist = d = Disturbance(cfg, self.h)
         self._steps = 0
         lag = 1.0 - math.exp(-self.h / self.lag) if self.lag > 0.0 else 0.0
@@ -90,24 +94,43 @@ class SimulatedVehicle:
         # the kernel's flat sequences: arrays for the compiled code, Python floats for the plain one
         self._c = np.array(self.params.coefficients) if jit.ENABLED else self.params.coefficients
         self._p = np.array(consts) if jit.ENABLED else tuple(consts)
+        if self.dof == 4:
+            heave = [self.h, lag, self.lag > 0.0, *heave_parameters(pc), 0.5 * pc.height_m,
+                     pc.floor_depth_m - 0.5 * pc.height_m, 0.0]
+            assert len(heave) == len(kernel.HEAVE_CONSTANTS)
+            self._ph = np.array(heave, dtype=float) if jit.ENABLED else tuple(float(v) for v in heave)
         if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
-            kernel.plant_steps(0, 0, self.x, self.tau_actual, d.w, self.tau_actual, self._c, self._p, d.noise, 0)
+            kernel.plant_steps(0, 0, self.x[:6], self.tau_actual[:3], d.w, self.tau_actual[:3], self._c, self._p,
+                               d.noise, 0)
+            if self.dof == 4:
+                kernel.heave_steps(0, 0.0, 0.0, 0.0, 0.0, self._ph)
 
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
-        """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH)."""
+        """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH): (X, Y, N),
+        and in 4-DOF (X, Y, N, Z) with Z the heave force [N, down] (a 3-vector: Z = 0)."""
         n = max(1, round(dt / self.h))
         d = self.dist
         if self._random:
             d.reserve(3 * n)
-        if jit.ENABLED:
-            args = self.x, self.tau_actual, d.w, np.asarray(tau_cmd, dtype=float)
+        if self.dof == 4:
+            z, wz, tz = kernel.heave_steps(n, float(self.x[6]), float(self.x[7]), float(self.tau_actual[3]),
+                                          float(tau_cmd[3]) if len(tau_cmd) > 3 else 0.0, self._ph)
+            x_h, ta_h, tau_h = self.x[:6], self.tau_actual[:3], tau_cmd[:3]
         else:
-            args = self.x.tolist(), self.tau_actual.tolist(), d.w.tolist(), [float(v) for v in tau_cmd]
+            x_h, ta_h, tau_h = self.x, self.tau_actual, tau_cmd
+        if jit.ENABLED:
+            args = x_h, ta_h, d.w, np.asarray(tau_h, dtype=float)
+        else:
+            args = x_h.tolist(), ta_h.tolist(), d.w.tolist(), [float(v) for v in tau_h]
         x, ta, w, d.k = kernel.plant_steps(n, self._steps, *args, self._c, self._p, d.noise, d.k)
         self._steps += n
         self.t = self._steps * self.h
-        self.tau_actual = np.array(ta)
-        self.x = np.array(x)
+        if self.dof == 4:
+            self.tau_actual = np.array((*ta, tz))
+            self.x = np.array((*x, z, wz))
+        else:
+            self.tau_actual = np.array(ta)
+            self.x = np.array(x)
         if self._random:
             d.w = np.array(w)
 
@@ -117,23 +140,31 @@ class SimulatedVehicle:
 
     @property
     def nu(self) -> np.ndarray:
-        return self.x[3:]
+        return self.x[3:6]
 
 
 class PlantThrusters:
     """A :class:`ThrusterMap`'s forward map (stick -> wrench) through the compiled
-    :func:`kernel.thruster_wrench`: the same function, bit for bit."""
+    :func:`kernel.thruster_wrench`: the same function, bit for bit (in 4-DOF the vertical motors
+    through it too, :meth:`ThrusterMap.wrench`'s stick (x, y, r[, z[, roll]]))."""
 
     def __init__(self, m: ThrusterMap):
         self.map = m
+        self.dof = m.dof
         self._c = np.array(m.coefficients)
+        self._cv = np.array(m.heave_coefficients) if m.dof == 4 else self._c
         xs, ys = (m.curve.xs, m.curve.ys) if m.curve.xs else ([0.0], [0.0])
         self._xs, self._ys = np.array(xs, dtype=float), np.array(ys, dtype=float)
         self.wrench(np.zeros(3))  # loaded (or compiled) now, not at the first stick
 
     def wrench(self, stick: np.ndarray) -> np.ndarray:
-        s0, s1, s2 = stick
-        return np.array(kernel.thruster_wrench(self._c, self._xs, self._ys, float(s0), float(s1), float(s2)))
+        s0, s1, s2 = stick[:3]
+        w = kernel.thruster_wrench(self._c, self._xs, self._ys, float(s0), float(s1), float(s2))
+        if self.dof == 3:
+            return np.array(w)
+        h = self.map.heave_input(float(stick[3]) if len(stick) > 3 else Z_NEUTRAL)
+        roll = float(stick[4]) if len(stick) > 4 else 0.0
+        return np.array((*w, kernel.thruster_wrench(self._cv, self._xs, self._ys, h, roll, 0.0)[2]))
 
 
 def plant_thrusters(cfg: Config) -> LinearMap | ThrusterMap | PlantThrusters:
@@ -145,10 +176,12 @@ def plant_thrusters(cfg: Config) -> LinearMap | ThrusterMap | PlantThrusters:
 
 def warm_up() -> None:
     """Call every compiled plant function once with the types the plant passes (compiling them,
-    or loading them from the cache): the thrusters, a step with every disturbance, the current."""
+    or loading them from the cache): the thrusters, a step with every disturbance and heave (a
+    4-DOF plant), the current."""
+    heave = {"dof": 4, **{f"{s}.{k}": 1.0 for s in ("plant", "model") for k in ("mz", "Zww", "buoyancy_n")}}
     cfg = replace(Config(), **{"disturbance.random_std": (1.0, 1.0, 0.1), "disturbance.current_variation": 0.1,
                                "plant.thrust_limits": (50.0, 50.0, 10.0), "plant.thruster_lag_s": 0.1,
-                               "plant.thrusters": ThrustersConfig()})
+                               "plant.thrusters": ThrustersConfig(), **heave})
     v = SimulatedVehicle(cfg)
-    v.step(0.02, plant_thrusters(cfg).wrench(np.array([100.0, 0.0, 0.0])))
+    v.step(0.02, plant_thrusters(cfg).wrench(np.array([100.0, 0.0, 0.0, 700.0])))
     v.dist.current_ned(v.t)

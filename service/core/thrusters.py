@@ -1,18 +1,28 @@
-"""Actuator maps: MANUAL_CONTROL stick (x, y, r) <-> body wrench (X, Y, N). Pure numpy.
+"""Actuator maps: MANUAL_CONTROL stick (x, y, r) <-> body wrench (X, Y, N); with ``dof: 4`` stick
+(x, y, r, z) <-> wrench (X, Y, N, Z), z in 0..1000 (500 neutral, > 500 up) and Z the heave force
+(NED: positive down). Pure numpy.
 
 Two maps with one interface (``wrench(stick)`` forward, ``solve(tau)`` inverse):
 
-- :class:`LinearMap`: stick 1000 = ``actuation.full_scale`` on each axis (the simple case).
+- :class:`LinearMap`: stick 1000 = ``actuation.full_scale`` on each axis (the simple case); in
+  4-DOF Z = -(z - 500) / 500 ``actuation.full_scale_z``.
 - :class:`ThrusterMap`: ArduSub's path (docs/ardusub.md). Pilot input = gain * stick / 1000;
   per horizontal motor out_i = clamp(f_i x + l_i y + w_i r, -1, 1) (no renormalisation:
   saturation is per motor, so combined axes couple); thrust_i = curve(out_i); body wrench
-  X = sum thrust_i f_i, Y = sum thrust_i l_i, N = sum thrust_i w_i * yaw_arm_m.
+  X = sum thrust_i f_i, Y = sum thrust_i l_i, N = sum thrust_i w_i * yaw_arm_m. In 4-DOF the
+  throttle t = gain * JS_THR_GAIN * (z - 500) / 500 (clipped to [-1, 1]) drives the vertical
+  motors: out_j = clamp(throttle_j t + roll_j roll, -1, 1) (roll neutral from MANUAL_CONTROL;
+  the clamp couples the pair when it is not), thrust along body +z, Z = sum thrust_j (ArduSub's
+  motors 5, 6: throttle factor -1, so z > 500 pushes up).
 
 ``solve`` returns the integer stick whose *produced* wrench is nearest the request (weighted by
 each axis's full-stick wrench) and that produced wrench, which is what the observer and the
 anti-windup must see. For the thruster map it starts from each axis's exact one-axis inverse
 (a monotonic table of the forward map) and refines the coupled problem with a few damped
-Gauss-Newton steps, then rounds to integer sticks.
+Gauss-Newton steps, then rounds to integer sticks. Heave has motors of its own (the vertical
+ones, roll neutral), so its inverse is the exact one-axis one, whatever the other axes do.
+
+A stick without a 4th entry has z = 500 (neutral heave): 3-DOF code drives a 4-DOF map as it is.
 """
 
 from __future__ import annotations
@@ -26,6 +36,7 @@ import numpy as np
 from auvftc.schema import ActuationConfig, Config, ThrustCurve, ThrustersConfig
 
 STICK_MAX = 1000.0
+Z_NEUTRAL = 500.0  # MANUAL_CONTROL z: 0..1000, 500 neutral (contract.Z_NEUTRAL)
 _GN_STEPS = 12
 _TOL = 1e-8  # weighted squared residual: 1e-4 of full stick per axis, below the stick's resolution
 
@@ -37,18 +48,29 @@ class Actuator(Protocol):
 
 
 class LinearMap:
-    """stick = tau / full_scale * 1000 (rounded, clipped); wrench = stick / 1000 * full_scale."""
+    """stick = tau / full_scale * 1000 (rounded, clipped); wrench = stick / 1000 * full_scale.
+    A 4th full-scale entry (4-DOF): Z = -(z - 500) / 500 * full_scale[3], z = 500 - 500 Z / full."""
 
     def __init__(self, full_scale: Sequence[float]):
         self.full = np.asarray(full_scale, dtype=float)  # wrench at full stick
-        self.unit = self.full / STICK_MAX
+        self.unit = self.full[:3] / STICK_MAX
+        self.dof = 4 if len(self.full) == 4 else 3
 
     def wrench(self, stick: Sequence[float]) -> np.ndarray:
-        return np.clip(np.asarray(stick, dtype=float), -STICK_MAX, STICK_MAX) * self.unit
+        w = np.clip(np.asarray(stick[:3], dtype=float), -STICK_MAX, STICK_MAX) * self.unit
+        if self.dof == 3:
+            return w
+        z = min(max(float(stick[3]), 0.0), 2.0 * Z_NEUTRAL) if len(stick) > 3 else Z_NEUTRAL
+        return np.append(w, (Z_NEUTRAL - z) / Z_NEUTRAL * self.full[3])
 
     def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-        stick = np.clip(np.rint(np.asarray(tau, dtype=float) / self.unit), -STICK_MAX, STICK_MAX)
-        return stick, stick * self.unit
+        tau = np.asarray(tau, dtype=float)
+        stick = np.clip(np.rint(tau[:3] / self.unit), -STICK_MAX, STICK_MAX)
+        if self.dof == 3:
+            return stick, stick * self.unit
+        z = min(max(float(np.rint(Z_NEUTRAL - tau[3] / self.full[3] * Z_NEUTRAL)), 0.0), 2.0 * Z_NEUTRAL)
+        stick = np.append(stick, z)
+        return stick, self.wrench(stick)
 
 
 class Curve:
@@ -83,7 +105,8 @@ class ThrusterMap:
     overhead would cost more than the arithmetic.
     """
 
-    def __init__(self, cfg: ThrustersConfig):
+    def __init__(self, cfg: ThrustersConfig, dof: int = 3):
+        self.dof = dof
         self.gain = cfg.gain
         self.motors = [tuple(float(v) for v in m) for m in cfg.motors]  # (forward, lateral, yaw)
         self.arm = cfg.yaw_arm_m
@@ -95,26 +118,39 @@ class ThrusterMap:
                              float(self.curve.dead), float(self.curve.k), *(v for m in self.motors for v in m))
         # one-axis forward tables over every integer stick (monotonic): the inverse's start
         grid = np.arange(-STICK_MAX, STICK_MAX + 1.0)
-        self._tables = [np.array([self.wrench(tuple(v if i == k else 0.0 for i in range(3)))[k] for v in grid])
+        self._tables = [np.array([self._wrench(tuple(v if i == k else 0.0 for i in range(3)))[k] for v in grid])
                         for k in range(3)]
         self.full = np.array([max(abs(t[0]), abs(t[-1])) for t in self._tables])  # full-stick wrench
         self._w = [1.0 / v for v in self.full]  # residual weights: each axis relative to its full stick
-        self._branches = {(k, sgn): self._branch(k, sgn) for k in range(3) for sgn in (1.0, -1.0)}
+        self._branches = [{sgn: _branch(t, sgn) for sgn in (1.0, -1.0)} for t in self._tables]
         self._last = (0.0, 0.0, 0.0)  # the previous solution: the next request is usually near it
+        if dof == 4:
+            self._heave_setup(cfg)
 
-    def _branch(self, k: int, sign: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """Axis k alone, wrench of sign ``sign``: strictly increasing |wrench| -> stick, and the
-        smallest non-zero |wrench| (the jump at the dead band's edge)."""
-        table = self._tables[k]
-        d = sign * (1.0 if table[-1] >= table[0] else -1.0)  # stick direction giving that sign
-        j = np.arange(int(STICK_MAX) + 1)
-        mag = np.maximum.accumulate(np.maximum(sign * table[(j * d + STICK_MAX).astype(int)], 0.0))
-        keep = np.concatenate([[True], np.diff(mag) > 0])
-        xs, js = mag[keep], d * j[keep]
-        first = float(xs[1]) if len(xs) > 1 else math.inf
-        if len(xs) > 1 and js[1] * d > 1:  # a dead band: interpolate from its edge, not from 0
-            xs, js = xs[1:], js[1:]
-        return xs, js.astype(float), first
+    def _heave_setup(self, cfg: ThrustersConfig) -> None:
+        """The vertical motors as :func:`motor_wrench` takes them (``heave_coefficients``): pilot
+        input x = (z - 500) * gain * JS_THR_GAIN / 500 = t, y = roll (as 1000 * roll), factors
+        (throttle_j, roll_j, 1) and arm 1, so its third output is sum thrust_j = Z; the one-axis
+        table over z = 0..1000 (the inverse)."""
+        t_scale = cfg.gain * cfg.throttle_gain / Z_NEUTRAL
+        self._t_cap = min(Z_NEUTRAL, 1.0 / t_scale)  # |z - 500| beyond this is |t| > 1: clipped
+        roll = 1.0 / (STICK_MAX * t_scale)  # roll_j y = roll_j roll for y = s1 t_scale, s1 = 1000 roll
+        self.heave_coefficients = (t_scale, 1.0, *self.coefficients[2:5],
+                                   *(v for thr, rl in cfg.vertical for v in (float(thr), float(rl) * roll, 1.0)))
+        table = np.array([self._heave(z) for z in np.arange(0.0, 2.0 * Z_NEUTRAL + 1.0)])  # index = z
+        self._heave_branches = {sgn: _branch(table, sgn) for sgn in (1.0, -1.0)}
+        self.full = np.append(self.full, max(abs(table[0]), abs(table[-1])))
+
+    def heave_input(self, z: float) -> float:
+        """z stick (0..1000) -> what :func:`motor_wrench` takes with ``heave_coefficients``: z - 500,
+        clipped where the throttle reaches +-1."""
+        h = min(max(z, 0.0), 2.0 * Z_NEUTRAL) - Z_NEUTRAL
+        return -self._t_cap if -self._t_cap > h else (self._t_cap if self._t_cap < h else h)
+
+    def _heave(self, z: float, roll: float = 0.0) -> float:
+        """Z [N] of z stick z (0..1000) and roll stick roll (+-1000 = roll input +-1)."""
+        return motor_wrench(self.heave_coefficients, self.curve.xs, self.curve.ys, self.heave_input(z), roll,
+                            0.0)[2]
 
     def outputs(self, stick: Sequence[float]) -> list[float]:
         """Motor outputs in [-1, 1] for a stick (clipped to +-1000)."""
@@ -123,20 +159,21 @@ class ThrusterMap:
         return [min(max(f * x + l * y + w * r, -1.0), 1.0) for f, l, w in self.motors]
 
     def wrench(self, stick: Sequence[float]) -> np.ndarray:
-        return np.array(self._wrench(stick))
+        """The wrench of (x, y, r) (3-DOF) or (x, y, r[, z[, roll]]) (4-DOF: z 500 and roll 0 when
+        not given; roll = 1000 x ArduSub's roll input, which only the plant's RC override sets)."""
+        if self.dof == 3:
+            return np.array(self._wrench(stick))
+        z = float(stick[3]) if len(stick) > 3 else Z_NEUTRAL
+        roll = float(stick[4]) if len(stick) > 4 else 0.0
+        return np.array((*self._wrench(stick[:3]), self._heave(z, roll)))
 
     def _wrench(self, stick: Sequence[float]) -> tuple[float, float, float]:
         s0, s1, s2 = stick
         return motor_wrench(self.coefficients, self.curve.xs, self.curve.ys, float(s0), float(s1), float(s2))
 
     def _one_axis(self, k: int, tau_k: float) -> float:
-        """The stick on axis k alone whose wrench is nearest tau_k (inside the dead band's jump:
-        0 or the edge, whichever is nearer)."""
-        xs, js, first = self._branches[(k, 1.0 if tau_k >= 0 else -1.0)]
-        target = abs(tau_k)
-        if target < 0.5 * first:
-            return 0.0
-        return float(np.interp(target, xs, js))
+        """The stick on axis k alone whose wrench is nearest tau_k (:func:`_nearest`)."""
+        return _nearest(self._branches[k], tau_k)
 
     def _residual(self, tau: Sequence[float], s: Sequence[float]) -> tuple[list[float], float]:
         W = self._wrench(s)
@@ -164,7 +201,14 @@ class ThrusterMap:
         return [[wx * ff, wx * fl, wx * fw], [wy * fl, wy * ll, wy * lw], [wn * fw, wn * lw, wn * ww]]
 
     def solve(self, tau: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-        tau = [float(v) for v in tau]
+        stick = self._solve_horizontal([float(v) for v in tau[:3]])
+        if self.dof == 4:  # the vertical motors alone: the exact one-axis inverse
+            z = Z_NEUTRAL + round(_nearest(self._heave_branches, float(tau[3])))
+            stick = np.append(stick, min(max(z, 0.0), 2.0 * Z_NEUTRAL))
+        return stick, self.wrench(stick)
+
+    def _solve_horizontal(self, tau: list[float]) -> np.ndarray:
+        """(x, y, r) of the module docstring's inverse for tau = (X, Y, N)."""
         # start from the best of: each axis's own inverse, the previous solution, neutral
         s, r, err = None, None, math.inf
         for cand in ([self._one_axis(k, tau[k]) for k in range(3)], list(self._last), [0.0, 0.0, 0.0]):
@@ -193,8 +237,7 @@ class ThrusterMap:
                 break
             s, r, err = s_new, r_new, err_new
         self._last = tuple(s)
-        stick = np.clip(np.rint(s), -cap, cap)
-        return stick, self.wrench(stick)
+        return np.clip(np.rint(s), -cap, cap)
 
 
 CURVE_KINDS = ("deadband_quadratic", "linear", "table")  # ThrusterMap.coefficients[2] indexes this
@@ -235,6 +278,32 @@ def motor_wrench(c: Sequence[float], xs: Sequence[float], ys: Sequence[float], s
     return X, Y, N * arm
 
 
+def _branch(table: np.ndarray, sign: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """One axis alone from its forward ``table`` over every integer stick (odd length, neutral in
+    the middle), wrench of sign ``sign``: strictly increasing |wrench| -> stick offset from
+    neutral, and the smallest non-zero |wrench| (the jump at the dead band's edge)."""
+    half = (len(table) - 1) // 2
+    d = sign * (1.0 if table[-1] >= table[0] else -1.0)  # stick direction giving that sign
+    j = np.arange(half + 1)
+    mag = np.maximum.accumulate(np.maximum(sign * table[(j * d + half).astype(int)], 0.0))
+    keep = np.concatenate([[True], np.diff(mag) > 0])
+    xs, js = mag[keep], d * j[keep]
+    first = float(xs[1]) if len(xs) > 1 else math.inf
+    if len(xs) > 1 and js[1] * d > 1:  # a dead band: interpolate from its edge, not from 0
+        xs, js = xs[1:], js[1:]
+    return xs, js.astype(float), first
+
+
+def _nearest(branches: dict[float, tuple[np.ndarray, np.ndarray, float]], tau_k: float) -> float:
+    """The stick offset whose one-axis wrench is nearest tau_k (inside the dead band's jump: 0 or
+    the edge, whichever is nearer)."""
+    xs, js, first = branches[1.0 if tau_k >= 0 else -1.0]
+    target = abs(tau_k)
+    if target < 0.5 * first:
+        return 0.0
+    return float(np.interp(target, xs, js))
+
+
 def _solve3(H: list[list[float]], g: list[float]) -> list[float]:
     """H x = g for a symmetric positive definite 3 x 3 (Cramer's rule)."""
     (a, b, c), (d, e, f), (p, q, k) = H
@@ -247,11 +316,15 @@ def _solve3(H: list[list[float]], g: list[float]) -> list[float]:
     return [x / det, y / det, z / det]
 
 
-def actuator(act: ActuationConfig) -> LinearMap | ThrusterMap:
-    """The service's map: how it believes sticks become forces."""
-    return LinearMap(act.full_scale) if act.map == "linear" else ThrusterMap(act.thrusters)
+def actuator(act: ActuationConfig, dof: int = 3) -> LinearMap | ThrusterMap:
+    """The service's map: how it believes sticks become forces (``dof`` 4: with heave)."""
+    if act.map == "linear":
+        return LinearMap(act.full_scale if dof == 3 else (*act.full_scale, act.full_scale_z))
+    return ThrusterMap(act.thrusters, dof)
 
 
 def plant_actuator(cfg: Config) -> LinearMap | ThrusterMap:
     """The simulated vehicle's true map: ``plant.thrusters`` when given, else the service's."""
-    return ThrusterMap(cfg.plant.thrusters) if cfg.plant.thrusters is not None else actuator(cfg.actuation)
+    if cfg.plant.thrusters is not None:
+        return ThrusterMap(cfg.plant.thrusters, cfg.dof)
+    return actuator(cfg.actuation, cfg.dof)

@@ -78,13 +78,13 @@ class Client:
         assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         assert self.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 19).result == 0
 
-    def manual(self, x: int = 0, y: int = 0, r: int = 0, target: int = 1) -> None:
-        self.mav.manual_control_send(target, x, y, 500, r, 0)
+    def manual(self, x: int = 0, y: int = 0, r: int = 0, target: int = 1, z: int = 500) -> None:
+        self.mav.manual_control_send(target, x, y, z, r, 0)
 
     def step(self, x: int = 0, y: int = 0, r: int = 0, target: int = 1,
-             timeout: float = 5.0) -> list[Any]:
+             timeout: float = 5.0, z: int = 500) -> list[Any]:
         """Lockstep: send one setpoint, return the messages up to the next *new* marker."""
-        self.manual(x, y, r, target)
+        self.manual(x, y, r, target, z)
         return self.until_marker(timeout)
 
     def until_marker(self, timeout: float = 5.0) -> list[Any]:

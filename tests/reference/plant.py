@@ -57,3 +57,30 @@ def vehicle_step(p: VesselModel, x: np.ndarray, t: float, h: float, tau_cmd: np.
     tc = tau_cmd if limits is None else np.clip(tau_cmd, -limits, limits)
     ta = tc if lag_s <= 0.0 else tau_prev + (tc - tau_prev) * (1.0 - math.exp(-h / lag_s))
     return rk4_step(lambda tt, xx: f(tt, xx, ta, amp * math.sin(omega * tt) + w, current_ned, p), t, x, h), ta
+
+
+def heave_f(x: np.ndarray, tau_z: float, mz: float, Zw: float, Zww: float, buoyancy: float, height: float,
+            current_d: float = 0.0) -> np.ndarray:
+    """x_dot of the heave equation for x = [z, w] (NED, down positive):
+    mz w_dot + Zw w_r + Zww |w_r| w_r = tau_z - b(z), w_r = w - current_d,
+    b(z) = buoyancy when the vehicle's centre is at least height / 2 below the surface, else 0."""
+    z, w = x
+    wr = w - current_d
+    b = buoyancy if z >= 0.5 * height else 0.0
+    D = np.array([Zw + Zww * abs(wr)])
+    return np.array([w, ((np.array([tau_z]) - D * wr - b) / mz)[0]])
+
+
+def heave_step(x: np.ndarray, h: float, tau_cmd: float, tau_prev: float, lag_s: float, mz: float, Zw: float,
+               Zww: float, buoyancy: float, height: float, floor: float) -> tuple[np.ndarray, float]:
+    """One plant step of h in heave: the thruster lag, RK4 of :func:`heave_f` with the delivered
+    force held, then the surface (z >= 0) and the floor (z <= floor - height / 2) stop the vehicle
+    (the velocity into them set to 0). Returns ([z, w], tau_z delivered)."""
+    ta = tau_cmd if lag_s <= 0.0 else tau_prev + (tau_cmd - tau_prev) * (1.0 - math.exp(-h / lag_s))
+    x = rk4_step(lambda _t, xx: heave_f(xx, ta, mz, Zw, Zww, buoyancy, height), 0.0, np.asarray(x, float), h)
+    deepest = floor - 0.5 * height
+    if x[0] < 0.0:
+        x = np.array([0.0, max(x[1], 0.0)])
+    elif x[0] > deepest:
+        x = np.array([deepest, min(x[1], 0.0)])
+    return x, ta

@@ -31,13 +31,18 @@ BUSY = {"disturbance.random_std": (3.0, 2.0, 0.5), "disturbance.sine_amplitude":
         "disturbance.current_variation": 0.1, "disturbance.current_ned": (0.2, -0.1),
         "plant.thruster_lag_s": 0.05, "plant.thrust_limits": (40.0, 40.0, 8.0), "plant.m23": 1.5,
         "plant.m32": 0.7, "plant.Yr": 0.4, "plant.Nv": -0.3}
+# and in 4-DOF: heave with linear and quadratic drag and buoyancy, a floor within reach (the heave
+# force reaches +-60 N: the vehicle hits the surface and the floor)
+BUSY_4DOF = {**BUSY, "dof": 4, "plant.mz": 12.0, "plant.Zw": 2.0, "plant.Zww": 40.0, "plant.buoyancy_n": 3.0,
+             "plant.floor_depth_m": 3.0, "plant.initial.z": 1.0, "model.mz": 12.0, "model.Zww": 40.0,
+             "model.buoyancy_n": 3.0}
 
 
 def _drive(cfg: config.Config) -> list[np.ndarray]:
     """Steps of mixed lengths under a changing command; the state after each."""
     v, rng, out = SimulatedVehicle(cfg), np.random.default_rng(4), []
     for k in range(300):
-        v.step((0.001, 0.02, 0.007, 0.5)[k % 4], rng.uniform(-60.0, 60.0, 3))
+        v.step((0.001, 0.02, 0.007, 0.5)[k % 4], rng.uniform(-60.0, 60.0, cfg.dof))
         out.append(np.concatenate([v.x, v.tau_actual, v.dist.w, [v.t]]))
     return out
 
@@ -47,25 +52,31 @@ def test_every_compiled_function_comes_from_the_listed_sources() -> None:
     import auvftc.sim_bridge.vehicle  # noqa: F401  (every compiled function is made on import)
 
     names = {f.__qualname__ for f in jit.functions}
-    assert {"accel", "motor_wrench", "current_ned", "xdot", "clip", "plant_steps"} <= names
+    assert {"accel", "motor_wrench", "current_ned", "xdot", "clip", "plant_steps", "heave_accel",
+            "heave_steps"} <= names
     assert {f.__module__ for f in jit.functions} <= set(jit.SOURCES)
     assert kernel.accel is not None and getattr(kernel.accel, "py_func", kernel.accel).__module__ == \
         "auvftc.service.core.model"  # the controller's own equations, not a copy
 
 
 @needs_numba
-def test_compiled_plant_is_the_pure_plant_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("dof", [3, 4])
+def test_compiled_plant_is_the_pure_plant_bit_for_bit(dof: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Same operations in the same order, and numba calls the same libm as Python's math: the
-    compiled plant reproduces the plain one exactly (so do the runs' metrics)."""
-    cfg = config.replace(config.Config(), **BUSY)
+    compiled plant reproduces the plain one exactly (so do the runs' metrics); 4-DOF with heave."""
+    cfg = config.replace(config.Config(), **(BUSY if dof == 3 else BUSY_4DOF))
     compiled = _drive(cfg)
     pure_plant(monkeypatch)
-    assert not hasattr(kernel.plant_steps, "py_func")
+    assert not hasattr(kernel.plant_steps, "py_func") and not hasattr(kernel.heave_steps, "py_func")
     pure = _drive(cfg)
     assert len(compiled) == len(pure) == 300
     for a, b in zip(compiled, pure):
         np.testing.assert_array_equal(a, b)
-    assert np.abs(np.array(pure)[:, 6:12]).max() > 1.0  # the lag, limits and random force were exercised
+    n = len(SimulatedVehicle(cfg).x)
+    assert np.abs(np.array(pure)[:, n:n + 6]).max() > 1.0  # the lag, limits and random force were exercised
+    if dof == 4:  # the heave reached the surface and the floor (3 - 0.127 m deep)
+        z = np.array(pure)[:, 6]
+        assert z.min() == 0.0 and z.max() == 3.0 - 0.127
 
 
 @needs_numba
@@ -80,6 +91,15 @@ def test_compiled_thrusters_are_the_thruster_map_bit_for_bit(curve: ThrustCurve)
                    [62, 0, 0], [63, 0, 0], [-1000, 1000, -1000], [1500, -1500, 0], [1, 1, 1]]
     for s in sticks:
         np.testing.assert_array_equal(fast.wrench(s), m.wrench(s))
+    # 4-DOF: the vertical motors through the same compiled function (z 0..1000, a roll input)
+    m4 = ThrusterMap(ThrustersConfig(curve=curve, throttle_gain=2.5), dof=4)
+    fast4 = PlantThrusters(m4)
+    rng = np.random.default_rng(3)
+    sticks4 = np.column_stack([sticks, rng.integers(-200, 1201, len(sticks)), rng.integers(-1000, 1001, len(sticks))])
+    for s in sticks4[:1500]:
+        np.testing.assert_array_equal(fast4.wrench(s), m4.wrench(s))
+        np.testing.assert_array_equal(fast4.wrench(s[:4]), m4.wrench(s[:4]))
+    assert {float(fast4.wrench(s)[3]) for s in sticks4[:100]} != {0.0}
 
 
 def _close(a: object, b: object, where: str = "metrics") -> None:
