@@ -13,6 +13,9 @@
 # r - r_d 0.0034 rad/s RMS, no saturated tick (SITL lockstep: 0.016 m, 0.114 deg).
 
 # ------------------------------------------------------------------------------ the vehicle
+# x, y, z (depth) and heading: the plant dives (heave, buoyancy, surface, floor) and streams its
+# depth; the controller's own axes are its controller section's business (docs/ardusub.md).
+dof: 4
 # The simulated BlueROV2, as ArduSub's SITL models it: a rigid body with no added mass, no
 # Coriolis terms, no linear damping and quadratic drag per body axis.
 plant:
@@ -33,6 +36,17 @@ plant:
   Xuu: 48.285
   Yvv: 62.081
   Nrr: 7.0757
+  # heave: the same 10.5 kg, drag Cd_z 2.0: 0.5 * 1023.6 * 0.067388 * 2.0 = 68.978 N/(m/s)^2; net
+  # buoyancy SIM_BUOYANCY = 1, an upward specific force of 1 / 16.75 m/s^2 once fully submerged, on
+  # the 10.5 kg: 10.5 / 16.75 = 0.62687 N (it rises at sqrt(0.62687 / 68.978) = 0.095 m/s at
+  # neutral stick); it loses that buoyancy once its centre is less than half its 0.254 m height
+  # below the surface (it floats there); the sea floor at 50 m
+  mz: 10.5
+  Zw: 0
+  Zww: 68.978
+  buoyancy_n: 0.62687
+  height_m: 0.254
+  floor_depth_m: 50
   rate_hz: 1000
   thruster_lag_s: 0          # the SITL applies motor thrust at once
   thrust_limits: null        # the limits are the thrusters' own (per motor, below)
@@ -42,12 +56,17 @@ plant:
   # o |o| 51.48 N; yaw moment = sum thrust_i yaw_i * 0.25 m. Full stick on one axis alone:
   # 4 * 0.5^2 * 51.48 = 51.48 N surge or sway, 51.48 * 0.25 = 12.87 N m yaw; half stick gives a
   # quarter of that; top speed at full surge stick sqrt(51.48 / 48.285) = 1.03 m/s.
+  # The vertical motors 5, 6 (throttle -1, roll +-1; thrust along body +z): z stick 0..1000 is a
+  # throttle PWM 1500 + (z - 500) 0.8 * 0.5 * JS_THR_GAIN 1, so full z stick is output 0.5 on both,
+  # 2 * 0.25 * 51.48 = 25.74 N up or down: 0.60 m/s descending, 0.62 m/s ascending.
   thrusters:
     gain: 0.5
     motors: [[-1, 1, 1], [-1, -1, -1], [1, 1, -1], [1, -1, 1]]
     yaw_arm_m: 0.25
     curve: {kind: deadband_quadratic, deadband: 0.0625, max_thrust_n: 51.48}
-  initial: {x: 0, y: 0, yaw_deg: 0, u: 0, v: 0, r: 0}
+    vertical: [[-1, 1], [-1, -1]]
+    throttle_gain: 1
+  initial: {x: 0, y: 0, z: 0, yaw_deg: 0, u: 0, v: 0, r: 0, w: 0}  # at rest at the surface
 # ArduSub's SITL has no current and no wave forcing.
 disturbance:
   sine_amplitude: 0
@@ -60,9 +79,12 @@ disturbance:
 # stream; ATTITUDE can be asked for at up to 50 Hz (EXTRA1 stream), one sample per control tick.
 # Sensitivity (offline, 180 s, these gains): GPS noise 0 / 0.02 / 0.05 m -> position RMSE 0.010 /
 # 0.015 / 0.035 m; compass noise 0.5 deg instead of 0.1 -> heading RMSE 0.25 instead of 0.11 deg.
+# Depth: the pressure sensor as the EKF reports it (LOCAL_POSITION_NED z), chosen (not measured):
+# 10 Hz, 5 mm white noise (a Bar30 resolves 2 mm of water), no latency.
 sensors:
   gps: {rate_hz: 10, noise_std_m: 0.02, latency_s: 0}
   compass: {rate_hz: 50, noise_std_deg: 0.1, latency_s: 0}
+  depth: {rate_hz: 10, noise_std_m: 0.005, latency_s: 0}
 
 # ------------------------------------------------------------------------------ the controller
 # The controller's model of the vehicle (M_hat, and with controller.nominal_model its damping and
@@ -80,6 +102,10 @@ model:
   Yvv: 62.081
   Nrr: 7.0757
   coriolis: false
+  mz: 10.5
+  Zw: 0
+  Zww: 68.978
+  buoyancy_n: 0.62687
 # How the service turns its wrench into sticks: ArduSub's own path, inverted exactly per tick
 # (the observer and the anti-windup see the wrench the chosen integer sticks really produce).
 # Same numbers as plant.thrusters: on a real vehicle, JS_GAIN_DEFAULT and the thrust curve.
@@ -92,6 +118,8 @@ actuation:
     motors: [[-1, 1, 1], [-1, -1, -1], [1, 1, -1], [1, -1, 1]]
     yaw_arm_m: 0.25
     curve: {kind: deadband_quadratic, deadband: 0.0625, max_thrust_n: 51.48}
+    vertical: [[-1, 1], [-1, -1]]
+    throttle_gain: 1
   saturation: true
   limits: [51.48, 51.48, 12.87]
   anti_windup: true

@@ -7,6 +7,7 @@
 #     plant.thrusters: 4 * 0.5^2 * 51.48 = 51.48 N surge/sway, 51.48 * 0.25 = 12.87 N m yaw
 #     (right at full stick; at half stick the thrusters give a quarter, the map assumes half).
 # The comparison with config/bluerov2.yaml is in docs/ardusub.md.
+dof: 4
 plant:
   m11: 10.5
   m22: 10.5
@@ -18,6 +19,12 @@ plant:
   Xuu: 48.285
   Yvv: 62.081
   Nrr: 7.0757
+  mz: 10.5
+  Zw: 0
+  Zww: 68.978
+  buoyancy_n: 0.62687
+  height_m: 0.254
+  floor_depth_m: 50
   rate_hz: 1000
   thruster_lag_s: 0
   thrust_limits: null
@@ -26,7 +33,9 @@ plant:
     motors: [[-1, 1, 1], [-1, -1, -1], [1, 1, -1], [1, -1, 1]]
     yaw_arm_m: 0.25
     curve: {kind: deadband_quadratic, deadband: 0.0625, max_thrust_n: 51.48}
-  initial: {x: 0, y: 0, yaw_deg: 0, u: 0, v: 0, r: 0}
+    vertical: [[-1, 1], [-1, -1]]
+    throttle_gain: 1
+  initial: {x: 0, y: 0, z: 0, yaw_deg: 0, u: 0, v: 0, r: 0, w: 0}
 disturbance:
   sine_amplitude: 0
   current_ned: [0, 0]
@@ -34,6 +43,7 @@ disturbance:
 sensors:
   gps: {rate_hz: 10, noise_std_m: 0.02, latency_s: 0}
   compass: {rate_hz: 50, noise_std_deg: 0.1, latency_s: 0}
+  depth: {rate_hz: 10, noise_std_m: 0.005, latency_s: 0}
 
 model:                     # naive: the paper's vessel (eq. (1), Section 4)
   m11: 25.8
@@ -46,9 +56,14 @@ model:                     # naive: the paper's vessel (eq. (1), Section 4)
   Yvv: 17
   Nrr: 0.1
   coriolis: true
+  mz: 10.5                 # heave: the true values (the comparison is in the horizontal plane)
+  Zw: 0
+  Zww: 68.978
+  buoyancy_n: 0.62687
 actuation:
   map: linear                # naive: stick = 1000 tau / full_scale
   full_scale: [51.48, 51.48, 12.87]
+  full_scale_z: 25.74        # the vertical motors at full z stick (exact there, a quarter at half)
   saturation: true
   limits: [51.48, 51.48, 12.87]
   anti_windup: true

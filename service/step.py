@@ -58,6 +58,7 @@ class Fix(NamedTuple):
     psi: float
     epoch: int = 0  # relocations accepted so far
     step: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the last relocation's step
+    z: float | None = None  # 4-DOF: the measured depth [m, down] (None: none)
 
 
 Pose = PoseSample | Fix
@@ -169,7 +170,9 @@ class ControlStep:
             coast = coast and dec.track
             self.coasting += coast
             gate_yaw = coast and yaw_ok
-            out = pilot.tick(t, (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi), hold=not dec.track,
+            eta = (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi)
+            z = getattr(pose, "z", None)  # a pose with depth: eta = (x, y, psi, z)
+            out = pilot.tick(t, eta if z is None else (*eta, z), hold=not dec.track,
                              coast=coast, coast_yaw=yaw_ok, measured=not coast and now - pose.t_ns <= self.timeout_ns,
                              taken=None if taken is None else taken(gate_yaw), velocity=velocity)
             if not out.finite:

@@ -53,7 +53,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = resolve(args)
     if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
         raise CommandError(f"--mass: expected a number > 0, got {args.mass:g}")
-    plan = build_plan(cfg.calibrate)
+    plan = build_plan(cfg.calibrate, cfg.dof)
     if args.dry_run:
         from auvftc.missions.dry_run import dry_run, format_dry_run
 

@@ -30,7 +30,7 @@ def missing_data(plan: list[Segment], results: list[SegmentResult], axes: tuple[
     by_index = {s.index: s for s in plan}
     out = {}
     for axis in axes:
-        flown = [r for r in results if by_index[r.index].axis == axis and by_index[r.index].limited]
+        flown = [r for r in results if by_index[r.index].axis == axis and by_index[r.index].excitation]
         total = sum(r.flown_s for r in flown)
         if len(flown) < MIN_SEGMENTS or total < MIN_ACTIVE_S - 1e-9:
             out[axis] = (f"{len(flown)} excitation segment{'s' * (len(flown) != 1)} flown for {total:.2f} s; "

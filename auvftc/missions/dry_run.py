@@ -4,9 +4,10 @@ The manoeuvre pilot (``service/calibration/manoeuvres.py``) is driven by the con
 (``service/step.py``) on the exact pose of the SITL plant (``sim_bridge.vehicle.SimulatedVehicle``:
 RK4 of eq. (1) at ``plant.rate_hz``, with its thruster lag and limits, current and disturbance)
 built on the config's ``model`` (the vehicle as the operator believes it, not the ``plant``
-vessel) and the ``actuation`` map, at rest at the origin. Two runs: the worst case (every segment
-held its full time, no radius stop) and as the limits would fly it, each with ``COAST_S`` of
-neutral after the end.
+vessel) and the ``actuation`` map, at rest at the origin (4-DOF: at the surface, the pilot told the
+exact depth). Two runs: the worst case (every segment held its full time, no radius stop; heave
+keeps its depth ends, which are the plan's shape) and as the limits would fly it, each with
+``COAST_S`` of neutral after the end.
 """
 
 from __future__ import annotations
@@ -50,7 +51,9 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
     step = ControlStep(cfg, pilot, Failsafe(cfg))
     rate, plant_hz = cfg.controller.rate_hz, sim.plant.rate_hz
     chunk = max(1, round(SAMPLE_S * plant_hz))
-    max_d2 = max_s2 = max_r = 0.0
+    max_d2 = max_s2 = max_r = max_w = 0.0
+    depth = [math.inf, -math.inf]  # shallowest after the plan started, deepest
+    dof4 = sim.dof == 4
     max_ticks = round(plan_length_s(plan) * rate) + 2
     coast_ticks = round(COAST_S * rate)
     n = k = 0  # plant steps, ticks
@@ -62,19 +65,26 @@ def simulate_plan(cfg: Config, plan: list[Segment], *, limits: bool) -> dict[str
             break
         x, y, psi = vehicle.eta.tolist()
         now = round(k / rate * 1e9)
-        wrench = thrusters.wrench(step(k / rate, now, Fix(now, x, y, psi), LINK_OK).stick)
+        fix = Fix(now, x, y, psi, z=float(vehicle.x[6]) if dof4 else None)
+        wrench = thrusters.wrench(step(k / rate, now, fix, LINK_OK).stick)
         target = round((k + 1) * plant_hz / rate)  # whole plant steps, no drift
         while n < target:
             m = min(chunk, target - n)
             vehicle.step(m * vehicle.h, wrench)
             n += m
-            x, y, _, u, v, r = vehicle.x.tolist()
+            x, y, _, u, v, r = vehicle.x[:6].tolist()
             max_d2, max_s2, max_r = max(max_d2, x * x + y * y), max(max_s2, u * u + v * v), max(max_r, abs(r))
+            if dof4 and pilot.started:
+                z, w = vehicle.x[6:].tolist()
+                depth[0], depth[1], max_w = min(depth[0], z), max(depth[1], z), max(max_w, abs(w))
         k += 1
-    return {"max_distance_m": math.sqrt(max_d2), "max_speed_mps": math.sqrt(max_s2),
-            "max_yaw_rate_dps": math.degrees(max_r), "duration_s": (k if k_end is None else k_end) / rate,
-            "stopped": pilot.state.stop_reason, "stop_text": pilot.state.stop_text,
-            "segments": [res.row() for res in pilot.state.results]}
+    out = {"max_distance_m": math.sqrt(max_d2), "max_speed_mps": math.sqrt(max_s2),
+           "max_yaw_rate_dps": math.degrees(max_r), "duration_s": (k if k_end is None else k_end) / rate,
+           "stopped": pilot.state.stop_reason, "stop_text": pilot.state.stop_text,
+           "segments": [res.row() for res in pilot.state.results]}
+    if dof4:
+        out.update(depth_m=[depth[0], depth[1]] if depth[1] >= depth[0] else None, max_heave_speed_mps=max_w)
+    return out
 
 
 def dry_run(cfg: Config, plan: list[Segment]) -> dict[str, Any]:
@@ -84,10 +94,13 @@ def dry_run(cfg: Config, plan: list[Segment]) -> dict[str, Any]:
     m, p = cfg.model, cfg.plant
     return {
         "dry_run": True, "plan": [s.row() for s in plan], "duration_s": plan_length_s(plan),
-        "excursion": {k: worst[k] for k in ("max_distance_m", "max_speed_mps", "max_yaw_rate_dps")},
+        "excursion": {k: worst[k] for k in ("max_distance_m", "max_speed_mps", "max_yaw_rate_dps", "depth_m",
+                                            "max_heave_speed_mps") if k in worst},
         "with_limits": limited,
         "limits": {"max_speed_mps": cfg.calibrate.max_speed_mps, "max_yaw_rate_dps": cfg.calibrate.max_yaw_rate_dps,
-                   "radius_m": cfg.calibrate.radius_m},
+                   "radius_m": cfg.calibrate.radius_m,
+                   **({"min_depth_m": cfg.calibrate.min_depth_m, "max_depth_m": cfg.calibrate.max_depth_m}
+                      if cfg.dof == 4 else {})},
         "simulated_on": {"model": {k: getattr(m, k) for k in ("m11", "m22", "m33", "Xu", "Yv", "Nr", "Xuu", "Yvv",
                                                                "Nrr")},
                          "actuation": cfg.actuation.map,
@@ -100,11 +113,16 @@ def dry_run(cfg: Config, plan: list[Segment]) -> dict[str, Any]:
 def format_dry_run(d: dict[str, Any]) -> str:
     """The dry run as ``auvftc calibrate --dry-run`` prints it without ``--json``."""
     flown = {r["index"]: r for r in d["with_limits"]["segments"]}
-    lines = [f"{'#':>3}  {'axis':<5}  {'kind':<6}  {'stick (x, y, r)':<18}  {'hold [s]':>8}  simulated"]
+    four = len(d["plan"][0]["stick"]) == 4 if d["plan"] else False
+    head = "stick (x, y, r, z)" if four else "stick (x, y, r)"
+    lines = [f"{'#':>3}  {'axis':<5}  {'kind':<6}  {head:<18}  {'hold [s]':>8}  simulated"]
     for row in d["plan"]:
         st = "(" + ", ".join(str(v) for v in row["stick"]) + ")"
         r = flown.get(row["index"])
         sim = "not reached" if r is None else f"{r['flown_s']:.2f} s" + ("" if r["end"] == "time" else f" {r['end']}")
+        if r is not None and r.get("depth_m"):
+            sim += f", {r['depth_m'][0]:.2f}-{r['depth_m'][1]:.2f} m deep"
+            sim += f", braked {r['brake_s']:.2f} s" if r.get("brake_s") else ""
         lines.append(f"{row['index'] + 1:>3}  {row['axis']:<5}  {row['kind']:<6}  {st:<18}  "
                      f"{row['duration_s']:>8.2f}  {sim}")
     e, w, lim = d["excursion"], d["with_limits"], d["limits"]
@@ -123,4 +141,8 @@ def format_dry_run(d: dict[str, Any]) -> str:
         + ("" if w["stopped"] == "completed" else f"; STOPS EARLY: {w['stop_text']}"),
         "dry run: nothing was sent",
     ]
+    if w.get("depth_m"):
+        lines.insert(-1, f"  depth (limits {lim['min_depth_m']:g}-{lim['max_depth_m']:g} m): "
+                         f"{w['depth_m'][0]:.2f}-{w['depth_m'][1]:.2f} m after the start, vertical speed "
+                         f"up to {w['max_heave_speed_mps']:.2f} m/s")
     return "\n".join(lines)

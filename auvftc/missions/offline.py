@@ -100,7 +100,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
-        x = vehicle.x  # [eta, nu] at the tick
+        x = vehicle.x[:6]  # [eta, nu] at the tick (a 4-DOF plant's depth and heave velocity after them)
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
         nu_hat.append(out.nu_hat)

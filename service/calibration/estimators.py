@@ -1,5 +1,5 @@
 """Velocity from successive poses: least-squares slopes over trailing windows (the manoeuvre
-pilot's speed and yaw-rate limits)."""
+pilot's speed, yaw-rate and, 4-DOF, depth limits)."""
 
 from __future__ import annotations
 
@@ -68,15 +68,22 @@ class RateEstimator:
     def __init__(self, speed_window_s: float = SPEED_WINDOW_S, yaw_window_s: float = YAW_WINDOW_S):
         self._pos = SlidingSlope(speed_window_s, 2)
         self._yaw = SlidingSlope(yaw_window_s, 1)
+        self._depth = SlidingSlope(speed_window_s, 1)
         self._psi: float | None = None
         self._psi_u = 0.0
 
-    def add(self, t: float, x: float, y: float, psi: float) -> None:
-        """t relative to a start [s]; x, y [m]; psi [rad] (unwrapped here)."""
+    def add(self, t: float, x: float, y: float, psi: float, z: float | None = None) -> None:
+        """t relative to a start [s]; x, y [m]; psi [rad] (unwrapped here); z the depth [m] (4-DOF)."""
         self._psi_u = psi if self._psi is None else self._psi_u + wrap(psi - self._psi)
         self._psi = psi
         self._pos.add(t, x, y)
         self._yaw.add(t, self._psi_u)
+        if z is not None:
+            self._depth.add(t, z)
+
+    def heave_rate(self) -> float:
+        """The depth's rate (heave velocity, down positive) [m/s]."""
+        return self._depth.slopes()[0]
 
     def ned_velocity(self) -> tuple[float, float]:
         """(north, east) speed [m/s]."""

@@ -44,6 +44,15 @@ def test_plant_is_ardusubs_vectored_bluerov2() -> None:
     assert np.allclose(thr.wrench([500, 0, 0]), [51.48 / 4, 0, 0])  # half stick: a quarter of the force
     assert np.allclose(thr.wrench([120, 0, 0]), 0.0)  # inside the ESC dead band
     assert 1.0 / cfg.controller.rate_hz == cfg.sim.lockstep_step_s
+    # heave (ArduSub's SITL): the same 10.5 kg, Cd_z 2.0, SIM_BUOYANCY 1 = 1 / 16.75 m/s^2 on it,
+    # the 0.254 m height, the floor at 50 m; full z stick at gain 0.5 = 25.74 N
+    assert cfg.dof == 4 and p.mz == 10.5 and p.Zw == 0
+    assert math.isclose(p.Zww, 0.5 * 1023.6 * A * 2.0, rel_tol=1e-4) and math.isclose(p.Zww, 69.0, rel_tol=1e-3)
+    assert math.isclose(p.buoyancy_n, 10.5 / 16.75, rel_tol=1e-4)
+    assert (p.height_m, p.floor_depth_m, p.initial.z) == (0.254, 50, 0)
+    heave = ThrusterMap(p.thrusters, dof=4)
+    assert np.allclose(heave.wrench([0, 0, 0, 1000]), [0, 0, 0, -2 * 0.25 * 51.48])
+    assert (cfg.model.mz, cfg.model.Zww, cfg.model.buoyancy_n) == (p.mz, p.Zww, p.buoyancy_n)
 
 
 def test_naive_config_differs_only_in_model_and_map() -> None:
@@ -58,7 +67,7 @@ def test_naive_config_differs_only_in_model_and_map() -> None:
     a, b = flat(tuned), flat(naive)
     changed = {k for k in a if a[k] != b[k]} - {"source"}
     allowed = {f"model.{k}" for k in VESSEL_KEYS} | {
-        "actuation.map", "actuation.full_scale", "controller.nominal_model"}
+        "actuation.map", "actuation.full_scale", "actuation.full_scale_z", "controller.nominal_model"}
     assert changed <= allowed and "actuation.map" in changed, changed
     assert np.allclose(b["actuation.full_scale"], ThrusterMap(config.load(PRESET).plant.thrusters).full)
 

@@ -291,14 +291,14 @@ def line_of(path: Path, key: str) -> int:
 
 
 def test_bad_calibrate_section_exits_2_before_sending(tmp_path):
-    bad = {"levels": [0.5, 1.5], "axes": ["surge", "heave"], "step_s": 0, "max_speed_mps": 9.0}
+    bad = {"levels": [0.5, 1.5], "axes": ["surge", "roll"], "step_s": 0, "max_speed_mps": 9.0}
     cfg_path = write_config(tmp_path, calibrate=bad)
     sock, port = listener()
     proc = subprocess.run(calibrate_cmd(cfg_path, "--lockstep", "--connection", f"udpout:127.0.0.1:{port}", "--out",
                                         str(tmp_path / "m.yaml")), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     for needle in ("calibrate.levels[1]: expected a number > 0 and <= 1, got 1.5",
-                   "calibrate.axes[1]: expected one of surge, sway, yaw, got 'heave'",
+                   "calibrate.axes[1]: expected one of surge, sway, yaw, heave, got 'roll'",
                    "calibrate.step_s: expected a number > 0 and <= 60, got 0",
                    "calibrate.max_speed_mps: expected < failsafe.max_speed_mps (5"):
         assert f"{cfg_path}:{line_of(cfg_path, needle.split(':')[0])}: {needle}" in proc.stderr
@@ -309,7 +309,7 @@ def test_bad_calibrate_section_exits_2_before_sending(tmp_path):
         config.load(write_config(tmp_path, "twice.yaml", calibrate={"axes": ["yaw", "yaw"], "levels": [],
                                                                     "zigzag_cycles": 0}))
     text = "\n".join(exc.value.problems)
-    assert "calibrate.axes: expected one or more of surge, sway, yaw, each once, got ['yaw', 'yaw']" in text
+    assert "calibrate.axes: expected one or more of surge, sway, yaw, heave, each once, got ['yaw', 'yaw']" in text
     assert "calibrate.levels: expected at least one step level or zig-zag cycle, got none" in text
 
 

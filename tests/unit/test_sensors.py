@@ -133,3 +133,72 @@ def test_position_sample_equals_its_numpy_formula():
         pos = x[:2] + model.bias + 0.7 * ref.standard_normal(2)
         vel = (J(x[2]) @ x[3:])[:2] + 0.05 * ref.standard_normal(2)
         assert got == (*pos.tolist(), *vel.tolist())
+
+
+# ---------------------------------------------------------------------- 4-DOF: the depth sensor
+DEPTH = {"dof": 4, **{f"{s}.{k}": v for s in ("plant", "model") for k, v in (("mz", 10.5), ("Zww", 69.0),
+                                                                             ("buoyancy_n", 0.627))}}
+
+
+def _depth_run(cfg: Config, seconds: float = 4.0) -> tuple[list[tuple[float, float, float]], list[float]]:
+    """The offline sampler on a vehicle diving at full z stick: (time, depth reading, its arrival)
+    per control tick, and the true depth per plant step."""
+    from auvftc.sim_bridge.sensors import PoseSampler
+    from auvftc.sim_bridge.vehicle import SimulatedVehicle
+
+    v = SimulatedVehicle(cfg)
+    ps = PoseSampler(cfg, v.h, 50.0)
+    ps.poll(v.x)
+    out, true = [], [float(v.x[6])]
+    for k in range(round(seconds * 50)):
+        for _ in range(20):
+            ps.advance(v, v.h, np.array([0.0, 0.0, 0.0, 25.74]))
+            true.append(float(v.x[6]))
+        z, at = ps.depth()
+        out.append(((k + 1) * 0.02, z, at))
+    return out, true
+
+
+def test_offline_depth_reading_has_its_own_rate_latency_bias_and_seed():
+    cfg = replace(Config(), **{**DEPTH, "plant.initial.z": 1.0, "sensors.gps.rate_hz": 10.0,
+                               "sensors.depth.rate_hz": 5.0, "sensors.depth.latency_s": 0.2,
+                               "sensors.depth.bias_m": 0.05})
+    out, true = _depth_run(cfg)
+    # it arrives with the position messages (10 Hz) and holds the depth sensor's newest reading (5 Hz,
+    # 0.2 s late, 0.05 m deep): what LOCAL_POSITION_NED z carries in the SITL
+    for t, z, at in out:
+        assert at == pytest.approx(math.floor(t * 10 + 1e-9) / 10)
+        sampled = max(0.0, math.floor(at * 5 + 1e-9) / 5 - 0.2)
+        assert z == pytest.approx(true[round(sampled / H)] + 0.05, abs=1e-12)
+    assert out[-1][1] > 2.5
+    # noise: white, its std, from the depth seed (or the sensors' when it has none)
+    noisy = {**DEPTH, "sensors.depth.noise_std_m": 0.1, "plant.initial.z": 10.0}
+    clean = _depth_run(replace(Config(), **{**noisy, "sensors.depth.noise_std_m": 0.0}), 40.0)[0]
+    a = [z - c for (_, z, _), (_, c, _) in zip(_depth_run(replace(Config(), **noisy), 40.0)[0], clean)]
+    assert np.std(a) == pytest.approx(0.1, rel=0.15) and abs(np.mean(a)) < 0.03
+    seeded = [z for _, z, _ in _depth_run(replace(Config(), **{**noisy, "sensors.depth.seed": 7}), 1.0)[0]]
+    same = [z for _, z, _ in _depth_run(replace(Config(), **{**noisy, "sensors.depth.seed": 2}), 1.0)[0]]
+    default = [z for _, z, _ in _depth_run(replace(Config(), **noisy), 1.0)[0]]
+    assert same == default != seeded  # sensors.seed is 2
+    # 3-DOF: no depth
+    from auvftc.sim_bridge.sensors import PoseSampler
+
+    assert PoseSampler(Config(), H, 50.0).depth() is None
+
+
+def test_depth_stream_is_sitl_message_for_message():
+    """The SITL's streams (sensor_streams) and the offline sampler draw the same depth readings."""
+    cfg = replace(Config(), **{**DEPTH, "plant.initial.z": 3.0, "sensors.depth.noise_std_m": 0.02,
+                               "sensors.depth.rate_hz": 20.0})
+    streams = StreamSet(H, sensor_streams(cfg, H))
+    x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.1])
+    local = [m for n in range(0, 1000) for m in streams.poll(n, x)
+             if m is not None and m.get_type() == "LOCAL_POSITION_NED"]
+    press = [m for n in range(0, 1) for m in StreamSet(H, sensor_streams(cfg, H)).poll(n, x)
+             if m is not None and m.get_type() == "SCALED_PRESSURE2"]
+    assert len(local) == 50 and len(press) == 1  # gps at every control tick (50 Hz), depth 20 Hz
+    rng = np.random.default_rng([cfg.sensors.seed, mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2])
+    draws = rng.standard_normal(2 * 20).reshape(-1, 2)
+    readings = [3.0 + 0.02 * d[0] for d in draws]
+    assert [m.z for m in local] == pytest.approx([readings[int(m.time_boot_ms // 50)] for m in local], abs=1e-12)
+    assert {m.vz for m in local} == {0.1}
