@@ -30,13 +30,15 @@ LOCAL_POSITION_NED   x/y noisy NED position [m], vx/vy [m/s]; z = vz = 0
 ==================== ============================================================
 
 With ``dof: 4`` a depth sensor (``sensors.depth``: rate, white noise, bias, latency; its own
-seed or ``sensors.seed``) samples the true depth z + bias + noise and the heave velocity w (+
-``sensors.gps.velocity_noise_std_mps`` noise) as SCALED_PRESSURE2 (the BlueROV2's pressure
-sensor: press_abs = (101325 + 1023.6 * 9.80665 * depth) / 100 hPa, 15 degC), streamed first
-at each step, and the position messages carry its newest reading when they are sent, as
-ArduSub's EKF reports its depth: LOCAL_POSITION_NED z [m] and vz [m/s] (down positive),
-GLOBAL_POSITION_INT alt = relative_alt = -1000 depth [mm] (negative below the surface) and vz
-[cm/s, down]. The scheduled faults do not reach the depth sensor.
+seed or ``sensors.seed``) samples the true depth z + bias + noise as SCALED_PRESSURE2 (the
+BlueROV2's pressure sensor: press_abs = (101325 + 1023.6 * 9.80665 * depth) / 100 hPa, 15 degC;
+the sensor's own rate: SET_MESSAGE_INTERVAL does not change it), streamed first at each step,
+and the position messages carry its newest reading when they are sent, as ArduSub's EKF reports
+its depth: LOCAL_POSITION_NED z [m], GLOBAL_POSITION_INT alt = relative_alt = -1000 depth [mm]
+(negative below the surface). Their vertical velocity (LOCAL_POSITION_NED vz [m/s],
+GLOBAL_POSITION_INT vz [cm/s], down positive) is the EKF's like vx, vy: the heave velocity w when
+the position is sampled, with ``sensors.gps.velocity_noise_std_mps`` noise (appended to the
+position payload, after the heading). The scheduled faults do not reach the depth sensor.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ class MessageStream:
     encode: Encoder  # (payload, send step) -> message
     rng: np.random.Generator  # the stream's noise generator (drawn through ``noise``)
     faults: StreamFaults | None = None  # sensors.faults of this stream
+    settable: bool = True  # SET_MESSAGE_INTERVAL may change it (not a sensor's own rate: the depth sensor)
     interval_steps: int | None = None
     next_sample: int = 0
     queue: deque[tuple[int, Any]] = field(default_factory=deque)  # (send step, payload)
@@ -92,13 +95,14 @@ class StreamSet:
     def set_interval_us(self, msg_id: int, interval_us: float, n: int) -> bool:
         """``MAV_CMD_SET_MESSAGE_INTERVAL`` semantics at step n: -1 off, 0 default, >0 µs.
 
-        Returns False for a message this plant does not stream. A started stream samples at
-        step n first; a running one keeps its phase: its next sample is the new interval after
-        its last one, never before n (restarting it at n would send two samples a few ms apart,
-        whose noise difference over that dt looks like an implausible speed).
+        Returns False for a message this plant does not stream (or whose rate is a sensor's own).
+        A started stream samples at step n first; a running one keeps its phase: its next sample
+        is the new interval after its last one, never before n (restarting it at n would send two
+        samples a few ms apart, whose noise difference over that dt looks like an implausible
+        speed).
         """
         s = self.streams.get(msg_id)
-        if s is None or not (interval_us == -1 or interval_us >= 0):
+        if s is None or not s.settable or not (interval_us == -1 or interval_us >= 0):
             return False
         old = s.interval_steps
         if interval_us == -1:
@@ -243,18 +247,23 @@ class SensorModel:
         """ATTITUDE: (yaw, yaw rate)."""
         return self.heading(x, noise), float(x[5]) + self.rate_std * noise.take(1)[0]
 
-    def depth(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
-        """The depth sensor (4-DOF state): (depth [m], heave velocity [m/s]), both down positive."""
-        n0, n1 = noise.take(2)
-        return (float(x[6]) + self.depth_bias) + self.depth_std * n0, float(x[7]) + self.vel_std * n1
+    def depth(self, x: np.ndarray, noise: Noise) -> tuple[float]:
+        """The depth sensor (4-DOF state): (depth [m, down],)."""
+        return ((float(x[6]) + self.depth_bias) + self.depth_std * noise.take(1)[0],)
+
+    def with_heave(self, sample: Sampler) -> Sampler:
+        """A position sampler whose payload ends with the heave velocity w [m/s, down] (4-DOF)."""
+        def sampled(x: np.ndarray, noise: Noise) -> tuple:
+            return (*sample(x, noise), float(x[7]) + self.vel_std * noise.take(1)[0])
+        return sampled
 
 
 class DepthReading:
-    """The newest depth reading the position messages carry (4-DOF; (0, 0) before the first and in
+    """The newest depth reading the position messages carry (4-DOF; 0 before the first and in
     3-DOF): what the depth stream delivered last."""
 
     def __init__(self) -> None:
-        self.z, self.w = 0.0, 0.0
+        self.z = 0.0
 
     def stream(self, cfg: Config, h: float, control_hz: float, model: SensorModel, encode: Encoder) -> MessageStream:
         """The depth sensor's stream (SCALED_PRESSURE2): each delivered sample becomes the reading,
@@ -262,13 +271,13 @@ class DepthReading:
         depth = cfg.sensors.depth
         msg_id = mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2
 
-        def deliver(p: tuple[float, float], n: int) -> Any:
-            self.z, self.w = p
+        def deliver(p: tuple[float], n: int) -> Any:
+            self.z = p[0]
             return encode(p, n)
 
         seed = cfg.sensors.seed if depth.seed is None else depth.seed
         return MessageStream(msg_id, steps_for_rate(depth.rate_hz or control_hz, h), round(depth.latency_s / h),
-                             model.depth, deliver, np.random.default_rng([seed, msg_id]))
+                             model.depth, deliver, np.random.default_rng([seed, msg_id]), settable=False)
 
 
 def stream_rng(cfg: Config, msg_id: int) -> np.random.Generator:
@@ -322,6 +331,8 @@ class PoseSampler:
         else:
             pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   model.global_position if full else model.global_position_xy)
+        if cfg.dof == 4:  # the SITL's draws (the heave velocity appended)
+            pos_sample = model.with_heave(pos_sample)
         att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
         self.h = h
         self.n = 0
@@ -433,14 +444,15 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
     reading = DepthReading()  # 4-DOF: the depth stream's newest (0 in 3-DOF: no depth stream)
 
     def gpi_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
-        pn, pe, vn, ve, yaw = p
+        pn, pe, vn, ve, yaw = p[:5]
         lat, lon = lat_lon(pn, pe)
         alt = _int(-1000.0 * reading.z, 32)
+        vz = _int(p[5] * 100, 16) if len(p) > 5 else 0
         return mavlink.MAVLink_global_position_int_message(
-            ms(n), lat, lon, alt, alt, _int(vn * 100, 16), _int(ve * 100, 16), _int(reading.w * 100, 16), _cdeg(yaw))
+            ms(n), lat, lon, alt, alt, _int(vn * 100, 16), _int(ve * 100, 16), vz, _cdeg(yaw))
 
     def raw_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
-        pn, pe, vn, ve = p
+        pn, pe, vn, ve = p[:4]
         lat, lon = lat_lon(pn, pe)
         speed = math.hypot(vn, ve)
         cog = _cdeg(math.atan2(ve, vn)) if speed >= 0.1 else 65535
@@ -453,10 +465,10 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
         return mavlink.MAVLink_attitude_message(ms(n), 0.0, 0.0, p[0], 0.0, 0.0, p[1])
 
     def local_encode(p: tuple, n: int) -> mavlink.MAVLink_message:
-        pn, pe, vn, ve = p
-        return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, reading.z, vn, ve, reading.w)
+        pn, pe, vn, ve = p[:4]
+        return mavlink.MAVLink_local_position_ned_message(ms(n), pn, pe, reading.z, vn, ve, p[4] if len(p) > 4 else 0.0)
 
-    def pressure_encode(p: tuple[float, float], n: int) -> mavlink.MAVLink_message:
+    def pressure_encode(p: tuple[float], n: int) -> mavlink.MAVLink_message:
         return mavlink.MAVLink_scaled_pressure2_message(ms(n), (101325.0 + 1023.6 * 9.80665 * p[0]) / 100.0, 0.0,
                                                         1500, 0)
 
@@ -465,15 +477,16 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
 
     ids = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
            mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
-    depth = [reading.stream(cfg, h, 1.0 / cfg.sim.lockstep_step_s, model, pressure_encode)] if cfg.dof == 4 else []
+    four = cfg.dof == 4
+    depth = [reading.stream(cfg, h, 1.0 / cfg.sim.lockstep_step_s, model, pressure_encode)] if four else []
+    gpi, local = ((model.with_heave(model.global_position), model.with_heave(model.position)) if four
+                  else (model.global_position, model.position))
     return [
         *depth,
-        MessageStream(ids[0], gps_steps, gps_lat, model.global_position, gpi_encode, rng(ids[0]),
-                      stream_faults(cfg, ids[0], h)),
+        MessageStream(ids[0], gps_steps, gps_lat, gpi, gpi_encode, rng(ids[0]), stream_faults(cfg, ids[0], h)),
         MessageStream(ids[1], gps_steps, gps_lat, model.position, raw_encode, rng(ids[1]),
                       stream_faults(cfg, ids[1], h)),
         MessageStream(ids[2], compass_steps, compass_lat, model.attitude, att_encode, rng(ids[2]),
                       stream_faults(cfg, ids[2], h)),
-        MessageStream(ids[3], gps_steps, gps_lat, model.position, local_encode, rng(ids[3]),
-                      stream_faults(cfg, ids[3], h)),
+        MessageStream(ids[3], gps_steps, gps_lat, local, local_encode, rng(ids[3]), stream_faults(cfg, ids[3], h)),
     ]

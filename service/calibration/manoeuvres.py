@@ -39,7 +39,6 @@ from auvftc.service.core.frames import wrap
 from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.thrusters import actuator
 
-
 BRAKE_STOP_MPS = 0.05  # a brake ends once the vertical speed is below this [m/s] ...
 BRAKE_MAX_S = 3.0  # ... or after this long [s]
 

@@ -69,25 +69,21 @@ def build_plan(c: CalibrateConfig, dof: int = 3) -> list[Segment]:
     for axis in c.axes:
         heave = axis == "heave"
         own = "heave" if heave else "-"
-
-        def dive() -> None:
-            if heave:
-                pieces.append((axis, "dive", -c.dive_level, DIVE_MAX_S))
-
+        dive = [(axis, "dive", -c.dive_level, DIVE_MAX_S)] if heave else []  # to the band's middle
         for level in c.levels:
-            dive()
+            pieces += dive
             for sign in (1.0, -1.0):
                 pieces.append((axis, "step", sign * level, c.step_s))
                 rest(own)
         if c.zigzag_cycles:
-            dive()
+            pieces += dive
             for _ in range(c.zigzag_cycles):
                 for sign in (1.0, -1.0):
                     pieces.append((axis, "zigzag", sign * c.zigzag_level, c.zigzag_half_period_s))
             rest(own)
         if heave:
             if c.drift_s > 0:
-                dive()
+                pieces += dive
                 pieces.append((axis, "drift", 0.0, c.drift_s))
             pieces.append((axis, "ascend", c.dive_level, DIVE_MAX_S))
     plan = []

@@ -1,7 +1,8 @@
 """The SITL plant speaks depth (``dof: 4``): MANUAL_CONTROL z and RC channel 3 drive the vertical
 motors, the depth sensor (``sensors.depth``: its rate, latency, noise and bias) feeds
-LOCAL_POSITION_NED z / vz, GLOBAL_POSITION_INT alt / relative_alt / vz and SCALED_PRESSURE2, and
-the truth carries z, w. Real ``auvftc sim`` subprocesses, real UDP on 127.0.0.1, pymavlink."""
+LOCAL_POSITION_NED z, GLOBAL_POSITION_INT alt / relative_alt and SCALED_PRESSURE2 (their vz:
+the heave velocity when the position is sampled), and the truth carries z, w. Real ``auvftc
+sim`` subprocesses, real UDP on 127.0.0.1, pymavlink."""
 
 from __future__ import annotations
 
@@ -56,7 +57,8 @@ def test_z_stick_dives_and_the_depth_streams_carry_the_sensor(start_sim, clients
         reading = max((p for p in press if p.time_boot_ms <= m.time_boot_ms), key=lambda p: p.time_boot_ms)
         sampled = reading.time_boot_ms - 200
         assert m.z == pytest.approx(true_z[sampled] + 0.05, abs=1e-5)
-        assert m.vz == pytest.approx(next(x.data[W] for x in t if x.time_usec // 1000 == sampled), abs=1e-5)
+        # the vertical velocity is the EKF's, like vx, vy: w when the position was sampled
+        assert m.vz == pytest.approx(next(x.data[W] for x in t if x.time_usec // 1000 == m.time_boot_ms), abs=1e-5)
     for m in gpi[4:]:
         lp = next(x for x in local if x.time_boot_ms == m.time_boot_ms)
         assert m.relative_alt == m.alt == round(-1000.0 * lp.z) and m.relative_alt < -2000

@@ -109,3 +109,64 @@ def write_log(path: Path, segments: Sequence[tuple[float, tuple[int, int, int]]]
                 rec.write("/truth", t_ns, topics.truth_message(vehicle.t, vehicle.eta, vehicle.nu))
             vehicle.step(DT, np.asarray(act.wrench(stick)))
     return path
+
+
+# ---------------------------------------------------------------------- 4-DOF: calibrate's plan flown
+HEAVE_TRUTH = {"mz": 10.5, "Zw": 0.0, "Zww": 68.978, "buoyancy_n": 0.62687}  # bluerov2 (ArduSub's SITL)
+HEAVE_RATES_HZ = {"LOCAL_POSITION_NED": 10.0, "ATTITUDE": 20.0}  # bluerov2's link.position_source: local
+
+
+def heave_config(seed: int = 2, **calibrate: object) -> Config:
+    """:func:`plant_config` as a 4-DOF plant with bluerov2's heave (the model's heave too: the
+    calibration plan brakes by it), its depth sensor noisy; ``calibrate`` keys over the defaults."""
+    heave = {f"{s}.{k}": v for s in ("plant", "model") for k, v in HEAVE_TRUTH.items()}
+    return replace(plant_config(seed), **{"dof": 4, **heave, "sensors.depth.rate_hz": 10.0,
+                                          "sensors.depth.noise_std_m": 0.005, "plant.thrusters.throttle_gain": 1.0,
+                                          **{f"calibrate.{k}": v for k, v in calibrate.items()}})
+
+
+def fly_plan(path: Path, cfg: Config) -> tuple[Path, object]:
+    """``auvftc calibrate``'s flight in process: the plan of ``cfg.calibrate`` flown by its
+    ManoeuvrePilot through the control step on the plant, the pose decoded from the SITL plant's
+    own frames (LOCAL_POSITION_NED x, y, z, ATTITUDE yaw), recorded as :func:`write_log` does.
+    Returns the log and the pilot."""
+    from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
+    from auvftc.service.calibration.plan import build_plan
+    from auvftc.service.failsafe import Failsafe
+    from auvftc.service.step import LINK_OK, ControlStep, Fix
+
+    vehicle = SimulatedVehicle(cfg)
+    act = plant_actuator(cfg)
+    h = vehicle.h
+    per_tick = round(DT / h)
+    streams = StreamSet(h, sensor_streams(cfg, h))
+    for msg_id in list(streams.streams):
+        rate = HEAVE_RATES_HZ.get(mavlink.mavlink_map[msg_id].msgname)
+        streams.set_interval_us(msg_id, 1e6 / rate if rate else -1, 0)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    pilot = ManoeuvrePilot(cfg, build_plan(cfg.calibrate, cfg.dof))
+    step = ControlStep(cfg, pilot, Failsafe(cfg))
+    rcfg = RecorderConfig(directory=str(path.parent), raw_frames=True, flush_interval_s=10.0)
+    pose = [0.0, 0.0, 0.0, 0.0]
+    with Recorder(rcfg, cfg, path=path, synchronous=True) as rec:
+        k = 0
+        while not pilot.finished and k < 100_000:
+            t_ns = k * round(DT * 1e9)
+            frames_t = max(t_ns - round(DT * 1e9), 0)
+            if k % 50 == 0:
+                msg = mavlink.MAVLink_heartbeat_message(12, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED | 1, 19, 4, 2)
+                rec.write_raw("in", frames_t, msg.pack(mav), msg.id, 1, 1)
+            for msg in streams.poll(k * per_tick, vehicle.x):
+                rec.write_raw("in", frames_t, msg.pack(mav), msg.id, 1, 1)
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    pose[0], pose[1], pose[3] = msg.x, msg.y, msg.z
+                elif msg.get_type() == "ATTITUDE":
+                    pose[2] = msg.yaw
+            stick = step(k * DT, t_ns, Fix(t_ns, pose[0], pose[1], pose[2], z=pose[3]), LINK_OK).stick
+            stick = tuple(stick) + (500,) * (4 - len(stick))
+            rec.write("/pose", t_ns, {"t": t_ns / 1e9, "x": pose[0], "y": pose[1], "psi": pose[2]})
+            rec.write("/setpoint", t_ns, {"t": t_ns / 1e9, "x": int(stick[0]), "y": int(stick[1]), "z": int(stick[3]),
+                                          "r": int(stick[2]), "tracking": True})
+            vehicle.step(DT, np.asarray(act.wrench(stick)))
+            k += 1
+    return path, pilot

@@ -132,3 +132,47 @@ def test_coriolis_option_fits_and_is_written(surge_log: Path) -> None:
     r = identify_logs([surge_log], Config(), mass_kg=10.5, coriolis=True)
     assert r["coriolis"] is True and r["model"]["coriolis"] is True
     assert r["parameters"]["Xuu"] == pytest.approx(TRUTH["Xuu"], rel=0.10)
+
+
+# ---------------------------------------------------------------------- 4-DOF: heave
+HEAVE_PLAN = {"axes": ["surge", "heave"], "levels": [0.2, 0.3, 0.45, 0.7, 1.0], "step_s": 4.0, "rest_s": 2.0,
+              "zigzag_cycles": 1, "drift_s": 15.0, "mass_kg": 10.5}
+
+
+@pytest.fixture(scope="module")
+def heave_flight(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    from identify_sim import fly_plan, heave_config
+
+    return fly_plan(tmp_path_factory.mktemp("identify") / "heave.mcap", heave_config(**HEAVE_PLAN))
+
+
+def test_calibrate_and_identify_recover_heave_within_10_percent(heave_flight: tuple[Path, object],
+                                                              tmp_path: Path) -> None:
+    """Issue 27's done-when: calibrate's plan (heave steps up and down at several stick levels,
+    zig-zags, a neutral drift; surge for the force scale under the known mass) flown on the 4-DOF
+    plant and identified: m_z, Z_|w|w and the buoyancy within 10 % of the plant's."""
+    from identify_sim import HEAVE_TRUTH, heave_config
+
+    log, pilot = heave_flight
+    assert pilot.state.stop_reason == "completed"
+    lo, hi = pilot.depth_range
+    assert abs(lo) < 0.05 and 4.0 < hi <= 5.0  # from the surface (the sensor noise), never below max_depth_m 5 m
+    heave = [r for r in pilot.state.results if r.heave and r.depth_m is not None][1:]  # after the first dive
+    assert min(r.depth_m[0] for r in heave) > 0.8  # and never near the surface again (min_depth_m 1 m)
+    cfg = heave_config(**HEAVE_PLAN)
+    result = identify_logs([log], cfg)  # mass from calibrate.mass_kg
+    p, u, src = result["parameters"], result["uncertainty"], result["source"]
+    for key in ("mz", "Zww", "buoyancy_n"):
+        assert p[key] == pytest.approx(HEAVE_TRUTH[key], rel=0.10), key
+        assert src[key] == "fitted" and 0 < u[key] < 0.1 * abs(p[key]), key
+    assert p["Zw"] < 1.0  # no linear heave damping in the plant
+    assert result["r2"]["heave"] > 0.9 and result["windows"]["heave"] > 50
+    assert not [w for w in result["warnings"] if w["name"].startswith("heave")], result["warnings"]
+    # the model file has the heave and the vertical motors, and loads over a 4-DOF config
+    out = tmp_path / "model.yaml"
+    write_model(result, out)
+    base = tmp_path / "base.yaml"
+    base.write_text("dof: 4\nplant: {mz: 10.5, Zww: 69, buoyancy_n: 0.6}\nmodel: {mz: 1, Zww: 1, buoyancy_n: 0}\n")
+    loaded = config.load(base, [out])
+    assert (loaded.model.mz, loaded.model.Zww, loaded.model.buoyancy_n) == (p["mz"], p["Zww"], p["buoyancy_n"])
+    assert loaded.actuation.thrusters.vertical == ((-1.0, 1.0), (-1.0, -1.0))

@@ -198,7 +198,6 @@ def test_depth_stream_is_sitl_message_for_message():
              if m is not None and m.get_type() == "SCALED_PRESSURE2"]
     assert len(local) == 50 and len(press) == 1  # gps at every control tick (50 Hz), depth 20 Hz
     rng = np.random.default_rng([cfg.sensors.seed, mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2])
-    draws = rng.standard_normal(2 * 20).reshape(-1, 2)
-    readings = [3.0 + 0.02 * d[0] for d in draws]
+    readings = [3.0 + 0.02 * d for d in rng.standard_normal(20)]  # one draw a sample
     assert [m.z for m in local] == pytest.approx([readings[int(m.time_boot_ms // 50)] for m in local], abs=1e-12)
-    assert {m.vz for m in local} == {0.1}
+    assert {m.vz for m in local} == {0.1}  # the heave velocity when the position is sampled (no velocity noise)

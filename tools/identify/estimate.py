@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from auvftc.errors import CommandError
-from auvftc.schema import REQUIRED_MODEL_KEYS, Config, ThrustersConfig
+from auvftc.schema import HEAVE_KEYS, REQUIRED_MODEL_KEYS, Config, ThrustersConfig
 from auvftc.tools.identify.fit import (
     AXIS_PARAMS,
+    BUOYANCY,
     AxisFit,
     Plan,
     cosine,
@@ -32,12 +33,12 @@ from auvftc.tools.identify.flight import Flight, read_flight
 from auvftc.tools.identify.windows import AXES, GRID_S, WINDOW_S, RowBuilder, Rows, make_grid, motor_outputs
 
 UNITS = {"m11": "kg", "m22": "kg", "m33": "kg m^2", "Xu": "kg/s", "Yv": "kg/s", "Nr": "kg m^2/s",
-         "Xuu": "kg/m", "Yvv": "kg/m", "Nrr": "kg m^2", "deadband": "", "max_thrust_n": "N",
-         "table_scale": "", "delay_s": "s"}
-VEL_UNITS = ("m/s", "m/s", "rad/s")
+         "Xuu": "kg/m", "Yvv": "kg/m", "Nrr": "kg m^2", "mz": "kg", "Zw": "kg/s", "Zww": "kg/m", BUOYANCY: "N",
+         "deadband": "", "max_thrust_n": "N", "table_scale": "", "delay_s": "s"}
+VEL_UNITS = ("m/s", "m/s", "rad/s", "m/s")
 DELAYS_S = np.round(np.arange(-0.1, 0.41, GRID_S), 6)  # transport delays searched [s]
 MIN_ACTIVE_S = 2.0  # an axis needs this long with a non-zero force ...
-MIN_SPEED = (0.05, 0.05, 0.05)  # ... and a speed (|nu| 95th percentile) above this [m/s, m/s, rad/s]
+MIN_SPEED = (0.05, 0.05, 0.05, 0.05)  # ... and a speed (|nu| 95th percentile) above this [m/s, m/s, rad/s, m/s]
 DAMPING_COSINE = 0.995  # linear/quadratic damping columns more alike than this: not separable
 MAX_REL_UNC = 0.3  # an estimate less certain than this (relative) is not used
 MAX_DEADBAND = 0.5
@@ -82,6 +83,8 @@ def identify_logs(paths: list[str | Path], cfg: Config, mass_kg: float | None = 
     form, form_source = thruster_form(flights, warn)
     table = form.curve.kind == "table"
     base: dict[str, float] = {k: float(getattr(cfg.model, k)) for k in REQUIRED_MODEL_KEYS}
+    if cfg.dof == 4:  # heave: the config's values where it is not identified (dof 4 has them all)
+        base.update({k: float(getattr(cfg.model, k)) for k in HEAVE_KEYS})
     db0 = float(form.curve.deadband)
     if mass_kg is None and cfg.calibrate.mass_kg is not None:
         mass_kg, mass_src = float(cfg.calibrate.mass_kg), f"{cfg.source} (calibrate.mass_kg)"
@@ -112,13 +115,14 @@ def identify_logs(paths: list[str | Path], cfg: Config, mass_kg: float | None = 
 
     params, unc, source = parameters(fitter, fits, K, bounds, (db, db_unc, db_fit), delay, K_name, table, warn)
     r2, rms, eq_r2 = quality(flights, grids, params, db, delay, K, coriolis, fits)
+    names = list(fits)
     return {
         "parameters": {k: (None if v is None else round_sig(v)) for k, v in params.items()},
         "uncertainty": {k: (None if v is None else round_sig(v)) for k, v in unc.items()},
         "source": source,
         "units": {k: UNITS.get(k, "") for k in params},
-        "r2": r2, "residual_rms": rms, "residual_units": dict(zip(AXES, VEL_UNITS)), "equation_r2": eq_r2,
-        "windows": {name: (fits[name].n if fits[name] else 0) for name in AXES},
+        "r2": r2, "residual_rms": rms, "residual_units": dict(zip(names, VEL_UNITS)), "equation_r2": eq_r2,
+        "windows": {name: (fits[name].n if fits[name] else 0) for name in names},
         "anchor": {"kind": anchor, "text": anchor_text},
         "thrusters_from": form_source,
         "velocity_from": sorted({f.velocity_source for f in flights}),
@@ -137,8 +141,9 @@ def thruster_form(flights: list[Flight], warn: Warn) -> tuple[ThrustersConfig, s
     other flight flown through another one (each is fitted with its own)."""
     form, form_source = flights[0].form, flights[0].form_source
     for f in flights[1:]:
-        if (f.form.gain, tuple(f.form.motors), f.form.yaw_arm_m, f.form.curve.kind) != (
-                form.gain, tuple(form.motors), form.yaw_arm_m, form.curve.kind):
+        if (f.form.gain, tuple(f.form.motors), f.form.yaw_arm_m, f.form.curve.kind, f.form.vertical,
+                f.form.throttle_gain) != (form.gain, tuple(form.motors), form.yaw_arm_m, form.curve.kind,
+                                          form.vertical, form.throttle_gain):
             warn("thruster_map_differs", f"{f.path}: another thruster map than {flights[0].path}: each log "
                                          f"is fitted with its own; the model file gets the first one's")
     return form, form_source
@@ -148,7 +153,7 @@ def excitation(rows: Rows, base: dict[str, float], warn: Warn) -> Plan:
     """Per axis: fitted if it was excited (time with force, speed, windows); its linear damping
     kept from the config when the speed range cannot separate it from the quadratic one."""
     plan = Plan({}, {}, {})
-    for k, name in enumerate(AXES):
+    for k, name in enumerate(AXES[:len(rows.y)]):
         mk, lk, qk = AXIS_PARAMS[name]
         excited = rows.active_s[k] >= MIN_ACTIVE_S and rows.speed95[k] >= MIN_SPEED[k] and len(rows.y[k]) > 10
         plan.fitted[name] = bool(excited)
@@ -273,13 +278,14 @@ def final_fit(fitter: Fitter, builder: RowBuilder, db: float, delay: float,
     again). Returns the fits, the thrust scale K, the notes and the clipped damping's
     uncertainties."""
     plan, base = fitter.plan, fitter.base
+    names = list(plan.fitted)
     for _ in range(2):
         rows = builder.rows(db, delay, ratios, fitter.coriolis)
         notes: list[str] = []
         bounds: dict[str, float] = {}
         fits, K = fitter.fit(rows, notes, bounds)
         ratios = ratios_of(fits)
-    for name in AXES:  # an inertia that the data do not pin down: keep the config's
+    for name in names:  # an inertia that the data do not pin down: keep the config's
         fit = fits[name]
         if fit is not None and "a" in fit.free and not (fitter.anchor == "mass" and name == "surge"):
             ia = fit.free.index("a")
@@ -309,10 +315,10 @@ def parameters(fitter: Fitter, fits: dict[str, AxisFit | None], K: float, bounds
             unc[key], source[key] = std, "fitted, at its bound 0"
     if anchor == "mass" and not (K > 0):
         raise CommandError("the surge fit gave a non-positive thrust scale: the log does not fit the thruster map")
-    for name in AXES:
-        for key in AXIS_PARAMS[name]:
+    for name in fitter.plan.fitted:
+        for key in AXIS_PARAMS[name] + ((BUOYANCY,) if name == "heave" else ()):
             v = params[key]
-            bad = not math.isfinite(v) or v < 0 or (key[0] == "m" and v <= 0)
+            bad = not math.isfinite(v) or (key != BUOYANCY and v < 0) or (key[0] == "m" and v <= 0)
             if bad:
                 warn(f"{name}_fit_failed", f"{name}: {key} = {v:g} is not physical: keeping the config's "
                                            f"{base[key]:g}")
@@ -346,7 +352,13 @@ def model_sections(params: dict[str, Any], form: ThrustersConfig, db: float, K: 
         curve["max_thrust_n"] = round_sig(K)
     model = {k: round_sig(params[k]) for k in REQUIRED_MODEL_KEYS}
     model.update({"m23": 0.0, "m32": 0.0, "Yr": 0.0, "Nv": 0.0, "coriolis": bool(coriolis)})
+    heave = "mz" in params  # (4-DOF)
+    if heave:
+        model.update({k: round_sig(params[k]) for k in HEAVE_KEYS})
     actuation = {"map": "thrusters", "thrusters": {
         "gain": float(form.gain), "motors": [[float(v) for v in m] for m in form.motors],
         "yaw_arm_m": float(form.yaw_arm_m), "curve": curve}}
+    if heave:
+        actuation["thrusters"].update(vertical=[[float(v) for v in m] for m in form.vertical],
+                                      throttle_gain=float(form.throttle_gain))
     return {"model": model, "actuation": actuation}

@@ -14,12 +14,15 @@ import numpy as np
 from auvftc.tools.identify.flight import Flight
 from auvftc.tools.identify.windows import AXES, GRID_S, Grid, Rows, force_cells, unit_wrench
 
-AXIS_PARAMS = {"surge": ("m11", "Xu", "Xuu"), "sway": ("m22", "Yv", "Yvv"), "yaw": ("m33", "Nr", "Nrr")}
+AXIS_PARAMS = {"surge": ("m11", "Xu", "Xuu"), "sway": ("m22", "Yv", "Yvv"), "yaw": ("m33", "Nr", "Nrr"),
+               "heave": ("mz", "Zw", "Zww")}
+BUOYANCY = "buoyancy_n"  # heave's fourth parameter: b = d mz
 
 
 @dataclass
 class AxisFit:
-    """y = a Xf - b Xl - c Xq (+ Coriolis): a = K/m, b = lin/m, c = quad/m."""
+    """y = a Xf - b Xl - c Xq (+ Coriolis) (- d Xb, heave): a = K/m, b = lin/m, c = quad/m, d = the
+    net buoyancy / m."""
 
     a: float
     b: float
@@ -29,13 +32,15 @@ class AxisFit:
     rss: float
     n: int
     r2_eq: float
+    d: float = 0.0
 
 
 def fit_axis(y: np.ndarray, Xf: np.ndarray, Xl: np.ndarray, Xq: np.ndarray, *,
              a: float | None = None, lin: float | None = None, quad: float | None = None,
-             K: float | None = None, m: float | None = None) -> AxisFit | None:
+             K: float | None = None, m: float | None = None, Xb: np.ndarray | None = None) -> AxisFit | None:
     """Least squares for one axis. Fixed quantities: ``a`` (K/m known), ``lin``/``quad`` (the
-    physical damping, kept), which need ``m`` (when a is free only under a known K: b = lin a / K)."""
+    physical damping, kept), which need ``m`` (when a is free only under a known K: b = lin a / K).
+    ``Xb`` (heave): a constant force too, its coefficient d free."""
     cols: list[np.ndarray] = []
     free: list[str] = []
     rhs = y.copy()
@@ -64,6 +69,9 @@ def fit_axis(y: np.ndarray, Xf: np.ndarray, Xl: np.ndarray, Xq: np.ndarray, *,
     if quad is None:
         cols.append(-Xq)
         free.append("c")
+    if Xb is not None:
+        cols.append(-Xb)
+        free.append("d")
     n = len(y)
     if n <= len(cols) + 2:
         return None
@@ -92,7 +100,8 @@ def fit_axis(y: np.ndarray, Xf: np.ndarray, Xl: np.ndarray, Xq: np.ndarray, *,
     c_v = vals.get("c", c)
     rss = float(res @ res)
     tss = float(((y - y.mean()) ** 2).sum()) or 1e-300
-    return AxisFit(float(a_v), float(b_v), float(c_v), cov, tuple(free), rss, n, 1.0 - rss / tss)
+    return AxisFit(float(a_v), float(b_v), float(c_v), cov, tuple(free), rss, n, 1.0 - rss / tss,
+                   float(vals.get("d", 0.0)))
 
 
 def cosine(a: np.ndarray, b: np.ndarray) -> float:
@@ -129,9 +138,8 @@ def fit_all(rows: Rows, plan: Plan, base: dict[str, float], anchor: str, K0: flo
     K = K0
     for _ in range(3 if coriolis else 1):
         fits = {}
-        order = ["surge", "sway", "yaw"]
         K = K0
-        for name in order:
+        for name in plan.fitted:  # surge first: under the mass anchor it sets K
             k = AXES.index(name)
             if not plan.fitted[name]:
                 fits[name] = None
@@ -146,7 +154,7 @@ def fit_all(rows: Rows, plan: Plan, base: dict[str, float], anchor: str, K0: flo
             quad = None
             for _attempt in range(3):  # clip negative damping to 0
                 fit = fit_axis(y, rows.Xf[k], rows.Xl[k], rows.Xq[k], a=a_fix, lin=lin, quad=quad,
-                               K=None if mass_axis else K, m=m_known)
+                               K=None if mass_axis else K, m=m_known, Xb=rows.Xb[k] if name == "heave" else None)
                 if fit is None:
                     break
                 m_now = m_known if m_known is not None else (K / fit.a if fit.a > 0 else math.nan)
@@ -167,7 +175,7 @@ def fit_all(rows: Rows, plan: Plan, base: dict[str, float], anchor: str, K0: flo
             fits[name] = fit
             if mass_axis and fit is not None:
                 K = fit.a * m11_known
-        m_est = tuple(_phys_m(fits[n], K, base[AXIS_PARAMS[n][0]], n, anchor, m11_known) for n in AXES)
+        m_est = tuple(_phys_m(fits[n], K, base[AXIS_PARAMS[n][0]], n, anchor, m11_known) for n in AXES[:3])
     return fits, K
 
 
@@ -185,18 +193,19 @@ def cost(rows: Rows, plan: Plan, base: dict[str, float], anchor: str, K0: float,
     return sum(f.rss / sigma2[k] for k, f in enumerate(fits.values()) if f is not None)
 
 
-def ratios_of(fits: dict[str, AxisFit | None]) -> dict[str, tuple[float, float, float]]:
-    """Per fitted axis (K/m, lin/m, quad/m) for the reconstruction between samples."""
-    return {n: (f.a, max(f.b, 0.0), max(f.c, 0.0)) for n, f in fits.items() if f is not None and f.a > 0}
+def ratios_of(fits: dict[str, AxisFit | None]) -> dict[str, tuple[float, ...]]:
+    """Per fitted axis (K/m, lin/m, quad/m[, buoyancy/m: heave]) for the reconstruction between samples."""
+    return {n: (f.a, max(f.b, 0.0), max(f.c, 0.0), *((f.d,) if n == "heave" else ()))
+            for n, f in fits.items() if f is not None and f.a > 0}
 
 
 def physical(fits: dict[str, AxisFit | None], plan: Plan, base: dict[str, float], anchor: str, K: float,
               K_cfg: float, m11: float | None) -> tuple[dict[str, float], dict[str, float | None], dict[str, str]]:
     """Physical parameters, their standard uncertainties (delta method over the fits' free
     coefficients, K from the surge fit under the mass anchor) and where each comes from."""
-    free: list[tuple[str, str]] = [(n, c) for n in AXES if fits[n] is not None for c in fits[n].free]
+    free: list[tuple[str, str]] = [(n, c) for n in fits if fits[n] is not None for c in fits[n].free]
     theta0 = np.array([getattr(fits[n], c) for n, c in free])
-    blocks = [fits[n].cov for n in AXES if fits[n] is not None]
+    blocks = [fits[n].cov for n in fits if fits[n] is not None]
     size = sum(b.shape[0] for b in blocks)
     cov = np.zeros((size, size))
     i = 0
@@ -213,10 +222,12 @@ def physical(fits: dict[str, AxisFit | None], plan: Plan, base: dict[str, float]
         out: dict[str, float] = {}
         k_scale = get("surge", "a") * m11 if anchor == "mass" else K_cfg
         out["K"] = k_scale
-        for n in AXES:
+        for n in fits:
             mk, lk, qk = AXIS_PARAMS[n]
             if fits[n] is None:
                 out[mk], out[lk], out[qk] = base[mk], base[lk], base[qk]
+                if n == "heave":
+                    out[BUOYANCY] = base[BUOYANCY]
                 continue
             if anchor == "mass" and n == "surge":
                 m = float(m11)
@@ -227,6 +238,8 @@ def physical(fits: dict[str, AxisFit | None], plan: Plan, base: dict[str, float]
             out[mk] = m
             out[lk] = base[lk] if plan.keep_lin[n] else get(n, "b") * m
             out[qk] = get(n, "c") * m
+            if n == "heave":
+                out[BUOYANCY] = get(n, "d") * m
         return out
 
     p0 = phys(theta0)
@@ -241,8 +254,8 @@ def physical(fits: dict[str, AxisFit | None], plan: Plan, base: dict[str, float]
     var = np.einsum("ij,jk,ik->i", Jm, cov, Jm) if len(theta0) else np.zeros(len(keys))
     unc: dict[str, float | None] = {}
     source: dict[str, str] = {}
-    for n in AXES:
-        for key in AXIS_PARAMS[n]:
+    for n in fits:
+        for key in AXIS_PARAMS[n] + ((BUOYANCY,) if n == "heave" else ()):
             kept = (fits[n] is None or (key[0] == "m" and plan.keep_m[n])
                     or (key == AXIS_PARAMS[n][1] and plan.keep_lin[n]))
             if anchor == "mass" and key == "m11" and fits[n] is not None:
@@ -276,15 +289,17 @@ def quality(flights: Sequence[Flight], grids: Sequence[Grid | None], params: dic
     for f, g in zip(flights, grids):
         if g is None:
             continue
-        F = (K * force_cells(f, g, unit_wrench(f.sticks, f.form, db), delay)).tolist()
-        nu_sim = np.full_like(g.nu, np.nan)
+        F_all = K * force_cells(f, g, unit_wrench(f.sticks, f.form, db), delay)
+        F = F_all[:, :3].tolist()
+        nu_g = g.nu[:, :3]
+        nu_sim = np.full_like(nu_g, np.nan)
         state: list[float] | None = None
         for i, ok in enumerate(g.valid.tolist()):
             if not ok:
                 state = None
                 continue
             if state is None:
-                state = [float(v) for v in g.nu[i]]
+                state = [float(v) for v in nu_g[i]]
                 nu_sim[i] = state
             Fi = F[i]
             for _ in range(sub):
@@ -298,23 +313,57 @@ def quality(flights: Sequence[Flight], grids: Sequence[Grid | None], params: dic
                 continue
             nu_sim[i + 1] = state
         ok = np.all(np.isfinite(nu_sim), axis=1)
-        meas.append(g.nu[ok])
+        meas.append(nu_g[ok])
         sim.append(nu_sim[ok])
-    m_all = np.vstack(meas) if meas else np.zeros((0, 3))
-    s_all = np.vstack(sim) if sim else np.zeros((0, 3))
+        if "heave" in fits and g.nu.shape[1] > 3:
+            hm, hs = _heave_free_run(g, F_all[:, 3], params, h, sub)
+            meas[-1], sim[-1] = (np.column_stack([a, np.full(len(a), np.nan)]) for a in (meas[-1], sim[-1]))
+            meas.append(np.column_stack([np.full((len(hm), 3), np.nan), hm]))
+            sim.append(np.column_stack([np.full((len(hs), 3), np.nan), hs]))
+    width = 4 if "heave" in fits else 3
+    m_all = np.vstack(meas) if meas else np.zeros((0, width))
+    s_all = np.vstack(sim) if sim else np.zeros((0, width))
     r2: dict[str, float | None] = {}
     rms: dict[str, float | None] = {}
     eq: dict[str, float | None] = {}
-    for k, name in enumerate(AXES):
-        if not len(m_all):
+    for k, name in enumerate(AXES[:width]):
+        mk, sk = (m_all[:, k], s_all[:, k]) if width == 3 else (m_all[np.isfinite(m_all[:, k]), k],
+                                                                s_all[np.isfinite(m_all[:, k]), k])
+        if not len(mk):
             r2[name] = rms[name] = None
         else:
-            e = m_all[:, k] - s_all[:, k]
-            tss = float(((m_all[:, k] - m_all[:, k].mean()) ** 2).sum())
+            e = mk - sk
+            tss = float(((mk - mk.mean()) ** 2).sum())
             r2[name] = round_sig(1.0 - float(e @ e) / tss) if tss > 0 else None
             rms[name] = round_sig(float(np.sqrt(np.mean(e * e))))
         eq[name] = round_sig(fits[name].r2_eq) if fits[name] is not None else None
     return r2, rms, eq
+
+
+def _heave_free_run(g: Grid, Fz: np.ndarray, params: dict[str, Any], h: float,
+                    sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """The heave equation free-run as :func:`quality` runs the others, on the cells where w is
+    measured at both ends (restarted after each gap): (measured, simulated) w."""
+    mz, Zw, Zww, b = params["mz"], params["Zw"], params["Zww"], params[BUOYANCY]
+    w_g = g.nu[:, 3]
+    ok_cells = (g.valid & np.isfinite(w_g[:-1]) & np.isfinite(w_g[1:])).tolist()
+    w_sim = np.full_like(w_g, np.nan)
+    w: float | None = None
+    for i, ok in enumerate(ok_cells):
+        if not ok:
+            w = None
+            continue
+        if w is None:
+            w = float(w_g[i])
+            w_sim[i] = w
+        for _ in range(sub):
+            w = (mz * w + h * (float(Fz[i]) - b)) / (mz + h * (Zw + Zww * abs(w)))
+        if not (math.isfinite(w) and abs(w) < 1e3):
+            w = None
+            continue
+        w_sim[i + 1] = w
+    ok = np.isfinite(w_sim) & np.isfinite(w_g)
+    return w_g[ok], w_sim[ok]
 
 
 def round_sig(v: float | None, digits: int = 5) -> float | None:

@@ -1,6 +1,9 @@
 """One identification log read back: the sticks sent, the body velocities measured and the
 vehicle's armed/MANUAL state (raw ``/mavlink/in`` frames; ``/pose`` differentiated when there are
-none). ``/truth`` is never read."""
+none). ``/truth`` is never read. With ``dof: 4`` also the z stick and the heave velocity (the
+velocity source's vz, down positive), not used where the depth (its z / relative_alt) is
+shallower than half of ``calibrate.min_depth_m`` (the vehicle may be breaking the surface, where
+its buoyancy is not the submerged one)."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from auvftc.contract import MODE_MANUAL, STICK_MAX
+from auvftc.contract import MODE_MANUAL, STICK_MAX, Z_NEUTRAL
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ThrustersConfig
 
@@ -27,9 +30,9 @@ class Flight:
 
     path: Path
     t_sp: np.ndarray  # setpoint times
-    sticks: np.ndarray  # (n, 3) stick x, y, r
+    sticks: np.ndarray  # (n, 3) stick x, y, r; 4-DOF (n, 4): and z
     t_nu: np.ndarray  # velocity sample times
-    nu: np.ndarray  # (n, 3) body u, v, r
+    nu: np.ndarray  # (n, 3) body u, v, r; 4-DOF (n, 4): and w (nan near the surface)
     hb_t: np.ndarray  # heartbeat times (empty: unknown, taken as active)
     hb_active: np.ndarray  # armed and MANUAL
     form: ThrustersConfig  # the thruster map the sticks went through (gain, mixer, curve kind)
@@ -95,9 +98,14 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     if not sp:
         raise CommandError(f"{p}: no /setpoint messages (the sticks sent): nothing to identify from")
     t_sp = np.array([t for t, _ in sp], dtype=float) / 1e9
-    sticks = np.array([[d.get("x") or 0, d.get("y") or 0, d.get("r") or 0] for _, d in sp], dtype=float)
+    heave = cfg.dof == 4
+    cols_sp = [[d.get("x") or 0, d.get("y") or 0, d.get("r") or 0] + ([d.get("z", Z_NEUTRAL)] if heave else [])
+               for _, d in sp]
+    sticks = np.array(cols_sp, dtype=float)
     t_sp, sticks = _sorted_unique(t_sp, sticks)
-    sticks = np.clip(sticks, -STICK_MAX, STICK_MAX)
+    sticks[:, :3] = np.clip(sticks[:, :3], -STICK_MAX, STICK_MAX)
+    if heave:
+        sticks[:, 3] = np.clip(sticks[:, 3], 0, 2 * Z_NEUTRAL)
     form, form_source, problem = _form_from(sc.config(), cfg)
     if problem:
         warn("recorded_thrusters_unusable", f"{p}: {problem}; using {form_source}")
@@ -134,15 +142,17 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
         return _sorted_unique(_retime(t, boot), *vals)
 
     att_t, yaw, yawspeed = cols(_MSG["ATTITUDE"], "yaw", "yawspeed")
-    lpn = cols(_MSG["LOCAL_POSITION_NED"], "vx", "vy")
-    gpi = cols(_MSG["GLOBAL_POSITION_INT"], "vx", "vy", "hdg")
+    lpn = cols(_MSG["LOCAL_POSITION_NED"], "vx", "vy", "vz", "z")
+    gpi = cols(_MSG["GLOBAL_POSITION_INT"], "vx", "vy", "hdg", "vz", "relative_alt")
     velocity_source = ""
+    w = depth = None
     if len(lpn[0]) >= 20 and len(lpn[0]) >= 0.5 * len(gpi[0]):
-        t_nu, vn, ve = lpn
-        velocity_source = "LOCAL_POSITION_NED vx/vy"
+        t_nu, vn, ve, w, depth = lpn
+        velocity_source = "LOCAL_POSITION_NED vx/vy" + ("/vz, z" if heave else "")
     elif len(gpi[0]) >= 20:
         t_nu, vn, ve = gpi[0], gpi[1] / 100.0, gpi[2] / 100.0
-        velocity_source = "GLOBAL_POSITION_INT vx/vy"
+        w, depth = gpi[4] / 100.0, -gpi[5] / 1000.0
+        velocity_source = "GLOBAL_POSITION_INT vx/vy" + ("/vz, relative_alt" if heave else "")
     if velocity_source and len(att_t) >= 20:
         psi = np.interp(t_nu, att_t, np.unwrap(yaw))
         r = np.interp(t_nu, att_t, yawspeed)
@@ -157,6 +167,8 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     if velocity_source:
         c, s = np.cos(psi), np.sin(psi)
         nu = np.column_stack([c * vn + s * ve, -s * vn + c * ve, r])
+        if heave:  # the heave velocity where the vehicle is submerged
+            nu = np.column_stack([nu, np.where(depth >= 0.5 * cfg.calibrate.min_depth_m, w, np.nan)])
     else:
         pose = [(t, d) for t, d in sc.payloads("/pose")
                 if all(isinstance(d.get(k), (int, float)) for k in ("x", "y", "psi"))]
@@ -172,12 +184,15 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
         velocity_source = "/pose differentiated"
         warn("velocity_from_pose", f"{p}: no velocity frames on /mavlink/in: velocities differentiated from "
                                    "/pose (noisier)")
+        if heave:
+            nu = np.column_stack([nu, np.full(len(nu), np.nan)])
+            warn("no_heave_frames", f"{p}: no LOCAL_POSITION_NED / GLOBAL_POSITION_INT frames: heave not measured")
     hb = msgs[_MSG["HEARTBEAT"]]
     hb_t = np.array([t for t, _ in hb], dtype=float)
     hb_active = np.array([bool(m.base_mode & _ARMED) and m.custom_mode == MODE_MANUAL for _, m in hb], dtype=bool)
     hb_t, hb_active = _sorted_unique(hb_t, hb_active)
-    axis_t = [t_nu, t_nu, t_nu]
-    axis_v = [nu[:, 0], nu[:, 1], nu[:, 2]]
+    axis_t = [t_nu] * nu.shape[1]
+    axis_v = [nu[:, k] for k in range(nu.shape[1])]
     if "ATTITUDE yaw/yawspeed" in velocity_source:
         axis_t[2], axis_v[2] = att_t, yawspeed
     return Flight(p, t_sp, sticks, t_nu, nu, hb_t, hb_active, form, form_source, velocity_source, axis_t, axis_v)

@@ -9,7 +9,6 @@ from typing import Any
 import yaml
 
 from auvftc.errors import CommandError
-from auvftc.tools.identify.windows import AXES
 
 
 def _fmt(v: float | None) -> str:
@@ -35,7 +34,7 @@ def header_lines(result: dict[str, Any]) -> list[str]:
         pm = "" if u.get(k) is None or s in ("anchor", "config") else f" +- {_fmt(u.get(k))}"
         lines.append(f"  {k:<12} {_fmt(v)}{pm} {unit}  {tail}".rstrip())
     lines.append("fit quality (free-run simulation of the logged sticks):")
-    for name in AXES:
+    for name in result["r2"]:
         lines.append(f"  {name:<6} R2 {_fmt(result['r2'][name])}, residual RMS {_fmt(result['residual_rms'][name])}"
                      f" {result['residual_units'][name]}, windows {result['windows'][name]}")
     for n in result["notes"]:
