@@ -16,7 +16,7 @@ import dataclasses
 import math
 from typing import Any
 
-from auvftc.schema import VESSEL_KEYS, Config, InitialState
+from auvftc.schema import HEAVE_KEYS, VESSEL_KEYS, Config, InitialState
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
 from auvftc.service.calibration.plan import Segment, plan_length_s
 from auvftc.service.core.thrusters import plant_actuator
@@ -102,7 +102,7 @@ def dry_run(cfg: Config, plan: list[Segment]) -> dict[str, Any]:
                    **({"min_depth_m": cfg.calibrate.min_depth_m, "max_depth_m": cfg.calibrate.max_depth_m}
                       if cfg.dof == 4 else {})},
         "simulated_on": {"model": {k: getattr(m, k) for k in ("m11", "m22", "m33", "Xu", "Yv", "Nr", "Xuu", "Yvv",
-                                                               "Nrr")},
+                                                               "Nrr", *(HEAVE_KEYS if cfg.dof == 4 else ()))},
                          "actuation": cfg.actuation.map,
                          "plant": {"rate_hz": p.rate_hz, "thruster_lag_s": p.thruster_lag_s,
                                    "thrust_limits": None if p.thrust_limits is None else list(p.thrust_limits),
@@ -129,7 +129,9 @@ def format_dry_run(d: dict[str, Any]) -> str:
     m, p = d["simulated_on"]["model"], d["simulated_on"]["plant"]
     lines += [
         f"plan: {len(d['plan'])} segments, {d['duration_s']:.1f} s",
-        f"simulated on the model (m11 {m['m11']:g} kg, Xuu {m['Xuu']:g} kg/m, Nrr {m['Nrr']:g} kg m^2) and the "
+        f"simulated on the model (m11 {m['m11']:g} kg, Xuu {m['Xuu']:g} kg/m, Nrr {m['Nrr']:g} kg m^2"
+        + (f"; mz {m['mz']:g} kg, Zww {m['Zww']:g} kg/m, buoyancy {m['buoyancy_n']:g} N" if "mz" in m else "")
+        + ") and the "
         f"{d['simulated_on']['actuation']} actuation map, in the plant at {p['rate_hz']:g} Hz (thruster lag "
         f"{p['thruster_lag_s']:g} s, current {p['current_ned'][0]:g}, {p['current_ned'][1]:g} m/s N, E):",
         f"  worst case (every segment held its full time, then {COAST_S:g} s coasting): "
@@ -141,7 +143,7 @@ def format_dry_run(d: dict[str, Any]) -> str:
         + ("" if w["stopped"] == "completed" else f"; STOPS EARLY: {w['stop_text']}"),
         "dry run: nothing was sent",
     ]
-    if w.get("depth_m"):
+    if w.get("depth_m") and any(row["axis"] == "heave" for row in d["plan"]):
         lines.insert(-1, f"  depth (limits {lim['min_depth_m']:g}-{lim['max_depth_m']:g} m): "
                          f"{w['depth_m'][0]:.2f}-{w['depth_m'][1]:.2f} m after the start, vertical speed "
                          f"up to {w['max_heave_speed_mps']:.2f} m/s")
