@@ -29,12 +29,18 @@ def truth(msgs) -> list:
     return of(msgs, "DEBUG_FLOAT_ARRAY")
 
 
-def test_z_stick_dives_and_the_depth_streams_carry_the_sensor(start_sim, clients):
-    sim = start_sim(DIVE_YAML)
+def armed(start_sim, clients, yaml_text: str):
+    """A lockstep plant, armed in MANUAL by a client synchronised to its step: (sim, client)."""
+    sim = start_sim(yaml_text)
     c = clients(sim.port)
     c.hello()
     c.arm_manual()
     sync(c)
+    return sim, c
+
+
+def test_z_stick_dives_and_the_depth_streams_carry_the_sensor(start_sim, clients):
+    sim, c = armed(start_sim, clients, DIVE_YAML)
     msgs = []
     for _ in range(150):  # 3 s of full z stick down: 25.74 N (gain 0.5), ~0.6 m/s at the end
         msgs += c.step(z=0)
@@ -72,11 +78,7 @@ def test_z_stick_dives_and_the_depth_streams_carry_the_sensor(start_sim, clients
 
 
 def test_rc_throttle_drives_heave_and_js_thr_gain_scales_manual_control(start_sim, clients):
-    sim = start_sim(DIVE_YAML)
-    c = clients(sim.port)
-    c.hello()
-    c.arm_manual()
-    sync(c)
+    sim, c = armed(start_sim, clients, DIVE_YAML)
     # RC 1900 on the throttle is full motor input whatever the gains: 2 x 51.48 N up
     assert truth(rc_step(c, ch3=1900))[-1].data[TAU_CMD_Z] == pytest.approx(-2 * 51.48, rel=1e-6)
     assert truth(rc_step(c, ch3=1100))[-1].data[TAU_CMD_Z] == pytest.approx(2 * 51.48, rel=1e-6)
@@ -95,11 +97,7 @@ def test_rc_throttle_drives_heave_and_js_thr_gain_scales_manual_control(start_si
 
 
 def test_three_dof_ignores_z_and_throttle(start_sim, clients):
-    sim = start_sim("plant: {thrusters: {gain: 0.5}}\nsim: {mode: lockstep}")
-    c = clients(sim.port)
-    c.hello()
-    c.arm_manual()
-    sync(c)
+    sim, c = armed(start_sim, clients, "plant: {thrusters: {gain: 0.5}}\nsim: {mode: lockstep}")
     t = truth(c.step(x=1000, z=0))[-1]
     assert t.data[9:12] == pytest.approx([51.48, 0.0, 0.0], rel=1e-6) and t.data[len(TRUTH_FIELDS):] == [0.0] * (
         58 - len(TRUTH_FIELDS))

@@ -69,19 +69,29 @@ def schedule(axes: Sequence[str] = ("surge", "sway", "yaw"), levels: Sequence[in
     return out
 
 
+def _plant(cfg: Config, rates: dict[str, float]) -> tuple[SimulatedVehicle, object, int, StreamSet, object]:
+    """The simulated vehicle, its true thrusters, plant steps per tick, its streams at ``rates``
+    (the rest off) and a MAVLink packer."""
+    vehicle = SimulatedVehicle(cfg)
+    streams = StreamSet(vehicle.h, sensor_streams(cfg, vehicle.h))
+    for msg_id in list(streams.streams):
+        rate = rates.get(mavlink.mavlink_map[msg_id].msgname)
+        streams.set_interval_us(msg_id, 1e6 / rate if rate else -1, 0)
+    return (vehicle, plant_actuator(cfg), round(DT / vehicle.h), streams,
+            mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+
+
+def _heartbeat(rec: Recorder, mav: object, t_ns: int) -> None:
+    """The vehicle's HEARTBEAT (armed, MANUAL) as a raw frame."""
+    msg = mavlink.MAVLink_heartbeat_message(12, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED | 1, 19, 4, 2)
+    rec.write_raw("in", t_ns, msg.pack(mav), msg.id, 1, 1)
+
+
 def write_log(path: Path, segments: Sequence[tuple[float, tuple[int, int, int]]], cfg: Config | None = None,
               raw_frames: bool = True) -> Path:
     """Fly ``segments`` and record the flight as the service would (module docstring)."""
     cfg = cfg or plant_config()
-    vehicle = SimulatedVehicle(cfg)
-    act = plant_actuator(cfg)
-    h = vehicle.h
-    per_tick = round(DT / h)
-    streams = StreamSet(h, sensor_streams(cfg, h))
-    for msg_id in list(streams.streams):
-        rate = RATES_HZ.get(mavlink.mavlink_map[msg_id].msgname)
-        streams.set_interval_us(msg_id, 1e6 / rate if rate else -1, 0)
-    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    vehicle, act, per_tick, streams, mav = _plant(cfg, RATES_HZ)
     lat0, lon0 = cfg.sensors.origin_lat_deg, cfg.sensors.origin_lon_deg
     rcfg = RecorderConfig(directory=str(path.parent), raw_frames=raw_frames, flush_interval_s=10.0)
     sticks = [stick for dur, stick in segments for _ in range(round(dur / DT))]
@@ -92,9 +102,7 @@ def write_log(path: Path, segments: Sequence[tuple[float, tuple[int, int, int]]]
             frames_t = max(t_ns - round(DT * 1e9), 0)  # logged before the step marker moves the clock
             n = k * per_tick
             if k % 50 == 0:
-                msg = mavlink.MAVLink_heartbeat_message(12, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED | 1, 19, 4, 2)
-                data = msg.pack(mav)
-                rec.write_raw("in", frames_t, data, msg.id, 1, 1)
+                _heartbeat(rec, mav, frames_t)
             for msg in streams.poll(n, vehicle.x):
                 data = msg.pack(mav)
                 rec.write_raw("in", frames_t, data, msg.id, 1, 1)
@@ -135,15 +143,7 @@ def fly_plan(path: Path, cfg: Config) -> tuple[Path, object]:
     from auvftc.service.failsafe import Failsafe
     from auvftc.service.step import LINK_OK, ControlStep, Fix
 
-    vehicle = SimulatedVehicle(cfg)
-    act = plant_actuator(cfg)
-    h = vehicle.h
-    per_tick = round(DT / h)
-    streams = StreamSet(h, sensor_streams(cfg, h))
-    for msg_id in list(streams.streams):
-        rate = HEAVE_RATES_HZ.get(mavlink.mavlink_map[msg_id].msgname)
-        streams.set_interval_us(msg_id, 1e6 / rate if rate else -1, 0)
-    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    vehicle, act, per_tick, streams, mav = _plant(cfg, HEAVE_RATES_HZ)
     pilot = ManoeuvrePilot(cfg, build_plan(cfg.calibrate, cfg.dof))
     step = ControlStep(cfg, pilot, Failsafe(cfg))
     rcfg = RecorderConfig(directory=str(path.parent), raw_frames=True, flush_interval_s=10.0)
@@ -154,8 +154,7 @@ def fly_plan(path: Path, cfg: Config) -> tuple[Path, object]:
             t_ns = k * round(DT * 1e9)
             frames_t = max(t_ns - round(DT * 1e9), 0)
             if k % 50 == 0:
-                msg = mavlink.MAVLink_heartbeat_message(12, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED | 1, 19, 4, 2)
-                rec.write_raw("in", frames_t, msg.pack(mav), msg.id, 1, 1)
+                _heartbeat(rec, mav, frames_t)
             for msg in streams.poll(k * per_tick, vehicle.x):
                 rec.write_raw("in", frames_t, msg.pack(mav), msg.id, 1, 1)
                 if msg.get_type() == "LOCAL_POSITION_NED":
