@@ -37,8 +37,9 @@ and the position messages carry its newest reading when they are sent, as ArduSu
 its depth: LOCAL_POSITION_NED z [m], GLOBAL_POSITION_INT alt = relative_alt = -1000 depth [mm]
 (negative below the surface). Their vertical velocity (LOCAL_POSITION_NED vz [m/s],
 GLOBAL_POSITION_INT vz [cm/s], down positive) is the EKF's like vx, vy: the heave velocity w when
-the position is sampled, with ``sensors.gps.velocity_noise_std_mps`` noise (appended to the
-position payload, after the heading). The scheduled faults do not reach the depth sensor.
+the position is sampled, with ``sensors.gps.velocity_noise_std_mps`` noise of the stream's
+second generator, [sensors.seed, msg_id, 3] (appended to the position payload, after the heading:
+the horizontal draws stay the 3-DOF plant's). The scheduled faults do not reach the depth sensor.
 """
 
 from __future__ import annotations
@@ -251,10 +252,11 @@ class SensorModel:
         """The depth sensor (4-DOF state): (depth [m, down],)."""
         return ((float(x[6]) + self.depth_bias) + self.depth_std * noise.take(1)[0],)
 
-    def with_heave(self, sample: Sampler) -> Sampler:
-        """A position sampler whose payload ends with the heave velocity w [m/s, down] (4-DOF)."""
+    def with_heave(self, sample: Sampler, vertical: Noise) -> Sampler:
+        """A position sampler whose payload ends with the heave velocity w [m/s, down] (4-DOF), its
+        noise drawn from ``vertical`` (so the horizontal draws are the 3-DOF plant's)."""
         def sampled(x: np.ndarray, noise: Noise) -> tuple:
-            return (*sample(x, noise), float(x[7]) + self.vel_std * noise.take(1)[0])
+            return (*sample(x, noise), float(x[7]) + self.vel_std * vertical.take(1)[0])
         return sampled
 
 
@@ -283,6 +285,11 @@ class DepthReading:
 def stream_rng(cfg: Config, msg_id: int) -> np.random.Generator:
     """The noise generator of one stream: seeded with [sensors.seed, msg_id]."""
     return np.random.default_rng([cfg.sensors.seed, msg_id])
+
+
+def vertical_noise(cfg: Config, msg_id: int) -> Noise:
+    """A position stream's vertical velocity noise (4-DOF): seeded with [sensors.seed, msg_id, 3]."""
+    return Noise(np.random.default_rng([cfg.sensors.seed, msg_id, 3]))
 
 
 def sensor_intervals(cfg: Config, h: float, control_hz: float) -> tuple[int | None, int | None, int, int]:
@@ -332,7 +339,7 @@ class PoseSampler:
             pos_id, pos_sample = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   model.global_position if full else model.global_position_xy)
         if cfg.dof == 4:  # the SITL's draws (the heave velocity appended)
-            pos_sample = model.with_heave(pos_sample)
+            pos_sample = model.with_heave(pos_sample, vertical_noise(cfg, pos_id))
         att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
         self.h = h
         self.n = 0
@@ -479,7 +486,8 @@ def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
            mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
     four = cfg.dof == 4
     depth = [reading.stream(cfg, h, 1.0 / cfg.sim.lockstep_step_s, model, pressure_encode)] if four else []
-    gpi, local = ((model.with_heave(model.global_position), model.with_heave(model.position)) if four
+    gpi, local = ((model.with_heave(model.global_position, vertical_noise(cfg, ids[0])),
+                   model.with_heave(model.position, vertical_noise(cfg, ids[3]))) if four
                   else (model.global_position, model.position))
     return [
         *depth,

@@ -140,3 +140,20 @@ def test_initial_depth_and_velocity() -> None:
     v = vehicle(**{"plant.initial.z": 4.0, "plant.initial.w": 0.3})
     assert v.x[6:].tolist() == [4.0, 0.3]
     assert dataclasses.replace(Config()).dof == 3 and len(SimulatedVehicle(Config()).x) == 6
+
+
+def test_3dof_control_on_the_4dof_bluerov2_flies_as_before_and_floats() -> None:
+    """config/bluerov2.yaml is dof 4; 3-DOF control (z stick 500) on it: the horizontal run is the
+    3-DOF plant's to the bit, and the vehicle stays at the surface."""
+    from pathlib import Path
+
+    from auvftc import config
+    from auvftc.missions.offline import run as offline_run
+
+    four = config.replace(config.load(Path(__file__).resolve().parents[2] / "config" / "bluerov2.yaml"),
+                          **{"simulation.duration_s": 4.0})
+    three = config.replace(four, dof=3)
+    assert four.dof == 4
+    a, b = offline_run(four), offline_run(three)
+    assert a.metrics == b.metrics
+    np.testing.assert_array_equal(a.eta_true, b.eta_true)
