@@ -96,7 +96,8 @@ class SimulatedVehicle:
         self._p = np.array(consts) if jit.ENABLED else tuple(consts)
         if self.dof == 4:
             heave = [self.h, lag, self.lag > 0.0, *heave_parameters(pc), 0.5 * pc.height_m,
-                     pc.floor_depth_m - 0.5 * pc.height_m, 0.0]
+                     pc.floor_depth_m - 0.5 * pc.height_m,
+                     0.0]  # cur_d: the current's vertical component (disturbance.current_ned is horizontal)
             assert len(heave) == len(kernel.HEAVE_CONSTANTS)
             self._ph = np.array(heave, dtype=float) if jit.ENABLED else tuple(float(v) for v in heave)
         if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
