@@ -1,4 +1,4 @@
-"""The pilot that flies the calibration plan in place of the Autopilot (``auvftc calibrate``).
+"""The pilot that flies the calibration plan in place of the TrackingPilot (``auvftc calibrate``).
 
 Limits (:class:`ManoeuvrePilot`): a step or zig-zag side ends early (the plan goes on with the next
 segment) when the horizontal speed or the yaw rate estimated from successive poses (least-squares
@@ -34,10 +34,10 @@ import numpy as np
 from auvftc.schema import Config
 from auvftc.service.calibration.estimators import SPEED_WINDOW_S, RateEstimator
 from auvftc.service.calibration.plan import AXES, Z_NEUTRAL, Segment, plan_length_s
-from auvftc.service.core.autopilot import TickOutput
 from auvftc.service.core.frames import wrap
 from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.thrusters import actuator
+from auvftc.service.core.tracking import TickOutput
 
 BRAKE_STOP_MPS = 0.05  # a brake ends once the vertical speed is below this [m/s] ...
 BRAKE_MAX_S = 3.0  # ... or after this long [s]
@@ -76,7 +76,7 @@ class PilotState:
 
 
 class ManoeuvrePilot(Pilot):
-    """Flies a plan in place of the service's Autopilot (the same
+    """Flies a plan in place of the service's TrackingPilot (the same
     :class:`~auvftc.service.core.interfaces.Pilot`): ``tick(t, eta, hold) -> TickOutput``.
 
     Pure: no I/O, time from the caller. ``on_event(text, level, statustext)`` reports segment
@@ -207,6 +207,10 @@ class ManoeuvrePilot(Pilot):
     def delay_stats(self) -> None:
         """No delay line."""
         return None
+
+    def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
+        """No path: the manoeuvres are open loop."""
+        return []
 
     def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,

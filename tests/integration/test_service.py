@@ -25,8 +25,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from auvftc import procs
 from auvftc.missions.sitl import free_udp_port
-from auvftc.service.app import SHUTDOWN_S
 from auvftc.service.io.mavlink_link import MavlinkLink
+from auvftc.service.signals import SHUTDOWN_S
 from auvftc.tools import metrics
 from auvftc.tools.logs import logread, runseries
 
@@ -281,8 +281,8 @@ def test_foreign_traffic_is_ignored_and_counted(relay_run):
     assert stats["conflicts"] >= 30
     pose = logread.series(scan, "/pose")
     assert np.max(np.abs(pose["x"])) < 100  # the 900 m fix of sysid 42 never reached the loop
-    logs = [p["message"] for _, p in scan.payloads("/log")]
-    assert any("MANUAL_CONTROL also from 42/190" in text for text in logs)
+    logs = [(p["code"], p["message"]) for _, p in scan.payloads("/log")]
+    assert any(code == "command_conflict" and "42/190" in text for code, text in logs)
 
 
 # ---------------------------------------------------------------------- transports

@@ -10,7 +10,7 @@ import pytest
 from auvftc.config import ConfigError
 from auvftc.errors import CommandError
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import KINDS
+from auvftc.service.core.tracking import KINDS
 from auvftc.tools import campaign as cp
 from auvftc.tools.campaign.tune import SPACES
 

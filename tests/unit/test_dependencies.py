@@ -9,7 +9,8 @@ it may import (:data:`MAY_IMPORT`), the standard library and the other installed
 
 - core (service/core) imports only the standard library (no I/O, concurrency or clock modules),
   numpy, auvftc.schema and itself; the service's other pure modules (the control step, the
-  failsafe, the messages, calibrate's pieces: ``PURE``) what core may, core and each other;
+  failsafe, the messages, calibrate's pieces, the event codes: ``PURE``) what core may, core and
+  each other;
 - service/io (the adapters: link, recorder, live view) the shared modules, procs, core, the pure
   modules and itself, never the loop, the app or the other service modules that compose it;
 - service never imports sim_bridge, tools, missions, commands or the CLI, nor the offline
@@ -54,7 +55,8 @@ SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sensors", "auv
 SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection",
           "auvftc.extras")
 OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never in the service
-PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration")
+PURE = ("auvftc.service.step", "auvftc.service.failsafe", "auvftc.service.messages", "auvftc.service.calibration",
+        "auvftc.service.codes")
 LOG_LIBRARY = ("auvftc.tools.logs", "auvftc.tools.metrics")
 TOOLS = ("auvftc.tools.identify", "auvftc.tools.campaign", "auvftc.tools.robustness")
 SIDES = (  # (side, the modules on it); the first match wins
@@ -346,7 +348,7 @@ def test_no_private_name_of_another_package(module: str, path: Path) -> None:
     ("auvftc.service.step", "from auvftc.service.io import topics", True),
     ("auvftc.service.step", "from auvftc.service.failsafe import Failsafe, late_fix", False),
     ("auvftc.service.calibration.manoeuvres", "import asyncio", True),
-    ("auvftc.service.core.autopilot", "from auvftc.service.step import ControlStep", True),
+    ("auvftc.service.core.tracking", "from auvftc.service.step import ControlStep", True),
     ("auvftc.commands.calibrate", "from auvftc.commands import run", True),
     ("auvftc.commands.calibrate", "from . import run", True),
     ("auvftc.commands.calibrate", "def f():\n    from auvftc.commands.run import resolve", True),
