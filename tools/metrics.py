@@ -114,6 +114,41 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     return out
 
 
+SETTLE_BAND_M = 0.25
+SWING_FROM_S = 10.0
+
+
+def transient_metrics(t: Any, e: Any, settle_band_m: float = SETTLE_BAND_M,
+                      swing_from_s: float = SWING_FROM_S) -> dict[str, float | None]:
+    """How a run got onto its reference, from the per-tick error ``e`` (N, 3) at ``t`` [s]:
+
+    - ``initial_offset_m``: the position error at the first tick; ``settling_s``: the time from
+      the first tick until the position error is within ``settle_band_m`` for good (null: it never is);
+    - ``max_pos_err_m``: the largest position error; ``corridor_m`` = 2 (initial offset + 1 m) and
+      ``corridor_ratio`` = max / corridor (> 1: the run left the corridor);
+    - ``heading_swing_deg``: the largest |heading error| from ``swing_from_s`` after the first tick on.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float).reshape(-1, 3)
+    if not len(t):
+        return {k: None for k in ("initial_offset_m", "settling_s", "max_pos_err_m", "corridor_m",
+                                  "corridor_ratio", "heading_swing_deg")}
+    pos = np.hypot(e[:, 0], e[:, 1])
+    out_band = np.flatnonzero(~(pos <= settle_band_m))  # NaN counts as outside
+    if not len(out_band):
+        settling: float | None = 0.0
+    elif out_band[-1] == len(t) - 1:
+        settling = None
+    else:
+        settling = float(t[out_band[-1] + 1] - t[0])
+    corridor = 2.0 * (float(pos[0]) + 1.0)
+    late = (t - t[0]) >= swing_from_s
+    worst = float(np.max(pos)) if np.all(np.isfinite(pos)) else math.inf
+    return {"initial_offset_m": _num(pos[0]), "settling_s": settling, "max_pos_err_m": _num(worst),
+            "corridor_m": _num(corridor), "corridor_ratio": _num(worst / corridor),
+            "heading_swing_deg": _num(np.degrees(np.max(np.abs(wrap(e[late, 2]))))) if late.any() else None}
+
+
 def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]:
     """``auvftc log summary``: :func:`compute_metrics` of the arrays read back from a log,
     scored by the true tracking error where the log has ground truth (:class:`RunSeries`).

@@ -245,6 +245,39 @@ def sets_field(node: yaml.Node, key: str, chk: Checker) -> list[tuple[yaml.Scala
     return out
 
 
+def variants_field(node: yaml.Node, chk: Checker) -> list[tuple[str, list[tuple[yaml.ScalarNode, yaml.Node]]]]:
+    """``variants:``: one mapping ``{name: {dotted key: value}}`` or a list of them (axes); every
+    scenario is flown in every combination, one of each axis, as ``scenario/name/...`` with the
+    combination's keys set last (over the campaign's and the scenario's ``set``).
+    Returns (name suffix, sets) per combination."""
+    axes = node.value if isinstance(node, yaml.SequenceNode) else [node]
+    combos: list[tuple[str, list[tuple[yaml.ScalarNode, yaml.Node]]]] = [("", [])]
+    for i, ax in enumerate(axes):
+        key = f"variants[{i}]" if isinstance(node, yaml.SequenceNode) else "variants"
+        items = chk.mapping(ax, key) or []
+        if not items and isinstance(ax, yaml.MappingNode):
+            chk.add(ax, key, "expected at least one variant {name: {dotted key: value}}")
+        names = [node_value(k) for k, _ in items]
+        level = []
+        for k_node, v_node in items:
+            name = node_value(k_node)
+            if not isinstance(name, str) or not name or "/" in name:
+                chk.add(k_node, key, f"expected a variant name (a string without '/'), got {describe(k_node)}")
+                continue
+            if names.count(name) > 1:
+                chk.add(k_node, f"{key}.{name}", "duplicate variant name")
+                continue
+            level.append((name, sets_field(v_node, f"{key}.{name}", chk) if not _empty(v_node) else []))
+        combos = [(suffix + "/" + name, sets + vsets) for suffix, sets in combos for name, vsets in level]
+    return combos
+
+
+def _empty(node: yaml.Node) -> bool:
+    """``name:`` or ``name: {}``: a variant that sets nothing (the scenario as it is)."""
+    return (isinstance(node, yaml.ScalarNode) and node.value in ("", "~", "null")) or \
+        (isinstance(node, yaml.MappingNode) and not node.value)
+
+
 def perturbations_field(node: yaml.Node, chk: Checker) -> tuple[Perturbation, ...]:
     out = []
     for k_node, v_node in chk.mapping(node, "perturbations") or []:

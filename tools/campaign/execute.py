@@ -14,6 +14,7 @@ from typing import Any
 
 from auvftc.schema import Config
 from auvftc.tools.campaign.results import figures
+from auvftc.tools.metrics import transient_metrics
 
 
 def worker_name() -> str:
@@ -51,7 +52,7 @@ def execute_run(cfg: Config, log_path: str | None = None) -> dict[str, Any]:
         finally:
             if recorder is not None:
                 recorder.close()
-        out["metrics"] = res.metrics
+        out["metrics"] = {**res.metrics, "transient": transient_metrics(res.t, res.e)}
         figs = figures(res.metrics)
         if figs["pos_rmse"] is None or not math.isfinite(figs["pos_rmse"]):
             out["error"] = "no finite steady position RMSE (diverged, or the steady window is empty)"

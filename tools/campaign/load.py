@@ -24,6 +24,7 @@ from auvftc.tools.campaign.checks import (
     perturbations_field,
     sets_field,
     tune_field,
+    variants_field,
 )
 from auvftc.tools.campaign.suite import CAMPAIGN_KEYS, CONTROLLERS, GAINS_SECTIONS, Scenario, Suite, TuneSpec
 
@@ -175,6 +176,7 @@ def _parse_campaign(root: yaml.MappingNode, path: Path, extra_gains: dict[str, P
     if "controllers" in top:
         kw["controllers"] = controllers_field(top["controllers"][1], chk)
     global_sets = sets_field(top["set"][1], "set", chk) if "set" in top else []
+    variants = variants_field(top["variants"][1], chk) if "variants" in top else [("", [])]
     recipes: list[Recipe] = []
     lst = chk.sequence(top["scenarios"][1], "scenarios") or []
     if "scenarios" in top and not lst and isinstance(top["scenarios"][1], yaml.SequenceNode):
@@ -215,8 +217,9 @@ def _parse_campaign(root: yaml.MappingNode, path: Path, extra_gains: dict[str, P
         if name in seen:
             chk.add(node, key, f"duplicate scenario name {name!r} (give one a name:)")
             continue
-        seen[name] = node
-        recipes.append((name, f, sets))
+        for suffix, vsets in variants:
+            seen[name + suffix] = node
+            recipes.append((name + suffix, f, sets + vsets))
     if "scenarios" not in top:
         chk.add(root, "scenarios", "missing: the list of scenarios")
     perts = perturbations_field(top["perturbations"][1], chk) if "perturbations" in top else ()

@@ -60,11 +60,12 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 
 def metric_columns() -> list[str]:
     """Every flattened metric simulate reports (from compute_metrics on a tiny run)."""
-    from auvftc.tools.metrics import compute_metrics
+    from auvftc.tools.metrics import compute_metrics, transient_metrics
 
     t = np.arange(4) * 0.1
     z = np.zeros((4, 3))
     m = compute_metrics(t, z, z, z, z, 0.0, observer_from_s=0.0, saturated=np.zeros(4, bool))
+    m["transient"] = transient_metrics(t, z)  # the campaign's own (execute_run)
     m.update(controller="", rate_hz=0.0, config="")
     skip = {"controller", "config"}
     return [k for k in flatten(m) if k.split(".")[0] not in skip]

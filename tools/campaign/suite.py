@@ -16,7 +16,7 @@ from auvftc.service.core.tracking import KINDS as CONTROLLERS
 
 TUNE_WEIGHTS = ("chatter", "chatter_moment", "saturation")
 CAMPAIGN_KEYS = ("scenarios", "controllers", "seeds", "draws", "seed", "set", "perturbations", "tune", "gains",
-                 "gains_apply_to")
+                 "gains_apply_to", "variants")
 GAINS_SECTIONS = ("controller", "observer")  # what a gains file (auvftc tune --out) may set
 
 
