@@ -105,6 +105,7 @@ simulation:
   duration_s: 300
   steady_from_s: 60
 link:
+  stream_rates: {GLOBAL_POSITION_INT: 20, ATTITUDE: 20}  # the service asks for the fixes' 20 Hz
   arm_on_start: true
   set_manual_on_start: true
   param_check_timeout_s: 0.3

@@ -1,0 +1,28 @@
+# What each part of the robust adaptive law buys (docs/control_law.md, "The robust adaptive law"):
+# the scenarios where the paper law and learning off differ most, flown with the whole robust law
+# and with one part taken out at a time, 3 noise seeds, the paper controller.
+#   auvftc campaign config/campaigns/robust_ablation.yaml --workers 2 --out runs/robust_ablation
+#   python -m auvftc.tools.campaign.evidence runs/robust_ablation/runs.csv
+# (the evidence tool's verdict columns compare "robust" with the ablations: there "ratio fails"
+# means an ablation beat the whole law on some seed by more than 5 %).
+seed: 1
+scenarios:
+  - ../scenarios/acoustic_hold.yaml
+  - ../scenarios/bluerov2.yaml
+  - ../scenarios/bluerov2_heavy.yaml
+  - ../scenarios/far_start.yaml
+  - ../scenarios/lawnmower.yaml
+  - ../scenarios/vehicle_realistic.yaml
+set:
+  controller.adaptation: robust
+variants:
+  robust: {}
+  no_projection: {controller.robust.weight_share: 10.0}   # the bound 10x farther out: in effect none
+  no_saturation: {controller.robust.saturation: "off"}
+  saturation_scale: {controller.robust.saturation: scale}  # the alternative to freeze
+  no_dead_zone: {controller.robust.dead_zone: 0.0}
+  no_rate_share: {controller.robust.rate_aware: false}
+  no_start_ramp: {controller.start_ramp: false}
+controllers: [paper]
+seeds: 3
+draws: 1
