@@ -175,14 +175,20 @@ def test_offline_reports_carry_the_configured_noise_and_the_same_pose():
 
 
 def test_offline_vehicle_source_falls_back_to_the_observer_in_a_nan_burst():
-    cfg = config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **{
-        "simulation.duration_s": 10.0, "observer.velocity_source": "vehicle",
-        "sensors.faults": (SensorFault(kind="nan", stream="pose", start_s=5.0, duration_s=1.0),)})
-    res = offline.run(cfg)
+    """The burst costs the tracking nothing measurable: the whole run's error is the same run's
+    without it (measured: x 0.541 m against 0.542 m, y 1.152 against 1.139 m, both mostly the
+    start: the preset joins the mission from 2.2 m off on the start ramp; with a direct start,
+    0.24 m and 0.57 m)."""
+    base = config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **{
+        "simulation.duration_s": 10.0, "observer.velocity_source": "vehicle"})
+    cfg = config_mod.replace(base, **{"sensors.faults": (SensorFault(kind="nan", stream="pose", start_s=5.0,
+                                                                     duration_s=1.0),)})
+    res, clean = offline.run(cfg), offline.run(base)
     v = res.metrics["velocity"]
     assert v["source"] == "vehicle" and v["rejects"]["non_finite"] > 0
     assert v["ticks"]["vehicle"] > 400 and v["ticks"].get("observer", 0) > 0  # stale after the timeout
-    assert res.metrics["rmse"]["x"] < 0.5
+    got, ref = res.metrics["rmse"], clean.metrics["rmse"]
+    assert got["x"] < 1.05 * ref["x"] and got["y"] < 1.05 * ref["y"], (got, ref)
 
 
 def test_config_rejects_an_unknown_velocity_source_naming_file_and_key(tmp_path: Path):

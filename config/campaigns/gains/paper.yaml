@@ -1,18 +1,18 @@
 # auvftc tune --controller paper --suite config/campaigns/comparison.yaml
 # study paper:comparison in runs/tune/paper.study.db: 30 trials (30 complete, 0 failed), 3 runs each
-# best objective 0.0452801 (trial 28); baseline (the preset gains) 0.0645544
+# best objective 0.0435408 (trial 16); baseline (the preset gains) 0.0462767
 # objective: mean steady position RMSE [m] + weighted chatter / saturation (weights: chatter 0.001, saturation 0.5)
 controller:
-  k1: [0.431294, 0.431294, 1.29388]
-  k2: [12.585, 12.585, 41.95]
-  C1: [2.50662, 2.50662, 2.50662]
-  C2: [13.8461, 13.8461, 13.8461]
-  s1: [0.324568, 0.324568, 0.324568]
-  s2: [0.10412, 0.10412, 0.10412]
-  filter_r1: [17.9559, 17.9559, 17.9559]
-  filter_r2: [40.1165, 40.1165, 40.1165]
-  gamma: 6.53147
-  sigma: 0.00184238
+  k1: [1.48024, 1.48024, 4.44072]
+  k2: [1.76961, 1.76961, 5.89869]
+  C1: [3.38555, 3.38555, 3.38555]
+  C2: [15.7863, 15.7863, 15.7863]
+  s1: [0.195258, 0.195258, 0.195258]
+  s2: [0.230639, 0.230639, 0.230639]
+  filter_r1: [38.3188, 38.3188, 38.3188]
+  filter_r2: [23.7781, 23.7781, 23.7781]
+  gamma: 3.34617
+  sigma: 0.425133
 observer:
-  K1: [1.74017, 1.74017, 5.80056]
-  K2: [3.64506, 3.64506, 24.3004]
+  K1: [2.12437, 2.12437, 7.08123]
+  K2: [2.88274, 2.88274, 19.2183]
