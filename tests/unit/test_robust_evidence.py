@@ -129,3 +129,16 @@ def test_start_table_compares_each_start_with_the_start_at_rest(tmp_path: Path) 
     assert not bad["ok"] and bad["settling_s"] is None and bad["heading_swing_deg"] == pytest.approx(45.0)
     assert evidence.main([str(tmp_path / "runs.csv"), "--starts"]) == 0
     assert evidence.main([str(tmp_path / "nothing.csv")]) == 2
+
+
+def test_the_evidence_suites_expand_as_the_issue_asks() -> None:
+    root = Path(__file__).resolve().parents[2] / "config" / "campaigns"
+    a = load_suite(root / "robust_scenarios.yaml")
+    scen = sorted(p.stem for p in (root.parent / "scenarios").glob("*.yaml"))
+    assert sorted({s.name.split("/")[0] for s in a.scenarios}) == scen and a.seeds == 8  # every public scenario
+    assert {s.name.split("/")[1] for s in a.scenarios} == {"robust", "paper", "learning_off"}
+    b = load_suite(root / "robust_starts.yaml")
+    starts = {(s.cfg.plant.initial.y, s.cfg.plant.initial.yaw_deg) for s in b.scenarios}
+    assert starts == {(-d, h) for d in (0.0, 2.0, 5.0, 10.0) for h in (0.0, 45.0, 90.0, 180.0)}
+    assert {s.name.split("/")[0] for s in b.scenarios} == {"vehicle_realistic", "bluerov2", "cybership2"}
+    assert not any(s.cfg.trajectory.relative for s in b.scenarios)  # the offset is from the mission
