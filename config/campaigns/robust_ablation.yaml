@@ -1,5 +1,5 @@
 # What each part of the robust adaptive law buys (docs/control_law.md, "The robust adaptive law"):
-# the scenarios where the paper law and learning off differ most, flown with the whole robust law
+# the public scenarios where the paper law and learning off differ most, and CyberShip II, flown with the whole robust law
 # and with one part taken out at a time, 3 noise seeds, the paper controller.
 #   auvftc campaign config/campaigns/robust_ablation.yaml --workers 2 --out runs/robust_ablation
 #   python -m auvftc.tools.campaign.evidence runs/robust_ablation/runs.csv
@@ -13,6 +13,12 @@ scenarios:
   - ../scenarios/far_start.yaml
   - ../scenarios/lawnmower.yaml
   - ../scenarios/vehicle_realistic.yaml
+  # the held-out vehicle of the start sweep (robust_starts.yaml), at rest and from its worst start
+  - {name: cybership2_rest, config: ../cybership2.yaml,
+     set: {simulation.duration_s: 240, simulation.steady_from_s: 120}}
+  - {name: cybership2_d10_h180, config: ../cybership2.yaml,
+     set: {plant.initial.y: -10.0, plant.initial.yaw_deg: 180.0, simulation.duration_s: 240,
+           simulation.steady_from_s: 120}}
 set:
   controller.adaptation: robust
 variants:
