@@ -22,16 +22,10 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from auvftc.tools.campaign.stats import _num as _f
+
 RATIO, SPREAD = 1.05, 1.3  # (a): robust <= RATIO x min(others) per seed; max / min over seeds <= SPREAD
 STEADY_RATIO, SWING_DEG = 1.3, 30.0  # (b): steady RMSE vs the start at rest; heading swing after 10 s
-
-
-def _f(v: Any) -> float | None:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
