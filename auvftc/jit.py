@@ -4,6 +4,12 @@ plain function is the implementation, numba only compiles it.
 
 - Off when numba does not import or ``AUVFTC_NO_JIT`` is set (to anything but ``0``): the
   pure-Python path, bit for bit what the code computed before the accelerator existed.
+- Off by default, too, in a process that called :func:`plain_by_default` before its first
+  compiled function was defined: the SITL plant (``auvftc sim``), whose lockstep pace is set by
+  the process wake-ups, not by the plant, so numba would only cost it start-up and memory
+  (docs/performance.md). ``AUVFTC_NO_JIT=0`` compiles there too.
+- Decided once per process, when first needed (the first ``@jit`` or a read of ``ENABLED``):
+  importing this module does not import numba.
 - Compiled code is cached on disk (numba's ``cache=True``): under ``NUMBA_CACHE_DIR`` when that
   is set, else next to the source in ``__pycache__`` when that is writable, else in the user's
   cache directory (``~/.cache/numba``). So a campaign's workers, and every run after the first,
@@ -38,8 +44,18 @@ F = TypeVar("F", bound=Callable[..., Any])
 SOURCES = ("auvftc.sim_bridge.kernel", "auvftc.service.core.model", "auvftc.service.core.thrusters")
 
 
+_plain = False  # plain_by_default() was called
+functions: list[Callable[..., Any]] = []  # every function given to jit, in order
+compiled: list[Any] = []  # their dispatchers, when on (see :func:`stats`)
+uncached: list[Callable[..., Any]] = []  # those without a writable cache directory
+
+
+def _flag() -> str:
+    return os.environ.get("AUVFTC_NO_JIT", "")
+
+
 def _numba() -> Any:
-    if os.environ.get("AUVFTC_NO_JIT", "") not in ("", "0"):
+    if _flag() not in ("", "0") or (_plain and _flag() != "0"):
         return None
     try:
         import numba
@@ -48,20 +64,39 @@ def _numba() -> Any:
     return numba
 
 
-numba = _numba()
-ENABLED = numba is not None
-functions: list[Callable[..., Any]] = []  # every function given to jit, in order
-compiled: list[Any] = []  # their dispatchers, when on (see :func:`stats`)
-uncached: list[Callable[..., Any]] = []  # those without a writable cache directory
+def _decide() -> Any:
+    """numba, or None for the plain path: decided on the first call, then module globals."""
+    if "numba" not in globals():
+        nb = _numba()
+        globals().update(numba=nb, ENABLED=nb is not None)
+    return globals()["numba"]
+
+
+def __getattr__(name: str) -> Any:  # ``numba`` and ``ENABLED``, decided when first read
+    if name in ("numba", "ENABLED"):
+        _decide()
+        return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def plain_by_default() -> bool:
+    """This process runs the plain path unless ``AUVFTC_NO_JIT=0`` asks for numba; for a process
+    the accelerator does not pay for (the SITL plant: ``auvftc sim``). No effect once the
+    process has decided (a compiled function defined, ``ENABLED`` read). Returns ``ENABLED``."""
+    global _plain
+    if "numba" not in globals():
+        _plain = True
+    return _decide() is not None
 
 
 def jit(fn: F) -> F:
     """``numba.njit(cache=True)(fn)`` (the cache keyed by :data:`SOURCES` too) when the
     accelerator is on, else ``fn`` itself. The pure function stays at ``.py_func``."""
     functions.append(fn)
-    if not ENABLED:
+    nb = _decide()
+    if nb is None:
         return fn
-    disp = numba.njit(fn)
+    disp = nb.njit(fn)
     try:
         disp._cache = _cache_class()(fn)  # what enable_caching() sets, with the wider key
     except RuntimeError as exc:  # numba found no writable cache directory
@@ -75,10 +110,13 @@ def jit(fn: F) -> F:
 
 def status() -> str:
     """``numba <version>``, or why the pure-Python path runs."""
-    if ENABLED:
-        return f"numba {numba.__version__}"
-    if os.environ.get("AUVFTC_NO_JIT", "") not in ("", "0"):
+    nb = _decide()
+    if nb is not None:
+        return f"numba {nb.__version__}"
+    if _flag() not in ("", "0"):
         return "off (AUVFTC_NO_JIT)"
+    if _plain and _flag() != "0":
+        return "off (this process's default: AUVFTC_NO_JIT=0 compiles)"
     return "off (numba not installed: pip install 'auvftc[fast]')"
 
 
@@ -124,7 +162,7 @@ def start_times(warm_up: str = WARM_UP, timeout: float = 600.0) -> dict[str, Any
     module. ``{"accelerator": status}`` alone when the accelerator is off.
 
     A second process that compiled anything instead of loading it raises RuntimeError."""
-    if not ENABLED:
+    if _decide() is None:
         return {"accelerator": status()}
     env = {k: v for k, v in os.environ.items() if k != "AUVFTC_NO_JIT"}
     runs = []

@@ -22,15 +22,16 @@ armed in MANUAL, when ``failsafe.require_armed_manual``), ``operator_stop``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from auvftc.schema import Config
 
 WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
 
 
-@dataclass(frozen=True)
-class Inputs:
-    """What the failsafe sees at one tick. Ages in seconds, None = never received."""
+class Inputs(NamedTuple):
+    """What the failsafe sees at one tick. Ages in seconds, None = never received. (Inputs and
+    :class:`Decision` are made every tick: named tuples cost a third of a frozen dataclass.)"""
 
     t_ns: int  # service clock
     pose_age_s: float | None
@@ -48,8 +49,7 @@ class Transition:
     reason: str
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
     """What the loop does this tick."""
 
     state: str

@@ -308,9 +308,13 @@ class PoseSampler:
             MessageStream(att_id, compass_steps, compass_lat, model.attitude, lambda p, n: (att_id, p, n),
                           stream_rng(cfg, att_id), self._faults[1]),
         ])
+        self._due = self.streams.next_step()  # the streams' next event (their schedule changes only in poll)
 
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
+        if self._due is None or self.n < self._due:  # nothing due: only the arrival times move on
+            self._arrive()
+            return
         for msg_id, p, stamp in self.streams.poll(self.n, x):
             if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
                 continue
@@ -331,6 +335,11 @@ class PoseSampler:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
                 self._pose = None
+        self._due = self.streams.next_step()
+        self._arrive()
+
+    def _arrive(self) -> None:
+        """:attr:`arrived` at the current step."""
         if self._faulted:
             t = self.n * self.h
             self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
@@ -346,7 +355,7 @@ class PoseSampler:
         """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""
         target = self.n + max(1, round(dt / self.h))
         while self.n < target:
-            due = self.streams.next_step()
+            due = self._due
             nxt = target if due is None or due <= self.n else min(target, due)
             vehicle.step((nxt - self.n) * self.h, tau)
             self.n = nxt

@@ -4,6 +4,10 @@
 and runs a :class:`~auvftc.sim_bridge.bridge.SimBridge` until SIGINT/SIGTERM (exit 0) or
 ``--duration`` seconds of wall time.
 
+The plant runs as plain Python (``auvftc.jit.plain_by_default``; ``AUVFTC_NO_JIT=0`` compiles
+it): in lockstep the pace is the processes' wake-ups, not the plant's arithmetic, and numba
+would cost start-up and memory for nothing (measured in docs/performance.md).
+
 Output: one line on stderr saying where it listens (``sim_bridge/listening.py``;
 ``auvftc.procs.Plant`` reads it from a child process), and at exit a summary line on stdout, or with
 ``--json`` one JSON object with :meth:`SimBridge.stats`.
@@ -18,13 +22,16 @@ import json
 import signal
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from auvftc import jit
 from auvftc.config import load_config, replace
 from auvftc.errors import CommandError
 from auvftc.schema import Config
-from auvftc.sim_bridge.bridge import SimBridge
 from auvftc.sim_bridge.listening import listening_line
+
+if TYPE_CHECKING:  # (imported in serve: the plant's modules decide compiled or plain when imported)
+    from auvftc.sim_bridge.bridge import SimBridge
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 async def serve(cfg: Config, duration: float | None = None,
                 on_listening: Callable[[SimBridge], None] | None = None, speed: float | None = None) -> dict[str, Any]:
     """Run a sim until SIGINT/SIGTERM or ``duration`` [s wall]; returns its stats."""
+    from auvftc.sim_bridge.bridge import SimBridge
+
     sim = SimBridge(cfg, speed=speed)
     await sim.start()
     stop = asyncio.Event()
@@ -61,6 +70,7 @@ async def serve(cfg: Config, duration: float | None = None,
 
 
 def main(args: argparse.Namespace) -> int:
+    jit.plain_by_default()  # before the plant's modules are imported (serve)
     cfg = load_config(args)
     if args.port is not None and not 0 <= args.port <= 65535:
         raise CommandError(f"--port: expected 0..65535, got {args.port}")

@@ -24,13 +24,12 @@ import numpy as np
 from auvftc.schema import Config
 from auvftc.service.core.autopilot import Autopilot, TickOutput
 from auvftc.service.core.frames import wrap
-from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
 from auvftc.service.step import LINK_OK, ControlStep, Fix, PoseTiming
 from auvftc.sim_bridge.sensors import PoseSampler
-from auvftc.sim_bridge.vehicle import SimulatedVehicle
+from auvftc.sim_bridge.vehicle import SimulatedVehicle, plant_thrusters
 
 ZERO = np.zeros(3)
 
@@ -74,12 +73,11 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     pilot = Autopilot(cfg, stick=stick_mode)
-    thrusters = plant_actuator(cfg) if stick_mode else None
+    thrusters = plant_thrusters(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
-    pose, advance = sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
     step = ControlStep(cfg, pilot, failsafe)
@@ -89,11 +87,12 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         return sampler.taken
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
+    advance = sampler.advance
     for k in range(n):
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
-        mx, my, mpsi = pose().tolist()  # measured
+        (mx, my), mpsi = sampler.xy, sampler.psi  # measured
         res = step(t, now, Fix(round(fix_s * 1e9), mx, my, mpsi), LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
@@ -118,12 +117,11 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
             late.append(wrench)
             wrench = late.popleft()
         advance(vehicle, dt, wrench)
-    x = np.array(state).reshape(-1, 6)
-    eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
-    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr),
-                           tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
-                           nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
-                           eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    x = rows(state, 6)
+    eta_true, eta_d_arr = x[:, :3].copy(), rows(eta_d, 3)
+    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr), tau=rows(tau, 3),
+                           tau_cmd=rows(tau_cmd, 3), nu_hat=rows(nu_hat, 3), nu_true=x[:, 3:].copy(),
+                           eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
@@ -134,6 +132,12 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
                                    "rejects": dict(sampler.velocity.rejects)}
     return res
+
+
+def rows(arrays: list[np.ndarray], width: int) -> np.ndarray:
+    """The per-tick arrays (each of ``width`` floats) as the rows of one array (concatenated: a
+    third of the time ``np.array`` takes to discover the list's shape)."""
+    return np.concatenate(arrays).reshape(-1, width) if arrays else np.zeros((0, width))
 
 
 def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:

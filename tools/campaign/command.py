@@ -125,7 +125,8 @@ def main(args: argparse.Namespace) -> int:
         report = Path(args.report)
         write_report(agg, report, suite.source, counts, report_preamble(report) if preamble is None else preamble)
         agg.pop("_values")
-    summary = {"suite": suite.source, "results": str(results.path), **counts, "report": args.report, **agg}
+    summary = {"suite": suite.source, "results": str(results.path), **counts, "report": args.report,
+               "accelerator": None if engine is None else engine.accelerator, **agg}
     if args.json:
         print(json.dumps(summary))
     else:

@@ -17,7 +17,7 @@ from typing import Any
 from auvftc.errors import CommandError
 from auvftc.schema import Config
 from auvftc.tools.campaign.draws import RunSpec
-from auvftc.tools.campaign.execute import execute_run, execute_runs
+from auvftc.tools.campaign.execute import execute_run, execute_runs, warm_up
 from auvftc.tools.campaign.results import Results, metric_columns, result_row
 
 TASK_RETRIES = 1  # a run that raised inside Dask itself (execute_run catches its own errors)
@@ -97,9 +97,12 @@ LOCAL_DASK_CONFIG = {
 
 
 class Engine:
-    """A Dask client: a LocalCluster (``workers`` single-threaded processes) or ``scheduler``."""
+    """A Dask client: a LocalCluster (``workers`` single-threaded processes; ``env``: environment
+    variables set in them) or ``scheduler``. The workers are warmed up once started
+    (:meth:`warm_up`)."""
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None,
+                 env: dict[str, str] | None = None):
         distributed = _dask()
         self.cluster = None
         self._threads, self._threads_at = 1, -math.inf
@@ -119,8 +122,40 @@ class Engine:
             with warnings.catch_warnings():  # the HTTP server (no dashboard) moves off a port in use: no matter
                 warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
                 self.cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                        dashboard_address=None, silence_logs=logging.ERROR)
+                                                        dashboard_address=None, silence_logs=logging.ERROR,
+                                                        env=env)
             self.client = distributed.Client(self.cluster)
+        self.warmed: list[dict[str, Any]] = []
+        self.warm_up()
+
+    def warm_up(self) -> list[dict[str, Any]]:
+        """Every worker's :func:`execute.warm_up` (imports, the compiled plant loaded), one worker
+        first: with a cold cache it compiles the plant into it (a local cluster's workers share
+        that cache; on a cluster of several machines, each machine's first worker compiles), and
+        the others then load it from the disk instead of compiling it too. Returns (and keeps in
+        :attr:`warmed`) their reports, the first worker's first."""
+        try:
+            workers = sorted(self.client.scheduler_info(n_workers=-1)["workers"])
+        except (OSError, TimeoutError):  # the scheduler is gone: run_campaign's outcome() says so
+            return self.warmed
+        if workers:
+            try:
+                first = self.client.submit(warm_up, workers=workers[:1], allow_other_workers=False,
+                                           pure=False).result()
+                rest = [self.client.submit(warm_up, workers=[w], allow_other_workers=False, pure=False)
+                        for w in workers[1:]]
+                self.warmed = [first, *self.client.gather(rest)]
+            except Exception as exc:  # an import or compile error there would fail every run
+                raise CommandError(f"warming up the Dask workers failed: {type(exc).__name__}: {exc}") from None
+        return self.warmed
+
+    @property
+    def accelerator(self) -> dict[str, Any]:
+        """What the warm-up found: each worker's ``accelerator`` (``auvftc.jit.status()``), how many
+        compiled the plant and in how long at most (0 and the load time when the cache had it)."""
+        w = self.warmed
+        return {"workers": len(w), "status": sorted({r["accelerator"] for r in w}),
+                "compiled_on": sum(1 for r in w if r["compiled"]), "warm_up_s": max((r["s"] for r in w), default=0.0)}
 
     def threads(self, max_age_s: float = 0.0) -> int:
         """The cluster's worker threads (at least 1); a count at most ``max_age_s`` old is reused."""

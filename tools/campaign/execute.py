@@ -26,6 +26,24 @@ def worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def warm_up() -> dict[str, Any]:
+    """On a worker before its first run: import the offline engine and load the compiled plant
+    (:func:`auvftc.sim_bridge.vehicle.warm_up`: from the disk cache, compiled into it only when
+    the cache has no entry for this code). ``{"worker", "accelerator", "s", "compiled",
+    "loaded"}``: ``auvftc.jit.status()``, how long it took, and how many compiled functions this
+    process compiled and loaded from the cache (``auvftc.jit.stats()``)."""
+    t0 = time.perf_counter()
+    from auvftc import jit
+    from auvftc.missions import offline  # noqa: F401  (imported here, not in the first run)
+    from auvftc.sim_bridge.vehicle import warm_up as plant_warm_up
+
+    if jit.ENABLED:
+        plant_warm_up()
+    stats = jit.stats().values()
+    return {"worker": worker_name(), "accelerator": jit.status(), "s": time.perf_counter() - t0,
+            "compiled": sum(int(st["misses"]) for st in stats), "loaded": sum(int(st["hits"]) for st in stats)}
+
+
 def execute_runs(runs: Sequence[tuple[Config, str | None]]) -> list[dict[str, Any]]:
     """Several runs in one task, one after the other: one result per run (:func:`execute_run`)."""
     return [execute_run(cfg, log) for cfg, log in runs]
