@@ -11,6 +11,11 @@ its file, line and key path::
 :func:`replace` changes keys of a loaded config and validates the result the same way. The
 conversion of YAML nodes to the dataclasses (types, bounds, unknown keys) is
 :mod:`auvftc.config_build`; the checks that involve several keys are here.
+
+What a file made of several (a campaign's scenario with its gains file and ``set`` keys) uses,
+the steps :func:`load` takes: :func:`read_text`, :func:`compose` (any YAML) or :func:`sections`
+(a config file's mapping), :func:`merge` (an overlay onto it), :func:`validate` (the whole as one
+config, every problem at its own file's line).
 """
 
 from __future__ import annotations
@@ -29,7 +34,14 @@ import yaml
 
 from auvftc.config_build import Problems, build, describe, scalar
 from auvftc.connection import connection_problem
-from auvftc.schema import LINK_FAULT_KINDS, REQUIRED_MODEL_KEYS, SENSOR_FAULT_KINDS, Config, ThrustersConfig
+from auvftc.schema import (
+    LINK_FAULT_KINDS,
+    REQUIRED_HEAVE_KEYS,
+    REQUIRED_MODEL_KEYS,
+    SENSOR_FAULT_KINDS,
+    Config,
+    ThrustersConfig,
+)
 
 
 # --------------------------------------------------------------------------- loading
@@ -66,9 +78,11 @@ def _cross_checks(cfg: Config, probs: Problems) -> None:
         if vessel.m22 * vessel.m33 - vessel.m23 * vessel.m32 <= 0:
             probs.add_cross((f"{where}.m23", f"{where}.m32", f"{where}.m22"),
                             "expected an invertible inertia: m22 m33 - m23 m32 > 0")
-    _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs)
+    _check_thrusters(cfg.actuation.thrusters, "actuation.thrusters", probs, cfg.dof)
     if cfg.plant.thrusters is not None:
-        _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs)
+        _check_thrusters(cfg.plant.thrusters, "plant.thrusters", probs, cfg.dof)
+    if cfg.dof == 4:
+        _check_heave(cfg, probs)
     _check_calibrate(cfg, probs)
     _check_sensor_faults(cfg, probs)
     problem = connection_problem(cfg.link.connection)
@@ -117,11 +131,33 @@ def _check_sensor_faults(cfg: Config, probs: Problems) -> None:
 AXES = ("surge", "sway", "yaw")
 
 
+def _check_heave(cfg: Config, probs: Problems) -> None:
+    """dof 4: the heave parameters in plant and model, a start between the surface and the floor."""
+    for where in ("plant", "model"):
+        missing = [k for k in REQUIRED_HEAVE_KEYS if getattr(getattr(cfg, where), k) is None]
+        if missing:
+            probs.add_cross((*(f"{where}.{k}" for k in missing), where, "dof"),
+                            f"missing {', '.join(missing)}: dof 4 needs the heave parameters "
+                            f"{', '.join(REQUIRED_HEAVE_KEYS)} in plant and model")
+    p = cfg.plant
+    deepest = p.floor_depth_m - 0.5 * p.height_m
+    if not 0.0 <= p.initial.z <= deepest:
+        probs.add_cross(("plant.initial.z", "plant.floor_depth_m"),
+                        f"expected 0 <= z <= floor_depth_m - height_m / 2 ({deepest:g}: between the surface and "
+                        f"the floor), got {p.initial.z:g}")
+
+
 def _check_calibrate(cfg: Config, probs: Problems) -> None:
     """A plan with something to fly, limits the pose checks let through."""
     c = cfg.calibrate
     if not c.axes or len(set(c.axes)) != len(c.axes):
-        probs.add_cross(("calibrate.axes",), f"expected one or more of surge, sway, yaw, each once, got {list(c.axes)}")
+        probs.add_cross(("calibrate.axes",),
+                        f"expected one or more of surge, sway, yaw, heave, each once, got {list(c.axes)}")
+    if "heave" in c.axes and cfg.dof != 4:
+        probs.add_cross(("calibrate.axes", "dof"), "heave needs dof: 4 (a depth measurement and vertical motors)")
+    if c.min_depth_m >= c.max_depth_m:
+        probs.add_cross(("calibrate.min_depth_m", "calibrate.max_depth_m"),
+                        f"expected < calibrate.max_depth_m ({c.max_depth_m:g}), got {c.min_depth_m:g}")
     if not c.levels and c.zigzag_cycles == 0:
         probs.add_cross(("calibrate.levels", "calibrate.zigzag_cycles"),
                         "expected at least one step level or zig-zag cycle, got none")
@@ -131,8 +167,9 @@ def _check_calibrate(cfg: Config, probs: Problems) -> None:
                         f"rejected as implausible), got {c.max_speed_mps:g}")
 
 
-def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
-    """A mixer that can produce every axis; a thrust table that is monotonic and spans the output."""
+def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems, dof: int = 3) -> None:
+    """A mixer that can produce every axis (heave too in dof 4); a thrust table that is monotonic and
+    spans the output."""
     if not t.motors:
         probs.add_cross((f"{path}.motors",), "expected at least one motor")
     else:
@@ -145,6 +182,9 @@ def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
                 probs.add_cross((f"{path}.motors",),
                                 f"this mixer cannot produce {axis} on its own (its {axis} factors are "
                                 "zero or a combination of the other axes)")
+    if dof == 4 and not any(thr for thr, _ in t.vertical):
+        probs.add_cross((f"{path}.vertical",), "expected a vertical motor with a non-zero throttle factor (dof 4: "
+                                               "this mixer cannot produce heave)")
     c = t.curve
     if c.kind == "table":
         pts = np.array(c.table, dtype=float).reshape(-1, 2)
@@ -159,8 +199,9 @@ def _check_thrusters(t: ThrustersConfig, path: str, probs: Problems) -> None:
                             "expected outputs spanning [-1, 1] with negative thrust at -1 and positive at +1")
 
 
-def _compose(text: str, source: str) -> yaml.Node | None:
-    """The YAML node tree of ``text``; its marks name ``source`` (so problems say which file)."""
+def compose(text: str, source: str) -> yaml.Node | None:
+    """The YAML node tree of ``text`` (None: an empty document); its marks name ``source`` (so
+    problems say which file); ConfigError if it is not YAML."""
     stream = io.StringIO(text)
     stream.name = source
     try:
@@ -171,17 +212,44 @@ def _compose(text: str, source: str) -> yaml.Node | None:
         raise ConfigError([f"{source}{line}: not valid YAML: {getattr(exc, 'problem', exc)}"]) from None
 
 
-def _merge(base: yaml.MappingNode, over: yaml.MappingNode) -> None:
-    """Overlay ``over`` onto ``base`` in place: mappings merge key by key, anything else replaces."""
+def sections(text: str, source: str) -> yaml.MappingNode | None:
+    """A config file's node tree: a mapping of sections (None: an empty file); ConfigError if it
+    is not YAML or not a mapping."""
+    root = compose(text, source)
+    if root is not None and not isinstance(root, yaml.MappingNode):
+        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
+    return root
+
+
+def merge(base: yaml.MappingNode | None, over: yaml.MappingNode) -> yaml.MappingNode:
+    """``over`` overlaid onto ``base`` (in place; None: ``over`` alone): mappings merge key by
+    key, anything else replaces. Each node keeps its own file's marks."""
+    if base is None:
+        return over
     index = {k.value: i for i, (k, _) in enumerate(base.value) if isinstance(k, yaml.ScalarNode)}
     for key, val in over.value:
         i = index.get(key.value) if isinstance(key, yaml.ScalarNode) else None
         if i is None:
             base.value.append((key, val))
         elif isinstance(val, yaml.MappingNode) and isinstance(base.value[i][1], yaml.MappingNode):
-            _merge(base.value[i][1], val)
+            merge(base.value[i][1], val)
         else:
             base.value[i] = (key, val)
+    return base
+
+
+def validate(root: yaml.MappingNode | None, source: str, lines: bool = True) -> Config:
+    """The :class:`Config` a node tree of sections gives (from :func:`sections`, with overlays
+    merged in by :func:`merge`; None: the defaults): every key, type and bound, then the checks
+    across keys; ConfigError listing every problem (each at its node's own file and line;
+    ``lines`` False: keys only, for generated text)."""
+    probs = Problems(source, lines=lines)
+    cfg = Config() if root is None else build(Config, root, "", probs)
+    if cfg is not None:
+        _cross_checks(cfg, probs)
+    if probs.items:
+        raise ConfigError(probs.items)
+    return dataclasses.replace(cfg, source=source)
 
 
 OVERLAY_SECTIONS = ("model", "actuation")
@@ -193,16 +261,16 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
     if not isinstance(node, yaml.MappingNode):
         raise ConfigError([f"{source}:1: <top>: expected a model file (a mapping with a model section)"])
     probs = Problems(source)
-    sections = {}
+    found = {}
     for key, val in node.value:
         name = key.value if isinstance(key, yaml.ScalarNode) else None
         if name not in OVERLAY_SECTIONS:
             probs.add(key, str(name), f"unknown section in a model file (expected {' or '.join(OVERLAY_SECTIONS)})")
-        sections[name] = (key, val)
-    if "model" not in sections:
+        found[name] = (key, val)
+    if "model" not in found:
         probs.add(node, "model", "missing: a model file needs a model section")
     else:
-        key, val = sections["model"]
+        key, val = found["model"]
         have = {k.value for k, _ in val.value} if isinstance(val, yaml.MappingNode) else set()
         missing = [k for k in REQUIRED_MODEL_KEYS if k not in have]
         if missing:
@@ -216,35 +284,24 @@ def _check_overlay(node: yaml.Node | None, source: str) -> yaml.MappingNode:
 def loads(text: str, source: str = "<string>", overlays: Sequence[tuple[str, str]] = ()) -> Config:
     """Parse and validate YAML text (with ``overlays``: (text, source) model files merged over
     it, in order); raise ConfigError listing every problem."""
-    probs = Problems(source)
-    root = _compose(text, source)
-    if root is not None and not isinstance(root, yaml.MappingNode):
-        raise ConfigError([f"{source}:1: <top>: expected a mapping of sections, got {describe(root)}"])
+    root = sections(text, source)
     for over_text, over_source in overlays:
-        over = _check_overlay(_compose(over_text, over_source), over_source)
-        if root is None:
-            root = over
-        else:
-            _merge(root, over)
-    cfg = Config() if root is None else build(Config, root, "", probs)
-    if cfg is not None:
-        _cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return dataclasses.replace(cfg, source=source)
+        root = merge(root, _check_overlay(compose(over_text, over_source), over_source))
+    return validate(root, source)
 
 
-def _read(path: str | Path) -> str:
+def read_text(path: str | Path, what: str = "config file") -> str:
+    """The text of a file a config is made of; ConfigError naming ``what`` it is if unreadable."""
     p = Path(path)
     try:
         return p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError([f"{p}: cannot read config file: {exc.strerror or exc}"]) from None
+        raise ConfigError([f"{p}: cannot read {what}: {exc.strerror or exc}"]) from None
 
 
 def load(path: str | Path, overlays: Sequence[str | Path] = ()) -> Config:
     """Load and validate a YAML config file, with model files merged over it (module docstring)."""
-    return loads(_read(path), str(path), [(_read(o), str(o)) for o in overlays])
+    return loads(read_text(path), str(path), [(read_text(o), str(o)) for o in overlays])
 
 
 def to_dict(cfg: Any) -> Any:
@@ -275,19 +332,10 @@ def replace(cfg: Any, **changes: Any) -> Any:
     if isinstance(new, Config) and changes:
         d = to_dict(new)
         d.pop("source")
-        checked = _loads_generated(yaml.safe_dump(d), f"{new.source} (with {', '.join(changes)})")
+        source = f"{new.source} (with {', '.join(changes)})"
+        checked = validate(compose(yaml.safe_dump(d), source), source, lines=False)
         new = dataclasses.replace(checked, source=new.source)
     return new
-
-
-def _loads_generated(text: str, source: str) -> Config:
-    probs = Problems(source, lines=False)
-    cfg = build(Config, _compose(text, source), "", probs)
-    if cfg is not None:
-        _cross_checks(cfg, probs)
-    if probs.items:
-        raise ConfigError(probs.items)
-    return cfg
 
 
 def _replace(cfg: Any, **changes: Any) -> Any:
@@ -383,7 +431,7 @@ def locate(cfg: Config, path: str) -> str:
     (``--log-dir``, ``--connection``)."""
     source = cfg.source
     try:
-        node: yaml.Node | None = _compose(Path(source).read_text(encoding="utf-8"), source)
+        node: yaml.Node | None = compose(Path(source).read_text(encoding="utf-8"), source)
     except (OSError, ConfigError):
         return source
     key = None

@@ -8,7 +8,7 @@ The plant runs as plain Python (``auvftc.jit.plain_by_default``; ``AUVFTC_NO_JIT
 it): in lockstep the pace is the processes' wake-ups, not the plant's arithmetic, and numba
 would cost start-up and memory for nothing (measured in docs/performance.md).
 
-Output: one line on stderr saying where it listens (``sim_bridge/listening.py``;
+Output: one line on stderr saying where it listens (``auvftc.contract.listening_line``;
 ``auvftc.procs.Plant`` reads it from a child process), and at exit a summary line on stdout, or with
 ``--json`` one JSON object with :meth:`SimBridge.stats`.
 """
@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING, Any
 
 from auvftc import jit
 from auvftc.config import load_config, replace
+from auvftc.contract import listening_line
 from auvftc.errors import CommandError
 from auvftc.schema import Config
-from auvftc.sim_bridge.listening import listening_line
 
 if TYPE_CHECKING:  # (imported in serve: the plant's modules decide compiled or plain when imported)
     from auvftc.sim_bridge.bridge import SimBridge

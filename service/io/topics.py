@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from auvftc.service.core.autopilot import TickOutput
-from auvftc.service.core.frames import wrap
+from auvftc.service.codes import FAILSAFE_CONDITIONS, Code
+from auvftc.service.core.tracking import TickOutput
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
@@ -151,7 +151,13 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         t={"type": "number", "description": "service clock [s]"}, x=_INT, y=_INT, z=_INT, r=_INT,
         tracking={"type": "boolean", "description": "the controller's output (false: neutral)"})),
     ("/failsafe", "auvftc.Failsafe", _obj(
-        "failsafe state transition", **{"from": _STR}, to=_STR, reason=_STR)),
+        "failsafe state transition",
+        **{"from": _STR}, to=_STR,
+        reason={"type": "string", "description": "the active conditions, comma separated (clear: none)"},
+        code={"enum": [c.value for c in (*FAILSAFE_CONDITIONS, Code.CLEAR)],
+              "description": "the first active condition in the failsafe's order, or clear (docs/mavlink.md)"},
+        codes={"type": "array", "items": {"enum": [c.value for c in FAILSAFE_CONDITIONS]},
+               "description": "every active condition, in the failsafe's order"})),
     ("/mavlink/in", "auvftc.MavlinkFrame", _RAW),
     ("/mavlink/out", "auvftc.MavlinkFrame", _RAW),
     ("/truth", "auvftc.Truth", _t(
@@ -183,7 +189,10 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
     ("/log", "foxglove.Log", _obj(
         "text: events, STATUSTEXT",
         timestamp=_TIME, level=_LOG_LEVELS, message=_STR, name=_STR, file=_STR,
-        line={"type": "integer", "minimum": 0})),
+        line={"type": "integer", "minimum": 0},
+        code={"enum": [*(c.value for c in Code), None],
+              "description": "what the line reports, stable (docs/mavlink.md; null: no code); the "
+                             "message is for people"})),
     ("/reference_path", "foxglove.PosesInFrame", _obj(
         "the mission's path around now (x_d, y_d; 30 s back, 60 s ahead, one pose a second), for "
         "Foxglove's 3D panel (as a line); written once a second while tracking",
@@ -229,6 +238,11 @@ def yaw_quaternion(psi: float) -> dict[str, float | None]:
     """Rotation by ``psi`` about the NED z (down) axis, as a Foxglove quaternion."""
     half = 0.5 * float(psi)
     return {"x": 0.0, "y": 0.0, "z": _f(math.sin(half)), "w": _f(math.cos(half))}
+
+
+# the topics of one control tick, as tick_messages writes them
+TICK_TOPICS = ("/pose", "/pose_foxglove", "/reference", "/observer", "/command_filter", "/compensation",
+               "/tracking_error", "/tau", "/nn")
 
 
 def tick_messages(tick: TickOutput, t_ns: int | None = None,
@@ -293,9 +307,12 @@ def setpoint_message(t: float, msg: Any, tracking: bool) -> dict[str, Any]:
             "tracking": bool(tracking)}
 
 
-def failsafe_message(from_state: str, to_state: str, reason: str) -> dict[str, Any]:
-    """``/failsafe``: one state transition."""
-    return {"from": str(from_state), "to": str(to_state), "reason": str(reason)}
+def failsafe_message(from_state: str, to_state: str, reason: str,
+                     codes: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``/failsafe``: one state transition, its conditions as codes (``codes.Code``)."""
+    codes = [str(c) for c in codes]
+    return {"from": str(from_state), "to": str(to_state), "reason": str(reason),
+            "code": codes[0] if codes else Code.CLEAR.value, "codes": codes}
 
 
 def truth_message(t: float, eta: Any, nu: Any) -> dict[str, Any]:
@@ -333,11 +350,11 @@ def location_message(t_ns: int, lat_e7: int, lon_e7: int, alt_mm: int) -> dict[s
 LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 
 
-def log_message(t_ns: int, text: str, level: str = "info",
-                name: str = "auvftc") -> dict[str, Any]:
-    """``/log``: a ``foxglove.Log`` line (events, STATUSTEXT)."""
+def log_message(t_ns: int, text: str, level: str = "info", name: str = "auvftc",
+                code: str | None = None) -> dict[str, Any]:
+    """``/log``: a ``foxglove.Log`` line (events, STATUSTEXT) with its ``code`` (``codes.Code``)."""
     return {"timestamp": stamp(t_ns), "level": LOG_LEVELS.get(level, 0), "message": str(text),
-            "name": name, "file": "", "line": 0}
+            "name": name, "file": "", "line": 0, "code": None if code is None else str(code)}
 
 
 def raw_frame_message(direction: str, data: bytes, msg_id: int, sysid: int, compid: int,
@@ -355,21 +372,3 @@ def ned_frame_transform(t_ns: int) -> dict[str, Any]:
     return {"timestamp": stamp(t_ns), "parent_frame_id": MAP_FRAME, "child_frame_id": NED_FRAME,
             "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
             "rotation": {"x": h, "y": h, "z": 0.0, "w": 0.0}}
-
-
-def example_tick(t: float) -> Any:
-    """A plausible tick on a 5 m circle (tests and benchmarks; not a controller)."""
-    from types import SimpleNamespace
-
-    c, s = math.cos(0.1 * t), math.sin(0.1 * t)
-    eta_d = np.array([5 * c, 5 * s, 0.1 * t + math.pi / 2])
-    e = np.array([0.01 * s, -0.01 * c, 0.002])
-    v3 = np.array([0.5, 0.01, 0.1])
-    tau = np.array([12.0, -3.0, 0.5])
-    eta = eta_d + e
-    eta[2] = wrap(float(eta[2]))  # measured yaw is wrapped
-    return SimpleNamespace(
-        t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
-        eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
-        xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
-        theta_norm=1.5, hold=False, controller="paper")

@@ -7,16 +7,16 @@ import numpy as np
 
 from auvftc import config
 from auvftc.schema import Config
-from auvftc.service.core.autopilot import Autopilot
 from auvftc.service.core.frames import J
+from auvftc.service.core.tracking import TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
-def _fly(cfg: Config, kind: str, seconds: float, stick: bool = False, each=None) -> Autopilot:
-    """Autopilot on the true pose of the simulated plant, the applied wrench fed back."""
-    veh, ap = SimulatedVehicle(cfg), Autopilot(cfg, kind, stick=stick)
+def _fly(cfg: Config, kind: str, seconds: float, stick: bool = False, each=None) -> TrackingPilot:
+    """TrackingPilot on the true pose of the simulated plant, the applied wrench fed back."""
+    veh, ap = SimulatedVehicle(cfg), TrackingPilot(cfg, kind, stick=stick)
     for k in range(int(seconds / ap.dt)):
         eta = veh.eta.copy()
         out = ap.tick(k * ap.dt, eta)
@@ -45,7 +45,7 @@ def test_pid_derivative_is_the_true_velocity_on_the_realistic_vehicle():
 
 
 def test_pid_integrates_under_stick_quantisation():
-    """Autopilot(stick=True) rounds the command to integer stick steps: the integrator must
+    """TrackingPilot(stick=True) rounds the command to integer stick steps: the integrator must
     still trim the current out as it does offline (not be frozen by the rounding)."""
     cfg = config.load(CONFIG / "vehicle_realistic.yaml")  # 0.2 m/s current: a constant disturbance
     offline = _fly(cfg, "pid", 20.0).ctrl.integral
@@ -56,7 +56,8 @@ def test_pid_integrates_under_stick_quantisation():
 
 def test_pid_integrator_frozen_while_the_command_is_outside_the_limits():
     cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),
-                         **{"actuation.limits": (5.0, 5.0, 1.0), "plant.initial.x": 8.0})
+                         **{"actuation.limits": (5.0, 5.0, 1.0), "plant.initial.x": 8.0,
+                            "controller.start_ramp": False})  # a start attacked at saturation
     frozen = []
 
     def each(t, eta, out, veh):
@@ -68,9 +69,11 @@ def test_pid_integrator_frozen_while_the_command_is_outside_the_limits():
 
 def test_dsc_nn_does_not_wind_up_under_saturation():
     """Tight limits and a 5 m start error: with anti-windup the NN learns far less of the
-    saturation-caused error than without."""
+    saturation-caused error than without (the paper's law (32), attacking the start at once; the
+    robust law learns nothing on a saturated axis: test_robust_law)."""
     cfg = config.replace(config.load(CONFIG / "vehicle_realistic.yaml"),
-                         **{"actuation.limits": (15.0, 15.0, 4.0), "plant.initial.x": 6.0})
+                         **{"actuation.limits": (15.0, 15.0, 4.0), "plant.initial.x": 6.0,
+                            "controller.adaptation": "paper", "controller.start_ramp": False})
     with_aw = _fly(cfg, "dsc", 20.0)
     without = _fly(config.replace(cfg, **{"actuation.anti_windup": False}), "dsc", 20.0)
     assert np.any(with_aw.ctrl.xi2 != 0.0) and np.all(without.ctrl.xi2 == 0.0)

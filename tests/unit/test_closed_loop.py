@@ -8,7 +8,7 @@ import pytest
 
 from auvftc import config
 from auvftc.missions.offline import run
-from auvftc.service.core.autopilot import KINDS, Autopilot
+from auvftc.service.core.tracking import KINDS, TrackingPilot
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -51,7 +51,7 @@ def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
         "controller: {rate_hz: 200}\n"
         "trajectory: {kind: circle, radius: 3, omega: 0.5}\n"
     )
-    veh, ap = SimulatedVehicle(cfg), Autopilot(cfg)
+    veh, ap = SimulatedVehicle(cfg), TrackingPilot(cfg)
     dt = 1 / 200
     worst = 0.0
     crossings = 0
@@ -71,9 +71,11 @@ def test_yaw_tracks_across_the_pi_boundary_on_a_full_circle():
 def test_an_observer_driven_nn_law_keeps_nu_hat_an_estimate():
     """controller.nn_law: observer. Driven by the observer's correction instead of the tracking
     error, the NN learns f(nu): the observer's velocity error falls (it was biased by an NN that
-    cancels tracking error), and the tracking is no worse. The default stays the paper's (32)."""
+    cancels tracking error), and the tracking is no worse. The default stays the paper's (32).
+    (Under the paper's law (32): the robust law's own nu_hat error is already 0.054 here.)"""
     base = config.replace(config.load(CONFIG / "scenarios" / "vehicle_realistic.yaml"),
-                          **{"simulation.duration_s": 60.0, "simulation.steady_from_s": 20.0})
+                          **{"simulation.duration_s": 60.0, "simulation.steady_from_s": 20.0,
+                             "controller.adaptation": "paper", "controller.start_ramp": False})
     assert base.controller.nn_law == "tracking"
     paper = run(base).metrics
     obs = run(config.replace(base, **{"controller.nn_law": "observer"})).metrics

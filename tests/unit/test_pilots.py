@@ -2,22 +2,25 @@
 
 Both pilots the control step drives define every member of the Pilot protocol themselves, with
 the protocol's signature (an inherited stub would silently return None); every registered
-controller has what the Autopilot uses of it; the schema's controller kinds are the registry's.
+controller has what the TrackingPilot uses of it; the schema's controller kinds are the registry's.
 """
 
 from __future__ import annotations
 
 import inspect
+import math
 import typing
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from auvftc import config as config_mod
 from auvftc.schema import Config, ControllerConfig
 from auvftc.service.calibration.manoeuvres import ManoeuvrePilot
 from auvftc.service.calibration.plan import build_plan
-from auvftc.service.core.autopilot import CONTROLLERS, KINDS, Autopilot, make_controller
 from auvftc.service.core.interfaces import Controller, Pilot
+from auvftc.service.core.tracking import CONTROLLERS, KINDS, TrackingPilot, make_controller
 
 MEMBERS = [n for n, v in vars(Pilot).items() if callable(v) or isinstance(v, property)]
 MEMBERS = [n for n in MEMBERS if not n.startswith("_")]
@@ -26,15 +29,16 @@ ATTRIBUTES = list(Pilot.__annotations__)
 
 def _pilots() -> list[Pilot]:
     cfg = Config()
-    return [Autopilot(cfg), Autopilot(cfg, stick=True), ManoeuvrePilot(cfg, build_plan(cfg.calibrate))]
+    return [TrackingPilot(cfg), TrackingPilot(cfg, stick=True), ManoeuvrePilot(cfg, build_plan(cfg.calibrate))]
 
 
 def test_the_protocol_has_the_members_the_step_and_the_service_use():
-    assert set(MEMBERS) == {"started", "tick", "relocate", "late_fix", "set_setpoint_delay", "delay_stats"}
+    assert set(MEMBERS) == {"started", "tick", "relocate", "late_fix", "set_setpoint_delay", "delay_stats",
+                            "reference_path"}
     assert set(ATTRIBUTES) == {"offset", "velocity_ticks"}
 
 
-@pytest.mark.parametrize("cls", [Autopilot, ManoeuvrePilot])
+@pytest.mark.parametrize("cls", [TrackingPilot, ManoeuvrePilot])
 @pytest.mark.parametrize("name", MEMBERS)
 def test_each_pilot_defines_every_member_with_the_protocols_signature(cls, name):
     assert Pilot in cls.__mro__  # subclassed explicitly
@@ -64,7 +68,7 @@ def test_each_pilot_has_the_attributes_and_ticks_a_hold(pilot):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_every_registered_controller_has_what_the_autopilot_uses(kind):
+def test_every_registered_controller_has_what_the_tracking_pilot_uses(kind):
     c = make_controller(Config(), kind)
     assert isinstance(c, Controller) and c.name == kind
     assert isinstance(c.adapt, bool) and c.xi1.shape == (3,) and c.xi2.shape == (3,)
@@ -75,3 +79,20 @@ def test_the_schemas_controller_kinds_are_the_registrys():
     kinds = typing.get_args(typing.get_type_hints(ControllerConfig)["kind"])
     assert kinds == KINDS == tuple(CONTROLLERS)
     assert ControllerConfig().kind == KINDS[0]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_pilot_and_its_controller_run_on_their_sections_alone(kind):
+    """A controller reads only controller, observer, model, actuation, failsafe and link
+    (interfaces.LawSections); the tracking pilot those and trajectory (PilotSections): built from those sections
+    alone (nothing else of the Config to reach), each flies as it does from the whole Config."""
+    cfg = config_mod.load(config_mod.resolve_path("vehicle_realistic"))
+    law = SimpleNamespace(controller=cfg.controller, observer=cfg.observer, model=cfg.model, actuation=cfg.actuation,
+                          failsafe=cfg.failsafe, link=cfg.link)
+    sections = SimpleNamespace(**vars(law), trajectory=cfg.trajectory)
+    assert make_controller(law, kind).name == kind
+    a, b = TrackingPilot(cfg, kind, stick=True), TrackingPilot(sections, kind, stick=True)
+    for k in range(50):
+        eta = (0.1 * math.sin(0.1 * k), 0.02 * k, 0.01 * k)
+        oa, ob = a.tick(k * 0.02, eta, hold=10 <= k < 20), b.tick(k * 0.02, eta, hold=10 <= k < 20)
+        assert oa.stick.tolist() == ob.stick.tolist() and oa.tau.tolist() == ob.tau.tolist()

@@ -62,13 +62,13 @@ def test_relative_reference_starts_at_the_vehicle_pose_along_its_heading():
 
 
 def test_the_displayed_path_is_the_reference_and_leaves_it_untouched():
-    """``Autopilot.reference_path`` (``/reference_path``): the mission's positions around now, on
+    """``TrackingPilot.reference_path`` (``/reference_path``): the mission's positions around now, on
     the placed (relative, relocated) reference; sampling it changes nothing the controller uses."""
     from auvftc import config
-    from auvftc.service.core.autopilot import Autopilot
+    from auvftc.service.core.tracking import TrackingPilot
 
     cfg = config.load(config.preset_dir() / "bluerov2.yaml")  # relative circle, r = 5 m
-    ap, twin = Autopilot(cfg, stick=True), Autopilot(cfg, stick=True)
+    ap, twin = TrackingPilot(cfg, stick=True), TrackingPilot(cfg, stick=True)
     start = np.array([3.0, -2.0, 0.4])
     for a in (ap, twin):
         a.start(10.0, start)
