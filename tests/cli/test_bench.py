@@ -74,7 +74,7 @@ def test_campaign_figures(bench: dict) -> None:
 
 
 def test_report_table_has_every_figure_and_judges_it_against_its_target(bench: dict, tmp_path) -> None:
-    from auvftc.tools.reports.bench import REPORT_BEGIN, REPORT_END, report_markdown, write_report
+    from auvftc.tools.reports.bench_report import REPORT_BEGIN, REPORT_END, report_markdown, write_report
 
     table = report_markdown(bench)
     rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines() if line.startswith("| ")}

@@ -24,7 +24,10 @@ What is measured (docs/performance.md explains each figure and the targets):
   ``gc`` its garbage collections).
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
 - ``simulate_speedup``: simulated seconds per wall second of ``missions.offline.run`` for the
-  bench config and for ``paper_table3.yaml`` (1 kHz control).
+  bench config and for ``paper_table3.yaml`` (1 kHz control), with the accelerator when this
+  process has it (the compiled plant loaded first); ``simulate_plain`` the same in a child
+  process without it (``AUVFTC_NO_JIT=1``); ``accelerator``: ``auvftc.jit.start_times()`` (the
+  compile with a cold cache, the load from a warm one, numba's import) (``bench_offline``).
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the
   control loop (the service's ``tracking_wall_s``); ``lockstep_speedup_with_startup`` over the
   whole command (two process start-ups, start-up handshake and the final log summary included).
@@ -35,12 +38,12 @@ What is measured (docs/performance.md explains each figure and the targets):
   client subscribed to every channel: the live tap's CPU time per tick on the recorder's reader
   thread (target <= 50 us) and the run's missed deadlines (target 0).
 - ``campaign_runs_per_s``, ``campaign_scaling_2w``, ``campaign_overhead``,
-  ``campaign_engine_cpu``: ``bench_campaign``, short offline runs through the campaign's Dask
-  path on 1 and 2 local workers, medians of :data:`CAMPAIGN_REPS` repetitions
-  (``campaign_repetitions``).
+  ``campaign_engine_cpu``: ``bench_campaign``, the comparison suite's runs shortened to 20 s
+  through the campaign's Dask path on 1 and 2 local workers, medians of three repetitions
+  (``campaign_repetitions``); ``campaign_plain`` the same on workers without the accelerator.
 
 Figures that need the SITL processes are null with a ``reason`` when those fail. ``--report FILE``
-writes the figures against the performance targets as a Markdown table (:func:`report_markdown`).
+writes the figures against the performance targets as a Markdown table (``bench_report``).
 """
 
 from __future__ import annotations
@@ -64,9 +67,10 @@ from auvftc.schema import Config
 from auvftc.service.core.tracking import KINDS
 from auvftc.tools.metrics import percentiles
 from auvftc.tools.reports.bench_campaign import bench_campaign
+from auvftc.tools.reports.bench_offline import offline_figures
+from auvftc.tools.reports.bench_report import REPORT_BEGIN, REPORT_END, fmt, write_report
 from auvftc.tools.reports.bench_sitl import bench_live, bench_realtime, run_sitl, sitl_config
 
-REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 TICK_PAUSE_S = 0.002  # idle between timed ticks in bench_tick (the 50 Hz loop idles ~19.5 ms)
 
 
@@ -194,17 +198,6 @@ def bench_tick(cfg: Config, poses: list[np.ndarray], pause_s: float = 0.0) -> di
     return out
 
 
-def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
-    from auvftc.missions.offline import run
-
-    c = config_mod.replace(cfg, **{"simulation.duration_s": duration_s})
-    t0 = time.perf_counter()
-    run(c)
-    wall = time.perf_counter() - t0
-    return {"sim_s": duration_s, "wall_s": wall, "speedup": duration_s / wall,
-            "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
-
-
 def bench_recorder(cfg: Config, ticks: int = 3000) -> dict[str, Any]:
     """The recorder alone, as the service runs it (the recorder process), fed the ticks of a
     closed-loop run of ``cfg`` in simulated seconds: ``controller.rate_hz`` ticks and their
@@ -273,19 +266,14 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 
-    paper = config_mod.load(str(config_mod.preset_dir() / "paper_table3.yaml"))
-    sim = {"config": bench_simulate(cfg, 20.0 if quick else 120.0),
-           "paper_table3": bench_simulate(paper, 2.0 if quick else 10.0)}
-    res["simulate"] = sim
-    res["simulate_speedup"] = sim["config"]["speedup"]
-    res["simulate_speedup_paper"] = sim["paper_table3"]["speedup"]
+    res.update(offline_figures(cfg, quick))
 
     rb = bench_recorder(cfg, ticks=1000 if quick else 5000)
     res["recorder"] = rb
     res["recorder_us_per_tick"] = rb["caller_us_per_tick"]
     res["recorder_writer_us_per_tick"] = rb["writer_us_per_tick"]
     res["log_bytes_per_sim_hour"] = rb["bytes_per_tick"] * cfg.controller.rate_hz * 3600
-    res.update(bench_campaign(cfg, quick))
+    res.update(bench_campaign(quick))
 
     null_keys = ("loop_lateness_ms", "missed_deadlines", "latency_ms", "lockstep_speedup", "peak_rss_mb",
                  "live_us_per_tick")
@@ -325,151 +313,6 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     return res
 
 
-def _fmt(res: dict[str, Any]) -> str:
-    def q(d: dict[str, Any] | None, unit: str) -> str:
-        if not d:
-            return "n/a"
-        return "  ".join(f"{k} {d[k]:.3g} {unit}" for k in ("p50", "p99", "max") if k in d)
-
-    cs = res["control_step_us"]
-    lines = [f"auvftc bench ({res['config']}, {res['rate_hz']:g} Hz, substeps {res['substeps']}, "
-             f"RBF N = {res['rbf_size']}{', quick' if res['quick'] else ''})",
-             f"  control step paper   {q(cs, 'us')}"]
-    for k, v in cs["baselines"].items():
-        lines.append(f"  control step {k:<7} {q(v, 'us')}")
-    for size, v in (res.get("control_step_by_rbf") or {}).items():
-        lines.append(f"  control step N={size:<4}  {q(v, 'us')}")
-    lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
-    if res.get("tick_us_paced"):
-        lines.append(f"  full tick, paced     {q(res['tick_us_paced'], 'us')}")
-    lines.append(f"  simulate             {res['simulate_speedup']:.1f}x real time (paper 1 kHz: "
-                 f"{res['simulate_speedup_paper']:.1f}x)")
-    lines.append(f"  recorder             {res['recorder_us_per_tick']:.0f} us/tick caller, "
-                 f"{res['recorder_writer_us_per_tick']:.0f} us/tick recorder process CPU, "
-                 f"{res['log_bytes_per_sim_hour'] / 1e6:.1f} MB per simulated hour")
-    if res.get("campaign_runs_per_s"):
-        rps, ovh = res["campaign_runs_per_s"], res["campaign_overhead"]
-        lines.append(f"  campaign             {rps['1']:.2f} / {rps['2']:.2f} runs/s on 1 / 2 workers "
-                     f"({res['campaign_scaling_2w']:.2f}x); overhead {ovh['1']:.1%} / {ovh['2']:.1%}")
-    for name, r in (res.get("realtime") or {}).items():
-        lines.append(f"  realtime {name:<6}      lateness {q(r['loop_lateness_ms'], 'ms')}; missed "
-                     f"{r['missed_deadlines']}; latency {q(r['latency_ms'], 'ms')}")
-    if res.get("lockstep_speedup"):
-        lines.append(f"  lockstep SITL        {res['lockstep_speedup']:.1f}x real time "
-                     f"({res['lockstep_speedup_with_startup']:.1f}x with process start-up)")
-    if res.get("live"):
-        lv = res["live"]
-        lines.append(f"  live view 50 Hz      {lv.get('live_us_per_tick') or 0:.3g} us/tick (reader thread); missed "
-                     f"{lv.get('missed_deadlines')}; lateness {q(lv.get('loop_lateness_ms'), 'ms')}; client got "
-                     f"{lv.get('received')} messages" if lv.get("live_us_per_tick") is not None
-                     else f"  live view            n/a: {lv.get('reason')}")
-    if res.get("peak_rss_mb"):
-        lines.append(f"  service peak RSS     {res['peak_rss_mb']:.0f} MB")
-    if res.get("reason"):
-        lines.append(f"  (not measured: {res['reason']})")
-    return "\n".join(lines)
-
-
-def _get(res: dict[str, Any], *path: str) -> Any:
-    for k in path:
-        if not isinstance(res, dict) or res.get(k) is None:
-            return None
-        res = res[k]
-    return res
-
-
-def report_markdown(res: dict[str, Any]) -> str:
-    """The figures of one bench result against the targets of the performance issue, as a
-    Markdown table (``--report``): every number comes from ``res``; "met?" is computed."""
-    def row(name: str, measured: str, target: str, ok: bool | None) -> str:
-        return f"| {name} | {measured} | {target} | {'n/a' if ok is None else 'yes' if ok else 'no'} |"
-
-    def within(v: Any, limit: float) -> bool | None:
-        return None if v is None else v <= limit
-
-    def both(*oks: bool | None) -> bool | None:
-        return None if any(o is None for o in oks) else all(oks)
-
-    cs, tick = res["control_step_us"], res["tick_us"]
-    rt50, rt200 = _get(res, "realtime", "50hz"), _get(res, "realtime", "200hz")
-    load0, load1 = res["load_start"][0], res["load_end"][0]
-    quick = " --quick" if res["quick"] else ""
-    lines = [f"`auvftc bench{quick}` on {Path(res['config']).name} ({res['rate_hz']:g} Hz, "
-             f"substeps {res['substeps']}, RBF N = {res['rbf_size']}), {res['cpu_count']} CPUs, load average "
-             f"(1 min) {load0:.2f} at the start, {load1:.2f} at the end. Generated by `--report`: no number "
-             "here is copied by hand.", "",
-             "| figure | measured | target | met? |", "|---|---|---|---|"]
-    others = ", ".join(f"{k} p50 {b['p50']:.1f}" for k, b in cs["baselines"].items())
-    lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs ({others})",
-                     "25 / 60 µs", both(within(cs["p50"], 25), within(cs["p99"], 60))))
-    paced = res.get("tick_us_paced")
-    lines.append(row("full tick (parse → tick → encode → record) p50 / p99",
-                     f"{tick['p50']:.0f} / {tick['p99']:.0f} µs"
-                     + (f" (paced: {paced['p50']:.0f} / {paced['p99']:.0f} µs)" if paced else ""),
-                     "p50 150 µs, p99 1 ms", both(within(tick["p50"], 150), within(tick["p99"], 1000))))
-    lines.append(row(f"offline simulate, {Path(res['config']).name}", f"{res['simulate_speedup']:.1f}× real time",
-                     "300×", res["simulate_speedup"] >= 300))
-    lines.append(row("offline simulate, paper_table3 at 1 kHz", f"{res['simulate_speedup_paper']:.1f}×", "30×",
-                     res["simulate_speedup_paper"] >= 30))
-    ls = res.get("lockstep_speedup")
-    lines.append(row("lockstep SITL over UDP (control loop)",
-                     "n/a" if ls is None else f"{ls:.1f}× ({res['lockstep_speedup_with_startup']:.1f}× with both "
-                     "start-ups and the summary)", "40×", None if ls is None else ls >= 40))
-    for name, r, p99 in (("50 Hz", rt50, 1.0), ("200 Hz", rt200, None)):
-        late, missed = _get(r, "loop_lateness_ms"), _get(r, "missed_deadlines")
-        dur, compute = _get(r, "duration_s"), _get(r, "compute_us", "p50")
-        measured = ("n/a" if late is None else f"lateness p50 / p99 / max {late['p50']:.2f} / {late['p99']:.2f} / "
-                    f"{late['max']:.1f} ms; missed {missed} in {dur:g} s; compute p50 "
-                    + ("n/a" if compute is None else f"{compute:.0f} µs"))
-        target = ("p99 1 ms, 0 missed in 60 s" if p99 else "0 missed in 60 s")
-        ok = None if late is None else (missed == 0 and dur >= 60 and (p99 is None or late["p99"] <= p99))
-        lines.append(row(f"realtime {name} SITL", measured, target, ok))
-    for name, r in (("50 Hz", rt50), ("200 Hz", rt200)):
-        lat, sched = _get(r, "latency_ms"), _get(r, "schedule")
-        measured = "n/a" if lat is None else (
-            f"{lat['p50']:.2f} / {lat['p99']:.2f} ms from the log's raw frames"
-            + (f"; {sched['pose_ticks']} of {r['ticks']} ticks started by a pose" if sched else ""))
-        lines.append(row(f"pose arrival → setpoint sent, {name} p50 / p99", measured, "p50 2 ms",
-                         None if lat is None else lat["p50"] <= 2.0))
-    lines.append(row("recorder on the loop's thread", f"{res['recorder_us_per_tick']:.1f} µs per tick (the recorder "
-                     f"process: {res['recorder_writer_us_per_tick']:.0f} µs of CPU per tick)",
-                     "a non-blocking hand-off", None))
-    lv = res.get("live")
-    if lv and lv.get("live_us_per_tick") is not None:
-        lines.append(row("live view, a client on a typical layout", f"{lv['live_us_per_tick']:.1f} µs per tick, "
-                         f"{lv.get('missed_deadlines')} missed deadlines, {lv.get('received')} messages received",
-                         "≤ 50 µs, 0 missed", both(within(lv["live_us_per_tick"], 50),
-                                                   lv.get("missed_deadlines") == 0)))
-    if res.get("campaign_runs_per_s"):
-        rps, ovh = res["campaign_runs_per_s"], res["campaign_overhead"]
-        lines.append(row("campaign runs per second, 1 / 2 workers", f"{rps['1']:.2f} / {rps['2']:.2f} "
-                         f"({res['campaign_scaling_2w']:.2f}×); overhead {ovh['1']:.1%} / {ovh['2']:.1%}",
-                         "≥ 1.7×, ≤ 5 %", both(res["campaign_scaling_2w"] >= 1.7, max(ovh.values()) <= 0.05)))
-    lines.append(row("log size per simulated hour (no raw frames)", f"{res['log_bytes_per_sim_hour'] / 1e6:.0f} MB",
-                     "", None))
-    if res.get("peak_rss_mb"):
-        lines.append(row("service peak RSS", f"{res['peak_rss_mb']:.0f} MB", "", None))
-    lines += ["", "Control step against the RBF size (paper controller):", "",
-              "| RBF centres N | p50 | p99 |", "|---|---|---|"]
-    lines += [f"| {n} | {v['p50']:.1f} µs | {v['p99']:.1f} µs |" for n, v in res["control_step_by_rbf"].items()]
-    if res.get("reason"):
-        lines += ["", f"Not measured: {res['reason']}."]
-    return "\n".join(lines) + "\n"
-
-
-def write_report(path: str | Path, res: dict[str, Any]) -> None:
-    """``report_markdown`` into ``path``: between its markers if it has them, else the whole file."""
-    p = Path(path)
-    table = report_markdown(res)
-    text = p.read_text(encoding="utf-8") if p.exists() else ""
-    head, sep, rest = text.partition(REPORT_BEGIN + "\n")
-    _, sep2, tail = rest.partition(REPORT_END)
-    if sep and sep2:
-        p.write_text(f"{head}{REPORT_BEGIN}\n{table}{REPORT_END}{tail}", encoding="utf-8")
-    else:
-        p.write_text(table, encoding="utf-8")
-
-
 def main(args: argparse.Namespace) -> int:
     from auvftc.config import load_config
 
@@ -477,5 +320,5 @@ def main(args: argparse.Namespace) -> int:
     res = run_bench(cfg, args.quick, getattr(args, "skip_sitl", False))
     if getattr(args, "report", None):
         write_report(args.report, res)
-    print(json.dumps(res) if args.json else _fmt(res), flush=True)
+    print(json.dumps(res) if args.json else fmt(res), flush=True)
     return 0
