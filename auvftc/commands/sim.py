@@ -10,7 +10,7 @@ would cost start-up and memory for nothing (measured in docs/performance.md).
 
 Output: one line on stderr saying where it listens (``auvftc.contract.listening_line``;
 ``auvftc.procs.Plant`` reads it from a child process), and at exit a summary line on stdout, or with
-``--json`` one JSON object with :meth:`SimBridge.stats`.
+``--json`` one JSON object with :meth:`SimBridge.stats` and ``accelerator`` (``auvftc.jit.status()``).
 """
 
 from __future__ import annotations
@@ -93,6 +93,7 @@ def main(args: argparse.Namespace) -> int:
         print(listening_line(host, port, sc.mode, sc.system_id, sc.gcs_sysid), file=sys.stderr, flush=True)
 
     stats = asyncio.run(serve(cfg, args.duration, listening, args.speed))
+    stats["accelerator"] = jit.status()
     if args.json:
         print(json.dumps(stats))
     else:

@@ -249,15 +249,23 @@ def test_a_killed_worker_does_not_lose_runs(tmp_path: Path) -> None:
         c.close()
 
 
-def test_default_local_cluster(tmp_path: Path) -> None:
+def test_default_local_cluster(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two local workers; with the accelerator and an empty JIT cache, one of them compiles the
+    plant and the other loads it from the disk (the warm-up); without it, both say so."""
+    from auvftc import jit
+
     suite = tmp_path / "suite.yaml"
     suite.write_text("scenarios: [vehicle_realistic]\nset: {simulation.duration_s: 6, simulation.steady_from_s: 2}\n"
                      "controllers: [dsc]\nseeds: 3\n")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "jit-cache"))
     proc = auvftc("campaign", str(suite), "--workers", "2", "--out", str(tmp_path / "out"), "--json")
     assert proc.returncode == 0, proc.stderr
     rows = rows_of(tmp_path / "out" / cp.RESULTS_FILE)
     assert len(rows) == 3 and all(r["error"] == "" and r["controller"] == "dsc" for r in rows)
     assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in rows)
+    accel = json.loads(proc.stdout)["accelerator"]
+    assert accel["workers"] == 2 and accel["status"] == [jit.status()]
+    assert accel["compiled_on"] == (1 if jit.ENABLED else 0)
 
 
 def test_tune_improves_on_the_preset_and_resumes(cluster: DaskCluster, tmp_path: Path) -> None:

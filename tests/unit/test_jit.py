@@ -164,6 +164,23 @@ def test_the_service_never_loads_numba() -> None:
     assert p.stdout.strip() == "[]"
 
 
+@pytest.mark.parametrize("flag", [None, "0"])
+def test_the_sitl_plant_runs_plain_unless_asked(flag: str | None) -> None:
+    """``auvftc sim`` (the SITL plant, paced by its wake-ups) runs the plain plant by default:
+    no numba start-up or memory in its process; ``AUVFTC_NO_JIT=0`` compiles it there too."""
+    env = {k: v for k, v in os.environ.items() if k != "AUVFTC_NO_JIT"}
+    if flag is not None:
+        env["AUVFTC_NO_JIT"] = flag
+    p = subprocess.run([sys.executable, "-m", "auvftc", "sim", "--port", "0", "--duration", "0.3", "--json"],
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    status = json.loads(p.stdout)["accelerator"]
+    if flag is None or not jit.ENABLED:
+        assert status.startswith("off (")
+    else:
+        assert status == jit.status()
+
+
 CALLEE = "def f(x):\n    return x + {add}\n"
 CALLER = """
 from auvftc import jit
