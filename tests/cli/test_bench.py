@@ -71,6 +71,30 @@ def test_campaign_figures(bench: dict) -> None:
         assert bench["campaign_runs_per_s"][k] == reps[0][k]["runs_per_s"]
         assert 1 <= reps[0][k]["tasks"] <= reps[0][k]["runs"]
     assert _positive(bench["campaign_scaling_2w"])
+    suite = bench["campaign_suite"]
+    assert suite["source"].endswith("comparison.yaml") and reps[0]["1"]["runs"] == suite["runs"] >= 7
+
+
+def test_with_and_without_the_accelerator(bench: dict) -> None:
+    """The offline figures both ways when the accelerator is on (else the plain ones alone), and
+    its start-up costs: the compile with a cold cache, the load from the cache."""
+    from auvftc import jit
+
+    accel = bench["accelerator"]
+    assert accel["accelerator"] == jit.status()
+    assert bench["simulate"]["accelerator"] == jit.status()
+    if not jit.ENABLED:
+        assert bench["simulate_plain"] is None and "campaign_plain" not in bench
+        return
+    assert accel["compile_s"] > accel["cached_s"] > 0 and accel["import_s"] > 0
+    plain = bench["simulate_plain"]
+    assert plain["accelerator"] == "off (AUVFTC_NO_JIT)"
+    for k in ("config", "paper_table3"):
+        assert _positive(plain[k]["speedup"]) and plain[k]["sim_s"] == bench["simulate"][k]["sim_s"]
+    cp = bench["campaign_plain"]
+    assert cp["accelerator"]["status"] == ["off (AUVFTC_NO_JIT)"] and bench["campaign_accelerator"]["status"] == [
+        jit.status()]
+    assert all(_positive(cp["runs_per_s"][k]) for k in ("1", "2"))
 
 
 def test_report_table_has_every_figure_and_judges_it_against_its_target(bench: dict, tmp_path) -> None:
@@ -84,9 +108,17 @@ def test_report_table_has_every_figure_and_judges_it_against_its_target(bench: d
         assert figure in rows, figure
     # a quick run's realtime legs last 5 s: a "0 missed in 60 s" target cannot be met by them
     assert rows["realtime 200 Hz SITL"].endswith("| no |")
+    lock = "yes" if bench["lockstep_speedup"] >= 15 else "no"  # the 40x target is retired
+    assert rows["lockstep SITL over UDP (control loop)"].endswith(f"| 15× | {lock} |")
     met = "yes" if bench["simulate_speedup_paper"] >= 30 else "no"
     assert rows["offline simulate, paper_table3 at 1 kHz"].endswith(f"| {met} |")
     assert f"{bench['load_start'][0]:.2f} at the start" in table
+    if bench["simulate_plain"]:  # side by side, the ratio computed from the two
+        side = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in table.splitlines()
+                if line.count(" | ") == 3 and line.endswith("× |")}
+        sim, plain = bench["simulate"]["config"]["speedup"], bench["simulate_plain"]["config"]["speedup"]
+        row = side[f"simulate {bench['config'].rsplit('/', 1)[-1]}, × real time"]
+        assert row[1:] == [f"{sim:.2f}×", f"{plain:.2f}×", f"{sim / plain:.2f}× |"]
     # into an existing document: only the part between the markers is replaced
     doc = tmp_path / "performance.md"
     doc.write_text(f"# Performance\n\nintro\n{REPORT_BEGIN}\nold table\n{REPORT_END}\n\nafter\n")

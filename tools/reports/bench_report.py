@@ -166,13 +166,13 @@ def _accelerator_table(res: dict[str, Any]) -> list[str]:
         return ["", f"Accelerator: {_accel(res)}; the offline figures above are without it."]
     sim = res["simulate"]
     suite = res.get("campaign_suite") or {}
-    rows = [(f"offline simulate, {Path(res['config']).name}", sim["config"]["speedup"],
+    rows = [(f"simulate {Path(res['config']).name}, × real time", sim["config"]["speedup"],
              plain["config"]["speedup"], "×"),
-            ("offline simulate, paper_table3 at 1 kHz", sim["paper_table3"]["speedup"],
+            ("simulate paper_table3 at 1 kHz, × real time", sim["paper_table3"]["speedup"],
              plain["paper_table3"]["speedup"], "×")]
     if cp and res.get("campaign_runs_per_s"):
-        rows += [(f"campaign runs per second, {k} worker{'s' if k == '2' else ''}", res["campaign_runs_per_s"][k],
-                  cp["runs_per_s"][k], " runs/s") for k in ("1", "2")]
+        rows += [(f"campaign on {k} worker{'s' if k == '2' else ''}, runs/s", res["campaign_runs_per_s"][k],
+                  cp["runs_per_s"][k], "") for k in ("1", "2")]
     lines = ["", f"With and without the accelerator, from the same run: {_accel(res)}; without it: "
              "`AUVFTC_NO_JIT=1` (a child process for simulate, Dask workers started with it for the campaign). "
              + (f"Campaign: {Path(suite['source']).name}, {suite['runs']} runs of {suite['sim_s']:g} s (every "
