@@ -148,7 +148,7 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     subscribed for the whole run to the channels of a typical layout (``subscribe``; None = every
     channel, raw MAVLink frames included: the worst case): the recorder reader thread's CPU time in the live tap
     and the live view's sender thread and front (``service/io/subprotocol.py``: its copying to the
-    client) per tick (``stats.live.cpu_ns_total`` / ticks; the wall
+    client) per tick (``stats.live.cpu_ns_total`` / ticks; the front's part ``front_us_per_tick``; the wall
     time of the SDK calls as ``live_wall_us_per_tick``; the control loop's thread adds nothing), the run's missed
     deadlines and lateness, and what the client received."""
     import asyncio
@@ -208,6 +208,7 @@ def bench_live(config_path: str, duration: float, log_dir: str,
     return {"duration_s": duration, "ticks": ticks, "subscribed": "all" if subscribe is None else list(subscribe),
             "live_us_per_tick": live.get("cpu_ns_total", 0) / ticks / 1e3 if ticks else None,
             "live_wall_us_per_tick": live.get("publish_ns_total", 0) / ticks / 1e3 if ticks else None,
+            "front_us_per_tick": live.get("front_cpu_ns_total", 0) / ticks / 1e3 if ticks else None,
             "cpu_us_per_message": live.get("cpu_us_per_message"), "published": live.get("published"),
             "received": sum(received.values()), "received_tracking_error": received.get("/tracking_error", 0),
             "missed_deadlines": stats.get("missed_deadlines"),
