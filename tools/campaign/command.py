@@ -145,4 +145,8 @@ def _fmt(s: dict[str, Any]) -> str:
                      f"{fmt_ci(f.get('median'))}")
     if s.get("report"):
         lines.append(f"  report: {s['report']}")
+    if s.get("accelerator"):
+        a = s["accelerator"]
+        lines.append(f"  workers: {a['workers']}, accelerator {', '.join(a['status'])}; compiled on "
+                     f"{a['compiled_on']}, warm-up {a['warm_up_s']:.1f} s")
     return "\n".join(lines)
