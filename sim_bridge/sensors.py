@@ -354,7 +354,6 @@ class PoseSampler:
         self.arrived: tuple[float, float] = (0.0, 0.0)
         self._pos_id = pos_id
         self._stamp: dict[int, int] = {}  # per stream: the send step of the newest sample taken
-        self._pose: np.ndarray | None = None  # pose() of the current xy, psi
         self._faults = (stream_faults(cfg, pos_id, h), stream_faults(cfg, att_id, h))
         self._faulted = any(f is not None for f in self._faults)
         # 4-DOF: the depth the position messages carry (their newest reading) and when it arrived [s]
@@ -373,8 +372,7 @@ class PoseSampler:
     def poll(self, x: np.ndarray) -> None:
         """Take the samples due at the current step from the true state x; keep the newest."""
         if self._due is None or self.n < self._due:  # nothing due: only the arrival times move on
-            self._arrive()
-            return
+            return self._arrive()
         for item in self.streams.poll(self.n, x):
             if item is None:  # the depth sensor's sample: taken into the reading
                 continue
@@ -393,18 +391,15 @@ class PoseSampler:
             elif msg_id == self._pos_id:
                 self.xy = (p[0], p[1])
                 self.taken = (self.n * self.h - self._lat[0], self.taken[1])
-                self._pose = None
                 if self._reading is not None:
                     self.z = (self._reading.z, self.n * self.h)
             else:
                 self.psi = p[0]
                 self.taken = (self.taken[0], self.n * self.h - self._lat[1])
-                self._pose = None
         self._due = self.streams.next_step()
         self._arrive()
 
-    def _arrive(self) -> None:
-        """:attr:`arrived` at the current step."""
+    def _arrive(self) -> None:  # :attr:`arrived` at the current step
         if self._faulted:
             t = self.n * self.h
             self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
@@ -429,16 +424,12 @@ class PoseSampler:
     def depth(self) -> tuple[float, float] | None:
         """4-DOF: the newest measured depth [m, down] and when it arrived [s]: what the position
         stream's newest message carried (the depth sensor's newest reading when it was sent, as
-        LOCAL_POSITION_NED z / GLOBAL_POSITION_INT relative_alt carry it); None before the first
-        and in 3-DOF."""
+        LOCAL_POSITION_NED z / GLOBAL_POSITION_INT relative_alt carry it); None before, in 3-DOF."""
         return self.z
 
     def pose(self) -> np.ndarray:
-        """The newest measured [x, y, psi] (after the first :meth:`poll`); one array while it
-        does not change (do not modify it)."""
-        if self._pose is None:
-            self._pose = np.array([self.xy[0], self.xy[1], self.psi])
-        return self._pose
+        """The newest measured [x, y, psi] (after the first :meth:`poll`), as a new array."""
+        return np.array([self.xy[0], self.xy[1], self.psi])
 
 
 def sensor_streams(cfg: Config, h: float) -> list[MessageStream]:
