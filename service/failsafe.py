@@ -22,6 +22,7 @@ armed in MANUAL, when ``failsafe.require_armed_manual``), ``operator_stop``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from auvftc.schema import Config
 from auvftc.service.codes import Code
@@ -29,9 +30,9 @@ from auvftc.service.codes import Code
 WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
 
 
-@dataclass(frozen=True)
-class Inputs:
-    """What the failsafe sees at one tick. Ages in seconds, None = never received."""
+class Inputs(NamedTuple):
+    """What the failsafe sees at one tick. Ages in seconds, None = never received. (Inputs and
+    :class:`Decision` are made every tick: named tuples cost a third of a frozen dataclass.)"""
 
     t_ns: int  # service clock
     pose_age_s: float | None
@@ -55,8 +56,7 @@ class Transition:
         return self.codes[0] if self.codes else Code.CLEAR
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
     """What the loop does this tick."""
 
     state: str
