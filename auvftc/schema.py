@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from auvftc.schema_current import CurrentConfig
+from auvftc.schema_current import CurrentKeyframe as CurrentKeyframe
 from auvftc.schema_fields import Vec2, Vec3
 from auvftc.schema_fields import key as _f
 from auvftc.schema_sensors import LINK_FAULT_KINDS as LINK_FAULT_KINDS
@@ -139,6 +141,9 @@ class DisturbanceConfig:
     current_ned: Vec2 = _f((0.0, 0.0), "ocean current in NED [m/s]")
     current_variation: float = _f(0.0, "slow current speed variation amplitude [m/s]", ge=0)
     current_period_s: float = _f(300.0, "period of the slow current variation [s]", gt=0)
+    current_schedule: tuple[CurrentKeyframe, ...] = _f(
+        (), "the current over time (keyframes; non-empty: replaces current_ned, before the first keyframe its value)")
+    current_down_mps: float = _f(0.0, "vertical current, NED down (dof 4 plant) [m/s]")
     random_std: Vec3 = _f((0.0, 0.0, 0.0), "band-limited random force std [N, N, N m]")
     random_bandwidth_hz: float = _f(0.5, "bandwidth of the random force [Hz]", gt=0)
     seed: int = _f(1, "seed of the random disturbance")
@@ -273,6 +278,7 @@ class ControllerConfig:
         "set by the actuator limits, learning only from the part of the error the actuators acted on and not from "
         "the fix noise (controller.robust)")
     robust: RobustConfig = field(default_factory=RobustConfig)
+    current: CurrentConfig = field(default_factory=CurrentConfig)
     start_ramp: bool = _f(
         False, "at the start of tracking the reference starts at the vehicle and joins the mission on the rejoin "
         "ramp (failsafe.rejoin_*), with no learning while it runs, so a far start is not attacked at saturation")

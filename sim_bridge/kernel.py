@@ -41,8 +41,23 @@ CONSTANTS = ("h", "lag", "lim_x", "lim_y", "lim_n", "amp_x", "amp_y", "amp_n", "
 
 @jit
 def current_ned(cur_n: float, cur_e: float, dir_n: float, dir_e: float, var: float, period: float,
-                t: float) -> tuple[float, float]:
-    """The current at t [m/s]: the mean plus var sin(2 pi t / period) along its direction."""
+                sched: Sequence[float], t: float) -> tuple[float, float]:
+    """The current at t [m/s]: the mean (cur_n, cur_e), or with a schedule (``sched`` = keyframes
+    t_k, speed_k, direction_k [s, m/s, rad], flat, times non-decreasing; empty: none) its value at t
+    (speed and direction linear between keyframes, the first before it, the last after it; equal
+    times: a step), plus var sin(2 pi t / period) along its direction."""
+    n = len(sched) // 3
+    if n > 0:
+        k = 0
+        while k + 1 < n and sched[3 * (k + 1)] <= t:
+            k += 1
+        speed, ang = sched[3 * k + 1], sched[3 * k + 2]
+        if k + 1 < n and t > sched[3 * k]:  # t_k < t < t_k+1
+            f = (t - sched[3 * k]) / (sched[3 * k + 3] - sched[3 * k])
+            speed += f * (sched[3 * k + 4] - speed)
+            ang += f * (sched[3 * k + 5] - ang)
+        dir_n, dir_e = math.cos(ang), math.sin(ang)
+        cur_n, cur_e = speed * dir_n, speed * dir_e
     s = math.sin(2.0 * math.pi * t / period)
     return cur_n + dir_n * var * s, cur_e + dir_e * var * s
 
@@ -69,13 +84,15 @@ def clip(v: float, lim: float) -> float:
 
 @jit
 def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: Sequence[float],
-                tc: Sequence[float], c: Sequence[float], p: Sequence[float], noise: Sequence[float], k: int
+                tc: Sequence[float], c: Sequence[float], p: Sequence[float], sched: Sequence[float],
+                noise: Sequence[float], k: int
                 ) -> tuple[tuple[float, float, float, float, float, float], tuple[float, float, float],
                            tuple[float, float, float], int]:
     """n plant steps of h from step number ``steps`` (t = steps h) holding the commanded tau tc
     (ZOH): thrust limits, first-order thruster lag, the Gauss-Markov random force
     w <- a w + g noise (three draws from noise[k:] a step), then classical RK4 of :func:`xdot`
-    with d(t) = A sin(w t) + w. Returns (x, delivered tau, w, the next k).
+    with d(t) = A sin(w t) + w and the current of :func:`current_ned` at the step's start (``sched``
+    its schedule). Returns (x, delivered tau, w, the next k).
 
     Written out on scalars (with 6 states, per-call overhead would cost more than the
     arithmetic in pure Python); tests/reference/plant.py holds the same step in numpy (matrix
@@ -91,7 +108,7 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
     w0, w1, w2 = w
     x0, x1, psi, u, v, r = x
     t0 = steps * h
-    vn, ve = (cur_n, cur_e) if steady else current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, t0)
+    vn, ve = (cur_n, cur_e) if steady else current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, sched, t0)
     for _ in range(n):
         if has_lag:  # first-order thruster lag
             ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
@@ -101,7 +118,7 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
             w0, w1, w2 = a_w * w0 + g0 * noise[k], a_w * w1 + g1 * noise[k + 1], a_w * w2 + g2 * noise[k + 2]
             k += 3
         if not steady:
-            vn, ve = current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, t0)
+            vn, ve = current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, sched, t0)
         # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
         if sine:
             s0 = math.sin(omega * t0)

@@ -35,6 +35,9 @@ class Disturbance:
         self.current = np.array(dc.current_ned, dtype=float)
         self.cur_var = dc.current_variation
         self.cur_period = dc.current_period_s
+        sched = [v for k in dc.current_schedule for v in (k.t_s, k.speed_mps, math.radians(k.direction_deg))]
+        self.schedule: np.ndarray | tuple[float, ...] = np.array(sched, dtype=float) if jit.ENABLED else tuple(sched)
+        self.steady = self.cur_var == 0.0 and not sched  # the current is the same at every t
         speed = float(np.hypot(*self.current))
         self.direction = self.current / speed if speed > 0 else np.array([1.0, 0.0])
         self.std = np.array(dc.random_std)
@@ -58,10 +61,11 @@ class Disturbance:
         return self.amp * math.sin(self.omega * t) + self.w
 
     def current_ned(self, t: float) -> np.ndarray:
-        if self.cur_var == 0.0:
+        """The horizontal current at t [m/s, NED] (:func:`kernel.current_ned`)."""
+        if self.steady:
             return self.current
         return np.array(kernel.current_ned(*self.current.tolist(), *self.direction.tolist(), self.cur_var,
-                                           self.cur_period, t))
+                                           self.cur_period, self.schedule, t))
 
 
 class SimulatedVehicle:
@@ -87,7 +91,7 @@ class SimulatedVehicle:
         lag = 1.0 - math.exp(-self.h / self.lag) if self.lag > 0.0 else 0.0
         consts = [self.h, lag, *(pc.thrust_limits or (0.0, 0.0, 0.0)), *d.amp.tolist(), d.omega, d.a, *d.gain,
                   *d.current.tolist(), *d.direction.tolist(), d.cur_var, d.cur_period,
-                  self.lag > 0.0, self.limits is not None, any(d.amp.tolist()), bool(d.std.any()), d.cur_var == 0.0]
+                  self.lag > 0.0, self.limits is not None, any(d.amp.tolist()), bool(d.std.any()), d.steady]
         consts = [float(v) for v in consts]
         assert len(consts) == len(kernel.CONSTANTS)
         self._random = bool(d.std.any())
@@ -97,12 +101,12 @@ class SimulatedVehicle:
         if self.dof == 4:
             heave = [self.h, lag, self.lag > 0.0, *heave_parameters(pc), 0.5 * pc.height_m,
                      pc.floor_depth_m - 0.5 * pc.height_m,
-                     0.0]  # cur_d: the current's vertical component (disturbance.current_ned is horizontal)
+                     cfg.disturbance.current_down_mps]  # cur_d: the current's vertical component
             assert len(heave) == len(kernel.HEAVE_CONSTANTS)
             self._ph = np.array(heave, dtype=float) if jit.ENABLED else tuple(float(v) for v in heave)
         if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
             kernel.plant_steps(0, 0, self.x[:6], self.tau_actual[:3], d.w, self.tau_actual[:3], self._c, self._p,
-                               d.noise, 0)
+                               d.schedule, d.noise, 0)
             if self.dof == 4:
                 kernel.heave_steps(0, 0.0, 0.0, 0.0, 0.0, self._ph)
 
@@ -123,7 +127,7 @@ class SimulatedVehicle:
             args = x_h, ta_h, d.w, np.asarray(tau_h, dtype=float)
         else:
             args = x_h.tolist(), ta_h.tolist(), d.w.tolist(), [float(v) for v in tau_h]
-        x, ta, w, d.k = kernel.plant_steps(n, self._steps, *args, self._c, self._p, d.noise, d.k)
+        x, ta, w, d.k = kernel.plant_steps(n, self._steps, *args, self._c, self._p, d.schedule, d.noise, d.k)
         self._steps += n
         self.t = self._steps * self.h
         if self.dof == 4:

@@ -47,6 +47,8 @@ class SimulationResult:
     eta_d: np.ndarray
     saturated: np.ndarray
     metrics: dict = field(default_factory=dict)
+    current: np.ndarray | None = None  # controller.current: the estimate (north, east, uncertainty) per tick
+    current_true: np.ndarray | None = None  # and the plant's current (north, east) [m/s]
 
 
 def late_intervals(cfg: Config) -> tuple[int, int]:
@@ -79,6 +81,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     sampler.poll(vehicle.x)
     limits = cfg.actuation.limits if cfg.actuation.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
+    cur, cur_true = ([], []) if cfg.controller.current.enabled else (None, None)
     pose, advance = sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
@@ -107,6 +110,9 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         eta_d.append(out.eta_d)
         state.append(x)
         sat.append(out.saturated)
+        if cur is not None:
+            cur.append(out.current)
+            cur_true.append(vehicle.dist.current_ned(vehicle.t))
         if recorder is not None:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
@@ -124,6 +130,8 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
                            tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
                            nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
                            eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    if cur is not None:
+        res.current, res.current_true = np.array(cur).reshape(-1, 3), np.array(cur_true).reshape(-1, 2)
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
@@ -154,7 +162,24 @@ def metrics(cfg: Config, res: SimulationResult) -> dict:
     m["controller"] = cfg.controller.kind
     m["rate_hz"] = cfg.controller.rate_hz
     m["config"] = cfg.source
+    if res.current is not None:
+        m["current"] = current_metrics(res.t, res.current, res.current_true, cfg.simulation.steady_from_s)
     return m
+
+
+def current_metrics(t: np.ndarray, est: np.ndarray, true: np.ndarray, steady_from_s: float) -> dict:
+    """The current estimate against the plant's: at the end (speed, where it flows to, the errors)
+    and the RMS vector error over the steady window [m/s]."""
+    err = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
+    win = t >= steady_from_s
+    (n, e, unc), (tn, te) = est[-1].tolist(), true[-1].tolist()
+    d = (np.degrees(np.arctan2(e, n) - np.arctan2(te, tn)) + 180.0) % 360.0 - 180.0
+    return {"speed_mps": round(float(np.hypot(n, e)), 4), "direction_deg": round(float(np.degrees(np.arctan2(e, n)))
+                                                                                   % 360.0, 2),
+            "uncertainty_mps": round(unc, 4), "true_speed_mps": round(float(np.hypot(tn, te)), 4),
+            "true_direction_deg": round(float(np.degrees(np.arctan2(te, tn))) % 360.0, 2),
+            "direction_error_deg": round(float(d), 2),
+            "error_rms_steady_mps": round(float(np.sqrt(np.mean(err[win] ** 2))), 4) if win.any() else None}
 
 
 def format_metrics(m: dict) -> str:

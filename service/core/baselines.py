@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from auvftc.service.core.controller import ControlTerms, _f3, hold_step, kinetic, nominal_model
+from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
@@ -74,6 +75,7 @@ class PIDController:
         full = actuator(act).full  # the wrench at full stick, per axis
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
         self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
+        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
         self.observer.reset(eta)
@@ -83,6 +85,8 @@ class PIDController:
         """After a hold: eta_hat = eta, nu_hat (propagated by :meth:`observe`) and the integral kept."""
         nu = self.observer.nh
         self._hold_e = None
+        if self.current is not None:
+            self.current.restart()
         self.observer.reset(eta)
         self.observer.nh = nu
 
@@ -104,6 +108,10 @@ class PIDController:
         nu_d = o.nu_hat + Jm.T @ (np.array(o.gains.K1) * np.array(eta_tilde))
         e_b_dot = Jm.T @ ref.eta_dot - nu_d
         tau = self.M * (self.kp * e_b + self.kd * e_b_dot + self.ki * self.integral)
+        cur = self.current
+        if cur is not None:  # - M f_c: the current's force cancelled (at its observer's velocity)
+            nu = o.nh if cur.eh is None else cur.nh
+            tau = tau - np.array(self.model.times_M(*cur.accel(math.cos(eta[2]), math.sin(eta[2]), nu)))
         law = PIDTerms(Jm, eta_tilde, e_b, e_b_dot)
         return ControlTerms(vec3(z1), vec3(-e_b_dot), ZERO3, ZERO3, ZERO3, vec3(tau), law)
 
@@ -118,3 +126,7 @@ class PIDController:
         o = self.observer
         o.eh, o.nh = observer_step(dt, math.cos(psi), math.sin(psi), o.eh, o.nh, law.eta_tilde, ZERO3,
                                    self.model.solve_M(*vec3(tau_applied)), o.gains)
+        cur = self.current
+        if cur is not None:
+            applied = vec3(tau_applied)
+            cur.update(dt, vec3(eta), o.nh, applied, cur.learning(vec3(cmd), applied))

@@ -46,6 +46,7 @@ import numpy as np
 
 from auvftc.service.core.adaptation import RobustLaw
 from auvftc.service.core.command_filter import CommandFilter, FilterGains, filter_rate, filter_step
+from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.model import VesselModel
@@ -269,6 +270,7 @@ class PaperController:
         # theta_hat and phi(nu_hat) of the current sub-step; adaptation robust: projected (adaptation.py)
         self.robust = RobustLaw(cfg, self.model, self.rbf) if c.adaptation == "robust" else None
         self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
+        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current (current.py)
         self.q1: Vec3 = ZERO3  # xi1, xi2 as floats
         self.q2: Vec3 = ZERO3
         self.law_gains: LawGains | None = None  # made at start() from the gain attributes
@@ -330,6 +332,8 @@ class PaperController:
         weights and nu_hat (propagated through the hold by :meth:`observe`) are kept."""
         theta, nu = self.theta.copy(), self.observer.nh
         self._hold_e = None
+        if self.current is not None:  # its estimate kept, its observer restarted
+            self.current.restart()
         self.start(eta, ref)
         self.theta = theta
         self.observer.nh = nu
@@ -344,11 +348,17 @@ class PaperController:
         self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
                                                        self._hold_e)
 
-    def _f_hat(self, nh: Vec3) -> Vec3:
-        """f_hat = theta^T phi(nu_hat) (+ the nominal model's -M^-1 (C + D) nu_hat); phi kept in self.nn."""
+    def _f_hat(self, nh: Vec3, c: float, s: float) -> Vec3:
+        """f_hat = theta^T phi(nu_hat) (+ the nominal model's -M^-1 (C + D) nu_hat) (+ the current's
+        term, current.py: the nominal model of the relative velocity); phi kept in self.nn."""
         fx, fy, fn = self.nn.evaluate(nh)
+        cur = self.current
         if self.nominal:  # the NN learns only the rest
-            ax0, ay0, an0 = self._nominal_accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
+            rel = nh if cur is None else cur.relative(c, s, nh)
+            ax0, ay0, an0 = self._nominal_accel(rel[0], rel[1], rel[2], 0.0, 0.0, 0.0)
+            return fx + ax0, fy + ay0, fn + an0
+        if cur is not None:
+            ax0, ay0, an0 = cur.accel(c, s, nh)
             return fx + ax0, fy + ay0, fn + an0
         return fx, fy, fn
 
@@ -389,6 +399,9 @@ class PaperController:
         robust = self.robust
         h_gamma, decay = h * self.gamma, 1.0 - h * (self.sigma if robust is None else robust.sigma)
         applied = robust.applied(law.tau, tau_a) if robust is not None and self.adapt else None
+        cur = self.current
+        if cur is not None:  # the current's integral of the innovation, at this tick's (current.py)
+            cur.update(dt, eta_l, nh, tau_a, cur.learning(law.tau, tau_a))
         for k in range(self.substeps):
             if k:
                 law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)
@@ -422,7 +435,7 @@ class PaperController:
         nhx, nhy, nhn = nh
         z2 = (nhx - p1[0], nhy - p1[1], nhn - p1[2])  # (14)
         nu2 = (z2[0] - xi2[0], z2[1] - xi2[1], z2[2] - xi2[2])  # (18)
-        f_hat = self._f_hat(nh)
+        f_hat = self._f_hat(nh, c, s)
         tau = control_law(c, s, z1, z2, nu2, rate, f_hat, g, self.model)  # (22)
         eta_tilde = innovation(eta, eh)
         self._last_law = law = LawTerms(c, s, eta_tilde, z1, alpha1, p1, rate, z2, nu2, f_hat, tau)

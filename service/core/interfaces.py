@@ -32,6 +32,7 @@ if TYPE_CHECKING:  # (the tracking pilot and the controllers import this module)
         TrajectoryConfig,
     )
     from auvftc.service.core.controller import ControlTerms
+    from auvftc.service.core.current import CurrentEstimator
     from auvftc.service.core.observer import NNObserver
     from auvftc.service.core.tracking import TickOutput
     from auvftc.service.core.trajectory import RefSample
@@ -78,6 +79,7 @@ class Controller(Protocol):
     xi1: np.ndarray  # the compensation signals (19), (20); zeros for a law without them
     xi2: np.ndarray
     theta_norm: float  # ||theta_hat||, 0 without an NN
+    current: CurrentEstimator | None  # the earth-frame current estimate (controller.current; None: off)
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None: ...
 

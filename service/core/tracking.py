@@ -79,6 +79,8 @@ class TickOutput:
     e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
     velocity: str = "observer"  # the nu the law used: observer (nu_hat), vehicle (the report) or blend (not
     # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
+    current: tuple[float, float, float] | None = None  # the estimated current (north, east, uncertainty)
+    # [m/s] (controller.current; None: off)
 
 
 def make_controller(cfg: LawSections, kind: str | None = None) -> Controller:
@@ -340,6 +342,9 @@ class TrackingPilot(Pilot):
         seconds, whose errors are not the model error the NN is for (learnt, they wound theta up
         and biased the observer's velocity through f_hat for tens of seconds after a 10 s freeze).
         True: adaptation was on and is paused (the caller turns it back on)."""
+        cur = self.ctrl.current
+        if cur is not None:  # the current's estimate likewise (it is not a flag the caller restores)
+            cur.paused = coast or self._rejoin is not None
         if (coast or self._rejoin is not None) and self.ctrl.adapt:
             self.ctrl.adapt = False
             return True
@@ -391,4 +396,5 @@ class TrackingPilot(Pilot):
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
             stick=stick if stick is not None or self.actuator is None else a(zero), velocity=self._vused,
+            current=None if c.current is None else c.current.report(),
         )

@@ -51,7 +51,8 @@ ROOT = Path(__file__).resolve().parents[2]
 TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools": "auvftc.tools",
          "auvftc": "auvftc"}
 COMMAND_LINES = 150
-SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sensors", "auvftc.schema_sim")
+SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sensors", "auvftc.schema_sim",
+          "auvftc.schema_current")
 SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection",
           "auvftc.extras")
 OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never in the service

@@ -1,0 +1,51 @@
+"""The water current: the controller's earth-frame estimate (``controller.current``) and the
+simulated plant's current schedule (``disturbance.current_schedule``). Re-exported by
+:mod:`auvftc.schema`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from auvftc.schema_fields import key as _f
+
+
+@dataclass(frozen=True)
+class CurrentConfig:
+    """The earth-frame current estimate (docs/control_law.md, "The water current")."""
+
+    enabled: bool = _f(
+        False, "estimate the water current in the earth frame and feed it to the observer (6) and the law (every "
+        "controller); false = the paper")
+    gain: float = _f(
+        0.3, "integral gain of the estimate on the observer's earth-frame innovation [m/s per m s]", gt=0, le=10)
+    max_speed_mps: float = _f(1.0, "bound of the estimate's speed (radial projection) [m/s]", gt=0, le=5)
+    filter_s: float = _f(
+        2.0, "time constant of the innovation average the noise dead zone looks at [s]", gt=0, le=60)
+    dead_zone: float = _f(
+        1.0, "noise-aware estimation: no update while the averaged horizontal innovation is within dead_zone x "
+        "the average the fix noise alone leaves (failsafe.position_noise_m at the position stream's rate), full "
+        "rate beyond twice that; 0 = off", ge=0, le=10)
+    saturation: Literal["freeze", "off"] = _f(
+        "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
+        "off its command by more than 1 % of its limit; off = update regardless")
+    uncertainty_s: float = _f(
+        20.0, "window of the estimate's reported uncertainty (the RMS of its wander about its running mean) [s]",
+        gt=0, le=600)
+    report_speed_mps: float = _f(
+        0.05, "auvftc run logs a /log line (code current) when the estimate moved this far in speed since the last "
+        "line [m/s]", gt=0)
+    report_direction_deg: float = _f(
+        20.0, "... or this far in direction (while faster than report_speed_mps) [deg]", gt=0, le=180)
+
+
+@dataclass(frozen=True)
+class CurrentKeyframe:
+    """One point of the simulated current's schedule: speed and direction at ``t_s``; between two
+    keyframes both change linearly (a direction change turns the current, its speed kept); two
+    keyframes at the same time: a step."""
+
+    t_s: float = _f(0.0, "plant time [s]", ge=0)
+    speed_mps: float = _f(0.0, "current speed [m/s]", ge=0)
+    direction_deg: float = _f(0.0, "where the current flows to, from north clockwise [deg] (270 -> 360 turns on "
+                                   "through north; 350 -> 10 turns back 340 deg)")

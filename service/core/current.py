@@ -1,0 +1,199 @@
+"""The water current, estimated in the earth frame (``controller.current``; docs/control_law.md,
+"The water current"), on floats.
+
+A current V_c is constant in the earth frame; the vehicle's damping acts on the relative velocity
+nu_r = nu - J^T V_c (Fossen 2011, sec. 10.3), so its force turns in the body frame as the heading
+does, and no function of nu (the NN's input) represents it. The estimate V_hat (north, east [m/s])
+enters the model of both the observer (6) and the law (22) through that relative velocity:
+
+    f_c(nu_hat) = f0(nu_hat - J^T V_hat) - f0(nu_hat),     f0(nu) = -M^-1 (C(nu) + D(nu)) nu (the model)
+
+(with ``controller.nominal_model`` f0(nu_hat - J^T V_hat) replaces f0(nu_hat) outright), and it is
+the integral of the innovation of an observer of its own, (6) on the nominal model with the current
+and without the NN (so that what the NN learns from the tracking error, which biases f_hat, is not
+taken for a current; the NN learns the rest):
+
+    eta_c_dot = J nu_c + K1 eta_tilde_c,   nu_c_dot = f0(nu_c - J^T V_hat) + M^-1 tau_applied + K2 J^T eta_tilde_c
+    V_hat_dot = k_c g eta_tilde_c,xy,      |V_hat| <= V_max (radial projection)
+
+(eta_tilde_c = eta - eta_c, in the earth frame already): the disturbance-observer form of an
+extended state observer with a constant earth-frame disturbance (Chen, Yang, Guo & Li 2016,
+"Disturbance-observer-based control and related methods", IEEE TIE 63(2); Fossen 2011, sec.
+11.3.4, the integral action of the passive observer for slowly varying earth-fixed disturbances).
+A current the model lacks leaves a steady innovation eta_tilde_c = J (f - f_hat) / K2 (in the
+direction the current pushes), which the integral removes. The integral steps on each new
+position fix only, with the innovation at the fix. g is the robust law's awareness
+(adaptation.py): 0 on a tick whose surge or sway saturated (``saturation: freeze``), and a dead
+zone on the averaged innovation (``filter_s``) against the average the fix noise alone leaves
+(:func:`innovation_floor`), rising to 1 at twice it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from auvftc.service.core.adaptation import dead_zone
+from auvftc.service.core.frames import ZERO3, Vec3, vec3
+from auvftc.service.core.model import VesselModel
+from auvftc.service.core.observer import ObserverGains, innovation, observer_step
+
+if TYPE_CHECKING:
+    from auvftc.service.core.interfaces import LawSections
+
+
+def innovation_floor(sigma: float, fix_rate: float, k1: float, k2: float, filter_s: float) -> float:
+    """The 1-sigma of one axis of the observer's innovation averaged over ``filter_s`` (a first-order
+    filter) when white fix noise (sigma, held over 1 / fix_rate) is all there is: the noise's
+    spectrum 2 sigma^2 / f sinc^2 through the innovation's transfer s^2 / (s^2 + K1 s + K2) (the
+    observer's kinematic part) and the filter 1 / (1 + T s), integrated numerically up to the fix
+    rate's Nyquist frequency."""
+    if sigma <= 0.0:
+        return 0.0
+    f = fix_rate if fix_rate > 0 else 50.0
+    w = np.linspace(1e-4, math.pi * f, 20000)
+    s = 1j * w
+    inn = np.abs(s * s / (s * s + k1 * s + k2)) ** 2
+    filt = 1.0 / (1.0 + (filter_s * w) ** 2)
+    spec = 2.0 * sigma * sigma / f * np.sinc(w / (2.0 * math.pi * f)) ** 2
+    y = spec * inn * filt
+    var = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(w))) / (2.0 * math.pi)
+    return math.sqrt(var)
+
+
+class CurrentEstimator:
+    """V_hat (``v``: north, east [m/s]) and its per-tick pieces: the controller adds :meth:`accel`
+    (or uses :meth:`relative` in its nominal model) to f_hat and calls :meth:`update` once a tick;
+    ``paused`` (the tracking pilot's: coasting,
+    rejoining) stops the updates."""
+
+    def __init__(self, cfg: LawSections, model: VesselModel):
+        cc, o, fs = cfg.controller.current, cfg.observer, cfg.failsafe
+        self.gain, self.bound, self.tf = cc.gain, cc.max_speed_mps, cc.filter_s
+        self.freeze = cc.saturation == "freeze"
+        self._accel = model.accel_function()
+        self.model = model
+        self.gains = ObserverGains(vec3(o.K1), vec3(o.K2))
+        self.substeps = cfg.controller.substeps
+        self.eh: Vec3 | None = None  # its observer's state (None: starts at the next update)
+        self.nh: Vec3 = ZERO3
+        rates = cfg.link.stream_rates
+        pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
+        K1, K2 = vec3(o.K1), vec3(o.K2)
+        axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
+        self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
+        self.tolerance = tuple(0.01 * v for v in vec3(cfg.actuation.limits))[:2]
+        self.window = cc.uncertainty_s
+        self.v: tuple[float, float] = (0.0, 0.0)
+        self.paused = False
+        self._avg = (0.0, 0.0)  # the averaged innovation (north, east) [m]
+        self._mean = (0.0, 0.0)  # V_hat's running mean and mean square deviation (the uncertainty)
+        self._var = 0.0
+        self._last_xy: tuple[float, float] | None = None  # the last position fix's
+        self._since = 0.0  # time since it [s] (the integral's step)
+        self._held = 0.0  # time its observer ran on it held [s]
+
+    @classmethod
+    def from_config(cls, cfg: LawSections, model: VesselModel) -> CurrentEstimator | None:
+        return cls(cfg, model) if cfg.controller.current.enabled else None
+
+    # ------------------------------------------------------------------ the model's current term
+    def relative(self, c: float, s: float, nu: Vec3) -> Vec3:
+        """nu - J(psi)^T [V_hat, 0]: the velocity through the water."""
+        vn, ve = self.v
+        return nu[0] - (c * vn + s * ve), nu[1] - (-s * vn + c * ve), nu[2]
+
+    def accel(self, c: float, s: float, nu: Vec3) -> Vec3:
+        """f_c = f0(nu - J^T V_hat) - f0(nu): what the current adds to the model's acceleration."""
+        if self.v == (0.0, 0.0):
+            return ZERO3
+        a = self._accel(*self.relative(c, s, nu), 0.0, 0.0, 0.0)
+        b = self._accel(nu[0], nu[1], nu[2], 0.0, 0.0, 0.0)
+        return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+    # ------------------------------------------------------------------ the estimate
+    def learning(self, tau_cmd: Vec3, tau_applied: Vec3) -> bool:
+        """This tick updates the estimate: not paused, and (``saturation: freeze``) surge and sway
+        applied within 1 % of their limits of the command."""
+        if self.paused:
+            return False
+        if not self.freeze:
+            return True
+        tx, ty = self.tolerance
+        return abs(tau_applied[0] - tau_cmd[0]) <= tx and abs(tau_applied[1] - tau_cmd[1]) <= ty
+
+    def restart(self) -> None:
+        """Its observer starts again at the next update (after a hold); V_hat is kept."""
+        self.eh = None
+
+    def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool) -> None:
+        """Once a control tick (dt) with the measured eta and the wrench applied over it: its observer
+        advanced (``substeps`` Euler steps; started at eta and the controller's nu_hat); on a new
+        position fix (the measured x, y changed: between fixes the held one lags the prediction by
+        the distance travelled, an along-track bias) one step of the averaged innovation and,
+        ``learn``, of V_hat_dot = k_c g eta_tilde_c over the time since the last fix, at the tick's
+        innovation; then the uncertainty's running statistics."""
+        if self.eh is None:
+            self.eh, self.nh = eta, nu_hat
+        eh, nh, gains = self.eh, self.nh, self.gains
+        self._since += dt
+        xy = (eta[0], eta[1])
+        fresh = xy != self._last_xy
+        first = innovation(eta, eh)
+        if fresh:
+            self._last_xy = xy
+            self._fix(first, learn)
+        # the position corrects its observer at a new fix only, weighted by the ticks since the last
+        # one (a held fix pulling it back every tick would leave it behind along the track)
+        w = round(self._held / dt) + 1 if fresh else 0
+        self._held = 0.0 if fresh else self._held + dt
+        m_tau = self.model.solve_M(*tau_applied)
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        h = dt / self.substeps
+        for k in range(self.substeps):
+            ex, ey, epsi = first if k == 0 else innovation(eta, eh)
+            f = self._accel(*self.relative(c, s, nh), 0.0, 0.0, 0.0)
+            eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
+        if all(map(math.isfinite, (*eh, *nh))):
+            self.eh, self.nh = eh, nh
+        else:
+            self.eh = None
+        self._stats(dt)
+
+    def _fix(self, eta_tilde: Vec3, learn: bool) -> None:
+        """A new fix with this innovation: the average and, ``learn``, the integral."""
+        h, self._since = self._since, 0.0
+        en, ee = eta_tilde[0], eta_tilde[1]
+        a = min(h / self.tf, 1.0)
+        an, ae = self._avg
+        an, ae = an + a * (en - an), ae + a * (ee - ae)
+        self._avg = (an, ae)
+        g = dead_zone(math.hypot(an, ae), self.floor) if learn else 0.0
+        if g == 0.0:
+            return
+        k = min(h, 1.0) * self.gain * g  # (a fix after a long gap: not one long Euler step)
+        vn, ve = self.v[0] + k * en, self.v[1] + k * ee
+        speed = math.hypot(vn, ve)
+        if speed > self.bound:
+            vn, ve = vn * self.bound / speed, ve * self.bound / speed
+        if math.isfinite(vn) and math.isfinite(ve):
+            self.v = (vn, ve)
+
+    def _stats(self, dt: float) -> None:
+        """The uncertainty's running statistics, once a control tick."""
+        a = min(dt / self.window, 1.0)
+        mn, me = self._mean
+        dn, de = self.v[0] - mn, self.v[1] - me
+        self._mean = (mn + a * dn, me + a * de)
+        self._var += a * ((1.0 - a) * (dn * dn + de * de) - self._var)
+
+    @property
+    def uncertainty(self) -> float:
+        """The RMS wander of V_hat about its running mean over ``uncertainty_s`` [m/s]."""
+        return math.sqrt(max(self._var, 0.0))
+
+    def report(self) -> tuple[float, float, float]:
+        """(north, east, uncertainty) [m/s], for the tick's record (``/current``)."""
+        return self.v[0], self.v[1], self.uncertainty
