@@ -31,6 +31,9 @@ controller:
   adaptation: robust
   # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
   start_ramp: true
+  # The earth-frame current estimate (docs/control_law.md, "The water current").
+  current:
+    enabled: true
 trajectory:
   kind: circle
   radius: 5

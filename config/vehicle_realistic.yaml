@@ -64,6 +64,9 @@ controller:
   adaptation: robust
   # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
   start_ramp: true
+  # The earth-frame current estimate (docs/control_law.md, "The water current").
+  current:
+    enabled: true
   # dsc (no compensation, no fractional terms): the uncompensated filter lag costs ~0.5 m at the
   # paper's k1 = 1; k1 = 3, k2 = 5 (yaw 3, 10) brings it back to a few cm with 2 % saturated ticks.
   dsc:

@@ -41,6 +41,7 @@ class Code(StrEnum):
     TRACKING = "tracking"  # start-up is over: the control loop runs
     STOPPING = "stopping"  # the graceful stop began
     VELOCITY_SOURCE = "velocity_source"  # the velocity the law uses changed (observer.velocity_source)
+    CURRENT = "current"  # the current estimate moved by more than controller.current.report_* since the last line
     STATUSTEXT = "statustext"  # a STATUSTEXT from the vehicle (name "vehicle")
     STARTUP = "startup"  # a start-up step's report (the vehicle, preflight, readiness, the model, origin)
     DEFAULT_MODEL = "default_model"  # the controller model is the built-in paper vessel

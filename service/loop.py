@@ -45,6 +45,7 @@ from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
 from auvftc.service.codes import Code
+from auvftc.service.core import current
 from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.tracking import TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Transition
@@ -158,6 +159,7 @@ class ControlLoop:
         self._wake: asyncio.Event | None = None
         self._started: Callable[[], None] | None = None  # run's "after the first tick" call
         self._path_next_ns = 0  # when /reference_path is next written
+        self.current_reported = (0.0, 0.0)  # the current estimate of the last /log line about it
 
     def _record_path(self, t: float, now: int) -> None:
         """``/reference_path`` (the mission around now, for Foxglove's 3D panel) once a second."""
@@ -196,6 +198,8 @@ class ControlLoop:
             self._transition(dec.transition)
         if out is not None and self.velocity is not None and dec.track and out.velocity != self.velocity_used:
             self._velocity_note(now, out.velocity)
+        if out is not None and out.current is not None and dec.track:
+            self._current_note(out.current)
         if dec.send or self.lockstep:  # lockstep: the plant steps on an answer, so a stop answers neutral
             tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0
             self.last_setpoint = manual_control(stick, self.target, tag)
@@ -287,6 +291,15 @@ class ControlLoop:
             self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning",
                                                                 code=Code.VELOCITY_SOURCE))
         self.velocity_used = used
+
+    def _current_note(self, est: tuple[float, float, float]) -> None:
+        """``/log`` (and stderr): the current estimate moved by more than ``controller.current.report_*``
+        since the last line (code current)."""
+        cc = self.cfg.controller.current
+        if self.event is not None and current.moved(self.current_reported, est[:2], cc.report_speed_mps,
+                                                    cc.report_direction_deg):
+            self.current_reported = (est[0], est[1])
+            self.event(Code.CURRENT, current.describe(*est), "info")
 
     def _stamp_time(self, ms: int, recv: int, now: int | None) -> float | None:
         """When a sample stamped ``ms`` (received at ``recv``) was taken on our clock, never after

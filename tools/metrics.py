@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.core.frames import wrap
-from auvftc.tools.logs.logread import LogError, Scan
+from auvftc.tools.logs.logread import LogError, Scan, series
 from auvftc.tools.logs.runseries import BODY, NED, WRENCH, run_series
 
 STEADY_FROM_S = 20.0
@@ -137,7 +137,25 @@ def summarize(scan_: Scan, steady_from_s: float | None = None) -> dict[str, Any]
         compute_us=loop["compute_us"] if has_loop else None,
         missed=loop["missed"] if has_loop else None, failsafe_events=rs.failsafe, error_source=rs.e_source)
     m["tau_limits"] = tau_limits(rs, (scan_.config() or {}).get("actuation", {}).get("saturation"))
+    cur = series(scan_, "/current")
+    if len(cur["log_time_ns"]):  # (absent without controller.current)
+        m["current"] = current_summary(cur, steady_from_s)
     return m
+
+
+def current_summary(cur: dict[str, np.ndarray], steady_from_s: float) -> dict[str, Any]:
+    """``/current`` in brief: the last estimate, the mean over the steady window (speed and where it
+    flows to, of the mean vector), the largest speed."""
+    def vec(n: float, e: float) -> dict[str, float]:
+        return {"speed_mps": round(float(np.hypot(n, e)), 4),
+                "direction_deg": round(float(np.degrees(np.arctan2(e, n))) % 360.0, 1)}
+
+    n, e, unc, t = (np.asarray(cur[k], dtype=float) for k in ("north", "east", "uncertainty", "t"))
+    win = t >= t[0] + steady_from_s
+    out = {"last": {**vec(n[-1], e[-1]), "uncertainty_mps": round(float(unc[-1]), 4)},
+           "max_speed_mps": round(float(np.nanmax(np.hypot(n, e))), 4)}
+    out["steady_mean"] = vec(np.nanmean(n[win]), np.nanmean(e[win])) if win.any() else None
+    return out
 
 
 def tau_limits(rs: Any, saturation: bool | None) -> dict[str, float | None] | None:

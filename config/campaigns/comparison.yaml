@@ -2,7 +2,7 @@
 # shorter runs (each scenario's own vehicle, sensors and disturbance), no perturbation draws; the
 # noise seeds differ per seed index and are common to the controllers. Gains: every controller's
 # tuned by `auvftc tune` with the same budget (tune: and gains: below) on every scenario but
-# bluerov2, which keeps its own preset for everyone.
+# bluerov2 and the current scenarios built on it, which keep its own preset for everyone.
 #   auvftc campaign config/campaigns/comparison.yaml --controllers paper,dsc,pid --seeds 3 --workers 2 \
 #       --out runs/comparison_tuned --report docs/comparison.md
 # The same with each scenario's own (preset) gains, docs/comparison_presets.md:
@@ -31,6 +31,19 @@ scenarios:
   - name: bluerov2
     config: ../scenarios/bluerov2.yaml
     set: {simulation.duration_s: 90, simulation.steady_from_s: 20}
+  # currents on curved paths (bluerov2's vehicle and gains; docs/control_law.md, "The water current")
+  - name: bluerov2_current
+    config: ../scenarios/bluerov2_current.yaml
+    set: {simulation.duration_s: 90, simulation.steady_from_s: 20}
+  - name: current_step
+    config: ../scenarios/current_step.yaml
+    set: {simulation.duration_s: 120, simulation.steady_from_s: 20}      # the step at 60 s inside the window
+  - name: current_turning
+    config: ../scenarios/current_turning.yaml
+    set: {simulation.duration_s: 300, simulation.steady_from_s: 20}     # the first 45 deg of the turn
+  - name: lawnmower_current
+    config: ../scenarios/lawnmower_current.yaml
+    set: {simulation.duration_s: 250, simulation.steady_from_s: 20}     # the whole survey
 controllers: [paper, dsc, pid]
 seeds: 3
 draws: 1

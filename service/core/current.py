@@ -197,3 +197,22 @@ class CurrentEstimator:
     def report(self) -> tuple[float, float, float]:
         """(north, east, uncertainty) [m/s], for the tick's record (``/current``)."""
         return self.v[0], self.v[1], self.uncertainty
+
+
+def moved(last: tuple[float, float], now: tuple[float, float], speed_mps: float, direction_deg: float) -> bool:
+    """The estimate ``now`` (north, east [m/s]) is worth a new line against the ``last`` reported: its
+    speed changed by more than ``speed_mps``, or, while faster than that, its direction by more than
+    ``direction_deg`` (``controller.current.report_*``)."""
+    s0, s1 = math.hypot(*last), math.hypot(*now)
+    if abs(s1 - s0) > speed_mps:
+        return True
+    if s1 <= speed_mps or s0 <= speed_mps:
+        return False
+    turn = math.degrees(math.atan2(last[0] * now[1] - last[1] * now[0], last[0] * now[0] + last[1] * now[1]))
+    return abs(turn) > direction_deg
+
+
+def describe(north: float, east: float, uncertainty: float) -> str:
+    """The estimate in words, for the operator's log line."""
+    return (f"current {math.hypot(north, east):.2f} m/s to {math.degrees(math.atan2(east, north)) % 360.0:.0f} deg "
+            f"+-{uncertainty:.2f} m/s")

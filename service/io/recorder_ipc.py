@@ -24,7 +24,7 @@ _LEN = struct.Struct("<I")
 # the TickOutput fields ``topics.tick_messages`` reads, handed over as plain lists
 _TICK_FIELDS = ("t", "eta", "eta_d", "eta_d_dot", "e", "eta_hat", "nu_hat", "alpha1", "x2c", "x2c_dot",
                 "xi1", "xi2", "z1", "z2", "tau_cmd", "tau", "saturated", "theta_norm", "hold", "finite",
-                "controller", "e_true")
+                "controller", "e_true", "current")
 _TICK_VECTORS = operator.attrgetter(*_TICK_FIELDS[1:16])
 
 
@@ -67,10 +67,11 @@ def unframe(buf: bytearray) -> list[Any]:
 
 def tick_fields(tick: Any) -> tuple[Any, ...]:
     """A TickOutput as a tuple of plain values (order: ``_TICK_FIELDS``; ~3 us)."""
-    e_true = getattr(tick, "e_true", None)
+    e_true, current = getattr(tick, "e_true", None), getattr(tick, "current", None)
     vectors = [v.tolist() if type(v) is np.ndarray else plain(v) for v in _TICK_VECTORS(tick)]
     return (float(tick.t), *vectors, bool(tick.saturated), float(tick.theta_norm), bool(tick.hold),
-            bool(getattr(tick, "finite", True)), str(tick.controller), None if e_true is None else plain(e_true))
+            bool(getattr(tick, "finite", True)), str(tick.controller), None if e_true is None else plain(e_true),
+            None if current is None else tuple(map(float, current)))
 
 
 def tick_from_fields(fields: tuple[Any, ...]) -> SimpleNamespace:

@@ -137,6 +137,16 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         saturated=_BOOL)),
     ("/nn", "auvftc.NN", _t("RBF network and controller state", theta_norm=_NUM, hold=_BOOL,
                             finite=_BOOL, controller=_STR)),
+    ("/current", "auvftc.Current", _t(
+        "the estimated water current (controller.current), earth frame: where it flows to; every tick "
+        "while the estimate is on",
+        north={"type": ["number", "null"], "description": "north component [m/s]"},
+        east={"type": ["number", "null"], "description": "east component [m/s]"},
+        speed={"type": ["number", "null"], "description": "[m/s]"},
+        direction_deg={"type": ["number", "null"], "description": "where it flows to, from north clockwise, "
+                                                                  "0..360 [deg]"},
+        uncertainty={"type": ["number", "null"], "description": "the RMS wander of the estimate about its running "
+                                                                "mean (controller.current.uncertainty_s) [m/s]"})),
     ("/loop", "auvftc.Loop", _obj(
         "control loop timing",
         tick=_INT, t_sched_ns=_INT,
@@ -240,9 +250,15 @@ def yaw_quaternion(psi: float) -> dict[str, float | None]:
     return {"x": 0.0, "y": 0.0, "z": _f(math.sin(half)), "w": _f(math.cos(half))}
 
 
-# the topics of one control tick, as tick_messages writes them
+# the topics of one control tick, as tick_messages writes them (and /current with the estimate on)
 TICK_TOPICS = ("/pose", "/pose_foxglove", "/reference", "/observer", "/command_filter", "/compensation",
                "/tracking_error", "/tau", "/nn")
+
+
+def current_message(t: float, north: float, east: float, uncertainty: float) -> dict[str, Any]:
+    """``/current``: the estimate (north, east [m/s]) as components, speed and direction."""
+    return {"t": float(t), "north": _f(north), "east": _f(east), "speed": _f(math.hypot(north, east)),
+            "direction_deg": _f(math.degrees(math.atan2(east, north)) % 360.0), "uncertainty": _f(uncertainty)}
 
 
 def tick_messages(tick: TickOutput, t_ns: int | None = None,
@@ -258,6 +274,8 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
         t_ns = round(t * 1e9)
     pose = _named(_NED_K, tick.eta)
     x, y, psi = pose["x"], pose["y"], pose["psi"]
+    current = getattr(tick, "current", None)
+    extra = [] if current is None else [("/current", current_message(t, *current))]
     return [
         ("/pose", {"t": t, **pose}),
         ("/pose_foxglove", {
@@ -283,6 +301,7 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
         ("/nn", {"t": t, "theta_norm": _f(tick.theta_norm), "hold": bool(tick.hold),
                  "finite": bool(getattr(tick, "finite", True)),
                  "controller": str(tick.controller)}),
+        *extra,
     ]
 
 

@@ -18,7 +18,7 @@ from helpers import pure_plant
 
 from auvftc import config, jit
 from auvftc.missions.offline import run
-from auvftc.schema import ThrustCurve, ThrustersConfig
+from auvftc.schema import CurrentKeyframe, ThrustCurve, ThrustersConfig
 from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.sim_bridge import kernel
 from auvftc.sim_bridge.vehicle import PlantThrusters, SimulatedVehicle
@@ -26,9 +26,13 @@ from auvftc.sim_bridge.vehicle import PlantThrusters, SimulatedVehicle
 ROOT = Path(__file__).resolve().parents[2]
 needs_numba = pytest.mark.skipif(not jit.ENABLED, reason=f"the accelerator is {jit.status()}")
 
-# every disturbance, thruster lag and limits, sway-yaw coupled inertia, a varying current
+# every disturbance, thruster lag and limits, sway-yaw coupled inertia, a varying current on a schedule
+# (turning, then a step)
 BUSY = {"disturbance.random_std": (3.0, 2.0, 0.5), "disturbance.sine_amplitude": (2.0, 1.0, 0.3),
         "disturbance.current_variation": 0.1, "disturbance.current_ned": (0.2, -0.1),
+        "disturbance.current_schedule": (CurrentKeyframe(2.0, 0.1, 0.0), CurrentKeyframe(12.0, 0.3, 120.0),
+                                         CurrentKeyframe(12.0, 0.05, 120.0)),
+        "disturbance.current_down_mps": 0.05,
         "plant.thruster_lag_s": 0.05, "plant.thrust_limits": (40.0, 40.0, 8.0), "plant.m23": 1.5,
         "plant.m32": 0.7, "plant.Yr": 0.4, "plant.Nv": -0.3}
 # and in 4-DOF: heave with linear and quadratic drag and buoyancy, a floor within reach (the heave

@@ -156,6 +156,13 @@ def _summary_text(m: dict[str, Any]) -> str:
                      f"p99={_fmt(lp['lateness_ms']['p99'])} max={_fmt(lp['lateness_ms']['max'])}"
                      f"  compute_us p50={_fmt(lp['compute_us']['p50'])} "
                      f"p99={_fmt(lp['compute_us']['p99'])}  missed={lp['missed_deadlines']}")
+    if m.get("current"):
+        c = m["current"]
+        mean = c["steady_mean"]
+        lines.append(f"current         last {c['last']['speed_mps']:.3f} m/s to {c['last']['direction_deg']:.0f} deg "
+                     f"+-{c['last']['uncertainty_mps']:.3f}"
+                     + (f", steady mean {mean['speed_mps']:.3f} m/s to {mean['direction_deg']:.0f} deg" if mean else "")
+                     + f", max {c['max_speed_mps']:.3f} m/s")
     fs = m["failsafe_events"]
     lines.append(f"failsafe events {fs['count']}")
     lines += [f"  {ev['t_s']:8.2f} s  {ev['from']} -> {ev['to']}: {ev['reason']}"

@@ -143,7 +143,7 @@ def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, 
 
 
 RUN_TOPICS = {"/tracking_error", "/pose", "/reference", "/tau", "/observer", "/truth", "/loop",
-              "/failsafe", "/origin", "/relocation"}
+              "/failsafe", "/origin", "/relocation", "/current"}
 
 
 def ticks(scan_: Scan) -> dict[str, np.ndarray]:
