@@ -167,9 +167,9 @@ def plant_datagram(bridge: Any, data: bytes, peer: tuple[str, int] = PLANT_PEER)
     return out
 
 
-def example_tick(t: float) -> Any:
+def example_tick(t: float, current: tuple[float, float, float] | None = None) -> Any:
     """A plausible control tick on a 5 m circle, with every field the recorder writes (recorder
-    and log-tool tests; not a controller)."""
+    and log-tool tests; not a controller); ``current``: the estimate (north, east, uncertainty)."""
     from types import SimpleNamespace
 
     from auvftc.service.core.frames import wrap
@@ -185,7 +185,7 @@ def example_tick(t: float) -> Any:
         t=t, eta=eta, eta_d=eta_d, eta_d_dot=np.array([-0.5 * s, 0.5 * c, 0.1]), e=e,
         eta_hat=eta_d + e, nu_hat=v3, alpha1=v3, x2c=v3, x2c_dot=v3 * 0.1, xi1=e * 0.1,
         xi2=v3 * 0.01, z1=e, z2=v3 * 0.02, tau_cmd=tau, tau=tau, saturated=False,
-        theta_norm=1.5, hold=False, controller="paper")
+        theta_norm=1.5, hold=False, controller="paper", current=current)
 
 
 def pure_plant(monkeypatch: Any) -> None:

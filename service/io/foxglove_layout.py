@@ -4,8 +4,9 @@ Panels: a 3D view from above (the vehicle's pose ``/pose_foxglove`` as an arrow 
 path ``/reference_path``, in the ``ned`` frame under ``map``: ``/tf``), the tracking error
 (``/tracking_error``: measured; ``.true`` where the log has it, offline runs), the forces
 (``/tau`` applied and commanded), the failsafe state (``/failsafe.to`` at each transition,
-``/setpoint.tracking``: the controller's output sent, ``/nn.hold``) and the service's log
-(``/log``). The live view and the file carry the same topics and schemas, so the one layout
+``/setpoint.tracking``: the controller's output sent, ``/nn.hold``), the estimated water current
+(``/current``: speed, north and east, uncertainty; runs with ``controller.current``) and the
+service's log (``/log``). The live view and the file carry the same topics and schemas, so the one layout
 works on both.
 
 Made with the Foxglove SDK's own layout model (``foxglove.layouts``, the ``live`` extra)::
@@ -55,12 +56,17 @@ def layout() -> Any:
                                          timestamp_method="receiveTime"),
                fl.StateTransitionsSeries(value="/nn.hold", label="controller held", timestamp_method="receiveTime")],
         is_synced=True, show_legend=True))
+    water = plot("estimated current [m/s] (controller.current)",
+                 [("/current.speed", "speed", None), ("/current.north", "north", "dashed"),
+                  ("/current.east", "east", "dashed"), ("/current.uncertainty", "uncertainty", "dotted")])
     log = fl.LogPanel(title="service log", config=fl.LogConfig(topic_to_render="/log"))
     column = fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=2, content=error), fl.SplitItem(proportion=2, content=forces),
         fl.SplitItem(proportion=1, content=failsafe), fl.SplitItem(proportion=1, content=log)])
+    left = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(proportion=3, content=three_d), fl.SplitItem(proportion=1, content=water)])
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=1, content=three_d), fl.SplitItem(proportion=1, content=column)]))
+        fl.SplitItem(proportion=1, content=left), fl.SplitItem(proportion=1, content=column)]))
 
 
 def main() -> int:

@@ -52,6 +52,7 @@ def _record_everything(rec: Recorder, ticks: int = 60) -> None:
         TimeEstimate(T0, -1.5e9, 12.0, 2.5e6, "timesync", 8), 5_000_000))
     rec.write("/log", T0, topics.log_message(T0, "started", "info"))
     rec.write("/reference_path", T0, topics.reference_path_message(T0, [(0.0, 0.0), (0.5, 0.1)]))
+    rec.write("/current", T0, topics.current_message(0.0, -0.14, -0.14, 0.01))
     rec.write_raw("in", T0, hb, 0, 1, 1, name="HEARTBEAT")
 
 
@@ -294,7 +295,7 @@ def test_flushed_data_is_readable_before_close(tmp_path: Path) -> None:
 
 def test_bench_recorder_reports_figures() -> None:
     b = bench_recorder(config.load(config.preset_dir() / "default.yaml"), ticks=100)
-    assert b["messages"] == 100 * 10 and b["dropped"] == 0
+    assert b["messages"] == 100 * 11 and b["dropped"] == 0  # 10 a tick and /current (the preset's estimate)
     assert b["caller_us_per_tick"] > 0 and b["mb_per_hour"] > 0
 
 

@@ -1,0 +1,168 @@
+"""The earth-frame current estimate (controller.current, service/core/current.py): against the
+plant's truth after a step and under a turning current, the baselines' estimate, what the operator
+sees (/current in the MCAP, `auvftc log summary`, the /log line's rule), the plant's schedule, and
+which presets fly it."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from auvftc import config
+from auvftc.missions.offline import run
+from auvftc.schema import CurrentKeyframe
+from auvftc.service.core import current
+from auvftc.sim_bridge import kernel
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ROOT / "config" / "scenarios"
+SPEED_TOL, DIR_TOL = 0.03, 10.0  # the issue's: within 0.03 m/s and 10 deg of the truth 30 s after a change
+
+
+def _errors(res, t0: float, t1: float) -> tuple[float, float]:
+    """The largest speed [m/s] and direction [deg] error of the estimate against the plant's current
+    over [t0, t1)."""
+    w = (res.t >= t0) & (res.t < t1)
+    est, true = res.current[w], res.current_true[w]
+    speed = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
+    d = np.degrees(np.arctan2(est[:, 1], est[:, 0]) - np.arctan2(true[:, 1], true[:, 0]))
+    return float(speed.max()), float(np.abs((d + 180.0) % 360.0 - 180.0).max())
+
+
+def test_the_estimate_meets_the_truth_30_s_after_a_step():
+    """current_step: still water, then 0.3 m/s at 60 s. Before: no current worth a line; from 30 s
+    after the step on, within 0.03 m/s and 10 deg of the plant's current, and the tracking error
+    back to what it was before the step."""
+    res = run(config.load(SCENARIOS / "current_step.yaml"))
+    before = (res.t >= 30) & (res.t < 60)
+    assert np.hypot(res.current[before, 0], res.current[before, 1]).max() < 0.03
+    speed, direction = _errors(res, 90.0, 150.0)
+    assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+    err = np.hypot(res.e[:, 0], res.e[:, 1])
+    pre = np.sqrt(np.mean(err[(res.t >= 20) & (res.t < 60)] ** 2))
+    post = np.sqrt(np.mean(err[res.t >= 80] ** 2))
+    assert post <= 1.2 * pre, (pre, post)
+    assert res.current[:, 2].max() > 0.05 > res.current[-1, 2]  # the uncertainty rose with the step and fell
+
+
+def test_the_estimate_follows_a_turning_current():
+    """current_turning's first 150 s (the direction turns 0.15 deg/s): from 30 s on the estimate stays
+    within 0.03 m/s and 10 deg of the plant's current at every tick."""
+    cfg = config.replace(config.load(SCENARIOS / "current_turning.yaml"), **{"simulation.duration_s": 150.0})
+    speed, direction = _errors(run(cfg), 30.0, 150.0)
+    assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+
+
+@pytest.mark.parametrize("kind", ["pid", "dsc"])
+def test_the_baselines_get_the_same_estimate(kind):
+    """bluerov2_current with the baselines: the same estimate, and it pays: the circle in the current
+    tracks better with it than without it."""
+    cfg = config.replace(config.load(SCENARIOS / "bluerov2_current.yaml"),
+                         **{"controller.kind": kind, "simulation.duration_s": 60.0})
+    on = run(cfg)
+    speed, direction = _errors(on, 30.0, 60.0)
+    assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+    off = run(config.replace(cfg, **{"controller.current.enabled": False}))
+    assert off.current is None
+    pos = [math.hypot(r.metrics["rmse_steady"]["x"], r.metrics["rmse_steady"]["y"]) for r in (on, off)]
+    assert pos[0] < pos[1], pos
+
+
+def test_the_estimate_is_bounded_and_frozen_while_saturated():
+    """max_speed_mps bounds it; a 1.5 m/s current (beyond what the thrusters hold: saturated) leaves
+    it at or below the bound; with saturation: freeze it does not grow while every tick saturates."""
+    cfg = config.replace(config.load(SCENARIOS / "bluerov2_current.yaml"),
+                         **{"disturbance.current_ned": (1.5, 0.0), "controller.current.max_speed_mps": 0.4,
+                            "simulation.duration_s": 30.0})
+    res = run(cfg)
+    assert np.hypot(res.current[:, 0], res.current[:, 1]).max() <= 0.4 + 1e-9
+    # surge or sway applied off its command by more than 1 % of its limit (a tick records the estimate
+    # it started with: tick k's update shows at k + 1)
+    limits = np.array(cfg.actuation.limits[:2])
+    sat = (np.abs(res.tau[:, :2] - res.tau_cmd[:, :2]) > 0.01 * limits).any(axis=1)
+    assert sat.mean() > 0.3  # the thrusters cannot hold it
+    k = np.flatnonzero(sat[:-1])
+    assert np.hypot(*(res.current[k + 1, :2] - res.current[k, :2]).T).max() == 0.0
+    free = np.flatnonzero(~sat[:-1])
+    assert np.hypot(*(res.current[free + 1, :2] - res.current[free, :2]).T).max() > 0.0
+
+
+def test_the_run_writes_current_and_the_summary_reports_it(tmp_path):
+    """`auvftc simulate --out` records /current every tick (speed, direction, uncertainty), and
+    `auvftc log summary --json` reads it back: the estimate ends at the plant's 0.2 m/s to 225 deg."""
+    log = tmp_path / "run.mcap"
+    sim = subprocess.run([sys.executable, "-m", "auvftc", "simulate", "--config",
+                          str(SCENARIOS / "bluerov2_current.yaml"), "--duration", "60", "--out", str(log), "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert sim.returncode == 0, sim.stderr
+    with log.open("rb") as f:
+        msgs = [json.loads(m.data) for _, ch, m in make_reader(f).iter_messages(topics=["/current"])]
+    assert len(msgs) == 60 * 50
+    last = msgs[-1]
+    assert set(last) == {"t", "north", "east", "speed", "direction_deg", "uncertainty"}
+    assert last["speed"] == pytest.approx(math.hypot(last["north"], last["east"]))
+    out = subprocess.run([sys.executable, "-m", "auvftc", "log", "summary", str(log), "--json"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    c = json.loads(out.stdout)["current"]
+    assert c["last"]["speed_mps"] == pytest.approx(0.2, abs=SPEED_TOL)
+    assert c["last"]["direction_deg"] == pytest.approx(225.0, abs=DIR_TOL)
+    assert c["steady_mean"]["speed_mps"] == pytest.approx(0.2, abs=SPEED_TOL)
+
+
+def test_the_log_line_rule():
+    """A line when the speed moved by more than report_speed_mps, or (both faster than it) the
+    direction by more than report_direction_deg; not for the wander of a weak estimate."""
+    assert not current.moved((0.0, 0.0), (0.04, 0.0), 0.05, 20.0)
+    assert current.moved((0.0, 0.0), (0.06, 0.0), 0.05, 20.0)
+    assert not current.moved((0.2, 0.0), (0.2 * math.cos(0.3), 0.2 * math.sin(0.3)), 0.05, 20.0)  # 17 deg
+    assert current.moved((0.2, 0.0), (0.2 * math.cos(0.4), -0.2 * math.sin(0.4)), 0.05, 20.0)  # 23 deg
+    assert not current.moved((0.03, 0.0), (0.0, 0.03), 0.05, 20.0)  # 90 deg, but below the speed
+    assert current.describe(-0.1414, -0.1414, 0.01) == "current 0.20 m/s to 225 deg +-0.01 m/s"
+
+
+def test_the_plant_schedule():
+    """Keyframes: the first before it, linear speed and direction between, a step at equal times,
+    the last after it; the sinusoidal variation along the current direction."""
+    sched = [v for k in (CurrentKeyframe(10.0, 0.2, 0.0), CurrentKeyframe(20.0, 0.2, 90.0),
+                         CurrentKeyframe(30.0, 0.2, 90.0), CurrentKeyframe(30.0, 0.5, 90.0))
+             for v in (k.t_s, k.speed_mps, math.radians(k.direction_deg))]
+
+    def at(t: float, var: float = 0.0) -> tuple[float, float]:
+        return kernel.current_ned(9.0, 9.0, 1.0, 0.0, var, 40.0, np.array(sched), t)
+
+    assert at(0.0) == pytest.approx((0.2, 0.0))
+    assert at(15.0) == pytest.approx((0.2 * math.cos(math.pi / 4), 0.2 * math.sin(math.pi / 4)))  # turning, not a chord
+    assert at(29.99) == pytest.approx((0.0, 0.2), abs=1e-12)
+    assert at(30.0) == pytest.approx((0.0, 0.5), abs=1e-12)
+    assert at(99.0) == pytest.approx((0.0, 0.5), abs=1e-12)
+    assert at(10.0, 0.1) == pytest.approx((0.2 + 0.1 * math.sin(2 * math.pi * 10 / 40), 0.0))
+    assert kernel.current_ned(0.1, 0.2, 1.0, 0.0, 0.0, 40.0, np.zeros(0), 5.0) == (0.1, 0.2)  # no schedule
+
+
+def test_paper_presets_off_vehicle_presets_and_scenarios_on():
+    for name in ("paper_table3", "paper_example", "sitl_paper"):
+        assert not config.load(ROOT / "config" / f"{name}.yaml").controller.current.enabled, name
+    for path in [*(ROOT / "config" / f"{n}.yaml" for n in ("default", "bluerov2", "bluerov2_naive",
+                                                              "vehicle_realistic")), *SCENARIOS.glob("*.yaml")]:
+        assert config.load(path).controller.current.enabled, path.name
+
+
+def test_the_current_scenarios_say_what_they_claim():
+    s = {n: config.load(SCENARIOS / f"{n}.yaml") for n in ("bluerov2_current", "current_step", "current_turning",
+                                                            "lawnmower_current")}
+    assert math.hypot(*s["bluerov2_current"].disturbance.current_ned) == pytest.approx(0.2, abs=1e-3)
+    step = s["current_step"].disturbance.current_schedule
+    assert [(k.t_s, k.speed_mps) for k in step] == [(60.0, 0.0), (60.0, 0.3)]
+    turn = s["current_turning"].disturbance.current_schedule
+    assert turn[-1].t_s - turn[0].t_s == 600.0 and turn[-1].direction_deg - turn[0].direction_deg == 90.0
+    wp = s["lawnmower_current"].trajectory.waypoints
+    legs = {round(math.degrees(math.atan2(b.y - a.y, b.x - a.x))) % 360 for a, b in zip(wp, wp[1:])}
+    assert legs == {0, 90, 180, 270}  # it heads every way: the current meets it from every side
