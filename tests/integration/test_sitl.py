@@ -179,6 +179,15 @@ def test_lockstep_vehicle_velocity_source_tracks_as_offline(tmp_path):
     assert offline["velocity"]["ticks"] == {"vehicle": 3000}
     for axis in ("x", "y"):
         assert m["rmse_steady"][axis] == pytest.approx(offline["rmse_steady"][axis], rel=0.15)
-    logs = [p["message"] for _, p in logread.scan(m["log"], topics={"/log"}).payloads("/log")]
+    scan = logread.scan(m["log"], topics={"/log", "/current"})
+    lines = [p for _, p in scan.payloads("/log")]
+    logs = [p["message"] for p in lines]
     assert "velocity: the vehicle's report in use (vehicle)" in logs
     assert not any("no fresh vehicle report" in line for line in logs)
+    # the scenario's 0.2 m/s current flowing north: the service estimates it (controller.current), on
+    # /current every tick, and says so on /log (code current) as the estimate grows
+    cur = [p for _, p in scan.payloads("/current")]
+    assert len(cur) == 3000 and cur[-1]["speed"] == pytest.approx(0.2, abs=0.03)
+    assert min(cur[-1]["direction_deg"], 360.0 - cur[-1]["direction_deg"]) < 10.0
+    said = [p["message"] for p in lines if p["code"] == "current"]
+    assert said and said[0].startswith("current 0.0") and said[-1].startswith(("current 0.1", "current 0.2"))
