@@ -18,12 +18,13 @@ class CurrentConfig:
         False, "estimate the water current in the earth frame and feed it to the observer (6) and the law (every "
         "controller); false = the paper")
     gain: float = _f(
-        0.3, "integral gain of the estimate on the observer's earth-frame innovation [m/s per m s]", gt=0, le=10)
+        0.7, "integral gain of the estimate on its observer's earth-frame innovation (averaged over filter_s) "
+        "[m/s per m s]", gt=0, le=10)
     max_speed_mps: float = _f(1.0, "bound of the estimate's speed (radial projection) [m/s]", gt=0, le=5)
     filter_s: float = _f(
-        2.0, "time constant of the innovation average the noise dead zone looks at [s]", gt=0, le=60)
+        2.0, "time constant of the innovation average the estimate integrates [s]", gt=0, le=60)
     dead_zone: float = _f(
-        1.0, "noise-aware estimation: no update while the averaged horizontal innovation is within dead_zone x "
+        3.0, "noise-aware estimation: no update while the averaged horizontal innovation is within dead_zone x "
         "the average the fix noise alone leaves (failsafe.position_noise_m at the position stream's rate), full "
         "rate beyond twice that; 0 = off", ge=0, le=10)
     saturation: Literal["freeze", "off"] = _f(

@@ -14,7 +14,7 @@ and without the NN (so that what the NN learns from the tracking error, which bi
 taken for a current; the NN learns the rest):
 
     eta_c_dot = J nu_c + K1 eta_tilde_c,   nu_c_dot = f0(nu_c - J^T V_hat) + M^-1 tau_applied + K2 J^T eta_tilde_c
-    V_hat_dot = k_c g eta_tilde_c,xy,      |V_hat| <= V_max (radial projection)
+    V_hat_dot = k_c g <eta_tilde_c,xy>,    |V_hat| <= V_max (radial projection)
 
 (eta_tilde_c = eta - eta_c, in the earth frame already): the disturbance-observer form of an
 extended state observer with a constant earth-frame disturbance (Chen, Yang, Guo & Li 2016,
@@ -22,10 +22,11 @@ extended state observer with a constant earth-frame disturbance (Chen, Yang, Guo
 11.3.4, the integral action of the passive observer for slowly varying earth-fixed disturbances).
 A current the model lacks leaves a steady innovation eta_tilde_c = J (f - f_hat) / K2 (in the
 direction the current pushes), which the integral removes. The integral steps on each new
-position fix only, with the innovation at the fix. g is the robust law's awareness
-(adaptation.py): 0 on a tick whose surge or sway saturated (``saturation: freeze``), and a dead
-zone on the averaged innovation (``filter_s``) against the average the fix noise alone leaves
-(:func:`innovation_floor`), rising to 1 at twice it.
+position fix only, on the innovation at the fixes averaged over ``filter_s`` (<.>: integrated raw,
+the fix noise made the estimate wander). g is the robust law's awareness (adaptation.py): 0 on a
+tick whose surge or sway saturated (``saturation: freeze``), and a dead zone on that average
+against the average the fix noise alone leaves (:func:`innovation_floor`) x ``dead_zone``,
+rising to 1 at twice it.
 """
 
 from __future__ import annotations
@@ -133,8 +134,8 @@ class CurrentEstimator:
         advanced (``substeps`` Euler steps; started at eta and the controller's nu_hat); on a new
         position fix (the measured x, y changed: between fixes the held one lags the prediction by
         the distance travelled, an along-track bias) one step of the averaged innovation and,
-        ``learn``, of V_hat_dot = k_c g eta_tilde_c over the time since the last fix, at the tick's
-        innovation; then the uncertainty's running statistics."""
+        ``learn``, of V_hat_dot = k_c g <eta_tilde_c> over the time since the last fix, from the
+        tick's innovation; then the uncertainty's running statistics."""
         if self.eh is None:
             self.eh, self.nh = eta, nu_hat
         eh, nh, gains = self.eh, self.nh, self.gains
@@ -163,7 +164,7 @@ class CurrentEstimator:
         self._stats(dt)
 
     def _fix(self, eta_tilde: Vec3, learn: bool) -> None:
-        """A new fix with this innovation: the average and, ``learn``, the integral."""
+        """A new fix with this innovation: the average and, ``learn``, the integral of the average."""
         h, self._since = self._since, 0.0
         en, ee = eta_tilde[0], eta_tilde[1]
         a = min(h / self.tf, 1.0)
@@ -174,7 +175,7 @@ class CurrentEstimator:
         if g == 0.0:
             return
         k = min(h, 1.0) * self.gain * g  # (a fix after a long gap: not one long Euler step)
-        vn, ve = self.v[0] + k * en, self.v[1] + k * ee
+        vn, ve = self.v[0] + k * an, self.v[1] + k * ae
         speed = math.hypot(vn, ve)
         if speed > self.bound:
             vn, ve = vn * self.bound / speed, ve * self.bound / speed
