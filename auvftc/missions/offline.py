@@ -198,4 +198,9 @@ def format_metrics(m: dict) -> str:
         if m.get(key):
             v = m[key]
             lines.append(f"  {key:<15} X {g(v['x'])} N   Y {g(v['y'])} N   N {g(v['n'])} N m")
+    if m.get("current"):
+        c = m["current"]
+        lines.append(f"  {'current':<15} {g(c['speed_mps'])} m/s to {c['direction_deg']:.0f} deg "
+                     f"+-{g(c['uncertainty_mps'])} (the plant's {g(c['true_speed_mps'])} m/s to "
+                     f"{c['true_direction_deg']:.0f} deg)")
     return "\n".join(lines)
