@@ -95,6 +95,10 @@ class CurrentEstimator:
         self._last_xy: tuple[float, float] | None = None  # the last position fix's
         self._since = 0.0  # time since it [s] (the integral's step)
         self._held = 0.0  # time its observer ran on it held [s]
+        # the measured (x, y) of this tick as the tracking pilot tells it, None when there is none to
+        # trust (coasting, a late or replayed fix: the controller's eta is then a prediction); False:
+        # not told, the controller's eta is the measurement
+        self.fix: tuple[float, float] | None | bool = False
 
     @classmethod
     def from_config(cls, cfg: LawSections, model: VesselModel) -> CurrentEstimator | None:
@@ -140,9 +144,9 @@ class CurrentEstimator:
             self.eh, self.nh = eta, nu_hat
         eh, nh, gains = self.eh, self.nh, self.gains
         self._since += dt
-        xy = (eta[0], eta[1])
-        fresh = xy != self._last_xy
-        first = innovation(eta, eh)
+        xy = (eta[0], eta[1]) if self.fix is False else self.fix
+        fresh = xy is not None and xy != self._last_xy
+        first = innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
         if fresh:
             self._last_xy = xy
             self._fix(first, learn)
@@ -154,7 +158,7 @@ class CurrentEstimator:
         c, s = math.cos(eta[2]), math.sin(eta[2])
         h = dt / self.substeps
         for k in range(self.substeps):
-            ex, ey, epsi = first if k == 0 else innovation(eta, eh)
+            ex, ey, epsi = first if k == 0 else innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
             f = self._accel(*self.relative(c, s, nh), 0.0, 0.0, 0.0)
             eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
         if all(map(math.isfinite, (*eh, *nh))):

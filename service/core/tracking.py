@@ -274,6 +274,10 @@ class TrackingPilot(Pilot):
         if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
             self._rejoin = None
         finite = all(map(math.isfinite, eta.tolist()))
+        cur = self.ctrl.current
+        if cur is not None:  # the fix the current's estimate may learn from: measured, fresh, not coasting
+            fresh = taken is None or t - taken[0] <= self.dt
+            cur.fix = (float(eta[0]), float(eta[1])) if finite and measured and fresh and not coast else None
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
             return self._compensated(t, eta, taken if taken is not None and self._dated else (t, t), coast,
                                      coast_yaw, velocity)
