@@ -59,7 +59,7 @@ def _cross_checks(cfg: Config, probs: Problems) -> None:
     if c.rate_hz > cfg.plant.rate_hz:
         probs.add_cross(("controller.rate_hz", "plant.rate_hz"),
                         f"expected <= plant.rate_hz ({cfg.plant.rate_hz:g}), got {c.rate_hz:g}")
-    for name in ("u_grid", "v_grid", "r_grid"):
+    for name in ("u_grid", "v_grid", "r_grid", "w_grid"):
         lo, hi, n = getattr(cfg.observer.rbf, name)
         if not (hi > lo and n >= 1 and float(n).is_integer()):
             probs.add_cross((f"observer.rbf.{name}",),
@@ -139,6 +139,11 @@ def _check_heave(cfg: Config, probs: Problems) -> None:
             probs.add_cross((*(f"{where}.{k}" for k in missing), where, "dof"),
                             f"missing {', '.join(missing)}: dof 4 needs the heave parameters "
                             f"{', '.join(REQUIRED_HEAVE_KEYS)} in plant and model")
+    levels = cfg.trajectory.depth.levels
+    times = [t for t, _ in levels]
+    if times != sorted(times) or any(t < 0 or z < 0 for t, z in levels):
+        probs.add_cross(("trajectory.depth.levels",),
+                        f"expected (t, depth) pairs with t >= 0 ascending and depth >= 0, got {[list(v) for v in levels]}")
     p = cfg.plant
     deepest = p.floor_depth_m - 0.5 * p.height_m
     if not 0.0 <= p.initial.z <= deepest:

@@ -155,6 +155,7 @@ class ActuationConfig:
     saturation: bool = _f(False, "clip tau to limits (and compensate: the anti-windup of xi2)")
     limits: Vec3 = _f((60.0, 60.0, 15.0), "saturation limits [N, N, N m]", gt=0)
     anti_windup: bool = _f(True, "feed tau_applied - tau_commanded into xi2 when saturating")
+    limit_z: float = _f(50.0, "dof 4: saturation limit of the heave force Z [N]", gt=0)
 
 
 @dataclass(frozen=True)
@@ -163,12 +164,18 @@ class RbfConfig:
     v_grid: Vec3 = _f((-1.0, 1.0, 5.0), "centre grid for v: lo, hi, count")
     r_grid: Vec3 = _f((-1.0, 1.0, 5.0), "centre grid for r: lo, hi, count")
     width: float = _f(0.6, "Gaussian width b", gt=0)
+    w_grid: Vec3 = _f((-1.0, 1.0, 5.0), "dof 4: centre grid of the heave network's input w: lo, hi, count (the "
+                      "width is ``width``)")
+    w_bias: bool = _f(True, "dof 4: the heave network has a constant basis function too (what learns the net "
+                      "buoyancy the model misses)")
 
 
 @dataclass(frozen=True)
 class ObserverConfig:
     K1: Vec3 = _f((10.0, 10.0, 10.0), "position correction gain K1", gt=0)
     K2: Vec3 = _f((50.0, 50.0, 50.0), "velocity correction gain K2", gt=0)
+    K1_z: float = _f(5.0, "dof 4: K1 of the depth", gt=0)
+    K2_z: float = _f(10.0, "dof 4: K2 of the heave velocity", gt=0)
     rbf: RbfConfig = field(default_factory=RbfConfig)
     delay_compensation: bool = _f(
         True, "late pose samples update the observer at the instant they were taken (a replay) and the law acts "
@@ -201,12 +208,17 @@ class PidConfig:
     zeta: Vec3 = _f((1.0, 1.0, 1.0), "closed-loop damping ratio per axis", gt=0)
     integral_ratio: float = _f(0.1, "integral corner as a fraction of wn (0 = no integral)", ge=0)
     integral_limit: Vec3 = _f((20.0, 20.0, 5.0), "anti-windup clamp on the integral term [N, N, N m]", ge=0)
+    wn_z: float = _f(1.0, "dof 4: heave natural frequency [rad/s]", gt=0)
+    zeta_z: float = _f(1.0, "dof 4: heave damping ratio", gt=0)
+    integral_limit_z: float = _f(10.0, "dof 4: heave integral clamp (the buoyancy it may hold) [N]", ge=0)
 
 
 @dataclass(frozen=True)
 class DscConfig:
     k1: Vec3 | None = _f(None, "k1 for the dsc baseline; null = controller.k1", gt=0)
     k2: Vec3 | None = _f(None, "k2 for the dsc baseline; null = controller.k2", gt=0)
+    k1_z: float | None = _f(None, "dof 4: heave k1 for the dsc baseline; null = controller.k1_z", gt=0)
+    k2_z: float | None = _f(None, "dof 4: heave k2 for the dsc baseline; null = controller.k2_z", gt=0)
 
 
 @dataclass(frozen=True)
@@ -252,6 +264,14 @@ class ControllerConfig:
     r: float = _f(0.6, "fractional power r, 0 < r < 1", gt=0, lt=1)
     filter_r1: Vec3 = _f((30.0, 30.0, 30.0), "command filter gain r1 (16)", gt=0)
     filter_r2: Vec3 = _f((30.0, 30.0, 30.0), "command filter gain r2 (17)", gt=0)
+    k1_z: float = _f(1.0, "dof 4: heave k1 (21)", gt=0)
+    k2_z: float = _f(3.0, "dof 4: heave k2 (22)", gt=0)
+    C1_z: float = _f(5.0, "dof 4: heave C1 (19)", gt=0)
+    C2_z: float = _f(5.0, "dof 4: heave C2 (20)", gt=0)
+    s1_z: float = _f(0.3, "dof 4: heave s1 (19), (21)", ge=0)
+    s2_z: float = _f(0.3, "dof 4: heave s2 (20), (22)", ge=0)
+    filter_r1_z: float = _f(30.0, "dof 4: heave command filter r1 (16)", gt=0)
+    filter_r2_z: float = _f(30.0, "dof 4: heave command filter r2 (17)", gt=0)
     filter_kappa: float = _f(1.0, "atan(kappa e) sharpness in (16); 1 = the paper", gt=0)
     gamma: float = _f(30.0, "adaptation gain Gamma (32)", ge=0)
     sigma: float = _f(1.0, "sigma-modification leakage (32)", ge=0)
@@ -287,6 +307,19 @@ class Waypoint:
 
 
 @dataclass(frozen=True)
+class DepthProfileConfig:
+    """dof 4: the reference depth (NED z, down) beside the horizontal path (service/core/trajectory.py)."""
+
+    levels: tuple[Vec2, ...] = _f(
+        (), "(t [s], depth [m]) pairs, t ascending: from mission time t the reference depth moves to depth at "
+        "rate_mps (the first from the vehicle's depth at dive_rate_mps); empty = hold the start depth")
+    rate_mps: float = _f(0.1, "speed of the reference depth between levels [m/s]; 0 = steps", ge=0)
+    dive_rate_mps: float = _f(0.2, "speed of the dive from the start depth to the first level [m/s]", gt=0)
+    surface_at_s: float | None = _f(None, "from this mission time the reference rises to the surface (depth 0) at "
+                                    "dive_rate_mps; null = never", ge=0)
+
+
+@dataclass(frozen=True)
 class TrajectoryConfig:
     kind: Literal["circle", "figure8", "waypoints", "hold"] = _f("circle", "reference shape")
     radius: float = _f(5.0, "circle radius / figure-eight half-width [m]", gt=0)
@@ -296,6 +329,7 @@ class TrajectoryConfig:
     waypoints: tuple[Waypoint, ...] = _f((), "waypoint list (kind: waypoints)")
     relative: bool = _f(False, "start the reference at the vehicle's pose at start")
     offset: Vec2 = _f((0.0, 0.0), "NED offset of the reference origin [m]")
+    depth: DepthProfileConfig = field(default_factory=DepthProfileConfig)
 
 
 @dataclass(frozen=True)
@@ -402,6 +436,12 @@ class FailsafeConfig:
         20.0, "the rejoin ramps only when the vehicle resumed within this distance of the mission; farther it "
         "resumes on the mission's at once [m]", gt=0)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
+    max_depth_m: float | None = _f(
+        None, "dof 4: a pose deeper than this holds the vehicle with an ascending z stick (ascend_stick), not "
+        "neutral; null = no depth limit [m]", gt=0)
+    ascend_stick: float = _f(0.5, "dof 4: the z stick of that ascent, as a fraction of full up stick", gt=0, le=1)
+    depth_noise_m: float = _f(0.01, "dof 4: expected 1-sigma noise of a depth reading (the robust law's heave "
+                              "dead zone) [m]", gt=0)
     require_armed_manual: bool = _f(True, "hold unless the vehicle reports armed and MANUAL (19)")
 
 

@@ -18,6 +18,8 @@ class Code(StrEnum):
     POSE_MISSING = "pose_missing"  # no pose yet
     POSE_STALE = "pose_stale"  # the pose is older than failsafe.pose_timeout_s
     NON_FINITE = "non_finite"  # the controller produced a non-finite value
+    DEPTH_MISSING = "depth_missing"  # dof 4: the pose has no depth (a stale pose)
+    TOO_DEEP = "too_deep"  # dof 4: deeper than failsafe.max_depth_m (held with an ascending z stick)
     HEARTBEAT_LOST = "heartbeat_lost"  # the vehicle's link silent for link.heartbeat_timeout_s
     DISARMED = "disarmed"  # the vehicle is not armed (failsafe.require_armed_manual)
     NOT_MANUAL = "not_manual"  # the vehicle is not in MANUAL (likewise)
@@ -49,7 +51,8 @@ class Code(StrEnum):
 
 
 FAILSAFE_CONDITIONS: tuple[Code, ...] = (
-    Code.POSE_MISSING, Code.POSE_STALE, Code.NON_FINITE, Code.HEARTBEAT_LOST, Code.DISARMED,
+    Code.POSE_MISSING, Code.POSE_STALE, Code.DEPTH_MISSING, Code.TOO_DEEP, Code.NON_FINITE, Code.HEARTBEAT_LOST,
+    Code.DISARMED,
     Code.NOT_MANUAL, Code.OPERATOR_STOP)
 
 

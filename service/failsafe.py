@@ -6,13 +6,16 @@ States:
 ``tracking``  every condition clear: the controller runs and its output is sent.
 ``hold``      a condition is active: neutral setpoints, controller state frozen (``hold=True``:
               no NN adaptation, no integrator growth). Back to ``tracking`` when all clear.
+              With ``too_deep`` active the setpoint is an ascent instead of neutral
+              (``Decision.ascend``: z stick 500 + 500 ``failsafe.ascend_stick``).
 ``stopped``   ``hold`` lasted ``failsafe.stop_timeout_s``: ``failsafe.stop_action`` —
               ``neutral`` (keep sending neutral; resumes when clear, like ``hold``), ``stop``
               (stop sending setpoints) or ``disarm`` (send one disarm command, then neutral).
               ``stop``/``disarm`` are latched until :meth:`Failsafe.reset` (operator resume).
 
 Conditions (``codes.Code``, stable: a transition's ``codes``, and its ``reason`` lists them comma
-separated): ``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), ``non_finite`` (a
+separated): ``pose_missing``, ``pose_stale`` (older than ``failsafe.pose_timeout_s``), with ``dof: 4``
+``depth_missing`` (a pose without depth) and ``too_deep`` (deeper than ``failsafe.max_depth_m``), ``non_finite`` (a
 non-finite controller output; held at least one pose timeout), ``heartbeat_lost`` (the vehicle's
 link silent for ``link.heartbeat_timeout_s``: no HEARTBEAT, nor, while the last HEARTBEAT is at
 most ``link.heartbeat_grace_s`` old, any other message), ``disarmed`` / ``not_manual`` (vehicle not
@@ -39,6 +42,8 @@ class Inputs:
     armed: bool
     manual: bool
     operator_stop: bool = False
+    depth_m: float | None = None  # dof 4: the pose's depth [m, down] (None: none, or 3-DOF)
+    depth_missing: bool = False  # dof 4: the pose has no depth
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,7 @@ class Decision:
     disarm: bool  # send a disarm command now (once, on entering ``stopped`` with disarm)
     reasons: tuple[Code, ...]
     transition: Transition | None = None
+    ascend: bool = False  # too deep: the setpoint is an ascent, not neutral
 
 
 def late_fix(age_ns: int, late_ns: int, yaw_ok: bool, timeout_ns: int, coast_ns: int) -> tuple[bool, bool]:
@@ -90,6 +96,7 @@ class Failsafe:
         self.stop_action = fs.stop_action
         self.heartbeat_timeout_s = cfg.link.heartbeat_timeout_s
         self.require_armed_manual = fs.require_armed_manual
+        self.max_depth_m = fs.max_depth_m
         self.state = WAITING
         self.since_ns: int | None = None  # when the current state was entered
         self._non_finite_ns: int | None = None
@@ -112,6 +119,10 @@ class Failsafe:
             out.append(Code.POSE_MISSING)
         elif inp.pose_age_s > self.pose_timeout_s:
             out.append(Code.POSE_STALE)
+        if inp.depth_missing:
+            out.append(Code.DEPTH_MISSING)
+        if self.max_depth_m is not None and inp.depth_m is not None and inp.depth_m > self.max_depth_m:
+            out.append(Code.TOO_DEEP)
         if self._non_finite_ns is not None and (inp.t_ns - self._non_finite_ns) <= self.pose_timeout_s * 1e9:
             out.append(Code.NON_FINITE)
         if inp.heartbeat_age_s is None or inp.heartbeat_age_s > self.heartbeat_timeout_s:
@@ -139,7 +150,7 @@ class Failsafe:
             self.state, self.since_ns = new, inp.t_ns
             disarm = new == STOPPED and self.stop_action == "disarm"
         send = not (new == STOPPED and self.stop_action == "stop")
-        return Decision(new, new == TRACKING, send, disarm, reasons, transition)
+        return Decision(new, new == TRACKING, send, disarm, reasons, transition, Code.TOO_DEEP in reasons)
 
     def _next(self, state: str, reasons: tuple[Code, ...], t_ns: int) -> str:
         if state == STOPPED:

@@ -28,7 +28,11 @@ The rules, in the order a step applies them:
 5. The pilot ticks once it has started, or when tracking: a hold unless tracking (the observer
    alone, corrected by the fix when it is within the pose timeout and not coasted over); coasting
    only while tracking. A non-finite output is reported to the failsafe (a hold).
-6. The stick: the pilot's while tracking with a finite output, else :data:`NEUTRAL`.
+6. The stick: the pilot's while tracking with a finite output, else :data:`NEUTRAL` (too deep,
+   ``failsafe.max_depth_m``: an ascent, :meth:`ControlStep.ascent`).
+
+With ``dof: 4`` the pilot's eta is (x, y, psi, z), z the pose's depth; a pose without one is a
+stale pose (the failsafe's ``depth_missing``: a hold, dead reckoning on the last depth).
 """
 
 from __future__ import annotations
@@ -135,6 +139,9 @@ class ControlStep:
         self.epoch: int | None = None  # the pose epoch the pilot is anchored on
         self.tracked = False  # the last step tracked
         self.coasting = 0  # ticks run on the prediction
+        self.dof = cfg.dof
+        self._depth = 0.0  # the last depth a pose had (4-DOF)
+        self.ascent = (0, 0, 0, round(500 + 500 * fs.ascend_stick))  # stick x, y, r, z: up
 
     def __call__(self, t: float, now_ns: int, pose: Pose | None, link: Link, *,
                  timing: PoseTiming | None = None, late: Sequence[LateFix] = (),
@@ -158,8 +165,10 @@ class ControlStep:
                 if by_yaw:
                     age_ns = yaw[1]
         relocation = None if pose is None or pose.epoch == self.epoch else self._reanchor(pose)
+        z = None if pose is None or self.dof == 3 else getattr(pose, "z", None)
+        no_depth = pose is not None and self.dof == 4 and z is None
         dec = self.failsafe.update(Inputs(now, None if age_ns is None else (now - age_ns) / 1e9, link.heartbeat_age_s,
-                                          link.armed, link.manual, link.operator_stop))
+                                          link.armed, link.manual, link.operator_stop, z, no_depth))
         out = None
         pilot = self.pilot
         if pose is not None and dec.track:  # out-of-order fixes: the delay line replays from their own ticks
@@ -171,16 +180,20 @@ class ControlStep:
             self.coasting += coast
             gate_yaw = coast and yaw_ok
             eta = (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi)
-            z = getattr(pose, "z", None)  # a pose with depth: eta = (x, y, psi, z)
-            out = pilot.tick(t, eta if z is None else (*eta, z), hold=not dec.track,
-                             coast=coast, coast_yaw=yaw_ok, measured=not coast and now - pose.t_ns <= self.timeout_ns,
+            if self.dof == 4:  # eta = (x, y, psi, z); without a depth, the last one (a hold, not measured)
+                self._depth = self._depth if z is None else z
+                eta = (*eta, self._depth)
+            elif (z := getattr(pose, "z", None)) is not None:  # a 3-DOF pilot that wants the depth (calibrate)
+                eta = (*eta, z)
+            out = pilot.tick(t, eta, hold=not dec.track, coast=coast, coast_yaw=yaw_ok,
+                             measured=not coast and not no_depth and now - pose.t_ns <= self.timeout_ns,
                              taken=None if taken is None else taken(gate_yaw), velocity=velocity)
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         else:
             coast = False
         self.tracked = dec.track
-        stick = out.stick if out is not None and dec.track and out.finite else NEUTRAL
+        stick = out.stick if out is not None and dec.track and out.finite else self.ascent if dec.ascend else NEUTRAL
         return Step(dec, out, stick, coast, relocation)
 
     def _reanchor(self, pose: Pose) -> Relocation | None:

@@ -56,6 +56,8 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     """the metrics (docs/control_law.md) from per-tick arrays (one row per control tick).
 
     ``t`` [s] (N,), ``e`` = [x - xd, y - yd, wrap(psi - psid)] (N, 3), ``tau`` applied (N, 3);
+    4-DOF: (N, 4) each, the depth error z - zd, the heave force and w last (every per-axis result
+    gains ``z``, ``observer_rmse`` ``w``);
     ``nu_hat``/``nu_true`` (N, 3) estimated and true body velocity (rows with NaN skipped;
     None -> ``observer_rmse`` null), scored once the observer's start-up transient is over
     (``t - t[0] >= observer_from_s``, default 10 s). The steady window is
@@ -67,28 +69,30 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     ``"measured"``: the measured pose's; omitted when not given). Non-finite results are null.
     """
     t = np.asarray(t, dtype=float)
-    e = np.array(e, dtype=float).reshape(-1, 3)
-    tau = np.asarray(tau, dtype=float).reshape(-1, 3)
+    n = 4 if np.ndim(e) == 2 and np.shape(e)[1] == 4 else 3
+    ned, body, wrench = (NED, BODY, WRENCH) if n == 3 else ((*NED, "z"), (*BODY, "w"), (*WRENCH, "z"))
+    e = np.array(e, dtype=float).reshape(-1, n)
+    tau = np.asarray(tau, dtype=float).reshape(-1, n)
     if len(t) == 0 or len(e) != len(t) or len(tau) != len(t):
         raise ValueError(f"need equal, non-empty t, e, tau (got {len(t)}, {len(e)}, {len(tau)})")
     e[:, 2] = wrap(e[:, 2])
     steady = (t - t[0]) >= steady_from_s
     mse = np.mean(e**2, axis=0)
     es = e[steady]
-    none = np.full(3, np.nan)
+    none = np.full(n, np.nan)
     mse_s = np.mean(es**2, axis=0) if len(es) else none
     out: dict[str, Any] = {
         "ticks": len(t),
         "duration_s": float(t[-1] - t[0]),
         "steady_from_s": float(steady_from_s),
-        "mse": _axes(NED, mse), "rmse": _axes(NED, np.sqrt(mse)),
-        "mse_steady": _axes(NED, mse_s), "rmse_steady": _axes(NED, np.sqrt(mse_s)),
-        "max_abs_steady": _axes(NED, np.max(np.abs(es), axis=0) if len(es) else none),
+        "mse": _axes(ned, mse), "rmse": _axes(ned, np.sqrt(mse)),
+        "mse_steady": _axes(ned, mse_s), "rmse_steady": _axes(ned, np.sqrt(mse_s)),
+        "max_abs_steady": _axes(ned, np.max(np.abs(es), axis=0) if len(es) else none),
         "observer_rmse": None,
         "observer_from_s": float(observer_from_s),
-        "tau_rms": _axes(WRENCH, np.sqrt(np.mean(tau**2, axis=0))),
-        "tau_peak": _axes(WRENCH, np.max(np.abs(tau), axis=0)),
-        "tau_chatter": _axes(WRENCH, np.sqrt(np.mean(np.diff(tau[steady], axis=0) ** 2, axis=0))
+        "tau_rms": _axes(wrench, np.sqrt(np.mean(tau**2, axis=0))),
+        "tau_peak": _axes(wrench, np.max(np.abs(tau), axis=0)),
+        "tau_chatter": _axes(wrench, np.sqrt(np.mean(np.diff(tau[steady], axis=0) ** 2, axis=0))
                              if np.count_nonzero(steady) > 1 else none),
         "saturation_fraction": None if saturated is None or not len(saturated)
         else float(np.mean(np.asarray(saturated, dtype=bool))),
@@ -99,10 +103,10 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray,
     if error_source is not None:
         out["error_source"] = error_source
     if nu_hat is not None and nu_true is not None:
-        d = np.asarray(nu_hat, dtype=float).reshape(-1, 3) - np.asarray(nu_true, dtype=float)
+        d = np.asarray(nu_hat, dtype=float).reshape(-1, n) - np.asarray(nu_true, dtype=float)
         d = d[np.all(np.isfinite(d), axis=1) & ((t - t[0]) >= observer_from_s)]
         if len(d):
-            out["observer_rmse"] = _axes(BODY, np.sqrt(np.mean(d**2, axis=0)))
+            out["observer_rmse"] = _axes(body, np.sqrt(np.mean(d**2, axis=0)))
     if lateness_ms is not None and len(lateness_ms):
         lat = np.asarray(lateness_ms, dtype=float)
         cu = np.asarray(compute_us if compute_us is not None else [np.nan], dtype=float)

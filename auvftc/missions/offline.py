@@ -89,18 +89,23 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         return sampler.taken
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
+    dof = cfg.dof
+    # the truth's [eta, nu]: 4-DOF state [x, y, psi, u, v, r, z, w] as [x, y, psi, z, u, v, r, w]
+    order = None if dof == 3 else [0, 1, 2, 6, 3, 4, 5, 7]
     for k in range(n):
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
         mx, my, mpsi = pose().tolist()  # measured
-        res = step(t, now, Fix(round(fix_s * 1e9), mx, my, mpsi), LINK_OK,
+        depth = None if dof == 3 else sampler.depth()  # 4-DOF: a pose without depth is stale (the step's rule)
+        fix = Fix(round(fix_s * 1e9), mx, my, mpsi, z=None if depth is None else depth[0])
+        res = step(t, now, fix, LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
-        x = vehicle.x[:6]  # [eta, nu] at the tick (a 4-DOF plant's depth and heave velocity after them)
+        x = vehicle.x[:6] if order is None else vehicle.x[order]  # [eta, nu] at the tick
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
         nu_hat.append(out.nu_hat)
@@ -111,18 +116,18 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
             t_ns = int(round(t * 1e9))
-            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:3], out.eta_d)), t_ns, limits)
-            recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
+            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:dof], out.eta_d)), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, x[:dof], x[dof:]))
         wrench = out.tau if thrusters is None else thrusters.wrench(res.stick)
         if late:
             late.append(wrench)
             wrench = late.popleft()
         advance(vehicle, dt, wrench)
-    x = np.array(state).reshape(-1, 6)
-    eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
+    x = np.array(state).reshape(-1, 2 * dof)
+    eta_true, eta_d_arr = x[:, :dof].copy(), np.array(eta_d).reshape(-1, dof)
     res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr),
-                           tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
-                           nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
+                           tau=np.array(tau).reshape(-1, dof), tau_cmd=np.array(tau_cmd).reshape(-1, dof),
+                           nu_hat=np.array(nu_hat).reshape(-1, dof), nu_true=x[:, dof:].copy(), eta_true=eta_true,
                            eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
@@ -165,7 +170,8 @@ def format_metrics(m: dict) -> str:
     lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
     for key in ("rmse", "rmse_steady", "max_abs_steady"):
         v = m[key]
-        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad")
+        depth = f"   z {g(v['z'])} m" if "z" in v else ""
+        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad{depth}")
     if m.get("observer_rmse"):
         o = m["observer_rmse"]
         lines.append(f"  {'observer_rmse':<15} u {g(o['u'])} m/s  v {g(o['v'])} m/s  r {g(o['r'])} rad/s")

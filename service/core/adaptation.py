@@ -84,7 +84,7 @@ def applied_share(tau_cmd: Vec3, tau_applied: Vec3, tiny: Vec3) -> Vec3:
     out = []
     for c, a, t in zip(tau_cmd, tau_applied, tiny):
         out.append(1.0 if abs(c) <= t else min(max(a / c, 0.0), 1.0))
-    return out[0], out[1], out[2]
+    return tuple(out)  # type: ignore[return-value]
 
 
 def noise_floor(sigma: float, rate_hz: float, k1: float, k2: float) -> float:
@@ -109,7 +109,7 @@ def rate_share(gamma: float, phi_max: float, k2: Vec3, fix_rates: Vec3, control_
     for k, f in zip(k2, fix_rates):
         T = 1.0 / (f if f > 0 else control_rate)
         out.append(min(max(2.0 - 2.0 * (gamma * phi_max * phi_max / k) * T, 0.0), 1.0))
-    return out[0], out[1], out[2]
+    return tuple(out)  # type: ignore[return-value]
 
 
 def dead_zone(error: float, floor: float) -> float:
@@ -117,6 +117,22 @@ def dead_zone(error: float, floor: float) -> float:
     if floor <= 0.0:
         return 1.0
     return min(max(abs(error) / floor - 1.0, 0.0), 1.0)
+
+
+def project(a: float, b: float, n2: float, p: float, q: float, bar2: float, c: float, inv_eps: float
+            ) -> tuple[float, float, float]:
+    """One column's step theta <- a theta + b phi under the projection: (a, b) after the projection
+    and the cut back to the bound, and the new ||theta||^2 (n2 = the old one, p = theta^T phi,
+    q = phi^T phi; bar2 = bar^2, c = (1 + eps) / (eps bar^2), inv_eps = 1 / eps)."""
+    if n2 * c > inv_eps:  # on the shell: f(theta) = c ||theta||^2 - 1/eps > 0
+        ty = b * p - (1.0 - a) * n2  # theta^T (h y): outward if > 0
+        if ty > 0.0:
+            a -= (c * n2 - inv_eps) * ty / n2
+    new = a * a * n2 + 2.0 * a * b * p + b * b * q
+    if new > bar2:
+        k = math.sqrt(bar2 / new)
+        return a * k, b * k, bar2
+    return a, b, new
 
 
 class BoundedWeights(NNWeights):
@@ -152,28 +168,14 @@ class BoundedWeights(NNWeights):
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
         """One Euler step of the projected law with drive ``nu2`` (already weighted), then the cut
         back to the bound; decay = 1 - h sigma."""
-        B, t2, p, q, axis = self._Bf, self._t2, self._p, self._q, self._axis
-        B[0], B[3], t2[0] = axis(0, decay, h_gamma * nu2[0], t2[0], p[0], q)
-        B[5], B[7], t2[1] = axis(1, decay, h_gamma * nu2[1], t2[1], p[1], q)
-        B[10], B[11], t2[2] = axis(2, decay, h_gamma * nu2[2], t2[2], p[2], q)
+        B, t2, p, q, (x0, x1, x2), e = self._Bf, self._t2, self._p, self._q, self._axes, self._inv_eps
+        B[0], B[3], t2[0] = project(decay, h_gamma * nu2[0], t2[0], p[0], q, *x0, e)
+        B[5], B[7], t2[1] = project(decay, h_gamma * nu2[1], t2[1], p[1], q, *x1, e)
+        B[10], B[11], t2[2] = project(decay, h_gamma * nu2[2], t2[2], p[2], q, *x2, e)
         self._decay = math.nan  # the diagonal of _B is per step here (NNWeights.step resets it)
         nxt = 1 - self._cur
         self._B.dot(self._P[self._cur], out=self._views[nxt][0])
         self._cur = nxt
-
-    def _axis(self, j: int, a: float, b: float, n2: float, p: float, q: float) -> tuple[float, float, float]:
-        """Column j's step theta_j <- a theta_j + b phi: (a, b) after the projection and the cut, and
-        the new ||theta_j||^2 (n2 = the old one, p = theta_j^T phi, q = phi^T phi)."""
-        bar2, c = self._axes[j]
-        if n2 * c > self._inv_eps:  # on the shell: f(theta) = c ||theta||^2 - 1/eps > 0
-            ty = b * p - (1.0 - a) * n2  # theta^T (h y): outward if > 0
-            if ty > 0.0:
-                a -= (c * n2 - self._inv_eps) * ty / n2
-        new = a * a * n2 + 2.0 * a * b * p + b * b * q
-        if new > bar2:
-            k = math.sqrt(bar2 / new)
-            return a * k, b * k, bar2
-        return a, b, new
 
 class RobustLaw:
     """What the robust law takes from the configuration, and its per-tick pieces (the controller

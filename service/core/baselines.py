@@ -15,6 +15,8 @@ so they are set by natural frequency and damping).
   command, so the rounding of the command to integer stick steps does not freeze it. The
   integral is clamped to ``integral_limit``.
 
+With ``dof: 4`` the heave axis is a PID of its own (``heave.HeavePID``).
+
 The `dsc` baseline is :class:`auvftc.service.core.controller.DSCController`.
 """
 
@@ -27,6 +29,7 @@ import numpy as np
 
 from auvftc.service.core.controller import ControlTerms, _f3, hold_step, kinetic, nominal_model
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
+from auvftc.service.core.heave import HeavePID
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
@@ -49,11 +52,11 @@ class PIDController:
     @property
     def xi1(self) -> np.ndarray:
         """No compensation signals (19), (20): zeros."""
-        return np.zeros(3)
+        return np.zeros(3 if self.heave is None else 4)
 
     @property
     def xi2(self) -> np.ndarray:
-        return np.zeros(3)
+        return np.zeros(3 if self.heave is None else 4)
 
     def __init__(self, cfg: LawSections):
         p = cfg.controller.pid
@@ -71,11 +74,16 @@ class PIDController:
         self._hold_e: float | None = None  # nu_hat's energy when the current hold began
         self.theta_norm = 0.0
         act = cfg.actuation
-        full = actuator(act).full  # the wrench at full stick, per axis
+        full = actuator(act, cfg.dof).full  # the wrench at full stick, per axis
+        self.heave = HeavePID(cfg, float(full[3])) if cfg.dof == 4 else None
+        full = full[:3]
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
         self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
+        if self.heave is not None:
+            self.heave.start(float(eta[3]))
+            eta = eta[:3]
         self.observer.reset(eta)
         self.integral = np.zeros(3)
 
@@ -83,26 +91,40 @@ class PIDController:
         """After a hold: eta_hat = eta, nu_hat (propagated by :meth:`observe`) and the integral kept."""
         nu = self.observer.nh
         self._hold_e = None
+        if self.heave is not None:
+            self.heave.resume(float(eta[3]))
+            eta = eta[:3]
         self.observer.reset(eta)
         self.observer.nh = nu
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
         """A hold tick: the observer (6) with tau = 0 and the nominal model's damping
         (``controller.hold_step``); eta None: no measurement."""
+        if self.heave is not None:
+            self.heave.observe(dt, 1, None if eta is None else float(eta[3]))
+            eta = None if eta is None else eta[:3]
         if self._hold_e is None:
             self._hold_e = kinetic(self.model, self.observer.nh)
         self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta, self._hold_e)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
+        if self.heave is not None:  # the heave PID's (z1, -e_dot, Z, z_tilde) in the terms' heave
+            hv = self.heave.compute(float(eta[3]), float(ref.eta[3]), float(ref.eta_dot[3]))
+            t = self._compute(eta[:3], ref.eta[:3], ref.eta_dot[:3])
+            return ControlTerms((*t.z1, hv[0]), (*t.z2, hv[1]), (*ZERO3, 0.0), (*ZERO3, 0.0), (*ZERO3, 0.0),
+                                (*t.tau_cmd, hv[2]), t.law, hv)
+        return self._compute(eta, ref.eta, ref.eta_dot)
+
+    def _compute(self, eta: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray) -> ControlTerms:
         Jm = J(eta[2])
-        z1 = eta - ref.eta
+        z1 = eta - eta_d
         z1[2] = wrap(z1[2])
         e_b = -(Jm.T @ z1)
         o = self.observer
         eta_tilde = innovation(vec3(eta), o.eh)
         # J^T eta_hat_dot = nu_hat + J^T K1 eta_tilde (observer (6), its pose rate)
         nu_d = o.nu_hat + Jm.T @ (np.array(o.gains.K1) * np.array(eta_tilde))
-        e_b_dot = Jm.T @ ref.eta_dot - nu_d
+        e_b_dot = Jm.T @ eta_d_dot - nu_d
         tau = self.M * (self.kp * e_b + self.kd * e_b_dot + self.ki * self.integral)
         law = PIDTerms(Jm, eta_tilde, e_b, e_b_dot)
         return ControlTerms(vec3(z1), vec3(-e_b_dot), ZERO3, ZERO3, ZERO3, vec3(tau), law)
@@ -111,6 +133,10 @@ class PIDController:
                 tau_applied: np.ndarray) -> None:
         law: PIDTerms = terms.law
         cmd, tau_applied = np.array(terms.tau_cmd), np.array(tau_applied, dtype=float)
+        if self.heave is not None:
+            z1, _, tz, zt = terms.heave
+            self.heave.advance(dt, z1, zt, tz, float(tau_applied[3]))
+            cmd, tau_applied = cmd[:3], tau_applied[:3]
         free = (np.abs(cmd) <= self.cmd_limit) & (np.abs(tau_applied - cmd) <= self.tolerance)  # not saturated
         limit = np.where(self.ki > 0, self.i_limit / np.maximum(self.M * self.ki, 1e-12), 0.0)
         self.integral = np.clip(self.integral + dt * law.e_b * free, -limit, limit)

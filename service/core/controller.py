@@ -47,6 +47,7 @@ import numpy as np
 from auvftc.service.core.adaptation import RobustLaw
 from auvftc.service.core.command_filter import CommandFilter, FilterGains, filter_rate, filter_step
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
+from auvftc.service.core.heave import HeaveAxis
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, NNWeights, ObserverGains, innovation, observer_step
@@ -57,7 +58,8 @@ from auvftc.service.core.trajectory import RefSample
 @dataclass(slots=True)
 class ControlTerms:
     """What one tick computed before saturation, for the tracking pilot and the log: 3-vectors as
-    three floats (the tracking pilot makes the arrays of its :class:`TickOutput` from them)."""
+    three floats (the tracking pilot makes the arrays of its :class:`TickOutput` from them); in
+    4-DOF four floats, heave last."""
 
     z1: Vec3
     z2: Vec3
@@ -66,6 +68,7 @@ class ControlTerms:
     x2c_dot: Vec3
     tau_cmd: Vec3
     law: Any = None  # the controller's own record of the same tick (PaperController: LawTerms)
+    heave: Any = None  # 4-DOF: the heave axis's record (heave.HeaveTerms)
 
 
 class LawGains(NamedTuple):
@@ -269,6 +272,8 @@ class PaperController:
         # theta_hat and phi(nu_hat) of the current sub-step; adaptation robust: projected (adaptation.py)
         self.robust = RobustLaw(cfg, self.model, self.rbf) if c.adaptation == "robust" else None
         self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
+        # dof 4: the heave row of the block-diagonal law (heave.py); None in 3-DOF
+        self.heave = HeaveAxis(cfg, compensation=compensation, fractional=fractional) if cfg.dof == 4 else None
         self.q1: Vec3 = ZERO3  # xi1, xi2 as floats
         self.q2: Vec3 = ZERO3
         self.law_gains: LawGains | None = None  # made at start() from the gain attributes
@@ -278,7 +283,7 @@ class PaperController:
 
     @property
     def xi1(self) -> np.ndarray:
-        return np.array(self.q1)
+        return np.array(self.q1 if self.heave is None else (*self.q1, self.heave.q1))
 
     @xi1.setter
     def xi1(self, value) -> None:
@@ -286,7 +291,7 @@ class PaperController:
 
     @property
     def xi2(self) -> np.ndarray:
-        return np.array(self.q2)
+        return np.array(self.q2 if self.heave is None else (*self.q2, self.heave.q2))
 
     @xi2.setter
     def xi2(self, value) -> None:
@@ -303,7 +308,10 @@ class PaperController:
 
     @property
     def theta_norm(self) -> float:
-        return self.nn.norm()
+        """||theta_hat||_F (4-DOF: of blockdiag(theta_h, theta_w))."""
+        if self.heave is None:
+            return self.nn.norm()
+        return math.sqrt(self.nn.norm() ** 2 + self.heave.nn.norm2())
 
     def _make_gains(self) -> None:
         s1, s2 = _f3(self.s1), _f3(self.s2)
@@ -317,11 +325,14 @@ class PaperController:
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
         """Start-up: eta_hat = eta, nu_hat = 0, phi1 = alpha1(0), phi2 = xi = theta = 0."""
         self._make_gains()  # gains may have been set after construction (DSCController)
+        if self.heave is not None:
+            self.heave.start(float(eta[3]), float(ref.eta[3]), float(ref.eta_dot[3]))
+            eta = eta[:3]
         self.observer.reset(eta)
         self.q1 = self.q2 = ZERO3
         self.theta = np.zeros_like(self.theta)
         x, y, psi = vec3(eta)
-        (xd, yd, psid), eta_d_dot = ref.eta.tolist(), ref.eta_dot.tolist()
+        (xd, yd, psid, *_), eta_d_dot = ref.eta.tolist(), ref.eta_dot.tolist()[:3]
         z1 = (x - xd, y - yd, wrap_float(psi - psid))
         self.filter.reset(virtual_control(math.cos(psi), math.sin(psi), z1, ZERO3, eta_d_dot, self.law_gains))
 
@@ -329,16 +340,23 @@ class PaperController:
         """After a failsafe hold: eta_hat = eta, filter and compensation restarted; the learnt
         weights and nu_hat (propagated through the hold by :meth:`observe`) are kept."""
         theta, nu = self.theta.copy(), self.observer.nh
+        hv = self.heave
+        kept = None if hv is None else (hv.nn.theta, hv.wh)
         self._hold_e = None
         self.start(eta, ref)
         self.theta = theta
         self.observer.nh = nu
+        if kept is not None:
+            hv.nn.theta, hv.wh = kept
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
         """A hold tick: only the observer (6) advances, with the neutral wrench applied (tau = 0)
         and f_hat = the nominal model's -M^-1 (C + D) nu_hat (the ``model`` section), not the NN:
         theta_hat is learnt in closed loop and does not extrapolate to a vehicle left alone. eta
         None: no measurement (eta_tilde = 0, dead reckoning)."""
+        if self.heave is not None:
+            self.heave.observe(dt, self.substeps, None if eta is None else float(eta[3]))
+            eta = None if eta is None else eta[:3]
         if self._hold_e is None:
             self._hold_e = kinetic(self.model, self.observer.nh)
         self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
@@ -361,20 +379,34 @@ class PaperController:
         if self.law_gains is None:
             self._make_gains()
         o, f = self.observer, self.filter
-        law = self._law(vec3(eta), ref.eta.tolist(), ref.eta_dot.tolist(), o.eh, o.nh, f.p1, f.p2, self.q1, self.q2)
-        return ControlTerms(law.z1, law.z2, law.alpha1, law.x2c, law.x2c_dot, law.tau, law)
+        if self.heave is None:
+            law = self._law(vec3(eta), ref.eta.tolist(), ref.eta_dot.tolist(), o.eh, o.nh, f.p1, f.p2, self.q1,
+                            self.q2)
+            return ControlTerms(law.z1, law.z2, law.alpha1, law.x2c, law.x2c_dot, law.tau, law)
+        (x, y, psi, z), d, dd = eta.tolist(), ref.eta.tolist(), ref.eta_dot.tolist()
+        law = self._law((x, y, psi), d[:3], dd[:3], o.eh, o.nh, f.p1, f.p2, self.q1, self.q2)
+        hv = self.heave.law(z, d[3], dd[3])
+        return ControlTerms((*law.z1, hv.z1), (*law.z2, hv.z2), (*law.alpha1, hv.alpha1), (*law.x2c, hv.x2c),
+                            (*law.x2c_dot, hv.x2c_dot), (*law.tau, hv.tau), law, hv)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
         """Advance all states by dt (explicit Euler, ``substeps`` steps) with tau held.
 
-        The first sub-step uses the law of ``terms`` (the tau_cmd the caller saturated)."""
+        The first sub-step uses the law of ``terms`` (the tau_cmd the caller saturated); in 4-DOF
+        the heave axis advances beside it (its own sub-steps: the axes do not couple)."""
+        ref_eta, ref_dot = ref.eta.tolist(), ref.eta_dot.tolist()
+        if self.heave is not None:
+            e, ta = list(eta), list(tau_applied)
+            z_d, z_d_dot = ref_eta.pop(), ref_dot.pop()
+            hl = terms.heave if terms.heave is not None else self.heave.law(e[3], z_d, z_d_dot)
+            self.heave.advance(dt, self.substeps, float(e[3]), z_d, z_d_dot, hl, float(ta[3]), self.adapt)
+            eta, tau_applied = e[:3], ta[:3]
         h = dt / self.substeps
         model, nn, obs, filt = self.model, self.nn, self.observer, self.filter
         og, fg, cg, comp = obs.gains, filt.gains, self.comp_gains, self.compensation
         tau_a = vec3(tau_applied)
         eta_l = vec3(eta)
-        ref_eta, ref_dot = ref.eta.tolist(), ref.eta_dot.tolist()
         eh, nh, p1, p2, q1, q2 = obs.eh, obs.nh, filt.p1, filt.p2, self.q1, self.q2
         law = terms.law
         if law is None or law is not self._last_law:  # phi(nu_hat) in self.nn must be this law's

@@ -39,7 +39,11 @@ if TYPE_CHECKING:  # (the tracking pilot and the controllers import this module)
 
 class LawSections(Protocol):
     """What a control law reads of the configuration: its gains (``controller``, ``observer``),
-    the nominal model (``model``) and the saturation and anti-windup (``actuation``)."""
+    the nominal model (``model``) and the saturation and anti-windup (``actuation``); ``dof`` 3 or 4
+    (4: the heave axis too)."""
+
+    @property
+    def dof(self) -> int: ...
 
     @property
     def controller(self) -> ControllerConfig: ...
@@ -78,6 +82,7 @@ class Controller(Protocol):
     xi1: np.ndarray  # the compensation signals (19), (20); zeros for a law without them
     xi2: np.ndarray
     theta_norm: float  # ||theta_hat||, 0 without an NN
+    heave: Any  # dof 4: the heave axis (heave.HeaveObserver: zh, wh, q1, q2), None in 3-DOF
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None: ...
 
@@ -106,7 +111,7 @@ class Pilot(Protocol):
     def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,
              velocity: tuple[float, float, float] | None = None) -> TickOutput:
-        """One control period at t with the measured eta = [x, y, psi]: ``hold`` neutral (``measured``:
+        """One control period at t with the measured eta = [x, y, psi] (dof 4: [x, y, psi, z]): ``hold`` neutral (``measured``:
         eta is a fix, else dead reckoning); ``coast`` control on the prediction (``coast_yaw``: with
         eta's yaw); ``taken`` when the position and the yaw were taken; ``velocity`` the vehicle's
         report (vn, ve, r)."""

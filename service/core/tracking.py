@@ -47,6 +47,7 @@ from auvftc.service.core.trajectory import Reference, make_reference
 CONTROLLERS: dict[str, Callable[[LawSections], Controller]] = {
     "paper": PaperController, "dsc": DSCController, "pid": PIDController}
 KINDS: tuple[str, ...] = tuple(CONTROLLERS)
+NEUTRAL_STICK = {3: (0.0, 0.0, 0.0), 4: (0.0, 0.0, 0.0, 500.0)}  # MANUAL_CONTROL x, y, r (, z: 500 neutral)
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
@@ -58,7 +59,7 @@ class TickOutput:
     eta: np.ndarray
     eta_d: np.ndarray
     eta_d_dot: np.ndarray
-    e: np.ndarray  # [x - x_d, y - y_d, wrap(psi - psi_d)]
+    e: np.ndarray  # [x - x_d, y - y_d, wrap(psi - psi_d)] (dof 4: z - z_d appended; every vector has 4 entries)
     eta_hat: np.ndarray
     nu_hat: np.ndarray
     alpha1: np.ndarray
@@ -96,9 +97,11 @@ class TrackingPilot(Pilot):
         self.cfg = cfg
         self.ctrl = make_controller(cfg, kind)
         self.dt = 1.0 / cfg.controller.rate_hz
+        self.dof = cfg.dof
         act = cfg.actuation
-        self.limits = np.array(act.limits) if act.saturation else None
-        self.actuator = actuator(act) if stick else None
+        limits = act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)
+        self.limits = np.array(limits) if act.saturation else None
+        self.actuator = actuator(act, cfg.dof) if stick else None
         self._limits = None if self.limits is None else [float(v) for v in self.limits]
         self._tolerance = None if self.actuator is None else (0.01 * self.actuator.full).tolist()
         self.reference: Reference | None = None
@@ -140,7 +143,7 @@ class TrackingPilot(Pilot):
         self.t0 = t
         self.offset = np.zeros(3)
         self._rejoin = None
-        self.reference = make_reference(self.cfg.trajectory, eta)
+        self.reference = make_reference(self.cfg.trajectory, eta, self.dof)
         if self.cfg.controller.start_ramp:  # a far start joins the mission as a resume does
             self._start_rejoin(t, np.asarray(eta, dtype=float))
         self.ctrl.start(np.asarray(eta, dtype=float), self._reference(t))
@@ -196,7 +199,7 @@ class TrackingPilot(Pilot):
         rejoin ramp after a resume added."""
         ref = self.reference.sample(t - self.t0)
         if self.offset[0] or self.offset[1]:
-            ref = dataclasses.replace(ref, eta=ref.eta + self.offset)
+            ref = dataclasses.replace(ref, eta=ref.eta + (self.offset if self.dof == 3 else np.append(self.offset, 0.0)))
         if rejoin and self._rejoin is not None:
             t0, duration, off = self._rejoin  # per axis; an axis not ramped has offset 0 (and duration 1)
             s = np.clip((t - t0) / duration, 0.0, 1.0)
@@ -223,9 +226,11 @@ class TrackingPilot(Pilot):
         dist = math.hypot(e[0], e[1])
         if dist > self._rejoin_max_m:
             return
-        off, duration = np.zeros(3), np.ones(3)
-        for axes, size, limit in ((slice(0, 2), dist, self._rejoin_limits[0]),
-                                  (slice(2, 3), abs(e[2]), self._rejoin_limits[1])):
+        off, duration = np.zeros(self.dof), np.ones(self.dof)
+        axes_ = ((slice(0, 2), dist, self._rejoin_limits[0]), (slice(2, 3), abs(e[2]), self._rejoin_limits[1]))
+        if self.dof == 4:  # the depth at the position's speed limit
+            axes_ += ((slice(3, 4), abs(e[3]), self._rejoin_limits[0]),)
+        for axes, size, limit in axes_:
             if limit > 0 and size > 0:
                 off[axes], duration[axes] = e[axes], min(RAMP_PEAK * size / limit, self._rejoin_max_s)
         if off.any():
@@ -291,7 +296,7 @@ class TrackingPilot(Pilot):
             self._held = False
         if coast:
             psi = eta[2]
-            eta = self.ctrl.observer.eta_hat  # the prediction: no innovation
+            eta = self._predicted()  # the prediction: no innovation
             if coast_yaw:
                 eta[2] = psi
         self._use_velocity(float(eta[2]), velocity)
@@ -312,27 +317,36 @@ class TrackingPilot(Pilot):
             self._held = False
         ctrl, line = self.ctrl, self.delay
         obs = ctrl.observer
-        plan = line.plan(t, eta, taken, not coast, not coast or coast_yaw, obs.eh, obs.nh, self.predict)
+        # 4-DOF: the horizontal pose through the line; the depth as it comes (coasting: the prediction)
+        depth = None if self.dof == 3 else (ctrl.heave.zh if coast else float(eta[3]))
+        plan = line.plan(t, eta if depth is None else eta[:3], taken, not coast, not coast or coast_yaw, obs.eh,
+                         obs.nh, self.predict)
         obs.eh, obs.nh = plan.eh, plan.nh
         self._use_velocity(float(plan.eta[2]), velocity)
         adapt = self._pause_learning(coast)
         try:
             t_ref = t + line.lead * self.dt
-            out = self._control(t, plan.eta, self._reference(t_ref), self._record_ref(t_ref))
+            eta_l = plan.eta if depth is None else np.append(plan.eta, depth)
+            out = self._control(t, eta_l, self._reference(t_ref), self._record_ref(t_ref))
         finally:
             if adapt:
                 ctrl.adapt = True
         if out.finite:
-            nxt = line.commit(vec3(out.tau), self.predict)
+            nxt = line.commit(vec3(out.tau[:3]), self.predict)
             if nxt is not None:
                 obs.eh, obs.nh = nxt
         if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
             ref = self._reference(t, rejoin=False)
-            x, y, psi = plan.now.tolist()
-            xd, yd, psid = ref.eta.tolist()
-            out = dataclasses.replace(out, eta=plan.now, eta_d=ref.eta, eta_d_dot=ref.eta_dot,
-                                      e=np.array((x - xd, y - yd, wrap_float(psi - psid))))
+            now = plan.now if depth is None else np.append(plan.now, depth)
+            e = now - ref.eta
+            e[2] = wrap_float(float(e[2]))
+            out = dataclasses.replace(out, eta=now, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e)
         return out
+
+    def _predicted(self) -> np.ndarray:
+        """The observer's pose (4-DOF: with the heave axis's depth)."""
+        c = self.ctrl
+        return c.observer.eta_hat if c.heave is None else np.append(c.observer.eta_hat, c.heave.zh)
 
     def _pause_learning(self, coast: bool) -> bool:
         """No NN adaptation this tick when coasting (nothing measured to learn from) or while the
@@ -354,7 +368,7 @@ class TrackingPilot(Pilot):
         eta_l = eta.tolist()
         rec = ref if rec is None else rec
         terms = self.ctrl.compute(eta, ref)
-        tau_cmd = list(vec3(terms.tau_cmd))
+        tau_cmd = list(terms.tau_cmd)
         if not all(map(math.isfinite, tau_cmd)):
             return self._output(t, eta, eta_l, rec, terms, None, hold=False, finite=False)
         # saturation (elementwise clip to +-limits), then the stick that produces it, on floats
@@ -372,17 +386,25 @@ class TrackingPilot(Pilot):
 
     def _output(self, t, eta, eta_l, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
                 stick: np.ndarray | None = None) -> TickOutput:
-        """The tick's record; ``tau`` None: neutral output. Every 3-vector is its own array."""
-        x, y, psi = eta_l
-        xd, yd, psid = ref.eta.tolist()
-        e = (x - xd, y - yd, wrap_float(psi - psid))
+        """The tick's record; ``tau`` None: neutral output. Every 3-vector (4-DOF: 4-vector) is its own array."""
         c = self.ctrl
         obs = c.observer
         a = np.array
-        zero = ZERO3
+        if self.dof == 3:
+            x, y, psi = eta_l
+            xd, yd, psid = ref.eta.tolist()
+            e = (x - xd, y - yd, wrap_float(psi - psid))
+            zero = ZERO3
+            eta_hat, nu_hat = obs.eta_hat, obs.nu_hat
+        else:
+            x, y, psi, z = eta_l
+            xd, yd, psid, zd = ref.eta.tolist()
+            e = (x - xd, y - yd, wrap_float(psi - psid), z - zd)
+            zero = (0.0, 0.0, 0.0, 0.0)
+            eta_hat, nu_hat = a((*obs.eh, c.heave.zh)), a((*obs.nh, c.heave.wh))
         return TickOutput(
             t=t, eta=eta, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=a(e),
-            eta_hat=obs.eta_hat, nu_hat=obs.nu_hat,
+            eta_hat=eta_hat, nu_hat=nu_hat,
             alpha1=a(terms.alpha1 if terms else zero), x2c=a(terms.x2c if terms else zero),
             x2c_dot=a(terms.x2c_dot if terms else zero),
             xi1=c.xi1, xi2=c.xi2,
@@ -390,5 +412,6 @@ class TrackingPilot(Pilot):
             tau_cmd=a(terms.tau_cmd if terms else zero), tau=a(zero if tau is None else tau),
             saturated=saturated,
             theta_norm=c.theta_norm, hold=hold, finite=finite, controller=c.name,
-            stick=stick if stick is not None or self.actuator is None else a(zero), velocity=self._vused,
+            stick=stick if stick is not None or self.actuator is None else a(NEUTRAL_STICK[self.dof]),
+            velocity=self._vused,
         )

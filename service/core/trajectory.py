@@ -2,6 +2,10 @@
 
 psi_d = atan2(y_d_dot, x_d_dot) is unwrapped continuously over time (docs/control_law.md); where the
 reference speed is zero the last heading is held.
+
+With ``dof: 4`` the reference gains a depth z_d (``trajectory.depth``, :class:`DepthProfile`):
+X_d = [x_d, y_d, psi_d, z_d]. A helix is a circle with a descending profile; a lawnmower at a
+survey depth is waypoints with one level.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvftc.schema import TrajectoryConfig
+from auvftc.schema import DepthProfileConfig, TrajectoryConfig
 from auvftc.service.core.frames import unwrap_to
 
 _EPS_SPEED = 1e-9
@@ -181,6 +185,52 @@ class Reference:
         return out
 
 
+class DepthProfile:
+    """z_d(t): piecewise linear through the breakpoints the levels make (module docstring).
+
+    From the start depth the reference dives to the first level at ``dive_rate_mps`` (from t = 0,
+    or the level's t if later), then from each next level's t (or when the previous move ended,
+    if later) it moves to that level at ``rate_mps`` (0: a step); from ``surface_at_s`` it rises
+    to 0 at ``dive_rate_mps``. No level: the start depth is held."""
+
+    def __init__(self, cfg: DepthProfileConfig, z0: float):
+        moves = [(t, z, cfg.dive_rate_mps if i == 0 else cfg.rate_mps) for i, (t, z) in enumerate(cfg.levels)]
+        if cfg.surface_at_s is not None:
+            moves = [m for m in moves if m[0] < cfg.surface_at_s] + [(cfg.surface_at_s, 0.0, cfg.dive_rate_mps)]
+        pts = [(0.0, z0)]
+        for t, z, rate in moves:
+            t0 = max(t, pts[-1][0])
+            z_prev = pts[-1][1]
+            pts.append((t0, z_prev))
+            pts.append((t0 + (abs(z - z_prev) / rate if rate > 0 else 0.0), z))
+        self.points = pts
+
+    def sample(self, t: float) -> tuple[float, float]:
+        """(z_d, z_d_dot) at t."""
+        pts = self.points
+        for (t0, z0), (t1, z1) in zip(pts, pts[1:]):
+            if t < t1:
+                if t < t0 or t1 == t0:
+                    return z0, 0.0
+                rate = (z1 - z0) / (t1 - t0)
+                return z0 + rate * (t - t0), rate
+        return pts[-1][1], 0.0
+
+
+class DivingReference(Reference):
+    """:class:`Reference` with the depth profile's z_d appended (dof 4)."""
+
+    def __init__(self, path: Path2D, depth: DepthProfile, offset=(0.0, 0.0), rotation: float = 0.0,
+                 psi0: float = 0.0):
+        super().__init__(path, offset, rotation, psi0)
+        self.depth = depth
+
+    def sample(self, t: float) -> RefSample:
+        ref = super().sample(t)
+        z, zd = self.depth.sample(t)
+        return RefSample(np.append(ref.eta, z), np.append(ref.eta_dot, zd), np.append(ref.eta_ddot, 0.0))
+
+
 def make_path(cfg: TrajectoryConfig) -> Path2D:
     if cfg.kind == "circle":
         return Circle(cfg.radius, cfg.omega)
@@ -191,12 +241,17 @@ def make_path(cfg: TrajectoryConfig) -> Path2D:
     return Hold()
 
 
-def make_reference(cfg: TrajectoryConfig, start_eta: np.ndarray | None = None) -> Reference:
-    """The configured reference; ``relative`` places its start on the vehicle's start pose."""
+def make_reference(cfg: TrajectoryConfig, start_eta: np.ndarray | None = None, dof: int = 3) -> Reference:
+    """The configured reference; ``relative`` places its start on the vehicle's start pose. dof 4:
+    with the depth profile from the start's depth (``start_eta[3]``, 0 without one)."""
     path = make_path(cfg)
     if cfg.relative and start_eta is not None:
         offset = np.asarray(start_eta[:2]) + np.asarray(cfg.offset)
         rotation = float(start_eta[2]) if cfg.kind != "hold" else 0.0
-        return Reference(path, offset, rotation, psi0=float(start_eta[2]))
+    else:
+        offset, rotation = cfg.offset, 0.0
     psi0 = float(start_eta[2]) if start_eta is not None else 0.0
-    return Reference(path, cfg.offset, 0.0, psi0=psi0)
+    if dof == 4:
+        depth = DepthProfile(cfg.depth, float(start_eta[3]) if start_eta is not None else 0.0)
+        return DivingReference(path, depth, offset, rotation, psi0=psi0)
+    return Reference(path, offset, rotation, psi0=psi0)

@@ -2,7 +2,9 @@
 
 Every payload is plain JSON data. Vectors are objects with named components, in the frame
 their name says: NED pose-like vectors ``{x, y, psi}`` [m, m, rad], body velocities
-``{u, v, r}`` [m/s, m/s, rad/s], body wrenches ``{x, y, n}`` [N, N, N m]. A number that was
+``{u, v, r}`` [m/s, m/s, rad/s], body wrenches ``{x, y, n}`` [N, N, N m]; with ``dof: 4`` each has
+a 4th component, the heave one: ``z`` (depth, down) [m], ``w`` [m/s], ``z`` (heave force, down) [N]
+(absent in 3-DOF logs). A number that was
 not finite is written as ``null`` (JSON has no NaN). ``t`` is the controller's time [s].
 
 Foxglove well-known schemas (``foxglove.PoseInFrame``, ``foxglove.FrameTransform``,
@@ -66,12 +68,16 @@ def _obj(description: str, **props: dict[str, Any]) -> dict[str, Any]:
 
 
 def _vec(keys: str, description: str) -> dict[str, Any]:
-    return _obj(description, **{k: _NUM for k in keys.split()})
+    """The 3-DOF components (required) and the 4th, heave one (dof 4 only)."""
+    *names, heave = keys.split()
+    out = _obj(description, **{k: _NUM for k in names})
+    out["properties"][heave] = _NUM
+    return out
 
 
-_NED = "x y psi"
-_BODY = "u v r"
-_WRENCH = "x y n"
+_NED = "x y psi z"
+_BODY = "u v r w"
+_WRENCH = "x y n z"
 
 
 def _vec3_schema(description: str) -> dict[str, Any]:
@@ -92,6 +98,12 @@ def _t(description: str, **props: dict[str, Any]) -> dict[str, Any]:
     return _obj(description, t={"type": "number", "description": "controller time [s]"}, **props)
 
 
+def _heave(schema: dict[str, Any]) -> dict[str, Any]:
+    """``schema`` with the optional heave component ``z`` (dof 4)."""
+    schema["properties"]["z"] = _NUM
+    return schema
+
+
 _RAW = _obj(
     "one raw MAVLink frame",
     data={"type": "string", "contentEncoding": "base64", "description": "the frame's bytes"},
@@ -100,8 +112,8 @@ _RAW = _obj(
 )
 
 _SPECS: list[tuple[str, str, dict[str, Any]]] = [
-    ("/pose", "auvftc.Pose", _t("measured pose used by the controller, NED [m, m, rad]",
-                                **{k: _NUM for k in _NED.split()})),
+    ("/pose", "auvftc.Pose", _heave(_t("measured pose used by the controller, NED [m, m, rad]; z: the depth "
+                                       "[m, down] (dof 4)", **{k: _NUM for k in _NED.split()[:3]}))),
     ("/pose_foxglove", "foxglove.PoseInFrame", _obj(
         "the pose as used, for Foxglove's 3D panel",
         timestamp=_TIME, frame_id=_STR,
@@ -123,12 +135,12 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         "compensation signals (19), (20) and errors (14), (18)",
         xi1=_vec(_NED, "xi1"), xi2=_vec(_BODY, "xi2"),
         z1=_vec(_NED, "z1"), z2=_vec(_BODY, "z2"))),
-    ("/tracking_error", "auvftc.TrackingError", _t(
+    ("/tracking_error", "auvftc.TrackingError", _heave(_t(
         "x, y, psi: measured tracking error e = [x - xd, y - yd, wrap(psi - psid)] of the pose the "
         "controller used; true: the same for the vehicle's true pose where the recorder knows it "
-        "(offline simulation), else null (SITL logs carry the truth on /truth)",
-        **{k: _NUM for k in _NED.split()},
-        true={"oneOf": [_vec(_NED, "true tracking error [m, m, rad]"), {"type": "null"}]})),
+        "(offline simulation), else null (SITL logs carry the truth on /truth); z: the depth's (dof 4)",
+        **{k: _NUM for k in _NED.split()[:3]},
+        true={"oneOf": [_vec(_NED, "true tracking error [m, m, rad]"), {"type": "null"}]}))),
     ("/tau", "auvftc.Tau", _t(
         "body wrench before and after saturation",
         commanded=_vec(_WRENCH, "controller output [N, N, N m]"),
@@ -216,16 +228,16 @@ def _f(v: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _named(keys: tuple[str, str, str], vec: Any) -> dict[str, float | None]:
-    a, b, c = vec.tolist() if isinstance(vec, np.ndarray) else map(float, vec)
+def _named(keys: tuple[str, ...], vec: Any) -> dict[str, float | None]:
+    """A 3-vector (4-DOF: a 4-vector) as an object with the components ``keys`` names."""
+    v = vec.tolist() if isinstance(vec, np.ndarray) else [float(c) for c in vec]
     fin = math.isfinite
-    return {keys[0]: a if fin(a) else None, keys[1]: b if fin(b) else None,
-            keys[2]: c if fin(c) else None}
+    return {k: c if fin(c) else None for k, c in zip(keys, v)}
 
 
-_NED_K = ("x", "y", "psi")
-_BODY_K = ("u", "v", "r")
-_WRENCH_K = ("x", "y", "n")
+_NED_K = ("x", "y", "psi", "z")
+_BODY_K = ("u", "v", "r", "w")
+_WRENCH_K = ("x", "y", "n", "z")
 
 
 def stamp(t_ns: int) -> dict[str, int]:
@@ -257,12 +269,12 @@ def tick_messages(tick: TickOutput, t_ns: int | None = None,
     if t_ns is None:
         t_ns = round(t * 1e9)
     pose = _named(_NED_K, tick.eta)
-    x, y, psi = pose["x"], pose["y"], pose["psi"]
+    x, y, psi, z = pose["x"], pose["y"], pose["psi"], pose.get("z", 0.0)
     return [
         ("/pose", {"t": t, **pose}),
         ("/pose_foxglove", {
             "timestamp": stamp(t_ns), "frame_id": NED_FRAME,
-            "pose": {"position": {"x": x, "y": y, "z": 0.0},
+            "pose": {"position": {"x": x, "y": y, "z": z},
                      "orientation": yaw_quaternion(psi if psi is not None else 0.0)}}),
         ("/reference", {"t": t, "eta_d": _named(_NED_K, tick.eta_d),
                         "eta_d_dot": _named(_NED_K, tick.eta_d_dot)}),
@@ -316,7 +328,7 @@ def failsafe_message(from_state: str, to_state: str, reason: str,
 
 
 def truth_message(t: float, eta: Any, nu: Any) -> dict[str, Any]:
-    """``/truth``: simulator ground truth pose [x, y, psi] and body velocity [u, v, r]."""
+    """``/truth``: simulator ground truth pose [x, y, psi] and body velocity [u, v, r] (4-DOF: with z, w)."""
     return {"t": float(t), **_named(_NED_K, eta), **_named(_BODY_K, nu)}
 
 
