@@ -14,7 +14,7 @@
 
 # ------------------------------------------------------------------------------ the vehicle
 # x, y, z (depth) and heading: the plant dives (heave, buoyancy, surface, floor) and streams its
-# depth; the controller's own axes are its controller section's business (docs/ardusub.md).
+# depth, and the controller tracks all four (the 4-DOF law: docs/control_law.md, "4-DOF: depth").
 dof: 4
 # The simulated BlueROV2, as ArduSub's SITL models it: a rigid body with no added mass, no
 # Coriolis terms, no linear damping and quadratic drag per body axis.
@@ -122,6 +122,7 @@ actuation:
     throttle_gain: 1
   saturation: true
   limits: [51.48, 51.48, 12.87]
+  limit_z: 25.74             # full z stick: 2 * 0.25 * 51.48 N up or down
   anti_windup: true
 # Observer: slow in x/y (K1 = K2 = 3, ~1.7 rad/s) so the 10 Hz position steps do not reach
 # nu_hat; yaw K1 = 10, K2 = 20 on the 50 Hz heading. Faster x/y (K1 5, K2 10) raises the force
@@ -129,6 +130,10 @@ actuation:
 observer:
   K1: [3, 3, 10]
   K2: [3, 3, 20]
+  # Depth: the 10 Hz, 5 mm pressure reading is far cleaner than the position fix, so the heave
+  # observer is faster (K1 5, K2 10: ~3 rad/s).
+  K1_z: 5
+  K2_z: 10
 controller:
   kind: paper
   rate_hz: 50
@@ -162,6 +167,16 @@ controller:
   # (X 0.75 -> 0.43 N) but costs position (0.015 -> 0.021 m).
   filter_r1: [30, 30, 100]
   filter_r2: [30, 30, 10]
+  # Heave (the 4th row of the same law): the x/y gains on the same 10.5 kg (M k1 k2 = 31.5 N/m);
+  # the heave NN (observer.rbf.w_grid and its bias) learns the buoyancy the model misses.
+  k1_z: 1
+  k2_z: 3
+  C1_z: 5
+  C2_z: 5
+  s1_z: 0.3
+  s2_z: 0.3
+  filter_r1_z: 30
+  filter_r2_z: 30
   # Adaptation: slow and leaky (the NN learns a bias, not the noise); gamma 0 (no NN) makes the
   # position RMSE 0.026 instead of 0.015 m (and the heading RMSE 0.035 instead of 0.112 deg);
   # gamma 20 drifts (0.12 m, 0.6 % saturated ticks); sigma 1 instead of 0.1: 0.019 m.
@@ -178,6 +193,8 @@ trajectory:
   radius: 5
   omega: 0.1                 # 0.5 m/s, the speed ArduSub's own GUIDED circle was measured at
   relative: true             # the circle starts where the vehicle is
+  # at 2 m depth: from the surface the reference dives there at 0.2 m/s (10 s), then holds it
+  depth: {levels: [[0, 2]], dive_rate_mps: 0.2}
 simulation:
   duration_s: 180
   steady_from_s: 20
@@ -207,6 +224,8 @@ failsafe:
   # law's dead zone): the simulated sensors' 0.02 m position, 0.1 deg yaw.
   position_noise_m: 0.02
   yaw_noise_deg: 0.1
+  depth_noise_m: 0.005       # the depth sensor's (the robust law's heave dead zone)
+  max_depth_m: 10            # deeper: held with the z stick at 750 (up), not neutral
 recorder:
   directory: logs
   raw_frames: true

@@ -200,7 +200,9 @@ class Service:
             self.time.on_timesync(m, t_ns)
         elif kind == "DEBUG_FLOAT_ARRAY" and text_field(m.name) == TRUTH_NAME and self.recorder is not None:
             t_log = m.time_usec * 1000 if self.lockstep else t_ns
-            self.recorder.write("/truth", t_log, topics.truth_message(m.time_usec / 1e6, m.data[0:3], m.data[3:6]))
+            d = m.data  # 4-DOF: z, w at [17], [18] (contract.TRUTH_FIELDS_4DOF)
+            eta, nu = (d[0:3], d[3:6]) if self.cfg.dof == 3 else ((*d[0:3], d[17]), (*d[3:6], d[18]))
+            self.recorder.write("/truth", t_log, topics.truth_message(m.time_usec / 1e6, eta, nu))
         elif kind == "GLOBAL_POSITION_INT" and self.recorder is not None:
             self.recorder.write("/location", t_ns, topics.location_message(t_ns, m.lat, m.lon, m.alt))
         if kind in self.velocity.kinds:

@@ -143,7 +143,9 @@ class ControlLoop:
         self._ages: tuple[deque[float], deque[float]] = (deque(maxlen=15), deque(maxlen=15))  # [ns]
         self._dated = [0.0, 0.0]  # the instant [ns] of that stamp
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
-        self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
+        act = cfg.actuation
+        self.limits = (np.array(act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation
+                       else None)
         self.target = cfg.link.vehicle_system
         self.ticks = 0
         self.missed = 0
@@ -205,7 +207,7 @@ class ControlLoop:
                 self.pose_latency_ns.append(self.clock.now_ns() - pose.t_ns)
             if self.recorder is not None:
                 self.recorder.write("/setpoint", now, topics.setpoint_message(
-                    now / 1e9, self.last_setpoint, stick is not NEUTRAL))
+                    now / 1e9, self.last_setpoint, stick is not NEUTRAL and not dec.ascend))
         if dec.disarm:
             self.send(disarm_command(self.cfg))
         if self.recorder is not None and out is not None:

@@ -18,3 +18,4 @@ class PoseSample:
     jump: tuple[float, float, float] = (0.0, 0.0, 0.0)  # that relocation's jump off the prediction (x, y, psi)
     boot_ms: int | None = None  # the vehicle's stamp (time_boot_ms) of the position
     yaw_boot_ms: int | None = None  # and of the yaw
+    z: float | None = None  # dof 4: the depth the position message carried [m, down]; None: none (or 3-DOF)

@@ -3,6 +3,9 @@
 Position comes from ``GLOBAL_POSITION_INT`` (lat/lon around the NED origin: configured, or
 the first good fix) or, with ``link.position_source: local``, from ``LOCAL_POSITION_NED``.
 Yaw comes from the latest fresh ``ATTITUDE``; ``GLOBAL_POSITION_INT.hdg`` is the fallback.
+With ``dof: 4`` the sample's depth ``z`` [m, down] is the position message's own:
+``LOCAL_POSITION_NED.z``, or ``-GLOBAL_POSITION_INT.relative_alt`` / 1000 (a non-finite one: none,
+and a pose without depth is a stale pose to the control step).
 One sample is produced per accepted position message; an ATTITUDE arriving after it updates
 its yaw (the pose is the newest fix with the newest yaw).
 
@@ -119,6 +122,7 @@ class PoseDecoder:
     def __init__(self, cfg: Config):
         fs = cfg.failsafe
         self.source = cfg.link.position_source
+        self.depth = cfg.dof == 4
         self.timeout_ns = round(fs.pose_timeout_s * 1e9)
         self.max_jump = fs.max_position_jump_m
         self.max_speed = fs.max_speed_mps
@@ -263,11 +267,12 @@ class PoseDecoder:
             self.origin = (lat, lon)
         x, y = geodetic_to_ned(lat, lon, *self.origin)
         hdg = heading_rad(msg.hdg)
-        return self._accept(x, y, self._yaw_now(t_ns, hdg, msg.time_boot_ms), msg.time_boot_ms, t_ns, "global")
+        z = -msg.relative_alt * 1e-3 if self.depth else None
+        return self._accept(x, y, self._yaw_now(t_ns, hdg, msg.time_boot_ms), msg.time_boot_ms, t_ns, "global", z)
 
     def _on_local(self, msg: Any, t_ns: int) -> PoseSample | None:
         return self._accept(float(msg.x), float(msg.y), self._yaw_now(t_ns, None, msg.time_boot_ms),
-                            msg.time_boot_ms, t_ns, "local")
+                            msg.time_boot_ms, t_ns, "local", float(msg.z) if self.depth else None)
 
     # ------------------------------------------------------------------ checks
     def _yaw_now(self, t_ns: int, fallback: float | None, boot_ms: int) -> tuple[float, int | None] | None:
@@ -285,7 +290,7 @@ class PoseDecoder:
         return None
 
     def _accept(self, x: float, y: float, yaw: tuple[float, int | None] | None, boot_ms: int, t_ns: int,
-                source: str) -> PoseSample | None:
+                source: str, z: float | None = None) -> PoseSample | None:
         if not (math.isfinite(x) and math.isfinite(y)):
             return self._reject("non_finite")
         if yaw is None:
@@ -330,7 +335,7 @@ class PoseDecoder:
         self._recent.append(boot_ms)
         self.latest = PoseSample(t_ns=t_ns, x=x, y=y, psi=psi, source=source, epoch=self.relocations,
                                  jump=self._jump, boot_ms=boot_ms,
-                                 yaw_boot_ms=yaw_ms)
+                                 yaw_boot_ms=yaw_ms, z=z if z is None or math.isfinite(z) else None)
         self.accepted += 1
         return self.latest
 

@@ -77,7 +77,8 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     thrusters = plant_actuator(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
-    limits = cfg.actuation.limits if cfg.actuation.saturation else None
+    act = cfg.actuation
+    limits = (act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
     pose, advance = sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect

@@ -1,5 +1,6 @@
 """A control run's per-tick series: the logged topics aligned to ``/tracking_error`` ticks,
-and the true tracking error where the log has ground truth."""
+and the true tracking error where the log has ground truth. A 4-DOF run's (its ticks carry ``z``)
+has 4 columns everywhere, the heave one last (depth, w, heave force)."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ from auvftc.tools.logs.logread import LogError, Scan, series
 
 TRUTH_MATCH_S = 0.1  # a /truth sample farther than this from a tick is not used
 NED, BODY, WRENCH = ("x", "y", "psi"), ("u", "v", "r"), ("x", "y", "n")
+NED4, BODY4, WRENCH4 = (*NED, "z"), (*BODY, "w"), (*WRENCH, "z")
 
 
-def stack(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, str, str]) -> np.ndarray:
+def stack(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, ...]) -> np.ndarray:
     return np.column_stack([s[f"{prefix}{k}"] for k in keys])
 
 
@@ -30,7 +32,7 @@ def nearest(src_t: np.ndarray, dst_t: np.ndarray, max_gap_ns: float = math.inf) 
     return np.where(np.abs(src_t[pick] - dst_t) <= max_gap_ns, pick, -1)
 
 
-def aligned(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, str, str],
+def aligned(s: dict[str, np.ndarray], prefix: str, keys: tuple[str, ...],
              tick_ns: np.ndarray, max_gap_ns: float = math.inf) -> np.ndarray | None:
     if not len(s.get("log_time_ns", ())):
         return None
@@ -119,20 +121,21 @@ def reference_offset(scan_: Scan, tick_ns: np.ndarray, before: tuple[float, floa
 
 
 def _true_error(te: dict[str, np.ndarray], truth: dict[str, np.ndarray] | None, ref: dict[str, np.ndarray],
-                tick_ns: np.ndarray, ref_offset: np.ndarray | None = None) -> np.ndarray | None:
+                tick_ns: np.ndarray, ref_offset: np.ndarray | None = None, ned: tuple[str, ...] = NED
+                ) -> np.ndarray | None:
     """The vehicle's tracking error per tick: ``/tracking_error.true`` where the recorder knew it
     (``auvftc simulate``), else ``/truth`` in the service's frame (:func:`truth_in_service`;
     nearest within TRUTH_MATCH_S) - ``/reference`` eta_d (less ``ref_offset``, the relocations'
     shift of the mission: see :func:`reference_offset`). None unless every tick has one (a log is
     scored by one kind of error)."""
     if "true.x" in te:
-        e = stack(te, "true.", NED)
+        e = stack(te, "true.", ned)
         if np.all(np.isfinite(e)):
             return e
     if truth is None or not len(truth.get("log_time_ns", ())) or not len(ref.get("log_time_ns", ())):
         return None
-    eta = aligned(truth, "", NED, tick_ns, TRUTH_MATCH_S * 1e9)
-    eta_d = aligned(ref, "eta_d.", NED, tick_ns)
+    eta = aligned(truth, "", ned, tick_ns, TRUTH_MATCH_S * 1e9)
+    eta_d = aligned(ref, "eta_d.", ned, tick_ns)
     if ref_offset is not None:
         eta_d[:, :2] -= ref_offset
     e = eta - eta_d
@@ -161,22 +164,23 @@ def run_series(scan_: Scan, ref_offset0: tuple[float, float] = (0.0, 0.0)) -> Ru
     tick_ns = te["log_time_ns"]
     pose, ref, tau, obs, truth = (series(scan_, t) for t in
                                   ("/pose", "/reference", "/tau", "/observer", "/truth"))
-    lim = aligned(tau, "limits.", WRENCH, tick_ns) if "limits.x" in tau else None
+    ned, body, wrench = (NED4, BODY4, WRENCH4) if "z" in te else (NED, BODY, WRENCH)
+    lim = aligned(tau, "limits.", wrench, tick_ns) if "limits.x" in tau else None
     sat = None
     if len(tau["log_time_ns"]):
         sat = tau["saturated"][nearest(tau["log_time_ns"], tick_ns)].astype(bool)
     t0 = int(tick_ns[0])
     failsafe = [{"t_s": (t - t0) / 1e9, "from": p["from"], "to": p["to"], "reason": p["reason"]}
                 for t, p in scan_.payloads("/failsafe")]
-    e_measured = stack(te, "", NED)
+    e_measured = stack(te, "", ned)
     ref_off = reference_offset(scan_, tick_ns, ref_offset0)
-    e_true = _true_error(te, truth_in_service(scan_, truth), ref, tick_ns, ref_off)
+    e_true = _true_error(te, truth_in_service(scan_, truth), ref, tick_ns, ref_off, ned)
     return RunSeries(
         t=te["t"], tick_ns=tick_ns, e=e_measured if e_true is None else e_true, e_measured=e_measured,
         e_true=e_true,
-        eta=aligned(pose, "", NED, tick_ns), eta_d=aligned(ref, "eta_d.", NED, tick_ns),
-        tau=aligned(tau, "applied.", WRENCH, tick_ns),
-        tau_cmd=aligned(tau, "commanded.", WRENCH, tick_ns), limits=lim, saturated=sat,
-        nu_hat=aligned(obs, "nu_hat.", BODY, tick_ns),
-        nu_true=aligned(truth, "", BODY, tick_ns, TRUTH_MATCH_S * 1e9),
+        eta=aligned(pose, "", ned, tick_ns), eta_d=aligned(ref, "eta_d.", ned, tick_ns),
+        tau=aligned(tau, "applied.", wrench, tick_ns),
+        tau_cmd=aligned(tau, "commanded.", wrench, tick_ns), limits=lim, saturated=sat,
+        nu_hat=aligned(obs, "nu_hat.", body, tick_ns),
+        nu_true=aligned(truth, "", body, tick_ns, TRUTH_MATCH_S * 1e9),
         loop=series(scan_, "/loop"), failsafe=failsafe, ref_offset=ref_off)
