@@ -164,7 +164,7 @@ class RbfConfig:
     v_grid: Vec3 = _f((-1.0, 1.0, 5.0), "centre grid for v: lo, hi, count")
     r_grid: Vec3 = _f((-1.0, 1.0, 5.0), "centre grid for r: lo, hi, count")
     width: float = _f(0.6, "Gaussian width b", gt=0)
-    w_grid: Vec3 = _f((-1.0, 1.0, 5.0), "dof 4: centre grid of the heave network's input w: lo, hi, count (the "
+    w_grid: Vec3 = _f((-1.0, 1.0, 3.0), "dof 4: centre grid of the heave network's input w: lo, hi, count (the "
                       "width is ``width``)")
     w_bias: bool = _f(True, "dof 4: the heave network has a constant basis function too (what learns the net "
                       "buoyancy the model misses)")

@@ -347,7 +347,8 @@ class PaperController:
         self.theta = theta
         self.observer.nh = nu
         if kept is not None:
-            hv.nn.theta, hv.wh = kept
+            hv.set_theta(kept[0])
+            hv.wh = kept[1]
 
     def observe(self, dt: float, eta: np.ndarray | None) -> None:
         """A hold tick: only the observer (6) advances, with the neutral wrench applied (tau = 0)
@@ -397,7 +398,8 @@ class PaperController:
         the heave axis advances beside it (its own sub-steps: the axes do not couple)."""
         ref_eta, ref_dot = ref.eta.tolist(), ref.eta_dot.tolist()
         if self.heave is not None:
-            e, ta = list(eta), list(tau_applied)
+            e = eta.tolist() if isinstance(eta, np.ndarray) else list(eta)
+            ta = tau_applied.tolist() if isinstance(tau_applied, np.ndarray) else list(tau_applied)
             z_d, z_d_dot = ref_eta.pop(), ref_dot.pop()
             hl = terms.heave if terms.heave is not None else self.heave.law(e[3], z_d, z_d_dot)
             self.heave.advance(dt, self.substeps, float(e[3]), z_d, z_d_dot, hl, float(ta[3]), self.adapt)

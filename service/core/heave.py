@@ -91,22 +91,29 @@ class HeaveNN:
         self.size = len(centres) + int(bias)
         self.theta = [0.0] * self.size
         self.phi = [0.0] * self.size
+        self.f = self.q = 0.0  # theta^T phi, phi^T phi of the last evaluate
 
     def evaluate(self, w: float) -> float:
-        """phi = phi_w(w) (kept for :meth:`step`) and theta^T phi."""
-        exp, k = math.exp, self.inv_b2
-        phi = [exp(-k * (w - c) * (w - c)) for c in self.centres]
+        """phi = phi_w(w) (kept for :meth:`step`) and f = theta^T phi (kept, with phi^T phi)."""
+        exp, k = math.exp, -self.inv_b2
+        self.phi = phi = [exp(k * (w - c) * (w - c)) for c in self.centres]
+        f = q = 0.0
+        for t, p in zip(self.theta, phi):
+            f += t * p
+            q += p * p
         if self.bias:
             phi.append(1.0)
-        self.phi = phi
-        return sum(t * p for t, p in zip(self.theta, phi))
+            f += self.theta[-1]
+            q += 1.0
+        self.f, self.q = f, q
+        return f
 
     def step(self, a: float, b: float) -> None:
         """theta <- a theta + b phi (an Euler step of (32): a = 1 - h sigma, b = h Gamma drive)."""
         self.theta = [a * t + b * p for t, p in zip(self.theta, self.phi)]
 
     def norm2(self) -> float:
-        return sum(t * t for t in self.theta)
+        return sum([t * t for t in self.theta])
 
     def max_phi(self) -> float:
         """sup ||phi_w|| (adaptation.phi_max of the Gaussians, with the bias's 1)."""
@@ -179,44 +186,44 @@ class HeaveAxis(HeaveObserver):
     theta_w) and its gains; the module docstring's equations.
 
     ``compensation=False`` and ``fractional=False``: the `dsc` baseline's heave (xi2 keeps only the
-    anti-windup input of (20))."""
+    anti-windup input of (20)). The hot path (:meth:`_law`, :meth:`advance`) reads its gains from
+    one tuple of floats made at construction (attribute lookups cost as much as the arithmetic)."""
 
     def __init__(self, cfg: LawSections, *, compensation: bool = True, fractional: bool = True):
         super().__init__(cfg)
         c, o = cfg.controller, cfg.observer
-        self.nominal = c.nominal_model
-        self.k1, self.k2 = c.k1_z, c.k2_z
-        if not compensation and c.dsc.k1_z is not None:
-            self.k1 = c.dsc.k1_z
-        if not compensation and c.dsc.k2_z is not None:
-            self.k2 = c.dsc.k2_z
-        self.C1, self.C2 = c.C1_z, c.C2_z
-        self.s1, self.s2 = (c.s1_z, c.s2_z) if fractional else (0.0, 0.0)
-        self.fractional = bool(self.s1 or self.s2)
-        self.r = c.r
-        self.r1, self.r2, self.kappa = c.filter_r1_z, c.filter_r2_z, c.filter_kappa
-        self.gamma, self.compensation = c.gamma, compensation
-        self.use_estimate = c.feedback == "observer"
+        k1, k2 = c.k1_z, c.k2_z
+        if not compensation:
+            k1 = c.dsc.k1_z if c.dsc.k1_z is not None else k1
+            k2 = c.dsc.k2_z if c.dsc.k2_z is not None else k2
+        s1, s2 = (c.s1_z, c.s2_z) if fractional else (0.0, 0.0)
+        self.fractional = bool(s1 or s2)
+        self.compensation = compensation
         self.anti_windup = cfg.actuation.saturation and cfg.actuation.anti_windup
         self.nn_law, self.nn_w = c.nn_law, c.nn_observer_weight * o.K2_z
         lo, hi, n = o.rbf.w_grid
         centres = tuple(np.linspace(lo, hi, int(n)).tolist()) if int(n) > 1 else ((lo + hi) / 2,)
         self.nn = HeaveNN(centres, o.rbf.width, o.rbf.w_bias)
-        self.sigma = c.sigma
+        self.gamma, self.sigma = c.gamma, c.sigma
         self.robust: tuple | None = None
+        m = self.model
+        self._g = (float(k1), float(k2), float(s1), float(s2), float(c.r), float(c.filter_r1_z), float(c.filter_kappa),
+                   self.fractional, c.feedback == "observer", c.nominal_model, m.mz, m.Zw, m.Zww, m.b)
+        self._h = (float(c.C1_z), float(c.C2_z), float(c.filter_r2_z), float(self.K1), float(self.K2))
         if c.adaptation == "robust":
             rc, fs, rates = c.robust, cfg.failsafe, cfg.link.stream_rates
             limit = cfg.actuation.limit_z
             pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
             pm = self.nn.max_phi()
-            bar = rc.weight_share * (limit / self.model.mz) / pm
-            rate = rate_share(c.gamma, pm, (self.k2,), (pos,), c.rate_hz)[0] if rc.rate_aware else 1.0
+            bar = rc.weight_share * (limit / m.mz) / pm
+            rate = rate_share(c.gamma, pm, (k2,), (pos,), c.rate_hz)[0] if rc.rate_aware else 1.0
             floor = rc.dead_zone * noise_floor(fs.depth_noise_m, min(pos or c.rate_hz, c.rate_hz), self.K1, self.K2)
             eps = rc.projection_eps
             # (mode, 1 % of the limit, tiny, rate share, dead-zone floor, bar^2, projection's c, 1/eps)
             self.robust = (rc.saturation, 0.01 * limit, 1e-6 * limit, rate, floor, bar * bar,
                            (1.0 + eps) / (eps * bar * bar), 1.0 / eps)
             self.sigma = rc.sigma
+        self._n2 = 0.0  # ||theta_w||^2, carried by the robust law's steps
         self.p1 = self.p2 = 0.0
 
     # ------------------------------------------------------------------ per tick
@@ -224,75 +231,70 @@ class HeaveAxis(HeaveObserver):
         """z_hat = z, w_hat = 0, phi1 = alpha1(0), phi2 = xi = theta = 0."""
         self.zh, self.wh = z, 0.0
         self.q1 = self.q2 = 0.0
-        self.nn.theta = [0.0] * self.nn.size
-        self.p1, self.p2 = self._alpha1(z - z_d, 0.0, z_d_dot), 0.0
-
-    def _alpha1(self, z1: float, xi1: float, z_d_dot: float) -> float:
-        """(21) with J = 1."""
-        a = -self.k1 * z1 + z_d_dot
-        return a - self.s1 * sig(z1 - xi1, self.r) if self.fractional else a
+        self.nn.theta, self._n2 = [0.0] * self.nn.size, 0.0
+        k1, _, s1, _, r, *_ = self._g
+        z1 = z - z_d
+        self.p1, self.p2 = -k1 * z1 + z_d_dot - (s1 * sig(z1, r) if self.fractional else 0.0), 0.0
 
     def law(self, z: float, z_d: float, z_d_dot: float) -> HeaveTerms:
         """Every term of the heave law from the current state."""
         return self._law(z, z_d, z_d_dot, self.zh, self.wh, self.p1, self.p2, self.q1, self.q2)
 
-    def _law(self, z, z_d, z_d_dot, zh, wh, p1, p2, q1, q2) -> HeaveTerms:
-        z1 = (zh if self.use_estimate else z) - z_d  # (14)
-        alpha1 = self._alpha1(z1, q1, z_d_dot)  # (21)
+    def _law(self, z: float, z_d: float, z_d_dot: float, zh: float, wh: float, p1: float, p2: float,
+             q1: float, q2: float) -> HeaveTerms:
+        k1, k2, s1, s2, r, r1, kappa, fractional, estimate, nominal, mz, Zw, Zww, b = self._g
+        z1 = (zh if estimate else z) - z_d  # (14)
+        alpha1 = -k1 * z1 + z_d_dot  # (21)
+        if fractional:
+            n1 = z1 - q1
+            alpha1 -= s1 * math.copysign(abs(n1) ** r, n1)
         e = p1 - alpha1
-        rate = -self.r1 * math.sqrt(abs(e)) * math.atan(self.kappa * e) + p2  # (16)
+        rate = -r1 * math.sqrt(abs(e)) * math.atan(kappa * e) + p2  # (16)
         z2 = wh - p1
         nu2 = z2 - q2  # (18)
         f = self.nn.evaluate(wh)
-        if self.nominal:
-            f += self.model.accel(wh, 0.0)
-        v = -self.k2 * z2 + rate - z1 - f
-        if self.fractional:
-            v -= self.s2 * sig(nu2, self.r)
-        return HeaveTerms(z - zh, z1, alpha1, p1, rate, z2, nu2, f, self.model.mz * v)  # (22)
+        if nominal:
+            f += (-Zw * wh - Zww * abs(wh) * wh - b) / mz
+        v = -k2 * z2 + rate - z1 - f
+        if fractional:
+            v -= s2 * math.copysign(abs(nu2) ** r, nu2)
+        return HeaveTerms(z - zh, z1, alpha1, p1, rate, z2, nu2, f, mz * v)  # (22)
 
     def advance(self, dt: float, substeps: int, z: float, z_d: float, z_d_dot: float, law: HeaveTerms,
                 applied: float, adapt: bool) -> None:
         """All heave states by dt (``substeps`` explicit Euler steps, Z_applied held); the first
         sub-step on ``law``."""
         h = dt / substeps
-        mz = self.model.mz
+        mz, s1, s2, r, fractional = self._g[10], self._g[2], self._g[3], self._g[4], self._g[7]
+        C1, C2, r2, K1, K2 = self._h
         windup = (applied - law.tau) / mz if self.anti_windup else 0.0
         m_tau = applied / mz
-        share = self._applied(law.tau, applied) if adapt and self.robust is not None else 1.0
+        robust = self.robust
+        share = self._applied(law.tau, applied) if adapt and robust is not None else 1.0
         decay, h_gamma = 1.0 - h * self.sigma, h * self.gamma
         zh, wh, p1, p2, q1, q2 = self.zh, self.wh, self.p1, self.p2, self.q1, self.q2
-        r, comp = self.r, self.compensation
+        comp, aw, atan, copysign = self.compensation, self.anti_windup, math.atan, math.copysign
         for k in range(substeps):
             if k:
                 law = self._law(z, z_d, z_d_dot, zh, wh, p1, p2, q1, q2)
             rate = law.x2c_dot
-            p1, p2 = p1 + h * rate, p2 + h * (-self.r2 * math.atan(p2 - rate))  # (15), (17)
+            p1, p2 = p1 + h * rate, p2 - h * r2 * atan(p2 - rate)  # (15), (17)
             zt = law.z_tilde
-            zh, wh = zh + h * (wh + self.K1 * zt), wh + h * (law.f_hat + m_tau + self.K2 * zt)  # (6)
+            zh, wh = zh + h * (wh + K1 * zt), wh + h * (law.f_hat + m_tau + K2 * zt)  # (6)
             if comp:  # (19), (20)
-                d1 = -self.C1 * q1 + (law.x2c - law.alpha1) + q2
-                d2 = -self.C2 * q2 - q1
-                if self.fractional:
-                    d1 -= self.s1 * sig(q1, r)
-                    d2 -= self.s2 * sig(q2, r)
+                d1 = -C1 * q1 + (law.x2c - law.alpha1) + q2
+                d2 = -C2 * q2 - q1
+                if fractional:
+                    d1 -= s1 * copysign(abs(q1) ** r, q1)
+                    d2 -= s2 * copysign(abs(q2) ** r, q2)
                 q1, q2 = q1 + h * d1, q2 + h * (d2 + windup)
-            elif self.anti_windup:  # dsc: xi2_dot = -C2 xi2 + windup
-                q2 = q2 + h * (-self.C2 * q2 + windup)
+            elif aw:  # dsc: xi2_dot = -C2 xi2 + windup
+                q2 = q2 + h * (-C2 * q2 + windup)
             if adapt:  # (32), phi = phi_w(w_hat) of this sub-step's law
-                self._learn(self._drive(law) * share, decay, h_gamma)
+                self._learn(law, share, decay, h_gamma)
         self.zh, self.wh, self.p1, self.p2, self.q1, self.q2 = zh, wh, p1, p2, q1, q2
 
     # ------------------------------------------------------------------ the adaptive law
-    def _drive(self, law: HeaveTerms) -> float:
-        """What drives (32) (``controller.nn_law``), with the robust law's fix-rate share and dead zone."""
-        d = law.nu2 if self.nn_law == "tracking" else self.nn_w * law.z_tilde
-        if self.nn_law == "composite":
-            d += law.nu2
-        if self.robust is not None:
-            d *= self.robust[3] * dead_zone(law.z1, self.robust[4])
-        return d
-
     def _applied(self, tau_cmd: float, tau_applied: float) -> float:
         """The robust law's share of this tick's learning the saturation allows (``robust.saturation``)."""
         mode, tolerance, tiny = self.robust[:3]
@@ -302,18 +304,22 @@ class HeaveAxis(HeaveObserver):
             return 1.0 if abs(tau_applied - tau_cmd) <= tolerance else 0.0
         return 1.0
 
-    def _learn(self, drive: float, decay: float, h_gamma: float) -> None:
-        nn = self.nn
-        b = h_gamma * drive
-        if self.robust is None:
-            nn.step(decay, b)
+    def _learn(self, law: HeaveTerms, share: float, decay: float, h_gamma: float) -> None:
+        """One Euler step of (32) (robust: projected) with the drive ``controller.nn_law`` picks, x
+        the robust law's applied and fix-rate shares and its dead zone."""
+        d = law.nu2 if self.nn_law == "tracking" else self.nn_w * law.z_tilde
+        if self.nn_law == "composite":
+            d += law.nu2
+        nn, robust = self.nn, self.robust
+        if robust is None:
+            nn.step(decay, h_gamma * d)
             return
-        bar2, c, inv_eps = self.robust[5:]
-        p = sum(t * f for t, f in zip(nn.theta, nn.phi))
-        q = sum(f * f for f in nn.phi)
-        a, b, _ = project(decay, b, nn.norm2(), p, q, bar2, c, inv_eps)
+        _, _, _, rate, floor, bar2, c, inv_eps = robust
+        d *= share * rate * dead_zone(law.z1, floor)
+        a, b, self._n2 = project(decay, h_gamma * d, self._n2, nn.f, nn.q, bar2, c, inv_eps)
         nn.step(a, b)
 
-    @property
-    def theta_norm2(self) -> float:
-        return self.nn.norm2()
+    def set_theta(self, theta: list[float]) -> None:
+        """theta_w (kept through a hold's resume)."""
+        self.nn.theta = list(theta)
+        self._n2 = self.nn.norm2()

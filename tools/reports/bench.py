@@ -5,6 +5,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``control_step_us``: one controller + observer step (``compute`` + ``advance``, with the
   config's ``controller.substeps``) of the paper controller in closed loop with the plant;
   ``baselines`` the same for ``dsc`` and ``pid``. The RBF size is stated.
+- ``control_step_dof``: the paper step in 4-DOF against 3-DOF on the BlueROV2 preset (bench_dof).
 - ``control_step_by_rbf``: the paper controller's step with RBF grids of 27, 125, 343 and 729
   centres (3-9 per axis over the config's ranges).
 - ``load_start``, ``load_end``: ``os.getloadavg()`` when the bench began and ended.
@@ -64,6 +65,9 @@ from auvftc.schema import Config
 from auvftc.service.core.tracking import KINDS
 from auvftc.tools.metrics import percentiles
 from auvftc.tools.reports.bench_campaign import bench_campaign
+from auvftc.tools.reports.bench_dof import bench_dof
+from auvftc.tools.reports.bench_dof import fmt_line as dof_line
+from auvftc.tools.reports.bench_dof import report_cells as dof_cells
 from auvftc.tools.reports.bench_sitl import bench_live, bench_realtime, run_sitl, sitl_config
 
 REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
@@ -270,6 +274,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res["rbf_size"] = PaperController(cfg).rbf.size
     res["control_step_us"] = {**step["paper"], "baselines": {k: step[k] for k in KINDS if k != "paper"}}
     res["control_step_by_rbf"] = bench_rbf_sizes(cfg, poses[: n // 3])
+    res["control_step_dof"] = bench_dof(n // 2)
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 
@@ -339,6 +344,7 @@ def _fmt(res: dict[str, Any]) -> str:
         lines.append(f"  control step {k:<7} {q(v, 'us')}")
     for size, v in (res.get("control_step_by_rbf") or {}).items():
         lines.append(f"  control step N={size:<4}  {q(v, 'us')}")
+    lines.append(dof_line(res["control_step_dof"]))
     lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
     if res.get("tick_us_paced"):
         lines.append(f"  full tick, paced     {q(res['tick_us_paced'], 'us')}")
@@ -402,6 +408,7 @@ def report_markdown(res: dict[str, Any]) -> str:
     others = ", ".join(f"{k} p50 {b['p50']:.1f}" for k, b in cs["baselines"].items())
     lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs ({others})",
                      "25 / 60 µs", both(within(cs["p50"], 25), within(cs["p99"], 60))))
+    lines.append(row(*dof_cells(res["control_step_dof"])))
     paced = res.get("tick_us_paced")
     lines.append(row("full tick (parse → tick → encode → record) p50 / p99",
                      f"{tick['p50']:.0f} / {tick['p99']:.0f} µs"
