@@ -272,6 +272,8 @@ class ControllerConfig:
     s2_z: float = _f(0.3, "dof 4: heave s2 (20), (22)", ge=0)
     filter_r1_z: float = _f(30.0, "dof 4: heave command filter r1 (16)", gt=0)
     filter_r2_z: float = _f(30.0, "dof 4: heave command filter r2 (17)", gt=0)
+    substeps_z: int | None = _f(None, "dof 4: explicit Euler sub-steps per tick of the heave axis; null = substeps",
+                                ge=1, le=100)
     filter_kappa: float = _f(1.0, "atan(kappa e) sharpness in (16); 1 = the paper", gt=0)
     gamma: float = _f(30.0, "adaptation gain Gamma (32)", ge=0)
     sigma: float = _f(1.0, "sigma-modification leakage (32)", ge=0)

@@ -168,6 +168,9 @@ controller:
   s2_z: 0.3
   filter_r1_z: 30
   filter_r2_z: 30
+  # One Euler step per tick in heave (its time constants are seconds): the helix's steady depth
+  # RMSE 0.0041 m instead of 0.0039 m with 2, for a cheaper step (auvftc bench, control_step_dof).
+  substeps_z: 1
   # Adaptation: slow and leaky (the NN learns a bias, not the noise); gamma 0 (no NN) makes the
   # position RMSE 0.026 instead of 0.015 m (and the heading RMSE 0.035 instead of 0.112 deg);
   # gamma 20 drifts (0.12 m, 0.6 % saturated ticks); sigma 1 instead of 0.1: 0.019 m.

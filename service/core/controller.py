@@ -356,7 +356,7 @@ class PaperController:
         theta_hat is learnt in closed loop and does not extrapolate to a vehicle left alone. eta
         None: no measurement (eta_tilde = 0, dead reckoning)."""
         if self.heave is not None:
-            self.heave.observe(dt, self.substeps, None if eta is None else float(eta[3]))
+            self.heave.observe(dt, self.heave.substeps, None if eta is None else float(eta[3]))
             eta = None if eta is None else eta[:3]
         if self._hold_e is None:
             self._hold_e = kinetic(self.model, self.observer.nh)
@@ -402,7 +402,7 @@ class PaperController:
             ta = tau_applied.tolist() if isinstance(tau_applied, np.ndarray) else list(tau_applied)
             z_d, z_d_dot = ref_eta.pop(), ref_dot.pop()
             hl = terms.heave if terms.heave is not None else self.heave.law(e[3], z_d, z_d_dot)
-            self.heave.advance(dt, self.substeps, float(e[3]), z_d, z_d_dot, hl, float(ta[3]), self.adapt)
+            self.heave.advance(dt, float(e[3]), z_d, z_d_dot, hl, float(ta[3]), self.adapt)
             eta, tau_applied = e[:3], ta[:3]
         h = dt / self.substeps
         model, nn, obs, filt = self.model, self.nn, self.observer, self.filter

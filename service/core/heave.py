@@ -224,6 +224,7 @@ class HeaveAxis(HeaveObserver):
                            (1.0 + eps) / (eps * bar * bar), 1.0 / eps)
             self.sigma = rc.sigma
         self._n2 = 0.0  # ||theta_w||^2, carried by the robust law's steps
+        self.substeps = c.substeps if c.substeps_z is None else c.substeps_z
         self.p1 = self.p2 = 0.0
 
     # ------------------------------------------------------------------ per tick
@@ -260,10 +261,11 @@ class HeaveAxis(HeaveObserver):
             v -= s2 * math.copysign(abs(nu2) ** r, nu2)
         return HeaveTerms(z - zh, z1, alpha1, p1, rate, z2, nu2, f, mz * v)  # (22)
 
-    def advance(self, dt: float, substeps: int, z: float, z_d: float, z_d_dot: float, law: HeaveTerms,
-                applied: float, adapt: bool) -> None:
-        """All heave states by dt (``substeps`` explicit Euler steps, Z_applied held); the first
-        sub-step on ``law``."""
+    def advance(self, dt: float, z: float, z_d: float, z_d_dot: float, law: HeaveTerms, applied: float,
+                adapt: bool) -> None:
+        """All heave states by dt (``controller.substeps_z`` explicit Euler steps, Z_applied held);
+        the first sub-step on ``law``."""
+        substeps = self.substeps
         h = dt / substeps
         mz, s1, s2, r, fractional = self._g[10], self._g[2], self._g[3], self._g[4], self._g[7]
         C1, C2, r2, K1, K2 = self._h
