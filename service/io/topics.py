@@ -98,9 +98,10 @@ def _t(description: str, **props: dict[str, Any]) -> dict[str, Any]:
     return _obj(description, t={"type": "number", "description": "controller time [s]"}, **props)
 
 
-def _heave(schema: dict[str, Any]) -> dict[str, Any]:
-    """``schema`` with the optional heave component ``z`` (dof 4)."""
-    schema["properties"]["z"] = _NUM
+def _heave(schema: dict[str, Any], *more: str) -> dict[str, Any]:
+    """``schema`` with the optional heave component ``z`` (dof 4), and ``more``."""
+    for k in ("z", *more):
+        schema["properties"][k] = _NUM
     return schema
 
 
@@ -172,9 +173,9 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
                "description": "every active condition, in the failsafe's order"})),
     ("/mavlink/in", "auvftc.MavlinkFrame", _RAW),
     ("/mavlink/out", "auvftc.MavlinkFrame", _RAW),
-    ("/truth", "auvftc.Truth", _t(
-        "simulator ground truth (observer scoring only)",
-        **{k: _NUM for k in (_NED + " " + _BODY).split()})),
+    ("/truth", "auvftc.Truth", _heave(_t(
+        "simulator ground truth (observer scoring only); z, w: depth [m] and heave velocity [m/s] (dof 4)",
+        **{k: _NUM for k in (*_NED.split()[:3], *_BODY.split()[:3])}), "w")),
     ("/origin", "auvftc.Origin", _obj(
         "the service's NED frame: the controller's (x, y) = NED of the fix about (lat_deg, lon_deg) "
         "+ (north_m, east_m); written when tracking starts and at every re-anchor",

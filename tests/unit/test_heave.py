@@ -142,18 +142,21 @@ def test_initial_depth_and_velocity() -> None:
     assert dataclasses.replace(Config()).dof == 3 and len(SimulatedVehicle(Config()).x) == 6
 
 
-def test_3dof_control_on_the_4dof_bluerov2_flies_as_before_and_floats() -> None:
-    """config/bluerov2.yaml is dof 4; 3-DOF control (z stick 500) on it: the horizontal run is the
-    3-DOF plant's to the bit, and the vehicle stays at the surface."""
+def test_the_4dof_bluerov2_flies_its_horizontal_run_as_the_3dof_one_and_dives() -> None:
+    """config/bluerov2.yaml is dof 4 and flies 4-DOF control: its horizontal run is its dof-3 twin's
+    to the bit (heave has motors of its own and a row of its own in the block-diagonal law), and the
+    vehicle dives from the surface to the mission's 2 m and holds it."""
     from pathlib import Path
 
     from auvftc import config
     from auvftc.missions.offline import run as offline_run
 
     four = config.replace(config.load(Path(__file__).resolve().parents[2] / "config" / "bluerov2.yaml"),
-                          **{"simulation.duration_s": 4.0})
+                          **{"simulation.duration_s": 20.0})
     three = config.replace(four, dof=3)
     assert four.dof == 4
     a, b = offline_run(four), offline_run(three)
-    assert a.metrics == b.metrics
-    np.testing.assert_array_equal(a.eta_true, b.eta_true)
+    np.testing.assert_array_equal(a.eta_true[:, :3], b.eta_true)
+    assert {ax: v for ax, v in a.metrics["rmse"].items() if ax != "z"} == b.metrics["rmse"]
+    assert a.eta_true[0, 3] == 0.0 and abs(a.eta_true[-1, 3] - 2.0) < 0.02  # dived 2 m (10 s at 0.2 m/s)
+    assert np.abs(a.e[a.t >= 12.0, 3]).max() < 0.03  # and holds it

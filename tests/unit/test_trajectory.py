@@ -69,7 +69,7 @@ def test_the_displayed_path_is_the_reference_and_leaves_it_untouched():
 
     cfg = config.load(config.preset_dir() / "bluerov2.yaml")  # relative circle, r = 5 m
     ap, twin = TrackingPilot(cfg, stick=True), TrackingPilot(cfg, stick=True)
-    start = np.array([3.0, -2.0, 0.4])
+    start = np.array([3.0, -2.0, 0.4, 1.0])  # (x, y, psi, z: the preset is dof 4)
     for a in (ap, twin):
         a.start(10.0, start)
     assert ap.reference_path(10.0, 30.0, 60.0, 1.0)[0] == pytest.approx((3.0, -2.0))  # not before the start
