@@ -149,7 +149,7 @@ def tau_limits(rs: Any, saturation: bool | None) -> dict[str, float | None] | No
     had no saturation), beside ``tau_peak``."""
     if not saturation or rs.limits is None or not np.isfinite(rs.limits).any():
         return None
-    return _axes(WRENCH, np.nanmax(rs.limits, axis=0))
+    return _axes(WRENCH if rs.limits.shape[1] == 3 else (*WRENCH, "z"), np.nanmax(rs.limits, axis=0))
 
 
 def run_label(scan_: Scan) -> str:

@@ -139,6 +139,8 @@ def _axes(d: dict[str, Any] | None, keys: tuple[str, ...]) -> str:
 
 def _summary_text(m: dict[str, Any]) -> str:
     ned, body, wrench = runseries.NED, runseries.BODY, runseries.WRENCH
+    if "z" in m["rmse"]:  # a 4-DOF run: the depth error, w and the heave force too
+        ned, body, wrench = runseries.NED4, runseries.BODY4, runseries.WRENCH4
     lines = [f"ticks {m['ticks']}, duration {m['duration_s']:.2f} s, "
              f"steady window from {m['steady_from_s']:g} s",
              f"rmse            {_axes(m['rmse'], ned)}",

@@ -4,7 +4,8 @@
 figure's top margin, under the title, never over the data; the reference path is drawn as a
 wide pale band under the vehicle's track, so both stay visible where they coincide; the error
 plots say which error they show (the plant's true pose or the measured one, the scored one
-first) and its RMSE.
+first) and its RMSE. A 4-DOF run's pose, error, observer and effort figures have a 4th row: the
+depth z, its error, w and the heave force Z.
 """
 
 from __future__ import annotations
@@ -21,6 +22,12 @@ from auvftc.tools.metrics import STEADY_FROM_S, rms
 _AXES = (("x", "x [m]"), ("y", "y [m]"), ("psi", "psi [rad]"))
 _BODY = (("u", "u [m/s]"), ("v", "v [m/s]"), ("r", "r [rad/s]"))
 _WRENCH = (("X", "X [N]"), ("Y", "Y [N]"), ("N", "N [N m]"))
+_HEAVE = {_AXES: ("z", "z (depth) [m]"), _BODY: ("w", "w [m/s]"), _WRENCH: ("Z", "Z [N]")}
+
+
+def _rows(labels: tuple[tuple[str, str], ...], rs: RunSeries) -> tuple[tuple[str, str], ...]:
+    """The figure's rows: ``labels``, and the heave one for a 4-DOF run."""
+    return (*labels, _HEAVE[labels]) if rs.e.shape[1] == 4 else labels
 REFERENCE = {"color": "0.6", "lw": 4.0, "alpha": 0.6, "solid_capstyle": "round", "zorder": 1}
 LEGEND_TOP = 0.93  # the axes end here (figure fraction): the title and the legend row above
 ERROR_LABEL = {"true": "true (the plant's pose)", "measured": "measured (the pose the controller saw)"}
@@ -56,7 +63,7 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def _three(plt: Any, title: str, labels: tuple[tuple[str, str], ...]) -> tuple[Any, Any]:
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 7 * len(labels) / 3), sharex=True)
     fig.suptitle(title)
     for ax, (_, label) in zip(axes, labels):
         ax.set_ylabel(label)
@@ -69,7 +76,7 @@ def _errors(plt: Any, rs: RunSeries, t: np.ndarray, keep: np.ndarray, title: str
     """The tracking error over ``keep``: the scored one (true where the log has ground truth)
     and, when that is the true one, the measured one beside it; RMSE and max of the scored."""
     fig, axes = _three(plt, f"{title} ({ERROR_LABEL[rs.e_source].split(' (')[0]} error = pose - reference)",
-                       _AXES)
+                       _rows(_AXES, rs))
     for i, ax in enumerate(axes):
         e = rs.e[keep, i]
         if rs.e_true is not None:
@@ -84,7 +91,7 @@ def _errors(plt: Any, rs: RunSeries, t: np.ndarray, keep: np.ndarray, title: str
 
 def _effort(plt: Any, rs: RunSeries, t: np.ndarray, keep: np.ndarray, title: str, limits: bool) -> Any:
     """Applied and commanded wrench (commanded dashed on top: visible where they coincide)."""
-    fig, axes = _three(plt, title, _WRENCH)
+    fig, axes = _three(plt, title, _rows(_WRENCH, rs))
     for i, ax in enumerate(axes):
         ax.plot(t[keep], rs.tau[keep, i], lw=1.2, color="C1", label="applied")
         if rs.tau_cmd is not None:
@@ -129,7 +136,7 @@ def figures(rs: RunSeries, title: str = "", steady_from_s: float | None = None) 
     out: dict[str, Any] = {}
     if rs.eta is not None:
         out["xy.png"] = _xy(plt, rs, f"{prefix}trajectory (NED)")
-        fig, axes = _three(plt, f"{prefix}pose vs reference", _AXES)
+        fig, axes = _three(plt, f"{prefix}pose vs reference", _rows(_AXES, rs))
         for i, ax in enumerate(axes):
             meas = rs.eta[:, i]
             if i == 2:  # wrapped measurement next to the unwrapped reference: unwrap, align
@@ -150,7 +157,7 @@ def figures(rs: RunSeries, title: str = "", steady_from_s: float | None = None) 
                                             f"{prefix}control effort, steady window (t >= {steady_from:g} s)",
                                             limits=False)
     if rs.nu_hat is not None:
-        fig, axes = _three(plt, f"{prefix}observer velocity", _BODY)
+        fig, axes = _three(plt, f"{prefix}observer velocity", _rows(_BODY, rs))
         for i, ax in enumerate(axes):
             if rs.nu_true is not None:
                 ax.plot(t, rs.nu_true[:, i], label="truth", **REFERENCE)
