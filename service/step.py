@@ -183,8 +183,6 @@ class ControlStep:
             if self.dof == 4:  # eta = (x, y, psi, z); without a depth, the last one (a hold, not measured)
                 self._depth = self._depth if z is None else z
                 eta = (*eta, self._depth)
-            elif (z := getattr(pose, "z", None)) is not None:  # a 3-DOF pilot that wants the depth (calibrate)
-                eta = (*eta, z)
             out = pilot.tick(t, eta, hold=not dec.track, coast=coast, coast_yaw=yaw_ok,
                              measured=not coast and not no_depth and now - pose.t_ns <= self.timeout_ns,
                              taken=None if taken is None else taken(gate_yaw), velocity=velocity)
