@@ -143,7 +143,8 @@ def _check_heave(cfg: Config, probs: Problems) -> None:
     times = [t for t, _ in levels]
     if times != sorted(times) or any(t < 0 or z < 0 for t, z in levels):
         probs.add_cross(("trajectory.depth.levels",),
-                        f"expected (t, depth) pairs with t >= 0 ascending and depth >= 0, got {[list(v) for v in levels]}")
+                        "expected (t, depth) pairs with t >= 0 ascending and depth >= 0, got "
+                        f"{[list(v) for v in levels]}")
     p = cfg.plant
     deepest = p.floor_depth_m - 0.5 * p.height_m
     if not 0.0 <= p.initial.z <= deepest:

@@ -199,7 +199,8 @@ class TrackingPilot(Pilot):
         rejoin ramp after a resume added."""
         ref = self.reference.sample(t - self.t0)
         if self.offset[0] or self.offset[1]:
-            ref = dataclasses.replace(ref, eta=ref.eta + (self.offset if self.dof == 3 else np.append(self.offset, 0.0)))
+            off = self.offset if self.dof == 3 else np.append(self.offset, 0.0)  # (no relocation moves the depth)
+            ref = dataclasses.replace(ref, eta=ref.eta + off)
         if rejoin and self._rejoin is not None:
             t0, duration, off = self._rejoin  # per axis; an axis not ramped has offset 0 (and duration 1)
             s = np.clip((t - t0) / duration, 0.0, 1.0)

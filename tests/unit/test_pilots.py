@@ -87,8 +87,8 @@ def test_the_pilot_and_its_controller_run_on_their_sections_alone(kind):
     (interfaces.LawSections); the tracking pilot those and trajectory (PilotSections): built from those sections
     alone (nothing else of the Config to reach), each flies as it does from the whole Config."""
     cfg = config_mod.load(config_mod.resolve_path("vehicle_realistic"))
-    law = SimpleNamespace(dof=cfg.dof, controller=cfg.controller, observer=cfg.observer, model=cfg.model, actuation=cfg.actuation,
-                          failsafe=cfg.failsafe, link=cfg.link)
+    law = SimpleNamespace(dof=cfg.dof, controller=cfg.controller, observer=cfg.observer, model=cfg.model,
+                          actuation=cfg.actuation, failsafe=cfg.failsafe, link=cfg.link)
     sections = SimpleNamespace(**vars(law), trajectory=cfg.trajectory)
     assert make_controller(law, kind).name == kind
     a, b = TrackingPilot(cfg, kind, stick=True), TrackingPilot(sections, kind, stick=True)
