@@ -168,10 +168,11 @@ class BoundedWeights(NNWeights):
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
         """One Euler step of the projected law with drive ``nu2`` (already weighted), then the cut
         back to the bound; decay = 1 - h sigma."""
-        B, t2, p, q, (x0, x1, x2), e = self._Bf, self._t2, self._p, self._q, self._axes, self._inv_eps
-        B[0], B[3], t2[0] = project(decay, h_gamma * nu2[0], t2[0], p[0], q, *x0, e)
-        B[5], B[7], t2[1] = project(decay, h_gamma * nu2[1], t2[1], p[1], q, *x1, e)
-        B[10], B[11], t2[2] = project(decay, h_gamma * nu2[2], t2[2], p[2], q, *x2, e)
+        B, t2, p, q, e = self._Bf, self._t2, self._p, self._q, self._inv_eps
+        (b0, c0), (b1, c1), (b2, c2) = self._axes
+        B[0], B[3], t2[0] = project(decay, h_gamma * nu2[0], t2[0], p[0], q, b0, c0, e)
+        B[5], B[7], t2[1] = project(decay, h_gamma * nu2[1], t2[1], p[1], q, b1, c1, e)
+        B[10], B[11], t2[2] = project(decay, h_gamma * nu2[2], t2[2], p[2], q, b2, c2, e)
         self._decay = math.nan  # the diagonal of _B is per step here (NNWeights.step resets it)
         nxt = 1 - self._cur
         self._B.dot(self._P[self._cur], out=self._views[nxt][0])
