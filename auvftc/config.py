@@ -145,6 +145,11 @@ def _check_heave(cfg: Config, probs: Problems) -> None:
         probs.add_cross(("trajectory.depth.levels",),
                         "expected (t, depth) pairs with t >= 0 ascending and depth >= 0, got "
                         f"{[list(v) for v in levels]}")
+    limit = cfg.failsafe.max_depth_m
+    if limit is not None and any(z > limit for _, z in levels):
+        probs.add_cross(("trajectory.depth.levels", "failsafe.max_depth_m"),
+                        f"expected depths within failsafe.max_depth_m ({limit:g}: deeper, the failsafe sends the "
+                        f"vehicle up), got {max(z for _, z in levels):g}")
     p = cfg.plant
     deepest = p.floor_depth_m - 0.5 * p.height_m
     if not 0.0 <= p.initial.z <= deepest:

@@ -66,10 +66,13 @@ actuation:
   full_scale_z: 25.74        # the vertical motors at full z stick (exact there, a quarter at half)
   saturation: true
   limits: [51.48, 51.48, 12.87]
+  limit_z: 25.74
   anti_windup: true
 observer:
   K1: [3, 3, 10]
   K2: [3, 3, 20]
+  K1_z: 5
+  K2_z: 10
 controller:
   kind: paper
   rate_hz: 50
@@ -85,6 +88,15 @@ controller:
   r: 0.6
   filter_r1: [30, 30, 100]
   filter_r2: [30, 30, 10]
+  k1_z: 1
+  k2_z: 3
+  C1_z: 5
+  C2_z: 5
+  s1_z: 0.3
+  s2_z: 0.3
+  filter_r1_z: 30
+  filter_r2_z: 30
+  substeps_z: 1
   gamma: 5
   sigma: 0.1
   # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
@@ -98,6 +110,7 @@ trajectory:
   radius: 5
   omega: 0.1
   relative: true
+  depth: {levels: [[0, 2]], dive_rate_mps: 0.2}
 simulation:
   duration_s: 180
   steady_from_s: 20
@@ -123,6 +136,8 @@ failsafe:
   # law's dead zone): the simulated sensors' 0.02 m position, 0.1 deg yaw.
   position_noise_m: 0.02
   yaw_noise_deg: 0.1
+  depth_noise_m: 0.005
+  max_depth_m: 10
 recorder:
   directory: logs
   raw_frames: true

@@ -107,8 +107,9 @@ def test_lockstep_mission_arms_tracks_and_drives_the_thrusters(tmp_path: Path) -
     assert [(e["from"], e["to"]) for e in events] == [("waiting", "tracking")], events
     assert m["ticks"] >= DURATION_S * 50 - 5
     # no force beyond the vehicle's: the summary shows the thrusters' limits beside the peaks
-    assert m["tau_limits"] == pytest.approx({"x": 51.48, "y": 51.48, "n": 12.87})
-    assert all(abs(m["tau_peak"][k]) <= m["tau_limits"][k] + 1e-9 for k in ("x", "y", "n")), m["tau_peak"]
+    assert m["tau_limits"] == pytest.approx({"x": 51.48, "y": 51.48, "n": 12.87, "z": 25.74})  # dof 4: heave too
+    assert all(abs(m["tau_peak"][k]) <= m["tau_limits"][k] + 1e-9 for k in ("x", "y", "n", "z")), m["tau_peak"]
+    assert m["rmse_steady"]["z"] < 0.02  # it dived to the mission's 2 m and holds it (the plant's truth)
 
     res = yaw_oscillation.analyse(m["log"], STEADY_FROM_S)
     assert res["position_rmse_m"] < 0.06, res  # the true pose, from the plant's ground truth

@@ -120,3 +120,9 @@ def test_the_4dof_tick_records_the_heave_axis() -> None:
     assert out.eta_d[3] == 0.5 and out.tau_cmd[3] > 0.0  # diving from 0.5 m to 2 m: Z down (NED +z)
     held = pilot.tick(0.02, (0.0, 0.0, 0.0, 0.5), hold=True)
     assert held.stick.tolist() == [0.0, 0.0, 0.0, 500.0]  # the neutral z stick is 500
+
+
+def test_a_mission_deeper_than_the_depth_limit_is_a_config_error() -> None:
+    text = config_mod.read_text(config_mod.resolve_path("scenarios/depth_step.yaml"))
+    with pytest.raises(config_mod.ConfigError, match=r"trajectory\.depth\.levels.*failsafe\.max_depth_m \(4"):
+        config_mod.loads(text.replace("  max_depth_m: 10 ", "  max_depth_m: 4 "), "depth_step.yaml")
