@@ -10,8 +10,8 @@
 # the RMS horizontal distance to the reference; "r - r_d" is the true yaw rate minus the
 # reference's (auvftc log yaw LOG.mcap); "chatter" is the RMS of the
 # tick-to-tick change of a force. This file as it is: position 0.015 m, heading 0.112 deg,
-# r - r_d 0.0034 rad/s RMS, no saturated tick (SITL lockstep: 0.016 m, 0.114 deg); 4-DOF at 2 m
-# depth (the horizontal run is the same to the bit): depth RMSE 0.004 m, heading 0.152 deg.
+# r - r_d 0.0034 rad/s RMS, no saturated tick (SITL lockstep: 0.016 m, 0.114 deg); in 4-DOF at 2 m
+# depth the horizontal run is its dof-3 twin's to the bit, and the depth RMSE 0.004 m.
 
 # ------------------------------------------------------------------------------ the vehicle
 # x, y, z (depth) and heading: the plant dives (heave, buoyancy, surface, floor) and streams its
