@@ -23,14 +23,13 @@ import numpy as np
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import wrap
-from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.core.tracking import TickOutput, TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
 from auvftc.service.step import LINK_OK, ControlStep, Fix, PoseTiming
 from auvftc.sim_bridge.sensors import PoseSampler
-from auvftc.sim_bridge.vehicle import SimulatedVehicle
+from auvftc.sim_bridge.vehicle import SimulatedVehicle, plant_thrusters
 
 ZERO = np.zeros(3)
 
@@ -74,13 +73,12 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     pilot = TrackingPilot(cfg, stick=stick_mode)
-    thrusters = plant_actuator(cfg) if stick_mode else None
+    thrusters = plant_thrusters(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
     act = cfg.actuation
     limits = (act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
-    pose, advance = sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
     step = ControlStep(cfg, pilot, failsafe)
@@ -90,6 +88,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         return sampler.taken
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
+    advance = sampler.advance
     dof = cfg.dof
     # the truth's [eta, nu]: 4-DOF state [x, y, psi, u, v, r, z, w] as [x, y, psi, z, u, v, r, w]
     order = None if dof == 3 else [0, 1, 2, 6, 3, 4, 5, 7]
@@ -97,7 +96,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
-        mx, my, mpsi = pose().tolist()  # measured
+        (mx, my), mpsi = sampler.xy, sampler.psi  # measured
         depth = None if dof == 3 else sampler.depth()  # 4-DOF: a pose without depth is stale (the step's rule)
         fix = Fix(round(fix_s * 1e9), mx, my, mpsi, z=None if depth is None else depth[0])
         res = step(t, now, fix, LINK_OK,
@@ -124,12 +123,11 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
             late.append(wrench)
             wrench = late.popleft()
         advance(vehicle, dt, wrench)
-    x = np.array(state).reshape(-1, 2 * dof)
-    eta_true, eta_d_arr = x[:, :dof].copy(), np.array(eta_d).reshape(-1, dof)
-    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr),
-                           tau=np.array(tau).reshape(-1, dof), tau_cmd=np.array(tau_cmd).reshape(-1, dof),
-                           nu_hat=np.array(nu_hat).reshape(-1, dof), nu_true=x[:, dof:].copy(), eta_true=eta_true,
-                           eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    x = rows(state, 2 * dof)
+    eta_true, eta_d_arr = x[:, :dof].copy(), rows(eta_d, dof)
+    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr), tau=rows(tau, dof),
+                           tau_cmd=rows(tau_cmd, dof), nu_hat=rows(nu_hat, dof), nu_true=x[:, dof:].copy(),
+                           eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
@@ -140,6 +138,12 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
                                    "rejects": dict(sampler.velocity.rejects)}
     return res
+
+
+def rows(arrays: list[np.ndarray], width: int) -> np.ndarray:
+    """The per-tick arrays (each of ``width`` floats) as the rows of one array (concatenated: a
+    third of the time ``np.array`` takes to discover the list's shape)."""
+    return np.concatenate(arrays).reshape(-1, width) if arrays else np.zeros((0, width))
 
 
 def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
