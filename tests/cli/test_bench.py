@@ -40,6 +40,9 @@ def test_control_and_tick_figures(bench: dict) -> None:
     assert set(by_size) == {"27", "125", "343", "729"}
     assert all(_positive(d["p50"]) and d["p99"] >= d["p50"] for d in by_size.values())
     assert len(bench["load_start"]) == len(bench["load_end"]) == 3
+    dof = bench["control_step_dof"]  # the 4-DOF step against the 3-DOF one (bluerov2)
+    assert _positive(dof["3"]["p50"]) and _positive(dof["4"]["p50"])
+    assert dof["ratio"] == dof["4"]["p50"] / dof["3"]["p50"] and dof["target_ratio"] == 1.5
 
 
 def test_throughput_and_recorder_figures(bench: dict) -> None:
