@@ -23,14 +23,13 @@ import numpy as np
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import wrap
-from auvftc.service.core.thrusters import plant_actuator
 from auvftc.service.core.tracking import TickOutput, TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
 from auvftc.service.step import LINK_OK, ControlStep, Fix, PoseTiming
 from auvftc.sim_bridge.sensors import PoseSampler
-from auvftc.sim_bridge.vehicle import SimulatedVehicle
+from auvftc.sim_bridge.vehicle import SimulatedVehicle, plant_thrusters
 
 ZERO = np.zeros(3)
 
@@ -76,13 +75,13 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     pilot = TrackingPilot(cfg, stick=stick_mode)
-    thrusters = plant_actuator(cfg) if stick_mode else None
+    thrusters = plant_thrusters(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
-    limits = cfg.actuation.limits if cfg.actuation.saturation else None
+    act = cfg.actuation
+    limits = (act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
     cur, cur_true = ([], []) if cfg.controller.current.enabled else (None, None)
-    pose, advance = sampler.pose, sampler.advance
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
     step = ControlStep(cfg, pilot, failsafe)
@@ -92,18 +91,24 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         return sampler.taken
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
+    advance = sampler.advance
+    dof = cfg.dof
+    # the truth's [eta, nu]: 4-DOF state [x, y, psi, u, v, r, z, w] as [x, y, psi, z, u, v, r, w]
+    order = None if dof == 3 else [0, 1, 2, 6, 3, 4, 5, 7]
     for k in range(n):
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
-        mx, my, mpsi = pose().tolist()  # measured
-        res = step(t, now, Fix(round(fix_s * 1e9), mx, my, mpsi), LINK_OK,
+        (mx, my), mpsi = sampler.xy, sampler.psi  # measured
+        depth = None if dof == 3 else sampler.depth()  # 4-DOF: a pose without depth is stale (the step's rule)
+        fix = Fix(round(fix_s * 1e9), mx, my, mpsi, z=None if depth is None else depth[0])
+        res = step(t, now, fix, LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
-        x = vehicle.x[:6]  # [eta, nu] at the tick (a 4-DOF plant's depth and heave velocity after them)
+        x = vehicle.x[:6] if order is None else vehicle.x[order]  # [eta, nu] at the tick
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
         nu_hat.append(out.nu_hat)
@@ -117,19 +122,18 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
             t_ns = int(round(t * 1e9))
-            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:3], out.eta_d)), t_ns, limits)
-            recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
+            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:dof], out.eta_d)), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, x[:dof], x[dof:]))
         wrench = out.tau if thrusters is None else thrusters.wrench(res.stick)
         if late:
             late.append(wrench)
             wrench = late.popleft()
         advance(vehicle, dt, wrench)
-    x = np.array(state).reshape(-1, 6)
-    eta_true, eta_d_arr = x[:, :3].copy(), np.array(eta_d).reshape(-1, 3)
-    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr),
-                           tau=np.array(tau).reshape(-1, 3), tau_cmd=np.array(tau_cmd).reshape(-1, 3),
-                           nu_hat=np.array(nu_hat).reshape(-1, 3), nu_true=x[:, 3:].copy(), eta_true=eta_true,
-                           eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    x = rows(state, 2 * dof)
+    eta_true, eta_d_arr = x[:, :dof].copy(), rows(eta_d, dof)
+    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr), tau=rows(tau, dof),
+                           tau_cmd=rows(tau_cmd, dof), nu_hat=rows(nu_hat, dof), nu_true=x[:, dof:].copy(),
+                           eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     if cur is not None:
         res.current, res.current_true = np.array(cur).reshape(-1, 3), np.array(cur_true).reshape(-1, 2)
     res.metrics = metrics(cfg, res)
@@ -142,6 +146,12 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
                                    "rejects": dict(sampler.velocity.rejects)}
     return res
+
+
+def rows(arrays: list[np.ndarray], width: int) -> np.ndarray:
+    """The per-tick arrays (each of ``width`` floats) as the rows of one array (concatenated: a
+    third of the time ``np.array`` takes to discover the list's shape)."""
+    return np.concatenate(arrays).reshape(-1, width) if arrays else np.zeros((0, width))
 
 
 def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
@@ -190,7 +200,8 @@ def format_metrics(m: dict) -> str:
     lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
     for key in ("rmse", "rmse_steady", "max_abs_steady"):
         v = m[key]
-        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad")
+        depth = f"   z {g(v['z'])} m" if "z" in v else ""
+        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad{depth}")
     if m.get("observer_rmse"):
         o = m["observer_rmse"]
         lines.append(f"  {'observer_rmse':<15} u {g(o['u'])} m/s  v {g(o['v'])} m/s  r {g(o['r'])} rad/s")

@@ -125,7 +125,8 @@ def main(args: argparse.Namespace) -> int:
         report = Path(args.report)
         write_report(agg, report, suite.source, counts, report_preamble(report) if preamble is None else preamble)
         agg.pop("_values")
-    summary = {"suite": suite.source, "results": str(results.path), **counts, "report": args.report, **agg}
+    summary = {"suite": suite.source, "results": str(results.path), **counts, "report": args.report,
+               "accelerator": None if engine is None else engine.accelerator, **agg}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -144,4 +145,8 @@ def _fmt(s: dict[str, Any]) -> str:
                      f"{fmt_ci(f.get('median'))}")
     if s.get("report"):
         lines.append(f"  report: {s['report']}")
+    if s.get("accelerator"):
+        a = s["accelerator"]
+        lines.append(f"  workers: {a['workers']}, accelerator {', '.join(a['status'])}; compiled on "
+                     f"{a['compiled_on']}, warm-up {a['warm_up_s']:.1f} s")
     return "\n".join(lines)
