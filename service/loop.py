@@ -45,6 +45,7 @@ from auvftc.contract import MODE_MANUAL, lockstep_tag, manual_control
 from auvftc.schema import Config
 from auvftc.service.clock import Clock
 from auvftc.service.codes import Code
+from auvftc.service.core import current
 from auvftc.service.core.interfaces import Pilot
 from auvftc.service.core.tracking import TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Transition
@@ -143,7 +144,9 @@ class ControlLoop:
         self._ages: tuple[deque[float], deque[float]] = (deque(maxlen=15), deque(maxlen=15))  # [ns]
         self._dated = [0.0, 0.0]  # the instant [ns] of that stamp
         self.period_ns = round(1e9 / cfg.controller.rate_hz)
-        self.limits = np.array(cfg.actuation.limits) if cfg.actuation.saturation else None
+        act = cfg.actuation
+        self.limits = (np.array(act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation
+                       else None)
         self.target = cfg.link.vehicle_system
         self.ticks = 0
         self.missed = 0
@@ -158,6 +161,7 @@ class ControlLoop:
         self._wake: asyncio.Event | None = None
         self._started: Callable[[], None] | None = None  # run's "after the first tick" call
         self._path_next_ns = 0  # when /reference_path is next written
+        self.current_reported = (0.0, 0.0)  # the current estimate of the last /log line about it
 
     def _record_path(self, t: float, now: int) -> None:
         """``/reference_path`` (the mission around now, for Foxglove's 3D panel) once a second."""
@@ -196,6 +200,8 @@ class ControlLoop:
             self._transition(dec.transition)
         if out is not None and self.velocity is not None and dec.track and out.velocity != self.velocity_used:
             self._velocity_note(now, out.velocity)
+        if out is not None and out.current is not None and dec.track:
+            self._current_note(out.current)
         if dec.send or self.lockstep:  # lockstep: the plant steps on an answer, so a stop answers neutral
             tag = lockstep_tag(now // 1_000_000) if self.lockstep else 0
             self.last_setpoint = manual_control(stick, self.target, tag)
@@ -205,7 +211,7 @@ class ControlLoop:
                 self.pose_latency_ns.append(self.clock.now_ns() - pose.t_ns)
             if self.recorder is not None:
                 self.recorder.write("/setpoint", now, topics.setpoint_message(
-                    now / 1e9, self.last_setpoint, stick is not NEUTRAL))
+                    now / 1e9, self.last_setpoint, stick is not NEUTRAL and not dec.ascend))
         if dec.disarm:
             self.send(disarm_command(self.cfg))
         if self.recorder is not None and out is not None:
@@ -287,6 +293,15 @@ class ControlLoop:
             self.recorder.write("/log", now, topics.log_message(now, text, "info" if used != "observer" else "warning",
                                                                 code=Code.VELOCITY_SOURCE))
         self.velocity_used = used
+
+    def _current_note(self, est: tuple[float, float, float]) -> None:
+        """``/log`` (and stderr): the current estimate moved by more than ``controller.current.report_*``
+        since the last line (code current)."""
+        cc = self.cfg.controller.current
+        if self.event is not None and current.moved(self.current_reported, est[:2], cc.report_speed_mps,
+                                                    cc.report_direction_deg):
+            self.current_reported = (est[0], est[1])
+            self.event(Code.CURRENT, current.describe(*est), "info")
 
     def _stamp_time(self, ms: int, recv: int, now: int | None) -> float | None:
         """When a sample stamped ``ms`` (received at ``recv``) was taken on our clock, never after

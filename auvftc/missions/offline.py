@@ -46,6 +46,8 @@ class SimulationResult:
     eta_d: np.ndarray
     saturated: np.ndarray
     metrics: dict = field(default_factory=dict)
+    current: np.ndarray | None = None  # controller.current: the estimate (north, east, uncertainty) per tick
+    current_true: np.ndarray | None = None  # and the plant's current (north, east) [m/s]
 
 
 def late_intervals(cfg: Config) -> tuple[int, int]:
@@ -76,8 +78,10 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     thrusters = plant_thrusters(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
-    limits = cfg.actuation.limits if cfg.actuation.saturation else None
+    act = cfg.actuation
+    limits = (act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
+    cur, cur_true = ([], []) if cfg.controller.current.enabled else (None, None)
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
     step = ControlStep(cfg, pilot, failsafe)
@@ -88,40 +92,50 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
     advance = sampler.advance
+    dof = cfg.dof
+    # the truth's [eta, nu]: 4-DOF state [x, y, psi, u, v, r, z, w] as [x, y, psi, z, u, v, r, w]
+    order = None if dof == 3 else [0, 1, 2, 6, 3, 4, 5, 7]
     for k in range(n):
         t = k * dt
         now = round(t * 1e9)
         fix_s, yaw_s = sampler.arrived
         (mx, my), mpsi = sampler.xy, sampler.psi  # measured
-        res = step(t, now, Fix(round(fix_s * 1e9), mx, my, mpsi), LINK_OK,
+        depth = None if dof == 3 else sampler.depth()  # 4-DOF: a pose without depth is stale (the step's rule)
+        fix = Fix(round(fix_s * 1e9), mx, my, mpsi, z=None if depth is None else depth[0])
+        res = step(t, now, fix, LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
-        x = vehicle.x[:6]  # [eta, nu] at the tick (a 4-DOF plant's depth and heave velocity after them)
+        x = vehicle.x[:6] if order is None else vehicle.x[order]  # [eta, nu] at the tick
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
         nu_hat.append(out.nu_hat)
         eta_d.append(out.eta_d)
         state.append(x)
         sat.append(out.saturated)
+        if cur is not None:
+            cur.append(out.current)
+            cur_true.append(vehicle.dist.current_ned(vehicle.t))
         if recorder is not None:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
             t_ns = int(round(t * 1e9))
-            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:3], out.eta_d)), t_ns, limits)
-            recorder.write("/truth", t_ns, truth_message(t, x[:3], x[3:]))
+            recorder.write_tick(dataclasses.replace(out, e_true=true_error(x[:dof], out.eta_d)), t_ns, limits)
+            recorder.write("/truth", t_ns, truth_message(t, x[:dof], x[dof:]))
         wrench = out.tau if thrusters is None else thrusters.wrench(res.stick)
         if late:
             late.append(wrench)
             wrench = late.popleft()
         advance(vehicle, dt, wrench)
-    x = rows(state, 6)
-    eta_true, eta_d_arr = x[:, :3].copy(), rows(eta_d, 3)
-    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr), tau=rows(tau, 3),
-                           tau_cmd=rows(tau_cmd, 3), nu_hat=rows(nu_hat, 3), nu_true=x[:, 3:].copy(),
+    x = rows(state, 2 * dof)
+    eta_true, eta_d_arr = x[:, :dof].copy(), rows(eta_d, dof)
+    res = SimulationResult(t=np.arange(n) * dt, e=true_error(eta_true, eta_d_arr), tau=rows(tau, dof),
+                           tau_cmd=rows(tau_cmd, dof), nu_hat=rows(nu_hat, dof), nu_true=x[:, dof:].copy(),
                            eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
+    if cur is not None:
+        res.current, res.current_true = np.array(cur).reshape(-1, 3), np.array(cur_true).reshape(-1, 2)
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
@@ -158,7 +172,24 @@ def metrics(cfg: Config, res: SimulationResult) -> dict:
     m["controller"] = cfg.controller.kind
     m["rate_hz"] = cfg.controller.rate_hz
     m["config"] = cfg.source
+    if res.current is not None:
+        m["current"] = current_metrics(res.t, res.current, res.current_true, cfg.simulation.steady_from_s)
     return m
+
+
+def current_metrics(t: np.ndarray, est: np.ndarray, true: np.ndarray, steady_from_s: float) -> dict:
+    """The current estimate against the plant's: at the end (speed, where it flows to, the errors)
+    and the RMS vector error over the steady window [m/s]."""
+    err = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
+    win = t >= steady_from_s
+    (n, e, unc), (tn, te) = est[-1].tolist(), true[-1].tolist()
+    d = (np.degrees(np.arctan2(e, n) - np.arctan2(te, tn)) + 180.0) % 360.0 - 180.0
+    return {"speed_mps": round(float(np.hypot(n, e)), 4), "direction_deg": round(float(np.degrees(np.arctan2(e, n)))
+                                                                                   % 360.0, 2),
+            "uncertainty_mps": round(unc, 4), "true_speed_mps": round(float(np.hypot(tn, te)), 4),
+            "true_direction_deg": round(float(np.degrees(np.arctan2(te, tn))) % 360.0, 2),
+            "direction_error_deg": round(float(d), 2),
+            "error_rms_steady_mps": round(float(np.sqrt(np.mean(err[win] ** 2))), 4) if win.any() else None}
 
 
 def format_metrics(m: dict) -> str:
@@ -169,7 +200,8 @@ def format_metrics(m: dict) -> str:
     lines = [f"controller {m['controller']} at {m['rate_hz']:g} Hz, {m['duration_s']:g} s ({m['config']})"]
     for key in ("rmse", "rmse_steady", "max_abs_steady"):
         v = m[key]
-        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad")
+        depth = f"   z {g(v['z'])} m" if "z" in v else ""
+        lines.append(f"  {key:<15} x {g(v['x'])} m   y {g(v['y'])} m   psi {g(v['psi'])} rad{depth}")
     if m.get("observer_rmse"):
         o = m["observer_rmse"]
         lines.append(f"  {'observer_rmse':<15} u {g(o['u'])} m/s  v {g(o['v'])} m/s  r {g(o['r'])} rad/s")
@@ -177,4 +209,9 @@ def format_metrics(m: dict) -> str:
         if m.get(key):
             v = m[key]
             lines.append(f"  {key:<15} X {g(v['x'])} N   Y {g(v['y'])} N   N {g(v['n'])} N m")
+    if m.get("current"):
+        c = m["current"]
+        lines.append(f"  {'current':<15} {g(c['speed_mps'])} m/s to {c['direction_deg']:.0f} deg "
+                     f"+-{g(c['uncertainty_mps'])} (the plant's {g(c['true_speed_mps'])} m/s to "
+                     f"{c['true_direction_deg']:.0f} deg)")
     return "\n".join(lines)

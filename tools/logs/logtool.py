@@ -139,6 +139,8 @@ def _axes(d: dict[str, Any] | None, keys: tuple[str, ...]) -> str:
 
 def _summary_text(m: dict[str, Any]) -> str:
     ned, body, wrench = runseries.NED, runseries.BODY, runseries.WRENCH
+    if "z" in m["rmse"]:  # a 4-DOF run: the depth error, w and the heave force too
+        ned, body, wrench = runseries.NED4, runseries.BODY4, runseries.WRENCH4
     lines = [f"ticks {m['ticks']}, duration {m['duration_s']:.2f} s, "
              f"steady window from {m['steady_from_s']:g} s",
              f"rmse            {_axes(m['rmse'], ned)}",
@@ -156,6 +158,13 @@ def _summary_text(m: dict[str, Any]) -> str:
                      f"p99={_fmt(lp['lateness_ms']['p99'])} max={_fmt(lp['lateness_ms']['max'])}"
                      f"  compute_us p50={_fmt(lp['compute_us']['p50'])} "
                      f"p99={_fmt(lp['compute_us']['p99'])}  missed={lp['missed_deadlines']}")
+    if m.get("current"):
+        c = m["current"]
+        mean = c["steady_mean"]
+        lines.append(f"current         last {c['last']['speed_mps']:.3f} m/s to {c['last']['direction_deg']:.0f} deg "
+                     f"+-{c['last']['uncertainty_mps']:.3f}"
+                     + (f", steady mean {mean['speed_mps']:.3f} m/s to {mean['direction_deg']:.0f} deg" if mean else "")
+                     + f", max {c['max_speed_mps']:.3f} m/s")
     fs = m["failsafe_events"]
     lines.append(f"failsafe events {fs['count']}")
     lines += [f"  {ev['t_s']:8.2f} s  {ev['from']} -> {ev['to']}: {ev['reason']}"

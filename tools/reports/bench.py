@@ -5,6 +5,7 @@ What is measured (docs/performance.md explains each figure and the targets):
 - ``control_step_us``: one controller + observer step (``compute`` + ``advance``, with the
   config's ``controller.substeps``) of the paper controller in closed loop with the plant;
   ``baselines`` the same for ``dsc`` and ``pid``. The RBF size is stated.
+- ``control_step_dof``: the paper step in 4-DOF against 3-DOF on the BlueROV2 preset (bench_dof).
 - ``control_step_by_rbf``: the paper controller's step with RBF grids of 27, 125, 343 and 729
   centres (3-9 per axis over the config's ranges).
 - ``load_start``, ``load_end``: ``os.getloadavg()`` when the bench began and ended.
@@ -67,6 +68,7 @@ from auvftc.schema import Config
 from auvftc.service.core.tracking import KINDS
 from auvftc.tools.metrics import percentiles
 from auvftc.tools.reports.bench_campaign import bench_campaign
+from auvftc.tools.reports.bench_dof import bench_dof
 from auvftc.tools.reports.bench_offline import offline_figures
 from auvftc.tools.reports.bench_report import REPORT_BEGIN, REPORT_END, fmt, write_report
 from auvftc.tools.reports.bench_sitl import bench_live, bench_realtime, run_sitl, sitl_config
@@ -263,6 +265,7 @@ def _run_bench(cfg: Config, quick: bool, skip_sitl: bool) -> dict[str, Any]:
     res["rbf_size"] = PaperController(cfg).rbf.size
     res["control_step_us"] = {**step["paper"], "baselines": {k: step[k] for k in KINDS if k != "paper"}}
     res["control_step_by_rbf"] = bench_rbf_sizes(cfg, poses[: n // 3])
+    res["control_step_dof"] = bench_dof(n // 2)
     res["tick_us"] = bench_tick(cfg, poses)  # back to back (the figure the targets refer to)
     res["tick_us_paced"] = bench_tick(cfg, poses, pause_s=TICK_PAUSE_S)  # idle between ticks
 

@@ -6,6 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from auvftc.tools.reports.bench_dof import fmt_line as dof_line
+from auvftc.tools.reports.bench_dof import report_cells as dof_cells
+
 REPORT_BEGIN, REPORT_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 
 
@@ -23,6 +26,8 @@ def fmt(res: dict[str, Any]) -> str:
         lines.append(f"  control step {k:<7} {q(v, 'us')}")
     for size, v in (res.get("control_step_by_rbf") or {}).items():
         lines.append(f"  control step N={size:<4}  {q(v, 'us')}")
+    if res.get("control_step_dof"):
+        lines.append(dof_line(res["control_step_dof"]))
     lines.append(f"  full tick            {q(res['tick_us'], 'us')}")
     if res.get("tick_us_paced"):
         lines.append(f"  full tick, paced     {q(res['tick_us_paced'], 'us')}")
@@ -102,6 +107,8 @@ def report_markdown(res: dict[str, Any]) -> str:
     others = ", ".join(f"{k} p50 {b['p50']:.1f}" for k, b in cs["baselines"].items())
     lines.append(row("control step paper p50 / p99", f"{cs['p50']:.1f} / {cs['p99']:.1f} µs ({others})",
                      "25 / 60 µs", both(within(cs["p50"], 25), within(cs["p99"], 60))))
+    if res.get("control_step_dof"):
+        lines.append(row(*dof_cells(res["control_step_dof"])))
     paced = res.get("tick_us_paced")
     lines.append(row("full tick (parse → tick → encode → record) p50 / p99",
                      f"{tick['p50']:.0f} / {tick['p99']:.0f} µs"
