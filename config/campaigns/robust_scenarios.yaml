@@ -10,9 +10,15 @@ seed: 1
 scenarios:
   - ../scenarios/acoustic_hold.yaml
   - ../scenarios/bluerov2.yaml
+  - ../scenarios/bluerov2_current.yaml
   - ../scenarios/bluerov2_heavy.yaml
+  - ../scenarios/current_step.yaml
+  - ../scenarios/current_turning.yaml
+  - ../scenarios/depth_step.yaml
   - ../scenarios/far_start.yaml
+  - ../scenarios/helix_dive.yaml
   - ../scenarios/lawnmower.yaml
+  - ../scenarios/lawnmower_current.yaml
   - ../scenarios/model_mismatch.yaml
   - ../scenarios/pose_faults.yaml
   - ../scenarios/vehicle_realistic.yaml
