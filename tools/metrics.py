@@ -124,7 +124,8 @@ SWING_FROM_S = 10.0
 
 def transient_metrics(t: Any, e: Any, settle_band_m: float = SETTLE_BAND_M,
                       swing_from_s: float = SWING_FROM_S) -> dict[str, float | None]:
-    """How a run got onto its reference, from the per-tick error ``e`` (N, 3) at ``t`` [s]:
+    """How a run got onto its reference, from the per-tick error ``e`` (N, 3), in 4-DOF (N, 4)
+    (x, y, psi, z), at ``t`` [s]:
 
     - ``initial_offset_m``: the position error at the first tick; ``settling_s``: the time from
       the first tick until the position error is within ``settle_band_m`` for good (null: it never is);
@@ -133,7 +134,8 @@ def transient_metrics(t: Any, e: Any, settle_band_m: float = SETTLE_BAND_M,
     - ``heading_swing_deg``: the largest |heading error| from ``swing_from_s`` after the first tick on.
     """
     t = np.asarray(t, dtype=float)
-    e = np.asarray(e, dtype=float).reshape(-1, 3)
+    e = np.asarray(e, dtype=float)
+    e = e.reshape(-1, e.shape[-1] if e.ndim == 2 else 3)
     if not len(t):
         return {k: None for k in ("initial_offset_m", "settling_s", "max_pos_err_m", "corridor_m",
                                   "corridor_ratio", "heading_swing_deg")}

@@ -72,6 +72,8 @@ def test_transient_metrics_of_a_known_approach() -> None:
     assert transient_metrics(t, e2)["settling_s"] is None
     e2[100, 0] = math.nan  # a non-finite error: outside every corridor
     assert transient_metrics(t, e2)["corridor_ratio"] is None
+    four = np.column_stack([e, 3.0 + 0 * t])  # 4-DOF (x, y, psi, z): the same horizontal figures
+    assert transient_metrics(t, four) == m
 
 
 def test_every_campaign_row_has_the_start_metrics() -> None:
