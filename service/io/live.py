@@ -195,8 +195,10 @@ class LiveView:
                 return
             self._stop.set()
         self._thread.join(5.0)
-        for ch in self._channels.values():
-            ch.close()
+        # No Channel.close(): it takes the SDK's channel lock holding the GIL, and an SDK thread that
+        # holds that lock while it waits for the GIL (a client going away) deadlocked it (seen once
+        # in a test run). The channels are this view's own context's; stopping the server drops
+        # every client, and they go with the context.
         self._front.close()
         self._server.stop()
 
