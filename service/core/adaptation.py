@@ -25,6 +25,7 @@ the largest acceleration whose force M_hat f fits the actuator limits (:func:`ac
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -42,8 +43,15 @@ if TYPE_CHECKING:
 def phi_max(rbf: RBF) -> float:
     """sup over x of ||phi(x)|| (the Gaussian sum ||phi||^2 peaks inside the centres' hull): a grid
     search on the centres' box at a quarter of the finest spacing, then mean-shift ascent from the
-    best point (each step moves to the weighted mean of the centres, a local maximum's fixed point)."""
+    best point (each step moves to the weighted mean of the centres, a local maximum's fixed point).
+    Memoised per network (~20 ms: every run of a campaign worker builds the same one)."""
     c = rbf.centres
+    return _phi_max(c.tobytes(), c.shape, rbf.inv_b2)
+
+
+@functools.lru_cache(maxsize=64)
+def _phi_max(centres: bytes, shape: tuple[int, ...], inv_b2: float) -> float:
+    c = np.frombuffer(centres).reshape(shape)
     lo, hi = c.min(axis=0), c.max(axis=0)
     axes = []
     for k in range(c.shape[1]):
@@ -51,7 +59,7 @@ def phi_max(rbf: RBF) -> float:
         step = np.diff(vals).min() / 4.0 if len(vals) > 1 else 1.0
         axes.append(np.arange(lo[k], hi[k] + step / 2, step))
     pts = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
-    inv = 2.0 * rbf.inv_b2  # ||phi||^2 = sum exp(-2 ||x - mu||^2 / b^2)
+    inv = 2.0 * inv_b2  # ||phi||^2 = sum exp(-2 ||x - mu||^2 / b^2)
     d2 = ((pts[:, None, :] - c[None, :, :]) ** 2).sum(axis=2)
     s = np.exp(-inv * d2).sum(axis=1)
     x = pts[int(np.argmax(s))]

@@ -31,6 +31,7 @@ rising to 1 at twice it.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -45,6 +46,7 @@ if TYPE_CHECKING:
     from auvftc.service.core.interfaces import LawSections
 
 
+@functools.lru_cache(maxsize=256)  # the same sensors every run of a campaign worker
 def innovation_floor(sigma: float, fix_rate: float, k1: float, k2: float, filter_s: float) -> float:
     """The 1-sigma of one axis of the observer's innovation averaged over ``filter_s`` (a first-order
     filter) when white fix noise (sigma, held over 1 / fix_rate) is all there is: the noise's

@@ -26,8 +26,8 @@ from __future__ import annotations
 import math
 from bisect import insort
 from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -80,14 +80,14 @@ class _Tick:
         self.t, self.state, self.pos_ok, self.yaw_ok, self.tau = t, state, pos_ok, yaw_ok, ZERO3
 
 
-@dataclass(frozen=True)
-class Plan:
+class Plan(NamedTuple):
     """What one tick acts on."""
 
     eta: np.ndarray  # the pose the law uses (at now + lead)
     now: np.ndarray | None  # the pose at now, with a lead (None: eta)
     eh: Vec3  # the observer state the law uses (at now + lead)
     nh: Vec3
+    psi: float  # eta's yaw
 
 
 class PoseDelayLine:
@@ -147,14 +147,14 @@ class PoseDelayLine:
             self.ticks = deque(self.ticks, maxlen=self._keep + lead_ticks + 1)
 
     # ------------------------------------------------------------------ per tick
-    def plan(self, t: float, eta: np.ndarray, taken: tuple[float, float], pos_ok: bool, yaw_ok: bool,
+    def plan(self, t: float, eta: Sequence[float], taken: tuple[float, float], pos_ok: bool, yaw_ok: bool,
              eh: Vec3, nh: Vec3, predict: Predict) -> Plan:
-        """The tick at ``t`` reads ``eta`` (position taken at ``taken[0]``, yaw at ``taken[1]``);
+        """The tick at ``t`` reads ``eta`` (position taken at ``taken[0]``, yaw at ``taken[1]``; floats);
         ``pos_ok``/``yaw_ok``: usable (not coasting); (eh, nh): the observer's state now."""
         ticks, n = self.ticks, len(self.ticks)
         start = n if self._from is None else self._from
         self._from = None
-        x, y, psi = eta.tolist()
+        x, y, psi = eta
         if pos_ok and taken[0] != self._seen[0]:
             self._add(0, self.pos, (taken[0], x, y))
             start = min(start, self._owner(taken[0], count=True))
@@ -193,7 +193,7 @@ class PoseDelayLine:
                             eh[2] if ys is None else ys[1]])
         ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
         self._kept += 1
-        return Plan(np.array([lx, ly, lpsi]), now, el, vl)
+        return Plan(np.array([lx, ly, lpsi]), now, el, vl, lpsi)
 
     def commit(self, tau: Vec3, predict: Predict) -> tuple[Vec3, Vec3] | None:
         """The current tick sent ``tau``: the observer state for the next tick, or None without a

@@ -37,7 +37,7 @@ import numpy as np
 from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController, nominal_model
 from auvftc.service.core.delay import PoseDelayLine, model_predictor
-from auvftc.service.core.frames import ZERO3, vec3, wrap_float
+from auvftc.service.core.frames import ZERO3, Vec3, wrap_float
 from auvftc.service.core.interfaces import Controller, LawSections, Pilot, PilotSections
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
@@ -51,9 +51,11 @@ NEUTRAL_STICK = {3: (0.0, 0.0, 0.0), 4: (0.0, 0.0, 0.0, 500.0)}  # MANUAL_CONTRO
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
-@dataclass(frozen=True)
+@dataclass
 class TickOutput:
-    """Everything one tick did, for the actuator, the failsafe and the recorder."""
+    """Everything one tick did, for the actuator, the failsafe and the recorder. (Not frozen: a
+    frozen dataclass's __init__ sets its 26 fields through object.__setattr__, 4x the cost, and
+    every tick makes one; nothing changes a tick's record after it is made.)"""
 
     t: float
     eta: np.ndarray
@@ -110,6 +112,7 @@ class TrackingPilot(Pilot):
         self.t0: float | None = None
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
         self._held = False
+        self._sent: Vec3 = ZERO3  # the wrench the last tracking tick sent (X, Y, N)
         fs = cfg.failsafe
         self._rejoin_limits = (fs.rejoin_speed_mps, math.radians(fs.rejoin_rate_dps))
         self._rejoin_max_m = fs.rejoin_max_m
@@ -202,15 +205,14 @@ class TrackingPilot(Pilot):
         ref = self.reference.sample(t - self.t0)
         if self.offset[0] or self.offset[1]:
             off = self.offset if self.dof == 3 else np.append(self.offset, 0.0)  # (no relocation moves the depth)
-            ref = dataclasses.replace(ref, eta=ref.eta + off)
+            ref = ref._replace(eta=ref.eta + off)
         if rejoin and self._rejoin is not None:
             t0, duration, off = self._rejoin  # per axis; an axis not ramped has offset 0 (and duration 1)
             s = np.clip((t - t0) / duration, 0.0, 1.0)
             g = 1.0 - s**3 * (10.0 - 15.0 * s + 6.0 * s * s)  # 1 -> 0, zero slope and curvature at both ends
             gd = -30.0 * s * s * (1.0 - s) ** 2 / duration
             gdd = -60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
-            ref = dataclasses.replace(ref, eta=ref.eta + g * off, eta_dot=ref.eta_dot + gd * off,
-                                      eta_ddot=ref.eta_ddot + gdd * off)
+            ref = ref._replace(eta=ref.eta + g * off, eta_dot=ref.eta_dot + gd * off, eta_ddot=ref.eta_ddot + gdd * off)
         return ref
 
     def _start_rejoin(self, t: float, eta: np.ndarray) -> None:
@@ -274,18 +276,19 @@ class TrackingPilot(Pilot):
         compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
         [rad/s]), None: none fresh."""
         eta = np.array(eta, dtype=float)
+        el = eta.tolist()
         self._vused = "observer"
         if not self.started:
             self.start(t, eta)
         if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
             self._rejoin = None
-        finite = all(map(math.isfinite, eta.tolist()))
+        finite = all(map(math.isfinite, el))
         cur = self.ctrl.current
         if cur is not None:  # the fix the current's estimate may learn from: measured, fresh, not coasting
             fresh = taken is None or t - taken[0] <= self.dt
-            cur.fix = (float(eta[0]), float(eta[1])) if finite and measured and fresh and not coast else None
+            cur.fix = (el[0], el[1]) if finite and measured and fresh and not coast else None
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
-            return self._compensated(t, eta, taken if taken is not None and self._dated else (t, t), coast,
+            return self._compensated(t, eta, el, taken if taken is not None and self._dated else (t, t), coast,
                                      coast_yaw, velocity)
         ref = self._reference(t)
         if hold or not finite:
@@ -314,10 +317,11 @@ class TrackingPilot(Pilot):
             if adapt:
                 self.ctrl.adapt = True
 
-    def _compensated(self, t: float, eta: np.ndarray, taken: tuple[float, float], coast: bool,
+    def _compensated(self, t: float, eta: np.ndarray, el: list[float], taken: tuple[float, float], coast: bool,
                      coast_yaw: bool, velocity: tuple[float, float, float] | None = None) -> TickOutput:
         """A tracking tick through the delay line: the observer replayed over the samples that
-        arrived late, the law on the state predicted to when the setpoint takes effect."""
+        arrived late, the law on the state predicted to when the setpoint takes effect (``el``: eta
+        as floats)."""
         if self._held:
             self._start_rejoin(t, eta)
             self.ctrl.resume(eta, self._reference(t))
@@ -325,11 +329,11 @@ class TrackingPilot(Pilot):
         ctrl, line = self.ctrl, self.delay
         obs = ctrl.observer
         # 4-DOF: the horizontal pose through the line; the depth as it comes (coasting: the prediction)
-        depth = None if self.dof == 3 else (ctrl.heave.zh if coast else float(eta[3]))
-        plan = line.plan(t, eta if depth is None else eta[:3], taken, not coast, not coast or coast_yaw, obs.eh,
+        depth = None if self.dof == 3 else (ctrl.heave.zh if coast else el[3])
+        plan = line.plan(t, el if depth is None else el[:3], taken, not coast, not coast or coast_yaw, obs.eh,
                          obs.nh, self.predict)
         obs.eh, obs.nh = plan.eh, plan.nh
-        self._use_velocity(float(plan.eta[2]), velocity)
+        self._use_velocity(plan.psi, velocity)
         adapt = self._pause_learning(coast)
         try:
             t_ref = t + line.lead * self.dt
@@ -339,7 +343,7 @@ class TrackingPilot(Pilot):
             if adapt:
                 ctrl.adapt = True
         if out.finite:
-            nxt = line.commit(vec3(out.tau[:3]), self.predict)
+            nxt = line.commit(self._sent, self.predict)
             if nxt is not None:
                 obs.eh, obs.nh = nxt
         if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
@@ -391,6 +395,7 @@ class TrackingPilot(Pilot):
             saturated = saturated or any(abs(p - v) > tol for p, v, tol in zip(produced, tau, self._tolerance))
             tau = produced
         out = self._output(t, eta, eta_l, rec, terms, tau, hold=False, finite=True, saturated=saturated, stick=stick)
+        self._sent = (tau[0], tau[1], tau[2])  # (the delay line's record of the wrench sent)
         self.ctrl.advance(self.dt, eta, ref, terms, tau)
         return out
 
@@ -405,7 +410,7 @@ class TrackingPilot(Pilot):
             xd, yd, psid = ref.eta.tolist()
             e = (x - xd, y - yd, wrap_float(psi - psid))
             zero = ZERO3
-            eta_hat, nu_hat = obs.eta_hat, obs.nu_hat
+            eta_hat, nu_hat = a(obs.eh), a(obs.nh)
         else:
             x, y, psi, z = eta_l
             xd, yd, psid, zd = ref.eta.tolist()

@@ -11,7 +11,7 @@ survey depth is waypoints with one level.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,9 +21,9 @@ from auvftc.service.core.frames import unwrap_to
 _EPS_SPEED = 1e-9
 
 
-@dataclass(frozen=True)
-class RefSample:
-    """X_d = [x_d, y_d, psi_d], X_d_dot and X_d_ddot at one time."""
+class RefSample(NamedTuple):
+    """X_d = [x_d, y_d, psi_d], X_d_dot and X_d_ddot at one time (a named tuple: one is made every
+    tick, at a third of a frozen dataclass's cost)."""
 
     eta: np.ndarray
     eta_dot: np.ndarray

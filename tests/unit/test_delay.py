@@ -86,7 +86,7 @@ def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
         current = arrivals.get(k, current)
         if late and k in late:
             line.late(late[k][0], (late[k][1], 0.0))
-        plan = line.plan(k * DT, np.array([current[1], 0.0, 0.0]), (current[0], k * DT), True, True, eh, nh,
+        plan = line.plan(k * DT, (current[1], 0.0, 0.0), (current[0], k * DT), True, True, eh, nh,
                          toy_predict)
         eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
         line.commit((0.0, 0.0, 0.0), toy_predict)
