@@ -32,6 +32,7 @@ from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle, plant_thrusters
 
 ZERO = np.zeros(3)
+NO_JUMP = (0.0, 0.0, 0.0)  # Fix.jump: offline there are no relocations
 
 
 @dataclass
@@ -101,14 +102,15 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         fix_s, yaw_s = sampler.arrived
         (mx, my), mpsi = sampler.xy, sampler.psi  # measured
         depth = None if dof == 3 else sampler.depth()  # 4-DOF: a pose without depth is stale (the step's rule)
-        fix = Fix(round(fix_s * 1e9), mx, my, mpsi, z=None if depth is None else depth[0])
+        fix = Fix(round(fix_s * 1e9), mx, my, mpsi, 0, NO_JUMP, None if depth is None else depth[0])
         res = step(t, now, fix, LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
         out: TickOutput | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
-        x = vehicle.x[:6] if order is None else vehicle.x[order]  # [eta, nu] at the tick
+        # [eta, nu] at the tick (3-DOF: the vehicle's state, a new array every plant step)
+        x = vehicle.x if order is None else vehicle.x[order]
         tau.append(out.tau)
         tau_cmd.append(out.tau_cmd)
         nu_hat.append(out.nu_hat)

@@ -27,6 +27,7 @@ A stick without a 4th entry has z = 500 (neutral heave): 3-DOF code drives a 4-D
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Protocol
@@ -117,12 +118,9 @@ class ThrusterMap:
         self.coefficients = (self._scale, float(self.arm), float(CURVE_KINDS.index(self.curve.kind)),
                              float(self.curve.dead), float(self.curve.k), *(v for m in self.motors for v in m))
         # one-axis forward tables over every integer stick (monotonic): the inverse's start
-        grid = np.arange(-STICK_MAX, STICK_MAX + 1.0)
-        self._tables = [np.array([self._wrench(tuple(v if i == k else 0.0 for i in range(3)))[k] for v in grid])
-                        for k in range(3)]
+        self._tables, self._branches = _axis_tables(self.coefficients, tuple(self.curve.xs), tuple(self.curve.ys))
         self.full = np.array([max(abs(t[0]), abs(t[-1])) for t in self._tables])  # full-stick wrench
         self._w = [1.0 / v for v in self.full]  # residual weights: each axis relative to its full stick
-        self._branches = [{sgn: _branch(t, sgn) for sgn in (1.0, -1.0)} for t in self._tables]
         self._last = (0.0, 0.0, 0.0)  # the previous solution: the next request is usually near it
         if dof == 4:
             self._heave_setup(cfg)
@@ -137,15 +135,14 @@ class ThrusterMap:
         roll = 1.0 / (STICK_MAX * t_scale)  # roll_j y = roll_j roll for y = s1 t_scale, s1 = 1000 roll
         self.heave_coefficients = (t_scale, 1.0, *self.coefficients[2:5],
                                    *(v for thr, rl in cfg.vertical for v in (float(thr), float(rl) * roll, 1.0)))
-        table = np.array([self._heave(z) for z in np.arange(0.0, 2.0 * Z_NEUTRAL + 1.0)])  # index = z
-        self._heave_branches = {sgn: _branch(table, sgn) for sgn in (1.0, -1.0)}
+        table, self._heave_branches = _heave_table(self.heave_coefficients, tuple(self.curve.xs),
+                                                   tuple(self.curve.ys), self._t_cap)
         self.full = np.append(self.full, max(abs(table[0]), abs(table[-1])))
 
     def heave_input(self, z: float) -> float:
         """z stick (0..1000) -> what :func:`motor_wrench` takes with ``heave_coefficients``: z - 500,
         clipped where the throttle reaches +-1."""
-        h = min(max(z, 0.0), 2.0 * Z_NEUTRAL) - Z_NEUTRAL
-        return -self._t_cap if -self._t_cap > h else (self._t_cap if self._t_cap < h else h)
+        return _heave_input(z, self._t_cap)
 
     def _heave(self, z: float, roll: float = 0.0) -> float:
         """Z [N] of z stick z (0..1000) and roll stick roll (+-1000 = roll input +-1)."""
@@ -276,6 +273,41 @@ def motor_wrench(c: Sequence[float], xs: Sequence[float], ys: Sequence[float], s
         Y += lat * t
         N += w * t
     return X, Y, N * arm
+
+
+def _heave_input(z: float, cap: float) -> float:
+    """:meth:`ThrusterMap.heave_input` with the throttle's cap on |z - 500|."""
+    h = min(max(z, 0.0), 2.0 * Z_NEUTRAL) - Z_NEUTRAL
+    return -cap if -cap > h else (cap if cap < h else h)
+
+
+# The one-axis tables are 2001 (heave: 1001) forward evaluations each, ~60 ms a map in all: memoised
+# on what they depend on (a campaign's runs, and a run's plant and service, build the same maps).
+# The arrays are shared: read-only.
+@functools.lru_cache(maxsize=32)
+def _axis_tables(c: tuple[float, ...], xs: tuple[float, ...], ys: tuple[float, ...]
+                 ) -> tuple[list[np.ndarray], list[dict[float, tuple[np.ndarray, np.ndarray, float]]]]:
+    """The horizontal axes' forward tables over every integer stick, each axis alone, and their
+    :func:`_branch` inverses."""
+    grid = np.arange(-STICK_MAX, STICK_MAX + 1.0)
+    tables = [_frozen(np.array([motor_wrench(c, xs, ys, *(float(v) if i == k else 0.0 for i in range(3)))[k]
+                                for v in grid])) for k in range(3)]
+    return tables, [{sgn: _branch(t, sgn) for sgn in (1.0, -1.0)} for t in tables]
+
+
+@functools.lru_cache(maxsize=32)
+def _heave_table(c: tuple[float, ...], xs: tuple[float, ...], ys: tuple[float, ...], cap: float
+                 ) -> tuple[np.ndarray, dict[float, tuple[np.ndarray, np.ndarray, float]]]:
+    """The vertical motors' Z over every z stick 0..1000 (index = z, roll neutral) and its
+    :func:`_branch` inverses."""
+    table = _frozen(np.array([motor_wrench(c, xs, ys, _heave_input(float(z), cap), 0.0, 0.0)[2]
+                              for z in np.arange(0.0, 2.0 * Z_NEUTRAL + 1.0)]))
+    return table, {sgn: _branch(table, sgn) for sgn in (1.0, -1.0)}
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def _branch(table: np.ndarray, sign: float) -> tuple[np.ndarray, np.ndarray, float]:
