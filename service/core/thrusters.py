@@ -89,13 +89,19 @@ class Curve:
             pts = np.asarray(c.table, dtype=float)
             self.xs, self.ys = pts[:, 0].tolist(), pts[:, 1].tolist()
 
-    def slope(self, o: float) -> float:
-        if self.kind == "table":
-            xs, ys = self.xs, self.ys
-            i = min(max(int(np.searchsorted(xs, o)) - 1, 0), len(xs) - 2)
-            return (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
-        if self.kind == "deadband_quadratic":
-            return 2.0 * self.k * max(abs(o), self.dead)
+        # the kind's slope, chosen once (the inverse calls it per motor and step)
+        self.slope = {"table": self._table_slope, "deadband_quadratic": self._quadratic_slope}.get(
+            c.kind, self._linear_slope)
+
+    def _table_slope(self, o: float) -> float:
+        xs, ys = self.xs, self.ys
+        i = min(max(int(np.searchsorted(xs, o)) - 1, 0), len(xs) - 2)
+        return (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
+
+    def _quadratic_slope(self, o: float) -> float:
+        return 2.0 * self.k * max(abs(o), self.dead)
+
+    def _linear_slope(self, o: float) -> float:
         return self.k
 
 
@@ -173,8 +179,10 @@ class ThrusterMap:
         return _nearest(self._branches[k], tau_k)
 
     def _residual(self, tau: Sequence[float], s: Sequence[float]) -> tuple[list[float], float]:
-        W = self._wrench(s)
-        r = [w * (t - v) for w, t, v in zip(self._w, tau, W)]
+        """The weighted residual of stick s (floats) against tau, and its square."""
+        X, Y, N = motor_wrench(self.coefficients, self.curve.xs, self.curve.ys, s[0], s[1], s[2])
+        w0, w1, w2 = self._w
+        r = [w0 * (tau[0] - X), w1 * (tau[1] - Y), w2 * (tau[2] - N)]
         return r, r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
 
     def _jacobian(self, s: Sequence[float]) -> list[list[float]]:
@@ -234,7 +242,8 @@ class ThrusterMap:
                 break
             s, r, err = s_new, r_new, err_new
         self._last = tuple(s)
-        return np.clip(np.rint(s), -cap, cap)
+        # np.clip(np.rint(s), -cap, cap) on three floats (round: half to even as rint, copysign: rint's -0.0)
+        return np.array([min(max(math.copysign(round(v), v), -cap), cap) for v in s])
 
 
 CURVE_KINDS = ("deadband_quadratic", "linear", "table")  # ThrusterMap.coefficients[2] indexes this
