@@ -193,7 +193,7 @@ class PoseDelayLine:
                             eh[2] if ys is None else ys[1]])
         ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
         self._kept += 1
-        return Plan(np.array([lx, ly, lpsi]), now, el, vl, lpsi)
+        return Plan(np.array((lx, ly, lpsi)), now, el, vl, lpsi)
 
     def commit(self, tau: Vec3, predict: Predict) -> tuple[Vec3, Vec3] | None:
         """The current tick sent ``tau``: the observer state for the next tick, or None without a

@@ -386,7 +386,14 @@ class TrackingPilot(Pilot):
         if not all(map(math.isfinite, tau_cmd)):
             return self._output(t, eta, eta_l, rec, terms, None, hold=False, finite=False)
         # saturation (elementwise clip to +-limits), then the stick that produces it, on floats
-        tau = tau_cmd if self._limits is None else [min(max(v, -lim), lim) for v, lim in zip(tau_cmd, self._limits)]
+        lim = self._limits
+        if lim is None:
+            tau = tau_cmd
+        elif len(tau_cmd) == 3:
+            (t0, t1, t2), (l0, l1, l2) = tau_cmd, lim
+            tau = [min(max(t0, -l0), l0), min(max(t1, -l1), l1), min(max(t2, -l2), l2)]
+        else:
+            tau = [min(max(v, -m), m) for v, m in zip(tau_cmd, lim)]
         saturated = tau != tau_cmd
         stick = None
         if self.actuator is not None:

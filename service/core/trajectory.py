@@ -171,7 +171,7 @@ class Reference:
             self._psi, self._initialised = psi, True
         else:
             psi, r = self._psi, 0.0
-        return RefSample(np.array([px, py, psi]), np.array([vx, vy, r]), np.array([ax, ay, 0.0]))
+        return RefSample(np.array((px, py, psi)), np.array((vx, vy, r)), np.array((ax, ay, 0.0)))
 
 
     def positions(self, ts: list[float]) -> list[tuple[float, float]]:
