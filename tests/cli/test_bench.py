@@ -78,6 +78,18 @@ def test_campaign_figures(bench: dict) -> None:
     assert suite["source"].endswith("comparison.yaml") and reps[0]["1"]["runs"] == suite["runs"] >= 7
 
 
+def test_simulate_figures_per_tick_and_per_cpu_second(bench: dict) -> None:
+    """Each simulate figure also per CPU second of its thread and per control tick: one thread's
+    CPU time is within its wall time, and the per-tick figures are the totals over the ticks."""
+    for fig in (bench["simulate"]["config"], bench["simulate"]["paper_table3"]):
+        ticks = fig["sim_s"] * fig["rate_hz"]
+        assert _positive(fig["cpu_s"]) and fig["cpu_s"] <= fig["wall_s"] * 1.01 + 1e-3
+        assert fig["speedup_cpu"] == pytest.approx(fig["sim_s"] / fig["cpu_s"])
+        assert fig["speedup_cpu"] >= fig["speedup"] * 0.99
+        assert fig["us_per_tick"] == pytest.approx(fig["wall_s"] / ticks * 1e6)
+        assert fig["cpu_us_per_tick"] == pytest.approx(fig["cpu_s"] / ticks * 1e6)
+
+
 def test_with_and_without_the_accelerator(bench: dict) -> None:
     """The offline figures both ways when the accelerator is on (else the plain ones alone), and
     its start-up costs: the compile with a cold cache, the load from the cache."""
@@ -115,6 +127,9 @@ def test_report_table_has_every_figure_and_judges_it_against_its_target(bench: d
     assert rows["lockstep SITL over UDP (control loop)"].endswith(f"| 15× | {lock} |")
     met = "yes" if bench["simulate_speedup_paper"] >= 30 else "no"
     assert rows["offline simulate, paper_table3 at 1 kHz"].endswith(f"| {met} |")
+    paper = bench["simulate"]["paper_table3"]
+    assert f"CPU: {paper['speedup_cpu']:.1f}×, {paper['cpu_us_per_tick']:.1f} µs" in rows[
+        "offline simulate, paper_table3 at 1 kHz"]
     assert f"{bench['load_start'][0]:.2f} at the start" in table
     if bench["simulate_plain"]:  # side by side, the ratio computed from the two
         side = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in table.splitlines()

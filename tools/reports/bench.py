@@ -26,7 +26,8 @@ What is measured (docs/performance.md explains each figure and the targets):
   Top-level keys are the 50 Hz run; ``realtime`` holds both.
 - ``simulate_speedup``: simulated seconds per wall second of ``missions.offline.run`` for the
   bench config and for ``paper_table3.yaml`` (1 kHz control), with the accelerator when this
-  process has it (the compiled plant loaded first); ``simulate_plain`` the same in a child
+  process has it (the compiled plant loaded first; ``speedup_cpu``: per CPU second of the run's
+  thread, what the code costs however loaded the machine is; both also per tick); ``simulate_plain`` the same in a child
   process without it (``AUVFTC_NO_JIT=1``); ``accelerator``: ``auvftc.jit.start_times()`` (the
   compile with a cold cache, the load from a warm one, numba's import) (``bench_offline``).
 - ``lockstep_speedup``: ``auvftc sitl --lockstep`` simulated seconds per wall second of the

@@ -22,14 +22,19 @@ from auvftc.schema import Config
 
 
 def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
-    """Simulated seconds per wall second of one ``missions.offline.run`` of ``cfg``."""
+    """Simulated seconds per wall second of one ``missions.offline.run`` of ``cfg`` (``speedup``), and
+    per CPU second of this thread (``speedup_cpu``: what the code costs, without the time a loaded
+    machine keeps it waiting for a core), with both per control tick (``us_per_tick``,
+    ``cpu_us_per_tick``)."""
     from auvftc.missions.offline import run
 
     c = config_mod.replace(cfg, **{"simulation.duration_s": duration_s})
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     run(c)
-    wall = time.perf_counter() - t0
-    return {"sim_s": duration_s, "wall_s": wall, "speedup": duration_s / wall,
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - cpu0
+    ticks = round(duration_s * cfg.controller.rate_hz)
+    return {"sim_s": duration_s, "wall_s": wall, "speedup": duration_s / wall, "cpu_s": cpu,
+            "speedup_cpu": duration_s / cpu, "us_per_tick": wall / ticks * 1e6, "cpu_us_per_tick": cpu / ticks * 1e6,
             "rate_hz": cfg.controller.rate_hz, "config": cfg.source}
 
 

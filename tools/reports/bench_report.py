@@ -83,6 +83,14 @@ def _get(res: dict[str, Any], *path: str) -> Any:
     return res
 
 
+def _per_tick(fig: dict[str, Any]) -> str:
+    """`` (N µs per tick; CPU: M×, K µs)`` of a ``bench_offline.bench_simulate`` figure (a result
+    without the CPU time: nothing)."""
+    if "cpu_us_per_tick" not in fig:
+        return ""
+    return f" ({fig['us_per_tick']:.1f} µs per tick; CPU: {fig['speedup_cpu']:.1f}×, {fig['cpu_us_per_tick']:.1f} µs)"
+
+
 def report_markdown(res: dict[str, Any]) -> str:
     """The figures of one bench result against the targets of the performance issue, as a
     Markdown table (``--report``): every number comes from ``res``; "met?" is computed."""
@@ -114,10 +122,11 @@ def report_markdown(res: dict[str, Any]) -> str:
                      f"{tick['p50']:.0f} / {tick['p99']:.0f} µs"
                      + (f" (paced: {paced['p50']:.0f} / {paced['p99']:.0f} µs)" if paced else ""),
                      "p50 150 µs, p99 1 ms", both(within(tick["p50"], 150), within(tick["p99"], 1000))))
-    lines.append(row(f"offline simulate, {Path(res['config']).name}", f"{res['simulate_speedup']:.1f}× real time",
-                     "300×", res["simulate_speedup"] >= 300))
-    lines.append(row("offline simulate, paper_table3 at 1 kHz", f"{res['simulate_speedup_paper']:.1f}×", "30×",
-                     res["simulate_speedup_paper"] >= 30))
+    sim = res["simulate"]
+    lines.append(row(f"offline simulate, {Path(res['config']).name}", f"{res['simulate_speedup']:.1f}× real time"
+                     + _per_tick(sim["config"]), "300×", res["simulate_speedup"] >= 300))
+    lines.append(row("offline simulate, paper_table3 at 1 kHz", f"{res['simulate_speedup_paper']:.1f}×"
+                     + _per_tick(sim["paper_table3"]), "30×", res["simulate_speedup_paper"] >= 30))
     ls = res.get("lockstep_speedup")
     lines.append(row("lockstep SITL over UDP (control loop)",
                      "n/a" if ls is None else f"{ls:.1f}× ({res['lockstep_speedup_with_startup']:.1f}× with both "
