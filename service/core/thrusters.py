@@ -128,6 +128,8 @@ class ThrusterMap:
         self.full = np.array([max(abs(t[0]), abs(t[-1])) for t in self._tables])  # full-stick wrench
         self._w = [1.0 / v for v in self.full]  # residual weights: each axis relative to its full stick
         self._last = (0.0, 0.0, 0.0)  # the previous solution: the next request is usually near it
+        self._zero_w = self._wrench((0.0, 0.0, 0.0))  # the wrenches of the neutral stick and of _last (the
+        self._last_w = self._zero_w  # inverse's start candidates: not evaluated again every solve)
         if dof == 4:
             self._heave_setup(cfg)
 
@@ -178,12 +180,15 @@ class ThrusterMap:
         """The stick on axis k alone whose wrench is nearest tau_k (:func:`_nearest`)."""
         return _nearest(self._branches[k], tau_k)
 
-    def _residual(self, tau: Sequence[float], s: Sequence[float]) -> tuple[list[float], float]:
-        """The weighted residual of stick s (floats) against tau, and its square."""
-        X, Y, N = motor_wrench(self.coefficients, self.curve.xs, self.curve.ys, s[0], s[1], s[2])
+    def _residual(self, tau: Sequence[float], s: Sequence[float], W: tuple[float, float, float] | None = None
+                  ) -> tuple[list[float], float, tuple[float, float, float]]:
+        """The weighted residual of stick s (floats) against tau, its square, and s's wrench (``W``:
+        known already)."""
+        if W is None:
+            W = motor_wrench(self.coefficients, self.curve.xs, self.curve.ys, s[0], s[1], s[2])
         w0, w1, w2 = self._w
-        r = [w0 * (tau[0] - X), w1 * (tau[1] - Y), w2 * (tau[2] - N)]
-        return r, r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+        r = [w0 * (tau[0] - W[0]), w1 * (tau[1] - W[1]), w2 * (tau[2] - W[2])]
+        return r, r[0] * r[0] + r[1] * r[1] + r[2] * r[2], W
 
     def _jacobian(self, s: Sequence[float]) -> list[list[float]]:
         """d(weighted wrench)/d stick (3 x 3), with surrogate slopes the steps steer by: a motor
@@ -215,11 +220,12 @@ class ThrusterMap:
     def _solve_horizontal(self, tau: list[float]) -> np.ndarray:
         """(x, y, r) of the module docstring's inverse for tau = (X, Y, N)."""
         # start from the best of: each axis's own inverse, the previous solution, neutral
-        s, r, err = None, None, math.inf
-        for cand in ([self._one_axis(k, tau[k]) for k in range(3)], list(self._last), [0.0, 0.0, 0.0]):
-            rc, ec = self._residual(tau, cand)
+        s, r, err, W = None, None, math.inf, None
+        for cand, known in (([self._one_axis(k, tau[k]) for k in range(3)], None), (list(self._last), self._last_w),
+                            ([0.0, 0.0, 0.0], self._zero_w)):
+            rc, ec, wc = self._residual(tau, cand, known)
             if ec < err:
-                s, r, err = cand, rc, ec
+                s, r, err, W = cand, rc, ec, wc
         cap = STICK_MAX
         for _ in range(_GN_STEPS):
             if err < _TOL:
@@ -234,14 +240,14 @@ class ThrusterMap:
                            [a0 * r0 + b0 * r1 + c0 * r2, a1 * r0 + b1 * r1 + c1 * r2, a2 * r0 + b2 * r1 + c2 * r2])
             for _ in range(6):  # backtracking: take the first step that lowers the residual
                 s_new = [min(max(a + b, -cap), cap) for a, b in zip(s, step)]
-                r_new, err_new = self._residual(tau, s_new)
+                r_new, err_new, w_new = self._residual(tau, s_new)
                 if err_new < err:
                     break
                 step = [0.5 * v for v in step]
             else:
                 break
-            s, r, err = s_new, r_new, err_new
-        self._last = tuple(s)
+            s, r, err, W = s_new, r_new, err_new, w_new
+        self._last, self._last_w = tuple(s), W
         # np.clip(np.rint(s), -cap, cap) on three floats (round: half to even as rint, copysign: rint's -0.0)
         return np.array([min(max(math.copysign(round(v), v), -cap), cap) for v in s])
 
