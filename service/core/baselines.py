@@ -71,7 +71,8 @@ class PIDController:
         o = cfg.observer
         # the PID has no NN: the observer runs with f_hat = 0
         self.observer = NNObserver(ObserverGains(_f3(o.K1), _f3(o.K2)))
-        self.integral = np.zeros(3)  # of e_b [m s, m s, rad s]
+        self._i: Vec3 = ZERO3  # the integral of e_b [m s, m s, rad s] (floats; ``integral``: as an array)
+        self._gains: tuple[Vec3, ...] | None = None  # M, kp, kd, ki, the clamp, cmd_limit, tolerance as floats (start)
         self._hold_e: float | None = None  # nu_hat's energy when the current hold began
         self.theta_norm = 0.0
         act = cfg.actuation
@@ -82,12 +83,28 @@ class PIDController:
         self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
 
+    @property
+    def integral(self) -> np.ndarray:
+        return np.array(self._i)
+
+    @integral.setter
+    def integral(self, value) -> None:
+        self._i = vec3(value)
+
+    def _make_gains(self) -> None:
+        """The per-axis gains as floats (the attributes may be set after construction), with the
+        integral's clamp i_limit / (M ki) (0 where ki = 0)."""
+        M, kp, kd, ki = (_f3(v) for v in (self.M, self.kp, self.kd, self.ki))
+        clamp = tuple(lim / max(m * k, 1e-12) if k > 0 else 0.0 for lim, m, k in zip(_f3(self.i_limit), M, ki))
+        self._gains = (M, kp, kd, ki, clamp, _f3(self.cmd_limit), _f3(self.tolerance))
+
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
+        self._make_gains()
         if self.heave is not None:
             self.heave.start(float(eta[3]))
             eta = eta[:3]
         self.observer.reset(eta)
-        self.integral = np.zeros(3)
+        self._i = ZERO3
 
     def resume(self, eta: np.ndarray, ref: RefSample) -> None:
         """After a hold: eta_hat = eta, nu_hat (propagated by :meth:`observe`) and the integral kept."""
@@ -126,33 +143,50 @@ class PIDController:
         e_b = -(Jm.T @ z1)
         o = self.observer
         eta_tilde = innovation(vec3(eta), o.eh)
-        # J^T eta_hat_dot = nu_hat + J^T K1 eta_tilde (observer (6), its pose rate)
-        nu_d = o.nu_hat + Jm.T @ (np.array(o.gains.K1) * np.array(eta_tilde))
+        # J^T eta_hat_dot = nu_hat + J^T K1 eta_tilde (observer (6), its pose rate); J's products stay
+        # numpy's (BLAS's rounding), the elementwise rest is on floats (the same operations)
+        k1 = o.gains.K1
+        nu_d = o.nu_hat + Jm.T @ np.array((k1[0] * eta_tilde[0], k1[1] * eta_tilde[1], k1[2] * eta_tilde[2]))
         e_b_dot = Jm.T @ eta_d_dot - nu_d
-        tau = self.M * (self.kp * e_b + self.kd * e_b_dot + self.ki * self.integral)
+        if self._gains is None:
+            self._make_gains()
+        M, kp, kd, ki = self._gains[:4]
+        b, d, i = e_b.tolist(), e_b_dot.tolist(), self._i
+        tau = [M[k] * (kp[k] * b[k] + kd[k] * d[k] + ki[k] * i[k]) for k in range(3)]
         cur = self.current
         if cur is not None:  # - M f_c: the current's force cancelled (at its observer's velocity)
             nu = o.nh if cur.eh is None else cur.nh
-            tau = tau - np.array(self.model.times_M(*cur.accel(math.cos(eta[2]), math.sin(eta[2]), nu)))
+            mf = self.model.times_M(*cur.accel(math.cos(eta[2]), math.sin(eta[2]), nu))
+            tau = [t - f for t, f in zip(tau, mf)]
         law = PIDTerms(Jm, eta_tilde, e_b, e_b_dot)
-        return ControlTerms(vec3(z1), vec3(-e_b_dot), ZERO3, ZERO3, ZERO3, vec3(tau), law)
+        return ControlTerms(vec3(z1), (-d[0], -d[1], -d[2]), ZERO3, ZERO3, ZERO3, (tau[0], tau[1], tau[2]), law)
 
     def advance(self, dt: float, eta: np.ndarray, ref: RefSample, terms: ControlTerms,
                 tau_applied: np.ndarray) -> None:
         law: PIDTerms = terms.law
-        cmd, tau_applied = np.array(terms.tau_cmd), np.array(tau_applied, dtype=float)
+        cmd = [float(v) for v in terms.tau_cmd]
+        applied = [float(v) for v in tau_applied]
         if self.heave is not None:
             z1, _, tz, zt = terms.heave
-            self.heave.advance(dt, z1, zt, tz, float(tau_applied[3]))
-            cmd, tau_applied = cmd[:3], tau_applied[:3]
-        free = (np.abs(cmd) <= self.cmd_limit) & (np.abs(tau_applied - cmd) <= self.tolerance)  # not saturated
-        limit = np.where(self.ki > 0, self.i_limit / np.maximum(self.M * self.ki, 1e-12), 0.0)
-        self.integral = np.clip(self.integral + dt * law.e_b * free, -limit, limit)
+            self.heave.advance(dt, z1, zt, tz, applied[3])
+            cmd, applied = cmd[:3], applied[:3]
+        if self._gains is None:
+            self._make_gains()
+        clamp, cmd_limit, tol = self._gains[4:]
+        b, i = law.e_b.tolist(), self._i
+        new = []
+        for k in range(3):  # integrate an axis not saturated, clamped (np.clip's max then min, its signed zeros)
+            c, a = cmd[k], applied[k]
+            free = 1.0 if abs(c) <= cmd_limit[k] and abs(a - c) <= tol[k] else 0.0
+            x, lo, hi = i[k] + dt * b[k] * free, -clamp[k], clamp[k]
+            x = x if x > lo else lo
+            new.append(x if x < hi else hi)
+        self._i = (new[0], new[1], new[2])
         psi = float(eta[2])
         o = self.observer
+        applied3 = (applied[0], applied[1], applied[2])
         o.eh, o.nh = observer_step(dt, math.cos(psi), math.sin(psi), o.eh, o.nh, law.eta_tilde, ZERO3,
-                                   self.model.solve_M(*vec3(tau_applied)), o.gains)
+                                   self.model.solve_M(*applied3), o.gains)
         cur = self.current
         if cur is not None:
-            applied = vec3(tau_applied)
-            cur.update(dt, vec3(eta[:3]), o.nh, applied, cur.learning(vec3(cmd), applied))
+            cur.update(dt, vec3(eta[:3]), o.nh, applied3, cur.learning((cmd[0], cmd[1], cmd[2]), applied3))
