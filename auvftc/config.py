@@ -85,11 +85,12 @@ def _cross_checks(cfg: Config, probs: Problems) -> None:
         _check_heave(cfg, probs)
     _check_calibrate(cfg, probs)
     _check_sensor_faults(cfg, probs)
-    times = [k.t_s for k in cfg.disturbance.current_schedule]
-    for i in range(1, len(times)):
-        if times[i] < times[i - 1]:
-            probs.add_cross((f"disturbance.current_schedule[{i}].t_s", "disturbance.current_schedule"),
-                            f"expected keyframe times in order (>= {times[i - 1]:g}), got {times[i]:g}")
+    for name in ("current_schedule", "heave_schedule"):
+        times = [k.t_s for k in getattr(cfg.disturbance, name)]
+        for i in range(1, len(times)):
+            if times[i] < times[i - 1]:
+                probs.add_cross((f"disturbance.{name}[{i}].t_s", f"disturbance.{name}"),
+                                f"expected keyframe times in order (>= {times[i - 1]:g}), got {times[i]:g}")
     problem = connection_problem(cfg.link.connection)
     if problem:
         probs.add_cross(("link.connection",), problem)

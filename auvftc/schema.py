@@ -13,6 +13,7 @@ from typing import Literal
 
 from auvftc.schema_current import CurrentConfig
 from auvftc.schema_current import CurrentKeyframe as CurrentKeyframe
+from auvftc.schema_current import HeaveKeyframe as HeaveKeyframe
 from auvftc.schema_fields import Vec2, Vec3
 from auvftc.schema_fields import key as _f
 from auvftc.schema_sensors import LINK_FAULT_KINDS as LINK_FAULT_KINDS
@@ -144,6 +145,9 @@ class DisturbanceConfig:
     current_schedule: tuple[CurrentKeyframe, ...] = _f(
         (), "the current over time (keyframes; non-empty: replaces current_ned, before the first keyframe its value)")
     current_down_mps: float = _f(0.0, "vertical current, NED down (dof 4 plant) [m/s]")
+    heave_schedule: tuple[HeaveKeyframe, ...] = _f(
+        (), "dof 4 plant: the buoyancy change and the vertical current over time (keyframes; non-empty: replaces "
+        "current_down_mps, before the first keyframe its values)")
     random_std: Vec3 = _f((0.0, 0.0, 0.0), "band-limited random force std [N, N, N m]")
     random_bandwidth_hz: float = _f(0.5, "bandwidth of the random force [Hz]", gt=0)
     seed: int = _f(1, "seed of the random disturbance")

@@ -50,3 +50,15 @@ class CurrentKeyframe:
     speed_mps: float = _f(0.0, "current speed [m/s]", ge=0)
     direction_deg: float = _f(0.0, "where the current flows to, from north clockwise [deg] (270 -> 360 turns on "
                                    "through north; 350 -> 10 turns back 340 deg)")
+
+
+@dataclass(frozen=True)
+class HeaveKeyframe:
+    """One point of the simulated vertical disturbance's schedule (``dof: 4``): the change of the net
+    buoyancy and the vertical current at ``t_s``, both linear between keyframes; two keyframes at the
+    same time: a step."""
+
+    t_s: float = _f(0.0, "plant time [s]", ge=0)
+    buoyancy_change_n: float = _f(0.0, "added to plant.buoyancy_n while submerged, + = floats up [N]")
+    current_down_mps: float = _f(0.0, "the vertical current, NED down (replaces disturbance.current_down_mps) "
+                                      "[m/s]")

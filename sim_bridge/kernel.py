@@ -149,37 +149,61 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
 
 
 @jit
-def heave_accel(c: Sequence[float], z: float, w: float, tz: float) -> float:
+def heave_at(c: Sequence[float], sched: Sequence[float], t: float) -> tuple[float, float]:
+    """(net buoyancy [N, + up], vertical current [m/s, down]) at t: the constants c's, or with a
+    schedule (``sched`` = keyframes t_k, buoyancy change_k, current_k, flat, times non-decreasing;
+    empty: none) plant.buoyancy_n + the change and the current at t (linear between keyframes, the
+    first before it, the last after it; equal times: a step)."""
+    n = len(sched) // 3
+    if n == 0:
+        return c[6], c[9]
+    k = 0
+    while k + 1 < n and sched[3 * (k + 1)] <= t:
+        k += 1
+    db, wc = sched[3 * k + 1], sched[3 * k + 2]
+    if k + 1 < n and t > sched[3 * k]:  # t_k < t < t_k+1
+        f = (t - sched[3 * k]) / (sched[3 * k + 3] - sched[3 * k])
+        db += f * (sched[3 * k + 4] - db)
+        wc += f * (sched[3 * k + 5] - wc)
+    return c[6] + db, wc
+
+
+@jit
+def heave_accel(c: Sequence[float], z: float, w: float, tz: float, buoy: float, cur_d: float) -> float:
     """w_dot of the heave equation, mz w_dot + Zw w_r + Zww |w_r| w_r = tau_z - b(z), for the
     constants c (:data:`HEAVE_CONSTANTS`), w_r = w - cur_d (the current's vertical component) and
-    b(z) = the net buoyancy once the vehicle's centre is at least half its height below the
+    b(z) = the net buoyancy ``buoy`` once the vehicle's centre is at least half its height below the
     surface (z >= surface), 0 above (it breaks the surface: it floats there)."""
-    mz, Zw, Zww, buoy, surface, cur_d = c[3], c[4], c[5], c[6], c[7], c[9]
+    mz, Zw, Zww, surface = c[3], c[4], c[5], c[7]
     wr = w - cur_d
     b = buoy if z >= surface else 0.0
     return (tz - (Zw + Zww * abs(wr)) * wr - b) / mz
 
 
 @jit
-def heave_steps(n: int, z: float, w: float, ta: float, tc: float, c: Sequence[float]
-                ) -> tuple[float, float, float]:
-    """n heave steps of h holding the commanded heave force tc (ZOH): the thruster lag as
-    :func:`plant_steps` applies it, then classical RK4 of (z_dot, w_dot) = (w, :func:`heave_accel`);
-    after each step the surface and the floor stop the vehicle: its centre never rises above the
-    surface (z >= 0) nor sinks deeper than ``deepest`` (resting on the floor), the velocity into
-    them set to 0. Returns (z, w, delivered tau_z). tests/reference/plant.py holds the same step
-    in numpy."""
+def heave_steps(n: int, steps: int, z: float, w: float, ta: float, tc: float, c: Sequence[float],
+                sched: Sequence[float]) -> tuple[float, float, float]:
+    """n heave steps of h from step number ``steps`` (t = steps h) holding the commanded heave force
+    tc (ZOH): the thruster lag as :func:`plant_steps` applies it, then classical RK4 of
+    (z_dot, w_dot) = (w, :func:`heave_accel`) with the buoyancy and vertical current of
+    :func:`heave_at` at the step's start (``sched`` its schedule); after each step the surface and
+    the floor stop the vehicle: its centre never rises above the surface (z >= 0) nor sinks deeper
+    than ``deepest`` (resting on the floor), the velocity into them set to 0. Returns (z, w,
+    delivered tau_z). tests/reference/plant.py holds the same step in numpy."""
     h, lag, has_lag, deepest = c[0], c[1], c[2], c[8]
     half, sixth = 0.5 * h, h / 6.0
+    b, wc = heave_at(c, sched, steps * h)
     for _ in range(n):
+        if len(sched) > 0:
+            b, wc = heave_at(c, sched, steps * h)
         ta = ta + (tc - ta) * lag if has_lag else tc
-        a1 = heave_accel(c, z, w, ta)
+        a1 = heave_accel(c, z, w, ta, b, wc)
         z2, w2 = z + half * w, w + half * a1
-        a2 = heave_accel(c, z2, w2, ta)
+        a2 = heave_accel(c, z2, w2, ta, b, wc)
         z3, w3 = z + half * w2, w + half * a2
-        a3 = heave_accel(c, z3, w3, ta)
+        a3 = heave_accel(c, z3, w3, ta, b, wc)
         z4, w4 = z + h * w3, w + h * a3
-        a4 = heave_accel(c, z4, w4, ta)
+        a4 = heave_accel(c, z4, w4, ta, b, wc)
         z += sixth * (w + 2.0 * w2 + 2.0 * w3 + w4)
         w += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         if z < 0.0:  # the surface: the thrust that would lift it out goes into the air
@@ -188,4 +212,5 @@ def heave_steps(n: int, z: float, w: float, ta: float, tc: float, c: Sequence[fl
         elif z > deepest:  # the sea floor: it rests there
             z = deepest
             w = 0.0 if w > 0.0 else w
+        steps += 1
     return z, w, ta

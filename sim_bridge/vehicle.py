@@ -38,6 +38,8 @@ class Disturbance:
         sched = [v for k in dc.current_schedule for v in (k.t_s, k.speed_mps, math.radians(k.direction_deg))]
         self.schedule: np.ndarray | tuple[float, ...] = np.array(sched, dtype=float) if jit.ENABLED else tuple(sched)
         self.steady = self.cur_var == 0.0 and not sched  # the current is the same at every t
+        hs = [v for k in dc.heave_schedule for v in (k.t_s, k.buoyancy_change_n, k.current_down_mps)]
+        self.heave_schedule: np.ndarray | tuple[float, ...] = np.array(hs, dtype=float) if jit.ENABLED else tuple(hs)
         speed = float(np.hypot(*self.current))
         self.direction = self.current / speed if speed > 0 else np.array([1.0, 0.0])
         self.std = np.array(dc.random_std)
@@ -108,7 +110,7 @@ class SimulatedVehicle:
             kernel.plant_steps(0, 0, self.x[:6], self.tau_actual[:3], d.w, self.tau_actual[:3], self._c, self._p,
                                d.schedule, d.noise, 0)
             if self.dof == 4:
-                kernel.heave_steps(0, 0.0, 0.0, 0.0, 0.0, self._ph)
+                kernel.heave_steps(0, 0, 0.0, 0.0, 0.0, 0.0, self._ph, d.heave_schedule)
 
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
         """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH): (X, Y, N),
@@ -118,8 +120,9 @@ class SimulatedVehicle:
         if self._random:
             d.reserve(3 * n)
         if self.dof == 4:
-            z, wz, tz = kernel.heave_steps(n, float(self.x[6]), float(self.x[7]), float(self.tau_actual[3]),
-                                          float(tau_cmd[3]) if len(tau_cmd) > 3 else 0.0, self._ph)
+            z, wz, tz = kernel.heave_steps(n, self._steps, float(self.x[6]), float(self.x[7]),
+                                           float(self.tau_actual[3]), float(tau_cmd[3]) if len(tau_cmd) > 3 else 0.0,
+                                           self._ph, d.heave_schedule)
             x_h, ta_h, tau_h = self.x[:6], self.tau_actual[:3], tau_cmd[:3]
         else:
             x_h, ta_h, tau_h = self.x, self.tau_actual, tau_cmd
@@ -138,6 +141,12 @@ class SimulatedVehicle:
             self.x = np.array(x)
         if self._random:
             d.w = np.array(w)
+
+    def heave_disturbance(self) -> tuple[float, float]:
+        """4-DOF: (net buoyancy [N, + up] while submerged, vertical current [m/s, down]) now
+        (:func:`kernel.heave_at`): the truth the controller's vertical estimate is scored on."""
+        b, wc = kernel.heave_at(self._ph, self.dist.heave_schedule, self._steps * self.h)
+        return float(b), float(wc)
 
     @property
     def eta(self) -> np.ndarray:

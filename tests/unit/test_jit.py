@@ -18,7 +18,7 @@ from helpers import pure_plant
 
 from auvftc import config, jit
 from auvftc.missions.offline import run
-from auvftc.schema import CurrentKeyframe, ThrustCurve, ThrustersConfig
+from auvftc.schema import CurrentKeyframe, HeaveKeyframe, ThrustCurve, ThrustersConfig
 from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.sim_bridge import kernel
 from auvftc.sim_bridge.vehicle import PlantThrusters, SimulatedVehicle
@@ -40,6 +40,10 @@ BUSY = {"disturbance.random_std": (3.0, 2.0, 0.5), "disturbance.sine_amplitude":
 BUSY_4DOF = {**BUSY, "dof": 4, "plant.mz": 12.0, "plant.Zw": 2.0, "plant.Zww": 40.0, "plant.buoyancy_n": 3.0,
              "plant.floor_depth_m": 3.0, "plant.initial.z": 1.0, "model.mz": 12.0, "model.Zww": 40.0,
              "model.buoyancy_n": 3.0}
+# and a vertical disturbance on a schedule: the buoyancy and the vertical current ramped, then a step
+BUSY_4DOF_SCHEDULE = {**BUSY_4DOF, "disturbance.heave_schedule": (
+    HeaveKeyframe(1.0, 0.0, 0.05), HeaveKeyframe(6.0, 2.0, -0.1), HeaveKeyframe(20.0, 2.0, -0.1),
+    HeaveKeyframe(20.0, -1.5, 0.2))}
 
 
 def _drive(cfg: config.Config) -> list[np.ndarray]:
@@ -64,11 +68,12 @@ def test_every_compiled_function_comes_from_the_listed_sources() -> None:
 
 
 @needs_numba
-@pytest.mark.parametrize("dof", [3, 4])
-def test_compiled_plant_is_the_pure_plant_bit_for_bit(dof: int, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("dof", [3, 4, "4 scheduled"])
+def test_compiled_plant_is_the_pure_plant_bit_for_bit(dof: int | str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Same operations in the same order, and numba calls the same libm as Python's math: the
-    compiled plant reproduces the plain one exactly (so do the runs' metrics); 4-DOF with heave."""
-    cfg = config.replace(config.Config(), **(BUSY if dof == 3 else BUSY_4DOF))
+    compiled plant reproduces the plain one exactly (so do the runs' metrics); 4-DOF with heave,
+    and with the buoyancy and vertical current on a schedule."""
+    cfg = config.replace(config.Config(), **{3: BUSY, 4: BUSY_4DOF, "4 scheduled": BUSY_4DOF_SCHEDULE}[dof])
     compiled = _drive(cfg)
     pure_plant(monkeypatch)
     assert not hasattr(kernel.plant_steps, "py_func") and not hasattr(kernel.heave_steps, "py_func")
@@ -78,7 +83,7 @@ def test_compiled_plant_is_the_pure_plant_bit_for_bit(dof: int, monkeypatch: pyt
         np.testing.assert_array_equal(a, b)
     n = len(SimulatedVehicle(cfg).x)
     assert np.abs(np.array(pure)[:, n:n + 6]).max() > 1.0  # the lag, limits and random force were exercised
-    if dof == 4:  # the heave reached the surface and the floor (3 - 0.127 m deep)
+    if dof != 3:  # the heave reached the surface and the floor (3 - 0.127 m deep)
         z = np.array(pure)[:, 6]
         assert z.min() == 0.0 and z.max() == 3.0 - 0.127
 
