@@ -42,8 +42,8 @@ BUSY_4DOF = {**BUSY, "dof": 4, "plant.mz": 12.0, "plant.Zw": 2.0, "plant.Zww": 4
              "model.buoyancy_n": 3.0}
 # and a vertical disturbance on a schedule: the buoyancy and the vertical current ramped, then a step
 BUSY_4DOF_SCHEDULE = {**BUSY_4DOF, "disturbance.heave_schedule": (
-    HeaveKeyframe(1.0, 0.0, 0.05), HeaveKeyframe(6.0, 2.0, -0.1), HeaveKeyframe(20.0, 2.0, -0.1),
-    HeaveKeyframe(20.0, -1.5, 0.2))}
+    HeaveKeyframe(1.0, 0.0, 0.05), HeaveKeyframe(6.0, -2.0, -0.1), HeaveKeyframe(20.0, -2.0, -0.1),
+    HeaveKeyframe(20.0, 1.0, 0.2))}
 
 
 def _drive(cfg: config.Config) -> list[np.ndarray]:
