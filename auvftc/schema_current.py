@@ -38,6 +38,19 @@ class CurrentConfig:
         "line [m/s]", gt=0)
     report_direction_deg: float = _f(
         20.0, "... or this far in direction (while faster than report_speed_mps) [deg]", gt=0, le=180)
+    vertical: bool = _f(
+        True, "dof 4: the estimate's fourth component, the heave force the model misses (a buoyancy change, a "
+        "vertical current), fed to the heave observer and law; the heave network then has no bias weight")
+    vertical_time_s: float = _f(
+        2.0, "dof 4: time constant of the vertical component on a steady heave force [s]", gt=0, le=600)
+    vertical_filter_s: float = _f(
+        1.0, "dof 4: time constant of the depth innovation average the vertical component integrates [s]", gt=0,
+        le=60)
+    min_depth_m: float = _f(
+        0.5, "dof 4: the vertical component learns only deeper than this (at the surface the vehicle loses its "
+        "buoyancy) [m]", ge=0)
+    report_force_n: float = _f(
+        0.5, "dof 4: ... or its vertical component moved this far in heave force [N]", gt=0)
 
 
 @dataclass(frozen=True)

@@ -162,6 +162,7 @@ class ControlLoop:
         self._started: Callable[[], None] | None = None  # run's "after the first tick" call
         self._path_next_ns = 0  # when /reference_path is next written
         self.current_reported = (0.0, 0.0)  # the current estimate of the last /log line about it
+        self.force_reported = 0.0  # and its vertical component's heave force (dof 4)
 
     def _record_path(self, t: float, now: int) -> None:
         """``/reference_path`` (the mission around now, for Foxglove's 3D panel) once a second."""
@@ -294,13 +295,15 @@ class ControlLoop:
                                                                 code=Code.VELOCITY_SOURCE))
         self.velocity_used = used
 
-    def _current_note(self, est: tuple[float, float, float]) -> None:
+    def _current_note(self, est: tuple[float, ...]) -> None:
         """``/log`` (and stderr): the current estimate moved by more than ``controller.current.report_*``
         since the last line (code current)."""
         cc = self.cfg.controller.current
-        if self.event is not None and current.moved(self.current_reported, est[:2], cc.report_speed_mps,
-                                                    cc.report_direction_deg):
-            self.current_reported = (est[0], est[1])
+        force = est[4] if len(est) > 3 else 0.0  # dof 4: the vertical component's heave force
+        if self.event is not None and (current.moved(self.current_reported, est[:2], cc.report_speed_mps,
+                                                     cc.report_direction_deg)
+                                       or abs(force - self.force_reported) > cc.report_force_n):
+            self.current_reported, self.force_reported = (est[0], est[1]), force
             self.event(Code.CURRENT, current.describe(*est), "info")
 
     def _stamp_time(self, ms: int, recv: int, now: int | None) -> float | None:

@@ -196,6 +196,13 @@ def current_summary(cur: dict[str, np.ndarray], steady_from_s: float) -> dict[st
     out = {"last": {**vec(n[-1], e[-1]), "uncertainty_mps": round(float(unc[-1]), 4)},
            "max_speed_mps": round(float(np.nanmax(np.hypot(n, e))), 4)}
     out["steady_mean"] = vec(np.nanmean(n[win]), np.nanmean(e[win])) if win.any() else None
+    if "down_force_n" in cur:  # dof 4: the vertical component (the heave force, and as a current)
+        down, force = (np.asarray(cur[k], dtype=float) for k in ("down", "down_force_n"))
+        out["last"].update(down_mps=round(float(down[-1]), 4), down_force_n=round(float(force[-1]), 4))
+        out["max_abs_down_force_n"] = round(float(np.nanmax(np.abs(force))), 4)
+        if win.any():
+            out["steady_mean"].update(down_mps=round(float(np.nanmean(down[win])), 4),
+                                      down_force_n=round(float(np.nanmean(force[win])), 4))
     return out
 
 

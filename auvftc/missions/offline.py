@@ -28,6 +28,7 @@ from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
 from auvftc.service.step import LINK_OK, ControlStep, Fix, PoseTiming
+from auvftc.sim_bridge.plant import heave_parameters
 from auvftc.sim_bridge.sensors import PoseSampler
 from auvftc.sim_bridge.vehicle import SimulatedVehicle, plant_thrusters
 
@@ -48,6 +49,8 @@ class SimulationResult:
     metrics: dict = field(default_factory=dict)
     current: np.ndarray | None = None  # controller.current: the estimate (north, east, uncertainty) per tick
     current_true: np.ndarray | None = None  # and the plant's current (north, east) [m/s]
+    # (dof 4 with controller.current.vertical: + (down [m/s], heave force, its uncertainty [N]) and the
+    # truth's + (the heave force the model misses [N], the vertical current [m/s]), :func:`vertical_truth`)
 
 
 def late_intervals(cfg: Config) -> tuple[int, int]:
@@ -72,6 +75,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     dt = 1.0 / rate
     n = int(round(cfg.simulation.duration_s * rate))
     vehicle = SimulatedVehicle(cfg)
+    dof = cfg.dof
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     pilot = TrackingPilot(cfg, stick=stick_mode)
@@ -82,6 +86,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     limits = (act.limits if cfg.dof == 3 else (*act.limits, act.limit_z)) if act.saturation else None
     tau, tau_cmd, nu_hat, eta_d, state, sat = [], [], [], [], [], []
     cur, cur_true = ([], []) if cfg.controller.current.enabled else (None, None)
+    vertical = cur is not None and dof == 4 and cfg.controller.current.vertical
     late = deque([ZERO] * round(cfg.simulation.setpoint_delay_s * rate))  # wrenches sent, not yet in effect
     failsafe = Failsafe(cfg)
     step = ControlStep(cfg, pilot, failsafe)
@@ -92,7 +97,6 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
 
     velocity = None if sampler.velocity is None else sampler.velocity.latest
     advance = sampler.advance
-    dof = cfg.dof
     # the truth's [eta, nu]: 4-DOF state [x, y, psi, u, v, r, z, w] as [x, y, psi, z, u, v, r, w]
     order = None if dof == 3 else [0, 1, 2, 6, 3, 4, 5, 7]
     for k in range(n):
@@ -118,6 +122,8 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         if cur is not None:
             cur.append(out.current)
             cur_true.append(vehicle.dist.current_ned(vehicle.t))
+            if vertical:
+                cur_true.append(vertical_truth(cfg, vehicle))
         if recorder is not None:
             # /tracking_error: the measured error (as the controller saw it) and the true one,
             # which the metrics below and the log's summary score
@@ -135,7 +141,8 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
                            tau_cmd=rows(tau_cmd, dof), nu_hat=rows(nu_hat, dof), nu_true=x[:, dof:].copy(),
                            eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     if cur is not None:
-        res.current, res.current_true = np.array(cur).reshape(-1, 3), np.array(cur_true).reshape(-1, 2)
+        res.current = np.array(cur).reshape(-1, 6 if vertical else 3)
+        res.current_true = np.array(cur_true).reshape(-1, 4 if vertical else 2)
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
@@ -146,6 +153,17 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res.metrics["velocity"] = {"source": cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
                                    "rejects": dict(sampler.velocity.rejects)}
     return res
+
+
+def vertical_truth(cfg: Config, vehicle: SimulatedVehicle) -> tuple[float, float]:
+    """What the vertical component is scored on: (the heave force the controller's model misses at the
+    vehicle's heave velocity w [N, down], the vertical current [m/s, down]) now:
+    D_model(w) - D_plant(w - w_c) + b_model - b_plant (the plant's buoyancy submerged)."""
+    b, wc = vehicle.heave_disturbance()
+    w = float(vehicle.x[7])
+    _, zw, zww, _ = heave_parameters(cfg.plant)
+    m, wr = cfg.model, w - wc
+    return float(m.Zw) * w + float(m.Zww) * abs(w) * w - (zw * wr + zww * abs(wr) * wr) + float(m.buoyancy_n) - b, wc
 
 
 def rows(arrays: list[np.ndarray], width: int) -> np.ndarray:
@@ -182,14 +200,25 @@ def current_metrics(t: np.ndarray, est: np.ndarray, true: np.ndarray, steady_fro
     and the RMS vector error over the steady window [m/s]."""
     err = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
     win = t >= steady_from_s
-    (n, e, unc), (tn, te) = est[-1].tolist(), true[-1].tolist()
+    (n, e, unc), (tn, te) = est[-1, :3].tolist(), true[-1, :2].tolist()
     d = (np.degrees(np.arctan2(e, n) - np.arctan2(te, tn)) + 180.0) % 360.0 - 180.0
     return {"speed_mps": round(float(np.hypot(n, e)), 4), "direction_deg": round(float(np.degrees(np.arctan2(e, n)))
                                                                                    % 360.0, 2),
             "uncertainty_mps": round(unc, 4), "true_speed_mps": round(float(np.hypot(tn, te)), 4),
             "true_direction_deg": round(float(np.degrees(np.arctan2(te, tn))) % 360.0, 2),
             "direction_error_deg": round(float(d), 2),
-            "error_rms_steady_mps": round(float(np.sqrt(np.mean(err[win] ** 2))), 4) if win.any() else None}
+            "error_rms_steady_mps": round(float(np.sqrt(np.mean(err[win] ** 2))), 4) if win.any() else None,
+            **(vertical_metrics(est[:, 3:], true[:, 2:], win) if est.shape[1] > 3 else {})}
+
+
+def vertical_metrics(est: np.ndarray, true: np.ndarray, win: np.ndarray) -> dict:
+    """The vertical component against the truth (:func:`vertical_truth`): at the end, and the RMS of the
+    force's error over the steady window."""
+    (down, force, unc), (true_force, true_down) = est[-1].tolist(), true[-1].tolist()
+    err = est[win, 1] - true[win, 0]
+    return {"down_mps": round(down, 4), "true_down_mps": round(true_down, 4), "down_force_n": round(force, 4),
+            "true_down_force_n": round(true_force, 4), "down_uncertainty_n": round(unc, 4),
+            "down_force_error_rms_steady_n": round(float(np.sqrt(np.mean(err ** 2))), 4) if win.any() else None}
 
 
 def format_metrics(m: dict) -> str:

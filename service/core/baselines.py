@@ -76,11 +76,11 @@ class PIDController:
         self.theta_norm = 0.0
         act = cfg.actuation
         full = actuator(act, cfg.dof).full  # the wrench at full stick, per axis
-        self.heave = HeavePID(cfg, float(full[3])) if cfg.dof == 4 else None
+        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
+        self.heave = HeavePID(cfg, float(full[3]), self.current) if cfg.dof == 4 else None
         full = full[:3]
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
         self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
-        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
         if self.heave is not None:
@@ -143,7 +143,7 @@ class PIDController:
         cmd, tau_applied = np.array(terms.tau_cmd), np.array(tau_applied, dtype=float)
         if self.heave is not None:
             z1, _, tz, zt = terms.heave
-            self.heave.advance(dt, z1, zt, tz, float(tau_applied[3]))
+            self.heave.advance(dt, float(eta[3]), z1, zt, tz, float(tau_applied[3]))
             cmd, tau_applied = cmd[:3], tau_applied[:3]
         free = (np.abs(cmd) <= self.cmd_limit) & (np.abs(tau_applied - cmd) <= self.tolerance)  # not saturated
         limit = np.where(self.ki > 0, self.i_limit / np.maximum(self.M * self.ki, 1e-12), 0.0)

@@ -275,7 +275,8 @@ class PaperController:
         self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current (current.py)
         # dof 4: the heave row of the block-diagonal law (heave.py); None in 3-DOF
-        self.heave = HeaveAxis(cfg, compensation=compensation, fractional=fractional) if cfg.dof == 4 else None
+        self.heave = HeaveAxis(cfg, self.current, compensation=compensation, fractional=fractional) \
+            if cfg.dof == 4 else None
         self.q1: Vec3 = ZERO3  # xi1, xi2 as floats
         self.q2: Vec3 = ZERO3
         self.law_gains: LawGains | None = None  # made at start() from the gain attributes

@@ -42,6 +42,7 @@ from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import ObserverGains, innovation, observer_step
 
 if TYPE_CHECKING:
+    from auvftc.service.core.current_vertical import VerticalEstimate
     from auvftc.service.core.interfaces import LawSections
 
 
@@ -99,6 +100,7 @@ class CurrentEstimator:
         # trust (coasting, a late or replayed fix: the controller's eta is then a prediction); False:
         # not told, the controller's eta is the measurement
         self.fix: tuple[float, float] | None | bool = False
+        self.vertical: VerticalEstimate | None = None  # dof 4: the fourth component (its heave axis sets it)
 
     @classmethod
     def from_config(cls, cfg: LawSections, model: VesselModel) -> CurrentEstimator | None:
@@ -132,6 +134,8 @@ class CurrentEstimator:
     def restart(self) -> None:
         """Its observer starts again at the next update (after a hold); V_hat is kept."""
         self.eh = None
+        if self.vertical is not None:
+            self.vertical.restart()
 
     def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool) -> None:
         """Once a control tick (dt) with the measured eta and the wrench applied over it: its observer
@@ -199,9 +203,12 @@ class CurrentEstimator:
         """The RMS wander of V_hat about its running mean over ``uncertainty_s`` [m/s]."""
         return math.sqrt(max(self._var, 0.0))
 
-    def report(self) -> tuple[float, float, float]:
-        """(north, east, uncertainty) [m/s], for the tick's record (``/current``)."""
-        return self.v[0], self.v[1], self.uncertainty
+    def report(self) -> tuple[float, ...]:
+        """(north, east, uncertainty) [m/s], for the tick's record (``/current``); with the vertical
+        component also (down [m/s], its heave force and that force's uncertainty [N])."""
+        if self.vertical is None:
+            return self.v[0], self.v[1], self.uncertainty
+        return (self.v[0], self.v[1], self.uncertainty, *self.vertical.report())
 
 
 def moved(last: tuple[float, float], now: tuple[float, float], speed_mps: float, direction_deg: float) -> bool:
@@ -217,7 +224,13 @@ def moved(last: tuple[float, float], now: tuple[float, float], speed_mps: float,
     return abs(turn) > direction_deg
 
 
-def describe(north: float, east: float, uncertainty: float) -> str:
-    """The estimate in words, for the operator's log line."""
-    return (f"current {math.hypot(north, east):.2f} m/s to {math.degrees(math.atan2(east, north)) % 360.0:.0f} deg "
+def describe(north: float, east: float, uncertainty: float, *vertical: float) -> str:
+    """The estimate in words, for the operator's log line (dof 4: ``vertical`` = :meth:`report`'s
+    down [m/s], heave force and its uncertainty [N])."""
+    text = (f"current {math.hypot(north, east):.2f} m/s to {math.degrees(math.atan2(east, north)) % 360.0:.0f} deg "
             f"+-{uncertainty:.2f} m/s")
+    if not vertical:
+        return text
+    down, force, unc = vertical
+    return (text + f"; heave force {abs(force):.2f} N {'down' if force >= 0 else 'up'} +-{unc:.2f} N "
+            f"(as a vertical current: {abs(down):.2f} m/s {'down' if down >= 0 else 'up'})")

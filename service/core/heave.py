@@ -38,10 +38,17 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from auvftc.service.core.adaptation import applied_share, dead_zone, noise_floor, phi_max, project, rate_share
+from auvftc.service.core.current_vertical import VerticalEstimate
 from auvftc.service.core.rbf import RBF
 
 if TYPE_CHECKING:
+    from auvftc.service.core.current import CurrentEstimator
     from auvftc.service.core.interfaces import LawSections
+
+
+import os
+
+_BIAS = bool(os.environ.get("T31V_BIAS"))  # TEMP measurement switch
 
 
 class HeaveModel(NamedTuple):
@@ -122,23 +129,42 @@ class HeaveNN:
 
 
 class HeaveObserver:
-    """The heave row of the observer (6): z_hat, w_hat and what a hold propagates them with."""
+    """The heave row of the observer (6): z_hat, w_hat and what a hold propagates them with; with
+    the earth-frame current estimate on (``controller.current``, ``vertical``) its fourth
+    component (current_vertical.py), made here and handed to ``current``."""
 
-    def __init__(self, cfg: LawSections):
+    def __init__(self, cfg: LawSections, current: CurrentEstimator | None = None):
         self.model = HeaveModel.from_config(cfg)
         self.K1, self.K2 = cfg.observer.K1_z, cfg.observer.K2_z
         self.max_speed = cfg.failsafe.max_speed_mps
         self.zh = self.wh = 0.0
         self.q1 = self.q2 = 0.0  # xi1, xi2 (0 for a law without them)
+        self.current = current
+        self.vertical = None
+        if current is not None and cfg.controller.current.vertical:
+            self.vertical = current.vertical = VerticalEstimate(cfg, self.model)
+
+    @property
+    def disturbance(self) -> float:
+        """d_hat, the heave force the model misses [N, down] (0 without the vertical component)."""
+        return 0.0 if self.vertical is None else self.vertical.force
+
+    def estimate(self, dt: float, z: float, tau_cmd: float, applied: float) -> None:
+        """The vertical component's tick (its observer on this tick's applied Z; learning unless
+        the tracking pilot paused the estimate or Z saturated)."""
+        v = self.vertical
+        if v is not None:
+            v.update(dt, z, self.wh, applied, v.learning(tau_cmd, applied, self.current.paused))
 
     def observe(self, dt: float, substeps: int, z: float | None) -> None:
         """A hold tick: (6) with Z = 0 and the nominal model (the vehicle left alone: a buoyant one
-        rises); z None: dead reckoning."""
+        rises) and d_hat; z None: dead reckoning."""
         h = dt / substeps
         zh, wh, m = self.zh, self.wh, self.model
+        d = self.disturbance
         for _ in range(substeps):
             zt = 0.0 if z is None else z - zh
-            zh, wh = zh + h * (wh + self.K1 * zt), wh + h * (m.accel(wh, 0.0) + self.K2 * zt)
+            zh, wh = zh + h * (wh + self.K1 * zt), wh + h * (m.accel(wh, d) + self.K2 * zt)
             wh = min(max(wh, -self.max_speed), self.max_speed)
         self.zh, self.wh = zh, wh
 
@@ -149,8 +175,8 @@ class HeavePID(HeaveObserver):
     from ``controller.pid.wn_z``, ``zeta_z``; the integral (what holds the buoyancy) clamped to
     ``integral_limit_z`` and frozen while Z saturates (baselines.py's rule)."""
 
-    def __init__(self, cfg: LawSections, full_z: float):
-        super().__init__(cfg)
+    def __init__(self, cfg: LawSections, full_z: float, current: CurrentEstimator | None = None):
+        super().__init__(cfg, current)
         p, act = cfg.controller.pid, cfg.actuation
         self.kp = p.wn_z * p.wn_z
         self.kd = 2.0 * p.zeta_z * p.wn_z
@@ -171,10 +197,11 @@ class HeavePID(HeaveObserver):
         """(z1, -e_dot, Z, z_tilde)."""
         zt = z - self.zh
         e, e_dot = z_d - z, z_d_dot - (self.wh + self.K1 * zt)
-        tau = self.model.mz * (self.kp * e + self.kd * e_dot + self.ki * self.integral)
+        tau = self.model.mz * (self.kp * e + self.kd * e_dot + self.ki * self.integral) - self.disturbance
         return -e, -e_dot, tau, zt
 
-    def advance(self, dt: float, z1: float, zt: float, tau_cmd: float, applied: float) -> None:
+    def advance(self, dt: float, z: float, z1: float, zt: float, tau_cmd: float, applied: float) -> None:
+        self.estimate(dt, z, tau_cmd, applied)
         if abs(tau_cmd) <= self.cmd_limit and abs(applied - tau_cmd) <= self.tolerance:
             self.integral = min(max(self.integral - dt * z1, -self.i_limit), self.i_limit)
         self.zh, self.wh = self.zh + dt * (self.wh + self.K1 * zt), self.wh + dt * (applied / self.model.mz
@@ -189,8 +216,9 @@ class HeaveAxis(HeaveObserver):
     anti-windup input of (20)). The hot path (:meth:`_law`, :meth:`advance`) reads its gains from
     one tuple of floats made at construction (attribute lookups cost as much as the arithmetic)."""
 
-    def __init__(self, cfg: LawSections, *, compensation: bool = True, fractional: bool = True):
-        super().__init__(cfg)
+    def __init__(self, cfg: LawSections, current: CurrentEstimator | None = None, *, compensation: bool = True,
+                 fractional: bool = True):
+        super().__init__(cfg, current)
         c, o = cfg.controller, cfg.observer
         k1, k2 = c.k1_z, c.k2_z
         if not compensation:
@@ -203,7 +231,8 @@ class HeaveAxis(HeaveObserver):
         self.nn_law, self.nn_w = c.nn_law, c.nn_observer_weight * o.K2_z
         lo, hi, n = o.rbf.w_grid
         centres = tuple(np.linspace(lo, hi, int(n)).tolist()) if int(n) > 1 else ((lo + hi) / 2,)
-        self.nn = HeaveNN(centres, o.rbf.width, o.rbf.w_bias)
+        # one integrator per cause: with the vertical component the bias weight's constant force is its
+        self.nn = HeaveNN(centres, o.rbf.width, o.rbf.w_bias and self.vertical is None)
         self.gamma, self.sigma = c.gamma, c.sigma
         self.robust: tuple | None = None
         m = self.model
@@ -256,6 +285,8 @@ class HeaveAxis(HeaveObserver):
         f = self.nn.evaluate(wh)
         if nominal:
             f += (-Zw * wh - Zww * abs(wh) * wh - b) / mz
+        if self.vertical is not None:
+            f += self.vertical.force / mz
         v = -k2 * z2 + rate - z1 - f
         if fractional:
             v -= s2 * math.copysign(abs(nu2) ** r, nu2)
@@ -264,7 +295,8 @@ class HeaveAxis(HeaveObserver):
     def advance(self, dt: float, z: float, z_d: float, z_d_dot: float, law: HeaveTerms, applied: float,
                 adapt: bool) -> None:
         """All heave states by dt (``controller.substeps_z`` explicit Euler steps, Z_applied held);
-        the first sub-step on ``law``."""
+        the first sub-step on ``law``; the vertical component's tick first."""
+        self.estimate(dt, z, law.tau, applied)
         substeps = self.substeps
         h = dt / substeps
         mz, s1, s2, r, fractional = self._g[10], self._g[2], self._g[3], self._g[4], self._g[7]

@@ -80,8 +80,8 @@ class TickOutput:
     e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
     velocity: str = "observer"  # the nu the law used: observer (nu_hat), vehicle (the report) or blend (not
     # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
-    current: tuple[float, float, float] | None = None  # the estimated current (north, east, uncertainty)
-    # [m/s] (controller.current; None: off)
+    current: tuple[float, ...] | None = None  # the estimated current (north, east, uncertainty) [m/s]
+    # (controller.current; None: off), dof 4 with its vertical component + (down [m/s], force, uncertainty [N])
 
 
 def make_controller(cfg: LawSections, kind: str | None = None) -> Controller:

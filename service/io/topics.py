@@ -159,7 +159,14 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         direction_deg={"type": ["number", "null"], "description": "where it flows to, from north clockwise, "
                                                                   "0..360 [deg]"},
         uncertainty={"type": ["number", "null"], "description": "the RMS wander of the estimate about its running "
-                                                                "mean (controller.current.uncertainty_s) [m/s]"})),
+                                                                "mean (controller.current.uncertainty_s) [m/s]"},
+        down={"type": ["number", "null"], "description": "dof 4 (controller.current.vertical): the vertical current "
+                                                         "that explains down_force_n at the vehicle's heave velocity, "
+                                                         "+ down [m/s]"},
+        down_force_n={"type": ["number", "null"], "description": "dof 4: the heave force the model misses (a "
+                                                                 "buoyancy change, a vertical current), + down [N]"},
+        down_uncertainty_n={"type": ["number", "null"], "description": "dof 4: the RMS wander of down_force_n "
+                                                                       "about its running mean [N]"})),
     ("/loop", "auvftc.Loop", _obj(
         "control loop timing",
         tick=_INT, t_sched_ns=_INT,
@@ -268,10 +275,15 @@ TICK_TOPICS = ("/pose", "/pose_foxglove", "/reference", "/observer", "/command_f
                "/tracking_error", "/tau", "/nn")
 
 
-def current_message(t: float, north: float, east: float, uncertainty: float) -> dict[str, Any]:
-    """``/current``: the estimate (north, east [m/s]) as components, speed and direction."""
-    return {"t": float(t), "north": _f(north), "east": _f(east), "speed": _f(math.hypot(north, east)),
-            "direction_deg": _f(math.degrees(math.atan2(east, north)) % 360.0), "uncertainty": _f(uncertainty)}
+def current_message(t: float, north: float, east: float, uncertainty: float,
+                    *vertical: float) -> dict[str, Any]:
+    """``/current``: the estimate (north, east [m/s]) as components, speed and direction; dof 4 with the
+    vertical component (``vertical`` = down [m/s], its heave force and that force's uncertainty [N])."""
+    out = {"t": float(t), "north": _f(north), "east": _f(east), "speed": _f(math.hypot(north, east)),
+           "direction_deg": _f(math.degrees(math.atan2(east, north)) % 360.0), "uncertainty": _f(uncertainty)}
+    if vertical:
+        out.update(zip(("down", "down_force_n", "down_uncertainty_n"), map(_f, vertical)))
+    return out
 
 
 def tick_messages(tick: TickOutput, t_ns: int | None = None,

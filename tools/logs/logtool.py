@@ -165,6 +165,12 @@ def _summary_text(m: dict[str, Any]) -> str:
                      f"+-{c['last']['uncertainty_mps']:.3f}"
                      + (f", steady mean {mean['speed_mps']:.3f} m/s to {mean['direction_deg']:.0f} deg" if mean else "")
                      + f", max {c['max_speed_mps']:.3f} m/s")
+        if "down_force_n" in c["last"]:  # dof 4: the vertical component
+            lines.append(f"  vertical      last {c['last']['down_force_n']:+.3f} N (+ down; as a current "
+                         f"{c['last']['down_mps']:+.3f} m/s)"
+                         + (f", steady mean {mean['down_force_n']:+.3f} N ({mean['down_mps']:+.3f} m/s)"
+                            if mean else "")
+                         + f", max |force| {c['max_abs_down_force_n']:.3f} N")
     fs = m["failsafe_events"]
     lines.append(f"failsafe events {fs['count']}")
     lines += [f"  {ev['t_s']:8.2f} s  {ev['from']} -> {ev['to']}: {ev['reason']}"
