@@ -46,11 +46,6 @@ if TYPE_CHECKING:
     from auvftc.service.core.interfaces import LawSections
 
 
-import os
-
-_BIAS = bool(os.environ.get("T31V_BIAS"))  # TEMP measurement switch
-
-
 class HeaveModel(NamedTuple):
     """The controller's heave model (the ``model`` section's mz, Zw, Zww, buoyancy_n)."""
 
