@@ -176,7 +176,8 @@ class RbfConfig:
     w_grid: Vec3 = _f((-1.0, 1.0, 3.0), "dof 4: centre grid of the heave network's input w: lo, hi, count (the "
                       "width is ``width``)")
     w_bias: bool = _f(True, "dof 4: the heave network has a constant basis function too (what learns the net "
-                      "buoyancy the model misses)")
+                      "buoyancy the model misses); not while controller.current's vertical component does (one "
+                      "integrator per cause)")
 
 
 @dataclass(frozen=True)
