@@ -105,6 +105,18 @@ def _heave(schema: dict[str, Any], *more: str) -> dict[str, Any]:
     return schema
 
 
+def _vertical(schema: dict[str, Any]) -> dict[str, Any]:
+    """``/current`` with the optional vertical component (dof 4, ``controller.current.vertical``)."""
+    schema["properties"].update(
+        down={"type": ["number", "null"], "description": "the vertical current that explains down_force_n at "
+                                                         "the vehicle's heave velocity, + down [m/s]"},
+        down_force_n={"type": ["number", "null"], "description": "the heave force the model misses (a buoyancy "
+                                                                 "change, a vertical current), + down [N]"},
+        down_uncertainty_n={"type": ["number", "null"], "description": "the RMS wander of down_force_n about its "
+                                                                       "running mean [N]"})
+    return schema
+
+
 _RAW = _obj(
     "one raw MAVLink frame",
     data={"type": "string", "contentEncoding": "base64", "description": "the frame's bytes"},
@@ -150,7 +162,7 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         saturated=_BOOL)),
     ("/nn", "auvftc.NN", _t("RBF network and controller state", theta_norm=_NUM, hold=_BOOL,
                             finite=_BOOL, controller=_STR)),
-    ("/current", "auvftc.Current", _t(
+    ("/current", "auvftc.Current", _vertical(_t(
         "the estimated water current (controller.current), earth frame: where it flows to; every tick "
         "while the estimate is on",
         north={"type": ["number", "null"], "description": "north component [m/s]"},
@@ -159,14 +171,7 @@ _SPECS: list[tuple[str, str, dict[str, Any]]] = [
         direction_deg={"type": ["number", "null"], "description": "where it flows to, from north clockwise, "
                                                                   "0..360 [deg]"},
         uncertainty={"type": ["number", "null"], "description": "the RMS wander of the estimate about its running "
-                                                                "mean (controller.current.uncertainty_s) [m/s]"},
-        down={"type": ["number", "null"], "description": "dof 4 (controller.current.vertical): the vertical current "
-                                                         "that explains down_force_n at the vehicle's heave velocity, "
-                                                         "+ down [m/s]"},
-        down_force_n={"type": ["number", "null"], "description": "dof 4: the heave force the model misses (a "
-                                                                 "buoyancy change, a vertical current), + down [N]"},
-        down_uncertainty_n={"type": ["number", "null"], "description": "dof 4: the RMS wander of down_force_n "
-                                                                       "about its running mean [N]"})),
+                                                                "mean (controller.current.uncertainty_s) [m/s]"}))),
     ("/loop", "auvftc.Loop", _obj(
         "control loop timing",
         tick=_INT, t_sched_ns=_INT,
