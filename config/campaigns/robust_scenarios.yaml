@@ -12,9 +12,11 @@ scenarios:
   - ../scenarios/bluerov2.yaml
   - ../scenarios/bluerov2_current.yaml
   - ../scenarios/bluerov2_heavy.yaml
+  - ../scenarios/buoyancy_step.yaml
   - ../scenarios/current_step.yaml
   - ../scenarios/current_turning.yaml
   - ../scenarios/depth_step.yaml
+  - ../scenarios/downwelling.yaml
   - ../scenarios/far_start.yaml
   - ../scenarios/helix_dive.yaml
   - ../scenarios/lawnmower.yaml
