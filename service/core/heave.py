@@ -22,8 +22,11 @@ with J = 1 (docs/control_law.md, "4-DOF: depth"):
     theta_w_dot = Gamma phi_w nu2 - sigma theta_w                          (32)
 
 f_hat = theta_w^T phi_w(w_hat), with ``controller.nominal_model`` + the model's
--(Zw w + Zww |w| w + b) / mz; phi_w = Gaussians on ``observer.rbf.w_grid`` (width ``rbf.width``)
-and, with ``rbf.w_bias``, a constant 1: the weight that learns the buoyancy the model misses.
+-(Zw w + Zww |w| w + b) / mz, with the earth-frame estimate's vertical component
+(``controller.current.vertical``, current_vertical.py) + d_hat / mz, the heave force the model
+misses; phi_w = Gaussians on ``observer.rbf.w_grid`` (width ``rbf.width``) and, with
+``rbf.w_bias`` and no vertical component, a constant 1: the weight that learns the buoyancy the
+model misses (with the vertical component that force is d_hat's: one integrator per cause).
 The robust law (adaptation.py) applies to theta_w as to a column of theta_h: the projection onto
 ||theta_w|| <= share (limit_z / mz) / max ||phi_w||, the applied share of Z, the fix-rate share of
 the position stream (the depth comes with the position messages) and a dead zone on |z1| sized

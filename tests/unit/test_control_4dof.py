@@ -47,7 +47,8 @@ def test_depth_step_settles_within_15_s_with_at_most_a_decimetre_of_overshoot() 
 @pytest.mark.parametrize("error_n", [3.0, -3.0])
 def test_a_buoyancy_wrong_by_3_n_is_learnt_within_30_s(error_n: float) -> None:
     """helix_dive.yaml with the controller's buoyancy off by 3 N (the plant's is 0.63 N): the depth
-    RMSE after 30 s stays within 0.03 m (measured: 0.004 m either way; the heave NN's bias learns it)."""
+    RMSE after 30 s stays within 0.03 m (measured: 0.0044 m either way; the earth-frame estimate's
+    vertical component learns it, 2.99 N of the 3; without it the heave NN's bias: 0.0044-0.0045 m)."""
     cfg = scenario("helix_dive", **{"simulation.duration_s": 70.0})
     cfg = config_mod.replace(cfg, **{"model.buoyancy_n": cfg.model.buoyancy_n + error_n})
     res = offline.run(cfg)
