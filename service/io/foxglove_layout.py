@@ -5,7 +5,7 @@ path ``/reference_path``, in the ``ned`` frame under ``map``: ``/tf``), the trac
 (``/tracking_error``: measured; ``.true`` where the log has it, offline runs), the forces
 (``/tau`` applied and commanded), the failsafe state (``/failsafe.to`` at each transition,
 ``/setpoint.tracking``: the controller's output sent, ``/nn.hold``), the estimated water current
-(``/current``: speed, north and east, uncertainty; runs with ``controller.current``) and the
+(``/current``: speed, north and east, uncertainty, down in 4-DOF; runs with ``controller.current``) and the
 service's log (``/log``). The live view and the file carry the same topics and schemas, so the one layout
 works on both.
 
@@ -58,7 +58,8 @@ def layout() -> Any:
         is_synced=True, show_legend=True))
     water = plot("estimated current [m/s] (controller.current)",
                  [("/current.speed", "speed", None), ("/current.north", "north", "dashed"),
-                  ("/current.east", "east", "dashed"), ("/current.uncertainty", "uncertainty", "dotted")])
+                  ("/current.east", "east", "dashed"), ("/current.uncertainty", "uncertainty", "dotted"),
+                  ("/current.down", "down (dof 4)", "dashed")])
     log = fl.LogPanel(title="service log", config=fl.LogConfig(topic_to_render="/log"))
     column = fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=2, content=error), fl.SplitItem(proportion=2, content=forces),
