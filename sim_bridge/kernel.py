@@ -40,22 +40,31 @@ CONSTANTS = ("h", "lag", "lim_x", "lim_y", "lim_n", "amp_x", "amp_y", "amp_n", "
 
 
 @jit
+def keyframes(sched: Sequence[float], t: float) -> tuple[float, float]:
+    """The two values of a schedule of keyframes (``sched`` = t_k, a_k, b_k, flat, times
+    non-decreasing, at least one) at t: linear between keyframes, the first before it, the last
+    after it; equal times: a step."""
+    n = len(sched) // 3
+    k = 0
+    while k + 1 < n and sched[3 * (k + 1)] <= t:
+        k += 1
+    a, b = sched[3 * k + 1], sched[3 * k + 2]
+    if k + 1 < n and t > sched[3 * k]:  # t_k < t < t_k+1
+        f = (t - sched[3 * k]) / (sched[3 * k + 3] - sched[3 * k])
+        a += f * (sched[3 * k + 4] - a)
+        b += f * (sched[3 * k + 5] - b)
+    return a, b
+
+
+@jit
 def current_ned(cur_n: float, cur_e: float, dir_n: float, dir_e: float, var: float, period: float,
                 sched: Sequence[float], t: float) -> tuple[float, float]:
     """The current at t [m/s]: the mean (cur_n, cur_e), or with a schedule (``sched`` = keyframes
     t_k, speed_k, direction_k [s, m/s, rad], flat, times non-decreasing; empty: none) its value at t
     (speed and direction linear between keyframes, the first before it, the last after it; equal
     times: a step), plus var sin(2 pi t / period) along its direction."""
-    n = len(sched) // 3
-    if n > 0:
-        k = 0
-        while k + 1 < n and sched[3 * (k + 1)] <= t:
-            k += 1
-        speed, ang = sched[3 * k + 1], sched[3 * k + 2]
-        if k + 1 < n and t > sched[3 * k]:  # t_k < t < t_k+1
-            f = (t - sched[3 * k]) / (sched[3 * k + 3] - sched[3 * k])
-            speed += f * (sched[3 * k + 4] - speed)
-            ang += f * (sched[3 * k + 5] - ang)
+    if len(sched) >= 3:
+        speed, ang = keyframes(sched, t)
         dir_n, dir_e = math.cos(ang), math.sin(ang)
         cur_n, cur_e = speed * dir_n, speed * dir_e
     s = math.sin(2.0 * math.pi * t / period)
@@ -152,19 +161,10 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
 def heave_at(c: Sequence[float], sched: Sequence[float], t: float) -> tuple[float, float]:
     """(net buoyancy [N, + up], vertical current [m/s, down]) at t: the constants c's, or with a
     schedule (``sched`` = keyframes t_k, buoyancy change_k, current_k, flat, times non-decreasing;
-    empty: none) plant.buoyancy_n + the change and the current at t (linear between keyframes, the
-    first before it, the last after it; equal times: a step)."""
-    n = len(sched) // 3
-    if n == 0:
+    empty: none) plant.buoyancy_n + the change and the current at t (:func:`keyframes`)."""
+    if len(sched) < 3:
         return c[6], c[9]
-    k = 0
-    while k + 1 < n and sched[3 * (k + 1)] <= t:
-        k += 1
-    db, wc = sched[3 * k + 1], sched[3 * k + 2]
-    if k + 1 < n and t > sched[3 * k]:  # t_k < t < t_k+1
-        f = (t - sched[3 * k]) / (sched[3 * k + 3] - sched[3 * k])
-        db += f * (sched[3 * k + 4] - db)
-        wc += f * (sched[3 * k + 5] - wc)
+    db, wc = keyframes(sched, t)
     return c[6] + db, wc
 
 
