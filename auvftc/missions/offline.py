@@ -243,4 +243,7 @@ def format_metrics(m: dict) -> str:
         lines.append(f"  {'current':<15} {g(c['speed_mps'])} m/s to {c['direction_deg']:.0f} deg "
                      f"+-{g(c['uncertainty_mps'])} (the plant's {g(c['true_speed_mps'])} m/s to "
                      f"{c['true_direction_deg']:.0f} deg)")
+        if "down_force_n" in c:
+            lines.append(f"  {'vertical':<15} {g(c['down_force_n'])} N down, as a current {g(c['down_mps'])} m/s down "
+                         f"(the plant's {g(c['true_down_force_n'])} N, {g(c['true_down_mps'])} m/s)")
     return "\n".join(lines)
