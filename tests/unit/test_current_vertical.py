@@ -63,8 +63,8 @@ def test_the_plant_schedule_changes_the_buoyancy_and_the_water():
 def test_the_estimate_takes_a_buoyancy_step_and_the_depth_recovers():
     """buoyancy_step: 2 N heavier at 60 s. Before: below 0.05 N; from 30 s after the step, the heave
     force within FORCE_TOL of the plant's at every tick; the depth error's 5 s RMS back within 1.2 x
-    the pre-step steady RMSE within 20 s of the step (measured 12 s) and the whole post-step RMSE
-    too (measured 1.01 x)."""
+    the pre-step steady RMSE within 15 s of the step (measured 12 s; the issue's bar: 20 s) and the
+    whole post-step RMSE too (measured 1.01 x)."""
     res = run(scenario("buoyancy_step", **{"simulation.duration_s": 120.0}))
     t, force, true = res.t, res.current[:, 4], res.current_true[:, 2]
     assert np.abs(force[(t >= 30) & (t < 60)]).max() < 0.05
@@ -76,7 +76,7 @@ def test_the_estimate_takes_a_buoyancy_step_and_the_depth_recovers():
     peak = t[np.argmax(np.abs(ez) * (t >= 60))]
     back = next(e for e in np.arange(peak + 5.0, t[-1], 0.5)
                 if math.sqrt(np.mean(ez[(t >= e - 5.0) & (t < e)] ** 2)) <= 1.2 * pre)
-    assert back - 60.0 <= 20.0, (pre, peak, back)
+    assert back - 60.0 <= 15.0, (pre, peak, back)
     assert math.sqrt(np.mean(ez[t >= 80] ** 2)) <= 1.2 * pre
 
 
