@@ -77,11 +77,11 @@ class PIDController:
         self.theta_norm = 0.0
         act = cfg.actuation
         full = actuator(act, cfg.dof).full  # the wrench at full stick, per axis
-        self.heave = HeavePID(cfg, float(full[3])) if cfg.dof == 4 else None
+        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
+        self.heave = HeavePID(cfg, float(full[3]), self.current) if cfg.dof == 4 else None
         full = full[:3]
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
         self.tolerance = 0.01 * full  # applied vs commanded: stick rounding is far below this
-        self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
 
     @property
     def integral(self) -> np.ndarray:
@@ -168,7 +168,7 @@ class PIDController:
         applied = [float(v) for v in tau_applied]
         if self.heave is not None:
             z1, _, tz, zt = terms.heave
-            self.heave.advance(dt, z1, zt, tz, applied[3])
+            self.heave.advance(dt, float(eta[3]), z1, zt, tz, applied[3])
             cmd, applied = cmd[:3], applied[:3]
         if self._gains is None:
             self._make_gains()
