@@ -443,6 +443,13 @@ class FailsafeConfig:
     rejoin_max_m: float = _f(
         20.0, "the rejoin ramps only when the vehicle resumed within this distance of the mission; farther it "
         "resumes on the mission's at once [m]", gt=0)
+    hold_heading: bool = _f(
+        False, "a hold whose only conditions are the position's (pose_stale, depth_missing) while the yaw still "
+        "arrives (a position dropout past coast_s) keeps the heading on the mission's with a yaw moment, surge and "
+        "sway neutral, instead of neutral on every axis (which leaves the vehicle to yaw freely on its own motion); "
+        "every other hold, waiting and stopped stay neutral")
+    hold_heading_wn: float = _f(3.0, "hold_heading: the heading loop's natural frequency (a critically damped PD "
+                                "on the nominal model, service/core/hold.py) [rad/s]", gt=0, le=20)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     max_depth_m: float | None = _f(
         None, "dof 4: a pose deeper than this holds the vehicle with an ascending z stick (ascend_stick), not "

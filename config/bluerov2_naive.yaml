@@ -129,6 +129,9 @@ link:
   ready_timeout_s: 120
   param_check_timeout_s: 1
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   pose_timeout_s: 0.5
   stop_timeout_s: 10
   stop_action: stop

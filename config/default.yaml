@@ -52,6 +52,9 @@ link:
   arm_on_start: false
   set_manual_on_start: false
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   # Declare your fixes' 1-sigma noise: the pose gate's allowance and the robust law's dead zone are
   # sized from it (the defaults, 0.2 m and 2 deg, stop the learning below ~0.13 m of error at 10 Hz).
   position_noise_m: 0.2

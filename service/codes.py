@@ -38,6 +38,7 @@ class Code(StrEnum):
     POSE_REACQUIRED = "pose_reacquired"  # fixes after a silence taken as they are (no relocation)
     RELOCATION = "relocation"  # the pose gate accepted a relocation
     PILOT_RELOCATED = "pilot_relocated"  # the controller re-anchored on the relocated pose
+    HOLD_HEADING = "hold_heading"  # a hold began or stopped keeping the heading (failsafe.hold_heading)
     COMMAND_CONFLICT = "command_conflict"  # another source sends MANUAL_CONTROL to our vehicle
     OPERATOR_RESUME = "operator_resume"  # SIGUSR2
     TRACKING = "tracking"  # start-up is over: the control loop runs

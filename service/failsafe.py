@@ -7,7 +7,11 @@ States:
 ``hold``      a condition is active: neutral setpoints, controller state frozen (``hold=True``:
               no NN adaptation, no integrator growth). Back to ``tracking`` when all clear.
               With ``too_deep`` active the setpoint is an ascent instead of neutral
-              (``Decision.ascend``: z stick 500 + 500 ``failsafe.ascend_stick``).
+              (``Decision.ascend``: z stick 500 + 500 ``failsafe.ascend_stick``). With
+              ``failsafe.hold_heading``, a hold whose conditions are only the position's
+              (:data:`POSITION_CONDITIONS`) while the yaw is fresh (``Inputs.yaw_ok``) keeps the
+              heading (``Decision.heading``: a yaw moment towards the mission's heading, surge
+              and sway neutral; ``service/core/hold.py``).
 ``stopped``   ``hold`` lasted ``failsafe.stop_timeout_s``: ``failsafe.stop_action`` —
               ``neutral`` (keep sending neutral; resumes when clear, like ``hold``), ``stop``
               (stop sending setpoints) or ``disarm`` (send one disarm command, then neutral).
@@ -31,6 +35,8 @@ from auvftc.schema import Config
 from auvftc.service.codes import Code
 
 WAITING, TRACKING, HOLD, STOPPED = "waiting", "tracking", "hold", "stopped"
+# the conditions of a hold that may keep the heading (failsafe.hold_heading): the position is the problem
+POSITION_CONDITIONS = frozenset((Code.POSE_STALE, Code.DEPTH_MISSING))
 
 
 class Inputs(NamedTuple):
@@ -45,6 +51,7 @@ class Inputs(NamedTuple):
     operator_stop: bool = False
     depth_m: float | None = None  # dof 4: the pose's depth [m, down] (None: none, or 3-DOF)
     depth_missing: bool = False  # dof 4: the pose has no depth
+    yaw_ok: bool = False  # a fresh accepted yaw is at hand (within its stream's late interval)
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,7 @@ class Decision(NamedTuple):
     reasons: tuple[Code, ...]
     transition: Transition | None = None
     ascend: bool = False  # too deep: the setpoint is an ascent, not neutral
+    heading: bool = False  # a hold that keeps the heading (failsafe.hold_heading), not neutral
 
 
 def late_fix(age_ns: int, late_ns: int, yaw_ok: bool, timeout_ns: int, coast_ns: int) -> tuple[bool, bool]:
@@ -97,6 +105,7 @@ class Failsafe:
         self.heartbeat_timeout_s = cfg.link.heartbeat_timeout_s
         self.require_armed_manual = fs.require_armed_manual
         self.max_depth_m = fs.max_depth_m
+        self.hold_heading = fs.hold_heading
         self.state = WAITING
         self.since_ns: int | None = None  # when the current state was entered
         self._non_finite_ns: int | None = None
@@ -150,7 +159,8 @@ class Failsafe:
             self.state, self.since_ns = new, inp.t_ns
             disarm = new == STOPPED and self.stop_action == "disarm"
         send = not (new == STOPPED and self.stop_action == "stop")
-        return Decision(new, new == TRACKING, send, disarm, reasons, transition, Code.TOO_DEEP in reasons)
+        heading = self.hold_heading and new == HOLD and inp.yaw_ok and POSITION_CONDITIONS.issuperset(reasons)
+        return Decision(new, new == TRACKING, send, disarm, reasons, transition, Code.TOO_DEEP in reasons, heading)
 
     def _next(self, state: str, reasons: tuple[Code, ...], t_ns: int) -> str:
         if state == STOPPED:

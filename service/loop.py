@@ -162,6 +162,7 @@ class ControlLoop:
         self._started: Callable[[], None] | None = None  # run's "after the first tick" call
         self._path_next_ns = 0  # when /reference_path is next written
         self.current_reported = (0.0, 0.0)  # the current estimate of the last /log line about it
+        self.holding_heading = False  # the last tick was a hold keeping the heading (failsafe.hold_heading)
 
     def _record_path(self, t: float, now: int) -> None:
         """``/reference_path`` (the mission around now, for Foxglove's 3D panel) once a second."""
@@ -198,6 +199,8 @@ class ControlLoop:
             self._relocated(now, res.relocation)
         if dec.transition is not None:
             self._transition(dec.transition)
+        if dec.heading != self.holding_heading:
+            self._heading_note(dec)
         if out is not None and self.velocity is not None and dec.track and out.velocity != self.velocity_used:
             self._velocity_note(now, out.velocity)
         if out is not None and out.current is not None and dec.track:
@@ -211,7 +214,7 @@ class ControlLoop:
                 self.pose_latency_ns.append(self.clock.now_ns() - pose.t_ns)
             if self.recorder is not None:
                 self.recorder.write("/setpoint", now, topics.setpoint_message(
-                    now / 1e9, self.last_setpoint, stick is not NEUTRAL and not dec.ascend))
+                    now / 1e9, self.last_setpoint, dec.track and stick is not NEUTRAL))
         if dec.disarm:
             self.send(disarm_command(self.cfg))
         if self.recorder is not None and out is not None:
@@ -311,6 +314,16 @@ class ControlLoop:
             return float(min(ms * 1_000_000, recv if now is None else now))
         t = None if self.sample_time is None else self.sample_time(ms)
         return None if t is None else min(t, float(recv))
+
+    def _heading_note(self, dec: Decision) -> None:
+        """``/log`` (and stderr, STATUSTEXT): a hold began or stopped keeping the heading."""
+        self.holding_heading = dec.heading
+        if self.event is None:
+            return
+        why = ",".join(dec.reasons) or Code.CLEAR.value
+        text = ("hold: keeping the heading on the mission's, surge and sway neutral (position lost, yaw fresh)"
+                if dec.heading else f"hold: heading no longer kept ({dec.state}: {why})")
+        self.event(Code.HOLD_HEADING, text, "warning" if dec.heading else "info")
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

@@ -28,8 +28,10 @@ The rules, in the order a step applies them:
 5. The pilot ticks once it has started, or when tracking: a hold unless tracking (the observer
    alone, corrected by the fix when it is within the pose timeout and not coasted over); coasting
    only while tracking. A non-finite output is reported to the failsafe (a hold).
-6. The stick: the pilot's while tracking with a finite output, else :data:`NEUTRAL` (too deep,
-   ``failsafe.max_depth_m``: an ascent, :meth:`ControlStep.ascent`).
+6. The stick: the pilot's while tracking with a finite output, and in a hold that keeps the
+   heading (the failsafe's ``heading``, ``failsafe.hold_heading``: only the position is stale and
+   the yaw is fresh; the pilot ticks with the gate's newest yaw and sends a yaw moment alone),
+   else :data:`NEUTRAL` (too deep, ``failsafe.max_depth_m``: an ascent, :meth:`ControlStep.ascent`).
 
 With ``dof: 4`` the pilot's eta is (x, y, psi, z), z the pose's depth; a pose without one is a
 stale pose (the failsafe's ``depth_missing``: a hold, dead reckoning on the last depth).
@@ -168,7 +170,7 @@ class ControlStep:
         z = None if pose is None or self.dof == 3 else getattr(pose, "z", None)
         no_depth = pose is not None and self.dof == 4 and z is None
         dec = self.failsafe.update(Inputs(now, None if age_ns is None else (now - age_ns) / 1e9, link.heartbeat_age_s,
-                                          link.armed, link.manual, link.operator_stop, z, no_depth))
+                                          link.armed, link.manual, link.operator_stop, z, no_depth, yaw_ok))
         out = None
         pilot = self.pilot
         if pose is not None and dec.track:  # out-of-order fixes: the delay line replays from their own ticks
@@ -178,20 +180,22 @@ class ControlStep:
         if pose is not None and (dec.track or pilot.started):
             coast = coast and dec.track
             self.coasting += coast
-            gate_yaw = coast and yaw_ok
+            gate_yaw = (coast or dec.heading) and yaw_ok
             eta = (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi)
             if self.dof == 4:  # eta = (x, y, psi, z); without a depth, the last one (a hold, not measured)
                 self._depth = self._depth if z is None else z
                 eta = (*eta, self._depth)
             out = pilot.tick(t, eta, hold=not dec.track, coast=coast, coast_yaw=yaw_ok,
                              measured=not coast and not no_depth and now - pose.t_ns <= self.timeout_ns,
-                             taken=None if taken is None else taken(gate_yaw), velocity=velocity)
+                             taken=None if taken is None else taken(gate_yaw), velocity=velocity,
+                             heading=dec.heading)
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         else:
             coast = False
         self.tracked = dec.track
-        stick = out.stick if out is not None and dec.track and out.finite else self.ascent if dec.ascend else NEUTRAL
+        flies = out is not None and out.finite and (dec.track or dec.heading and out.stick is not None)
+        stick = out.stick if flies else self.ascent if dec.ascend else NEUTRAL
         return Step(dec, out, stick, coast, relocation)
 
     def _reanchor(self, pose: Pose) -> Relocation | None:

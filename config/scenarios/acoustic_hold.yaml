@@ -91,6 +91,9 @@ link:
 # acceleration: with the defaults the gate rejected the vehicle's real motion as outliers and coasted.
 # Offline (auvftc simulate) there is no gate or pose timeout; the noise sizes the robust law's dead zone.
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   pose_timeout_s: 2.5
   max_accel_mps2: 1.0
   # The fixes' 1-sigma noise, as the service is told it (the pose gate's allowance and the robust

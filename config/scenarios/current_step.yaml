@@ -176,6 +176,9 @@ link:
   ready_timeout_s: 120       # > sim.boot.ekf_gps_s: no tracking before the EKF uses GPS
   param_check_timeout_s: 1
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   pose_timeout_s: 0.5        # 5 missed 10 Hz fixes
   stop_timeout_s: 10
   stop_action: stop          # stop commanding: ArduSub goes neutral after RC_OVERRIDE_TIME (3 s)

@@ -93,6 +93,9 @@ link:
 sim:
   lockstep_step_s: 0.02
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   # The fixes' 1-sigma noise, as the service is told it (the pose gate's allowance and the robust
   # law's dead zone): the simulated sensors' 0.05 m position, 0.5 deg yaw.
   position_noise_m: 0.05

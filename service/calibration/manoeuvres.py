@@ -214,12 +214,12 @@ class ManoeuvrePilot(Pilot):
 
     def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,
-             velocity: tuple[float, float, float] | None = None) -> TickOutput:
+             velocity: tuple[float, float, float] | None = None, heading: bool = False) -> TickOutput:
         """One control period at time t [s] with the measured eta = [x, y, psi] (4-DOF: [x, y, psi,
         z], z the depth). ``coast`` (the step has no fresh fix it trusts) is a hold here: an
         identification manoeuvre flies only on measured poses. ``coast_yaw``, ``measured``,
-        ``taken`` and ``velocity`` do not apply (the velocity is estimated from the poses
-        themselves)."""
+        ``taken``, ``velocity`` and ``heading`` do not apply (the velocity is estimated from the poses
+        themselves; every hold is neutral)."""
         hold = hold or coast
         eta = np.array(eta, dtype=float)
         z = float(eta[3]) if len(eta) > 3 else None

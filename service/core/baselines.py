@@ -23,14 +23,15 @@ The `dsc` baseline is :class:`auvftc.service.core.controller.DSCController`.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from auvftc.service.core.controller import ControlTerms, _f3, hold_step, kinetic, nominal_model
+from auvftc.service.core.controller import ControlTerms, _f3, nominal_model
 from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.heave import HeavePID
+from auvftc.service.core.hold import hold_energy, hold_step
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
@@ -101,15 +102,14 @@ class PIDController:
         self.observer.reset(eta)
         self.observer.nh = nu
 
-    def observe(self, dt: float, eta: np.ndarray | None) -> None:
-        """A hold tick: the observer (6) with tau = 0 and the nominal model's damping
-        (``controller.hold_step``); eta None: no measurement."""
+    def observe(self, dt: float, eta: Any, moment: float = 0.0) -> None:
+        """A hold tick: the observer (6) with tau = 0 (or the heading hold's yaw ``moment``) and the
+        nominal model's damping (``hold.hold_step``); eta None: no measurement (an axis None:
+        not measured)."""
+        self._hold_e = hold_energy(self._hold_e, self.model, self.observer.nh, moment, dt)
         if self.heave is not None:
-            self.heave.observe(dt, 1, None if eta is None else float(eta[3]))
-            eta = None if eta is None else eta[:3]
-        if self._hold_e is None:
-            self._hold_e = kinetic(self.model, self.observer.nh)
-        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta, self._hold_e)
+            self.heave.observe(dt, 1, None if eta is None or eta[3] is None else float(eta[3]))
+        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta, self._hold_e, moment)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         if self.heave is not None:  # the heave PID's (z1, -e_dot, Z, z_tilde) in the terms' heave

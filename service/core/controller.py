@@ -49,6 +49,7 @@ from auvftc.service.core.command_filter import CommandFilter, FilterGains, filte
 from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.heave import HeaveAxis
+from auvftc.service.core.hold import hold_energy, hold_step
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, NNWeights, ObserverGains, innovation, observer_step
@@ -210,34 +211,6 @@ def _adapt_signal(kind: str, law: LawTerms, w: Vec3) -> Vec3:
     return o[0] + n[0], o[1] + n[1], o[2] + n[2]
 
 
-def kinetic(model: VesselModel, nu: Vec3) -> float:
-    """nu^T diag(M) nu (twice the kinetic energy in the diagonal inertia)."""
-    return model.m11 * nu[0] * nu[0] + model.m22 * nu[1] * nu[1] + model.m33 * nu[2] * nu[2]  # (inf, not OverflowError)
-
-
-def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any,
-              e_max: float) -> tuple[Vec3, Vec3]:
-    """(eta_hat, nu_hat) after dt of (6) with tau = 0 and f_hat = the nominal model's
-    -M^-1 (C + D) nu_hat (``substeps`` Euler steps); eta None: eta_tilde = 0 (dead reckoning).
-    Without thrust the vehicle's kinetic energy cannot grow: nu_hat is scaled back to ``e_max``
-    (its value when the hold began) if the explicit steps (quadratic Coriolis, a fast transient)
-    would make it."""
-    h = dt / substeps
-    eh, nh = obs.eh, obs.nh
-    meas = None if eta is None else vec3(eta)
-    for _ in range(substeps):
-        et = ZERO3 if meas is None else innovation(meas, eh)
-        f = model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
-        eh, nh = observer_step(h, math.cos(eh[2]), math.sin(eh[2]), eh, nh, et, f, ZERO3, obs.gains)
-    e = kinetic(model, nh)
-    if not math.isfinite(e):
-        return obs.eh, ZERO3
-    if e > e_max:
-        k = math.sqrt(e_max / e)
-        nh = (nh[0] * k, nh[1] * k, nh[2] * k)
-    return eh, nh
-
-
 # ---------------------------------------------------------------------- the controller
 class PaperController:
     """The paper's method (or, with compensation=False and s = 0, the DSC baseline).
@@ -354,18 +327,17 @@ class PaperController:
             hv.set_theta(kept[0])
             hv.wh = kept[1]
 
-    def observe(self, dt: float, eta: np.ndarray | None) -> None:
-        """A hold tick: only the observer (6) advances, with the neutral wrench applied (tau = 0)
-        and f_hat = the nominal model's -M^-1 (C + D) nu_hat (the ``model`` section), not the NN:
-        theta_hat is learnt in closed loop and does not extrapolate to a vehicle left alone. eta
-        None: no measurement (eta_tilde = 0, dead reckoning)."""
+    def observe(self, dt: float, eta: Any, moment: float = 0.0) -> None:
+        """A hold tick: only the observer (6) advances, with the hold's wrench applied (tau = 0,
+        or the heading hold's yaw ``moment``) and f_hat = the nominal model's -M^-1 (C + D) nu_hat
+        (the ``model`` section), not the NN: theta_hat is learnt in closed loop and does not
+        extrapolate to a vehicle left alone. eta None: no measurement (eta_tilde = 0, dead
+        reckoning); an axis None: that axis not measured."""
+        self._hold_e = hold_energy(self._hold_e, self.model, self.observer.nh, moment, dt)
         if self.heave is not None:
-            self.heave.observe(dt, self.heave.substeps, None if eta is None else float(eta[3]))
-            eta = None if eta is None else eta[:3]
-        if self._hold_e is None:
-            self._hold_e = kinetic(self.model, self.observer.nh)
+            self.heave.observe(dt, self.heave.substeps, None if eta is None or eta[3] is None else float(eta[3]))
         self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
-                                                       self._hold_e)
+                                                       self._hold_e, moment)
 
     def _f_hat(self, nh: Vec3, c: float, s: float) -> Vec3:
         """f_hat = theta^T phi(nu_hat) (+ the nominal model's -M^-1 (C + D) nu_hat) (+ the current's

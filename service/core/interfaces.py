@@ -112,9 +112,10 @@ class Pilot(Protocol):
 
     def tick(self, t: float, eta: Sequence[float], hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True, taken: tuple[float, float] | None = None,
-             velocity: tuple[float, float, float] | None = None) -> TickOutput:
+             velocity: tuple[float, float, float] | None = None, heading: bool = False) -> TickOutput:
         """One control period at t with the measured eta = [x, y, psi] (dof 4: [x, y, psi, z]);
-        ``hold`` neutral (``measured``: eta is a fix, else dead reckoning); ``coast`` control on the
+        ``hold`` neutral (``measured``: eta is a fix, else dead reckoning; ``heading``: a hold that
+        may keep the heading, eta's yaw measured: failsafe.hold_heading); ``coast`` control on the
         prediction (``coast_yaw``: with eta's yaw); ``taken`` when the position and the yaw were
         taken; ``velocity`` the vehicle's report (vn, ve, r)."""
         ...

@@ -38,6 +38,7 @@ from auvftc.service.core.baselines import PIDController
 from auvftc.service.core.controller import DSCController, PaperController, nominal_model
 from auvftc.service.core.delay import PoseDelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, vec3, wrap_float
+from auvftc.service.core.hold import HeadingHold
 from auvftc.service.core.interfaces import Controller, LawSections, Pilot, PilotSections
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
@@ -125,6 +126,7 @@ class TrackingPilot(Pilot):
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
                                        cfg.failsafe.max_speed_mps)
+        self.heading_hold = HeadingHold(nominal_model(cfg), fs.hold_heading_wn) if fs.hold_heading else None
 
     def _lead_ticks(self, seconds: float) -> int:
         return max(0, round(seconds / self.dt))
@@ -265,10 +267,12 @@ class TrackingPilot(Pilot):
     def tick(self, t: float, eta: np.ndarray, hold: bool = False, *, coast: bool = False,
              coast_yaw: bool = False, measured: bool = True,
              taken: tuple[float, float] | None = None,
-             velocity: tuple[float, float, float] | None = None) -> TickOutput:
+             velocity: tuple[float, float, float] | None = None, heading: bool = False) -> TickOutput:
         """One control period at time t (s) with measured eta = [x, y, psi].
 
-        ``hold``: neutral, the observer propagated (with eta only if ``measured``); ``coast``:
+        ``hold``: neutral, the observer propagated (with eta only if ``measured``); with
+        ``heading`` (and ``failsafe.hold_heading``) the heading kept on the mission's by a yaw
+        moment instead, eta's yaw measured (:meth:`_hold_heading`); ``coast``:
         control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is).
         ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
         compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
@@ -293,6 +297,8 @@ class TrackingPilot(Pilot):
             self._rejoin = None
             if self.delay is not None:
                 self.delay.reset()
+            if finite and heading and self.heading_hold is not None:
+                return self._hold_heading(t, eta, ref, measured, velocity)
             if finite:
                 self.ctrl.observe(self.dt, eta if measured else None)
             return self._output(t, eta, eta.tolist(), ref, None, None, hold=True, finite=finite)
@@ -313,6 +319,33 @@ class TrackingPilot(Pilot):
         finally:
             if adapt:
                 self.ctrl.adapt = True
+
+    def _hold_heading(self, t: float, eta: np.ndarray, rec, measured: bool,
+                      velocity: tuple[float, float, float] | None) -> TickOutput:
+        """A hold keeping the heading (``heading``): the yaw moment of :class:`hold.HeadingHold` on the
+        measured yaw and the yaw rate (the vehicle's report, else nu_hat's; the velocity through the
+        water with the current estimate) towards the mission's heading, zero surge and sway (and
+        heave), through the actuator map; the observer dead-reckons x, y with that wrench,
+        corrected by the yaw."""
+        obs, cur = self.ctrl.observer, self.ctrl.current
+        nu = obs.nh if velocity is None else (obs.nh[0], obs.nh[1], velocity[2])
+        if cur is not None:  # the Munk moment is the water's: the velocity through it
+            nu = cur.relative(math.cos(eta[2]), math.sin(eta[2]), nu)
+        mission = self._reference(t, rejoin=False)
+        psi_d, r_d, r_d_dot = float(mission.eta[2]), float(mission.eta_dot[2]), float(mission.eta_ddot[2])
+        n_cmd = self.heading_hold.moment(float(eta[2]), nu, psi_d, r_d, r_d_dot)
+        n = n_cmd if self._limits is None else min(max(n_cmd, -self._limits[2]), self._limits[2])
+        tau = [0.0] * self.dof
+        tau[2] = n
+        stick = None
+        if self.actuator is not None:
+            stick, produced = self.actuator.solve(tau)
+            tau = produced.tolist()
+        saturated = n != n_cmd or (self._tolerance is not None and abs(tau[2] - n) > self._tolerance[2])
+        meas = eta if measured else (None, None, float(eta[2])) + ((None,) if self.dof == 4 else ())
+        self.ctrl.observe(self.dt, meas, tau[2])
+        return self._output(t, eta, eta.tolist(), rec, None, tau, hold=True, finite=True, saturated=saturated,
+                            stick=stick)
 
     def _compensated(self, t: float, eta: np.ndarray, taken: tuple[float, float], coast: bool,
                      coast_yaw: bool, velocity: tuple[float, float, float] | None = None) -> TickOutput:

@@ -133,14 +133,12 @@ def _true_heading_error(m: dict) -> tuple[np.ndarray, np.ndarray]:
     return rs.t - rs.t[0], np.degrees(np.abs(rs.e_true[:, 2]))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known regression of the robust adaptive law (issue 25, open): the true heading swings 18-21 deg "
-    "during the 1.5 s neutral hold (6 deg with adaptation: paper), although the position error after the "
-    "resume is 0.20 m against 0.86 m; strict: this test fails the suite once the swing is fixed"))
 def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path):
     """config/scenarios/pose_faults.yaml's 5 s position dropout alone (moved to 40 s), through the
     real MAVLink path: the service coasts, holds, resumes and rejoins; the true heading (the log's
-    /truth against /reference) stays within 10 deg of the mission's."""
+    /truth against /reference) stays within 10 deg of the mission's. The hold keeps the heading
+    (failsafe.hold_heading: a yaw moment, surge and sway neutral; /log says so): a neutral hold
+    left the vehicle to its Munk moment, 18-21 deg in the 1.6 s hold under the robust law."""
     m = _pose_fault_alone(tmp_path, "dropout", "start_s: 100")
     assert [(e["to"], e["reason"]) for e in m["failsafe_events"]["events"][1:]] == [
         ("hold", "pose_stale"), ("tracking", "clear")]
@@ -148,6 +146,13 @@ def test_lockstep_resume_after_a_5_s_position_dropout_keeps_the_heading(tmp_path
     t, heading = _true_heading_error(m)
     assert heading[(t > 30) & (t < 40)].max() < 4.0
     assert heading[t >= 40].max() < 10.0
+    scan = logread.scan(m["log"], topics={"/log", "/setpoint", "/failsafe"})
+    said = [p["message"] for _, p in scan.payloads("/log") if p["code"] == "hold_heading"]
+    assert len(said) == 2 and said[0].startswith("hold: keeping the heading") and "tracking" in said[1], said
+    hold, back = [t for t, _ in scan.payloads("/failsafe")][1:]
+    held = [p for t, p in scan.payloads("/setpoint") if hold <= t < back]
+    assert len(held) >= 50 and all(p["x"] == p["y"] == 0 and not p["tracking"] for p in held)
+    assert sum(p["r"] != 0 for p in held) > 0.9 * len(held)  # a yaw moment, not neutral
 
 
 def test_lockstep_30_deg_yaw_step_is_kept_out_by_the_gyro(tmp_path):
