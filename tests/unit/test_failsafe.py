@@ -95,3 +95,36 @@ def test_non_finite_holds_for_one_pose_timeout():
 def test_armed_manual_requirement_can_be_off():
     f = fs(**{"failsafe.require_armed_manual": False})
     assert f.update(ok(0, armed=False, manual=False)).state == TRACKING
+
+
+def test_a_hold_for_the_position_alone_keeps_the_heading_while_the_yaw_is_fresh():
+    """failsafe.hold_heading: pose_stale (depth_missing) alone with a fresh yaw keeps the heading;
+    any other condition with it, or a stale yaw, is the neutral hold; tracking clears it."""
+    f = fs(**{"failsafe.hold_heading": True})
+    f.update(ok(0, yaw_ok=True))
+    d = f.update(ok(1, pose_age_s=0.6, yaw_ok=True))
+    assert (d.state, d.track, d.send, d.heading) == (HOLD, False, True, True)
+    assert not f.update(ok(1.1, pose_age_s=0.7)).heading  # the yaw is late too: no heading to hold
+    for other in ({"heartbeat_age_s": 3.5}, {"operator_stop": True}, {"manual": False}, {"armed": False}):
+        d = f.update(ok(1.2, pose_age_s=0.7, yaw_ok=True, **other))
+        assert d.state == HOLD and len(d.reasons) == 2 and not d.heading, other
+    assert f.update(ok(1.3, pose_age_s=0.7, yaw_ok=True)).heading
+    assert f.update(ok(1.4, pose_age_s=0.3, yaw_ok=True, depth_missing=True)).heading  # dof 4: a pose without depth
+    d = f.update(ok(2, yaw_ok=True))
+    assert d.state == TRACKING and not d.heading
+
+
+def test_the_heading_is_not_held_by_default_nor_waiting_stopped_or_too_deep():
+    f = fs()
+    f.update(ok(0, yaw_ok=True))
+    assert f.update(ok(1, pose_age_s=0.6, yaw_ok=True)).state == HOLD
+    assert not f.update(ok(1.1, pose_age_s=0.7, yaw_ok=True)).heading  # the schema's default: neutral
+    f = fs(**{"failsafe.hold_heading": True, "failsafe.stop_timeout_s": 5.0, "failsafe.stop_action": "neutral",
+              "failsafe.max_depth_m": 10.0})
+    assert not f.update(ok(0, pose_age_s=None, yaw_ok=True)).heading  # waiting
+    f.update(ok(0.1, yaw_ok=True))
+    d = f.update(ok(1, pose_age_s=0.6, yaw_ok=True, depth_m=12.0))
+    assert d.ascend and not d.heading  # too deep: the ascent, not a heading hold
+    assert f.update(ok(1.1, pose_age_s=0.7, yaw_ok=True)).heading
+    d = f.update(ok(6.0, pose_age_s=5.6, yaw_ok=True))
+    assert d.state == STOPPED and not d.heading

@@ -22,8 +22,9 @@ T0 = 40.0
 POSITION = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
 # The swing bounds below were measured with the paper's adaptive law (32), at one phase of the circle
 # (T0). The heading a neutral hold leaves depends on that phase for every law (paper: 2-23 deg over
-# T0 = 30..70 s); the robust law's median is ~2.5 deg higher and it exceeds 10 deg at T0 = 40 s
-# (docs/control_law.md, "Open"): these tests keep checking the rejoin on the law they were set for.
+# T0 = 30..70 s, the robust law 2-20 deg): the Munk moment of the vehicle's own motion turns it. The
+# presets' hold keeps the heading instead (failsafe.hold_heading, on in vehicle_realistic.yaml):
+# test_the_hold_keeps_the_heading_at_every_phase_of_the_circle.
 PAPER_LAW = {"controller.adaptation": "paper", "controller.start_ramp": False}
 
 
@@ -42,10 +43,28 @@ def test_a_5_s_position_dropout_swings_the_heading_less_than_10_deg(kind):
     assert res.pos_err()[res.t >= T0 + 18].max() < 0.2  # back on the mission
 
 
+def test_the_hold_keeps_the_heading_at_every_phase_of_the_circle():
+    """The presets' law (robust) and hold (failsafe.hold_heading): a 5 s position dropout at five
+    phases of the circle, each held for its last 1.5 s with a yaw moment alone (surge and sway
+    neutral): the true heading stays within 5 deg of the mission's (measured: 1.4-2.7 deg over
+    T0 = 30..70 s); the same dropout at T0 = 40 s under a neutral hold swings it by 20 deg."""
+    def swing(t0: float, **changes) -> float:
+        res = fly(mission_config(**changes), t0 + 20, (Fault(t0, t0 + 5.0, dropout=True, streams=POSITION),))
+        held = np.array([s == "hold" for s in res.state])
+        assert held[res.window(t0, t0 + 5.1)].any()
+        return float(np.degrees(np.abs(res.e_true[res.window(t0, t0 + 20), 2])).max())
+
+    assert mission_config().failsafe.hold_heading and mission_config().controller.adaptation == "robust"
+    assert max(swing(t0) for t0 in (30.0, 40.0, 50.0, 60.0, 70.0)) < 5.0
+    assert swing(40.0, **{"failsafe.hold_heading": False}) > 15.0
+
+
 def test_the_resume_rejoins_instead_of_attacking_the_error_at_full_saturation():
-    """The same dropout with the rejoin off (rejoin limits 0): the error the hold left is attacked at
-    once and the heading swings by tens of degrees; the rejoin is what bounds it."""
-    cfg = mission_config(**{"failsafe.rejoin_speed_mps": 0.0, "failsafe.rejoin_rate_dps": 0.0})
+    """The same dropout with the rejoin off (rejoin limits 0) after a neutral hold: the error the
+    hold left is attacked at once and the heading swings by tens of degrees; the rejoin is what
+    bounds it."""
+    cfg = mission_config(**{"failsafe.rejoin_speed_mps": 0.0, "failsafe.rejoin_rate_dps": 0.0,
+                            "failsafe.hold_heading": False})
     res = fly(cfg, T0 + 20, (Fault(T0, T0 + 5.0, dropout=True, streams=POSITION),))
     assert np.degrees(np.abs(res.e_true[res.window(T0 + 5, T0 + 20), 2])).max() > 15.0
 

@@ -110,6 +110,26 @@ def test_a_position_dropout_with_the_yaw_alive_coasts_on_the_fresh_yaw():
     assert holds_at == pytest.approx(3.5e9, abs=PERIOD)
 
 
+def test_past_coast_s_a_position_dropout_holds_the_heading_until_the_yaw_stops_too():
+    """failsafe.hold_heading: the hold after the coast sends the pilot's yaw moment on the gate's
+    fresh yaw (surge and sway neutral); once the yaw is late as well, neutral."""
+    s = make(**{"failsafe.hold_heading": True})
+    now = track(s)
+    fix = pose(now - PERIOD)
+    held = []
+    for k in range(200):
+        t = now + k * PERIOD
+        r = s(t / 1e9, t, fix, LINK_OK, timing=timing(t, psi=0.3))  # the yaw keeps arriving, 0.3 rad off
+        if not r.decision.track:
+            held.append(r)
+    assert len(held) > 20 and all(r.decision.heading and r.out.eta[2] == pytest.approx(0.3) for r in held)
+    assert all(r.stick is r.out.stick and r.stick[0] == r.stick[1] == 0 and r.stick[2] != 0 for r in held)
+    assert held[-1].stick[2] < 0  # (first braking the rate the coast left) turning back to the mission's 0
+    t = now + 200 * PERIOD
+    r = s(t / 1e9, t, fix, LINK_OK, timing=timing(t - 2 * LATE, psi=0.3))  # the yaw stopped as well
+    assert r.decision.state == "hold" and not r.decision.heading and r.stick is NEUTRAL
+
+
 def test_gated_fixes_coast_for_coast_s_then_hold():
     s = make()
     now = track(s)

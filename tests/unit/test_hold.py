@@ -1,0 +1,88 @@
+"""The heading hold of a position-only failsafe hold (service/core/hold.py, failsafe.hold_heading):
+the law on the nominal model, and the tracking pilot's hold tick that sends it (a yaw moment, surge
+and sway neutral), against a neutral hold."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auvftc import config as config_mod
+from auvftc.config import replace
+from auvftc.schema import Config
+from auvftc.service.core.controller import nominal_model
+from auvftc.service.core.hold import HeadingHold
+from auvftc.service.core.tracking import TrackingPilot
+
+
+def realistic(**changes) -> Config:
+    return config_mod.replace(config_mod.load(config_mod.resolve_path("vehicle_realistic.yaml")), **changes)
+
+
+@pytest.mark.parametrize("preset", ["vehicle_realistic.yaml", "bluerov2.yaml", "cybership2.yaml"])
+def test_on_the_nominal_model_the_yaw_acceleration_is_the_pd_s(preset):
+    """N linearises the model's yaw row: the model's yaw acceleration under (0, 0, N) is
+    r_d_dot - wn^2 e - 2 wn (r - r_d), whatever the velocity (the Munk and damping terms cancelled)."""
+    cfg = config_mod.load(config_mod.resolve_path(preset))
+    model = nominal_model(cfg)
+    hold = HeadingHold(model, 3.0)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        u, v, r, psi, psi_d, r_d, r_d_dot = rng.uniform(-1, 1, 7) * (1.0, 0.3, 0.5, 3.0, 3.0, 0.2, 0.05)
+        n = hold.moment(psi, (u, v, r), psi_d, r_d, r_d_dot)
+        e = math.remainder(psi - psi_d, 2 * math.pi)
+        assert model.accel(u, v, r, 0.0, 0.0, n)[2] == pytest.approx(r_d_dot - 9.0 * e - 6.0 * (r - r_d), abs=1e-9)
+
+
+def test_the_moment_turns_the_heading_back_and_a_neutral_yaw_lets_the_vehicle_turn():
+    """The nominal vehicle coasting sideways on (u 0.5, v 0.1 m/s: the Munk moment) from the mission's
+    heading, held 2 s with surge and sway neutral: with the hold it stays within a degree; neutral it
+    turns by more than 5 deg."""
+    model = nominal_model(realistic())
+    hold = HeadingHold(model, 3.0)
+
+    def drift(held: bool) -> float:
+        psi, nu, dt, worst = 0.0, (0.5, 0.1, 0.0), 0.001, 0.0
+        for _ in range(2000):
+            n = hold.moment(psi, nu, 0.0, 0.0, 0.0) if held else 0.0
+            a = model.accel(*nu, 0.0, 0.0, n)
+            nu = tuple(x + dt * y for x, y in zip(nu, a))
+            psi += dt * nu[2]
+            worst = max(worst, abs(psi))
+        return math.degrees(worst)
+
+    assert drift(True) < 1.0 and drift(False) > 5.0
+
+
+def started(cfg: Config) -> TrackingPilot:
+    pilot = TrackingPilot(cfg, stick=True)
+    for k in range(25):
+        pilot.tick(k * 0.02, (0.0, 0.0, 0.0))
+    return pilot
+
+
+def test_a_heading_hold_tick_sends_a_yaw_moment_alone_and_the_observer_follows_the_yaw():
+    cfg = replace(realistic(), **{"trajectory.kind": "hold"})  # the mission's heading: 0
+    pilot = started(cfg)
+    for k in range(50):  # the vehicle 0.2 rad off the mission's heading; the position lost
+        out = pilot.tick(0.5 + k * 0.02, (0.0, 0.0, 0.2), hold=True, measured=False, heading=True)
+        assert out.hold and out.finite and out.stick[0] == out.stick[1] == 0 and out.stick[2] < 0
+        assert out.tau[0] == out.tau[1] == 0 and out.tau[2] < 0
+    assert out.eta_hat[2] == pytest.approx(0.2, abs=0.01)  # corrected by the yaw alone
+    neutral = pilot.tick(1.5, (0.0, 0.0, 0.2), hold=True, measured=False)
+    assert not np.any(neutral.stick) and not np.any(neutral.tau)
+    off = started(replace(cfg, **{"failsafe.hold_heading": False}))
+    out = off.tick(0.5, (0.0, 0.0, 0.2), hold=True, measured=False, heading=True)
+    assert not np.any(out.stick) and not np.any(out.tau)  # not configured: the hold stays neutral
+
+
+def test_a_4_dof_heading_hold_leaves_the_heave_stick_neutral():
+    cfg = replace(config_mod.load(config_mod.resolve_path("scenarios/depth_step.yaml")),
+                  **{"failsafe.hold_heading": True})
+    pilot = TrackingPilot(cfg, stick=True)
+    for k in range(25):
+        pilot.tick(k * 0.02, (0.0, 0.0, 0.0, 2.0))
+    out = pilot.tick(0.5, (0.0, 0.0, 0.3, 2.0), hold=True, measured=False, heading=True)
+    assert len(out.stick) == 4 and out.stick[0] == out.stick[1] == 0 and out.stick[2] < 0 and out.stick[3] == 500
