@@ -13,7 +13,9 @@ level)``; a failure is a one-line :class:`~auvftc.errors.CommandError` (exit 1).
   vehicle that accepts the request is then waited for (its flags / fix decide readiness); one
   that refuses it is judged by what it sends anyway.
 - MANUAL mode and arming: each attempt is a COMMAND_LONG sent up to ``link.command_tries``
-  times until a COMMAND_ACK arrives (no ACK at all: error at once, the link is the problem). A
+  times until a COMMAND_ACK arrives, or a HEARTBEAT that shows the vehicle in MANUAL (armed):
+  on a lossy link the vehicle may apply a command whose ACK is lost, and its HEARTBEAT then
+  confirms it (logged as such). Neither: error at once, the link is the problem. A
   refusal (any MAV_RESULT but ACCEPTED and UNSUPPORTED) is retried with :class:`Backoff`
   until ``link.arm_timeout_s`` has passed since the first attempt; every attempt, its
   MAV_RESULT and the vehicle's latest warning (STATUSTEXT, e.g. "Arm: Battery 1 unhealthy")
@@ -40,6 +42,7 @@ from auvftc.errors import CommandError
 from auvftc.schema import ActuationConfig, LinkConfig, ModelConfig
 from auvftc.service.codes import Code
 from auvftc.service.decode import heartbeat, msg_name, text_field
+from auvftc.service.io.mavlink_link import CONFIRMED
 
 READINESS_RATE_HZ = 2.0
 READY_POLL_S = 0.05
@@ -52,8 +55,8 @@ Event = Callable[[str, str], None]
 
 
 class Link(Protocol):
-    async def command_ack(self, command: int, *params: float, timeout: float = 1.0,
-                          tries: int = 3) -> int | None: ...
+    async def command_ack(self, command: int, *params: float, timeout: float = 1.0, tries: int = 3,
+                          confirm: Callable[[Any], bool] | None = None) -> int | None: ...
 
     async def wait_for(self, predicate: Callable[[Any], bool], timeout: float) -> Any: ...
 
@@ -135,10 +138,12 @@ async def request_readiness(link: Link, lc: LinkConfig, event: Event) -> tuple[b
 
 async def command_until_accepted(link: Link, lc: LinkConfig, event: Event, what: str, command: int,
                                  *params: float, vehicle_says: Callable[[float], str | None] = lambda t: None,
-                                 now: Callable[[], float] = time.monotonic) -> int:
+                                 now: Callable[[], float] = time.monotonic,
+                                 confirmed: Callable[[Any], bool] | None = None) -> int:
     """Send ``command`` until the vehicle accepts it, retrying refusals with :class:`Backoff`
     within ``link.arm_timeout_s``; the number of attempts. ``vehicle_says(since)``: the
-    vehicle's latest warning text received since ``since`` (``now()`` time)."""
+    vehicle's latest warning text received since ``since`` (``now()`` time). ``confirmed``: a
+    vehicle message (its HEARTBEAT) that shows the command took effect counts as its ACK."""
     backoff = Backoff(lc.arm_timeout_s)
     cmd_name = mavlink.enums["MAV_CMD"][command].name
     t0 = now()
@@ -146,9 +151,14 @@ async def command_until_accepted(link: Link, lc: LinkConfig, event: Event, what:
     while True:
         attempt += 1
         t_try = now()
-        result = await link.command_ack(command, *params, timeout=lc.command_timeout_s, tries=lc.command_tries)
+        result = await link.command_ack(command, *params, timeout=lc.command_timeout_s, tries=lc.command_tries,
+                                        confirm=confirmed)
         if result is None:
             raise CommandError(f"{what}: {no_ack(lc, cmd_name)}", exit_code=1)
+        if result == CONFIRMED:
+            event(f"{what}: attempt {attempt} confirmed by the vehicle's HEARTBEAT, no COMMAND_ACK received "
+                  "(a lossy link)", "warning")
+            return attempt
         says = vehicle_says(t_try)
         reason = f"; vehicle: {says}" if says else ""
         if result == mavlink.MAV_RESULT_ACCEPTED:
@@ -169,10 +179,12 @@ async def mode_and_arm(link: Link, lc: LinkConfig, event: Event,
     """MANUAL mode and arming as configured, then wait for the HEARTBEAT that confirms them."""
     if lc.set_manual_on_start:
         await command_until_accepted(link, lc, event, "MANUAL mode", mavlink.MAV_CMD_DO_SET_MODE,
-                                     mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_MANUAL, vehicle_says=vehicle_says)
+                                     mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_MANUAL, vehicle_says=vehicle_says,
+                                     confirmed=lambda m: m.get_type() == "HEARTBEAT" and heartbeat(m).manual)
     if lc.arm_on_start:
         await command_until_accepted(link, lc, event, "arming", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1,
-                                     vehicle_says=vehicle_says)
+                                     vehicle_says=vehicle_says,
+                                     confirmed=lambda m: m.get_type() == "HEARTBEAT" and heartbeat(m).armed)
     if lc.set_manual_on_start or lc.arm_on_start:
         # a lossy link may drop a few beats: wait as long as the commands may have taken
         wait_s = max(lc.heartbeat_timeout_s, min(lc.heartbeat_wait_s, lc.command_tries * lc.command_timeout_s))

@@ -36,6 +36,7 @@ from auvftc.service.io.signing import Signing
 Message = mavlink.MAVLink_message
 Handler = Callable[[Message, int], None]
 RawHook = Callable[[str, int, bytes, int, int, int], None]  # direction, t_ns, data, id, sys, comp
+CONFIRMED = -1  # MavlinkLink.command_ack: no COMMAND_ACK, but the vehicle showed the command took effect
 
 
 # ---------------------------------------------------------------------- transports
@@ -218,16 +219,19 @@ class MavlinkLink:
         p = [*params, *[0.0] * (7 - len(params))]
         self.send(self.mav.command_long_encode(*self.vehicle, command, confirmation, *p))
 
-    async def command_ack(self, command: int, *params: float, timeout: float = 1.0,
-                          tries: int = 3) -> int | None:
-        """Send a command until its COMMAND_ACK arrives; the MAV_RESULT, None if never."""
+    async def command_ack(self, command: int, *params: float, timeout: float = 1.0, tries: int = 3,
+                          confirm: Callable[[Message], bool] | None = None) -> int | None:
+        """Send a command until its COMMAND_ACK arrives; the MAV_RESULT, None if never. ``confirm``:
+        a vehicle message that shows the command took effect (a HEARTBEAT in the mode asked for)
+        also ends the tries, as :data:`CONFIRMED` (a lossy link loses ACKs of applied commands)."""
+        def is_ack(m: Message) -> bool:
+            return m.get_type() == "COMMAND_ACK" and m.command == command and m.target_system in (0, self.own[0])
+
         for attempt in range(tries):
             self.command(command, *params, confirmation=attempt)
-            ack = await self.wait_for(
-                lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
-                and m.target_system in (0, self.own[0]), timeout)
-            if ack is not None:
-                return int(ack.result)
+            got = await self.wait_for(lambda m: is_ack(m) or confirm is not None and confirm(m), timeout)
+            if got is not None:
+                return int(got.result) if is_ack(got) else CONFIRMED
         return None
 
     # ------------------------------------------------------------------ input

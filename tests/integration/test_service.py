@@ -351,6 +351,48 @@ def test_tcp_link():
 
 
 # ---------------------------------------------------------------------- start-up commands
+class AckDropper(UdpRelay):
+    """service <-> relay <-> plant: every COMMAND_ACK of the mode and arm commands taken out of the
+    plant's datagrams (the plant applies the commands; their answers are lost on the way)."""
+
+    COMMANDS = (mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
+
+    def __init__(self, plant_port: int):
+        super().__init__(plant_port)
+        self.dropped: list[int] = []  # the commands whose ACK was dropped
+
+    def to_service(self, data: bytes) -> bool | bytes:
+        msgs = decode(data)
+        keep = [m for m in msgs if not (m.get_type() == "COMMAND_ACK" and m.command in self.COMMANDS)]
+        self.dropped += [m.command for m in msgs if m not in keep]
+        return True if len(keep) == len(msgs) else b"".join(m.get_msgbuf() for m in keep)
+
+
+def test_a_lost_ack_of_an_applied_command_is_confirmed_by_the_heartbeat(tmp_path):
+    """The plant puts itself in MANUAL and arms, but no COMMAND_ACK of either reaches the service: its
+    HEARTBEAT (MANUAL, armed) is the confirmation, said so on stderr and /log, and the run tracks."""
+    cfg = write_config(tmp_path, link={"command_tries": 5, "command_timeout_s": 1.0})
+    sim_port = free_udp_port()
+    sim = start_sim(cfg, sim_port, "realtime")
+    relay = AckDropper(sim_port)
+    relay.start()
+    try:
+        run = start_run(cfg, relay.port, "--duration", "2")
+        rc, stats = run.wait(40)
+    finally:
+        relay.close()
+        sim.stop(5)
+    err = run.stderr_text()
+    assert rc == 0, err
+    for what in ("MANUAL mode", "arming"):
+        assert f"{what}: attempt 1 confirmed by the vehicle's HEARTBEAT, no COMMAND_ACK received" in err, err
+    assert "vehicle armed in MANUAL" in err and "no COMMAND_ACK for" not in err
+    assert set(relay.dropped) == set(AckDropper.COMMANDS)  # the plant did answer: the relay took the answers
+    lines = [p["message"] for _, p in logread.scan(stats["log"], topics={"/log"}).payloads("/log")]
+    assert sum("confirmed by the vehicle's HEARTBEAT" in m for m in lines) == 2
+    assert stats["ticks"] > 50
+
+
 def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_path):
     """A vehicle that beats but never answers COMMAND_LONG: one line, exit 1, 'no COMMAND_ACK'."""
     cfg = write_config(tmp_path, link={"set_manual_on_start": True, "command_tries": 2,
