@@ -5,7 +5,8 @@
 #   40 s   3 m position jump (north) for 5 s          60 s   8 m position jump (north-east) for 5 s
 #   100 s  position dropout for 5 s (yaw, heartbeat on) 130 s  NaN burst in every pose field, 1 s
 #   150 s  30 deg yaw jump for 5 s                     175 s  a 2 pi (360 deg) yaw jump for 5 s
-# (the NaN burst is a 1 s loss of all pose: the service holds neutral after the pose timeout.)
+# (the dropout coasts, then holds keeping the heading: failsafe.hold_heading below; the NaN burst is a
+# 1 s loss of all pose, yaw too: the service holds neutral after the pose timeout.)
 # `auvftc simulate --config config/scenarios/pose_faults.yaml` flies it offline (no decoder there:
 # a jump is taken as measured; a dropout or NaN coasts and holds as the service does);
 # `auvftc sitl --lockstep --config config/scenarios/pose_faults.yaml` through the service.
