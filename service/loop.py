@@ -199,8 +199,8 @@ class ControlLoop:
             self._relocated(now, res.relocation)
         if dec.transition is not None:
             self._transition(dec.transition)
-        if dec.heading != self.holding_heading:
-            self._heading_note(dec)
+        if res.heading != self.holding_heading:
+            self._heading_note(dec, res.heading)
         if out is not None and self.velocity is not None and dec.track and out.velocity != self.velocity_used:
             self._velocity_note(now, out.velocity)
         if out is not None and out.current is not None and dec.track:
@@ -315,15 +315,15 @@ class ControlLoop:
         t = None if self.sample_time is None else self.sample_time(ms)
         return None if t is None else min(t, float(recv))
 
-    def _heading_note(self, dec: Decision) -> None:
+    def _heading_note(self, dec: Decision, heading: bool) -> None:
         """``/log`` (and stderr, STATUSTEXT): a hold began or stopped keeping the heading."""
-        self.holding_heading = dec.heading
+        self.holding_heading = heading
         if self.event is None:
             return
         why = ",".join(dec.reasons) or Code.CLEAR.value
         text = ("hold: keeping the heading on the mission's, surge and sway neutral (position lost, yaw fresh)"
-                if dec.heading else f"hold: heading no longer kept ({dec.state}: {why})")
-        self.event(Code.HOLD_HEADING, text, "warning" if dec.heading else "info")
+                if heading else f"hold: heading no longer kept ({dec.state}: {why})")
+        self.event(Code.HOLD_HEADING, text, "warning" if heading else "info")
 
     def _transition(self, tr: Transition) -> None:
         if self.recorder is not None:

@@ -118,6 +118,7 @@ class Step(NamedTuple):
     stick: Sequence[float]  # what to send: the pilot's stick or NEUTRAL
     coast: bool  # the pilot ticked on the prediction
     relocation: Relocation | None = None
+    heading: bool = False  # a hold keeping the heading: the stick is the pilot's yaw moment alone
 
 
 # (gate_yaw) -> when the position and the yaw were taken [s]; gate_yaw: the yaw is the timing's
@@ -173,6 +174,7 @@ class ControlStep:
                                           link.armed, link.manual, link.operator_stop, z, no_depth, yaw_ok))
         out = None
         pilot = self.pilot
+        heading = dec.heading and pilot.holds_heading
         if pose is not None and dec.track:  # out-of-order fixes: the delay line replays from their own ticks
             for fix in late:
                 if fix.epoch == pose.epoch and fix.taken is not None:
@@ -180,7 +182,7 @@ class ControlStep:
         if pose is not None and (dec.track or pilot.started):
             coast = coast and dec.track
             self.coasting += coast
-            gate_yaw = (coast or dec.heading) and yaw_ok
+            gate_yaw = (coast or heading) and yaw_ok
             eta = (pose.x, pose.y, yaw[0] if gate_yaw else pose.psi)
             if self.dof == 4:  # eta = (x, y, psi, z); without a depth, the last one (a hold, not measured)
                 self._depth = self._depth if z is None else z
@@ -188,15 +190,15 @@ class ControlStep:
             out = pilot.tick(t, eta, hold=not dec.track, coast=coast, coast_yaw=yaw_ok,
                              measured=not coast and not no_depth and now - pose.t_ns <= self.timeout_ns,
                              taken=None if taken is None else taken(gate_yaw), velocity=velocity,
-                             heading=dec.heading)
+                             heading=heading)
             if not out.finite:
                 self.failsafe.report_non_finite(now)
         else:
             coast = False
         self.tracked = dec.track
-        flies = out is not None and out.finite and (dec.track or dec.heading and out.stick is not None)
+        flies = out is not None and out.finite and (dec.track or heading and out.stick is not None)
         stick = out.stick if flies else self.ascent if dec.ascend else NEUTRAL
-        return Step(dec, out, stick, coast, relocation)
+        return Step(dec, out, stick, coast, relocation, heading and out is not None and out.finite)
 
     def _reanchor(self, pose: Pose) -> Relocation | None:
         """Rule 2: a new epoch re-anchors a started pilot (the first epoch only anchors)."""

@@ -121,6 +121,7 @@ class ManoeuvrePilot(Pilot):
         self._tau: dict[tuple[int, ...], np.ndarray] = {}  # wrench per stick (read-only arrays)
         self.offset = np.zeros(3)  # no reference for relocations to move
         self.velocity_ticks: Counter[str] = Counter()  # (no velocity source)
+        self.holds_heading = False  # every hold neutral: the manoeuvres fly on measured poses only
 
     # -------------------------------------------------------------- state
     @property

@@ -104,6 +104,7 @@ class Pilot(Protocol):
 
     offset: np.ndarray  # how far relocations moved the reference [x, y, psi] (zeros: none, or no reference)
     velocity_ticks: Counter[str]  # tracking ticks per velocity the law used (observer.velocity_source)
+    holds_heading: bool  # a tick with ``heading`` sends the heading hold's yaw moment (False: every hold neutral)
 
     @property
     def started(self) -> bool:

@@ -126,7 +126,8 @@ class TrackingPilot(Pilot):
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
                                        cfg.failsafe.max_speed_mps)
-        self.heading_hold = HeadingHold(nominal_model(cfg), fs.hold_heading_wn) if fs.hold_heading else None
+        self.heading_hold = HeadingHold(nominal_model(cfg), fs.hold_heading_wn)
+        self.holds_heading = True
 
     def _lead_ticks(self, seconds: float) -> int:
         return max(0, round(seconds / self.dt))
@@ -271,8 +272,8 @@ class TrackingPilot(Pilot):
         """One control period at time t (s) with measured eta = [x, y, psi].
 
         ``hold``: neutral, the observer propagated (with eta only if ``measured``); with
-        ``heading`` (and ``failsafe.hold_heading``) the heading kept on the mission's by a yaw
-        moment instead, eta's yaw measured (:meth:`_hold_heading`); ``coast``:
+        ``heading`` (the failsafe's, ``failsafe.hold_heading``) the heading kept on the mission's
+        by a yaw moment instead, eta's yaw measured (:meth:`_hold_heading`); ``coast``:
         control on the observer's prediction, eta is not used (``coast_yaw``: but its yaw is).
         ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
         compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
@@ -297,7 +298,7 @@ class TrackingPilot(Pilot):
             self._rejoin = None
             if self.delay is not None:
                 self.delay.reset()
-            if finite and heading and self.heading_hold is not None:
+            if finite and heading:
                 return self._hold_heading(t, eta, ref, measured, velocity)
             if finite:
                 self.ctrl.observe(self.dt, eta if measured else None)

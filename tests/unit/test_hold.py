@@ -71,11 +71,8 @@ def test_a_heading_hold_tick_sends_a_yaw_moment_alone_and_the_observer_follows_t
         assert out.hold and out.finite and out.stick[0] == out.stick[1] == 0 and out.stick[2] < 0
         assert out.tau[0] == out.tau[1] == 0 and out.tau[2] < 0
     assert out.eta_hat[2] == pytest.approx(0.2, abs=0.01)  # corrected by the yaw alone
-    neutral = pilot.tick(1.5, (0.0, 0.0, 0.2), hold=True, measured=False)
+    neutral = pilot.tick(1.5, (0.0, 0.0, 0.2), hold=True, measured=False)  # (the failsafe's call)
     assert not np.any(neutral.stick) and not np.any(neutral.tau)
-    off = started(replace(cfg, **{"failsafe.hold_heading": False}))
-    out = off.tick(0.5, (0.0, 0.0, 0.2), hold=True, measured=False, heading=True)
-    assert not np.any(out.stick) and not np.any(out.tau)  # not configured: the hold stays neutral
 
 
 def test_a_4_dof_heading_hold_leaves_the_heave_stick_neutral():

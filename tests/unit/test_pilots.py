@@ -35,7 +35,7 @@ def _pilots() -> list[Pilot]:
 def test_the_protocol_has_the_members_the_step_and_the_service_use():
     assert set(MEMBERS) == {"started", "tick", "relocate", "late_fix", "set_setpoint_delay", "delay_stats",
                             "reference_path"}
-    assert set(ATTRIBUTES) == {"offset", "velocity_ticks"}
+    assert set(ATTRIBUTES) == {"offset", "velocity_ticks", "holds_heading"}
 
 
 @pytest.mark.parametrize("cls", [TrackingPilot, ManoeuvrePilot])
@@ -61,6 +61,8 @@ def test_each_pilot_has_the_attributes_and_ticks_a_hold(pilot):
     out = pilot.tick(0.02, np.zeros(3), hold=True, coast=False, coast_yaw=False, measured=True, taken=None,
                      velocity=None)
     assert out.hold and np.all(out.tau == 0)
+    out = pilot.tick(0.04, (0.0, 0.0, 0.5), hold=True, measured=False, heading=True)  # the position lost, the yaw not
+    assert out.hold and np.all(out.tau[:2] == 0) and bool(out.tau[2]) == pilot.holds_heading  # calibrate: neutral
     pilot.set_setpoint_delay(0.01)  # every pilot takes them, whether it uses them or not
     pilot.late_fix(0.0, (0.0, 0.0))
     assert pilot.delay_stats() is None or set(pilot.delay_stats()) == {"lead_ms", "replays", "ticks_replayed",
