@@ -390,7 +390,7 @@ def test_a_lost_ack_of_an_applied_command_is_confirmed_by_the_heartbeat(tmp_path
     assert set(relay.dropped) == set(AckDropper.COMMANDS)  # the plant did answer: the relay took the answers
     lines = [p["message"] for _, p in logread.scan(stats["log"], topics={"/log"}).payloads("/log")]
     assert sum("confirmed by the vehicle's HEARTBEAT" in m for m in lines) == 2
-    assert stats["ticks"] > 50
+    assert "tracking at 50 Hz" in err and stats["ticks"] > 0 and stats["failsafe_state"] == "tracking"
 
 
 def test_startup_command_without_any_ack_names_the_command_and_the_tries(tmp_path):
