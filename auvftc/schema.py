@@ -246,6 +246,11 @@ class RobustConfig:
         1.0, "noise-aware learning: no learning in surge and sway while the horizontal position error is within "
         "dead_zone x the error the fix noise leaves in the observer's pose (failsafe.position_noise_m at the "
         "position stream's rate, through the observer's K1, K2), full rate beyond twice that; 0 = off", ge=0, le=10)
+    noise: Literal["auto", "dead_zone", "leakage"] = _f(
+        "auto", "noise-aware learning in surge, sway and yaw: dead_zone = the dead zone (robust.dead_zone) and "
+        "robust.sigma's leakage; leakage = no dead zone and (32)'s leakage controller.sigma; auto = leakage with "
+        "controller.nominal_model (the network learns a small remainder, and the dead zone left an along-track bias "
+        "of its own width), dead_zone without (the network carries the whole damping, which leakage biases)")
     rate_aware: bool = _f(
         True, "no faster learning than the position and yaw streams support (link.stream_rates of the position "
         "source, ATTITUDE): full rate while the adaptive loop's bandwidth Gamma max||phi||^2 / k2 is at most half the "

@@ -20,7 +20,10 @@ the largest acceleration whose force M_hat f fits the actuator limits (:func:`ac
 - rate (fix rate): 1 while the adaptive loop is slow against the position (yaw) stream, 0 when it is
   not (:func:`rate_share`): between slow fixes the error is the observer's prediction, not a measurement.
 - g (noise, surge and sway): a smooth dead zone on the horizontal position error, 0 within the error
-  the fix noise alone leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`).
+  the fix noise alone leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`);
+  or (``robust.noise: leakage``, and ``auto`` with ``controller.nominal_model``) g = 1 and (32)'s
+  leakage sigma instead: the network then learns a small remainder, which leakage does not bias, while
+  the dead zone left an along-track bias of its own width (docs/control_law.md).
 """
 
 from __future__ import annotations
@@ -188,8 +191,10 @@ class RobustLaw:
         self.phi_max = phi_max(rbf)
         self.bounds: Vec3 = tuple(rc.weight_share * f / self.phi_max  # type: ignore[assignment]
                                   for f in accel_limits(model, limits))
-        self.eps, self.sigma, self.saturation, self.rate_aware = (rc.projection_eps, rc.sigma, rc.saturation,
-                                                                  rc.rate_aware)
+        # the noise defence (robust.noise): (32)'s leakage and no dead zone, or the dead zone
+        self.leakage = rc.noise == "leakage" or (rc.noise == "auto" and c.nominal_model)
+        self.eps, self.saturation, self.rate_aware = rc.projection_eps, rc.saturation, rc.rate_aware
+        self.sigma = c.sigma if self.leakage else rc.sigma
         self.tiny: Vec3 = tuple(1e-6 * v for v in limits)  # type: ignore[assignment]
         self.tolerance: Vec3 = tuple(0.01 * v for v in limits)  # type: ignore[assignment]  # freeze: 1 % of the limit
         fs, rates = cfg.failsafe, cfg.link.stream_rates
@@ -199,8 +204,9 @@ class RobustLaw:
         K1, K2, rate = vec3(o.K1), vec3(o.K2), min(pos or c.rate_hz, c.rate_hz)
         # the horizontal position's [m]; none in yaw: it gave 0.03 deg of steady heading and doubled the
         # heading swing after a position dropout (docs/control_law.md)
-        self.floor = rc.dead_zone * math.hypot(noise_floor(fs.position_noise_m, rate, K1[0], K2[0]),
-                                               noise_floor(fs.position_noise_m, rate, K1[1], K2[1]))
+        noise = math.hypot(noise_floor(fs.position_noise_m, rate, K1[0], K2[0]),
+                           noise_floor(fs.position_noise_m, rate, K1[1], K2[1]))
+        self.floor = 0.0 if self.leakage else rc.dead_zone * noise
         self.rate: Vec3 = (1.0, 1.0, 1.0)  # rate_share, set by :meth:`set_gains`
 
     def set_gains(self, gamma: float, k2: Vec3) -> None:

@@ -331,7 +331,7 @@ def test_one_controller_tick_matches_the_equations(case):
     if ctrl.robust is not None:  # theta drawn around the bound: inside, on the projection's shell, beyond
         theta *= draw_size(theta_seed) * A(ctrl.robust.bounds) / np.linalg.norm(theta, axis=0)
         law = ctrl.robust
-        rb = ref.Robust(bars=A(law.bounds), eps=c.robust.projection_eps, sigma=c.robust.sigma,
+        rb = ref.Robust(bars=A(law.bounds), eps=c.robust.projection_eps, sigma=law.sigma,
                         saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor)
     ctrl.theta = theta
     own = c.dsc if ctrl.name == "dsc" else None

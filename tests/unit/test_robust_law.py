@@ -101,7 +101,8 @@ def test_noise_alone_leaves_the_weights_near_zero():
     still = {"trajectory.kind": "hold", "controller.nominal_model": True, "controller.start_ramp": False,
              "disturbance.sine_amplitude": (0.0, 0.0, 0.0), "disturbance.current_ned": (0.0, 0.0),
              "plant.initial.x": 0.0, "plant.initial.y": 0.0, "plant.initial.yaw_deg": 0.0,
-             "controller.adaptation": "robust", "controller.robust.saturation": "off"}
+             "controller.adaptation": "robust", "controller.robust.saturation": "off",
+             "controller.robust.noise": "dead_zone"}  # (auto: leakage with the nominal model)
     cfg, bare = preset(**still), preset(**still, **{"controller.robust.dead_zone": 0})
     noise = (cfg.failsafe.position_noise_m, cfg.failsafe.yaw_noise_deg)
     quiet = [fly(cfg, 60.0, *noise, seed=s)[1].max() for s in range(4)]
