@@ -1,7 +1,8 @@
-# Why the robust law loses to (32) on the BlueROV2 scenarios (docs/control_law.md, "The robust
-# adaptive law", "Where it still loses"): the dead zone's size against the along-track bias the
-# learning leaves, on two BlueROV2 scenarios (0.02 m fixes, exact model, the current estimate on)
-# and the paper vessel (0.05 m fixes, no damping model), 8 noise seeds, the paper controller.
+# Why the dead zone lost to (32) on the BlueROV2 scenarios (docs/control_law.md, "The robust
+# adaptive law", "Where the dead zone lost"): the robust law's two noise defences (robust.noise) and
+# the dead zone at half its size, on two BlueROV2 scenarios (0.02 m fixes, the model fed forward,
+# the current estimate on) and the paper vessel (0.05 m fixes, no damping model), 8 noise seeds,
+# the paper controller.
 #   auvftc campaign config/campaigns/robust_bias.yaml --workers 1 --out runs/robust_bias
 #   python -m auvftc.tools.campaign.evidence runs/robust_bias/runs.csv
 # (the verdict columns compare "robust" with every other variant: "ratio fails" there only says
@@ -12,11 +13,12 @@ scenarios:
   - ../scenarios/bluerov2_current.yaml
   - ../scenarios/vehicle_realistic.yaml
 variants:
-  robust: {controller.adaptation: robust}
+  robust: {controller.adaptation: robust}                    # robust.noise auto: leakage on the BlueROV2s
   paper: {controller.adaptation: paper}
   learning_off: {controller.adapt: false}
-  dead_zone_half: {controller.adaptation: robust, controller.robust.dead_zone: 0.5}
-  leak_no_dead_zone: {controller.adaptation: robust, controller.robust.dead_zone: 0.0, controller.robust.sigma: 0.1}
+  dead_zone: {controller.adaptation: robust, controller.robust.noise: dead_zone}
+  dead_zone_half: {controller.adaptation: robust, controller.robust.noise: dead_zone, controller.robust.dead_zone: 0.5}
+  leakage: {controller.adaptation: robust, controller.robust.noise: leakage}
 controllers: [paper]
 seeds: 8
 draws: 1
