@@ -183,8 +183,9 @@ controller:
   gamma: 5
   sigma: 0.1
   # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
-  # no learning from what the actuators could not apply, from fix noise, or faster than the position
-  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  # no learning from what the actuators could not apply or faster than the position stream supports,
+  # and, with the model fed forward (nominal_model), sigma above as (32)'s leakage against the fix noise
+  # (controller.robust.noise auto; docs/control_law.md, "The robust adaptive law").
   adaptation: robust
   # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
   start_ramp: true
