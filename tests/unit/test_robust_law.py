@@ -146,3 +146,40 @@ def test_a_far_start_starts_its_reference_at_the_vehicle():
     assert np.allclose(out.z1[:2] - out.e[:2], out.eta_hat[:2] - out.eta[:2], atol=1e-9)
     plain = TrackingPilot(preset(**far, **{"controller.start_ramp": False})).tick(0.0, first.eta)
     assert math.hypot(plain.z1[0], plain.z1[1]) == pytest.approx(10.0)
+
+
+def test_the_noise_defence_follows_the_model():
+    """robust.noise auto: (32)'s leakage and no dead zone with the model fed forward, the dead zone and
+    the robust law's own leakage (0) without; dead_zone and leakage force one."""
+    def law(path, **changes):
+        cfg = config.replace(config.load(config.resolve_path(path)), **changes)
+        return cfg, TrackingPilot(cfg).ctrl.robust
+
+    cfg, fed = law("scenarios/bluerov2.yaml")
+    assert cfg.controller.nominal_model and fed.leakage and fed.floor == 0.0 and fed.sigma == cfg.controller.sigma > 0
+    cfg, bare = law("vehicle_realistic.yaml")
+    assert not cfg.controller.nominal_model and not bare.leakage
+    assert bare.floor > 0.0 and bare.sigma == cfg.controller.robust.sigma == 0.0
+    _, forced = law("scenarios/bluerov2.yaml", **{"controller.robust.noise": "dead_zone"})
+    assert not forced.leakage and forced.floor > 0.0 and forced.sigma == 0.0
+    _, forced = law("vehicle_realistic.yaml", **{"controller.robust.noise": "leakage"})
+    assert forced.leakage and forced.floor == 0.0
+
+
+def test_with_the_model_fed_forward_the_robust_law_does_not_lose_to_32():
+    """The BlueROV2 circle in its 0.2 m/s current (config/scenarios/bluerov2_current.yaml, 90 s): the
+    robust law within 5 % of (32) as printed in steady position error; with the dead zone instead
+    (the law before robust.noise) it stops learning with the vehicle ahead of the reference and
+    loses by more than 10 %."""
+    from auvftc.missions import offline
+
+    def pos(**changes):
+        cfg = config.replace(config.load(config.resolve_path("scenarios/bluerov2_current.yaml")),
+                             **{"simulation.duration_s": 90.0, **changes})
+        r = offline.run(cfg).metrics["rmse_steady"]
+        return math.hypot(r["x"], r["y"])
+
+    paper, robust = pos(**{"controller.adaptation": "paper"}), pos()
+    dead_zone = pos(**{"controller.robust.noise": "dead_zone"})
+    assert robust <= 1.05 * paper
+    assert dead_zone > 1.1 * paper
