@@ -21,6 +21,9 @@ scenarios:
            simulation.steady_from_s: 120}}
 set:
   controller.adaptation: robust
+  # the dead zone on every row, bluerov2 too (robust.noise auto flies the leakage there: "Where the
+  # dead zone lost"); the table in docs/control_law.md was made before robust.noise, with this law
+  controller.robust.noise: dead_zone
 variants:
   robust: {}
   no_projection: {controller.robust.weight_share: 10.0}   # the bound 10x farther out: in effect none
