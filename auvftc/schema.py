@@ -251,6 +251,11 @@ class RobustConfig:
         1.0, "noise-aware learning: no learning in surge and sway while the horizontal position error is within "
         "dead_zone x the error the fix noise leaves in the observer's pose (failsafe.position_noise_m at the "
         "position stream's rate, through the observer's K1, K2), full rate beyond twice that; 0 = off", ge=0, le=10)
+    noise: Literal["auto", "dead_zone", "leakage"] = _f(
+        "auto", "noise-aware learning in surge, sway and yaw: dead_zone = the dead zone (robust.dead_zone) and "
+        "robust.sigma's leakage; leakage = no dead zone and (32)'s leakage controller.sigma; auto = leakage with "
+        "controller.nominal_model (the network learns a small remainder, and the dead zone left an along-track bias "
+        "of its own width), dead_zone without (the network carries the whole damping, which leakage biases)")
     rate_aware: bool = _f(
         True, "no faster learning than the position and yaw streams support (link.stream_rates of the position "
         "source, ATTITUDE): full rate while the adaptive loop's bandwidth Gamma max||phi||^2 / k2 is at most half the "
@@ -448,6 +453,13 @@ class FailsafeConfig:
     rejoin_max_m: float = _f(
         20.0, "the rejoin ramps only when the vehicle resumed within this distance of the mission; farther it "
         "resumes on the mission's at once [m]", gt=0)
+    hold_heading: bool = _f(
+        False, "a hold whose only conditions are the position's (pose_stale, depth_missing) while the yaw still "
+        "arrives (a position dropout past coast_s) keeps the heading on the mission's with a yaw moment, surge and "
+        "sway neutral, instead of neutral on every axis (which leaves the vehicle to yaw freely on its own motion); "
+        "every other hold, waiting and stopped stay neutral")
+    hold_heading_wn: float = _f(3.0, "hold_heading: the heading loop's natural frequency (a critically damped PD "
+                                "on the nominal model, service/core/hold.py) [rad/s]", gt=0, le=20)
     conflict_action: Literal["report", "stop"] = _f("stop", "another MANUAL_CONTROL source seen")
     max_depth_m: float | None = _f(
         None, "dof 4: a pose deeper than this holds the vehicle with an ascending z stick (ascend_stick), not "

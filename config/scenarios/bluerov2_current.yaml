@@ -142,8 +142,9 @@ controller:
   gamma: 5
   sigma: 0.1
   # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
-  # no learning from what the actuators could not apply, from fix noise, or faster than the position
-  # stream supports (docs/control_law.md, "The robust adaptive law"); sigma above is the paper law's.
+  # no learning from what the actuators could not apply or faster than the position stream supports,
+  # and, with the model fed forward (nominal_model), sigma above as (32)'s leakage against the fix noise
+  # (controller.robust.noise auto; docs/control_law.md, "The robust adaptive law").
   adaptation: robust
   # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
   start_ramp: true
@@ -174,6 +175,9 @@ link:
   ready_timeout_s: 120       # > sim.boot.ekf_gps_s: no tracking before the EKF uses GPS
   param_check_timeout_s: 1
 failsafe:
+  # A hold for the position alone (a position dropout past coast_s, the yaw still arriving) keeps the
+  # heading on the mission's with a yaw moment, surge and sway neutral (docs/mavlink.md, "Failsafes").
+  hold_heading: true
   pose_timeout_s: 0.5        # 5 missed 10 Hz fixes
   stop_timeout_s: 10
   stop_action: stop          # stop commanding: ArduSub goes neutral after RC_OVERRIDE_TIME (3 s)
