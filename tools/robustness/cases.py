@@ -76,7 +76,8 @@ CASES: tuple[Case, ...] = (
     Case("loss20", "20 % packet loss, both directions (3 heartbeats in a row lost, p = 0.8 % a second, "
                    "is a heartbeat_lost hold: allowed, must recover)", {"loss": 0.20}, expect_neutral=None),
     Case("loss50", "50 % packet loss, both directions; link.command_tries 20 (start-up commands get through "
-                   "at 25 % per try); heartbeat gaps > 3 s happen (the pose keeps the link alive until the last "
+                   "at 25 % per try, or the vehicle's HEARTBEAT showing MANUAL / armed confirms one whose ACK was "
+                   "lost); heartbeat gaps > 3 s happen (the pose keeps the link alive until the last "
                    "HEARTBEAT is link.heartbeat_grace_s = 10 s old), so brief heartbeat_lost holds are allowed",
          {"loss": 0.50}, expect_neutral=None, overrides={"link": {"command_tries": 20}}),
     Case("delay50", "50 ms delay each way", {"delay_s": 0.05}),
