@@ -161,7 +161,9 @@ class TrackingPilot(Pilot):
     def relocate(self, step: np.ndarray, shift: bool) -> None:
         """The pose gate accepted a relocation by ``step`` = [dx, dy, dpsi] (the fixes against the
         prediction): the observer's pose moves by it (nu_hat, filter, compensation and weights
-        kept; what dead reckoning got wrong meanwhile the observer corrects as usual). ``shift``:
+        kept; what dead reckoning got wrong meanwhile the observer corrects as usual; the current
+        estimate's own observer restarts on the new pose, its estimate kept: left in the old frame its
+        innovation would be the jump, learnt as a current). ``shift``:
         the reference moves by the same step in x, y, so the tracking error is continuous (a
         relative mission frame: no transient); otherwise the frame is absolute and the
         controller steers to the reference from the new pose. The heading is never shifted: the
@@ -173,6 +175,8 @@ class TrackingPilot(Pilot):
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
+        if self.ctrl.current is not None:  # its own observer is in the old frame too: restarted, V_hat kept
+            self.ctrl.current.restart()
 
     def delay_stats(self) -> dict[str, float | int] | None:
         """What the delay line did: the lead [ms], the late samples that replayed the observer

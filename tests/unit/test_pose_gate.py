@@ -283,6 +283,22 @@ def test_mission_8m_jump_moves_the_vehicle_less_than_half_a_metre():
     assert res.rejects.get("jump", 0) >= 20
 
 
+def test_mission_8m_jump_is_not_learnt_as_a_current():
+    """The relocations of an 8 m jump leave the earth-frame current estimate (controller.current, on in
+    vehicle_realistic) near where the same mission without the jump has it: the estimate's own
+    observer re-anchors with the controller's. Left in the old frame, its innovation was the jump,
+    learnt as a phantom current (0.54 m/s off here; it moved the vehicle 0.64 m in the fault matrix's
+    pos_jump8). What is left (0.076 m/s, deterministic) is the rejoin's transient, which the estimate
+    learns from as from any other."""
+    estimates = []
+    for faults in ((), (Fault(T0, T0 + 5, jump=(8.0, 0.0)),)):
+        loops: list = []
+        fly(mission_config(), T0 + 20, faults, loop_out=loops)
+        estimates.append(np.array(loops[0].pilot.ctrl.current.v))
+    assert np.linalg.norm(estimates[0]) > 0.05  # the scenario's current is being estimated
+    assert np.linalg.norm(estimates[1] - estimates[0]) < 0.1, estimates
+
+
 def test_mission_single_outlier_and_burst_never_reach_the_thrusters():
     cfg = mission_config()
     faults = (Fault(T0, T0 + 0.1, jump=(8.0, 0.0)), Fault(T0 + 5, T0 + 5.05, jump=(0.0, 3.0)),
