@@ -52,7 +52,7 @@ TREES = {"service": "auvftc.service", "sim_bridge": "auvftc.sim_bridge", "tools"
          "auvftc": "auvftc"}
 COMMAND_LINES = 150
 SCHEMA = ("auvftc.schema", "auvftc.schema_fields", "auvftc.schema_sensors", "auvftc.schema_sim",
-          "auvftc.schema_current")
+          "auvftc.schema_current", "auvftc.schema_failsafe")
 SHARED = (*SCHEMA, "auvftc.config", "auvftc.config_build", "auvftc.contract", "auvftc.errors", "auvftc.connection",
           "auvftc.extras")
 OFFLINE = ("auvftc.jit", "numba", "llvmlite")  # the optional accelerator: never in the service
