@@ -261,6 +261,16 @@ class RobustConfig:
         True, "no faster learning than the position and yaw streams support (link.stream_rates of the position "
         "source, ATTITUDE): full rate while the adaptive loop's bandwidth Gamma max||phi||^2 / k2 is at most half the "
         "stream's rate, none from the rate on")
+    drive_dead_zone: float = _f(
+        2.0, "noise-aware learning: no learning in surge and sway while the horizontal drive nu2 averaged over "
+        "drive_filter_s is within drive_dead_zone x the average the fix noise alone leaves in it (failsafe."
+        "position_noise_m at the position stream's rate, through the observer's K1, K2 and the law's k1, k2), full "
+        "rate beyond twice that; 0 = off. With the leakage only (robust.noise leakage, or auto with "
+        "controller.nominal_model), and controller.nn_law tracking", ge=0, le=10)
+    drive_filter_s: float = _f(2.0, "time constant of the averaged drive the gate above tests [s]", gt=0, le=60)
+    sign_aware: bool = _f(
+        True, "no learning on an axis where (32)'s drive would move f_hat away from the model error it sees "
+        "(observer.K1 / observer.K2 > controller.k1: through the observer its learning feeds on its own error)")
 
 
 @dataclass(frozen=True)

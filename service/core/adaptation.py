@@ -123,6 +123,45 @@ def rate_share(gamma: float, phi_max: float, k2: Vec3, fix_rates: Vec3, control_
     return tuple(out)  # type: ignore[return-value]
 
 
+@functools.lru_cache(maxsize=256)  # the same sensors and gains every run of a campaign worker
+def drive_floor(sigma: float, fix_rate: float, K1: float, K2: float, k1: float, k2: float, filter_s: float) -> float:
+    """The 1-sigma of one axis of (32)'s drive nu2 averaged over ``filter_s`` (a first-order filter) when
+    white fix noise (sigma, held over 1 / fix_rate) is all there is: the closed loop of the observer (6)
+    (K1, K2) and the law (21), (22) (k1, k2) on a double integrator (the model exact and fed forward, the
+    command filter and the finite-time terms left out), from the fix noise to z2 = nu_hat - alpha1, with
+    the held noise's spectrum 2 sigma^2 / f sinc^2, integrated numerically up to the Nyquist frequency."""
+    if sigma <= 0.0 or filter_s <= 0.0:
+        return 0.0
+    f = fix_rate if fix_rate > 0 else 50.0
+    w = np.linspace(1e-4, math.pi * f, 20000)
+    s = 1j * w
+    # unknowns (eta_hat, nu_hat, x, u) against the noise n: eta_hat' = nu_hat + K1 (x + n - eta_hat),
+    # nu_hat' = u + K2 (x + n - eta_hat), x'' = u, u = -z1 - k2 z2 + alpha1' with z1 = eta_hat, alpha1 = -k1 z1
+    a = np.zeros((len(w), 4, 4), complex)
+    a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = s + K1, -1.0, -K1
+    a[:, 1, 0], a[:, 1, 1], a[:, 1, 2], a[:, 1, 3] = K2, s, -K2, -1.0
+    a[:, 2, 2], a[:, 2, 3] = s * s, -1.0
+    a[:, 3, 0], a[:, 3, 1], a[:, 3, 2], a[:, 3, 3] = 1.0 + k1 * k2 - k1 * K1, k1 + k2, k1 * K1, 1.0
+    b = np.zeros((len(w), 4, 1), complex)
+    b[:, 0, 0], b[:, 1, 0], b[:, 3, 0] = K1, K2, -k1 * K1
+    x = np.linalg.solve(a, b)[..., 0]
+    gain = np.abs(x[:, 1] + k1 * x[:, 0]) ** 2 / (1.0 + (filter_s * w) ** 2)
+    y = 2.0 * sigma * sigma / f * np.sinc(w / (2.0 * math.pi * f)) ** 2 * gain
+    return math.sqrt(float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(w))) / (2.0 * math.pi))
+
+
+def sign_share(K1: Vec3, K2: Vec3, k1: Vec3) -> Vec3:
+    """Per axis, 1 where (32)'s drive learns a model error with the right sign, 0 where it does not.
+
+    With the observer's f_hat in (6) and the law's cancelling it, nu_hat does not see an error
+    delta = f_hat - f of the network directly, only through the innovation the observer needs to carry
+    it (K2 eta_tilde = -delta in steady state); there the law settles at nu2 = delta (K1 / K2 - k1) /
+    (1 + k1 k2) (the linear steady state of (6), (21), (22)), so (32) moves f_hat along nu2 away from f
+    when K1 / K2 > k1: its learning feeds on its own error and runs to the projection's bound
+    (docs/control_law.md, "CyberShip II at rest")."""
+    return tuple(0.0 if a / b > g else 1.0 for a, b, g in zip(K1, K2, k1))  # type: ignore[return-value]
+
+
 def dead_zone(error: float, floor: float) -> float:
     """g = 0 for |error| <= floor, rising linearly to 1 at 2 floor (continuous: no switching)."""
     if floor <= 0.0:
@@ -215,12 +254,41 @@ class RobustLaw:
         noise = math.hypot(noise_floor(fs.position_noise_m, rate, K1[0], K2[0]),
                            noise_floor(fs.position_noise_m, rate, K1[1], K2[1]))
         self.floor = 0.0 if self.leakage else rc.dead_zone * noise
-        self.rate: Vec3 = (1.0, 1.0, 1.0)  # rate_share, set by :meth:`set_gains`
+        self.rate: Vec3 = (1.0, 1.0, 1.0)  # rate_share x sign_share, set by :meth:`set_gains`
+        # the significance gate on the averaged drive (surge, sway): its filter, floor (set_gains) and state
+        self._noise = (fs.position_noise_m, pos or c.rate_hz, K1, K2)
+        self.tf = rc.drive_filter_s
+        self._gate_k = rc.drive_dead_zone if self.leakage and c.nn_law == "tracking" else 0.0
+        self.sign_aware = rc.sign_aware
+        self.gate_floor = 0.0
+        self._avg = (0.0, 0.0)
+        self.gate = 1.0
 
-    def set_gains(self, gamma: float, k2: Vec3) -> None:
-        """The fix-rate shares of the adaptation for these gains (the controller's, at its start)."""
-        if self.rate_aware:
-            self.rate = rate_share(gamma, self.phi_max, k2, self.fix_rates, self.control_rate)
+    def set_gains(self, gamma: float, k1: Vec3, k2: Vec3) -> None:
+        """The fix-rate and sign shares of the adaptation and the gate's floor for these gains (the
+        controller's, at its start)."""
+        sigma, f, K1, K2 = self._noise
+        rate = rate_share(gamma, self.phi_max, k2, self.fix_rates, self.control_rate) if self.rate_aware \
+            else (1.0, 1.0, 1.0)
+        sign = sign_share(K1, K2, k1) if self.sign_aware else (1.0, 1.0, 1.0)
+        self.rate = tuple(a * b for a, b in zip(rate, sign))  # type: ignore[assignment]
+        axes = [drive_floor(sigma, f, K1[i], K2[i], k1[i], k2[i], self.tf) for i in (0, 1)]
+        self.gate_floor = self._gate_k * math.hypot(*axes)
+        self.reset()
+
+    def reset(self) -> None:
+        """The averaged drive starts again at zero (a start, a resume): the gate opens as it builds up."""
+        self._avg = (0.0, 0.0)
+        self.gate = dead_zone(0.0, self.gate_floor)
+
+    def average(self, dt: float, drive: Vec3) -> None:
+        """Once a tick: the horizontal drive averaged over ``robust.drive_filter_s`` and the gate g on it,
+        0 while it is within the floor the fix noise alone leaves in it, 1 beyond twice that."""
+        a = min(dt / self.tf, 1.0)
+        x, y = self._avg
+        x, y = x + a * (drive[0] - x), y + a * (drive[1] - y)
+        self._avg = (x, y)
+        self.gate = dead_zone(math.hypot(x, y), self.gate_floor)
 
     def weights(self, rbf: RBF) -> BoundedWeights:
         return BoundedWeights(rbf, self.bounds, self.eps)
@@ -238,6 +306,6 @@ class RobustLaw:
     def drive(self, nu2: Vec3, z1: Vec3, applied: Vec3) -> Vec3:
         """(32)'s drive nu2 x, per axis, the applied share and the fix-rate share, and for surge and
         sway the noise dead zone of the horizontal position error."""
-        g = dead_zone(math.hypot(z1[0], z1[1]), self.floor)
+        g = dead_zone(math.hypot(z1[0], z1[1]), self.floor) * self.gate
         w = self.rate
         return nu2[0] * applied[0] * w[0] * g, nu2[1] * applied[1] * w[1] * g, nu2[2] * applied[2] * w[2]

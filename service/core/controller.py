@@ -295,7 +295,7 @@ class PaperController:
         self.law_gains = LawGains(_f3(self.k1), _f3(self.k2), s1, s2, float(self.r), fractional)
         self.comp_gains = CompensationGains(_f3(self.C1), _f3(self.C2), s1, s2, float(self.r), fractional)
         if self.robust is not None:
-            self.robust.set_gains(float(self.gamma), _f3(self.k2))
+            self.robust.set_gains(float(self.gamma), _f3(self.k1), _f3(self.k2))
 
     # ------------------------------------------------------------------ per tick
     def start(self, eta: np.ndarray, ref: RefSample) -> None:
@@ -421,7 +421,9 @@ class PaperController:
                 q2 = windup_step(h, q2, cg.C2, windup)
             if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
                 drive = law.nu2 if self.nn_law == "tracking" else _adapt_signal(self.nn_law, law, self._nn_w)
-                if robust is not None:  # x the applied, fix-rate and dead-zone shares
+                if robust is not None:  # x the applied, fix-rate and dead-zone shares and the gate
+                    if not k:
+                        robust.average(dt, drive)
                     drive = robust.drive(drive, law.z1, applied)
                 nn.step(drive, h_gamma, decay)
         obs.eh, obs.nh, filt.p1, filt.p2 = eh, nh, p1, p2
