@@ -147,9 +147,10 @@ def dead_zone(error, floor) -> float:
     return 1.0 if floor <= 0 else float(np.clip(abs(error) / floor - 1.0, 0.0, 1.0))
 
 
-def robust_drive(nu2, z1, applied, rate, floor_xy) -> np.ndarray:
-    """The drive: nu2 x the applied and fix-rate shares, surge and sway x the horizontal dead zone."""
-    g = np.array([dead_zone(np.hypot(z1[0], z1[1]), floor_xy)] * 2 + [1.0])
+def robust_drive(nu2, z1, applied, rate, floor_xy, gate=1.0) -> np.ndarray:
+    """The drive: nu2 x the applied and fix-rate shares, surge and sway x the horizontal dead zone and the
+    gate on the averaged drive."""
+    g = np.array([dead_zone(np.hypot(z1[0], z1[1]), floor_xy) * gate] * 2 + [1.0])
     return nu2 * applied * rate * g
 
 
@@ -160,8 +161,10 @@ class Robust:
     sigma: float
     saturation: str
     limits: np.ndarray
-    rate: np.ndarray  # fix-rate share per axis
+    rate: np.ndarray  # fix-rate (x sign) share per axis
     floor_xy: float
+    gate_floor: float = 0.0  # the gate on the horizontal drive averaged over gate_s, from zero at the start
+    gate_s: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -246,6 +249,9 @@ def tick(g: Gains, st: State, eta, eta_d, eta_d_dot, dt: float, saturate) -> tup
     windup = np.linalg.solve(Mm, tau_a - first.tau) if g.anti_windup else np.zeros(3)
     h = dt / g.substeps
     lw = first
+    if g.robust is not None:  # one tick after the start: the average is a share dt / gate_s of this nu2
+        avg = min(dt / g.robust.gate_s, 1.0) * first.nu2[:2]
+        gate = dead_zone(np.hypot(*avg), g.robust.gate_floor)
     for k in range(g.substeps):
         if k:
             lw = law(g, st, eta, eta_d, eta_d_dot)
@@ -262,7 +268,7 @@ def tick(g: Gains, st: State, eta, eta_d, eta_d_dot, dt: float, saturate) -> tup
         if g.adapt and g.robust is not None:
             rb = g.robust
             drive = robust_drive(lw.nu2, lw.z1, applied_share(first.tau, tau_a, rb.saturation, rb.limits), rb.rate,
-                                 rb.floor_xy)
+                                 rb.floor_xy, gate)
             new["theta"] = robust_step(st.theta, lw.phi, drive, g.gamma, rb.sigma, rb.bars, rb.eps, h)
         elif g.adapt:
             new["theta"] = st.theta + h * adaptive_law(st.theta, lw.phi, lw.nu2, g.gamma, g.sigma)

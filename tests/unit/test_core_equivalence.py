@@ -20,7 +20,14 @@ from reference import core as ref
 from reference import plant as ref_plant
 
 from auvftc.schema import Config, RobustConfig, StreamRates
-from auvftc.service.core.adaptation import BoundedWeights, accel_limits, applied_share, noise_floor, phi_max
+from auvftc.service.core.adaptation import (
+    BoundedWeights,
+    accel_limits,
+    applied_share,
+    drive_floor,
+    noise_floor,
+    phi_max,
+)
 from auvftc.service.core.command_filter import FilterGains, filter_rate, filter_step
 from auvftc.service.core.controller import (
     CompensationGains,
@@ -236,6 +243,35 @@ def test_noise_floor_is_the_observer_filtered_fix_noise(sigma, rate, K1, K2):
     assert fast == pytest.approx(expected, rel=1e-6)  # the reference integrates numerically
 
 
+@pytest.mark.parametrize("sigma, rate, K1, K2, k1, k2, T", [(0.02, 10.0, 3.0, 3.0, 1.0, 3.0, 2.0),
+                                                          (0.005, 20.0, 3.0, 3.0, 0.5, 1.5, 5.0),
+                                                          (0.05, 5.0, 2.0, 4.0, 2.0, 2.0, 1.0)])
+def test_drive_floor_is_the_averaged_drive_under_fix_noise_alone(sigma, rate, K1, K2, k1, k2, T):
+    """drive_floor against the loop it describes, simulated: one axis of a double integrator, the
+    observer (6) and the law (21), (22) without the finite-time terms, held white fix noise, z2 averaged
+    over T; the sample standard deviation of 8 runs of 400 s against the integral (within 10 %)."""
+    h, n = 0.005, 80000
+    hold = round(1.0 / (rate * h))
+    rng = np.random.default_rng(7)
+    sds = []
+    for _ in range(8):
+        noise = np.repeat(rng.normal(0.0, sigma, n // hold + 1), hold)[:n]
+        x = v = e = nh = avg = 0.0
+        out = np.empty(n)
+        for i in range(n):
+            inn = x + noise[i] - e
+            alpha = -k1 * e
+            z2 = nh - alpha
+            alpha_dot = -k1 * (nh + K1 * inn)
+            u = -e - k2 * z2 + alpha_dot
+            x, v = x + h * v, v + h * u
+            e, nh = e + h * (nh + K1 * inn), nh + h * (u + K2 * inn)
+            avg += h / T * (z2 - avg)
+            out[i] = avg
+        sds.append(out[int(20 * T / h):].std())
+    assert float(np.sqrt(np.mean(np.square(sds)))) == pytest.approx(drive_floor(sigma, rate, K1, K2, k1, k2, T), rel=0.1)
+
+
 @pytest.mark.parametrize("grid", [((-1.0, 2.0, 5), (-1.0, 1.0, 5), (-1.0, 1.0, 5), 0.6),
                                   ((-2.0, 2.0, 3), (-1.0, 1.0, 4), (-0.5, 0.5, 2), 0.8),
                                   ((0.0, 1.0, 1), (-1.0, 1.0, 3), (-1.0, 1.0, 6), 0.3)])
@@ -287,7 +323,9 @@ def controller_case(draw):
         "controller.robust": RobustConfig(
             sigma=draw(st.floats(0, 1)), saturation=draw(st.sampled_from(["scale", "freeze", "off"])),
             dead_zone=draw(st.floats(0, 3)), weight_share=draw(st.floats(0.05, 2)),
-            projection_eps=draw(st.floats(0.01, 1)), rate_aware=draw(st.booleans())),
+            projection_eps=draw(st.floats(0.01, 1)), rate_aware=draw(st.booleans()),
+            noise=draw(st.sampled_from(["auto", "dead_zone", "leakage"])), drive_dead_zone=draw(st.floats(0, 3)),
+            drive_filter_s=draw(st.floats(0.05, 5)), sign_aware=draw(st.booleans())),
         "failsafe.position_noise_m": draw(st.floats(0.01, 1.0)), "failsafe.yaw_noise_deg": draw(st.floats(0.1, 5)),
         "link.stream_rates": StreamRates(GLOBAL_POSITION_INT=draw(st.sampled_from([1.0, 10.0]))),
         "controller.rate_hz": draw(st.sampled_from([20.0, 50.0, 200.0])),
@@ -332,7 +370,8 @@ def test_one_controller_tick_matches_the_equations(case):
         theta *= draw_size(theta_seed) * A(ctrl.robust.bounds) / np.linalg.norm(theta, axis=0)
         law = ctrl.robust
         rb = ref.Robust(bars=A(law.bounds), eps=c.robust.projection_eps, sigma=law.sigma,
-                        saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor)
+                        saturation=c.robust.saturation, limits=A(a.limits), rate=A(law.rate), floor_xy=law.floor,
+                        gate_floor=law.gate_floor, gate_s=c.robust.drive_filter_s)
     ctrl.theta = theta
     own = c.dsc if ctrl.name == "dsc" else None
     frac = ctrl.name == "paper"

@@ -183,3 +183,45 @@ def test_with_the_model_fed_forward_the_robust_law_does_not_lose_to_32():
     dead_zone = pos(**{"controller.robust.noise": "dead_zone"})
     assert robust <= 1.05 * paper
     assert dead_zone > 1.1 * paper
+
+
+def test_a_station_hold_with_nothing_to_learn_flies_as_learning_off():
+    """config/scenarios/depth_step.yaml (the BlueROV2 holding station, its model fed forward, no
+    current): the averaged drive stays within what the fix noise explains, so the robust law learns
+    nothing and ties learning off; without the gate its leakage-bounded weights follow the noise and
+    cost more than 10 %."""
+    from auvftc.missions import offline
+
+    def run(**changes):
+        cfg = config.replace(config.load(config.resolve_path("scenarios/depth_step.yaml")), **changes)
+        res = offline.run(cfg)
+        r = res.metrics["rmse_steady"]
+        return math.hypot(r["x"], r["y"])
+
+    off, robust = run(**{"controller.adapt": False}), run()
+    ungated = run(**{"controller.robust.drive_dead_zone": 0})
+    assert robust <= 1.02 * off
+    assert ungated > 1.1 * off
+
+
+def test_where_the_drive_learns_the_wrong_way_the_axis_does_not_learn():
+    """CyberShip II (config/cybership2.yaml: k1 0.5 < K1 / K2 = 1 in surge and sway) at rest on its
+    circle, 120 s: (32)'s drive would push the network away from the vehicle, out to the projection's
+    bound (at the bound the network holds its full 2 N against nothing: over 0.05 m steady); the sign
+    share turns surge and sway learning off (yaw, k1 2 > 0.5, still learns) and the robust law flies
+    within 10 % of learning off."""
+    from auvftc.missions import offline
+
+    base = config.replace(config.load(config.resolve_path("cybership2.yaml")), **{"simulation.duration_s": 120.0})
+
+    def run(**changes):
+        r = offline.run(config.replace(base, **changes)).metrics["rmse_steady"]
+        return math.hypot(r["x"], r["y"])
+
+    pilot = TrackingPilot(base)
+    pilot.ctrl._make_gains()
+    assert pilot.ctrl.robust.rate == (0.0, 0.0, 1.0)
+    off, robust = run(**{"controller.adapt": False}), run()
+    unsigned = run(**{"controller.robust.sign_aware": False})
+    assert robust <= 1.1 * off
+    assert unsigned > 0.05 > 4.0 * off
