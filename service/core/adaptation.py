@@ -18,12 +18,17 @@ the largest acceleration whose force M_hat f fits the actuator limits (:func:`ac
   limit, else 1 (``robust.saturation: freeze``; ``scale``: clip(tau_a / tau_c, 0, 1),
   :func:`applied_share`): nothing is learnt from the error the actuators could not act on.
 - rate (fix rate): 1 while the adaptive loop is slow against the position (yaw) stream, 0 when it is
-  not (:func:`rate_share`): between slow fixes the error is the observer's prediction, not a measurement.
+  not (:func:`rate_share`): between slow fixes the error is the observer's prediction, not a measurement;
+  times the sign share (:func:`sign_share`): 0 on an axis where K1 / K2 > k1, on which (32)'s drive
+  moves f_hat away from the model error and its learning runs to the bound.
 - g (noise, surge and sway): a smooth dead zone on the horizontal position error, 0 within the error
   the fix noise alone leaves in eta_hat (:func:`noise_floor`), 1 beyond twice that (:func:`dead_zone`);
-  or (``robust.noise: leakage``, and ``auto`` with ``controller.nominal_model``) g = 1 and (32)'s
-  leakage sigma instead: the network then learns a small remainder, which leakage does not bias, while
-  the dead zone left an along-track bias of its own width (docs/control_law.md).
+  or (``robust.noise: leakage``, and ``auto`` with ``controller.nominal_model``) (32)'s leakage sigma
+  instead (the network then learns a small remainder, which leakage does not bias, while the dead zone
+  left an along-track bias of its own width) and g the gate on the drive averaged over
+  ``robust.drive_filter_s``: 0 while that average is within ``robust.drive_dead_zone`` x the one the fix
+  noise alone leaves in it (:func:`drive_floor`), 1 beyond twice that: no learning from what noise
+  alone explains, so a station hold with nothing to learn flies as learning off (docs/control_law.md).
 """
 
 from __future__ import annotations
