@@ -269,7 +269,8 @@ def test_drive_floor_is_the_averaged_drive_under_fix_noise_alone(sigma, rate, K1
             avg += h / T * (z2 - avg)
             out[i] = avg
         sds.append(out[int(20 * T / h):].std())
-    assert float(np.sqrt(np.mean(np.square(sds)))) == pytest.approx(drive_floor(sigma, rate, K1, K2, k1, k2, T), rel=0.1)
+    measured = float(np.sqrt(np.mean(np.square(sds))))
+    assert measured == pytest.approx(drive_floor(sigma, rate, K1, K2, k1, k2, T), rel=0.1)
 
 
 @pytest.mark.parametrize("grid", [((-1.0, 2.0, 5), (-1.0, 1.0, 5), (-1.0, 1.0, 5), 0.6),

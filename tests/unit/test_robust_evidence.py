@@ -129,6 +129,9 @@ def test_start_table_compares_each_start_with_the_start_at_rest(tmp_path: Path) 
     assert not tab["v/d10/h0/robust"]["ok"] and tab["v/d10/h0/robust"]["corridor_ratio"] == pytest.approx(1.2)
     bad = tab["v/d2/h180/robust"]
     assert not bad["ok"] and bad["settling_s"] is None and bad["heading_swing_deg"] == pytest.approx(45.0)
+    summary = evidence.markdown_start_summary(tab).splitlines()[2]  # the worst start of each criterion
+    assert summary.startswith("| v | robust | 4 | 2 | never (2 m, 180°) | 1.20 (10 m, 0°) | 1.20 (5 m, 90°) | "
+                              "45.0 (2 m, 180°) |")
     assert evidence.main([str(tmp_path / "runs.csv"), "--starts"]) == 0
     assert evidence.main([str(tmp_path / "nothing.csv")]) == 2
 

@@ -149,6 +149,33 @@ def markdown_starts(tab: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def markdown_start_summary(tab: dict[str, Any]) -> str:
+    """Per vehicle and law: how many starts pass, and the worst start of each criterion."""
+    groups: dict[tuple[str, str], list[tuple[str, dict]]] = defaultdict(list)
+    for name, t in tab.items():
+        veh, d, h, law = name.split("/")
+        groups[(veh, law)].append((f"{d[1:]} m, {h[1:]}°", t))
+    lines = ["| vehicle | law | starts | pass | settling worst [s] (start) | worst max error / corridor (start) | "
+             "steady / at rest worst (start) | heading swing after 10 s worst [deg] (start) |",
+             "|---|---|---|---|---|---|---|---|"]
+
+    def worst(rows: list[tuple[str, dict]], key: str, fmt: str) -> str:
+        never = [where for where, t in rows if key == "settling_s" and t[key] is None]
+        if never:
+            return f"never ({never[0]})"
+        vals = [(t[key], where) for where, t in rows if t[key] is not None]
+        if not vals:
+            return "–"
+        v, where = max(vals)
+        return f"{_g(v, fmt)} ({where})"
+
+    for (veh, law), rows in groups.items():
+        lines.append(f"| {veh} | {law} | {len(rows)} | {sum(1 for _, t in rows if t['ok'])} | "
+                     f"{worst(rows, 'settling_s', '.1f')} | {worst(rows, 'corridor_ratio', '.2f')} | "
+                     f"{worst(rows, 'steady_vs_rest', '.2f')} | {worst(rows, 'heading_swing_deg', '.1f')} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m auvftc.tools.campaign.evidence", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", type=Path, help="a campaign's runs.csv")
@@ -168,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(tab, indent=1, default=str))
     else:
-        print(markdown_starts(tab) if a.starts else markdown_scenarios(tab))
+        print(markdown_start_summary(tab) + "\n\n" + markdown_starts(tab) if a.starts else markdown_scenarios(tab))
         ok = sum(1 for t in tab.values() if t.get("ok", t.get("ratio_ok") and t.get("spread_ok")))
         print(f"\n{ok} of {len(tab)} {'starts' if a.starts else 'scenarios'} meet the criteria")
     return 0
