@@ -19,7 +19,11 @@ class CurrentConfig:
         "controller); false = the paper")
     gain: float = _f(
         0.7, "integral gain of the estimate on its observer's earth-frame innovation (averaged over filter_s) "
-        "[m/s per m s]", gt=0, le=10)
+        "[m/s per m s]; used only with time_s: null (a gain that fits one vehicle's damping)", gt=0, le=10)
+    time_s: float | None = _f(
+        2.5, "time constant of the estimate on a steady current error [s], the same on every vehicle: the "
+        "integral's step is normalised by the model's sensitivity of the acceleration to the velocity through "
+        "the water and by the observer gains; null = the fixed gain", gt=0, le=600)
     max_speed_mps: float = _f(1.0, "bound of the estimate's speed (radial projection) [m/s]", gt=0, le=5)
     filter_s: float = _f(
         2.0, "time constant of the innovation average the estimate integrates [s]", gt=0, le=60)

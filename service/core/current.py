@@ -14,14 +14,18 @@ and without the NN (so that what the NN learns from the tracking error, which bi
 taken for a current; the NN learns the rest):
 
     eta_c_dot = J nu_c + K1 eta_tilde_c,   nu_c_dot = f0(nu_c - J^T V_hat) + M^-1 tau_applied + K2 J^T eta_tilde_c
-    V_hat_dot = k_c g <eta_tilde_c,xy>,    |V_hat| <= V_max (radial projection)
+    V_hat_dot = (g / T) N <eta_tilde_c,xy>,   N = K1 + J S^-1 K2 J^T,   |V_hat| <= V_max (radial projection)
 
 (eta_tilde_c = eta - eta_c, in the earth frame already): the disturbance-observer form of an
 extended state observer with a constant earth-frame disturbance (Chen, Yang, Guo & Li 2016,
 "Disturbance-observer-based control and related methods", IEEE TIE 63(2); Fossen 2011, sec.
 11.3.4, the integral action of the passive observer for slowly varying earth-fixed disturbances).
-A current the model lacks leaves a steady innovation eta_tilde_c = J (f - f_hat) / K2 (in the
-direction the current pushes), which the integral removes. The integral steps on each new
+A current error dV = V_c - V_hat leaves a steady innovation in the direction it pushes, N^-1 dV, with
+S = -df0/d(u_r, v_r) the model's sensitivity of the surge/sway acceleration to the velocity through
+the water (:meth:`CurrentEstimator.normalised`): scaled by N, the integral closes dV with the time
+constant T = ``time_s`` on any vehicle (a fixed gain k_c = ``gain``, ``time_s: null``, closes it
+with K2 / (k_c S) for large K2 / S: six times slower on the paper's lightly damped vessel than on the
+BlueROV2). The integral steps on each new
 position fix only, on the innovation at the fixes averaged over ``filter_s`` (<.>: integrated raw,
 the fix noise made the estimate wander). g is the robust law's awareness (adaptation.py): 0 on a
 tick whose surge or sway saturated (``saturation: freeze``), and a dead zone on that average
@@ -45,6 +49,9 @@ from auvftc.service.core.observer import ObserverGains, innovation, observer_ste
 if TYPE_CHECKING:
     from auvftc.service.core.current_vertical import VerticalEstimate
     from auvftc.service.core.interfaces import LawSections
+
+
+SECANT_MPS = 0.1  # the half width of the normalisation's secant [m/s]
 
 
 @functools.lru_cache(maxsize=256)  # the same sensors every run of a campaign worker
@@ -75,7 +82,7 @@ class CurrentEstimator:
 
     def __init__(self, cfg: LawSections, model: VesselModel):
         cc, o, fs = cfg.controller.current, cfg.observer, cfg.failsafe
-        self.gain, self.bound, self.tf = cc.gain, cc.max_speed_mps, cc.filter_s
+        self.gain, self.bound, self.tf, self.time = cc.gain, cc.max_speed_mps, cc.filter_s, cc.time_s
         self.freeze = cc.saturation == "freeze"
         self._accel = model.accel_function()
         self.model = model
@@ -86,6 +93,7 @@ class CurrentEstimator:
         rates = cfg.link.stream_rates
         pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
         K1, K2 = vec3(o.K1), vec3(o.K2)
+        self.K1, self.K2 = K1[:2], K2[:2]  # the normalisation's (surge/north, sway/east)
         axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
         self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
         self.tolerance = tuple(0.01 * v for v in vec3(cfg.actuation.limits))[:2]
@@ -153,15 +161,15 @@ class CurrentEstimator:
         xy = (eta[0], eta[1]) if self.fix is False else self.fix
         fresh = xy is not None and xy != self._last_xy
         first = innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
+        c, s = math.cos(eta[2]), math.sin(eta[2])
         if fresh:
             self._last_xy = xy
-            self._fix(first, learn)
+            self._fix(first, learn, c, s, nh)
         # the position corrects its observer at a new fix only, weighted by the ticks since the last
         # one (a held fix pulling it back every tick would leave it behind along the track)
         w = round(self._held / dt) + 1 if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
         m_tau = self.model.solve_M(*tau_applied)
-        c, s = math.cos(eta[2]), math.sin(eta[2])
         h = dt / self.substeps
         for k in range(self.substeps):
             ex, ey, epsi = first if k == 0 else innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
@@ -173,8 +181,9 @@ class CurrentEstimator:
             self.eh = None
         self._stats(dt)
 
-    def _fix(self, eta_tilde: Vec3, learn: bool) -> None:
-        """A new fix with this innovation: the average and, ``learn``, the integral of the average."""
+    def _fix(self, eta_tilde: Vec3, learn: bool, c: float, s: float, nu: Vec3) -> None:
+        """A new fix with this innovation (heading cos, sin c, s; its observer's velocity ``nu``): the
+        average and, ``learn``, the integral of the average."""
         h, self._since = self._since, 0.0
         en, ee = eta_tilde[0], eta_tilde[1]
         a = min(h / self.tf, 1.0)
@@ -184,13 +193,41 @@ class CurrentEstimator:
         g = dead_zone(math.hypot(an, ae), self.floor) if learn else 0.0
         if g == 0.0:
             return
-        k = min(h, 1.0) * self.gain * g  # (a fix after a long gap: not one long Euler step)
-        vn, ve = self.v[0] + k * an, self.v[1] + k * ae
+        h = min(h, 1.0)  # (a fix after a long gap: not one long Euler step)
+        if self.time is None:
+            dn, de = self.gain * an, self.gain * ae
+        else:
+            step = self.normalised(c, s, nu, an, ae)
+            if step is None:
+                return
+            dn, de = step[0] / self.time, step[1] / self.time
+        vn, ve = self.v[0] + h * g * dn, self.v[1] + h * g * de
         speed = math.hypot(vn, ve)
         if speed > self.bound:
             vn, ve = vn * self.bound / speed, ve * self.bound / speed
         if math.isfinite(vn) and math.isfinite(ve):
             self.v = (vn, ve)
+
+    def normalised(self, c: float, s: float, nu: Vec3, en: float, ee: float) -> tuple[float, float] | None:
+        """The current error (north, east) [m/s] that leaves the steady innovation (en, ee) [m]:
+        N e = (K1 + J S^-1 K2 J^T) e, S = -df0/d(u_r, v_r) the model's sensitivity of the surge/sway
+        acceleration to the velocity through the water at the relative velocity of ``nu`` (a secant
+        over +-SECANT_MPS: quadratic damping's slope at rest is 0). From (6) with a constant error:
+        J^T e_dot = nu - nu_c - K1 J^T e = 0 and nu_dot - nu_c_dot = S J^T dV - S J^T K1 e - K2 J^T e
+        = 0. None when S is singular (a model without damping: a current has no force in it)."""
+        u, v, r = self.relative(c, s, nu)
+        d, f = SECANT_MPS, self._accel
+        (a1, b1, _), (a0, b0, _) = f(u + d, v, r, 0.0, 0.0, 0.0), f(u - d, v, r, 0.0, 0.0, 0.0)
+        (a3, b3, _), (a2, b2, _) = f(u, v + d, r, 0.0, 0.0, 0.0), f(u, v - d, r, 0.0, 0.0, 0.0)
+        s11, s21, s12, s22 = (a0 - a1) / (2 * d), (b0 - b1) / (2 * d), (a2 - a3) / (2 * d), (b2 - b3) / (2 * d)
+        det = s11 * s22 - s12 * s21
+        if not det > 1e-12:
+            return None
+        (k1n, k1e), (k2u, k2v) = self.K1, self.K2
+        eu, ev = c * en + s * ee, -s * en + c * ee  # J^T e: the body axes
+        wu, wv = k2u * eu, k2v * ev  # K2 J^T e
+        bu, bv = (s22 * wu - s12 * wv) / det, (s11 * wv - s21 * wu) / det  # S^-1 K2 J^T e
+        return k1n * en + c * bu - s * bv, k1e * ee + s * bu + c * bv
 
     def _stats(self, dt: float) -> None:
         """The uncertainty's running statistics, once a control tick."""

@@ -19,6 +19,7 @@ from auvftc import config
 from auvftc.missions.offline import run
 from auvftc.schema import CurrentKeyframe
 from auvftc.service.core import current
+from auvftc.service.core.model import VesselModel
 from auvftc.sim_bridge import kernel
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,6 +51,56 @@ def test_the_estimate_meets_the_truth_30_s_after_a_step():
     post = np.sqrt(np.mean(err[res.t >= 80] ** 2))
     assert post <= 1.2 * pre, (pre, post)
     assert res.current[:, 2].max() > 0.05 > res.current[-1, 2]  # the uncertainty rose with the step and fell
+
+
+def test_the_estimate_meets_the_truth_30_s_after_the_start_on_the_paper_vessel():
+    """vehicle_realistic (the paper's lightly damped vessel, 0.05 m GPS noise, 0.2 m/s from the start)
+    for 120 s: from 30 s on within 0.03 m/s and 10 deg of the plant's current, as on the BlueROV2 (with
+    the fixed gain that fits the BlueROV2, time_s null, it was 0.10 m/s off: the same gain is 6 times
+    slower on a vehicle with 6 times less damping per mass)."""
+    cfg = config.replace(config.load(SCENARIOS / "vehicle_realistic.yaml"), **{"simulation.duration_s": 120.0})
+    speed, direction = _errors(run(cfg), 30.0, 120.0)
+    assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+
+
+def _converge(path: Path, time_s: float | None, seconds: float, water=(0.2, 0.1), r: float = 0.0
+              ) -> list[float]:
+    """The estimator alone on its own vessel's model as the plant (nu_dot = f0(nu - J^T V_c) + M^-1 tau),
+    noise-free, fixes at every 50 Hz tick, no dead zone, a steady 0.5 m/s surge (yaw rate ``r``): the
+    estimate's error |V_hat - V_c| [m/s] each second."""
+    cfg = config.replace(config.load(path), **{"controller.current.time_s": time_s, "controller.current.dead_zone": 0.0,
+                                                   "controller.substeps": 1})
+    model = VesselModel.from_config(cfg.model)
+    est = current.CurrentEstimator(cfg, model)
+    dt, (vn, ve) = 0.02, water
+    u0 = 0.5
+    # the thrust that holds u0 (and r) through the water: f0 + M^-1 tau = 0 at the relative velocity
+    eta, nu, out = (0.0, 0.0, 0.0), (u0 + vn, ve, r), []
+    for k in range(int(seconds / dt)):
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        rel = (nu[0] - (c * vn + s * ve), nu[1] - (-s * vn + c * ve), nu[2])
+        tau = model.times_M(*(-a for a in model.accel(u0, 0.0, r, 0.0, 0.0, 0.0)))
+        acc = model.accel(*rel, *tau)
+        est.update(dt, eta, nu, tau, True)
+        nu = tuple(n + dt * a for n, a in zip(nu, acc))
+        eta = (eta[0] + dt * (c * nu[0] - s * nu[1]), eta[1] + dt * (s * nu[0] + c * nu[1]), eta[2] + dt * nu[2])
+        if k % 50 == 49:
+            out.append(math.hypot(est.v[0] - vn, est.v[1] - ve))
+    return out
+
+
+@pytest.mark.parametrize("r", [0.0, 0.1])
+def test_time_s_is_the_same_convergence_on_every_vehicle(r):
+    """The normalised step (time_s): the BlueROV2 (quadratic damping, 10.5 kg) and the paper's vessel
+    (light linear damping, 25.8 kg) have closed about the same share of a 0.22 m/s error 10 s in, and
+    all but 0.01 m/s by 30 s, straight and on a 0.1 rad/s turn; with the fixed gain (time_s null) the
+    paper vessel lags well behind."""
+    paper, rov = SCENARIOS / "vehicle_realistic.yaml", SCENARIOS / "bluerov2_current.yaml"
+    a, b = _converge(paper, 5.0, 30.0, r=r), _converge(rov, 5.0, 30.0, r=r)
+    assert max(a[-1], b[-1]) < 0.01, (a, b)
+    assert a[9] < 0.05 and 2.0 / 3.0 < a[9] / b[9] < 1.5, (a[9], b[9])
+    fa, fb = _converge(paper, None, 30.0, r=r), _converge(rov, None, 30.0, r=r)
+    assert fa[9] > 0.1 and fa[9] > 1.5 * fb[9], (fa[9], fb[9])
 
 
 def test_the_estimate_follows_a_turning_current():
