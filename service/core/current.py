@@ -100,6 +100,10 @@ class CurrentEstimator:
         self.window = cc.uncertainty_s
         self.v: tuple[float, float] = (0.0, 0.0)
         self.paused = False
+        # a pause ended (what its observer ran through while paused, a rejoin at the thrust limits,
+        # a coast without fixes, is no current: learnt at the first fix after it, a start ramp's
+        # 0.3 m innovation became a 0.9 m/s phantom)
+        self._resume = False
         self._avg = (0.0, 0.0)  # the averaged innovation (north, east) [m]
         self._mean = (0.0, 0.0)  # V_hat's running mean and mean square deviation (the uncertainty)
         self._var = 0.0
@@ -154,6 +158,10 @@ class CurrentEstimator:
         the distance travelled, an along-track bias) one step of the averaged innovation and,
         ``learn``, of V_hat_dot = k_c g <eta_tilde_c> over the time since the last fix, from the
         tick's innovation; then the uncertainty's running statistics."""
+        if self.paused:
+            self._resume = True
+        elif self._resume:  # the end of a pause: its observer restarts on this fix, the average afresh
+            self._resume, self.eh, self._avg = False, None, (0.0, 0.0)
         if self.eh is None:
             self.eh, self.nh = eta, nu_hat
         eh, nh, gains = self.eh, self.nh, self.gains
