@@ -21,7 +21,7 @@ class CurrentConfig:
         0.7, "integral gain of the estimate on its observer's earth-frame innovation (averaged over filter_s) "
         "[m/s per m s]; used only with time_s: null (a gain that fits one vehicle's damping)", gt=0, le=10)
     time_s: float | None = _f(
-        2.5, "time constant of the estimate on a steady current error [s], the same on every vehicle: the "
+        3.0, "time constant of the estimate on a steady current error [s], the same on every vehicle: the "
         "integral's step is normalised by the model's sensitivity of the acceleration to the velocity through "
         "the water and by the observer gains; null = the fixed gain", gt=0, le=600)
     max_speed_mps: float = _f(1.0, "bound of the estimate's speed (radial projection) [m/s]", gt=0, le=5)
@@ -31,6 +31,10 @@ class CurrentConfig:
         3.0, "noise-aware estimation: no update while the averaged horizontal innovation is within dead_zone x "
         "the average the fix noise alone leaves (failsafe.position_noise_m at the position stream's rate), full "
         "rate beyond twice that; 0 = off", ge=0, le=10)
+    dead_zone_share: float = _f(
+        0.3, "share of the update kept inside the dead zone: a slow integral (time constant time_s / share) closes "
+        "the error the dead zone would leave (in current units it is ~0.1 m/s on a lightly damped vessel); 0 = no "
+        "update inside it", ge=0, le=1)
     saturation: Literal["freeze", "off"] = _f(
         "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
         "off its command by more than 1 % of its limit; off = update regardless")

@@ -30,7 +30,10 @@ position fix only, on the innovation at the fixes averaged over ``filter_s`` (<.
 the fix noise made the estimate wander). g is the robust law's awareness (adaptation.py): 0 on a
 tick whose surge or sway saturated (``saturation: freeze``), and a dead zone on that average
 against the average the fix noise alone leaves (:func:`innovation_floor`) x ``dead_zone``,
-rising to 1 at twice it.
+rising to 1 at twice it, and never below ``dead_zone_share`` (a hard dead zone stalls the estimate
+where the floor is in current units, N x floor: ~0.1 m/s on the paper's vessel, 0.02-0.04 on the
+BlueROV2; inside it a slow integral, time constant T / share, closes the rest while the noise's
+wander stays small).
 """
 
 from __future__ import annotations
@@ -96,6 +99,7 @@ class CurrentEstimator:
         self.K1, self.K2 = K1[:2], K2[:2]  # the normalisation's (surge/north, sway/east)
         axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
         self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
+        self.share = cc.dead_zone_share
         self.tolerance = tuple(0.01 * v for v in vec3(cfg.actuation.limits))[:2]
         self.window = cc.uncertainty_s
         self.v: tuple[float, float] = (0.0, 0.0)
@@ -198,7 +202,7 @@ class CurrentEstimator:
         an, ae = self._avg
         an, ae = an + a * (en - an), ae + a * (ee - ae)
         self._avg = (an, ae)
-        g = dead_zone(math.hypot(an, ae), self.floor) if learn else 0.0
+        g = max(dead_zone(math.hypot(an, ae), self.floor), self.share) if learn else 0.0
         if g == 0.0:
             return
         h = min(h, 1.0)  # (a fix after a long gap: not one long Euler step)

@@ -53,10 +53,6 @@ def test_the_estimate_meets_the_truth_30_s_after_a_step():
     assert res.current[:, 2].max() > 0.05 > res.current[-1, 2]  # the uncertainty rose with the step and fell
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 30, not met: the dead zone (3 sigma of the 2 s innovation average, the 0.05 m GPS) is, in current "
-    "units, N x floor ~ 0.1 m/s on the paper vessel (0.02-0.04 on the BlueROV2): the estimate closes the "
-    "error in ~5 s at time_s 2.5, then stalls 0.06 m/s off and creeps (0.030 from 120 s on)"))
 def test_the_estimate_meets_the_truth_30_s_after_the_start_on_the_paper_vessel():
     """vehicle_realistic (the paper's lightly damped vessel, 0.05 m GPS noise, 0.2 m/s from the start)
     for 120 s: from 30 s on within 0.03 m/s and 10 deg of the plant's current, as on the BlueROV2."""
