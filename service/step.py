@@ -47,7 +47,7 @@ import numpy as np
 
 from auvftc.schema import Config
 from auvftc.service.core.interfaces import Pilot
-from auvftc.service.core.tracking import TickOutput
+from auvftc.service.core.tracking import TickBrief, TickOutput
 from auvftc.service.failsafe import Decision, Failsafe, Inputs, late_fix
 from auvftc.service.messages import PoseSample
 
@@ -114,7 +114,7 @@ class Step(NamedTuple):
     """What one step decided."""
 
     decision: Decision  # the failsafe's (transition, send, disarm)
-    out: TickOutput | None  # the pilot's tick (None: it did not tick)
+    out: TickOutput | TickBrief | None  # the pilot's tick (None: it did not tick; TickBrief: record=False)
     stick: Sequence[float]  # what to send: the pilot's stick or NEUTRAL
     coast: bool  # the pilot ticked on the prediction
     relocation: Relocation | None = None

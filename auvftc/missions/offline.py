@@ -23,7 +23,7 @@ import numpy as np
 
 from auvftc.schema import Config
 from auvftc.service.core.frames import wrap
-from auvftc.service.core.tracking import TickOutput, TrackingPilot
+from auvftc.service.core.tracking import TickBrief, TickOutput, TrackingPilot
 from auvftc.service.failsafe import Failsafe
 from auvftc.service.io.topics import truth_message
 from auvftc.service.pose import Interval
@@ -79,7 +79,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
     dof = cfg.dof
     # sticks through thrusters (a thruster map on either side), or the wrench itself (the paper)
     stick_mode = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
-    pilot = TrackingPilot(cfg, stick=stick_mode)
+    pilot = TrackingPilot(cfg, stick=stick_mode, record=recorder is not None)  # without a log: TickBrief
     thrusters = plant_thrusters(cfg) if stick_mode else None
     sampler = PoseSampler(cfg, vehicle.h, rate)
     sampler.poll(vehicle.x)
@@ -110,7 +110,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res = step(t, now, fix, LINK_OK,
                    timing=PoseTiming(fix_late_ns, yaw_late_ns, (mpsi, round(yaw_s * 1e9))), taken=taken,
                    velocity=None if velocity is None else velocity(now))
-        out: TickOutput | None = res.out
+        out: TickOutput | TickBrief | None = res.out
         if out is None:  # (the first step tracks: the pose is fresh and the link fine offline)
             raise RuntimeError(f"the pilot did not tick at t = {t:g} s ({res.decision.reasons})")
         # [eta, nu] at the tick (3-DOF: the vehicle's state, a new array every plant step)
@@ -168,10 +168,15 @@ def vertical_truth(cfg: Config, vehicle: SimulatedVehicle) -> tuple[float, float
     return float(m.Zw) * w + float(m.Zww) * abs(w) * w - (zw * wr + zww * abs(wr) * wr) + float(m.buoyancy_n) - b, wc
 
 
-def rows(arrays: list[np.ndarray], width: int) -> np.ndarray:
-    """The per-tick arrays (each of ``width`` floats) as the rows of one array (concatenated: a
-    third of the time ``np.array`` takes to discover the list's shape)."""
-    return np.concatenate(arrays).reshape(-1, width) if arrays else np.zeros((0, width))
+def rows(vectors: list, width: int) -> np.ndarray:
+    """The per-tick vectors (each of ``width`` floats: arrays, or a :class:`TickBrief`'s tuples) as
+    the rows of one array (arrays concatenated: a third of the time ``np.array`` takes to discover
+    the list's shape)."""
+    if not vectors:
+        return np.zeros((0, width))
+    if type(vectors[0]) is np.ndarray:
+        return np.concatenate(vectors).reshape(-1, width)
+    return np.array(vectors, dtype=float).reshape(-1, width)
 
 
 def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:

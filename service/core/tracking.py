@@ -26,11 +26,9 @@ blends into nu_hat before the law (``observer.velocity_source``; :meth:`Tracking
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,6 +38,7 @@ from auvftc.service.core.delay import PoseDelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, Vec3, wrap_float
 from auvftc.service.core.hold import HeadingHold
 from auvftc.service.core.interfaces import Controller, LawSections, Pilot, PilotSections
+from auvftc.service.core.record import TickBrief, TickOutput
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
@@ -52,41 +51,6 @@ NEUTRAL_STICK = {3: (0.0, 0.0, 0.0), 4: (0.0, 0.0, 0.0, 500.0)}  # MANUAL_CONTRO
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
-@dataclass
-class TickOutput:
-    """Everything one tick did, for the actuator, the failsafe and the recorder. (Not frozen: a
-    frozen dataclass's __init__ sets its 26 fields through object.__setattr__, 4x the cost, and
-    every tick makes one; nothing changes a tick's record after it is made.)"""
-
-    t: float
-    eta: np.ndarray
-    eta_d: np.ndarray
-    eta_d_dot: np.ndarray
-    e: np.ndarray  # [x - x_d, y - y_d, wrap(psi - psi_d)] (dof 4: z - z_d appended; every vector has 4 entries)
-    eta_hat: np.ndarray
-    nu_hat: np.ndarray
-    alpha1: np.ndarray
-    x2c: np.ndarray
-    x2c_dot: np.ndarray
-    xi1: np.ndarray
-    xi2: np.ndarray
-    z1: np.ndarray
-    z2: np.ndarray
-    tau_cmd: np.ndarray
-    tau: np.ndarray
-    saturated: bool
-    theta_norm: float
-    hold: bool
-    finite: bool
-    controller: str
-    stick: np.ndarray | None = None  # the MANUAL_CONTROL (x, y, r) that produces tau (stick mode)
-    e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
-    velocity: str = "observer"  # the nu the law used: observer (nu_hat), vehicle (the report) or blend (not
-    # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
-    current: tuple[float, ...] | None = None  # the estimated current (north, east, uncertainty) [m/s]
-    # (controller.current; None: off), dof 4 with its vertical component + (down [m/s], force, uncertainty [N])
-
-
 def make_controller(cfg: LawSections, kind: str | None = None) -> Controller:
     return CONTROLLERS[kind or cfg.controller.kind](cfg)
 
@@ -95,11 +59,14 @@ class TrackingPilot(Pilot):
     """Owns the reference, the controller (with its observer) and the saturation: the tracking
     :class:`~auvftc.service.core.interfaces.Pilot`."""
 
-    def __init__(self, cfg: PilotSections, kind: str | None = None, *, stick: bool = False):
+    def __init__(self, cfg: PilotSections, kind: str | None = None, *, stick: bool = False, record: bool = True):
         """``stick``: the actuator is a MANUAL_CONTROL stick turned into force by the
         ``actuation`` map (integer -1000..1000); each tick solves for the stick and the observer
-        and anti-windup see the wrench that stick really produces, not the request."""
+        and anti-windup see the wrench that stick really produces, not the request. ``record``
+        False: each tick returns a :class:`TickBrief` (the offline loop without a log), not the
+        full :class:`TickOutput`."""
         self.cfg = cfg
+        self.record = record
         self.ctrl = make_controller(cfg, kind)
         self.dt = 1.0 / cfg.controller.rate_hz
         self.dof = cfg.dof
@@ -386,10 +353,12 @@ class TrackingPilot(Pilot):
                 obs.eh, obs.nh = nxt
         if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
             ref = self._reference(t, rejoin=False)
+            if not self.record:
+                return out._replace(eta_d=ref.eta)
             now = plan.now if depth is None else np.append(plan.now, depth)
             e = now - ref.eta
             e[2] = wrap_float(float(e[2]))
-            out = dataclasses.replace(out, eta=now, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e)
+            out.eta, out.eta_d, out.eta_d_dot, out.e = now, ref.eta, ref.eta_dot, e  # (this tick's own record)
         return out
 
     def _predicted(self) -> np.ndarray:
@@ -446,10 +415,17 @@ class TrackingPilot(Pilot):
 
     def _output(self, t, eta, eta_l, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
                 stick: np.ndarray | None = None) -> TickOutput:
-        """The tick's record; ``tau`` None: neutral output. Every 3-vector (4-DOF: 4-vector) is its own array."""
+        """The tick's record; ``tau`` None: neutral output. Every 3-vector (4-DOF: 4-vector) is its own array
+        (``record`` False: the :class:`TickBrief` of the same values)."""
         c = self.ctrl
         obs = c.observer
         a = np.array
+        if not self.record:
+            zero = ZERO3 if self.dof == 3 else (0.0, 0.0, 0.0, 0.0)
+            return TickBrief(t, ref.eta, terms.tau_cmd if terms else zero, zero if tau is None else tau,
+                             obs.nh if c.heave is None else (*obs.nh, c.heave.wh), saturated, hold, finite,
+                             stick if stick is not None or self.actuator is None else a(NEUTRAL_STICK[self.dof]),
+                             None if c.current is None else c.current.report())
         if self.dof == 3:
             x, y, psi = eta_l
             xd, yd, psid = ref.eta.tolist()
