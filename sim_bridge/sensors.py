@@ -140,6 +140,11 @@ class StreamSet:
         out = []
         for s in self.streams.values():
             faults, queue = s.faults, s.queue
+            if faults is None and not queue and not s.latency_steps:  # the usual stream: each sample sent at once
+                while s.interval_steps is not None and s.next_sample <= n:
+                    out.append(s.encode(s.sample(x, s.noise), n))
+                    s.next_sample += s.interval_steps
+                continue
             while s.interval_steps is not None and s.next_sample <= n:
                 send, p = s.next_sample + s.latency_steps, s.sample(x, s.noise)
                 if faults is None or not faults.held_up(s.next_sample, send, p):

@@ -79,6 +79,7 @@ class TrackingPilot(Pilot):
         self.reference: Reference | None = None
         self.t0: float | None = None
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
+        self._shifted = False  # offset's x or y is nonzero
         self._held = False
         self._sent: Vec3 = ZERO3  # the wrench the last tracking tick sent (X, Y, N)
         fs = cfg.failsafe
@@ -86,6 +87,7 @@ class TrackingPilot(Pilot):
         self._rejoin_max_m = fs.rejoin_max_m
         self._rejoin_max_s = fs.rejoin_max_s
         self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
+        self._rejoin_end = 0.0  # when the longest of its axes ends
         obs = cfg.observer
         self._vsource, self._vblend = obs.velocity_source, obs.velocity_blend
         self._vused = "observer"  # this tick's
@@ -117,6 +119,7 @@ class TrackingPilot(Pilot):
         ramp (:meth:`_start_rejoin`), learning paused while it runs."""
         self.t0 = t
         self.offset = np.zeros(3)
+        self._shifted = False
         self._rejoin = None
         self.reference = make_reference(self.cfg.trajectory, eta, self.dof)
         if self.cfg.controller.start_ramp:  # a far start joins the mission as a resume does
@@ -140,6 +143,7 @@ class TrackingPilot(Pilot):
         obs.eta_hat = obs.eta_hat + step  # eta_hat's yaw stays continuous
         if shift:
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
+            self._shifted = bool(self.offset[0] or self.offset[1])
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
         if self.ctrl.current is not None:  # its own observer is in the old frame too: restarted, V_hat kept
@@ -177,7 +181,7 @@ class TrackingPilot(Pilot):
         """The reference at t: the mission's (moved by relocations), and with ``rejoin`` the
         rejoin ramp after a resume added."""
         ref = self.reference.sample(t - self.t0)
-        if self.offset[0] or self.offset[1]:
+        if self._shifted:
             off = self.offset if self.dof == 3 else np.append(self.offset, 0.0)  # (no relocation moves the depth)
             ref = ref._replace(eta=ref.eta + off)
         if rejoin and self._rejoin is not None:
@@ -214,6 +218,7 @@ class TrackingPilot(Pilot):
                 off[axes], duration[axes] = e[axes], min(RAMP_PEAK * size / limit, self._rejoin_max_s)
         if off.any():
             self._rejoin = (t, duration, off)
+            self._rejoin_end = t + duration.max()
 
     def _use_velocity(self, psi: float, velocity: tuple[float, float, float] | None) -> None:
         """``observer.velocity_source``: vehicle = nu_hat := the report (NED vn, ve rotated by psi
@@ -256,7 +261,7 @@ class TrackingPilot(Pilot):
         self._vused = "observer"
         if not self.started:
             self.start(t, eta)
-        if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
+        if self._rejoin is not None and t >= self._rejoin_end:
             self._rejoin = None
         finite = all(map(math.isfinite, el))
         cur = self.ctrl.current
