@@ -140,14 +140,11 @@ class StreamSet:
         out = []
         for s in self.streams.values():
             faults, queue = s.faults, s.queue
-            if faults is None and not queue and not s.latency_steps:  # the usual stream: each sample sent at once
-                while s.interval_steps is not None and s.next_sample <= n:
-                    out.append(s.encode(s.sample(x, s.noise), n))
-                    s.next_sample += s.interval_steps
-                continue
             while s.interval_steps is not None and s.next_sample <= n:
                 send, p = s.next_sample + s.latency_steps, s.sample(x, s.noise)
-                if faults is None or not faults.held_up(s.next_sample, send, p):
+                if faults is None and send <= n and not queue:  # due now, nothing queued before it: sent at once
+                    out.append(s.encode(p, n))
+                elif faults is None or not faults.held_up(s.next_sample, send, p):
                     if faults is not None:
                         send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
                     queue.append((send, p))
@@ -405,11 +402,8 @@ class PoseSampler:
         self._arrive()
 
     def _arrive(self) -> None:  # :attr:`arrived` at the current step
-        if self._faulted:
-            t = self.n * self.h
-            self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
-        else:
-            self.arrived = (self.n * self.h,) * 2
+        t, was = self.n * self.h, self.arrived
+        self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(was)) if self._faulted else (t, t)
 
     def _silent(self, k: int) -> bool:
         """Stream k (0 position, 1 yaw) sends nothing usable now: a dropout or non-finite fault."""
@@ -422,7 +416,7 @@ class PoseSampler:
         while self.n < target:
             due = self._due
             nxt = target if due is None or due <= self.n else min(target, due)
-            vehicle.step((nxt - self.n) * self.h, tau)
+            vehicle.steps(nxt - self.n, tau)
             self.n = nxt
             self.poll(vehicle.x)
 

@@ -106,6 +106,7 @@ class SimulatedVehicle:
                      cfg.disturbance.current_down_mps]  # cur_d: the current's vertical component
             assert len(heave) == len(kernel.HEAVE_CONSTANTS)
             self._ph = np.array(heave, dtype=float) if jit.ENABLED else tuple(float(v) for v in heave)
+        self._jit = jit.ENABLED
         if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
             kernel.plant_steps(0, 0, self.x[:6], self.tau_actual[:3], d.w, self.tau_actual[:3], self._c, self._p,
                                d.schedule, d.noise, 0)
@@ -115,7 +116,10 @@ class SimulatedVehicle:
     def step(self, dt: float, tau_cmd: np.ndarray) -> None:
         """Advance by dt (rounded to whole plant steps) holding the commanded tau (ZOH): (X, Y, N),
         and in 4-DOF (X, Y, N, Z) with Z the heave force [N, down] (a 3-vector: Z = 0)."""
-        n = max(1, round(dt / self.h))
+        self.steps(max(1, round(dt / self.h)), tau_cmd)
+
+    def steps(self, n: int, tau_cmd: np.ndarray) -> None:
+        """:meth:`step` by n plant steps."""
         d = self.dist
         if self._random:
             d.reserve(3 * n)
@@ -126,11 +130,12 @@ class SimulatedVehicle:
             x_h, ta_h, tau_h = self.x[:6], self.tau_actual[:3], tau_cmd[:3]
         else:
             x_h, ta_h, tau_h = self.x, self.tau_actual, tau_cmd
-        if jit.ENABLED:
-            args = x_h, ta_h, d.w, np.asarray(tau_h, dtype=float)
+        if self._jit:
+            x, ta, w, d.k = kernel.plant_steps(n, self._steps, x_h, ta_h, d.w, np.asarray(tau_h, dtype=float), self._c,
+                                               self._p, d.schedule, d.noise, d.k)
         else:
-            args = x_h.tolist(), ta_h.tolist(), d.w.tolist(), [float(v) for v in tau_h]
-        x, ta, w, d.k = kernel.plant_steps(n, self._steps, *args, self._c, self._p, d.schedule, d.noise, d.k)
+            x, ta, w, d.k = kernel.plant_steps(n, self._steps, x_h.tolist(), ta_h.tolist(), d.w.tolist(),
+                                               [float(v) for v in tau_h], self._c, self._p, d.schedule, d.noise, d.k)
         self._steps += n
         self.t = self._steps * self.h
         if self.dof == 4:
