@@ -155,12 +155,16 @@ class PoseDelayLine:
         start = n if self._from is None else self._from
         self._from = None
         x, y, psi = eta
+        # a sample taken after the last tick replays nothing (:meth:`_owner`'s first test, without the call)
+        last, eps = ticks[-1].t if n else -math.inf, self._eps
         if pos_ok and taken[0] != self._seen[0]:
             self._add(0, self.pos, (taken[0], x, y))
-            start = min(start, self._owner(taken[0], count=True))
+            if last >= taken[0] - eps:
+                start = min(start, self._owner(taken[0], count=True))
         if yaw_ok and taken[1] != self._seen[1]:
             self._add(1, self.yaw, (taken[1], psi))
-            start = min(start, self._owner(taken[1], count=True))
+            if last >= taken[1] - eps:
+                start = min(start, self._owner(taken[1], count=True))
         self._seen = taken
         replayed = n - start
         if replayed:
