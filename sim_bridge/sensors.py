@@ -225,30 +225,30 @@ class SensorModel:
         return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
                 vn + vel_std * n2, ve + vel_std * n3)
 
-    def position_xy(self, x: np.ndarray, noise: Noise) -> tuple[float, float, float, float]:
+    def position_xy(self, x: np.ndarray, noise: Noise, draws: int = 4) -> tuple[float, float, float, float]:
         """:meth:`position` without the velocity (nan; its draws are taken): the offline pose."""
-        n0, n1, _, _ = noise.take(4)
+        n0, n1 = noise.take(draws)[:2]
         pos_std = self.pos_std
         return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
                 math.nan, math.nan)
 
-    def heading(self, x: np.ndarray, noise: Noise) -> float:
-        """Compass heading, wrapped to (-pi, pi] [rad]."""
-        return wrap_float((float(x[2]) + self.yaw_bias) + self.yaw_std * noise.take(1)[0])
+    def heading(self, x: np.ndarray, noise: Noise, draw: float | None = None) -> float:
+        """Compass heading, wrapped to (-pi, pi] [rad] (``draw``: its noise draw, taken already)."""
+        n = noise.take(1)[0] if draw is None else draw
+        return wrap_float((float(x[2]) + self.yaw_bias) + self.yaw_std * n)
 
     def global_position(self, x: np.ndarray, noise: Noise) -> tuple:
         """GLOBAL_POSITION_INT: (north, east, vn, ve, heading)."""
         return (*self.position(x, noise), self.heading(x, noise))
 
     def global_position_xy(self, x: np.ndarray, noise: Noise) -> tuple:
-        """:meth:`global_position` as the offline pose uses it (no velocity, heading nan)."""
-        p = self.position_xy(x, noise)
-        noise.take(1)
-        return (*p, math.nan)
+        """:meth:`global_position` as the offline pose uses it (no velocity, heading nan; the 5 draws taken)."""
+        return (*self.position_xy(x, noise, 5), math.nan)
 
     def attitude(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
         """ATTITUDE: (yaw, yaw rate)."""
-        return self.heading(x, noise), float(x[5]) + self.rate_std * noise.take(1)[0]
+        n0, n1 = noise.take(2)
+        return self.heading(x, noise, n0), float(x[5]) + self.rate_std * n1
 
     def depth(self, x: np.ndarray, noise: Noise) -> tuple[float]:
         """The depth sensor (4-DOF state): (depth [m, down],)."""
