@@ -118,6 +118,7 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
     x0, x1, psi, u, v, r = x
     t0 = steps * h
     vn, ve = (cur_n, cur_e) if steady else current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, sched, t0)
+    arg4, s4 = math.nan, 0.0  # the last step's end: its sine is this step's start when the arguments are equal
     for _ in range(n):
         if has_lag:  # first-order thruster lag
             ta0, ta1, ta2 = ta0 + (tc0 - ta0) * lag, ta1 + (tc1 - ta1) * lag, ta2 + (tc2 - ta2) * lag
@@ -130,7 +131,8 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
             vn, ve = current_ned(cur_n, cur_e, dir_n, dir_e, cur_var, cur_period, sched, t0)
         # k1 .. k4 of x_dot = f(t, x) with tau held and d(t) = A sin(w t) + w_random
         if sine:
-            s0 = math.sin(omega * t0)
+            arg0 = omega * t0
+            s0 = s4 if arg0 == arg4 else math.sin(arg0)
             fx, fy, fn = ta0 + (amp0 * s0 + w0), ta1 + (amp1 * s0 + w1), ta2 + (amp2 * s0 + w2)
         else:
             fx, fy, fn = ta0 + w0, ta1 + w1, ta2 + w2
@@ -143,7 +145,8 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
         c0, c1, c2, c3, c4, c5 = xdot(c, psi + half * b2, u + half * b3, v + half * b4, r + half * b5,
                                       fx, fy, fn, vn, ve)
         if sine:
-            s4 = math.sin(omega * (t0 + h))
+            arg4 = omega * (t0 + h)
+            s4 = math.sin(arg4)
             fx, fy, fn = ta0 + (amp0 * s4 + w0), ta1 + (amp1 * s4 + w1), ta2 + (amp2 * s4 + w2)
         d0, d1, d2, d3, d4, d5 = xdot(c, psi + h * c2, u + h * c3, v + h * c4, r + h * c5, fx, fy, fn, vn, ve)
         x0 += sixth * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
