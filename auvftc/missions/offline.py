@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -143,7 +144,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
                            tau_cmd=rows(tau_cmd, dof), nu_hat=rows(nu_hat, dof), nu_true=x[:, dof:].copy(),
                            eta_true=eta_true, eta_d=eta_d_arr, saturated=np.array(sat, dtype=bool))
     if cur is not None:
-        res.current = np.array(cur).reshape(-1, 6 if vertical else 3)
+        res.current = rows(cur, 6 if vertical else 3)
         res.current_true = np.array(cur_true).reshape(-1, 4 if vertical else 2)
     res.metrics = metrics(cfg, res)
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
@@ -170,13 +171,13 @@ def vertical_truth(cfg: Config, vehicle: SimulatedVehicle) -> tuple[float, float
 
 def rows(vectors: list, width: int) -> np.ndarray:
     """The per-tick vectors (each of ``width`` floats: arrays, or a :class:`TickBrief`'s tuples) as
-    the rows of one array (arrays concatenated: a third of the time ``np.array`` takes to discover
-    the list's shape)."""
+    the rows of one array: concatenated, or the tuples' floats read in one pass (a third of the
+    time ``np.array`` takes to discover the list's shape, either way)."""
     if not vectors:
         return np.zeros((0, width))
     if type(vectors[0]) is np.ndarray:
         return np.concatenate(vectors).reshape(-1, width)
-    return np.array(vectors, dtype=float).reshape(-1, width)
+    return np.fromiter(chain.from_iterable(vectors), dtype=float).reshape(-1, width)
 
 
 def true_error(eta_true: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
