@@ -41,12 +41,20 @@ def bench_simulate(cfg: Config, duration_s: float) -> dict[str, Any]:
 def simulate_figures(cfg: Config, quick: bool) -> dict[str, Any]:
     """``{"config", "paper_table3"}``: :func:`bench_simulate` of the bench config (120 s, 20 s
     quick) and of paper_table3.yaml at 1 kHz (10 s, 2 s quick), in this process, with
-    ``accelerator`` (:func:`auvftc.jit.status`)."""
+    ``accelerator`` (:func:`auvftc.jit.status`). Each config runs one tick first: what a process
+    does once (imports, the memoised tables of ``adaptation.phi_max`` and the thruster maps: 55 ms
+    in a fresh process on vehicle_realistic, 9 us a tick of a 120 s run) is start-up, not a tick's cost,
+    and the bench process has done it already (its control-step figures) where the child without
+    the accelerator had not."""
+    from auvftc.missions.offline import run
+
     if jit.ENABLED:
         from auvftc.sim_bridge.vehicle import warm_up
 
         warm_up()  # the cache's load (or the compile) is a start-up cost, reported apart
     paper = config_mod.load(str(config_mod.preset_dir() / "paper_table3.yaml"))
+    for c in (cfg, paper):
+        run(config_mod.replace(c, **{"simulation.duration_s": 1.0 / c.controller.rate_hz}))
     return {"config": bench_simulate(cfg, 20.0 if quick else 120.0),
             "paper_table3": bench_simulate(paper, 2.0 if quick else 10.0), "accelerator": jit.status()}
 
