@@ -26,9 +26,11 @@ def _same(brief: TickBrief, full: TickOutput) -> None:
         assert np.asarray(brief.stick).tolist() == np.asarray(full.stick).tolist()
 
 
-@pytest.mark.parametrize("preset", ["vehicle_realistic", "bluerov2", "paper_table3"])
-def test_the_brief_record_holds_the_full_records_values(preset):
-    cfg = config_mod.load(str(config_mod.preset_dir() / f"{preset}.yaml"))
+@pytest.mark.parametrize("preset, changes", [("vehicle_realistic", {}), ("bluerov2", {}), ("paper_table3", {}),
+                                             ("vehicle_realistic", {"observer.setpoint_delay_s": 0.06})])
+def test_the_brief_record_holds_the_full_records_values(preset, changes):
+    """(The last: a setpoint delay, the law acting 3 ticks ahead, the record of now.)"""
+    cfg = config_mod.replace(config_mod.load(str(config_mod.preset_dir() / f"{preset}.yaml")), **changes)
     stick = cfg.actuation.map == "thrusters" or cfg.plant.thrusters is not None
     full, brief = TrackingPilot(cfg, stick=stick), TrackingPilot(cfg, stick=stick, record=False)
     vehicle = SimulatedVehicle(cfg)
