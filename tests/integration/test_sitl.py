@@ -196,11 +196,12 @@ def test_lockstep_vehicle_velocity_source_tracks_as_offline(tmp_path):
     assert "velocity: the vehicle's report in use (vehicle)" in logs
     assert not any("no fresh vehicle report" in line for line in logs)
     # the scenario's 0.2 m/s current flowing north: the service estimates it (controller.current), on
-    # /current every tick, as the offline run does (on this vehicle's light damping it converges over
-    # minutes: 0.12 m/s after 60 s), and says so on /log (code current) as the estimate grows
+    # /current every tick, as the offline run does (within 0.03 m/s of it 30 s after the start, issue
+    # 30), and says so on /log (code current) as the estimate grows
     cur = [p for _, p in scan.payloads("/current")]
     est = off.current[-1]
     assert len(cur) == 3000 and cur[-1]["speed"] == pytest.approx(math.hypot(est[0], est[1]), rel=0.15)
     assert cur[-1]["speed"] > 0.1 and min(cur[-1]["direction_deg"], 360.0 - cur[-1]["direction_deg"]) < 10.0
     said = [p["message"] for p in lines if p["code"] == "current"]
-    assert said and said[0].startswith("current 0.0") and said[-1].startswith("current 0.1")
+    assert said and said[0].startswith("current 0.0") and said[-1].startswith(("current 0.2", "current 0.1"))
+    assert abs(cur[-1]["speed"] - 0.2) < 0.03, cur[-1]
