@@ -87,6 +87,8 @@ controller:
   filter_r2: 30
   gamma: 5
   sigma: 0.1
+  # The robust law; k1 0.5 < K1 / K2 = 1 in surge and sway gives (32)'s drive the wrong sign there
+  # (docs/control_law.md, "CyberShip II at rest"), so those axes do not learn (controller.robust.sign_aware).
   adaptation: robust
   start_ramp: true
   dsc:

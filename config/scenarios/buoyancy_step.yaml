@@ -185,7 +185,8 @@ controller:
   # The adaptive law: robust = (32) with the weights projected onto the bound the thrust limits set,
   # no learning from what the actuators could not apply or faster than the position stream supports,
   # and, with the model fed forward (nominal_model), sigma above as (32)'s leakage against the fix noise
-  # (controller.robust.noise auto; docs/control_law.md, "The robust adaptive law").
+  # with no learning from a drive the fix noise alone explains (controller.robust.noise auto,
+  # drive_dead_zone; docs/control_law.md, "The robust adaptive law").
   adaptation: robust
   # A start off the mission joins it on the rejoin ramp (failsafe.rejoin_*), not at saturation.
   start_ramp: true
