@@ -161,18 +161,23 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     }
 
 
-def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str | Path = BASE) -> dict[str, Any]:
-    """Run one case; returns its row (see :func:`analyze`) plus crash/exit information."""
+def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str | Path = BASE,
+             seed: int | None = None) -> dict[str, Any]:
+    """Run one case; returns its row (see :func:`analyze`) plus crash/exit information.
+    ``seed``: the plant's ``sim.seed`` (its impairments' draws; None: the config's)."""
     workdir.mkdir(parents=True, exist_ok=True)
     imp = dict(case.impair)
     cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
                      {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides,
-                     sensor_schedule(case, timing) if case.sensor else {})
+                     sensor_schedule(case, timing) if case.sensor else {},
+                     {"sim": {"seed": seed}} if seed is not None else {})
     plant = Plant(cfg, mode="realtime", port=0)
     t_plant0 = time.monotonic()  # the plant's clock starts (about) when it says it listens
     plants = [plant]
     svc: ServiceProc | None = None
     row: dict[str, Any] = {"case": case.name, "description": case.description}
+    if seed is not None:
+        row["seed"] = seed
     t_fault0 = t_fault1 = None
     try:
         svc = ServiceProc(cfg, plant.port, workdir / "logs")
@@ -264,15 +269,33 @@ def judge(row: dict[str, Any], case: Case, nominal_pos_rms: float | None) -> dic
     return v
 
 
+def repeat_seeds(base_seed: int, repeat: int) -> list[int | None]:
+    """The plant's ``sim.seed`` of each repeat of a case: one run keeps the config's (None);
+    repeats are independent draws of the impairments, seeds ``base_seed`` + 0, 1, ..."""
+    return [None] if repeat <= 1 else [base_seed + k for k in range(repeat)]
+
+
 def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2,
-               base: str | Path = BASE) -> list[dict[str, Any]]:
+               base: str | Path = BASE, repeat: int = 1, repeated: frozenset[str] | None = None
+               ) -> list[dict[str, Any]]:
+    """Run the cases ``names``; those in ``repeated`` (default: all) ``repeat`` times with their
+    own impairment seeds (:func:`repeat_seeds`, in the row's ``seed`` and ``repeat``). A case's
+    band is its nominal's first run."""
     from concurrent.futures import ThreadPoolExecutor
 
-    cases = [c for c in CASES if c.name in names]
+    base_seed = config_mod.load(config_mod.resolve_path(str(base))).sim.seed
+    jobs: list[tuple[Case, int | None, Path]] = []
+    for c in (c for c in CASES if c.name in names):
+        seeds = repeat_seeds(base_seed, repeat) if repeated is None or c.name in repeated else [None]
+        jobs += [(c, s, workdir / (c.name if len(seeds) == 1 else f"{c.name}.r{k + 1}")) for k, s in enumerate(seeds)]
     with ThreadPoolExecutor(max_workers=parallel) as pool:
-        rows = list(pool.map(lambda c: run_case(c, workdir / c.name, timing, base), cases))
-    post = {r["case"]: (r.get("post") or {}).get("pos_rms_m") for r in rows}
-    for case, row in zip(cases, rows):
+        rows = list(pool.map(lambda j: run_case(j[0], j[2], timing, base, j[1]), jobs))
+    post: dict[str, float | None] = {}
+    for (case, _, _), row in zip(jobs, rows):
+        post.setdefault(case.name, (row.get("post") or {}).get("pos_rms_m"))
+    for k, ((case, seed, _), row) in enumerate(zip(jobs, rows)):
+        if seed is not None:
+            row["repeat"] = 1 + sum(1 for c, s, _ in jobs[:k] if c is case)
         row["verdict"] = judge(row, case, post.get(case.nominal))
     return rows
 
@@ -283,6 +306,30 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
     return format(v, spec) if isinstance(v, float) else str(v)
+
+
+def _label(row: dict[str, Any]) -> str:
+    """The case's name, with its impairment seed for a repeat."""
+    return row["case"] + (f" seed {row['seed']}" if row.get("seed") is not None else "")
+
+
+def repeat_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per repeated case: runs, in band, passed, the steady RMS's range and the seeds."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r.get("seed") is None:
+            continue
+        d = out.setdefault(r["case"], {"runs": 0, "in_band": 0, "passed": 0, "pos_rms_m": [], "seeds": []})
+        v = r.get("verdict", {})
+        d["runs"] += 1
+        d["in_band"] += v.get("in_band") is True
+        d["passed"] += v.get("pass") is True
+        d["pos_rms_m"].append((r.get("post") or {}).get("pos_rms_m"))
+        d["seeds"].append(r["seed"])
+    for d in out.values():
+        vals = [x for x in d["pos_rms_m"] if x is not None]
+        d["pos_rms_min_m"], d["pos_rms_max_m"] = (min(vals), max(vals)) if vals else (None, None)
+    return out
 
 
 def _load() -> str:
@@ -320,7 +367,7 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
                        + [f"{t:+.2f} s reboot detected" for t in r.get("reboot_detected_s") or []]
                        + [f"{t:+.2f} s clock step" for t in r.get("clock_step_s") or []])
         lines.append("| " + " | ".join([
-            r["case"], r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
+            _label(r), r["description"], _fmt(r.get("crashed")), _fmt(r.get("went_neutral")),
             _fmt(r.get("neutral_latency_s"), ".2f"), _fmt(r.get("recovered")), _fmt(r.get("recovery_s"), ".2f"),
             _fmt((r.get("post") or {}).get("pos_rms_m")), _fmt(v.get("in_band")),
             f"{_fmt(r.get('lateness_p99_ms'), '.2f')} / {_fmt(r.get('lateness_max_ms'), '.1f')}",
@@ -339,7 +386,7 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
         "|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['case']} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('pose_out_of_order'))} "
+        lines.append(f"| {_label(r)} | {_fmt(r.get('pose_rejects'))} | {_fmt(r.get('pose_out_of_order'))} "
                      f"| {_fmt(r.get('link_ignored'))} | {_fmt(r.get('recorder_error'))} |")
     sensor = [r for r in rows if "true_excursion_m" in r]
     if sensor:
@@ -351,7 +398,7 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
             case = next(c for c in CASES if c.name == r["case"])
             target = ", ".join(([f"< {case.max_true_m:g} m"] if case.max_true_m is not None else [])
                                + ([f"< {case.max_true_deg:g} deg"] if case.max_true_deg is not None else [])) or "-"
-            lines.append(f"| {r['case']} | {_fmt(r.get('true_excursion_m'))} "
+            lines.append(f"| {_label(r)} | {_fmt(r.get('true_excursion_m'))} "
                          f"| {_fmt(r.get('true_excursion_deg'), '.1f')} | {target} "
                          f"| {_fmt(r.get('verdict', {}).get('excursion_ok'))} |")
     lines += ["", "Hostile traffic (signing, floods, a second pilot, fuzzed input) and start-up: the tests "
@@ -370,6 +417,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="FILE", help="write the markdown table here (e.g. docs/robustness.md)")
     p.add_argument("--parallel", type=int, default=2, help="cases run at once (default 2)")
     p.add_argument("--workdir", metavar="DIR", help="keep configs and logs here (default: a temp dir)")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="run each case N times, each with its own impairment seed (sim.seed + 0 .. N-1, printed; "
+                        "the nominal a case is judged against runs once unless named)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -381,19 +431,27 @@ def main(args: argparse.Namespace) -> int:
     refs = [by_name[n].nominal for n in names if n in by_name]  # every case's nominal runs too
     names = [*dict.fromkeys(r for r in ["nominal", *refs] if r not in names), *names]
     timing = QUICK_TIMING if args.quick else FULL_TIMING
+    repeat = max(1, args.repeat)
     load0 = _load()
     with tempfile.TemporaryDirectory(prefix="auvftc-faults-") as tmp:
-        rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel), base)
+        rows = run_matrix(names, timing, Path(args.workdir or tmp), max(1, args.parallel), base, repeat,
+                          frozenset(args.only or by_name))
     command = "auvftc faults" + (" --quick" if args.quick else "") + (
-        f" --case {' '.join(args.only)}" if args.only else "") + (f" --out {args.out}" if args.out else "")
+        f" --case {' '.join(args.only)}" if args.only else "") + (f" --repeat {repeat}" if repeat > 1 else "") + (
+        f" --out {args.out}" if args.out else "")
     if args.out:
         Path(args.out).write_text(markdown(rows, timing, command, (load0, _load())))
+    summary = repeat_summary(rows) if repeat > 1 else None
     if args.json:
-        print(json.dumps({"timing": asdict(timing), "rows": rows}))
+        print(json.dumps({"timing": asdict(timing), "rows": rows, "load": [load0, _load()],
+                          **({"repeats": summary} if summary else {})}))
     else:
         for r in rows:
             v = r.get("verdict", {})
-            print(f"{r['case']:<13} pass {_fmt(v.get('pass')):<4} crashed {_fmt(r.get('crashed')):<4} "
+            print(f"{_label(r):<16} pass {_fmt(v.get('pass')):<4} crashed {_fmt(r.get('crashed')):<4} "
                   f"neutral {_fmt(r.get('went_neutral')):<4} recovered {_fmt(r.get('recovered')):<4} "
-                  f"post RMS {_fmt((r.get('post') or {}).get('pos_rms_m'))} m")
+                  f"post RMS {_fmt((r.get('post') or {}).get('pos_rms_m'))} m (band {_fmt(v.get('band_m'))} m)")
+        for name, d in (summary or {}).items():
+            print(f"{name}: {d['in_band']} of {d['runs']} in band, {d['passed']} of {d['runs']} pass; steady RMS "
+                  f"{_fmt(d['pos_rms_min_m'])}-{_fmt(d['pos_rms_max_m'])} m (seeds {d['seeds'][0]}-{d['seeds'][-1]})")
     return 0 if all(r.get("verdict", {}).get("pass") for r in rows) else 1
