@@ -116,6 +116,13 @@ FROZEN_REPEATS = 2  # identical positions in a row that may pass before they are
 FROZEN_SPEED = 0.05  # [m/s]: slower than this, a repeated position is a vehicle at rest
 
 
+def thrust_accel(cfg: Config) -> float:
+    """The largest horizontal acceleration the thrusters can give the vehicle [m/s^2]: the
+    surge / sway limits (``actuation.limits``) over the model's inertia (``model.m11``, ``m22``)."""
+    lim, m = cfg.actuation.limits, cfg.model
+    return max(lim[0] / m.m11, lim[1] / m.m22)
+
+
 class PoseDecoder:
     """Stateful decoder: feed it vehicle messages, read :attr:`latest`."""
 
@@ -137,7 +144,7 @@ class PoseDecoder:
         reloc_ms = round(fs.relocation_s * 1e3)
         timeout_ms = round(fs.pose_timeout_s * 1e3)
         self.pos_gate = Gate(2, fs.position_noise_m, fs.max_accel_mps2, fs.gate_sigma, reloc_ms,
-                             fs.relocation_samples, timeout_ms, fs.max_speed_mps)
+                             fs.relocation_samples, timeout_ms, fs.max_speed_mps, reach=thrust_accel(cfg))
         self.yaw_gate = Gate(1, math.radians(fs.yaw_noise_deg), math.radians(fs.max_yaw_accel_dps2),
                              fs.gate_sigma, reloc_ms, fs.relocation_samples, timeout_ms, 4 * math.pi, angular=True)
         self.gyro = GyroHeading(math.radians(fs.yaw_noise_deg), math.radians(fs.gyro_drift_dps), fs.gate_sigma,
@@ -312,7 +319,7 @@ class PoseDecoder:
             g.reset()  # (the vehicle clock went back after a silence: a reboot, take the fix as it is)
         if g.track is None:
             self._since_ms = boot_ms
-        err, allow = g.innovation([x, y], boot_ms)
+        err, allow = g.innovation([x, y], boot_ms, reach=True)
         if err > allow:
             dt = (boot_ms - self._boot_ms) * 1e-3 if self._boot_ms is not None else math.inf
             dist = math.hypot(x - g.track.p[0], y - g.track.p[1]) if g.track is not None else 0.0

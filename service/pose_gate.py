@@ -4,8 +4,13 @@
 with the prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt,
 dt on the vehicle's clock, the velocity extrapolated ``HORIZON_S`` at most). Its allowance is
 ``gate_sigma`` x sqrt(2) x the fix noise (``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus
-what an acceleration of ``max_accel_mps2`` (``max_yaw_accel_dps2``) can add in dt:
-a x (dt + dt^2/2). :class:`GyroHeading` (``failsafe.yaw_gyro``) judges each yaw against the
+what an acceleration a can add in dt: a x (dt + dt^2/2). a is ``reach`` (the position gate: what
+the thrusters can give the vehicle, ``actuation.limits`` over the model's inertia) for the first
+fix after the last accepted one, however long the gap (fixes lost on the link, a hold meanwhile:
+nothing says the vehicle kept to the prediction, and it can have gone as far as its thrust takes
+it), and ``max_accel_mps2`` (``max_yaw_accel_dps2``) once a fix since was rejected: fixes that
+arrive and disagree are evidence, and the allowance grows no faster than that.
+:class:`GyroHeading` (``failsafe.yaw_gyro``) judges each yaw against the
 heading the rate gyro integrated since the last accepted one.
 
 A rejected fix is not adopted because a timer ran out: the allowance grows only as far as the
@@ -61,12 +66,16 @@ class Gate:
     ``angular``: coordinate differences are wrapped to (-pi, pi]."""
 
     def __init__(self, n: int, noise: float, accel: float, sigma: float, relocation_ms: int,
-                 relocation_samples: int, silence_ms: int, vmax: float, angular: bool = False):
+                 relocation_samples: int, silence_ms: int, vmax: float, angular: bool = False,
+                 reach: float | None = None):
+        """``reach``: the vehicle's own acceleration bound for the first fix after the last
+        accepted one (None, or below ``accel``: ``accel``)."""
         self.n = n
         self.vmax = vmax
         self.silence_ms = silence_ms  # no accepted fix for longer: a relocation is no step
         self.base = sigma * math.sqrt(2.0) * noise
         self.accel = accel
+        self.reach = accel if reach is None else max(reach, accel)
         self.relocation_ms = relocation_ms
         self.relocation_samples = relocation_samples
         self.angular = angular
@@ -82,20 +91,25 @@ class Gate:
         self.track = self.candidate = None
         self.rejected_since = None
 
-    def allowance(self, dt: float) -> float:
-        dt = abs(dt)  # (back in time: an out-of-order fix against the track predicted back)
-        return self.base + self.accel * (dt + 0.5 * dt * dt)
+    def allowance(self, dt: float, reach: bool = False) -> float:
+        """The allowance after dt [s] (back in time: an out-of-order fix against the track predicted
+        back); ``reach``: with the vehicle's own acceleration while no fix since the last accepted
+        one was rejected (module docstring)."""
+        dt = abs(dt)
+        a = self.reach if reach and self.rejected_since is None else self.accel
+        return self.base + a * (dt + 0.5 * dt * dt)
 
     def _diff(self, z: list[float], p: list[float]) -> list[float]:
         d = [a - b for a, b in zip(z, p)]
         return [float(wrap(x)) for x in d] if self.angular else d
 
-    def innovation(self, z: list[float], ms: int) -> tuple[float, float]:
-        """(|z - prediction|, allowance) against the track (0, inf without one)."""
+    def innovation(self, z: list[float], ms: int, reach: bool = False) -> tuple[float, float]:
+        """(|z - prediction|, allowance) against the track (0, inf without one); ``reach``: a new
+        fix (:meth:`allowance`; an out-of-order one is judged without)."""
         if self.track is None:
             return 0.0, math.inf
         d = self._diff(z, self.track.predict(ms))
-        return math.hypot(*d), self.allowance((ms - self.track.ms) * 1e-3)
+        return math.hypot(*d), self.allowance((ms - self.track.ms) * 1e-3, reach)
 
     def accept(self, z: list[float], ms: int) -> None:
         """Update the track with an accepted fix (alpha-beta), clear the candidate."""

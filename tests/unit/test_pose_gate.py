@@ -118,7 +118,8 @@ def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
 
 
 def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_step():
-    d = local_decoder()
+    # thrusters too weak to reach the new place (1 N: 0.04 m/s^2): the gap allows max_accel_mps2's growth alone
+    d = local_decoder(**{"actuation.limits": (1.0, 1.0, 1.0)})
     f = Feed.tracking(d)
     f.ms += 3000  # 3 s without a fix; then the vehicle is 4 m east of where the tracker predicts
     out = [f.fix(dy=4.0) for _ in range(12)]
@@ -126,6 +127,23 @@ def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_st
     p = next(q for q in out if q is not None)
     assert p.epoch == 0 and p.jump == (0.0, 0.0, 0.0) and d.relocations == 0  # no frame step
     assert p.y == pytest.approx(4.0) and any(n.kind == "pose_reacquired" for n in d.notes)
+
+
+def test_the_first_fix_after_lost_ones_is_judged_on_what_the_thrusters_can_do():
+    """loss50's false rejects (measured: a fix 0.33 m off after 0.3 s without one, a gate of 0.32 m;
+    coasting on a wrong prediction followed, then a relocation by the tracker's own error): fixes
+    lost on the link say nothing about where the vehicle went, so the first one after the gap is
+    judged on the thrust's acceleration (60 N / 25.8 kg here), a jump between two fixes in a row still
+    on the noise; once a fix was rejected the growth is max_accel_mps2's again."""
+    d = local_decoder()
+    f = Feed.tracking(d)
+    assert f.fix(dy=0.33, dt_ms=300) is not None and d.rejects == {}  # 0.3 s of lost fixes, then 0.33 m off
+    assert d.pos_gate.allowance(0.3, reach=True) == pytest.approx(0.283 + 60 / 25.8 * 0.345, abs=1e-3)
+    f = Feed.tracking(local_decoder())
+    assert f.fix(dy=0.6) is None  # 0.6 m off the fix 0.1 s before: more than the thrust can do (0.53 m)
+    g = f.dec.pos_gate
+    assert g.rejected_since is not None and g.allowance(2.0, reach=True) == pytest.approx(g.allowance(2.0))
+    assert f.fix(dy=0.6, dt_ms=1000) is None  # (a gap after a reject: the configured growth, 0.1 m/s^2)
 
 
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
