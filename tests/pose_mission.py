@@ -98,10 +98,13 @@ def _faulty(m, t: float, faults: tuple[Fault, ...], cfg: Config):
 
 
 def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: bool = False,
-        loop_out: list | None = None) -> Result:
+        loop_out: list | None = None, loss: tuple[float, float] = (0.0, 0.0), loss_seed: int = 0) -> Result:
     """The mission for ``duration_s`` of plant time; returns the true error per control tick.
     ``dated``: the loop dates fixes by their stamps (the plant's clock is ours, as in lockstep);
-    ``loop_out`` receives the loop (its pieces' counters)."""
+    ``loop_out`` receives the loop (its pieces' counters); ``loss``: the probability that a frame
+    from the plant / a setpoint to it is lost (a lost setpoint leaves the plant on the one before,
+    as ArduSub), drawn from ``loss_seed``."""
+    rng = np.random.default_rng(loss_seed)
     vehicle = SimulatedVehicle(cfg)
     h = vehicle.h
     streams = StreamSet(h, sensor_streams(cfg, h))
@@ -130,7 +133,7 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
                     vehicle.x = vehicle.x + np.array([*f.moved, 0.0, 0.0, 0.0])
             for m in streams.poll(n, vehicle.x):
                 m = _faulty(m, t, faults, cfg)
-                if m is not None:
+                if m is not None and not (loss[0] and rng.random() < loss[0]):
                     decoder.on_message(m, round(t * 1e9))
             vehicle.step(h, tau)
             n += 1
@@ -141,7 +144,8 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
         events += [n.text for n in decoder.notes]
         decoder.notes.clear()
         sp = sent[-1]
-        tau = act.wrench([sp.x, sp.y, sp.r])
+        if not (loss[1] and rng.random() < loss[1]):
+            tau = act.wrench([sp.x, sp.y, sp.r])
         if pilot.started:
             # the original reference (no relocation offset), from the decoder's NED frame (origin: the
             # first fix) into the plant's

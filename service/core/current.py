@@ -80,6 +80,7 @@ class CurrentEstimator:
         self._accel = model.accel_function()
         self.model = model
         self.gains = ObserverGains(vec3(o.K1), vec3(o.K2))
+        self._k1 = max(o.K1[0], o.K1[1])  # (the catch-up's bound, :meth:`update`)
         self.substeps = cfg.controller.substeps
         self.eh: Vec3 | None = None  # its observer's state (None: starts at the next update)
         self.nh: Vec3 = ZERO3
@@ -157,8 +158,10 @@ class CurrentEstimator:
             self._last_xy = xy
             self._fix(first, learn)
         # the position corrects its observer at a new fix only, weighted by the ticks since the last
-        # one (a held fix pulling it back every tick would leave it behind along the track)
-        w = round(self._held / dt) + 1 if fresh else 0
+        # one (a held fix pulling it back every tick would leave it behind along the track), up to
+        # K1 dt w = 1: after a longer gap (lost fixes) more overshoots the fix, and the kicks to nu
+        # were learnt as a current (fault matrix loss50: a phantom of 1 m/s)
+        w = min(round(self._held / dt) + 1, max(1, int(1.0 / (dt * self._k1)))) if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
         m_tau = self.model.solve_M(*tau_applied)
         c, s = math.cos(eta[2]), math.sin(eta[2])

@@ -336,6 +336,22 @@ def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding()
     assert np.degrees(np.abs(res.e_true[w, 2])).max() < 10.0
 
 
+@pytest.mark.parametrize("seed", [105, 122])
+def test_mission_under_50_percent_loss_both_ways_keeps_its_fixes_and_its_mission(seed):
+    """The fault matrix's loss50 through the service's pose path, deterministic: half the plant's
+    frames and half the setpoints lost (a lost setpoint leaves the plant on the one before, as
+    ArduSub). Measured before the fixes, steady true RMS (45-60 s) of these loss draws: seed 105
+    1.906 m (71 true fixes rejected after bursts of lost ones, 4 relocations by the gate's own
+    prediction error), 122 0.657 m (1 relocation); with the gate judging the first fix after lost
+    ones on the thrust but the current estimate's catch-up unbounded, 0.222 / 0.258 m (after a
+    0.7 s gap the catch-up overshot and the kicks were learnt as a current of up to 1 m/s); now
+    0.073 / 0.136 m (no loss: 0.032)."""
+    res = fly(mission_config(), 60.0, loss=(0.5, 0.5), loss_seed=seed, dated=True)
+    assert sum(res.rejects.get(k, 0) for k in ("jump", "speed", "innovation")) == 0  # every fix is true
+    assert res.relocations == 0
+    assert np.sqrt(np.mean(res.pos_err()[res.window(45.0, 60.0)] ** 2)) < 0.2
+
+
 def test_a_frozen_position_is_rejected_while_moving_and_never_relocates():
     """A source that repeats its last position (new stamps) while the vehicle moves: rejected as
     ``frozen`` (the loop coasts); the fresh fixes after it are accepted, no relocation."""
