@@ -161,16 +161,23 @@ def analyze(log: Path, t_track_ns: int, t_fault0_ns: int | None, t_fault1_ns: in
     }
 
 
+def case_config(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str | Path = BASE,
+                seed: int | None = None) -> Path:
+    """``workdir``/config.yaml: the base config, the matrix's overrides, the case's impairments (both
+    directions), overrides and sensor schedule, and ``seed`` as ``sim.seed`` (None: the config's)."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    imp = dict(case.impair)
+    return write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
+                      {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides,
+                      sensor_schedule(case, timing) if case.sensor else {},
+                      {"sim": {"seed": seed}} if seed is not None else {})
+
+
 def run_case(case: Case, workdir: Path, timing: Timing = QUICK_TIMING, base: str | Path = BASE,
              seed: int | None = None) -> dict[str, Any]:
     """Run one case; returns its row (see :func:`analyze`) plus crash/exit information.
     ``seed``: the plant's ``sim.seed`` (its impairments' draws; None: the config's)."""
-    workdir.mkdir(parents=True, exist_ok=True)
-    imp = dict(case.impair)
-    cfg = write_yaml(workdir / "config.yaml", base, BASE_OVERRIDES,
-                     {"sim": {"impair_in": imp, "impair_out": imp}} if imp else {}, case.overrides,
-                     sensor_schedule(case, timing) if case.sensor else {},
-                     {"sim": {"seed": seed}} if seed is not None else {})
+    cfg = case_config(case, workdir, timing, base, seed)
     plant = Plant(cfg, mode="realtime", port=0)
     t_plant0 = time.monotonic()  # the plant's clock starts (about) when it says it listens
     plants = [plant]
@@ -275,28 +282,42 @@ def repeat_seeds(base_seed: int, repeat: int) -> list[int | None]:
     return [None] if repeat <= 1 else [base_seed + k for k in range(repeat)]
 
 
-def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2,
-               base: str | Path = BASE, repeat: int = 1, repeated: frozenset[str] | None = None
-               ) -> list[dict[str, Any]]:
-    """Run the cases ``names``; those in ``repeated`` (default: all) ``repeat`` times with their
-    own impairment seeds (:func:`repeat_seeds`, in the row's ``seed`` and ``repeat``). A case's
-    band is its nominal's first run."""
-    from concurrent.futures import ThreadPoolExecutor
+Job = tuple[Case, "int | None", Path]  # a case, its impairment seed (None: the config's), its workdir
 
-    base_seed = config_mod.load(config_mod.resolve_path(str(base))).sim.seed
-    jobs: list[tuple[Case, int | None, Path]] = []
+
+def matrix_jobs(names: list[str], workdir: Path, base_seed: int, repeat: int = 1,
+                repeated: frozenset[str] | None = None) -> list[Job]:
+    """The runs of the cases ``names`` (in the matrix's order); those in ``repeated`` (default:
+    all) ``repeat`` times with their own seeds (:func:`repeat_seeds`), in ``NAME.rK``."""
+    jobs: list[Job] = []
     for c in (c for c in CASES if c.name in names):
         seeds = repeat_seeds(base_seed, repeat) if repeated is None or c.name in repeated else [None]
         jobs += [(c, s, workdir / (c.name if len(seeds) == 1 else f"{c.name}.r{k + 1}")) for k, s in enumerate(seeds)]
-    with ThreadPoolExecutor(max_workers=parallel) as pool:
-        rows = list(pool.map(lambda j: run_case(j[0], j[2], timing, base, j[1]), jobs))
+    return jobs
+
+
+def judge_rows(jobs: list[Job], rows: list[dict[str, Any]]) -> None:
+    """Each row's ``verdict`` against its nominal's first run, and a repeat's ``repeat`` (1, 2, ...)."""
     post: dict[str, float | None] = {}
     for (case, _, _), row in zip(jobs, rows):
         post.setdefault(case.name, (row.get("post") or {}).get("pos_rms_m"))
     for k, ((case, seed, _), row) in enumerate(zip(jobs, rows)):
         if seed is not None:
-            row["repeat"] = 1 + sum(1 for c, s, _ in jobs[:k] if c is case)
+            row["repeat"] = 1 + sum(1 for c, _, _ in jobs[:k] if c is case)
         row["verdict"] = judge(row, case, post.get(case.nominal))
+
+
+def run_matrix(names: list[str], timing: Timing, workdir: Path, parallel: int = 2,
+               base: str | Path = BASE, repeat: int = 1, repeated: frozenset[str] | None = None
+               ) -> list[dict[str, Any]]:
+    """Run the cases ``names`` (:func:`matrix_jobs`), ``parallel`` at once, and judge them."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    base_seed = config_mod.load(config_mod.resolve_path(str(base))).sim.seed
+    jobs = matrix_jobs(names, workdir, base_seed, repeat, repeated)
+    with ThreadPoolExecutor(max_workers=parallel) as pool:
+        rows = list(pool.map(lambda j: run_case(j[0], j[2], timing, base, j[1]), jobs))
+    judge_rows(jobs, rows)
     return rows
 
 
