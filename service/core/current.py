@@ -98,6 +98,7 @@ class CurrentEstimator:
         pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
         K1, K2 = vec3(o.K1), vec3(o.K2)
         self.K1, self.K2 = K1[:2], K2[:2]  # the normalisation's (surge/north, sway/east)
+        self._interval = 1.0 / pos if pos > 0 else 1.0  # the position stream's [s] (:meth:`_fix`)
         axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
         self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
         self.share = cc.dead_zone_share
@@ -199,7 +200,9 @@ class CurrentEstimator:
     def _fix(self, eta_tilde: Vec3, learn: bool, c: float, s: float, nu: Vec3) -> None:
         """A new fix with this innovation (heading cos, sin c, s; its observer's velocity ``nu``): the
         average and, ``learn``, the integral of the average."""
-        h, self._since = self._since, 0.0
+        # (at most the stream's interval: lost fixes are no evidence, and the one after them stepping the
+        # integral over the whole gap learnt the observer's dead reckoning as a current, loss50: 0.4 m)
+        h, self._since = min(self._since, self._interval), 0.0
         en, ee = eta_tilde[0], eta_tilde[1]
         a = min(h / self.tf, 1.0)
         an, ae = self._avg

@@ -336,16 +336,17 @@ def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding()
     assert np.degrees(np.abs(res.e_true[w, 2])).max() < 10.0
 
 
-@pytest.mark.parametrize("seed", [105, 122])
+@pytest.mark.parametrize("seed", [105, 122, 164])
 def test_mission_under_50_percent_loss_both_ways_keeps_its_fixes_and_its_mission(seed):
     """The fault matrix's loss50 through the service's pose path, deterministic: half the plant's
     frames and half the setpoints lost (a lost setpoint leaves the plant on the one before, as
-    ArduSub). Measured before the fixes, steady true RMS (45-60 s) of these loss draws: seed 105
-    1.906 m (71 true fixes rejected after bursts of lost ones, 4 relocations by the gate's own
-    prediction error), 122 0.657 m (1 relocation); with the gate judging the first fix after lost
-    ones on the thrust but the current estimate's catch-up unbounded, 0.222 / 0.258 m (after a
-    0.7 s gap the catch-up overshot and the kicks were learnt as a current of up to 1 m/s); now
-    0.073 / 0.136 m (no loss: 0.032)."""
+    ArduSub). Steady true RMS (45-60 s) of these loss draws, measured: before, 1.906 / 0.657 m for
+    seeds 105 / 122 (71 / 16 true fixes rejected after bursts of lost ones, 4 / 1 relocations by the
+    gate's own prediction error); with the first fix after lost ones judged on the thrust, 0.222 /
+    0.258 m (after a gap the current estimate's observer caught up past the fix, its kicks learnt as a
+    current of up to 1 m/s); with that bounded and the current's time_s normalisation, 0.128 / 0.216 /
+    0.446 m for 105 / 122 / 164 (the fix after a gap stepped the integral over the whole gap); now
+    0.060 / 0.077 / 0.089 m (no loss: 0.036; 100 draws: median 0.075, at most 0.143)."""
     res = fly(mission_config(), 60.0, loss=(0.5, 0.5), loss_seed=seed, dated=True)
     assert sum(res.rejects.get(k, 0) for k in ("jump", "speed", "innovation")) == 0  # every fix is true
     assert res.relocations == 0
