@@ -374,8 +374,12 @@ def markdown(rows: list[dict[str, Any]], timing: Timing, command: str, load: tup
         f"last {timing.window_s:g} s; the normal band is max(2 x nominal, nominal + 0.05 m) (nominal: the case "
         f"'nominal' unless a case names another, 3 x where a case says so). Times are "
         f"on the service's clock, relative to the fault start. Realtime runs on a shared 2-core machine: load "
-        f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); single runs, so a "
-        "case near its band can pass or fail from run to run. The chaos soak (a random sensor or link fault every "
+        f"average {load[0]} at the start and {load[1]} at the end (`cat /proc/loadavg`); "
+        + ("a case with a seed was repeated (`--repeat`), each run with its own impairment draws (`sim.seed`). "
+           if any(r.get("seed") is not None for r in rows) else
+           "single runs, so a case near its band can pass or fail from run to run (`--repeat N` repeats each "
+           "case on N impairment seeds). ")
+        + "The chaos soak (a random sensor or link fault every "
         "minute for two hours, lockstep): [chaos.md](chaos.md).",
         "",
         "| case | fault | crashed | neutral | neutral after [s] | recovered | recovery [s] | steady pos RMS [m] "
