@@ -34,9 +34,9 @@ class FailsafeConfig:
     gate_sigma: float = _f(4.0, "pose gate: a fix off the prediction by more than gate_sigma x sqrt(2) x noise "
                            "(+ the growth below) is an outlier", gt=0)
     max_accel_mps2: float = _f(0.1, "pose gate growth: the prediction may be off by max_accel x (dt + dt^2/2) "
-                               "after dt s without an accepted fix, once a fix since was rejected (the first "
-                               "fix after the last accepted one: the thrusters' acceleration, actuation.limits "
-                               "over the model's m11 / m22, if larger) [m/s^2]", gt=0)
+                               "after dt s without an accepted fix (for the first fix after the last accepted "
+                               "one the dt^2/2 term takes the thrusters' acceleration, actuation.limits over "
+                               "the model's m11 / m22, if larger) [m/s^2]", gt=0)
     max_yaw_accel_dps2: float = _f(60.0, "pose gate growth for yaw, as max_accel_mps2 [deg/s^2]", gt=0)
     relocation_s: float = _f(1.0, "rejected fixes that agree with each other for this long are a relocation "
                              "(accepted, logged, the controller re-anchored) [s]", gt=0)

@@ -4,12 +4,13 @@
 with the prediction of an alpha-beta tracker of the accepted fixes (last accepted + velocity x dt,
 dt on the vehicle's clock, the velocity extrapolated ``HORIZON_S`` at most). Its allowance is
 ``gate_sigma`` x sqrt(2) x the fix noise (``failsafe.position_noise_m`` / ``yaw_noise_deg``) plus
-what an acceleration a can add in dt: a x (dt + dt^2/2). a is ``reach`` (the position gate: what
-the thrusters can give the vehicle, ``actuation.limits`` over the model's inertia) for the first
-fix after the last accepted one, however long the gap (fixes lost on the link, a hold meanwhile:
-nothing says the vehicle kept to the prediction, and it can have gone as far as its thrust takes
-it), and ``max_accel_mps2`` (``max_yaw_accel_dps2``) once a fix since was rejected: fixes that
-arrive and disagree are evidence, and the allowance grows no faster than that.
+the growth after dt: accel x dt (the tracker's velocity) + a x dt^2/2 (an acceleration off the
+prediction), accel = ``max_accel_mps2`` (``max_yaw_accel_dps2``). a is ``reach`` (the position
+gate: what the thrusters can give the vehicle, ``actuation.limits`` over the model's inertia) for
+the first fix after the last accepted one, however long the gap (fixes lost on the link, a hold
+meanwhile: nothing says the vehicle kept to the prediction, and it can have gone as far as its
+thrust takes it; between two fixes in a row dt^2/2 keeps that small), and accel once a fix since
+was rejected: fixes that arrive and disagree are evidence, and the allowance grows no faster.
 :class:`GyroHeading` (``failsafe.yaw_gyro``) judges each yaw against the
 heading the rate gyro integrated since the last accepted one.
 
@@ -93,11 +94,11 @@ class Gate:
 
     def allowance(self, dt: float, reach: bool = False) -> float:
         """The allowance after dt [s] (back in time: an out-of-order fix against the track predicted
-        back); ``reach``: with the vehicle's own acceleration while no fix since the last accepted
-        one was rejected (module docstring)."""
+        back); ``reach``: the dt^2/2 term with the vehicle's own acceleration while no fix since the
+        last accepted one was rejected (module docstring)."""
         dt = abs(dt)
         a = self.reach if reach and self.rejected_since is None else self.accel
-        return self.base + a * (dt + 0.5 * dt * dt)
+        return self.base + self.accel * dt + a * 0.5 * dt * dt
 
     def _diff(self, z: list[float], p: list[float]) -> list[float]:
         d = [a - b for a, b in zip(z, p)]

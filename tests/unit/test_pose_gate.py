@@ -133,14 +133,14 @@ def test_the_first_fix_after_lost_ones_is_judged_on_what_the_thrusters_can_do():
     """loss50's false rejects (measured: a fix 0.33 m off after 0.3 s without one, a gate of 0.32 m;
     coasting on a wrong prediction followed, then a relocation by the tracker's own error): fixes
     lost on the link say nothing about where the vehicle went, so the first one after the gap is
-    judged on the thrust's acceleration (60 N / 25.8 kg here), a jump between two fixes in a row still
-    on the noise; once a fix was rejected the growth is max_accel_mps2's again."""
+    judged on the thrust's acceleration (60 N / 25.8 kg here: a dt^2/2 x 2.33 m/s^2 term), a jump between
+    two fixes in a row still on the noise; once a fix was rejected the growth is max_accel_mps2's again."""
     d = local_decoder()
     f = Feed.tracking(d)
     assert f.fix(dy=0.33, dt_ms=300) is not None and d.rejects == {}  # 0.3 s of lost fixes, then 0.33 m off
-    assert d.pos_gate.allowance(0.3, reach=True) == pytest.approx(0.283 + 60 / 25.8 * 0.345, abs=1e-3)
+    assert d.pos_gate.allowance(0.3, reach=True) == pytest.approx(0.283 + 0.1 * 0.3 + 60 / 25.8 * 0.045, abs=1e-3)
     f = Feed.tracking(local_decoder())
-    assert f.fix(dy=0.6) is None  # 0.6 m off the fix 0.1 s before: more than the thrust can do (0.53 m)
+    assert f.fix(dy=0.33) is None  # 0.33 m off the fix 0.1 s before: beyond noise and thrust (0.305 m)
     g = f.dec.pos_gate
     assert g.rejected_since is not None and g.allowance(2.0, reach=True) == pytest.approx(g.allowance(2.0))
     assert f.fix(dy=0.6, dt_ms=1000) is None  # (a gap after a reject: the configured growth, 0.1 m/s^2)
@@ -340,13 +340,12 @@ def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding()
 def test_mission_under_50_percent_loss_both_ways_keeps_its_fixes_and_its_mission(seed):
     """The fault matrix's loss50 through the service's pose path, deterministic: half the plant's
     frames and half the setpoints lost (a lost setpoint leaves the plant on the one before, as
-    ArduSub). Steady true RMS (45-60 s) of these loss draws, measured: before, 1.906 / 0.657 m for
-    seeds 105 / 122 (71 / 16 true fixes rejected after bursts of lost ones, 4 / 1 relocations by the
-    gate's own prediction error); with the first fix after lost ones judged on the thrust, 0.222 /
-    0.258 m (after a gap the current estimate's observer caught up past the fix, its kicks learnt as a
-    current of up to 1 m/s); with that bounded and the current's time_s normalisation, 0.128 / 0.216 /
-    0.446 m for 105 / 122 / 164 (the fix after a gap stepped the integral over the whole gap); now
-    0.060 / 0.077 / 0.089 m (no loss: 0.036; 100 draws: median 0.075, at most 0.143)."""
+    ArduSub). Steady true RMS (45-60 s) of these loss draws, measured: with the gate judging the first
+    fix after lost ones on max_accel_mps2, 1.906 / 0.657 m for seeds 105 / 122 (71 / 16 true fixes
+    rejected, 4 / 1 relocations by the gate's own prediction error); with that fixed but the current
+    estimate's catch-up and integral step over a gap unbounded, 0.201 / 0.249 / 0.547 m for 105 / 122 /
+    164 (the kicks after a gap learnt as a current of up to 1 m/s); now 0.060 / 0.077 / 0.089 m (no
+    loss: 0.036; 100 draws: median 0.075, at most 0.143)."""
     res = fly(mission_config(), 60.0, loss=(0.5, 0.5), loss_seed=seed, dated=True)
     assert sum(res.rejects.get(k, 0) for k in ("jump", "speed", "innovation")) == 0  # every fix is true
     assert res.relocations == 0
