@@ -142,7 +142,9 @@ class StreamSet:
             faults, queue = s.faults, s.queue
             while s.interval_steps is not None and s.next_sample <= n:
                 send, p = s.next_sample + s.latency_steps, s.sample(x, s.noise)
-                if faults is None or not faults.held_up(s.next_sample, send, p):
+                if faults is None and send <= n and not queue:  # due now, nothing queued before it: sent at once
+                    out.append(s.encode(p, n))
+                elif faults is None or not faults.held_up(s.next_sample, send, p):
                     if faults is not None:
                         send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
                     queue.append((send, p))
@@ -223,30 +225,30 @@ class SensorModel:
         return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
                 vn + vel_std * n2, ve + vel_std * n3)
 
-    def position_xy(self, x: np.ndarray, noise: Noise) -> tuple[float, float, float, float]:
+    def position_xy(self, x: np.ndarray, noise: Noise, draws: int = 4) -> tuple[float, float, float, float]:
         """:meth:`position` without the velocity (nan; its draws are taken): the offline pose."""
-        n0, n1, _, _ = noise.take(4)
+        n0, n1 = noise.take(draws)[:2]
         pos_std = self.pos_std
         return ((float(x[0]) + self._b0) + pos_std * n0, (float(x[1]) + self._b1) + pos_std * n1,
                 math.nan, math.nan)
 
-    def heading(self, x: np.ndarray, noise: Noise) -> float:
-        """Compass heading, wrapped to (-pi, pi] [rad]."""
-        return wrap_float((float(x[2]) + self.yaw_bias) + self.yaw_std * noise.take(1)[0])
+    def heading(self, x: np.ndarray, noise: Noise, draw: float | None = None) -> float:
+        """Compass heading, wrapped to (-pi, pi] [rad] (``draw``: its noise draw, taken already)."""
+        n = noise.take(1)[0] if draw is None else draw
+        return wrap_float((float(x[2]) + self.yaw_bias) + self.yaw_std * n)
 
     def global_position(self, x: np.ndarray, noise: Noise) -> tuple:
         """GLOBAL_POSITION_INT: (north, east, vn, ve, heading)."""
         return (*self.position(x, noise), self.heading(x, noise))
 
     def global_position_xy(self, x: np.ndarray, noise: Noise) -> tuple:
-        """:meth:`global_position` as the offline pose uses it (no velocity, heading nan)."""
-        p = self.position_xy(x, noise)
-        noise.take(1)
-        return (*p, math.nan)
+        """:meth:`global_position` as the offline pose uses it (no velocity, heading nan; the 5 draws taken)."""
+        return (*self.position_xy(x, noise, 5), math.nan)
 
     def attitude(self, x: np.ndarray, noise: Noise) -> tuple[float, float]:
         """ATTITUDE: (yaw, yaw rate)."""
-        return self.heading(x, noise), float(x[5]) + self.rate_std * noise.take(1)[0]
+        n0, n1 = noise.take(2)
+        return self.heading(x, noise, n0), float(x[5]) + self.rate_std * n1
 
     def depth(self, x: np.ndarray, noise: Noise) -> tuple[float]:
         """The depth sensor (4-DOF state): (depth [m, down],)."""
@@ -400,11 +402,8 @@ class PoseSampler:
         self._arrive()
 
     def _arrive(self) -> None:  # :attr:`arrived` at the current step
-        if self._faulted:
-            t = self.n * self.h
-            self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived))
-        else:
-            self.arrived = (self.n * self.h,) * 2
+        t, was = self.n * self.h, self.arrived
+        self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(was)) if self._faulted else (t, t)
 
     def _silent(self, k: int) -> bool:
         """Stream k (0 position, 1 yaw) sends nothing usable now: a dropout or non-finite fault."""
@@ -417,7 +416,7 @@ class PoseSampler:
         while self.n < target:
             due = self._due
             nxt = target if due is None or due <= self.n else min(target, due)
-            vehicle.step((nxt - self.n) * self.h, tau)
+            vehicle.steps(nxt - self.n, tau)
             self.n = nxt
             self.poll(vehicle.x)
 

@@ -26,11 +26,9 @@ blends into nu_hat before the law (``observer.velocity_source``; :meth:`Tracking
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,6 +38,7 @@ from auvftc.service.core.delay import PoseDelayLine, model_predictor
 from auvftc.service.core.frames import ZERO3, Vec3, wrap_float
 from auvftc.service.core.hold import HeadingHold
 from auvftc.service.core.interfaces import Controller, LawSections, Pilot, PilotSections
+from auvftc.service.core.record import TickBrief, TickOutput
 from auvftc.service.core.thrusters import actuator
 from auvftc.service.core.trajectory import Reference, make_reference
 
@@ -52,41 +51,6 @@ NEUTRAL_STICK = {3: (0.0, 0.0, 0.0), 4: (0.0, 0.0, 0.0, 500.0)}  # MANUAL_CONTRO
 RAMP_PEAK = 1.875  # the largest slope of the quintic ramp 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]
 
 
-@dataclass
-class TickOutput:
-    """Everything one tick did, for the actuator, the failsafe and the recorder. (Not frozen: a
-    frozen dataclass's __init__ sets its 26 fields through object.__setattr__, 4x the cost, and
-    every tick makes one; nothing changes a tick's record after it is made.)"""
-
-    t: float
-    eta: np.ndarray
-    eta_d: np.ndarray
-    eta_d_dot: np.ndarray
-    e: np.ndarray  # [x - x_d, y - y_d, wrap(psi - psi_d)] (dof 4: z - z_d appended; every vector has 4 entries)
-    eta_hat: np.ndarray
-    nu_hat: np.ndarray
-    alpha1: np.ndarray
-    x2c: np.ndarray
-    x2c_dot: np.ndarray
-    xi1: np.ndarray
-    xi2: np.ndarray
-    z1: np.ndarray
-    z2: np.ndarray
-    tau_cmd: np.ndarray
-    tau: np.ndarray
-    saturated: bool
-    theta_norm: float
-    hold: bool
-    finite: bool
-    controller: str
-    stick: np.ndarray | None = None  # the MANUAL_CONTROL (x, y, r) that produces tau (stick mode)
-    e_true: np.ndarray | None = None  # the vehicle's true tracking error, where the caller knows the truth
-    velocity: str = "observer"  # the nu the law used: observer (nu_hat), vehicle (the report) or blend (not
-    # recorded per tick: the loop logs its changes on /log, the run stats count the ticks)
-    current: tuple[float, ...] | None = None  # the estimated current (north, east, uncertainty) [m/s]
-    # (controller.current; None: off), dof 4 with its vertical component + (down [m/s], force, uncertainty [N])
-
-
 def make_controller(cfg: LawSections, kind: str | None = None) -> Controller:
     return CONTROLLERS[kind or cfg.controller.kind](cfg)
 
@@ -95,11 +59,14 @@ class TrackingPilot(Pilot):
     """Owns the reference, the controller (with its observer) and the saturation: the tracking
     :class:`~auvftc.service.core.interfaces.Pilot`."""
 
-    def __init__(self, cfg: PilotSections, kind: str | None = None, *, stick: bool = False):
+    def __init__(self, cfg: PilotSections, kind: str | None = None, *, stick: bool = False, record: bool = True):
         """``stick``: the actuator is a MANUAL_CONTROL stick turned into force by the
         ``actuation`` map (integer -1000..1000); each tick solves for the stick and the observer
-        and anti-windup see the wrench that stick really produces, not the request."""
+        and anti-windup see the wrench that stick really produces, not the request. ``record``
+        False: each tick returns a :class:`TickBrief` (the offline loop without a log), not the
+        full :class:`TickOutput`."""
         self.cfg = cfg
+        self.record = record
         self.ctrl = make_controller(cfg, kind)
         self.dt = 1.0 / cfg.controller.rate_hz
         self.dof = cfg.dof
@@ -112,6 +79,7 @@ class TrackingPilot(Pilot):
         self.reference: Reference | None = None
         self.t0: float | None = None
         self.offset = np.zeros(3)  # added to the reference by relocations (the mission frame moved)
+        self._shifted = False  # offset's x or y is nonzero
         self._held = False
         self._sent: Vec3 = ZERO3  # the wrench the last tracking tick sent (X, Y, N)
         fs = cfg.failsafe
@@ -119,6 +87,7 @@ class TrackingPilot(Pilot):
         self._rejoin_max_m = fs.rejoin_max_m
         self._rejoin_max_s = fs.rejoin_max_s
         self._rejoin: tuple[float, np.ndarray, np.ndarray] | None = None  # (start, durations, offsets) per axis
+        self._rejoin_end = 0.0  # when the longest of its axes ends
         obs = cfg.observer
         self._vsource, self._vblend = obs.velocity_source, obs.velocity_blend
         self._vused = "observer"  # this tick's
@@ -150,6 +119,7 @@ class TrackingPilot(Pilot):
         ramp (:meth:`_start_rejoin`), learning paused while it runs."""
         self.t0 = t
         self.offset = np.zeros(3)
+        self._shifted = False
         self._rejoin = None
         self.reference = make_reference(self.cfg.trajectory, eta, self.dof)
         if self.cfg.controller.start_ramp:  # a far start joins the mission as a resume does
@@ -173,6 +143,7 @@ class TrackingPilot(Pilot):
         obs.eta_hat = obs.eta_hat + step  # eta_hat's yaw stays continuous
         if shift:
             self.offset = self.offset + np.array([step[0], step[1], 0.0])
+            self._shifted = bool(self.offset[0] or self.offset[1])
         if self.delay is not None:  # the stored states are in the old frame; the last wrench is still in effect
             self.delay.reset(self.delay.ticks[-1].tau if self.delay.ticks else ZERO3)
         if self.ctrl.current is not None:  # its own observer is in the old frame too: restarted, V_hat kept
@@ -210,7 +181,7 @@ class TrackingPilot(Pilot):
         """The reference at t: the mission's (moved by relocations), and with ``rejoin`` the
         rejoin ramp after a resume added."""
         ref = self.reference.sample(t - self.t0)
-        if self.offset[0] or self.offset[1]:
+        if self._shifted:
             off = self.offset if self.dof == 3 else np.append(self.offset, 0.0)  # (no relocation moves the depth)
             ref = ref._replace(eta=ref.eta + off)
         if rejoin and self._rejoin is not None:
@@ -247,6 +218,7 @@ class TrackingPilot(Pilot):
                 off[axes], duration[axes] = e[axes], min(RAMP_PEAK * size / limit, self._rejoin_max_s)
         if off.any():
             self._rejoin = (t, duration, off)
+            self._rejoin_end = t + duration.max()
 
     def _use_velocity(self, psi: float, velocity: tuple[float, float, float] | None) -> None:
         """``observer.velocity_source``: vehicle = nu_hat := the report (NED vn, ve rotated by psi
@@ -289,7 +261,7 @@ class TrackingPilot(Pilot):
         self._vused = "observer"
         if not self.started:
             self.start(t, eta)
-        if self._rejoin is not None and t >= self._rejoin[0] + self._rejoin[1].max():
+        if self._rejoin is not None and t >= self._rejoin_end:
             self._rejoin = None
         finite = all(map(math.isfinite, el))
         cur = self.ctrl.current
@@ -386,10 +358,12 @@ class TrackingPilot(Pilot):
                 obs.eh, obs.nh = nxt
         if plan.now is not None:  # the record is of now: the pose and the reference at t, not at t + lead
             ref = self._reference(t, rejoin=False)
+            if not self.record:
+                return out._replace(eta_d=ref.eta)
             now = plan.now if depth is None else np.append(plan.now, depth)
             e = now - ref.eta
             e[2] = wrap_float(float(e[2]))
-            out = dataclasses.replace(out, eta=now, eta_d=ref.eta, eta_d_dot=ref.eta_dot, e=e)
+            out.eta, out.eta_d, out.eta_d_dot, out.e = now, ref.eta, ref.eta_dot, e  # (this tick's own record)
         return out
 
     def _predicted(self) -> np.ndarray:
@@ -446,10 +420,17 @@ class TrackingPilot(Pilot):
 
     def _output(self, t, eta, eta_l, ref, terms, tau, hold: bool, finite: bool, saturated: bool = False,
                 stick: np.ndarray | None = None) -> TickOutput:
-        """The tick's record; ``tau`` None: neutral output. Every 3-vector (4-DOF: 4-vector) is its own array."""
+        """The tick's record; ``tau`` None: neutral output. Every 3-vector (4-DOF: 4-vector) is its own array
+        (``record`` False: the :class:`TickBrief` of the same values)."""
         c = self.ctrl
         obs = c.observer
         a = np.array
+        if not self.record:
+            zero = ZERO3 if self.dof == 3 else (0.0, 0.0, 0.0, 0.0)
+            return TickBrief(t, ref.eta, terms.tau_cmd if terms else zero, zero if tau is None else tau,
+                             obs.nh if c.heave is None else (*obs.nh, c.heave.wh), saturated, hold, finite,
+                             stick if stick is not None or self.actuator is None else a(NEUTRAL_STICK[self.dof]),
+                             None if c.current is None else c.current.report())
         if self.dof == 3:
             x, y, psi = eta_l
             xd, yd, psid = ref.eta.tolist()
