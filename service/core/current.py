@@ -90,6 +90,7 @@ class CurrentEstimator:
         self._accel = model.accel_function()
         self.model = model
         self.gains = ObserverGains(vec3(o.K1), vec3(o.K2))
+        self._k1 = max(o.K1[0], o.K1[1])  # (the catch-up's bound, :meth:`update`)
         self.substeps = cfg.controller.substeps
         self.eh: Vec3 | None = None  # its observer's state (None: starts at the next update)
         self.nh: Vec3 = ZERO3
@@ -97,6 +98,7 @@ class CurrentEstimator:
         pos = rates.LOCAL_POSITION_NED if cfg.link.position_source == "local" else rates.GLOBAL_POSITION_INT
         K1, K2 = vec3(o.K1), vec3(o.K2)
         self.K1, self.K2 = K1[:2], K2[:2]  # the normalisation's (surge/north, sway/east)
+        self._interval = 1.0 / pos if pos > 0 else 1.0  # the position stream's [s] (:meth:`_fix`)
         axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
         self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
         self.share = cc.dead_zone_share
@@ -178,8 +180,10 @@ class CurrentEstimator:
             self._last_xy = xy
             self._fix(first, learn, c, s, nh)
         # the position corrects its observer at a new fix only, weighted by the ticks since the last
-        # one (a held fix pulling it back every tick would leave it behind along the track)
-        w = round(self._held / dt) + 1 if fresh else 0
+        # one (a held fix pulling it back every tick would leave it behind along the track), up to
+        # K1 dt w = 1: after a longer gap (lost fixes) more overshoots the fix, and the kicks to nu
+        # were learnt as a current (fault matrix loss50: a phantom of 1 m/s)
+        w = min(round(self._held / dt) + 1, max(1, int(1.0 / (dt * self._k1)))) if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
         m_tau = self.model.solve_M(*tau_applied)
         h = dt / self.substeps
@@ -196,7 +200,9 @@ class CurrentEstimator:
     def _fix(self, eta_tilde: Vec3, learn: bool, c: float, s: float, nu: Vec3) -> None:
         """A new fix with this innovation (heading cos, sin c, s; its observer's velocity ``nu``): the
         average and, ``learn``, the integral of the average."""
-        h, self._since = self._since, 0.0
+        # (at most the stream's interval: lost fixes are no evidence, and the one after them stepping the
+        # integral over the whole gap learnt the observer's dead reckoning as a current, loss50: 0.4 m)
+        h, self._since = min(self._since, self._interval), 0.0
         en, ee = eta_tilde[0], eta_tilde[1]
         a = min(h / self.tf, 1.0)
         an, ae = self._avg
