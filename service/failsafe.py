@@ -81,6 +81,10 @@ class Decision(NamedTuple):
     heading: bool = False  # a hold that keeps the heading (failsafe.hold_heading), not neutral
 
 
+# tracking on, every condition clear (what update() would make of it, made once)
+STILL_TRACKING = Decision(TRACKING, True, True, False, ())
+
+
 def late_fix(age_ns: int, late_ns: int, yaw_ok: bool, timeout_ns: int, coast_ns: int) -> tuple[bool, bool]:
     """A tracking tick whose newest position fix is ``age_ns`` old (late after ``late_ns``):
     (coast on the observer's prediction, the pose's age is the yaw's). A position dropout with
@@ -148,6 +152,8 @@ class Failsafe:
         """Advance the state machine by one tick."""
         reasons = self.conditions(inp)
         old = self.state
+        if old == TRACKING and not reasons:  # the usual tick: nothing to decide
+            return STILL_TRACKING
         if self.since_ns is None:
             self.since_ns = inp.t_ns
         new = self._next(old, reasons, inp.t_ns)

@@ -132,11 +132,14 @@ class CurrentEstimator:
 
     def accel(self, c: float, s: float, nu: Vec3) -> Vec3:
         """f_c = f0(nu - J^T V_hat) - f0(nu): what the current adds to the model's acceleration."""
-        if self.v == (0.0, 0.0):
+        vn, ve = self.v
+        if vn == 0.0 and ve == 0.0:
             return ZERO3
-        a = self._accel(*self.relative(c, s, nu), 0.0, 0.0, 0.0)
-        b = self._accel(nu[0], nu[1], nu[2], 0.0, 0.0, 0.0)
-        return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+        u, v, r = nu  # (relative(), inlined: twice a control tick)
+        f = self._accel
+        ax, ay, an = f(u - (c * vn + s * ve), v - (-s * vn + c * ve), r, 0.0, 0.0, 0.0)
+        bx, by, bn = f(u, v, r, 0.0, 0.0, 0.0)
+        return ax - bx, ay - by, an - bn
 
     # ------------------------------------------------------------------ the estimate
     def learning(self, tau_cmd: Vec3, tau_applied: Vec3) -> bool:
@@ -172,7 +175,8 @@ class CurrentEstimator:
         self._since += dt
         xy = (eta[0], eta[1]) if self.fix is False else self.fix
         fresh = xy is not None and xy != self._last_xy
-        first = innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
+        meas = eta if xy is None else (xy[0], xy[1], eta[2])
+        first = innovation(meas, eh)
         c, s = math.cos(eta[2]), math.sin(eta[2])
         if fresh:
             self._last_xy = xy
@@ -183,9 +187,11 @@ class CurrentEstimator:
         self._held = 0.0 if fresh else self._held + dt
         m_tau = self.model.solve_M(*tau_applied)
         h = dt / self.substeps
+        vn, ve = self.v
+        jn, je, f0 = c * vn + s * ve, -s * vn + c * ve, self._accel  # J^T V_hat: the same every sub-step
         for k in range(self.substeps):
-            ex, ey, epsi = first if k == 0 else innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
-            f = self._accel(*self.relative(c, s, nh), 0.0, 0.0, 0.0)
+            ex, ey, epsi = first if k == 0 else innovation(meas, eh)
+            f = f0(nh[0] - jn, nh[1] - je, nh[2], 0.0, 0.0, 0.0)  # f0(nu_c - J^T V_hat)
             eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
         if all(map(math.isfinite, (*eh, *nh))):
             self.eh, self.nh = eh, nh

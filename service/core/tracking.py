@@ -256,11 +256,10 @@ class TrackingPilot(Pilot):
         ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
         compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
         [rad/s]), None: none fresh."""
-        eta = np.array(eta, dtype=float)
-        el = eta.tolist()
+        el = eta.tolist() if isinstance(eta, np.ndarray) else [float(v) for v in eta]  # (an array below if needed)
         self._vused = "observer"
         if not self.started:
-            self.start(t, eta)
+            self.start(t, np.array(el))
         if self._rejoin is not None and t >= self._rejoin_end:
             self._rejoin = None
         finite = all(map(math.isfinite, el))
@@ -269,8 +268,9 @@ class TrackingPilot(Pilot):
             fresh = taken is None or t - taken[0] <= self.dt
             cur.fix = (el[0], el[1]) if finite and measured and fresh and not coast else None
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
-            return self._compensated(t, eta, el, taken if taken is not None and self._dated else (t, t), coast,
+            return self._compensated(t, el, taken if taken is not None and self._dated else (t, t), coast,
                                      coast_yaw, velocity)
+        eta = np.array(el)
         ref = self._reference(t)
         if hold or not finite:
             self._held = True
@@ -327,12 +327,13 @@ class TrackingPilot(Pilot):
         return self._output(t, eta, eta.tolist(), rec, None, tau, hold=True, finite=True, saturated=saturated,
                             stick=stick)
 
-    def _compensated(self, t: float, eta: np.ndarray, el: list[float], taken: tuple[float, float], coast: bool,
+    def _compensated(self, t: float, el: list[float], taken: tuple[float, float], coast: bool,
                      coast_yaw: bool, velocity: tuple[float, float, float] | None = None) -> TickOutput:
         """A tracking tick through the delay line: the observer replayed over the samples that
         arrived late, the law on the state predicted to when the setpoint takes effect (``el``: eta
         as floats)."""
         if self._held:
+            eta = np.array(el)
             self._start_rejoin(t, eta)
             self.ctrl.resume(eta, self._reference(t))
             self._held = False
