@@ -408,7 +408,7 @@ class PaperController:
         applied = robust.applied(law.tau, tau_a) if robust is not None and self.adapt else None
         cur = self.current
         if cur is not None:  # the current's integral of the innovation, at this tick's (current.py)
-            cur.update(dt, eta_l, nh, tau_a, cur.learning(law.tau, tau_a))
+            cur.update(dt, eta_l, nh, tau_a, cur.learning(law.tau, tau_a), m_tau)
         for k in range(self.substeps):
             if k:
                 law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)

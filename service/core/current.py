@@ -158,8 +158,10 @@ class CurrentEstimator:
         if self.vertical is not None:
             self.vertical.restart()
 
-    def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool) -> None:
-        """Once a control tick (dt) with the measured eta and the wrench applied over it: its observer
+    def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool,
+               m_tau: Vec3 | None = None) -> None:
+        """Once a control tick (dt) with the measured eta and the wrench applied over it (``m_tau``:
+        M^-1 tau_applied, when the caller has it): its observer
         advanced (``substeps`` Euler steps; started at eta and the controller's nu_hat); on a new
         position fix (the measured x, y changed: between fixes the held one lags the prediction by
         the distance travelled, an along-track bias) one step of the averaged innovation and,
@@ -185,7 +187,8 @@ class CurrentEstimator:
         # one (a held fix pulling it back every tick would leave it behind along the track)
         w = round(self._held / dt) + 1 if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
-        m_tau = self.model.solve_M(*tau_applied)
+        if m_tau is None:
+            m_tau = self.model.solve_M(*tau_applied)
         h = dt / self.substeps
         vn, ve = self.v
         jn, je, f0 = c * vn + s * ve, -s * vn + c * ve, self._accel  # J^T V_hat: the same every sub-step
