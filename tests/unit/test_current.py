@@ -101,6 +101,26 @@ def test_time_s_is_the_same_convergence_on_every_vehicle(r):
     assert fa[9] > 0.1 and fa[9] > 1.5 * fb[9], (fa[9], fb[9])
 
 
+def test_the_wrench_passed_solved_is_the_same_estimate():
+    """The controller hands update() the M^-1 tau_applied it has just made (``m_tau``): the estimate,
+    its observer and its uncertainty are the ones update() makes from tau_applied itself, bit for bit,
+    through fixes, learning and a pause."""
+    cfg = config.replace(config.load(SCENARIOS / "vehicle_realistic.yaml"), **{"controller.current.dead_zone": 0.0})
+    model = VesselModel.from_config(cfg.model)
+    own, given = current.CurrentEstimator(cfg, model), current.CurrentEstimator(cfg, model)
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        eta = (0.01 * k + 0.02 * rng.standard_normal(), 0.3 * math.sin(0.01 * k), 0.2 + 0.001 * k)
+        nu, tau = (0.5, 0.05 * rng.standard_normal(), 0.01), tuple(rng.uniform(-20.0, 20.0, 3))
+        for est in (own, given):
+            est.paused = 200 <= k < 220
+            est.fix = (eta[0], eta[1]) if k % 5 == 0 else None
+        own.update(0.02, eta, nu, tau, True)
+        given.update(0.02, eta, nu, tau, True, model.solve_M(*tau))
+    assert math.hypot(*own.v) > 0.0
+    assert (own.v, own.eh, own.nh, own.report()) == (given.v, given.eh, given.nh, given.report())
+
+
 def test_the_estimate_follows_a_turning_current():
     """current_turning's first 150 s (the direction turns 0.15 deg/s): from 30 s on the estimate stays
     within 0.03 m/s and 10 deg of the plant's current at every tick."""
