@@ -256,7 +256,8 @@ class TrackingPilot(Pilot):
         ``taken``: the instants [s, t's clock] the position and the yaw were taken (delay
         compensation; None: as fresh). ``velocity``: the vehicle's report (vn, ve [m/s, NED], r
         [rad/s]), None: none fresh."""
-        el = eta.tolist() if isinstance(eta, np.ndarray) else [float(v) for v in eta]  # (an array below if needed)
+        # eta's floats (an array below where one is needed)
+        el = np.asarray(eta, dtype=float).tolist() if isinstance(eta, np.ndarray) else [float(v) for v in eta]
         self._vused = "observer"
         if not self.started:
             self.start(t, np.array(el))
