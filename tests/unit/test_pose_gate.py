@@ -118,7 +118,8 @@ def test_consistent_fixes_at_a_new_place_are_a_relocation_after_the_rule():
 
 
 def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_step():
-    d = local_decoder()
+    # thrusters too weak to reach the new place (1 N: 0.04 m/s^2): the gap allows max_accel_mps2's growth alone
+    d = local_decoder(**{"actuation.limits": (1.0, 1.0, 1.0)})
     f = Feed.tracking(d)
     f.ms += 3000  # 3 s without a fix; then the vehicle is 4 m east of where the tracker predicts
     out = [f.fix(dy=4.0) for _ in range(12)]
@@ -126,6 +127,23 @@ def test_fixes_that_agree_after_a_silence_are_reacquired_without_a_relocation_st
     p = next(q for q in out if q is not None)
     assert p.epoch == 0 and p.jump == (0.0, 0.0, 0.0) and d.relocations == 0  # no frame step
     assert p.y == pytest.approx(4.0) and any(n.kind == "pose_reacquired" for n in d.notes)
+
+
+def test_the_first_fix_after_lost_ones_is_judged_on_what_the_thrusters_can_do():
+    """loss50's false rejects (measured: a fix 0.33 m off after 0.3 s without one, a gate of 0.32 m;
+    coasting on a wrong prediction followed, then a relocation by the tracker's own error): fixes
+    lost on the link say nothing about where the vehicle went, so the first one after the gap is
+    judged on the thrust's acceleration (60 N / 25.8 kg here: a dt^2/2 x 2.33 m/s^2 term), a jump between
+    two fixes in a row still on the noise; once a fix was rejected the growth is max_accel_mps2's again."""
+    d = local_decoder()
+    f = Feed.tracking(d)
+    assert f.fix(dy=0.33, dt_ms=300) is not None and d.rejects == {}  # 0.3 s of lost fixes, then 0.33 m off
+    assert d.pos_gate.allowance(0.3, reach=True) == pytest.approx(0.283 + 0.1 * 0.3 + 60 / 25.8 * 0.045, abs=1e-3)
+    f = Feed.tracking(local_decoder())
+    assert f.fix(dy=0.33) is None  # 0.33 m off the fix 0.1 s before: beyond noise and thrust (0.305 m)
+    g = f.dec.pos_gate
+    assert g.rejected_since is not None and g.allowance(2.0, reach=True) == pytest.approx(g.allowance(2.0))
+    assert f.fix(dy=0.6, dt_ms=1000) is None  # (a gap after a reject: the configured growth, 0.1 m/s^2)
 
 
 def test_yaw_jump_rejected_2pi_wrapped_and_persistent_offset_relocated():
@@ -316,6 +334,22 @@ def test_mission_position_dropout_with_the_yaw_alive_coasts_instead_of_holding()
     assert res.coast[res.window(T0, T0 + 2.0)].mean() > 0.8  # coasting from the first late fix on
     assert res.pos_err()[w].max() < 0.5
     assert np.degrees(np.abs(res.e_true[w, 2])).max() < 10.0
+
+
+@pytest.mark.parametrize("seed", [105, 122, 164])
+def test_mission_under_50_percent_loss_both_ways_keeps_its_fixes_and_its_mission(seed):
+    """The fault matrix's loss50 through the service's pose path, deterministic: half the plant's
+    frames and half the setpoints lost (a lost setpoint leaves the plant on the one before, as
+    ArduSub). Steady true RMS (45-60 s) of these loss draws, measured: with the gate judging the first
+    fix after lost ones on max_accel_mps2, 1.906 / 0.657 m for seeds 105 / 122 (71 / 16 true fixes
+    rejected, 4 / 1 relocations by the gate's own prediction error); with that fixed but the current
+    estimate's catch-up and integral step over a gap unbounded, 0.201 / 0.249 / 0.547 m for 105 / 122 /
+    164 (the kicks after a gap learnt as a current of up to 1 m/s); now 0.060 / 0.077 / 0.089 m (no
+    loss: 0.036; 100 draws: median 0.075, at most 0.143)."""
+    res = fly(mission_config(), 60.0, loss=(0.5, 0.5), loss_seed=seed, dated=True)
+    assert sum(res.rejects.get(k, 0) for k in ("jump", "speed", "innovation")) == 0  # every fix is true
+    assert res.relocations == 0
+    assert np.sqrt(np.mean(res.pos_err()[res.window(45.0, 60.0)] ** 2)) < 0.2
 
 
 def test_a_frozen_position_is_rejected_while_moving_and_never_relocates():
