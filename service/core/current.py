@@ -134,11 +134,14 @@ class CurrentEstimator:
 
     def accel(self, c: float, s: float, nu: Vec3) -> Vec3:
         """f_c = f0(nu - J^T V_hat) - f0(nu): what the current adds to the model's acceleration."""
-        if self.v == (0.0, 0.0):
+        vn, ve = self.v
+        if vn == 0.0 and ve == 0.0:
             return ZERO3
-        a = self._accel(*self.relative(c, s, nu), 0.0, 0.0, 0.0)
-        b = self._accel(nu[0], nu[1], nu[2], 0.0, 0.0, 0.0)
-        return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+        u, v, r = nu  # (relative(), inlined: twice a control tick)
+        f = self._accel
+        ax, ay, an = f(u - (c * vn + s * ve), v - (-s * vn + c * ve), r, 0.0, 0.0, 0.0)
+        bx, by, bn = f(u, v, r, 0.0, 0.0, 0.0)
+        return ax - bx, ay - by, an - bn
 
     # ------------------------------------------------------------------ the estimate
     def learning(self, tau_cmd: Vec3, tau_applied: Vec3) -> bool:
@@ -157,8 +160,10 @@ class CurrentEstimator:
         if self.vertical is not None:
             self.vertical.restart()
 
-    def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool) -> None:
-        """Once a control tick (dt) with the measured eta and the wrench applied over it: its observer
+    def update(self, dt: float, eta: Vec3, nu_hat: Vec3, tau_applied: Vec3, learn: bool,
+               m_tau: Vec3 | None = None) -> None:
+        """Once a control tick (dt) with the measured eta and the wrench applied over it (``m_tau``:
+        M^-1 tau_applied, when the caller has it): its observer
         advanced (``substeps`` Euler steps; started at eta and the controller's nu_hat); on a new
         position fix (the measured x, y changed: between fixes the held one lags the prediction by
         the distance travelled, an along-track bias) one step of the averaged innovation and,
@@ -174,7 +179,8 @@ class CurrentEstimator:
         self._since += dt
         xy = (eta[0], eta[1]) if self.fix is False else self.fix
         fresh = xy is not None and xy != self._last_xy
-        first = innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
+        meas = eta if xy is None else (xy[0], xy[1], eta[2])
+        first = innovation(meas, eh)
         c, s = math.cos(eta[2]), math.sin(eta[2])
         if fresh:
             self._last_xy = xy
@@ -185,11 +191,14 @@ class CurrentEstimator:
         # were learnt as a current (fault matrix loss50: a phantom of 1 m/s)
         w = min(round(self._held / dt) + 1, max(1, int(1.0 / (dt * self._k1)))) if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
-        m_tau = self.model.solve_M(*tau_applied)
+        if m_tau is None:
+            m_tau = self.model.solve_M(*tau_applied)
         h = dt / self.substeps
+        vn, ve = self.v
+        jn, je, f0 = c * vn + s * ve, -s * vn + c * ve, self._accel  # J^T V_hat: the same every sub-step
         for k in range(self.substeps):
-            ex, ey, epsi = first if k == 0 else innovation(eta if xy is None else (xy[0], xy[1], eta[2]), eh)
-            f = self._accel(*self.relative(c, s, nh), 0.0, 0.0, 0.0)
+            ex, ey, epsi = first if k == 0 else innovation(meas, eh)
+            f = f0(nh[0] - jn, nh[1] - je, nh[2], 0.0, 0.0, 0.0)  # f0(nu_c - J^T V_hat)
             eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
         if all(map(math.isfinite, (*eh, *nh))):
             self.eh, self.nh = eh, nh
