@@ -128,6 +128,19 @@ def rate_share(gamma: float, phi_max: float, k2: Vec3, fix_rates: Vec3, control_
     return tuple(out)  # type: ignore[return-value]
 
 
+def held_noise(sigma: float, fix_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """The frequency grid w [rad/s] up to the fix rate's Nyquist frequency and the spectrum
+    2 sigma^2 / f sinc^2 on it of white fix noise (sigma [m]) held over 1 / fix_rate (50 Hz if 0)."""
+    f = fix_rate if fix_rate > 0 else 50.0
+    w = np.linspace(1e-4, math.pi * f, 20000)
+    return w, 2.0 * sigma * sigma / f * np.sinc(w / (2.0 * math.pi * f)) ** 2
+
+
+def spectrum_rms(w: np.ndarray, y: np.ndarray) -> float:
+    """The RMS of a signal with the (one-sided, rad/s) spectrum y on the grid w (trapezoids)."""
+    return math.sqrt(float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(w))) / (2.0 * math.pi))
+
+
 @functools.lru_cache(maxsize=256)  # the same sensors and gains every run of a campaign worker
 def drive_floor(sigma: float, fix_rate: float, K1: float, K2: float, k1: float, k2: float, filter_s: float) -> float:
     """The 1-sigma of one axis of (32)'s drive nu2 averaged over ``filter_s`` (a first-order filter) when
@@ -137,8 +150,7 @@ def drive_floor(sigma: float, fix_rate: float, K1: float, K2: float, k1: float, 
     the held noise's spectrum 2 sigma^2 / f sinc^2, integrated numerically up to the Nyquist frequency."""
     if sigma <= 0.0 or filter_s <= 0.0:
         return 0.0
-    f = fix_rate if fix_rate > 0 else 50.0
-    w = np.linspace(1e-4, math.pi * f, 20000)
+    w, spec = held_noise(sigma, fix_rate)
     s = 1j * w
     # unknowns (eta_hat, nu_hat, x, u) against the noise n: eta_hat' = nu_hat + K1 (x + n - eta_hat),
     # nu_hat' = u + K2 (x + n - eta_hat), x'' = u, u = -z1 - k2 z2 + alpha1' with z1 = eta_hat, alpha1 = -k1 z1
@@ -151,8 +163,7 @@ def drive_floor(sigma: float, fix_rate: float, K1: float, K2: float, k1: float, 
     b[:, 0, 0], b[:, 1, 0], b[:, 3, 0] = K1, K2, -k1 * K1
     x = np.linalg.solve(a, b)[..., 0]
     gain = np.abs(x[:, 1] + k1 * x[:, 0]) ** 2 / (1.0 + (filter_s * w) ** 2)
-    y = 2.0 * sigma * sigma / f * np.sinc(w / (2.0 * math.pi * f)) ** 2 * gain
-    return math.sqrt(float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(w))) / (2.0 * math.pi))
+    return spectrum_rms(w, spec * gain)
 
 
 def sign_share(K1: Vec3, K2: Vec3, k1: Vec3) -> Vec3:

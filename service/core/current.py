@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from auvftc.service.core.adaptation import dead_zone
+from auvftc.service.core.adaptation import dead_zone, held_noise, spectrum_rms
 from auvftc.service.core.frames import ZERO3, Vec3, vec3
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import ObserverGains, innovation, observer_step
@@ -66,15 +66,11 @@ def innovation_floor(sigma: float, fix_rate: float, k1: float, k2: float, filter
     rate's Nyquist frequency."""
     if sigma <= 0.0:
         return 0.0
-    f = fix_rate if fix_rate > 0 else 50.0
-    w = np.linspace(1e-4, math.pi * f, 20000)
+    w, spec = held_noise(sigma, fix_rate)
     s = 1j * w
     inn = np.abs(s * s / (s * s + k1 * s + k2)) ** 2
     filt = 1.0 / (1.0 + (filter_s * w) ** 2)
-    spec = 2.0 * sigma * sigma / f * np.sinc(w / (2.0 * math.pi * f)) ** 2
-    y = spec * inn * filt
-    var = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(w))) / (2.0 * math.pi)
-    return math.sqrt(var)
+    return spectrum_rms(w, spec * inn * filt)
 
 
 class CurrentEstimator:
