@@ -35,6 +35,11 @@ class CurrentConfig:
         0.3, "share of the update kept inside the dead zone: a slow integral (time constant time_s / share) closes "
         "the error the dead zone would leave (in current units it is ~0.1 m/s on a lightly damped vessel); 0 = no "
         "update inside it", ge=0, le=1)
+    noise_wander_mps: float = _f(
+        0.02, "noise-aware estimation: the wander (1-sigma per axis) the position fixes' noise alone may leave in the "
+        "estimate [m/s]; on fixes noisier or sparser than that supports (failsafe.position_noise_m at the position "
+        "stream's rate, e.g. one 0.3 m acoustic fix a second) the integral's step is cut to keep it there; 0 = off",
+        ge=0, le=1)
     saturation: Literal["freeze", "off"] = _f(
         "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
         "off its command by more than 1 % of its limit; off = update regardless")

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -71,6 +72,38 @@ def innovation_floor(sigma: float, fix_rate: float, k1: float, k2: float, filter
     inn = np.abs(s * s / (s * s + k1 * s + k2)) ** 2
     filt = 1.0 / (1.0 + (filter_s * w) ** 2)
     return spectrum_rms(w, spec * inn * filt)
+
+
+@functools.lru_cache(maxsize=256)
+def fix_innovation_noise(sigma: float, ticks: int, weight: int, substeps: int, dt: float, k1: float, k2: float,
+                         filter_s: float) -> float:
+    """The 1-sigma of one axis of the averaged innovation as :meth:`CurrentEstimator.update` forms it
+    when white fix noise (sigma, a new fix every ``ticks`` control ticks) is all there is: the
+    discrete loop itself (per axis the observer's position and velocity errors, corrected once a fix
+    with ``weight`` over the fix tick's ``substeps`` Euler steps, free in between; the average's
+    step min(ticks dt / filter_s, 1) on the innovation before the correction), its steady covariance
+    by doubling. :func:`innovation_floor`'s continuous transfer is its limit for fixes much faster than
+    the observer; with one fix a second (weight x K1 dt ~ 1: the observer jumps to each fix) it is 7 x
+    too small."""
+    if sigma <= 0.0:
+        return 0.0
+    h = dt / substeps
+
+    def sub(w: float) -> np.ndarray:  # state (p, v, avg, z): p += h (v + K1 w (z - p)), v += h K2 w (z - p)
+        return np.array([[1 - h * k1 * w, h, 0, h * k1 * w], [-h * k2 * w, 1, 0, h * k2 * w],
+                         [0, 0, 1, 0], [0, 0, 0, 1]])
+
+    a = min(ticks * dt / filter_s, 1.0)
+    avg = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [-a, 0, 1 - a, a], [0, 0, 0, 1]], dtype=float)
+    step = np.linalg.matrix_power(sub(0.0), substeps * (ticks - 1)) @ np.linalg.matrix_power(sub(weight), substeps) @ avg
+    fresh = np.zeros((4, 4))  # a fix's noise: z replaced by a new draw, then the fix interval's loop
+    fresh[:3, :3] = np.eye(3)
+    q = np.zeros((4, 4))
+    q[3, 3] = sigma * sigma
+    A, P = step @ fresh, step @ q @ step.T  # P = sum_k A^k P0 A^kT, by doubling
+    for _ in range(40):
+        P, A = P + A @ P @ A.T, A @ A
+    return math.sqrt(max(float(P[2, 2]), 0.0))
 
 
 class CurrentEstimator:
@@ -112,11 +145,52 @@ class CurrentEstimator:
         self._last_xy: tuple[float, float] | None = None  # the last position fix's
         self._since = 0.0  # time since it [s] (the integral's step)
         self._held = 0.0  # time its observer ran on it held [s]
+        # its observer's state at the start of each recent tick, for a late fix (:meth:`_late`):
+        # [eta_c, nu_c, cos psi, sin psi, psi, M^-1 tau_applied, learn]
+        self._past: deque[list] = deque(maxlen=max(2, math.ceil(cfg.observer.history_s * cfg.controller.rate_hz)) + 1)
+        self.too_old = 0  # late fixes older than that history (not used)
         # the measured (x, y) of this tick as the tracking pilot tells it, None when there is none to
         # trust (coasting, a late or replayed fix: the controller's eta is then a prediction); False:
         # not told, the controller's eta is the measurement
         self.fix: tuple[float, float] | None | bool = False
+        self.fix_age = 0.0  # how long before this tick that fix was taken [s] (more than a tick: late)
         self.vertical: VerticalEstimate | None = None  # dof 4: the fourth component (its heave axis sets it)
+        self.rate = self._noise_rate(cc.noise_wander_mps, fs.position_noise_m, pos, cfg.controller.rate_hz)
+        if self.rate < 1.0:  # (the step cut: the time constant stretched, the fixed gain cut alike)
+            self.gain = self.gain * self.rate
+            if self.time is not None:
+                self.time = self.time / self.rate
+
+    def _noise_rate(self, wander: float, sigma: float, fix_rate: float, rate_hz: float) -> float:
+        """The share of the integral's step the fixes support: 1, or less where fix noise alone would make
+        V_hat wander by more than ``wander`` [m/s, 1-sigma per axis]. The estimate's error closes as a
+        first-order lag of time constant tau = T / (g rate) (g = ``dead_zone_share`` inside the dead
+        zone, where the noise is); driven by the averaged innovation's noise in current units, N sigma_a
+        (:func:`fix_innovation_noise`, N the normalisation at rest, correlated over ``filter_s``), it
+        wanders by N sigma_a sqrt(filter_s / (tau + filter_s)). One 0.3 m fix a second on the paper's
+        vessel: N sigma_a ~ 2 m/s, a rate of ~5e-4 (the fixes do not support an estimate); 10 Hz of
+        0.05 m: 0.034 m/s, rate 1."""
+        if wander <= 0.0 or sigma <= 0.0 or fix_rate <= 0.0:
+            return 1.0
+        dt = 1.0 / rate_hz
+        ticks = max(1, round(rate_hz / fix_rate))
+        k2 = self.K2
+        noise = 0.0
+        for i, (en, ee) in enumerate(((1.0, 0.0), (0.0, 1.0))):  # surge / sway at heading 0, at rest
+            n = self.normalised(1.0, 0.0, ZERO3, en, ee)
+            if n is None:
+                return 1.0
+            sa = fix_innovation_noise(sigma, ticks, min(ticks, self._cap(dt)), self.substeps, dt, self.K1[i], k2[i],
+                                      self.tf)
+            noise = max(noise, abs(n[i]) * sa)
+        q = (wander / noise) ** 2 if noise > 0.0 else 1.0
+        if q >= 1.0:
+            return 1.0
+        tau = self.tf * (1.0 / q - 1.0)  # the lag that keeps the wander at ``wander``
+        g = self.share if self.share > 0.0 else 1.0
+        big_n = abs(self.normalised(1.0, 0.0, ZERO3, 1.0, 0.0)[0])
+        t_c = self.time if self.time is not None else big_n / self.gain  # (a fixed gain: its time constant)
+        return min(1.0, t_c / (g * tau))
 
     @classmethod
     def from_config(cls, cfg: LawSections, model: VesselModel) -> CurrentEstimator | None:
@@ -171,13 +245,20 @@ class CurrentEstimator:
             self._resume, self.eh, self._avg = False, None, (0.0, 0.0)
         if self.eh is None:
             self.eh, self.nh = eta, nu_hat
-        eh, nh, gains = self.eh, self.nh, self.gains
+            self._past.clear()
         self._since += dt
         xy = (eta[0], eta[1]) if self.fix is False else self.fix
         fresh = xy is not None and xy != self._last_xy
         meas = eta if xy is None else (xy[0], xy[1], eta[2])
-        first = innovation(meas, eh)
         c, s = math.cos(eta[2]), math.sin(eta[2])
+        if m_tau is None:
+            m_tau = self.model.solve_M(*tau_applied)
+        self._past.append([self.eh, self.nh, c, s, eta[2], m_tau, learn])
+        if fresh and self.fix is not False and self.fix_age > dt * (1.0 + 1e-3):
+            fresh = False
+            self._late(dt, xy, eta, nu_hat)
+        eh, nh = self.eh, self.nh
+        first = innovation(meas, eh)
         if fresh:
             self._last_xy = xy
             self._fix(first, learn, c, s, nh)
@@ -185,22 +266,69 @@ class CurrentEstimator:
         # one (a held fix pulling it back every tick would leave it behind along the track), up to
         # K1 dt w = 1: after a longer gap (lost fixes) more overshoots the fix, and the kicks to nu
         # were learnt as a current (fault matrix loss50: a phantom of 1 m/s)
-        w = min(round(self._held / dt) + 1, max(1, int(1.0 / (dt * self._k1)))) if fresh else 0
+        w = min(round(self._held / dt) + 1, self._cap(dt)) if fresh else 0
         self._held = 0.0 if fresh else self._held + dt
-        if m_tau is None:
-            m_tau = self.model.solve_M(*tau_applied)
-        h = dt / self.substeps
-        vn, ve = self.v
-        jn, je, f0 = c * vn + s * ve, -s * vn + c * ve, self._accel  # J^T V_hat: the same every sub-step
-        for k in range(self.substeps):
-            ex, ey, epsi = first if k == 0 else innovation(meas, eh)
-            f = f0(nh[0] - jn, nh[1] - je, nh[2], 0.0, 0.0, 0.0)  # f0(nu_c - J^T V_hat)
-            eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
+        eh, nh = self._advance(dt, eh, nh, meas, first, c, s, m_tau, w)
         if all(map(math.isfinite, (*eh, *nh))):
             self.eh, self.nh = eh, nh
         else:
             self.eh = None
         self._stats(dt)
+
+    def _cap(self, dt: float) -> int:
+        """The largest correction weight of a fix: K1 dt w = 1 (:meth:`update`)."""
+        return max(1, int(1.0 / (dt * self._k1)))
+
+    def _advance(self, dt: float, eh: Vec3, nh: Vec3, meas: Vec3, first: Vec3, c: float, s: float, m_tau: Vec3,
+                 w: int) -> tuple[Vec3, Vec3]:
+        """Its observer over one tick (``substeps`` Euler steps) from (eh, nh): the position corrected
+        by ``meas`` with weight ``w`` (``first``: the innovation at the start), the yaw by its own."""
+        h = dt / self.substeps
+        vn, ve = self.v
+        jn, je, f0, gains = c * vn + s * ve, -s * vn + c * ve, self._accel, self.gains  # J^T V_hat
+        for k in range(self.substeps):
+            ex, ey, epsi = first if k == 0 else innovation(meas, eh)
+            f = f0(nh[0] - jn, nh[1] - je, nh[2], 0.0, 0.0, 0.0)  # f0(nu_c - J^T V_hat)
+            eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
+        return eh, nh
+
+    def _late(self, dt: float, xy: tuple[float, float], eta: Vec3, nu_hat: Vec3) -> None:
+        """A new fix taken ``fix_age`` before this tick (a USBL's latency): its innovation is against its
+        observer's state at the fix's own instant (the first stored tick at or after it), learnt there
+        (:meth:`_fix`, with that tick's heading and ``learn``), and its observer replayed from there to
+        now with that tick's correction (the wrenches and headings as they were, the new V_hat): compared
+        with the state now, the fix lags by the motion since, and a 0.5 s old fix is never fresh. A fix
+        older than the history is not used (``too_old``)."""
+        self._last_xy = xy
+        past = self._past
+        j = int(self.fix_age / dt + 1e-3)  # ticks back: the tick at or after the fix's instant
+        if j >= len(past):
+            self.too_old += 1
+            return
+        eh, nh, c, s, psi, m_tau, learn = past[-1 - j]
+        meas = (xy[0], xy[1], psi)
+        first = innovation(meas, eh)
+        self._fix(first, learn, c, s, nh)
+        # the weight: the ticks since the last fix's instant (``_held`` counts them to the last tick)
+        w = min(max(round(self._held / dt) + 1 - j, 1), self._cap(dt))
+        for i in range(j, 0, -1):  # tick i back, stepped, is where tick i - 1 back starts
+            if i < j:
+                rec = past[-1 - i]
+                c, s, psi, m_tau = rec[2], rec[3], rec[4], rec[5]
+                meas = (xy[0], xy[1], psi)
+                first = innovation(meas, eh)
+            eh, nh = self._advance(dt, eh, nh, meas, first, c, s, m_tau, w)
+            w = 0
+            past[-i][0], past[-i][1] = eh, nh
+        self._held = (j - 1) * dt  # (+ dt at the end of the tick: the ticks since the fix's instant)
+        if all(map(math.isfinite, (*eh, *nh))):
+            self.eh, self.nh = eh, nh
+        else:  # its observer restarts on this tick's pose
+            self.eh, self.nh = eta, nu_hat
+            now = past[-1]
+            now[0], now[1] = eta, nu_hat
+            past.clear()
+            past.append(now)
 
     def _fix(self, eta_tilde: Vec3, learn: bool, c: float, s: float, nu: Vec3) -> None:
         """A new fix with this innovation (heading cos, sin c, s; its observer's velocity ``nu``): the

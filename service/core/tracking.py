@@ -265,9 +265,9 @@ class TrackingPilot(Pilot):
             self._rejoin = None
         finite = all(map(math.isfinite, el))
         cur = self.ctrl.current
-        if cur is not None:  # the fix the current's estimate may learn from: measured, fresh, not coasting
-            fresh = taken is None or t - taken[0] <= self.dt
-            cur.fix = (el[0], el[1]) if finite and measured and fresh and not coast else None
+        if cur is not None:  # the fix the current's estimate may learn from: measured, not coasting; its age
+            cur.fix = (el[0], el[1]) if finite and measured and not coast else None
+            cur.fix_age = 0.0 if taken is None else t - taken[0]  # (late: learnt at its own instant)
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
             return self._compensated(t, el, taken if taken is not None and self._dated else (t, t), coast,
                                      coast_yaw, velocity)
@@ -381,7 +381,7 @@ class TrackingPilot(Pilot):
         True: adaptation was on and is paused (the caller turns it back on)."""
         cur = self.ctrl.current
         if cur is not None:  # the current's estimate likewise (it is not a flag the caller restores)
-            cur.paused = coast or self._rejoin is not None
+            cur.paused = coast
         if (coast or self._rejoin is not None) and self.ctrl.adapt:
             self.ctrl.adapt = False
             return True
