@@ -95,7 +95,8 @@ def fix_innovation_noise(sigma: float, ticks: int, weight: int, substeps: int, d
 
     a = min(ticks * dt / filter_s, 1.0)
     avg = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [-a, 0, 1 - a, a], [0, 0, 0, 1]], dtype=float)
-    step = np.linalg.matrix_power(sub(0.0), substeps * (ticks - 1)) @ np.linalg.matrix_power(sub(weight), substeps) @ avg
+    free = np.linalg.matrix_power(sub(0.0), substeps * (ticks - 1))
+    step = free @ np.linalg.matrix_power(sub(weight), substeps) @ avg
     fresh = np.zeros((4, 4))  # a fix's noise: z replaced by a new draw, then the fix interval's loop
     fresh[:3, :3] = np.eye(3)
     q = np.zeros((4, 4))
@@ -183,6 +184,8 @@ class CurrentEstimator:
             sa = fix_innovation_noise(sigma, ticks, min(ticks, self._cap(dt)), self.substeps, dt, self.K1[i], k2[i],
                                       self.tf)
             noise = max(noise, abs(n[i]) * sa)
+        if not math.isfinite(noise):  # (an unstable loop: the gains, not the noise, are the matter)
+            return 1.0
         q = (wander / noise) ** 2 if noise > 0.0 else 1.0
         if q >= 1.0:
             return 1.0
