@@ -110,8 +110,8 @@ def fix_innovation_noise(sigma: float, ticks: int, weight: int, substeps: int, d
 class CurrentEstimator:
     """V_hat (``v``: north, east [m/s]) and its per-tick pieces: the controller adds :meth:`accel`
     (or uses :meth:`relative` in its nominal model) to f_hat and calls :meth:`update` once a tick;
-    ``paused`` (the tracking pilot's: coasting,
-    rejoining) stops the updates."""
+    ``paused`` (the tracking pilot's: coasting) stops the updates; on a rejoin ramp it learns on the
+    ticks within the thrust limits (``saturation: freeze``, :meth:`learning`)."""
 
     def __init__(self, cfg: LawSections, model: VesselModel):
         cc, o, fs = cfg.controller.current, cfg.observer, cfg.failsafe

@@ -380,7 +380,9 @@ class TrackingPilot(Pilot):
         and biased the observer's velocity through f_hat for tens of seconds after a 10 s freeze).
         True: adaptation was on and is paused (the caller turns it back on)."""
         cur = self.ctrl.current
-        if cur is not None:  # the current's estimate likewise (it is not a flag the caller restores)
+        if cur is not None:  # the current's estimate when coasting (it is not a flag the caller restores); on the
+            # ramp it learns on the ticks within the thrust limits: paused through far_start's 8 s ramp it
+            # restarted at its end and made a 0.6 m/s phantom, and 30 s after the start was 22 s of learning
             cur.paused = coast
         if (coast or self._rejoin is not None) and self.ctrl.adapt:
             self.ctrl.adapt = False
