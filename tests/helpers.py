@@ -3,7 +3,8 @@ wait, a UDP relay between the service and the plant, the kernel's drop count of 
 the failsafe holds a service log explains by its own input, whether it logged a window as
 controlled (a tracking band is judged on those), the plant as plain Python (``pure_plant``); a
 datagram into a SITL plant that is not started and what it answered (``plant_datagram``); a
-plausible control tick to record (``example_tick``)."""
+plausible control tick to record (``example_tick``); an offline run's current estimate against the plant's
+(``current_errors``)."""
 
 from __future__ import annotations
 
@@ -199,3 +200,13 @@ def pure_plant(monkeypatch: Any) -> None:
     for name, obj in vars(kernel).copy().items():
         if hasattr(obj, "py_func"):
             monkeypatch.setattr(kernel, name, obj.py_func)
+
+
+def current_errors(res: Any, t0: float, t1: float) -> tuple[float, float]:
+    """The largest speed [m/s] and direction [deg] error of an offline run's current estimate against the
+    plant's current over [t0, t1)."""
+    w = (res.t >= t0) & (res.t < t1)
+    est, true = res.current[w], res.current_true[w]
+    speed = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
+    d = np.degrees(np.arctan2(est[:, 1], est[:, 0]) - np.arctan2(true[:, 1], true[:, 0]))
+    return float(speed.max()), float(np.abs((d + 180.0) % 360.0 - 180.0).max())

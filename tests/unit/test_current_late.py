@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from helpers import current_errors as _errors
 
 from auvftc import config
 from auvftc.missions.offline import run
@@ -17,16 +18,6 @@ from auvftc.service.core.controller import nominal_model
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
 SPEED_TOL, DIR_TOL = 0.03, 10.0
-
-
-def _errors(res, t0: float, t1: float) -> tuple[float, float]:
-    """The largest speed [m/s] and direction [deg] error of the estimate against the plant's current
-    over [t0, t1)."""
-    w = (res.t >= t0) & (res.t < t1)
-    est, true = res.current[w], res.current_true[w]
-    speed = np.hypot(est[:, 0] - true[:, 0], est[:, 1] - true[:, 1])
-    d = np.degrees(np.arctan2(est[:, 1], est[:, 0]) - np.arctan2(true[:, 1], true[:, 0]))
-    return float(speed.max()), float(np.abs((d + 180.0) % 360.0 - 180.0).max())
 
 
 def test_late_fixes_are_learnt_at_their_own_instant():
