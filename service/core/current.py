@@ -285,14 +285,21 @@ class CurrentEstimator:
     def _advance(self, dt: float, eh: Vec3, nh: Vec3, meas: Vec3, first: Vec3, c: float, s: float, m_tau: Vec3,
                  w: int) -> tuple[Vec3, Vec3]:
         """Its observer over one tick (``substeps`` Euler steps) from (eh, nh): the position corrected
-        by ``meas`` with weight ``w`` (``first``: the innovation at the start), the yaw by its own."""
+        by ``meas`` with weight ``w`` (``first``: the innovation at the start), the yaw by its own at
+        every sub-step. The position's correction is one step at the fix's instant, the tick's start
+        (``w`` x the sub-steps in the first): compared again at the later sub-steps, the fix lagged the
+        advanced state by u h along the track, a bias turning with the path that the integral took for
+        a current (vehicle_realistic's circle without sensor noise: +-0.02 m/s with the circle's
+        period; 0.002 m/s now)."""
         h = dt / self.substeps
         vn, ve = self.v
         jn, je, f0, gains = c * vn + s * ve, -s * vn + c * ve, self._accel, self.gains  # J^T V_hat
+        wk = w * self.substeps
         for k in range(self.substeps):
             ex, ey, epsi = first if k == 0 else innovation(meas, eh)
             f = f0(nh[0] - jn, nh[1] - je, nh[2], 0.0, 0.0, 0.0)  # f0(nu_c - J^T V_hat)
-            eh, nh = observer_step(h, c, s, eh, nh, (w * ex, w * ey, epsi), f, m_tau, gains)
+            eh, nh = observer_step(h, c, s, eh, nh, (wk * ex, wk * ey, epsi), f, m_tau, gains)
+            wk = 0
         return eh, nh
 
     def _late(self, dt: float, xy: tuple[float, float], eta: Vec3, nu_hat: Vec3) -> None:

@@ -156,8 +156,11 @@ def test_the_loop_dates_samples_by_the_vehicle_clock_and_the_configured_latency(
 def test_the_nominal_model_observer_carries_the_paper_controller_between_slow_fixes() -> None:
     """1 Hz position fixes (acoustic-like): the paper's observer (6) drifts between them, the
     nominal-model observer with its learnt disturbance (``observer.model: nominal``) does not,
-    and a known 0.5 s latency on top costs it less than 3x."""
-    slow = {"sensors.gps.rate_hz": 1.0, "simulation.duration_s": 80.0, "simulation.steady_from_s": 30.0}
+    and a known 0.5 s latency on top costs it less than 3x. The current estimate, which both share, is
+    off: it is not what this compares (with it, its observer's correction at the fix's instant took the
+    paper observer's run from 0.715 to 0.641 m, the nominal one's stayed 0.325 m)."""
+    slow = {"sensors.gps.rate_hz": 1.0, "simulation.duration_s": 80.0, "simulation.steady_from_s": 30.0,
+            "controller.current.enabled": False}
     late = {"sensors.gps.latency_s": 0.5, "observer.position_latency_s": 0.5}
     paper = steady_position_rmse(realistic(**slow))
     nominal = steady_position_rmse(realistic(**slow, **{"observer.model": "nominal"}))
