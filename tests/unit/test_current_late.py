@@ -22,21 +22,23 @@ SPEED_TOL, DIR_TOL = 0.03, 10.0
 
 def test_late_fixes_are_learnt_at_their_own_instant():
     """vehicle_realistic's circle in 0.2 m/s with every fix 0.5 s late (the service told the latency):
-    from 30 s on within 0.03 m/s and 10 deg of the plant's current. A fix more than a tick old used
-    to teach the estimate nothing (it stayed at 0, 0.2 m/s off); compared with its observer's state
-    now instead of at the fix's instant, the 0.25 m the vehicle moved meanwhile made it 0.031 m/s off."""
+    from 30 s on within 0.03 m/s and 10 deg of the plant's current, and within 0.01 m/s (0.005). A fix
+    more than a tick old used to teach the estimate nothing (it stayed at 0, 0.2 m/s off); compared
+    with its observer's state now instead of at the fix's instant, the 0.25 m the vehicle moved
+    meanwhile made it 0.021 m/s off."""
     cfg = config.replace(config.load(SCENARIOS / "vehicle_realistic.yaml"), **{
         "sensors.gps.latency_s": 0.5, "observer.position_latency_s": 0.5, "simulation.duration_s": 60.0})
     res = run(cfg)
     speed, direction = _errors(res, 30.0, 60.0)
     assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+    assert speed < 0.01, speed
 
 
 def test_one_noisy_fix_a_second_is_not_learnt_as_a_current():
     """acoustic_hold (one 0.3 m fix a second, 0.5 s late): the fixes support no estimate (their noise
     alone would make a 3 s estimate wander by ~2 m/s), so the step is cut to what they support, and
     the estimate stays small and the station is kept as without it. Learnt at the full step, the
-    late fixes drove it to its 1 m/s bound, 180 deg off, and the station error up 65 %."""
+    late fixes drove it to its 1 m/s bound, 180 deg off, and the station error up 65 % (0.646 -> 1.065 m)."""
     cfg = config.replace(config.load(SCENARIOS / "acoustic_hold.yaml"), **{"simulation.duration_s": 120.0,
                                                                             "simulation.steady_from_s": 30.0})
     est = current.CurrentEstimator(cfg, nominal_model(cfg))
