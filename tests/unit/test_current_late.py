@@ -98,3 +98,14 @@ def test_far_start_learns_through_its_ramp_without_a_phantom():
     assert err[(res.t >= 10.0) & (res.t < 15.0)].max() < 0.15
     speed, direction = _errors(res, 30.0, 60.0)
     assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+
+
+def test_no_phantom_turning_with_the_circle_without_sensor_noise():
+    """vehicle_realistic with noise-free fixes (the model is the plant's): from 40 s on the estimate is
+    within 0.006 m/s of the plant's current (0.003). Its observer compared each fix again at the
+    tick's later sub-steps, with a state already moved on by u h along the track: a few mm of bias
+    that N (~9 /s on this vessel) made a +-0.02 m/s phantom turning with the circle (0.021 m/s)."""
+    cfg = config.replace(config.load(SCENARIOS / "vehicle_realistic.yaml"), **{
+        "sensors.gps.noise_std_m": 0.0, "sensors.compass.noise_std_deg": 0.0, "simulation.duration_s": 100.0})
+    speed, direction = _errors(run(cfg), 40.0, 100.0)
+    assert speed < 0.006 and direction < 2.0, (speed, direction)
