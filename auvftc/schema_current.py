@@ -38,6 +38,14 @@ class CurrentConfig:
     saturation: Literal["freeze", "off"] = _f(
         "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
         "off its command by more than 1 % of its limit; off = update regardless")
+    hold_drift: bool = _f(
+        True, "the failsafe hold's dead reckoning moves with the estimate: the model's damping acts on the velocity "
+        "through the water, so a neutral vehicle drifts with the current; false = on the velocity over ground, as "
+        "the paper's model")
+    predict_drift: bool = _f(
+        False, "the delay line's prediction (late fixes, the setpoint lead, observer.model: nominal) likewise; off: "
+        "its learnt disturbance d_hat already takes up the current's force there, and with the estimate in it the "
+        "tracking was no better (docs/control_law.md, \"The water current\")")
     uncertainty_s: float = _f(
         20.0, "window of the estimate's reported uncertainty (the RMS of its wander about its running mean) [s]",
         gt=0, le=600)

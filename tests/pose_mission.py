@@ -58,6 +58,7 @@ class Result:
     coast: np.ndarray
     nu_hat: np.ndarray  # the observer's velocity estimate [u, v, r] per tick
     nu_true: np.ndarray
+    est_err: np.ndarray  # the true pose less the observer's eta_hat [x, y, psi] per tick (its dead reckoning)
     events: list[str] = field(default_factory=list)
     rejects: dict[str, int] = field(default_factory=dict)
     relocations: int = 0
@@ -123,7 +124,7 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
     per_tick = round(1.0 / (cfg.controller.rate_hz * h))
     n_ticks = round(duration_s * cfg.controller.rate_hz)
     tau = np.zeros(3)
-    ts, errs, states, coast, nu_hat, nu_true = [], [], [], [], [], []
+    ts, errs, states, coast, nu_hat, nu_true, est = [], [], [], [], [], [], []
     n = 0
     for _k in range(n_ticks):
         for _ in range(per_tick):
@@ -159,6 +160,9 @@ def fly(cfg: Config, duration_s: float, faults: tuple[Fault, ...] = (), dated: b
             coast.append(loop.coasting > before)
             nu_hat.append(pilot.ctrl.observer.nu_hat)
             nu_true.append(vehicle.nu.copy())
+            o = vehicle.eta - pilot.ctrl.observer.eta_hat - np.array([n0, e0, 0.0])
+            o[2] = wrap(o[2])
+            est.append(o)
     return Result(np.array(ts), np.array(errs), states, np.array(coast), np.array(nu_hat), np.array(nu_true),
-                  events, dict(decoder.rejects),
+                  np.array(est), events, dict(decoder.rejects),
                   decoder.relocations)

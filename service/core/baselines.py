@@ -31,7 +31,7 @@ from auvftc.service.core.controller import ControlTerms, _f3, nominal_model
 from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.heave import HeavePID
-from auvftc.service.core.hold import hold_energy, hold_step
+from auvftc.service.core.hold import hold_energy, hold_step, through_water
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.observer import NNObserver, ObserverGains, innovation, observer_step
 from auvftc.service.core.thrusters import actuator
@@ -79,6 +79,10 @@ class PIDController:
         act = cfg.actuation
         full = actuator(act, cfg.dof).full  # the wrench at full stick, per axis
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
+        # the estimate the hold dead-reckons with (hold.py) and the delay line predicts with (delay.py), or None
+        cc = cfg.controller.current
+        self.drift = self.current if cc.hold_drift else None
+        self.predict_drift = self.current if cc.predict_drift else None
         self.heave = HeavePID(cfg, float(full[3]), self.current) if cfg.dof == 4 else None
         full = full[:3]
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)
@@ -123,10 +127,11 @@ class PIDController:
         """A hold tick: the observer (6) with tau = 0 (or the heading hold's yaw ``moment``) and the
         nominal model's damping (``hold.hold_step``); eta None: no measurement (an axis None:
         not measured)."""
-        self._hold_e = hold_energy(self._hold_e, self.model, self.observer.nh, moment, dt)
+        obs = self.observer
+        self._hold_e = hold_energy(self._hold_e, self.model, through_water(self.drift, obs.eh[2], obs.nh), moment, dt)
         if self.heave is not None:
             self.heave.observe(dt, 1, None if eta is None or eta[3] is None else float(eta[3]))
-        self.observer.eh, self.observer.nh = hold_step(dt, 1, self.observer, self.model, eta, self._hold_e, moment)
+        obs.eh, obs.nh = hold_step(dt, 1, obs, self.model, eta, self._hold_e, moment, self.drift)
 
     def compute(self, eta: np.ndarray, ref: RefSample) -> ControlTerms:
         if self.heave is not None:  # the heave PID's (z1, -e_dot, Z, z_tilde) in the terms' heave

@@ -49,7 +49,7 @@ from auvftc.service.core.command_filter import CommandFilter, FilterGains, filte
 from auvftc.service.core.current import CurrentEstimator
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.heave import HeaveAxis
-from auvftc.service.core.hold import hold_energy, hold_step
+from auvftc.service.core.hold import hold_energy, hold_step, through_water
 from auvftc.service.core.interfaces import LawSections
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, NNWeights, ObserverGains, innovation, observer_step
@@ -247,6 +247,10 @@ class PaperController:
         self.robust = RobustLaw(cfg, self.model, self.rbf) if c.adaptation == "robust" else None
         self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current (current.py)
+        # the estimate the hold dead-reckons with (hold.py) and the delay line predicts with (delay.py), or None
+        cc = cfg.controller.current
+        self.drift = self.current if cc.hold_drift else None
+        self.predict_drift = self.current if cc.predict_drift else None
         # dof 4: the heave row of the block-diagonal law (heave.py); None in 3-DOF
         self.heave = HeaveAxis(cfg, self.current, compensation=compensation, fractional=fractional) \
             if cfg.dof == 4 else None
@@ -334,11 +338,11 @@ class PaperController:
         (the ``model`` section), not the NN: theta_hat is learnt in closed loop and does not
         extrapolate to a vehicle left alone. eta None: no measurement (eta_tilde = 0, dead
         reckoning); an axis None: that axis not measured."""
-        self._hold_e = hold_energy(self._hold_e, self.model, self.observer.nh, moment, dt)
+        obs = self.observer
+        self._hold_e = hold_energy(self._hold_e, self.model, through_water(self.drift, obs.eh[2], obs.nh), moment, dt)
         if self.heave is not None:
             self.heave.observe(dt, self.heave.substeps, None if eta is None or eta[3] is None else float(eta[3]))
-        self.observer.eh, self.observer.nh = hold_step(dt, self.substeps, self.observer, self.model, eta,
-                                                       self._hold_e, moment)
+        obs.eh, obs.nh = hold_step(dt, self.substeps, obs, self.model, eta, self._hold_e, moment, self.drift)
 
     def _f_hat(self, nh: Vec3, c: float, s: float) -> Vec3:
         """f_hat = theta^T phi(nu_hat) (+ the nominal model's -M^-1 (C + D) nu_hat) (+ the current's

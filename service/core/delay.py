@@ -27,13 +27,16 @@ import math
 from bisect import insort
 from collections import deque
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from auvftc.service.core.frames import ZERO3, Vec3, wrap_float
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import ObserverGains, observer_step, partial_innovation
+
+if TYPE_CHECKING:
+    from auvftc.service.core.current import CurrentEstimator
 
 Meas = tuple  # (x, y, psi), None for an axis not measured: its correction is zero
 State = tuple[Vec3, Vec3, Vec3]  # (eta_hat, nu_hat, d_hat): pose, velocity, disturbance acceleration (NED)
@@ -43,10 +46,12 @@ GAPS = 9  # the usual gap of a stream: the median of its last GAPS gaps
 
 
 def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int, max_speed: float,
-                    max_rate: float = 2 * math.pi) -> Predict:
+                    max_rate: float = 2 * math.pi, current: CurrentEstimator | None = None) -> Predict:
     """The replay's and the prediction's observer step: (6) over dt (``substeps`` Euler steps)
-    with f_hat + M^-1 tau = the nominal model's M^-1 (tau - C nu - D nu) (the ``model`` section)
-    and the wrench in effect, plus d_hat: what the model misses (a current, a tether), a constant
+    with f_hat + M^-1 tau = the nominal model's M^-1 (tau - C nu_r - D nu_r) (the ``model`` section)
+    and the wrench in effect, nu_r the velocity through the water (nu_hat less the estimate's J^T
+    V_hat, ``current``'s as it stands: :meth:`~current.CurrentEstimator.relative`; None: nu_hat),
+    plus d_hat: what the model misses (a tether, the current's error), a constant
     acceleration in NED learnt from the innovation (d_hat_dot = K3 eta_tilde, K3 = K1 K2 / 10:
     the third-order error dynamics stay stable). ``meas`` (x, y, psi), None for an axis not
     measured. The model, not the adaptive NN: the NN is learnt to cancel tracking error in closed
@@ -62,7 +67,8 @@ def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int, max
             psi = eh[2] if meas[2] is None else meas[2]
             c, s = math.cos(psi), math.sin(psi)
             et = partial_innovation(meas, eh)
-            ax, ay, an = accel(nh[0], nh[1], nh[2], tau[0], tau[1], tau[2])
+            u, v, r = nh if current is None else current.relative(c, s, nh)
+            ax, ay, an = accel(u, v, r, tau[0], tau[1], tau[2])
             f = (ax + c * d[0] + s * d[1], ay - s * d[0] + c * d[1], an + d[2])  # + J^T d_hat
             eh, (u, v, r) = observer_step(h, c, s, eh, nh, et, f, ZERO3, gains)
             nh = (min(max(u, -max_speed), max_speed), min(max(v, -max_speed), max_speed),
@@ -74,10 +80,15 @@ def model_predictor(model: VesselModel, gains: ObserverGains, substeps: int, max
 
 
 class _Tick:
-    __slots__ = ("t", "state", "pos_ok", "yaw_ok", "tau")
+    __slots__ = ("t", "state", "pos_ok", "yaw_ok", "tau", "meas")
 
-    def __init__(self, t: float, state: State, pos_ok: bool, yaw_ok: bool):
-        self.t, self.state, self.pos_ok, self.yaw_ok, self.tau = t, state, pos_ok, yaw_ok, ZERO3
+    def __init__(self, t: float, state: State, pos_ok: bool, yaw_ok: bool, meas: Meas):
+        self.t, self.state, self.pos_ok, self.yaw_ok, self.tau, self.meas = t, state, pos_ok, yaw_ok, ZERO3, meas
+
+
+def _moved(kept: tuple, new: tuple, old: tuple) -> tuple:
+    """``kept`` moved by what the replay changed (new - old); exactly ``new`` where kept is old."""
+    return tuple(n if k == o else k + (n - o) for k, n, o in zip(kept, new, old))
 
 
 class Plan(NamedTuple):
@@ -170,13 +181,7 @@ class PoseDelayLine:
         if replayed:
             self.replays += 1
             self.replayed += replayed
-            st = ticks[start].state
-            for j in range(start, n):
-                rec = ticks[j]
-                st = predict(self.dt, st, self._at(rec.t, rec.pos_ok, rec.yaw_ok), self._tau(j))
-                if j + 1 < n:
-                    ticks[j + 1].state = st
-            eh, nh, self._d = st
+            eh, nh, self._d = self._replay(start, (eh, nh, self._d), predict)
         ps = self._newest(self.pos, t, self._hold[0]) if pos_ok else None
         ys = self._newest(self.yaw, t, self._hold[1]) if yaw_ok else None
         self._meas = (None if ps is None else ps[1], None if ps is None else ps[2], None if ys is None else ys[1])
@@ -195,7 +200,7 @@ class PoseDelayLine:
         if self.lead:
             now = np.array([eh[0] if ps is None else ps[1], eh[1] if ps is None else ps[2],
                             eh[2] if ys is None else ys[1]])
-        ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok))
+        ticks.append(_Tick(t, (eh, nh, self._d), pos_ok, yaw_ok, self._meas))
         self._kept += 1
         return Plan(np.array((lx, ly, lpsi)), now, el, vl, lpsi)
 
@@ -209,6 +214,34 @@ class PoseDelayLine:
             return None
         eh, nh, self._d = predict(self.dt, rec.state, self._meas, self._tau(len(self.ticks) - 1))
         return eh, nh
+
+    def _replay(self, start: int, now: State, predict: Predict) -> State:
+        """The stored ticks after ``start``, and the state ``now``, corrected by the samples as they
+        now stand: on each tick whose measurement changed (or whose state a change before moved),
+        the predictor's step on the measurement as it is now from the corrected state, less its
+        step on the one the tick had from the state it had, added to the state kept next. So the
+        controller's own propagation stays (its model: the NN's f_hat and the current's term) and
+        a late sample adds only its own correction; where the kept states are the predictor's
+        own (``model``, a lead) this is the predictor run again, to the last bit."""
+        ticks, n, dt = self.ticks, len(self.ticks), self.dt
+        had = got = ticks[start].state  # the state tick j had, and the one it gets
+        for j in range(start, n):
+            rec = ticks[j]
+            kept = ticks[j + 1].state if j + 1 < n else now
+            meas = self._at(rec.t, rec.pos_ok, rec.yaw_ok)
+            if meas == rec.meas and got is had:  # nothing changed so far
+                had = got = kept
+                continue
+            tau = self._tau(j)
+            if got is had:  # the first tick changed: the step a sample on time gets
+                had, got = kept, predict(dt, got, meas, tau)
+            else:
+                new, old = predict(dt, got, meas, tau), predict(dt, had, rec.meas, tau)
+                had, got = kept, tuple(_moved(k, a, b) for k, a, b in zip(kept, new, old))
+            rec.meas = meas
+            if j + 1 < n:
+                ticks[j + 1].state = got
+        return got
 
     # ------------------------------------------------------------------ lookups
     def _owner(self, taken: float, count: bool = False) -> int:

@@ -7,6 +7,12 @@ still arrives, the hold sends neutral surge and sway but keeps the heading on th
 to its passive yaw dynamics: the Munk moment (m22 - m11) u v of eq. (1) turns a vehicle that
 coasts sideways on, so it yawed 18-21 deg in a 1.5 s hold on config/scenarios/pose_faults.yaml.
 
+In a current (``controller.current`` with ``predict``) the hold dead-reckons the vehicle as what it
+is, a body carried by the water: the model's damping acts on the velocity through the water,
+nu - J^T V_hat (the estimate's :meth:`~current.CurrentEstimator.relative`), so a neutral vehicle
+drifts towards the current's velocity instead of coming to rest over the ground, and the energy
+bound is on that relative velocity.
+
 The law is the yaw row of eq. (1) linearised by the nominal model (the ``model`` section, the one
 the observer dead-reckons the hold on) and closed by a critically damped PD at ``wn``:
 
@@ -22,11 +28,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNObserver, innovation, observer_step, partial_innovation
+
+if TYPE_CHECKING:
+    from auvftc.service.core.current import CurrentEstimator
 
 
 class HeadingHold:
@@ -45,6 +54,11 @@ class HeadingHold:
         return (wanted - self._accel(u, v, r, 0.0, 0.0, 0.0)[2]) / self._per_nm
 
 
+def through_water(drift: CurrentEstimator | None, psi: float, nu: Vec3) -> Vec3:
+    """nu less the estimated current at the heading psi, nu - J(psi)^T V_hat (``drift`` None: nu)."""
+    return nu if drift is None else drift.relative(math.cos(psi), math.sin(psi), nu)
+
+
 def kinetic(model: VesselModel, nu: Vec3) -> float:
     """nu^T diag(M) nu (twice the kinetic energy in the diagonal inertia)."""
     return model.m11 * nu[0] * nu[0] + model.m22 * nu[1] * nu[1] + model.m33 * nu[2] * nu[2]  # (inf, not OverflowError)
@@ -58,14 +72,15 @@ def hold_energy(e_max: float | None, model: VesselModel, nu: Vec3, moment: float
 
 
 def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta: Any,
-              e_max: float, moment: float = 0.0) -> tuple[Vec3, Vec3]:
+              e_max: float, moment: float = 0.0, drift: CurrentEstimator | None = None) -> tuple[Vec3, Vec3]:
     """(eta_hat, nu_hat) after dt of (6) with tau = (0, 0, ``moment``) (0: neutral; a heading
-    hold's yaw moment, ``hold.HeadingHold``) and f_hat = the nominal model's -M^-1 (C + D) nu_hat
-    (``substeps`` Euler steps); eta None: eta_tilde = 0 (dead reckoning); an axis None: not
-    measured (the yaw alone, a position dropout). The kinetic energy cannot grow beyond what the
-    wrench puts in: nu_hat is scaled back to ``e_max`` (its value when the hold began, plus the
-    moment's work: the caller's) if the explicit steps (quadratic Coriolis, a fast transient)
-    would make it."""
+    hold's yaw moment, ``hold.HeadingHold``) and f_hat = the nominal model's -M^-1 (C + D) nu_r
+    (``substeps`` Euler steps), nu_r = nu_hat less the current estimate ``drift``'s J^T V_hat (None:
+    nu_r = nu_hat); eta None: eta_tilde = 0 (dead reckoning); an axis None: not measured (the yaw
+    alone, a position dropout). The kinetic energy of nu_r cannot grow beyond what the wrench puts
+    in: nu_r is scaled back to ``e_max`` (its value when the hold began, plus the moment's work:
+    the caller's, :func:`through_water`) if the explicit steps (quadratic Coriolis, a fast
+    transient) would make it."""
     h = dt / substeps
     eh, nh = obs.eh, obs.nh
     meas = None if eta is None else tuple(eta[:3])
@@ -75,12 +90,14 @@ def hold_step(dt: float, substeps: int, obs: NNObserver, model: VesselModel, eta
     m_inv_tau = ZERO3 if moment == 0.0 else model.accel(0.0, 0.0, 0.0, 0.0, 0.0, moment)
     for _ in range(substeps):
         et = ZERO3 if meas is None else partial_innovation(meas, eh) if partial else innovation(meas, eh)
-        f = model.accel(nh[0], nh[1], nh[2], 0.0, 0.0, 0.0)
+        u, v, r = through_water(drift, eh[2], nh)
+        f = model.accel(u, v, r, 0.0, 0.0, 0.0)
         eh, nh = observer_step(h, math.cos(eh[2]), math.sin(eh[2]), eh, nh, et, f, m_inv_tau, obs.gains)
-    e = kinetic(model, nh)
+    rel = through_water(drift, eh[2], nh)
+    e = kinetic(model, rel)
     if not math.isfinite(e):
         return obs.eh, ZERO3
     if e > e_max:
         k = math.sqrt(e_max / e)
-        nh = (nh[0] * k, nh[1] * k, nh[2] * k)
+        nh = (nh[0] - (1.0 - k) * rel[0], nh[1] - (1.0 - k) * rel[1], rel[2] * k)
     return eh, nh

@@ -84,6 +84,8 @@ class Controller(Protocol):
     xi2: np.ndarray
     theta_norm: float  # ||theta_hat||, 0 without an NN
     current: CurrentEstimator | None  # the earth-frame current estimate (controller.current; None: off)
+    drift: CurrentEstimator | None  # it, when the hold dead-reckons with it (controller.current.hold_drift)
+    predict_drift: CurrentEstimator | None  # it, when the delay line predicts with it (predict_drift)
     heave: Any  # dof 4: the heave axis (heave.HeaveObserver: zh, wh, q1, q2), None in 3-DOF
 
     def start(self, eta: np.ndarray, ref: RefSample) -> None: ...

@@ -97,7 +97,7 @@ class TrackingPilot(Pilot):
         self.delay = PoseDelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
-                                       cfg.failsafe.max_speed_mps)
+                                       cfg.failsafe.max_speed_mps, current=self.ctrl.predict_drift)
         self.heading_hold = HeadingHold(nominal_model(cfg), fs.hold_heading_wn)
         self.holds_heading = True
 

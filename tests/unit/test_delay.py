@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from auvftc.config import load, replace
 from auvftc.missions import offline
@@ -183,10 +182,6 @@ def test_a_vehicle_clock_step_does_not_date_fixes_seconds_back() -> None:
     assert math.isclose(stepped[0], recv / 1e9 - 0.05) and math.isclose(stepped[1], recv / 1e9 - 0.05)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 30: not met since the current estimate's start phantom was fixed (the run without the fault had "
-    "learnt the start ramp's innovation as 0.4 m/s and tracked 0.039 m): without the fault 0.030 m, reordered "
-    "0.041 m (0.030 / 0.038 m with the current estimate off): the held-up fixes cost 25-35 % in the delay line"))
 def test_reordered_fixes_reach_the_delay_line_through_the_decoder_and_the_loop() -> None:
     """The plant holds up one position fix and one ATTITUDE in two by 0.25 s for 10 s (``reorder``
     on stream pose: the next ones overtake them), through the service's decoder and loop: each
