@@ -74,10 +74,11 @@ def toy_predict(h, state, meas, tau):
 
 
 def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
-             late: dict[int, tuple[float, float]] | None = None) -> tuple[PoseDelayLine, list]:
+             late: dict[int, tuple[float, float]] | None = None, bias: float = 0.0) -> tuple[PoseDelayLine, list]:
     """Feed a PoseDelayLine one tick at a time: from tick k on the pose read is ``arrivals[k]``
     (taken, x), and ``late[k]`` (taken, x) arrives out of order before tick k; the controller's
-    own step is the toy observer's on the pose the plan gives."""
+    own step is the toy observer's on the pose the plan gives, with ``bias`` added to its x
+    acceleration (a model of its own, as the NN's f_hat: the predictor does not have it)."""
     line = PoseDelayLine(DT, 2.0)
     eh, nh = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     current = (0.0, 0.0)
@@ -88,7 +89,7 @@ def run_line(arrivals: dict[int, tuple[float, float]], ticks: int,
             line.late(late[k][0], (late[k][1], 0.0))
         plan = line.plan(k * DT, (current[1], 0.0, 0.0), (current[0], k * DT), True, True, eh, nh,
                          toy_predict)
-        eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (0.0, 0.0, 0.0))
+        eh, nh, _ = toy_predict(DT, (plan.eh, plan.nh, None), tuple(plan.eta.tolist()), (bias, 0.0, 0.0))
         line.commit((0.0, 0.0, 0.0), toy_predict)
         states.append(eh)
     return line, states
@@ -128,6 +129,19 @@ def test_an_overtaken_fix_given_late_replays_from_its_own_tick() -> None:
     _, dropped = run_line({21: (0.14, 1.1)}, 40)
     assert b[22:] == a[22:] and dropped[22:] != a[22:]
     assert line.replays == 2 and line.too_old == 0
+
+
+def test_a_late_fix_ends_where_it_ends_on_time_whatever_the_controller_s_own_model() -> None:
+    """The controller's own observer has a model the predictor lacks (an acceleration of 0.5 m/s^2,
+    as the NN's f_hat): a fix taken at 0.4 s that arrives 10 ticks late ends, once in, where it ends
+    read a tick late, as on time (the ticks after its own keep their propagation and take only the
+    fix's correction); replayed on the predictor alone those ticks would lose 0.5 m/s^2 x 0.2 s."""
+    on_time = run_line({21: (0.40, 1.0)}, 40, bias=0.5)[1]
+    line, late = run_line({31: (0.40, 1.0)}, 40, bias=0.5)
+    unbiased = run_line({21: (0.40, 1.0)}, 40)[1]
+    assert line.replays == 1 and late[30] != on_time[30]
+    assert np.allclose(late[31:], on_time[31:], rtol=0.0, atol=1e-12)
+    assert abs(on_time[31][0] - unbiased[31][0]) > 0.01  # the controller's own model matters here
 
 
 def test_a_sample_older_than_the_history_is_counted_and_used_from_the_oldest_tick() -> None:

@@ -83,3 +83,42 @@ def test_a_4_dof_heading_hold_leaves_the_heave_stick_neutral():
         pilot.tick(k * 0.02, (0.0, 0.0, 0.0, 2.0))
     out = pilot.tick(0.5, (0.0, 0.0, 0.3, 2.0), hold=True, measured=False, heading=True)
     assert len(out.stick) == 4 and out.stick[0] == out.stick[1] == 0 and out.stick[2] < 0 and out.stick[3] == 500
+
+
+# ---------------------------------------------------------------------- a hold in a current
+@pytest.mark.parametrize("kind", ["paper", "pid"])
+def test_a_neutral_hold_dead_reckons_the_vehicle_drifting_with_the_current(kind):
+    """A neutral vehicle at rest over the ground in a 0.2 m/s current (north, the estimate has it):
+    dead-reckoned through the water (``controller.current.hold_drift``) it speeds up to the
+    water's velocity, as the real one does; over the ground (the paper's model) it stays at rest."""
+    speeds = {}
+    for drift in (True, False):
+        cfg = replace(realistic(), **{"controller.kind": kind, "controller.current.hold_drift": drift})
+        pilot = TrackingPilot(cfg)
+        pilot.start(0.0, np.array((0.0, 0.0, 0.5)))  # heading 0.5 rad: the current is on the quarter
+        ctrl = pilot.ctrl
+        ctrl.current.v = (0.2, 0.0)
+        for _ in range(1500):  # 30 s, no position: dead reckoning
+            ctrl.observe(0.02, (None, None, 0.5))
+        u, v, _ = ctrl.observer.nh
+        speeds[drift] = (math.cos(0.5) * u - math.sin(0.5) * v, math.sin(0.5) * u + math.cos(0.5) * v)
+    assert speeds[True] == pytest.approx((0.2, 0.0), abs=0.005)
+    assert math.hypot(*speeds[False]) < 1e-9
+
+
+def test_a_position_dropout_hold_in_a_current_dead_reckons_closer_to_the_truth():
+    """The service's pose path (tests/pose_mission.py) in vehicle_realistic's 0.2 m/s current: the
+    position lost for 10 s with the yaw alive (coasting, then the heading hold past coast_s). At the
+    end the observer's pose is off the plant's true one by the drift the hold did not reckon with:
+    through the water well under half of it over the ground (measured, sensors.seed 1-3: 0.34-0.46 m
+    against 0.91-1.05 m)."""
+    from pose_mission import Fault, fly, mission_config
+
+    drop = Fault(20.0, 30.0, dropout=True, streams=("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"))
+    end = {}
+    for drift in (True, False):
+        res = fly(mission_config(**{"controller.current.hold_drift": drift}), 30.0, faults=(drop,), dated=True)
+        during = res.window(20.0, 30.0)
+        assert sum(s == "hold" for s, d in zip(res.state, during) if d) > 300  # held for 6 s and more
+        end[drift] = float(np.hypot(*res.est_err[during][-1, :2]))
+    assert end[False] > 0.7 and end[True] < 0.6 * end[False], end
