@@ -10,8 +10,8 @@ replayed tick corrected by the sample that stood for the vehicle then and driven
 effect at the vehicle then: the sample's own tick re-stepped on the predictor (as every sample one
 tick old is), the ticks after it keeping what the controller's own observer propagated and taking
 the difference the samples make (:meth:`PoseDelayLine._replay`), so a late sample changes the
-estimate by its own correction, not by swapping the controller's model for the predictor's. A sample stands for the vehicle from its own tick until its stream's
-usual gap has passed (the held-sample correction the observer makes without delay); later ticks
+estimate by its own correction, not by swapping the controller's model for the predictor's. A
+sample stands for the vehicle from its own tick until its stream's usual gap has passed (the held-sample correction the observer makes without delay); later ticks
 run on the prediction. So a late sample updates the estimate at its own time, never as if it were
 fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one (older
 than the newest, :meth:`PoseDelayLine.late`) replays from its own, older, tick and gives way from the
