@@ -11,8 +11,8 @@ effect at the vehicle then: the sample's own tick re-stepped on the predictor (a
 tick old is), the ticks after it keeping what the controller's own observer propagated and taking
 the difference the samples make (:meth:`PoseDelayLine._replay`), so a late sample changes the
 estimate by its own correction, not by swapping the controller's model for the predictor's. A
-sample stands for the vehicle from its own tick until its stream's usual gap has passed (the held-sample correction the observer makes without delay); later ticks
-run on the prediction. So a late sample updates the estimate at its own time, never as if it were
+sample stands for the vehicle from its own tick until its stream's usual gap has passed (the
+held-sample correction the observer makes without delay); later ticks run on the prediction. So a late sample updates the estimate at its own time, never as if it were
 fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one (older
 than the newest, :meth:`PoseDelayLine.late`) replays from its own, older, tick and gives way from the
 ticks a newer sample owns.
