@@ -2,20 +2,20 @@
 on the pose predicted to the instant its setpoint takes effect. Owned by ``tracking.TrackingPilot``.
 
 A pose sample describes the vehicle at the instant it was *taken* (the vehicle's stamp on our
-clock, less the estimate's own latency), earlier than the tick that first reads it. Each tick
-keeps the observer state it started from, whether the position and the yaw were usable then,
-and the wrench it sent. A sample taken at ``t_s`` belongs to the first tick at or after ``t_s``;
-when one arrives, the observer (6) is replayed from that tick's stored state to now, every
-replayed tick corrected by the sample that stood for the vehicle then and driven by the wrench in
-effect at the vehicle then: the sample's own tick re-stepped on the predictor (as every sample one
-tick old is), the ticks after it keeping what the controller's own observer propagated and taking
-the difference the samples make (:meth:`PoseDelayLine._replay`), so a late sample changes the
-estimate by its own correction, not by swapping the controller's model for the predictor's. A
-sample stands for the vehicle from its own tick until its stream's usual gap has passed (the
-held-sample correction the observer makes without delay); later ticks run on the prediction. So a late sample updates the estimate at its own time, never as if it were
-fresh, and does not drag the estimate back to where the vehicle was; an out-of-order one (older
-than the newest, :meth:`PoseDelayLine.late`) replays from its own, older, tick and gives way from the
-ticks a newer sample owns.
+clock, less the estimate's own latency), earlier than the tick that first reads it. Each tick keeps
+the observer state it started from, whether the position and the yaw were usable then, and the
+wrench it sent. A sample taken at ``t_s`` belongs to the first tick at or after ``t_s``; when one
+arrives, the observer (6) is replayed from that tick's stored state to now, every replayed tick
+corrected by the sample that stood for the vehicle then and driven by the wrench in effect at the
+vehicle then: the sample's own tick re-stepped on the predictor (as every sample one tick old is),
+the ticks after it keeping what the controller's own observer propagated and taking the difference
+the samples make (:meth:`PoseDelayLine._replay`), so a late sample changes the estimate by its own
+correction, not by swapping the controller's model for the predictor's. A sample stands for the
+vehicle from its own tick until its stream's usual gap has passed (the held-sample correction the
+observer makes without delay); later ticks run on the prediction. So a late sample updates the
+estimate at its own time, never as if it were fresh, and does not drag the estimate back to where
+the vehicle was; an out-of-order one (older than the newest, :meth:`PoseDelayLine.late`) replays
+from its own, older, tick and gives way from the ticks a newer sample owns.
 
 The tick's law acts on the sample that stands for the vehicle now (none: the prediction), and
 with a setpoint delay of ``lead`` ticks on the state predicted to ``now + lead`` through the
