@@ -220,12 +220,13 @@ class PoseDelayLine:
 
     def _replay(self, start: int, now: State, predict: Predict) -> State:
         """The stored ticks after ``start``, and the state ``now``, corrected by the samples as they
-        now stand: on each tick whose measurement changed (or whose state a change before moved),
-        the predictor's step on the measurement as it is now from the corrected state, less its
-        step on the one the tick had from the state it had, added to the state kept next. So the
-        controller's own propagation stays (its model: the NN's f_hat and the current's term) and
-        a late sample adds only its own correction; where the kept states are the predictor's
-        own (``model``, a lead) this is the predictor run again, to the last bit."""
+        now stand: the first tick whose measurement changed re-stepped on the predictor from its
+        stored state (as a sample one tick old always is); on each later tick, the predictor's step
+        on the measurement as it is now from the corrected state, less its step on the one the tick
+        had from the state it had, added to the state kept next. So the controller's own
+        propagation stays (its model: the NN's f_hat and the current's term) and a late sample adds
+        only its own correction; where the kept states are the predictor's own (``model``, a lead)
+        this is the predictor run again, to the last bit."""
         ticks, n, dt = self.ticks, len(self.ticks), self.dt
         had = got = ticks[start].state  # the state tick j had, and the one it gets
         for j in range(start, n):
