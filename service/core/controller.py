@@ -335,7 +335,8 @@ class PaperController:
     def observe(self, dt: float, eta: Any, moment: float = 0.0) -> None:
         """A hold tick: only the observer (6) advances, with the hold's wrench applied (tau = 0,
         or the heading hold's yaw ``moment``) and f_hat = the nominal model's -M^-1 (C + D) nu_hat
-        (the ``model`` section), not the NN: theta_hat is learnt in closed loop and does not
+        (the ``model`` section; on the velocity through the water with ``current.hold_drift``:
+        ``hold.hold_step``), not the NN: theta_hat is learnt in closed loop and does not
         extrapolate to a vehicle left alone. eta None: no measurement (eta_tilde = 0, dead
         reckoning); an axis None: that axis not measured."""
         obs = self.observer

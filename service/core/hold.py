@@ -7,7 +7,7 @@ still arrives, the hold sends neutral surge and sway but keeps the heading on th
 to its passive yaw dynamics: the Munk moment (m22 - m11) u v of eq. (1) turns a vehicle that
 coasts sideways on, so it yawed 18-21 deg in a 1.5 s hold on config/scenarios/pose_faults.yaml.
 
-In a current (``controller.current`` with ``predict``) the hold dead-reckons the vehicle as what it
+In a current (``controller.current`` with ``hold_drift``) the hold dead-reckons the vehicle as what it
 is, a body carried by the water: the model's damping acts on the velocity through the water,
 nu - J^T V_hat (the estimate's :meth:`~current.CurrentEstimator.relative`), so a neutral vehicle
 drifts towards the current's velocity instead of coming to rest over the ground, and the energy
