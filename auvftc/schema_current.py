@@ -35,6 +35,11 @@ class CurrentConfig:
         0.3, "share of the update kept inside the dead zone: a slow integral (time constant time_s / share) closes "
         "the error the dead zone would leave (in current units it is ~0.1 m/s on a lightly damped vessel); 0 = no "
         "update inside it", ge=0, le=1)
+    jump_gate: float = _f(
+        4.0, "a position fix whose innovation exceeds what a current within max_speed_mps could leave (twice it "
+        "through the model and the observer gains) by more than jump_gate x the innovation's 1-sigma from fix "
+        "noise (failsafe.position_noise_m) is a pose fault, not a current: the estimate's observer restarts on "
+        "it and nothing is learnt from it (counted); 0 = off", ge=0, le=100)
     saturation: Literal["freeze", "off"] = _f(
         "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
         "off its command by more than 1 % of its limit; off = update regardless")

@@ -97,6 +97,11 @@ class CurrentEstimator:
         self._interval = 1.0 / pos if pos > 0 else 1.0  # the position stream's [s] (:meth:`_fix`)
         axis = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], self.tf) for i in (0, 1))
         self.floor = cc.dead_zone * math.sqrt(2.0) * axis  # of the horizontal norm
+        # the raw innovation's noise (the same spectrum, unfiltered), for the jump gate (:meth:`_jump`)
+        raw = max(innovation_floor(fs.position_noise_m, pos, K1[i], K2[i], 0.0) for i in (0, 1))
+        self.jump_noise = cc.jump_gate * math.sqrt(2.0) * raw
+        self.jump_gate = cc.jump_gate
+        self.jumps = 0  # fixes not learnt from: their innovation no current within the bound leaves
         self.share = cc.dead_zone_share
         self.tolerance = tuple(0.01 * v for v in vec3(cfg.actuation.limits))[:2]
         self.window = cc.uncertainty_s
@@ -180,7 +185,13 @@ class CurrentEstimator:
         c, s = math.cos(eta[2]), math.sin(eta[2])
         if fresh:
             self._last_xy = xy
-            self._fix(first, learn, c, s, nh)
+            if self._jump(first, c, s, nh):  # a pose fault: its observer restarts on the fix, not learnt
+                self.jumps += 1
+                eh = self.eh = (meas[0], meas[1], eh[2])
+                first = innovation(meas, eh)
+                self._avg, self._since = (0.0, 0.0), 0.0
+            else:
+                self._fix(first, learn, c, s, nh)
         # the position corrects its observer at a new fix only, weighted by the ticks since the last
         # one (a held fix pulling it back every tick would leave it behind along the track), up to
         # K1 dt w = 1: after a longer gap (lost fixes) more overshoots the fix, and the kicks to nu
@@ -230,6 +241,29 @@ class CurrentEstimator:
             vn, ve = vn * self.bound / speed, ve * self.bound / speed
         if math.isfinite(vn) and math.isfinite(ve):
             self.v = (vn, ve)
+
+    def _jump(self, eta_tilde: Vec3, c: float, s: float, nu: Vec3) -> bool:
+        """The fix's innovation is more than a current could leave: |eta_tilde_xy| > 2 V_max / sigma_min(N)
+        (V_hat and the truth both within the bound, a current error dV leaving N^-1 dV at most, the
+        steady state of :meth:`normalised`; its transient does not overshoot it by much on the observer
+        gains) + ``jump_gate`` x the innovation's 1-sigma from fix noise alone (of the horizontal norm).
+        A jump of the fixes (a pose fault; offline no pose gate stops it) leaves metres, a current
+        centimetres: learnt, a 3 m jump became a 0.5 m/s phantom. False with ``jump_gate`` 0, or when
+        the model has no damping (N undefined)."""
+        if self.jump_gate <= 0.0:
+            return False
+        e = math.hypot(eta_tilde[0], eta_tilde[1])
+        if e <= self.jump_noise:  # (the common case, without N)
+            return False
+        col1, col2 = self.normalised(c, s, nu, 1.0, 0.0), self.normalised(c, s, nu, 0.0, 1.0)
+        if col1 is None or col2 is None:
+            return False
+        (a, b), (p, q) = col1, col2  # N = [[a, p], [b, q]]
+        fro, det = a * a + b * b + p * p + q * q, abs(a * q - b * p)
+        smax = math.sqrt(0.5 * (fro + math.sqrt(max(fro * fro - 4.0 * det * det, 0.0))))
+        if not smax > 0.0:
+            return False
+        return e > self.jump_noise + 2.0 * self.bound * smax / det if det > 0.0 else False
 
     def normalised(self, c: float, s: float, nu: Vec3, en: float, ee: float) -> tuple[float, float] | None:
         """The current error (north, east) [m/s] that leaves the steady innovation (en, ee) [m]:

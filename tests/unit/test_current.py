@@ -235,3 +235,17 @@ def test_the_current_scenarios_say_what_they_claim():
     wp = s["lawnmower_current"].trajectory.waypoints
     legs = {round(math.degrees(math.atan2(b.y - a.y, b.x - a.x))) % 360 for a, b in zip(wp, wp[1:])}
     assert legs == {0, 90, 180, 270}  # it heads every way: the current meets it from every side
+
+
+def test_pose_jumps_are_not_learnt_as_a_current():
+    """pose_faults' position jumps (3 m at 40 s, 8 m at 60 s, 5 s each; offline no pose gate stops
+    them) in 0.2 m/s: an innovation of metres is no current (one of 1 m/s leaves ~0.1 m). The
+    estimate stays near the truth through them (learnt, it reached 0.55 m/s off) and is within
+    0.03 m/s and 10 deg 30 s after the last ended; each edge of a jump counted."""
+    cfg = config.replace(config.load(SCENARIOS / "pose_faults.yaml"), **{"simulation.duration_s": 100.0})
+    res = run(cfg)
+    speed, direction = _errors(res, 95.0, 100.0)
+    assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+    speed, direction = _errors(res, 30.0, 100.0)
+    assert speed <= 2 * SPEED_TOL and direction <= 2 * DIR_TOL, (speed, direction)
+    assert res.metrics["current"]["jumps_not_learnt"] >= 4
