@@ -57,8 +57,10 @@ def test_the_estimate_meets_the_truth_30_s_after_the_start_on_the_paper_vessel()
     """vehicle_realistic (the paper's lightly damped vessel, 0.05 m GPS noise, 0.2 m/s from the start)
     for 120 s: from 30 s on within 0.03 m/s and 10 deg of the plant's current, as on the BlueROV2."""
     cfg = config.replace(config.load(SCENARIOS / "vehicle_realistic.yaml"), **{"simulation.duration_s": 120.0})
-    speed, direction = _errors(run(cfg), 30.0, 120.0)
+    res = run(cfg)
+    speed, direction = _errors(res, 30.0, 120.0)
     assert speed <= SPEED_TOL and direction <= DIR_TOL, (speed, direction)
+    assert res.metrics["current"]["jumps_not_learnt"] == 0  # the jump gate leaves a real current alone
 
 
 def _converge(path: Path, time_s: float | None, seconds: float, water=(0.2, 0.1), r: float = 0.0
