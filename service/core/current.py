@@ -185,7 +185,7 @@ class CurrentEstimator:
         c, s = math.cos(eta[2]), math.sin(eta[2])
         if fresh:
             self._last_xy = xy
-            if self._jump(first, c, s, nh):  # a pose fault: its observer restarts on the fix, not learnt
+            if not self.paused and self._jump(first, c, s, nh):  # a pose fault: restart on the fix, not learnt
                 self.jumps += 1
                 eh = self.eh = (meas[0], meas[1], eh[2])
                 first = innovation(meas, eh)
