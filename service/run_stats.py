@@ -1,7 +1,7 @@
 """The run's stats, what ``auvftc run`` prints as JSON when it stops (docs/mavlink.md): ticks and
 deadlines, the failsafe, the pose decoder, the link, command conflicts, the vehicle (reboots, rates,
 STATUSTEXTs, origin resets), its clock, the delay compensation, the schedule, the velocity used,
-the collector, the recorder."""
+the current estimate, the collector, the recorder."""
 
 from __future__ import annotations
 
@@ -31,6 +31,7 @@ def run_stats(svc: Service) -> dict[str, Any]:
             "delay_compensation": pilot.delay_stats(), "schedule": loop.latency_stats(),
             "velocity": {"source": svc.cfg.observer.velocity_source, "ticks": dict(pilot.velocity_ticks),
                          "accepted": svc.velocity.accepted, "rejects": dict(svc.velocity.rejects)},
+            "current": pilot.current_stats(),
             "gc": svc.gc.stats(),
             "tracking_wall_s": None if since is None else time.monotonic() - since,
             "recorder": svc.recorder_stats}

@@ -94,7 +94,8 @@ def main(args: argparse.Namespace) -> int:
     m["log"] = stats["log"]
     m["controller"] = cfg.controller.kind
     m["service"] = {k: stats.get(k) for k in ("ticks", "missed_deadlines", "pose", "link", "rates_hz",
-                                                    "tracking_wall_s", "live", "vehicle_time", "schedule", "gc")}
+                                                    "tracking_wall_s", "live", "vehicle_time", "schedule", "gc",
+                                                    "current")}
     m["interrupted"] = stats["interrupted"]
     print(json.dumps(m) if args.json else format_summary(m), flush=True)
     return 130 if stats["interrupted"] else 0

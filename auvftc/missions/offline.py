@@ -148,7 +148,7 @@ def run(cfg: Config, recorder: Any = None) -> SimulationResult:
         res.current_true = np.array(cur_true).reshape(-1, 4 if vertical else 2)
     res.metrics = metrics(cfg, res)
     if "current" in res.metrics:  # the fixes the estimate took for a pose fault (current.py, jump_gate)
-        res.metrics["current"]["jumps_not_learnt"] = pilot.ctrl.current.jumps
+        res.metrics["current"].update(pilot.current_stats())
     if len(failsafe.transitions) > 1:  # beyond waiting -> tracking (absent from a run without holds)
         res.metrics["failsafe_events"] = {"count": len(failsafe.transitions), "events": [
             {"t_s": tr.t_ns / 1e9, "from": tr.from_state, "to": tr.to_state, "reason": tr.reason}

@@ -209,6 +209,10 @@ class ManoeuvrePilot(Pilot):
         """No delay line."""
         return None
 
+    def current_stats(self) -> None:
+        """No current estimate."""
+        return None
+
     def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
         """No path: the manoeuvres are open loop."""
         return []

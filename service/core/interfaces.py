@@ -138,6 +138,10 @@ class Pilot(Protocol):
         """What the delay line did (None: the pilot has none)."""
         ...
 
+    def current_stats(self) -> dict[str, Any] | None:
+        """What the current estimate did (None: the pilot has none)."""
+        ...
+
     def reference_path(self, t: float, before_s: float, after_s: float, step_s: float) -> list[tuple[float, float]]:
         """The path the pilot follows around ``t``, (x, y) every ``step_s`` [s], for display
         (``/reference_path``); empty: none."""

@@ -158,6 +158,12 @@ class TrackingPilot(Pilot):
         return {"lead_ms": round(line.lead * self.dt * 1e3, 3), "replays": line.replays,
                 "ticks_replayed": line.replayed, "too_old": line.too_old}
 
+    def current_stats(self) -> dict[str, int] | None:
+        """What the current estimate did: the fixes it took for a pose fault and did not learn from
+        (``controller.current.jump_gate``); None: no estimate."""
+        cur = self.ctrl.current
+        return None if cur is None else {"jumps_not_learnt": cur.jumps}
+
     def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
         """An out-of-order sample taken at ``taken`` [s], a position (x, y) or a yaw (psi,): the
         next tracking tick replays the observer from its own instant (:meth:`delay.PoseDelayLine.late`;

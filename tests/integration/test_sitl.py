@@ -83,6 +83,7 @@ def test_pid_over_mavlink_tracks_as_offline_and_is_scored_by_the_truth(tmp_path)
     assert proc.returncode == 0, proc.stderr
     m = json.loads(proc.stdout.strip().splitlines()[-1])
     assert m["controller"] == "pid" and m["error_source"] == "true"
+    assert m["service"]["current"] == {"jumps_not_learnt": 0}  # (the estimate's jump gate: a real current)
     cfg = config.replace(config.load(preset), **{"simulation.duration_s": 60.0, "controller.kind": "pid"})
     offline = simulate.run(cfg).metrics
     for axis in ("x", "y"):

@@ -34,7 +34,7 @@ def _pilots() -> list[Pilot]:
 
 def test_the_protocol_has_the_members_the_step_and_the_service_use():
     assert set(MEMBERS) == {"started", "tick", "relocate", "late_fix", "set_setpoint_delay", "delay_stats",
-                            "reference_path"}
+                            "current_stats", "reference_path"}
     assert set(ATTRIBUTES) == {"offset", "velocity_ticks", "holds_heading"}
 
 
