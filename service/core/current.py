@@ -33,7 +33,9 @@ against the average the fix noise alone leaves (:func:`innovation_floor`) x ``de
 rising to 1 at twice it, and never below ``dead_zone_share`` (a hard dead zone stalls the estimate
 where the floor is in current units, N x floor: ~0.1 m/s on the paper's vessel, 0.02-0.04 on the
 BlueROV2; inside it a slow integral, time constant T / share, closes the rest while the noise's
-wander stays small).
+wander stays small). A fix whose innovation no current within the bound could leave (metres: a
+pose fault) is not learnt from: its observer restarts on it (:meth:`CurrentEstimator._jump`,
+``jump_gate``).
 """
 
 from __future__ import annotations
