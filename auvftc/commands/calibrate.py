@@ -1,7 +1,7 @@
 """`auvftc calibrate`: fly the system-identification manoeuvres on a live vehicle, then identify it.
 
 ``auvftc calibrate --config F --out model.yaml [--dry-run] [--json] [--lockstep] [--connection URL]
-[--log-dir DIR] [--mass KG]``
+[--log-dir DIR] [--mass KG] [--coriolis]``
 
 The plan comes from the ``calibrate`` section (``service/calibration/plan.py``), the limits that
 end a segment or the plan early are the manoeuvre pilot's (``service/calibration/manoeuvres.py``),
@@ -34,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connection", metavar="URL", help="override link.connection")
     p.add_argument("--log-dir", metavar="DIR", help="override recorder.directory")
     p.add_argument("--mass", type=float, metavar="KG", help="override calibrate.mass_kg (m11, fixes the force scale)")
+    p.add_argument("--coriolis", action="store_true",
+                   help="identify with the Coriolis term C(nu) nu of eq. (1), as auvftc identify --coriolis")
 
 
 def check_out(out: str | None) -> Path:
@@ -70,7 +72,7 @@ def main(args: argparse.Namespace) -> int:
                                               "waiting for the operator to arm in MANUAL")
           + "; Ctrl-C (SIGINT) or SIGUSR1 stops", file=sys.stderr, flush=True)
     stats, pilot = asyncio.run(fly(cfg, plan, args.lockstep))
-    summary, lines, ok = report(cfg, plan, stats, pilot, args.mass, out)
+    summary, lines, ok = report(cfg, plan, stats, pilot, args.mass, out, args.coriolis)
     if args.json:
         print(json.dumps(summary, default=json_default), flush=True)
     else:

@@ -70,7 +70,7 @@ def hold_reason(log: str) -> str | None:
 
 
 def report(cfg: Config, plan: list[Segment], stats: dict[str, Any], pilot: ManoeuvrePilot,
-           mass_kg: float | None, out: Path) -> tuple[dict[str, Any], list[str], bool]:
+           mass_kg: float | None, out: Path, coriolis: bool = False) -> tuple[dict[str, Any], list[str], bool]:
     """What the flight gave, identified where there is enough data (the model file written to
     ``out``): the summary (``--json``), its lines, and whether it all succeeded (plan complete,
     every axis identified)."""
@@ -109,7 +109,7 @@ def report(cfg: Config, plan: list[Segment], stats: dict[str, Any], pilot: Manoe
         for axis, text in missing.items():
             lines.append(f"  warning: {axis} not identifiable: {text}")
         try:
-            result = identify_logs([log], cfg, mass_kg)
+            result = identify_logs([log], cfg, mass_kg, coriolis)
             write_model(result, out)
         except CommandError as exc:
             lines.append(f"  identification failed: {exc}")

@@ -131,7 +131,7 @@ def identify_logs(paths: list[str | Path], cfg: Config, mass_kg: float | None = 
         "warnings": warnings,
         "logs": [str(f.path) for f in flights],
         "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        **model_sections(params, form, db, K, table, coriolis),
+        **model_sections(params, form, db, K, table, coriolis, flights[0].full_scale),
         "out": None,
     }
 
@@ -341,9 +341,9 @@ def parameters(fitter: Fitter, fits: dict[str, AxisFit | None], K: float, bounds
 
 
 def model_sections(params: dict[str, Any], form: ThrustersConfig, db: float, K: float, table: bool,
-                   coriolis: bool) -> dict[str, Any]:
+                   coriolis: bool, full_scale: tuple[float, ...] | None = None) -> dict[str, Any]:
     """The model file's ``model`` and ``actuation`` sections (the identified thrust curve in the
-    first flight's thruster map form)."""
+    first flight's thruster map form; a linear map's flight: its full scale times K / K0)."""
     curve: dict[str, Any] = {"kind": form.curve.kind}
     if table:
         curve["table"] = [[float(o), round_sig(float(t) * K)] for o, t in form.curve.table]
@@ -355,6 +355,11 @@ def model_sections(params: dict[str, Any], form: ThrustersConfig, db: float, K: 
     heave = "mz" in params  # (4-DOF)
     if heave:
         model.update({k: round_sig(params[k]) for k in HEAVE_KEYS})
+    if full_scale is not None:
+        scale = K / float(form.curve.max_thrust_n)
+        full = [round_sig(float(v) * scale) for v in full_scale]
+        return {"model": model, "actuation": {"map": "linear", "full_scale": full[:3],
+                                              **({"full_scale_z": full[3]} if len(full) > 3 else {})}}
     actuation = {"map": "thrusters", "thrusters": {
         "gain": float(form.gain), "motors": [[float(v) for v in m] for m in form.motors],
         "yaw_arm_m": float(form.yaw_arm_m), "curve": curve}}

@@ -18,7 +18,7 @@ import yaml
 
 from auvftc.contract import STICK_MAX, Z_NEUTRAL
 from auvftc.errors import CommandError
-from auvftc.schema import Config, ThrustersConfig
+from auvftc.schema import Config, ThrustCurve, ThrustersConfig
 from auvftc.service import decode
 
 _MSG = {name: decode.msg_id(name) for name in ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")}
@@ -40,6 +40,7 @@ class Flight:
     velocity_source: str
     axis_t: list[np.ndarray] = field(default_factory=list)  # per axis: its own sample times ...
     axis_v: list[np.ndarray] = field(default_factory=list)  # ... and values (yaw: ATTITUDE's rate)
+    full_scale: tuple[float, ...] | None = None  # a linear map's (form: its equivalent); None: thrusters
 
 
 def _retime(log_s: np.ndarray, boot_ms: np.ndarray) -> np.ndarray:
@@ -77,20 +78,49 @@ def _sorted_unique(t: np.ndarray, *cols: np.ndarray) -> tuple[np.ndarray, ...]:
     return (t[keep], *(c[order][keep] for c in cols))
 
 
-def _form_from(recorded: dict[str, Any] | None, cfg: Config) -> tuple[ThrustersConfig, str, str | None]:
-    """The thruster map form: the log's recorded config when present (validated), else ``cfg``'s."""
+def linear_form(full_scale: tuple[float, ...]) -> ThrustersConfig:
+    """The thruster map form that turns sticks into exactly the linear map's wrench (``actuation.map:
+    linear``, ``LinearMap``): one motor per axis, linear curve, no dead band, thrust scale K0 = the
+    larger horizontal full scale (a motor factor enters the mixer twice, hence the square roots; the
+    yaw arm carries the moment's scale; a vertical factor once); K / K0 scales ``full_scale``."""
+    fx, fy, fr = (float(v) for v in full_scale[:3])
+    k0 = max(fx, fy)
+    vertical = ((-float(full_scale[3]) / k0, 0.0),) if len(full_scale) > 3 else ()
+    return ThrustersConfig(gain=1.0, motors=((np.sqrt(fx / k0), 0.0, 0.0), (0.0, np.sqrt(fy / k0), 0.0),
+                                             (0.0, 0.0, 1.0)),
+                           yaw_arm_m=fr / k0, curve=ThrustCurve(kind="linear", deadband=0.0, max_thrust_n=k0),
+                           vertical=vertical or ((0.0, 0.0),), throttle_gain=1.0)
+
+
+def _full_scale(act: Any, dof: int) -> tuple[float, ...]:
+    full = tuple(float(v) for v in act.full_scale)
+    return (*full, float(act.full_scale_z)) if dof == 4 else full
+
+
+def _form_from(recorded: dict[str, Any] | None, cfg: Config
+               ) -> tuple[ThrustersConfig, str, str | None, tuple[float, ...] | None]:
+    """The thruster map form: the log's recorded config when present (validated), else ``cfg``'s;
+    a linear map (``actuation.map: linear``) as its equivalent form, with its full scale."""
     from auvftc import config as config_mod
 
     if recorded:
-        thr = (recorded.get("actuation") or {}).get("thrusters")
-        if isinstance(thr, dict):
+        act = recorded.get("actuation") or {}
+        thr = act.get("thrusters")
+        if isinstance(thr, dict) or act.get("map") == "linear":
             try:
-                loaded = config_mod.loads(yaml.safe_dump({"actuation": {"thrusters": thr}}), "recorded config")
-                return loaded.actuation.thrusters, "the log's recorded config", None
+                keys = {k: act[k] for k in ("map", "full_scale", "full_scale_z", "thrusters") if k in act}
+                loaded = config_mod.loads(yaml.safe_dump({"actuation": keys}), "recorded config").actuation
+                if loaded.map == "linear":
+                    full = _full_scale(loaded, cfg.dof)
+                    return linear_form(full), "the log's recorded config (linear map)", None, full
+                return loaded.thrusters, "the log's recorded config", None, None
             except config_mod.ConfigError as exc:
-                return (cfg.actuation.thrusters, f"{cfg.source} (actuation.thrusters)",
-                        f"the log's recorded thruster map is not usable ({exc.problems[0]})")
-    return cfg.actuation.thrusters, f"{cfg.source} (actuation.thrusters)", None
+                form, source, _, full = _form_from(None, cfg)
+                return form, source, f"the log's recorded thruster map is not usable ({exc.problems[0]})", full
+    if cfg.actuation.map == "linear":
+        full = _full_scale(cfg.actuation, cfg.dof)
+        return linear_form(full), f"{cfg.source} (actuation: linear map)", None, full
+    return cfg.actuation.thrusters, f"{cfg.source} (actuation.thrusters)", None, None
 
 
 def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None]) -> Flight:
@@ -118,7 +148,7 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     sticks[:, :3] = np.clip(sticks[:, :3], -STICK_MAX, STICK_MAX)
     if heave:
         sticks[:, 3] = np.clip(sticks[:, 3], 0, 2 * Z_NEUTRAL)
-    form, form_source, problem = _form_from(sc.config(), cfg)
+    form, form_source, problem, full_scale = _form_from(sc.config(), cfg)
     if problem:
         warn("recorded_thrusters_unusable", f"{p}: {problem}; using {form_source}")
 
@@ -207,7 +237,8 @@ def read_flight(path: str | Path, cfg: Config, warn: Callable[[str, str], None])
     axis_v = [nu[:, k] for k in range(nu.shape[1])]
     if "ATTITUDE yaw/yawspeed" in velocity_source:
         axis_t[2], axis_v[2] = att_t, yawspeed
-    return Flight(p, t_sp, sticks, t_nu, nu, hb_t, hb_active, form, form_source, velocity_source, axis_t, axis_v)
+    return Flight(p, t_sp, sticks, t_nu, nu, hb_t, hb_active, form, form_source, velocity_source, axis_t, axis_v,
+                  full_scale)
 
 
 def _smooth_irregular(t: np.ndarray, x: np.ndarray, half_s: float = 0.15) -> np.ndarray:
