@@ -100,7 +100,9 @@ def _full_scale(act: Any, dof: int) -> tuple[float, ...]:
 def _form_from(recorded: dict[str, Any] | None, cfg: Config
                ) -> tuple[ThrustersConfig, str, str | None, tuple[float, ...] | None]:
     """The thruster map form: the log's recorded config when present (validated), else ``cfg``'s;
-    a linear map (``actuation.map: linear``) as its equivalent form, with its full scale."""
+    a linear map (``actuation.map: linear``) as its equivalent form, with its full scale, unless
+    ``plant.thrusters`` says the vehicle has thrusters all the same (bluerov2_naive: a linear map on
+    ArduSub's thrusters; the SITL plant's rule, ``sim_bridge.ardusub._pilot_map``)."""
     from auvftc import config as config_mod
 
     if recorded:
@@ -110,14 +112,14 @@ def _form_from(recorded: dict[str, Any] | None, cfg: Config
             try:
                 keys = {k: act[k] for k in ("map", "full_scale", "full_scale_z", "thrusters") if k in act}
                 loaded = config_mod.loads(yaml.safe_dump({"actuation": keys}), "recorded config").actuation
-                if loaded.map == "linear":
+                if loaded.map == "linear" and not (recorded.get("plant") or {}).get("thrusters"):
                     full = _full_scale(loaded, cfg.dof)
                     return linear_form(full), "the log's recorded config (linear map)", None, full
                 return loaded.thrusters, "the log's recorded config", None, None
             except config_mod.ConfigError as exc:
                 form, source, _, full = _form_from(None, cfg)
                 return form, source, f"the log's recorded thruster map is not usable ({exc.problems[0]})", full
-    if cfg.actuation.map == "linear":
+    if cfg.actuation.map == "linear" and cfg.plant.thrusters is None:
         full = _full_scale(cfg.actuation, cfg.dof)
         return linear_form(full), f"{cfg.source} (actuation: linear map)", None, full
     return cfg.actuation.thrusters, f"{cfg.source} (actuation.thrusters)", None, None
