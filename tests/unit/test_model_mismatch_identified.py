@@ -77,3 +77,21 @@ def test_identify_fits_a_linear_map_vehicle_and_writes_its_map(tmp_path: Path):
     write_model(r, tmp_path / "model.yaml")
     merged = config.load(SCENARIO, [tmp_path / "model.yaml"])
     assert merged.actuation.map == "linear" and merged.model.m11 == pytest.approx(20.64, rel=0.03)
+
+
+def test_the_linear_forms_unit_wrench_is_the_linear_map():
+    """The form identify fits a linear-map vehicle with gives the linear map's wrench at its thrust
+    scale, on every axis and together, 4-DOF heave included (z 1000 = full up = -full_scale_z)."""
+    import numpy as np
+
+    from auvftc.service.core.thrusters import LinearMap
+    from auvftc.tools.identify.flight import linear_form
+    from auvftc.tools.identify.windows import unit_wrench
+
+    full = (100.0, 80.0, 25.0, 120.0)
+    form = linear_form(full)
+    sticks = np.array([[1000, 0, 0, 500], [0, -1000, 0, 500], [0, 0, 1000, 500], [0, 0, 0, 1000], [0, 0, 0, 0],
+                       [300, -500, 200, 750], [-1000, 1000, -1000, 0]], dtype=float)
+    got = unit_wrench(sticks, form, 0.0) * form.curve.max_thrust_n
+    want = np.array([LinearMap(full).wrench(s) for s in sticks])
+    assert np.allclose(got, want, atol=1e-9), (got, want)

@@ -81,10 +81,11 @@ def _sorted_unique(t: np.ndarray, *cols: np.ndarray) -> tuple[np.ndarray, ...]:
 def linear_form(full_scale: tuple[float, ...]) -> ThrustersConfig:
     """The thruster map form that turns sticks into exactly the linear map's wrench (``actuation.map:
     linear``, ``LinearMap``): one motor per axis, linear curve, no dead band, thrust scale K0 = the
-    larger horizontal full scale (a motor factor enters the mixer twice, hence the square roots; the
-    yaw arm carries the moment's scale; a vertical factor once); K / K0 scales ``full_scale``."""
+    largest force full scale (no motor output past 1; a motor factor enters the mixer twice, hence
+    the square roots; the yaw arm carries the moment's scale; a vertical factor once); K / K0 scales
+    ``full_scale``."""
     fx, fy, fr = (float(v) for v in full_scale[:3])
-    k0 = max(fx, fy)
+    k0 = max(fx, fy, *(float(v) for v in full_scale[3:]))
     vertical = ((-float(full_scale[3]) / k0, 0.0),) if len(full_scale) > 3 else ()
     return ThrustersConfig(gain=1.0, motors=((np.sqrt(fx / k0), 0.0, 0.0), (0.0, np.sqrt(fy / k0), 0.0),
                                              (0.0, 0.0, 1.0)),
