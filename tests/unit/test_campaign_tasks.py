@@ -1,5 +1,5 @@
-"""How a campaign hands its runs to the engine: several short runs of one scenario and controller
-per task (``Chunker``), the same rows as one run per task, and a task the engine gave up on split
+"""How a campaign hands its runs to the engine: several consecutive short runs per task
+(``Chunker``, each run costed at its own scenario and controller's rate), the same rows as one run per task, and a task the engine gave up on split
 so that only the run that failed it gets an error row. The engine here runs each task inline in
 this process (the integration tests run real Dask clusters)."""
 
@@ -95,11 +95,11 @@ def without_times(row: dict[str, str]) -> dict[str, str]:
     return {k: v for k, v in row.items() if k != "wall_s"}
 
 
-def test_runs_of_one_pair_share_a_task_within_the_time_budget(tmp_path: Path) -> None:
+def test_consecutive_runs_share_a_task_within_the_time_budget(tmp_path: Path) -> None:
     specs = specs_of(tmp_path, 12)
     q = cp.Chunker(specs, chunk_s=1.1)
     first = q.take(threads=1)
-    assert first == [specs[0]]  # nothing known about the pair yet: one run
+    assert first == [specs[0]]  # nothing known about any pair yet: one run
     q.learn(first[0], {"wall_s": 0.1, "error": ""})  # 2 simulated s in 0.1 s: 0.05 s per simulated s
     q.learn(specs[1], {"wall_s": 0.3, "error": ""})  # a mean of 0.1 s per simulated s: 5 runs in 1.1 s
     q.learn(specs[2], {"wall_s": 9.0, "error": "diverged"})  # a failed run says nothing
@@ -107,11 +107,16 @@ def test_runs_of_one_pair_share_a_task_within_the_time_budget(tmp_path: Path) ->
     while len(q):
         taken.append(q.take(threads=1))
     assert [s for t in taken for s in t] == specs  # every run once, in order
-    assert all(len({(s.scenario, s.controller) for s in t}) == 1 for t in taken)  # one pair per task
-    pid = [len(t) for t in taken if t[0].scenario == "vehicle_realistic" and t[0].controller == "pid"]
-    assert pid == [1, 5, 5, 1]  # the pair's 12 runs: the first alone, then the budget, then the rest
-    # a pair with no finished run, at the slowest pair's rate: 4 s runs, 2 in 1.1 s; the last ones alone
-    assert [len(t) for t in taken if t[0].scenario == "long" and t[0].controller == "dsc"] == [2, 2, 2, 2, 2, 1, 1]
+    # every run at 0.1 s per simulated s (the pair's mean, or the slowest pair's for a pair with none
+    # yet): 2 s runs 5 in 1.1 s, 4 s runs ("long") 2; a task runs on into the next pair's runs
+    cost = {"vehicle_realistic": 0.2, "long": 0.4}
+    assert [len(t) for t in taken] == [1, 5, 5, 5, 5, 4, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1]
+    assert all(sum(cost[s.scenario] for s in t) <= 1.1 + 1e-9 for t in taken)
+    mixed = [t for t in taken if len({(s.scenario, s.controller) for s in t}) > 1]
+    assert [[(s.scenario, s.controller) for s in t] for t in mixed] == [
+        [("vehicle_realistic", "pid")] + [("vehicle_realistic", "dsc")] * 4,
+        [("vehicle_realistic", "dsc")] * 3 + [("long", "pid")],
+        [("long", "pid"), ("long", "dsc")]]
     q.learn(specs[0], {"wall_s": 0.6, "error": ""})  # the pair's mean: 1 s for 6 simulated s
     q.pending = specs[:12][::-1]
     assert len(q.take(threads=1)) == 3

@@ -202,12 +202,12 @@ CHUNK_S = 2.0  # a task takes consecutive runs of one scenario and controller up
 
 class Chunker:
     """The pending runs, handed out a task at a time: several short runs per task so the
-    per-task cost (scheduling, the task's messages, the gap between tasks on a worker) is paid
-    once for them. A task takes the next run and the runs after it of the same scenario and
-    controller, as many as :data:`CHUNK_S` holds at the mean time per simulated second of the
-    pair's finished runs (for a pair with none yet, of the slowest pair), and at most
-    ``remaining / (2 x threads)`` (so the last tasks are single runs and no worker idles long at
-    the end). Until a run has finished, one run per task."""
+    per-task cost (scheduling, the task's messages, the gap between tasks on a worker: ~9 ms of
+    CPU on client, scheduler and worker together) is paid once for them. A task takes the next
+    run and the runs after it, as many as :data:`CHUNK_S` holds, each run at the mean time per
+    simulated second of its scenario and controller's finished runs (for a pair with none yet, of
+    the slowest pair), and at most ``remaining / (2 x threads)`` (so the last tasks are single
+    runs and no worker idles long at the end). Until a run has finished, one run per task."""
 
     def __init__(self, specs: Iterable[RunSpec], chunk_s: float = CHUNK_S):
         self.pending = list(specs)[::-1]  # the next run at the end
@@ -237,17 +237,22 @@ class Chunker:
         chunk = [head]
         if not self.seen or head.run_id in self.solo:
             return chunk
-        seen = self.seen.get((head.scenario, head.controller))
-        rate = seen[0] / seen[1] if seen else max(w / t for w, t in self.seen.values())  # wall s per simulated s
+        slowest = max(w / t for w, t in self.seen.values())  # wall s per simulated s
+
+        def cost(spec: RunSpec) -> float:
+            seen = self.seen.get((spec.scenario, spec.controller))
+            return (seen[0] / seen[1] if seen else slowest) * spec.cfg.simulation.duration_s
+
         cap = math.ceil((len(self.pending) + 1) / (2 * max(threads, 1)))
-        budget = self.chunk_s - rate * head.cfg.simulation.duration_s
+        budget = self.chunk_s - cost(head)
         while self.pending and len(chunk) < cap:
             nxt = self.pending[-1]
-            cost = rate * nxt.cfg.simulation.duration_s
-            if (nxt.scenario, nxt.controller) != (head.scenario, head.controller) or nxt.run_id in self.solo \
-                    or cost > budget:
+            if nxt.run_id in self.solo:
                 break
-            budget -= cost
+            c = cost(nxt)
+            if c > budget:
+                break
+            budget -= c
             chunk.append(self.pending.pop())
         return chunk
 

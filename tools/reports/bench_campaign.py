@@ -88,8 +88,10 @@ def _measure(cp: Any, specs: list[Any], sim_s: float, reps: int, env: dict[str, 
         for k in (1, 2):
             eng = engines[k] = cp.Engine(workers=k, env=env)
             eng.client.run(cp.execute_run, specs[0].cfg)  # on every worker
-            pids[k] = [os.getpid(), *eng.client.run(os.getpid).values(),  # this process, the workers, the nannies
-                       *eng.client.run(os.getpid, nanny=True).values()]
+            # this process, the workers, the nannies (a local cluster's nannies live in this process:
+            # each process counted once)
+            pids[k] = list(dict.fromkeys([os.getpid(), *eng.client.run(os.getpid).values(),
+                                          *eng.client.run(os.getpid, nanny=True).values()]))
         with tempfile.TemporaryDirectory(prefix="auvftc-bench-campaign-") as d:
             for i in range(reps):
                 rep: dict[str, Any] = {}
