@@ -1,7 +1,7 @@
-"""How a campaign hands its runs to the engine: several consecutive short runs per task
-(``Chunker``, each run costed at its own scenario and controller's rate), the same rows as one run per task, and a task the engine gave up on split
-so that only the run that failed it gets an error row. The engine here runs each task inline in
-this process (the integration tests run real Dask clusters)."""
+"""How a campaign hands its runs to the engine: several consecutive short runs per task (``Chunker``,
+each run costed at its own scenario and controller's rate), the same rows as one run per task, and
+a task the engine gave up on split so that only the run that failed it gets an error row. The
+engine here runs each task inline in this process (the integration tests run real Dask clusters)."""
 
 from __future__ import annotations
 
