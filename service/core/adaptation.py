@@ -226,9 +226,11 @@ class BoundedWeights(NNWeights):
         self._t2 = np.einsum("ij,ij->i", t, t).tolist()
 
     def evaluate(self, nu_hat: tuple[float, float, float]) -> list[float]:
-        out = super().evaluate(nu_hat)
-        phi = self._views[self._cur][1]
-        self._p, self._q = out, float(phi.dot(phi))
+        """:meth:`NNWeights.evaluate`, and theta_j^T phi, phi^T phi kept for :meth:`step`."""
+        theta_t, phi = self._views[self._cur]
+        self._into(nu_hat, phi)
+        self._p = out = theta_t.dot(phi).tolist()
+        self._q = float(phi.dot(phi))
         return out
 
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:

@@ -409,18 +409,19 @@ class PaperController:
         cur = self.current
         if cur is not None:  # the current's integral of the innovation, at this tick's (current.py)
             cur.update(dt, eta_l, nh, tau_a, cur.learning(law.tau, tau_a), m_tau)
+        adapt, r2, tracking = self.adapt, fg.r2, self.nn_law == "tracking"
         for k in range(self.substeps):
             if k:
                 law = self._law(eta_l, ref_eta, ref_dot, eh, nh, p1, p2, q1, q2)
             c, s = law.c, law.s
-            p1, p2 = filter_step(h, p1, p2, law.x2c_dot, fg.r2)  # (15), (17)
+            p1, p2 = filter_step(h, p1, p2, law.x2c_dot, r2)  # (15), (17)
             eh, nh = observer_step(h, c, s, eh, nh, law.eta_tilde, law.f_hat, m_tau, og)  # (6)
             if comp:  # (19), (20)
                 q1, q2 = compensation_step(h, c, s, q1, q2, law.x2c, law.alpha1, cg, windup)
             elif aw:  # dsc: xi2 with only the anti-windup input of (20), xi2_dot = -C2 xi2 + windup
                 q2 = windup_step(h, q2, cg.C2, windup)
-            if self.adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
-                drive = law.nu2 if self.nn_law == "tracking" else _adapt_signal(self.nn_law, law, self._nn_w)
+            if adapt:  # (32), with phi = phi(nu_hat) of this sub-step (held by self.nn)
+                drive = law.nu2 if tracking else _adapt_signal(self.nn_law, law, self._nn_w)
                 if robust is not None:  # x the applied, fix-rate and dead-zone shares and the gate
                     if not k:
                         robust.average(dt, drive)

@@ -102,6 +102,7 @@ class NNWeights:
 
     def __init__(self, rbf: RBF):
         self.rbf = rbf
+        self._into = rbf.into  # (bound once: the hot path's call)
         self._P = [np.zeros((4, rbf.size)), np.zeros((4, rbf.size))]
         self._views = [(P[:3], P[3]) for P in self._P]  # (theta^T, phi) of each array
         self._cur = 0
@@ -130,7 +131,7 @@ class NNWeights:
     def evaluate(self, nu_hat: tuple[float, float, float]) -> list[float]:
         """phi = phi(nu_hat) (kept for :meth:`step`) and f_hat = theta^T phi as three floats."""
         theta_t, phi = self._views[self._cur]
-        self.rbf.into(nu_hat, phi)
+        self._into(nu_hat, phi)
         return theta_t.dot(phi).tolist()
 
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
