@@ -197,7 +197,7 @@ class Engine:
             self.cluster.close()
 
 
-CHUNK_S = 2.0  # a task takes consecutive runs of one scenario and controller up to about this long
+CHUNK_S = 2.0  # a task takes consecutive runs up to about this long [s] (:class:`Chunker`)
 
 
 class Chunker:
