@@ -35,9 +35,22 @@ class CurrentConfig:
         0.3, "share of the update kept inside the dead zone: a slow integral (time constant time_s / share) closes "
         "the error the dead zone would leave (in current units it is ~0.1 m/s on a lightly damped vessel); 0 = no "
         "update inside it", ge=0, le=1)
+    jump_gate: float = _f(
+        4.0, "a position fix whose innovation exceeds what a current within max_speed_mps could leave (twice it "
+        "through the model and the observer gains) by more than jump_gate x the innovation's 1-sigma from fix "
+        "noise (failsafe.position_noise_m) is a pose fault, not a current: the estimate's observer restarts on "
+        "it and nothing is learnt from it (counted); 0 = off", ge=0, le=100)
     saturation: Literal["freeze", "off"] = _f(
         "freeze", "saturation-aware estimation: freeze = no update on a tick whose applied surge or sway force is "
         "off its command by more than 1 % of its limit; off = update regardless")
+    hold_drift: bool = _f(
+        True, "the failsafe hold's dead reckoning moves with the estimate: the model's damping acts on the velocity "
+        "through the water, so a neutral vehicle drifts with the current; false = on the velocity over ground, as "
+        "the paper's model")
+    predict_drift: bool = _f(
+        False, "the delay line's prediction (late fixes, the setpoint lead, observer.model: nominal) likewise; off: "
+        "its learnt disturbance d_hat already takes up the current's force there, and with the estimate in it the "
+        "tracking was no better (docs/control_law.md, \"The water current\")")
     uncertainty_s: float = _f(
         20.0, "window of the estimate's reported uncertainty (the RMS of its wander about its running mean) [s]",
         gt=0, le=600)

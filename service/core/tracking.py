@@ -97,7 +97,7 @@ class TrackingPilot(Pilot):
         self.delay = PoseDelayLine(self.dt, obs.history_s, self._lead_ticks(obs.setpoint_delay_s or 0.0),
                                model=self._nominal) if obs.delay_compensation or self._nominal else None
         self.predict = model_predictor(nominal_model(cfg), self.ctrl.observer.gains, cfg.controller.substeps,
-                                       cfg.failsafe.max_speed_mps)
+                                       cfg.failsafe.max_speed_mps, current=self.ctrl.predict_drift)
         self.heading_hold = HeadingHold(nominal_model(cfg), fs.hold_heading_wn)
         self.holds_heading = True
 
@@ -157,6 +157,12 @@ class TrackingPilot(Pilot):
             return None
         return {"lead_ms": round(line.lead * self.dt * 1e3, 3), "replays": line.replays,
                 "ticks_replayed": line.replayed, "too_old": line.too_old}
+
+    def current_stats(self) -> dict[str, int] | None:
+        """What the current estimate did: the fixes it took for a pose fault and did not learn from
+        (``controller.current.jump_gate``); None: no estimate."""
+        cur = self.ctrl.current
+        return None if cur is None else {"jumps_not_learnt": cur.jumps}
 
     def late_fix(self, taken: float, value: tuple[float, ...], yaw: bool = False) -> None:
         """An out-of-order sample taken at ``taken`` [s], a position (x, y) or a yaw (psi,): the
