@@ -271,9 +271,9 @@ class TrackingPilot(Pilot):
             self._rejoin = None
         finite = all(map(math.isfinite, el))
         cur = self.ctrl.current
-        if cur is not None:  # the fix the current's estimate may learn from: measured, fresh, not coasting
-            fresh = taken is None or t - taken[0] <= self.dt
-            cur.fix = (el[0], el[1]) if finite and measured and fresh and not coast else None
+        if cur is not None:  # the fix the current's estimate may learn from: measured, not coasting; its age
+            cur.fix = (el[0], el[1]) if finite and measured and not coast else None
+            cur.fix_age = 0.0 if taken is None else t - taken[0]  # (late: learnt at its own instant)
         if self.delay is not None and finite and not hold and (taken is not None or self._nominal):
             return self._compensated(t, el, taken if taken is not None and self._dated else (t, t), coast,
                                      coast_yaw, velocity)
@@ -386,8 +386,10 @@ class TrackingPilot(Pilot):
         and biased the observer's velocity through f_hat for tens of seconds after a 10 s freeze).
         True: adaptation was on and is paused (the caller turns it back on)."""
         cur = self.ctrl.current
-        if cur is not None:  # the current's estimate likewise (it is not a flag the caller restores)
-            cur.paused = coast or self._rejoin is not None
+        if cur is not None:  # the current's estimate when coasting (it is not a flag the caller restores); on the
+            # ramp it learns on the ticks within the thrust limits: paused through far_start's 8 s ramp it
+            # restarted at its end and made a 0.6 m/s phantom, and 30 s after the start was 22 s of learning
+            cur.paused = coast
         if (coast or self._rejoin is not None) and self.ctrl.adapt:
             self.ctrl.adapt = False
             return True
