@@ -277,13 +277,8 @@ class CurrentEstimator:
         first = innovation(meas, eh)
         if fresh:
             self._last_xy = xy
-            if not self.paused and self._jump(first, c, s, nh):  # a pose fault: restart on the fix, not learnt
-                self.jumps += 1
-                eh = self.eh = (meas[0], meas[1], eh[2])
-                first = innovation(meas, eh)
-                self._avg, self._since = (0.0, 0.0), 0.0
-            else:
-                self._fix(first, learn, c, s, nh)
+            eh, first = self._take(meas, eh, first, learn, c, s, nh)
+            self.eh = eh
         # the position corrects its observer at a new fix only, weighted by the ticks since the last
         # one (a held fix pulling it back every tick would leave it behind along the track), up to
         # K1 dt w = 1: after a longer gap (lost fixes) more overshoots the fix, and the kicks to nu
@@ -337,13 +332,7 @@ class CurrentEstimator:
         eh, nh, c, s, psi, m_tau, learn = past[-1 - j]
         meas = (xy[0], xy[1], psi)
         first = innovation(meas, eh)
-        if not self.paused and self._jump(first, c, s, nh):  # a pose fault, as in :meth:`update`
-            self.jumps += 1
-            eh = (meas[0], meas[1], eh[2])
-            first = innovation(meas, eh)
-            self._avg, self._since = (0.0, 0.0), 0.0
-        else:
-            self._fix(first, learn, c, s, nh)
+        eh, first = self._take(meas, eh, first, learn, c, s, nh)
         # the weight: the ticks since the last fix's instant (``_held`` counts them to the last tick)
         w = min(max(round(self._held / dt) + 1 - j, 1), self._cap(dt))
         for i in range(j, 0, -1):  # tick i back, stepped, is where tick i - 1 back starts
@@ -393,6 +382,20 @@ class CurrentEstimator:
             vn, ve = vn * self.bound / speed, ve * self.bound / speed
         if math.isfinite(vn) and math.isfinite(ve):
             self.v = (vn, ve)
+
+    def _take(self, meas: Vec3, eh: Vec3, first: Vec3, learn: bool, c: float, s: float, nu: Vec3
+              ) -> tuple[Vec3, Vec3]:
+        """A new fix (``meas``) against its observer's position ``eh`` (innovation ``first``): learnt
+        (:meth:`_fix`), or a pose fault (:meth:`_jump`, outside a pause): counted, the observer's
+        position restarted on the fix, the average afresh, nothing learnt. Returns the position and
+        the innovation the observer goes on from."""
+        if self.paused or not self._jump(first, c, s, nu):
+            self._fix(first, learn, c, s, nu)
+            return eh, first
+        self.jumps += 1
+        self._avg, self._since = (0.0, 0.0), 0.0
+        eh = (meas[0], meas[1], eh[2])
+        return eh, innovation(meas, eh)
 
     def _jump(self, eta_tilde: Vec3, c: float, s: float, nu: Vec3) -> bool:
         """The fix's innovation is more than a current could leave: |eta_tilde_xy| > 2 V_max / sigma_min(N)
