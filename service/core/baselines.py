@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from auvftc.service.core.controller import ControlTerms, _f3, nominal_model
-from auvftc.service.core.current import CurrentEstimator
+from auvftc.service.core.current import CurrentEstimator, drifts
 from auvftc.service.core.frames import ZERO3, J, Vec3, vec3, wrap
 from auvftc.service.core.heave import HeavePID
 from auvftc.service.core.hold import hold_energy, hold_step, through_water
@@ -79,10 +79,7 @@ class PIDController:
         act = cfg.actuation
         full = actuator(act, cfg.dof).full  # the wrench at full stick, per axis
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current, fed forward
-        # the estimate the hold dead-reckons with (hold.py) and the delay line predicts with (delay.py), or None
-        cc = cfg.controller.current
-        self.drift = self.current if cc.hold_drift else None
-        self.predict_drift = self.current if cc.predict_drift else None
+        self.drift, self.predict_drift = drifts(cfg, self.current)  # the hold's and the delay line's, or None
         self.heave = HeavePID(cfg, float(full[3]), self.current) if cfg.dof == 4 else None
         full = full[:3]
         self.cmd_limit = np.minimum(np.array(act.limits), full) if act.saturation else np.array(full, dtype=float)

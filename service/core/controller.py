@@ -46,7 +46,7 @@ import numpy as np
 
 from auvftc.service.core.adaptation import RobustLaw
 from auvftc.service.core.command_filter import CommandFilter, FilterGains, filter_rate, filter_step
-from auvftc.service.core.current import CurrentEstimator
+from auvftc.service.core.current import CurrentEstimator, drifts
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
 from auvftc.service.core.heave import HeaveAxis
 from auvftc.service.core.hold import hold_energy, hold_step, through_water
@@ -247,10 +247,7 @@ class PaperController:
         self.robust = RobustLaw(cfg, self.model, self.rbf) if c.adaptation == "robust" else None
         self.nn = NNWeights(self.rbf) if self.robust is None else self.robust.weights(self.rbf)
         self.current = CurrentEstimator.from_config(cfg, self.model)  # controller.current (current.py)
-        # the estimate the hold dead-reckons with (hold.py) and the delay line predicts with (delay.py), or None
-        cc = cfg.controller.current
-        self.drift = self.current if cc.hold_drift else None
-        self.predict_drift = self.current if cc.predict_drift else None
+        self.drift, self.predict_drift = drifts(cfg, self.current)  # the hold's and the delay line's, or None
         # dof 4: the heave row of the block-diagonal law (heave.py); None in 3-DOF
         self.heave = HeaveAxis(cfg, self.current, compensation=compensation, fractional=fractional) \
             if cfg.dof == 4 else None

@@ -462,6 +462,15 @@ class CurrentEstimator:
         return (self.v[0], self.v[1], self.uncertainty, *self.vertical.report())
 
 
+def drifts(cfg: LawSections, estimate: CurrentEstimator | None
+           ) -> tuple[CurrentEstimator | None, CurrentEstimator | None]:
+    """The estimate the failsafe hold dead-reckons with (``hold.hold_step``) and the one the delay
+    line predicts with (``delay.model_predictor``): ``estimate`` where ``controller.current.hold_drift``
+    / ``predict_drift`` say so, else None."""
+    cc = cfg.controller.current
+    return (estimate if cc.hold_drift else None), (estimate if cc.predict_drift else None)
+
+
 def moved(last: tuple[float, float], now: tuple[float, float], speed_mps: float, direction_deg: float) -> bool:
     """The estimate ``now`` (north, east [m/s]) is worth a new line against the ``last`` reported: its
     speed changed by more than ``speed_mps``, or, while faster than that, its direction by more than

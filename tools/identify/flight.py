@@ -20,6 +20,7 @@ from auvftc.contract import STICK_MAX, Z_NEUTRAL
 from auvftc.errors import CommandError
 from auvftc.schema import Config, ThrustCurve, ThrustersConfig
 from auvftc.service import decode
+from auvftc.service.core.thrusters import actuator
 
 _MSG = {name: decode.msg_id(name) for name in ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")}
 
@@ -94,8 +95,8 @@ def linear_form(full_scale: tuple[float, ...]) -> ThrustersConfig:
 
 
 def _full_scale(act: Any, dof: int) -> tuple[float, ...]:
-    full = tuple(float(v) for v in act.full_scale)
-    return (*full, float(act.full_scale_z)) if dof == 4 else full
+    """The linear map's wrench at full stick (``thrusters.actuator``'s, with heave in 4-DOF)."""
+    return tuple(float(v) for v in actuator(act, dof).full)
 
 
 def _form_from(recorded: dict[str, Any] | None, cfg: Config
