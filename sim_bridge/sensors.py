@@ -63,7 +63,7 @@ Sampler = Callable[[np.ndarray, Noise], Any]
 Encoder = Callable[[Any, int], mavlink.MAVLink_message]  # (payload, send step) -> message
 
 
-@dataclass
+@dataclass(slots=True)
 class MessageStream:
     """One periodic message: when to sample, how late to send, how to encode."""
 
@@ -149,6 +149,8 @@ class StreamSet:
                         send = faults.send_step(s.next_sample, send, queue[-1][0] if queue else None)
                     queue.append((send, p))
                 s.next_sample += s.interval_steps
+            if not queue and faults is None:  # (the usual stream: whatever it sampled is sent already)
+                continue
             due = []
             while queue and queue[0][0] <= n:
                 due.append((n, queue.popleft()[1]))
@@ -372,38 +374,37 @@ class PoseSampler:
         self._due = self.streams.next_step()  # the streams' next event (their schedule changes only in poll)
 
     def poll(self, x: np.ndarray) -> None:
-        """Take the samples due at the current step from the true state x; keep the newest."""
-        if self._due is None or self.n < self._due:  # nothing due: only the arrival times move on
-            return self._arrive()
-        for item in self.streams.poll(self.n, x):
-            if item is None:  # the depth sensor's sample: taken into the reading
-                continue
-            msg_id, p, stamp = item
-            if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
-                continue
-            self._stamp[msg_id] = stamp
-            if self.velocity is not None:  # (vn, ve) of the position payload, the ATTITUDE's rate
-                t_ns = round(self.n * self.h * 1e9)
-                if msg_id == self._pos_id:
-                    self.velocity.on_ned(p[2], p[3], t_ns)
+        """Take the samples due at the current step from the true state x; keep the newest; then
+        :attr:`arrived` at this step."""
+        n, t = self.n, self.n * self.h
+        if self._due is not None and n >= self._due:  # (else nothing due: only the arrival times move on)
+            for item in self.streams.poll(n, x):
+                if item is None:  # the depth sensor's sample: taken into the reading
+                    continue
+                msg_id, p, stamp = item
+                if self._faulted:  # (without faults a stream's stamps only grow)
+                    if stamp < self._stamp.get(msg_id, -1):  # held up (reorder) behind a newer one: not taken
+                        continue
+                    self._stamp[msg_id] = stamp
+                if self.velocity is not None:  # (vn, ve) of the position payload, the ATTITUDE's rate
+                    t_ns = round(t * 1e9)
+                    if msg_id == self._pos_id:
+                        self.velocity.on_ned(p[2], p[3], t_ns)
+                    else:
+                        self.velocity.on_rate(p[1], t_ns)
+                if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                    self.rejected += 1
+                elif msg_id == self._pos_id:
+                    self.xy = (p[0], p[1])
+                    self.taken = (t - self._lat[0], self.taken[1])
+                    if self._reading is not None:
+                        self.z = (self._reading.z, t)
                 else:
-                    self.velocity.on_rate(p[1], t_ns)
-            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
-                self.rejected += 1
-            elif msg_id == self._pos_id:
-                self.xy = (p[0], p[1])
-                self.taken = (self.n * self.h - self._lat[0], self.taken[1])
-                if self._reading is not None:
-                    self.z = (self._reading.z, self.n * self.h)
-            else:
-                self.psi = p[0]
-                self.taken = (self.taken[0], self.n * self.h - self._lat[1])
-        self._due = self.streams.next_step()
-        self._arrive()
-
-    def _arrive(self) -> None:  # :attr:`arrived` at the current step
-        t, was = self.n * self.h, self.arrived
-        self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(was)) if self._faulted else (t, t)
+                    self.psi = p[0]
+                    self.taken = (self.taken[0], t - self._lat[1])
+            self._due = self.streams.next_step()
+        self.arrived = tuple(a if self._silent(k) else t for k, a in enumerate(self.arrived)) if self._faulted \
+            else (t, t)
 
     def _silent(self, k: int) -> bool:
         """Stream k (0 position, 1 yaw) sends nothing usable now: a dropout or non-finite fault."""
@@ -412,12 +413,13 @@ class PoseSampler:
 
     def advance(self, vehicle: Any, dt: float, tau: np.ndarray) -> None:
         """Step ``vehicle`` by dt (whole plant steps) with tau held, sampling on the way."""
-        target = self.n + max(1, round(dt / self.h))
-        while self.n < target:
+        n = self.n
+        target = n + max(1, round(dt / self.h))
+        while n < target:
             due = self._due
-            nxt = target if due is None or due <= self.n else min(target, due)
-            vehicle.steps(nxt - self.n, tau)
-            self.n = nxt
+            nxt = target if due is None or due <= n else min(target, due)
+            vehicle.steps(nxt - n, tau)
+            self.n = n = nxt
             self.poll(vehicle.x)
 
     def depth(self) -> tuple[float, float] | None:
