@@ -22,7 +22,7 @@ state between calls.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import MutableSequence, Sequence
 
 from auvftc.jit import jit
 from auvftc.service.core import model, thrusters
@@ -94,14 +94,13 @@ def clip(v: float, lim: float) -> float:
 @jit
 def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: Sequence[float],
                 tc: Sequence[float], c: Sequence[float], p: Sequence[float], sched: Sequence[float],
-                noise: Sequence[float], k: int
-                ) -> tuple[tuple[float, float, float, float, float, float], tuple[float, float, float],
-                           tuple[float, float, float], int]:
+                noise: Sequence[float], k: int, out: MutableSequence[float]) -> int:
     """n plant steps of h from step number ``steps`` (t = steps h) holding the commanded tau tc
     (ZOH): thrust limits, first-order thruster lag, the Gauss-Markov random force
     w <- a w + g noise (three draws from noise[k:] a step), then classical RK4 of :func:`xdot`
     with d(t) = A sin(w t) + w and the current of :func:`current_ned` at the step's start (``sched``
-    its schedule). Returns (x, delivered tau, w, the next k).
+    its schedule). Writes the state after them into ``out`` (x, delivered tau, w: 12 floats; no
+    tuples to box, no arrays to make from them) and returns the next k.
 
     Written out on scalars (with 6 states, per-call overhead would cost more than the
     arithmetic in pure Python); tests/reference/plant.py holds the same step in numpy (matrix
@@ -157,7 +156,9 @@ def plant_steps(n: int, steps: int, x: Sequence[float], ta: Sequence[float], w: 
         r += sixth * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
         steps += 1
         t0 = steps * h
-    return (x0, x1, psi, u, v, r), (ta0, ta1, ta2), (w0, w1, w2), k
+    out[0], out[1], out[2], out[3], out[4], out[5] = x0, x1, psi, u, v, r
+    out[6], out[7], out[8], out[9], out[10], out[11] = ta0, ta1, ta2, w0, w1, w2
+    return k
 
 
 @jit

@@ -109,7 +109,7 @@ class SimulatedVehicle:
         self._jit = jit.ENABLED
         if jit.ENABLED:  # load (or compile) the compiled step now, not in the middle of the first tick
             kernel.plant_steps(0, 0, self.x[:6], self.tau_actual[:3], d.w, self.tau_actual[:3], self._c, self._p,
-                               d.schedule, d.noise, 0)
+                               d.schedule, d.noise, 0, np.empty(12))
             if self.dof == 4:
                 kernel.heave_steps(0, 0, 0.0, 0.0, 0.0, 0.0, self._ph, d.heave_schedule)
 
@@ -130,22 +130,24 @@ class SimulatedVehicle:
             x_h, ta_h, tau_h = self.x[:6], self.tau_actual[:3], tau_cmd[:3]
         else:
             x_h, ta_h, tau_h = self.x, self.tau_actual, tau_cmd
-        if self._jit:
-            x, ta, w, d.k = kernel.plant_steps(n, self._steps, x_h, ta_h, d.w, np.asarray(tau_h, dtype=float), self._c,
-                                               self._p, d.schedule, d.noise, d.k)
+        if self._jit:  # the kernel writes the new state (x, tau delivered, w) into a new array
+            out = np.empty(12)
+            d.k = kernel.plant_steps(n, self._steps, x_h, ta_h, d.w, np.asarray(tau_h, dtype=float), self._c, self._p,
+                                     d.schedule, d.noise, d.k, out)
         else:
-            x, ta, w, d.k = kernel.plant_steps(n, self._steps, x_h.tolist(), ta_h.tolist(), d.w.tolist(),
-                                               [float(v) for v in tau_h], self._c, self._p, d.schedule, d.noise, d.k)
+            out = [0.0] * 12
+            d.k = kernel.plant_steps(n, self._steps, x_h.tolist(), ta_h.tolist(), d.w.tolist(),
+                                     [float(v) for v in tau_h], self._c, self._p, d.schedule, d.noise, d.k, out)
         self._steps += n
         self.t = self._steps * self.h
+        state = np.asarray(out)  # (3-DOF: x, tau_actual and w are views of it)
         if self.dof == 4:
-            self.tau_actual = np.array((*ta, tz))
-            self.x = np.array((*x, z, wz))
+            self.tau_actual = np.append(state[6:9], tz)
+            self.x = np.append(state[:6], (z, wz))
         else:
-            self.tau_actual = np.array(ta)
-            self.x = np.array(x)
+            self.tau_actual, self.x = state[6:9], state[:6]
         if self._random:
-            d.w = np.array(w)
+            d.w = state[9:]
 
     def heave_disturbance(self) -> tuple[float, float]:
         """4-DOF: (net buoyancy [N, + up] while submerged, vertical current [m/s, down]) now
