@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from auvftc.service.codes import FAILSAFE_CONDITIONS, Code
-from auvftc.service.core.tracking import TickOutput
+from auvftc.service.core.record import TickOutput
 
 NED_FRAME = "ned"
 MAP_FRAME = "map"
