@@ -229,8 +229,9 @@ class BoundedWeights(NNWeights):
         """:meth:`NNWeights.evaluate`, and theta_j^T phi, phi^T phi kept for :meth:`step`."""
         aug, v, inv_b2 = self._net
         theta_t, phi = self._views[self._cur]
-        self._q = float(output_norm(aug, v, nu_hat[0], nu_hat[1], nu_hat[2], inv_b2, theta_t, phi, self._f))
-        self._p = out = self._f.tolist()
+        f, q = output_norm(aug, v, nu_hat[0], nu_hat[1], nu_hat[2], inv_b2, theta_t, phi)
+        self._p = out = f.tolist()
+        self._q = float(q)
         return out
 
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:

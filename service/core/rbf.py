@@ -9,44 +9,33 @@ problem, not the arithmetic, was the cost.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 from auvftc.jit import jit
 
 
 @jit
-def activations(aug: np.ndarray, v: np.ndarray, x0: float, x1: float, x2: float, inv_b2: float,
-                phi: np.ndarray) -> None:
-    """phi(x) of Lemma 3 written into ``phi`` (N,), no allocation: one product and one exp.
+def output(aug: np.ndarray, v: np.ndarray, x0: float, x1: float, x2: float, inv_b2: float, theta_t: np.ndarray,
+           phi: np.ndarray) -> np.ndarray:
+    """phi = phi(x) of Lemma 3 written into ``phi`` (N,), and f_hat = theta^T phi returned (3,)
+    (``theta_t`` = theta^T, (3, N)).
 
     The exponent expanded, -||x - mu_i||^2 / b^2 = (aug v)_i with the rows of ``aug``
     [2 mu_i / b^2, -||mu_i||^2 / b^2, 1] (:class:`RBF`) and v = [x, 1, -||x||^2 / b^2] (``v``
-    a work vector, set here): equal to exp(-||x - mu_i||^2 / b^2) to rounding (relative ~1e-14
-    over the grid, the expansion's cancellation; tests/reference).
+    a work vector, set here): one product for all centres, equal to exp(-||x - mu_i||^2 / b^2)
+    to rounding (relative ~1e-14 over the grid, the expansion's cancellation; tests/reference).
     """
     v[0], v[1], v[2] = x0, x1, x2
     v[-1] = -inv_b2 * (x0 * x0 + x1 * x1 + x2 * x2)
-    np.dot(aug, v, phi)
-    np.exp(phi, phi)
-
-
-@jit
-def output(aug: np.ndarray, v: np.ndarray, x0: float, x1: float, x2: float, inv_b2: float, theta_t: np.ndarray,
-           phi: np.ndarray, f: np.ndarray) -> None:
-    """phi = phi(x) into ``phi`` (:func:`activations`) and f_hat = theta^T phi into ``f`` (3,)
-    (``theta_t`` = theta^T, (3, N))."""
-    activations(aug, v, x0, x1, x2, inv_b2, phi)
-    np.dot(theta_t, phi, f)
+    np.exp(aug.dot(v), phi)
+    return theta_t.dot(phi)
 
 
 @jit
 def output_norm(aug: np.ndarray, v: np.ndarray, x0: float, x1: float, x2: float, inv_b2: float,
-                theta_t: np.ndarray, phi: np.ndarray, f: np.ndarray) -> float:
-    """:func:`output`, and phi^T phi returned (the robust law's step: adaptation.BoundedWeights)."""
-    output(aug, v, x0, x1, x2, inv_b2, theta_t, phi, f)
-    return np.dot(phi, phi)
+                theta_t: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`output`'s f_hat, and phi^T phi (the robust law's step: adaptation.BoundedWeights)."""
+    return output(aug, v, x0, x1, x2, inv_b2, theta_t, phi), phi.dot(phi)
 
 
 class RBF:
@@ -55,7 +44,7 @@ class RBF:
     def __init__(self, centres: np.ndarray, width: float):
         self.centres = np.asarray(centres, dtype=float)  # (N, 3)
         self.inv_b2 = 1.0 / (width * width)
-        # the rows [2 mu_i / b^2, -||mu_i||^2 / b^2, 1] of :func:`activations`' one product
+        # the rows [2 mu_i / b^2, -||mu_i||^2 / b^2, 1] of :func:`output`'s one product
         c = self.centres
         self.aug = np.hstack([2.0 * self.inv_b2 * c, -self.inv_b2 * np.einsum("ij,ij->i", c, c)[:, None],
                               np.ones((c.shape[0], 1))])
@@ -71,8 +60,3 @@ class RBF:
     @property
     def size(self) -> int:
         return self.centres.shape[0]
-
-    def into(self, x: Sequence[float], out: np.ndarray) -> np.ndarray:
-        """phi(x) written into ``out`` (shape (N,)): :func:`activations`."""
-        activations(self.aug, self.v, x[0], x[1], x[2], self.inv_b2, out)
-        return out

@@ -68,7 +68,7 @@ def test_every_compiled_function_comes_from_the_listed_sources() -> None:
 
     names = {f.__qualname__ for f in jit.functions}
     assert {"accel", "motor_wrench", "current_ned", "xdot", "clip", "plant_steps", "heave_accel",
-            "heave_steps", "activations", "output", "output_norm"} <= names
+            "heave_steps", "output", "output_norm"} <= names
     assert {f.__module__ for f in jit.functions} <= set(jit.SOURCES)
     assert kernel.accel is not None and getattr(kernel.accel, "py_func", kernel.accel).__module__ == \
         "auvftc.service.core.model"  # the controller's own equations, not a copy
