@@ -2,14 +2,11 @@
 ``fast`` extra is installed, and returns it unchanged otherwise. One source either way: the
 plain function is the implementation, numba only compiles it.
 
-- Off when numba does not import, scipy is not installed (numba's ``np.dot`` calls its BLAS)
-  or ``AUVFTC_NO_JIT`` is set (to anything but ``0``): the pure-Python path, bit for bit what
-  the code computed before the accelerator existed.
+- Off when numba does not import or ``AUVFTC_NO_JIT`` is set (to anything but ``0``): the
+  pure-Python path, bit for bit what the code computed before the accelerator existed.
 - Off by default, too, in a process that called :func:`plain_by_default` before its first
-  compiled function was defined: the service (``auvftc run``, the flight of ``auvftc
-  calibrate``), which flies the plain code a reviewer reads with the start-up and memory it
-  had, and the SITL plant (``auvftc sim``), whose lockstep pace is set by the process
-  wake-ups, not by the plant, so numba would only cost it start-up and memory
+  compiled function was defined: the SITL plant (``auvftc sim``), whose lockstep pace is set by
+  the process wake-ups, not by the plant, so numba would only cost it start-up and memory
   (docs/performance.md). ``AUVFTC_NO_JIT=0`` compiles there too.
 - Decided once per process, when first needed (the first ``@jit`` or a read of ``ENABLED``):
   importing this module does not import numba.
@@ -23,11 +20,8 @@ plain function is the implementation, numba only compiles it.
   every entry is also keyed by the digest of all of :data:`SOURCES`: an edit to any of them
   recompiles.
 
-What is compiled: the plant's step (sim_bridge/kernel.py, with the core's ``model.accel`` and
-``thrusters.motor_wrench``) and the RBF network's per-sub-step arithmetic (service/core/rbf.py:
-``output``, ``output_norm``, decorated where they are: the core imports :func:`jit` and nothing
-else of this module). So simulate, campaign and tune workers and the bench run both compiled;
-the service runs both plain, and the vehicle's install has no numba.
+Only offline code uses this (sim_bridge/kernel.py): service/core never imports it, so the
+vehicle's install and the control step do not depend on numba.
 """
 
 from __future__ import annotations
@@ -46,9 +40,8 @@ from typing import Any, TypeVar
 F = TypeVar("F", bound=Callable[..., Any])
 
 # the modules whose functions compiled code contains (tests/unit/test_jit.py checks every
-# function given to jit comes from one of them): the plant's and the RBF network's
-SOURCES = ("auvftc.sim_bridge.kernel", "auvftc.service.core.model", "auvftc.service.core.thrusters",
-           "auvftc.service.core.rbf")
+# function given to jit comes from one of them)
+SOURCES = ("auvftc.sim_bridge.kernel", "auvftc.service.core.model", "auvftc.service.core.thrusters")
 
 
 _plain = False  # plain_by_default() was called
@@ -63,8 +56,6 @@ def _flag() -> str:
 
 def _numba() -> Any:
     if _flag() not in ("", "0") or (_plain and _flag() != "0"):
-        return None
-    if importlib.util.find_spec("scipy") is None:  # numba's np.dot (the RBF network's) calls scipy's BLAS
         return None
     try:
         import numba
@@ -126,8 +117,6 @@ def status() -> str:
         return "off (AUVFTC_NO_JIT)"
     if _plain and _flag() != "0":
         return "off (this process's default: AUVFTC_NO_JIT=0 compiles)"
-    if importlib.util.find_spec("numba") is not None:
-        return "off (scipy not installed: numba's np.dot needs it; pip install 'auvftc[fast]')"
     return "off (numba not installed: pip install 'auvftc[fast]')"
 
 

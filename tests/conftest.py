@@ -23,11 +23,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.fixture(params=["compiled", "pure"])
-def jit_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
-    """The test runs twice: compiled (numba, skipped when the accelerator is off) and on the same
-    source as plain Python (every compiled function, the plant's and the RBF network's, swapped
-    for its ``py_func``, and the plant's sequences as Python floats, as without numba)."""
-    from helpers import plain_path
+def plant_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """The test runs twice: on the compiled plant (numba, skipped when the accelerator is off)
+    and on the same source as plain Python (every compiled function of sim_bridge/kernel.py
+    swapped for its ``py_func``, and the plant's sequences as Python floats, as without numba)."""
+    from helpers import pure_plant
 
     from auvftc import jit
 
@@ -35,5 +35,5 @@ def jit_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) ->
         if not jit.ENABLED:
             pytest.skip(f"the accelerator is {jit.status()}")
     else:
-        plain_path(monkeypatch)
+        pure_plant(monkeypatch)
     return request.param

@@ -189,22 +189,17 @@ def example_tick(t: float, current: tuple[float, float, float] | None = None) ->
         theta_norm=1.5, hold=False, controller="paper", current=current)
 
 
-def plain_path(monkeypatch: Any) -> None:
-    """From here on (until the monkeypatch undoes it) the code runs as it does without numba:
-    every compiled function (the plant's, sim_bridge/kernel.py, and the RBF network's,
-    service/core/rbf.py) swapped for its ``py_func`` wherever a module of the product binds it,
-    the plant's sequences built as Python floats. A no-op when the accelerator is off anyway."""
-    import sys
-
+def pure_plant(monkeypatch: Any) -> None:
+    """From here on (until the monkeypatch undoes it) the plant runs as it does without numba:
+    every compiled function of sim_bridge/kernel.py swapped for its ``py_func``, the plant's
+    sequences built as Python floats. A no-op when the accelerator is off anyway."""
     from auvftc import jit
+    from auvftc.sim_bridge import kernel
 
     monkeypatch.setattr(jit, "ENABLED", False)
-    compiled = {id(d) for d in jit.compiled}
-    for name, module in list(sys.modules.items()):
-        if name.startswith("auvftc.") and module is not None:
-            for attr, obj in vars(module).copy().items():
-                if id(obj) in compiled:
-                    monkeypatch.setattr(module, attr, obj.py_func)
+    for name, obj in vars(kernel).copy().items():
+        if hasattr(obj, "py_func"):
+            monkeypatch.setattr(kernel, name, obj.py_func)
 
 
 def current_errors(res: Any, t0: float, t1: float) -> tuple[float, float]:

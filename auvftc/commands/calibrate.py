@@ -21,7 +21,6 @@ import math
 import sys
 from pathlib import Path
 
-from auvftc import jit
 from auvftc.errors import CommandError
 from auvftc.missions.service import resolve
 
@@ -63,7 +62,6 @@ def main(args: argparse.Namespace) -> int:
         d = dry_run(cfg, plan)
         print(json.dumps(d) if args.json else format_dry_run(d), flush=True)
         return 0
-    jit.plain_by_default()  # the flight runs the service: plain, as `auvftc run` (before the core is imported)
     from auvftc.missions.calibrate import fly, json_default, report
 
     out = check_out(args.out)

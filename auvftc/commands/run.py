@@ -6,11 +6,6 @@
 runs it; what the service does is described in ``service/app.py``. Exit 0 after a graceful stop,
 2 for a bad input, 1 for a start-up failure. At exit a summary line on stdout, or with ``--json``
 one JSON object with ``Service.stats()``.
-
-The control core runs as plain Python here (``auvftc.jit.plain_by_default`` when the parser is
-built, before the core is imported): what flies is the code a reviewer reads, without numba's
-start-up and memory, even where the ``fast`` extra is installed (offline the same source is
-compiled).
 """
 
 from __future__ import annotations
@@ -21,7 +16,6 @@ import json
 import sys
 
 from auvftc import config as config_mod
-from auvftc import jit
 from auvftc.missions.service import check, resolve  # check: what --check-config runs (cli.py)
 
 __all__ = ["add_arguments", "check", "main"]
@@ -40,7 +34,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="tick on the vehicle's SYSTEM_TIME (SITL lockstep plant)")
     p.add_argument("--connection", metavar="URL", help="override link.connection")
     config_mod.add_model_argument(p)
-    jit.plain_by_default()  # the service runs plain: decided before the core is imported (by live's topics)
     from auvftc.service.io import live  # the --live option; foxglove itself is imported only when used
 
     live.add_argument(p)

@@ -42,7 +42,7 @@ import numpy as np
 from auvftc.service.core.frames import Vec3, vec3
 from auvftc.service.core.model import VesselModel
 from auvftc.service.core.observer import NNWeights
-from auvftc.service.core.rbf import RBF, output_norm
+from auvftc.service.core.rbf import RBF
 
 if TYPE_CHECKING:
     from auvftc.service.core.interfaces import LawSections
@@ -227,11 +227,10 @@ class BoundedWeights(NNWeights):
 
     def evaluate(self, nu_hat: tuple[float, float, float]) -> list[float]:
         """:meth:`NNWeights.evaluate`, and theta_j^T phi, phi^T phi kept for :meth:`step`."""
-        aug, v, inv_b2 = self._net
         theta_t, phi = self._views[self._cur]
-        f, q = output_norm(aug, v, nu_hat[0], nu_hat[1], nu_hat[2], inv_b2, theta_t, phi)
-        self._p = out = f.tolist()
-        self._q = float(q)
+        self._into(nu_hat, phi)
+        self._p = out = theta_t.dot(phi).tolist()
+        self._q = float(phi.dot(phi))
         return out
 
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:

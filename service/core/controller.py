@@ -29,8 +29,7 @@ only the anti-windup input of (20), :func:`windup_step`).
 Implementation (docs/performance.md): every gain is diagonal and J(psi) is a planar rotation,
 so each piece is a function on plain Python floats (3-vectors as tuples, J v as
 ``c v_x - s v_y, s v_x + c v_y, v_psi``): numpy's per-call overhead on 3-vectors costs ~10x the
-arithmetic. Only the RBF activations phi (N values) and theta (N x 3) stay numpy (the basis
-and theta^T phi: ``rbf.output``, compiled offline by ``auvftc.jit``, plain here). The pieces:
+arithmetic. Only the RBF activations phi (N values) and theta (N x 3) stay numpy. The pieces:
 :func:`virtual_control` (21), :func:`control_law` (22), :func:`compensation_step` (19)-(20),
 ``command_filter.filter_rate`` / ``filter_step`` (15)-(17), ``observer.observer_step`` (6),
 ``observer.NNWeights`` (32). tests/reference holds a numpy transcription of each equation and

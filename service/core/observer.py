@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from auvftc.service.core.frames import ZERO3, Vec3, vec3, wrap_float
-from auvftc.service.core.rbf import RBF, output
+from auvftc.service.core.rbf import RBF
 
 
 class ObserverGains(NamedTuple):
@@ -98,13 +98,11 @@ class NNWeights:
 
     is one (3 x 4) @ (4 x N) product, [(1 - h sigma) I | h Gamma nu2] P, into a second array
     (the two alternate). Equal to the explicit Euler step of (32) to rounding (tests/reference).
-    phi and f_hat come from :func:`~auvftc.service.core.rbf.output` (compiled offline, plain on
-    the vehicle); the step stays one numpy product (compiled, numba's BLAS call costs the same).
     """
 
     def __init__(self, rbf: RBF):
         self.rbf = rbf
-        self._net = (rbf.aug, rbf.v, rbf.inv_b2)  # what :func:`~auvftc.service.core.rbf.output` takes
+        self._into = rbf.into  # (bound once: the hot path's call)
         self._P = [np.zeros((4, rbf.size)), np.zeros((4, rbf.size))]
         self._views = [(P[:3], P[3]) for P in self._P]  # (theta^T, phi) of each array
         self._cur = 0
@@ -132,9 +130,9 @@ class NNWeights:
 
     def evaluate(self, nu_hat: tuple[float, float, float]) -> list[float]:
         """phi = phi(nu_hat) (kept for :meth:`step`) and f_hat = theta^T phi as three floats."""
-        aug, v, inv_b2 = self._net
         theta_t, phi = self._views[self._cur]
-        return output(aug, v, nu_hat[0], nu_hat[1], nu_hat[2], inv_b2, theta_t, phi).tolist()
+        self._into(nu_hat, phi)
+        return theta_t.dot(phi).tolist()
 
     def step(self, nu2: tuple[float, float, float], h_gamma: float, decay: float) -> None:
         """theta <- decay theta + phi (h_gamma nu2)^T with the phi of the last :meth:`evaluate`;

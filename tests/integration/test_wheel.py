@@ -176,7 +176,7 @@ def _name(requirement: str) -> str:
 
 
 def test_the_vehicle_install_pulls_no_compiler_or_jit(installed: Path) -> None:
-    """The wheel requires only the run-time dependencies (numba and scipy only with the ``fast`` extra),
+    """The wheel requires only the run-time dependencies (numba only with the ``fast`` extra),
     the fresh venv holds no compiler, JIT or LLVM package, and the installed package runs its
     plant as plain Python."""
     wheel = next((installed.parent / "wheels").glob("auvftc-*.whl"))
@@ -185,7 +185,7 @@ def test_the_vehicle_install_pulls_no_compiler_or_jit(installed: Path) -> None:
     requires = meta.get_all("Requires-Dist") or []
     plain = sorted(_name(r) for r in requires if "extra ==" not in r)
     assert plain == sorted(RUNTIME_DEPS)
-    assert sorted(_name(r) for r in requires if 'extra == "fast"' in r) == ["numba", "scipy"]
+    assert [_name(r) for r in requires if 'extra == "fast"' in r] == ["numba"]
     code = ("import importlib.metadata as m, json; "
             "print(json.dumps(sorted(d.metadata['Name'] for d in m.distributions())))")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}

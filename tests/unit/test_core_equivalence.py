@@ -44,9 +44,7 @@ from auvftc.service.core.trajectory import RefSample
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 RTOL = 1e-12
-# (the jit_path fixture is set once per test, not per example: compiled or plain throughout)
-SETTINGS = settings(max_examples=100, deadline=None,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 val = st.floats(-5.0, 5.0, allow_nan=False)
 pos = st.floats(0.1, 50.0, allow_nan=False)
@@ -182,9 +180,7 @@ def test_vessel_model_is_eq_1(model, nu, tau):
 @SETTINGS
 @given(st.integers(0, 2**31), st.tuples(*[st.floats(-3, 3)] * 3), vec, st.floats(0.1, 50.0),
        st.floats(0.0, 5.0), step)
-def test_rbf_and_adaptive_law_32(jit_path, seed, nu_hat, nu2, gamma, sigma, h):
-    """NNWeights.evaluate (rbf.output) and step = phi of Lemma 3, theta^T phi and one Euler step of (32);
-    compiled and plain (``jit_path``)."""
+def test_rbf_and_adaptive_law_32(seed, nu_hat, nu2, gamma, sigma, h):
     rbf = RBF.grid((-2.0, 2.0, 3), (-1.0, 1.0, 3), (-1.0, 1.0, 3), 0.8)
     theta = np.random.default_rng(seed).uniform(-5.0, 5.0, (rbf.size, 3))
     nn = NNWeights(rbf)
@@ -202,10 +198,9 @@ def test_rbf_and_adaptive_law_32(jit_path, seed, nu_hat, nu2, gamma, sigma, h):
 @SETTINGS
 @given(st.integers(0, 2**31), st.tuples(*[st.floats(-2, 2)] * 3), vec, st.floats(0.1, 50.0), st.floats(0.0, 2.0),
        step, st.tuples(*[st.floats(0.05, 5.0)] * 3), st.floats(0.01, 1.0), st.sampled_from([0.3, 0.95, 1.0, 1.5]))
-def test_projected_adaptive_law(jit_path, seed, nu_hat, drive, gamma, sigma, h, bars, eps, size):
+def test_projected_adaptive_law(seed, nu_hat, drive, gamma, sigma, h, bars, eps, size):
     """BoundedWeights.step = one Euler step of the projected law per column, cut back to the
-    bound; ``size`` puts theta inside, on the projection's shell, at or beyond the bound; compiled
-    and plain (``jit_path``: rbf.output_norm)."""
+    bound; ``size`` puts theta inside, on the projection's shell, at or beyond the bound."""
     rbf = RBF.grid((-2.0, 2.0, 3), (-1.0, 1.0, 3), (-1.0, 1.0, 3), 0.8)
     theta = np.random.default_rng(seed).normal(0.0, 1.0, (rbf.size, 3))
     theta *= size * A(bars) / np.linalg.norm(theta, axis=0)
@@ -350,12 +345,10 @@ def controller_case(draw):
     return cfg, state, eta, eta_d, eta_d_dot, theta_seed
 
 
-@settings(max_examples=60, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(controller_case())
-def test_one_controller_tick_matches_the_equations(jit_path, case):
-    """PaperController / DSCController compute + advance = the reference tick (same state in);
-    the RBF network compiled and plain (``jit_path``)."""
+def test_one_controller_tick_matches_the_equations(case):
+    """PaperController / DSCController compute + advance = the reference tick (same state in)."""
     cfg, state, eta, eta_d, eta_d_dot, theta_seed = case
     from auvftc.service.core.tracking import make_controller
 
@@ -429,10 +422,10 @@ def draw_size(seed: int) -> float:
 @settings(max_examples=60, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(st.data())
-def test_one_plant_step_is_rk4_of_eq_1(jit_path, data):
+def test_one_plant_step_is_rk4_of_eq_1(plant_path, data):
     """SimulatedVehicle.step over one plant step = generic RK4 of the matrix form of eq. (1),
     with thrust limits, thruster lag, the sine and random disturbance and a varying current;
-    on the compiled plant and on the same source as plain Python (``jit_path``)."""
+    on the compiled plant and on the same source as plain Python (``plant_path``)."""
     d = data.draw
     m22, m33 = d(st.floats(5, 60)), d(st.floats(1, 20))
     lim = 0.4 * math.sqrt(m22 * m33)

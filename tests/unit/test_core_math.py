@@ -53,9 +53,7 @@ def test_geodetic_round_trip_is_below_a_centimetre_within_a_km():
 def test_rbf_peaks_at_its_centres():
     net = RBF.grid((-1, 2, 5), (-1, 1, 5), (-1, 1, 5), 0.6)
     assert net.size == 125
-    nn = NNWeights(net)
-    nn.evaluate(tuple(net.centres[17].tolist()))
-    phi = nn.phi
+    phi = net.into(net.centres[17].tolist(), np.empty(net.size))
     assert phi[17] == pytest.approx(1.0)
     assert np.argmax(phi) == 17 and np.all(phi <= 1.0)
 

@@ -8,16 +8,13 @@ Every module is on one side (:data:`SIDES`, first match), and each side lists wh
 it may import (:data:`MAY_IMPORT`), the standard library and the other installed packages aside:
 
 - core (service/core) imports only the standard library (no I/O, concurrency or clock modules),
-  numpy, auvftc.schema, itself and the accelerator's decorator ``auvftc.jit.jit`` (the NN's hot
-  path, compiled offline; the service's commands choose the plain path before the core is
-  imported); the service's other pure modules (the control step, the failsafe, the messages,
-  calibrate's pieces, the event codes: ``PURE``) what core may but that decorator, core and each
-  other;
+  numpy, auvftc.schema and itself; the service's other pure modules (the control step, the
+  failsafe, the messages, calibrate's pieces, the event codes: ``PURE``) what core may, core and
+  each other;
 - service/io (the adapters: link, recorder, live view) the shared modules, procs, core, the pure
   modules and itself, never the loop, the app or the other service modules that compose it;
 - service never imports sim_bridge, tools, missions, commands or the CLI, nor the offline
-  accelerator (auvftc.jit, numba: on the vehicle's install only where the plant runs; the core's
-  decorator aside);
+  accelerator (auvftc.jit, numba: on the vehicle's install only where the plant runs);
 - sim_bridge imports of service only service.core (one listed exception), and no tools,
   missions, commands or CLI;
 - the shared modules (auvftc.schema and its schema_* parts, config, config_build, contract,
@@ -86,8 +83,7 @@ PACKAGE = ("auvftc", "auvftc.__version__")  # what auvftc/__init__ defines
 BASE = ("auvftc", *SHARED)  # the package (its __version__) and the shared modules
 SIDES_BELOW = (*BASE, "auvftc.procs", "auvftc.service", "auvftc.sim_bridge", "auvftc.jit")
 MAY_IMPORT: dict[str, tuple[str, ...]] = {  # "{own}": the module's own package (tools)
-    # and the accelerator's decorator alone (the NN's hot path, compiled offline: docs/architecture.md)
-    "core": ("auvftc.service.core", *SCHEMA, "auvftc.jit.jit"),
+    "core": ("auvftc.service.core", *SCHEMA),
     "pure": ("auvftc.service.core", *SCHEMA, *PURE),
     "io": (*BASE, "auvftc.procs", "auvftc.service.core", *PURE, "auvftc.service.io"),
     "service": (*BASE, "auvftc.procs", "auvftc.service"),
@@ -383,9 +379,7 @@ def test_no_private_name_of_another_package(module: str, path: Path) -> None:
     ("auvftc.schema", "from auvftc.missions import offline", True),
     ("auvftc.schema", "from .config import load", False),
     ("auvftc.__main__", "from auvftc.cli import main", False),
-    ("auvftc.service.core.rbf", "from auvftc.jit import jit", False),
-    ("auvftc.service.core.rbf", "from auvftc import jit", True),
-    ("auvftc.service.core.rbf", "from auvftc.jit import plain_by_default", True),
+    ("auvftc.service.core.model", "from auvftc.jit import jit", True),
     ("auvftc.service.core.model", "import numba", True),
     ("auvftc.service.loop", "from auvftc import jit", True),
     ("auvftc.service.app", "import numba", True),

@@ -1,6 +1,6 @@
 """The plant dives (``dof: 4``): the heave equation against its numpy transcription
 (tests/reference/plant.py), net buoyancy, the surface, the sea floor, heave drag; the horizontal
-state stays the 3-DOF plant's bit for bit. Compiled and as plain Python (``jit_path``)."""
+state stays the 3-DOF plant's bit for bit. Compiled and as plain Python (``plant_path``)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from auvftc.config import replace
 from auvftc.schema import Config
 from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
-pytestmark = pytest.mark.usefixtures("jit_path")
+pytestmark = pytest.mark.usefixtures("plant_path")
 
 # ArduSub's SITL vehicle in heave (docs/ardusub.md): 10.5 kg, Cd_z 2.0 -> 69.0 N/(m/s)^2, net buoyancy
 # SIM_BUOYANCY 1 as a specific force of 1 / 16.75 m/s^2 on the 10.5 kg: 0.627 N, height 0.254 m

@@ -1,7 +1,6 @@
-"""The optional accelerator (auvftc/jit.py, sim_bridge/kernel.py, service/core/rbf.py): the
-compiled plant is the plain one bit for bit, the compiled RBF network the plain one, whole runs
-agree with and without it, the on-disk cache is shared by processes and follows edits of the
-functions the plant calls, and the service never loads numba."""
+"""The optional accelerator (auvftc/jit.py, sim_bridge/kernel.py): the compiled plant is the
+plain one bit for bit, whole runs agree with and without it, the on-disk cache is shared by
+processes and follows edits of the functions the plant calls, and the service never loads it."""
 
 from __future__ import annotations
 
@@ -15,16 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from helpers import plain_path
+from helpers import pure_plant
 
-from auvftc import config, jit, procs
+from auvftc import config, jit
 from auvftc.missions.offline import run
 from auvftc.schema import CurrentKeyframe, HeaveKeyframe, ThrustCurve, ThrustersConfig
-from auvftc.service.core import adaptation, observer
-from auvftc.service.core.adaptation import BoundedWeights
-from auvftc.service.core.observer import NNWeights
-from auvftc.service.core.rbf import RBF
 from auvftc.service.core.thrusters import ThrusterMap
 from auvftc.sim_bridge import kernel
 from auvftc.sim_bridge.vehicle import PlantThrusters, SimulatedVehicle
@@ -63,12 +57,11 @@ def _drive(cfg: config.Config) -> list[np.ndarray]:
 
 def test_every_compiled_function_comes_from_the_listed_sources() -> None:
     """jit keys the cache by the digest of SOURCES: a function from elsewhere would escape it."""
-    import auvftc.service.core.adaptation  # noqa: F401  (every compiled function is made on import)
-    import auvftc.sim_bridge.vehicle  # noqa: F401
+    import auvftc.sim_bridge.vehicle  # noqa: F401  (every compiled function is made on import)
 
     names = {f.__qualname__ for f in jit.functions}
     assert {"accel", "motor_wrench", "current_ned", "xdot", "clip", "plant_steps", "heave_accel",
-            "heave_steps", "output", "output_norm"} <= names
+            "heave_steps"} <= names
     assert {f.__module__ for f in jit.functions} <= set(jit.SOURCES)
     assert kernel.accel is not None and getattr(kernel.accel, "py_func", kernel.accel).__module__ == \
         "auvftc.service.core.model"  # the controller's own equations, not a copy
@@ -82,7 +75,7 @@ def test_compiled_plant_is_the_pure_plant_bit_for_bit(dof: int | str, monkeypatc
     and with the buoyancy and vertical current on a schedule."""
     cfg = config.replace(config.Config(), **{3: BUSY, 4: BUSY_4DOF, "4 scheduled": BUSY_4DOF_SCHEDULE}[dof])
     compiled = _drive(cfg)
-    plain_path(monkeypatch)
+    pure_plant(monkeypatch)
     assert not hasattr(kernel.plant_steps, "py_func") and not hasattr(kernel.heave_steps, "py_func")
     pure = _drive(cfg)
     assert len(compiled) == len(pure) == 300
@@ -141,7 +134,7 @@ def test_whole_runs_agree_with_and_without_the_accelerator(name: str, duration: 
                                                            monkeypatch: pytest.MonkeyPatch) -> None:
     cfg = config.replace(config.load(ROOT / "config" / name), **{"simulation.duration_s": duration})
     compiled = run(cfg).metrics
-    plain_path(monkeypatch)
+    pure_plant(monkeypatch)
     _close(compiled, run(cfg).metrics)
     assert compiled["ticks"] == round(duration * cfg.controller.rate_hz)
 
@@ -170,55 +163,14 @@ def test_no_jit_runs_the_plain_path_and_the_same_run() -> None:
     _close(json.loads(json.dumps(here)), out["metrics"])
 
 
-def test_the_service_runs_plain(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The vehicle's process (``auvftc run``, here a short lockstep run against ``auvftc sim``)
-    imports its control core, RBF network included, and never numba (nor llvmlite), whether or
-    not they are installed: its imports as Python lists them (``PYTHONPROFILEIMPORTTIME``)."""
-    data = yaml.safe_load((ROOT / "config" / "sitl_paper.yaml").read_text())
-    data.setdefault("recorder", {})["directory"] = str(tmp_path / "logs")
-    cfg = tmp_path / "sitl.yaml"
-    cfg.write_text(yaml.safe_dump(data))
-    monkeypatch.delenv("AUVFTC_NO_JIT", raising=False)
-    sim = procs.Plant(cfg, mode="lockstep", port=0, timeout=30.0)
-    try:
-        monkeypatch.setenv("PYTHONPROFILEIMPORTTIME", "1")  # the service's alone (the plant has started)
-        run = procs.ServiceProc(cfg, sim.port, tmp_path / "logs", "--lockstep", "--duration", "1")
-        rc, stats = run.wait(120)
-    finally:
-        sim.stop(10)
-    assert rc == 0 and stats is not None and stats["ticks"] >= 40, run.stderr_text()[-3000:]
-    imported = {line.rsplit("|", 1)[1].strip() for line in run.stderr_text().splitlines()
-                if line.startswith("import time:") and "|" in line}
-    assert {"auvftc.service.app", "auvftc.service.core.rbf", "auvftc.service.core.observer"} <= imported
-    assert sorted(m for m in imported if m.split(".")[0] in ("numba", "llvmlite")) == []
-
-
-@needs_numba
-def test_the_compiled_network_is_the_plain_one(monkeypatch: pytest.MonkeyPatch) -> None:
-    """NNWeights / BoundedWeights.evaluate (rbf.output, output_norm) compiled and plain: the same
-    phi, f_hat and phi^T phi (bit for bit where numpy's exp and BLAS product are the libm exp and
-    OpenBLAS kernels numba calls, as on this project's hosts; to rounding in general), and the
-    same weights after steps of (32) and of the projected law."""
-    rbf = RBF.grid((-1.0, 2.0, 5), (-1.0, 1.0, 5), (-1.0, 1.0, 5), 0.6)
-    rng = np.random.default_rng(5)
-    theta = rng.normal(0.0, 0.3, (rbf.size, 3))
-    xs = [tuple(x) for x in rng.uniform(-1.5, 2.5, (200, 3)).tolist()]
-
-    def drive() -> list[np.ndarray]:
-        out = []
-        for nn in (NNWeights(rbf), BoundedWeights(rbf, (0.5, 0.4, 0.3))):
-            nn.theta = theta
-            for x in xs:
-                out.append(np.array([*nn.evaluate(x), *nn.phi]))
-                nn.step((x[1], x[2], x[0]), 0.05, 0.999)
-            out.append(nn.theta.copy())
-        return out
-
-    compiled = drive()
-    plain_path(monkeypatch)
-    assert type(observer.output).__name__ == type(adaptation.output_norm).__name__ == "function"
-    for a, b in zip(compiled, drive(), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-300)
+def test_the_service_never_loads_numba() -> None:
+    """The vehicle's process (auvftc run: the service and its control core) imports neither
+    numba nor the jit module, whether or not they are installed."""
+    code = ("import sys, auvftc.cli, auvftc.commands.run, auvftc.service.app, auvftc.service.core.tracking; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite') or m == 'auvftc.jit'))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip() == "[]"
 
 
 @pytest.mark.parametrize("flag", [None, "0"])

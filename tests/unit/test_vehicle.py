@@ -1,5 +1,5 @@
 """The one plant implementation (SimulatedVehicle) as the SITL plant relies on it, compiled and
-as plain Python (the ``jit_path`` fixture), and the two bit for bit the same."""
+as plain Python (the ``plant_path`` fixture), and the two bit for bit the same."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from auvftc.sim_bridge.vehicle import SimulatedVehicle
 
 CALM = {"disturbance.sine_amplitude": (0.0, 0.0, 0.0)}
 
-pytestmark = pytest.mark.usefixtures("jit_path")
+pytestmark = pytest.mark.usefixtures("plant_path")
 
 
 def test_surge_steady_state_matches_damping_balance():
